@@ -1,0 +1,1 @@
+//! The paper's impedance-modulation controller, wheel plant and metrics (pure).

@@ -1,0 +1,1 @@
+//! hscd: the rig daemon.

@@ -1,0 +1,1 @@
+//! Motor, encoder and grip-force driver traits with simulated and hardware sets.

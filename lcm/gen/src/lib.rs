@@ -1,0 +1,1 @@
+//! LCM type-language parser, fingerprints and Rust code generator.

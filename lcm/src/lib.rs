@@ -1,0 +1,13 @@
+//! Native LCM (Lightweight Communications and Marshalling), wire-compatible with official LCM 1.5.3.
+//!
+//! Module map:
+//! - [`codec`]: big-endian primitive readers/writers used by generated message code.
+//! - [`message`]: the [`Message`] trait every generated type implements.
+//!
+//! Transport, fragment reassembly and log files are added by later modules (see `lcm/README.md`).
+
+pub mod codec;
+pub mod message;
+
+pub use codec::{DecodeError, EncodeError, Reader, Writer};
+pub use message::Message;

@@ -1,0 +1,1 @@
+//! The hsc-rig LCM message types, generated from lcmtypes/hsc/*.lcm.

@@ -1,0 +1,1 @@
+//! Integration, end-to-end and official-LCM conformance tests.

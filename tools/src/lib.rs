@@ -1,0 +1,1 @@
+//! Experimenter CLIs: hsc-sim, hsc-intent, hsc-log, hsc-trial, hsc-spy.

@@ -3,11 +3,13 @@
 //! Module map:
 //! - [`codec`]: big-endian primitive readers/writers used by generated message code.
 //! - [`message`]: the [`Message`] trait every generated type implements.
+//! - [`wire`]: LC02/LC03 datagram framing and parsing (pure).
 //!
 //! Transport, fragment reassembly and log files are added by later modules (see `lcm/README.md`).
 
 pub mod codec;
 pub mod message;
+pub mod wire;
 
 pub use codec::{DecodeError, EncodeError, Reader, Writer};
 pub use message::Message;

@@ -1,0 +1,387 @@
+//! LCM UDP datagram framing (spec section 1.2/1.3): turning one message into LC02/LC03 datagrams
+//! and parsing the header of one received datagram.
+//!
+//! Pure: no sockets, no clock. The sender side reproduces liblcm's framing byte for byte (and
+//! Java's, with [`FrameOptions::java`]); the receiver side validates everything a single datagram
+//! can prove on its own, so the reassembler only has to check consistency *between* fragments.
+
+use thiserror::Error;
+
+/// Magic of a short (single-datagram) message, "LC02".
+pub const SHORT_MAGIC: u32 = 0x4C43_3032;
+/// Magic of one fragment of a fragmented message, "LC03".
+pub const FRAGMENT_MAGIC: u32 = 0x4C43_3033;
+/// Longest channel name liblcm sends or accepts (`LCM_MAX_CHANNEL_NAME_LENGTH`).
+pub const MAX_CHANNEL_LEN: usize = 63;
+/// liblcm sends one datagram iff `channel + NUL + payload <= this` (`LCM_SHORT_MESSAGE_MAX_SIZE`).
+pub const SHORT_MESSAGE_MAX_SIZE: usize = 65_499;
+/// Bytes of data after the 20-byte header in a full liblcm fragment (`LCM_FRAGMENT_MAX_PAYLOAD`).
+pub const FRAGMENT_MAX_PAYLOAD: usize = 65_487;
+/// Largest `msg_size` liblcm accepts (`LCM_MAX_MESSAGE_SIZE`, 2^28).
+pub const MAX_MESSAGE_SIZE: usize = 1 << 28;
+/// Bytes before the channel in a short datagram: magic + seqno.
+pub const SHORT_HEADER_LEN: usize = 8;
+/// Bytes before the data in a fragment datagram.
+pub const FRAGMENT_HEADER_LEN: usize = 20;
+/// `n_fragments` is a u16 on the wire.
+pub const MAX_FRAGMENTS: usize = u16::MAX as usize;
+
+/// How a sender splits messages into datagrams.
+///
+/// A message goes out as one datagram iff `channel.len() + (count_nul as usize) + payload.len()
+/// <= short_max`; otherwise as fragments of at most `fragment_payload` data bytes each, where
+/// fragment 0's data is `channel\0` followed by the first payload bytes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct FrameOptions {
+    /// Short-message threshold (see the type docs for what it is compared against).
+    pub short_max: usize,
+    /// Data bytes per fragment after the 20-byte header (fragment 0 includes `channel\0`).
+    pub fragment_payload: usize,
+    /// Whether the channel's NUL counts against `short_max` (liblcm: yes, Java: no).
+    pub count_nul: bool,
+}
+
+impl FrameOptions {
+    /// liblcm on Linux: `c + 1 + n <= 65499` is short; fragments carry 65487 bytes.
+    pub const fn liblcm() -> Self {
+        Self {
+            short_max: SHORT_MESSAGE_MAX_SIZE,
+            fragment_payload: FRAGMENT_MAX_PAYLOAD,
+            count_nul: true,
+        }
+    }
+
+    /// `lcm.jar` (UDPMulticastProvider): `c + n <= 64000` is short; fragments carry 64000 bytes.
+    pub const fn java() -> Self {
+        Self {
+            short_max: 64_000,
+            fragment_payload: 64_000,
+            count_nul: false,
+        }
+    }
+}
+
+impl Default for FrameOptions {
+    fn default() -> Self {
+        Self::liblcm()
+    }
+}
+
+/// Why a message cannot be framed.
+#[derive(Debug, Clone, Error, PartialEq, Eq)]
+pub enum FrameError {
+    #[error("channel name is {len} bytes, LCM allows at most {MAX_CHANNEL_LEN}")]
+    ChannelTooLong { len: usize },
+    #[error("channel name contains a NUL byte")]
+    ChannelHasNul,
+    #[error("message of {len} bytes exceeds LCM's maximum of {MAX_MESSAGE_SIZE}")]
+    MessageTooLarge { len: usize },
+    #[error("message needs {count} fragments, LCM allows at most {MAX_FRAGMENTS}")]
+    TooManyFragments { count: usize },
+    /// Fragment 0 must hold the whole `channel\0`; a smaller fragment size cannot frame this
+    /// channel (only reachable with hand-made [`FrameOptions`]).
+    #[error(
+        "fragment size {fragment_payload} cannot hold a {channel_len}-byte channel and its NUL"
+    )]
+    FragmentTooSmall {
+        fragment_payload: usize,
+        channel_len: usize,
+    },
+}
+
+/// The datagrams one message becomes, produced one at a time into a caller-owned buffer so a
+/// sender reuses one allocation for every datagram.
+#[derive(Debug, Clone)]
+pub struct Frames<'a> {
+    channel: &'a str,
+    payload: &'a [u8],
+    seqno: u32,
+    /// Data bytes per fragment; unused for a short message.
+    fragment_payload: usize,
+    /// Number of datagrams in total.
+    count: usize,
+    /// Whether this is a single LC02 datagram.
+    short: bool,
+    /// Index of the next datagram to produce.
+    next: usize,
+    /// Payload offset of the next fragment's payload bytes.
+    offset: usize,
+}
+
+impl<'a> Frames<'a> {
+    /// Number of datagrams in total (including ones already produced).
+    pub fn len(&self) -> usize {
+        self.count
+    }
+
+    /// Never true: every message is at least one datagram. Provided for clippy's `len` rule.
+    pub fn is_empty(&self) -> bool {
+        self.count == 0
+    }
+
+    /// Whether the message goes out as LC03 fragments.
+    pub fn is_fragmented(&self) -> bool {
+        !self.short
+    }
+
+    /// Datagrams not produced yet.
+    pub fn remaining(&self) -> usize {
+        self.count - self.next
+    }
+
+    /// Clears `out` and writes the next datagram into it; returns false (leaving `out` empty)
+    /// once every datagram has been produced.
+    pub fn next_into(&mut self, out: &mut Vec<u8>) -> bool {
+        out.clear();
+        if self.next >= self.count {
+            return false;
+        }
+        if self.short {
+            out.reserve(SHORT_HEADER_LEN + self.channel.len() + 1 + self.payload.len());
+            out.extend_from_slice(&SHORT_MAGIC.to_be_bytes());
+            out.extend_from_slice(&self.seqno.to_be_bytes());
+            out.extend_from_slice(self.channel.as_bytes());
+            out.push(0);
+            out.extend_from_slice(self.payload);
+            self.next = 1;
+            return true;
+        }
+        let fragment_no = self.next;
+        let room = if fragment_no == 0 {
+            self.fragment_payload - (self.channel.len() + 1)
+        } else {
+            self.fragment_payload
+        };
+        let take = room.min(self.payload.len() - self.offset);
+        out.reserve(FRAGMENT_HEADER_LEN + self.fragment_payload);
+        out.extend_from_slice(&FRAGMENT_MAGIC.to_be_bytes());
+        out.extend_from_slice(&self.seqno.to_be_bytes());
+        // Both casts are lossless: `frame` checked payload <= 2^28 and count <= 65535.
+        out.extend_from_slice(&(self.payload.len() as u32).to_be_bytes());
+        out.extend_from_slice(&(self.offset as u32).to_be_bytes());
+        out.extend_from_slice(&(fragment_no as u16).to_be_bytes());
+        out.extend_from_slice(&(self.count as u16).to_be_bytes());
+        if fragment_no == 0 {
+            out.extend_from_slice(self.channel.as_bytes());
+            out.push(0);
+        }
+        out.extend_from_slice(&self.payload[self.offset..self.offset + take]);
+        self.offset += take;
+        self.next += 1;
+        true
+    }
+}
+
+/// Checks a channel name the way liblcm's publish does (plus NUL, which would truncate it).
+pub fn check_channel(channel: &str) -> Result<(), FrameError> {
+    if channel.len() > MAX_CHANNEL_LEN {
+        return Err(FrameError::ChannelTooLong { len: channel.len() });
+    }
+    if channel.as_bytes().contains(&0) {
+        return Err(FrameError::ChannelHasNul);
+    }
+    Ok(())
+}
+
+/// Plans the datagrams for one message with sequence number `seqno`.
+pub fn frame<'a>(
+    channel: &'a str,
+    payload: &'a [u8],
+    seqno: u32,
+    opts: FrameOptions,
+) -> Result<Frames<'a>, FrameError> {
+    check_channel(channel)?;
+    let n = payload.len();
+    if n > MAX_MESSAGE_SIZE {
+        return Err(FrameError::MessageTooLarge { len: n });
+    }
+    let c = channel.len();
+    let short_size = c + usize::from(opts.count_nul) + n;
+    let mut frames = Frames {
+        channel,
+        payload,
+        seqno,
+        fragment_payload: opts.fragment_payload,
+        count: 1,
+        short: true,
+        next: 0,
+        offset: 0,
+    };
+    if short_size <= opts.short_max {
+        return Ok(frames);
+    }
+    if opts.fragment_payload < c + 1 {
+        return Err(FrameError::FragmentTooSmall {
+            fragment_payload: opts.fragment_payload,
+            channel_len: c,
+        });
+    }
+    // Fragment 0 takes what fits after `channel\0`; the rest go in full-size fragments. This is
+    // ceil((c + 1 + n) / F), the count liblcm and Java both compute.
+    let first = (opts.fragment_payload - (c + 1)).min(n);
+    let rest = n - first;
+    let count = 1 + rest.div_ceil(opts.fragment_payload);
+    if count > MAX_FRAGMENTS {
+        return Err(FrameError::TooManyFragments { count });
+    }
+    frames.short = false;
+    frames.count = count;
+    Ok(frames)
+}
+
+/// The parsed header of one received datagram, borrowing it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Datagram<'a> {
+    /// An LC02 datagram: a whole message.
+    Short {
+        seqno: u32,
+        channel: &'a str,
+        payload: &'a [u8],
+    },
+    /// An LC03 datagram. For `fragment_no == 0`, `data` is `channel\0` followed by payload bytes
+    /// (split it with [`split_channel`]); otherwise it is payload bytes only. `offset` locates the
+    /// *payload* bytes inside the message payload.
+    Fragment {
+        seqno: u32,
+        msg_size: u32,
+        offset: u32,
+        fragment_no: u16,
+        n_fragments: u16,
+        data: &'a [u8],
+    },
+}
+
+/// Why a datagram was rejected on its own merits.
+#[derive(Debug, Clone, Copy, Error, PartialEq, Eq)]
+pub enum Malformed {
+    #[error("datagram of {len} bytes is shorter than its header")]
+    TooShort { len: usize },
+    #[error("unknown magic {magic:#010x}")]
+    BadMagic { magic: u32 },
+    #[error("channel name is not NUL-terminated")]
+    NoNul,
+    #[error("channel name of {len} bytes is longer than {MAX_CHANNEL_LEN}")]
+    ChannelTooLong { len: usize },
+    #[error("channel name is not UTF-8")]
+    BadUtf8Channel,
+    #[error("fragment header says the message has 0 fragments")]
+    ZeroFragments,
+    #[error("fragment number {fragment_no} is not below the fragment count {n_fragments}")]
+    FragmentNoOutOfRange { fragment_no: u16, n_fragments: u16 },
+    #[error("message size {msg_size} exceeds LCM's maximum of {MAX_MESSAGE_SIZE}")]
+    MessageTooLarge { msg_size: u32 },
+    #[error("fragment data [{offset}, {offset}+{len}) lies outside the {msg_size}-byte message")]
+    FragmentOutOfBounds {
+        offset: u32,
+        len: usize,
+        msg_size: u32,
+    },
+    /// A fragment other than 0 with no data: no sender produces one, and it could never
+    /// contribute a byte.
+    #[error("fragment {fragment_no} carries no data")]
+    EmptyFragment { fragment_no: u16 },
+}
+
+fn be_u32(d: &[u8], at: usize) -> u32 {
+    u32::from_be_bytes([d[at], d[at + 1], d[at + 2], d[at + 3]])
+}
+
+fn be_u16(d: &[u8], at: usize) -> u16 {
+    u16::from_be_bytes([d[at], d[at + 1]])
+}
+
+/// Splits `channel\0rest` (a short datagram's body or fragment 0's data) at the first NUL and
+/// checks the channel the way liblcm's receiver does, plus UTF-8 (our channels are `&str`).
+pub fn split_channel(data: &[u8]) -> Result<(&str, &[u8]), Malformed> {
+    // liblcm stops at the first NUL; a longer scan would only find the same answer later.
+    let nul = data.iter().take(MAX_CHANNEL_LEN + 1).position(|&b| b == 0);
+    let Some(nul) = nul else {
+        return Err(if data.len() > MAX_CHANNEL_LEN {
+            Malformed::ChannelTooLong {
+                len: data.iter().position(|&b| b == 0).unwrap_or(data.len()),
+            }
+        } else {
+            Malformed::NoNul
+        });
+    };
+    let channel = std::str::from_utf8(&data[..nul]).map_err(|_| Malformed::BadUtf8Channel)?;
+    Ok((channel, &data[nul + 1..]))
+}
+
+/// Parses and validates one datagram. Never panics, never allocates.
+///
+/// Checks: length, magic, the channel of short datagrams and of fragment 0 (NUL, length ≤ 63,
+/// UTF-8), `n_fragments > 0`, `fragment_no < n_fragments`, `msg_size ≤ 2^28`, and that the
+/// fragment's payload bytes lie inside `[0, msg_size)`. An empty channel is accepted (liblcm
+/// accepts it too).
+pub fn parse_datagram(d: &[u8]) -> Result<Datagram<'_>, Malformed> {
+    if d.len() < SHORT_HEADER_LEN {
+        return Err(Malformed::TooShort { len: d.len() });
+    }
+    let magic = be_u32(d, 0);
+    let seqno = be_u32(d, 4);
+    match magic {
+        SHORT_MAGIC => {
+            let (channel, payload) = split_channel(&d[SHORT_HEADER_LEN..])?;
+            Ok(Datagram::Short {
+                seqno,
+                channel,
+                payload,
+            })
+        }
+        FRAGMENT_MAGIC => {
+            if d.len() < FRAGMENT_HEADER_LEN {
+                return Err(Malformed::TooShort { len: d.len() });
+            }
+            let msg_size = be_u32(d, 8);
+            let offset = be_u32(d, 12);
+            let fragment_no = be_u16(d, 16);
+            let n_fragments = be_u16(d, 18);
+            let data = &d[FRAGMENT_HEADER_LEN..];
+            if n_fragments == 0 {
+                return Err(Malformed::ZeroFragments);
+            }
+            if fragment_no >= n_fragments {
+                return Err(Malformed::FragmentNoOutOfRange {
+                    fragment_no,
+                    n_fragments,
+                });
+            }
+            if msg_size as usize > MAX_MESSAGE_SIZE {
+                return Err(Malformed::MessageTooLarge { msg_size });
+            }
+            let payload_len = if fragment_no == 0 {
+                split_channel(data)?.1.len()
+            } else if data.is_empty() {
+                return Err(Malformed::EmptyFragment { fragment_no });
+            } else {
+                data.len()
+            };
+            if offset as u64 + payload_len as u64 > msg_size as u64 {
+                return Err(Malformed::FragmentOutOfBounds {
+                    offset,
+                    len: payload_len,
+                    msg_size,
+                });
+            }
+            Ok(Datagram::Fragment {
+                seqno,
+                msg_size,
+                offset,
+                fragment_no,
+                n_fragments,
+                data,
+            })
+        }
+        _ => Err(Malformed::BadMagic { magic }),
+    }
+}
+
+/// The seqno of an LC03 datagram whose 20-byte header is present, valid or not. Lets the
+/// reassembler drop the partial a malformed fragment belongs to, as liblcm does.
+pub fn fragment_seqno(d: &[u8]) -> Option<u32> {
+    (d.len() >= FRAGMENT_HEADER_LEN && be_u32(d, 0) == FRAGMENT_MAGIC).then(|| be_u32(d, 4))
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,386 @@
+//! Shared fixtures: where the official LCM peers live, the network-namespace guard, fresh
+//! multicast URLs, and a guard type for child processes.
+//!
+//! Nothing here ever skips: a conformance test that cannot find its official peer panics with a
+//! message naming the missing variable or file, because a silently skipped conformance test
+//! looks exactly like a passing one.
+
+use std::io::{BufRead, BufReader, Read, Write};
+use std::path::{Path, PathBuf};
+use std::process::{Child, ChildStdin, Command, Stdio};
+use std::sync::atomic::{AtomicU16, Ordering};
+use std::sync::mpsc::{self, Receiver, RecvTimeoutError};
+use std::sync::{Arc, Mutex};
+use std::thread;
+use std::time::{Duration, Instant};
+
+/// The multicast group every test uses; tests are kept apart by port.
+pub const GROUP: &str = "239.255.76.67";
+
+/// How long any single wait for a peer may take before the test fails.
+pub const PEER_TIMEOUT: Duration = Duration::from_secs(20);
+
+/// Value of a variable `scripts/test` exports; panics (never skips) when it is missing.
+pub fn required_env(name: &str) -> String {
+    match std::env::var(name) {
+        Ok(v) if !v.is_empty() => v,
+        _ => panic!(
+            "{name} is not set: the official-LCM conformance tests need it. Run them through \
+             scripts/test, or export HSC_LCM_PYTHON, HSC_LCM_BIN, HSC_LCM_JAR, HSC_LCM_LIB and \
+             HSC_LCM_INCLUDE yourself (see the top of scripts/test)."
+        ),
+    }
+}
+
+fn required_path(var: &str, join: Option<&str>) -> PathBuf {
+    let base = PathBuf::from(required_env(var));
+    let path = match join {
+        Some(rest) => base.join(rest),
+        None => base,
+    };
+    assert!(
+        path.exists(),
+        "{} (from {var}) does not exist: the official LCM 1.5.3 install is incomplete",
+        path.display()
+    );
+    path
+}
+
+/// The venv python that can `import lcm` (official 1.5.3 bindings).
+pub fn lcm_python() -> PathBuf {
+    required_path("HSC_LCM_PYTHON", None)
+}
+
+/// An official LCM tool (`lcm-gen`, `lcm-logger`, `lcm-logplayer`) from `HSC_LCM_BIN`.
+pub fn lcm_tool(name: &str) -> PathBuf {
+    required_path("HSC_LCM_BIN", Some(name))
+}
+
+/// The official `lcm.jar`.
+pub fn lcm_jar() -> PathBuf {
+    required_path("HSC_LCM_JAR", None)
+}
+
+/// Directory holding the official `liblcm.so`, added to `LD_LIBRARY_PATH` of every peer.
+pub fn lcm_lib_dir() -> PathBuf {
+    let dir = required_path("HSC_LCM_LIB", None);
+    assert!(
+        dir.join("liblcm.so").exists(),
+        "{} has no liblcm.so (HSC_LCM_LIB)",
+        dir.display()
+    );
+    dir
+}
+
+/// Directory holding the official LCM headers (`lcm/lcm.h`).
+pub fn lcm_include_dir() -> PathBuf {
+    let dir = required_path("HSC_LCM_INCLUDE", None);
+    assert!(
+        dir.join("lcm/lcm.h").exists(),
+        "{} has no lcm/lcm.h (HSC_LCM_INCLUDE)",
+        dir.display()
+    );
+    dir
+}
+
+/// `tests/peers/<name>`.
+pub fn peer_file(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("peers")
+        .join(name)
+}
+
+/// `tests/fixtures/<rel>`.
+pub fn fixture(rel: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("fixtures")
+        .join(rel)
+}
+
+/// The workspace root (parent of `tests/`).
+pub fn workspace_root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .map(Path::to_path_buf)
+        .unwrap_or_else(|| PathBuf::from(".."))
+}
+
+/// Panics unless the test runs inside the private network namespace `scripts/test` creates.
+/// Every test that opens a multicast socket calls this first.
+pub fn require_netns() {
+    if std::env::var("HSC_NETNS").as_deref() != Ok("1") {
+        panic!(
+            "this test opens UDP multicast sockets and must run inside a private network \
+             namespace with HSC_NETNS=1. Use scripts/test, or: HSC_NETNS=1 unshare -n bash -c \
+             'ip link set lo up && ip link set lo multicast on && ip route add 224.0.0.0/4 dev lo \
+             && cargo test -p hsc-tests --offline'"
+        );
+    }
+}
+
+static NEXT_PORT: AtomicU16 = AtomicU16::new(7810);
+
+/// A multicast port no other test in this binary uses (tests run in parallel).
+pub fn fresh_port() -> u16 {
+    NEXT_PORT.fetch_add(1, Ordering::Relaxed)
+}
+
+/// `udpm://239.255.76.67:PORT?ttl=0` for the given port.
+pub fn udpm_url(port: u16) -> String {
+    format!("udpm://{GROUP}:{port}?ttl=0")
+}
+
+/// Checks the namespace guard and hands out a fresh URL in one step.
+pub fn netns_url() -> (u16, String) {
+    require_netns();
+    let port = fresh_port();
+    (port, udpm_url(port))
+}
+
+/// A `Command` for the official python with the peer environment set.
+pub fn python_command(script: &str) -> Command {
+    let mut cmd = Command::new(lcm_python());
+    cmd.arg("-u").arg(peer_file(script));
+    peer_env(&mut cmd);
+    cmd
+}
+
+/// Environment every official peer gets: liblcm on the library path, no stray default URL.
+pub fn peer_env(cmd: &mut Command) {
+    let lib = lcm_lib_dir();
+    let ld = match std::env::var("LD_LIBRARY_PATH") {
+        Ok(old) if !old.is_empty() => format!("{}:{old}", lib.display()),
+        _ => lib.display().to_string(),
+    };
+    cmd.env("LD_LIBRARY_PATH", ld);
+    // Peers are always given an explicit URL; this keeps a forgotten one off the default port.
+    cmd.env("LCM_DEFAULT_URL", "udpm://239.255.76.67:7666?ttl=0");
+}
+
+/// A running child process that is killed (and reaped) when the guard is dropped, so a failing
+/// assertion never leaves a peer behind. Its stdout arrives line by line on a channel and its
+/// stderr is collected for failure messages.
+#[derive(Debug)]
+pub struct ChildGuard {
+    name: String,
+    child: Child,
+    stdin: Option<ChildStdin>,
+    lines: Receiver<String>,
+    stderr: Arc<Mutex<String>>,
+}
+
+impl ChildGuard {
+    /// Spawns `cmd` with piped stdin/stdout/stderr.
+    pub fn spawn(name: &str, mut cmd: Command) -> Self {
+        cmd.stdin(Stdio::piped())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped());
+        let mut child = cmd
+            .spawn()
+            .unwrap_or_else(|e| panic!("could not start {name} ({cmd:?}): {e}"));
+        let stdin = child.stdin.take();
+        let (tx, lines) = mpsc::channel();
+        if let Some(out) = child.stdout.take() {
+            thread::spawn(move || {
+                for line in BufReader::new(out).lines() {
+                    let Ok(line) = line else { break };
+                    if tx.send(line).is_err() {
+                        break;
+                    }
+                }
+            });
+        }
+        let stderr = Arc::new(Mutex::new(String::new()));
+        if let Some(mut err) = child.stderr.take() {
+            let sink = Arc::clone(&stderr);
+            thread::spawn(move || {
+                let mut buf = [0u8; 4096];
+                while let Ok(n) = err.read(&mut buf) {
+                    if n == 0 {
+                        break;
+                    }
+                    if let Ok(mut s) = sink.lock() {
+                        s.push_str(&String::from_utf8_lossy(&buf[..n]));
+                    }
+                }
+            });
+        }
+        Self {
+            name: name.to_owned(),
+            child,
+            stdin,
+            lines,
+            stderr,
+        }
+    }
+
+    /// What the child wrote to stderr so far.
+    pub fn stderr(&self) -> String {
+        self.stderr.lock().map(|s| s.clone()).unwrap_or_default()
+    }
+
+    /// The next stdout line, or a panic naming the child and its stderr after `timeout`.
+    pub fn line(&mut self, timeout: Duration) -> String {
+        match self.lines.recv_timeout(timeout) {
+            Ok(line) => line,
+            Err(RecvTimeoutError::Timeout) => panic!(
+                "{}: no output line within {timeout:?}; stderr:\n{}",
+                self.name,
+                self.stderr()
+            ),
+            Err(RecvTimeoutError::Disconnected) => {
+                let status = self.wait(Duration::from_secs(2));
+                panic!(
+                    "{}: stdout closed ({status}) before the expected line; stderr:\n{}",
+                    self.name,
+                    self.stderr()
+                )
+            }
+        }
+    }
+
+    /// Reads lines until one equals `want` (peers announce readiness this way).
+    pub fn expect_line(&mut self, want: &str, timeout: Duration) {
+        let deadline = Instant::now() + timeout;
+        loop {
+            let left = deadline.saturating_duration_since(Instant::now());
+            if self.line(left) == want {
+                return;
+            }
+        }
+    }
+
+    /// Writes one line to the child's stdin.
+    pub fn send_line(&mut self, line: &str) {
+        let name = self.name.clone();
+        let stdin = self
+            .stdin
+            .as_mut()
+            .unwrap_or_else(|| panic!("{name}: stdin already closed"));
+        if let Err(e) = writeln!(stdin, "{line}") {
+            panic!(
+                "{name}: writing to stdin failed: {e}; stderr:\n{}",
+                self.stderr()
+            );
+        }
+    }
+
+    /// Closes stdin, which tells line-driven peers that the input is over.
+    pub fn close_stdin(&mut self) {
+        self.stdin = None;
+    }
+
+    /// Sends SIGINT (how lcm-logger is told to flush and exit).
+    pub fn interrupt(&self) {
+        let Ok(pid) = libc::pid_t::try_from(self.child.id()) else {
+            return;
+        };
+        // SAFETY: kill(2) on a pid we spawned and have not reaped yet; no memory is involved.
+        unsafe {
+            libc::kill(pid, libc::SIGINT);
+        }
+    }
+
+    /// Waits up to `timeout` for the child to exit; kills it if it does not. Returns a
+    /// description of how it ended.
+    pub fn wait(&mut self, timeout: Duration) -> String {
+        let deadline = Instant::now() + timeout;
+        loop {
+            match self.child.try_wait() {
+                Ok(Some(status)) => return status.to_string(),
+                Ok(None) if Instant::now() < deadline => thread::sleep(Duration::from_millis(20)),
+                Ok(None) => {
+                    let _ = self.child.kill();
+                    let _ = self.child.wait();
+                    return format!("killed after {timeout:?}");
+                }
+                Err(e) => return format!("wait failed: {e}"),
+            }
+        }
+    }
+
+    /// Waits for a clean exit and panics (with stderr) on anything else.
+    pub fn wait_success(&mut self, timeout: Duration) {
+        self.close_stdin();
+        let deadline = Instant::now() + timeout;
+        loop {
+            match self.child.try_wait() {
+                Ok(Some(status)) if status.success() => return,
+                Ok(Some(status)) => panic!(
+                    "{} exited with {status}; stderr:\n{}",
+                    self.name,
+                    self.stderr()
+                ),
+                Ok(None) if Instant::now() < deadline => thread::sleep(Duration::from_millis(20)),
+                Ok(None) => panic!(
+                    "{} did not exit within {timeout:?}; stderr:\n{}",
+                    self.name,
+                    self.stderr()
+                ),
+                Err(e) => panic!("{}: wait failed: {e}", self.name),
+            }
+        }
+    }
+}
+
+impl Drop for ChildGuard {
+    fn drop(&mut self) {
+        self.stdin = None;
+        if let Ok(None) = self.child.try_wait() {
+            let _ = self.child.kill();
+        }
+        let _ = self.child.wait();
+    }
+}
+
+/// Runs a command to completion with a timeout and returns its stdout; panics with its stderr
+/// when it fails.
+pub fn run_to_completion(name: &str, cmd: Command, timeout: Duration) -> String {
+    let mut guard = ChildGuard::spawn(name, cmd);
+    guard.close_stdin();
+    let mut out = Vec::new();
+    let deadline = Instant::now() + timeout;
+    loop {
+        match guard
+            .lines
+            .recv_timeout(deadline.saturating_duration_since(Instant::now()))
+        {
+            Ok(line) => out.push(line),
+            Err(RecvTimeoutError::Disconnected) => break,
+            Err(RecvTimeoutError::Timeout) => {
+                panic!(
+                    "{name} did not finish within {timeout:?}; stderr:\n{}",
+                    guard.stderr()
+                )
+            }
+        }
+    }
+    guard.wait_success(deadline.saturating_duration_since(Instant::now()) + Duration::from_secs(1));
+    out.join("\n")
+}
+
+/// Lower-case hex of `bytes`.
+pub fn hex(bytes: &[u8]) -> String {
+    const DIGITS: &[u8; 16] = b"0123456789abcdef";
+    let mut s = String::with_capacity(bytes.len() * 2);
+    for b in bytes {
+        s.push(char::from(DIGITS[usize::from(b >> 4)]));
+        s.push(char::from(DIGITS[usize::from(b & 0xf)]));
+    }
+    s
+}
+
+/// Bytes of a hex string; panics on malformed hex (only our own peers produce it).
+pub fn unhex(text: &str) -> Vec<u8> {
+    assert!(
+        text.len() % 2 == 0,
+        "odd-length hex from a peer: {text:.80}"
+    );
+    (0..text.len())
+        .step_by(2)
+        .map(|i| {
+            u8::from_str_radix(&text[i..i + 2], 16)
+                .unwrap_or_else(|e| panic!("bad hex from a peer at {i}: {e}"))
+        })
+        .collect()
+}

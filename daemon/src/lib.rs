@@ -1,1 +1,9 @@
-//! hscd: the rig daemon.
+//! hscd: the rig daemon. This crate holds its pure cores (no clock reads, no sockets, no
+//! threads); the RT loop, bus bridge and the `hscd` binary build on them.
+//!
+//! - [`config`]: `hscd.toml` → strict raw sections → validated [`config::Config`].
+//! - [`safety`]: the per-tick safety stage between the controller and the motor (design.md §4).
+//! - [`state`]: the daemon state machine (Init, Idle, Armed, Running, Faulted, EStop).
+//! - [`velocity`]: filtered wheel-rate estimate from the quantised encoder angle.
+
+pub mod config;

@@ -1,0 +1,200 @@
+//! `hscd.toml`: TOML → strict [`RawConfig`] (unknown keys rejected with file:line:col and the
+//! key) → validated [`Config`] (every out-of-range or inconsistent value named by its full key).
+//!
+//! - `raw`: the section structs, their defaults and serde shape.
+//! - `validate`: range and cross-key checks.
+//! - `error`: [`ConfigError`], position lookup.
+//! - `lcm_url`: the LCM URL check (ttl policy).
+
+mod error;
+mod lcm_url;
+mod raw;
+mod validate;
+
+use std::path::Path;
+
+pub use error::{ConfigError, FieldError};
+pub use lcm_url::{DEFAULT_LCM_URL, LcmUrl, check_lcm_url, parse_lcm_url};
+pub use raw::{
+    ClockKind, Condition, ControllerConfig, DriverSet, DriversConfig, HardwareDriversConfig,
+    HumanConfig, HumanSource, LcmConfig, LimitsConfig, LoopConfig, PublishConfig, RawConfig,
+    SimDriversConfig, Solver, WatchdogConfig, ZImpedance,
+};
+
+use error::{Locator, line_col};
+
+/// The shipped default file, kept identical to [`Config::default`] by a test.
+pub const DEFAULT_CONFIG_TOML: &str = include_str!("../../config/hscd.default.toml");
+
+/// A validated configuration. Only obtainable through validation, so holders may rely on every
+/// documented range and cross-key rule.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Config {
+    raw: RawConfig,
+}
+
+impl Default for Config {
+    /// The built-in defaults (the same values as `daemon/config/hscd.default.toml`).
+    fn default() -> Self {
+        Config {
+            raw: RawConfig::default(),
+        }
+    }
+}
+
+impl Config {
+    /// Parses and validates TOML text; `source` names it in errors (a path or `<stdin>`).
+    pub fn from_toml_str(text: &str, source: &str) -> Result<Config, ConfigError> {
+        let raw: RawConfig = toml::from_str(text).map_err(|e| {
+            let locator = Locator::new(text);
+            let span = e.span();
+            ConfigError::Parse(FieldError {
+                source_name: source.to_owned(),
+                position: span.as_ref().map(|s| line_col(text, s.start)),
+                key: span
+                    .and_then(|s| locator.key_at(s.start))
+                    .unwrap_or_default(),
+                message: e.message().trim().to_owned(),
+            })
+        })?;
+        Self::validate_with(raw, source, Some(&Locator::new(text)))
+    }
+
+    /// Reads and validates a file.
+    pub fn load(path: impl AsRef<Path>) -> Result<Config, ConfigError> {
+        let path = path.as_ref();
+        let name = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
+            path: name.clone(),
+            source,
+        })?;
+        Self::from_toml_str(&text, &name)
+    }
+
+    /// Validates sections built in code (tools, tests).
+    pub fn from_raw(raw: RawConfig) -> Result<Config, ConfigError> {
+        Self::validate_with(raw, "<config>", None)
+    }
+
+    fn validate_with(
+        raw: RawConfig,
+        source: &str,
+        locator: Option<&Locator<'_>>,
+    ) -> Result<Config, ConfigError> {
+        let problems = validate::validate(&raw);
+        if problems.is_empty() {
+            return Ok(Config { raw });
+        }
+        Err(ConfigError::Invalid(
+            problems
+                .into_iter()
+                .map(|p| FieldError {
+                    source_name: source.to_owned(),
+                    position: locator.and_then(|l| l.position_of(&p.key)),
+                    key: p.key,
+                    message: p.message,
+                })
+                .collect(),
+        ))
+    }
+
+    /// The effective config as TOML (every key, defaults included); parses back to an equal
+    /// `Config`. This is what `hscd --print-config` prints.
+    pub fn to_toml_string(&self) -> String {
+        // Serialising plain structs of numbers, strings and enums cannot fail; an empty string
+        // would still be caught by the round-trip test.
+        toml::to_string(&self.raw).unwrap_or_default()
+    }
+
+    /// FNV-1a (64-bit) over [`Config::to_toml_string`]: equal configs hash equal whatever the
+    /// formatting or key order of their source files. Published as HSC_STATUS config_hash.
+    pub fn hash(&self) -> u64 {
+        fnv1a64(self.to_toml_string().as_bytes())
+    }
+
+    /// All sections.
+    pub fn raw(&self) -> &RawConfig {
+        &self.raw
+    }
+
+    /// Gives the sections back, e.g. to change a value and validate again.
+    pub fn into_raw(self) -> RawConfig {
+        self.raw
+    }
+
+    /// `[loop]`
+    pub fn loop_(&self) -> &LoopConfig {
+        &self.raw.loop_
+    }
+    /// `[controller]`
+    pub fn controller(&self) -> &ControllerConfig {
+        &self.raw.controller
+    }
+    /// `[limits]`
+    pub fn limits(&self) -> &LimitsConfig {
+        &self.raw.limits
+    }
+    /// `[watchdog]`
+    pub fn watchdog(&self) -> &WatchdogConfig {
+        &self.raw.watchdog
+    }
+    /// `[human]`
+    pub fn human(&self) -> &HumanConfig {
+        &self.raw.human
+    }
+    /// `[drivers]`
+    pub fn drivers(&self) -> &DriversConfig {
+        &self.raw.drivers
+    }
+    /// `[publish]`
+    pub fn publish(&self) -> &PublishConfig {
+        &self.raw.publish
+    }
+    /// `[lcm]`
+    pub fn lcm(&self) -> &LcmConfig {
+        &self.raw.lcm
+    }
+
+    /// Tick period, s.
+    pub fn tick_period_s(&self) -> f64 {
+        1.0 / f64::from(self.raw.loop_.rate_hz)
+    }
+
+    /// Ticks per controller sample Ts (validated to be a whole number >= 1).
+    pub fn ticks_per_controller_step(&self) -> u32 {
+        // Validation guarantees ts_s * rate_hz is within 1e-6 of an integer in 1..=20000.
+        (self.raw.controller.ts_s * f64::from(self.raw.loop_.rate_hz)).round() as u32
+    }
+
+    /// The bus URL to use: `lcm.url`, else `env_default` (the caller passes `LCM_DEFAULT_URL`),
+    /// else [`DEFAULT_LCM_URL`]; the ttl policy applies to whichever is chosen.
+    pub fn effective_lcm_url(&self, env_default: Option<&str>) -> Result<String, ConfigError> {
+        let (url, key) = match (&self.raw.lcm.url, env_default) {
+            (Some(u), _) => (u.as_str(), "lcm.url"),
+            (None, Some(e)) if !e.is_empty() => (e, "LCM_DEFAULT_URL"),
+            _ => (DEFAULT_LCM_URL, "lcm.url"),
+        };
+        check_lcm_url(url, self.raw.lcm.allow_ttl_above_zero)
+            .map(|_| url.to_owned())
+            .map_err(|message| {
+                ConfigError::Invalid(vec![FieldError {
+                    source_name: "<environment>".to_owned(),
+                    position: None,
+                    key: key.to_owned(),
+                    message,
+                }])
+            })
+    }
+}
+
+/// 64-bit FNV-1a.
+fn fnv1a64(bytes: &[u8]) -> u64 {
+    const OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
+    const PRIME: u64 = 0x0000_0100_0000_01b3;
+    bytes
+        .iter()
+        .fold(OFFSET, |h, &b| (h ^ u64::from(b)).wrapping_mul(PRIME))
+}
+
+#[cfg(test)]
+mod tests;

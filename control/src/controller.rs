@@ -1,0 +1,312 @@
+//! The controller step of spec §4 as a reusable, allocation-free type.
+//!
+//! Configure once with [`ControllerConfig`]; [`Controller::new`] preallocates every matrix and
+//! workspace; [`Controller::step`] then never touches the allocator (proved by
+//! `tests/alloc_free.rs`). Solver time is the caller's business: nothing here reads a clock.
+
+use nalgebra::DVector;
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+use crate::bounded::BoundedSolver;
+use crate::clamp::ClampSolver;
+use crate::horizon::{CostTerms, Horizon};
+use crate::{Impedance, ImpedanceDynamics};
+
+/// Which solver computes Z_A(k+1).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Solver {
+    /// The paper's modified least squares: hinge active set, then clamp z = max(z, 0).
+    #[default]
+    Clamp,
+    /// The exact optimum of the same objective with 0 ≤ Z_A ≤ Z_max (needs `z_max`).
+    Bounded,
+}
+
+/// Adaptive (the paper's controller) or fixed automation impedance (the baseline of Fig 6).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Condition {
+    Adaptive,
+    /// Z_A(k+1) = Z_A(k) = this impedance for every k.
+    Fixed(Impedance),
+}
+
+impl Condition {
+    /// The fixed-impedance condition's update: Z_A(k+1) = the configured impedance.
+    pub fn fixed_next(z_fixed: Impedance) -> Impedance {
+        z_fixed
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ControllerConfig {
+    /// Controller period Ts.
+    pub ts_s: f64,
+    /// Prediction horizon Np (samples).
+    pub np: usize,
+    /// Safety floor eps: the minimum total torque along the human's direction.
+    pub eps_nm: f64,
+    /// Tie-break weight on ||z_n - z_{n-1}||²; must be > 0 (it gives M full column rank).
+    pub lambda: f64,
+    /// Impedance dynamics Zdot = alpha Z + beta Gamma (only the Gamma diagnostic uses them).
+    pub alpha: f64,
+    pub beta: f64,
+    pub solver: Solver,
+    /// Upper bounds for `Bounded` (required there, and for the bounded side of `compare_solvers`).
+    pub z_max: Option<Impedance>,
+    /// Cap on the hinge active-set loop of `clamp` (spec: 20).
+    pub max_active_set_iterations: usize,
+    /// Cap on the primal active-set iterations of `bounded`.
+    pub max_bounded_iterations: usize,
+    /// Also run the other solver every step and report its cost and first block.
+    pub compare_solvers: bool,
+}
+
+impl Default for ControllerConfig {
+    /// The paper's values (spec §5).
+    fn default() -> Self {
+        Self {
+            ts_s: 0.1,
+            np: 20,
+            eps_nm: 0.1,
+            lambda: 1e-6,
+            alpha: 1.0,
+            beta: 1.0,
+            solver: Solver::Clamp,
+            z_max: None,
+            max_active_set_iterations: 20,
+            max_bounded_iterations: 500,
+            compare_solvers: false,
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum ConfigError {
+    #[error("ts_s must be finite and > 0, got {0}")]
+    Ts(f64),
+    #[error("np must be >= 1")]
+    Np,
+    #[error("eps_nm must be finite and >= 0, got {0}")]
+    Eps(f64),
+    #[error("lambda must be finite and > 0, got {0}")]
+    Lambda(f64),
+    #[error("alpha = {alpha}, beta = {beta} with ts = {ts_s} give no usable discretisation")]
+    Dynamics { alpha: f64, beta: f64, ts_s: f64 },
+    #[error("the bounded solver needs z_max (without it the optimum is unbounded)")]
+    BoundedNeedsZMax,
+    #[error("z_max must be finite and > 0 in both entries, got {0:?}")]
+    ZMax(Impedance),
+    #[error("max_active_set_iterations and max_bounded_iterations must be >= 1")]
+    Iterations,
+}
+
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum StepError {
+    #[error(
+        "previews must hold Np + 1 = {expected} samples (k ..= k+Np); got human {human}, automation {automation}"
+    )]
+    PreviewLength {
+        expected: usize,
+        human: usize,
+        automation: usize,
+    },
+    #[error("non-finite input: {0}")]
+    NonFinite(&'static str),
+    #[error("normal equations not positive definite at pivot {pivot} (ill-scaled inputs)")]
+    Numerical { pivot: usize },
+}
+
+impl From<crate::linalg::NotPositiveDefinite> for StepError {
+    fn from(e: crate::linalg::NotPositiveDefinite) -> Self {
+        StepError::Numerical { pivot: e.pivot }
+    }
+}
+
+/// Everything one step produced.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct StepOutput {
+    /// Z_A(k+1): the first horizon block of the selected solver.
+    pub z_a_next: Impedance,
+    /// Diagnostic Gamma_A(k+1) = (Z_A(k+1) - a~ Z_A(k)) / b~.
+    pub gamma: Impedance,
+    /// J at the selected solver's horizon vector (after the clamp for `clamp`).
+    pub cost: CostTerms,
+    /// `clamp`: horizon steps in the hinge active set of the final solve.
+    /// `bounded`: variables (impedances and slacks) held at a bound.
+    pub active_set_size: usize,
+    /// Least-squares solves (`clamp`) or active-set iterations (`bounded`).
+    pub iterations: usize,
+    /// `clamp`: first block before the clamp; `bounded`: equal to `z_a_next`.
+    pub unconstrained_first_block: Impedance,
+    /// False when the iteration cap stopped the solver before it settled.
+    pub converged: bool,
+    /// With `compare_solvers`: total J of the other solver (None if it is unavailable).
+    pub alt_solver_cost: Option<f64>,
+    /// With `compare_solvers`: the other solver's Z_A(k+1).
+    pub alt_z_a_next: Option<Impedance>,
+}
+
+/// The adaptive impedance-modulation controller.
+///
+/// # Preview convention
+/// `th_h_preview` and `th_a_preview` each hold exactly **Np + 1** intent angles, at samples
+/// **k, k+1, …, k+Np** (index 0 is sample k, the current one). The regressor
+/// Theta(k+n) = [(th(k+n) - th(k+n-1))/Ts, th(k+n)] for n = 1..Np needs exactly these. Z_H is
+/// held at `z_h` over the whole horizon; the wheel state is not an input. The returned
+/// Z_A(k+1) is meant to act from t_{k+1} (one sample of computation delay).
+#[derive(Debug, Clone)]
+pub struct Controller {
+    cfg: ControllerConfig,
+    dynamics: ImpedanceDynamics,
+    horizon: Horizon,
+    clamp: ClampSolver,
+    bounded: Option<BoundedSolver>,
+}
+
+impl Controller {
+    pub fn new(cfg: ControllerConfig) -> Result<Self, ConfigError> {
+        if !(cfg.ts_s.is_finite() && cfg.ts_s > 0.0) {
+            return Err(ConfigError::Ts(cfg.ts_s));
+        }
+        if cfg.np == 0 {
+            return Err(ConfigError::Np);
+        }
+        if !(cfg.eps_nm.is_finite() && cfg.eps_nm >= 0.0) {
+            return Err(ConfigError::Eps(cfg.eps_nm));
+        }
+        if !(cfg.lambda.is_finite() && cfg.lambda > 0.0) {
+            return Err(ConfigError::Lambda(cfg.lambda));
+        }
+        if cfg.max_active_set_iterations == 0 || cfg.max_bounded_iterations == 0 {
+            return Err(ConfigError::Iterations);
+        }
+        let dynamics =
+            ImpedanceDynamics::new(cfg.ts_s, cfg.alpha, cfg.beta).ok_or(ConfigError::Dynamics {
+                alpha: cfg.alpha,
+                beta: cfg.beta,
+                ts_s: cfg.ts_s,
+            })?;
+        if let Some(z) = cfg.z_max {
+            let ok = |v: f64| v.is_finite() && v > 0.0;
+            if !(ok(z.b_nms_per_rad) && ok(z.k_nm_per_rad)) {
+                return Err(ConfigError::ZMax(z));
+            }
+        }
+        if cfg.solver == Solver::Bounded && cfg.z_max.is_none() {
+            return Err(ConfigError::BoundedNeedsZMax);
+        }
+        let needs_bounded = cfg.solver == Solver::Bounded || cfg.compare_solvers;
+        let bounded = match (needs_bounded, cfg.z_max) {
+            (true, Some(z_max)) => Some(BoundedSolver::new(
+                cfg.np,
+                z_max,
+                cfg.max_bounded_iterations,
+            )),
+            _ => None,
+        };
+        Ok(Self {
+            cfg,
+            dynamics,
+            horizon: Horizon::new(cfg.np, cfg.eps_nm, cfg.lambda),
+            clamp: ClampSolver::new(cfg.np, cfg.max_active_set_iterations),
+            bounded,
+        })
+    }
+
+    pub fn config(&self) -> &ControllerConfig {
+        &self.cfg
+    }
+
+    pub fn dynamics(&self) -> ImpedanceDynamics {
+        self.dynamics
+    }
+
+    /// Samples each preview must hold: Np + 1 (k ..= k+Np).
+    pub fn preview_len(&self) -> usize {
+        self.cfg.np + 1
+    }
+
+    /// One controller step at sample k: Z_A(k), Z_H(k) and previews at samples k..=k+Np
+    /// (see the type's docs) give Z_A(k+1) and diagnostics. Allocation-free.
+    pub fn step(
+        &mut self,
+        z_a: Impedance,
+        z_h: Impedance,
+        th_h_preview: &[f64],
+        th_a_preview: &[f64],
+    ) -> Result<StepOutput, StepError> {
+        let expected = self.preview_len();
+        if th_h_preview.len() != expected || th_a_preview.len() != expected {
+            return Err(StepError::PreviewLength {
+                expected,
+                human: th_h_preview.len(),
+                automation: th_a_preview.len(),
+            });
+        }
+        if !z_a.is_finite() {
+            return Err(StepError::NonFinite("z_a"));
+        }
+        if !z_h.is_finite() {
+            return Err(StepError::NonFinite("z_h"));
+        }
+        if !th_h_preview.iter().all(|v| v.is_finite()) {
+            return Err(StepError::NonFinite("th_h_preview"));
+        }
+        if !th_a_preview.iter().all(|v| v.is_finite()) {
+            return Err(StepError::NonFinite("th_a_preview"));
+        }
+        self.horizon
+            .fill(self.cfg.ts_s, z_a, z_h, th_h_preview, th_a_preview);
+
+        // The clamp solution is always computed: it is the default answer and the bounded
+        // solver's warm start.
+        let clamp = self.clamp.solve(&self.horizon)?;
+        let clamp_cost = self.horizon.cost(&self.clamp.z);
+        let clamp_first = first_block(&self.clamp.z);
+
+        let bounded = match self.bounded.as_mut() {
+            Some(b) => {
+                let report = b.solve(&self.horizon, &self.clamp.z)?;
+                Some((report, self.horizon.cost(&b.z), first_block(&b.z)))
+            }
+            None => None,
+        };
+
+        let out = match (self.cfg.solver, bounded) {
+            (Solver::Bounded, Some((report, cost, first))) => StepOutput {
+                z_a_next: first,
+                gamma: self.dynamics.gamma(z_a, first),
+                cost,
+                active_set_size: report.active_bounds,
+                iterations: report.iterations,
+                unconstrained_first_block: first,
+                converged: report.converged,
+                alt_solver_cost: self.cfg.compare_solvers.then_some(clamp_cost.total),
+                alt_z_a_next: self.cfg.compare_solvers.then_some(clamp_first),
+            },
+            _ => StepOutput {
+                z_a_next: clamp_first,
+                gamma: self.dynamics.gamma(z_a, clamp_first),
+                cost: clamp_cost,
+                active_set_size: clamp.active_set_size,
+                iterations: clamp.iterations,
+                unconstrained_first_block: Impedance::new(
+                    clamp.unconstrained_first[0],
+                    clamp.unconstrained_first[1],
+                ),
+                converged: clamp.converged,
+                alt_solver_cost: bounded.map(|(_, c, _)| c.total),
+                alt_z_a_next: bounded.map(|(_, _, f)| f),
+            },
+        };
+        Ok(out)
+    }
+}
+
+fn first_block(z: &DVector<f64>) -> Impedance {
+    Impedance::new(z[0], z[1])
+}

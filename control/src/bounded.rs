@@ -290,3 +290,108 @@ impl BoundedSolver {
         worst
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::clamp::ClampSolver;
+    use crate::regressor::Regressor;
+    use rand::{RngExt, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    fn random_horizon(rng: &mut ChaCha8Rng, np: usize) -> Horizon {
+        let mut hz = Horizon::new(np, rng.random_range(0.0..0.5), 1e-6);
+        let th: Vec<f64> = (0..=np).map(|_| rng.random_range(-0.4..0.4)).collect();
+        let c = if rng.random_bool(0.5) { 1.0 } else { -1.0 };
+        let ta: Vec<f64> = th
+            .iter()
+            .map(|v| c * v + rng.random_range(-0.05..0.05))
+            .collect();
+        let zh = Impedance::new(rng.random_range(0.0..0.1), rng.random_range(0.0..1.5));
+        let za = Impedance::new(rng.random_range(0.0..0.5), rng.random_range(0.0..1.5));
+        hz.fill(0.1, za, zh, &th, &ta);
+        hz
+    }
+
+    #[test]
+    fn kkt_holds_and_never_worse_than_feasible_clamp() {
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let np = 20;
+        let z_max = Impedance::new(2.0, 5.0);
+        let mut clamp = ClampSolver::new(np, 20);
+        let mut b = BoundedSolver::new(np, z_max, 2000);
+        for _ in 0..200 {
+            let hz = random_horizon(&mut rng, np);
+            clamp.solve(&hz).unwrap();
+            let r = b.solve(&hz, &clamp.z).unwrap();
+            assert!(r.converged, "{r:?}");
+            assert!(b.kkt_violation() < 1e-9, "kkt {}", b.kkt_violation());
+            // The slack form must report the same J as the hinge form at the optimum.
+            let mut t_cost = 0.0;
+            for n in 1..=np {
+                let x = hz.floor_margin(&b.z, n);
+                t_cost += (x - hz.eps_nm - b.x[3 * n - 1]).powi(2);
+            }
+            let c = hz.cost(&b.z);
+            assert!((t_cost - c.safety_floor).abs() < 1e-12 * (1.0 + c.safety_floor));
+            // Any point of the box is feasible; the clamp answer clipped to it is one.
+            let mut clipped = clamp.z.clone();
+            for i in 0..2 * np {
+                let u = if i % 2 == 0 {
+                    z_max.b_nms_per_rad
+                } else {
+                    z_max.k_nm_per_rad
+                };
+                clipped[i] = clipped[i].min(u);
+            }
+            assert!(c.total <= hz.cost(&clipped).total * (1.0 + 1e-9) + 1e-15);
+            for i in 0..2 * np {
+                assert!(b.z[i] >= 0.0 && b.z[i] <= if i % 2 == 0 { 2.0 } else { 5.0 });
+            }
+        }
+    }
+
+    #[test]
+    fn optimum_beats_random_feasible_points() {
+        // Exactness check independent of the KKT code: no random box point does better.
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let np = 4;
+        let mut clamp = ClampSolver::new(np, 20);
+        let mut b = BoundedSolver::new(np, Impedance::new(1.0, 2.0), 200);
+        for _ in 0..20 {
+            let hz = random_horizon(&mut rng, np);
+            clamp.solve(&hz).unwrap();
+            b.solve(&hz, &clamp.z).unwrap();
+            let best = hz.cost(&b.z).total;
+            for _ in 0..2000 {
+                let mut z = b.z.clone();
+                for i in 0..2 * np {
+                    let u = if i % 2 == 0 { 1.0 } else { 2.0 };
+                    z[i] = (z[i] + rng.random_range(-0.05..0.05)).clamp(0.0, u);
+                }
+                assert!(hz.cost(&z).total >= best - 1e-12);
+            }
+        }
+    }
+
+    #[test]
+    fn zero_regressor_keeps_current_impedance() {
+        let np = 5;
+        let mut hz = Horizon::new(np, 0.1, 1e-6);
+        hz.fill(
+            0.1,
+            Impedance::new(0.2, 0.7),
+            Impedance::new(0.01, 1.0),
+            &[0.0; 6],
+            &[0.0; 6],
+        );
+        assert!(hz.g.iter().all(|g| *g == Regressor::default()));
+        let mut clamp = ClampSolver::new(np, 20);
+        clamp.solve(&hz).unwrap();
+        let mut b = BoundedSolver::new(np, Impedance::new(1.0, 1.0), 100);
+        b.solve(&hz, &clamp.z).unwrap();
+        for n in 0..np {
+            assert!((b.z[2 * n] - 0.2).abs() < 1e-9 && (b.z[2 * n + 1] - 0.7).abs() < 1e-9);
+        }
+    }
+}

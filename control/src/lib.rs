@@ -21,6 +21,7 @@ mod horizon;
 pub mod impedance;
 mod linalg;
 pub mod plant;
+pub mod prediction;
 pub mod regressor;
 
 pub use clamp::stacked_system;

@@ -27,8 +27,7 @@ pub fn cholesky_banded_in_place(
         for k in lo..j {
             d -= a[(j, k)] * a[(j, k)];
         }
-        // `!(d > 0)` also rejects NaN.
-        if !(d > 0.0) || !d.is_finite() {
+        if d.is_nan() || d <= 0.0 || d.is_infinite() {
             return Err(NotPositiveDefinite { pivot: j });
         }
         let d = d.sqrt();

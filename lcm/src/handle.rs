@@ -1,0 +1,263 @@
+//! [`Lcm`], the public handle: open a provider URL, publish, subscribe, read the counters.
+//!
+//! The handle is an `Arc` inside: clones share one transport, one sequence-number counter and
+//! one subscription table. When the last clone is dropped the transport stops and every
+//! subscription drains its queue and then reports [`RecvError::Closed`](crate::RecvError).
+
+use std::fmt;
+use std::io;
+use std::sync::Arc;
+
+use thiserror::Error;
+
+use crate::codec::EncodeError;
+use crate::memq::MemqTransport;
+use crate::message::Message;
+use crate::reassembly::ReassemblyStats;
+use crate::subscription::registry::Registry;
+use crate::subscription::{SubscribeOptions, Subscription, TypedSubscription, anchored_regex};
+use crate::udpm::UdpmTransport;
+use crate::url::{self, LcmUrl, UrlError};
+use crate::wire::{FrameError, FrameOptions};
+
+/// Why a handle could not be created or a subscription made.
+#[derive(Debug, Error)]
+pub enum Error {
+    #[error(transparent)]
+    Url(#[from] UrlError),
+    #[error("subscription pattern {pattern:?} is not a valid regex: {source}")]
+    Pattern {
+        pattern: String,
+        #[source]
+        source: Box<regex::Error>,
+    },
+    #[error("udpm: {what}: {source}")]
+    Io {
+        what: String,
+        #[source]
+        source: io::Error,
+    },
+}
+
+impl Error {
+    pub(crate) fn io(what: impl Into<String>) -> impl FnOnce(io::Error) -> Self {
+        let what = what.into();
+        move |source| Error::Io { what, source }
+    }
+}
+
+/// Why a publish failed.
+#[derive(Debug, Error)]
+pub enum PublishError {
+    /// Channel too long or containing NUL, message too large: nothing was sent.
+    #[error(transparent)]
+    Frame(#[from] FrameError),
+    /// The message could not be encoded: nothing was sent.
+    #[error(transparent)]
+    Encode(#[from] EncodeError),
+    /// The socket refused a datagram (a fragmented message may be partly sent).
+    #[error("udpm send failed: {0}")]
+    Io(#[from] io::Error),
+}
+
+/// A snapshot of a handle's counters (all monotonic since the handle was opened).
+#[derive(Debug, Clone, Default)]
+pub struct Stats {
+    /// Complete messages the transport received (before subscription matching).
+    pub received: u64,
+    /// Message copies put into subscription queues.
+    pub delivered: u64,
+    /// Message copies lost to full subscription queues.
+    pub dropped: u64,
+    /// Messages typed subscriptions could not decode (fingerprint mismatch included).
+    pub undecodable: u64,
+    /// Datagrams refused by the udpm receiver (bad magic, too short, truncated, bad fragment,
+    /// channel longer than 63 bytes, ...).
+    pub malformed: u64,
+    /// The fragment reassembler's own counters (udpm with a receive socket only).
+    pub reassembly: Option<ReassemblyStats>,
+}
+
+enum Transport {
+    Udpm(UdpmTransport),
+    Memq(MemqTransport),
+}
+
+struct Inner {
+    url: LcmUrl,
+    registry: Arc<Registry>,
+    transport: Transport,
+}
+
+impl Drop for Inner {
+    fn drop(&mut self) {
+        // Wake every blocked receiver now; the udpm transport's own Drop stops its thread.
+        self.registry.close();
+    }
+}
+
+/// An open LCM handle. `Send + Sync`; clone it to share.
+#[derive(Clone)]
+pub struct Lcm {
+    inner: Arc<Inner>,
+}
+
+impl fmt::Debug for Lcm {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("Lcm")
+            .field("url", &self.inner.url.to_string())
+            .field("subscriptions", &self.inner.registry.subscription_count())
+            .finish()
+    }
+}
+
+impl Lcm {
+    /// Opens `url` (`udpm://…` or `memq://…`; empty means the liblcm default).
+    pub fn new(url: &str) -> Result<Self, Error> {
+        Self::open(url::parse(url)?)
+    }
+
+    /// Opens the URL in `LCM_DEFAULT_URL`, or the liblcm default when it is unset or empty.
+    pub fn from_env() -> Result<Self, Error> {
+        let value = std::env::var(url::ENV_DEFAULT_URL).ok();
+        Self::new(url::resolve_default(value.as_deref()))
+    }
+
+    /// Opens an already parsed URL.
+    pub fn open(url: LcmUrl) -> Result<Self, Error> {
+        let registry = Arc::new(Registry::default());
+        let transport = match &url {
+            LcmUrl::Udpm(cfg) => Transport::Udpm(UdpmTransport::new(*cfg)?),
+            LcmUrl::Memq { name } => Transport::Memq(MemqTransport::new(name, &registry)),
+        };
+        Ok(Self {
+            inner: Arc::new(Inner {
+                url,
+                registry,
+                transport,
+            }),
+        })
+    }
+
+    /// The URL this handle was opened with.
+    pub fn url(&self) -> &LcmUrl {
+        &self.inner.url
+    }
+
+    /// Publishes raw bytes on `channel`, framed as liblcm frames them.
+    pub fn publish(&self, channel: &str, payload: &[u8]) -> Result<(), PublishError> {
+        self.publish_with(channel, payload, FrameOptions::liblcm())
+    }
+
+    /// Publishes with explicit framing (e.g. [`FrameOptions::java`] to send what lcm.jar sends).
+    pub fn publish_with(
+        &self,
+        channel: &str,
+        payload: &[u8],
+        opts: FrameOptions,
+    ) -> Result<(), PublishError> {
+        match &self.inner.transport {
+            Transport::Udpm(t) => t.publish(channel, payload, opts),
+            Transport::Memq(t) => t.publish(channel, payload, opts),
+        }
+    }
+
+    /// Encodes `msg` (fingerprint and body) and publishes it.
+    pub fn publish_message<M: Message>(&self, channel: &str, msg: &M) -> Result<(), PublishError> {
+        let buf = msg.encode()?;
+        self.publish(channel, &buf)
+    }
+
+    /// Subscribes to every channel matching `pattern`, anchored as LCM does (`^(?:pattern)$`), so
+    /// `POSE` matches only `POSE` and `POSE.*` also matches `POSE2`. On udpm the first
+    /// subscription opens the receive socket and thread.
+    pub fn subscribe(&self, pattern: &str, opts: SubscribeOptions) -> Result<Subscription, Error> {
+        let regex = anchored_regex(pattern).map_err(|e| Error::Pattern {
+            pattern: pattern.to_owned(),
+            source: Box::new(e),
+        })?;
+        if let Transport::Udpm(t) = &self.inner.transport {
+            t.ensure_receiver(&self.inner.registry)?;
+        }
+        Ok(Subscription::new(
+            Arc::clone(&self.inner.registry),
+            pattern,
+            regex,
+            opts,
+        ))
+    }
+
+    /// Subscribes and decodes every message as `M`; undecodable ones are counted and skipped.
+    pub fn subscribe_typed<M: Message>(
+        &self,
+        pattern: &str,
+        opts: SubscribeOptions,
+    ) -> Result<TypedSubscription<M>, Error> {
+        Ok(TypedSubscription::new(self.subscribe(pattern, opts)?))
+    }
+
+    /// `SO_RCVBUF` as the kernel granted it (Linux reports twice the usable bytes), once a udpm
+    /// subscription has opened the receive socket; `None` before that and for memq.
+    pub fn recv_buffer_bytes(&self) -> Option<usize> {
+        match &self.inner.transport {
+            Transport::Udpm(t) => t.granted_recv_buf(),
+            Transport::Memq(_) => None,
+        }
+    }
+
+    /// A snapshot of the handle-wide counters.
+    pub fn stats(&self) -> Stats {
+        use std::sync::atomic::Ordering::Relaxed;
+        let c = &self.inner.registry.counters;
+        Stats {
+            received: c.received.load(Relaxed),
+            delivered: c.delivered.load(Relaxed),
+            dropped: c.dropped.load(Relaxed),
+            undecodable: c.undecodable.load(Relaxed),
+            malformed: c.malformed.load(Relaxed),
+            reassembly: match &self.inner.transport {
+                Transport::Udpm(t) => t.reassembly_stats(),
+                Transport::Memq(_) => None,
+            },
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn assert_send_sync<T: Send + Sync>() {}
+
+    #[test]
+    fn handle_and_subscriptions_are_send_sync() {
+        assert_send_sync::<Lcm>();
+        assert_send_sync::<Subscription>();
+        assert_send_sync::<TypedSubscription<NotSync>>();
+    }
+
+    // A message type that is neither Send nor Sync must still give a Send + Sync subscription.
+    #[allow(dead_code)]
+    struct NotSync(std::rc::Rc<()>);
+    impl Message for NotSync {
+        const TYPE_NAME: &'static str = "x";
+        const FINGERPRINT: u64 = 1;
+        const MIN_BODY_SIZE: usize = 0;
+        fn encode_body(&self, _: &mut crate::Writer<'_>) -> Result<(), EncodeError> {
+            Ok(())
+        }
+        fn decode_body(_: &mut crate::Reader<'_>) -> Result<Self, crate::DecodeError> {
+            Ok(NotSync(Default::default()))
+        }
+        fn body_len(&self) -> usize {
+            0
+        }
+    }
+
+    #[test]
+    fn bad_pattern_is_named() {
+        let lcm = Lcm::new("memq://").unwrap();
+        let err = lcm.subscribe("(", SubscribeOptions::default()).unwrap_err();
+        assert!(err.to_string().contains("\"(\""), "{err}");
+    }
+}

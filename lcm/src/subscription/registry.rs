@@ -1,0 +1,182 @@
+//! The subscription table of one handle and its handle-wide counters: transports call
+//! [`Registry::dispatch`] with each complete message, and it lands in every matching queue.
+
+use std::net::SocketAddr;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Arc, PoisonError, RwLock};
+
+use regex::Regex;
+
+use super::queue::{PushOutcome, Queue};
+use super::{ReceivedMessage, SubscribeOptions};
+
+/// Handle-wide counters, all monotonic.
+#[derive(Debug, Default)]
+pub(crate) struct Counters {
+    /// Complete messages handed to dispatch (whether or not anyone subscribed).
+    pub(crate) received: AtomicU64,
+    /// Copies enqueued into subscription queues.
+    pub(crate) delivered: AtomicU64,
+    /// Copies lost because a subscription queue was full.
+    pub(crate) dropped: AtomicU64,
+    /// Messages a typed subscription could not decode (fingerprint mismatch included).
+    pub(crate) undecodable: AtomicU64,
+    /// Datagrams the transport refused (bad magic, short, bad fragment, channel too long, ...).
+    pub(crate) malformed: AtomicU64,
+}
+
+impl Counters {
+    pub(crate) fn bump(counter: &AtomicU64) {
+        counter.fetch_add(1, Ordering::Relaxed);
+    }
+}
+
+#[derive(Debug)]
+struct Entry {
+    id: u64,
+    regex: Regex,
+    queue: Arc<Queue<ReceivedMessage>>,
+}
+
+/// One incoming message, borrowed from the transport's buffers until it is copied per subscriber.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Incoming<'a> {
+    pub(crate) channel: &'a str,
+    pub(crate) payload: &'a [u8],
+    pub(crate) seqno: u32,
+    pub(crate) source: Option<SocketAddr>,
+    pub(crate) recv_utime: i64,
+}
+
+#[derive(Debug, Default)]
+pub(crate) struct Registry {
+    subs: RwLock<Vec<Entry>>,
+    next_id: AtomicU64,
+    closed: AtomicBool,
+    pub(crate) counters: Counters,
+}
+
+impl Registry {
+    /// Compiles nothing: the caller passes the already anchored regex.
+    pub(crate) fn add(
+        &self,
+        regex: Regex,
+        opts: SubscribeOptions,
+    ) -> (u64, Arc<Queue<ReceivedMessage>>) {
+        let id = self.next_id.fetch_add(1, Ordering::Relaxed);
+        let queue = Arc::new(Queue::new(opts.queue_capacity, opts.overflow));
+        let mut subs = self.subs.write().unwrap_or_else(PoisonError::into_inner);
+        // Checked under the lock so a concurrent close() cannot miss this queue.
+        if self.closed.load(Ordering::Acquire) {
+            queue.close();
+        }
+        subs.push(Entry {
+            id,
+            regex,
+            queue: Arc::clone(&queue),
+        });
+        (id, queue)
+    }
+
+    pub(crate) fn remove(&self, id: u64) {
+        let mut subs = self.subs.write().unwrap_or_else(PoisonError::into_inner);
+        subs.retain(|e| e.id != id);
+    }
+
+    /// Copies `msg` into every subscription whose pattern matches its channel.
+    pub(crate) fn dispatch(&self, msg: Incoming<'_>) {
+        Counters::bump(&self.counters.received);
+        let subs = self.subs.read().unwrap_or_else(PoisonError::into_inner);
+        for e in subs.iter().filter(|e| e.regex.is_match(msg.channel)) {
+            let item = ReceivedMessage {
+                channel: msg.channel.to_owned(),
+                data: msg.payload.to_vec(),
+                recv_utime: msg.recv_utime,
+                seqno: msg.seqno,
+                source: msg.source,
+            };
+            match e.queue.push(item) {
+                PushOutcome::Queued => Counters::bump(&self.counters.delivered),
+                PushOutcome::DroppedNewest => Counters::bump(&self.counters.dropped),
+                PushOutcome::DroppedOldest => {
+                    // The new copy went in; an older one was lost.
+                    Counters::bump(&self.counters.delivered);
+                    Counters::bump(&self.counters.dropped);
+                }
+                PushOutcome::Closed => {}
+            }
+        }
+    }
+
+    /// Ends every subscription: queues drain, then report closed. Later subscriptions start closed.
+    pub(crate) fn close(&self) {
+        let subs = self.subs.write().unwrap_or_else(PoisonError::into_inner);
+        self.closed.store(true, Ordering::Release);
+        for e in subs.iter() {
+            e.queue.close();
+        }
+    }
+
+    pub(crate) fn subscription_count(&self) -> usize {
+        self.subs
+            .read()
+            .unwrap_or_else(PoisonError::into_inner)
+            .len()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::subscription::{Overflow, anchored_regex};
+
+    fn msg(channel: &str) -> Incoming<'_> {
+        Incoming {
+            channel,
+            payload: b"x",
+            seqno: 0,
+            source: None,
+            recv_utime: 0,
+        }
+    }
+
+    fn sub(r: &Registry, pattern: &str, cap: usize) -> (u64, Arc<Queue<ReceivedMessage>>) {
+        let opts = SubscribeOptions {
+            queue_capacity: cap,
+            overflow: Overflow::DropNewest,
+        };
+        r.add(anchored_regex(pattern).unwrap(), opts)
+    }
+
+    #[test]
+    fn dispatch_respects_anchoring_and_counts() {
+        let r = Registry::default();
+        let (_, exact) = sub(&r, "POSE", 30);
+        let (_, prefix) = sub(&r, "POSE.*", 1);
+        for ch in ["POSE", "POSE2", "XPOSE", "POSE3"] {
+            r.dispatch(msg(ch));
+        }
+        assert_eq!(exact.len(), 1);
+        assert_eq!(prefix.len(), 1);
+        assert_eq!(prefix.dropped(), 2);
+        assert_eq!(r.counters.received.load(Ordering::Relaxed), 4);
+        assert_eq!(r.counters.delivered.load(Ordering::Relaxed), 2);
+        assert_eq!(r.counters.dropped.load(Ordering::Relaxed), 2);
+    }
+
+    #[test]
+    fn removed_and_closed_subscriptions_get_nothing() {
+        let r = Registry::default();
+        let (id, q) = sub(&r, "A", 30);
+        r.remove(id);
+        r.dispatch(msg("A"));
+        assert_eq!(q.len(), 0);
+        assert_eq!(r.subscription_count(), 0);
+        let (_, q2) = sub(&r, "A", 30);
+        r.close();
+        r.dispatch(msg("A"));
+        assert_eq!(q2.try_pop(), Err(crate::subscription::RecvError::Closed));
+        let (_, q3) = sub(&r, "A", 30);
+        assert_eq!(q3.try_pop(), Err(crate::subscription::RecvError::Closed));
+    }
+}

@@ -1,0 +1,93 @@
+//! `memq://` passes the same behaviour suite as udpm (no sockets, no namespace needed).
+
+mod common;
+
+use common::Kind::Memq;
+use lcm::{Lcm, SubscribeOptions};
+
+#[test]
+fn small_message() {
+    common::small_message(Memq, 1);
+}
+
+#[test]
+fn fragmented_sizes_up_to_1_mib() {
+    common::fragmented_messages(Memq, 2);
+}
+
+#[test]
+fn regex_subscriptions_are_anchored() {
+    common::regex_subscriptions(Memq, 3);
+}
+
+#[test]
+fn seqno_counts_every_message() {
+    common::seqno_counts_every_message(Memq, 4);
+}
+
+#[test]
+fn java_framing_options_accepted() {
+    common::java_framing(Memq, 5);
+}
+
+#[test]
+fn queue_overflow_drop_newest_and_drop_oldest() {
+    common::overflow_policies(Memq, 6);
+}
+
+#[test]
+fn typed_subscription_counts_undecodable() {
+    common::typed_subscription(Memq, 7);
+}
+
+#[test]
+fn recv_utime_is_wall_clock() {
+    common::recv_utime_is_wall_clock(Memq, 8);
+}
+
+#[test]
+fn channel_of_64_bytes_rejected_63_delivered() {
+    common::long_channel_rejected(Memq, 9);
+}
+
+#[test]
+fn dropping_the_handle_closes_subscriptions() {
+    common::close_wakes_receivers(Memq, 10);
+}
+
+#[test]
+fn unsubscribe_on_drop() {
+    common::unsubscribe_on_drop(Memq, 11);
+}
+
+#[tokio::test(flavor = "current_thread")]
+async fn async_recv_current_thread_runtime() {
+    common::async_recv(Memq, 12).await;
+}
+
+#[test]
+fn unnamed_memq_is_private_and_named_memq_is_shared() {
+    let a = Lcm::new("memq://").unwrap();
+    let b = Lcm::new("memq://").unwrap();
+    let a_sub = a.subscribe("P", SubscribeOptions::default()).unwrap();
+    let b_sub = b.subscribe("P", SubscribeOptions::default()).unwrap();
+    a.publish("P", b"a").unwrap();
+    assert_eq!(a_sub.try_recv().unwrap().unwrap().data, b"a");
+    assert!(
+        b_sub.try_recv().unwrap().is_none(),
+        "memq:// leaked to another handle"
+    );
+    // A clone shares the bus (and the seqno counter).
+    a.clone().publish("P", b"c").unwrap();
+    let m = a_sub.try_recv().unwrap().unwrap();
+    assert_eq!((m.data.as_slice(), m.seqno), (&b"c"[..], 1));
+
+    let x = Lcm::new("memq://shared-bus").unwrap();
+    let y = Lcm::new("memq://shared-bus").unwrap();
+    let z = Lcm::new("memq://other-bus").unwrap();
+    let y_sub = y.subscribe("P", SubscribeOptions::default()).unwrap();
+    let z_sub = z.subscribe("P", SubscribeOptions::default()).unwrap();
+    x.publish("P", b"x").unwrap();
+    assert_eq!(y_sub.try_recv().unwrap().unwrap().data, b"x");
+    assert!(z_sub.try_recv().unwrap().is_none());
+}

@@ -1,0 +1,116 @@
+//! The udpm transport between two handles in one process (each with its own sockets, as two
+//! processes would have). Must run in a private network namespace: see `common::require_netns`.
+//! Every test has its own port because tests run in parallel.
+
+mod common;
+
+use common::Kind::Udpm;
+use lcm::{Lcm, SubscribeOptions};
+
+#[test]
+fn small_message() {
+    common::small_message(Udpm, 17_601);
+}
+
+#[test]
+fn fragmented_up_to_1_mib() {
+    common::fragmented_messages(Udpm, 17_602);
+}
+
+#[test]
+fn regex_subscriptions_are_anchored() {
+    common::regex_subscriptions(Udpm, 17_603);
+}
+
+#[test]
+fn seqno_counts_every_message_including_fragmented() {
+    common::seqno_counts_every_message(Udpm, 17_604);
+}
+
+#[test]
+fn java_style_fragments_reassemble() {
+    common::java_framing(Udpm, 17_605);
+}
+
+#[test]
+fn queue_overflow_drop_newest_and_drop_oldest() {
+    common::overflow_policies(Udpm, 17_606);
+}
+
+#[test]
+fn typed_subscription_counts_undecodable() {
+    common::typed_subscription(Udpm, 17_607);
+}
+
+#[test]
+fn recv_utime_is_kernel_wall_clock() {
+    common::recv_utime_is_wall_clock(Udpm, 17_608);
+}
+
+#[test]
+fn channel_of_64_bytes_rejected_63_delivered() {
+    common::long_channel_rejected(Udpm, 17_609);
+}
+
+#[test]
+fn dropping_the_handle_closes_subscriptions() {
+    common::close_wakes_receivers(Udpm, 17_610);
+}
+
+#[test]
+fn unsubscribe_on_drop() {
+    common::unsubscribe_on_drop(Udpm, 17_611);
+}
+
+#[tokio::test(flavor = "current_thread")]
+async fn async_recv_current_thread_runtime() {
+    common::async_recv(Udpm, 17_612).await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn async_recv_multi_thread_runtime() {
+    common::async_recv(Udpm, 17_613).await;
+}
+
+#[test]
+fn one_handle_hears_itself_and_reports_source_and_socket_buffer() {
+    common::require_netns();
+    let lcm = Lcm::new(&common::udpm_url(17_614)).unwrap();
+    assert_eq!(lcm.recv_buffer_bytes(), None, "receive socket must be lazy");
+    let sub = lcm.subscribe("SELF", SubscribeOptions::default()).unwrap();
+    assert!(lcm.recv_buffer_bytes().is_some_and(|b| b > 0));
+    lcm.publish("SELF", b"loop").unwrap();
+    let m = common::recv(&sub);
+    assert_eq!(m.data, b"loop");
+    let src = m.source.expect("udpm gives the sender address");
+    assert!(src.ip().is_loopback() || src.is_ipv4(), "{src}");
+    let r = lcm.stats().reassembly.expect("udpm has reassembly stats");
+    assert!(r.datagrams >= 1);
+}
+
+#[test]
+fn malformed_datagrams_are_counted_not_delivered() {
+    common::require_netns();
+    let url = common::udpm_url(17_615);
+    let lcm = Lcm::new(&url).unwrap();
+    let sub = lcm.subscribe(".*", SubscribeOptions::default()).unwrap();
+    // Raw datagrams from a plain socket: bad magic, too short, a 64-byte channel.
+    let raw = std::net::UdpSocket::bind("0.0.0.0:0").unwrap();
+    raw.set_multicast_ttl_v4(0).unwrap();
+    let dest = "239.255.76.67:17615";
+    raw.send_to(b"XXXXXXXXchan\0data", dest).unwrap();
+    raw.send_to(b"LC0", dest).unwrap();
+    let mut long = b"LC02\0\0\0\0".to_vec();
+    long.extend_from_slice(&[b'C'; 64]);
+    long.extend_from_slice(b"\0x");
+    raw.send_to(&long, dest).unwrap();
+    lcm.publish("OK", b"fine").unwrap();
+    assert_eq!(common::recv(&sub).channel, "OK");
+    let t0 = std::time::Instant::now();
+    while lcm.stats().malformed < 3 {
+        assert!(t0.elapsed() < common::WAIT, "{:?}", lcm.stats());
+        std::thread::sleep(std::time::Duration::from_millis(2));
+    }
+    assert_eq!(lcm.stats().received, 1);
+    assert!(sub.try_recv().unwrap().is_none());
+}

@@ -1,0 +1,413 @@
+//! Fragment reassembly as a pure state machine: `(datagram, source, now) -> Outcome`.
+//!
+//! Rules (spec 1.3, hardened where liblcm is fragile):
+//! - Partials are keyed by (source address, seqno). Fragments may arrive in any order and with
+//!   any sizes; placement uses `fragment_offset` and the datagram length only.
+//! - Each fragment is recorded by number and byte range ([`partial`]), so a duplicate is counted
+//!   and ignored and can never complete a message with a hole (liblcm's quirk).
+//! - A fragment whose `msg_size` or `n_fragments` disagrees with the stored partial drops that
+//!   partial and, like liblcm, starts a new one from the new fragment (a sender that restarted and
+//!   reused a seqno). Any other contradiction (a known fragment number with another offset,
+//!   length, channel or bytes; overlapping ranges; all fragment numbers seen but bytes missing)
+//!   drops the partial and the fragment. A malformed LC03 datagram whose header is readable
+//!   (e.g. data past `msg_size`) also drops its partial, as liblcm does.
+//! - Memory is bounded: each partial is charged [`Partial::cost`] *before* its buffer is
+//!   allocated (the buffer, a fragment bitmap, and a worst-case charge for range bookkeeping), the
+//!   sum stays within `max_total_bytes` and the count within `max_partials`, evicting the least
+//!   recently updated partial to make room. A partial that could never fit is refused.
+//! - Partials not updated for longer than `max_age` expire, checked lazily on every push and by
+//!   [`Reassembler::expire`]. Time is always passed in.
+//! - The last [`RECENT_COMPLETED`] completed (source, seqno) keys are remembered for `max_age`,
+//!   so a late duplicate fragment of a delivered message is counted as a duplicate instead of
+//!   opening a new partial (which would tie up a whole message's budget, or, for a one-fragment
+//!   message, deliver it twice). Duplicated *short* datagrams are delivered twice, as in liblcm:
+//!   they carry nothing to tell them apart from a restarted sender.
+
+mod partial;
+
+use std::collections::{BTreeMap, HashMap, VecDeque};
+use std::net::SocketAddr;
+use std::time::{Duration, Instant};
+
+use crate::wire::{Datagram, Malformed, fragment_seqno, parse_datagram, split_channel};
+pub use partial::Inconsistency;
+use partial::{Insert, Partial};
+
+/// Limits of the reassembler.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ReassemblerConfig {
+    /// Budget for all partial messages together, in accounted bytes (see [`Partial::cost`]).
+    /// Default 16 MiB, like liblcm.
+    pub max_total_bytes: usize,
+    /// Most partial messages held at once. Default 1000, like liblcm.
+    pub max_partials: usize,
+    /// A partial not updated for longer than this expires. Default 2 s: the fragments of one
+    /// message leave the sender back to back, so a gap of seconds means a fragment was lost
+    /// (liblcm has no timeout and keeps such partials until LRU eviction).
+    pub max_age: Duration,
+}
+
+impl Default for ReassemblerConfig {
+    fn default() -> Self {
+        Self {
+            max_total_bytes: 16 << 20,
+            max_partials: 1000,
+            max_age: Duration::from_secs(2),
+        }
+    }
+}
+
+/// Counters since the reassembler was created (`bytes_buffered` and `partials` are current).
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct ReassemblyStats {
+    /// Every datagram pushed.
+    pub datagrams: u64,
+    /// Valid LC02 datagrams (each one a delivered message).
+    pub short: u64,
+    /// Valid LC03 datagrams.
+    pub fragments: u64,
+    /// Fragmented messages delivered complete.
+    pub completed: u64,
+    /// Datagrams that failed [`parse_datagram`].
+    pub malformed: u64,
+    /// Fragments that repeated one already stored (ignored).
+    pub duplicate_fragments: u64,
+    /// Fragments that contradicted their partial (which was dropped).
+    pub inconsistent: u64,
+    /// Partials dropped because a malformed or inconsistent fragment of theirs arrived.
+    pub discarded_partials: u64,
+    /// Partials evicted (least recently updated first) to make room for a new one.
+    pub evicted: u64,
+    /// Partials dropped by `max_age`.
+    pub expired: u64,
+    /// Fragments refused because their message could never fit the budget.
+    pub oversized: u64,
+    /// Accounted bytes currently held by partials (always `<= max_total_bytes`).
+    pub bytes_buffered: usize,
+    /// Partials currently held (always `<= max_partials`).
+    pub partials: usize,
+}
+
+/// Why a datagram produced no message.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DropReason {
+    /// The datagram failed [`parse_datagram`].
+    Malformed(Malformed),
+    /// A repeat of a stored fragment.
+    DuplicateFragment,
+    /// The fragment contradicted its partial; both were dropped.
+    Inconsistent(Inconsistency),
+    /// The message is larger than the whole budget (or `max_partials` is 0).
+    Oversized,
+}
+
+/// What one datagram produced.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Outcome<'a> {
+    /// A complete message. Short messages borrow the datagram, fragmented ones the
+    /// reassembler's buffer (valid until the next call).
+    Complete {
+        channel: &'a str,
+        payload: &'a [u8],
+        seqno: u32,
+    },
+    /// Fragment stored; the message is not complete yet.
+    Pending,
+    /// Nothing delivered (counted in [`ReassemblyStats`]).
+    Dropped(DropReason),
+}
+
+type Key = (SocketAddr, u32);
+
+/// How many recently completed fragmented messages are remembered to recognise late duplicates.
+pub const RECENT_COMPLETED: usize = 256;
+
+/// The shape of a completed message, to tell a late duplicate from a new message.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Completed {
+    msg_size: u32,
+    n_fragments: u16,
+    at: Instant,
+}
+
+/// Reassembles LCM messages from datagrams of any number of senders.
+#[derive(Debug)]
+pub struct Reassembler {
+    cfg: ReassemblerConfig,
+    partials: HashMap<Key, Partial>,
+    /// LRU order: (last update, tick) -> key. The first entry is the stalest partial.
+    lru: BTreeMap<(Instant, u64), Key>,
+    next_tick: u64,
+    stats: ReassemblyStats,
+    /// Recently completed keys, oldest first, and their shapes.
+    recent_order: VecDeque<(Key, Instant)>,
+    recent: HashMap<Key, Completed>,
+    /// The last reassembled message, which `Outcome::Complete` borrows.
+    done_channel: String,
+    done_payload: Vec<u8>,
+}
+
+impl Reassembler {
+    pub fn new(cfg: ReassemblerConfig) -> Self {
+        Self {
+            cfg,
+            partials: HashMap::new(),
+            lru: BTreeMap::new(),
+            next_tick: 0,
+            stats: ReassemblyStats::default(),
+            recent_order: VecDeque::new(),
+            recent: HashMap::new(),
+            done_channel: String::new(),
+            done_payload: Vec::new(),
+        }
+    }
+
+    pub fn config(&self) -> &ReassemblerConfig {
+        &self.cfg
+    }
+
+    pub fn stats(&self) -> &ReassemblyStats {
+        &self.stats
+    }
+
+    /// Feeds one datagram received from `source` at `now`.
+    pub fn push<'a>(
+        &'a mut self,
+        datagram: &'a [u8],
+        source: SocketAddr,
+        now: Instant,
+    ) -> Outcome<'a> {
+        self.stats.datagrams += 1;
+        self.expire(now);
+        let parsed = match parse_datagram(datagram) {
+            Ok(p) => p,
+            Err(why) => {
+                self.stats.malformed += 1;
+                if let Some(seqno) = fragment_seqno(datagram)
+                    && self.remove((source, seqno)).is_some()
+                {
+                    self.stats.discarded_partials += 1;
+                }
+                return Outcome::Dropped(DropReason::Malformed(why));
+            }
+        };
+        match parsed {
+            Datagram::Short {
+                seqno,
+                channel,
+                payload,
+            } => {
+                self.stats.short += 1;
+                Outcome::Complete {
+                    channel,
+                    payload,
+                    seqno,
+                }
+            }
+            Datagram::Fragment {
+                seqno,
+                msg_size,
+                offset,
+                fragment_no,
+                n_fragments,
+                data,
+            } => {
+                self.stats.fragments += 1;
+                self.push_fragment(
+                    (source, seqno),
+                    msg_size,
+                    offset,
+                    fragment_no,
+                    n_fragments,
+                    data,
+                    now,
+                )
+            }
+        }
+    }
+
+    #[allow(clippy::too_many_arguments)] // the fields of one parsed fragment header
+    fn push_fragment(
+        &mut self,
+        key: Key,
+        msg_size: u32,
+        offset: u32,
+        fragment_no: u16,
+        n_fragments: u16,
+        data: &[u8],
+        now: Instant,
+    ) -> Outcome<'_> {
+        let (channel, bytes) = if fragment_no == 0 {
+            match split_channel(data) {
+                Ok((c, b)) => (Some(c), b),
+                // parse_datagram already checked fragment 0's channel.
+                Err(why) => return Outcome::Dropped(DropReason::Malformed(why)),
+            }
+        } else {
+            (None, data)
+        };
+
+        if let Some(done) = self.recent.get(&key)
+            && !self.partials.contains_key(&key)
+        {
+            if done.msg_size == msg_size && done.n_fragments == n_fragments {
+                self.stats.duplicate_fragments += 1;
+                return Outcome::Dropped(DropReason::DuplicateFragment);
+            }
+            // Same key, other shape: a new message (a restarted sender), not a duplicate.
+            self.recent.remove(&key);
+        }
+
+        // A different shape for the same (source, seqno): the old partial is stale (the sender
+        // restarted or the seqno wrapped); drop it and start over from this fragment.
+        if self
+            .partials
+            .get(&key)
+            .is_some_and(|p| p.msg_size != msg_size || p.n_fragments != n_fragments)
+        {
+            self.remove(key);
+            self.stats.inconsistent += 1;
+            self.stats.discarded_partials += 1;
+        }
+
+        if !self.partials.contains_key(&key) && !self.admit(key, msg_size, n_fragments, now) {
+            self.stats.oversized += 1;
+            return Outcome::Dropped(DropReason::Oversized);
+        }
+        let Some(p) = self.partials.get_mut(&key) else {
+            return Outcome::Dropped(DropReason::Oversized);
+        };
+        let result = p.insert(fragment_no, channel, offset, bytes);
+        let old_lru = (p.last_update, p.tick);
+        match result {
+            Insert::Duplicate => {
+                self.stats.duplicate_fragments += 1;
+                Outcome::Dropped(DropReason::DuplicateFragment)
+            }
+            Insert::Inconsistent(why) => self.discard(key, why),
+            Insert::Stored => {
+                if p.all_seen() {
+                    if !p.fully_covered() {
+                        return self.discard(key, Inconsistency::Hole);
+                    }
+                    return self.finish(key, now);
+                }
+                let tick = self.next_tick;
+                self.next_tick += 1;
+                p.last_update = now;
+                p.tick = tick;
+                self.lru.remove(&old_lru);
+                self.lru.insert((now, tick), key);
+                Outcome::Pending
+            }
+        }
+    }
+
+    /// Makes room for and creates a partial; false if it can never fit.
+    fn admit(&mut self, key: Key, msg_size: u32, n_fragments: u16, now: Instant) -> bool {
+        let cost = Partial::cost(msg_size, n_fragments);
+        if cost > self.cfg.max_total_bytes || self.cfg.max_partials == 0 {
+            return false;
+        }
+        while self.stats.bytes_buffered + cost > self.cfg.max_total_bytes
+            || self.partials.len() >= self.cfg.max_partials
+        {
+            let Some((_, victim)) = self.lru.pop_first() else {
+                // Unreachable while accounting is consistent; refuse rather than overspend.
+                return false;
+            };
+            self.remove_unlinked(victim);
+            self.stats.evicted += 1;
+        }
+        let tick = self.next_tick;
+        self.next_tick += 1;
+        self.partials
+            .insert(key, Partial::new(msg_size, n_fragments, now, tick));
+        self.lru.insert((now, tick), key);
+        self.stats.bytes_buffered += cost;
+        self.stats.partials = self.partials.len();
+        true
+    }
+
+    fn discard(&mut self, key: Key, why: Inconsistency) -> Outcome<'_> {
+        self.remove(key);
+        self.stats.inconsistent += 1;
+        self.stats.discarded_partials += 1;
+        Outcome::Dropped(DropReason::Inconsistent(why))
+    }
+
+    fn finish(&mut self, key: Key, now: Instant) -> Outcome<'_> {
+        let Some(p) = self.remove(key) else {
+            return Outcome::Pending;
+        };
+        self.stats.completed += 1;
+        self.remember_completed(key, &p, now);
+        self.done_channel = p.channel.unwrap_or_default();
+        self.done_payload = p.buf;
+        Outcome::Complete {
+            channel: &self.done_channel,
+            payload: &self.done_payload,
+            seqno: key.1,
+        }
+    }
+
+    fn remember_completed(&mut self, key: Key, p: &Partial, at: Instant) {
+        self.recent.insert(
+            key,
+            Completed {
+                msg_size: p.msg_size,
+                n_fragments: p.n_fragments,
+                at,
+            },
+        );
+        self.recent_order.push_back((key, at));
+        while self.recent_order.len() > RECENT_COMPLETED {
+            self.forget_oldest_completed();
+        }
+    }
+
+    fn forget_oldest_completed(&mut self) {
+        if let Some((key, at)) = self.recent_order.pop_front()
+            && self.recent.get(&key).is_some_and(|c| c.at == at)
+        {
+            self.recent.remove(&key);
+        }
+    }
+
+    /// Removes a partial and its LRU entry, releasing its budget.
+    fn remove(&mut self, key: Key) -> Option<Partial> {
+        let p = self.partials.get(&key)?;
+        self.lru.remove(&(p.last_update, p.tick));
+        self.remove_unlinked(key)
+    }
+
+    /// Removes a partial whose LRU entry is already gone.
+    fn remove_unlinked(&mut self, key: Key) -> Option<Partial> {
+        let p = self.partials.remove(&key)?;
+        self.stats.bytes_buffered -= Partial::cost(p.msg_size, p.n_fragments);
+        self.stats.partials = self.partials.len();
+        Some(p)
+    }
+
+    /// Drops every partial not updated for longer than `max_age` before `now`.
+    pub fn expire(&mut self, now: Instant) {
+        while let Some((&(last, _), &key)) = self.lru.first_key_value() {
+            if now.saturating_duration_since(last) <= self.cfg.max_age {
+                break;
+            }
+            self.lru.pop_first();
+            self.remove_unlinked(key);
+            self.stats.expired += 1;
+        }
+        while self
+            .recent_order
+            .front()
+            .is_some_and(|&(_, at)| now.saturating_duration_since(at) > self.cfg.max_age)
+        {
+            self.forget_oldest_completed();
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,147 @@
+//! One message being reassembled: its buffer and an exact record of which fragments and which
+//! payload bytes have arrived.
+//!
+//! liblcm only counts fragments, so a duplicate can "complete" a message with a hole. Here every
+//! fragment is recorded by number *and* byte range; ranges may never overlap, so "all fragment
+//! numbers seen and covered bytes == msg_size" proves every byte was written exactly once.
+
+use std::collections::BTreeMap;
+use std::ops::Bound;
+use std::time::Instant;
+
+/// Accounting charge for a partial's fixed parts (struct, map entries, channel).
+pub(super) const PARTIAL_OVERHEAD: usize = 256;
+/// Accounting charge per recorded byte range (a `BTreeMap` entry, amortised over its node).
+pub(super) const RANGE_COST: usize = 32;
+
+/// What happened to one fragment offered to a partial.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum Insert {
+    /// New data stored.
+    Stored,
+    /// The same fragment (number, offset, bytes) again; ignored.
+    Duplicate,
+    /// The fragment contradicts what is stored; the partial must be dropped.
+    Inconsistent(Inconsistency),
+}
+
+/// How a fragment contradicted its partial message.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Inconsistency {
+    /// A known fragment number came again with a different offset, length, bytes or channel.
+    FragmentChanged { fragment_no: u16 },
+    /// The fragment's bytes overlap another fragment's.
+    Overlap { fragment_no: u16 },
+    /// Every fragment number arrived but the fragments do not cover the whole message.
+    Hole,
+}
+
+#[derive(Debug)]
+pub(super) struct Partial {
+    pub msg_size: u32,
+    pub n_fragments: u16,
+    /// From fragment 0, once it has arrived.
+    pub channel: Option<String>,
+    /// The message payload, `msg_size` bytes.
+    pub buf: Vec<u8>,
+    /// Bit per fragment number.
+    seen: Vec<u64>,
+    seen_count: u32,
+    /// Payload bytes written so far (ranges never overlap, so this is exact coverage).
+    covered: u64,
+    /// Non-empty payload ranges by start: start -> (end, fragment_no).
+    ranges: BTreeMap<u32, (u32, u16)>,
+    /// Offset fragment 0 arrived with (it may carry no payload bytes, so it can lack a range).
+    frag0_offset: Option<u32>,
+    pub last_update: Instant,
+    /// Tie-breaker in the LRU order.
+    pub tick: u64,
+}
+
+impl Partial {
+    /// Bytes charged against the reassembler's budget for a message of this shape, computed
+    /// before anything is allocated. Ranges are non-empty and disjoint, so there can be at most
+    /// `min(n_fragments, msg_size)` of them; the charge covers the worst case up front.
+    pub fn cost(msg_size: u32, n_fragments: u16) -> usize {
+        let bitmap = usize::from(n_fragments).div_ceil(64) * 8;
+        let max_ranges = usize::from(n_fragments).min(msg_size as usize);
+        PARTIAL_OVERHEAD + msg_size as usize + bitmap + max_ranges * RANGE_COST
+    }
+
+    pub fn new(msg_size: u32, n_fragments: u16, now: Instant, tick: u64) -> Self {
+        Self {
+            msg_size,
+            n_fragments,
+            channel: None,
+            buf: vec![0; msg_size as usize],
+            seen: vec![0; usize::from(n_fragments).div_ceil(64)],
+            seen_count: 0,
+            covered: 0,
+            ranges: BTreeMap::new(),
+            frag0_offset: None,
+            last_update: now,
+            tick,
+        }
+    }
+
+    fn is_seen(&self, no: u16) -> bool {
+        self.seen
+            .get(usize::from(no) / 64)
+            .is_some_and(|w| w & (1 << (no % 64)) != 0)
+    }
+
+    /// Offers one fragment. `bytes` are its payload bytes (channel already split off), already
+    /// checked by the parser to lie inside `[0, msg_size)` with `no < n_fragments`.
+    pub fn insert(&mut self, no: u16, channel: Option<&str>, offset: u32, bytes: &[u8]) -> Insert {
+        // Lossless: the parser checked offset + len <= msg_size <= 2^28.
+        let end = offset + bytes.len() as u32;
+        if self.is_seen(no) {
+            let same_place = if bytes.is_empty() {
+                self.frag0_offset == Some(offset)
+            } else {
+                self.ranges.get(&offset) == Some(&(end, no))
+            };
+            let same_channel = channel.is_none() || channel == self.channel.as_deref();
+            let same_bytes = self.buf.get(offset as usize..end as usize) == Some(bytes);
+            return if same_place && same_channel && same_bytes {
+                Insert::Duplicate
+            } else {
+                Insert::Inconsistent(Inconsistency::FragmentChanged { fragment_no: no })
+            };
+        }
+        if !bytes.is_empty() {
+            let before = self.ranges.range(..=offset).next_back();
+            let after = self
+                .ranges
+                .range((Bound::Excluded(offset), Bound::Unbounded))
+                .next();
+            let overlaps_before = before.is_some_and(|(_, &(e, _))| e > offset);
+            let overlaps_after = after.is_some_and(|(&s, _)| s < end);
+            if overlaps_before || overlaps_after {
+                return Insert::Inconsistent(Inconsistency::Overlap { fragment_no: no });
+            }
+            self.ranges.insert(offset, (end, no));
+            self.buf[offset as usize..end as usize].copy_from_slice(bytes);
+            self.covered += bytes.len() as u64;
+        }
+        if no == 0 {
+            self.frag0_offset = Some(offset);
+            self.channel = channel.map(str::to_owned);
+        }
+        if let Some(w) = self.seen.get_mut(usize::from(no) / 64) {
+            *w |= 1 << (no % 64);
+        }
+        self.seen_count += 1;
+        Insert::Stored
+    }
+
+    /// Whether every fragment number has arrived.
+    pub fn all_seen(&self) -> bool {
+        self.seen_count == u32::from(self.n_fragments)
+    }
+
+    /// Whether every payload byte has been written (and fragment 0 gave the channel).
+    pub fn fully_covered(&self) -> bool {
+        self.covered == u64::from(self.msg_size) && self.channel.is_some()
+    }
+}

@@ -25,18 +25,23 @@ pub enum Solver {
 }
 
 /// Adaptive (the paper's controller) or fixed automation impedance (the baseline of Fig 6).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Condition {
+    /// Z_A(k+1) from [`Controller::step`].
+    #[default]
     Adaptive,
-    /// Z_A(k+1) = Z_A(k) = this impedance for every k.
-    Fixed(Impedance),
+    /// Z_A(k+1) = Z_A(k) for every k: the impedance stays at its initial value Z_A(0).
+    Fixed,
 }
 
 impl Condition {
-    /// The fixed-impedance condition's update: Z_A(k+1) = the configured impedance.
-    pub fn fixed_next(z_fixed: Impedance) -> Impedance {
-        z_fixed
+    /// Z_A(k+1) under this condition, given Z_A(k) and (adaptive only) the controller's answer.
+    pub fn next(self, z_a: Impedance, adaptive_answer: impl FnOnce() -> Impedance) -> Impedance {
+        match self {
+            Condition::Adaptive => adaptive_answer(),
+            Condition::Fixed => z_a,
+        }
     }
 }
 

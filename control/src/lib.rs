@@ -20,9 +20,12 @@ pub mod controller;
 mod horizon;
 pub mod impedance;
 mod linalg;
+pub mod metrics;
 pub mod plant;
 pub mod prediction;
 pub mod regressor;
+pub mod scenario;
+pub mod sim;
 
 pub use clamp::stacked_system;
 pub use controller::{
@@ -30,3 +33,6 @@ pub use controller::{
 };
 pub use horizon::CostTerms;
 pub use impedance::{Impedance, ImpedanceDynamics};
+pub use metrics::{Metrics, Stats, Window, WindowMetrics, metrics};
+pub use scenario::{Scenario, ScenarioError, paper_run, paper_runs};
+pub use sim::{Sample, SimError, SimOptions, SimResult, simulate};

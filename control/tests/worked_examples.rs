@@ -1,4 +1,5 @@
 //! Spec §6 worked examples, to their stated tolerance.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test helpers may panic
 
 use hsc_control::{Controller, ControllerConfig, Impedance};
 

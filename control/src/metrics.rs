@@ -1,0 +1,158 @@
+//! Metrics of spec §5: torques, differential torque, interaction torques, authority share
+//! K_A/(K_A+K_H), as means and RMS over named windows on t_k.
+
+use serde::Serialize;
+
+use crate::sim::{Sample, SimResult};
+
+/// A named window on t_k: [start, end) or [start, end].
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Window {
+    pub name: String,
+    pub start_s: f64,
+    pub end_s: f64,
+    pub end_inclusive: bool,
+}
+
+/// Slack on window edges, so that t_k = k·Ts rounding never moves a sample across an edge.
+const EDGE_TOL_S: f64 = 1e-9;
+
+impl Window {
+    pub fn half_open(name: &str, start_s: f64, end_s: f64) -> Self {
+        Self {
+            name: name.to_string(),
+            start_s,
+            end_s,
+            end_inclusive: false,
+        }
+    }
+
+    pub fn closed(name: &str, start_s: f64, end_s: f64) -> Self {
+        Self {
+            name: name.to_string(),
+            start_s,
+            end_s,
+            end_inclusive: true,
+        }
+    }
+
+    pub fn contains(&self, t_s: f64) -> bool {
+        let after_start = t_s >= self.start_s - EDGE_TOL_S;
+        let before_end = if self.end_inclusive {
+            t_s <= self.end_s + EDGE_TOL_S
+        } else {
+            t_s < self.end_s - EDGE_TOL_S
+        };
+        after_start && before_end
+    }
+
+    pub fn check(&self) -> Result<(), String> {
+        if self.start_s.is_nan() || self.end_s.is_nan() || self.end_s < self.start_s {
+            return Err(format!(
+                "needs start_s <= end_s, got [{}, {}]",
+                self.start_s, self.end_s
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// Mean and RMS of one quantity over a window (both 0 for an empty window).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct Stats {
+    pub mean: f64,
+    pub rms: f64,
+}
+
+impl Stats {
+    fn of(values: impl Iterator<Item = f64>) -> Self {
+        let (mut n, mut sum, mut sq) = (0usize, 0.0, 0.0);
+        for v in values {
+            n += 1;
+            sum += v;
+            sq += v * v;
+        }
+        if n == 0 {
+            return Self::default();
+        }
+        Self {
+            mean: sum / n as f64,
+            rms: (sq / n as f64).sqrt(),
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct WindowMetrics {
+    pub name: String,
+    pub start_s: f64,
+    pub end_s: f64,
+    pub end_inclusive: bool,
+    pub samples: usize,
+    pub tau_h_nm: Stats,
+    pub tau_a_nm: Stats,
+    pub differential_torque_nm: Stats,
+    pub tau_h_int_nm: Stats,
+    pub tau_a_int_nm: Stats,
+    pub authority_share: Stats,
+    pub b_a: Stats,
+    pub k_a: Stats,
+    pub k_h: Stats,
+    pub theta_s_rad: Stats,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Metrics {
+    pub scenario: String,
+    /// "all" first, then the requested windows in order.
+    pub windows: Vec<WindowMetrics>,
+}
+
+impl Metrics {
+    pub fn window(&self, name: &str) -> Option<&WindowMetrics> {
+        self.windows.iter().find(|w| w.name == name)
+    }
+}
+
+/// K_A/(K_A+K_H); 0.5 when both stiffnesses are 0 (neither agent holds any authority).
+pub fn authority_share(k_a: f64, k_h: f64) -> f64 {
+    let sum = k_a + k_h;
+    if sum > 0.0 { k_a / sum } else { 0.5 }
+}
+
+/// Metrics over "all" samples plus each of `windows`.
+pub fn metrics(result: &SimResult, windows: &[Window]) -> Metrics {
+    let all = match (result.samples.first(), result.samples.last()) {
+        (Some(a), Some(b)) => Window::closed("all", a.t_s, b.t_s),
+        _ => Window::closed("all", 0.0, 0.0),
+    };
+    let windows = std::iter::once(&all).chain(windows.iter());
+    Metrics {
+        scenario: result.scenario.clone(),
+        windows: windows
+            .map(|w| window_metrics(&result.samples, w))
+            .collect(),
+    }
+}
+
+fn window_metrics(samples: &[Sample], w: &Window) -> WindowMetrics {
+    let inside = || samples.iter().filter(|s| w.contains(s.t_s));
+    let stat = |f: fn(&Sample) -> f64| Stats::of(inside().map(f));
+    WindowMetrics {
+        name: w.name.clone(),
+        start_s: w.start_s,
+        end_s: w.end_s,
+        end_inclusive: w.end_inclusive,
+        samples: inside().count(),
+        tau_h_nm: stat(|s| s.tau_h_nm),
+        tau_a_nm: stat(|s| s.tau_a_nm),
+        differential_torque_nm: stat(|s| s.d_nm),
+        tau_h_int_nm: stat(|s| s.tau_h_int_nm),
+        tau_a_int_nm: stat(|s| s.tau_a_int_nm),
+        authority_share: stat(|s| authority_share(s.k_a, s.k_h)),
+        b_a: stat(|s| s.b_a),
+        k_a: stat(|s| s.k_a),
+        k_h: stat(|s| s.k_h),
+        theta_s_rad: stat(|s| s.theta_s_rad),
+    }
+}

@@ -1,0 +1,212 @@
+//! The offline simulator: runs a scenario in the order of spec §5 and returns per-sample series.
+//!
+//! Per step k = 0 … N-1: (1) integrate the wheel over [t_k, t_{k+1}] with RK4 substeps, Z_H(k)
+//! and Z_A(k) held, intents (and their analytic rates) evaluated at the stage times; (2) compute
+//! Z_A(k+1) (adaptive) or keep it (fixed); (3) record Gamma_A(k+1). Samples k = 0 … N are
+//! reported.
+
+use serde::Serialize;
+use thiserror::Error;
+
+use crate::plant::{WheelState, interaction_torque_nm, rk4_step};
+use crate::regressor::Regressor;
+use crate::scenario::{Scenario, ScenarioError};
+use crate::{Condition, Controller, CostTerms, Impedance, StepError};
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct SimOptions {
+    /// RK4 substep; Ts is split into round(Ts / substep) equal substeps (spec: 1 ms).
+    pub substep_s: f64,
+    /// Run the other solver too at every step and record its cost (`Sample::step`).
+    pub compare_solvers: bool,
+}
+
+impl Default for SimOptions {
+    fn default() -> Self {
+        Self {
+            substep_s: 1e-3,
+            compare_solvers: false,
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum SimError {
+    #[error(transparent)]
+    Scenario(#[from] ScenarioError),
+    #[error("substep_s must be finite and > 0, got {0}")]
+    Substep(f64),
+    #[error("controller step {k}: {source}")]
+    Step { k: usize, source: StepError },
+}
+
+/// Diagnostics of the controller step computed at t_k (absent for fixed runs and k = N).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct StepDiagnostics {
+    pub cost: CostTerms,
+    pub active_set_size: usize,
+    pub iterations: usize,
+    pub converged: bool,
+    pub unconstrained_first_block: Impedance,
+    pub alt_solver_cost: Option<f64>,
+    pub alt_z_a_next: Option<Impedance>,
+}
+
+/// One reported sample k at t_k = k Ts.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Sample {
+    pub k: usize,
+    pub t_s: f64,
+    pub b_a: f64,
+    pub k_a: f64,
+    pub b_h: f64,
+    pub k_h: f64,
+    pub theta_h_rad: f64,
+    pub theta_a_rad: f64,
+    pub theta_s_rad: f64,
+    pub omega_s_rad_s: f64,
+    /// Theta_H(k)·Z_H(k): the intent torque the cost uses.
+    pub tau_h_nm: f64,
+    /// Theta_A(k)·Z_A(k).
+    pub tau_a_nm: f64,
+    /// |tau_H - tau_A|.
+    pub d_nm: f64,
+    /// Gamma_A(k) = (Z_A(k) - a~ Z_A(k-1))/b~; 0 at k = 0 (no step produced Z_A(0)).
+    pub gamma_b: f64,
+    pub gamma_k: f64,
+    /// K_H (th_H - th_S) + B_H (dth_H - thd_S), analytic intent rate.
+    pub tau_h_int_nm: f64,
+    /// K_A (th_A - th_S) + B_A (dth_A - thd_S).
+    pub tau_a_int_nm: f64,
+    pub step: Option<StepDiagnostics>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SimResult {
+    pub scenario: String,
+    pub ts_s: f64,
+    pub substeps_per_ts: usize,
+    pub samples: Vec<Sample>,
+}
+
+/// Run `scenario` (validated first) and return samples k = 0 … N.
+pub fn simulate(scenario: &Scenario, opts: &SimOptions) -> Result<SimResult, SimError> {
+    scenario.validate()?;
+    if !(opts.substep_s.is_finite() && opts.substep_s > 0.0) {
+        return Err(SimError::Substep(opts.substep_s));
+    }
+    let mut cfg = scenario.controller;
+    cfg.compare_solvers = opts.compare_solvers && cfg.z_max.is_some();
+    let mut ctl = Controller::new(cfg).map_err(|e| {
+        SimError::Scenario(ScenarioError::Invalid {
+            name: scenario.name.clone(),
+            message: e.to_string(),
+        })
+    })?;
+    let dynamics = ctl.dynamics();
+    let ts = cfg.ts_s;
+    let n_sub = ((ts / opts.substep_s).round() as usize).max(1);
+    let h = ts / n_sub as f64;
+    let n = scenario.steps;
+    let mut prev_h = vec![0.0; ctl.preview_len()];
+    let mut prev_a = vec![0.0; ctl.preview_len()];
+
+    let mut samples = Vec::with_capacity(n + 1);
+    let mut wheel = WheelState::default();
+    let mut z_a = scenario.z_a0;
+    let mut gamma = Impedance::default();
+    for k in 0..=n {
+        let z_h = scenario.z_h_at(k);
+        let mut sample = record(scenario, k, z_h, z_a, gamma, &wheel);
+        if k == n {
+            samples.push(sample);
+            break;
+        }
+        // (1) the wheel over [t_k, t_{k+1}] with Z_H(k), Z_A(k) held.
+        let t_k = scenario.t_at(k);
+        for i in 0..n_sub {
+            let t0 = t_k + i as f64 * h;
+            wheel = rk4_step(&scenario.wheel, &wheel, h, |dt, s| {
+                let t = t0 + dt;
+                interaction_torque_nm(
+                    &z_h,
+                    scenario.human_intent_rad(t),
+                    scenario.human_intent_rate_rad_s(t),
+                    s,
+                ) + interaction_torque_nm(
+                    &z_a,
+                    scenario.automation_intent_rad(t),
+                    scenario.automation_intent_rate_rad_s(t),
+                    s,
+                )
+            });
+        }
+        // (2) Z_A(k+1).
+        let z_next = match scenario.condition {
+            Condition::Fixed => z_a,
+            Condition::Adaptive => {
+                scenario.fill_previews(k, &mut prev_h, &mut prev_a);
+                let out = ctl
+                    .step(z_a, z_h, &prev_h, &prev_a)
+                    .map_err(|source| SimError::Step { k, source })?;
+                sample.step = Some(StepDiagnostics {
+                    cost: out.cost,
+                    active_set_size: out.active_set_size,
+                    iterations: out.iterations,
+                    converged: out.converged,
+                    unconstrained_first_block: out.unconstrained_first_block,
+                    alt_solver_cost: out.alt_solver_cost,
+                    alt_z_a_next: out.alt_z_a_next,
+                });
+                out.z_a_next
+            }
+        };
+        // (3) Gamma_A(k+1).
+        gamma = dynamics.gamma(z_a, z_next);
+        z_a = z_next;
+        samples.push(sample);
+    }
+    Ok(SimResult {
+        scenario: scenario.name.clone(),
+        ts_s: ts,
+        substeps_per_ts: n_sub,
+        samples,
+    })
+}
+
+fn record(
+    sc: &Scenario,
+    k: usize,
+    z_h: Impedance,
+    z_a: Impedance,
+    gamma: Impedance,
+    wheel: &WheelState,
+) -> Sample {
+    let t = sc.t_at(k);
+    let t_prev = t - sc.ts_s();
+    let (th_h, th_a) = (sc.human_intent_rad(t), sc.automation_intent_rad(t));
+    let tau_h =
+        Regressor::from_samples(sc.human_intent_rad(t_prev), th_h, sc.ts_s()).torque_nm(&z_h);
+    let tau_a =
+        Regressor::from_samples(sc.automation_intent_rad(t_prev), th_a, sc.ts_s()).torque_nm(&z_a);
+    Sample {
+        k,
+        t_s: t,
+        b_a: z_a.b_nms_per_rad,
+        k_a: z_a.k_nm_per_rad,
+        b_h: z_h.b_nms_per_rad,
+        k_h: z_h.k_nm_per_rad,
+        theta_h_rad: th_h,
+        theta_a_rad: th_a,
+        theta_s_rad: wheel.angle_rad,
+        omega_s_rad_s: wheel.rate_rad_s,
+        tau_h_nm: tau_h,
+        tau_a_nm: tau_a,
+        d_nm: (tau_h - tau_a).abs(),
+        gamma_b: gamma.b_nms_per_rad,
+        gamma_k: gamma.k_nm_per_rad,
+        tau_h_int_nm: interaction_torque_nm(&z_h, th_h, sc.human_intent_rate_rad_s(t), wheel),
+        tau_a_int_nm: interaction_torque_nm(&z_a, th_a, sc.automation_intent_rate_rad_s(t), wheel),
+        step: None,
+    }
+}

@@ -7,3 +7,5 @@
 //! - [`velocity`]: filtered wheel-rate estimate from the quantised encoder angle.
 
 pub mod config;
+pub mod safety;
+pub mod state;

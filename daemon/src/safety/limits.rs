@@ -1,0 +1,75 @@
+//! The numbers the safety stage enforces, copied out of the validated config so the per-tick
+//! code reads plain fields.
+
+use crate::config::{Config, ZImpedance};
+
+/// Largest tick interval accepted, s. A longer gap means the loop stalled with a human on the
+/// wheel; the stage treats it as an invalid input (fault) rather than slewing across it.
+pub const MAX_DT_S: f64 = 0.5;
+
+/// Safety-stage parameters (see `[limits]` and `[watchdog]` in the config).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SafetyLimits {
+    /// Upper bound of the rendered Z_A.
+    pub z_max: ZImpedance,
+    /// Largest change of Z_A per second (per component).
+    pub z_rate_max_per_s: ZImpedance,
+    /// Hard clip, N·m.
+    pub torque_max_nm: f64,
+    /// Slew limit, N·m/s.
+    pub slew_max_nm_per_s: f64,
+    /// Speed limiter threshold, rad/s.
+    pub speed_max_rad_s: f64,
+    /// Speed limiter damping per rad/s of excess, N·m·s/rad.
+    pub speed_damping_nms_per_rad: f64,
+    /// Soft end-stop angle, rad.
+    pub end_stop_angle_rad: f64,
+    /// Soft end-stop spring, N·m/rad.
+    pub end_stop_stiffness_nm_per_rad: f64,
+    /// Soft end-stop damping, N·m·s/rad.
+    pub end_stop_damping_nms_per_rad: f64,
+    /// Angle fault threshold, rad.
+    pub angle_fault_rad: f64,
+    /// Fade-in duration, s.
+    pub fade_in_s: f64,
+    /// Intent age beyond which only damping is rendered, s.
+    pub intent_stale_s: f64,
+    /// Damping rendered while stale, N·m·s/rad.
+    pub stale_damping_nms_per_rad: f64,
+    /// Encoder age beyond which ENCODER_TIMEOUT trips, s.
+    pub encoder_timeout_s: f64,
+}
+
+impl SafetyLimits {
+    /// From a validated config.
+    pub fn from_config(config: &Config) -> Self {
+        let l = config.limits();
+        let w = config.watchdog();
+        SafetyLimits {
+            z_max: ZImpedance::new(l.b_a_max_nms_per_rad, l.k_a_max_nm_per_rad),
+            z_rate_max_per_s: ZImpedance::new(
+                l.b_a_rate_max_nms_per_rad_per_s,
+                l.k_a_rate_max_nm_per_rad_per_s,
+            ),
+            torque_max_nm: l.torque_max_nm,
+            slew_max_nm_per_s: l.slew_max_nm_per_s,
+            speed_max_rad_s: l.speed_max_rad_s,
+            speed_damping_nms_per_rad: l.speed_damping_nms_per_rad,
+            end_stop_angle_rad: l.end_stop_angle_rad,
+            end_stop_stiffness_nm_per_rad: l.end_stop_stiffness_nm_per_rad,
+            end_stop_damping_nms_per_rad: l.end_stop_damping_nms_per_rad,
+            angle_fault_rad: l.angle_fault_rad,
+            fade_in_s: l.fade_in_s,
+            intent_stale_s: w.intent_stale_s,
+            stale_damping_nms_per_rad: w.stale_damping_nms_per_rad,
+            encoder_timeout_s: w.encoder_timeout_s,
+        }
+    }
+}
+
+impl Default for SafetyLimits {
+    /// The limits of [`Config::default`].
+    fn default() -> Self {
+        SafetyLimits::from_config(&Config::default())
+    }
+}

@@ -1,1 +1,32 @@
-//! LCM type-language parser, fingerprints and Rust code generator.
+//! LCM type-language parser, official fingerprints and Rust code generator.
+//!
+//! Module map:
+//! - [`lexer`]: schema text to tokens with line/column, comments kept for docs.
+//! - [`parser`]: tokens to the [`ir`] of one file, with lcm-gen's per-struct semantic checks.
+//! - [`ir`]: the parsed types (package, members, dimensions, consts, locations).
+//! - [`literal`]: integer and floating literal rules shared by parser and IR.
+//! - [`resolve`]: joins files into a [`TypeSet`]: cross-file references, duplicate types,
+//!   by-value self-containment, minimum sizes, fingerprints.
+//! - [`hash`]: official base hash and recursive fingerprint (spec 4.1, 4.2).
+//! - [`emit`]: the Rust emitter (one `include!`-able source string for a whole set).
+//! - [`compile`](compile()): the only I/O: read schemas, generate, write if changed (build.rs).
+//!
+//! Parser, hasher and emitter are pure functions of strings; only `compile` touches files.
+
+pub mod emit;
+pub mod error;
+pub mod hash;
+pub mod ir;
+pub mod lexer;
+pub mod literal;
+pub mod parser;
+pub mod resolve;
+
+mod build;
+
+pub use build::{compile, load};
+pub use emit::generate_rust;
+pub use error::{Error, SchemaError};
+pub use hash::base_hash;
+pub use parser::parse;
+pub use resolve::{TypeSet, resolve};

@@ -1,0 +1,117 @@
+//! The driver bundle the daemon runs on.
+//!
+//! [`DriverSet`] is the generic form: the RT loop is monomorphised over it, so every device call
+//! is static and allocation-free. [`DynDriverSet`] is the object-safe form (blanket-implemented
+//! for every `DriverSet`) for code that picks the set at run time and boxes it; its errors are
+//! erased into [`AnyError`], which remembers the device and the kind.
+
+use crate::error::{Error, ErrorKind, ErrorType};
+use crate::sim::SimRig;
+use crate::traits::{Encoder, EncoderReading, GripForce, Motor};
+
+/// A motor, an encoder and a grip sensor that belong to one rig. `Send` so the set can be moved
+/// onto the RT thread; it is then used from that thread only (single owner, no locks).
+pub trait DriverSet: Send {
+    type Motor: Motor;
+    type Encoder: Encoder;
+    type Grip: GripForce;
+
+    fn motor(&mut self) -> &mut Self::Motor;
+    fn encoder(&mut self) -> &mut Self::Encoder;
+    fn grip(&mut self) -> &mut Self::Grip;
+
+    /// Short name for telemetry (`status_t.driver`), for example "sim".
+    fn name(&self) -> &'static str;
+
+    /// The simulated world behind the set, `None` for hardware. Through it the loop feeds the
+    /// simulated human and advances the plant once per tick; a hardware world advances itself.
+    fn simulation(&mut self) -> Option<&mut SimRig> {
+        None
+    }
+}
+
+/// Which device an [`AnyError`] came from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Device {
+    Motor,
+    Encoder,
+    Grip,
+}
+
+impl core::fmt::Display for Device {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(match self {
+            Device::Motor => "motor",
+            Device::Encoder => "encoder",
+            Device::Grip => "grip sensor",
+        })
+    }
+}
+
+/// A device error with its concrete type erased.
+#[derive(Debug, thiserror::Error)]
+#[error("{device}: {source}")]
+pub struct AnyError {
+    pub device: Device,
+    pub kind: ErrorKind,
+    pub source: Box<dyn std::error::Error + Send + Sync + 'static>,
+}
+
+impl Error for AnyError {
+    fn kind(&self) -> ErrorKind {
+        self.kind
+    }
+}
+
+fn erase<E: Error>(device: Device) -> impl FnOnce(E) -> AnyError {
+    move |e| AnyError {
+        device,
+        kind: e.kind(),
+        source: Box::new(e),
+    }
+}
+
+/// Object-safe view of a [`DriverSet`], for `Box<dyn DynDriverSet>`.
+pub trait DynDriverSet: Send {
+    fn set_torque_nm(&mut self, wheel_torque_nm: f64) -> Result<(), AnyError>;
+    fn enable_motor(&mut self) -> Result<(), AnyError>;
+    fn disable_motor(&mut self) -> Result<(), AnyError>;
+    fn read_encoder(&mut self) -> Result<EncoderReading, AnyError>;
+    fn read_grip_n(&mut self) -> Result<f64, AnyError>;
+    fn name(&self) -> &'static str;
+    fn simulation(&mut self) -> Option<&mut SimRig>;
+}
+
+impl<S: DriverSet> DynDriverSet for S {
+    fn set_torque_nm(&mut self, wheel_torque_nm: f64) -> Result<(), AnyError> {
+        self.motor()
+            .set_torque_nm(wheel_torque_nm)
+            .map_err(erase::<<S::Motor as ErrorType>::Error>(Device::Motor))
+    }
+    fn enable_motor(&mut self) -> Result<(), AnyError> {
+        self.motor()
+            .enable()
+            .map_err(erase::<<S::Motor as ErrorType>::Error>(Device::Motor))
+    }
+    fn disable_motor(&mut self) -> Result<(), AnyError> {
+        self.motor()
+            .disable()
+            .map_err(erase::<<S::Motor as ErrorType>::Error>(Device::Motor))
+    }
+    fn read_encoder(&mut self) -> Result<EncoderReading, AnyError> {
+        self.encoder()
+            .read()
+            .map_err(erase::<<S::Encoder as ErrorType>::Error>(Device::Encoder))
+    }
+    fn read_grip_n(&mut self) -> Result<f64, AnyError> {
+        self.grip()
+            .read_n()
+            .map_err(erase::<<S::Grip as ErrorType>::Error>(Device::Grip))
+    }
+    fn name(&self) -> &'static str {
+        DriverSet::name(self)
+    }
+    fn simulation(&mut self) -> Option<&mut SimRig> {
+        DriverSet::simulation(self)
+    }
+}

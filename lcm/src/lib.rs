@@ -5,6 +5,10 @@
 //! - [`message`]: the [`Message`] trait every generated type implements.
 //! - [`wire`]: LC02/LC03 datagram framing and parsing (pure).
 //! - [`reassembly`]: fragment reassembler, a pure state machine with bounded memory.
+//! - [`url`]: provider URLs (`udpm://`, `memq://`, `LCM_DEFAULT_URL`), pure.
+//! - [`handle`]: [`Lcm`], the handle: publish, subscribe, stats.
+//! - [`subscription`]: subscriptions, their bounded queues, blocking/async/typed receive.
+//! - `udpm`: the UDP multicast transport (sockets, receive thread); `memq`: the in-process bus.
 //!
 //! Transport, fragment reassembly and log files are added by later modules (see `lcm/README.md`).
 
@@ -13,5 +17,18 @@ pub mod message;
 pub mod reassembly;
 pub mod wire;
 
+pub mod handle;
+mod memq;
+pub mod subscription;
+mod udpm;
+pub mod url;
+
 pub use codec::{DecodeError, EncodeError, Reader, Writer};
 pub use message::Message;
+
+pub use handle::{Error, Lcm, PublishError, Stats};
+pub use subscription::{
+    MessageMeta, Overflow, ReceivedMessage, RecvError, SubscribeOptions, Subscription,
+    TypedSubscription,
+};
+pub use url::{LcmUrl, UdpmConfig, UrlError};

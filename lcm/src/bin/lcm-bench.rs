@@ -1,0 +1,418 @@
+//! `lcm-bench`: round-trip latency and loss-free throughput of the native LCM runtime.
+//!
+//! Same modes, options and output lines as the liblcm peer `tests/peers/c/lcm_bench_c.c`, so
+//! `scripts/bench-lcm` can run both and compare them line for line (see `lcm/README.md`):
+//! - `pong`  echoes every message on `--in` (PING) unchanged on `--out` (PONG), until killed;
+//! - `ping`  sends `--count` messages of `--size` bytes one at a time, each after the previous
+//!   echo came back, and prints RTT percentiles in µs plus one JSON line;
+//! - `flood` publishes `--size`-byte messages from one handle to a second handle in the same
+//!   process and finds the highest loss-free rate (or measures one `--rate`).
+
+use std::process::ExitCode;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result, bail, ensure};
+use clap::{Args, Parser, Subcommand};
+use lcm::{Lcm, SubscribeOptions, Subscription};
+
+#[derive(Debug, Parser)]
+#[command(
+    name = "lcm-bench",
+    version,
+    about = "LCM latency and throughput benchmark"
+)]
+struct Cli {
+    /// Provider URL (default: $LCM_DEFAULT_URL, else udpm://239.255.76.67:7667?ttl=0).
+    #[arg(long = "lcm-url", visible_alias = "url", global = true)]
+    lcm_url: Option<String>,
+    #[command(subcommand)]
+    mode: Mode,
+}
+
+#[derive(Debug, Subcommand)]
+enum Mode {
+    /// Echo every message on --in back on --out, until killed.
+    Pong {
+        #[arg(long = "in", default_value = "PING")]
+        input: String,
+        #[arg(long = "out", default_value = "PONG")]
+        output: String,
+    },
+    /// Measure round trips through a running `pong`.
+    Ping(PingArgs),
+    /// Find the highest loss-free publish rate between two handles of this process.
+    Flood(FloodArgs),
+}
+
+#[derive(Debug, Args)]
+struct PingArgs {
+    #[arg(long = "in", default_value = "PONG")]
+    input: String,
+    #[arg(long = "out", default_value = "PING")]
+    output: String,
+    /// Message size in bytes (>= 8: a u64 sequence number, then padding).
+    #[arg(long, default_value_t = 100)]
+    size: usize,
+    /// Measured round trips.
+    #[arg(long, default_value_t = 10_000)]
+    count: usize,
+    /// Round trips before measuring (their timeouts are not counted: pong may still be starting).
+    #[arg(long, default_value_t = 100)]
+    warmup: usize,
+    /// A reply later than this is a lost round trip; the exchange is then repeated.
+    #[arg(long, default_value_t = 1000)]
+    timeout_ms: u64,
+    /// Give up after this many lost round trips (as the C peer does).
+    #[arg(long, default_value_t = 50)]
+    max_lost: u64,
+    /// Give up if the first echo has not come back after this long.
+    #[arg(long, default_value_t = 10)]
+    connect_timeout_s: u64,
+}
+
+#[derive(Debug, Args)]
+struct FloodArgs {
+    #[arg(long, default_value_t = 100)]
+    size: usize,
+    /// Length of one trial in seconds.
+    #[arg(long, visible_alias = "duration", default_value_t = 0.5)]
+    seconds: f64,
+    /// Measure only this rate (messages/s) instead of searching.
+    #[arg(long)]
+    rate: Option<f64>,
+    /// Receiver queue capacity (0 = unlimited, as the C peer sets it; liblcm's default is 30).
+    #[arg(long, default_value_t = 0)]
+    queue: usize,
+    #[arg(long, default_value = "FLOOD")]
+    channel: String,
+}
+
+fn main() -> ExitCode {
+    match run() {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("lcm-bench: {e:#}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn run() -> Result<ExitCode> {
+    let cli = Cli::parse();
+    let open = || -> Result<Lcm> {
+        match &cli.lcm_url {
+            Some(url) => Lcm::new(url).with_context(|| format!("opening {url}")),
+            None => Lcm::from_env().context("opening $LCM_DEFAULT_URL"),
+        }
+    };
+    match &cli.mode {
+        Mode::Pong { input, output } => pong(&open()?, input, output),
+        Mode::Ping(args) => ping(&open()?, args),
+        Mode::Flood(args) => flood(open()?, open()?, args),
+    }
+}
+
+/// A subscription to exactly `channel` (not a pattern).
+fn subscribe_exact(lcm: &Lcm, channel: &str, queue: usize) -> Result<Subscription> {
+    let opts = SubscribeOptions {
+        queue_capacity: queue,
+        ..SubscribeOptions::default()
+    };
+    lcm.subscribe(&regex::escape(channel), opts)
+        .with_context(|| format!("subscribing to {channel}"))
+}
+
+// ---- pong ---------------------------------------------------------------------------------------
+
+fn pong(lcm: &Lcm, input: &str, output: &str) -> Result<ExitCode> {
+    let sub = subscribe_exact(lcm, input, 0)?;
+    println!("READY");
+    loop {
+        let m = sub.recv_blocking().context("handle closed")?;
+        lcm.publish(output, &m.data)
+            .with_context(|| format!("publishing on {output}"))?;
+    }
+}
+
+// ---- ping ---------------------------------------------------------------------------------------
+
+/// `sorted[round(p * (n - 1))]` in µs, the C peer's definition.
+fn percentile_us(sorted: &[Duration], p: f64) -> f64 {
+    if sorted.is_empty() {
+        return f64::NAN;
+    }
+    let idx = ((p * (sorted.len() - 1) as f64) + 0.5) as usize;
+    sorted[idx.min(sorted.len() - 1)].as_secs_f64() * 1e6
+}
+
+fn ping(lcm: &Lcm, a: &PingArgs) -> Result<ExitCode> {
+    ensure!(
+        a.size >= 8,
+        "--size must be at least 8 (the sequence number)"
+    );
+    ensure!(a.count > 0, "--count must be positive");
+    let sub = subscribe_exact(lcm, &a.input, 0)?;
+    let mut payload: Vec<u8> = (0..a.size).map(|i| (i * 7 % 251) as u8).collect();
+    let timeout = Duration::from_millis(a.timeout_ms);
+    let mut rtts = Vec::with_capacity(a.count);
+    let (mut lost, mut bad_size, mut seq) = (0u64, 0u64, 0u64);
+    let started = Instant::now();
+    let mut i = 0;
+    while i < a.warmup + a.count {
+        let measuring = i >= a.warmup;
+        seq += 1; // a fresh number per attempt, so a late echo of a lost one is not mistaken
+        payload[..8].copy_from_slice(&seq.to_be_bytes());
+        let t0 = Instant::now();
+        lcm.publish(&a.output, &payload)
+            .with_context(|| format!("publishing on {}", a.output))?;
+        match wait_echo(&sub, seq, t0 + timeout)? {
+            Some(len) => {
+                let rtt = t0.elapsed();
+                if len != a.size {
+                    bad_size += 1;
+                }
+                if measuring {
+                    rtts.push(rtt);
+                }
+                i += 1;
+            }
+            None if measuring => {
+                lost += 1;
+                if lost > a.max_lost {
+                    bail!("{lost} round trips lost (timeout {} ms)", a.timeout_ms);
+                }
+            }
+            None => {
+                if started.elapsed() > Duration::from_secs(a.connect_timeout_s) {
+                    bail!(
+                        "no echo on {} within {} s: is `lcm-bench pong` running on the same URL?",
+                        a.input,
+                        a.connect_timeout_s
+                    );
+                }
+            }
+        }
+    }
+    rtts.sort_unstable();
+    let p = |q| percentile_us(&rtts, q);
+    let (p50, p90, p99, p999) = (p(0.50), p(0.90), p(0.99), p(0.999));
+    let max = p(1.0);
+    let mean = rtts.iter().map(Duration::as_secs_f64).sum::<f64>() * 1e6 / rtts.len() as f64;
+    println!(
+        "ping size={} count={} rtt_us p50={p50:.1} p90={p90:.1} p99={p99:.1} p99.9={p999:.1} max={max:.1} lost={lost}",
+        a.size, a.count
+    );
+    println!(
+        "{{\"impl\":\"rust\",\"mode\":\"ping\",\"size\":{},\"count\":{},\"p50_us\":{p50:.1},\"p90_us\":{p90:.1},\"p99_us\":{p99:.1},\"p999_us\":{p999:.1},\"max_us\":{max:.1},\"mean_us\":{mean:.1},\"lost\":{lost},\"bad_size\":{bad_size}}}",
+        a.size, a.count
+    );
+    Ok(if bad_size > 0 {
+        ExitCode::FAILURE
+    } else {
+        ExitCode::SUCCESS
+    })
+}
+
+/// Waits until `deadline` for the echo of `seq`, discarding stale echoes; returns its length.
+fn wait_echo(sub: &Subscription, seq: u64, deadline: Instant) -> Result<Option<usize>> {
+    loop {
+        let left = deadline.saturating_duration_since(Instant::now());
+        let Some(m) = sub.recv_timeout(left).context("handle closed")? else {
+            return Ok(None);
+        };
+        if m.data.get(..8) == Some(&seq.to_be_bytes()[..]) {
+            return Ok(Some(m.data.len()));
+        }
+    }
+}
+
+// ---- flood --------------------------------------------------------------------------------------
+
+/// The receiving side of a flood: a thread draining one subscription and counting.
+struct Sink {
+    received: Arc<AtomicU64>,
+    stop: Arc<AtomicBool>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl Sink {
+    fn start(sub: Subscription) -> Self {
+        let received = Arc::new(AtomicU64::new(0));
+        let stop = Arc::new(AtomicBool::new(false));
+        let (r, s) = (Arc::clone(&received), Arc::clone(&stop));
+        let thread = std::thread::spawn(move || {
+            while !s.load(Ordering::Relaxed) {
+                match sub.recv_timeout(Duration::from_millis(50)) {
+                    Ok(Some(_)) => {
+                        r.fetch_add(1, Ordering::Relaxed);
+                    }
+                    Ok(None) => {}
+                    Err(_) => break,
+                }
+            }
+        });
+        Self {
+            received,
+            stop,
+            thread: Some(thread),
+        }
+    }
+
+    fn count(&self) -> u64 {
+        self.received.load(Ordering::Relaxed)
+    }
+
+    /// Waits until nothing new arrived for 200 ms (as the C peer does).
+    fn settle(&self) -> u64 {
+        let mut last = self.count();
+        loop {
+            std::thread::sleep(Duration::from_millis(200));
+            let now = self.count();
+            if now == last {
+                return now;
+            }
+            last = now;
+        }
+    }
+}
+
+impl Drop for Sink {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+/// Publishes `n` messages paced at `rate_hz` (busy-waiting to each due time, as the C peer does)
+/// and returns how many the sink received.
+fn flood_trial(
+    tx: &Lcm,
+    sink: &Sink,
+    channel: &str,
+    payload: &mut [u8],
+    rate_hz: f64,
+    n: u64,
+) -> Result<u64> {
+    let before = sink.count();
+    let period = 1.0 / rate_hz;
+    let start = Instant::now();
+    for i in 0..n {
+        let due = start + Duration::from_secs_f64(i as f64 * period);
+        while Instant::now() < due {
+            std::hint::spin_loop();
+        }
+        let k = payload.len().min(8);
+        payload[..k].copy_from_slice(&i.to_be_bytes()[..k]);
+        tx.publish(channel, payload)
+            .with_context(|| format!("publishing on {channel}"))?;
+    }
+    Ok(sink.settle() - before)
+}
+
+fn flood(tx: Lcm, rx: Lcm, a: &FloodArgs) -> Result<ExitCode> {
+    ensure!(a.seconds > 0.0, "--seconds must be positive");
+    let sink = Sink::start(subscribe_exact(&rx, &a.channel, a.queue)?);
+    let mut payload = vec![0u8; a.size];
+    let trial = |rate: f64, payload: &mut [u8]| -> Result<(u64, u64)> {
+        let n = ((rate * a.seconds) as u64).max(1);
+        let got = flood_trial(&tx, &sink, &a.channel, payload, rate, n)?;
+        eprintln!("flood rate={rate:.0} sent={n} received={got}");
+        Ok((n, got))
+    };
+    if let Some(rate) = a.rate {
+        ensure!(rate > 0.0, "--rate must be positive");
+        let (sent, got) = trial(rate, &mut payload)?;
+        let lost = sent.saturating_sub(got);
+        println!(
+            "flood size={} rate_hz={rate:.0} sent={sent} received={got} lost={lost}",
+            a.size
+        );
+        println!(
+            "{{\"impl\":\"rust\",\"mode\":\"flood_rate\",\"size\":{},\"rate_hz\":{rate:.0},\"sent\":{sent},\"received\":{got},\"lost\":{lost},\"queue_capacity\":{}}}",
+            a.size, a.queue
+        );
+        return Ok(ExitCode::SUCCESS);
+    }
+    // The C peer's search: double from 10 kHz until a trial loses a message, then bisect 6 times.
+    let (mut good, mut bad, mut good_sent) = (0.0f64, 0.0f64, 0u64);
+    let mut rate = 10_000.0;
+    while rate <= 4e6 {
+        let (n, got) = trial(rate, &mut payload)?;
+        if got < n {
+            bad = rate;
+            break;
+        }
+        (good, good_sent) = (rate, n);
+        rate *= 2.0;
+    }
+    if bad > 0.0 && good > 0.0 {
+        for _ in 0..6 {
+            let mid = (good + bad) / 2.0;
+            let (n, got) = trial(mid, &mut payload)?;
+            if got < n {
+                bad = mid;
+            } else {
+                (good, good_sent) = (mid, n);
+            }
+        }
+    }
+    let s = rx.stats();
+    println!("flood size={} loss_free_rate_hz={good:.0}", a.size);
+    println!(
+        "{{\"impl\":\"rust\",\"mode\":\"flood\",\"size\":{},\"loss_free_rate_hz\":{good:.0},\"sent\":{good_sent},\"queue_capacity\":{},\"rx_received\":{},\"rx_dropped\":{},\"recv_buf_bytes\":{}}}",
+        a.size,
+        a.queue,
+        s.received,
+        s.dropped,
+        rx.recv_buffer_bytes().unwrap_or(0)
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn percentiles_match_the_c_peer() {
+        let v: Vec<Duration> = (1..=1000).map(Duration::from_micros).collect();
+        let close = |a: f64, b: f64| (a - b).abs() < 1e-6;
+        assert!(close(percentile_us(&v, 0.5), 501.0));
+        assert!(close(percentile_us(&v, 0.999), 999.0));
+        assert!(close(percentile_us(&v, 1.0), 1000.0));
+        assert!(percentile_us(&[], 0.5).is_nan());
+    }
+
+    #[test]
+    fn cli_matches_the_c_peer_options() {
+        Cli::try_parse_from([
+            "lcm-bench",
+            "ping",
+            "--size",
+            "200",
+            "--count",
+            "5",
+            "--warmup",
+            "1",
+        ])
+        .unwrap();
+        Cli::try_parse_from(["lcm-bench", "pong", "--in", "PING", "--out", "PONG"]).unwrap();
+        Cli::try_parse_from(["lcm-bench", "flood", "--size", "100", "--seconds", "0.2"]).unwrap();
+        let c = Cli::try_parse_from([
+            "lcm-bench",
+            "flood",
+            "--url",
+            "memq://",
+            "--rate",
+            "1000",
+            "--duration",
+            "1",
+        ])
+        .unwrap();
+        assert_eq!(c.lcm_url.as_deref(), Some("memq://"));
+    }
+}

@@ -101,14 +101,7 @@ pub fn official_structs(schemas: &[PathBuf]) -> BTreeMap<String, OfficialStruct>
 /// Official full fingerprints from the generated Python of every schema (one lcm-gen call per
 /// file, all into one directory), read back by `peers/fingerprint_peer.py`.
 pub fn official_full_fingerprints(schemas: &[PathBuf], names: &[String]) -> BTreeMap<String, u64> {
-    let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("tempdir: {e}"));
-    let lcmgen = support::lcm_tool("lcm-gen");
-    for file in schemas {
-        let mut cmd = Command::new(&lcmgen);
-        cmd.arg("-p").arg("--ppath").arg(dir.path()).arg(file);
-        support::peer_env(&mut cmd);
-        run_to_completion("lcm-gen -p", cmd, PEER_TIMEOUT);
-    }
+    let dir = support::official_python_types(schemas);
     let mut cmd = support::python_command("fingerprint_peer.py");
     cmd.arg(dir.path()).args(names);
     let text = run_to_completion("fingerprint_peer.py", cmd, PEER_TIMEOUT);

@@ -2,9 +2,20 @@
 //!
 //! Conformance against the official LCM 1.5.3 peers (`HSC_LCM_*` variables, see `support`):
 //! every test that needs a peer panics when it is missing, and every multicast test panics
-//! outside the private network namespace (`HSC_NETNS=1`).
+//! outside the private network namespace (`HSC_NETNS=1`). Each multicast test takes its own
+//! port from `support::fresh_port`, so they run in parallel.
+//!
+//! Modules:
+//! - `support`: peer locations, namespace guard, fresh URLs, child-process guard.
+//! - `fingerprints`: ours vs official lcm-gen for every schema in the repository.
+//! - `codec_vs_python`: random values, byte-identical to the official generated Python.
+//! - `udpm_interop`: our transport vs liblcm (Python bindings), both directions, up to 1 MiB.
+//! - `java_fragments`: lcm.jar's 64000-byte fragments reassembled by us.
+//! - `adversarial`: hostile datagrams over real UDP and into the pure reassembler.
 
+mod adversarial;
+mod codec_vs_python;
 mod fingerprints;
-// Some helpers serve only the modules that need an official peer of one kind.
-#[allow(dead_code)]
+mod java_fragments;
 mod support;
+mod udpm_interop;

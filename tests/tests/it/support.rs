@@ -239,6 +239,22 @@ impl ChildGuard {
         }
     }
 
+    /// The next stdout line, or `None` after `timeout` of silence; panics if stdout closed.
+    pub fn try_line(&mut self, timeout: Duration) -> Option<String> {
+        match self.lines.recv_timeout(timeout) {
+            Ok(line) => Some(line),
+            Err(RecvTimeoutError::Timeout) => None,
+            Err(RecvTimeoutError::Disconnected) => {
+                let status = self.wait(Duration::from_secs(2));
+                panic!(
+                    "{}: stdout closed ({status}); stderr:\n{}",
+                    self.name,
+                    self.stderr()
+                )
+            }
+        }
+    }
+
     /// Reads lines until one equals `want` (peers announce readiness this way).
     pub fn expect_line(&mut self, want: &str, timeout: Duration) {
         let deadline = Instant::now() + timeout;
@@ -359,6 +375,35 @@ pub fn run_to_completion(name: &str, cmd: Command, timeout: Duration) -> String 
     out.join("\n")
 }
 
+/// Official Python for `schemas` (one lcm-gen call per file, because the `package` directive
+/// leaks across files in one call), all in one temporary directory usable as a `sys.path` entry.
+pub fn official_python_types(schemas: &[PathBuf]) -> tempfile::TempDir {
+    let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("tempdir: {e}"));
+    let lcmgen = lcm_tool("lcm-gen");
+    for file in schemas {
+        let mut cmd = Command::new(&lcmgen);
+        cmd.arg("-p").arg("--ppath").arg(dir.path()).arg(file);
+        peer_env(&mut cmd);
+        run_to_completion("lcm-gen -p", cmd, PEER_TIMEOUT);
+    }
+    dir
+}
+
+/// The six fixture schemas under `tests/fixtures/lcm`.
+pub fn fixture_schemas() -> Vec<PathBuf> {
+    [
+        "demo/point_t",
+        "demo/sample_t",
+        "demo/matrix_t",
+        "extra/plain_t",
+        "extra/tree_t",
+        "extra/wrap_t",
+    ]
+    .iter()
+    .map(|n| fixture(&format!("lcm/{n}.lcm")))
+    .collect()
+}
+
 /// Lower-case hex of `bytes`.
 pub fn hex(bytes: &[u8]) -> String {
     const DIGITS: &[u8; 16] = b"0123456789abcdef";
@@ -383,4 +428,51 @@ pub fn unhex(text: &str) -> Vec<u8> {
                 .unwrap_or_else(|e| panic!("bad hex from a peer at {i}: {e}"))
         })
         .collect()
+}
+
+/// Sends with `send` and waits for the pattern message (`channel`, `size`, `salt`) on `sub`,
+/// sending again (up to 5 tries) when nothing arrives within 2 s: the kernel may drop a burst
+/// of fragments under load, which is not a conformance failure, but a wrong channel or wrong
+/// bytes is. Messages that are exact copies of an earlier expected one (a late retry) are
+/// skipped; anything else fails the test.
+pub fn expect_pattern_message(
+    sub: &lcm::Subscription,
+    channel: &str,
+    size: usize,
+    salt: u8,
+    earlier: &[(String, usize, u8)],
+    mut send: impl FnMut(),
+) -> lcm::ReceivedMessage {
+    for _attempt in 0..5 {
+        send();
+        let deadline = Instant::now() + Duration::from_secs(2);
+        loop {
+            let left = deadline.saturating_duration_since(Instant::now());
+            if left.is_zero() {
+                break;
+            }
+            let msg = match sub.recv_timeout(left) {
+                Ok(Some(m)) => m,
+                Ok(None) => break,
+                Err(e) => panic!("subscription failed: {e}"),
+            };
+            let is = |c: &str, n: usize, s: u8| {
+                msg.channel == c && hsc_tests::payload::first_mismatch(&msg.data, n, s).is_none()
+            };
+            if is(channel, size, salt) {
+                return msg;
+            }
+            if earlier.iter().any(|(c, n, s)| is(c, *n, *s)) {
+                continue;
+            }
+            panic!(
+                "expected {size} pattern bytes (salt {salt}) on {channel:?}, got {} bytes on {:?} \
+                 (first difference at byte {:?})",
+                msg.data.len(),
+                msg.channel,
+                hsc_tests::payload::first_mismatch(&msg.data, size, salt)
+            );
+        }
+    }
+    panic!("no {size}-byte message on {channel:?} after 5 sends")
 }

@@ -205,3 +205,76 @@ fn lcmgen_dump_parser_handles_a_space_padded_hash() {
     assert_eq!(s[0].base_hash, 0x02969a68cce3cd78);
     assert_eq!(s[0].member_types, ["int64_t", "demo.point_t"]);
 }
+
+/// Our `lcm-gen` binary: beside this test binary's `deps/` directory, built on demand.
+fn our_lcmgen_binary() -> PathBuf {
+    let exe = std::env::current_exe().unwrap_or_else(|e| panic!("current_exe: {e}"));
+    let profile_dir = exe
+        .parent()
+        .and_then(Path::parent)
+        .unwrap_or_else(|| panic!("unexpected test binary location {}", exe.display()));
+    let bin = profile_dir.join("lcm-gen");
+    if !bin.exists() {
+        // `cargo test -p hsc-tests` alone does not build other packages' binaries.
+        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".to_owned());
+        let mut cmd = Command::new(cargo);
+        cmd.current_dir(support::workspace_root()).args([
+            "build",
+            "--offline",
+            "-p",
+            "lcm-gen",
+            "--bin",
+            "lcm-gen",
+        ]);
+        run_to_completion("cargo build -p lcm-gen", cmd, PEER_TIMEOUT * 15);
+    }
+    assert!(
+        bin.exists(),
+        "{} missing after building lcm-gen",
+        bin.display()
+    );
+    bin
+}
+
+#[test]
+fn ours_match_official_for_every_schema() {
+    let official = official_fingerprints();
+    let schemas = all_schemas();
+
+    // 1. The FINGERPRINT consts our generator emitted (tests/build.rs), one per type.
+    let generated: BTreeMap<String, u64> = hsc_tests::GENERATED_FINGERPRINTS
+        .iter()
+        .map(|(n, fp)| ((*n).to_owned(), *fp))
+        .collect();
+    assert_eq!(
+        generated.keys().collect::<Vec<_>>(),
+        official.keys().collect::<Vec<_>>(),
+        "our generated types and the official lcm-gen's differ"
+    );
+    for (name, (_, full)) in &official {
+        assert_eq!(
+            generated[name], *full,
+            "{name}: generated FINGERPRINT {:#018x}, official {full:#018x}",
+            generated[name]
+        );
+    }
+
+    // 2. The library API: base hash (what `lcm-gen -d` prints) and full fingerprint.
+    let set = lcm_gen::load(&schemas).unwrap_or_else(|e| panic!("lcm_gen::load: {e}"));
+    for (name, (base, full)) in &official {
+        assert_eq!(set.base_hash(name), Some(*base), "{name}: base hash");
+        assert_eq!(set.fingerprint(name), Some(*full), "{name}: fingerprint");
+    }
+
+    // 3. Our binary, `lcm-gen --fingerprints FILE...` (all files in one call: ours must not
+    //    leak a package across files, unlike lcm-gen 1.5.3).
+    let mut cmd = Command::new(our_lcmgen_binary());
+    cmd.arg("--fingerprints").args(&schemas);
+    let printed = parse_fingerprint_lines(&run_to_completion(
+        "lcm-gen --fingerprints",
+        cmd,
+        PEER_TIMEOUT,
+    ));
+    let want: BTreeMap<String, u64> = official.iter().map(|(n, (_, f))| (n.clone(), *f)).collect();
+    assert_eq!(printed, want, "lcm-gen --fingerprints vs official");
+}

@@ -166,3 +166,110 @@ pub fn stacked_system(
     y[r + 1] = sl * z0[1];
     (m, y)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::Impedance;
+    use rand::{RngExt, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    #[test]
+    fn normal_equations_match_dense_qr_of_the_stacked_system() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        for trial in 0..100 {
+            let np = 1 + trial % 20;
+            let mut hz = Horizon::new(np, rng.random_range(0.0..0.3), 1e-6);
+            let th: Vec<f64> = (0..=np).map(|_| rng.random_range(-0.4..0.4)).collect();
+            let ta: Vec<f64> = th
+                .iter()
+                .map(|v| -v + rng.random_range(-0.1..0.1))
+                .collect();
+            let zh = Impedance::new(0.01, rng.random_range(0.0..1.0));
+            hz.fill(0.1, Impedance::new(0.01, 1.0), zh, &th, &ta);
+            let mut solver = ClampSolver::new(np, 20);
+            for n in 0..np {
+                solver.active[n] = rng.random_bool(0.5);
+            }
+            solver.solve_with_active_set(&hz).unwrap();
+            let g: Vec<[f64; 2]> = hz.g.iter().map(|r| [r.rate_rad_s, r.angle_rad]).collect();
+            let (m, y) = stacked_system(
+                &hz.h,
+                &hz.s,
+                &g,
+                [0.01, 1.0],
+                hz.eps_nm,
+                1e-6,
+                &solver.active,
+            );
+            let qr = m.clone().qr();
+            let qty = qr.q().transpose() * &y;
+            let z_qr = qr.r().solve_upper_triangular(&qty).unwrap();
+            let scale = 1.0 + z_qr.amax();
+            let e1 = (&solver.z - &z_qr).amax();
+            // Random regressors are harsher than the paper's (cond(MᵀM) up to ~1e8 with
+            // lambda = 1e-6), so allow 1e-8 here; the paper's data is held to 1e-10 below.
+            assert!(e1 < 1e-8 * scale, "trial {trial}: cholesky vs qr {e1:e}");
+        }
+    }
+
+    #[test]
+    fn paper_data_agrees_to_1e10() {
+        let np = 20;
+        for (k, c) in [(0usize, 1.0), (100, -1.0), (37, -1.0), (250, 1.0)] {
+            let th: Vec<f64> = (k..=k + np)
+                .map(|j| 0.3 * (j as f64 * 0.1 * std::f64::consts::TAU / 14.0).sin())
+                .collect();
+            let ta: Vec<f64> = th.iter().map(|v| c * v).collect();
+            let mut hz = Horizon::new(np, 0.1, 1e-6);
+            hz.fill(
+                0.1,
+                Impedance::new(0.01, 1.0),
+                Impedance::new(0.01, 0.05),
+                &th,
+                &ta,
+            );
+            let mut solver = ClampSolver::new(np, 20);
+            solver
+                .active
+                .iter_mut()
+                .enumerate()
+                .for_each(|(n, a)| *a = n % 3 == 0);
+            solver.solve_with_active_set(&hz).unwrap();
+            let g: Vec<[f64; 2]> = hz.g.iter().map(|r| [r.rate_rad_s, r.angle_rad]).collect();
+            let (m, y) = stacked_system(&hz.h, &hz.s, &g, [0.01, 1.0], 0.1, 1e-6, &solver.active);
+            let z_svd = m.svd(true, true).solve(&y, 1e-15).unwrap();
+            let e = (&solver.z - &z_svd).amax();
+            assert!(e < 1e-10, "k {k}: {e:e}");
+        }
+    }
+
+    #[test]
+    fn active_set_reaches_a_fixed_point() {
+        // After solve, recomputing A from the unclamped solution reproduces A (converged case).
+        let np = 20;
+        let mut hz = Horizon::new(np, 0.1, 1e-6);
+        let th: Vec<f64> = (100..=120)
+            .map(|j| 0.3 * (j as f64 * 0.1 * std::f64::consts::TAU / 14.0).sin())
+            .collect();
+        let ta: Vec<f64> = th.iter().map(|v| -v).collect();
+        hz.fill(
+            0.1,
+            Impedance::new(0.0, 0.0),
+            Impedance::new(0.01, 0.05),
+            &th,
+            &ta,
+        );
+        let mut s = ClampSolver::new(np, 20);
+        let r = s.solve(&hz).unwrap();
+        assert!(r.converged);
+        let active = s.active.clone();
+        s.solve_with_active_set(&hz).unwrap();
+        for n in 1..=np {
+            assert_eq!(
+                hz.floor_margin(&s.z, n) < hz.eps_nm - ACTIVE_TOL,
+                active[n - 1]
+            );
+        }
+    }
+}

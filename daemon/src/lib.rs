@@ -9,3 +9,4 @@
 pub mod config;
 pub mod safety;
 pub mod state;
+pub mod velocity;

@@ -12,6 +12,28 @@
 //!   scheduled fault injection ([`FaultPlan`]).
 //!
 //! The hardware serial set is a later issue (see `drivers/README.md`).
+//!
+//! One tick of the loop on the simulated set (read, compute, write, step):
+//!
+//! ```
+//! use hsc_control::Impedance;
+//! use hsc_drivers::{DriverSet, Encoder, GripForce, Motor, SimConfig, SimRig};
+//!
+//! # fn main() -> Result<(), Box<dyn std::error::Error>> {
+//! let mut rig = SimRig::new(&SimConfig::default())?;
+//! rig.motor().enable()?;
+//! rig.set_human_target(0.2, 0.0, Impedance::new(0.01, 1.0))?;
+//! for _ in 0..1000 {
+//!     let angle_rad = rig.encoder().read()?.angle_rad;
+//!     let _grip_n = rig.grip().read_n()?;
+//!     rig.motor().set_torque_nm(1.0 * (0.0 - angle_rad))?; // K_A = 1 toward theta_A = 0
+//!     rig.step(1e-3)?;
+//! }
+//! assert_eq!(rig.tick(), 1000);
+//! assert!(rig.wheel_state().angle_rad > 0.0); // pulled toward the human's 0.2 rad
+//! # Ok(())
+//! # }
+//! ```
 
 pub mod calibration;
 pub mod error;

@@ -22,8 +22,8 @@ fn free_response_under_the_sim_human_matches_rk4_step() {
             interaction_torque_nm(&z_h, 0.3, 0.0, st)
         });
         let got = rig.wheel_state();
-        assert!((got.angle_rad - s.angle_rad).abs() < 1e-12);
-        assert!((got.rate_rad_s - s.rate_rad_s).abs() < 1e-12);
+        // Same operations in the same order: bit-for-bit, not just close.
+        assert_eq!(got, s);
         peak = peak.max(got.angle_rad);
     }
     // Lightly damped (zeta ~ 0.03): it overshoots the 0.3 rad target well past it.

@@ -18,7 +18,6 @@ pub struct SimMotor {
     limit_motor_nm: f64,
     lag_tau_s: f64,
     faults: FaultPlan,
-    tick: u64,
     enabled: bool,
     faulted: bool,
     /// Last requested wheel torque, before the transmission and the limit (telemetry).
@@ -36,7 +35,6 @@ impl SimMotor {
             limit_motor_nm: cfg.torque_limit_motor_nm,
             lag_tau_s: cfg.current_lag_tau_s,
             faults,
-            tick: 0,
             enabled: false,
             faulted: false,
             requested_wheel_nm: 0.0,
@@ -50,7 +48,6 @@ impl SimMotor {
     /// Applies the fault plan at `tick` (called by the rig after every step). A trip cuts the
     /// output and disables the amplifier, as a real drive latches its fault.
     pub(crate) fn latch(&mut self, tick: u64) {
-        self.tick = tick;
         let faulted = self.faults.is_active(Fault::MotorFault, tick);
         if faulted && !self.faulted {
             self.cut();

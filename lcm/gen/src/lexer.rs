@@ -167,13 +167,11 @@ pub fn tokenize(file: &str, src: &str) -> Result<Vec<Token>, SchemaError> {
             while let Some(c) = cur.peek() {
                 let hex = text.starts_with("0x") || text.starts_with("-0x");
                 let after_exponent = !hex && text.ends_with(['e', 'E']);
-                if c.is_ascii_alphanumeric() || c == '.' || c == '_' {
-                    text.push(c);
-                } else if after_exponent && (c == '+' || c == '-') {
-                    text.push(c);
-                } else {
+                let sign = after_exponent && (c == '+' || c == '-');
+                if !(c.is_ascii_alphanumeric() || c == '.' || c == '_' || sign) {
                     break;
                 }
+                text.push(c);
                 cur.bump();
             }
             Tok::Number(text)

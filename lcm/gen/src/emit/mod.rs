@@ -183,14 +183,25 @@ fn emit_node<'a>(set: &TypeSet, node: &Node<'a>, path: &mut Vec<&'a str>, out: &
         set,
         module: path.clone(),
     };
+    // A blank line between items, but none right after a module's opening brace.
+    let mut first = !path.is_empty();
+    let mut separate = |out: &mut Out| {
+        if !first {
+            out.line("");
+        }
+        first = false;
+    };
     for s in &node.structs {
-        out.line("");
+        separate(out);
         emit_struct(&ctx, s, out);
     }
     for (name, child) in &node.children {
-        out.line("");
+        separate(out);
+        // The includer may well wrap the text in a module named like the package.
         if name.chars().any(|c| c.is_ascii_uppercase()) {
-            out.line("#[allow(non_snake_case)]");
+            out.line("#[allow(non_snake_case, clippy::module_inception)]");
+        } else {
+            out.line("#[allow(clippy::module_inception)]");
         }
         out.open(&format!("pub mod {} {{", ident(name)));
         path.push(name);

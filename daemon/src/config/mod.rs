@@ -85,17 +85,18 @@ impl Config {
         if problems.is_empty() {
             return Ok(Config { raw });
         }
-        Err(ConfigError::Invalid(
-            problems
-                .into_iter()
-                .map(|p| FieldError {
-                    source_name: source.to_owned(),
-                    position: locator.and_then(|l| l.position_of(&p.key)),
-                    key: p.key,
-                    message: p.message,
-                })
-                .collect(),
-        ))
+        let mut errors: Vec<FieldError> = problems
+            .into_iter()
+            .map(|p| FieldError {
+                source_name: source.to_owned(),
+                position: locator.and_then(|l| l.position_of(&p.key)),
+                key: p.key,
+                message: p.message,
+            })
+            .collect();
+        // File order reads best; problems with no position (defaults) go last, stable.
+        errors.sort_by_key(|e| e.position.unwrap_or((usize::MAX, usize::MAX)));
+        Err(ConfigError::Invalid(errors))
     }
 
     /// The effective config as TOML (every key, defaults included); parses back to an equal
@@ -164,6 +165,17 @@ impl Config {
     pub fn ticks_per_controller_step(&self) -> u32 {
         // Validation guarantees ts_s * rate_hz is within 1e-6 of an integer in 1..=20000.
         (self.raw.controller.ts_s * f64::from(self.raw.loop_.rate_hz)).round() as u32
+    }
+
+    /// This config with `lcm.url` set to [`Config::effective_lcm_url`], for `--print-config` and
+    /// the HSC_STATUS hash of the config actually in force.
+    pub fn with_effective_lcm_url(
+        mut self,
+        env_default: Option<&str>,
+    ) -> Result<Config, ConfigError> {
+        let url = self.effective_lcm_url(env_default)?;
+        self.raw.lcm.url = Some(url);
+        Ok(self)
     }
 
     /// The bus URL to use: `lcm.url`, else `env_default` (the caller passes `LCM_DEFAULT_URL`),

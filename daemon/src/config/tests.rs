@@ -203,6 +203,28 @@ fn effective_url_prefers_config_then_env_then_default() {
         c.effective_lcm_url(Some(env)).ok().as_deref(),
         Some("memq://")
     );
+    let resolved = d
+        .clone()
+        .with_effective_lcm_url(Some(env))
+        .unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(resolved.lcm().url.as_deref(), Some(env));
+    assert!(resolved.to_toml_string().contains(env));
+    assert_ne!(resolved.hash(), d.hash());
+}
+
+#[test]
+fn invalid_values_are_listed_in_file_order() {
+    let e = err_text("[limits]\nfade_in_s = 100\n[loop]\nrate_hz = 100\n");
+    let lines: Vec<&str> = e.lines().collect();
+    assert_eq!(lines.len(), 2, "{e}");
+    assert!(
+        lines[0].starts_with("t.toml:2:") && lines[0].contains("limits.fade_in_s"),
+        "{e}"
+    );
+    assert!(
+        lines[1].starts_with("t.toml:4:") && lines[1].contains("loop.rate_hz"),
+        "{e}"
+    );
 }
 
 #[test]

@@ -132,7 +132,7 @@ impl ValueGen {
     }
 
     /// A length in `0..=size`, empty a third of the time.
-    pub fn len(&mut self) -> usize {
+    pub fn array_len(&mut self) -> usize {
         if self.rng.random_bool(0.33) {
             0
         } else {
@@ -141,7 +141,7 @@ impl ValueGen {
     }
 
     pub fn string(&mut self) -> String {
-        let n = self.len();
+        let n = self.array_len();
         (0..n)
             .map(|_| CHARS[self.rng.random_range(0..CHARS.len())])
             .collect()
@@ -164,7 +164,7 @@ impl ValueGen {
     }
 
     pub fn sample(&mut self) -> demo::sample_t {
-        let n = self.len();
+        let n = self.array_len();
         demo::sample_t {
             utime: self.i64(),
             x: self.array(Self::f64),
@@ -178,8 +178,8 @@ impl ValueGen {
     }
 
     pub fn matrix(&mut self) -> demo::matrix_t {
-        let rows = self.len();
-        let cols = self.len();
+        let rows = self.array_len();
+        let cols = self.array_len();
         demo::matrix_t {
             i8: self.i8(),
             i16: self.i16(),

@@ -14,12 +14,15 @@ use lcm::Message;
 use serde::Serialize;
 use serde_json::{Value, json};
 
+/// Decodes bytes as one type, returning its tagged JSON and its re-encoding.
+type DecodeFn = fn(&[u8]) -> Result<(Value, Vec<u8>), String>;
+
 /// One value to check: its type, tagged JSON, our bytes, and how to decode bytes as its type.
 struct Case {
     type_name: &'static str,
     value: Value,
     ours: Vec<u8>,
-    decode: fn(&[u8]) -> Result<(Value, Vec<u8>), String>,
+    decode: DecodeFn,
 }
 
 /// Decodes `bytes` as `M`, returning its tagged JSON and its re-encoding.

@@ -38,7 +38,17 @@ pub enum SimError {
     Substep(f64),
     #[error("controller step {k}: {source}")]
     Step { k: usize, source: StepError },
+    /// The held impedances make the wheel so stiff that RK4 would need more than
+    /// `MAX_SUBSTEPS_PER_TS` substeps over one Ts to stay stable.
+    #[error("step {k}: wheel too stiff to integrate (needs {needed} RK4 substeps per Ts)")]
+    TooStiff { k: usize, needed: f64 },
 }
+
+/// Largest |eigenvalue| × h allowed for a substep; RK4's stability limit is about 2.8, and
+/// staying well inside it keeps the integration accurate too.
+const MAX_EIG_TIMES_H: f64 = 0.5;
+/// Refuse to integrate beyond this many substeps per controller period.
+pub const MAX_SUBSTEPS_PER_TS: usize = 100_000;
 
 /// Diagnostics of the controller step computed at t_k (absent for fixed runs and k = N).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -85,7 +95,11 @@ pub struct Sample {
 pub struct SimResult {
     pub scenario: String,
     pub ts_s: f64,
+    /// RK4 substeps per Ts from `SimOptions::substep_s` (100 for the spec's 1 ms).
     pub substeps_per_ts: usize,
+    /// Most substeps any interval actually used: more than `substeps_per_ts` only where the
+    /// held impedances made the base substep unstable (never in the paper's runs).
+    pub max_substeps_per_ts: usize,
     pub samples: Vec<Sample>,
 }
 
@@ -105,8 +119,8 @@ pub fn simulate(scenario: &Scenario, opts: &SimOptions) -> Result<SimResult, Sim
     })?;
     let dynamics = ctl.dynamics();
     let ts = cfg.ts_s;
-    let n_sub = ((ts / opts.substep_s).round() as usize).max(1);
-    let h = ts / n_sub as f64;
+    let n_base = ((ts / opts.substep_s).round() as usize).max(1);
+    let mut max_sub = n_base;
     let n = scenario.steps;
     let mut prev_h = vec![0.0; ctl.preview_len()];
     let mut prev_a = vec![0.0; ctl.preview_len()];
@@ -124,6 +138,12 @@ pub fn simulate(scenario: &Scenario, opts: &SimOptions) -> Result<SimResult, Sim
         }
         // (1) the wheel over [t_k, t_{k+1}] with Z_H(k), Z_A(k) held.
         let t_k = scenario.t_at(k);
+        let n_sub = substeps(scenario, n_base, z_h, z_a).ok_or_else(|| SimError::TooStiff {
+            k,
+            needed: stiffness_substeps(scenario, z_h, z_a),
+        })?;
+        max_sub = max_sub.max(n_sub);
+        let h = ts / n_sub as f64;
         for i in 0..n_sub {
             let t0 = t_k + i as f64 * h;
             wheel = rk4_step(&scenario.wheel, &wheel, h, |dt, s| {
@@ -169,9 +189,29 @@ pub fn simulate(scenario: &Scenario, opts: &SimOptions) -> Result<SimResult, Sim
     Ok(SimResult {
         scenario: scenario.name.clone(),
         ts_s: ts,
-        substeps_per_ts: n_sub,
+        substeps_per_ts: n_base,
+        max_substeps_per_ts: max_sub,
         samples,
     })
+}
+
+/// Substeps one Ts needs so that h × (largest plant eigenvalue bound) stays below
+/// `MAX_EIG_TIMES_H`; |eig| <= B_tot/J + sqrt(K_tot/J).
+fn stiffness_substeps(sc: &Scenario, z_h: Impedance, z_a: Impedance) -> f64 {
+    let j = sc.wheel.j_eq();
+    let b = sc.wheel.b_sw_nms_per_rad + z_h.b_nms_per_rad + z_a.b_nms_per_rad;
+    let k = z_h.k_nm_per_rad + z_a.k_nm_per_rad;
+    (sc.ts_s() * (b / j + (k / j).sqrt()) / MAX_EIG_TIMES_H).ceil()
+}
+
+/// The base count, raised when the held impedances would make it unstable; None beyond the cap.
+fn substeps(sc: &Scenario, n_base: usize, z_h: Impedance, z_a: Impedance) -> Option<usize> {
+    let needed = stiffness_substeps(sc, z_h, z_a);
+    // Written so that NaN also lands in None.
+    if needed.is_nan() || needed > MAX_SUBSTEPS_PER_TS as f64 {
+        return None;
+    }
+    Some(n_base.max(needed as usize))
 }
 
 fn record(

@@ -9,7 +9,7 @@ fn samples_zero_to_n() {
     let sc = paper_run("fig4").unwrap();
     let r = simulate(&sc, &SimOptions::default()).unwrap();
     assert_eq!(r.samples.len(), 301);
-    assert_eq!(r.substeps_per_ts, 100);
+    assert_eq!((r.substeps_per_ts, r.max_substeps_per_ts), (100, 100));
     let s0 = r.samples[0];
     assert_eq!(
         (s0.theta_s_rad, s0.omega_s_rad_s, s0.gamma_b, s0.gamma_k),
@@ -137,4 +137,29 @@ fn live_use_of_a_scenario() {
     let (mut h, mut a) = (vec![0.0; 21], vec![0.0; 21]);
     sc.fill_previews(35, &mut h, &mut a);
     assert!((h[0] - 0.3).abs() < 1e-15 && (a[0] + 0.3).abs() < 1e-15);
+}
+
+#[test]
+fn paper_runs_use_exactly_1ms_substeps() {
+    for sc in hsc_control::paper_runs() {
+        let r = simulate(&sc, &SimOptions::default()).unwrap();
+        assert_eq!(r.max_substeps_per_ts, 100, "{}", sc.name);
+    }
+}
+
+#[test]
+fn stiff_impedances_refine_the_substep_instead_of_blowing_up() {
+    let mut sc = paper_run("fig3_eps0.1").unwrap();
+    sc.set_param("eps", 1000.0).unwrap();
+    sc.set_param("ts", 0.02).unwrap();
+    sc.set_param("np", 1.0).unwrap();
+    sc.set_param("steps", 30.0).unwrap();
+    sc.k_h = hsc_control::scenario::Profile::constant(0.0);
+    let r = simulate(&sc, &SimOptions::default()).unwrap();
+    assert!(r.max_substeps_per_ts > r.substeps_per_ts);
+    assert!(
+        r.samples
+            .iter()
+            .all(|s| s.theta_s_rad.is_finite() && s.omega_s_rad_s.is_finite())
+    );
 }

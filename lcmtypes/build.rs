@@ -21,7 +21,11 @@ fn run() -> Result<(), lcm_gen::Error> {
     // paths out of the generated header and the error messages.
     let schemas: Vec<PathBuf> = schemas_in(&dir)?
         .into_iter()
-        .map(|p| p.strip_prefix(&manifest).map(Path::to_path_buf).unwrap_or(p))
+        .map(|p| {
+            p.strip_prefix(&manifest)
+                .map(Path::to_path_buf)
+                .unwrap_or(p)
+        })
         .collect();
     lcm_gen::compile(&schemas, &out_dir.join("lcmtypes.rs"))
 }

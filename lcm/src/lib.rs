@@ -5,6 +5,7 @@
 //! - [`message`]: the [`Message`] trait every generated type implements.
 //! - [`wire`]: LC02/LC03 datagram framing and parsing (pure).
 //! - [`reassembly`]: fragment reassembler, a pure state machine with bounded memory.
+//! - [`log`]: LCM event-log files: streaming reader (resync, truncated tail, seek) and writer.
 //! - [`url`]: provider URLs (`udpm://`, `memq://`, `LCM_DEFAULT_URL`), pure.
 //! - [`handle`]: [`Lcm`], the handle: publish, subscribe, stats.
 //! - [`subscription`]: subscriptions, their bounded queues, blocking/async/typed receive.
@@ -13,6 +14,7 @@
 //! Transport, fragment reassembly and log files are added by later modules (see `lcm/README.md`).
 
 pub mod codec;
+pub mod log;
 pub mod message;
 pub mod reassembly;
 pub mod wire;

@@ -183,6 +183,7 @@ proptest! {
         feed::<edge::edge::tree2_t>(&body);
         feed::<edge::edge::deep::leaf_t>(&body);
         feed::<edge::uses_t>(&body);
+        feed::<edge::r#type::r#match::Result>(&body);
     }
 }
 
@@ -438,4 +439,39 @@ fn recursion_through_vec_of_arrays_and_packageless_types() {
     };
     let bytes = check_roundtrip(&u);
     assert_eq!(edge::uses_t::decode(&bytes).unwrap(), u);
+}
+
+#[test]
+fn names_that_collide_with_generated_code_work() {
+    use edge::r#type::r#match::{Result, String as LcmString, Vec as LcmVec};
+    let v = LcmVec {
+        s: LcmString {
+            string: "x".into(),
+            Ok: true,
+        },
+        Self_: 1,
+        r#loop: 2,
+    };
+    let r = Result {
+        r: 1,
+        w: 1,
+        e0: 3,
+        n0: 4,
+        a0: 5,
+        d_r: 6,
+        m_r: vec![0.5],
+        v: vec![[v.clone(), v]],
+        s: LcmString::default(),
+    };
+    let bytes = check_roundtrip(&r);
+    assert_eq!(Result::decode(&bytes).unwrap(), r);
+    let bad = Result { w: 2, ..r };
+    assert_eq!(
+        bad.encode(),
+        Err(EncodeError::LengthMismatch {
+            field: "v",
+            expected: 2,
+            actual: 1
+        })
+    );
 }

@@ -23,6 +23,7 @@ pub const EDGE_FIXTURES: &[&str] = &[
     "lcm/gen/tests/fixtures/edge/big_t.lcm",
     "lcm/gen/tests/fixtures/edge/deep_leaf_t.lcm",
     "lcm/gen/tests/fixtures/edge/empty_t.lcm",
+    "lcm/gen/tests/fixtures/edge/weird_names.lcm",
 ];
 
 pub fn read(rel: &str) -> String {

@@ -1,5 +1,6 @@
 //! Official fingerprints: the spec 4.3 table for the six fixtures, and hashing details checked
 //! against official lcm-gen 1.5.3 `-d` output (values recorded from the binary).
+#![allow(clippy::unwrap_used)]
 
 mod common;
 

@@ -1,4 +1,5 @@
 //! Schema errors: exact position and wording, semantic checks, and that no input panics.
+#![allow(clippy::unwrap_used)]
 
 use lcm_gen::{parse, resolve};
 use proptest::prelude::*;

@@ -104,3 +104,49 @@ fn fp(
     memo.insert(key, out);
     out
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn set(src: &str) -> crate::TypeSet {
+        crate::resolve(&[crate::parse("t.lcm", src).unwrap()]).unwrap()
+    }
+
+    #[test]
+    fn chars_are_signed_and_shift_is_arithmetic() {
+        assert_eq!(hash_update(0, 0x80), -128);
+        assert_eq!(hash_update(0, 0x7f), 127);
+        // The top bit comes back in through the arithmetic >> 55.
+        assert_eq!(hash_update(i64::MIN, 0), 0xff);
+        // A 200-byte string hashes its length as the char 200 = -56.
+        assert_eq!(hash_string_update(0, &"a".repeat(200)), {
+            let mut v = hash_update(0, 200);
+            for _ in 0..200 {
+                v = hash_update(v, b'a');
+            }
+            v
+        });
+        assert_eq!(hash_update(0, 200), -56);
+    }
+
+    #[test]
+    fn spec_table_values() {
+        // spec 4.3: demo.point_t, and demo.sample_t which nests it.
+        let s = set("package demo;
+             struct point_t { double x; double y; string label; }
+             struct sample_t { int64_t utime; double x[3]; int32_t n; float v[n]; string name;
+                               boolean ok; byte raw[4]; point_t origin;
+                               const int32_t MAX_N = 16; const double GAIN = 2.5; }");
+        assert_eq!(s.base_hash("demo.point_t"), Some(0x7482c61a611425a9));
+        assert_eq!(s.fingerprint("demo.point_t"), Some(0xe9058c34c2284b52));
+        assert_eq!(s.base_hash("demo.sample_t"), Some(0x293b5806a01ce62d));
+        assert_eq!(s.fingerprint("demo.sample_t"), Some(0x2481c876c48a62fe));
+        // Self-recursion: rotl(base + 0).
+        let t = set(
+            "package other; struct tree_t { int32_t nkids; tree_t kids[nkids]; string label; }",
+        );
+        assert_eq!(t.base_hash("other.tree_t"), Some(0xa3ac16a34f09d0d9));
+        assert_eq!(t.fingerprint("other.tree_t"), Some(0x47582d469e13a1b3));
+    }
+}

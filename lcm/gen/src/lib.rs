@@ -12,6 +12,16 @@
 //! - [`compile`](compile()): the only I/O: read schemas, generate, write if changed (build.rs).
 //!
 //! Parser, hasher and emitter are pure functions of strings; only `compile` touches files.
+//!
+//! In a build script (`lcm-gen` as a build-dependency):
+//!
+//! ```no_run
+//! let out = std::path::Path::new(&std::env::var("OUT_DIR").unwrap()).join("types.rs");
+//! lcm_gen::compile(&["schemas/point_t.lcm"], &out).unwrap();
+//! // and in lib.rs: include!(concat!(env!("OUT_DIR"), "/types.rs"));
+//! ```
+//!
+//! The generated text needs the `lcm` and `serde` (with `derive`) crates as dependencies.
 
 pub mod emit;
 pub mod error;

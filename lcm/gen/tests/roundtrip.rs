@@ -475,3 +475,74 @@ fn names_that_collide_with_generated_code_work() {
         })
     );
 }
+
+/// Encodings produced by the official generated Python (lcm 1.5.3) for hand-picked values:
+/// ours decode them to the same values and re-encode byte-identically.
+#[test]
+fn official_python_encodings() {
+    let pt = |x: f64, y: f64, label: &str| point_t {
+        x,
+        y,
+        label: label.into(),
+    };
+    let s = sample_t {
+        utime: -5,
+        x: [1.5, -2.0, 3.25],
+        n: 2,
+        v: vec![0.5, -1.0],
+        name: "né".into(),
+        ok: true,
+        raw: [0x00, 0x01, 0xfe, 0xff],
+        origin: pt(1.0, 2.0, "o"),
+    };
+    let m = matrix_t {
+        i8: -7,
+        i16: 300,
+        rows: 2,
+        cols: 1,
+        m: vec![vec![1.0], vec![2.0]],
+        fixed2d: [[1, 2, 3], [-4, -5, -6]],
+        grid: [vec![pt(0.0, 1.0, "a")], vec![pt(2.0, 3.0, "")]],
+        tags: vec!["x".into(), "yz".into()],
+        flags: [true, false],
+        inner: s.clone(),
+    };
+    let leaf = |label: &str| tree_t {
+        nkids: 0,
+        kids: vec![],
+        label: label.into(),
+    };
+    let t = tree_t {
+        nkids: 2,
+        kids: vec![leaf("k1"), leaf("k2")],
+        label: "root".into(),
+    };
+    let w = wrap_t {
+        t: 99,
+        pts: [pt(1.0, 1.0, "p"), pt(-1.0, -1.0, "q")],
+        s,
+        blob: [*b"abc", *b"def"],
+    };
+    let matrix = hex(
+        "310fade02e33cf09f9012c00000002000000013ff00000000000004000000000000000000100020003ff\
+         fcfffbfffa00000000000000003ff000000000000000000002610040000000000000004008000000000000\
+         000000010000000002780000000003797a000100fffffffffffffffb3ff8000000000000c0000000000000\
+         00400a000000000000000000023f000000bf800000000000046ec3a900010001feff3ff000000000000040\
+         00000000000000000000026f00",
+    );
+    let tree = hex(
+        "47582d469e13a1b30000000200000000000000036b310000000000000000036b320000000005726f6f7400",
+    );
+    let wrap = hex(
+        "02969a68cce3cd7800000000000000633ff00000000000003ff0000000000000000000027000bff00000\
+         00000000bff0000000000000000000027100fffffffffffffffb3ff8000000000000c00000000000000040\
+         0a000000000000000000023f000000bf800000000000046ec3a900010001feff3ff0000000000000400000\
+         0000000000000000026f00616263646566",
+    );
+    assert_eq!(matrix_t::decode(&matrix).unwrap(), m);
+    assert_eq!(m.encode().unwrap(), matrix);
+    assert_eq!(tree_t::decode(&tree).unwrap(), t);
+    assert_eq!(t.encode().unwrap(), tree);
+    assert_eq!(wrap_t::decode(&wrap).unwrap(), w);
+    assert_eq!(w.encode().unwrap(), wrap);
+}

@@ -117,8 +117,8 @@ mod tests {
     fn chars_are_signed_and_shift_is_arithmetic() {
         assert_eq!(hash_update(0, 0x80), -128);
         assert_eq!(hash_update(0, 0x7f), 127);
-        // The top bit comes back in through the arithmetic >> 55.
-        assert_eq!(hash_update(i64::MIN, 0), 0xff);
+        // i64::MIN >> 55 sign-extends to -256; a logical shift would give +256.
+        assert_eq!(hash_update(i64::MIN, 0), -256);
         // A 200-byte string hashes its length as the char 200 = -56.
         assert_eq!(hash_string_update(0, &"a".repeat(200)), {
             let mut v = hash_update(0, 200);

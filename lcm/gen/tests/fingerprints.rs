@@ -22,7 +22,6 @@ fn spec_table_fixtures() {
     for &(name, base, fp) in SPEC_TABLE {
         assert_eq!(set.base_hash(name), Some(base), "base hash of {name}");
         assert_eq!(set.fingerprint(name), Some(fp), "fingerprint of {name}");
-        assert_eq!(fp as i64, fp.cast_signed(), "as i64");
     }
     assert_eq!(
         set.fingerprint("demo.point_t").map(|f| f as i64),

@@ -339,9 +339,10 @@ fn comments_become_docs() {
 
 /// Parse, resolve and generate without panicking; errors are fine.
 fn no_panic(src: &str) {
-    if let Ok(schema) = parse("f.lcm", src)
-        && let Ok(set) = resolve(&[schema])
-    {
+    let Ok(schema) = parse("f.lcm", src) else {
+        return;
+    };
+    if let Ok(set) = resolve(&[schema]) {
         let _ = lcm_gen::generate_rust(&set);
     }
 }

@@ -96,9 +96,10 @@ fn dim_members(s: &Struct) -> Vec<&Member> {
     let mut out: Vec<&Member> = Vec::new();
     for m in &s.members {
         for d in m.dims.iter().filter(|d| d.mode == DimMode::Var) {
-            if !out.iter().any(|o| o.name == d.size_text)
-                && let Some(dm) = s.members.iter().find(|x| x.name == d.size_text)
-            {
+            if out.iter().any(|o| o.name == d.size_text) {
+                continue;
+            }
+            if let Some(dm) = s.members.iter().find(|x| x.name == d.size_text) {
                 out.push(dm);
             }
         }
@@ -340,9 +341,11 @@ fn len_of(m: &Member, dims: &[Dim], e: &Expr, level: usize) -> Len {
             _ => format!("::lcm::Writer::string_len({})", e.by_ref()),
         });
     };
-    if d.mode == DimMode::Var
-        && let Some(size) = fixed_elem_size(m, rest)
-    {
+    let var_of_fixed = match d.mode {
+        DimMode::Var => fixed_elem_size(m, rest),
+        DimMode::Const => None,
+    };
+    if let Some(size) = var_of_fixed {
         return Len::Dyn(if size == 1 {
             format!("{}.len()", e.text)
         } else {

@@ -6,7 +6,7 @@
 
 use std::fmt;
 use std::io;
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 
 use thiserror::Error;
 
@@ -14,8 +14,11 @@ use crate::codec::EncodeError;
 use crate::memq::MemqTransport;
 use crate::message::Message;
 use crate::reassembly::ReassemblyStats;
-use crate::subscription::registry::Registry;
-use crate::subscription::{SubscribeOptions, Subscription, TypedSubscription, anchored_regex};
+use crate::subscription::registry::{Registry, SharedCallback};
+use crate::subscription::{
+    HandlerSubscription, MessageRef, SubscribeOptions, Subscription, TypedSubscription,
+    anchored_regex,
+};
 use crate::udpm::UdpmTransport;
 use crate::url::{self, LcmUrl, UrlError};
 use crate::wire::{FrameError, FrameOptions};
@@ -65,7 +68,7 @@ pub enum PublishError {
 pub struct Stats {
     /// Complete messages the transport received (before subscription matching).
     pub received: u64,
-    /// Message copies put into subscription queues.
+    /// Message copies put into subscription queues, plus handler calls.
     pub delivered: u64,
     /// Message copies lost to full subscription queues.
     pub dropped: u64,
@@ -74,6 +77,8 @@ pub struct Stats {
     /// Datagrams refused by the udpm receiver (bad magic, too short, truncated, bad fragment,
     /// channel longer than 63 bytes, ...).
     pub malformed: u64,
+    /// Handler calls ([`Lcm::subscribe_fn`]) that panicked.
+    pub handler_panics: u64,
     /// The fragment reassembler's own counters (udpm with a receive socket only).
     pub reassembly: Option<ReassemblyStats>,
 }
@@ -172,6 +177,37 @@ impl Lcm {
     /// `POSE` matches only `POSE` and `POSE.*` also matches `POSE2`. On udpm the first
     /// subscription opens the receive socket and thread.
     pub fn subscribe(&self, pattern: &str, opts: SubscribeOptions) -> Result<Subscription, Error> {
+        let regex = self.compile(pattern)?;
+        Ok(Subscription::new(
+            Arc::clone(&self.inner.registry),
+            pattern,
+            regex,
+            opts,
+        ))
+    }
+
+    /// Runs `handler` for every message on a channel matching `pattern`, on the transport's own
+    /// thread: the udpm receive thread (memq: the publisher's thread, synchronously), with the
+    /// message borrowed from the receive buffer. It saves the hand-off to a consumer thread, so
+    /// it is the lowest-latency path, but the handler delays every other subscription of this
+    /// handle while it runs: keep it short and never block in it. It may publish. A panic in it
+    /// is caught and counted. If it captures a clone of this `Lcm`, the handle stays open until
+    /// the returned guard is dropped.
+    pub fn subscribe_fn<F>(&self, pattern: &str, handler: F) -> Result<HandlerSubscription, Error>
+    where
+        F: FnMut(&MessageRef<'_>) + Send + 'static,
+    {
+        let regex = self.compile(pattern)?;
+        let handler: SharedCallback = Arc::new(Mutex::new(handler));
+        Ok(HandlerSubscription::new(
+            Arc::clone(&self.inner.registry),
+            pattern,
+            regex,
+            handler,
+        ))
+    }
+
+    fn compile(&self, pattern: &str) -> Result<regex::Regex, Error> {
         let regex = anchored_regex(pattern).map_err(|e| Error::Pattern {
             pattern: pattern.to_owned(),
             source: Box::new(e),
@@ -179,12 +215,7 @@ impl Lcm {
         if let Transport::Udpm(t) = &self.inner.transport {
             t.ensure_receiver(&self.inner.registry)?;
         }
-        Ok(Subscription::new(
-            Arc::clone(&self.inner.registry),
-            pattern,
-            regex,
-            opts,
-        ))
+        Ok(regex)
     }
 
     /// Subscribes and decodes every message as `M`; undecodable ones are counted and skipped.
@@ -215,6 +246,7 @@ impl Lcm {
             dropped: c.dropped.load(Relaxed),
             undecodable: c.undecodable.load(Relaxed),
             malformed: c.malformed.load(Relaxed),
+            handler_panics: c.handler_panics.load(Relaxed),
             reassembly: match &self.inner.transport {
                 Transport::Udpm(t) => t.reassembly_stats(),
                 Transport::Memq(_) => None,
@@ -233,6 +265,7 @@ mod tests {
     fn handle_and_subscriptions_are_send_sync() {
         assert_send_sync::<Lcm>();
         assert_send_sync::<Subscription>();
+        assert_send_sync::<HandlerSubscription>();
         assert_send_sync::<TypedSubscription<NotSync>>();
     }
 

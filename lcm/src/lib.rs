@@ -30,7 +30,7 @@ pub use message::Message;
 
 pub use handle::{Error, Lcm, PublishError, Stats};
 pub use subscription::{
-    MessageMeta, Overflow, ReceivedMessage, RecvError, SubscribeOptions, Subscription,
-    TypedSubscription,
+    HandlerSubscription, MessageMeta, MessageRef, Overflow, ReceivedMessage, RecvError,
+    SubscribeOptions, Subscription, TypedSubscription,
 };
 pub use url::{LcmUrl, UdpmConfig, UrlError};

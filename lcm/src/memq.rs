@@ -6,7 +6,9 @@
 //! and a tool under test can talk. Each handle is a separate member of the bus, like a separate
 //! process on a multicast group: its own sequence numbers, its own stats, and it hears its own
 //! messages (udpm loops back too). Publishing dispatches synchronously into every member's
-//! subscription queues, so a message is queued by the time `publish` returns.
+//! subscription queues (and runs its handlers on the publishing thread), so a message is queued
+//! by the time `publish` returns. A handler may publish, but not on a channel its own pattern
+//! matches: that would re-enter it and deadlock on its lock.
 
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex, OnceLock, PoisonError, Weak};
@@ -31,7 +33,7 @@ fn named_buses() -> &'static Mutex<HashMap<String, Weak<Bus>>> {
 #[derive(Debug)]
 pub(crate) struct MemqTransport {
     bus: Arc<Bus>,
-    /// The next sequence number; the lock also keeps one sender's messages in seqno order.
+    /// The next sequence number.
     seqno: Mutex<u32>,
 }
 
@@ -68,9 +70,15 @@ impl MemqTransport {
         payload: &[u8],
         opts: FrameOptions,
     ) -> Result<(), PublishError> {
-        let mut seqno = self.seqno.lock().unwrap_or_else(PoisonError::into_inner);
-        // Framing is lazy, so this only runs the checks a udpm publish would fail on.
-        wire::frame(channel, payload, *seqno, opts)?;
+        let seqno = {
+            let mut next = self.seqno.lock().unwrap_or_else(PoisonError::into_inner);
+            // Framing is lazy, so this only runs the checks a udpm publish would fail on.
+            wire::frame(channel, payload, *next, opts)?;
+            let n = *next;
+            *next = n.wrapping_add(1);
+            n
+        };
+        // No lock is held while dispatching: a handler may publish on this same handle.
         let members: Vec<Arc<Registry>> = {
             let mut m = self
                 .bus
@@ -83,14 +91,13 @@ impl MemqTransport {
         let msg = Incoming {
             channel,
             payload,
-            seqno: *seqno,
+            seqno,
             source: None,
             recv_utime: wall_clock_utime(),
         };
         for r in &members {
             r.dispatch(msg);
         }
-        *seqno = seqno.wrapping_add(1);
         Ok(())
     }
 }

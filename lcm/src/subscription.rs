@@ -1,6 +1,10 @@
 //! Subscriptions: what a received message looks like, the options of a subscription, and the
 //! receive side (blocking, timed, async) of one subscription.
 //!
+//! Two kinds: a queued [`Subscription`] (the consumer pulls, from any thread or task) and a
+//! [`HandlerSubscription`] whose closure runs on the receive thread itself, saving one thread
+//! hop per message (the lowest-latency path, e.g. an echo server).
+//!
 //! Submodules: `queue` (the bounded queue and its overflow policy), `registry` (the handle's
 //! subscription table and counters, fed by the transports), `typed` (decoding to a
 //! [`Message`](crate::Message) type).
@@ -87,6 +91,30 @@ pub struct ReceivedMessage {
     pub seqno: u32,
     /// The sender's address (udpm); `None` for memq.
     pub source: Option<SocketAddr>,
+}
+
+/// A received message borrowed from the transport's buffer, as a handler sees it (no copy).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct MessageRef<'a> {
+    pub channel: &'a str,
+    pub data: &'a [u8],
+    /// As [`ReceivedMessage::recv_utime`].
+    pub recv_utime: i64,
+    pub seqno: u32,
+    pub source: Option<SocketAddr>,
+}
+
+impl MessageRef<'_> {
+    /// An owned copy.
+    pub fn to_owned_message(&self) -> ReceivedMessage {
+        ReceivedMessage {
+            channel: self.channel.to_owned(),
+            data: self.data.to_vec(),
+            recv_utime: self.recv_utime,
+            seqno: self.seqno,
+            source: self.source,
+        }
+    }
 }
 
 /// Why a receive call returned no message.
@@ -191,6 +219,49 @@ impl Subscription {
 }
 
 impl Drop for Subscription {
+    fn drop(&mut self) {
+        self.registry.remove(self.id);
+    }
+}
+
+/// A handler subscription made by [`Lcm::subscribe_fn`](crate::Lcm::subscribe_fn); dropping it
+/// unsubscribes (and drops the handler, with whatever it captured).
+pub struct HandlerSubscription {
+    id: u64,
+    pattern: String,
+    registry: Arc<Registry>,
+}
+
+impl fmt::Debug for HandlerSubscription {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("HandlerSubscription")
+            .field("pattern", &self.pattern)
+            .finish()
+    }
+}
+
+impl HandlerSubscription {
+    pub(crate) fn new(
+        registry: Arc<Registry>,
+        pattern: &str,
+        regex: Regex,
+        handler: registry::SharedCallback,
+    ) -> Self {
+        let id = registry.add_callback(regex, handler);
+        Self {
+            id,
+            pattern: pattern.to_owned(),
+            registry,
+        }
+    }
+
+    /// The pattern as given (before anchoring).
+    pub fn pattern(&self) -> &str {
+        &self.pattern
+    }
+}
+
+impl Drop for HandlerSubscription {
     fn drop(&mut self) {
         self.registry.remove(self.id);
     }

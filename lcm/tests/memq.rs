@@ -91,3 +91,8 @@ fn unnamed_memq_is_private_and_named_memq_is_shared() {
     assert_eq!(y_sub.try_recv().unwrap().unwrap().data, b"x");
     assert!(z_sub.try_recv().unwrap().is_none());
 }
+
+#[test]
+fn handler_subscriptions_run_synchronously() {
+    common::handler_subscriptions(Memq, 13);
+}

@@ -114,3 +114,8 @@ fn malformed_datagrams_are_counted_not_delivered() {
     assert_eq!(lcm.stats().received, 1);
     assert!(sub.try_recv().unwrap().is_none());
 }
+
+#[test]
+fn handler_subscriptions_run_on_the_receive_thread() {
+    common::handler_subscriptions(Udpm, 17_616);
+}

@@ -9,12 +9,12 @@
 //!   process and finds the highest loss-free rate (or measures one `--rate`).
 
 use std::process::ExitCode;
-use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Arc, Condvar, Mutex, MutexGuard, PoisonError};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail, ensure};
-use clap::{Args, Parser, Subcommand};
+use clap::{Args, Parser, Subcommand, ValueEnum};
 use lcm::{Lcm, SubscribeOptions, Subscription};
 
 #[derive(Debug, Parser)]
@@ -39,6 +39,9 @@ enum Mode {
         input: String,
         #[arg(long = "out", default_value = "PONG")]
         output: String,
+        /// Echo from a handler on the receive thread, or from a thread reading a queue.
+        #[arg(long, value_enum, default_value_t = Via::Handler)]
+        via: Via,
     },
     /// Measure round trips through a running `pong`.
     Ping(PingArgs),
@@ -46,8 +49,29 @@ enum Mode {
     Flood(FloodArgs),
 }
 
+/// How the benchmark consumes messages.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum Via {
+    /// `Lcm::subscribe_fn`: runs on the receive thread (lowest latency).
+    Handler,
+    /// `Lcm::subscribe` + `recv_timeout` on the caller's thread.
+    Queue,
+}
+
+impl Via {
+    fn name(self) -> &'static str {
+        match self {
+            Via::Handler => "handler",
+            Via::Queue => "queue",
+        }
+    }
+}
+
 #[derive(Debug, Args)]
 struct PingArgs {
+    /// Consume echoes in a receive-thread handler or from a queue.
+    #[arg(long, value_enum, default_value_t = Via::Handler)]
+    via: Via,
     #[arg(long = "in", default_value = "PONG")]
     input: String,
     #[arg(long = "out", default_value = "PING")]
@@ -108,7 +132,7 @@ fn run() -> Result<ExitCode> {
         }
     };
     match &cli.mode {
-        Mode::Pong { input, output } => pong(&open()?, input, output),
+        Mode::Pong { input, output, via } => pong(&open()?, input, output, *via),
         Mode::Ping(args) => ping(&open()?, args),
         Mode::Flood(args) => flood(open()?, open()?, args),
     }
@@ -126,13 +150,33 @@ fn subscribe_exact(lcm: &Lcm, channel: &str, queue: usize) -> Result<Subscriptio
 
 // ---- pong ---------------------------------------------------------------------------------------
 
-fn pong(lcm: &Lcm, input: &str, output: &str) -> Result<ExitCode> {
-    let sub = subscribe_exact(lcm, input, 0)?;
-    println!("READY");
-    loop {
-        let m = sub.recv_blocking().context("handle closed")?;
-        lcm.publish(output, &m.data)
-            .with_context(|| format!("publishing on {output}"))?;
+fn pong(lcm: &Lcm, input: &str, output: &str, via: Via) -> Result<ExitCode> {
+    match via {
+        Via::Handler => {
+            // Echo straight from the receive thread: no hand-off to another thread.
+            let tx = lcm.clone();
+            let out = output.to_owned();
+            let _guard = lcm
+                .subscribe_fn(&regex::escape(input), move |m| {
+                    if let Err(e) = tx.publish(&out, m.data) {
+                        eprintln!("lcm-bench pong: publishing on {out}: {e}");
+                    }
+                })
+                .with_context(|| format!("subscribing to {input}"))?;
+            println!("READY");
+            loop {
+                std::thread::park();
+            }
+        }
+        Via::Queue => {
+            let sub = subscribe_exact(lcm, input, 0)?;
+            println!("READY");
+            loop {
+                let m = sub.recv_blocking().context("handle closed")?;
+                lcm.publish(output, &m.data)
+                    .with_context(|| format!("publishing on {output}"))?;
+            }
+        }
     }
 }
 
@@ -147,65 +191,111 @@ fn percentile_us(sorted: &[Duration], p: f64) -> f64 {
     sorted[idx.min(sorted.len() - 1)].as_secs_f64() * 1e6
 }
 
+/// The bookkeeping of one ping run, shared by both receive paths.
+#[derive(Debug)]
+struct PingRun {
+    payload: Vec<u8>,
+    /// Sequence number of the exchange in flight; a fresh one per attempt, so a late echo of a
+    /// lost attempt is never mistaken for the current one.
+    seq: u64,
+    t0: Instant,
+    done: usize,
+    warmup: usize,
+    total: usize,
+    rtts: Vec<Duration>,
+    bad_size: u64,
+    lost: u64,
+    error: Option<String>,
+}
+
+impl PingRun {
+    fn new(a: &PingArgs) -> Self {
+        Self {
+            payload: (0..a.size).map(|i| (i * 7 % 251) as u8).collect(),
+            seq: 0,
+            t0: Instant::now(),
+            done: 0,
+            warmup: a.warmup,
+            total: a.warmup + a.count,
+            rtts: Vec::with_capacity(a.count),
+            bad_size: 0,
+            lost: 0,
+            error: None,
+        }
+    }
+
+    /// Starts the next attempt; returns the bytes to publish.
+    fn next_message(&mut self) -> &[u8] {
+        self.seq += 1;
+        self.payload[..8].copy_from_slice(&self.seq.to_be_bytes());
+        self.t0 = Instant::now();
+        &self.payload
+    }
+
+    /// Records an echo received at `now`; false if it is not the one in flight.
+    fn on_echo(&mut self, data: &[u8], now: Instant) -> bool {
+        if data.get(..8) != Some(&self.seq.to_be_bytes()[..]) {
+            return false;
+        }
+        if data.len() != self.payload.len() {
+            self.bad_size += 1;
+        }
+        if self.done >= self.warmup {
+            self.rtts.push(now - self.t0);
+        }
+        self.done += 1;
+        true
+    }
+
+    fn finished(&self) -> bool {
+        self.done >= self.total
+    }
+
+    /// The attempt in flight got no echo in time.
+    fn on_timeout(&mut self, a: &PingArgs, started: Instant) -> Result<()> {
+        if self.done >= self.warmup {
+            self.lost += 1;
+            ensure!(
+                self.lost <= a.max_lost,
+                "{} round trips lost (timeout {} ms)",
+                self.lost,
+                a.timeout_ms
+            );
+        } else {
+            ensure!(
+                started.elapsed() <= Duration::from_secs(a.connect_timeout_s),
+                "no echo on {} within {} s: is `lcm-bench pong` running on the same URL?",
+                a.input,
+                a.connect_timeout_s
+            );
+        }
+        Ok(())
+    }
+}
+
 fn ping(lcm: &Lcm, a: &PingArgs) -> Result<ExitCode> {
     ensure!(
         a.size >= 8,
         "--size must be at least 8 (the sequence number)"
     );
     ensure!(a.count > 0, "--count must be positive");
-    let sub = subscribe_exact(lcm, &a.input, 0)?;
-    let mut payload: Vec<u8> = (0..a.size).map(|i| (i * 7 % 251) as u8).collect();
-    let timeout = Duration::from_millis(a.timeout_ms);
-    let mut rtts = Vec::with_capacity(a.count);
-    let (mut lost, mut bad_size, mut seq) = (0u64, 0u64, 0u64);
-    let started = Instant::now();
-    let mut i = 0;
-    while i < a.warmup + a.count {
-        let measuring = i >= a.warmup;
-        seq += 1; // a fresh number per attempt, so a late echo of a lost one is not mistaken
-        payload[..8].copy_from_slice(&seq.to_be_bytes());
-        let t0 = Instant::now();
-        lcm.publish(&a.output, &payload)
-            .with_context(|| format!("publishing on {}", a.output))?;
-        match wait_echo(&sub, seq, t0 + timeout)? {
-            Some(len) => {
-                let rtt = t0.elapsed();
-                if len != a.size {
-                    bad_size += 1;
-                }
-                if measuring {
-                    rtts.push(rtt);
-                }
-                i += 1;
-            }
-            None if measuring => {
-                lost += 1;
-                if lost > a.max_lost {
-                    bail!("{lost} round trips lost (timeout {} ms)", a.timeout_ms);
-                }
-            }
-            None => {
-                if started.elapsed() > Duration::from_secs(a.connect_timeout_s) {
-                    bail!(
-                        "no echo on {} within {} s: is `lcm-bench pong` running on the same URL?",
-                        a.input,
-                        a.connect_timeout_s
-                    );
-                }
-            }
-        }
-    }
+    let run = match a.via {
+        Via::Handler => ping_via_handler(lcm, a)?,
+        Via::Queue => ping_via_queue(lcm, a)?,
+    };
+    let (mut rtts, lost, bad_size) = (run.rtts, run.lost, run.bad_size);
     rtts.sort_unstable();
     let p = |q| percentile_us(&rtts, q);
     let (p50, p90, p99, p999) = (p(0.50), p(0.90), p(0.99), p(0.999));
     let max = p(1.0);
     let mean = rtts.iter().map(Duration::as_secs_f64).sum::<f64>() * 1e6 / rtts.len() as f64;
+    let via = a.via.name();
     println!(
         "ping size={} count={} rtt_us p50={p50:.1} p90={p90:.1} p99={p99:.1} p99.9={p999:.1} max={max:.1} lost={lost}",
         a.size, a.count
     );
     println!(
-        "{{\"impl\":\"rust\",\"mode\":\"ping\",\"size\":{},\"count\":{},\"p50_us\":{p50:.1},\"p90_us\":{p90:.1},\"p99_us\":{p99:.1},\"p999_us\":{p999:.1},\"max_us\":{max:.1},\"mean_us\":{mean:.1},\"lost\":{lost},\"bad_size\":{bad_size}}}",
+        "{{\"impl\":\"rust\",\"mode\":\"ping\",\"via\":\"{via}\",\"size\":{},\"count\":{},\"p50_us\":{p50:.1},\"p90_us\":{p90:.1},\"p99_us\":{p99:.1},\"p999_us\":{p999:.1},\"max_us\":{max:.1},\"mean_us\":{mean:.1},\"lost\":{lost},\"bad_size\":{bad_size}}}",
         a.size, a.count
     );
     Ok(if bad_size > 0 {
@@ -215,17 +305,84 @@ fn ping(lcm: &Lcm, a: &PingArgs) -> Result<ExitCode> {
     })
 }
 
-/// Waits until `deadline` for the echo of `seq`, discarding stale echoes; returns its length.
-fn wait_echo(sub: &Subscription, seq: u64, deadline: Instant) -> Result<Option<usize>> {
-    loop {
-        let left = deadline.saturating_duration_since(Instant::now());
-        let Some(m) = sub.recv_timeout(left).context("handle closed")? else {
-            return Ok(None);
-        };
-        if m.data.get(..8) == Some(&seq.to_be_bytes()[..]) {
-            return Ok(Some(m.data.len()));
+/// The caller's thread publishes and waits on a queued subscription (two thread hops per echo:
+/// receive thread → this thread).
+fn ping_via_queue(lcm: &Lcm, a: &PingArgs) -> Result<PingRun> {
+    let sub = subscribe_exact(lcm, &a.input, 0)?;
+    let timeout = Duration::from_millis(a.timeout_ms);
+    let mut run = PingRun::new(a);
+    let started = Instant::now();
+    while !run.finished() {
+        lcm.publish(&a.output, run.next_message())
+            .with_context(|| format!("publishing on {}", a.output))?;
+        let deadline = run.t0 + timeout;
+        loop {
+            let left = deadline.saturating_duration_since(Instant::now());
+            match sub.recv_timeout(left).context("handle closed")? {
+                Some(m) if run.on_echo(&m.data, Instant::now()) => break,
+                Some(_) => {} // stale echo of a lost attempt
+                None => {
+                    run.on_timeout(a, started)?;
+                    break;
+                }
+            }
         }
     }
+    Ok(run)
+}
+
+fn lock(m: &Mutex<PingRun>) -> MutexGuard<'_, PingRun> {
+    m.lock().unwrap_or_else(PoisonError::into_inner)
+}
+
+/// The receive thread itself records each echo and sends the next ping; this thread only
+/// watches for timeouts (one thread hop fewer per echo than the queue path).
+fn ping_via_handler(lcm: &Lcm, a: &PingArgs) -> Result<PingRun> {
+    let shared = Arc::new((Mutex::new(PingRun::new(a)), Condvar::new()));
+    let (s2, tx, out) = (Arc::clone(&shared), lcm.clone(), a.output.clone());
+    let guard = lcm
+        .subscribe_fn(&regex::escape(&a.input), move |m| {
+            let now = Instant::now();
+            let (mutex, done) = &*s2;
+            let mut run = lock(mutex);
+            if !run.on_echo(m.data, now) || run.finished() {
+                done.notify_all();
+                return;
+            }
+            if let Err(e) = tx.publish(&out, run.next_message()) {
+                run.error = Some(format!("publishing on {out}: {e}"));
+                done.notify_all();
+            }
+        })
+        .with_context(|| format!("subscribing to {}", a.input))?;
+    let (mutex, done) = &*shared;
+    let timeout = Duration::from_millis(a.timeout_ms);
+    let started = Instant::now();
+    let mut run = lock(mutex);
+    lcm.publish(&a.output, run.next_message())
+        .with_context(|| format!("publishing on {}", a.output))?;
+    while !run.finished() {
+        if let Some(e) = run.error.take() {
+            bail!(e);
+        }
+        let seq = run.seq;
+        run = done
+            .wait_timeout(run, timeout)
+            .unwrap_or_else(PoisonError::into_inner)
+            .0;
+        if run.finished() || run.seq != seq || run.error.is_some() {
+            continue;
+        }
+        // No progress for a whole timeout: this attempt is lost; send a fresh one.
+        run.on_timeout(a, started)?;
+        lcm.publish(&a.output, run.next_message())
+            .with_context(|| format!("publishing on {}", a.output))?;
+    }
+    drop(run);
+    // The handler holds a clone of the handle; dropping the guard releases it.
+    drop(guard);
+    let run = std::mem::replace(&mut *lock(mutex), PingRun::new(a));
+    Ok(run)
 }
 
 // ---- flood --------------------------------------------------------------------------------------

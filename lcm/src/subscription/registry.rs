@@ -1,14 +1,17 @@
 //! The subscription table of one handle and its handle-wide counters: transports call
-//! [`Registry::dispatch`] with each complete message, and it lands in every matching queue.
+//! [`Registry::dispatch`] with each complete message, and it lands in every matching queue or
+//! handler.
 
+use std::fmt;
 use std::net::SocketAddr;
+use std::panic::{self, AssertUnwindSafe};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use std::sync::{Arc, PoisonError, RwLock};
+use std::sync::{Arc, Mutex, PoisonError, RwLock};
 
 use regex::Regex;
 
 use super::queue::{PushOutcome, Queue};
-use super::{ReceivedMessage, SubscribeOptions};
+use super::{MessageRef, ReceivedMessage, SubscribeOptions};
 
 /// Handle-wide counters, all monotonic.
 #[derive(Debug, Default)]
@@ -23,6 +26,8 @@ pub(crate) struct Counters {
     pub(crate) undecodable: AtomicU64,
     /// Datagrams the transport refused (bad magic, short, bad fragment, channel too long, ...).
     pub(crate) malformed: AtomicU64,
+    /// Handler calls that panicked (the panic is caught; the receive thread goes on).
+    pub(crate) handler_panics: AtomicU64,
 }
 
 impl Counters {
@@ -31,11 +36,31 @@ impl Counters {
     }
 }
 
-#[derive(Debug)]
+/// Where a matching message goes.
+#[derive(Clone)]
+enum Sink {
+    Queue(Arc<Queue<ReceivedMessage>>),
+    Callback(SharedCallback),
+}
+
+/// A handler run on the transport's receive thread (memq: the publisher's thread).
+pub(crate) type SharedCallback = Arc<Mutex<dyn FnMut(&MessageRef<'_>) + Send>>;
+
+#[derive(Clone)]
 struct Entry {
     id: u64,
     regex: Regex,
-    queue: Arc<Queue<ReceivedMessage>>,
+    sink: Sink,
+}
+
+impl fmt::Debug for Entry {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let kind = match self.sink {
+            Sink::Queue(_) => "queue",
+            Sink::Callback(_) => "callback",
+        };
+        write!(f, "Entry({}, {:?}, {kind})", self.id, self.regex.as_str())
+    }
 }
 
 /// One incoming message, borrowed from the transport's buffers until it is copied per subscriber.
@@ -50,70 +75,114 @@ pub(crate) struct Incoming<'a> {
 
 #[derive(Debug, Default)]
 pub(crate) struct Registry {
-    subs: RwLock<Vec<Entry>>,
+    /// Copy-on-write: dispatch clones the `Arc` and releases the lock at once, so a handler may
+    /// publish (memq re-enters dispatch) or subscribe without deadlocking, and subscribing never
+    /// waits for a slow dispatch.
+    subs: RwLock<Arc<Vec<Entry>>>,
     next_id: AtomicU64,
     closed: AtomicBool,
     pub(crate) counters: Counters,
 }
 
 impl Registry {
-    /// Compiles nothing: the caller passes the already anchored regex.
+    fn insert(&self, regex: Regex, sink: Sink) -> u64 {
+        let id = self.next_id.fetch_add(1, Ordering::Relaxed);
+        let mut subs = self.subs.write().unwrap_or_else(PoisonError::into_inner);
+        // Checked under the lock so a concurrent close() cannot miss this queue.
+        if self.closed.load(Ordering::Acquire) {
+            if let Sink::Queue(q) = &sink {
+                q.close();
+            }
+        }
+        let mut v = Vec::clone(&subs);
+        v.push(Entry { id, regex, sink });
+        *subs = Arc::new(v);
+        id
+    }
+
+    /// Adds a queued subscription; the caller passes the already anchored regex.
     pub(crate) fn add(
         &self,
         regex: Regex,
         opts: SubscribeOptions,
     ) -> (u64, Arc<Queue<ReceivedMessage>>) {
-        let id = self.next_id.fetch_add(1, Ordering::Relaxed);
         let queue = Arc::new(Queue::new(opts.queue_capacity, opts.overflow));
-        let mut subs = self.subs.write().unwrap_or_else(PoisonError::into_inner);
-        // Checked under the lock so a concurrent close() cannot miss this queue.
-        if self.closed.load(Ordering::Acquire) {
-            queue.close();
-        }
-        subs.push(Entry {
-            id,
-            regex,
-            queue: Arc::clone(&queue),
-        });
+        let id = self.insert(regex, Sink::Queue(Arc::clone(&queue)));
         (id, queue)
+    }
+
+    /// Adds a handler subscription.
+    pub(crate) fn add_callback(&self, regex: Regex, f: SharedCallback) -> u64 {
+        self.insert(regex, Sink::Callback(f))
     }
 
     pub(crate) fn remove(&self, id: u64) {
         let mut subs = self.subs.write().unwrap_or_else(PoisonError::into_inner);
-        subs.retain(|e| e.id != id);
+        let v: Vec<Entry> = subs.iter().filter(|e| e.id != id).cloned().collect();
+        *subs = Arc::new(v);
     }
 
-    /// Copies `msg` into every subscription whose pattern matches its channel.
+    /// Copies `msg` into every matching queue and runs every matching handler.
     pub(crate) fn dispatch(&self, msg: Incoming<'_>) {
         Counters::bump(&self.counters.received);
-        let subs = self.subs.read().unwrap_or_else(PoisonError::into_inner);
+        if self.closed.load(Ordering::Acquire) {
+            return;
+        }
+        let subs = Arc::clone(&self.subs.read().unwrap_or_else(PoisonError::into_inner));
         for e in subs.iter().filter(|e| e.regex.is_match(msg.channel)) {
-            let item = ReceivedMessage {
-                channel: msg.channel.to_owned(),
-                data: msg.payload.to_vec(),
-                recv_utime: msg.recv_utime,
-                seqno: msg.seqno,
-                source: msg.source,
-            };
-            match e.queue.push(item) {
-                PushOutcome::Queued => Counters::bump(&self.counters.delivered),
-                PushOutcome::DroppedNewest => Counters::bump(&self.counters.dropped),
-                PushOutcome::DroppedOldest => {
-                    // The new copy went in; an older one was lost.
-                    Counters::bump(&self.counters.delivered);
-                    Counters::bump(&self.counters.dropped);
+            match &e.sink {
+                Sink::Queue(q) => self.enqueue(q, msg),
+                Sink::Callback(f) => {
+                    let view = MessageRef {
+                        channel: msg.channel,
+                        data: msg.payload,
+                        recv_utime: msg.recv_utime,
+                        seqno: msg.seqno,
+                        source: msg.source,
+                    };
+                    let mut f = f.lock().unwrap_or_else(PoisonError::into_inner);
+                    // A panicking handler must not take the receive thread (and every other
+                    // subscription) down with it.
+                    let ran = panic::catch_unwind(AssertUnwindSafe(|| (*f)(&view)));
+                    if ran.is_ok() {
+                        Counters::bump(&self.counters.delivered);
+                    } else {
+                        Counters::bump(&self.counters.handler_panics);
+                    }
                 }
-                PushOutcome::Closed => {}
             }
         }
     }
 
-    /// Ends every subscription: queues drain, then report closed. Later subscriptions start closed.
+    fn enqueue(&self, q: &Queue<ReceivedMessage>, msg: Incoming<'_>) {
+        let item = ReceivedMessage {
+            channel: msg.channel.to_owned(),
+            data: msg.payload.to_vec(),
+            recv_utime: msg.recv_utime,
+            seqno: msg.seqno,
+            source: msg.source,
+        };
+        match q.push(item) {
+            PushOutcome::Queued => Counters::bump(&self.counters.delivered),
+            PushOutcome::DroppedNewest => Counters::bump(&self.counters.dropped),
+            PushOutcome::DroppedOldest => {
+                // The new copy went in; an older one was lost.
+                Counters::bump(&self.counters.delivered);
+                Counters::bump(&self.counters.dropped);
+            }
+            PushOutcome::Closed => {}
+        }
+    }
+
+    /// Ends every subscription: queues drain, then report closed; handlers stop being called.
+    /// Later subscriptions start closed.
     pub(crate) fn close(&self) {
         let subs = self.subs.write().unwrap_or_else(PoisonError::into_inner);
         self.closed.store(true, Ordering::Release);
         for e in subs.iter() {
-            e.queue.close();
+            if let Sink::Queue(q) = &e.sink {
+                q.close();
+            }
         }
     }
 

@@ -341,3 +341,38 @@ pub async fn async_recv(kind: Kind, id: u16) {
         "closed handle must end the stream"
     );
 }
+
+pub fn handler_subscriptions(kind: Kind, id: u16) {
+    use std::sync::{Arc, Mutex};
+    let (a, b) = pair(kind, id);
+    let echoes = a.subscribe("PONG", SubscribeOptions::unlimited()).unwrap();
+    // An echo server on b's receive thread, publishing through a clone of b.
+    let b2 = b.clone();
+    let echo = b
+        .subscribe_fn("PING", move |m| {
+            assert_eq!(m.channel, "PING");
+            if m.data == b"boom" {
+                panic!("handler panic (expected by the test)");
+            }
+            b2.publish("PONG", m.data).unwrap();
+        })
+        .unwrap();
+    let seen = Arc::new(Mutex::new(Vec::new()));
+    let s2 = Arc::clone(&seen);
+    let all = b
+        .subscribe_fn("PIN.*", move |m| s2.lock().unwrap().push(m.seqno))
+        .unwrap();
+    a.publish("PING", b"one").unwrap();
+    a.publish("PING", b"boom").unwrap();
+    a.publish("PING", &pattern_bytes(150_000)).unwrap();
+    assert_eq!(recv(&echoes).data, b"one");
+    assert!(recv(&echoes).data == pattern_bytes(150_000));
+    assert_eq!(b.stats().handler_panics, 1);
+    assert_eq!(*seen.lock().unwrap(), [0, 1, 2]);
+    drop(echo);
+    drop(all);
+    a.publish("PING", b"after").unwrap();
+    a.publish("PONG", b"marker").unwrap();
+    assert_eq!(recv(&echoes).data, b"marker", "a dropped handler still ran");
+    assert_eq!(seen.lock().unwrap().len(), 3);
+}

@@ -200,17 +200,25 @@ fn lying_data_len_at_eof_allocates_nothing() {
 
 #[test]
 fn event_cut_short_then_appended_events_are_found() {
-    // A logger crashed mid-event and was restarted in append mode.
-    let (first, _) = write_all(&[(1, "A".into(), vec![1; 40]), (2, "A".into(), vec![2; 400])]);
-    let cut = first.len() - 300;
-    let (second, _) = write_all(&[(3, "B".into(), vec![3; 100]), (4, "B".into(), vec![4; 10])]);
-    let bytes = [&first[..cut], &second[..]].concat();
-    let (read, stats) = read_all(&bytes);
-    let got: Vec<(i64, i64)> = read.iter().map(|e| (e.eventnum, e.timestamp_us)).collect();
-    assert_eq!(got, vec![(0, 1), (0, 3), (1, 4)]);
-    assert_eq!(stats.skipped_bytes, (cut - (28 + 1 + 40)) as u64);
-    assert_eq!(stats.resyncs, 1);
-    assert_eq!(stats.truncated_tail, None);
+    // A logger crashed mid-event and was restarted in append mode. With 2 appended events the
+    // cut event's claimed span runs past EOF; with 8 it ends inside the appended events.
+    for appended in [2, 8] {
+        let (first, _) = write_all(&[(1, "A".into(), vec![1; 40]), (2, "A".into(), vec![2; 400])]);
+        let cut = first.len() - 300;
+        let later: Vec<Ev> = (0..appended)
+            .map(|i| (10 + i, "B".into(), vec![3; 100]))
+            .collect();
+        let (second, _) = write_all(&later);
+        let bytes = [&first[..cut], &second[..]].concat();
+        let (read, stats) = read_all(&bytes);
+        let got: Vec<(i64, i64)> = read.iter().map(|e| (e.eventnum, e.timestamp_us)).collect();
+        let mut want = vec![(0, 1)];
+        want.extend((0..appended).map(|i| (i, 10 + i)));
+        assert_eq!(got, want, "{appended} appended");
+        assert_eq!(stats.skipped_bytes, (cut - (28 + 1 + 40)) as u64);
+        assert_eq!(stats.resyncs, 1);
+        assert_eq!(stats.truncated_tail, None);
+    }
 }
 
 #[test]

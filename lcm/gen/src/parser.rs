@@ -54,6 +54,15 @@ pub fn parse(file: &str, src: &str) -> Result<Schema, SchemaError> {
     })
 }
 
+/// A trailing same-line comment goes after the leading ones (a leading comment is often a
+/// group heading, the trailing one is about this item).
+fn append_doc(doc: &mut Option<String>, trailing: &str) {
+    *doc = Some(match doc.take() {
+        Some(lead) => format!("{lead}\n\n{trailing}"),
+        None => trailing.to_owned(),
+    });
+}
+
 fn attach_comments(tokens: Vec<Token>) -> Vec<Sig> {
     let mut out: Vec<Sig> = Vec::new();
     let mut pending: Vec<String> = Vec::new();
@@ -276,7 +285,7 @@ impl Parser<'_> {
             let semi = self.expect_punct(';', after)?;
             if let Some(trailing) = semi.trailing.clone() {
                 for m in &mut s.members[first_new..] {
-                    m.doc.get_or_insert_with(|| trailing.clone());
+                    append_doc(&mut m.doc, &trailing);
                 }
             }
             return Ok(());
@@ -452,7 +461,7 @@ impl Parser<'_> {
             let semi = self.expect_punct(';', "after const value")?;
             if let Some(trailing) = semi.trailing.clone() {
                 for c in &mut s.consts[first_new..] {
-                    c.doc.get_or_insert_with(|| trailing.clone());
+                    append_doc(&mut c.doc, &trailing);
                 }
             }
             return Ok(());

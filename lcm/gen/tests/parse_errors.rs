@@ -326,12 +326,12 @@ fn names_rust_cannot_spell() {
 fn comments_become_docs() {
     let s = parse(
         "m.lcm",
-        "// file header\n\npackage p;\n/** The type.\n * Second line. */\nstruct a {\n  // lead\n  int32_t x; // ignored: x has a lead\n  int32_t y, z; // trailing\n  const int8_t K = 1; // k doc\n}",
+        "// file header\n\npackage p;\n/** The type.\n * Second line. */\nstruct a {\n  // lead\n  int32_t x; // and trailing\n  int32_t y, z; // trailing\n  const int8_t K = 1; // k doc\n}",
     )
     .unwrap();
     let a = &s.structs[0];
     assert_eq!(a.doc.as_deref(), Some("The type.\nSecond line."));
-    assert_eq!(a.members[0].doc.as_deref(), Some("lead"));
+    assert_eq!(a.members[0].doc.as_deref(), Some("lead\n\nand trailing"));
     assert_eq!(a.members[1].doc.as_deref(), Some("trailing"));
     assert_eq!(a.members[2].doc.as_deref(), Some("trailing"));
     assert_eq!(a.consts[0].doc.as_deref(), Some("k doc"));

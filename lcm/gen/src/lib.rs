@@ -2,10 +2,10 @@
 //!
 //! Module map:
 //! - [`lexer`]: schema text to tokens with line/column, comments kept for docs.
-//! - [`parser`]: tokens to the [`ir`] of one file, with lcm-gen's per-struct semantic checks.
+//! - [`mod@parser`]: tokens to the [`ir`] of one file, with lcm-gen's per-struct semantic checks.
 //! - [`ir`]: the parsed types (package, members, dimensions, consts, locations).
 //! - [`literal`]: integer and floating literal rules shared by parser and IR.
-//! - [`resolve`]: joins files into a [`TypeSet`]: cross-file references, duplicate types,
+//! - [`mod@resolve`]: joins files into a [`TypeSet`]: cross-file references, duplicate types,
 //!   by-value self-containment, minimum sizes, fingerprints.
 //! - [`hash`]: official base hash and recursive fingerprint (spec 4.1, 4.2).
 //! - [`emit`]: the Rust emitter (one `include!`-able source string for a whole set).

@@ -2,7 +2,7 @@
 //! (duplicate names, what may size an array, const types and ranges).
 //!
 //! Cross-file questions (does `demo.point_t` exist? does a struct contain itself?) are left to
-//! [`crate::resolve`]. The `package` directive applies to the structs after it in the same file
+//! [`mod@crate::resolve`]. The `package` directive applies to the structs after it in the same file
 //! only; nothing carries over to the next file.
 
 use crate::error::SchemaError;

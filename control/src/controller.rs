@@ -10,7 +10,7 @@ use thiserror::Error;
 
 use crate::bounded::BoundedSolver;
 use crate::clamp::ClampSolver;
-use crate::horizon::{CostTerms, Horizon};
+use crate::horizon::{CostTerms, Horizon, SignRule};
 use crate::{Impedance, ImpedanceDynamics};
 
 /// Which solver computes Z_A(k+1).
@@ -68,6 +68,8 @@ pub struct ControllerConfig {
     pub max_bounded_iterations: usize,
     /// Also run the other solver every step and report its cost and first block.
     pub compare_solvers: bool,
+    /// Direction of the safety floor when the human's torque is exactly 0 (spec: +1).
+    pub sign_rule: SignRule,
 }
 
 impl Default for ControllerConfig {
@@ -85,6 +87,7 @@ impl Default for ControllerConfig {
             max_active_set_iterations: 20,
             max_bounded_iterations: 500,
             compare_solvers: false,
+            sign_rule: SignRule::HumanTorque,
         }
     }
 }
@@ -216,7 +219,10 @@ impl Controller {
         Ok(Self {
             cfg,
             dynamics,
-            horizon: Horizon::new(cfg.np, cfg.eps_nm, cfg.lambda),
+            horizon: Horizon {
+                sign_rule: cfg.sign_rule,
+                ..Horizon::new(cfg.np, cfg.eps_nm, cfg.lambda)
+            },
             clamp: ClampSolver::new(cfg.np, cfg.max_active_set_iterations),
             bounded,
         })

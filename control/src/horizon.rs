@@ -34,6 +34,22 @@ pub(crate) struct Horizon {
     pub g: Vec<Regressor>,
     /// z_0 = Z_A(k).
     pub z0: Impedance,
+    pub sign_rule: SignRule,
+}
+
+/// How s_n (the direction the safety floor measures torque in) is chosen.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SignRule {
+    /// The spec: s_n = +1 if h_n >= 0 else -1. A human torque of exactly 0 (K_H = B_H = 0, or
+    /// a motionless intent at 0) counts as positive, so the floor demands +eps in an arbitrary
+    /// direction.
+    #[default]
+    HumanTorque,
+    /// As the spec while h_n != 0; at h_n = 0 use the sign of the automation's own torque with
+    /// its current impedance, g_n · Z_A(k) (then +1 if that is 0 too): a passive human lets the
+    /// floor work along the automation's intent.
+    HumanElseAutomation,
 }
 
 impl Horizon {
@@ -46,6 +62,7 @@ impl Horizon {
             s: vec![1.0; np],
             g: vec![Regressor::default(); np],
             z0: Impedance::default(),
+            sign_rule: SignRule::HumanTorque,
         }
     }
 
@@ -55,8 +72,13 @@ impl Horizon {
         for n in 1..=self.np {
             let h = Regressor::from_samples(th_h[n - 1], th_h[n], ts_s).torque_nm(&z_h);
             self.h[n - 1] = h;
-            self.s[n - 1] = if h >= 0.0 { 1.0 } else { -1.0 };
-            self.g[n - 1] = Regressor::from_samples(th_a[n - 1], th_a[n], ts_s);
+            let g = Regressor::from_samples(th_a[n - 1], th_a[n], ts_s);
+            let direction = match self.sign_rule {
+                SignRule::HumanElseAutomation if h == 0.0 => g.torque_nm(&z_a),
+                _ => h,
+            };
+            self.s[n - 1] = if direction >= 0.0 { 1.0 } else { -1.0 };
+            self.g[n - 1] = g;
         }
     }
 

@@ -31,7 +31,7 @@ pub use clamp::stacked_system;
 pub use controller::{
     Condition, ConfigError, Controller, ControllerConfig, Solver, StepError, StepOutput,
 };
-pub use horizon::CostTerms;
+pub use horizon::{CostTerms, SignRule};
 pub use impedance::{Impedance, ImpedanceDynamics};
 pub use metrics::{Metrics, Stats, Window, WindowMetrics, metrics};
 pub use scenario::{Scenario, ScenarioError, paper_run, paper_runs};

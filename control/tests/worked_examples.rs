@@ -47,3 +47,35 @@ fn k100_non_cooperative_everything_active_and_clamped() {
     assert_eq!(out.z_a_next, Impedance::new(0.0, 0.0));
     assert_eq!(out.active_set_size, 20);
 }
+
+/// Spec alternative (README): with a passive human (Z_H = 0) the spec's s_n = +1 asks for +eps
+/// even where the automation's intent is negative, which the clamped impedance cannot give; the
+/// `HumanElseAutomation` rule lets the floor act along the automation's own intent.
+#[test]
+fn sign_rule_alternative_for_a_passive_human() {
+    use hsc_control::SignRule;
+    let h: Vec<f64> = (0..=20).map(|j| 0.3 * (j as f64 * 0.1).sin()).collect();
+    let a: Vec<f64> = h.iter().map(|v| -v - 0.05).collect();
+    let z_a = Impedance::new(0.01, 1.0);
+    let spec = Controller::new(ControllerConfig::default())
+        .unwrap()
+        .step(z_a, Impedance::default(), &h, &a)
+        .unwrap();
+    let alt = Controller::new(ControllerConfig {
+        sign_rule: SignRule::HumanElseAutomation,
+        ..ControllerConfig::default()
+    })
+    .unwrap()
+    .step(z_a, Impedance::default(), &h, &a)
+    .unwrap();
+    // Spec: the floor points against this automation's intent, so it stays largely unmet.
+    // Alternative: the floor works along the automation's intent (traded only against the
+    // disagreement term, which asks for zero torque from a passive human).
+    assert!(spec.cost.safety_floor > 0.1, "{:?}", spec.cost);
+    assert!(
+        alt.cost.safety_floor < 0.1 * spec.cost.safety_floor,
+        "{:?}",
+        alt.cost
+    );
+    assert!(alt.z_a_next.k_nm_per_rad > spec.z_a_next.k_nm_per_rad);
+}

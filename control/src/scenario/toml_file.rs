@@ -9,6 +9,7 @@
 //! eps_nm = 0.1
 //! lambda = 1e-6
 //! solver = "clamp"      # or "bounded" (needs z_max)
+//! sign_rule = "human_torque"  # or "human_else_automation" (README: spec alternatives)
 //! z_max = { b_nms_per_rad = 1.0, k_nm_per_rad = 5.0 }
 //! condition = "adaptive" # or "fixed" (Z_A stays at z_a0)
 //! z_a0 = { b_nms_per_rad = 0.01, k_nm_per_rad = 1.0 }
@@ -32,7 +33,7 @@ use toml::Spanned;
 use super::{AutomationIntent, Intent, Profile, ProfileEntry, Scenario, ScenarioError, Switch};
 use crate::metrics::Window;
 use crate::plant::WheelParams;
-use crate::{Condition, ConfigError, Controller, ControllerConfig, Impedance, Solver};
+use crate::{Condition, ConfigError, Controller, ControllerConfig, Impedance, SignRule, Solver};
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -49,6 +50,7 @@ struct RawScenario {
     z_max: Option<Spanned<Impedance>>,
     max_active_set_iterations: Option<Spanned<usize>>,
     max_bounded_iterations: Option<Spanned<usize>>,
+    sign_rule: Option<SignRule>,
     condition: Option<Spanned<Condition>>,
     z_a0: Option<Spanned<Impedance>>,
     wheel: Option<Spanned<WheelParams>>,
@@ -148,6 +150,7 @@ pub(super) fn parse(text: &str, source: &str) -> Result<Scenario, ScenarioError>
             .as_ref()
             .map_or(d.max_bounded_iterations, |s| *s.get_ref()),
         compare_solvers: false,
+        sign_rule: raw.sign_rule.unwrap_or_default(),
     };
     // Locate every controller-config problem at the key that caused it.
     if let Err(e) = Controller::new(cfg) {

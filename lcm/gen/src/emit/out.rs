@@ -26,12 +26,17 @@ impl Out {
         self.indent = self.indent.saturating_sub(1);
         self.line(s);
     }
-    /// `///` lines for a schema comment. Leading whitespace is dropped and code fences are
-    /// broken so rustdoc never mistakes schema prose for a doctest.
+    /// `///` lines for a schema comment. Schema comments are prose, not markdown: leading
+    /// whitespace is dropped and code fences broken (so rustdoc never finds a doctest), and
+    /// brackets and angle brackets are escaped (so `x[i]` and `Vec<T>` are not read as links
+    /// or HTML).
     pub fn doc(&mut self, text: Option<&str>) {
         let Some(text) = text else { return };
         for l in text.lines() {
-            let l = l.trim().replace("```", "`\u{200b}``");
+            let mut l = l.trim().replace("```", "`\u{200b}``").replace('\\', "\\\\");
+            for c in ['[', ']', '<', '>'] {
+                l = l.replace(c, &format!("\\{c}"));
+            }
             if l.is_empty() {
                 self.line("///");
             } else {

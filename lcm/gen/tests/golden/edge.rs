@@ -116,7 +116,7 @@ pub mod edge {
     #[derive(Debug, Clone, PartialEq, ::serde::Serialize, ::serde::Deserialize)]
     pub struct big_t {
         pub n: i32,
-        /// > 32: manual Default and serde helper
+        /// \> 32: manual Default and serde helper
         #[serde(with = "super::__lcm_serde_array")]
         pub raw: [u8; 40],
         /// big inner dimension

@@ -1,1 +1,10 @@
 //! Experimenter CLIs: hsc-sim, hsc-intent, hsc-log, hsc-trial, hsc-spy.
+//!
+//! Module map:
+//! - [`cli`]: the shape every tool shares (`--lcm-url`, `-v`/`-q` → tracing, exit codes, the
+//!   thin-main helper).
+//! - [`sim`]: `hsc-sim`, offline reproduction of the paper's experiments (runs, sweeps, solver
+//!   comparison, CSV, metrics.json, figures).
+
+pub mod cli;
+pub mod sim;

@@ -1,0 +1,148 @@
+//! The CLI shape every hsc tool shares: bus URL, verbosity, tracing setup, exit codes, and the
+//! thin `main` that turns `run() -> anyhow::Result<ExitCode>` into a process exit status.
+//!
+//! Exit codes (documented in every tool's `--help` via [`EXIT_CODES_HELP`]):
+//!
+//! | code | meaning |
+//! |------|---------|
+//! | 0 | success |
+//! | 1 | runtime failure (I/O, simulation, bus) |
+//! | 2 | usage error (bad command line; clap's own code) |
+//! | 3 | invalid input file or value (scenario, config, protocol): the message names file:line:col |
+
+use std::fmt;
+use std::process::ExitCode;
+
+use clap::Args;
+use tracing_subscriber::EnvFilter;
+
+/// The default LCM URL: the official default group and port, kept on this host (ttl=0).
+pub const DEFAULT_LCM_URL: &str = "udpm://239.255.76.67:7667?ttl=0";
+
+/// Appended to every tool's `--help`.
+pub const EXIT_CODES_HELP: &str = "Exit codes: 0 success, 1 runtime failure, 2 usage error, \
+3 invalid input (file:line:col in the message).";
+
+/// Process exit codes shared by all tools.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u8)]
+pub enum Exit {
+    Success = 0,
+    Failure = 1,
+    Usage = 2,
+    InvalidInput = 3,
+}
+
+impl From<Exit> for ExitCode {
+    fn from(e: Exit) -> Self {
+        ExitCode::from(e as u8)
+    }
+}
+
+/// Wrap an error with this to make the tool exit with [`Exit::InvalidInput`] (the user's file or
+/// value is wrong, not the machine). The message is shown as is.
+#[derive(Debug)]
+pub struct InvalidInput(pub String);
+
+impl fmt::Display for InvalidInput {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for InvalidInput {}
+
+/// `--lcm-url` for tools that talk to the bus.
+#[derive(Debug, Clone, Args)]
+pub struct BusArgs {
+    /// LCM URL (official syntax, e.g. udpm://239.255.76.67:7667?ttl=0 or memq://).
+    #[arg(long, env = "LCM_DEFAULT_URL", default_value = DEFAULT_LCM_URL)]
+    pub lcm_url: String,
+}
+
+/// `-v` / `-q`, counted: the default shows warnings and info; `-v` debug, `-vv` trace, `-q`
+/// warnings only, `-qq` errors only. `RUST_LOG`, when set, wins.
+#[derive(Debug, Clone, Copy, Default, Args)]
+pub struct Verbosity {
+    /// More log output (-v debug, -vv trace).
+    #[arg(short, long, action = clap::ArgAction::Count, global = true)]
+    pub verbose: u8,
+    /// Less output (-q: warnings only and no progress bars, -qq: errors only).
+    #[arg(short, long, action = clap::ArgAction::Count, global = true, conflicts_with = "verbose")]
+    pub quiet: u8,
+}
+
+impl Verbosity {
+    /// The tracing level name this verbosity selects.
+    pub fn level(&self) -> &'static str {
+        match (self.verbose, self.quiet) {
+            (0, 0) => "info",
+            (1, _) => "debug",
+            (v, _) if v >= 2 => "trace",
+            (_, 1) => "warn",
+            _ => "error",
+        }
+    }
+
+    /// Whether progress bars and other chatter should be shown at all.
+    pub fn is_quiet(&self) -> bool {
+        self.quiet > 0
+    }
+
+    /// Install the global tracing subscriber (stderr, no colours unless a terminal). Calling it
+    /// twice is harmless (the second call is ignored).
+    pub fn init_tracing(&self) {
+        let filter =
+            EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new(self.level()));
+        let _ = tracing_subscriber::fmt()
+            .with_env_filter(filter)
+            .with_writer(std::io::stderr)
+            .with_target(false)
+            .try_init();
+    }
+}
+
+/// The exit code for an error that reached `main`.
+pub fn exit_for(err: &anyhow::Error) -> Exit {
+    if err.chain().any(|e| e.is::<InvalidInput>()) {
+        Exit::InvalidInput
+    } else {
+        Exit::Failure
+    }
+}
+
+/// The body of every tool's `main`: run, print the error chain on failure, map to an exit code.
+pub fn main_with(run: impl FnOnce() -> anyhow::Result<ExitCode>) -> ExitCode {
+    match run() {
+        Ok(code) => code,
+        Err(err) => {
+            eprintln!("error: {err:#}");
+            exit_for(&err).into()
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use anyhow::Context;
+
+    #[test]
+    fn verbosity_levels() {
+        let v = |verbose, quiet| Verbosity { verbose, quiet }.level();
+        assert_eq!(v(0, 0), "info");
+        assert_eq!(v(1, 0), "debug");
+        assert_eq!(v(3, 0), "trace");
+        assert_eq!(v(0, 1), "warn");
+        assert_eq!(v(0, 2), "error");
+    }
+
+    #[test]
+    fn invalid_input_anywhere_in_the_chain_gives_code_3() {
+        let e = anyhow::Error::new(InvalidInput("s.toml:1:2: bad".into())).context("loading");
+        assert_eq!(exit_for(&e), Exit::InvalidInput);
+        let io: anyhow::Result<()> = Err(std::io::Error::other("disk")).context("writing");
+        let Err(io) = io else { return };
+        assert_eq!(exit_for(&io), Exit::Failure);
+    }
+}

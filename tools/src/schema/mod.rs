@@ -1,0 +1,26 @@
+//! Runtime, schema-driven LCM decoding: any message whose type is known from `.lcm` text at run
+//! time (the embedded `hsc` schemas plus `--types DIR`) decodes to a [`Value`] tree without
+//! generated code. Shared by `hsc-log` (info, export) and `hsc-spy`.
+//!
+//! - [`value`]: [`Value`], the decoded tree (struct fields in schema order, arrays, primitives).
+//! - [`registry`]: [`Registry`], types compiled from a `lcm_gen::TypeSet`, keyed by the full
+//!   recursive fingerprint; the embedded `hsc` schemas.
+//! - [`decode`]: bytes to [`Value`], never panicking, allocation bounded by the input.
+//! - [`flatten`]: [`Shape`], one CSV column per scalar (`m[1][2]`, `origin.x`), variable arrays
+//!   widened to the longest seen.
+//! - [`json`]: [`Value`] to `serde_json::Value` for JSON lines.
+
+pub mod decode;
+mod embedded;
+pub mod flatten;
+pub mod json;
+pub mod registry;
+pub mod value;
+
+#[cfg(test)]
+mod tests;
+
+pub use decode::DecodeError;
+pub use flatten::Shape;
+pub use registry::{Registry, RegistryError, TypeInfo};
+pub use value::{StructValue, Value};

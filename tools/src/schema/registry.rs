@@ -1,0 +1,241 @@
+//! The set of types the decoder knows, compiled once from schema text into a layout the decoder
+//! walks without string lookups, and indexed by the full recursive fingerprint (what a message's
+//! first 8 bytes hold).
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use lcm_gen::SchemaError;
+use lcm_gen::ir::{DimMode, Primitive, Schema, TypeRef};
+
+use super::embedded::HSC_SCHEMAS;
+
+/// Why a registry could not be built.
+#[derive(Debug, thiserror::Error)]
+pub enum RegistryError {
+    #[error("{}: {source}", path.display())]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error(transparent)]
+    Schema(#[from] SchemaError),
+}
+
+/// An element type after resolution: a primitive, or a struct by registry index.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Elem {
+    Prim(Primitive),
+    Struct(usize),
+}
+
+/// One array dimension: a fixed count, or the value of an earlier member (by member index).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum DimLayout {
+    Fixed(usize),
+    Member(usize),
+}
+
+#[derive(Debug, Clone)]
+pub(crate) struct MemberLayout {
+    pub(crate) name: Arc<str>,
+    pub(crate) elem: Elem,
+    pub(crate) dims: Vec<DimLayout>,
+}
+
+/// One known type.
+#[derive(Debug, Clone)]
+pub struct TypeInfo {
+    /// `package.name`.
+    pub name: Arc<str>,
+    /// The full recursive fingerprint (spec 4.2).
+    pub fingerprint: u64,
+    /// Fewest bytes a body takes; bounds array counts by the remaining input.
+    pub min_body_size: usize,
+    /// The schema file it came from, as named when loading.
+    pub file: String,
+    pub(crate) members: Vec<MemberLayout>,
+}
+
+/// Types by fingerprint and by name.
+#[derive(Debug, Clone, Default)]
+pub struct Registry {
+    pub(crate) types: Vec<TypeInfo>,
+    by_fingerprint: HashMap<u64, usize>,
+    by_name: HashMap<String, usize>,
+    /// Pairs of type names that share a fingerprint (the hash ignores names, so two structs with
+    /// identical members collide); the first loaded wins the fingerprint.
+    collisions: Vec<(Arc<str>, Arc<str>)>,
+}
+
+impl Registry {
+    /// The `hsc` schemas compiled into this binary.
+    pub fn hsc() -> Result<Self, RegistryError> {
+        Self::from_sources(&[], HSC_SCHEMAS.iter().copied())
+    }
+
+    /// The `hsc` schemas plus every `*.lcm` under `dir` (recursively, in path order). A user type
+    /// with the same full name as an embedded one replaces it (the user may hold a newer
+    /// revision).
+    pub fn hsc_with_dir(dir: &Path) -> Result<Self, RegistryError> {
+        let mut files = Vec::new();
+        collect_lcm_files(dir, &mut files)?;
+        files.sort();
+        let mut user = Vec::with_capacity(files.len());
+        for path in &files {
+            let text = std::fs::read_to_string(path).map_err(|source| RegistryError::Io {
+                path: path.clone(),
+                source,
+            })?;
+            user.push(lcm_gen::parse(&path.display().to_string(), &text)?);
+        }
+        Self::from_sources(&user, HSC_SCHEMAS.iter().copied())
+    }
+
+    /// Builds a registry from already-parsed user schemas and `(file, text)` base schemas; base
+    /// files declaring a type the user schemas also declare are left out.
+    pub fn from_sources<'a>(
+        user: &[Schema],
+        base: impl IntoIterator<Item = (&'a str, &'a str)>,
+    ) -> Result<Self, RegistryError> {
+        let user_names: Vec<String> = user
+            .iter()
+            .flat_map(|s| s.structs.iter().map(|t| t.full_name()))
+            .collect();
+        let mut all: Vec<Schema> = user.to_vec();
+        for (file, text) in base {
+            let schema = lcm_gen::parse(file, text)?;
+            let shadowed = schema
+                .structs
+                .iter()
+                .any(|t| user_names.contains(&t.full_name()));
+            if !shadowed {
+                all.push(schema);
+            }
+        }
+        Self::from_schemas(&all)
+    }
+
+    /// Resolves `schemas` together and compiles every struct.
+    pub fn from_schemas(schemas: &[Schema]) -> Result<Self, RegistryError> {
+        let set = lcm_gen::resolve(schemas)?;
+        let index: HashMap<String, usize> = set
+            .structs()
+            .iter()
+            .enumerate()
+            .map(|(i, s)| (s.full_name(), i))
+            .collect();
+        let mut reg = Registry::default();
+        for s in set.structs() {
+            let full = s.full_name();
+            let mut members = Vec::with_capacity(s.members.len());
+            for m in &s.members {
+                let elem = match &m.ty {
+                    TypeRef::Primitive(p) => Elem::Prim(*p),
+                    // resolve() checked every reference names a declared type.
+                    TypeRef::Struct(t) => match index.get(t) {
+                        Some(&j) => Elem::Struct(j),
+                        None => {
+                            return Err(SchemaError::new(
+                                &s.file,
+                                m.type_loc,
+                                format!("unknown type '{t}'"),
+                            )
+                            .into());
+                        }
+                    },
+                };
+                let mut dims = Vec::with_capacity(m.dims.len());
+                for d in &m.dims {
+                    let dim = match d.mode {
+                        DimMode::Const => d.const_len().map(DimLayout::Fixed),
+                        DimMode::Var => s
+                            .members
+                            .iter()
+                            .position(|o| o.name == d.size_text)
+                            .map(DimLayout::Member),
+                    };
+                    let Some(dim) = dim else {
+                        return Err(SchemaError::new(
+                            &s.file,
+                            d.loc,
+                            format!("cannot size dimension '{}'", d.size_text),
+                        )
+                        .into());
+                    };
+                    dims.push(dim);
+                }
+                members.push(MemberLayout {
+                    name: Arc::from(m.name.as_str()),
+                    elem,
+                    dims,
+                });
+            }
+            let info = TypeInfo {
+                name: Arc::from(full.as_str()),
+                fingerprint: set.fingerprint(&full).unwrap_or_default(),
+                min_body_size: set.min_body_size(&full).unwrap_or_default(),
+                file: s.file.clone(),
+                members,
+            };
+            let i = reg.types.len();
+            match reg.by_fingerprint.get(&info.fingerprint) {
+                Some(&first) => reg
+                    .collisions
+                    .push((reg.types[first].name.clone(), info.name.clone())),
+                None => {
+                    reg.by_fingerprint.insert(info.fingerprint, i);
+                }
+            }
+            reg.by_name.insert(full, i);
+            reg.types.push(info);
+        }
+        Ok(reg)
+    }
+
+    /// Every type, in load order.
+    pub fn types(&self) -> impl Iterator<Item = &TypeInfo> {
+        self.types.iter()
+    }
+
+    pub fn by_fingerprint(&self, fingerprint: u64) -> Option<&TypeInfo> {
+        self.by_fingerprint
+            .get(&fingerprint)
+            .map(|&i| &self.types[i])
+    }
+
+    pub fn by_name(&self, full_name: &str) -> Option<&TypeInfo> {
+        self.by_name.get(full_name).map(|&i| &self.types[i])
+    }
+
+    /// Type names sharing a fingerprint with an earlier type (which wins it).
+    pub fn collisions(&self) -> &[(Arc<str>, Arc<str>)] {
+        &self.collisions
+    }
+
+    pub(crate) fn index_of_fingerprint(&self, fingerprint: u64) -> Option<usize> {
+        self.by_fingerprint.get(&fingerprint).copied()
+    }
+
+    pub(crate) fn index_of_name(&self, full_name: &str) -> Option<usize> {
+        self.by_name.get(full_name).copied()
+    }
+}
+
+fn collect_lcm_files(dir: &Path, out: &mut Vec<PathBuf>) -> Result<(), RegistryError> {
+    let io = |source| RegistryError::Io {
+        path: dir.to_owned(),
+        source,
+    };
+    for entry in std::fs::read_dir(dir).map_err(io)? {
+        let path = entry.map_err(io)?.path();
+        if path.is_dir() {
+            collect_lcm_files(&path, out)?;
+        } else if path.extension().is_some_and(|e| e == "lcm") {
+            out.push(path);
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,113 @@
+//! The decoded form of a message: a tree that keeps the schema's member order and primitive
+//! kinds, so a viewer can print `int8_t` differently from `double` and CSV keeps integers exact.
+
+use std::fmt::Write as _;
+use std::sync::Arc;
+
+/// One decoded value.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Value {
+    I8(i8),
+    I16(i16),
+    I32(i32),
+    I64(i64),
+    Byte(u8),
+    Bool(bool),
+    F32(f32),
+    F64(f64),
+    Str(String),
+    /// One dimension of an array; a `m[2][3]` member is an array of arrays, row-major.
+    Array(Vec<Value>),
+    Struct(Box<StructValue>),
+}
+
+/// A decoded struct: its full type name and its members in schema order.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StructValue {
+    pub type_name: Arc<str>,
+    pub fields: Vec<(Arc<str>, Value)>,
+}
+
+impl StructValue {
+    /// The member called `name`, if the type has one.
+    pub fn get(&self, name: &str) -> Option<&Value> {
+        self.fields
+            .iter()
+            .find(|(n, _)| &**n == name)
+            .map(|(_, v)| v)
+    }
+}
+
+impl Value {
+    /// Integer primitives (and `byte`) widened to i64; `None` for anything else.
+    pub fn as_i64(&self) -> Option<i64> {
+        match *self {
+            Value::I8(v) => Some(i64::from(v)),
+            Value::I16(v) => Some(i64::from(v)),
+            Value::I32(v) => Some(i64::from(v)),
+            Value::I64(v) => Some(v),
+            Value::Byte(v) => Some(i64::from(v)),
+            _ => None,
+        }
+    }
+
+    /// Any numeric primitive as f64 (booleans as 0/1); `None` for strings and composites.
+    pub fn as_f64(&self) -> Option<f64> {
+        match *self {
+            Value::F32(v) => Some(f64::from(v)),
+            Value::F64(v) => Some(v),
+            Value::Bool(v) => Some(f64::from(u8::from(v))),
+            // Lossy above 2^53, which is what plotting wants.
+            _ => self.as_i64().map(|v| v as f64),
+        }
+    }
+
+    /// A struct's members, `None` for anything else.
+    pub fn as_struct(&self) -> Option<&StructValue> {
+        match self {
+            Value::Struct(s) => Some(s),
+            _ => None,
+        }
+    }
+
+    /// A primitive (a CSV cell); arrays and structs are not.
+    pub fn is_scalar(&self) -> bool {
+        !matches!(self, Value::Array(_) | Value::Struct(_))
+    }
+
+    /// Appends a primitive's text form: integers exact, floats in the shortest form that reads
+    /// back to the same bits (f32 widened to f64 first, as Python shows it), `NaN`, `inf`,
+    /// `-inf`, booleans `true`/`false`, strings as they are. Composites append nothing.
+    pub fn write_scalar(&self, out: &mut String) {
+        // `write!` into a String cannot fail.
+        let _ = match self {
+            Value::I8(v) => write!(out, "{v}"),
+            Value::I16(v) => write!(out, "{v}"),
+            Value::I32(v) => write!(out, "{v}"),
+            Value::I64(v) => write!(out, "{v}"),
+            Value::Byte(v) => write!(out, "{v}"),
+            Value::Bool(v) => write!(out, "{v}"),
+            Value::F32(v) => write_float(out, f64::from(*v)),
+            Value::F64(v) => write_float(out, *v),
+            Value::Str(s) => {
+                out.push_str(s);
+                Ok(())
+            }
+            Value::Array(_) | Value::Struct(_) => Ok(()),
+        };
+    }
+}
+
+fn write_float(out: &mut String, v: f64) -> std::fmt::Result {
+    if v.is_nan() {
+        out.push_str("NaN");
+        Ok(())
+    } else if v.is_infinite() {
+        out.push_str(if v > 0.0 { "inf" } else { "-inf" });
+        Ok(())
+    } else {
+        // Debug is the shortest round-trip form, with an exponent for very large or small
+        // magnitudes (Display would print 1e300 as 301 digits).
+        write!(out, "{v:?}")
+    }
+}

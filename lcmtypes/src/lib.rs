@@ -13,3 +13,23 @@
 pub use lcm::Message;
 
 include!(concat!(env!("OUT_DIR"), "/lcmtypes.rs"));
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn generated_types_round_trip() {
+        let stop = hsc::estop_t {
+            utime: 1_700_000_000_000_000,
+            seq: 3,
+            source: "footswitch".into(),
+            reason: "participant let go".into(),
+        };
+        let bytes = stop.encode().unwrap();
+        assert_eq!(bytes.len(), stop.encoded_len());
+        assert_eq!(bytes[..8], hsc::estop_t::FINGERPRINT.to_be_bytes());
+        assert_eq!(hsc::estop_t::decode(&bytes).unwrap(), stop);
+        assert_eq!(<hsc::estop_t as Message>::TYPE_NAME, "hsc.estop_t");
+    }
+}

@@ -12,7 +12,7 @@
 //!   allocation-free banded Cholesky they share.
 //! - [`scenario`]: intent functions, impedance profiles, the paper's 12 runs, TOML scenarios.
 //! - [`sim`]: the offline simulator (spec §5 order, RK4 with 1 ms substeps).
-//! - [`metrics`]: torques, authority share, means and RMS over named windows.
+//! - [`metrics`](mod@metrics): torques, authority share, means and RMS over named windows.
 
 mod bounded;
 mod clamp;

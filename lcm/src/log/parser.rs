@@ -94,7 +94,7 @@ fn find_sync(window: &[u8], from: usize) -> Option<usize> {
 }
 
 /// Whether a valid header (fully inside `window`) starts anywhere in `from..to`.
-fn has_header_within(window: &[u8], from: usize, to: usize) -> bool {
+pub(super) fn has_header_within(window: &[u8], from: usize, to: usize) -> bool {
     let mut at = from;
     while let Some(q) = find_sync(window, at) {
         if q >= to {

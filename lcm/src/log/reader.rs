@@ -9,11 +9,23 @@ use std::io::{self, BufReader, Read, Seek, SeekFrom};
 use std::path::Path;
 
 use super::LogError;
-use super::event::{EventHeader, HEADER_LEN, LogEvent};
+use super::event::{EventHeader, HEADER_LEN, LogEvent, SYNC_WORD};
 use super::parser::{self, Step};
 
 /// Bytes read at a time when scanning.
 const CHUNK: usize = 64 * 1024;
+/// A candidate whose span exceeds the window by more than this is checked by streaming over it
+/// before the window grows to hold it (see [`LogReader::precheck`]).
+const LARGE_SPAN: u64 = 1 << 20;
+
+/// The outcome of checking a large candidate before reading it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Precheck {
+    /// Read it: the parser will accept it.
+    Read,
+    /// The parser would reject it: skip it without reading it.
+    Reject,
+}
 
 /// What the reader has seen so far (sequential reading; [`LogReader::seek_to_timestamp`]'s
 /// probes are not counted).
@@ -246,6 +258,84 @@ impl<R: Read + Seek> LogReader<R> {
         Ok(())
     }
 
+    /// Decides a large candidate at the window start the way the parser would, without holding
+    /// its span in memory: it is an event if it ends at EOF or before a sync word; otherwise it
+    /// is rejected iff a valid header starts inside it. Without this, one corrupted `data_len`
+    /// in the middle of a big log would pull up to 2 GiB into the window before being rejected.
+    fn precheck(&mut self) -> Result<Precheck, LogError> {
+        let Some(header) = EventHeader::parse(self.window()) else {
+            return Ok(Precheck::Read);
+        };
+        let start = self.pos;
+        let end = start + header.event_len();
+        let resume = start + self.window().len() as u64;
+        let file_len = self.file_len()?;
+        let verdict = if end >= file_len || self.sync_at(end)? {
+            Precheck::Read
+        } else if self.header_within(start + 1, end, (end + 4).min(file_len))? {
+            Precheck::Reject
+        } else {
+            Precheck::Read
+        };
+        // Reads continue at the end of the window.
+        self.inner.seek(SeekFrom::Start(resume))?;
+        Ok(verdict)
+    }
+
+    /// Whether the 4 bytes at file offset `at` are the sync word.
+    fn sync_at(&mut self, at: u64) -> Result<bool, LogError> {
+        self.inner.seek(SeekFrom::Start(at))?;
+        let mut w = [0; 4];
+        let mut got = 0;
+        while got < 4 {
+            match self.inner.read(&mut w[got..]) {
+                Ok(0) => return Ok(false),
+                Ok(n) => got += n,
+                Err(e) if e.kind() == io::ErrorKind::Interrupted => {}
+                Err(e) => return Err(e.into()),
+            }
+        }
+        Ok(w == SYNC_WORD.to_be_bytes())
+    }
+
+    /// Whether a valid header starts at a file offset in `from..to` and ends before `stop`,
+    /// streaming in chunks. `stop` is where the parser's window would end, so both agree.
+    fn header_within(&mut self, from: u64, to: u64, stop: u64) -> Result<bool, LogError> {
+        self.inner.seek(SeekFrom::Start(from))?;
+        let mut scratch: Vec<u8> = Vec::with_capacity(CHUNK + HEADER_LEN);
+        let mut base = from; // file offset of scratch[0]
+        while base < to {
+            let old = scratch.len();
+            let want = (stop - (base + old as u64)).min(CHUNK as u64) as usize;
+            scratch.resize(old + want, 0);
+            let n = loop {
+                match self.inner.read(&mut scratch[old..]) {
+                    Ok(n) => break n,
+                    Err(e) if e.kind() == io::ErrorKind::Interrupted => {}
+                    Err(e) => return Err(e.into()),
+                }
+            };
+            scratch.truncate(old + n);
+            let last = n == 0;
+            // A header starting in the last 27 bytes is judged after the next read.
+            let complete = if last {
+                scratch.len()
+            } else {
+                scratch.len().saturating_sub(HEADER_LEN - 1)
+            };
+            let limit = complete.min(usize::try_from(to - base).unwrap_or(usize::MAX));
+            if parser::has_header_within(&scratch, 0, limit) {
+                return Ok(true);
+            }
+            if last {
+                break;
+            }
+            scratch.drain(..limit);
+            base += limit as u64;
+        }
+        Ok(false)
+    }
+
     /// Scans to the next event and leaves it at the start of the window, whole.
     fn advance(&mut self) -> Result<Option<EventHeader>, LogError> {
         if self.done {
@@ -266,6 +356,12 @@ impl<R: Read + Seek> LogReader<R> {
                 }
                 Step::NeedMore { skipped, need } => {
                     self.skip_garbage(skipped);
+                    if need > self.window().len() as u64 + LARGE_SPAN
+                        && self.precheck()? == Precheck::Reject
+                    {
+                        self.skip_garbage(1);
+                        continue;
+                    }
                     let before = (self.window().len(), left);
                     self.fill(need)?;
                     if (self.window().len(), self.file_left()?) == before {

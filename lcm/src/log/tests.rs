@@ -233,6 +233,51 @@ fn big_events_stream_through_a_small_window() {
     assert_eq!(stats.skipped_bytes, 0);
 }
 
+#[test]
+fn corrupt_data_len_mid_file_is_rejected_without_reading_its_span() {
+    let events: Vec<Ev> = (0..120)
+        .map(|i| (i, "E".to_string(), vec![i as u8; 100_000]))
+        .collect();
+    let (bytes, offsets) = write_all(&events);
+    // A stray header before event 10 whose 5 MiB span ends inside event ~62's data.
+    let at = offsets[10] as usize;
+    let mut stray = SYNC_WORD.to_be_bytes().to_vec();
+    stray.extend_from_slice(&[0; 16]);
+    stray.extend_from_slice(&1i32.to_be_bytes());
+    stray.extend_from_slice(&(5i32 << 20).to_be_bytes());
+    stray.push(b'G');
+    let file = [&bytes[..at], &stray[..], &bytes[at..]].concat();
+    let mut r = LogReader::new(Cursor::new(&file));
+    let mut n = 0;
+    while let Some(e) = r.next_event().expect("read") {
+        assert_eq!(e.eventnum, n);
+        n += 1;
+    }
+    assert_eq!(n, 120);
+    assert_eq!(r.stats().skipped_bytes, stray.len() as u64);
+    assert!(r.buffer_capacity() < 2 << 20, "{}", r.buffer_capacity());
+}
+
+#[test]
+fn large_events_pass_the_precheck() {
+    // 3 MiB events: one before another event, one followed by garbage, one at EOF.
+    let big: Vec<Ev> = (0..2)
+        .map(|i| (i, "L".to_string(), vec![7; 3 << 20]))
+        .collect();
+    let (bytes, offsets) = write_all(&big);
+    let garbage = vec![0x55; 1000];
+    let file = [
+        &bytes[..offsets[1] as usize],
+        &garbage[..],
+        &bytes[offsets[1] as usize..],
+    ]
+    .concat();
+    let (read, stats) = read_all(&file);
+    assert_eq!(read.len(), 2);
+    assert!(read.iter().all(|e| e.data.len() == 3 << 20));
+    assert_eq!(stats.skipped_bytes, 1000);
+}
+
 /// Monotone (non-decreasing) timestamps with assorted event sizes.
 fn timeline(n: usize, seed: u64) -> Vec<Ev> {
     let mut x = seed | 1;

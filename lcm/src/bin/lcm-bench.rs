@@ -15,7 +15,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail, ensure};
 use clap::{Args, Parser, Subcommand, ValueEnum};
-use lcm::{Lcm, SubscribeOptions, Subscription};
+use lcm::{HandlerSubscription, Lcm, SubscribeOptions, Subscription};
 
 #[derive(Debug, Parser)]
 #[command(
@@ -98,6 +98,9 @@ struct PingArgs {
 
 #[derive(Debug, Args)]
 struct FloodArgs {
+    /// Count in a receive-thread handler, or on a thread draining a queue (see --queue).
+    #[arg(long, value_enum, default_value_t = Via::Handler)]
+    via: Via,
     #[arg(long, default_value_t = 100)]
     size: usize,
     /// Length of one trial in seconds.
@@ -106,7 +109,7 @@ struct FloodArgs {
     /// Measure only this rate (messages/s) instead of searching.
     #[arg(long)]
     rate: Option<f64>,
-    /// Receiver queue capacity (0 = unlimited, as the C peer sets it; liblcm's default is 30).
+    /// With --via queue: queue capacity (0 = unlimited, as the C peer sets it; liblcm: 30).
     #[arg(long, default_value_t = 0)]
     queue: usize,
     #[arg(long, default_value = "FLOOD")]
@@ -392,10 +395,29 @@ struct Sink {
     received: Arc<AtomicU64>,
     stop: Arc<AtomicBool>,
     thread: Option<std::thread::JoinHandle<()>>,
+    _handler: Option<HandlerSubscription>,
 }
 
 impl Sink {
-    fn start(sub: Subscription) -> Self {
+    /// Counts in a handler on the receive thread.
+    fn handler(rx: &Lcm, channel: &str) -> Result<Self> {
+        let received = Arc::new(AtomicU64::new(0));
+        let r = Arc::clone(&received);
+        let guard = rx
+            .subscribe_fn(&regex::escape(channel), move |_| {
+                r.fetch_add(1, Ordering::Relaxed);
+            })
+            .with_context(|| format!("subscribing to {channel}"))?;
+        Ok(Self {
+            received,
+            stop: Arc::new(AtomicBool::new(false)),
+            thread: None,
+            _handler: Some(guard),
+        })
+    }
+
+    /// Counts on a thread draining a queued subscription.
+    fn queue(sub: Subscription) -> Self {
         let received = Arc::new(AtomicU64::new(0));
         let stop = Arc::new(AtomicBool::new(false));
         let (r, s) = (Arc::clone(&received), Arc::clone(&stop));
@@ -414,6 +436,7 @@ impl Sink {
             received,
             stop,
             thread: Some(thread),
+            _handler: None,
         }
     }
 
@@ -444,8 +467,27 @@ impl Drop for Sink {
     }
 }
 
+/// One flood trial.
+#[derive(Debug, Clone, Copy)]
+struct Trial {
+    sent: u64,
+    received: u64,
+    /// Rate the sender actually achieved (below the target when publishing itself is the limit).
+    achieved_hz: f64,
+}
+
+impl Trial {
+    fn loss_free(&self) -> bool {
+        self.received >= self.sent
+    }
+    /// The sender could not keep the target rate: going higher measures nothing new.
+    fn sender_bound(&self, rate_hz: f64) -> bool {
+        self.achieved_hz < 0.9 * rate_hz
+    }
+}
+
 /// Publishes `n` messages paced at `rate_hz` (busy-waiting to each due time, as the C peer does)
-/// and returns how many the sink received.
+/// and counts what the sink received.
 fn flood_trial(
     tx: &Lcm,
     sink: &Sink,
@@ -453,7 +495,7 @@ fn flood_trial(
     payload: &mut [u8],
     rate_hz: f64,
     n: u64,
-) -> Result<u64> {
+) -> Result<Trial> {
     let before = sink.count();
     let period = 1.0 / rate_hz;
     let start = Instant::now();
@@ -467,60 +509,92 @@ fn flood_trial(
         tx.publish(channel, payload)
             .with_context(|| format!("publishing on {channel}"))?;
     }
-    Ok(sink.settle() - before)
+    // Time to the last publish, i.e. n - 1 periods at the target rate.
+    let elapsed = start.elapsed().as_secs_f64();
+    let achieved_hz = if n > 1 && elapsed > 0.0 {
+        ((n - 1) as f64 / elapsed).min(rate_hz)
+    } else {
+        rate_hz
+    };
+    Ok(Trial {
+        sent: n,
+        received: sink.settle() - before,
+        achieved_hz,
+    })
 }
 
 fn flood(tx: Lcm, rx: Lcm, a: &FloodArgs) -> Result<ExitCode> {
     ensure!(a.seconds > 0.0, "--seconds must be positive");
-    let sink = Sink::start(subscribe_exact(&rx, &a.channel, a.queue)?);
-    let mut payload = vec![0u8; a.size];
-    let trial = |rate: f64, payload: &mut [u8]| -> Result<(u64, u64)> {
-        let n = ((rate * a.seconds) as u64).max(1);
-        let got = flood_trial(&tx, &sink, &a.channel, payload, rate, n)?;
-        eprintln!("flood rate={rate:.0} sent={n} received={got}");
-        Ok((n, got))
+    let sink = match a.via {
+        Via::Handler => Sink::handler(&rx, &a.channel)?,
+        Via::Queue => Sink::queue(subscribe_exact(&rx, &a.channel, a.queue)?),
     };
+    let mut payload = vec![0u8; a.size];
+    let trial = |rate: f64, payload: &mut [u8]| -> Result<Trial> {
+        let n = ((rate * a.seconds) as u64).max(1);
+        let t = flood_trial(&tx, &sink, &a.channel, payload, rate, n)?;
+        eprintln!(
+            "flood rate={rate:.0} achieved={:.0} sent={} received={}",
+            t.achieved_hz, t.sent, t.received
+        );
+        Ok(t)
+    };
+    let via = a.via.name();
     if let Some(rate) = a.rate {
         ensure!(rate > 0.0, "--rate must be positive");
-        let (sent, got) = trial(rate, &mut payload)?;
-        let lost = sent.saturating_sub(got);
+        let t = trial(rate, &mut payload)?;
+        let lost = t.sent.saturating_sub(t.received);
         println!(
-            "flood size={} rate_hz={rate:.0} sent={sent} received={got} lost={lost}",
-            a.size
+            "flood size={} rate_hz={rate:.0} achieved_hz={:.0} sent={} received={} lost={lost}",
+            a.size, t.achieved_hz, t.sent, t.received
         );
         println!(
-            "{{\"impl\":\"rust\",\"mode\":\"flood_rate\",\"size\":{},\"rate_hz\":{rate:.0},\"sent\":{sent},\"received\":{got},\"lost\":{lost},\"queue_capacity\":{}}}",
-            a.size, a.queue
+            "{{\"impl\":\"rust\",\"mode\":\"flood_rate\",\"via\":\"{via}\",\"size\":{},\"rate_hz\":{rate:.0},\"achieved_hz\":{:.0},\"sent\":{},\"received\":{},\"lost\":{lost},\"queue_capacity\":{}}}",
+            a.size, t.achieved_hz, t.sent, t.received, a.queue
         );
         return Ok(ExitCode::SUCCESS);
     }
     // The C peer's search: double from 10 kHz until a trial loses a message, then bisect 6 times.
-    let (mut good, mut bad, mut good_sent) = (0.0f64, 0.0f64, 0u64);
+    // We credit a passing trial with the rate the sender achieved, and stop once the sender is
+    // the bottleneck, so a rate is never reported that was not actually sent.
+    let (mut good, mut bad, mut good_sent, mut sender_bound) = (0.0f64, 0.0f64, 0u64, false);
     let mut rate = 10_000.0;
     while rate <= 4e6 {
-        let (n, got) = trial(rate, &mut payload)?;
-        if got < n {
+        let t = trial(rate, &mut payload)?;
+        if !t.loss_free() {
             bad = rate;
             break;
         }
-        (good, good_sent) = (rate, n);
+        (good, good_sent) = (t.achieved_hz, t.sent);
+        if t.sender_bound(rate) {
+            sender_bound = true;
+            break;
+        }
         rate *= 2.0;
     }
     if bad > 0.0 && good > 0.0 {
         for _ in 0..6 {
             let mid = (good + bad) / 2.0;
-            let (n, got) = trial(mid, &mut payload)?;
-            if got < n {
+            let t = trial(mid, &mut payload)?;
+            if !t.loss_free() {
                 bad = mid;
             } else {
-                (good, good_sent) = (mid, n);
+                (good, good_sent) = (good.max(t.achieved_hz), t.sent);
+                if t.sender_bound(mid) {
+                    sender_bound = true;
+                    break;
+                }
             }
         }
     }
     let s = rx.stats();
-    println!("flood size={} loss_free_rate_hz={good:.0}", a.size);
     println!(
-        "{{\"impl\":\"rust\",\"mode\":\"flood\",\"size\":{},\"loss_free_rate_hz\":{good:.0},\"sent\":{good_sent},\"queue_capacity\":{},\"rx_received\":{},\"rx_dropped\":{},\"recv_buf_bytes\":{}}}",
+        "flood size={} loss_free_rate_hz={good:.0}{}",
+        a.size,
+        if sender_bound { " (sender-bound)" } else { "" }
+    );
+    println!(
+        "{{\"impl\":\"rust\",\"mode\":\"flood\",\"via\":\"{via}\",\"size\":{},\"loss_free_rate_hz\":{good:.0},\"sent\":{good_sent},\"sender_bound\":{sender_bound},\"queue_capacity\":{},\"rx_received\":{},\"rx_dropped\":{},\"recv_buf_bytes\":{}}}",
         a.size,
         a.queue,
         s.received,

@@ -5,6 +5,11 @@
 //!   thin-main helper).
 //! - [`sim`]: `hsc-sim`, offline reproduction of the paper's experiments (runs, sweeps, solver
 //!   comparison, CSV, metrics.json, figures).
+//! - [`log`]: `hsc-log`, sessions on disk (record, info, export, play, manifests).
+//! - [`schema`]: the runtime schema-driven LCM decoder (`.lcm` text → registry → `Value`),
+//!   shared by `hsc-log` and `hsc-spy`.
 
 pub mod cli;
+pub mod log;
+pub mod schema;
 pub mod sim;

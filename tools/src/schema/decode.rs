@@ -97,7 +97,9 @@ impl Registry {
     }
 
     fn decode_index(&self, idx: usize, body: &[u8], len: usize) -> Result<Value, DecodeError> {
-        let limit = len.saturating_mul(VALUES_PER_BYTE).saturating_add(VALUES_BASE);
+        let limit = len
+            .saturating_mul(VALUES_PER_BYTE)
+            .saturating_add(VALUES_BASE);
         let mut ctx = Ctx {
             reg: self,
             budget: limit,
@@ -137,10 +139,9 @@ fn decode_struct(ctx: &mut Ctx<'_>, idx: usize, r: &mut Reader<'_>) -> Result<Va
             for d in &m.dims {
                 let n = match *d {
                     DimLayout::Fixed(n) => n as i64,
-                    DimLayout::Member(j) => fields
-                        .get(j)
-                        .and_then(|(_, v)| v.as_i64())
-                        .unwrap_or(-1),
+                    DimLayout::Member(j) => {
+                        fields.get(j).and_then(|(_, v)| v.as_i64()).unwrap_or(-1)
+                    }
                 };
                 counts.push(n);
             }

@@ -39,7 +39,16 @@ impl Rng {
         }
     }
     fn string(&mut self) -> String {
-        let pool = ["", "a", "P07", "hsc-trial", "ü€", "x\"y,z", "line\nbreak", "\u{1F600}"];
+        let pool = [
+            "",
+            "a",
+            "P07",
+            "hsc-trial",
+            "ü€",
+            "x\"y,z",
+            "line\nbreak",
+            "\u{1F600}",
+        ];
         let n = self.below(4);
         (0..n)
             .map(|_| pool[self.below(pool.len() as u64) as usize])
@@ -90,7 +99,11 @@ fn random_struct(reg: &Registry, idx: usize, rng: &mut Rng) -> Value {
 
 fn random_array(reg: &Registry, elem: Elem, counts: &[usize], rng: &mut Rng) -> Value {
     if let Some((&n, inner)) = counts.split_first() {
-        return Value::Array((0..n).map(|_| random_array(reg, elem, inner, rng)).collect());
+        return Value::Array(
+            (0..n)
+                .map(|_| random_array(reg, elem, inner, rng))
+                .collect(),
+        );
     }
     match elem {
         Elem::Struct(j) => random_struct(reg, j, rng),
@@ -146,9 +159,15 @@ fn roundtrip<T: Message + serde::Serialize>(reg: &Registry) {
         let mut rng = Rng(seed);
         let v = random_struct(reg, idx, &mut rng);
         let ours = encode_message(reg, &v);
-        let typed = T::decode(&ours).unwrap_or_else(|e| panic!("{} seed {seed}: {e}", T::TYPE_NAME));
+        let typed =
+            T::decode(&ours).unwrap_or_else(|e| panic!("{} seed {seed}: {e}", T::TYPE_NAME));
         let bytes = typed.encode().unwrap();
-        assert_eq!(bytes, ours, "{} seed {seed}: generated encoding differs", T::TYPE_NAME);
+        assert_eq!(
+            bytes,
+            ours,
+            "{} seed {seed}: generated encoding differs",
+            T::TYPE_NAME
+        );
         let (name, decoded) = reg.decode(&bytes).unwrap();
         assert_eq!(name, T::TYPE_NAME);
         assert_eq!(decoded, v, "{} seed {seed}", T::TYPE_NAME);
@@ -237,7 +256,10 @@ fn user_layouts_roundtrip_and_flatten_with_paths() {
         .map(|v| v.as_struct().unwrap().get("n").unwrap().as_i64().unwrap())
         .max()
         .unwrap() as usize;
-    assert_eq!(&cols[..5], ["utime", "origin.x", "origin.y", "origin.label", "m[0][0]"]);
+    assert_eq!(
+        &cols[..5],
+        ["utime", "origin.x", "origin.y", "origin.label", "m[0][0]"]
+    );
     assert!(cols.contains(&"m[1][2]".to_string()));
     assert!(cols.contains(&format!("pts[{}].label", max_n - 1)));
     assert!(!cols.contains(&format!("pts[{max_n}].x")));
@@ -250,10 +272,18 @@ fn user_layouts_roundtrip_and_flatten_with_paths() {
         assert_eq!(row.len(), cols.len());
         let s = v.as_struct().unwrap();
         let at = |c: &str| &row[cols.iter().position(|x| x == c).unwrap()];
-        assert_eq!(at("utime"), &s.get("utime").unwrap().as_i64().unwrap().to_string());
-        let Value::Array(m) = s.get("m").unwrap() else { panic!() };
+        assert_eq!(
+            at("utime"),
+            &s.get("utime").unwrap().as_i64().unwrap().to_string()
+        );
+        let Value::Array(m) = s.get("m").unwrap() else {
+            panic!()
+        };
         let Value::Array(m1) = &m[1] else { panic!() };
-        assert_eq!(at("m[1][2]").parse::<f64>().unwrap(), m1[2].as_f64().unwrap());
+        assert_eq!(
+            at("m[1][2]").parse::<f64>().unwrap(),
+            m1[2].as_f64().unwrap()
+        );
         let n = s.get("n").unwrap().as_i64().unwrap() as usize;
         if n < max_n {
             assert_eq!(at(&format!("pts[{n}].x")), "");
@@ -275,13 +305,19 @@ fn scalars_print_exactly() {
     assert_eq!(cell(Value::F64(f64::NAN)), "NaN");
     assert_eq!(cell(Value::F64(f64::NEG_INFINITY)), "-inf");
     assert_eq!(cell(Value::Bool(true)), "true");
-    assert_eq!(Value::F64(f64::INFINITY).to_json(), serde_json::json!("inf"));
+    assert_eq!(
+        Value::F64(f64::INFINITY).to_json(),
+        serde_json::json!("inf")
+    );
 }
 
 #[test]
 fn errors_name_the_problem() {
     let reg = Registry::hsc().unwrap();
-    assert_eq!(reg.decode(&[1, 2, 3]), Err(DecodeError::NoFingerprint { len: 3 }));
+    assert_eq!(
+        reg.decode(&[1, 2, 3]),
+        Err(DecodeError::NoFingerprint { len: 3 })
+    );
     assert!(matches!(
         reg.decode(&[0; 8]),
         Err(DecodeError::UnknownFingerprint { fingerprint: 0 })
@@ -293,7 +329,10 @@ fn errors_name_the_problem() {
     .encode()
     .unwrap();
     for cut in 8..good.len() {
-        assert!(matches!(reg.decode(&good[..cut]), Err(DecodeError::Body { .. })));
+        assert!(matches!(
+            reg.decode(&good[..cut]),
+            Err(DecodeError::Body { .. })
+        ));
     }
     assert!(reg.decode_as("hsc.status_t", &good).is_err());
     assert!(reg.decode_as("hsc.estop_t", &good).is_ok());
@@ -307,7 +346,10 @@ fn zero_sized_elements_cannot_multiply_allocations() {
     buf.extend_from_slice(&100_000i32.to_be_bytes());
     buf.extend_from_slice(&100_000i32.to_be_bytes());
     buf.resize(buf.len() + 100_000, 0);
-    assert!(matches!(reg.decode(&buf), Err(DecodeError::TooManyValues { .. })));
+    assert!(matches!(
+        reg.decode(&buf),
+        Err(DecodeError::TooManyValues { .. })
+    ));
     // A modest one decodes.
     let mut ok = fp.to_be_bytes().to_vec();
     ok.extend_from_slice(&3i32.to_be_bytes());
@@ -318,8 +360,10 @@ fn zero_sized_elements_cannot_multiply_allocations() {
 
 #[test]
 fn user_types_shadow_embedded_ones_of_the_same_name() {
-    let mine = lcm_gen::parse("mine.lcm", "package hsc; struct estop_t { int64_t utime; }").unwrap();
-    let reg = Registry::from_sources(&[mine], super::embedded::HSC_SCHEMAS.iter().copied()).unwrap();
+    let mine =
+        lcm_gen::parse("mine.lcm", "package hsc; struct estop_t { int64_t utime; }").unwrap();
+    let reg =
+        Registry::from_sources(&[mine], super::embedded::HSC_SCHEMAS.iter().copied()).unwrap();
     assert_eq!(reg.by_name("hsc.estop_t").unwrap().file, "mine.lcm");
     assert_eq!(reg.types().count(), 8);
 }

@@ -1,0 +1,1 @@
+//! `hsc-log`: sessions on disk.

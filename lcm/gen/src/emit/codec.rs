@@ -238,15 +238,40 @@ pub fn decode_body(ctx: &Ctx<'_>, s: &Struct, out: &mut Out) {
     out.close("}");
 }
 
-/// Minimum encoded size of one element below `dims` (variable dimensions count 0).
-fn elem_min_size(ctx: &Ctx<'_>, m: &Member, dims: &[Dim]) -> usize {
+/// Minimum encoded size of one element below `dims`, as an expression. Variable dimensions
+/// below are already decoded (they are earlier members), so their values tighten the bound:
+/// `m[rows][cols]` checks `rows` against `cols * 8` bytes per row before allocating any row.
+fn elem_min_size(ctx: &Ctx<'_>, s: &Struct, m: &Member, dims: &[Dim]) -> String {
     let base = match &m.ty {
         TypeRef::Primitive(p) => p.min_size(),
         TypeRef::Struct(name) => ctx.min_size(name),
     };
-    dims.iter()
-        .try_fold(base, |acc, d| acc.checked_mul(d.const_len().unwrap_or(0)))
-        .unwrap_or(usize::MAX)
+    let mut fixed = base;
+    let mut runtime = Vec::new();
+    for d in dims {
+        match d.mode {
+            DimMode::Const => fixed = fixed.saturating_mul(d.const_len().unwrap_or(0)),
+            DimMode::Var => {
+                let dm = s.members.iter().find(|x| x.name == d.size_text);
+                // A negative count makes this 0 here; its own check_count rejects it later.
+                runtime.push(match dm {
+                    Some(dm) => format!("usize::try_from(m_{}).unwrap_or(0)", dm.name),
+                    None => "0".to_owned(),
+                });
+            }
+        }
+    }
+    if fixed == 0 || runtime.is_empty() {
+        return fixed.to_string();
+    }
+    let mut expr = runtime.remove(0);
+    for factor in runtime {
+        expr = format!("{expr}.saturating_mul({factor})");
+    }
+    if fixed != 1 {
+        expr = format!("{expr}.saturating_mul({fixed})");
+    }
+    expr
 }
 
 fn decode_value(
@@ -306,7 +331,7 @@ fn decode_value(
                 Some(dm) => as_i64(dm, &format!("m_{}", dm.name)),
                 None => "0".to_owned(),
             };
-            let min = elem_min_size(ctx, m, rest);
+            let min = elem_min_size(ctx, s, m, rest);
             out.line(&format!("let {n} = r.check_count({count}, {min})?;"));
             if rest.is_empty() && is_byte(m) {
                 out.line(&format!("r.get_bytes({n})?.to_vec()"));

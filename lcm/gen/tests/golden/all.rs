@@ -156,7 +156,7 @@ pub mod demo {
             let m_rows: i32 = r.get_i32()?;
             let m_cols: i32 = r.get_i32()?;
             let m_m: ::std::vec::Vec<::std::vec::Vec<f64>> = {
-                let n0 = r.check_count(i64::from(m_rows), 0)?;
+                let n0 = r.check_count(i64::from(m_rows), usize::try_from(m_cols).unwrap_or(0).saturating_mul(8))?;
                 let mut a0 = ::std::vec::Vec::with_capacity(n0);
                 for _ in 0..n0 {
                     a0.push({

@@ -321,3 +321,111 @@ impl Controller {
 fn first_block(z: &DVector<f64>) -> Impedance {
     Impedance::new(z[0], z[1])
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bad_configs_are_rejected() {
+        let d = ControllerConfig::default();
+        let bad = |c: ControllerConfig| Controller::new(c).unwrap_err();
+        assert_eq!(
+            bad(ControllerConfig { ts_s: 0.0, ..d }),
+            ConfigError::Ts(0.0)
+        );
+        assert_eq!(bad(ControllerConfig { np: 0, ..d }), ConfigError::Np);
+        assert_eq!(
+            bad(ControllerConfig { eps_nm: -1.0, ..d }),
+            ConfigError::Eps(-1.0)
+        );
+        assert!(matches!(
+            bad(ControllerConfig {
+                eps_nm: f64::NAN,
+                ..d
+            }),
+            ConfigError::Eps(_)
+        ));
+        assert_eq!(
+            bad(ControllerConfig { lambda: 0.0, ..d }),
+            ConfigError::Lambda(0.0)
+        );
+        assert!(matches!(
+            bad(ControllerConfig { alpha: 10.0, ..d }),
+            ConfigError::Dynamics { .. }
+        ));
+        assert_eq!(
+            bad(ControllerConfig {
+                solver: Solver::Bounded,
+                ..d
+            }),
+            ConfigError::BoundedNeedsZMax
+        );
+        let z = Impedance::new(0.0, 1.0);
+        assert_eq!(
+            bad(ControllerConfig {
+                z_max: Some(z),
+                ..d
+            }),
+            ConfigError::ZMax(z)
+        );
+        assert_eq!(
+            bad(ControllerConfig {
+                max_active_set_iterations: 0,
+                ..d
+            }),
+            ConfigError::Iterations
+        );
+    }
+
+    #[test]
+    fn step_rejects_bad_inputs() {
+        let mut c = Controller::new(ControllerConfig {
+            np: 3,
+            ..ControllerConfig::default()
+        })
+        .unwrap();
+        assert_eq!(c.preview_len(), 4);
+        let ok = [0.0, 0.1, 0.2, 0.3];
+        let z = Impedance::new(0.01, 1.0);
+        assert_eq!(
+            c.step(z, z, &ok[..3], &ok),
+            Err(StepError::PreviewLength {
+                expected: 4,
+                human: 3,
+                automation: 4
+            })
+        );
+        let nan = [0.0, f64::NAN, 0.2, 0.3];
+        assert_eq!(
+            c.step(z, z, &ok, &nan),
+            Err(StepError::NonFinite("th_a_preview"))
+        );
+        assert_eq!(
+            c.step(Impedance::new(f64::INFINITY, 0.0), z, &ok, &ok),
+            Err(StepError::NonFinite("z_a"))
+        );
+        assert!(c.step(z, z, &ok, &ok).is_ok());
+    }
+
+    #[test]
+    fn conditions() {
+        let z = Impedance::new(0.01, 1.0);
+        assert_eq!(Condition::Fixed.next(z, Impedance::default), z);
+        assert_eq!(
+            Condition::Adaptive.next(z, || Impedance::new(2.0, 3.0)),
+            Impedance::new(2.0, 3.0)
+        );
+    }
+
+    #[test]
+    fn gamma_diagnostic_matches_dynamics() {
+        let mut c = Controller::new(ControllerConfig::default()).unwrap();
+        let th: Vec<f64> = (0..=20).map(|j| 0.3 * (j as f64 * 0.05).sin()).collect();
+        let z = Impedance::new(0.01, 1.0);
+        let out = c.step(z, z, &th, &th).unwrap();
+        let back = c.dynamics().advance(z, out.gamma);
+        assert!((back.b_nms_per_rad - out.z_a_next.b_nms_per_rad).abs() < 1e-12);
+        assert!((back.k_nm_per_rad - out.z_a_next.k_nm_per_rad).abs() < 1e-12);
+    }
+}

@@ -156,3 +156,33 @@ fn window_metrics(samples: &[Sample], w: &Window) -> WindowMetrics {
         theta_s_rad: stat(|s| s.theta_s_rad),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn stats_mean_and_rms() {
+        let s = Stats::of([3.0, -3.0, 3.0, -3.0].into_iter());
+        assert_eq!((s.mean, s.rms), (0.0, 3.0));
+        assert_eq!(Stats::of(std::iter::empty()), Stats::default());
+    }
+
+    #[test]
+    fn authority_share_edges() {
+        assert_eq!(authority_share(1.0, 1.0), 0.5);
+        assert_eq!(authority_share(0.0, 0.0), 0.5);
+        assert_eq!(authority_share(0.0, 2.0), 0.0);
+        assert!((authority_share(3.0, 1.0) - 0.75).abs() < 1e-15);
+    }
+
+    #[test]
+    fn window_edges_survive_rounding() {
+        let p1 = Window::half_open("P1", 0.0, 8.0);
+        let p3 = Window::closed("P3", 20.0, 30.0);
+        // 80 * 0.1 and 300 * 0.1 are not exactly 8 and 30 in every rounding; edges must hold.
+        assert!(!p1.contains(80.0 * 0.1) && p1.contains(79.0 * 0.1) && p1.contains(0.0));
+        assert!(p3.contains(300.0 * 0.1) && p3.contains(200.0 * 0.1) && !p3.contains(199.0 * 0.1));
+        assert!(Window::half_open("x", 2.0, 1.0).check().is_err());
+    }
+}

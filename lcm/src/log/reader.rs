@@ -3,6 +3,9 @@
 //! The window grows only as far as the event being read (plus 4 bytes to see what follows it),
 //! and never beyond what the file still holds, so a lying `data_len` cannot make it allocate:
 //! a claim past EOF is judged from the file length alone.
+//!
+//! The file length is taken once, on first use: a log still being written is read up to the
+//! length it had then (its last, half-written event then shows as a truncated tail).
 
 use std::fs::File;
 use std::io::{self, BufReader, Read, Seek, SeekFrom};

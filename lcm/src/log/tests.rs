@@ -97,6 +97,20 @@ fn spec_example_layout_byte_exact() {
 }
 
 #[test]
+fn reader_starts_at_offset_zero_whatever_the_position() {
+    let (bytes, _) = write_all(&[
+        (1, "A".into(), b"x".to_vec()),
+        (2, "B".into(), b"y".to_vec()),
+    ]);
+    let mut c = Cursor::new(bytes);
+    c.set_position(17);
+    let got: Vec<String> = LogReader::new(c)
+        .map(|e| e.expect("read").channel)
+        .collect();
+    assert_eq!(got, vec!["A", "B"]);
+}
+
+#[test]
 fn writer_rejects_what_the_official_reader_would_not_read() {
     let mut w = LogWriter::new(Vec::new());
     assert!(matches!(

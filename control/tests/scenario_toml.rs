@@ -205,3 +205,35 @@ fn set_param_sweeps_and_rejects() {
         "a rejected value must leave the scenario unchanged"
     );
 }
+
+/// Every example under `control/scenarios/` parses, validates and simulates to finite values.
+#[test]
+fn shipped_examples_parse_and_run() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
+    let mut n = 0;
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().and_then(|e| e.to_str()) != Some("toml") {
+            continue;
+        }
+        let text = std::fs::read_to_string(&path).unwrap();
+        let sc = Scenario::from_toml_str(&text, &path.display().to_string())
+            .unwrap_or_else(|e| panic!("{e}"));
+        let r = hsc_control::simulate(&sc, &hsc_control::SimOptions::default()).unwrap();
+        assert_eq!(r.samples.len(), sc.steps + 1);
+        assert!(
+            r.samples
+                .iter()
+                .all(|s| s.theta_s_rad.is_finite() && s.k_a >= 0.0)
+        );
+        let m = hsc_control::metrics(&r, &sc.windows);
+        assert_eq!(m.windows.len(), sc.windows.len() + 1);
+        n += 1;
+    }
+    assert!(n >= 3, "expected the shipped examples in {}", dir.display());
+    let fig4 = std::fs::read_to_string(dir.join("fig4.toml")).unwrap();
+    assert_eq!(
+        Scenario::from_toml_str(&fig4, "fig4.toml").unwrap(),
+        paper_run("fig4").unwrap()
+    );
+}

@@ -404,7 +404,13 @@ impl<R: Read + Seek> LogReader<R> {
 impl<R: Read + Seek> Iterator for LogReader<R> {
     type Item = Result<LogEvent, LogError>;
 
+    /// Ends after the first error, so `filter_map(Result::ok)` cannot spin on a failing file
+    /// (`next_event` itself may be retried, and `seek_to_timestamp` resumes iteration).
     fn next(&mut self) -> Option<Self::Item> {
-        self.next_event().transpose()
+        let item = self.next_event().transpose();
+        if matches!(item, Some(Err(_))) {
+            self.done = true;
+        }
+        item
     }
 }

@@ -110,6 +110,46 @@ fn reader_starts_at_offset_zero_whatever_the_position() {
     assert_eq!(got, vec!["A", "B"]);
 }
 
+/// A reader whose reads fail after `ok_bytes`.
+struct Failing {
+    inner: Cursor<Vec<u8>>,
+    ok_bytes: u64,
+}
+
+impl std::io::Read for Failing {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        if self.inner.position() >= self.ok_bytes {
+            return Err(std::io::Error::other("disk on fire"));
+        }
+        let room = (self.ok_bytes - self.inner.position()) as usize;
+        let n = buf.len().min(room);
+        self.inner.read(&mut buf[..n])
+    }
+}
+
+impl std::io::Seek for Failing {
+    fn seek(&mut self, to: std::io::SeekFrom) -> std::io::Result<u64> {
+        self.inner.seek(to)
+    }
+}
+
+#[test]
+fn io_errors_surface_and_end_iteration() {
+    let events: Vec<Ev> = (0..50)
+        .map(|i| (i, "IO".to_string(), vec![1; 5000]))
+        .collect();
+    let (bytes, _) = write_all(&events);
+    let r = LogReader::new(Failing {
+        inner: Cursor::new(bytes),
+        ok_bytes: 100_000,
+    });
+    let items: Vec<Result<LogEvent, LogError>> = r.collect();
+    let errors = items.iter().filter(|i| i.is_err()).count();
+    assert_eq!(errors, 1, "one error, then the iterator ends");
+    assert!(matches!(items.last(), Some(Err(LogError::Io(_)))));
+    assert!(items.len() > 1, "events before the failure are returned");
+}
+
 #[test]
 fn writer_rejects_what_the_official_reader_would_not_read() {
     let mut w = LogWriter::new(Vec::new());

@@ -12,6 +12,7 @@
 //! - `udpm_interop`: our transport vs liblcm (Python bindings), both directions, up to 1 MiB.
 //! - `java_fragments`: lcm.jar's 64000-byte fragments reassembled by us.
 //! - `adversarial`: hostile datagrams over real UDP and into the pure reassembler.
+//! - `logs`: lcm-logger, lcm-logplayer and `lcm.EventLog` against our log reader/writer.
 //! - `bench_c_peer`: the liblcm benchmark peer of `scripts/bench-lcm` compiles and runs.
 
 mod adversarial;
@@ -19,5 +20,6 @@ mod bench_c_peer;
 mod codec_vs_python;
 mod fingerprints;
 mod java_fragments;
+mod logs;
 mod support;
 mod udpm_interop;

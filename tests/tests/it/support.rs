@@ -287,7 +287,6 @@ impl ChildGuard {
     }
 
     /// Sends SIGINT (how lcm-logger is told to flush and exit).
-    #[allow(dead_code)] // used by `logs`, which waits for `lcm::log` to land
     pub fn interrupt(&self) {
         let Ok(pid) = libc::pid_t::try_from(self.child.id()) else {
             return;

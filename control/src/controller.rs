@@ -152,9 +152,10 @@ pub struct StepOutput {
     pub unconstrained_first_block: Impedance,
     /// False when the iteration cap stopped the solver before it settled.
     pub converged: bool,
-    /// With `compare_solvers`: total J of the other solver (None if it is unavailable).
+    /// Total J of the other solver: always for `Bounded` (clamp is its warm start), with
+    /// `compare_solvers` for `Clamp` (None there without `z_max`).
     pub alt_solver_cost: Option<f64>,
-    /// With `compare_solvers`: the other solver's Z_A(k+1).
+    /// The other solver's Z_A(k+1), under the same conditions.
     pub alt_z_a_next: Option<Impedance>,
 }
 
@@ -296,8 +297,10 @@ impl Controller {
                 iterations: report.iterations,
                 unconstrained_first_block: first,
                 converged: report.converged,
-                alt_solver_cost: self.cfg.compare_solvers.then_some(clamp_cost.total),
-                alt_z_a_next: self.cfg.compare_solvers.then_some(clamp_first),
+                // The clamp answer is the warm start, so `bounded` always reports it beside its
+                // own (spec: bounded is reported side by side with clamp).
+                alt_solver_cost: Some(clamp_cost.total),
+                alt_z_a_next: Some(clamp_first),
             },
             _ => StepOutput {
                 z_a_next: clamp_first,

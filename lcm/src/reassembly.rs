@@ -227,16 +227,16 @@ impl Reassembler {
     }
 
     #[allow(clippy::too_many_arguments)] // the fields of one parsed fragment header
-    fn push_fragment(
-        &mut self,
+    fn push_fragment<'a>(
+        &'a mut self,
         key: Key,
         msg_size: u32,
         offset: u32,
         fragment_no: u16,
         n_fragments: u16,
-        data: &[u8],
+        data: &'a [u8],
         now: Instant,
-    ) -> Outcome<'_> {
+    ) -> Outcome<'a> {
         let (channel, bytes) = if fragment_no == 0 {
             match split_channel(data) {
                 Ok((c, b)) => (Some(c), b),
@@ -268,6 +268,25 @@ impl Reassembler {
             self.remove(key);
             self.stats.inconsistent += 1;
             self.stats.discarded_partials += 1;
+        }
+
+        // A one-fragment message needs no buffer: deliver it from the datagram, and never let it
+        // evict a real partial to make room.
+        if n_fragments == 1
+            && !self.partials.contains_key(&key)
+            && let Some(channel) = channel
+        {
+            if offset != 0 || bytes.len() != msg_size as usize {
+                self.stats.inconsistent += 1;
+                return Outcome::Dropped(DropReason::Inconsistent(Inconsistency::Hole));
+            }
+            self.stats.completed += 1;
+            self.remember_completed(key, msg_size, n_fragments, now);
+            return Outcome::Complete {
+                channel,
+                payload: bytes,
+                seqno: key.1,
+            };
         }
 
         if !self.partials.contains_key(&key) && !self.admit(key, msg_size, n_fragments, now) {
@@ -341,7 +360,7 @@ impl Reassembler {
             return Outcome::Pending;
         };
         self.stats.completed += 1;
-        self.remember_completed(key, &p, now);
+        self.remember_completed(key, p.msg_size, p.n_fragments, now);
         self.done_channel = p.channel.unwrap_or_default();
         self.done_payload = p.buf;
         Outcome::Complete {
@@ -351,12 +370,12 @@ impl Reassembler {
         }
     }
 
-    fn remember_completed(&mut self, key: Key, p: &Partial, at: Instant) {
+    fn remember_completed(&mut self, key: Key, msg_size: u32, n_fragments: u16, at: Instant) {
         self.recent.insert(
             key,
             Completed {
-                msg_size: p.msg_size,
-                n_fragments: p.n_fragments,
+                msg_size,
+                n_fragments,
                 at,
             },
         );

@@ -315,6 +315,35 @@ fn fragment_zero_may_carry_only_the_channel() {
 }
 
 #[test]
+fn one_fragment_message_borrows_the_datagram_and_evicts_nothing() {
+    let cost = Partial::cost(1000, 2);
+    let mut r = Reassembler::new(ReassemblerConfig {
+        max_total_bytes: cost,
+        ..ReassemblerConfig::default()
+    });
+    let now = Instant::now();
+    let waiting = fragments("W", &[1; 1000], 1, 600);
+    push(&mut r, &waiting[0], src(1), now);
+    let single = frag(2, 3, 0, 0, 1, b"ONE\0abc");
+    match r.push(&single, src(1), now) {
+        Outcome::Complete { payload, .. } => {
+            assert!(std::ptr::eq(
+                payload.as_ptr(),
+                single[single.len() - 3..].as_ptr()
+            ));
+        }
+        other => panic!("{other:?}"),
+    }
+    assert_eq!(r.stats().evicted, 0);
+    assert!(push(&mut r, &waiting[1], src(1), now).is_some());
+    // One fragment that does not cover its message can never complete.
+    assert_eq!(
+        r.push(&frag(3, 5, 0, 0, 1, b"ONE\0abc"), src(1), now),
+        Outcome::Dropped(DropReason::Inconsistent(Inconsistency::Hole))
+    );
+}
+
+#[test]
 fn lru_eviction_respects_budget_and_recency() {
     let cost = Partial::cost(1000, 2);
     let cfg = ReassemblerConfig {

@@ -6,7 +6,7 @@
   udpm_peer.py pub URL
       Reads lines "CHANNEL SALT SIZE" on stdin; for each publishes the pattern payload
       (byte i = (i*7 + SALT) % 251, the same pattern as hsc_tests::payload::pattern) and prints
-      SENT. Driven line by line so the test can ask again for a message the kernel dropped.
+      SENT. A line "hex CHANNEL HEX" publishes those exact bytes instead. Driven line by line so the test can ask again for a message the kernel dropped.
 """
 import json
 import select
@@ -44,8 +44,12 @@ def pub(url):
     for line in sys.stdin:
         if not line.strip():
             continue
-        channel, salt, size = line.split()
-        lc.publish(channel, pattern(int(size), int(salt)))
+        words = line.split()
+        if words[0] == "hex":
+            lc.publish(words[1], bytes.fromhex(words[2]) if len(words) > 2 else b"")
+        else:
+            channel, salt, size = words
+            lc.publish(channel, pattern(int(size), int(salt)))
         print("SENT", flush=True)
 
 

@@ -1,10 +1,15 @@
 //! UDPM interop with the official liblcm (through its Python bindings), in the private network
 //! namespace: our publisher → official subscriber and official publisher → our subscriber, for
 //! short messages, the short/fragmented boundary and fragmented messages up to 1 MiB; our
-//! Java-style framing read by liblcm; and the 63-byte channel-name limit.
+//! Java-style framing read by liblcm; typed messages from liblcm; and the 63-byte channel-name
+//! limit.
 
-use crate::support::{self, ChildGuard, PEER_TIMEOUT, unhex};
+use crate::support::{self, ChildGuard, PEER_TIMEOUT, hex, unhex};
 use hsc_tests::payload::{first_mismatch, pattern};
+use hsc_tests::tagged_json::to_tagged;
+use hsc_tests::values::ValueGen;
+use hsc_tests::{demo, plain_t};
+use lcm::Message;
 use lcm::wire::FrameOptions;
 use lcm::{Lcm, SubscribeOptions};
 use serde_json::Value;
@@ -159,4 +164,46 @@ fn channel_of_63_bytes_reaches_official_subscriber_and_64_is_refused() {
         ours.publish(&name64, &payload).is_err(),
         "a 64-byte channel name must be refused by our publisher (LCM_MAX_CHANNEL_NAME_LENGTH)"
     );
+}
+
+#[test]
+fn official_publisher_to_our_typed_subscriber() {
+    // Typed messages framed and sent by liblcm decode through `subscribe_typed`; a message of
+    // another type on the same channel is counted as a fingerprint mismatch, not delivered.
+    let (_, url) = support::netns_url();
+    let ours = open(&url);
+    let sub = ours
+        .subscribe_typed::<demo::sample_t>("TYPED", SubscribeOptions::unlimited())
+        .unwrap_or_else(|e| panic!("subscribe_typed: {e}"));
+    let mut cmd = support::python_command("udpm_peer.py");
+    cmd.arg("pub").arg(&url);
+    let mut peer = ChildGuard::spawn("udpm_peer.py pub", cmd);
+    let mut g = ValueGen::new(0x7e57, 4);
+    let wrong = plain_t::default().encode().unwrap_or_default();
+    peer.send_line(&format!("hex TYPED {}", hex(&wrong)));
+    assert_eq!(peer.line(PEER_TIMEOUT), "SENT");
+    for i in 0..20 {
+        let v = g.sample();
+        let bytes = v.encode().unwrap_or_else(|e| panic!("encode: {e}"));
+        peer.send_line(&format!("hex TYPED {}", hex(&bytes)));
+        assert_eq!(peer.line(PEER_TIMEOUT), "SENT");
+        let (meta, got) = sub
+            .recv_timeout(Duration::from_secs(5))
+            .unwrap_or_else(|e| panic!("recv: {e}"))
+            .unwrap_or_else(|| panic!("typed message {i} never arrived"));
+        assert_eq!(meta.channel, "TYPED");
+        assert_eq!(meta.data_len, bytes.len());
+        // Compared as tagged JSON: NaN fields make `PartialEq` useless here.
+        assert_eq!(
+            to_tagged(&got).ok(),
+            to_tagged(&v).ok(),
+            "typed message {i} decoded to a different value"
+        );
+    }
+    assert_eq!(
+        sub.fingerprint_mismatches(),
+        1,
+        "the plain_t message on TYPED"
+    );
+    peer.wait_success(PEER_TIMEOUT);
 }

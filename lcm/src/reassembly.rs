@@ -17,6 +17,8 @@
 //!   recently updated partial to make room. A partial that could never fit is refused.
 //! - Partials not updated for longer than `max_age` expire, checked lazily on every push and by
 //!   [`Reassembler::expire`]. Time is always passed in.
+//! - A one-fragment message (fragment 0 of 1 covering it all) is delivered straight from the
+//!   datagram: no buffer, no budget, no eviction.
 //! - The last [`RECENT_COMPLETED`] completed (source, seqno) keys are remembered for `max_age`,
 //!   so a late duplicate fragment of a delivered message is counted as a duplicate instead of
 //!   opening a new partial (which would tie up a whole message's budget, or, for a one-fragment

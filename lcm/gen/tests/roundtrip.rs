@@ -184,6 +184,7 @@ proptest! {
         feed::<edge::edge::deep::leaf_t>(&body);
         feed::<edge::uses_t>(&body);
         feed::<edge::r#type::r#match::Result>(&body);
+        feed::<edge::edge::combos_t>(&body);
     }
 }
 
@@ -545,4 +546,67 @@ fn official_python_encodings() {
     assert_eq!(t.encode().unwrap(), tree);
     assert_eq!(wrap_t::decode(&wrap).unwrap(), w);
     assert_eq!(w.encode().unwrap(), wrap);
+}
+
+#[test]
+fn mixed_dimension_combinations() {
+    use edge::edge::combos_t;
+    let inner = combos_t {
+        n: 1,
+        k: 0,
+        bb: vec![vec![]],
+        fb: [vec![[1, 2, 3]], vec![[4, 5, 6]]],
+        ss: [vec!["a".into()], vec!["".into()]],
+        bs: vec![true],
+        f: vec![],
+        solo: [-1],
+        self_: vec![[combos_t::default()]],
+    };
+    let c = combos_t {
+        n: 2,
+        k: 1,
+        bb: vec![vec![7], vec![8]],
+        fb: [vec![[1, 2, 3], [4, 5, 6]], vec![[7, 8, 9], [10, 11, 12]]],
+        ss: [vec!["x".into(), "y".into()], vec!["z".into(), "".into()]],
+        bs: vec![false, true],
+        f: vec![[vec![0.5, 1.5], vec![2.5, 3.5]]],
+        solo: [9],
+        self_: vec![[inner.clone()], [combos_t::default()]],
+    };
+    let bytes = check_roundtrip(&c);
+    assert_eq!(combos_t::decode(&bytes).unwrap(), c);
+    let mut bad = c.clone();
+    bad.f[0][1] = vec![1.0];
+    assert_eq!(
+        bad.encode(),
+        Err(EncodeError::LengthMismatch {
+            field: "f",
+            expected: 2,
+            actual: 1
+        })
+    );
+    // From the official generated Python (fingerprint 0x9f9c0961b6f730d8 there too).
+    let official = hex(
+        "9f9c0961b6f730d80001000000000000000107010203040506000000027800000000027900013f0000003f\
+         c00000090000000000000000000000",
+    );
+    let want = combos_t {
+        n: 1,
+        k: 1,
+        bb: vec![vec![7]],
+        fb: [vec![[1, 2, 3]], vec![[4, 5, 6]]],
+        ss: [vec!["x".into()], vec!["y".into()]],
+        bs: vec![true],
+        f: vec![[vec![0.5], vec![1.5]]],
+        solo: [9],
+        self_: vec![[combos_t::default()]],
+    };
+    assert_eq!(combos_t::decode(&official).unwrap(), want);
+    assert_eq!(want.encode().unwrap(), official);
+    let mut bad = c;
+    bad.bb[1].clear();
+    assert!(matches!(
+        bad.encode(),
+        Err(EncodeError::LengthMismatch { field: "bb", .. })
+    ));
 }

@@ -21,6 +21,7 @@ pub const SPEC_FIXTURES: &[&str] = &[
 /// This crate's own edge-case schemas.
 pub const EDGE_FIXTURES: &[&str] = &[
     "lcm/gen/tests/fixtures/edge/big_t.lcm",
+    "lcm/gen/tests/fixtures/edge/combos_t.lcm",
     "lcm/gen/tests/fixtures/edge/deep_leaf_t.lcm",
     "lcm/gen/tests/fixtures/edge/empty_t.lcm",
     "lcm/gen/tests/fixtures/edge/weird_names.lcm",

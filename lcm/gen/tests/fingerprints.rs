@@ -113,6 +113,7 @@ fn edge_fixture_fingerprints() {
         assert_eq!(set.base_hash(name), Some(base), "{name}");
         assert_eq!(set.fingerprint(name), Some(fp), "{name}");
     }
+    assert_eq!(set.fingerprint("edge.combos_t"), Some(0x9f9c0961b6f730d8));
 }
 
 /// A chain of types each holding two of the previous one: 2^60 recursive calls without

@@ -13,6 +13,9 @@ use crate::clamp::ClampSolver;
 use crate::horizon::{CostTerms, Horizon, SignRule};
 use crate::{Impedance, ImpedanceDynamics};
 
+/// Largest horizon accepted (the workspaces are dense 3Np × 3Np matrices).
+pub const MAX_NP: usize = 1000;
+
 /// Which solver computes Z_A(k+1).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -96,7 +99,7 @@ impl Default for ControllerConfig {
 pub enum ConfigError {
     #[error("ts_s must be finite and > 0, got {0}")]
     Ts(f64),
-    #[error("np must be >= 1")]
+    #[error("np must be in 1..={MAX_NP}")]
     Np,
     #[error("eps_nm must be finite and >= 0, got {0}")]
     Eps(f64),
@@ -181,7 +184,7 @@ impl Controller {
         if !(cfg.ts_s.is_finite() && cfg.ts_s > 0.0) {
             return Err(ConfigError::Ts(cfg.ts_s));
         }
-        if cfg.np == 0 {
+        if cfg.np == 0 || cfg.np > MAX_NP {
             return Err(ConfigError::Np);
         }
         if !(cfg.eps_nm.is_finite() && cfg.eps_nm >= 0.0) {
@@ -338,6 +341,13 @@ mod tests {
             ConfigError::Ts(0.0)
         );
         assert_eq!(bad(ControllerConfig { np: 0, ..d }), ConfigError::Np);
+        assert_eq!(
+            bad(ControllerConfig {
+                np: MAX_NP + 1,
+                ..d
+            }),
+            ConfigError::Np
+        );
         assert_eq!(
             bad(ControllerConfig { eps_nm: -1.0, ..d }),
             ConfigError::Eps(-1.0)

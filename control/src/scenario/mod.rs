@@ -43,6 +43,9 @@ pub enum ScenarioError {
     Invalid { name: String, message: String },
 }
 
+/// Longest run accepted (the simulator keeps every sample in memory).
+pub const MAX_STEPS: usize = 10_000_000;
+
 /// Names accepted by [`Scenario::set_param`].
 pub const PARAM_NAMES: &[&str] = &[
     "eps", "ts", "np", "lambda", "alpha", "beta", "c", "steps", "b_a0", "k_a0", "z_max_b",
@@ -124,8 +127,8 @@ impl Scenario {
             message,
         };
         Controller::new(self.controller).map_err(|e| bad(e.to_string()))?;
-        if self.steps == 0 {
-            return Err(bad("steps must be >= 1".into()));
+        if self.steps == 0 || self.steps > MAX_STEPS {
+            return Err(bad(format!("steps must be in 1..={MAX_STEPS}")));
         }
         let w = &self.wheel;
         let all_pos = [w.j_sw_kgm2, w.j_h_kgm2, w.j_a_kgm2]

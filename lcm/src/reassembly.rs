@@ -3,7 +3,7 @@
 //! Rules (spec 1.3, hardened where liblcm is fragile):
 //! - Partials are keyed by (source address, seqno). Fragments may arrive in any order and with
 //!   any sizes; placement uses `fragment_offset` and the datagram length only.
-//! - Each fragment is recorded by number and byte range ([`partial`]), so a duplicate is counted
+//! - Each fragment is recorded by number and byte range (module `partial`), so a duplicate is counted
 //!   and ignored and can never complete a message with a hole (liblcm's quirk).
 //! - A fragment whose `msg_size` or `n_fragments` disagrees with the stored partial drops that
 //!   partial and, like liblcm, starts a new one from the new fragment (a sender that restarted and
@@ -11,7 +11,7 @@
 //!   length, channel or bytes; overlapping ranges; all fragment numbers seen but bytes missing)
 //!   drops the partial and the fragment. A malformed LC03 datagram whose header is readable
 //!   (e.g. data past `msg_size`) also drops its partial, as liblcm does.
-//! - Memory is bounded: each partial is charged [`Partial::cost`] *before* its buffer is
+//! - Memory is bounded: each partial is charged `Partial::cost` *before* its buffer is
 //!   allocated (the buffer, a fragment bitmap, and a worst-case charge for range bookkeeping), the
 //!   sum stays within `max_total_bytes` and the count within `max_partials`, evicting the least
 //!   recently updated partial to make room. A partial that could never fit is refused.
@@ -38,7 +38,7 @@ use partial::{Insert, Partial};
 /// Limits of the reassembler.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct ReassemblerConfig {
-    /// Budget for all partial messages together, in accounted bytes (see [`Partial::cost`]).
+    /// Budget for all partial messages together, in accounted bytes (see `Partial::cost`).
     /// Default 16 MiB, like liblcm.
     pub max_total_bytes: usize,
     /// Most partial messages held at once. Default 1000, like liblcm.

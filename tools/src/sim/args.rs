@@ -11,7 +11,7 @@ use crate::sim::sweep::SweepAxis;
 const AFTER_HELP: &str = "\
 Examples:
   hsc-sim paper --out out/paper                 # 12 CSVs, metrics.json, fig3..fig6 (.png, .svg)
-  hsc-sim paper --out out/b --solver bounded --z-max 1,5
+  hsc-sim paper --out out/b --solver bounded --z-max 2,5
   hsc-sim run my.toml --out out/my              # a user scenario (TOML, see tools/README.md)
   hsc-sim run my.toml --out out/s --sweep eps=0,0.05,0.1 --sweep np=10,20
   hsc-sim compare --solver clamp --solver bounded
@@ -48,7 +48,7 @@ Examples:
 Sweepable parameters: eps, ts, np, lambda, alpha, beta, c, steps, b_a0, k_a0, z_max_b, z_max_k.")]
     Run(RunArgs),
     /// Run every paper run under two solvers; print cost ratio and impedance ranges side by side.
-    #[command(after_help = "Example: hsc-sim compare --solver clamp --solver bounded --z-max 1,5")]
+    #[command(after_help = "Example: hsc-sim compare --solver clamp --solver bounded --z-max 2,5")]
     Compare(CompareArgs),
 }
 
@@ -85,7 +85,7 @@ pub struct SimArgs {
     pub substep_s: f64,
     /// Upper impedance bounds B_max,K_max [N·m·s/rad, N·m/rad] for the bounded solver, used when
     /// the scenario does not set z_max.
-    #[arg(long, value_name = "B,K", default_value = "1,5", value_parser = parse_z_max)]
+    #[arg(long, value_name = "B,K", default_value = "2,5", value_parser = parse_z_max)]
     pub z_max: Impedance,
 }
 

@@ -1,6 +1,7 @@
 //! Generates Rust for every schema the conformance suite covers (the fixtures and
-//! `lcmtypes/hsc/*.lcm`) with our `lcm-gen`, plus a registry of every generated type's
-//! `FINGERPRINT` const so the fingerprint test can compare each one with the official lcm-gen.
+//! `lcmtypes/hsc/*.lcm`) with our `lcm-gen`, plus a registry of every generated type: its
+//! `FINGERPRINT` const (compared with the official lcm-gen) and a decoder by LCM type name (fed
+//! the official Python's random encodings of every type).
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -44,7 +45,22 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             "    ({full:?}, <crate::{rust_path} as lcm::Message>::FINGERPRINT),"
         )?;
     }
-    registry.push_str("];\n");
+    registry.push_str("];\n\n");
+    registry.push_str(
+        "/// Decodes `bytes` as the generated type named `type_name` (LCM name) into tagged JSON and\n\
+         /// its re-encoding; `None` for a name no schema declares.\n\
+         pub fn decode_tagged(type_name: &str, bytes: &[u8]) \
+         -> Option<Result<(serde_json::Value, Vec<u8>), String>> {\n    Some(match type_name {\n",
+    );
+    for s in set.structs() {
+        let full = s.full_name();
+        let rust_path = full.replace('.', "::");
+        writeln!(
+            registry,
+            "        {full:?} => crate::tagged_json::decode_as::<crate::{rust_path}>(bytes),"
+        )?;
+    }
+    registry.push_str("        _ => return None,\n    })\n}\n");
     std::fs::write(out_dir.join("registry.rs"), registry)?;
     Ok(())
 }

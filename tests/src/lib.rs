@@ -6,7 +6,8 @@
 //! - the Rust our `lcm-gen` generates (at build time) for the fixture schemas
 //!   (`tests/fixtures/lcm`: [`demo`], [`other`], [`plain_t`]) and for `lcmtypes/hsc` ([`hsc`]),
 //!   included at the crate root so generated cross-package paths resolve as they would in any
-//!   crate, plus [`GENERATED_FINGERPRINTS`], every generated type's `FINGERPRINT`.
+//!   crate, plus [`GENERATED_FINGERPRINTS`] (every generated type's `FINGERPRINT`) and
+//!   [`decode_tagged`] (decode by LCM type name).
 //! - [`values`]: seeded random values of every fixture type, biased towards edge cases.
 //! - [`payload`]: the deterministic payload pattern the peers in `peers/` compute too.
 //! - [`tagged_json`]: serde → JSON with floats as exact bit tags, the format of the codec peer.

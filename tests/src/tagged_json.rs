@@ -45,6 +45,15 @@ pub fn to_tagged<T: Serialize + ?Sized>(value: &T) -> Result<Value, Error> {
     value.serialize(TaggedSerializer)
 }
 
+/// Decodes `bytes` as `M` and returns its tagged JSON and its re-encoding (the generated
+/// [`crate::decode_tagged`] dispatches here by LCM type name).
+pub fn decode_as<M: lcm::Message + Serialize>(bytes: &[u8]) -> Result<(Value, Vec<u8>), String> {
+    let v = M::decode(bytes).map_err(|e| format!("decode: {e}"))?;
+    let tagged = to_tagged(&v).map_err(|e| format!("tagged JSON: {e}"))?;
+    let again = v.encode().map_err(|e| format!("re-encode: {e}"))?;
+    Ok((tagged, again))
+}
+
 #[derive(Debug, Clone, Copy)]
 struct TaggedSerializer;
 

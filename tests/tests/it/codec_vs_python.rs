@@ -5,9 +5,13 @@
 //! The peer builds the official Python object from the value and encodes it, and decodes our
 //! bytes. Then: the official encoding must equal ours byte for byte, the official decoding of
 //! our bytes must equal our value, and our decoding of the official bytes must equal our value.
+//!
+//! The other direction covers every schema, `lcmtypes/hsc` included: the peer makes seeded
+//! random objects of each type from the official classes' metadata and encodes them; we must
+//! decode each to the same value and re-encode it to the same bytes.
 
 use crate::support::{self, ChildGuard, PEER_TIMEOUT, hex, unhex};
-use hsc_tests::tagged_json::to_tagged;
+use hsc_tests::tagged_json::{decode_as, to_tagged};
 use hsc_tests::values::ValueGen;
 use hsc_tests::{demo, other, plain_t};
 use lcm::Message;
@@ -23,14 +27,6 @@ struct Case {
     value: Value,
     ours: Vec<u8>,
     decode: DecodeFn,
-}
-
-/// Decodes `bytes` as `M`, returning its tagged JSON and its re-encoding.
-fn decode_as<M: Message + Serialize>(bytes: &[u8]) -> Result<(Value, Vec<u8>), String> {
-    let v = M::decode(bytes).map_err(|e| format!("decode: {e}"))?;
-    let tagged = to_tagged(&v).map_err(|e| format!("tagged JSON: {e}"))?;
-    let again = v.encode().map_err(|e| format!("re-encode: {e}"))?;
-    Ok((tagged, again))
 }
 
 fn case<M: Message + Serialize>(v: &M) -> Case {
@@ -183,5 +179,61 @@ fn a_corrupted_encoding_is_caught_by_the_comparison() {
     assert!(
         failures.iter().any(|f| f.contains("encodings differ")),
         "a flipped byte went unnoticed: {failures:?}"
+    );
+}
+
+#[test]
+fn official_random_values_of_every_schema_decode_to_the_same_value() {
+    let schemas = crate::fingerprints::all_schemas();
+    let types = support::official_python_types(&schemas);
+    let names: Vec<&str> = hsc_tests::GENERATED_FINGERPRINTS
+        .iter()
+        .map(|(n, _)| *n)
+        .collect();
+    let per_type = 60;
+    let mut cmd = support::python_command("codec_peer.py");
+    cmd.arg(types.path())
+        .arg("random")
+        .arg(seed().to_string())
+        .arg(per_type.to_string())
+        .args(&names);
+    let out = support::run_to_completion("codec_peer.py random", cmd, PEER_TIMEOUT * 3);
+    let mut failures = Vec::new();
+    let mut checked = 0;
+    for line in out.lines() {
+        let v: Value = serde_json::from_str(line)
+            .unwrap_or_else(|e| panic!("codec peer sent bad JSON ({e}): {line:.200}"));
+        let ty = v["type"].as_str().unwrap_or_default();
+        let bytes = unhex(v["bytes"].as_str().unwrap_or_default());
+        let decoded = hsc_tests::decode_tagged(ty, &bytes)
+            .unwrap_or_else(|| panic!("official Python made a {ty} that we did not generate"));
+        checked += 1;
+        match decoded {
+            Ok((value, again)) => {
+                if value != v["value"] {
+                    failures.push(format!("{ty}: {} decoded to {value}", v["value"]));
+                }
+                if again != bytes {
+                    failures.push(format!(
+                        "{ty}: re-encoding differs\n  official {}\n  ours     {}",
+                        hex(&bytes),
+                        hex(&again)
+                    ));
+                }
+            }
+            Err(e) => failures.push(format!("{ty}: {e} for {}", hex(&bytes))),
+        }
+    }
+    assert_eq!(checked, per_type * names.len(), "objects made by the peer");
+    assert!(
+        failures.is_empty(),
+        "{} of {checked} official encodings disagree; first ones:\n{}",
+        failures.len(),
+        failures
+            .iter()
+            .take(5)
+            .cloned()
+            .collect::<Vec<_>>()
+            .join("\n")
     );
 }

@@ -10,6 +10,10 @@ use crate::ir::{Const, ConstValue, Dim, DimMode, Loc, Member, Primitive, Schema,
 use crate::lexer::{Tok, Token, tokenize};
 use crate::literal::{IntError, check_int, parse_float};
 
+/// Array dimensions per member. Official lcm-gen has no limit; this keeps the emitter's
+/// per-dimension recursion (and the generated types) sane for any input.
+pub const MAX_DIMS: usize = 32;
+
 const ENUMS_UNSUPPORTED: &str = "enums are not supported (legacy LCM enums are deprecated): use an \
      integer member and consts instead";
 
@@ -261,6 +265,15 @@ impl Parser<'_> {
             self.check_unique(s, &name, loc)?;
             let mut dims = Vec::new();
             while self.is_punct('[') {
+                if dims.len() == MAX_DIMS {
+                    let loc = self.peek().loc;
+                    return Err(self.err_at(
+                        loc,
+                        format!(
+                            "member '{name}' has too many array dimensions (at most {MAX_DIMS})"
+                        ),
+                    ));
+                }
                 self.bump();
                 dims.push(self.parse_dim(s)?);
                 self.expect_punct(']', "after array size")?;

@@ -148,6 +148,13 @@ fn dimension_rules() {
         e.starts_with("m.lcm:1:22: array size '010' has a leading zero"),
         "{e}"
     );
+    let many = format!("struct a {{ int8_t x{}; }}", "[1]".repeat(33));
+    assert_err(
+        &many,
+        "m.lcm:1:116: member 'x' has too many array dimensions (at most 32)",
+    );
+    let most = format!("struct a {{ int8_t x{}; }}", "[1]".repeat(32));
+    assert!(resolve(&[parse("m.lcm", &most).unwrap()]).is_ok());
     // Every integer width may size an array.
     for t in ["int8_t", "int16_t", "int32_t", "int64_t"] {
         let src = format!("struct a {{ {t} n; double x[n]; }}");

@@ -239,6 +239,12 @@ impl Lcm {
     /// A snapshot of the handle-wide counters.
     pub fn stats(&self) -> Stats {
         use std::sync::atomic::Ordering::Relaxed;
+        // The reassembler first: the receive thread updates the counters below while it holds
+        // the reassembler's lock, so they are at least as new as the reassembler's own.
+        let reassembly = match &self.inner.transport {
+            Transport::Udpm(t) => t.reassembly_stats(),
+            Transport::Memq(_) => None,
+        };
         let c = &self.inner.registry.counters;
         Stats {
             received: c.received.load(Relaxed),
@@ -247,10 +253,7 @@ impl Lcm {
             undecodable: c.undecodable.load(Relaxed),
             malformed: c.malformed.load(Relaxed),
             handler_panics: c.handler_panics.load(Relaxed),
-            reassembly: match &self.inner.transport {
-                Transport::Udpm(t) => t.reassembly_stats(),
-                Transport::Memq(_) => None,
-            },
+            reassembly,
         }
     }
 }

@@ -111,6 +111,7 @@ fn malformed_datagrams_are_counted_not_delivered() {
         assert!(t0.elapsed() < common::WAIT, "{:?}", lcm.stats());
         std::thread::sleep(std::time::Duration::from_millis(2));
     }
+    common::wait_received(&lcm, 1);
     assert_eq!(lcm.stats().received, 1);
     assert!(sub.try_recv().unwrap().is_none());
 }
@@ -118,4 +119,22 @@ fn malformed_datagrams_are_counted_not_delivered() {
 #[test]
 fn handler_subscriptions_run_on_the_receive_thread() {
     common::handler_subscriptions(Udpm, 17_616);
+}
+
+#[test]
+fn recv_buf_size_option_sets_so_rcvbuf() {
+    common::require_netns();
+    let small = Lcm::new("udpm://239.255.76.67:17617?ttl=0&recv_buf_size=1048576").unwrap();
+    let _s = small.subscribe("X", SubscribeOptions::default()).unwrap();
+    let granted_small = small.recv_buffer_bytes().unwrap();
+    let big = Lcm::new(&common::udpm_url(17_617)).unwrap();
+    let _b = big.subscribe("X", SubscribeOptions::default()).unwrap();
+    let granted_big = big.recv_buffer_bytes().unwrap();
+    // Linux reports twice the requested size; the 8 MiB default may be capped by rmem_max when
+    // unprivileged, but it is never below what a 1 MiB request gets.
+    assert!(granted_small >= 1 << 20, "{granted_small}");
+    assert!(
+        granted_big > granted_small,
+        "{granted_big} vs {granted_small}"
+    );
 }

@@ -68,12 +68,20 @@ impl<T> Queue<T> {
     }
 
     /// Enqueues without ever blocking, applying the overflow policy.
+    #[cfg(test)]
     pub(crate) fn push(&self, item: T) -> PushOutcome {
+        self.push_then(item, |_| {})
+    }
+
+    /// Enqueues without ever blocking, applying the overflow policy, and runs `account` with the outcome before any consumer can see
+    /// the item, so counters read by a consumer that just received it are already up to date.
+    pub(crate) fn push_then(&self, item: T, account: impl FnOnce(PushOutcome)) -> PushOutcome {
         let wakers;
         let outcome;
         {
             let mut st = self.lock();
             if st.closed {
+                account(PushOutcome::Closed);
                 return PushOutcome::Closed;
             }
             let full = self.capacity != 0 && st.items.len() >= self.capacity;
@@ -82,6 +90,7 @@ impl<T> Queue<T> {
                 (true, Overflow::DropNewest) => PushOutcome::DroppedNewest,
                 (true, Overflow::DropOldest) => PushOutcome::DroppedOldest,
             };
+            account(outcome);
             match outcome {
                 PushOutcome::DroppedNewest => {
                     self.dropped.fetch_add(1, Ordering::Relaxed);

@@ -123,11 +123,17 @@ impl Registry {
     }
 
     /// Copies `msg` into every matching queue and runs every matching handler.
+    ///
+    /// `received` is counted last, so once it reads n, the first n messages have been fully
+    /// dispatched (tests and benchmarks wait on it).
     pub(crate) fn dispatch(&self, msg: Incoming<'_>) {
-        Counters::bump(&self.counters.received);
-        if self.closed.load(Ordering::Acquire) {
-            return;
+        if !self.closed.load(Ordering::Acquire) {
+            self.dispatch_open(msg);
         }
+        Counters::bump(&self.counters.received);
+    }
+
+    fn dispatch_open(&self, msg: Incoming<'_>) {
         let subs = Arc::clone(&self.subs.read().unwrap_or_else(PoisonError::into_inner));
         for e in subs.iter().filter(|e| e.regex.is_match(msg.channel)) {
             match &e.sink {
@@ -162,7 +168,7 @@ impl Registry {
             seqno: msg.seqno,
             source: msg.source,
         };
-        match q.push(item) {
+        q.push_then(item, |outcome| match outcome {
             PushOutcome::Queued => Counters::bump(&self.counters.delivered),
             PushOutcome::DroppedNewest => Counters::bump(&self.counters.dropped),
             PushOutcome::DroppedOldest => {
@@ -171,7 +177,7 @@ impl Registry {
                 Counters::bump(&self.counters.dropped);
             }
             PushOutcome::Closed => {}
-        }
+        });
     }
 
     /// Ends every subscription: queues drain, then report closed; handlers stop being called.

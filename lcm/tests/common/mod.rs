@@ -301,6 +301,7 @@ pub fn unsubscribe_on_drop(kind: Kind, id: u16) {
     drop(gone);
     a.publish("U", b"1").unwrap();
     recv(&keep);
+    wait_received(&b, 1); // counted once dispatch to every subscription is over
     let s = b.stats();
     assert_eq!(s.received, 1);
     assert_eq!(s.delivered, 1, "a dropped subscription still got a copy");

@@ -1,0 +1,317 @@
+//! `hsc-log info`: what is in a session. The [`Summary`] is accumulated event by event (pure)
+//! and rendered as a table or JSON.
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use lcm::log::{LogEvent, LogReadStats};
+use serde::Serialize;
+
+use super::args::InfoArgs;
+use super::input::{for_each_event, log_files, registry};
+use crate::schema::Registry;
+
+/// Longest list of session-wide gaps reported.
+const MAX_LISTED_GAPS: usize = 100;
+
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct Summary {
+    pub files: Vec<FileSummary>,
+    pub events: u64,
+    pub bytes: u64,
+    pub first_utime: Option<i64>,
+    pub last_utime: Option<i64>,
+    pub duration_s: f64,
+    pub gap_threshold_ms: f64,
+    /// Silences of the whole log longer than the threshold (at most 100 listed).
+    pub gaps: Vec<Gap>,
+    pub gaps_total: u64,
+    pub channels: BTreeMap<String, ChannelSummary>,
+    /// Events whose timestamp is earlier than the one before (clock steps, merged logs).
+    pub backwards_timestamps: u64,
+}
+
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct FileSummary {
+    pub path: String,
+    pub events: u64,
+    pub resyncs: u64,
+    pub skipped_bytes: u64,
+    /// Offset of a cut-short final event, if any.
+    pub truncated_tail: Option<u64>,
+}
+
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct Gap {
+    pub start_utime: i64,
+    pub length_ms: f64,
+}
+
+#[derive(Debug, Clone, Serialize, PartialEq, Default)]
+pub struct ChannelSummary {
+    pub count: u64,
+    /// Data bytes (messages only, no event headers).
+    pub bytes: u64,
+    pub first_utime: i64,
+    pub last_utime: i64,
+    /// (count - 1) / (last - first); 0 with fewer than two events or no time between them.
+    pub rate_hz: f64,
+    pub max_gap_ms: f64,
+    pub gaps: u64,
+    /// By fingerprint (`0x…` hex; `"short"` for messages under 8 bytes).
+    pub types: BTreeMap<String, TypeCount>,
+}
+
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct TypeCount {
+    /// The type name, `null` when the fingerprint is not in the registry.
+    pub name: Option<String>,
+    pub count: u64,
+}
+
+impl Summary {
+    pub fn new(gap_threshold_ms: f64) -> Self {
+        Self {
+            files: Vec::new(),
+            events: 0,
+            bytes: 0,
+            first_utime: None,
+            last_utime: None,
+            duration_s: 0.0,
+            gap_threshold_ms,
+            gaps: Vec::new(),
+            gaps_total: 0,
+            channels: BTreeMap::new(),
+            backwards_timestamps: 0,
+        }
+    }
+
+    fn gap_us(&self) -> i64 {
+        (self.gap_threshold_ms * 1000.0) as i64
+    }
+
+    pub fn add(&mut self, ev: &LogEvent, reg: &Registry) {
+        let t = ev.timestamp_us;
+        let gap_us = self.gap_us();
+        if let Some(prev) = self.last_utime {
+            if t < prev {
+                self.backwards_timestamps += 1;
+            } else if t - prev > gap_us {
+                self.gaps_total += 1;
+                if self.gaps.len() < MAX_LISTED_GAPS {
+                    self.gaps.push(Gap {
+                        start_utime: prev,
+                        length_ms: (t - prev) as f64 / 1000.0,
+                    });
+                }
+            }
+        }
+        self.events += 1;
+        self.bytes += ev.data.len() as u64;
+        self.first_utime = Some(self.first_utime.map_or(t, |f| f.min(t)));
+        self.last_utime = Some(t);
+        let c = match self.channels.get_mut(&ev.channel) {
+            Some(c) => c,
+            None => self
+                .channels
+                .entry(ev.channel.clone())
+                .or_insert(ChannelSummary {
+                    first_utime: t,
+                    last_utime: t,
+                    ..ChannelSummary::default()
+                }),
+        };
+        if c.count > 0 {
+            let dt = t - c.last_utime;
+            if dt > gap_us {
+                c.gaps += 1;
+            }
+            c.max_gap_ms = c.max_gap_ms.max(dt as f64 / 1000.0);
+        }
+        c.count += 1;
+        c.bytes += ev.data.len() as u64;
+        c.last_utime = t;
+        let key = match ev.data.get(..8).and_then(|h| <[u8; 8]>::try_from(h).ok()) {
+            Some(h) => format!("{:#018x}", u64::from_be_bytes(h)),
+            None => "short".to_owned(),
+        };
+        let entry = c.types.entry(key).or_insert_with_key(|k| TypeCount {
+            name: u64::from_str_radix(k.trim_start_matches("0x"), 16)
+                .ok()
+                .and_then(|fp| reg.by_fingerprint(fp))
+                .map(|t| t.name.to_string()),
+            count: 0,
+        });
+        entry.count += 1;
+    }
+
+    pub fn add_file(&mut self, path: &str, stats: &LogReadStats) {
+        self.files.push(FileSummary {
+            path: path.to_owned(),
+            events: stats.events,
+            resyncs: stats.resyncs,
+            skipped_bytes: stats.skipped_bytes,
+            truncated_tail: stats.truncated_tail,
+        });
+    }
+
+    /// Derived figures, once every event is in.
+    pub fn finish(&mut self) {
+        if let (Some(a), Some(b)) = (self.first_utime, self.last_utime) {
+            self.duration_s = (b.max(a) - a) as f64 / 1e6;
+        }
+        for c in self.channels.values_mut() {
+            let span = c.last_utime - c.first_utime;
+            c.rate_hz = if c.count > 1 && span > 0 {
+                (c.count - 1) as f64 * 1e6 / span as f64
+            } else {
+                0.0
+            };
+        }
+    }
+
+    /// The human table.
+    pub fn render(&self) -> String {
+        use std::fmt::Write as _;
+        let mut s = String::new();
+        for f in &self.files {
+            let tail = f
+                .truncated_tail
+                .map_or("none".to_owned(), |o| format!("at offset {o}"));
+            let _ = writeln!(
+                s,
+                "file {}: {} events, truncated tail {tail}, {} resyncs ({} bytes skipped)",
+                f.path, f.events, f.resyncs, f.skipped_bytes
+            );
+        }
+        let _ = writeln!(
+            s,
+            "events {}, data {} bytes, duration {:.3} s, {} channels",
+            self.events,
+            self.bytes,
+            self.duration_s,
+            self.channels.len()
+        );
+        if let (Some(a), Some(b)) = (self.first_utime, self.last_utime) {
+            let _ = writeln!(s, "first {a} us, last {b} us (Unix epoch)");
+        }
+        let _ = writeln!(
+            s,
+            "gaps > {} ms: {}{}",
+            self.gap_threshold_ms,
+            self.gaps_total,
+            if self.backwards_timestamps > 0 {
+                format!(", {} backwards timestamps", self.backwards_timestamps)
+            } else {
+                String::new()
+            }
+        );
+        for g in self.gaps.iter().take(10) {
+            let _ = writeln!(s, "  at {} us: {:.1} ms", g.start_utime, g.length_ms);
+        }
+        let w = self
+            .channels
+            .keys()
+            .map(String::len)
+            .max()
+            .unwrap_or(7)
+            .max(7);
+        let _ = writeln!(
+            s,
+            "{:<w$}  {:>9}  {:>10}  {:>12}  {:>11}  {:>5}  type (fingerprint)",
+            "channel", "count", "rate_hz", "bytes", "max_gap_ms", "gaps"
+        );
+        for (name, c) in &self.channels {
+            let types: Vec<String> = c
+                .types
+                .iter()
+                .map(|(fp, t)| {
+                    let n = t.name.as_deref().unwrap_or("unknown");
+                    if c.types.len() > 1 {
+                        format!("{n} ({fp}) x{}", t.count)
+                    } else {
+                        format!("{n} ({fp})")
+                    }
+                })
+                .collect();
+            let _ = writeln!(
+                s,
+                "{name:<w$}  {:>9}  {:>10.2}  {:>12}  {:>11.1}  {:>5}  {}",
+                c.count,
+                c.rate_hz,
+                c.bytes,
+                c.max_gap_ms,
+                c.gaps,
+                types.join(", ")
+            );
+        }
+        s
+    }
+}
+
+pub fn run(args: &InfoArgs) -> anyhow::Result<ExitCode> {
+    let reg = registry(args.types.types.as_deref())?;
+    let files: Vec<PathBuf> = log_files(&args.logs);
+    let mut summary = Summary::new(args.gap_ms);
+    let stats = for_each_event(&files, |_, ev| {
+        summary.add(ev, &reg);
+        Ok(std::ops::ControlFlow::Continue(()))
+    })?;
+    for (f, st) in files.iter().zip(&stats) {
+        summary.add_file(&f.display().to_string(), st);
+    }
+    summary.finish();
+    if args.json {
+        println!("{}", serde_json::to_string(&summary)?);
+    } else {
+        print!("{}", summary.render());
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use hsc_lcmtypes::hsc;
+    use lcm::Message;
+
+    fn ev(t: i64, ch: &str, data: Vec<u8>) -> LogEvent {
+        LogEvent {
+            eventnum: 0,
+            timestamp_us: t,
+            channel: ch.into(),
+            data,
+        }
+    }
+
+    #[test]
+    fn counts_rates_gaps_and_types() {
+        let reg = Registry::hsc().unwrap();
+        let ws = hsc::wheel_state_t::default().encode().unwrap();
+        let mut s = Summary::new(100.0);
+        // 11 wheel states at 100 Hz with one 500 ms hole, one unknown message.
+        for i in 0..5 {
+            s.add(&ev(i * 10_000, "W", ws.clone()), &reg);
+        }
+        for i in 5..11 {
+            s.add(&ev(500_000 + i * 10_000, "W", ws.clone()), &reg);
+        }
+        s.add(&ev(700_000, "X", vec![1, 2, 3]), &reg);
+        s.finish();
+        let w = &s.channels["W"];
+        assert_eq!(w.count, 11);
+        assert_eq!(w.gaps, 1);
+        assert!((w.max_gap_ms - 510.0).abs() < 1e-9);
+        assert!((w.rate_hz - 10.0 / 0.6).abs() < 1e-9);
+        let fp = format!("{:#018x}", hsc::wheel_state_t::FINGERPRINT);
+        assert_eq!(w.types[&fp].name.as_deref(), Some("hsc.wheel_state_t"));
+        assert_eq!(s.channels["X"].types["short"].name, None);
+        assert_eq!(s.events, 12);
+        assert_eq!(s.gaps_total, 1);
+        assert_eq!(s.gaps[0].start_utime, 40_000);
+        assert!((s.duration_s - 0.7).abs() < 1e-12);
+        let text = s.render();
+        assert!(text.contains("hsc.wheel_state_t"), "{text}");
+    }
+}

@@ -5,8 +5,14 @@
 //! - [`safety`]: the per-tick safety stage between the controller and the motor (design.md §4).
 //! - [`state`]: the daemon state machine (Init, Idle, Armed, Running, Faulted, EStop).
 //! - [`velocity`]: filtered wheel-rate estimate from the quantised encoder angle.
+//! - [`runtime`]: the control-loop thread (clocks, tick pipeline, timing, realtime setup).
+//! - [`bus`]: LCM inputs (decode, validate, forward) and outputs (publisher task).
+//! - [`app`]: wiring, lifecycle and shutdown of the `hscd` binary.
 
+pub mod app;
+pub mod bus;
 pub mod config;
+pub mod runtime;
 pub mod safety;
 pub mod state;
 pub mod velocity;

@@ -1,0 +1,196 @@
+//! Wiring and lifecycle of hscd: build the drivers, controller and loop from the config; open
+//! the bus; start the loop thread and the tokio bus tasks; stop on SIGINT/SIGTERM or after
+//! `--duration`; flush; report.
+//!
+//! Shutdown order: the stop flag (signal) or the tick budget ends the loop, which writes zero
+//! torque and disables the motor itself (and its drop guard does so again, also on a panic);
+//! the publisher then drains every queue (the last status and events reach the bus) and the
+//! journal is flushed; only then does `run` return.
+
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::Ordering;
+
+use anyhow::{Context, bail};
+use hsc_control::{Condition, Controller, Scenario, paper_run};
+use hsc_drivers::{FaultPlan, SimRig};
+
+use crate::bus::inputs::InputSubscriptions;
+use crate::bus::publish::{self, PublishCounts, PublisherInfo};
+use crate::bus::validate::CommandLimits;
+use crate::config::{ClockKind, Config, DriverSet};
+use crate::runtime::params::{impedance, sim_config};
+use crate::runtime::{
+    LoopCore, LoopParams, LoopSummary, ManualClock, MonotonicClock, Shared, controller_config,
+};
+
+/// Names `--sim-scenario` accepts besides the paper's run names (`hsc_control::PAPER_RUN_NAMES`).
+pub const SCENARIO_ALIASES: [(&str, &str); 2] =
+    [("paper-coop", "fig3_eps0.1"), ("paper-noncoop", "fig4")];
+
+/// The daemon's version string (status_t.version).
+pub fn version() -> String {
+    format!("hscd {}", env!("CARGO_PKG_VERSION"))
+}
+
+/// The scenario `--sim-scenario NAME` runs, as the daemon runs it: the paper's intents and K_H
+/// profile, with the controller, condition and Z_A(0) of the daemon's config (so `hsc-sim` on
+/// this scenario computes the Z_A sequence the daemon publishes).
+pub fn sim_scenario(name: &str, cfg: &Config) -> Option<Scenario> {
+    let run = SCENARIO_ALIASES
+        .iter()
+        .find(|(alias, _)| *alias == name)
+        .map_or(name, |(_, run)| run);
+    let mut sc = paper_run(run)?;
+    sc.controller = controller_config(cfg);
+    let c = cfg.controller();
+    sc.condition = crate::runtime::params::condition(c.condition);
+    sc.z_a0 = match sc.condition {
+        Condition::Adaptive => impedance(c.z_a_initial),
+        Condition::Fixed => impedance(c.fixed_z_a),
+    };
+    Some(sc)
+}
+
+/// Everything `run` needs, resolved by the binary from flags and config.
+#[derive(Debug, Clone)]
+pub struct Options {
+    /// The effective config (CLI overrides applied, `lcm.url` resolved).
+    pub config: Config,
+    pub duration_s: Option<f64>,
+    pub realtime: bool,
+    pub scenario: Option<Scenario>,
+    /// Faults injected into the simulated set (test-only `--sim-fault`).
+    pub faults: FaultPlan,
+    /// Replay journal: one JSON line per consumed input with its tick.
+    pub journal: Option<PathBuf>,
+}
+
+/// What a run produced.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RunReport {
+    pub summary: LoopSummary,
+    pub published: PublishCounts,
+    /// A signal (not the duration) ended the run.
+    pub signalled: bool,
+}
+
+/// Runs the daemon to completion.
+pub fn run(opts: Options) -> anyhow::Result<RunReport> {
+    let cfg = &opts.config;
+    if cfg.drivers().set == DriverSet::Hardware {
+        bail!(
+            "drivers.set = \"hardware\": the hardware serial set is not implemented yet (use \"sim\")"
+        );
+    }
+    let url = cfg
+        .lcm()
+        .url
+        .clone()
+        .context("lcm.url must be resolved before run")?;
+    let params = LoopParams::from_config(cfg, opts.duration_s);
+    let controller =
+        Controller::new(controller_config(cfg)).context("controller config rejected")?;
+    let rig = SimRig::new(&sim_config(cfg, opts.faults.clone())).context("simulated rig")?;
+
+    // Half a second of wheel states buffered, at least.
+    let shared = Arc::new(Shared::new(
+        usize::try_from(cfg.loop_().rate_hz).unwrap_or(1000) / 2,
+    ));
+    let lcm = lcm::Lcm::new(&url).with_context(|| format!("opening the bus at {url}"))?;
+    let subs = InputSubscriptions::new(&lcm).context("subscribing")?;
+
+    // A second signal while shutting down exits at once; the first only sets the flag.
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register_conditional_shutdown(sig, 130, shared.stop.clone())
+            .context("installing signal handlers")?;
+        signal_hook::flag::register(sig, shared.stop.clone())
+            .context("installing signal handlers")?;
+    }
+
+    let journal: Option<Box<dyn std::io::Write + Send>> = match &opts.journal {
+        Some(p) => Some(Box::new(std::io::BufWriter::new(
+            std::fs::File::create(p).with_context(|| format!("creating {}", p.display()))?,
+        ))),
+        None => None,
+    };
+
+    let manual = cfg.loop_().clock == ClockKind::Manual;
+    let epoch_utime = wall_utime();
+    let core = LoopCore::new(
+        cfg,
+        params,
+        rig,
+        controller,
+        opts.scenario.clone(),
+        shared.clone(),
+        epoch_utime,
+    );
+    let info = PublisherInfo {
+        epoch_utime,
+        driver: "sim",
+        version: version(),
+        config_hash: format!("{:016x}", cfg.hash()),
+    };
+    let limits = CommandLimits {
+        torque_max_nm: cfg.limits().torque_max_nm,
+        z_max: impedance(cfg.controller().z_max),
+        controller: controller_config(cfg),
+    };
+
+    let runtime = tokio::runtime::Builder::new_current_thread()
+        .enable_time()
+        .build()
+        .context("tokio runtime")?;
+    let published = runtime.block_on(async {
+        subs.spawn(shared.clone(), limits);
+        let publisher = tokio::spawn(publish::run(lcm.clone(), shared.clone(), info, journal));
+        tracing::info!(
+            url = %url,
+            clock = if manual { "manual" } else { "realtime" },
+            scenario = opts.scenario.as_ref().map_or("-", |s| s.name.as_str()),
+            "hscd ready"
+        );
+        let handle = if manual {
+            crate::runtime::spawn(core, ManualClock::new(), opts.realtime)
+        } else {
+            crate::runtime::spawn(core, MonotonicClock::new(), opts.realtime)
+        }
+        .context("spawning the loop thread")?;
+        let counts = publisher.await.context("publisher task")?;
+        Ok::<_, anyhow::Error>((handle, counts))
+    })?;
+    let (handle, counts) = published;
+    let summary = match handle.join() {
+        Ok(s) => s,
+        Err(_) => bail!("the control loop panicked (motor disabled by its drop guard)"),
+    };
+    Ok(RunReport {
+        summary,
+        published: counts,
+        signalled: shared.stop.load(Ordering::Acquire),
+    })
+}
+
+fn wall_utime() -> i64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| i64::try_from(d.as_micros()).unwrap_or(i64::MAX))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn aliases_name_the_paper_runs_with_the_daemon_controller() {
+        let cfg = Config::default();
+        let coop = sim_scenario("paper-coop", &cfg).unwrap_or_else(|| panic!("coop"));
+        assert_eq!(coop.name, "fig3_eps0.1");
+        assert_eq!(coop.controller, controller_config(&cfg));
+        let non = sim_scenario("paper-noncoop", &cfg).unwrap_or_else(|| panic!("noncoop"));
+        assert_eq!(non.name, "fig4");
+        assert!(sim_scenario("fig6_khconst_fixed", &cfg).is_some());
+        assert!(sim_scenario("nope", &cfg).is_none());
+    }
+}

@@ -1,0 +1,182 @@
+//! hscd: the rig daemon. Thin main: flags → effective config → `hsc_daemon::app::run`.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::{Context, bail};
+use clap::{Parser, ValueEnum};
+use hsc_daemon::app::{self, Options};
+use hsc_daemon::config::{ClockKind, Config};
+use hsc_drivers::{Fault, FaultPlan};
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum ClockArg {
+    Realtime,
+    Manual,
+}
+
+/// The hsc-rig daemon: 1 kHz haptic shared-control loop on the LCM bus.
+#[derive(Debug, Parser)]
+#[command(version, about)]
+struct Cli {
+    /// Config file (TOML); absent: the built-in defaults (daemon/config/hscd.default.toml).
+    #[arg(long, value_name = "FILE")]
+    config: Option<PathBuf>,
+    /// Print the effective config (flags and LCM_DEFAULT_URL applied) and exit.
+    #[arg(long)]
+    print_config: bool,
+    /// LCM URL (overrides lcm.url and LCM_DEFAULT_URL); ttl > 0 needs lcm.allow_ttl_above_zero.
+    #[arg(long, value_name = "URL")]
+    lcm_url: Option<String>,
+    /// Run for this many seconds of loop time, then shut down cleanly.
+    #[arg(long, value_name = "S")]
+    duration: Option<f64>,
+    /// realtime: sleep to absolute deadlines; manual: step tick by tick as fast as possible.
+    #[arg(long, value_enum)]
+    clock: Option<ClockArg>,
+    /// Ask for SCHED_FIFO, mlockall, a prefaulted stack and 1 ns timer slack (reported).
+    #[arg(long)]
+    realtime: bool,
+    /// Drive the simulated human and the automation intent from a paper scenario:
+    /// paper-coop, paper-noncoop, or a run name (fig3_eps0.1, fig4, ...). Arms and starts a
+    /// trial at tick 0.
+    #[arg(long, value_name = "NAME")]
+    sim_scenario: Option<String>,
+    /// Test only: inject a fault into the simulated set, KIND@TICK[+TICKS] with KIND one of
+    /// encoder_dropout, encoder_stuck, motor_fault, grip_out_of_range. Repeatable.
+    #[arg(long, value_name = "SPEC")]
+    sim_fault: Vec<String>,
+    /// Write the replay journal (one JSON line per consumed input and the tick it took
+    /// effect at) to FILE.
+    #[arg(long, value_name = "FILE")]
+    input_journal: Option<PathBuf>,
+}
+
+fn parse_fault(spec: &str) -> anyhow::Result<(Fault, u64, Option<u64>)> {
+    let (kind, rest) = spec
+        .split_once('@')
+        .with_context(|| format!("--sim-fault {spec}: expected KIND@TICK[+TICKS]"))?;
+    let fault = match kind {
+        "encoder_dropout" => Fault::EncoderDropout,
+        "encoder_stuck" => Fault::EncoderStuck,
+        "motor_fault" => Fault::MotorFault,
+        "grip_out_of_range" => Fault::GripOutOfRange,
+        other => bail!("--sim-fault {spec}: unknown fault `{other}`"),
+    };
+    let (at, dur) = match rest.split_once('+') {
+        Some((a, d)) => (a, Some(d)),
+        None => (rest, None),
+    };
+    let at: u64 = at
+        .parse()
+        .with_context(|| format!("--sim-fault {spec}: bad tick `{at}`"))?;
+    let dur = dur
+        .map(|d| d.parse::<u64>())
+        .transpose()
+        .with_context(|| format!("--sim-fault {spec}: bad duration"))?;
+    Ok((fault, at, dur))
+}
+
+fn effective_config(cli: &Cli) -> anyhow::Result<Config> {
+    let cfg = match &cli.config {
+        Some(p) => Config::load(p)?,
+        None => Config::default(),
+    };
+    let mut raw = cfg.into_raw();
+    if let Some(url) = &cli.lcm_url {
+        raw.lcm.url = Some(url.clone());
+    }
+    if let Some(c) = cli.clock {
+        raw.loop_.clock = match c {
+            ClockArg::Realtime => ClockKind::Realtime,
+            ClockArg::Manual => ClockKind::Manual,
+        };
+    }
+    let cfg = Config::from_raw(raw)?;
+    let env = std::env::var("LCM_DEFAULT_URL").ok();
+    Ok(cfg.with_effective_lcm_url(env.as_deref())?)
+}
+
+fn run() -> anyhow::Result<ExitCode> {
+    let cli = Cli::parse();
+    let cfg = effective_config(&cli)?;
+    if cli.print_config {
+        print!("{}", cfg.to_toml_string());
+        return Ok(ExitCode::SUCCESS);
+    }
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    if let Some(d) = cli.duration
+        && !(d.is_finite() && d > 0.0)
+    {
+        bail!("--duration must be a positive number of seconds, got {d}");
+    }
+    let scenario = match &cli.sim_scenario {
+        Some(name) => Some(app::sim_scenario(name, &cfg).with_context(|| {
+            format!(
+                "--sim-scenario {name}: unknown (paper-coop, paper-noncoop, or one of {})",
+                hsc_control::scenario::PAPER_RUN_NAMES.join(", ")
+            )
+        })?),
+        None => None,
+    };
+    let mut faults = FaultPlan::new();
+    for spec in &cli.sim_fault {
+        let (f, at, dur) = parse_fault(spec)?;
+        faults = faults.with(f, at, dur);
+    }
+    let report = app::run(Options {
+        config: cfg,
+        duration_s: cli.duration,
+        realtime: cli.realtime,
+        scenario,
+        faults,
+        journal: cli.input_journal,
+    })?;
+    let s = &report.summary;
+    // One machine-readable line for scripts (scripts/bench-hscd).
+    println!(
+        "{}",
+        serde_json::json!({
+            "hscd_summary": {
+                "ticks": s.ticks,
+                "final_state": s.final_state.name(),
+                "lateness_p50_us": s.lateness.p50_us,
+                "lateness_p99_us": s.lateness.p99_us,
+                "lateness_max_us": s.lateness.max_us,
+                "overruns": s.overruns,
+                "late_ticks": s.late_ticks,
+                "max_compute_us": s.max_compute_us,
+                "max_mpc_us": s.max_mpc_us,
+                "telemetry_dropped": s.telemetry_dropped,
+                "clip_count": s.clip_count,
+                "realtime_flags": s.realtime.flags(),
+                "published": {
+                    "wheel_state": report.published.wheel,
+                    "authority": report.published.authority,
+                    "event": report.published.events,
+                    "status": report.published.status,
+                    "errors": report.published.errors,
+                },
+                "signalled": report.signalled,
+            }
+        })
+    );
+    tracing::info!("{}; shut down cleanly", s.realtime.describe());
+    Ok(ExitCode::SUCCESS)
+}
+
+fn main() -> ExitCode {
+    match run() {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("hscd: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,176 @@
+//! The input tasks: one per channel, each subscribed with its own bounded queue. A message is
+//! decoded (fingerprint checked), validated, counted, and either forwarded to the loop's queue
+//! or refused. Refusals are counted per channel (status_t.*_rejected) and never acted on.
+
+use std::sync::Arc;
+use std::sync::atomic::Ordering;
+
+use hsc_lcmtypes::hsc::{automation_intent_t, estop_t, event_t, human_intent_t, trial_cmd_t};
+use lcm::{Lcm, Message, SubscribeOptions, Subscription};
+
+use super::validate::{self, CommandLimits, SeqTracker};
+use super::{AUTOMATION_INTENT, ESTOP, HUMAN_INTENT, TRIAL_CMD};
+use crate::runtime::io::{ChannelCounters, IntentSample, LoopCommand, Shared};
+
+/// The four input subscriptions, made before the loop starts so nothing sent after "ready" is
+/// missed.
+#[derive(Debug)]
+pub struct InputSubscriptions {
+    human: Subscription,
+    automation: Subscription,
+    trial_cmd: Subscription,
+    estop: Subscription,
+}
+
+impl InputSubscriptions {
+    pub fn new(lcm: &Lcm) -> Result<Self, lcm::Error> {
+        // Intents: the newest few matter. Commands and E-stops: never drop one in the library.
+        let latest = SubscribeOptions::latest(8);
+        Ok(Self {
+            human: lcm.subscribe(HUMAN_INTENT, latest)?,
+            automation: lcm.subscribe(AUTOMATION_INTENT, latest)?,
+            trial_cmd: lcm.subscribe(TRIAL_CMD, SubscribeOptions::unlimited())?,
+            estop: lcm.subscribe(ESTOP, SubscribeOptions::unlimited())?,
+        })
+    }
+
+    /// Spawns one task per channel on the current tokio runtime.
+    pub fn spawn(self, shared: Arc<Shared>, limits: CommandLimits) {
+        tokio::spawn(intent_task(self.human, shared.clone(), Agent::Human));
+        tokio::spawn(intent_task(
+            self.automation,
+            shared.clone(),
+            Agent::Automation,
+        ));
+        tokio::spawn(command_task(self.trial_cmd, shared.clone(), limits));
+        tokio::spawn(estop_task(self.estop, shared));
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Agent {
+    Human,
+    Automation,
+}
+
+fn reject(c: &ChannelCounters, channel: &str, why: &str) {
+    c.rejected.fetch_add(1, Ordering::Relaxed);
+    tracing::debug!(channel, why, "input rejected");
+}
+
+async fn intent_task(sub: Subscription, shared: Arc<Shared>, agent: Agent) {
+    let mut seqs = SeqTracker::default();
+    let (counters, queue, channel) = match agent {
+        Agent::Human => (
+            &shared.counters.human_intent,
+            &shared.inputs.human,
+            HUMAN_INTENT,
+        ),
+        Agent::Automation => (
+            &shared.counters.automation_intent,
+            &shared.inputs.automation,
+            AUTOMATION_INTENT,
+        ),
+    };
+    while let Ok(msg) = sub.recv().await {
+        counters.received.fetch_add(1, Ordering::Relaxed);
+        let decoded: Result<(IntentSample, String), &str> = match agent {
+            Agent::Human => human_intent_t::decode(&msg.data)
+                .map_err(|_| "undecodable or wrong fingerprint")
+                .and_then(|m| Ok((validate::human_intent(&m, msg.recv_utime)?, m.source))),
+            Agent::Automation => automation_intent_t::decode(&msg.data)
+                .map_err(|_| "undecodable or wrong fingerprint")
+                .and_then(|m| Ok((validate::automation_intent(&m, msg.recv_utime)?, m.source))),
+        };
+        let (sample, source) = match decoded {
+            Ok(v) => v,
+            Err(why) => {
+                reject(counters, channel, why);
+                continue;
+            }
+        };
+        if !seqs.check(&source, sample.seq) {
+            reject(counters, channel, "seq not increasing");
+            continue;
+        }
+        counters
+            .last_accepted_utime
+            .store(sample.recv_utime, Ordering::Relaxed);
+        // Latest value: a full queue gives up its oldest entry (counted as dropped).
+        if queue.force_push(sample).is_some() {
+            counters.dropped.fetch_add(1, Ordering::Relaxed);
+        }
+    }
+}
+
+async fn command_task(sub: Subscription, shared: Arc<Shared>, limits: CommandLimits) {
+    let mut seqs = SeqTracker::default();
+    let counters = &shared.counters.trial_cmd;
+    while let Ok(msg) = sub.recv().await {
+        counters.received.fetch_add(1, Ordering::Relaxed);
+        let Ok(m) = trial_cmd_t::decode(&msg.data) else {
+            // Nothing trustworthy to answer (not even a seq): count only.
+            reject(counters, TRIAL_CMD, "undecodable or wrong fingerprint");
+            continue;
+        };
+        let verdict = if seqs.check(&m.source, m.seq) {
+            validate::trial_command(&m, &limits)
+        } else {
+            Err((
+                event_t::REASON_STALE_SEQ,
+                "seq not greater than the last one seen",
+            ))
+        };
+        let cmd = match verdict {
+            Ok(v) => {
+                counters
+                    .last_accepted_utime
+                    .store(msg.recv_utime, Ordering::Relaxed);
+                LoopCommand {
+                    seq: m.seq,
+                    command: m.command,
+                    verdict: Ok(v.kind),
+                    params: v.params,
+                    controller: v.controller,
+                    recv_utime: msg.recv_utime,
+                }
+            }
+            Err(refusal) => {
+                reject(counters, TRIAL_CMD, refusal.1);
+                // Forwarded anyway so the loop answers it on HSC_EVENT; it acts on nothing.
+                LoopCommand {
+                    seq: m.seq,
+                    command: m.command,
+                    verdict: Err(refusal),
+                    params: None,
+                    controller: None,
+                    recv_utime: msg.recv_utime,
+                }
+            }
+        };
+        if shared.inputs.commands.push(cmd).is_err() {
+            counters.dropped.fetch_add(1, Ordering::Relaxed);
+            tracing::warn!("trial command queue full; command dropped unanswered");
+        }
+    }
+}
+
+async fn estop_task(sub: Subscription, shared: Arc<Shared>) {
+    let counters = &shared.counters.estop;
+    while let Ok(msg) = sub.recv().await {
+        counters.received.fetch_add(1, Ordering::Relaxed);
+        match estop_t::decode(&msg.data) {
+            Ok(m) => {
+                counters
+                    .last_accepted_utime
+                    .store(msg.recv_utime, Ordering::Relaxed);
+                if !shared.inputs.estop.load(Ordering::Acquire) {
+                    shared.inputs.estop_seq.store(m.seq, Ordering::Release);
+                    shared.inputs.estop.store(true, Ordering::Release);
+                    tracing::warn!(source = %m.source, reason = %m.reason, "E-STOP");
+                }
+            }
+            Err(_) => reject(counters, ESTOP, "undecodable or wrong fingerprint"),
+        }
+    }
+}

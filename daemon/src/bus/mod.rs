@@ -1,0 +1,22 @@
+//! The bus side of hscd (tokio tasks): subscribe, decode, validate and forward inputs to the
+//! loop; publish the loop's outputs.
+//!
+//! - [`codes`]: daemon enums ↔ the `hsc` schemas' constants.
+//! - [`validate`]: pure input validation (finite values, ranges, preview length, sequence
+//!   numbers per sender; the fingerprint is checked by decoding).
+//! - [`inputs`]: one task per input channel.
+//! - [`publish`]: the publisher task (records → messages), the replay journal.
+
+pub mod codes;
+pub mod inputs;
+pub mod publish;
+pub mod validate;
+
+pub const WHEEL_STATE: &str = "HSC_WHEEL_STATE";
+pub const AUTHORITY: &str = "HSC_AUTHORITY";
+pub const STATUS: &str = "HSC_STATUS";
+pub const EVENT: &str = "HSC_EVENT";
+pub const HUMAN_INTENT: &str = "HSC_HUMAN_INTENT";
+pub const AUTOMATION_INTENT: &str = "HSC_AUTOMATION_INTENT";
+pub const TRIAL_CMD: &str = "HSC_TRIAL_CMD";
+pub const ESTOP: &str = "HSC_ESTOP";

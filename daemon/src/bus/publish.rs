@@ -1,0 +1,300 @@
+//! The publisher task: drains the loop's output queues, turns each record into its `hsc`
+//! message and publishes it; writes the replay journal; drops controllers the loop retired.
+//! Runs until the loop has stopped and every queue is empty (the flush on shutdown).
+
+use std::io::Write;
+use std::sync::Arc;
+use std::sync::atomic::Ordering;
+use std::time::Duration;
+
+use hsc_lcmtypes::hsc::{authority_t, event_t, status_t, wheel_state_t};
+use lcm::Lcm;
+
+use super::codes::{condition_code, solver_code, state_code};
+use super::{AUTHORITY, EVENT, STATUS, WHEEL_STATE};
+use crate::runtime::io::{
+    AppliedRecord, AuthorityRecord, ChannelCounters, EventRecord, Shared, StatusRecord, WheelRecord,
+};
+
+/// Static facts published in every status.
+#[derive(Debug, Clone)]
+pub struct PublisherInfo {
+    /// Wall-clock µs at loop time 0.
+    pub epoch_utime: i64,
+    pub driver: &'static str,
+    pub version: String,
+    pub config_hash: String,
+}
+
+/// What the publisher counted.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct PublishCounts {
+    pub wheel: u64,
+    pub authority: u64,
+    pub events: u64,
+    pub status: u64,
+    pub errors: u64,
+}
+
+/// Drains and publishes until `shared.loop_done` and all queues are empty.
+pub async fn run(
+    lcm: Lcm,
+    shared: Arc<Shared>,
+    info: PublisherInfo,
+    mut journal: Option<Box<dyn Write + Send>>,
+) -> PublishCounts {
+    let mut p = Publisher {
+        lcm,
+        info,
+        counts: PublishCounts::default(),
+        status_seq: 0,
+        event_seq: 0,
+        buf: Vec::with_capacity(1024),
+    };
+    loop {
+        // Read the flag before draining: whatever the loop pushed before setting it is drained.
+        let done = shared.loop_done.load(Ordering::Acquire);
+        let n = p.drain(&shared, &mut journal);
+        if done && n == 0 {
+            break;
+        }
+        if n == 0 {
+            tokio::time::sleep(Duration::from_millis(1)).await;
+        } else {
+            tokio::task::yield_now().await;
+        }
+    }
+    if let Some(j) = journal.as_mut()
+        && let Err(e) = j.flush()
+    {
+        tracing::error!("input journal: {e}");
+    }
+    p.counts
+}
+
+struct Publisher {
+    lcm: Lcm,
+    info: PublisherInfo,
+    counts: PublishCounts,
+    status_seq: i64,
+    event_seq: i64,
+    buf: Vec<u8>,
+}
+
+impl Publisher {
+    fn utime(&self, loop_ns: u64) -> i64 {
+        self.info.epoch_utime + (loop_ns / 1000) as i64
+    }
+
+    fn send<M: lcm::Message>(&mut self, channel: &str, msg: &M) {
+        self.buf.clear();
+        let ok =
+            msg.encode_into(&mut self.buf).is_ok() && self.lcm.publish(channel, &self.buf).is_ok();
+        if !ok {
+            self.counts.errors += 1;
+        }
+    }
+
+    /// One pass over every queue (bounded per pass so a flood on one cannot starve the rest).
+    fn drain(&mut self, s: &Shared, journal: &mut Option<Box<dyn Write + Send>>) -> usize {
+        let mut n = 0;
+        let o = &s.outputs;
+        for _ in 0..256 {
+            let Some(ev) = o.events.pop() else { break };
+            self.event(&ev);
+            n += 1;
+        }
+        for _ in 0..64 {
+            let Some(a) = o.authority.pop() else { break };
+            self.authority(&a);
+            n += 1;
+        }
+        for _ in 0..1024 {
+            let Some(w) = o.wheel.pop() else { break };
+            self.wheel(&w);
+            n += 1;
+        }
+        for _ in 0..16 {
+            let Some(st) = o.status.pop() else { break };
+            self.status(&st, s);
+            n += 1;
+        }
+        for _ in 0..256 {
+            let Some(a) = o.applied.pop() else { break };
+            if let Some(j) = journal.as_mut() {
+                let line = journal_line(&a);
+                if writeln!(j, "{line}").is_err() {
+                    self.counts.errors += 1;
+                }
+            }
+            n += 1;
+        }
+        while let Some(old) = s.inputs.retired.pop() {
+            drop(old);
+        }
+        n
+    }
+
+    fn wheel(&mut self, w: &WheelRecord) {
+        let msg = wheel_state_t {
+            utime: self.utime(w.actual_ns),
+            tick: w.tick as i64,
+            scheduled_ns: w.scheduled_ns as i64,
+            actual_ns: w.actual_ns as i64,
+            angle_rad: w.angle_rad,
+            rate_rad_s: w.rate_rad_s,
+            encoder_counts: w.encoder_counts,
+            theta_h_rad: w.theta_h_rad,
+            theta_a_rad: w.theta_a_rad,
+            torque_requested_nm: w.torque_requested_nm,
+            torque_applied_nm: w.torque_applied_nm,
+            grip_force_n: w.grip_force_n,
+            state: state_code(w.state),
+            fault_flags: w.fault_bits,
+            limiter_flags: w.limiter_bits,
+        };
+        self.send(WHEEL_STATE, &msg);
+        self.counts.wheel += 1;
+    }
+
+    fn authority(&mut self, a: &AuthorityRecord) {
+        let (k_h, k_a) = (a.z_h.k_nm_per_rad, a.z_a_next.k_nm_per_rad);
+        let share = if k_h + k_a > 0.0 {
+            k_a / (k_h + k_a)
+        } else {
+            0.5
+        };
+        let msg = authority_t {
+            utime: self.utime(a.loop_ns),
+            tick: a.tick as i64,
+            step: a.step as i64,
+            k_h_nm_per_rad: k_h,
+            b_h_nms_per_rad: a.z_h.b_nms_per_rad,
+            k_a_nm_per_rad: k_a,
+            b_a_nms_per_rad: a.z_a_next.b_nms_per_rad,
+            gamma_b_nms_per_rad: a.gamma.b_nms_per_rad,
+            gamma_k_nm_per_rad: a.gamma.k_nm_per_rad,
+            authority_share: share,
+            tau_h_nm: a.tau_h_nm,
+            tau_a_nm: a.tau_a_nm,
+            conflict_nm: (a.tau_h_nm - a.tau_a_nm).abs(),
+            total_nm: a.tau_h_nm + a.tau_a_nm,
+            epsilon_nm: a.eps_nm,
+            cost_total: a.cost.total,
+            cost_disagreement: a.cost.disagreement,
+            cost_safety: a.cost.safety_floor,
+            cost_smoothing: a.cost.tie_break,
+            active_set_size: a.active_set_size as i32,
+            solver_iterations: a.iterations as i32,
+            solver_time_us: a.solver_time_ns as f64 / 1000.0,
+            preview_held: a.preview_held,
+            condition: condition_code(a.condition),
+            solver: solver_code(a.solver),
+            trial_id: a.trial_id,
+        };
+        self.send(AUTHORITY, &msg);
+        self.counts.authority += 1;
+    }
+
+    fn event(&mut self, e: &EventRecord) {
+        let text = if e.detail.is_empty() {
+            e.subject.to_owned()
+        } else {
+            format!("{}: {}", e.subject, e.detail)
+        };
+        let msg = event_t {
+            utime: self.utime(e.loop_ns),
+            seq: self.event_seq,
+            tick: e.tick as i64,
+            kind: e.kind,
+            from_state: state_code(e.from),
+            to_state: state_code(e.to),
+            fault_flags: e.fault_bits,
+            cmd_seq: e.cmd_seq,
+            command: e.command,
+            reason: e.reason,
+            text,
+            trial_id: e.trial_id,
+            condition: condition_code(e.condition),
+        };
+        self.event_seq += 1;
+        tracing::info!(
+            tick = e.tick,
+            kind = e.kind,
+            from = %e.from,
+            to = %e.to,
+            cmd_seq = e.cmd_seq,
+            "{}",
+            msg.text
+        );
+        self.send(EVENT, &msg);
+        self.counts.events += 1;
+    }
+
+    fn status(&mut self, st: &StatusRecord, s: &Shared) {
+        let utime = self.utime(st.actual_ns);
+        let age = |c: &ChannelCounters| {
+            let last = c.last_accepted_utime.load(Ordering::Relaxed);
+            if last < 0 {
+                -1.0
+            } else {
+                ((utime - last) as f64 / 1000.0).max(0.0)
+            }
+        };
+        let ld = |a: &std::sync::atomic::AtomicU64| a.load(Ordering::Relaxed) as i64;
+        let c = &s.counters;
+        let msg = status_t {
+            utime,
+            seq: self.status_seq,
+            tick: st.tick as i64,
+            state: state_code(st.state),
+            fault_flags: st.fault_bits,
+            condition: condition_code(st.condition),
+            trial_id: st.trial_id,
+            period_us: st.period_us,
+            window_ticks: st.window.count as i64,
+            lateness_p50_us: st.window.p50_us,
+            lateness_p99_us: st.window.p99_us,
+            lateness_max_us: st.window.max_us,
+            overruns: st.overruns as i64,
+            late_ticks: st.late_ticks as i64,
+            human_intent_age_ms: age(&c.human_intent),
+            automation_intent_age_ms: age(&c.automation_intent),
+            trial_cmd_age_ms: age(&c.trial_cmd),
+            human_intent_received: ld(&c.human_intent.received),
+            automation_intent_received: ld(&c.automation_intent.received),
+            trial_cmd_received: ld(&c.trial_cmd.received),
+            estop_received: ld(&c.estop.received),
+            human_intent_rejected: ld(&c.human_intent.rejected),
+            automation_intent_rejected: ld(&c.automation_intent.rejected),
+            trial_cmd_rejected: ld(&c.trial_cmd.rejected),
+            estop_rejected: ld(&c.estop.rejected),
+            human_intent_dropped: ld(&c.human_intent.dropped),
+            automation_intent_dropped: ld(&c.automation_intent.dropped),
+            trial_cmd_dropped: ld(&c.trial_cmd.dropped),
+            telemetry_dropped: ld(&s.outputs.dropped),
+            clip_count: st.clip_count as i64,
+            clip_peak_nm: st.clip_peak_nm,
+            human_preview_held: st.human_preview_held,
+            automation_preview_held: st.automation_preview_held,
+            realtime_flags: st.realtime_flags,
+            driver: self.info.driver.to_owned(),
+            version: self.info.version.clone(),
+            config_hash: self.info.config_hash.clone(),
+        };
+        self.status_seq += 1;
+        self.send(STATUS, &msg);
+        self.counts.status += 1;
+    }
+}
+
+/// One JSON line of the replay journal.
+pub fn journal_line(a: &AppliedRecord) -> String {
+    serde_json::json!({
+        "tick": a.tick,
+        "channel": a.channel.channel(),
+        "seq": a.seq,
+        "recv_utime": a.recv_utime,
+    })
+    .to_string()
+}

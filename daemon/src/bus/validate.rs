@@ -1,0 +1,306 @@
+//! Input validation, pure: a decoded message either becomes what the loop consumes or is
+//! refused with a reason. Nothing refused here is ever acted on; the bus tasks count it (and
+//! trial commands are still answered, by the loop, with the reason).
+
+use std::collections::HashMap;
+
+use hsc_control::{Controller, ControllerConfig, Impedance};
+use hsc_lcmtypes::hsc::{automation_intent_t, event_t, human_intent_t, trial_cmd_t};
+
+use super::codes::{condition_from_code, solver_from_code};
+use crate::runtime::io::{CommandKind, IntentSample, MAX_PREVIEW, TrialParams};
+
+/// Largest |intent angle| accepted, rad (two turns each way: far beyond any end-stop).
+pub const MAX_INTENT_ANGLE_RAD: f64 = 4.0 * std::f64::consts::PI;
+/// Largest preview spacing accepted, s.
+pub const MAX_PREVIEW_TS_S: f64 = 10.0;
+/// Largest scripted K_H, N·m/rad, and B_H, N·m·s/rad.
+pub const MAX_K_H_NM_PER_RAD: f64 = 1000.0;
+pub const MAX_B_H_NMS_PER_RAD: f64 = 100.0;
+/// Senders remembered per channel; beyond it the table restarts (seq checks restart too).
+pub const MAX_SENDERS: usize = 256;
+
+/// Strictly increasing sequence numbers per sender (`source` string) on one channel.
+#[derive(Debug, Default)]
+pub struct SeqTracker {
+    last: HashMap<String, i64>,
+}
+
+impl SeqTracker {
+    /// Accepts `seq` from `sender` if it is greater than the last accepted one.
+    pub fn check(&mut self, sender: &str, seq: i64) -> bool {
+        if let Some(last) = self.last.get_mut(sender) {
+            if seq <= *last {
+                return false;
+            }
+            *last = seq;
+            return true;
+        }
+        if self.last.len() >= MAX_SENDERS {
+            self.last.clear();
+        }
+        self.last.insert(sender.to_owned(), seq);
+        true
+    }
+}
+
+struct Preview<'a> {
+    utime: i64,
+    seq: i64,
+    preview_start_utime: i64,
+    preview_start_sample: i64,
+    ts_s: f64,
+    n: i32,
+    angles: &'a [f64],
+}
+
+fn preview_sample(p: Preview<'_>, recv_utime: i64) -> Result<IntentSample, &'static str> {
+    let n = usize::try_from(p.n).map_err(|_| "n must be >= 1")?;
+    if n == 0 || n > MAX_PREVIEW {
+        return Err("n must be in 1..=1000");
+    }
+    if p.angles.len() != n {
+        return Err("preview length differs from n");
+    }
+    if !(p.ts_s.is_finite() && p.ts_s > 0.0 && p.ts_s <= MAX_PREVIEW_TS_S) {
+        return Err("ts_s must be finite and in (0, 10]");
+    }
+    if p.preview_start_sample < -1 {
+        return Err("preview_start_sample must be >= -1");
+    }
+    if !p
+        .angles
+        .iter()
+        .all(|a| a.is_finite() && a.abs() <= MAX_INTENT_ANGLE_RAD)
+    {
+        return Err("preview angles must be finite and within ±4π rad");
+    }
+    let mut angles_rad = [0.0; MAX_PREVIEW];
+    angles_rad[..n].copy_from_slice(p.angles);
+    Ok(IntentSample {
+        seq: p.seq,
+        utime: p.utime,
+        recv_utime,
+        preview_start_utime: p.preview_start_utime,
+        preview_start_sample: p.preview_start_sample,
+        ts_s: p.ts_s,
+        n,
+        angles_rad,
+        z_h: None,
+    })
+}
+
+/// A human intent: preview rules plus a finite, non-negative, bounded Z_H.
+pub fn human_intent(m: &human_intent_t, recv_utime: i64) -> Result<IntentSample, &'static str> {
+    let (k, b) = (m.k_h_nm_per_rad, m.b_h_nms_per_rad);
+    if !(k.is_finite() && (0.0..=MAX_K_H_NM_PER_RAD).contains(&k)) {
+        return Err("k_h_nm_per_rad must be finite and in [0, 1000]");
+    }
+    if !(b.is_finite() && (0.0..=MAX_B_H_NMS_PER_RAD).contains(&b)) {
+        return Err("b_h_nms_per_rad must be finite and in [0, 100]");
+    }
+    let mut s = preview_sample(
+        Preview {
+            utime: m.utime,
+            seq: m.seq,
+            preview_start_utime: m.preview_start_utime,
+            preview_start_sample: m.preview_start_sample,
+            ts_s: m.ts_s,
+            n: m.n,
+            angles: &m.preview_angle_rad,
+        },
+        recv_utime,
+    )?;
+    s.z_h = Some(Impedance::new(b, k));
+    Ok(s)
+}
+
+/// An automation intent: the preview rules.
+pub fn automation_intent(
+    m: &automation_intent_t,
+    recv_utime: i64,
+) -> Result<IntentSample, &'static str> {
+    preview_sample(
+        Preview {
+            utime: m.utime,
+            seq: m.seq,
+            preview_start_utime: m.preview_start_utime,
+            preview_start_sample: m.preview_start_sample,
+            ts_s: m.ts_s,
+            n: m.n,
+            angles: &m.preview_angle_rad,
+        },
+        recv_utime,
+    )
+}
+
+/// Limits a trial command's condition fields are checked against.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CommandLimits {
+    pub torque_max_nm: f64,
+    pub z_max: Impedance,
+    /// The daemon's controller config; a command's eps and solver replace those fields.
+    pub controller: ControllerConfig,
+}
+
+/// A validated trial command.
+#[derive(Debug)]
+pub struct ValidCommand {
+    pub kind: CommandKind,
+    pub params: Option<TrialParams>,
+    pub controller: Option<Box<Controller>>,
+}
+
+/// A refused command: event_t.REASON_* and why.
+pub type Refusal = (i16, &'static str);
+
+/// Code, then (for START_TRIAL / SET_CONDITION) every condition field. The seq check is the
+/// caller's ([`SeqTracker`]), as it needs the sender table.
+pub fn trial_command(m: &trial_cmd_t, lim: &CommandLimits) -> Result<ValidCommand, Refusal> {
+    let kind = CommandKind::from_wire(m.command)
+        .ok_or((event_t::REASON_UNKNOWN_COMMAND, "unknown command code"))?;
+    if !matches!(kind, CommandKind::StartTrial | CommandKind::SetCondition) {
+        return Ok(ValidCommand {
+            kind,
+            params: None,
+            controller: None,
+        });
+    }
+    let bad = |why| (event_t::REASON_BAD_VALUE, why);
+    let condition = condition_from_code(m.condition).ok_or(bad("unknown condition"))?;
+    let solver = solver_from_code(m.solver).ok_or(bad("unknown solver"))?;
+    let eps = m.epsilon_nm;
+    if !(eps.is_finite() && eps >= 0.0 && eps <= lim.torque_max_nm) {
+        return Err(bad(
+            "epsilon_nm must be finite and in [0, limits.torque_max_nm]",
+        ));
+    }
+    let (b, k) = (m.fixed_b_a_nms_per_rad, m.fixed_k_a_nm_per_rad);
+    let within = |v: f64, max: f64| v.is_finite() && v >= 0.0 && v <= max;
+    if !(within(b, lim.z_max.b_nms_per_rad) && within(k, lim.z_max.k_nm_per_rad)) {
+        return Err(bad("fixed Z_A must be finite and in [0, controller.z_max]"));
+    }
+    if kind == CommandKind::StartTrial && m.trial_id < 0 {
+        return Err(bad("trial_id must be >= 0"));
+    }
+    let cfg = ControllerConfig {
+        eps_nm: eps,
+        solver,
+        ..lim.controller
+    };
+    let controller = Controller::new(cfg).map_err(|_| bad("controller rejects these values"))?;
+    Ok(ValidCommand {
+        kind,
+        params: Some(TrialParams {
+            condition,
+            eps_nm: eps,
+            solver,
+            fixed_z_a: Impedance::new(b, k),
+            trial_id: m.trial_id,
+        }),
+        controller: Some(Box::new(controller)),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn human(angles: Vec<f64>) -> human_intent_t {
+        human_intent_t {
+            seq: 1,
+            ts_s: 0.1,
+            n: angles.len() as i32,
+            preview_angle_rad: angles,
+            k_h_nm_per_rad: 1.0,
+            b_h_nms_per_rad: 0.01,
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn intents_reject_non_finite_out_of_range_and_inconsistent_fields() {
+        assert!(human_intent(&human(vec![0.0; 21]), 5).is_ok());
+        assert!(human_intent(&human(vec![f64::NAN]), 5).is_err());
+        assert!(human_intent(&human(vec![f64::INFINITY]), 5).is_err());
+        assert!(human_intent(&human(vec![100.0]), 5).is_err());
+        assert!(human_intent(&human(vec![]), 5).is_err());
+        let mut m = human(vec![0.0; 3]);
+        m.n = 4;
+        assert!(human_intent(&m, 5).is_err());
+        let mut m = human(vec![0.0]);
+        m.k_h_nm_per_rad = f64::NAN;
+        assert!(human_intent(&m, 5).is_err());
+        let mut m = human(vec![0.0]);
+        m.b_h_nms_per_rad = -1.0;
+        assert!(human_intent(&m, 5).is_err());
+        let mut m = human(vec![0.0]);
+        m.ts_s = 0.0;
+        assert!(human_intent(&m, 5).is_err());
+        let ok = human_intent(&human(vec![0.1, 0.2]), 77).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(
+            (ok.n, ok.recv_utime, ok.preview()),
+            (2, 77, &[0.1, 0.2][..])
+        );
+        assert_eq!(ok.z_h, Some(Impedance::new(0.01, 1.0)));
+    }
+
+    #[test]
+    fn sequence_numbers_increase_per_sender() {
+        let mut t = SeqTracker::default();
+        assert!(t.check("a", 5));
+        assert!(!t.check("a", 5));
+        assert!(!t.check("a", 4));
+        assert!(t.check("b", 1));
+        assert!(t.check("a", 6));
+    }
+
+    fn limits() -> CommandLimits {
+        CommandLimits {
+            torque_max_nm: 5.0,
+            z_max: Impedance::new(1.0, 10.0),
+            controller: ControllerConfig {
+                z_max: Some(Impedance::new(1.0, 10.0)),
+                ..ControllerConfig::default()
+            },
+        }
+    }
+
+    fn start(eps: f64) -> trial_cmd_t {
+        trial_cmd_t {
+            seq: 1,
+            command: trial_cmd_t::CMD_START_TRIAL,
+            condition: trial_cmd_t::CONDITION_ADAPTIVE,
+            epsilon_nm: eps,
+            solver: trial_cmd_t::SOLVER_CLAMP,
+            fixed_b_a_nms_per_rad: 0.01,
+            fixed_k_a_nm_per_rad: 1.0,
+            trial_id: 3,
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn commands_check_code_and_condition_fields() {
+        let v = trial_command(&start(0.1), &limits()).unwrap_or_else(|e| panic!("{e:?}"));
+        assert_eq!(v.kind, CommandKind::StartTrial);
+        assert!(v.controller.is_some());
+        assert_eq!(v.params.map(|p| p.trial_id), Some(3));
+        let reason = |m: &trial_cmd_t| trial_command(m, &limits()).err().map(|e| e.0);
+        assert_eq!(reason(&start(f64::NAN)), Some(event_t::REASON_BAD_VALUE));
+        assert_eq!(reason(&start(-0.1)), Some(event_t::REASON_BAD_VALUE));
+        let mut m = start(0.1);
+        m.fixed_k_a_nm_per_rad = 11.0;
+        assert_eq!(reason(&m), Some(event_t::REASON_BAD_VALUE));
+        let mut m = start(0.1);
+        m.condition = 9;
+        assert_eq!(reason(&m), Some(event_t::REASON_BAD_VALUE));
+        let mut m = start(0.1);
+        m.command = 42;
+        assert_eq!(reason(&m), Some(event_t::REASON_UNKNOWN_COMMAND));
+        // Other commands ignore the condition fields.
+        let mut m = start(f64::NAN);
+        m.command = trial_cmd_t::CMD_ARM;
+        assert!(trial_command(&m, &limits()).is_ok());
+    }
+}

@@ -1,0 +1,273 @@
+//! Trial commands, state-machine events and the HSC_EVENT records they produce. Every command
+//! gets exactly one COMMAND_ACCEPTED or COMMAND_REJECTED (echoing its seq); every transition a
+//! TRANSITION; every newly latched fault a FAULT; trial boundaries TRIAL_START / TRIAL_END.
+
+use hsc_control::Condition;
+use hsc_drivers::DriverSet;
+use hsc_lcmtypes::hsc::event_t;
+
+use super::core::{LoopCore, Trial};
+use super::io::{CommandKind, EventRecord, InputChannel, LoopCommand};
+use crate::bus::codes;
+use crate::safety::FaultSet;
+use crate::state::{DaemonState, Event, RejectCode};
+
+impl<S: DriverSet> LoopCore<S> {
+    /// Pushes one HSC_EVENT record.
+    #[allow(clippy::too_many_arguments)]
+    pub(super) fn emit(
+        &self,
+        kind: i8,
+        from: DaemonState,
+        to: DaemonState,
+        cmd_seq: i64,
+        command: i8,
+        reason: i16,
+        subject: &'static str,
+        detail: &'static str,
+    ) {
+        let rec = EventRecord {
+            tick: self.tick,
+            loop_ns: self.now_ns,
+            kind,
+            from,
+            to,
+            fault_bits: self.fault_bits(),
+            cmd_seq,
+            command,
+            reason,
+            subject,
+            detail,
+            trial_id: self.trial.map_or(-1, |t| t.id),
+            condition: self.ctl.condition,
+        };
+        let o = &self.shared.outputs;
+        o.push(&o.events, rec, self.wait_outputs);
+    }
+
+    /// Feeds an event to the state machine; publishes the transition (and a trial end when it
+    /// leaves Running) and keeps the motor in step. Returns whether it was accepted.
+    pub(super) fn handle_event(&mut self, event: Event, why: &'static str) -> bool {
+        self.handle_event_result(event, why).is_ok()
+    }
+
+    fn handle_event_result(&mut self, event: Event, why: &'static str) -> Result<(), RejectCode> {
+        let from = self.sm.state();
+        let t = self.sm.handle(event, self.now_s).map_err(|r| r.code)?;
+        if t.from != t.to {
+            self.emit(
+                event_t::KIND_TRANSITION,
+                t.from,
+                t.to,
+                -1,
+                0,
+                event_t::REASON_NONE,
+                event.name(),
+                why,
+            );
+        }
+        if from == DaemonState::Running && t.to != DaemonState::Running {
+            self.end_trial(event.name());
+        }
+        if !t.to.torque_enabled() {
+            self.disable_motor();
+        }
+        Ok(())
+    }
+
+    /// Latches every kind in `faults` not yet latched (one FAULT event each).
+    pub(super) fn apply_faults(&mut self, faults: FaultSet) {
+        for kind in faults.iter() {
+            let before = self.sm.state();
+            // A refusal means already latched: no flood of events while a condition persists.
+            if let Ok(t) = self.sm.handle(Event::Fault(kind), self.now_s) {
+                {
+                    self.emit(
+                        event_t::KIND_FAULT,
+                        t.from,
+                        t.to,
+                        -1,
+                        0,
+                        event_t::REASON_NONE,
+                        "FAULT",
+                        kind.name(),
+                    );
+                    if t.from != t.to {
+                        self.emit(
+                            event_t::KIND_TRANSITION,
+                            t.from,
+                            t.to,
+                            -1,
+                            0,
+                            event_t::REASON_NONE,
+                            "FAULT",
+                            kind.name(),
+                        );
+                    }
+                    if before == DaemonState::Running {
+                        self.end_trial("FAULT");
+                    }
+                    if !t.to.torque_enabled() {
+                        self.disable_motor();
+                    }
+                }
+            }
+        }
+    }
+
+    /// Starts the trial at the current tick: sample 0 is now, Z_A(0) per the condition.
+    pub(super) fn begin_trial(&mut self, id: i32) {
+        let z0 = match self.ctl.condition {
+            Condition::Adaptive => self.ctl.z_a_initial,
+            Condition::Fixed => self.ctl.fixed_z_a,
+        };
+        self.ctl.z_a = z0;
+        self.ctl.z_a_next = z0;
+        self.trial = Some(Trial {
+            start_tick: self.tick,
+            start_s: self.now_s,
+            id,
+        });
+        self.timeline.trial_start_s = Some(self.now_s);
+        let s = self.sm.state();
+        self.emit(
+            event_t::KIND_TRIAL_START,
+            s,
+            s,
+            -1,
+            0,
+            event_t::REASON_NONE,
+            "TRIAL_START",
+            match self.ctl.condition {
+                Condition::Adaptive => "adaptive",
+                Condition::Fixed => "fixed",
+            },
+        );
+    }
+
+    fn end_trial(&mut self, why: &'static str) {
+        if self.trial.is_none() {
+            return;
+        }
+        let s = self.sm.state();
+        self.emit(
+            event_t::KIND_TRIAL_END,
+            s,
+            s,
+            -1,
+            0,
+            event_t::REASON_NONE,
+            "TRIAL_END",
+            why,
+        );
+        self.trial = None;
+        self.timeline.trial_start_s = None;
+        // Outside a trial the fixed impedance is rendered (Armed: fading in against it).
+        self.ctl.z_a = self.ctl.fixed_z_a;
+        self.ctl.z_a_next = self.ctl.fixed_z_a;
+    }
+
+    /// One trial command from the bus: act on it (or not) and answer it.
+    pub(super) fn apply_command(&mut self, mut cmd: LoopCommand) {
+        self.push_applied(InputChannel::TrialCmd, cmd.seq, cmd.recv_utime);
+        let kind = match cmd.verdict {
+            Ok(k) => k,
+            Err((reason, why)) => {
+                self.answer(&cmd, Err((reason, why)));
+                return;
+            }
+        };
+        let result: Result<(), (i16, &'static str)> = match kind {
+            CommandKind::Ping => Ok(()),
+            CommandKind::Arm => self.command_event(Event::Arm),
+            CommandKind::Disarm => self.command_event(Event::Disarm),
+            CommandKind::StopTrial => self.command_event(Event::StopTrial),
+            CommandKind::AckFault => {
+                let r = self.command_event(Event::AckFault {
+                    active_faults: self.active_faults,
+                });
+                if r.is_ok() {
+                    self.device_bits = 0;
+                }
+                r
+            }
+            CommandKind::SetCondition => {
+                if self.trial.is_some() {
+                    Err((event_t::REASON_TRIAL_ACTIVE, "stop the trial first"))
+                } else {
+                    self.take_trial_params(&mut cmd);
+                    Ok(())
+                }
+            }
+            CommandKind::StartTrial => {
+                let r = self.command_event(Event::StartTrial);
+                if r.is_ok() {
+                    self.take_trial_params(&mut cmd);
+                    let id = cmd.params.map_or(0, |p| p.trial_id);
+                    self.begin_trial(id);
+                }
+                r
+            }
+        };
+        if kind == CommandKind::Arm && result.is_ok() {
+            self.enable_motor_if_needed();
+        }
+        self.answer(&cmd, result);
+    }
+
+    /// A state-machine event on behalf of a command.
+    fn command_event(&mut self, event: Event) -> Result<(), (i16, &'static str)> {
+        self.handle_event_result(event, "HSC_TRIAL_CMD")
+            .map_err(|code| (codes::reject_reason(code), code.name()))
+    }
+
+    /// Condition, eps, solver, fixed Z_A and the controller built for them by the bus.
+    fn take_trial_params(&mut self, cmd: &mut LoopCommand) {
+        if let Some(p) = cmd.params {
+            self.ctl.condition = p.condition;
+            self.ctl.solver = p.solver;
+            self.ctl.eps_nm = p.eps_nm;
+            self.ctl.fixed_z_a = p.fixed_z_a;
+            self.ctl.z_a_initial = p.fixed_z_a;
+            if self.trial.is_none() {
+                self.ctl.z_a = p.fixed_z_a;
+                self.ctl.z_a_next = p.fixed_z_a;
+            }
+        }
+        if let Some(new) = cmd.controller.take() {
+            let old = std::mem::replace(&mut self.controller, new);
+            // Freeing is left to the bus side; if its queue is somehow full, keep the old
+            // controller alive rather than free on the RT thread (a bounded leak of one).
+            if let Err(old) = self.shared.inputs.retired.push(old) {
+                std::mem::forget(old);
+            }
+        }
+    }
+
+    fn answer(&self, cmd: &LoopCommand, result: Result<(), (i16, &'static str)>) {
+        let s = self.sm.state();
+        let subject = CommandKind::from_wire(cmd.command).map_or("UNKNOWN", CommandKind::name);
+        match result {
+            Ok(()) => self.emit(
+                event_t::KIND_COMMAND_ACCEPTED,
+                s,
+                s,
+                cmd.seq,
+                cmd.command,
+                event_t::REASON_NONE,
+                subject,
+                "accepted",
+            ),
+            Err((reason, why)) => self.emit(
+                event_t::KIND_COMMAND_REJECTED,
+                s,
+                s,
+                cmd.seq,
+                cmd.command,
+                reason,
+                subject,
+                why,
+            ),
+        }
+    }
+}

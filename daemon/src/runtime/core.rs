@@ -1,0 +1,618 @@
+//! [`LoopCore`]: everything the loop thread owns (drivers, controller, safety stage, state
+//! machine, intents) and the tick pipeline of design.md §3. Time is passed in: the core never
+//! reads a clock except to time the controller step for the HSC_AUTHORITY diagnostic.
+//!
+//! One tick, in order:
+//! 1. E-stop flag, then queued trial commands, then the newest intents.
+//! 2. Intent angles and rates at the tick time.
+//! 3. At the first tick of each Ts slot of a trial: Z_A(k) takes effect and the controller
+//!    computes Z_A(k+1) (adaptive) or keeps it (fixed) — see `mpc.rs`.
+//! 4. Encoder and grip force; velocity estimate; loop-detected faults (driver errors, grip
+//!    timeout, overruns) are applied to the state machine before the safety stage runs.
+//! 5. Safety stage (tau_A = K_A (theta_A − theta) + B_A (thetadot_A − thetadot) and its limiters);
+//!    its faults go to the state machine; torque is 0 unless the state allows it.
+//! 6. Motor; simulated world advanced by one period; telemetry pushed.
+//!
+//! Commands and events live in `commands.rs`, the controller slot in `mpc.rs`.
+
+use std::sync::Arc;
+use std::sync::atomic::Ordering;
+
+use hsc_control::{Condition, Controller, Impedance, Scenario, Solver};
+use hsc_drivers::{DriverSet, Encoder, EncoderReading, Error as _, ErrorKind, GripForce, Motor};
+use hsc_lcmtypes::hsc::{event_t, wheel_state_t};
+
+use super::intent::{IntentValue, Timeline, value_at};
+use super::io::{
+    AppliedRecord, COMMANDS_PER_TICK, InputChannel, IntentSample, Shared, StatusRecord, WheelRecord,
+};
+use super::params::{LoopParams, z_impedance};
+use super::realtime::RealtimeReport;
+use super::stats::TimingStats;
+use crate::bus::codes;
+use crate::config::{Config, HumanSource};
+use crate::safety::{FaultKind, FaultSet, SafetyInput, SafetyLimits, SafetyOutput, SafetyStage};
+use crate::state::{DaemonState, Event, StateMachine};
+use crate::velocity::VelocityEstimator;
+
+/// A running trial.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct Trial {
+    pub start_tick: u64,
+    pub start_s: f64,
+    pub id: i32,
+}
+
+/// The controller's per-trial state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct ControlState {
+    pub condition: Condition,
+    pub solver: Solver,
+    pub eps_nm: f64,
+    pub fixed_z_a: Impedance,
+    /// Z_A(0) of the next adaptive trial.
+    pub z_a_initial: Impedance,
+    /// Z_A acting now (Z_A(k) inside a trial).
+    pub z_a: Impedance,
+    /// Z_A(k+1), taking effect at the next slot.
+    pub z_a_next: Impedance,
+    pub human_preview_held: bool,
+    pub automation_preview_held: bool,
+}
+
+/// What the loop reports when it stops.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LoopSummary {
+    pub ticks: u64,
+    pub final_state: DaemonState,
+    pub lateness: super::stats::Percentiles,
+    pub overruns: u64,
+    pub late_ticks: u64,
+    pub max_compute_us: f64,
+    pub max_mpc_us: f64,
+    pub telemetry_dropped: u64,
+    pub clip_count: u64,
+    pub realtime: RealtimeReport,
+}
+
+/// The loop thread's state. Generic over the driver set (static dispatch, no allocation).
+#[derive(Debug)]
+pub struct LoopCore<S: DriverSet> {
+    pub(super) p: LoopParams,
+    pub(super) shared: Arc<Shared>,
+    pub(super) drivers: S,
+    pub(super) controller: Box<Controller>,
+    pub(super) scenario: Option<Scenario>,
+    pub(super) sm: StateMachine,
+    pub(super) safety: SafetyStage,
+    pub(super) velocity: VelocityEstimator,
+    pub(super) timing: TimingStats,
+    pub(super) timeline: Timeline,
+    pub(super) trial: Option<Trial>,
+    pub(super) ctl: ControlState,
+    pub(super) human: Option<IntentSample>,
+    pub(super) automation: Option<IntentSample>,
+    pub(super) preview_h: Vec<f64>,
+    pub(super) preview_a: Vec<f64>,
+    /// Manual clock: outputs apply back-pressure instead of dropping.
+    pub(super) wait_outputs: bool,
+    pub(super) tick: u64,
+    pub(super) now_ns: u64,
+    pub(super) now_s: f64,
+    pub(super) encoder: EncoderReading,
+    pub(super) encoder_time_s: f64,
+    pub(super) grip_n: f64,
+    pub(super) grip_time_s: f64,
+    pub(super) motor_enabled: bool,
+    /// Fault conditions present on the last tick (safety stage and loop), for AckFault.
+    pub(super) active_faults: FaultSet,
+    /// Device-specific FAULT_* bits (MOTOR, ENCODER, GRIP) latched with a DRIVER fault.
+    pub(super) device_bits: i32,
+    pub(super) estop_seen: bool,
+    pub(super) realtime: RealtimeReport,
+    pub(super) shut_down: bool,
+}
+
+impl<S: DriverSet> LoopCore<S> {
+    /// A core ready for tick 0. `scenario`: drive the simulated human and the automation intent
+    /// from it (its trial starts at tick 0); `epoch_utime`: wall-clock µs at loop time 0. With
+    /// `loop.clock = manual` outputs apply back-pressure instead of dropping.
+    pub fn new(
+        cfg: &Config,
+        params: LoopParams,
+        drivers: S,
+        controller: Controller,
+        scenario: Option<Scenario>,
+        shared: Arc<Shared>,
+        epoch_utime: i64,
+    ) -> Self {
+        let wait_outputs = cfg.loop_().clock == crate::config::ClockKind::Manual;
+        let np = params.np;
+        let window = (params.status_every_ticks as usize).max(1);
+        let z0 = params.z_a_initial;
+        let ctl = ControlState {
+            condition: params.condition,
+            solver: params.solver,
+            eps_nm: params.eps_nm,
+            fixed_z_a: params.fixed_z_a,
+            z_a_initial: z0,
+            z_a: params.fixed_z_a,
+            z_a_next: params.fixed_z_a,
+            human_preview_held: false,
+            automation_preview_held: false,
+        };
+        Self {
+            timing: TimingStats::new(window, params.late_limit_ns),
+            timeline: Timeline {
+                epoch_utime,
+                trial_start_s: None,
+                ts_s: params.ts_s,
+            },
+            velocity: VelocityEstimator::new(params.velocity_cutoff_hz),
+            safety: SafetyStage::new(SafetyLimits::from_config(cfg)),
+            sm: StateMachine::new(0.0),
+            p: params,
+            shared,
+            drivers,
+            controller: Box::new(controller),
+            scenario,
+            trial: None,
+            ctl,
+            human: None,
+            automation: None,
+            preview_h: vec![0.0; np + 1],
+            preview_a: vec![0.0; np + 1],
+            wait_outputs,
+            tick: 0,
+            now_ns: 0,
+            now_s: 0.0,
+            encoder: EncoderReading {
+                counts: 0,
+                angle_rad: 0.0,
+            },
+            encoder_time_s: 0.0,
+            grip_n: 0.0,
+            grip_time_s: 0.0,
+            motor_enabled: false,
+            active_faults: FaultSet::EMPTY,
+            device_bits: 0,
+            estop_seen: false,
+            realtime: RealtimeReport::default(),
+            shut_down: false,
+        }
+    }
+
+    /// Records what `--realtime` obtained (published in HSC_STATUS).
+    pub fn set_realtime(&mut self, r: RealtimeReport) {
+        self.realtime = r;
+    }
+
+    pub fn params(&self) -> &LoopParams {
+        &self.p
+    }
+
+    pub fn state(&self) -> DaemonState {
+        self.sm.state()
+    }
+
+    pub fn drivers(&mut self) -> &mut S {
+        &mut self.drivers
+    }
+
+    pub fn timing(&self) -> &TimingStats {
+        &self.timing
+    }
+
+    /// Records a tick's work time and whether it overran the next deadline.
+    pub fn record_work(&mut self, compute_ns: u64, overran: bool) {
+        self.timing.record_work(compute_ns, overran);
+    }
+
+    /// Latched FAULT_* bits as published.
+    pub fn fault_bits(&self) -> i32 {
+        codes::fault_bits(self.sm.latched_faults()) | self.device_bits
+    }
+
+    /// One tick: `scheduled_ns` is when it was due (the control law's time), `actual_ns` when
+    /// it started (lateness statistics and the telemetry timestamp).
+    pub fn tick(&mut self, tick: u64, scheduled_ns: u64, actual_ns: u64) {
+        self.tick = tick;
+        self.now_ns = scheduled_ns;
+        self.now_s = scheduled_ns as f64 * 1e-9;
+        self.timing
+            .record_lateness(actual_ns.saturating_sub(scheduled_ns));
+        if tick == 0 {
+            self.start_up();
+        }
+
+        // 1. inputs
+        self.take_estop();
+        for _ in 0..COMMANDS_PER_TICK {
+            let Some(cmd) = self.shared.inputs.commands.pop() else {
+                break;
+            };
+            self.apply_command(cmd);
+        }
+        self.take_intents();
+
+        // 2. intents at this tick
+        let (human, automation) = self.intents_now();
+
+        // 3. controller slot
+        if let Some(trial) = self.trial {
+            let since = tick - trial.start_tick;
+            if since % self.p.ticks_per_ts == 0 {
+                self.controller_slot(since / self.p.ticks_per_ts);
+            }
+        }
+
+        // 4. sensors and loop faults
+        let mut loop_faults = FaultSet::EMPTY;
+        if self.timing.consecutive_overruns >= self.p.overrun_fault_ticks {
+            loop_faults.insert(FaultKind::Overrun);
+        }
+        self.read_sensors(&mut loop_faults);
+        let rate_rad_s = self
+            .velocity
+            .update(self.encoder.angle_rad, self.p.period_s());
+        self.feed_simulated_human(human, &mut loop_faults);
+        self.apply_faults(loop_faults);
+
+        // 5. safety stage
+        let input = SafetyInput {
+            now_s: self.now_s,
+            dt_s: self.p.period_s(),
+            state: self.sm.state(),
+            z_a: z_impedance(self.ctl.z_a),
+            theta_a_rad: automation.angle_rad,
+            theta_a_rate_rad_s: automation.rate_rad_s,
+            wheel_angle_rad: self.encoder.angle_rad,
+            wheel_rate_rad_s: rate_rad_s,
+            intent_age_s: self.intent_age_s(),
+            encoder_age_s: (self.now_s - self.encoder_time_s).max(0.0),
+        };
+        let out = self.safety.step(&input);
+        self.apply_faults(out.faults);
+        self.active_faults = out.faults.union(loop_faults);
+
+        // 6. motor, world, telemetry
+        let applied_nm = self.drive_motor(&out);
+        self.step_world();
+        if tick % self.p.wheel_decimation == 0 {
+            let rec = WheelRecord {
+                tick,
+                scheduled_ns,
+                actual_ns,
+                angle_rad: self.encoder.angle_rad,
+                rate_rad_s: input.wheel_rate_rad_s,
+                encoder_counts: self.encoder.counts,
+                theta_h_rad: human.angle_rad,
+                theta_a_rad: automation.angle_rad,
+                torque_requested_nm: out.requested_torque_nm,
+                torque_applied_nm: applied_nm,
+                grip_force_n: self.grip_n,
+                state: self.sm.state(),
+                fault_bits: self.fault_bits(),
+                limiter_bits: codes::limiter_bits(out.flags),
+            };
+            let o = &self.shared.outputs;
+            o.push(&o.wheel, rec, self.wait_outputs);
+        }
+        if tick % self.p.status_every_ticks == 0 {
+            self.push_status(actual_ns);
+        }
+    }
+
+    /// Init → Idle; with a scenario, arm and start its trial at once.
+    fn start_up(&mut self) {
+        self.handle_event(Event::Started, "loop started");
+        if self.scenario.is_some() {
+            self.handle_event(Event::Arm, "sim scenario");
+            self.enable_motor_if_needed();
+            let (condition, fixed, z0) = (self.p.condition, self.p.fixed_z_a, self.p.z_a_initial);
+            if self.handle_event(Event::StartTrial, "sim scenario") {
+                self.ctl.condition = condition;
+                self.ctl.fixed_z_a = fixed;
+                self.ctl.z_a_initial = z0;
+                self.begin_trial(0);
+            }
+        }
+    }
+
+    fn take_estop(&mut self) {
+        let inputs = &self.shared.inputs;
+        if self.estop_seen || !inputs.estop.load(Ordering::Acquire) {
+            return;
+        }
+        self.estop_seen = true;
+        let seq = inputs.estop_seq.load(Ordering::Acquire);
+        self.push_applied(InputChannel::EStop, seq, 0);
+        self.handle_event(Event::EStop, "HSC_ESTOP");
+    }
+
+    /// Newest intent of each agent (latest-value queues: older ones were superseded).
+    fn take_intents(&mut self) {
+        let mut newest_h = None;
+        while let Some(m) = self.shared.inputs.human.pop() {
+            newest_h = Some(m);
+        }
+        let mut newest_a = None;
+        while let Some(m) = self.shared.inputs.automation.pop() {
+            newest_a = Some(m);
+        }
+        // With a scenario the intents come from it; bus intents are counted but not used.
+        if self.scenario.is_some() {
+            return;
+        }
+        if let Some(m) = newest_h {
+            self.push_applied(InputChannel::HumanIntent, m.seq, m.recv_utime);
+            self.human = Some(m);
+        }
+        if let Some(m) = newest_a {
+            self.push_applied(InputChannel::AutomationIntent, m.seq, m.recv_utime);
+            self.automation = Some(m);
+        }
+    }
+
+    /// Scenario time of loop time `t_s` (the trial's clock, or the loop's outside a trial).
+    pub(super) fn scenario_time_s(&self, t_s: f64) -> f64 {
+        t_s - self.trial.map_or(0.0, |t| t.start_s)
+    }
+
+    /// Human and automation intent at the current tick.
+    fn intents_now(&self) -> (IntentValue, IntentValue) {
+        let t = self.now_s;
+        if let Some(sc) = &self.scenario {
+            let ts = self.scenario_time_s(t);
+            let v = |angle_rad, rate_rad_s| IntentValue {
+                angle_rad,
+                rate_rad_s,
+                held: false,
+            };
+            return (
+                v(sc.human_intent_rad(ts), sc.human_intent_rate_rad_s(ts)),
+                v(
+                    sc.automation_intent_rad(ts),
+                    sc.automation_intent_rate_rad_s(ts),
+                ),
+            );
+        }
+        let at = |m: &Option<IntentSample>| match m {
+            Some(m) => value_at(m, self.timeline.preview_origin_s(m), t),
+            None => IntentValue {
+                angle_rad: 0.0,
+                rate_rad_s: 0.0,
+                held: false,
+            },
+        };
+        (at(&self.human), at(&self.automation))
+    }
+
+    /// Z_H at controller sample `k` (or now, outside a trial).
+    pub(super) fn z_h(&self, k: u64) -> Impedance {
+        if let Some(sc) = &self.scenario {
+            return sc.z_h_at(k as usize);
+        }
+        match self.p.human_source {
+            HumanSource::Grip => Impedance::new(
+                self.p.grip_b_nms_per_rad,
+                self.p.grip.k_h_from_force(self.grip_n).max(0.0),
+            ),
+            HumanSource::Intent => self.human.and_then(|m| m.z_h).unwrap_or_default(),
+        }
+    }
+
+    /// Age of the oldest intent the torque depends on: theta_A always, and under the adaptive
+    /// condition also the human intent (Z_A is computed from it). Never negative (a message can
+    /// arrive after the tick it is stamped against was due); +inf when never received.
+    fn intent_age_s(&self) -> f64 {
+        if self.scenario.is_some() {
+            return 0.0;
+        }
+        let age = |m: &Option<IntentSample>| match m {
+            Some(m) => (self.now_s - self.timeline.loop_time_s(m.recv_utime)).max(0.0),
+            None => f64::INFINITY,
+        };
+        let a = age(&self.automation);
+        if self.ctl.condition == Condition::Adaptive && self.trial.is_some() {
+            a.max(age(&self.human))
+        } else {
+            a
+        }
+    }
+
+    fn read_sensors(&mut self, faults: &mut FaultSet) {
+        match self.drivers.encoder().read() {
+            Ok(r) => {
+                self.encoder = r;
+                self.encoder_time_s = self.now_s;
+            }
+            // A missed sample: the encoder watchdog (safety stage) decides when it is a fault.
+            Err(e) if e.kind() == ErrorKind::Timeout => {}
+            Err(_) => {
+                faults.insert(FaultKind::Driver);
+                self.device_bits |= wheel_state_t::FAULT_ENCODER;
+            }
+        }
+        match self.drivers.grip().read_n() {
+            Ok(f) if f.is_finite() => {
+                self.grip_n = f;
+                self.grip_time_s = self.now_s;
+            }
+            // Out of range, timeout or NaN: a missed sample; the grip watchdog below decides.
+            _ => {}
+        }
+        if self.sm.state() != DaemonState::Init
+            && self.now_s - self.grip_time_s > self.p.grip_timeout_s
+        {
+            faults.insert(FaultKind::GripTimeout);
+        }
+    }
+
+    /// Simulated set: the human acts toward theta_H through Z_H.
+    fn feed_simulated_human(&mut self, human: IntentValue, faults: &mut FaultSet) {
+        let have_target = self.scenario.is_some() || self.human.is_some();
+        if !have_target {
+            return;
+        }
+        let k = self.current_sample();
+        let z_h = match (&self.scenario, self.human.and_then(|m| m.z_h)) {
+            (Some(sc), _) => sc.z_h_at(k as usize),
+            (None, Some(z)) => z,
+            (None, None) => return,
+        };
+        if let Some(rig) = self.drivers.simulation()
+            && rig
+                .set_human_target(human.angle_rad, human.rate_rad_s, z_h)
+                .is_err()
+        {
+            faults.insert(FaultKind::Driver);
+        }
+    }
+
+    /// Controller sample the current tick belongs to (0 outside a trial).
+    pub(super) fn current_sample(&self) -> u64 {
+        self.trial
+            .map_or(0, |t| (self.tick - t.start_tick) / self.p.ticks_per_ts)
+    }
+
+    /// Writes the safety stage's torque (0 unless the state allows torque); returns what was
+    /// applied. A motor error latches a DRIVER fault and disables the motor on this tick.
+    fn drive_motor(&mut self, out: &SafetyOutput) -> f64 {
+        self.enable_motor_if_needed();
+        if !self.sm.state().torque_enabled() {
+            self.disable_motor();
+            return 0.0;
+        }
+        // The safety stage guarantees finiteness; this is the last line against NaN anyway.
+        let torque = if out.torque_nm.is_finite() {
+            out.torque_nm
+        } else {
+            0.0
+        };
+        match self.drivers.motor().set_torque_nm(torque) {
+            Ok(()) => torque,
+            Err(_) => {
+                self.device_bits |= wheel_state_t::FAULT_MOTOR;
+                let mut f = FaultSet::EMPTY;
+                f.insert(FaultKind::Driver);
+                self.apply_faults(f);
+                self.active_faults.insert(FaultKind::Driver);
+                self.disable_motor();
+                0.0
+            }
+        }
+    }
+
+    pub(super) fn enable_motor_if_needed(&mut self) {
+        if self.motor_enabled || !self.sm.state().torque_enabled() {
+            return;
+        }
+        if self.drivers.motor().enable().is_ok() {
+            self.motor_enabled = true;
+        } else {
+            self.device_bits |= wheel_state_t::FAULT_MOTOR;
+            self.apply_faults(FaultSet::only(FaultKind::Driver));
+        }
+    }
+
+    pub(super) fn disable_motor(&mut self) {
+        if self.motor_enabled {
+            let m = self.drivers.motor();
+            let _ = m.set_torque_nm(0.0);
+            let _ = m.disable();
+            self.motor_enabled = false;
+        }
+    }
+
+    fn step_world(&mut self) {
+        let dt = self.p.period_s();
+        let failed = self
+            .drivers
+            .simulation()
+            .is_some_and(|rig| rig.step(dt).is_err());
+        if failed {
+            self.apply_faults(FaultSet::only(FaultKind::Driver));
+        }
+    }
+
+    pub(super) fn push_applied(&self, channel: InputChannel, seq: i64, recv_utime: i64) {
+        let o = &self.shared.outputs;
+        o.push(
+            &o.applied,
+            AppliedRecord {
+                tick: self.tick,
+                channel,
+                seq,
+                recv_utime,
+            },
+            self.wait_outputs,
+        );
+    }
+
+    fn push_status(&mut self, actual_ns: u64) {
+        let c = self.safety.counters();
+        let rec = StatusRecord {
+            tick: self.tick,
+            actual_ns,
+            state: self.sm.state(),
+            fault_bits: self.fault_bits(),
+            condition: self.ctl.condition,
+            trial_id: self.trial.map_or(-1, |t| t.id),
+            period_us: self.p.period_ns as f64 / 1000.0,
+            window: self.timing.take_window(),
+            overruns: self.timing.overruns,
+            late_ticks: self.timing.late_ticks,
+            clip_count: c.clip_count,
+            clip_peak_nm: c.peak_abs_torque_nm,
+            human_preview_held: self.ctl.human_preview_held,
+            automation_preview_held: self.ctl.automation_preview_held,
+            realtime_flags: self.realtime.flags(),
+        };
+        let o = &self.shared.outputs;
+        o.push(&o.status, rec, self.wait_outputs);
+    }
+
+    /// Zero torque, motor disabled, a last status. Idempotent; also run on drop.
+    pub fn shutdown(&mut self) -> LoopSummary {
+        if !self.shut_down {
+            self.shut_down = true;
+            self.motor_enabled = true; // force the disable even if we think it is off
+            self.disable_motor();
+            self.emit(
+                event_t::KIND_WARNING,
+                self.sm.state(),
+                self.sm.state(),
+                -1,
+                0,
+                event_t::REASON_NONE,
+                "SHUTDOWN",
+                "torque 0, motor disabled",
+            );
+            self.push_status(self.now_ns);
+        }
+        let c = self.safety.counters();
+        LoopSummary {
+            ticks: self.tick + 1,
+            final_state: self.sm.state(),
+            lateness: self.timing.run_percentiles(),
+            overruns: self.timing.overruns,
+            late_ticks: self.timing.late_ticks,
+            max_compute_us: self.timing.max_compute_ns as f64 / 1000.0,
+            max_mpc_us: self.timing.max_mpc_ns as f64 / 1000.0,
+            telemetry_dropped: self.shared.outputs.dropped.load(Ordering::Relaxed),
+            clip_count: c.clip_count,
+            realtime: self.realtime,
+        }
+    }
+}
+
+impl<S: DriverSet> Drop for LoopCore<S> {
+    /// The drop guard: whatever happened (a panic unwinding through the loop included), the
+    /// motor ends disabled.
+    fn drop(&mut self) {
+        let m = self.drivers.motor();
+        let _ = m.set_torque_nm(0.0);
+        let _ = m.disable();
+    }
+}

@@ -1,0 +1,400 @@
+//! What crosses between the bus tasks and the loop thread: plain records in bounded lock-free
+//! queues (`crossbeam_queue::ArrayQueue`, preallocated at start). The loop only ever `pop`s
+//! inputs and `push`es outputs; it never waits on the bus (see [`Outputs::push`] for the one
+//! exception, the manual clock).
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicI64, AtomicU64, Ordering};
+use std::time::{Duration, Instant};
+
+use crossbeam_queue::ArrayQueue;
+use hsc_control::{Condition, Controller, CostTerms, Impedance, Solver};
+
+use crate::state::DaemonState;
+
+/// Longest intent preview accepted (human_intent_t.n is 1..1000).
+pub const MAX_PREVIEW: usize = 1000;
+/// Latest-value intent queues: a few slots so a burst never blocks the bus task.
+pub const INTENT_QUEUE: usize = 4;
+/// FIFO of trial commands.
+pub const COMMAND_QUEUE: usize = 64;
+/// Commands applied per tick at most (the rest wait for the next tick).
+pub const COMMANDS_PER_TICK: usize = 8;
+
+/// A validated intent as the loop consumes it.
+#[derive(Debug, Clone, Copy)]
+pub struct IntentSample {
+    pub seq: i64,
+    /// Sender's build time, µs since the Unix epoch.
+    pub utime: i64,
+    /// When the bus accepted it, µs since the Unix epoch.
+    pub recv_utime: i64,
+    pub preview_start_utime: i64,
+    /// Controller sample of preview[0], or -1 (align by time).
+    pub preview_start_sample: i64,
+    pub ts_s: f64,
+    /// Valid samples in `angles_rad`, 1..=MAX_PREVIEW.
+    pub n: usize,
+    pub angles_rad: [f64; MAX_PREVIEW],
+    /// Human intents: the scripted Z_H = [B_H, K_H].
+    pub z_h: Option<Impedance>,
+}
+
+impl IntentSample {
+    /// The valid part of the preview.
+    pub fn preview(&self) -> &[f64] {
+        &self.angles_rad[..self.n.min(MAX_PREVIEW)]
+    }
+}
+
+/// Trial-command codes (trial_cmd_t.CMD_*).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CommandKind {
+    Arm,
+    Disarm,
+    StartTrial,
+    StopTrial,
+    SetCondition,
+    AckFault,
+    Ping,
+}
+
+impl CommandKind {
+    pub fn from_wire(code: i8) -> Option<Self> {
+        use hsc_lcmtypes::hsc::trial_cmd_t as T;
+        Some(match code {
+            T::CMD_ARM => Self::Arm,
+            T::CMD_DISARM => Self::Disarm,
+            T::CMD_START_TRIAL => Self::StartTrial,
+            T::CMD_STOP_TRIAL => Self::StopTrial,
+            T::CMD_SET_CONDITION => Self::SetCondition,
+            T::CMD_ACK_FAULT => Self::AckFault,
+            T::CMD_PING => Self::Ping,
+            _ => return None,
+        })
+    }
+
+    pub const fn name(self) -> &'static str {
+        match self {
+            Self::Arm => "ARM",
+            Self::Disarm => "DISARM",
+            Self::StartTrial => "START_TRIAL",
+            Self::StopTrial => "STOP_TRIAL",
+            Self::SetCondition => "SET_CONDITION",
+            Self::AckFault => "ACK_FAULT",
+            Self::Ping => "PING",
+        }
+    }
+}
+
+/// Condition fields of START_TRIAL / SET_CONDITION, validated by the bus.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrialParams {
+    pub condition: Condition,
+    pub eps_nm: f64,
+    pub solver: Solver,
+    /// Z_A of the fixed condition and Z_A(0) of the adaptive one.
+    pub fixed_z_a: Impedance,
+    pub trial_id: i32,
+}
+
+/// A trial command for the loop. Commands the bus refused are forwarded too (with `verdict`
+/// an error) so that the loop, the single source of HSC_EVENT numbering, answers every one.
+#[derive(Debug)]
+pub struct LoopCommand {
+    pub seq: i64,
+    /// trial_cmd_t.command as received.
+    pub command: i8,
+    /// Accepted by validation, or (event_t.REASON_*, why).
+    pub verdict: Result<CommandKind, (i16, &'static str)>,
+    pub params: Option<TrialParams>,
+    /// For START_TRIAL / SET_CONDITION: a controller built off the RT thread with the
+    /// command's eps and solver (building allocates; swapping a Box does not).
+    pub controller: Option<Box<Controller>>,
+    pub recv_utime: i64,
+}
+
+/// Bus → loop.
+#[derive(Debug)]
+pub struct Inputs {
+    pub human: ArrayQueue<IntentSample>,
+    pub automation: ArrayQueue<IntentSample>,
+    pub commands: ArrayQueue<LoopCommand>,
+    /// Set by the bus on any valid estop_t; never cleared (leaving E-stop needs a restart).
+    /// A flag rather than a queue entry so that no queue state can delay or lose it.
+    pub estop: AtomicBool,
+    /// seq of the estop_t that set the flag (for the event).
+    pub estop_seq: AtomicI64,
+    /// Controllers the loop swapped out, dropped by the bus side (freeing is not RT-safe).
+    pub retired: ArrayQueue<Box<Controller>>,
+}
+
+impl Default for Inputs {
+    fn default() -> Self {
+        Self {
+            human: ArrayQueue::new(INTENT_QUEUE),
+            automation: ArrayQueue::new(INTENT_QUEUE),
+            commands: ArrayQueue::new(COMMAND_QUEUE),
+            estop: AtomicBool::new(false),
+            estop_seq: AtomicI64::new(-1),
+            retired: ArrayQueue::new(COMMAND_QUEUE),
+        }
+    }
+}
+
+/// One HSC_WHEEL_STATE.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WheelRecord {
+    pub tick: u64,
+    pub scheduled_ns: u64,
+    pub actual_ns: u64,
+    pub angle_rad: f64,
+    pub rate_rad_s: f64,
+    pub encoder_counts: i64,
+    pub theta_h_rad: f64,
+    pub theta_a_rad: f64,
+    pub torque_requested_nm: f64,
+    pub torque_applied_nm: f64,
+    pub grip_force_n: f64,
+    pub state: DaemonState,
+    pub fault_bits: i32,
+    pub limiter_bits: i32,
+}
+
+/// One HSC_AUTHORITY (one controller step).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AuthorityRecord {
+    pub tick: u64,
+    /// Loop time of the tick, ns.
+    pub loop_ns: u64,
+    pub step: u64,
+    pub z_h: Impedance,
+    /// Z_A(k+1).
+    pub z_a_next: Impedance,
+    pub gamma: Impedance,
+    pub tau_h_nm: f64,
+    pub tau_a_nm: f64,
+    pub eps_nm: f64,
+    pub cost: CostTerms,
+    pub active_set_size: usize,
+    pub iterations: usize,
+    pub solver_time_ns: u64,
+    pub preview_held: bool,
+    pub condition: Condition,
+    pub solver: Solver,
+    pub trial_id: i32,
+}
+
+/// One HSC_EVENT.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EventRecord {
+    pub tick: u64,
+    /// Loop time of the tick, ns.
+    pub loop_ns: u64,
+    /// event_t.KIND_*.
+    pub kind: i8,
+    pub from: DaemonState,
+    pub to: DaemonState,
+    pub fault_bits: i32,
+    pub cmd_seq: i64,
+    pub command: i8,
+    /// event_t.REASON_*.
+    pub reason: i16,
+    /// What the event is about (an Event or command name), for the text.
+    pub subject: &'static str,
+    /// Detail (a reject code, fault name, ...), for the text.
+    pub detail: &'static str,
+    pub trial_id: i32,
+    pub condition: Condition,
+}
+
+/// The loop's half of one HSC_STATUS; the publisher adds the bus counters.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StatusRecord {
+    pub tick: u64,
+    /// Loop time of the tick, ns (utime = epoch + this).
+    pub actual_ns: u64,
+    pub state: DaemonState,
+    pub fault_bits: i32,
+    pub condition: Condition,
+    pub trial_id: i32,
+    pub period_us: f64,
+    pub window: crate::runtime::stats::Percentiles,
+    pub overruns: u64,
+    pub late_ticks: u64,
+    pub clip_count: u64,
+    pub clip_peak_nm: f64,
+    pub human_preview_held: bool,
+    pub automation_preview_held: bool,
+    /// status_t.RT_* bits.
+    pub realtime_flags: i32,
+}
+
+/// Which input an [`AppliedRecord`] is about.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum InputChannel {
+    HumanIntent,
+    AutomationIntent,
+    TrialCmd,
+    EStop,
+}
+
+impl InputChannel {
+    pub const fn channel(self) -> &'static str {
+        match self {
+            Self::HumanIntent => crate::bus::HUMAN_INTENT,
+            Self::AutomationIntent => crate::bus::AUTOMATION_INTENT,
+            Self::TrialCmd => crate::bus::TRIAL_CMD,
+            Self::EStop => crate::bus::ESTOP,
+        }
+    }
+}
+
+/// "This input took effect at this tick": the replay journal.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct AppliedRecord {
+    pub tick: u64,
+    pub channel: InputChannel,
+    pub seq: i64,
+    pub recv_utime: i64,
+}
+
+/// Loop → publisher.
+#[derive(Debug)]
+pub struct Outputs {
+    pub wheel: ArrayQueue<WheelRecord>,
+    pub authority: ArrayQueue<AuthorityRecord>,
+    pub events: ArrayQueue<EventRecord>,
+    pub status: ArrayQueue<StatusRecord>,
+    pub applied: ArrayQueue<AppliedRecord>,
+    /// Records dropped because a queue was full (status_t.telemetry_dropped).
+    pub dropped: AtomicU64,
+}
+
+impl Outputs {
+    /// Queues sized for about half a second of 1 kHz telemetry.
+    pub fn new(wheel_capacity: usize) -> Self {
+        Self {
+            wheel: ArrayQueue::new(wheel_capacity.max(16)),
+            authority: ArrayQueue::new(256),
+            events: ArrayQueue::new(1024),
+            status: ArrayQueue::new(64),
+            applied: ArrayQueue::new(1024),
+            dropped: AtomicU64::new(0),
+        }
+    }
+
+    /// Pushes a record. Real time (`wait` false): a full queue drops the record and counts it;
+    /// the loop never blocks. Manual clock (`wait` true): nobody waits on the deadlines, so the
+    /// loop yields until the publisher made room (up to a second, then drops and counts): a
+    /// simulated run loses nothing however fast it runs.
+    pub fn push<T>(&self, q: &ArrayQueue<T>, item: T, wait: bool) {
+        let mut item = item;
+        let mut started: Option<Instant> = None;
+        loop {
+            match q.push(item) {
+                Ok(()) => return,
+                Err(back) => item = back,
+            }
+            if !wait || started.get_or_insert_with(Instant::now).elapsed() > Duration::from_secs(1)
+            {
+                self.dropped.fetch_add(1, Ordering::Relaxed);
+                return;
+            }
+            std::thread::yield_now();
+        }
+    }
+}
+
+/// Counters of one input channel, written by its bus task, read by the publisher.
+#[derive(Debug)]
+pub struct ChannelCounters {
+    pub received: AtomicU64,
+    pub rejected: AtomicU64,
+    pub dropped: AtomicU64,
+    /// recv_utime of the newest accepted message, -1 if none yet.
+    pub last_accepted_utime: AtomicI64,
+}
+
+impl Default for ChannelCounters {
+    fn default() -> Self {
+        Self {
+            received: AtomicU64::new(0),
+            rejected: AtomicU64::new(0),
+            dropped: AtomicU64::new(0),
+            last_accepted_utime: AtomicI64::new(-1),
+        }
+    }
+}
+
+/// All input counters.
+#[derive(Debug, Default)]
+pub struct BusCounters {
+    pub human_intent: ChannelCounters,
+    pub automation_intent: ChannelCounters,
+    pub trial_cmd: ChannelCounters,
+    pub estop: ChannelCounters,
+}
+
+/// Everything the loop thread and the bus side share.
+#[derive(Debug)]
+pub struct Shared {
+    pub inputs: Inputs,
+    pub outputs: Outputs,
+    pub counters: BusCounters,
+    /// Set by SIGINT/SIGTERM (or the app); the loop shuts down cleanly at its next tick.
+    pub stop: Arc<AtomicBool>,
+    /// Set by the loop thread once it has stopped (motor disabled).
+    pub loop_done: AtomicBool,
+}
+
+impl Shared {
+    pub fn new(wheel_capacity: usize) -> Self {
+        Self {
+            inputs: Inputs::default(),
+            outputs: Outputs::new(wheel_capacity),
+            counters: BusCounters::default(),
+            stop: Arc::new(AtomicBool::new(false)),
+            loop_done: AtomicBool::new(false),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn realtime_push_drops_and_counts_when_full() {
+        let out = Outputs::new(16);
+        let q: ArrayQueue<u32> = ArrayQueue::new(2);
+        out.push(&q, 1, false);
+        out.push(&q, 2, false);
+        out.push(&q, 3, false);
+        assert_eq!(out.dropped.load(Ordering::Relaxed), 1);
+        assert_eq!((q.pop(), q.pop(), q.pop()), (Some(1), Some(2), None));
+    }
+
+    #[test]
+    fn manual_push_waits_for_room() {
+        let out = std::sync::Arc::new(Outputs::new(16));
+        let q = std::sync::Arc::new(ArrayQueue::<u32>::new(1));
+        out.push(&q, 1, true);
+        let (o2, q2) = (out.clone(), q.clone());
+        let t = std::thread::spawn(move || o2.push(&q2, 2, true));
+        std::thread::sleep(Duration::from_millis(20));
+        assert_eq!(q.pop(), Some(1));
+        t.join().ok();
+        assert_eq!(q.pop(), Some(2));
+        assert_eq!(out.dropped.load(Ordering::Relaxed), 0);
+    }
+
+    #[test]
+    fn command_codes_round_trip() {
+        for code in 1..=7 {
+            assert!(CommandKind::from_wire(code).is_some());
+        }
+        assert_eq!(CommandKind::from_wire(0), None);
+        assert_eq!(CommandKind::from_wire(8), None);
+    }
+}

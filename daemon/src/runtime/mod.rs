@@ -1,0 +1,30 @@
+//! The daemon's runtime: the control-loop thread and what it needs.
+//!
+//! - [`clock`]: the `Clock` trait, `MonotonicClock` (absolute-deadline sleeps) and
+//!   `ManualClock` (steps without sleeping; deterministic simulation).
+//! - [`realtime`]: `--realtime` (SCHED_FIFO, mlockall, prefaulted stack, 1 ns timer slack) and
+//!   the report of what was granted.
+//! - [`io`]: the records and bounded lock-free queues between the bus and the loop.
+//! - [`params`]: config → controller config, simulated-rig config, loop parameters.
+//! - [`intent`]: intent previews as functions of loop time (pure).
+//! - [`stats`]: lateness percentiles, overruns, compute times (allocation-free).
+//! - [`core`]: `LoopCore`, the tick pipeline (design.md §3); `commands` (trial commands,
+//!   events) and `mpc` (the controller slot, inline — see its docs) extend it.
+//! - [`thread`]: the deadline loop and the loop thread.
+
+pub mod clock;
+mod commands;
+pub mod core;
+pub mod intent;
+pub mod io;
+mod mpc;
+pub mod params;
+pub mod realtime;
+pub mod stats;
+pub mod thread;
+
+pub use clock::{Clock, ManualClock, MonotonicClock};
+pub use core::{LoopCore, LoopSummary};
+pub use io::Shared;
+pub use params::{LoopParams, controller_config, sim_config};
+pub use thread::{run_loop, spawn};

@@ -1,0 +1,132 @@
+//! The controller slot: at the first tick of each Ts slot of a trial, Z_A(k) (computed one slot
+//! earlier) takes effect and Z_A(k+1) is computed — the spec's one sample of computation delay.
+//!
+//! Placement: inline on the loop thread. The step is allocation-free and measured at tens of µs
+//! in release builds (daemon/README.md, "MPC placement"), far below the 1 ms period, so a helper
+//! thread and its handover would only add latency and failure modes. Its time is published in
+//! `authority_t.solver_time_us` and its worst case in the shutdown summary.
+//!
+//! The inputs are built exactly as `hsc_control::simulate` builds them, so that with a scenario
+//! the published Z_A sequence equals the offline one: previews from the intent functions at the
+//! sample times t_{k+i} (scenario time, 0 at trial start), Z_H(k) from the scenario's profile,
+//! and Z_A(k) the controller's own previous answer (never the safety-limited rendering).
+
+use std::time::Instant;
+
+use hsc_control::regressor::Regressor;
+use hsc_control::{Condition, CostTerms};
+use hsc_drivers::DriverSet;
+use hsc_lcmtypes::hsc::event_t;
+
+use super::core::LoopCore;
+use super::intent::value_at;
+use super::io::AuthorityRecord;
+
+impl<S: DriverSet> LoopCore<S> {
+    pub(super) fn controller_slot(&mut self, k: u64) {
+        if k > 0 {
+            self.ctl.z_a = self.ctl.z_a_next;
+        }
+        let z_a = self.ctl.z_a;
+        let z_h = self.z_h(k);
+        let ts = self.p.ts_s;
+
+        // theta at samples k-1 and k (for tau(k)) and the previews k..=k+Np.
+        let (th_h_prev, th_h_k, th_a_prev, th_a_k);
+        let (mut held_h, mut held_a) = (false, false);
+        if let Some(sc) = &self.scenario {
+            sc.fill_previews(k as usize, &mut self.preview_h, &mut self.preview_a);
+            let t = sc.t_at(k as usize);
+            let tp = t - sc.ts_s();
+            th_h_prev = sc.human_intent_rad(tp);
+            th_h_k = sc.human_intent_rad(t);
+            th_a_prev = sc.automation_intent_rad(tp);
+            th_a_k = sc.automation_intent_rad(t);
+        } else {
+            let t0 = self.trial.map_or(self.now_s, |t| t.start_s);
+            let at = |i: i64| t0 + (k as i64 + i) as f64 * ts;
+            let tl = self.timeline;
+            let fill = |msg: &Option<super::io::IntentSample>, out: &mut [f64], held: &mut bool| {
+                let Some(m) = msg else {
+                    out.fill(0.0);
+                    *held = true;
+                    return (0.0, 0.0);
+                };
+                let origin = tl.preview_origin_s(m);
+                for (i, v) in out.iter_mut().enumerate() {
+                    let val = value_at(m, origin, at(i as i64));
+                    *v = val.angle_rad;
+                    *held |= val.held;
+                }
+                (value_at(m, origin, at(-1)).angle_rad, out[0])
+            };
+            (th_h_prev, th_h_k) = fill(&self.human, &mut self.preview_h, &mut held_h);
+            (th_a_prev, th_a_k) = fill(&self.automation, &mut self.preview_a, &mut held_a);
+        }
+        self.ctl.human_preview_held = held_h;
+        self.ctl.automation_preview_held = held_a;
+
+        let started = Instant::now();
+        let mut cost = CostTerms::default();
+        let (mut active_set_size, mut iterations) = (0, 0);
+        let z_next = match self.ctl.condition {
+            Condition::Fixed => z_a,
+            Condition::Adaptive => {
+                match self
+                    .controller
+                    .step(z_a, z_h, &self.preview_h, &self.preview_a)
+                {
+                    Ok(out) if out.z_a_next.is_finite() => {
+                        cost = out.cost;
+                        active_set_size = out.active_set_size;
+                        iterations = out.iterations;
+                        out.z_a_next
+                    }
+                    // A failed or non-finite step keeps Z_A (the safety stage still limits it)
+                    // and is reported; it never reaches the motor.
+                    _ => {
+                        let s = self.sm.state();
+                        self.emit(
+                            event_t::KIND_WARNING,
+                            s,
+                            s,
+                            -1,
+                            0,
+                            event_t::REASON_NONE,
+                            "SOLVER",
+                            "controller step failed; Z_A held",
+                        );
+                        z_a
+                    }
+                }
+            }
+        };
+        let solver_ns = u64::try_from(started.elapsed().as_nanos()).unwrap_or(u64::MAX);
+        self.timing.max_mpc_ns = self.timing.max_mpc_ns.max(solver_ns);
+
+        let tau_h = Regressor::from_samples(th_h_prev, th_h_k, ts).torque_nm(&z_h);
+        let tau_a = Regressor::from_samples(th_a_prev, th_a_k, ts).torque_nm(&z_a);
+        let rec = AuthorityRecord {
+            tick: self.tick,
+            loop_ns: self.now_ns,
+            step: k,
+            z_h,
+            z_a_next: z_next,
+            gamma: self.controller.dynamics().gamma(z_a, z_next),
+            tau_h_nm: tau_h,
+            tau_a_nm: tau_a,
+            eps_nm: self.ctl.eps_nm,
+            cost,
+            active_set_size,
+            iterations,
+            solver_time_ns: solver_ns,
+            preview_held: held_h || held_a,
+            condition: self.ctl.condition,
+            solver: self.ctl.solver,
+            trial_id: self.trial.map_or(-1, |t| t.id),
+        };
+        let o = &self.shared.outputs;
+        o.push(&o.authority, rec, self.wait_outputs);
+        self.ctl.z_a_next = z_next;
+    }
+}

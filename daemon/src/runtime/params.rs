@@ -1,0 +1,178 @@
+//! The numbers the loop runs with, taken once from the validated [`Config`]: the controller's
+//! config (shared with the equivalence test, which must build `simulate`'s controller the same
+//! way), the simulated rig's config, and the loop's own parameters.
+
+use hsc_control::{Condition, ControllerConfig, Impedance, Solver};
+use hsc_drivers::{FaultPlan, GripCalibration, SimConfig};
+
+use crate::config::{self, Config, HumanSource, ZImpedance};
+
+/// Z in the controller's type.
+pub fn impedance(z: ZImpedance) -> Impedance {
+    Impedance::new(z.b_nms_per_rad, z.k_nm_per_rad)
+}
+
+/// Z in the safety stage's type.
+pub fn z_impedance(z: Impedance) -> ZImpedance {
+    ZImpedance::new(z.b_nms_per_rad, z.k_nm_per_rad)
+}
+
+pub fn condition(c: config::Condition) -> Condition {
+    match c {
+        config::Condition::Adaptive => Condition::Adaptive,
+        config::Condition::Fixed => Condition::Fixed,
+    }
+}
+
+pub fn solver(s: config::Solver) -> Solver {
+    match s {
+        config::Solver::Clamp => Solver::Clamp,
+        config::Solver::Bounded => Solver::Bounded,
+    }
+}
+
+/// The live controller's config: `[controller]` with the spec's iteration caps.
+pub fn controller_config(cfg: &Config) -> ControllerConfig {
+    let c = cfg.controller();
+    ControllerConfig {
+        ts_s: c.ts_s,
+        np: c.np as usize,
+        eps_nm: c.eps_nm,
+        lambda: c.lambda,
+        alpha: c.alpha,
+        beta: c.beta,
+        solver: solver(c.solver),
+        z_max: Some(impedance(c.z_max)),
+        ..ControllerConfig::default()
+    }
+}
+
+/// `[drivers.sim]` (and `[human]`'s grip line) as the simulated rig's config.
+pub fn sim_config(cfg: &Config, faults: FaultPlan) -> SimConfig {
+    let s = &cfg.drivers().sim;
+    let mut sim = SimConfig::default();
+    sim.wheel.j_sw_kgm2 = s.wheel_inertia_kg_m2;
+    sim.wheel.j_h_kgm2 = s.hand_inertia_kg_m2;
+    sim.wheel.j_a_kgm2 = s.motor_inertia_kg_m2;
+    sim.wheel.b_sw_nms_per_rad = s.wheel_damping_nms_per_rad;
+    sim.encoder.counts_per_rev = s.encoder_counts_per_rev;
+    // The rig's 72:15 belt is 4.8; a ratio given to three decimals is exact with 1000 teeth.
+    sim.motor.motor_pulley_teeth = 1000;
+    sim.motor.wheel_pulley_teeth = (s.belt_ratio * 1000.0).round().max(1.0) as u32;
+    sim.motor.torque_limit_motor_nm = s.motor_torque_max_nm / s.belt_ratio;
+    sim.motor.current_lag_tau_s = s.current_lag_s;
+    sim.grip.noise_std_n = s.grip_noise_n;
+    sim.grip.calibration = grip_calibration(cfg);
+    sim.seed = s.seed;
+    sim.substep_s = cfg.tick_period_s();
+    sim.faults = faults;
+    sim
+}
+
+/// K_H = k0 + k1 F.
+pub fn grip_calibration(cfg: &Config) -> GripCalibration {
+    let h = cfg.human();
+    GripCalibration {
+        k0_nm_per_rad: h.grip_k0_nm_per_rad,
+        k1_nm_per_rad_per_n: h.grip_k1_nm_per_rad_per_n,
+    }
+}
+
+/// The loop's own parameters.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LoopParams {
+    pub period_ns: u64,
+    pub ticks_per_ts: u64,
+    pub ts_s: f64,
+    pub np: usize,
+    pub wheel_decimation: u64,
+    pub status_every_ticks: u64,
+    pub condition: Condition,
+    pub solver: Solver,
+    pub eps_nm: f64,
+    pub fixed_z_a: Impedance,
+    pub z_a_initial: Impedance,
+    pub human_source: HumanSource,
+    pub grip: GripCalibration,
+    pub grip_b_nms_per_rad: f64,
+    pub grip_timeout_s: f64,
+    pub velocity_cutoff_hz: f64,
+    /// Overruns in a row that latch an OVERRUN fault.
+    pub overrun_fault_ticks: u64,
+    /// Wake-up lateness counted as a late tick, ns.
+    pub late_limit_ns: u64,
+    /// Stop after this many ticks (`--duration`).
+    pub max_ticks: Option<u64>,
+}
+
+/// Overruns in a row before OVERRUN latches: 50 ms at 1 kHz of a loop that cannot keep up at
+/// all. Shorter bursts (a page fault, a preempted tick) are counted and published, not faulted.
+pub const OVERRUN_FAULT_TICKS: u64 = 50;
+
+impl LoopParams {
+    pub fn from_config(cfg: &Config, duration_s: Option<f64>) -> Self {
+        let rate = u64::from(cfg.loop_().rate_hz);
+        let c = cfg.controller();
+        let h = cfg.human();
+        let period_ns = 1_000_000_000 / rate;
+        Self {
+            period_ns,
+            ticks_per_ts: u64::from(cfg.ticks_per_controller_step()),
+            ts_s: c.ts_s,
+            np: c.np as usize,
+            wheel_decimation: u64::from(cfg.publish().wheel_state_decimation).max(1),
+            status_every_ticks: (rate / u64::from(cfg.publish().status_hz).max(1)).max(1),
+            condition: condition(c.condition),
+            solver: solver(c.solver),
+            eps_nm: c.eps_nm,
+            fixed_z_a: impedance(c.fixed_z_a),
+            z_a_initial: impedance(c.z_a_initial),
+            human_source: h.source,
+            grip: grip_calibration(cfg),
+            grip_b_nms_per_rad: h.grip_b_nms_per_rad,
+            grip_timeout_s: cfg.watchdog().grip_timeout_s,
+            velocity_cutoff_hz: cfg.loop_().velocity_cutoff_hz,
+            overrun_fault_ticks: OVERRUN_FAULT_TICKS,
+            late_limit_ns: period_ns / 4,
+            max_ticks: duration_s.map(|d| (d * rate as f64).round().max(0.0) as u64),
+        }
+    }
+
+    pub fn period_s(&self) -> f64 {
+        self.period_ns as f64 * 1e-9
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_give_the_paper_controller_and_rig() {
+        let cfg = Config::default();
+        let c = controller_config(&cfg);
+        let paper = ControllerConfig::default();
+        assert_eq!(
+            (c.ts_s, c.np, c.eps_nm, c.lambda, c.alpha, c.beta, c.solver),
+            (
+                paper.ts_s,
+                paper.np,
+                paper.eps_nm,
+                paper.lambda,
+                paper.alpha,
+                paper.beta,
+                paper.solver
+            )
+        );
+        let sim = sim_config(&cfg, FaultPlan::new());
+        sim.validate().unwrap_or_else(|e| panic!("{e}"));
+        assert!((sim.motor.belt_ratio() - 4.8).abs() < 1e-12);
+        assert!((sim.motor.torque_limit_motor_nm * 4.8 - 66.0).abs() < 1e-9);
+        let p = LoopParams::from_config(&cfg, Some(2.5));
+        assert_eq!(
+            (p.period_ns, p.ticks_per_ts, p.max_ticks),
+            (1_000_000, 100, Some(2500))
+        );
+        assert_eq!(p.status_every_ticks, 500);
+    }
+}

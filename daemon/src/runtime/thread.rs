@@ -1,0 +1,72 @@
+//! The loop thread: absolute deadlines (tick n is due at n·period after the epoch, whatever
+//! happened before, so lateness never accumulates), one [`LoopCore::tick`] per period, and a
+//! clean stop on the shared stop flag or after `max_ticks`.
+
+use std::sync::Arc;
+use std::sync::atomic::Ordering;
+use std::thread::JoinHandle;
+
+use hsc_drivers::DriverSet;
+
+use super::clock::Clock;
+use super::core::{LoopCore, LoopSummary};
+use super::io::Shared;
+use super::realtime;
+
+/// Runs ticks until the stop flag is set or `max_ticks` ticks have run; then shuts the core
+/// down (torque 0, motor disabled) and returns the summary.
+pub fn run_loop<S: DriverSet, C: Clock>(core: &mut LoopCore<S>, clock: &mut C) -> LoopSummary {
+    let period = core.params().period_ns;
+    let max_ticks = core.params().max_ticks;
+    let shared: Arc<Shared> = core.shared.clone();
+    let mut tick: u64 = 0;
+    loop {
+        if shared.stop.load(Ordering::Acquire) || max_ticks.is_some_and(|m| tick >= m) {
+            break;
+        }
+        let scheduled = tick * period;
+        clock.sleep_until_ns(scheduled);
+        let actual = clock.now_ns();
+        core.tick(tick, scheduled, actual);
+        let done = clock.now_ns();
+        core.record_work(done.saturating_sub(actual), done > scheduled + period);
+        tick += 1;
+    }
+    if tick > 0 {
+        core.tick = tick - 1;
+    }
+    core.shutdown()
+}
+
+/// Spawns the loop thread ("hscd-rt"): applies `--realtime` on it, runs the loop, marks
+/// `loop_done`. The core (and with it the motor's drop guard) lives and dies on that thread.
+pub fn spawn<S, C>(
+    core: LoopCore<S>,
+    mut clock: C,
+    realtime_requested: bool,
+) -> std::io::Result<JoinHandle<LoopSummary>>
+where
+    S: DriverSet + 'static,
+    C: Clock + 'static,
+{
+    std::thread::Builder::new()
+        .name("hscd-rt".into())
+        // Room for the prefaulted region plus the tick's own frames.
+        .stack_size(realtime::PREFAULT_STACK_BYTES * 4)
+        .spawn(move || {
+            // Marks the loop done even when a tick panics, so the bus side never waits forever.
+            // Declared before the core so that it drops after it (motor disabled first).
+            struct Done(Arc<Shared>);
+            impl Drop for Done {
+                fn drop(&mut self) {
+                    self.0.loop_done.store(true, Ordering::Release);
+                }
+            }
+            let _done = Done(core.shared.clone());
+            let mut core = core;
+            let report = realtime::setup_current_thread(realtime_requested);
+            tracing::info!("{}", report.describe());
+            core.set_realtime(report);
+            run_loop(&mut core, &mut clock)
+        })
+}

@@ -1,8 +1,9 @@
 //! Speed of the controller step (Np = 20) and of the whole paper reproduction.
 //!
 //! `cargo bench -p hsc-control --bench controller` prints, before criterion's own report:
-//! - the median and the worst single step over 30 s runs (300 steps × the paper's runs), timed
-//!   one step at a time (target: median ≤ 20 µs, worst ≤ 200 µs);
+//! - the median and the worst single step over 30 s runs (300 steps × four paper runs, each
+//!   replayed 10 times), timed one step at a time (target: median ≤ 20 µs, worst ≤ 200 µs); the
+//!   worst step is the slowest step's fastest repeat, and the raw maximum is printed beside it;
 //! - the wall time of all 12 paper runs (30 s each, 1 ms RK4 substeps; target < 2 s).
 #![allow(clippy::unwrap_used, clippy::expect_used)] // a benchmark may panic on setup errors
 
@@ -29,25 +30,35 @@ fn replay_inputs(sc: &Scenario) -> Vec<(Impedance, Impedance, Vec<f64>, Vec<f64>
         .collect()
 }
 
-fn step_times(cfg: ControllerConfig, runs: &[&str], repeats: usize) -> Vec<Duration> {
-    let mut times = Vec::new();
+/// Per-step timings: `result[i][r]` is step i of the concatenated runs in repeat r.
+fn step_times(cfg: ControllerConfig, runs: &[&str], repeats: usize) -> Vec<Vec<Duration>> {
+    let mut inputs = Vec::new();
     for name in runs {
         let mut sc = paper_run(name).unwrap();
         sc.controller.solver = cfg.solver;
         sc.controller.z_max = cfg.z_max;
-        let inputs = replay_inputs(&sc);
-        let mut ctl = Controller::new(sc.controller).unwrap();
-        for _ in 0..repeats {
-            for (z_a, z_h, h, a) in &inputs {
+        inputs.push((sc.controller, replay_inputs(&sc)));
+    }
+    let total: usize = inputs.iter().map(|(_, v)| v.len()).sum();
+    let mut times = vec![Vec::with_capacity(repeats); total];
+    for _ in 0..repeats {
+        let mut i = 0;
+        for (cfg, run) in &inputs {
+            let mut ctl = Controller::new(*cfg).unwrap();
+            for (z_a, z_h, h, a) in run {
                 let t0 = Instant::now();
                 let out = ctl.step(*z_a, *z_h, h, a).unwrap();
-                times.push(t0.elapsed());
+                times[i].push(t0.elapsed());
                 black_box(out);
+                i += 1;
             }
         }
     }
-    times.sort();
     times
+}
+
+fn us(d: Duration) -> f64 {
+    d.as_secs_f64() * 1e6
 }
 
 fn print_step_figures(label: &str, cfg: ControllerConfig) {
@@ -57,13 +68,26 @@ fn print_step_figures(label: &str, cfg: ControllerConfig) {
         "fig5_eps0.5",
         "fig6_khconst_adaptive",
     ];
-    let t = step_times(cfg, &runs, 10);
+    let per_step = step_times(cfg, &runs, 10);
+    let mut all: Vec<Duration> = per_step.iter().flatten().copied().collect();
+    all.sort();
+    // The slowest step by its own work: each step's fastest repeat, then the slowest step.
+    // Raw maxima on a shared machine are dominated by preemption, so both are printed.
+    let intrinsic = per_step
+        .iter()
+        .filter_map(|r| r.iter().min())
+        .max()
+        .copied()
+        .unwrap_or_default();
     println!(
-        "{label}: {} steps (300-step runs {runs:?} x10): median {:.2} us, p99 {:.2} us, max {:.2} us",
-        t.len(),
-        t[t.len() / 2].as_secs_f64() * 1e6,
-        t[t.len() * 99 / 100].as_secs_f64() * 1e6,
-        t[t.len() - 1].as_secs_f64() * 1e6,
+        "{label}: {} timed steps ({} steps of {runs:?} x10): median {:.2} us, p99 {:.2} us, \
+         worst step {:.2} us (raw max incl. preemption {:.2} us)",
+        all.len(),
+        per_step.len(),
+        us(all[all.len() / 2]),
+        us(all[all.len() * 99 / 100]),
+        us(intrinsic),
+        us(all[all.len() - 1]),
     );
 }
 

@@ -104,3 +104,72 @@ fn set_int_opt(
         Err(io::Error::last_os_error())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn get_int_opt(fd: std::os::fd::RawFd, level: libc::c_int, name: libc::c_int) -> libc::c_int {
+        let mut v: libc::c_int = 0;
+        let mut len = std::mem::size_of::<libc::c_int>() as libc::socklen_t;
+        // SAFETY: valid fd, out-pointers to locals of the size passed.
+        let rc = unsafe {
+            libc::getsockopt(
+                fd,
+                level,
+                name,
+                (&mut v as *mut libc::c_int).cast(),
+                &mut len,
+            )
+        };
+        assert_eq!(rc, 0, "getsockopt: {}", io::Error::last_os_error());
+        v
+    }
+
+    /// Opens sockets on a multicast group, so only inside the test network namespace.
+    fn require_netns() {
+        assert_eq!(
+            std::env::var("HSC_NETNS").as_deref(),
+            Ok("1"),
+            "opens multicast sockets: run inside `unshare -n` with HSC_NETNS=1 (see scripts/test)"
+        );
+    }
+
+    #[test]
+    fn sockets_get_liblcm_options() {
+        require_netns();
+        let cfg = UdpmConfig {
+            port: 17_690,
+            ttl: 3, // only read back, never used to send
+            recv_buf_size: Some(1 << 20),
+            ..UdpmConfig::default()
+        };
+        let tx = send_socket(&cfg).unwrap();
+        assert_eq!(tx.multicast_ttl_v4().unwrap(), 3);
+        assert!(tx.multicast_loop_v4().unwrap());
+        assert!(
+            tx.peer_addr().is_err(),
+            "the send socket must not be connected"
+        );
+
+        let (rx, granted) = recv_socket(&cfg).unwrap();
+        let fd = rx.as_raw_fd();
+        assert_eq!(get_int_opt(fd, libc::SOL_SOCKET, libc::SO_REUSEADDR), 1);
+        assert_eq!(get_int_opt(fd, libc::SOL_SOCKET, libc::SO_TIMESTAMP), 1);
+        assert_eq!(get_int_opt(fd, libc::SOL_SOCKET, libc::SO_REUSEPORT), 0);
+        assert!(granted >= 1 << 20, "SO_RCVBUF {granted}");
+        assert_eq!(
+            rx.local_addr().unwrap(),
+            std::net::SocketAddr::from((cfg.group, cfg.port)),
+            "bound to group:port as liblcm on Linux"
+        );
+        // The kernel rounds the timeout up to whole jiffies.
+        let t = rx.read_timeout().unwrap().unwrap();
+        assert!(
+            t >= RECV_POLL && t < RECV_POLL + Duration::from_millis(20),
+            "{t:?}"
+        );
+        // A second receive socket on the same port must coexist (other processes, liblcm, Java).
+        let (_rx2, _) = recv_socket(&cfg).unwrap();
+    }
+}

@@ -111,10 +111,20 @@ pub fn exit_for(err: &anyhow::Error) -> Exit {
     }
 }
 
+/// Whether the error is a closed stdout (`tool | head`): the reader left, nothing went wrong.
+fn is_broken_pipe(err: &anyhow::Error) -> bool {
+    err.chain().any(|e| {
+        e.downcast_ref::<std::io::Error>()
+            .is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)
+    })
+}
+
 /// The body of every tool's `main`: run, print the error chain on failure, map to an exit code.
+/// A broken pipe on output ends the tool quietly with success.
 pub fn main_with(run: impl FnOnce() -> anyhow::Result<ExitCode>) -> ExitCode {
     match run() {
         Ok(code) => code,
+        Err(err) if is_broken_pipe(&err) => Exit::Success.into(),
         Err(err) => {
             eprintln!("error: {err:#}");
             exit_for(&err).into()

@@ -505,3 +505,19 @@ fn help_shows_examples_and_exit_codes_and_quiet_is_quiet() {
         "no progress bar or log off a terminal with -q"
     );
 }
+
+#[test]
+fn a_closed_stdout_ends_quietly() {
+    use std::process::Stdio;
+    let mut child = Command::new(BIN)
+        .args(["compare"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take()); // the reader leaves, like `hsc-sim compare | head -0`
+    let out = child.wait_with_output().unwrap();
+    let err = text(&out.stderr);
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(out.status.success(), "exit {:?}: {err}", out.status.code());
+}

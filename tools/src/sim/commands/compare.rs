@@ -1,10 +1,13 @@
 //! `hsc-sim compare`: every paper run under two solvers, side by side: the run's summed
 //! objective under each, their ratio (second / first), and the ranges B_A and K_A span.
 
+use std::io::Write;
+
 use clap::CommandFactory;
 use clap::error::ErrorKind;
 use hsc_control::{SimOptions, paper_runs};
 
+use super::{name_width, num};
 use crate::sim::args::{CompareArgs, SimCli};
 use crate::sim::batch::{Job, apply_solver, progress_bar, simulate_all};
 use crate::sim::report::{Range, RunReport};
@@ -49,8 +52,11 @@ pub fn compare(args: &CompareArgs, quiet: bool) -> anyhow::Result<()> {
         .collect::<anyhow::Result<Vec<_>>>()?;
     let (a, b) = reports.split_at(reports.len() / 2);
     let (na, nb) = (first.name(), second.name());
-    println!(
-        "{:<24} {:>11} {:>11} {:>8}  {:<17} {:<17} {:<17} {:<17}",
+    let mut out = std::io::stdout().lock();
+    let w = name_width(a.iter().map(|r| r.name.chars().count()), 3);
+    writeln!(
+        out,
+        "{:<w$} {:>11} {:>11} {:>8}  {:<17} {:<17} {:<17} {:<17}",
         "run",
         format!("J {na}"),
         format!("J {nb}"),
@@ -59,16 +65,17 @@ pub fn compare(args: &CompareArgs, quiet: bool) -> anyhow::Result<()> {
         format!("B_A {nb}"),
         format!("K_A {na}"),
         format!("K_A {nb}"),
-    );
+    )?;
     for (ra, rb) in a.iter().zip(b) {
         let (ja, jb) = (ra.cost.map(|c| c.total), rb.cost.map(|c| c.total));
-        let cost = |j: Option<f64>| j.map_or("-".into(), |v| format!("{v:.5}"));
+        let cost = |j: Option<f64>| j.map_or("-".into(), |v| num(v, 5));
         let ratio = match (ja, jb) {
-            (Some(x), Some(y)) if x > 0.0 => format!("{:.4}", y / x),
+            (Some(x), Some(y)) if x > 0.0 => num(y / x, 4),
             _ => "-".into(),
         };
-        println!(
-            "{:<24} {:>11} {:>11} {:>8}  {:<17} {:<17} {:<17} {:<17}",
+        writeln!(
+            out,
+            "{:<w$} {:>11} {:>11} {:>8}  {:<17} {:<17} {:<17} {:<17}",
             ra.name,
             cost(ja),
             cost(jb),
@@ -77,15 +84,16 @@ pub fn compare(args: &CompareArgs, quiet: bool) -> anyhow::Result<()> {
             range(rb.b_a_range),
             range(ra.k_a_range),
             range(rb.k_a_range),
-        );
+        )?;
     }
     if second.solver() == hsc_control::Solver::Bounded
         || first.solver() == hsc_control::Solver::Bounded
     {
-        println!(
+        writeln!(
+            out,
             "bounded solver: 0 <= Z_A <= Z_max = [{}, {}] (--z-max); J = objective summed over the 300 steps; fixed runs take no step (-)",
             args.sim.z_max.b_nms_per_rad, args.sim.z_max.k_nm_per_rad
-        );
+        )?;
     }
     Ok(())
 }

@@ -5,6 +5,7 @@ mod compare;
 mod paper;
 mod run;
 
+use std::io::{self, Write};
 use std::path::Path;
 use std::process::ExitCode;
 
@@ -53,24 +54,57 @@ fn headline_window(report: &RunReport) -> &'static str {
         .unwrap_or("all")
 }
 
-/// One line per run: K_A, share, d and θ_S over its headline window.
-fn print_summary(reports: &[RunReport]) {
-    println!(
-        "{:<28} {:>6} {:>9} {:>9} {:>9} {:>10} {:>12}",
+/// Width of the run-name column: the longest name, at least `min`.
+fn name_width(names: impl Iterator<Item = usize>, min: usize) -> usize {
+    names.fold(min, usize::max)
+}
+
+/// A number for a table cell: fixed point, or scientific when tiny but not zero.
+fn num(v: f64, decimals: usize) -> String {
+    if v != 0.0 && v.abs() < 0.5 * 10f64.powi(-(decimals as i32)) {
+        format!("{v:.2e}")
+    } else {
+        format!("{v:.decimals$}")
+    }
+}
+
+/// One line per run: K_A, B_A, authority share, d and θ_S over its headline window.
+fn print_summary(out: &mut impl Write, reports: &[RunReport]) -> io::Result<()> {
+    let w = name_width(reports.iter().map(|r| r.name.chars().count()), 3);
+    writeln!(
+        out,
+        "{:<w$} {:>6} {:>9} {:>9} {:>7} {:>9} {:>9}",
         "run", "window", "K_A mean", "B_A mean", "share", "d mean", "θ_S rms"
-    );
+    )?;
     for r in reports {
-        let w = headline_window(r);
-        let stat = |q: &str, s: &str| r.window_stat(w, q, s).unwrap_or(f64::NAN);
-        println!(
-            "{:<28} {:>6} {:>9.4} {:>9.4} {:>9.3} {:>10.4} {:>12.4}",
+        let win = headline_window(r);
+        let stat = |q: &str, s: &str| r.window_stat(win, q, s).unwrap_or(f64::NAN);
+        writeln!(
+            out,
+            "{:<w$} {:>6} {:>9} {:>9} {:>7} {:>9} {:>9}",
             r.name,
-            w,
-            stat("k_a", "mean"),
-            stat("b_a", "mean"),
-            stat("authority_share", "mean"),
-            stat("differential_torque_nm", "mean"),
-            stat("theta_s_rad", "rms"),
-        );
+            win,
+            num(stat("k_a", "mean"), 4),
+            num(stat("b_a", "mean"), 4),
+            num(stat("authority_share", "mean"), 3),
+            num(stat("differential_torque_nm", "mean"), 4),
+            num(stat("theta_s_rad", "rms"), 4),
+        )?;
+    }
+    writeln!(
+        out,
+        "(share = K_A/(K_A+K_H); d [N·m], θ_S [rad]; all numbers in metrics.json)"
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::num;
+
+    #[test]
+    fn table_numbers() {
+        assert_eq!(num(0.12345, 4), "0.1235");
+        assert_eq!(num(0.0, 4), "0.0000");
+        assert_eq!(num(1.5e-7, 4), "1.50e-7");
     }
 }

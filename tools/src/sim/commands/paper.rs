@@ -35,7 +35,7 @@ pub fn paper(args: &PaperArgs, quiet: bool) -> anyhow::Result<()> {
         write_paper_figures(&args.out, &jobs, &results)?;
     }
     if !quiet {
-        print_summary(&reports);
+        print_summary(&mut std::io::stdout().lock(), &reports)?;
     }
     info!(
         "{} runs written to {} in {:.0} ms",

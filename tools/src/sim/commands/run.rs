@@ -137,7 +137,7 @@ pub fn run(args: &RunArgs, quiet: bool) -> anyhow::Result<()> {
         }
     }
     if !quiet {
-        print_summary(&reports);
+        print_summary(&mut std::io::stdout().lock(), &reports)?;
     }
     Ok(())
 }

@@ -5,6 +5,7 @@
 use std::sync::Arc;
 use std::sync::atomic::Ordering;
 use std::thread::JoinHandle;
+use std::time::Instant;
 
 use hsc_drivers::DriverSet;
 
@@ -27,9 +28,13 @@ pub fn run_loop<S: DriverSet, C: Clock>(core: &mut LoopCore<S>, clock: &mut C) -
         let scheduled = tick * period;
         clock.sleep_until_ns(scheduled);
         let actual = clock.now_ns();
+        // Compute time from the OS clock even under the manual clock (the benchmark's "worst
+        // tick"); overruns from the loop's own clock (never under the manual one).
+        let work = Instant::now();
         core.tick(tick, scheduled, actual);
+        let compute_ns = u64::try_from(work.elapsed().as_nanos()).unwrap_or(u64::MAX);
         let done = clock.now_ns();
-        core.record_work(done.saturating_sub(actual), done > scheduled + period);
+        core.record_work(compute_ns, done > scheduled + period);
         tick += 1;
     }
     if tick > 0 {

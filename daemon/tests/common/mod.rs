@@ -1,0 +1,275 @@
+//! Shared by the end-to-end tests: run the built `hscd` on a private bus and talk to it with
+//! our `lcm` and `hsc-lcmtypes`.
+#![allow(dead_code)]
+
+use std::io::Read;
+use std::path::PathBuf;
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::time::{Duration, Instant};
+
+use hsc_lcmtypes::hsc::{authority_t, event_t, status_t, trial_cmd_t, wheel_state_t};
+use lcm::{Lcm, Message, SubscribeOptions, Subscription};
+
+/// These tests open UDP multicast sockets: only inside a private network namespace.
+pub fn require_netns() {
+    if std::env::var("HSC_NETNS").as_deref() != Ok("1") {
+        panic!(
+            "this test runs hscd on UDP multicast and must run in a private network namespace \
+             with HSC_NETNS=1. Run `scripts/test`, or:\n  unshare -n bash -c 'ip link set lo up \
+             && ip link set lo multicast on && ip route add 224.0.0.0/4 dev lo && HSC_NETNS=1 \
+             cargo test -p hsc-daemon --offline'"
+        );
+    }
+}
+
+/// A ttl=0 bus of its own for each test (ports 17701..17799 belong to these tests).
+pub fn url(port: u16) -> String {
+    assert!((17701..17800).contains(&port));
+    format!("udpm://239.255.76.67:{port}?ttl=0")
+}
+
+/// A config file in a temp dir (kept alive by the returned guard).
+pub fn config_file(toml: &str) -> (tempfile::TempDir, PathBuf) {
+    let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("tempdir: {e}"));
+    let path = dir.path().join("hscd.toml");
+    std::fs::write(&path, toml).unwrap_or_else(|e| panic!("write config: {e}"));
+    (dir, path)
+}
+
+/// A running hscd.
+pub struct Daemon {
+    child: Child,
+}
+
+/// How an hscd run ended.
+#[derive(Debug)]
+pub struct Finished {
+    pub status: ExitStatus,
+    pub stdout: String,
+    pub stderr: String,
+}
+
+impl Finished {
+    /// The `hscd_summary` JSON object printed on exit.
+    pub fn summary(&self) -> serde_json::Value {
+        let line = self
+            .stdout
+            .lines()
+            .find(|l| l.contains("hscd_summary"))
+            .unwrap_or_else(|| {
+                panic!(
+                    "no summary line; stdout {}\nstderr {}",
+                    self.stdout, self.stderr
+                )
+            });
+        let v: serde_json::Value =
+            serde_json::from_str(line).unwrap_or_else(|e| panic!("summary json: {e}: {line}"));
+        v["hscd_summary"].clone()
+    }
+}
+
+impl Daemon {
+    pub fn start(url: &str, args: &[&str]) -> Daemon {
+        let child = Command::new(env!("CARGO_BIN_EXE_hscd"))
+            .arg("--lcm-url")
+            .arg(url)
+            .args(args)
+            .env("RUST_LOG", "info")
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap_or_else(|e| panic!("spawning hscd: {e}"));
+        Daemon { child }
+    }
+
+    pub fn pid(&self) -> i32 {
+        self.child.id() as i32
+    }
+
+    /// Sends a signal (SIGINT, SIGTERM).
+    pub fn signal(&self, sig: i32) {
+        // SAFETY: plain kill(2) on our own child.
+        let rc = unsafe { libc::kill(self.pid(), sig) };
+        assert_eq!(rc, 0, "kill failed");
+    }
+
+    /// Waits for exit (killing it after `timeout`, which fails the test).
+    pub fn wait(mut self, timeout: Duration) -> Finished {
+        let deadline = Instant::now() + timeout;
+        loop {
+            if let Some(status) = self.child.try_wait().unwrap_or(None) {
+                let mut stdout = String::new();
+                let mut stderr = String::new();
+                if let Some(mut o) = self.child.stdout.take() {
+                    let _ = o.read_to_string(&mut stdout);
+                }
+                if let Some(mut e) = self.child.stderr.take() {
+                    let _ = e.read_to_string(&mut stderr);
+                }
+                return Finished {
+                    status,
+                    stdout,
+                    stderr,
+                };
+            }
+            if Instant::now() > deadline {
+                let _ = self.child.kill();
+                let _ = self.child.wait();
+                panic!("hscd did not exit within {timeout:?}");
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
+}
+
+impl Drop for Daemon {
+    fn drop(&mut self) {
+        if let Ok(None) = self.child.try_wait() {
+            let _ = self.child.kill();
+            let _ = self.child.wait();
+        }
+    }
+}
+
+/// Everything hscd published, as our types decode it.
+#[derive(Debug, Default)]
+pub struct Seen {
+    pub wheel: Vec<wheel_state_t>,
+    pub authority: Vec<authority_t>,
+    pub status: Vec<status_t>,
+    pub events: Vec<event_t>,
+}
+
+/// Our side of the bus.
+pub struct Bus {
+    pub lcm: Lcm,
+    sub: Subscription,
+    pub seen: Seen,
+    seq: i64,
+}
+
+impl Bus {
+    pub fn new(url: &str) -> Bus {
+        let lcm = Lcm::new(url).unwrap_or_else(|e| panic!("lcm {url}: {e}"));
+        let sub = lcm
+            .subscribe(
+                "HSC_WHEEL_STATE|HSC_AUTHORITY|HSC_STATUS|HSC_EVENT",
+                SubscribeOptions::unlimited(),
+            )
+            .unwrap_or_else(|e| panic!("subscribe: {e}"));
+        Bus {
+            lcm,
+            sub,
+            seen: Seen::default(),
+            seq: 1_000,
+        }
+    }
+
+    /// Receives for up to `timeout` or until `stop` says so (checked after each message).
+    pub fn pump_until(&mut self, timeout: Duration, mut stop: impl FnMut(&Seen) -> bool) -> bool {
+        let deadline = Instant::now() + timeout;
+        loop {
+            if stop(&self.seen) {
+                return true;
+            }
+            let left = deadline.saturating_duration_since(Instant::now());
+            if left.is_zero() {
+                return false;
+            }
+            let Ok(Some(m)) = self.sub.recv_timeout(left.min(Duration::from_millis(20))) else {
+                continue;
+            };
+            let s = &mut self.seen;
+            match m.channel.as_str() {
+                "HSC_WHEEL_STATE" => s.wheel.extend(wheel_state_t::decode(&m.data).ok()),
+                "HSC_AUTHORITY" => s.authority.extend(authority_t::decode(&m.data).ok()),
+                "HSC_STATUS" => s.status.extend(status_t::decode(&m.data).ok()),
+                "HSC_EVENT" => s.events.extend(event_t::decode(&m.data).ok()),
+                _ => {}
+            }
+        }
+    }
+
+    /// Receives everything arriving within `quiet` of the previous message.
+    pub fn drain(&mut self, quiet: Duration) {
+        while let Ok(Some(m)) = self.sub.recv_timeout(quiet) {
+            let s = &mut self.seen;
+            match m.channel.as_str() {
+                "HSC_WHEEL_STATE" => s.wheel.extend(wheel_state_t::decode(&m.data).ok()),
+                "HSC_AUTHORITY" => s.authority.extend(authority_t::decode(&m.data).ok()),
+                "HSC_STATUS" => s.status.extend(status_t::decode(&m.data).ok()),
+                "HSC_EVENT" => s.events.extend(event_t::decode(&m.data).ok()),
+                _ => {}
+            }
+        }
+    }
+
+    /// Waits for the daemon's first status (it is up and subscribed).
+    pub fn wait_ready(&mut self) {
+        let ok = self.pump_until(Duration::from_secs(20), |s| !s.status.is_empty());
+        assert!(ok, "no HSC_STATUS from hscd within 20 s");
+    }
+
+    pub fn next_seq(&mut self) -> i64 {
+        self.seq += 1;
+        self.seq
+    }
+
+    /// A trial command with the paper's condition fields.
+    pub fn command(&mut self, command: i8) -> trial_cmd_t {
+        trial_cmd_t {
+            utime: 1,
+            seq: self.next_seq(),
+            command,
+            condition: trial_cmd_t::CONDITION_ADAPTIVE,
+            epsilon_nm: 0.1,
+            solver: trial_cmd_t::SOLVER_CLAMP,
+            fixed_b_a_nms_per_rad: 0.01,
+            fixed_k_a_nm_per_rad: 1.0,
+            participant_id: "P00".into(),
+            session_id: "e2e".into(),
+            trial_id: 4,
+            source: "daemon-e2e".into(),
+        }
+    }
+
+    pub fn publish<M: Message>(&self, channel: &str, msg: &M) {
+        self.lcm
+            .publish_message(channel, msg)
+            .unwrap_or_else(|e| panic!("publish {channel}: {e}"));
+    }
+
+    /// Publishes a command and waits for the event answering it.
+    pub fn send_command(&mut self, cmd: &trial_cmd_t) -> event_t {
+        self.publish("HSC_TRIAL_CMD", cmd);
+        let seq = cmd.seq;
+        let answered = |s: &Seen| s.events.iter().any(|e| e.cmd_seq == seq);
+        assert!(
+            self.pump_until(Duration::from_secs(5), answered),
+            "command seq {seq} not answered"
+        );
+        self.seen
+            .events
+            .iter()
+            .find(|e| e.cmd_seq == seq)
+            .cloned()
+            .unwrap_or_default()
+    }
+
+    /// Waits for a wheel state satisfying `pred`, returns it.
+    pub fn wait_wheel(
+        &mut self,
+        timeout: Duration,
+        pred: impl Fn(&wheel_state_t) -> bool,
+    ) -> wheel_state_t {
+        let ok = self.pump_until(timeout, |s| s.wheel.iter().any(&pred));
+        assert!(ok, "no matching wheel state within {timeout:?}");
+        self.seen
+            .wheel
+            .iter()
+            .find(|w| pred(w))
+            .cloned()
+            .unwrap_or_default()
+    }
+}

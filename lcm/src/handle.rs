@@ -66,7 +66,8 @@ pub enum PublishError {
 /// A snapshot of a handle's counters (all monotonic since the handle was opened).
 #[derive(Debug, Clone, Default)]
 pub struct Stats {
-    /// Complete messages the transport received (before subscription matching).
+    /// Complete messages the transport received, wanted or not (fragmented ones only if wanted:
+    /// see `skipped_fragments`).
     pub received: u64,
     /// Message copies put into subscription queues, plus handler calls.
     pub delivered: u64,
@@ -77,6 +78,9 @@ pub struct Stats {
     /// Datagrams refused by the udpm receiver (bad magic, too short, truncated, bad fragment,
     /// channel longer than 63 bytes, ...).
     pub malformed: u64,
+    /// Fragments of messages on channels no subscription matched when fragment 0 arrived, which
+    /// were therefore not reassembled (udpm; such messages are not in `received` either).
+    pub skipped_fragments: u64,
     /// Handler calls ([`Lcm::subscribe_fn`]) that panicked.
     pub handler_panics: u64,
     /// The fragment reassembler's own counters (udpm with a receive socket only).
@@ -241,9 +245,9 @@ impl Lcm {
         use std::sync::atomic::Ordering::Relaxed;
         // The reassembler first: the receive thread updates the counters below while it holds
         // the reassembler's lock, so they are at least as new as the reassembler's own.
-        let reassembly = match &self.inner.transport {
-            Transport::Udpm(t) => t.reassembly_stats(),
-            Transport::Memq(_) => None,
+        let (reassembly, skipped_fragments) = match &self.inner.transport {
+            Transport::Udpm(t) => (t.reassembly_stats(), t.skipped_fragments()),
+            Transport::Memq(_) => (None, 0),
         };
         let c = &self.inner.registry.counters;
         Stats {
@@ -253,6 +257,7 @@ impl Lcm {
             undecodable: c.undecodable.load(Relaxed),
             malformed: c.malformed.load(Relaxed),
             handler_panics: c.handler_panics.load(Relaxed),
+            skipped_fragments,
             reassembly,
         }
     }

@@ -138,3 +138,24 @@ fn recv_buf_size_option_sets_so_rcvbuf() {
         "{granted_big} vs {granted_small}"
     );
 }
+
+#[test]
+fn unwanted_fragmented_messages_are_not_reassembled() {
+    common::require_netns();
+    let (a, b) = common::pair(Udpm, 17_618);
+    let sub = b.subscribe("WANTED", SubscribeOptions::default()).unwrap();
+    a.publish("OTHER", &common::pattern_bytes(300_000)).unwrap(); // 5 fragments
+    a.publish("OTHER", b"short").unwrap();
+    a.publish("WANTED", &common::pattern_bytes(300_000))
+        .unwrap();
+    let m = common::recv(&sub);
+    assert!(m.data == common::pattern_bytes(300_000));
+    common::wait_received(&b, 2);
+    let s = b.stats();
+    assert_eq!(s.skipped_fragments, 5, "{s:?}");
+    assert_eq!(
+        s.received, 2,
+        "the short OTHER and the WANTED message: {s:?}"
+    );
+    assert_eq!(s.reassembly.unwrap().completed, 1);
+}

@@ -192,6 +192,12 @@ impl Registry {
         }
     }
 
+    /// Whether any subscription (queue or handler) matches `channel` right now.
+    pub(crate) fn wants(&self, channel: &str) -> bool {
+        let subs = Arc::clone(&self.subs.read().unwrap_or_else(PoisonError::into_inner));
+        subs.iter().any(|e| e.regex.is_match(channel))
+    }
+
     pub(crate) fn subscription_count(&self) -> usize {
         self.subs
             .read()

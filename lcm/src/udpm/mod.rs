@@ -3,6 +3,7 @@
 //! - `sockets`: socket creation with liblcm's options.
 //! - `recvmsg`: one receive with the kernel timestamp.
 //! - `receiver`: the receive thread feeding the reassembler and the subscriptions.
+//! - `skip`: bypasses reassembly of fragmented messages no subscription wants.
 //!
 //! Sending happens on the caller's thread under one lock, which makes the per-sender sequence
 //! number (+1 per message, short or fragmented, wrapping, starting at 0 — exactly liblcm) and the
@@ -15,10 +16,11 @@
 
 mod receiver;
 mod recvmsg;
+mod skip;
 mod sockets;
 
 use std::net::{SocketAddr, SocketAddrV4, UdpSocket};
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, PoisonError};
 
 use crate::handle::{Error, PublishError};
@@ -37,6 +39,7 @@ struct SendState {
 struct ReceiverHandle {
     reassembler: Arc<Mutex<Reassembler>>,
     stop: Arc<AtomicBool>,
+    skipped: Arc<AtomicU64>,
     /// What the kernel granted for SO_RCVBUF (Linux reports twice the usable size).
     granted_recv_buf: usize,
 }
@@ -90,7 +93,9 @@ impl UdpmTransport {
         let (socket, granted_recv_buf) = sockets::recv_socket(&self.cfg)?;
         let reassembler = Arc::new(Mutex::new(Reassembler::new(ReassemblerConfig::default())));
         let stop = Arc::new(AtomicBool::new(false));
+        let skipped = Arc::new(AtomicU64::new(0));
         let lp = receiver::ReceiveLoop {
+            skipped: Arc::clone(&skipped),
             socket,
             registry: Arc::clone(registry),
             reassembler: Arc::clone(&reassembler),
@@ -103,6 +108,7 @@ impl UdpmTransport {
         *slot = Some(ReceiverHandle {
             reassembler,
             stop,
+            skipped,
             granted_recv_buf,
         });
         Ok(())
@@ -117,6 +123,13 @@ impl UdpmTransport {
                 .stats()
                 .clone()
         })
+    }
+
+    /// Fragments skipped because no subscription wanted their message.
+    pub(crate) fn skipped_fragments(&self) -> u64 {
+        let slot = self.receiver.lock().unwrap_or_else(PoisonError::into_inner);
+        slot.as_ref()
+            .map_or(0, |h| h.skipped.load(Ordering::Relaxed))
     }
 
     /// SO_RCVBUF as granted by the kernel, once the receive socket exists.

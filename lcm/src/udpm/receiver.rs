@@ -1,4 +1,5 @@
-//! The receive thread: blocking `recvmsg` → [`Reassembler`] → subscription dispatch.
+//! The receive thread: blocking `recvmsg` → skip filter → [`Reassembler`] → subscription
+//! dispatch.
 //!
 //! This is the thin I/O layer around the pure reassembler, so it is the one place that reads
 //! `Instant::now()` (for partial-message ageing). It runs on a plain std thread, so blocking
@@ -8,11 +9,12 @@
 use std::io;
 use std::net::{Ipv4Addr, SocketAddr, SocketAddrV4, UdpSocket};
 use std::os::fd::AsRawFd;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, PoisonError};
 use std::time::{Duration, Instant};
 
 use super::recvmsg::recv_datagram;
+use super::skip::SkipFilter;
 use crate::reassembly::{DropReason, Outcome, Reassembler};
 use crate::subscription::registry::{Counters, Incoming, Registry};
 use crate::subscription::wall_clock_utime;
@@ -27,11 +29,14 @@ pub(crate) struct ReceiveLoop {
     /// Shared with the handle so `Lcm::stats` can read the reassembler's counters.
     pub(crate) reassembler: Arc<Mutex<Reassembler>>,
     pub(crate) stop: Arc<AtomicBool>,
+    /// Fragments of unwanted messages not reassembled (see `skip`), for `Lcm::stats`.
+    pub(crate) skipped: Arc<AtomicU64>,
 }
 
 impl ReceiveLoop {
     pub(crate) fn run(self) {
         let mut buf = vec![0u8; RECV_BUF_BYTES];
+        let mut skip = SkipFilter::default();
         let fd = self.socket.as_raw_fd();
         let unknown_source = SocketAddr::V4(SocketAddrV4::new(Ipv4Addr::UNSPECIFIED, 0));
         while !self.stop.load(Ordering::Acquire) {
@@ -61,11 +66,16 @@ impl ReceiveLoop {
             let recv_utime = d.kernel_utime.unwrap_or_else(wall_clock_utime);
             let now = Instant::now();
             let source = d.source.unwrap_or(unknown_source);
+            let datagram = &buf[..d.len];
+            if skip.skip(datagram, source, |channel| self.registry.wants(channel)) {
+                self.skipped.store(skip.skipped(), Ordering::Relaxed);
+                continue;
+            }
             let mut r = self
                 .reassembler
                 .lock()
                 .unwrap_or_else(PoisonError::into_inner);
-            match r.push(&buf[..d.len], source, now) {
+            match r.push(datagram, source, now) {
                 Outcome::Complete {
                     channel,
                     payload,

@@ -64,13 +64,9 @@ fn malformed_datagrams(rng: &mut ChaCha8Rng) -> Vec<Vec<u8>> {
     }
     // Wrong magics and truncated headers.
     for magic in [0u32, 0x4C43_3031, 0x4C43_3034, 0x3230_434C, u32::MAX] {
-        out.push(
-            lc02(1, b"ADV", b"x")
-                .into_iter()
-                .enumerate()
-                .map(|(i, b)| if i < 4 { magic.to_be_bytes()[i] } else { b })
-                .collect(),
-        );
+        let mut d = lc02(1, b"ADV", b"x");
+        d[..4].copy_from_slice(&magic.to_be_bytes());
+        out.push(d);
     }
     out.push(LC02.to_be_bytes().to_vec());
     out.push(lc03(1, 10, 0, 0, 1, b"")[..19].to_vec());

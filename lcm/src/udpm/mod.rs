@@ -20,6 +20,7 @@ mod skip;
 mod sockets;
 
 use std::net::{SocketAddr, SocketAddrV4, UdpSocket};
+use std::panic::{self, AssertUnwindSafe};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, PoisonError};
 
@@ -103,7 +104,14 @@ impl UdpmTransport {
         };
         std::thread::Builder::new()
             .name(format!("lcm-udpm-rx:{}", self.cfg.port))
-            .spawn(move || lp.run())
+            .spawn(move || {
+                // Should the loop ever panic, end the subscriptions (they report Closed) instead
+                // of leaving consumers waiting forever on a dead thread.
+                let registry = Arc::clone(&lp.registry);
+                if panic::catch_unwind(AssertUnwindSafe(|| lp.run())).is_err() {
+                    registry.close();
+                }
+            })
             .map_err(Error::io("spawning the receive thread"))?;
         *slot = Some(ReceiverHandle {
             reassembler,

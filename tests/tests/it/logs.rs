@@ -77,6 +77,7 @@ fn official_logger_records_our_traffic() {
     }
 
     let sent = traffic("LOGGER");
+    let start_us = support::wall_utime();
     for (ch, data) in &sent {
         ours.publish(ch, data)
             .unwrap_or_else(|e| panic!("publish: {e}"));
@@ -117,6 +118,16 @@ fn official_logger_records_our_traffic() {
     // lcm-logger numbers events itself, from 0, over everything it logged.
     let nums: Vec<i64> = events.iter().map(|e| e.eventnum).collect();
     assert_eq!(nums, (0..events.len() as i64).collect::<Vec<_>>());
+    // lcm-logger stamps each event with its receive time.
+    let end_us = support::wall_utime();
+    for e in events.iter().filter(|e| e.channel.starts_with("LOGGER_")) {
+        assert!(
+            (start_us..=end_us).contains(&e.timestamp_us),
+            "event {} timestamp {} outside the run [{start_us}, {end_us}]",
+            e.eventnum,
+            e.timestamp_us
+        );
+    }
     let got: Vec<(String, Vec<u8>)> = events
         .into_iter()
         .filter(|e| e.channel.starts_with("LOGGER_"))

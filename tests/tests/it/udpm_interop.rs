@@ -137,6 +137,12 @@ fn official_publisher_to_our_subscriber() {
             assert_eq!(peer.line(PEER_TIMEOUT), "SENT");
         });
         assert!(msg.source.is_some(), "no sender address on a udpm message");
+        let age_us = support::wall_utime() - msg.recv_utime;
+        assert!(
+            (0..10_000_000).contains(&age_us),
+            "recv_utime {} is not a recent wall-clock time (age {age_us} us)",
+            msg.recv_utime
+        );
         seqnos.push(msg.seqno);
         earlier.push(("PY".to_owned(), size, salt));
     }

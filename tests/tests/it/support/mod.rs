@@ -187,6 +187,13 @@ pub fn fixture_schemas() -> Vec<PathBuf> {
     .collect()
 }
 
+/// Wall-clock microseconds since the Unix epoch (the unit of `recv_utime` and log timestamps).
+pub fn wall_utime() -> i64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| i64::try_from(d.as_micros()).unwrap_or(i64::MAX))
+}
+
 /// Lower-case hex of `bytes`.
 pub fn hex(bytes: &[u8]) -> String {
     const DIGITS: &[u8; 16] = b"0123456789abcdef";

@@ -296,6 +296,19 @@ mod tests {
     }
 
     #[test]
+    fn receive_futures_are_send_so_they_can_be_spawned() {
+        fn assert_send<T: Send>(_: &T) {}
+        let lcm = Lcm::new("memq://").unwrap();
+        let sub = lcm.subscribe("A", SubscribeOptions::default()).unwrap();
+        let typed = lcm
+            .subscribe_typed::<NotSync>("A", SubscribeOptions::default())
+            .unwrap();
+        assert_send(&sub.recv());
+        assert_send(&sub.next());
+        assert_send(&typed.untyped().recv());
+    }
+
+    #[test]
     fn bad_pattern_is_named() {
         let lcm = Lcm::new("memq://").unwrap();
         let err = lcm.subscribe("(", SubscribeOptions::default()).unwrap_err();

@@ -96,3 +96,14 @@ fn unnamed_memq_is_private_and_named_memq_is_shared() {
 fn handler_subscriptions_run_synchronously() {
     common::handler_subscriptions(Memq, 13);
 }
+
+#[test]
+fn typed_receive_future_is_send_for_a_send_message() {
+    fn assert_send<T: Send>(_: &T) {}
+    let lcm = Lcm::new("memq://").unwrap();
+    let typed = lcm
+        .subscribe_typed::<common::Point>("PT", SubscribeOptions::default())
+        .unwrap();
+    assert_send(&typed.recv());
+    assert_send(&typed.next());
+}

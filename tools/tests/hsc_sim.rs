@@ -466,12 +466,15 @@ fn compare_prints_a_row_per_paper_run() {
             .unwrap_or_else(|| panic!("no row for {run}:\n{stdout}"));
         let cols: Vec<&str> = row.split_whitespace().collect();
         if run.contains("fixed") {
-            assert_eq!(&cols[1..4], ["-", "-", "-"], "{row}");
+            assert_eq!(&cols[1..5], ["-", "-", "-", "-"], "{row}");
         } else {
             let ratio: f64 = cols[3].parse().unwrap_or_else(|_| panic!("{row}"));
-            // bounded is the exact optimum of the same objective (its own trajectory, so not a
-            // strict per-step bound): expect it no worse than clamp, up to trajectory effects.
-            assert!((0.0..1.5).contains(&ratio), "{row}");
+            let same_state: f64 = cols[4].parse().unwrap_or_else(|_| panic!("{row}"));
+            // On identical step inputs the bounded solver is the exact optimum of the same
+            // objective in a box that holds every clamp answer of these runs: never worse.
+            assert!((0.0..=1.0 + 1e-9).contains(&same_state), "{row}");
+            // Over each solver's own run the inputs differ only through the 1e-6 tie-break.
+            assert!((ratio - same_state).abs() < 0.01, "{row}");
         }
     }
     let one = sim(&["compare", "--solver", "clamp"]);

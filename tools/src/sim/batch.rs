@@ -42,8 +42,8 @@ pub fn progress_bar(len: usize, quiet: bool) -> ProgressBar {
     bar
 }
 
-/// Simulate every job (in parallel), ticking `bar` per finished run. The first failure (in
-/// job order) is returned, naming its run.
+/// Simulate every job (in parallel), ticking `bar` per finished run (the caller finishes it).
+/// The first failure (in job order) is returned, naming its run.
 pub fn simulate_all(
     jobs: &[Job],
     opts: &SimOptions,
@@ -84,7 +84,6 @@ pub fn simulate_all(
     for (i, r) in finished.into_iter().flatten() {
         slots[i] = Some(r);
     }
-    bar.finish_and_clear();
     slots
         .into_iter()
         .map(|s| s.unwrap_or_else(|| Err(anyhow!("a run was never simulated"))))

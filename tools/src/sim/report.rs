@@ -41,6 +41,9 @@ pub struct CostSummary {
     pub tie_break: f64,
     pub nonconverged_steps: usize,
     pub max_active_set_size: usize,
+    /// The other solver's objective on the same step inputs, summed (only when the run was
+    /// simulated with `SimOptions::compare_solvers`).
+    pub alt_solver_total: Option<f64>,
 }
 
 /// Everything metrics.json says about one run.
@@ -76,6 +79,9 @@ fn cost_summary(result: &SimResult) -> Option<CostSummary> {
         c.tie_break += d.cost.tie_break;
         c.nonconverged_steps += usize::from(!d.converged);
         c.max_active_set_size = c.max_active_set_size.max(d.active_set_size);
+        if let Some(alt) = d.alt_solver_cost {
+            *c.alt_solver_total.get_or_insert(0.0) += alt;
+        }
     }
     (c.steps > 0).then_some(c)
 }

@@ -1,14 +1,18 @@
-//! `hsc-sim compare`: every paper run under two solvers, side by side: the run's summed
-//! objective under each, their ratio (second / first), and the ranges B_A and K_A span.
+//! `hsc-sim compare`: every paper run under two solvers, side by side.
+//!
+//! Per run: the objective J summed over the steps of each solver's own run, their ratio
+//! (second / first), the same-state ratio (the second solver's J on exactly the first run's
+//! step inputs, so trajectory differences cannot blur the optimality gap), and the ranges B_A
+//! and K_A span under each.
 
 use std::io::Write;
 
 use clap::CommandFactory;
 use clap::error::ErrorKind;
-use hsc_control::{SimOptions, paper_runs};
+use hsc_control::{SimOptions, Solver, paper_runs};
 
 use super::{name_width, num};
-use crate::sim::args::{CompareArgs, SimCli};
+use crate::sim::args::{CompareArgs, SimCli, SolverArg};
 use crate::sim::batch::{Job, apply_solver, progress_bar, simulate_all};
 use crate::sim::report::{Range, RunReport};
 
@@ -16,8 +20,38 @@ fn range(r: Option<Range>) -> String {
     r.map_or("-".into(), |r| format!("[{:.3}, {:.3}]", r.min, r.max))
 }
 
+fn ratio(first: Option<f64>, second: Option<f64>) -> String {
+    match (first, second) {
+        (Some(x), Some(y)) if x > 0.0 => num(y / x, 4),
+        _ => "-".into(),
+    }
+}
+
+fn jobs_for(solver: SolverArg, args: &CompareArgs) -> Vec<Job> {
+    paper_runs()
+        .into_iter()
+        .map(|mut scenario| {
+            apply_solver(&mut scenario, solver.solver(), args.sim.z_max);
+            // The same-state comparison runs the bounded solver beside clamp, which needs bounds.
+            scenario.controller.z_max.get_or_insert(args.sim.z_max);
+            Job {
+                name: scenario.name.clone(),
+                scenario,
+                sweep: None,
+            }
+        })
+        .collect()
+}
+
+fn reports(jobs: &[Job], results: &[hsc_control::SimResult]) -> anyhow::Result<Vec<RunReport>> {
+    jobs.iter()
+        .zip(results)
+        .map(|(j, r)| RunReport::new(j, r))
+        .collect()
+}
+
 pub fn compare(args: &CompareArgs, quiet: bool) -> anyhow::Result<()> {
-    let [first, second] = args.solver.as_slice() else {
+    let [first, second] = *args.solver.as_slice() else {
         SimCli::command()
             .error(
                 ErrorKind::WrongNumberOfValues,
@@ -28,70 +62,65 @@ pub fn compare(args: &CompareArgs, quiet: bool) -> anyhow::Result<()> {
             )
             .exit();
     };
-    let mut jobs = Vec::new();
-    for solver in [first, second] {
-        for mut scenario in paper_runs() {
-            apply_solver(&mut scenario, solver.solver(), args.sim.z_max);
-            jobs.push(Job {
-                name: scenario.name.clone(),
-                scenario,
-                sweep: None,
-            });
-        }
-    }
-    let opts = SimOptions {
+    let (jobs_a, jobs_b) = (jobs_for(first, args), jobs_for(second, args));
+    let bar = progress_bar(jobs_a.len() + jobs_b.len(), quiet);
+    let opts = |compare_solvers| SimOptions {
         substep_s: args.sim.substep_s,
-        compare_solvers: false,
+        compare_solvers,
     };
-    let bar = progress_bar(jobs.len(), quiet);
-    let results = simulate_all(&jobs, &opts, &bar)?;
-    let reports = jobs
-        .iter()
-        .zip(&results)
-        .map(|(j, r)| RunReport::new(j, r))
-        .collect::<anyhow::Result<Vec<_>>>()?;
-    let (a, b) = reports.split_at(reports.len() / 2);
+    // The first solver's runs also evaluate the other solver at every step (same inputs).
+    let distinct = first != second;
+    let results_a = simulate_all(&jobs_a, &opts(distinct), &bar)?;
+    let results_b = simulate_all(&jobs_b, &opts(false), &bar)?;
+    bar.finish_and_clear();
+    let (a, b) = (reports(&jobs_a, &results_a)?, reports(&jobs_b, &results_b)?);
+
     let (na, nb) = (first.name(), second.name());
     let mut out = std::io::stdout().lock();
     let w = name_width(a.iter().map(|r| r.name.chars().count()), 3);
     writeln!(
         out,
-        "{:<w$} {:>11} {:>11} {:>8}  {:<17} {:<17} {:<17} {:<17}",
+        "{:<w$} {:>11} {:>11} {:>8} {:>10}  {:<17} {:<17} {:<17} {:<17}",
         "run",
         format!("J {na}"),
         format!("J {nb}"),
         "ratio",
+        "same-state",
         format!("B_A {na}"),
         format!("B_A {nb}"),
         format!("K_A {na}"),
         format!("K_A {nb}"),
     )?;
-    for (ra, rb) in a.iter().zip(b) {
+    for (ra, rb) in a.iter().zip(&b) {
         let (ja, jb) = (ra.cost.map(|c| c.total), rb.cost.map(|c| c.total));
+        let same_state = ra.cost.and_then(|c| c.alt_solver_total);
         let cost = |j: Option<f64>| j.map_or("-".into(), |v| num(v, 5));
-        let ratio = match (ja, jb) {
-            (Some(x), Some(y)) if x > 0.0 => num(y / x, 4),
-            _ => "-".into(),
-        };
         writeln!(
             out,
-            "{:<w$} {:>11} {:>11} {:>8}  {:<17} {:<17} {:<17} {:<17}",
+            "{:<w$} {:>11} {:>11} {:>8} {:>10}  {:<17} {:<17} {:<17} {:<17}",
             ra.name,
             cost(ja),
             cost(jb),
-            ratio,
+            ratio(ja, jb),
+            ratio(ja, same_state),
             range(ra.b_a_range),
             range(rb.b_a_range),
             range(ra.k_a_range),
             range(rb.k_a_range),
         )?;
     }
-    if second.solver() == hsc_control::Solver::Bounded
-        || first.solver() == hsc_control::Solver::Bounded
+    writeln!(
+        out,
+        "J = objective summed over the steps of each solver's own run; ratio = J {nb} / J {na}; \
+same-state = {nb}'s J on {na}'s step inputs / J {na}; fixed runs take no step (-)."
+    )?;
+    if [first, second]
+        .iter()
+        .any(|s| s.solver() == Solver::Bounded)
     {
         writeln!(
             out,
-            "bounded solver: 0 <= Z_A <= Z_max = [{}, {}] (--z-max); J = objective summed over the 300 steps; fixed runs take no step (-)",
+            "bounded: 0 <= Z_A <= Z_max = [{}, {}] (--z-max)",
             args.sim.z_max.b_nms_per_rad, args.sim.z_max.k_nm_per_rad
         )?;
     }

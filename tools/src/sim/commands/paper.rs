@@ -30,6 +30,7 @@ pub fn paper(args: &PaperArgs, quiet: bool) -> anyhow::Result<()> {
     };
     let bar = progress_bar(jobs.len(), quiet);
     let results = simulate_all(&jobs, &opts, &bar)?;
+    bar.finish_and_clear();
     let reports = write_batch(&args.out, &jobs, &results, opts.substep_s)?;
     if !args.no_figures {
         write_paper_figures(&args.out, &jobs, &results)?;

@@ -107,6 +107,7 @@ pub fn run(args: &RunArgs, quiet: bool) -> anyhow::Result<()> {
     };
     let bar = progress_bar(jobs.len(), quiet);
     let results = simulate_all(&jobs, &opts, &bar)?;
+    bar.finish_and_clear();
     let reports = write_batch(&args.out, &jobs, &results, opts.substep_s)?;
     if !args.no_figures {
         for (job, result) in jobs.iter().zip(&results) {

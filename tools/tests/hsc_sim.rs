@@ -524,3 +524,24 @@ fn a_closed_stdout_ends_quietly() {
     assert!(!err.contains("panicked"), "{err}");
     assert!(out.status.success(), "exit {:?}: {err}", out.status.code());
 }
+
+#[test]
+fn committed_readme_figures_match_the_current_layout() {
+    let docs = Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/figures");
+    for fig in ["fig3", "fig4", "fig5", "fig6"] {
+        let committed = fs::read(docs.join(format!("{fig}.png")))
+            .unwrap_or_else(|e| panic!("docs/figures/{fig}.png: {e}"));
+        assert!(
+            committed.len() < 200_000,
+            "{fig}.png is {} bytes",
+            committed.len()
+        );
+        let fresh = fs::read(paper_dir().join(format!("{fig}.png"))).unwrap();
+        let dims = |b: &[u8]| image::load_from_memory(b).unwrap().to_rgb8().dimensions();
+        assert_eq!(
+            dims(&committed),
+            dims(&fresh),
+            "docs/figures/{fig}.png is stale: regenerate with `hsc-sim paper --out DIR` and copy"
+        );
+    }
+}

@@ -242,15 +242,15 @@ impl Bus {
 
     /// Publishes a command and waits for the event answering it.
     pub fn send_command(&mut self, cmd: &trial_cmd_t) -> event_t {
+        let before = self.seen.events.len();
         self.publish("HSC_TRIAL_CMD", cmd);
         let seq = cmd.seq;
-        let answered = |s: &Seen| s.events.iter().any(|e| e.cmd_seq == seq);
+        let answered = |s: &Seen| s.events[before..].iter().any(|e| e.cmd_seq == seq);
         assert!(
             self.pump_until(Duration::from_secs(5), answered),
             "command seq {seq} not answered"
         );
-        self.seen
-            .events
+        self.seen.events[before..]
             .iter()
             .find(|e| e.cmd_seq == seq)
             .cloned()
@@ -264,7 +264,13 @@ impl Bus {
         pred: impl Fn(&wheel_state_t) -> bool,
     ) -> wheel_state_t {
         let ok = self.pump_until(timeout, |s| s.wheel.iter().any(&pred));
-        assert!(ok, "no matching wheel state within {timeout:?}");
+        assert!(
+            ok,
+            "no matching wheel state within {timeout:?}; {} seen, last {:?}, last status {:?}",
+            self.seen.wheel.len(),
+            self.seen.wheel.last(),
+            self.seen.status.last()
+        );
         self.seen
             .wheel
             .iter()

@@ -61,7 +61,10 @@ fn draw_panel<DB: DrawingBackend>(
         .x_label_formatter(&x_fmt)
         .y_label_formatter(&y_fmt)
         .draw()?;
-    for s in &panel.series {
+    // Dashed lines (the human, references) last, so a solid line that coincides with one (the
+    // cooperative θ_A = θ_H) cannot hide it.
+    let solid_first = panel.series.iter().filter(|s| !s.dashed);
+    for s in solid_first.chain(panel.series.iter().filter(|s| s.dashed)) {
         let c = color(s.color);
         let style = c.stroke_width(2);
         let points = s.points.iter().copied();

@@ -11,6 +11,7 @@
 //! | 3 | invalid input file or value (scenario, config, protocol): the message names file:line:col |
 
 use std::fmt;
+use std::io::IsTerminal;
 use std::process::ExitCode;
 
 use clap::Args;
@@ -97,6 +98,7 @@ impl Verbosity {
         let _ = tracing_subscriber::fmt()
             .with_env_filter(filter)
             .with_writer(std::io::stderr)
+            .with_ansi(std::io::stderr().is_terminal())
             .with_target(false)
             .try_init();
     }

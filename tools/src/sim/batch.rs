@@ -6,10 +6,12 @@
 use std::io::IsTerminal;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::thread;
+use std::time::Instant;
 
 use anyhow::{Context, anyhow};
 use hsc_control::{Impedance, Scenario, SimOptions, SimResult, Solver, simulate};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use tracing::debug;
 
 use crate::sim::sweep::SweepPoint;
 
@@ -64,8 +66,14 @@ pub fn simulate_all(
                     loop {
                         let i = next.fetch_add(1, Ordering::Relaxed);
                         let Some(job) = jobs.get(i) else { break };
+                        let started = Instant::now();
                         let r = simulate(&job.scenario, opts)
                             .with_context(|| format!("simulating run `{}`", job.name));
+                        debug!(
+                            run = %job.name,
+                            ms = %format!("{:.1}", started.elapsed().as_secs_f64() * 1e3),
+                            "simulated"
+                        );
                         bar.inc(1);
                         done.push((i, r));
                     }

@@ -149,6 +149,37 @@ mod tests {
         assert_eq!(v(0, 2), "error");
     }
 
+    #[derive(Debug, clap::Parser)]
+    struct Probe {
+        #[command(flatten)]
+        bus: BusArgs,
+        #[command(flatten)]
+        verbosity: Verbosity,
+    }
+
+    #[test]
+    fn bus_url_flag_env_and_default() {
+        use clap::Parser;
+        let expected =
+            std::env::var("LCM_DEFAULT_URL").unwrap_or_else(|_| DEFAULT_LCM_URL.to_string());
+        assert_eq!(Probe::parse_from(["t"]).bus.lcm_url, expected);
+        let p = Probe::parse_from(["t", "--lcm-url", "memq://", "-vv"]);
+        assert_eq!(p.bus.lcm_url, "memq://");
+        assert_eq!(p.verbosity.level(), "trace");
+        assert!(
+            Probe::try_parse_from(["t", "-v", "-q"]).is_err(),
+            "-v and -q conflict"
+        );
+    }
+
+    #[test]
+    fn broken_pipe_is_recognised_through_context() {
+        let e = anyhow::Error::new(std::io::Error::from(std::io::ErrorKind::BrokenPipe))
+            .context("printing the table");
+        assert!(is_broken_pipe(&e));
+        assert!(!is_broken_pipe(&anyhow::anyhow!("other")));
+    }
+
     #[test]
     fn invalid_input_anywhere_in_the_chain_gives_code_3() {
         let e = anyhow::Error::new(InvalidInput("s.toml:1:2: bad".into())).context("loading");

@@ -3,6 +3,18 @@
 //! The handle is an `Arc` inside: clones share one transport, one sequence-number counter and
 //! one subscription table. When the last clone is dropped the transport stops and every
 //! subscription drains its queue and then reports [`RecvError::Closed`](crate::RecvError).
+//!
+//! ```
+//! use std::time::Duration;
+//! use lcm::{Lcm, SubscribeOptions};
+//!
+//! let lcm = Lcm::new("memq://")?; // in-process; "udpm://239.255.76.67:7667?ttl=0" for the bus
+//! let sub = lcm.subscribe("POSE.*", SubscribeOptions::default())?;
+//! lcm.publish("POSE2", b"hello")?;
+//! let m = sub.recv_timeout(Duration::from_secs(1))?.expect("a message");
+//! assert_eq!((m.channel.as_str(), m.data.as_slice(), m.seqno), ("POSE2", &b"hello"[..], 0));
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
 
 use std::fmt;
 use std::io;

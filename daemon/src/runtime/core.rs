@@ -187,6 +187,11 @@ impl<S: DriverSet> LoopCore<S> {
         self.realtime = r;
     }
 
+    /// The queues and flags this core exchanges with the bus.
+    pub fn shared_handle(&self) -> Arc<Shared> {
+        self.shared.clone()
+    }
+
     pub fn params(&self) -> &LoopParams {
         &self.p
     }

@@ -545,3 +545,36 @@ fn committed_readme_figures_match_the_current_layout() {
         );
     }
 }
+
+#[test]
+fn two_scenarios_with_one_name_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let a = write_scenario(dir.path(), "a.toml", SMALL);
+    let b = write_scenario(dir.path(), "b.toml", SMALL);
+    let out = dir.path().join("out");
+    let r = sim(&["run", &a, &b, "--out", out.to_str().unwrap()]);
+    assert_eq!(r.status.code(), Some(3), "{}", text(&r.stderr));
+    assert!(
+        text(&r.stderr).contains("`small.csv`"),
+        "{}",
+        text(&r.stderr)
+    );
+    // Distinct names run together into one metrics.json.
+    let b = write_scenario(
+        dir.path(),
+        "b.toml",
+        &SMALL.replace("\"small\"", "\"other\""),
+    );
+    ok(&sim(&[
+        "-q",
+        "run",
+        &a,
+        &b,
+        "--out",
+        out.to_str().unwrap(),
+        "--no-figures",
+    ]));
+    let m: Value =
+        serde_json::from_str(&fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap();
+    assert_eq!(m["runs"].as_object().unwrap().len(), 2);
+}

@@ -5,11 +5,14 @@
 //!   thin-main helper).
 //! - [`sim`]: `hsc-sim`, offline reproduction of the paper's experiments (runs, sweeps, solver
 //!   comparison, CSV, metrics.json, figures).
+//! - [`intent`]: `hsc-intent`, scripted human and automation intents onto the bus (scripts,
+//!   previews, real-time or lockstep pacing, dry run).
 //! - [`log`]: `hsc-log`, sessions on disk (record, info, export, play, manifests).
 //! - [`schema`]: the runtime schema-driven LCM decoder (`.lcm` text → registry → `Value`),
 //!   shared by `hsc-log` and `hsc-spy`.
 
 pub mod cli;
+pub mod intent;
 pub mod log;
 pub mod schema;
 pub mod sim;

@@ -1,0 +1,291 @@
+//! The loops that send: `--dry-run` (JSON lines, no bus, no waiting), real time (absolute
+//! deadlines at `--rate-hz`), and `--lockstep` (one frame per new Ts sample of the daemon's
+//! own time, from HSC_WHEEL_STATE). Stops at the run length or on SIGINT/SIGTERM.
+
+use std::io::Write;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use anyhow::Context;
+use hsc_lcmtypes::hsc::wheel_state_t;
+use lcm::{Lcm, SubscribeOptions};
+
+use super::args::IntentCli;
+use super::lockstep::Lockstep;
+use super::pacing::Pacer;
+use super::plan::{Frame, Plan};
+use super::{AUTOMATION_INTENT, HUMAN_INTENT, WHEEL_STATE, bad_value, output, script};
+
+/// Everything a run needs, validated.
+#[derive(Debug, Clone)]
+pub struct Job {
+    pub plan: Plan,
+    pub rate_hz: f64,
+    pub start_at_s: f64,
+    /// Script seconds to run from `start_at_s`; None: until stopped.
+    pub run_s: Option<f64>,
+    pub lockstep: bool,
+    pub lockstep_timeout_s: f64,
+}
+
+impl Job {
+    pub fn from_cli(cli: &IntentCli) -> anyhow::Result<Self> {
+        let positive = |name: &str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(v)
+            } else {
+                Err(bad_value(format!(
+                    "{name}: must be finite and > 0, got {v}"
+                )))
+            }
+        };
+        let rate_hz = positive("--rate-hz", cli.rate_hz)?;
+        if rate_hz > super::MAX_RATE_HZ {
+            return Err(bad_value(format!(
+                "--rate-hz: at most {} Hz, got {rate_hz}",
+                super::MAX_RATE_HZ
+            )));
+        }
+        if !cli.start_at.is_finite() {
+            return Err(bad_value(format!(
+                "--start-at: must be finite, got {}",
+                cli.start_at
+            )));
+        }
+        let lockstep_timeout_s = positive("--lockstep-timeout", cli.lockstep_timeout)?;
+        let s = script::load(&cli.script)?;
+        let ts_s = match cli.ts {
+            Some(v) if !(v.is_finite() && v > 0.0 && v <= script::MAX_TS_S) => {
+                return Err(bad_value(format!(
+                    "--ts: must be in (0, {}] s, got {v}",
+                    script::MAX_TS_S
+                )));
+            }
+            Some(v) => v,
+            None => s.ts_s.unwrap_or(super::DEFAULT_TS_S),
+        };
+        let np = match cli.np {
+            Some(n) if !(1..=script::MAX_NP).contains(&n) => {
+                return Err(bad_value(format!(
+                    "--np: must be in 1..={}, got {n}",
+                    script::MAX_NP
+                )));
+            }
+            Some(n) => n,
+            None => s.np.unwrap_or(super::DEFAULT_NP),
+        };
+        let run_s = match (cli.duration, s.length_s) {
+            (Some(d), _) => Some(positive("--duration", d)?),
+            (None, Some(len)) if !cli.looping => {
+                let left = len - cli.start_at;
+                if left <= 0.0 {
+                    return Err(bad_value(format!(
+                        "--start-at {}: past the end of `{}` ({len} s)",
+                        cli.start_at, s.name
+                    )));
+                }
+                Some(left)
+            }
+            _ => None,
+        };
+        let source = cli
+            .source
+            .clone()
+            .unwrap_or_else(|| format!("hsc-intent {}", s.name));
+        let plan = Plan::new(s, ts_s, np, cli.looping, source).map_err(bad_value)?;
+        Ok(Self {
+            plan,
+            rate_hz,
+            start_at_s: cli.start_at,
+            run_s,
+            lockstep: cli.lockstep,
+            lockstep_timeout_s,
+        })
+    }
+
+    /// Frame `j` of a wall-paced run is still inside the run.
+    fn within(&self, elapsed_s: f64) -> bool {
+        self.run_s.is_none_or(|d| elapsed_s < d - 1e-9)
+    }
+}
+
+/// Wall-clock µs since the Unix epoch.
+pub fn wall_utime() -> i64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| i64::try_from(d.as_micros()).unwrap_or(i64::MAX))
+}
+
+/// `--dry-run`: every frame the real-time run would send, at its nominal times, as JSON lines
+/// on stdout (at once; nothing is paced or published).
+pub fn dry_run(job: &Job) -> anyhow::Result<()> {
+    let start_utime = wall_utime();
+    let origin_utime = start_utime - (job.start_at_s * 1e6).round() as i64;
+    let pacer = Pacer::new(job.rate_hz);
+    let stdout = std::io::stdout();
+    let mut out = std::io::BufWriter::new(stdout.lock());
+    let mut j = 0u64;
+    while job.within(pacer.elapsed_s(j)) {
+        let elapsed = pacer.elapsed_s(j);
+        let utime = start_utime + (elapsed * 1e6).round() as i64;
+        let seq = start_utime + j as i64;
+        let frame = job
+            .plan
+            .frame(job.start_at_s + elapsed, origin_utime, utime, seq)
+            .map_err(bad_value)?;
+        for line in output::frame_lines(&frame) {
+            serde_json::to_writer(&mut out, &line)?;
+            out.write_all(b"\n")?;
+        }
+        j += 1;
+    }
+    out.flush()?;
+    Ok(())
+}
+
+/// Publishes on the bus until the run length or a signal; real time or lockstep.
+pub fn publish(job: &Job, url: &str) -> anyhow::Result<()> {
+    let stop = Arc::new(AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(sig, stop.clone()).context("installing signal handlers")?;
+    }
+    let lcm = Lcm::new(url).with_context(|| format!("opening the bus at {url}"))?;
+    let p = &job.plan;
+    tracing::info!(
+        script = %p.script.name,
+        url,
+        ts_s = p.ts_s,
+        np = p.np,
+        preview = p.preview_len(),
+        mode = if job.lockstep { "lockstep" } else { "real time" },
+        "hsc-intent sending"
+    );
+    let mut sender = Sender {
+        lcm: &lcm,
+        seq: wall_utime(),
+        sent: 0,
+    };
+    if job.lockstep {
+        lockstep(job, &lcm, &mut sender, &stop, url)
+    } else {
+        real_time(job, &mut sender, &stop)
+    }
+}
+
+struct Sender<'a> {
+    lcm: &'a Lcm,
+    /// Starts at the wall time in µs so a rerun under the same source keeps increasing.
+    seq: i64,
+    sent: u64,
+}
+
+impl Sender<'_> {
+    fn send(&mut self, job: &Job, t_s: f64, origin_utime: i64) -> anyhow::Result<()> {
+        let f: Frame = job
+            .plan
+            .frame(t_s, origin_utime, wall_utime(), self.seq)
+            .map_err(bad_value)?;
+        if let Some(h) = &f.human {
+            self.lcm
+                .publish_message(HUMAN_INTENT, h)
+                .context("publishing HSC_HUMAN_INTENT")?;
+        }
+        if let Some(a) = &f.automation {
+            self.lcm
+                .publish_message(AUTOMATION_INTENT, a)
+                .context("publishing HSC_AUTOMATION_INTENT")?;
+        }
+        self.seq += 1;
+        self.sent += 1;
+        Ok(())
+    }
+}
+
+/// Sleeps until `deadline` in short slices so a signal ends the wait promptly; false if
+/// stopped.
+fn sleep_until(deadline: Instant, stop: &AtomicBool) -> bool {
+    loop {
+        if stop.load(Ordering::Relaxed) {
+            return false;
+        }
+        let now = Instant::now();
+        if now >= deadline {
+            return true;
+        }
+        std::thread::sleep((deadline - now).min(Duration::from_millis(50)));
+    }
+}
+
+fn real_time(job: &Job, sender: &mut Sender<'_>, stop: &AtomicBool) -> anyhow::Result<()> {
+    let start = Instant::now();
+    let origin_utime = wall_utime() - (job.start_at_s * 1e6).round() as i64;
+    let mut pacer = Pacer::new(job.rate_hz);
+    loop {
+        let due = pacer.next_frame();
+        if !job.within(pacer.elapsed_s(due)) {
+            break;
+        }
+        if !sleep_until(start + Duration::from_nanos(pacer.deadline_ns(due)), stop) {
+            break;
+        }
+        let now_ns = u64::try_from(start.elapsed().as_nanos()).unwrap_or(u64::MAX);
+        let j = pacer.take(now_ns);
+        if !job.within(pacer.elapsed_s(j)) {
+            break;
+        }
+        sender.send(job, job.start_at_s + pacer.elapsed_s(j), origin_utime)?;
+    }
+    tracing::info!(
+        frames = sender.sent,
+        missed = pacer.missed(),
+        "hsc-intent done"
+    );
+    Ok(())
+}
+
+fn lockstep(
+    job: &Job,
+    lcm: &Lcm,
+    sender: &mut Sender<'_>,
+    stop: &AtomicBool,
+    url: &str,
+) -> anyhow::Result<()> {
+    let sub = lcm
+        .subscribe_typed::<wheel_state_t>(WHEEL_STATE, SubscribeOptions::latest(64))
+        .context("subscribing to HSC_WHEEL_STATE")?;
+    let mut ls = Lockstep::new(job.plan.ts_s, job.start_at_s);
+    let timeout = Duration::from_secs_f64(job.lockstep_timeout_s);
+    let mut last_seen = Instant::now();
+    while !stop.load(Ordering::Relaxed) {
+        let Some((_, ws)) = sub
+            .recv_timeout(Duration::from_millis(50))
+            .context("receiving HSC_WHEEL_STATE")?
+        else {
+            if last_seen.elapsed() > timeout {
+                anyhow::bail!(
+                    "--lockstep: no HSC_WHEEL_STATE for {} s on {url} (is hscd running?)",
+                    job.lockstep_timeout_s
+                );
+            }
+            continue;
+        };
+        last_seen = Instant::now();
+        let scheduled = u64::try_from(ws.scheduled_ns).unwrap_or(0);
+        let actual = u64::try_from(ws.actual_ns).unwrap_or(0);
+        let Some(due) = ls.on_tick(ws.utime, scheduled, actual) else {
+            continue;
+        };
+        if !job.within(due.t_s - job.start_at_s) {
+            break;
+        }
+        sender.send(job, due.t_s, due.origin_utime)?;
+    }
+    tracing::info!(
+        frames = sender.sent,
+        skipped_samples = ls.skipped(),
+        daemon_restarts = ls.restarts(),
+        "hsc-intent done"
+    );
+    Ok(())
+}

@@ -11,7 +11,8 @@
 //!   encoder, a belted motor with torque limit and current lag, a noisy grip sensor, and
 //!   scheduled fault injection ([`FaultPlan`]).
 //!
-//! The hardware serial set is a later issue (see `drivers/README.md`).
+//! - [`hardware`]: the hardware set ([`hardware::HardwareSet`]): a serial bridge to the rig's
+//!   microcontroller (protocol in `drivers/PROTOCOL.md`), calibration file, link statistics.
 //!
 //! One tick of the loop on the simulated set (read, compute, write, step):
 //!
@@ -37,6 +38,7 @@
 
 pub mod calibration;
 pub mod error;
+pub mod hardware;
 pub mod set;
 pub mod sim;
 pub mod traits;

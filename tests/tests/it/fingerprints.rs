@@ -206,36 +206,6 @@ fn lcmgen_dump_parser_handles_a_space_padded_hash() {
     assert_eq!(s[0].member_types, ["int64_t", "demo.point_t"]);
 }
 
-/// Our `lcm-gen` binary: beside this test binary's `deps/` directory, built on demand.
-fn our_lcmgen_binary() -> PathBuf {
-    let exe = std::env::current_exe().unwrap_or_else(|e| panic!("current_exe: {e}"));
-    let profile_dir = exe
-        .parent()
-        .and_then(Path::parent)
-        .unwrap_or_else(|| panic!("unexpected test binary location {}", exe.display()));
-    let bin = profile_dir.join("lcm-gen");
-    if !bin.exists() {
-        // `cargo test -p hsc-tests` alone does not build other packages' binaries.
-        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".to_owned());
-        let mut cmd = Command::new(cargo);
-        cmd.current_dir(support::workspace_root()).args([
-            "build",
-            "--offline",
-            "-p",
-            "lcm-gen",
-            "--bin",
-            "lcm-gen",
-        ]);
-        run_to_completion("cargo build -p lcm-gen", cmd, PEER_TIMEOUT * 15);
-    }
-    assert!(
-        bin.exists(),
-        "{} missing after building lcm-gen",
-        bin.display()
-    );
-    bin
-}
-
 #[test]
 fn ours_match_official_for_every_schema() {
     let official = official_fingerprints();
@@ -268,7 +238,7 @@ fn ours_match_official_for_every_schema() {
 
     // 3. Our binary, `lcm-gen --fingerprints FILE...` (all files in one call: ours must not
     //    leak a package across files, unlike lcm-gen 1.5.3).
-    let mut cmd = Command::new(our_lcmgen_binary());
+    let mut cmd = Command::new(support::workspace_binary("lcm-gen", "lcm-gen"));
     cmd.arg("--fingerprints").args(&schemas);
     let printed = parse_fingerprint_lines(&run_to_completion(
         "lcm-gen --fingerprints",

@@ -106,6 +106,54 @@ pub fn workspace_root() -> PathBuf {
         .unwrap_or_else(|| PathBuf::from(".."))
 }
 
+/// A binary of another workspace package, built now (a no-op when it is up to date) with the
+/// profile of this test binary, so the test never runs a stale copy. `cargo test -p hsc-tests`
+/// alone does not build other packages' binaries.
+pub fn workspace_binary(package: &str, bin: &str) -> PathBuf {
+    let exe = std::env::current_exe().unwrap_or_else(|e| panic!("current_exe: {e}"));
+    // target/<profile>/deps/it-<hash>
+    let profile_dir = exe
+        .parent()
+        .and_then(Path::parent)
+        .unwrap_or_else(|| panic!("unexpected test binary location {}", exe.display()));
+    let profile = profile_dir
+        .file_name()
+        .and_then(|n| n.to_str())
+        .unwrap_or("debug");
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".to_owned());
+    let mut cmd = Command::new(cargo);
+    cmd.current_dir(workspace_root()).args([
+        "build",
+        "--offline",
+        "--quiet",
+        "-p",
+        package,
+        "--bin",
+        bin,
+    ]);
+    match profile {
+        "debug" => {}
+        "release" => {
+            cmd.arg("--release");
+        }
+        other => {
+            cmd.args(["--profile", other]);
+        }
+    }
+    cmd.env(
+        "CARGO_TARGET_DIR",
+        profile_dir.parent().unwrap_or(profile_dir),
+    );
+    run_to_completion(&format!("cargo build -p {package}"), cmd, PEER_TIMEOUT * 15);
+    let path = profile_dir.join(bin);
+    assert!(
+        path.exists(),
+        "{} missing after building {package}",
+        path.display()
+    );
+    path
+}
+
 /// Panics unless the test runs inside the private network namespace `scripts/test` creates.
 /// Every test that opens a multicast socket calls this first.
 pub fn require_netns() {

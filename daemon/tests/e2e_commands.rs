@@ -362,3 +362,47 @@ fn invalid_inputs_are_counted_and_never_reach_the_motor() {
     }
     drop(d);
 }
+
+#[test]
+fn input_journal_records_each_consumed_input_with_its_tick() {
+    require_netns();
+    let u = url(17715);
+    let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
+    let journal = dir.path().join("inputs.jsonl");
+    let j = journal.to_string_lossy().to_string();
+    let mut bus = Bus::new(&u);
+    let d = Daemon::start(&u, &["--duration", "30", "--input-journal", &j]);
+    bus.wait_ready();
+    let mut stream = IntentStream::start(bus.lcm.clone());
+    let arm = bus.command(trial_cmd_t::CMD_ARM);
+    let answer = bus.send_command(&arm);
+    bus.pump_until(Duration::from_millis(300), |_| false);
+    stream.stop();
+    d.signal(libc::SIGTERM);
+    let done = d.wait(Duration::from_secs(10));
+    assert!(done.status.success(), "{}", done.stderr);
+    let text = std::fs::read_to_string(&journal).unwrap_or_else(|e| panic!("{e}"));
+    let lines: Vec<serde_json::Value> = text
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("{e}: {l}")))
+        .collect();
+    let cmd = lines
+        .iter()
+        .find(|l| l["channel"] == "HSC_TRIAL_CMD" && l["seq"] == arm.seq)
+        .unwrap_or_else(|| panic!("ARM not journalled: {text}"));
+    assert_eq!(
+        cmd["tick"], answer.tick,
+        "journal tick = the tick the command took effect"
+    );
+    let intents: Vec<&serde_json::Value> = lines
+        .iter()
+        .filter(|l| l["channel"] == "HSC_AUTOMATION_INTENT")
+        .collect();
+    assert!(intents.len() >= 3, "{text}");
+    assert!(
+        intents
+            .windows(2)
+            .all(|w| w[0]["tick"].as_i64() < w[1]["tick"].as_i64()
+                && w[0]["seq"].as_i64() < w[1]["seq"].as_i64())
+    );
+}

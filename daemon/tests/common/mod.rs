@@ -191,7 +191,8 @@ impl Bus {
         }
     }
 
-    /// Receives everything arriving within `quiet` of the previous message.
+    /// Receives everything arriving within `quiet` of the previous message (use it once the
+    /// daemon has exited: a running daemon never goes quiet).
     pub fn drain(&mut self, quiet: Duration) {
         while let Ok(Some(m)) = self.sub.recv_timeout(quiet) {
             let s = &mut self.seen;

@@ -83,7 +83,7 @@ fn official_python_client_drives_a_trial_and_reads_the_daemon() {
     let d = Daemon::start(&u, &["--duration", "30"]);
     bus.wait_ready();
 
-    let mut listener = Command::new(&python)
+    let listener = Command::new(&python)
         .arg("-c")
         .arg(LISTENER)
         .arg(types.path())

@@ -10,8 +10,10 @@
 //! - [`log`]: `hsc-log`, sessions on disk (record, info, export, play, manifests).
 //! - [`schema`]: the runtime schema-driven LCM decoder (`.lcm` text → registry → `Value`),
 //!   shared by `hsc-log` and `hsc-spy`.
+//! - [`emu`]: `hsc-bridge-emu`, the rig's microcontroller on a pseudo-terminal.
 
 pub mod cli;
+pub mod emu;
 pub mod intent;
 pub mod log;
 pub mod schema;

@@ -53,13 +53,56 @@ pub struct RawPath {
     pub angle_column: Option<Spanned<String>>,
 }
 
-/// K_H or B_H: a constant, a list of switch points, or a CSV time table.
-#[derive(Debug, Deserialize)]
-#[serde(untagged)]
+/// K_H or B_H: a constant, a list of switch points, or a CSV time table. Deserialized by
+/// hand rather than `untagged`, which would buffer the input and lose the entries' spans and
+/// the unknown-field messages.
+#[derive(Debug)]
 pub enum RawProfile {
     Constant(f64),
     Entries(Vec<Spanned<RawEntry>>),
     Csv(RawProfileCsv),
+}
+
+impl<'de> Deserialize<'de> for RawProfile {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl<'de> serde::de::Visitor<'de> for V {
+            type Value = RawProfile;
+            fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                f.write_str(
+                    "a number, a list of { from_s | from_step, value } entries, or \
+                     { file, value_column, [time_column] }",
+                )
+            }
+            fn visit_f64<E: serde::de::Error>(self, v: f64) -> Result<RawProfile, E> {
+                Ok(RawProfile::Constant(v))
+            }
+            fn visit_i64<E: serde::de::Error>(self, v: i64) -> Result<RawProfile, E> {
+                Ok(RawProfile::Constant(v as f64))
+            }
+            fn visit_u64<E: serde::de::Error>(self, v: u64) -> Result<RawProfile, E> {
+                Ok(RawProfile::Constant(v as f64))
+            }
+            fn visit_seq<A: serde::de::SeqAccess<'de>>(
+                self,
+                mut seq: A,
+            ) -> Result<RawProfile, A::Error> {
+                let mut out = Vec::new();
+                while let Some(e) = seq.next_element()? {
+                    out.push(e);
+                }
+                Ok(RawProfile::Entries(out))
+            }
+            fn visit_map<A: serde::de::MapAccess<'de>>(
+                self,
+                map: A,
+            ) -> Result<RawProfile, A::Error> {
+                RawProfileCsv::deserialize(serde::de::value::MapAccessDeserializer::new(map))
+                    .map(RawProfile::Csv)
+            }
+        }
+        d.deserialize_any(V)
+    }
 }
 
 #[derive(Debug, Deserialize)]

@@ -126,7 +126,16 @@ pub fn parse(text: &str, shown: &str, stem: &str, base: &Path) -> Result<Script,
     {
         return Scenario::from_toml_str(text, shown)
             .map(|sc| Script::from_scenario(&sc))
-            .map_err(|e| e.to_string());
+            .map_err(|e| match e {
+                // Name the field as script errors do (hsc-control's message has no field).
+                hsc_control::ScenarioError::At {
+                    line, col, message, ..
+                } => {
+                    let field = key_path_at(text, offset_of(text, line, col));
+                    format!("{shown}:{line}:{col}: {field}: {message}")
+                }
+                other => other.to_string(),
+            });
     }
     let cx = Ctx { text, shown, base };
     let raw: RawScript = toml::from_str(text).map_err(|e| {
@@ -437,7 +446,9 @@ impl Ctx<'_> {
                             usize::try_from(k).map_err(|_| at("`from_step` must be >= 0"))?,
                         ),
                         _ => {
-                            return Err(at("each entry needs exactly one of `from_s`, `from_step`"));
+                            return Err(at(
+                                "each entry needs exactly one of `from_s`, `from_step`",
+                            ));
                         }
                     };
                     if !in_range(r.value) {
@@ -503,27 +514,91 @@ pub fn line_col(text: &str, offset: usize) -> (usize, usize) {
     (line, col)
 }
 
-/// The dotted key at `offset` as far as the text shows it: the last `[table]` header above,
-/// then the bare key that starts there (used to name the field in TOML syntax errors).
+/// The dotted key at `offset` as far as the text shows it, for naming the field in TOML
+/// errors: the last `[table]` header above, the key that opens the line, and the bare key
+/// that starts at `offset` (for a key inside an inline table on that line).
 pub fn key_path_at(text: &str, offset: usize) -> String {
-    let before = text.get(..offset.min(text.len())).unwrap_or(text);
-    let header = before
+    let offset = offset.min(text.len());
+    let before = text.get(..offset).unwrap_or(text);
+    let line_start = before.rfind('\n').map_or(0, |i| i + 1);
+    let line = text
+        .get(line_start..)
+        .and_then(|l| l.lines().next())
+        .unwrap_or("");
+    let ident = |s: &str| -> String {
+        s.chars()
+            .take_while(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.'))
+            .collect()
+    };
+    let header_of = |l: &str| {
+        let l = l.trim();
+        l.starts_with('[').then(|| {
+            l.trim_start_matches('[')
+                .split(']')
+                .next()
+                .unwrap_or("")
+                .trim()
+                .to_string()
+        })
+    };
+    if let Some(h) = header_of(line) {
+        return h;
+    }
+    let mut parts: Vec<String> = Vec::new();
+    if let Some(h) = text
+        .get(..line_start)
+        .unwrap_or("")
         .lines()
         .rev()
-        .map(str::trim)
-        .find(|l| l.starts_with('[') && !l.starts_with("[["))
-        .and_then(|l| l.strip_prefix('['))
-        .and_then(|l| l.split(']').next())
-        .map(|h| h.trim().to_string());
-    let rest = text.get(offset.min(text.len())..).unwrap_or("");
-    let key: String = rest
-        .chars()
-        .take_while(|c| c.is_ascii_alphanumeric() || *c == '_' || *c == '-')
-        .collect();
-    match (header, key.is_empty()) {
-        (Some(h), false) if !before.trim_end().ends_with('[') => format!("{h}.{key}"),
-        (Some(h), _) => h,
-        (None, false) => key,
-        (None, true) => "(top level)".to_string(),
+        .find_map(header_of)
+    {
+        parts.push(h);
+    }
+    let line_key = ident(line.trim_start());
+    let here = ident(text.get(offset..).unwrap_or(""));
+    if !line_key.is_empty() {
+        parts.push(line_key.clone());
+    }
+    if !here.is_empty() && here != line_key {
+        parts.push(here);
+    }
+    if parts.is_empty() {
+        "(top level)".to_string()
+    } else {
+        parts.join(".")
+    }
+}
+
+/// Byte offset of a 1-based line and column (in characters).
+fn offset_of(text: &str, line: usize, col: usize) -> usize {
+    let start: usize = text
+        .split_inclusive('\n')
+        .take(line.saturating_sub(1))
+        .map(str::len)
+        .sum();
+    let rest = text.get(start..).unwrap_or("");
+    start
+        + rest
+            .char_indices()
+            .nth(col.saturating_sub(1))
+            .map_or(rest.len(), |(i, _)| i)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn key_paths_name_tables_lines_and_inline_keys() {
+        let t = "ts_s = 1\n[human]\npath = { kind = \"sine\", colour = 3 }\n[[x.y]]\n";
+        assert_eq!(key_path_at(t, 0), "ts_s");
+        let colour = t.find("colour").unwrap_or(0);
+        assert_eq!(key_path_at(t, colour), "human.path.colour");
+        assert_eq!(key_path_at(t, t.find("path").unwrap_or(0)), "human.path");
+        assert_eq!(key_path_at(t, t.find("human").unwrap_or(0)), "human");
+        assert_eq!(key_path_at(t, t.find("x.y").unwrap_or(0)), "x.y");
+        assert_eq!(offset_of(t, 3, 1), t.find("path").unwrap_or(0));
+        assert_eq!(line_col(t, colour), (3, 25));
+        assert_eq!(offset_of(t, 3, 25), colour);
     }
 }

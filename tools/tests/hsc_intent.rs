@@ -594,9 +594,9 @@ fn a_running_hscd_accepts_the_intents() {
     );
     let (mut status, mut events, mut authority) = (Vec::new(), Vec::new(), Vec::new());
     let pump = |until: Instant,
-                    status: &mut Vec<status_t>,
-                    events: &mut Vec<event_t>,
-                    authority: &mut Vec<authority_t>| {
+                status: &mut Vec<status_t>,
+                events: &mut Vec<event_t>,
+                authority: &mut Vec<authority_t>| {
         while Instant::now() < until {
             let Ok(Some(m)) = all.recv_timeout(Duration::from_millis(20)) else {
                 continue;

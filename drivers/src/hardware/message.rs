@@ -45,6 +45,8 @@ pub mod reject_reason {
     pub const FAULT_ACTIVE: u8 = 2;
     pub const OUT_OF_RANGE: u8 = 3;
     pub const NO_HANDSHAKE: u8 = 4;
+    /// CONFIG while enabled.
+    pub const BUSY: u8 = 5;
 }
 
 /// Host → device.

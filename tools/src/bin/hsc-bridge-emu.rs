@@ -1,0 +1,16 @@
+//! hsc-bridge-emu: plays the rig's microcontroller on a pseudo-terminal (see tools/docs/hardware.md).
+
+use std::process::ExitCode;
+
+use clap::Parser;
+use hsc_tools::cli::{Exit, main_with};
+use hsc_tools::emu::run::{Args, run};
+
+fn main() -> ExitCode {
+    main_with(|| {
+        let args = Args::parse();
+        args.verbosity.init_tracing();
+        run(args)?;
+        Ok(Exit::Success.into())
+    })
+}

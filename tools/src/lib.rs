@@ -10,6 +10,8 @@
 //! - [`log`]: `hsc-log`, sessions on disk (record, info, export, play, manifests).
 //! - [`schema`]: the runtime schema-driven LCM decoder (`.lcm` text → registry → `Value`),
 //!   shared by `hsc-log` and `hsc-spy`.
+//! - [`spy`]: `hsc-spy`, lcm-spy style live monitoring (per-channel statistics, TUI, `--once
+//!   --json`, the official lcm-spy launcher).
 //! - [`emu`]: `hsc-bridge-emu`, the rig's microcontroller on a pseudo-terminal.
 
 pub mod cli;
@@ -18,3 +20,4 @@ pub mod intent;
 pub mod log;
 pub mod schema;
 pub mod sim;
+pub mod spy;

@@ -1,0 +1,273 @@
+//! Drawing one frame of the TUI from a [`Snapshot`]: the daemon header (from `HSC_STATUS`), the
+//! channel table, and the selected channel's decoded fields with a sparkline each. No terminal
+//! here: it draws into any ratatui backend, so tests render into a `TestBackend`.
+
+use ratatui::Frame;
+use ratatui::layout::{Constraint, Layout, Rect};
+use ratatui::style::{Modifier, Style};
+use ratatui::text::Line;
+use ratatui::widgets::{Block, Borders, Cell, Paragraph, Row, Table, TableState};
+
+use super::fields::{self, FieldHistory};
+use super::monitor::{ChannelSnapshot, Snapshot};
+use super::status::StatusSummary;
+
+/// Sparkline glyphs, lowest first (level 0 is a blank: not a finite number).
+const BARS: [char; 9] = [' ', '▁', '▂', '▃', '▄', '▅', '▆', '▇', '█'];
+
+/// What one frame shows.
+#[derive(Debug, Clone, Copy)]
+pub struct View<'a> {
+    pub snapshot: &'a Snapshot,
+    /// Index into `snapshot.channels` (clamped when drawing).
+    pub selected: usize,
+    pub paused: bool,
+    pub url: &'a str,
+    /// The selected channel's field histories.
+    pub history: Option<&'a FieldHistory>,
+}
+
+/// Draws the whole screen.
+pub fn draw(frame: &mut Frame, view: &View) {
+    let [header, channels, detail, keys] = Layout::vertical([
+        Constraint::Length(4),
+        Constraint::Percentage(45),
+        Constraint::Min(3),
+        Constraint::Length(1),
+    ])
+    .areas(frame.area());
+    draw_header(frame, header, view);
+    draw_channels(frame, channels, view);
+    draw_detail(frame, detail, view);
+    frame.render_widget(
+        Paragraph::new("↑/↓ select   p pause/resume   q quit"),
+        keys,
+    );
+}
+
+fn draw_header(frame: &mut Frame, area: Rect, view: &View) {
+    let title = format!(
+        " hsc-spy  {}{} ",
+        view.url,
+        if view.paused { "  [PAUSED]" } else { "" }
+    );
+    let lines: Vec<Line> = match view.snapshot.status.as_ref().and_then(StatusSummary::from_value)
+    {
+        Some(s) => vec![Line::from(format!("daemon {}", s.line()))],
+        None => vec![Line::from("daemon: no HSC_STATUS received yet")],
+    };
+    let total: u64 = view.snapshot.channels.iter().map(|c| c.figures.count).sum();
+    let mut lines = lines;
+    lines.push(Line::from(format!(
+        "{} channels, {} messages",
+        view.snapshot.channels.len(),
+        total
+    )));
+    frame.render_widget(
+        Paragraph::new(lines).block(Block::default().borders(Borders::ALL).title(title)),
+        area,
+    );
+}
+
+fn type_label(c: &ChannelSnapshot) -> String {
+    match (&c.type_name, c.fingerprint) {
+        (Some(t), _) => t.clone(),
+        (None, Some(fp)) => format!("? {fp:016x}"),
+        (None, None) => "? (short)".to_owned(),
+    }
+}
+
+fn draw_channels(frame: &mut Frame, area: Rect, view: &View) {
+    let header = Row::new([
+        "channel", "type", "count", "Hz", "jitter ms", "kB/s", "undecod",
+    ])
+    .style(Style::default().add_modifier(Modifier::BOLD));
+    let rows = view.snapshot.channels.iter().map(|c| {
+        let f = &c.figures;
+        Row::new([
+            Cell::from(c.channel.clone()),
+            Cell::from(type_label(c)),
+            Cell::from(f.count.to_string()),
+            Cell::from(format!("{:.1}", f.rate_hz)),
+            Cell::from(format!("{:.3}", f.jitter_us / 1000.0)),
+            Cell::from(format!("{:.2}", f.bandwidth_bps / 1000.0)),
+            Cell::from(c.undecodable.to_string()),
+        ])
+    });
+    let table = Table::new(
+        rows,
+        [
+            Constraint::Fill(3),
+            Constraint::Fill(3),
+            Constraint::Length(9),
+            Constraint::Length(8),
+            Constraint::Length(9),
+            Constraint::Length(9),
+            Constraint::Length(7),
+        ],
+    )
+    .header(header)
+    .row_highlight_style(Style::default().add_modifier(Modifier::REVERSED))
+    .block(Block::default().borders(Borders::ALL).title(" channels "));
+    let mut state = TableState::default();
+    if !view.snapshot.channels.is_empty() {
+        state.select(Some(view.selected.min(view.snapshot.channels.len() - 1)));
+    }
+    frame.render_stateful_widget(table, area, &mut state);
+}
+
+/// The newest `width` samples of a field as sparkline glyphs.
+fn sparkline(history: Option<&FieldHistory>, path: &str, width: usize) -> String {
+    let Some(series) = history.and_then(|h| h.series(path)) else {
+        return String::new();
+    };
+    let levels = fields::sparkline_levels(series, 8);
+    let skip = levels.len().saturating_sub(width);
+    levels[skip..]
+        .iter()
+        .map(|&l| BARS[l.min(8) as usize])
+        .collect()
+}
+
+fn draw_detail(frame: &mut Frame, area: Rect, view: &View) {
+    let selected = view
+        .snapshot
+        .channels
+        .get(view.selected.min(view.snapshot.channels.len().saturating_sub(1)));
+    let Some(c) = selected else {
+        frame.render_widget(
+            Paragraph::new("waiting for messages…")
+                .block(Block::default().borders(Borders::ALL).title(" fields ")),
+            area,
+        );
+        return;
+    };
+    let title = format!(" {} ({}) ", c.channel, type_label(c));
+    let block = Block::default().borders(Borders::ALL).title(title);
+    let Some(last) = &c.last else {
+        let why = c
+            .last_error
+            .clone()
+            .unwrap_or_else(|| "nothing decoded yet".to_owned());
+        frame.render_widget(
+            Paragraph::new(format!("not decodable: {why} (pass --types DIR)")).block(block),
+            area,
+        );
+        return;
+    };
+    let spark_width = usize::from(area.width / 3).max(8);
+    let rows = fields::rows(last).into_iter().map(|r| {
+        let spark = if r.number.is_some() {
+            sparkline(view.history, &r.path, spark_width)
+        } else {
+            String::new()
+        };
+        Row::new([Cell::from(r.path), Cell::from(r.text), Cell::from(spark)])
+    });
+    let table = Table::new(
+        rows,
+        [
+            Constraint::Fill(2),
+            Constraint::Fill(2),
+            Constraint::Length(u16::try_from(spark_width).unwrap_or(u16::MAX)),
+        ],
+    )
+    .block(block);
+    frame.render_widget(table, area);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::schema::Registry;
+    use crate::spy::monitor::{DEFAULT_WINDOW_US, Monitor, STATUS_CHANNEL};
+    use hsc_lcmtypes::{Message, hsc};
+    use ratatui::Terminal;
+    use ratatui::backend::TestBackend;
+
+    fn screen(m: &mut Monitor, selected: usize, paused: bool) -> String {
+        let snap = m.snapshot(3_000_000);
+        let name = snap.channels.get(selected).map(|c| c.channel.clone());
+        let history = name.as_deref().and_then(|n| m.history(n));
+        let mut term = match Terminal::new(TestBackend::new(140, 40)) {
+            Ok(t) => t,
+            Err(e) => panic!("test backend: {e}"),
+        };
+        let view = View {
+            snapshot: &snap,
+            selected,
+            paused,
+            url: "udpm://239.255.76.67:7667?ttl=0",
+            history,
+        };
+        if let Err(e) = term.draw(|f| draw(f, &view)) {
+            panic!("draw: {e}");
+        }
+        let buf = term.backend().buffer();
+        let mut out = String::new();
+        for y in 0..buf.area.height {
+            for x in 0..buf.area.width {
+                out.push_str(buf[(x, y)].symbol());
+            }
+            out.push('\n');
+        }
+        out
+    }
+
+    #[test]
+    fn frame_shows_header_channels_and_selected_fields() {
+        let mut m = Monitor::new(Registry::hsc().unwrap_or_default(), DEFAULT_WINDOW_US);
+        for i in 0..30 {
+            let st = hsc::status_t {
+                tick: 1000 + i,
+                state: hsc::status_t::STATE_RUNNING,
+                fault_flags: hsc::wheel_state_t::FAULT_MOTOR,
+                lateness_p99_us: 12.0 + (i % 3) as f64,
+                driver: "sim".into(),
+                ..Default::default()
+            };
+            let bytes = st.encode().unwrap_or_default();
+            m.ingest(STATUS_CHANNEL, &bytes, 1_000_000 + i * 60_000);
+        }
+        let w = hsc::wheel_state_t {
+            angle_rad: 0.25,
+            ..Default::default()
+        };
+        m.ingest("HSC_WHEEL_STATE", &w.encode().unwrap_or_default(), 2_900_000);
+        m.ingest("MYSTERY", &[7; 16], 2_950_000);
+
+        // Channels sort by name: HSC_STATUS, HSC_WHEEL_STATE, MYSTERY; select the status.
+        let s = screen(&mut m, 0, false);
+        assert!(s.contains("hsc-spy  udpm://239.255.76.67:7667?ttl=0"), "{s}");
+        assert!(s.contains("daemon RUNNING  faults: MOTOR  tick 1029"), "{s}");
+        assert!(s.contains("3 channels, 32 messages"), "{s}");
+        for needle in ["HSC_STATUS", "hsc.status_t", "HSC_WHEEL_STATE", "hsc.wheel_state_t"] {
+            assert!(s.contains(needle), "{needle} missing:\n{s}");
+        }
+        assert!(s.contains("MYSTERY") && s.contains("? 0707070707070707"), "{s}");
+        // The selected channel's fields, with a sparkline where the value moved.
+        assert!(s.contains(" HSC_STATUS (hsc.status_t) "), "{s}");
+        let lateness = s.lines().find(|l| l.contains("lateness_p99_us"));
+        let Some(lateness) = lateness else {
+            panic!("no lateness row:\n{s}")
+        };
+        assert!(lateness.contains("14.0"), "{lateness}");
+        assert!(lateness.contains('█') && lateness.contains('▁'), "{lateness}");
+        assert!(!s.contains("[PAUSED]"));
+
+        // Another selection, paused, and an undecodable channel's reason.
+        let s = screen(&mut m, 2, true);
+        assert!(s.contains("[PAUSED]"), "{s}");
+        assert!(s.contains("not decodable: unknown fingerprint"), "{s}");
+        let s = screen(&mut m, 1, false);
+        assert!(s.contains("angle_rad") && s.contains("0.25"), "{s}");
+    }
+
+    #[test]
+    fn empty_bus() {
+        let mut m = Monitor::new(Registry::default(), DEFAULT_WINDOW_US);
+        let s = screen(&mut m, 5, false);
+        assert!(s.contains("no HSC_STATUS received yet"), "{s}");
+        assert!(s.contains("waiting for messages"), "{s}");
+    }
+}

@@ -1,0 +1,163 @@
+//! The daemon's health from a decoded `hsc.status_t`, as the TUI header shows it: state and
+//! latched faults by name, loop timing.
+
+use hsc_lcmtypes::hsc::{status_t, wheel_state_t};
+
+use crate::schema::{StructValue, Value};
+
+/// `status_t.STATE_*` by value.
+pub fn state_name(state: i64) -> &'static str {
+    const STATES: [(i8, &str); 6] = [
+        (status_t::STATE_INIT, "INIT"),
+        (status_t::STATE_IDLE, "IDLE"),
+        (status_t::STATE_ARMED, "ARMED"),
+        (status_t::STATE_RUNNING, "RUNNING"),
+        (status_t::STATE_FAULTED, "FAULTED"),
+        (status_t::STATE_ESTOP, "ESTOP"),
+    ];
+    STATES
+        .iter()
+        .find(|(v, _)| i64::from(*v) == state)
+        .map_or("?", |(_, n)| n)
+}
+
+/// The names of the `wheel_state_t.FAULT_*` bits set in `flags` (unknown bits as `bitN`).
+pub fn fault_names(flags: i64) -> Vec<String> {
+    const FAULTS: [(i32, &str); 11] = [
+        (wheel_state_t::FAULT_ENCODER, "ENCODER"),
+        (wheel_state_t::FAULT_MOTOR, "MOTOR"),
+        (wheel_state_t::FAULT_GRIP, "GRIP"),
+        (wheel_state_t::FAULT_STALE_INTENT, "STALE_INTENT"),
+        (wheel_state_t::FAULT_NAN_INPUT, "NAN_INPUT"),
+        (wheel_state_t::FAULT_WATCHDOG, "WATCHDOG"),
+        (wheel_state_t::FAULT_OVERRUN, "OVERRUN"),
+        (wheel_state_t::FAULT_OVERSPEED, "OVERSPEED"),
+        (wheel_state_t::FAULT_ANGLE_LIMIT, "ANGLE_LIMIT"),
+        (wheel_state_t::FAULT_SOLVER, "SOLVER"),
+        (wheel_state_t::FAULT_DRIVER, "DRIVER"),
+    ];
+    (0..32)
+        .filter(|bit| flags & (1 << bit) != 0)
+        .map(|bit| {
+            FAULTS
+                .iter()
+                .find(|(v, _)| i64::from(*v) == 1 << bit)
+                .map_or_else(|| format!("bit{bit}"), |(_, n)| (*n).to_owned())
+        })
+        .collect()
+}
+
+/// What the header shows of one status message.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StatusSummary {
+    pub state: &'static str,
+    pub faults: Vec<String>,
+    pub tick: i64,
+    pub period_us: f64,
+    pub lateness_p50_us: f64,
+    pub lateness_p99_us: f64,
+    pub lateness_max_us: f64,
+    pub overruns: i64,
+    pub late_ticks: i64,
+    pub driver: String,
+    pub version: String,
+}
+
+impl StatusSummary {
+    /// Reads the fields it needs; missing ones (an older schema from `--types`) read as 0/empty.
+    pub fn from_value(v: &Value) -> Option<Self> {
+        let s = v.as_struct()?;
+        let int = |n: &str| s.get(n).and_then(Value::as_i64).unwrap_or(0);
+        let float = |n: &str| s.get(n).and_then(Value::as_f64).unwrap_or(f64::NAN);
+        Some(Self {
+            state: state_name(int("state")),
+            faults: fault_names(int("fault_flags")),
+            tick: int("tick"),
+            period_us: float("period_us"),
+            lateness_p50_us: float("lateness_p50_us"),
+            lateness_p99_us: float("lateness_p99_us"),
+            lateness_max_us: float("lateness_max_us"),
+            overruns: int("overruns"),
+            late_ticks: int("late_ticks"),
+            driver: text(s, "driver"),
+            version: text(s, "version"),
+        })
+    }
+
+    /// One line: `RUNNING  faults: none  tick 1234  period 1000 µs  lateness p50 3.1 / p99 12.0 /
+    /// max 40.2 µs  overruns 0  late 0  driver sim  hscd 0.1.0`.
+    pub fn line(&self) -> String {
+        let faults = if self.faults.is_empty() {
+            "none".to_owned()
+        } else {
+            self.faults.join("|")
+        };
+        format!(
+            "{}  faults: {}  tick {}  period {:.0} µs  lateness p50 {:.1} / p99 {:.1} / max {:.1} µs  \
+             overruns {}  late {}  driver {}  {}",
+            self.state,
+            faults,
+            self.tick,
+            self.period_us,
+            self.lateness_p50_us,
+            self.lateness_p99_us,
+            self.lateness_max_us,
+            self.overruns,
+            self.late_ticks,
+            self.driver,
+            self.version
+        )
+    }
+}
+
+fn text(s: &StructValue, name: &str) -> String {
+    match s.get(name) {
+        Some(Value::Str(t)) => t.clone(),
+        _ => String::new(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::schema::Registry;
+    use hsc_lcmtypes::Message;
+
+    #[test]
+    fn names_of_states_and_faults() {
+        assert_eq!(state_name(3), "RUNNING");
+        assert_eq!(state_name(5), "ESTOP");
+        assert_eq!(state_name(9), "?");
+        assert_eq!(fault_names(0), Vec::<String>::new());
+        assert_eq!(fault_names(2 | 512 | (1 << 20)), ["MOTOR", "SOLVER", "bit20"]);
+    }
+
+    #[test]
+    fn summary_of_a_decoded_status() {
+        let msg = status_t {
+            state: status_t::STATE_FAULTED,
+            fault_flags: wheel_state_t::FAULT_WATCHDOG,
+            tick: 77,
+            period_us: 1000.0,
+            lateness_p99_us: 12.5,
+            overruns: 3,
+            driver: "sim".into(),
+            version: "hscd 0.1.0".into(),
+            ..Default::default()
+        };
+        let reg = Registry::hsc().unwrap_or_default();
+        let bytes = msg.encode().unwrap_or_default();
+        let (_, v) = reg.decode(&bytes).unwrap_or(("", Value::Bool(false)));
+        let s = StatusSummary::from_value(&v);
+        let Some(s) = s else {
+            panic!("not a struct: {v:?}")
+        };
+        assert_eq!(s.state, "FAULTED");
+        assert_eq!(s.faults, ["WATCHDOG"]);
+        assert_eq!((s.tick, s.overruns), (77, 3));
+        let line = s.line();
+        assert!(line.starts_with("FAULTED  faults: WATCHDOG  tick 77  period 1000 µs"), "{line}");
+        assert!(line.contains("p99 12.5"), "{line}");
+        assert!(line.ends_with("driver sim  hscd 0.1.0"), "{line}");
+    }
+}

@@ -706,3 +706,143 @@ fn a_running_hscd_accepts_the_intents() {
         "the previews cover every horizon"
     );
 }
+
+/// A stand-in daemon on a manual-style clock: wheel states whose loop time runs `speed` times
+/// faster than the wall clock (1 ms ticks, one message per `speed` ticks each wall ms).
+fn fake_daemon(
+    lcm: Lcm,
+    epoch_utime: i64,
+    speed: u64,
+    wall: Duration,
+) -> std::thread::JoinHandle<()> {
+    std::thread::spawn(move || {
+        let start = Instant::now();
+        let mut tick: u64 = 0;
+        while start.elapsed() < wall {
+            let ns = tick * 1_000_000;
+            let ws = hsc_lcmtypes::hsc::wheel_state_t {
+                utime: epoch_utime + (ns / 1000) as i64,
+                tick: tick as i64,
+                scheduled_ns: ns as i64,
+                actual_ns: ns as i64,
+                ..Default::default()
+            };
+            let _ = lcm.publish_message("HSC_WHEEL_STATE", &ws);
+            tick += speed;
+            std::thread::sleep(Duration::from_millis(1));
+        }
+    })
+}
+
+#[test]
+fn lockstep_sends_one_frame_per_daemon_sample_on_the_daemon_timeline() {
+    require_netns();
+    let u = url(17863);
+    let lcm = Lcm::new(&u).unwrap_or_else(|e| panic!("{e}"));
+    let hs = lcm
+        .subscribe_typed::<human_intent_t>("HSC_HUMAN_INTENT", SubscribeOptions::unlimited())
+        .unwrap_or_else(|e| panic!("{e}"));
+    // A timeline far from the wall clock (year 2001), running at about twice real time
+    // (sleep overshoot makes it somewhat slower; only its own stamps matter).
+    const EPOCH: i64 = 1_000_000_000_000_000;
+    let daemon = fake_daemon(lcm.clone(), EPOCH, 2, Duration::from_secs(4));
+    std::thread::sleep(Duration::from_millis(100));
+    let child = spawn_intent(&[
+        "paper-noncoop",
+        "--lcm-url",
+        &u,
+        "--lockstep",
+        "--duration",
+        "2",
+        "--start-at",
+        "1",
+    ]);
+    wait_ok(child, Duration::from_secs(20));
+    let _ = daemon.join();
+    let mut human = Vec::new();
+    while let Ok(Some((_, m))) = hs.recv_timeout(Duration::from_millis(200)) {
+        human.push(m);
+    }
+    // 2 s of daemon time at Ts = 0.1: samples 10..=29 of script time (start-at 1 s), one frame
+    // each; a sample the tool did not see in time is skipped, never sent twice.
+    assert!((17..=20).contains(&human.len()), "{} frames", human.len());
+    let origin = human[0].preview_start_utime - 9 * 100_000; // first frame: sample 10
+    let first_tick_us = origin + 1_000_000 - EPOCH; // script time 1 s = the first tick seen
+    assert_eq!(
+        first_tick_us % 2000,
+        0,
+        "origin on a tick of the fake daemon"
+    );
+    assert!((0..2_000_000).contains(&first_tick_us));
+    let sc = paper_run("fig4").unwrap_or_else(|| panic!("fig4"));
+    let mut last_k = 9;
+    for h in &human {
+        let rel = h.preview_start_utime - origin;
+        assert_eq!(rel % 100_000, 0, "previews on the daemon's Ts grid");
+        let k = rel / 100_000 + 1;
+        assert!(k > last_k && k <= 29, "sample {k} after {last_k}");
+        last_k = k;
+        for (i, a) in h.preview_angle_rad.iter().enumerate() {
+            let t = (k - 1 + i as i64) as f64 * 0.1;
+            assert!((a - sc.human_intent_rad(t)).abs() < 1e-12);
+        }
+    }
+}
+
+#[test]
+fn lockstep_with_a_running_hscd_is_accepted_once_per_ts() {
+    require_netns();
+    let u = url(17864);
+    let lcm = Lcm::new(&u).unwrap_or_else(|e| panic!("{e}"));
+    let st = lcm
+        .subscribe_typed::<status_t>("HSC_STATUS", SubscribeOptions::unlimited())
+        .unwrap_or_else(|e| panic!("{e}"));
+    let _daemon = Kill(
+        Command::new(hscd())
+            .args(["--lcm-url", &u, "--duration", "8"])
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap_or_else(|e| panic!("spawning hscd: {e}")),
+    );
+    let first = st
+        .recv_timeout(Duration::from_secs(20))
+        .ok()
+        .flatten()
+        .unwrap_or_else(|| panic!("no HSC_STATUS from hscd within 20 s"));
+    let intent = spawn_intent(&[
+        "paper-coop",
+        "--lcm-url",
+        &u,
+        "--lockstep",
+        "--duration",
+        "3",
+    ]);
+    wait_ok(intent, Duration::from_secs(20));
+    // The next status counts everything sent.
+    let deadline = Instant::now() + Duration::from_secs(3);
+    let mut last = first.1;
+    while Instant::now() < deadline {
+        if let Ok(Some((_, s))) = st.recv_timeout(Duration::from_millis(100)) {
+            last = s;
+            if last.human_intent_received >= 30 {
+                break;
+            }
+        }
+    }
+    // 3 s of daemon time at Ts = 0.1: 30 frames per channel (one sample may be skipped).
+    for (received, rejected) in [
+        (last.human_intent_received, last.human_intent_rejected),
+        (
+            last.automation_intent_received,
+            last.automation_intent_rejected,
+        ),
+    ] {
+        assert!(
+            (29..=30).contains(&received),
+            "{received} received: {last:?}"
+        );
+        assert_eq!(rejected, 0, "{last:?}");
+    }
+}

@@ -9,12 +9,14 @@
 //! - [`intent`]: intent previews as functions of loop time (pure).
 //! - [`stats`]: lateness percentiles, overruns, compute times (allocation-free).
 //! - [`core`]: `LoopCore`, the tick pipeline (design.md §3); `commands` (trial commands,
-//!   events) and `mpc` (the controller slot, inline — see its docs) extend it.
+//!   events), `devices` (sensors, motor, simulated world) and `mpc` (the controller slot,
+//!   inline — see its docs) extend it.
 //! - [`thread`]: the deadline loop and the loop thread.
 
 pub mod clock;
 mod commands;
 pub mod core;
+mod devices;
 pub mod intent;
 pub mod io;
 mod mpc;

@@ -105,9 +105,10 @@ pub struct LoopParams {
     pub max_ticks: Option<u64>,
 }
 
-/// Overruns in a row before OVERRUN latches: 50 ms at 1 kHz of a loop that cannot keep up at
-/// all. Shorter bursts (a page fault, a preempted tick) are counted and published, not faulted.
-pub const OVERRUN_FAULT_TICKS: u64 = 50;
+/// How long the loop may overrun every tick in a row before OVERRUN latches, s: a loop that
+/// has not kept up for 100 ms is not rendering an impedance any more. Shorter bursts (a page
+/// fault, a preempted tick, a loaded machine) are counted and published, not faulted.
+pub const OVERRUN_FAULT_S: f64 = 0.1;
 
 impl LoopParams {
     pub fn from_config(cfg: &Config, duration_s: Option<f64>) -> Self {
@@ -132,7 +133,7 @@ impl LoopParams {
             grip_b_nms_per_rad: h.grip_b_nms_per_rad,
             grip_timeout_s: cfg.watchdog().grip_timeout_s,
             velocity_cutoff_hz: cfg.loop_().velocity_cutoff_hz,
-            overrun_fault_ticks: OVERRUN_FAULT_TICKS,
+            overrun_fault_ticks: ((OVERRUN_FAULT_S * rate as f64).round() as u64).max(2),
             late_limit_ns: period_ns / 4,
             max_ticks: duration_s.map(|d| (d * rate as f64).round().max(0.0) as u64),
         }

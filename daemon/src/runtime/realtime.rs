@@ -9,8 +9,8 @@ pub const RT_MLOCKALL: i32 = 4;
 pub const RT_TIMER_SLACK: i32 = 8;
 pub const RT_PREFAULT: i32 = 16;
 
-/// SCHED_FIFO priority of the loop thread: high, but below the kernel's own threaded IRQs (50
-/// by default on PREEMPT_RT would be below us, so we stay under 90 to leave room for them).
+/// SCHED_FIFO priority of the loop thread: above ordinary FIFO work and PREEMPT_RT's threaded
+/// IRQs (50), below the kernel's own per-CPU watchdog/migration threads (99).
 pub const FIFO_PRIORITY: i32 = 80;
 
 /// Stack the loop prefaults so its first deep call never page-faults mid-tick.

@@ -14,6 +14,9 @@ use crate::schema::Registry;
 
 /// Longest list of session-wide gaps reported.
 const MAX_LISTED_GAPS: usize = 100;
+/// Distinct fingerprints tracked per channel; the rest are counted under `"other"` (untyped
+/// raw data would otherwise make every message its own "type").
+const MAX_TYPES_PER_CHANNEL: usize = 16;
 
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct Summary {
@@ -59,7 +62,8 @@ pub struct ChannelSummary {
     pub rate_hz: f64,
     pub max_gap_ms: f64,
     pub gaps: u64,
-    /// By fingerprint (`0x…` hex; `"short"` for messages under 8 bytes).
+    /// By fingerprint (`0x…` hex; `"short"` for messages under 8 bytes; `"other"` once 16
+    /// distinct fingerprints were seen on the channel).
     pub types: BTreeMap<String, TypeCount>,
 }
 
@@ -135,6 +139,11 @@ impl Summary {
         let key = match ev.data.get(..8).and_then(|h| <[u8; 8]>::try_from(h).ok()) {
             Some(h) => format!("{:#018x}", u64::from_be_bytes(h)),
             None => "short".to_owned(),
+        };
+        let key = if c.types.len() >= MAX_TYPES_PER_CHANNEL && !c.types.contains_key(&key) {
+            "other".to_owned()
+        } else {
+            key
         };
         let entry = c.types.entry(key).or_insert_with_key(|k| TypeCount {
             name: u64::from_str_radix(k.trim_start_matches("0x"), 16)
@@ -223,9 +232,16 @@ impl Summary {
             "channel", "count", "rate_hz", "bytes", "max_gap_ms", "gaps"
         );
         for (name, c) in &self.channels {
-            let types: Vec<String> = c
+            let unknown: u64 = c
+                .types
+                .values()
+                .filter(|t| t.name.is_none())
+                .map(|t| t.count)
+                .sum();
+            let mut types: Vec<String> = c
                 .types
                 .iter()
+                .filter(|(_, t)| t.name.is_some())
                 .map(|(fp, t)| {
                     let n = t.name.as_deref().unwrap_or("unknown");
                     if c.types.len() > 1 {
@@ -235,6 +251,9 @@ impl Summary {
                     }
                 })
                 .collect();
+            if unknown > 0 {
+                types.push(format!("unknown type x{unknown}"));
+            }
             let _ = writeln!(
                 s,
                 "{name:<w$}  {:>9}  {:>10.2}  {:>12}  {:>11.1}  {:>5}  {}",
@@ -307,11 +326,17 @@ mod tests {
         let fp = format!("{:#018x}", hsc::wheel_state_t::FINGERPRINT);
         assert_eq!(w.types[&fp].name.as_deref(), Some("hsc.wheel_state_t"));
         assert_eq!(s.channels["X"].types["short"].name, None);
+        for i in 0..40u8 {
+            s.add(&ev(800_000, "R", vec![i; 9]), &reg);
+        }
+        assert_eq!(s.channels["R"].types.len(), 17);
+        assert_eq!(s.channels["R"].types["other"].count, 24);
         assert_eq!(s.events, 12);
         assert_eq!(s.gaps_total, 1);
         assert_eq!(s.gaps[0].start_utime, 40_000);
         assert!((s.duration_s - 0.7).abs() < 1e-12);
         let text = s.render();
         assert!(text.contains("hsc.wheel_state_t"), "{text}");
+        assert!(text.contains("unknown type x40"), "{text}");
     }
 }

@@ -6,6 +6,8 @@
 //! - [`raw`]: the script TOML as written (strict raw structs, spans kept).
 //! - [`script`]: validated [`script::Script`] from a script TOML, a scenario TOML or a paper
 //!   scenario name; `file:line:col: field: message` errors.
+//! - [`validate`]: raw structs → `Script`, each problem located at its key.
+//! - [`location`]: offsets ↔ line:col and the dotted key at an offset, for error messages.
 //! - [`table`]: CSV time tables (recorded paths, K_H/B_H over time); `file:line: column` errors.
 //! - [`plan`]: the messages for one script time (pure): preview layout, hold and loop.
 //! - [`pacing`]: absolute-deadline schedule (pure).
@@ -14,6 +16,7 @@
 //! - [`send`]: the three loops (dry run, real time, lockstep) and the bus.
 
 pub mod args;
+pub mod location;
 pub mod lockstep;
 pub mod output;
 pub mod pacing;
@@ -22,6 +25,7 @@ pub mod raw;
 pub mod script;
 pub mod send;
 pub mod table;
+pub mod validate;
 
 use std::process::ExitCode;
 

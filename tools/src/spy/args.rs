@@ -81,13 +81,14 @@ mod tests {
         assert!(p.once && p.json);
         assert_eq!(p.seconds, 0.5);
         assert_eq!(p.window, 2.0);
-        assert!(SpyCli::try_parse_from(["hsc-spy", "--once"]).is_err(), "--once needs --json");
+        assert!(
+            SpyCli::try_parse_from(["hsc-spy", "--once"]).is_err(),
+            "--once needs --json"
+        );
         assert!(SpyCli::try_parse_from(["hsc-spy", "--json"]).is_err());
         assert!(SpyCli::try_parse_from(["hsc-spy", "--seconds", "0"]).is_err());
         assert!(SpyCli::try_parse_from(["hsc-spy", "--seconds", "NaN"]).is_err());
-        assert!(
-            SpyCli::try_parse_from(["hsc-spy", "--once", "--json", "--official"]).is_err()
-        );
+        assert!(SpyCli::try_parse_from(["hsc-spy", "--once", "--json", "--official"]).is_err());
         let p = SpyCli::try_parse_from(["hsc-spy", "--official-build-only", "d", "-q"]);
         assert!(p.is_ok_and(|p| p.official_build_only.is_some() && p.verbosity.is_quiet()));
     }

@@ -232,7 +232,11 @@ mod tests {
         assert_eq!(odd.fingerprint, Some(0xdead_beef_0000_0001));
         assert_eq!((odd.figures.count, odd.undecodable), (5, 5));
         assert!(odd.last.is_none());
-        assert!(odd.last_error.as_deref().is_some_and(|e| e.contains("unknown fingerprint")));
+        assert!(
+            odd.last_error
+                .as_deref()
+                .is_some_and(|e| e.contains("unknown fingerprint"))
+        );
         let cut = &snap.channels[0];
         assert_eq!(cut.type_name.as_deref(), Some(STATUS_TYPE));
         assert_eq!(cut.undecodable, 1);
@@ -240,8 +244,14 @@ mod tests {
         assert_eq!(snap.channels[3].undecodable, 1);
         // The newest status is decoded.
         let s = snap.status.as_ref().and_then(Value::as_struct);
-        assert_eq!(s.and_then(|s| s.get("seq")).and_then(Value::as_i64), Some(19));
-        assert_eq!(s.and_then(|s| s.get("state")).and_then(Value::as_i64), Some(3));
+        assert_eq!(
+            s.and_then(|s| s.get("seq")).and_then(Value::as_i64),
+            Some(19)
+        );
+        assert_eq!(
+            s.and_then(|s| s.get("state")).and_then(Value::as_i64),
+            Some(3)
+        );
         // The history grew one sample per decoded status.
         let h = m.history(STATUS_CHANNEL).and_then(|h| h.series("seq"));
         assert_eq!(h.map(|s| s.len()), Some(20));

@@ -315,7 +315,11 @@ mod tests {
         assert_eq!(names[..2], ["mine.lcm", "estop_t.lcm"]);
         assert_eq!(names.len(), 2 + HSC_SCHEMA_FILES.len() - 1);
         assert_eq!(names.iter().filter(|n| *n == "estop_t.lcm").count(), 1);
-        assert!(files[2..].iter().all(|p| p.starts_with(tmp.path().join("scratch/hsc"))));
+        assert!(
+            files[2..]
+                .iter()
+                .all(|p| p.starts_with(tmp.path().join("scratch/hsc")))
+        );
     }
 
     #[test]
@@ -323,7 +327,8 @@ mod tests {
         let Ok(tmp) = tempfile::tempdir() else {
             panic!("tempdir")
         };
-        std::fs::write(tmp.path().join("bad.lcm"), "struct x {\n  int32_t ;\n}").unwrap_or_default();
+        std::fs::write(tmp.path().join("bad.lcm"), "struct x {\n  int32_t ;\n}")
+            .unwrap_or_default();
         let e = schema_files(Some(tmp.path()), &tmp.path().join("s"));
         let Err(e) = e else { panic!("accepted") };
         assert_eq!(crate::cli::exit_for(&e), crate::cli::Exit::InvalidInput);

@@ -39,10 +39,7 @@ pub fn draw(frame: &mut Frame, view: &View) {
     draw_header(frame, header, view);
     draw_channels(frame, channels, view);
     draw_detail(frame, detail, view);
-    frame.render_widget(
-        Paragraph::new("↑/↓ select   p pause/resume   q quit"),
-        keys,
-    );
+    frame.render_widget(Paragraph::new("↑/↓ select   p pause/resume   q quit"), keys);
 }
 
 fn draw_header(frame: &mut Frame, area: Rect, view: &View) {
@@ -51,7 +48,11 @@ fn draw_header(frame: &mut Frame, area: Rect, view: &View) {
         view.url,
         if view.paused { "  [PAUSED]" } else { "" }
     );
-    let lines: Vec<Line> = match view.snapshot.status.as_ref().and_then(StatusSummary::from_value)
+    let lines: Vec<Line> = match view
+        .snapshot
+        .status
+        .as_ref()
+        .and_then(StatusSummary::from_value)
     {
         Some(s) => vec![Line::from(format!("daemon {}", s.line()))],
         None => vec![Line::from("daemon: no HSC_STATUS received yet")],
@@ -79,7 +80,13 @@ fn type_label(c: &ChannelSnapshot) -> String {
 
 fn draw_channels(frame: &mut Frame, area: Rect, view: &View) {
     let header = Row::new([
-        "channel", "type", "count", "Hz", "jitter ms", "kB/s", "undecod",
+        "channel",
+        "type",
+        "count",
+        "Hz",
+        "jitter ms",
+        "kB/s",
+        "undecod",
     ])
     .style(Style::default().add_modifier(Modifier::BOLD));
     let rows = view.snapshot.channels.iter().map(|c| {
@@ -130,10 +137,10 @@ fn sparkline(history: Option<&FieldHistory>, path: &str, width: usize) -> String
 }
 
 fn draw_detail(frame: &mut Frame, area: Rect, view: &View) {
-    let selected = view
-        .snapshot
-        .channels
-        .get(view.selected.min(view.snapshot.channels.len().saturating_sub(1)));
+    let selected = view.snapshot.channels.get(
+        view.selected
+            .min(view.snapshot.channels.len().saturating_sub(1)),
+    );
     let Some(c) = selected else {
         frame.render_widget(
             Paragraph::new("waiting for messages…")
@@ -233,18 +240,36 @@ mod tests {
             angle_rad: 0.25,
             ..Default::default()
         };
-        m.ingest("HSC_WHEEL_STATE", &w.encode().unwrap_or_default(), 2_900_000);
+        m.ingest(
+            "HSC_WHEEL_STATE",
+            &w.encode().unwrap_or_default(),
+            2_900_000,
+        );
         m.ingest("MYSTERY", &[7; 16], 2_950_000);
 
         // Channels sort by name: HSC_STATUS, HSC_WHEEL_STATE, MYSTERY; select the status.
         let s = screen(&mut m, 0, false);
-        assert!(s.contains("hsc-spy  udpm://239.255.76.67:7667?ttl=0"), "{s}");
-        assert!(s.contains("daemon RUNNING  faults: MOTOR  tick 1029"), "{s}");
+        assert!(
+            s.contains("hsc-spy  udpm://239.255.76.67:7667?ttl=0"),
+            "{s}"
+        );
+        assert!(
+            s.contains("daemon RUNNING  faults: MOTOR  tick 1029"),
+            "{s}"
+        );
         assert!(s.contains("3 channels, 32 messages"), "{s}");
-        for needle in ["HSC_STATUS", "hsc.status_t", "HSC_WHEEL_STATE", "hsc.wheel_state_t"] {
+        for needle in [
+            "HSC_STATUS",
+            "hsc.status_t",
+            "HSC_WHEEL_STATE",
+            "hsc.wheel_state_t",
+        ] {
             assert!(s.contains(needle), "{needle} missing:\n{s}");
         }
-        assert!(s.contains("MYSTERY") && s.contains("? 0707070707070707"), "{s}");
+        assert!(
+            s.contains("MYSTERY") && s.contains("? 0707070707070707"),
+            "{s}"
+        );
         // The selected channel's fields, with a sparkline where the value moved.
         assert!(s.contains(" HSC_STATUS (hsc.status_t) "), "{s}");
         let lateness = s.lines().find(|l| l.contains("lateness_p99_us"));
@@ -252,7 +277,10 @@ mod tests {
             panic!("no lateness row:\n{s}")
         };
         assert!(lateness.contains("14.0"), "{lateness}");
-        assert!(lateness.contains('█') && lateness.contains('▁'), "{lateness}");
+        assert!(
+            lateness.contains('█') && lateness.contains('▁'),
+            "{lateness}"
+        );
         assert!(!s.contains("[PAUSED]"));
 
         // Another selection, paused, and an undecodable channel's reason.

@@ -107,9 +107,7 @@ impl ChannelStats {
         let n = self.window.len() as f64;
         let (rate_hz, bandwidth_bps) = match (self.window.front(), self.window.back()) {
             (Some(oldest), Some(newest)) => {
-                let since_first = self
-                    .first_utime
-                    .map_or(0, |f| now_utime.saturating_sub(f));
+                let since_first = self.first_utime.map_or(0, |f| now_utime.saturating_sub(f));
                 if since_first >= self.window_us && self.window.len() < MAX_WINDOW_ARRIVALS {
                     // A full window: what arrived in it, per second.
                     let w = self.window_us as f64 / 1e6;

@@ -129,7 +129,10 @@ mod tests {
         assert_eq!(state_name(5), "ESTOP");
         assert_eq!(state_name(9), "?");
         assert_eq!(fault_names(0), Vec::<String>::new());
-        assert_eq!(fault_names(2 | 512 | (1 << 20)), ["MOTOR", "SOLVER", "bit20"]);
+        assert_eq!(
+            fault_names(2 | 512 | (1 << 20)),
+            ["MOTOR", "SOLVER", "bit20"]
+        );
     }
 
     #[test]
@@ -156,7 +159,10 @@ mod tests {
         assert_eq!(s.faults, ["WATCHDOG"]);
         assert_eq!((s.tick, s.overruns), (77, 3));
         let line = s.line();
-        assert!(line.starts_with("FAULTED  faults: WATCHDOG  tick 77  period 1000 µs"), "{line}");
+        assert!(
+            line.starts_with("FAULTED  faults: WATCHDOG  tick 77  period 1000 µs"),
+            "{line}"
+        );
         assert!(line.contains("p99 12.5"), "{line}");
         assert!(line.ends_with("driver sim  hscd 0.1.0"), "{line}");
     }

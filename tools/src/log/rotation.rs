@@ -1,9 +1,9 @@
 //! When a recording starts a new part, and what the parts are called. Pure.
 //!
 //! Without rotation the log is exactly the path given. With `--max-size-mb` or
-//! `--max-duration-s` the parts are `PATH.00`, `PATH.01`, ... (two digits, more after 99), the
-//! same suffix style as `lcm-logger --split-mb`. Every part is a complete log on its own: an
-//! event is never split across parts.
+//! `--max-duration-s` the parts are `PATH.00`, `PATH.01`, ... (two digits, more after 99), so
+//! they sort in recording order. Every part is a complete log on its own: an event is never
+//! split across parts.
 
 use std::path::{Path, PathBuf};
 

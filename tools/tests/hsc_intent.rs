@@ -846,3 +846,28 @@ fn lockstep_with_a_running_hscd_is_accepted_once_per_ts() {
         assert_eq!(rejected, 0, "{last:?}");
     }
 }
+
+#[test]
+fn an_endless_dry_run_ends_quietly_when_its_reader_leaves() {
+    use std::io::BufRead;
+    let mut child = Command::new(BIN)
+        .args(["paper-coop", "--loop", "--dry-run"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap_or_else(|e| panic!("{e}"));
+    let stdout = child.stdout.take().unwrap_or_else(|| panic!("stdout"));
+    let mut first = String::new();
+    std::io::BufReader::new(stdout)
+        .read_line(&mut first)
+        .unwrap_or_else(|e| panic!("{e}"));
+    assert!(first.contains("HSC_HUMAN_INTENT"), "{first}");
+    // The reader is gone (dropped above): the next write fails with EPIPE.
+    let out = child.wait_with_output().unwrap_or_else(|e| panic!("{e}"));
+    assert!(
+        out.status.success(),
+        "{:?}: {}",
+        out.status,
+        String::from_utf8_lossy(&out.stderr)
+    );
+}

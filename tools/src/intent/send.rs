@@ -135,8 +135,10 @@ pub fn dry_run(job: &Job) -> anyhow::Result<()> {
             .frame(job.start_at_s + elapsed, origin_utime, utime, seq)
             .map_err(bad_value)?;
         for line in output::frame_lines(&frame) {
-            serde_json::to_writer(&mut out, &line)?;
-            out.write_all(b"\n")?;
+            // Serialise first so a closed stdout surfaces as the io::Error main_with expects.
+            let mut text = serde_json::to_string(&line)?;
+            text.push('\n');
+            out.write_all(text.as_bytes())?;
         }
         j += 1;
     }

@@ -16,6 +16,9 @@ pub const STATUS_CHANNEL: &str = "HSC_STATUS";
 pub const STATUS_TYPE: &str = "hsc.status_t";
 /// The default sliding window of the live figures, µs.
 pub const DEFAULT_WINDOW_US: i64 = 2_000_000;
+/// Field histories take one sample per this many µs at most: 120 samples then span 6 s even on a
+/// 1 kHz channel, and a fast channel costs no formatting for messages no sparkline would show.
+pub const HISTORY_MIN_GAP_US: i64 = 50_000;
 
 #[derive(Debug, Clone)]
 struct Channel {
@@ -26,6 +29,7 @@ struct Channel {
     last_error: Option<String>,
     last: Option<Value>,
     history: FieldHistory,
+    history_utime: Option<i64>,
 }
 
 /// One channel at snapshot time.
@@ -100,12 +104,23 @@ impl Monitor {
         ch.fingerprint = fingerprint;
     }
 
-    /// What decoding the channel's newest message gave.
-    pub fn record_decoded(&mut self, channel: &str, outcome: Result<Value, DecodeError>) {
+    /// What decoding the channel's newest message (received at `recv_utime`) gave.
+    pub fn record_decoded(
+        &mut self,
+        channel: &str,
+        outcome: Result<Value, DecodeError>,
+        recv_utime: i64,
+    ) {
         let ch = channel_entry(&mut self.channels, self.window_us, channel);
         match outcome {
             Ok(v) => {
-                ch.history.push(&fields::rows(&v));
+                let due = ch
+                    .history_utime
+                    .is_none_or(|t| recv_utime - t >= HISTORY_MIN_GAP_US || recv_utime < t);
+                if due {
+                    ch.history.push(&fields::rows(&v));
+                    ch.history_utime = Some(recv_utime);
+                }
                 ch.last = Some(v);
             }
             Err(e) => {
@@ -119,7 +134,7 @@ impl Monitor {
     pub fn ingest(&mut self, channel: &str, data: &[u8], recv_utime: i64) {
         self.observe(channel, data.len(), fingerprint_of(data), recv_utime);
         let outcome = self.registry.decode(data).map(|(_, v)| v);
-        self.record_decoded(channel, outcome);
+        self.record_decoded(channel, outcome, recv_utime);
     }
 
     /// Every channel's figures as of `now_utime`.
@@ -173,6 +188,7 @@ fn channel_entry<'a>(
                 last_error: None,
                 last: None,
                 history: FieldHistory::default(),
+                history_utime: None,
             },
         );
     }
@@ -255,6 +271,25 @@ mod tests {
         // The history grew one sample per decoded status.
         let h = m.history(STATUS_CHANNEL).and_then(|h| h.series("seq"));
         assert_eq!(h.map(|s| s.len()), Some(20));
+    }
+
+    #[test]
+    fn histories_are_decimated_on_fast_channels() {
+        let mut m = monitor();
+        // 1 kHz for 1 s: one history sample per 50 ms, but every message is the newest value.
+        for i in 0..1000 {
+            m.ingest(STATUS_CHANNEL, &status(i), 1_000_000 + i * 1000);
+        }
+        let h = m.history(STATUS_CHANNEL).and_then(|h| h.series("seq"));
+        let h: Vec<f64> = h.map(|s| s.iter().copied().collect()).unwrap_or_default();
+        assert_eq!(h.len(), 20);
+        assert_eq!(h[..3], [0.0, 50.0, 100.0]);
+        let snap = m.snapshot(2_000_000);
+        let last = snap.status.as_ref().and_then(Value::as_struct);
+        assert_eq!(
+            last.and_then(|s| s.get("seq")).and_then(Value::as_i64),
+            Some(999)
+        );
     }
 
     #[test]

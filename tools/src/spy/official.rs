@@ -270,6 +270,12 @@ pub fn run_official_spy(types: Option<&Path>, url: &str) -> anyhow::Result<ExitC
         .arg(&cp)
         .arg(SPY_MAIN)
         .arg(format!("--lcm-url={url}"));
+    if std::env::var_os("DISPLAY").is_none() && std::env::var_os("WAYLAND_DISPLAY").is_none() {
+        // Swing then dies with a HeadlessException after the types are found; say why up front.
+        tracing::warn!(
+            "neither DISPLAY nor WAYLAND_DISPLAY is set: lcm-spy is a GUI and needs one"
+        );
+    }
     tracing::info!("starting the official lcm-spy on {url}");
     let status = cmd
         .status()

@@ -326,15 +326,16 @@ mod tests {
         let fp = format!("{:#018x}", hsc::wheel_state_t::FINGERPRINT);
         assert_eq!(w.types[&fp].name.as_deref(), Some("hsc.wheel_state_t"));
         assert_eq!(s.channels["X"].types["short"].name, None);
+        assert_eq!(s.events, 12);
+        assert_eq!(s.gaps_total, 1);
+        assert_eq!(s.gaps[0].start_utime, 40_000);
+        assert!((s.duration_s - 0.7).abs() < 1e-12);
+        // Raw data: every message its own "fingerprint", capped at 16 kept apart.
         for i in 0..40u8 {
             s.add(&ev(800_000, "R", vec![i; 9]), &reg);
         }
         assert_eq!(s.channels["R"].types.len(), 17);
         assert_eq!(s.channels["R"].types["other"].count, 24);
-        assert_eq!(s.events, 12);
-        assert_eq!(s.gaps_total, 1);
-        assert_eq!(s.gaps[0].start_utime, 40_000);
-        assert!((s.duration_s - 0.7).abs() < 1e-12);
         let text = s.render();
         assert!(text.contains("hsc.wheel_state_t"), "{text}");
         assert!(text.contains("unknown type x40"), "{text}");

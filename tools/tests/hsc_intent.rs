@@ -871,3 +871,28 @@ fn an_endless_dry_run_ends_quietly_when_its_reader_leaves() {
         String::from_utf8_lossy(&out.stderr)
     );
 }
+
+#[test]
+fn sigint_ends_an_endless_run_with_success() {
+    require_netns();
+    let u = url(17865);
+    let lcm = Lcm::new(&u).unwrap_or_else(|e| panic!("{e}"));
+    let au = lcm
+        .subscribe_typed::<automation_intent_t>(
+            "HSC_AUTOMATION_INTENT",
+            SubscribeOptions::unlimited(),
+        )
+        .unwrap_or_else(|e| panic!("{e}"));
+    let child = spawn_intent(&["paper-coop", "--loop", "--lcm-url", &u, "--rate-hz", "20"]);
+    let first = au.recv_timeout(Duration::from_secs(10)).ok().flatten();
+    assert!(first.is_some(), "nothing published");
+    let pid = child.0.id().to_string();
+    let sent = Command::new("kill")
+        .args(["-INT", &pid])
+        .status()
+        .unwrap_or_else(|e| panic!("kill: {e}"));
+    assert!(sent.success());
+    let stopped = Instant::now();
+    wait_ok(child, Duration::from_secs(5));
+    assert!(stopped.elapsed() < Duration::from_secs(1), "slow to stop");
+}

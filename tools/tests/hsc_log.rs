@@ -225,6 +225,10 @@ fn python_publisher_to_record_to_python_eventlog() {
     let dir = tempfile::tempdir().expect("tempdir");
     let log = dir.path().join("py.lcm");
     let rec = Recording::start(17711, &log, &["--participant", "P07", "--trial", "2"]);
+    // The manifest exists from the start, still open.
+    let m = manifest(&log);
+    assert_eq!(m["end_utime"], Json::Null);
+    assert_eq!(m["participant"], "P07");
     let n = 400;
     run_py(PY_PUBLISH_STREAM, &[&url(17711), &n.to_string()], None);
     std::thread::sleep(Duration::from_millis(500));
@@ -784,4 +788,197 @@ fn load_10k_messages_per_second_zero_drops() {
     let seqs: Vec<u64> = events.iter().map(|e| seq_of(&e.data)).collect();
     assert_eq!(seqs, (0..n).collect::<Vec<u64>>());
     assert_eq!(manifest(&log)["dropped"], 0);
+}
+
+/// A user schema with what the hsc types lack: nested structs, fixed 2-D arrays, arrays of
+/// structs sized by a member, bytes, floats, booleans.
+const USER_SCHEMA: &str = "package demo;
+struct point_t { double x; float y; string label; }
+struct grid_t {
+    const int32_t ROWS = 2;
+    int64_t utime;
+    point_t origin;
+    double m[ROWS][3];
+    int16_t n;
+    point_t pts[n];
+    byte raw[2];
+    boolean ok;
+}
+";
+
+/// Official Python types write a log directly (`lcm.EventLog` in "w" mode).
+const PY_WRITE_USER_LOG: &str = r#"
+import sys, lcm
+from demo import grid_t, point_t
+log = lcm.EventLog(sys.argv[1], "w", overwrite=True)
+for i in range(12):
+    g = grid_t()
+    g.utime = 1000 + i
+    g.origin = point_t(); g.origin.x, g.origin.y, g.origin.label = i / 3.0, 0.1 * i, "o%d" % i
+    g.m = [[r * 10 + c + i / 7.0 for c in range(3)] for r in range(2)]
+    g.pts = []
+    for k in range(i % 4):
+        p = point_t(); p.x, p.y, p.label = -k - i / 9.0, k * 0.5, "p,%d\"" % k
+        g.pts.append(p)
+    g.n = len(g.pts)
+    g.raw = bytes([i, 255 - i])
+    g.ok = (i % 2 == 0)
+    log.write_event(5_000_000 + i * 1000, "GRID", g.encode())
+log.close()
+"#;
+
+/// The same log decoded by the official types, flattened recursively the way hsc-log names
+/// columns (`origin.x`, `m[1][2]`, `pts[0].label`).
+const PY_FLATTEN_USER_LOG: &str = r#"
+import json, sys, lcm
+from demo import grid_t
+def flat(prefix, v, out):
+    if hasattr(v, "__slots__"):
+        for name in v.__slots__:
+            flat(name if not prefix else prefix + "." + name, getattr(v, name), out)
+    elif isinstance(v, (list, tuple)):
+        for i, x in enumerate(v):
+            flat("%s[%d]" % (prefix, i), x, out)
+    elif isinstance(v, bytes):
+        for i, x in enumerate(v):
+            out["%s[%d]" % (prefix, i)] = x
+    elif isinstance(v, float):
+        out[prefix] = {"float": repr(v)}
+    else:
+        out[prefix] = v
+rows = []
+for e in lcm.EventLog(sys.argv[1], "r"):
+    cols = {}
+    flat("", grid_t.decode(e.data), cols)
+    rows.append({"t": e.timestamp, "cols": cols})
+print(json.dumps(rows))
+"#;
+
+#[test]
+fn export_with_user_types_flattens_nested_and_multidimensional_members() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let schemas = dir.path().join("schemas");
+    std::fs::create_dir_all(schemas.join("sub")).expect("mkdir");
+    let schema = schemas.join("sub").join("grid.lcm");
+    std::fs::write(&schema, USER_SCHEMA).expect("schema");
+    let py = dir.path().join("py");
+    check(
+        &Command::new(official("lcm-gen"))
+            .arg("-p")
+            .arg("--ppath")
+            .arg(&py)
+            .arg(&schema)
+            .output()
+            .expect("lcm-gen"),
+        "lcm-gen -p",
+    );
+    let log = dir.path().join("grid.lcm");
+    let log_s = log.to_str().expect("path");
+    run_py(PY_WRITE_USER_LOG, &[log_s], Some(&py));
+    let rows: Vec<Json> =
+        serde_json::from_str(&run_py(PY_FLATTEN_USER_LOG, &[log_s], Some(&py))).expect("json");
+    assert_eq!(rows.len(), 12);
+
+    // Without --types the type is unknown: no CSV, but JSON lines say so.
+    let out = dir.path().join("plain");
+    hsc_log(&["export", log_s, "--out", out.to_str().expect("path"), "-q"]);
+    assert!(!out.join("GRID.csv").exists());
+    let first = std::fs::read_to_string(out.join("GRID.jsonl")).expect("jsonl");
+    let first: Json = serde_json::from_str(first.lines().next().expect("line")).expect("json");
+    assert_eq!(first["type"], Json::Null);
+
+    let info: Json = serde_json::from_str(&hsc_log(&[
+        "info",
+        "--json",
+        "--types",
+        schemas.to_str().expect("path"),
+        log_s,
+    ]))
+    .expect("info");
+    let types = info["channels"]["GRID"]["types"]
+        .as_object()
+        .expect("types");
+    assert_eq!(types.values().next().expect("type")["name"], "demo.grid_t");
+
+    let out = dir.path().join("typed");
+    hsc_log(&[
+        "export",
+        log_s,
+        "--out",
+        out.to_str().expect("path"),
+        "--types",
+        schemas.to_str().expect("path"),
+        "--format",
+        "csv",
+        "-q",
+    ]);
+    assert!(!out.join("GRID.jsonl").exists(), "--format csv only");
+    let mut rdr = csv::Reader::from_path(out.join("GRID.csv")).expect("csv");
+    let header: Vec<String> = rdr
+        .headers()
+        .expect("header")
+        .iter()
+        .map(str::to_owned)
+        .collect();
+    assert_eq!(
+        &header[..6],
+        [
+            "log_timestamp_us",
+            "utime",
+            "origin.x",
+            "origin.y",
+            "origin.label",
+            "m[0][0]"
+        ]
+    );
+    for want in ["m[1][2]", "pts[2].label", "raw[1]", "ok"] {
+        assert!(header.iter().any(|h| h == want), "no {want} in {header:?}");
+    }
+    assert!(!header.iter().any(|h| h == "pts[3].x"), "3 points at most");
+    let got: Vec<csv::StringRecord> = rdr.records().map(|r| r.expect("row")).collect();
+    assert_eq!(got.len(), rows.len());
+    for (row, py) in got.iter().zip(&rows) {
+        assert_eq!(row[0], py["t"].to_string());
+        let cols = py["cols"].as_object().expect("cols");
+        for (i, h) in header.iter().enumerate().skip(1) {
+            match cols.get(h) {
+                Some(want) => assert!(same_cell(&row[i], want), "{h}: {:?} vs {want}", &row[i]),
+                None => assert_eq!(&row[i], "", "{h} should be empty"),
+            }
+        }
+        assert_eq!(cols.len(), header.len() - 1 - empty_cells(row));
+    }
+}
+
+fn empty_cells(row: &csv::StringRecord) -> usize {
+    row.iter().skip(1).filter(|c| c.is_empty()).count()
+}
+
+#[test]
+fn info_reports_a_truncated_tail_and_export_keeps_the_events_before_it() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let log = dir.path().join("cut.lcm");
+    write_log(
+        &log,
+        &[
+            (10, "A", vec![1; 50]),
+            (20, "A", vec![2; 50]),
+            (30, "B", vec![3; 50]),
+        ],
+    );
+    let full = std::fs::metadata(&log).expect("len").len();
+    let f = std::fs::OpenOptions::new()
+        .write(true)
+        .open(&log)
+        .expect("open");
+    f.set_len(full - 20).expect("truncate");
+    let info: Json =
+        serde_json::from_str(&hsc_log(&["info", "--json", log.to_str().expect("path")]))
+            .expect("info");
+    assert_eq!(info["events"], 2);
+    assert_eq!(info["files"][0]["truncated_tail"], 2 * (28 + 1 + 50));
+    assert_eq!(info["channels"]["A"]["count"], 2);
+    assert!(info["channels"]["B"].is_null());
+    let text = hsc_log(&["info", log.to_str().expect("path")]);
+    assert!(text.contains("truncated tail at offset 158"), "{text}");
 }

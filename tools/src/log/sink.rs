@@ -284,6 +284,28 @@ mod tests {
     }
 
     #[test]
+    fn rotates_by_time_from_the_part_opening() {
+        let dir = tempfile::tempdir().unwrap();
+        let base = dir.path().join("t.lcm");
+        let rot = Rotation::from_args(None, Some(1.0));
+        let mut sink = Sink::open(&base, rot, session(), false, 0).unwrap();
+        // Events at 0.0, 0.5, ..., 3.5 s: a new part at 1.0, 2.0 and 3.0 s (each opened at the
+        // wall time it rotated).
+        for i in 0..8i64 {
+            sink.write("T", &[i as u8], i * 500_000, i * 500_000, 0)
+                .unwrap();
+        }
+        let files = sink.finish(4_000_000, "duration", 0).unwrap();
+        let counts: Vec<usize> = files.iter().map(|f| read(f).len()).collect();
+        assert_eq!(counts, [2, 2, 2, 2]);
+        let m: Manifest =
+            serde_json::from_str(&std::fs::read_to_string(manifest_path(&files[1])).unwrap())
+                .unwrap();
+        assert_eq!((m.start_utime, m.end_utime), (1_000_000, Some(2_000_000)));
+        assert_eq!(m.next_part.as_deref(), Some("t.lcm.02"));
+    }
+
+    #[test]
     fn refuses_to_overwrite_without_force() {
         let dir = tempfile::tempdir().unwrap();
         let base = dir.path().join("s.lcm");

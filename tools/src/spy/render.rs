@@ -9,7 +9,7 @@ use ratatui::text::Line;
 use ratatui::widgets::{Block, Borders, Cell, Paragraph, Row, Table, TableState};
 
 use super::fields::{self, FieldHistory};
-use super::monitor::{ChannelSnapshot, Snapshot};
+use super::monitor::{ChannelSnapshot, STATUS_CHANNEL, Snapshot};
 use super::status::StatusSummary;
 
 /// Sparkline glyphs, lowest first (level 0 is a blank: not a finite number).
@@ -30,7 +30,7 @@ pub struct View<'a> {
 /// Draws the whole screen.
 pub fn draw(frame: &mut Frame, view: &View) {
     let [header, channels, detail, keys] = Layout::vertical([
-        Constraint::Length(4),
+        Constraint::Length(5),
         Constraint::Percentage(45),
         Constraint::Min(3),
         Constraint::Length(1),
@@ -54,8 +54,25 @@ fn draw_header(frame: &mut Frame, area: Rect, view: &View) {
         .as_ref()
         .and_then(StatusSummary::from_value)
     {
-        Some(s) => vec![Line::from(format!("daemon {}", s.line()))],
-        None => vec![Line::from("daemon: no HSC_STATUS received yet")],
+        Some(s) => {
+            // A daemon that died leaves its last status on screen: say how old it is.
+            let age = view
+                .snapshot
+                .channels
+                .iter()
+                .find(|c| c.channel == STATUS_CHANNEL)
+                .and_then(|c| c.figures.last_utime)
+                .map(|t| (view.snapshot.now_utime - t) as f64 / 1e6);
+            let age = age.map_or(String::new(), |a| format!("  (status {a:.1} s ago)"));
+            vec![
+                Line::from(format!("daemon {}{age}", s.state_line())),
+                Line::from(format!("loop   {}", s.timing_line())),
+            ]
+        }
+        None => vec![
+            Line::from("daemon: no HSC_STATUS received yet"),
+            Line::default(),
+        ],
     };
     let total: u64 = view.snapshot.channels.iter().map(|c| c.figures.count).sum();
     let mut lines = lines;
@@ -187,7 +204,7 @@ fn draw_detail(frame: &mut Frame, area: Rect, view: &View) {
 mod tests {
     use super::*;
     use crate::schema::Registry;
-    use crate::spy::monitor::{DEFAULT_WINDOW_US, Monitor, STATUS_CHANNEL};
+    use crate::spy::monitor::{DEFAULT_WINDOW_US, Monitor};
     use hsc_lcmtypes::{Message, hsc};
     use ratatui::Terminal;
     use ratatui::backend::TestBackend;
@@ -254,10 +271,16 @@ mod tests {
             "{s}"
         );
         assert!(
-            s.contains("daemon RUNNING  faults: MOTOR  tick 1029"),
+            s.contains("daemon RUNNING  faults: MOTOR  driver sim"),
+            "{s}"
+        );
+        assert!(
+            s.contains("loop   tick 1029  period 0 µs  lateness p50 0.0 / p99 14.0"),
             "{s}"
         );
         assert!(s.contains("3 channels, 32 messages"), "{s}");
+        // The newest status arrived at 2.74 s, the frame is drawn at 3 s.
+        assert!(s.contains("(status 0.3 s ago)"), "{s}");
         for needle in [
             "HSC_STATUS",
             "hsc.status_t",

@@ -84,28 +84,31 @@ impl StatusSummary {
         })
     }
 
-    /// One line: `RUNNING  faults: none  tick 1234  period 1000 µs  lateness p50 3.1 / p99 12.0 /
-    /// max 40.2 µs  overruns 0  late 0  driver sim  hscd 0.1.0`.
-    pub fn line(&self) -> String {
+    /// `RUNNING  faults: STALE_INTENT|MOTOR  driver sim  hscd 0.1.0`.
+    pub fn state_line(&self) -> String {
         let faults = if self.faults.is_empty() {
             "none".to_owned()
         } else {
             self.faults.join("|")
         };
         format!(
-            "{}  faults: {}  tick {}  period {:.0} µs  lateness p50 {:.1} / p99 {:.1} / max {:.1} µs  \
-             overruns {}  late {}  driver {}  {}",
-            self.state,
-            faults,
+            "{}  faults: {}  driver {}  {}",
+            self.state, faults, self.driver, self.version
+        )
+    }
+
+    /// `tick 1234  period 1000 µs  lateness p50 3.1 / p99 12.0 / max 40.2 µs  overruns 0  late 0`.
+    pub fn timing_line(&self) -> String {
+        format!(
+            "tick {}  period {:.0} µs  lateness p50 {:.1} / p99 {:.1} / max {:.1} µs  overruns {}  \
+             late {}",
             self.tick,
             self.period_us,
             self.lateness_p50_us,
             self.lateness_p99_us,
             self.lateness_max_us,
             self.overruns,
-            self.late_ticks,
-            self.driver,
-            self.version
+            self.late_ticks
         )
     }
 }
@@ -158,12 +161,15 @@ mod tests {
         assert_eq!(s.state, "FAULTED");
         assert_eq!(s.faults, ["WATCHDOG"]);
         assert_eq!((s.tick, s.overruns), (77, 3));
-        let line = s.line();
-        assert!(
-            line.starts_with("FAULTED  faults: WATCHDOG  tick 77  period 1000 µs"),
-            "{line}"
+        assert_eq!(
+            s.state_line(),
+            "FAULTED  faults: WATCHDOG  driver sim  hscd 0.1.0"
         );
-        assert!(line.contains("p99 12.5"), "{line}");
-        assert!(line.ends_with("driver sim  hscd 0.1.0"), "{line}");
+        let timing = s.timing_line();
+        assert!(
+            timing.starts_with("tick 77  period 1000 µs  lateness p50 0.0 / p99 12.5"),
+            "{timing}"
+        );
+        assert!(timing.ends_with("overruns 3  late 0"), "{timing}");
     }
 }

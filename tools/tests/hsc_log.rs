@@ -722,7 +722,19 @@ fn sigint_mid_record_leaves_a_valid_file_and_a_final_manifest() {
     netns();
     let dir = tempfile::tempdir().expect("tempdir");
     let log = dir.path().join("int.lcm");
-    let rec = Recording::start(17716, &log, &[]);
+    // Only INT is recorded; HSC_STATUS is still watched for the manifest's daemon identity.
+    let rec = Recording::start(17716, &log, &["--channel", "INT"]);
+    let status = hsc_lcmtypes::hsc::status_t {
+        utime: 42,
+        version: "hscd 0.1.0 (test)".into(),
+        config_hash: "feedbeef".into(),
+        driver: "sim".into(),
+        ..Default::default()
+    };
+    Lcm::new(&url(17716))
+        .expect("lcm")
+        .publish_message("HSC_STATUS", &status)
+        .expect("status");
     let stop = Arc::new(AtomicBool::new(false));
     let publisher = {
         let stop = Arc::clone(&stop);

@@ -281,14 +281,17 @@ fn estop_mid_trial_zeroes_torque_on_the_next_tick() {
 #[test]
 fn stale_intents_fall_back_to_damping_only() {
     let (d, mut bus, mut stream) = running(17713, "30");
+    // Only what is published from now on counts (earlier states may predate the intents).
+    let t0 = bus.seen.wheel.last().map_or(0, |w| w.tick);
     let fresh = bus.wait_wheel(Duration::from_secs(5), |w| {
-        w.state == status_t::STATE_RUNNING
+        w.tick > t0 && w.state == status_t::STATE_RUNNING
     });
     assert_eq!(fresh.limiter_flags & wheel_state_t::LIMIT_STALE_FALLBACK, 0);
     stream.stop();
     let stopped_at = Instant::now();
+    let t1 = bus.seen.wheel.last().map_or(0, |w| w.tick);
     let stale = bus.wait_wheel(Duration::from_secs(5), |w| {
-        w.limiter_flags & wheel_state_t::LIMIT_STALE_FALLBACK != 0
+        w.tick > t1 && w.limiter_flags & wheel_state_t::LIMIT_STALE_FALLBACK != 0
     });
     let waited = stopped_at.elapsed();
     assert!(

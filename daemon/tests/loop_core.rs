@@ -448,3 +448,31 @@ fn a_panic_inside_a_tick_leaves_the_motor_disabled() {
         "motor disabled by the drop guard"
     );
 }
+
+#[test]
+fn overruns_latch_overrun_only_while_torque_is_enabled() {
+    let (mut c, _log) = core(at_angle, None);
+    let shared = shared_of(&c);
+    ticks(&mut c, &shared, 0, 10);
+    for _ in 0..200 {
+        c.record_work(5_000_000, true);
+    }
+    ticks(&mut c, &shared, 10, 11);
+    assert_eq!(c.state(), DaemonState::Idle, "idle: counted, not faulted");
+    // Armed while still overrunning: latched on the arming tick itself, torque 0.
+    push(&shared, cmd(1, CommandKind::Arm));
+    let w = ticks(&mut c, &shared, 11, 12);
+    assert_eq!(w[0].state, DaemonState::Faulted);
+    assert_ne!(w[0].fault_bits & wheel_state_t::FAULT_OVERRUN, 0);
+    assert_eq!(w[0].torque_applied_nm, 0.0);
+    // One tick on time resets the run; 99 overruns in a row are not enough.
+    let (mut c, _log) = core(at_angle, None);
+    let shared = shared_of(&c);
+    push(&shared, cmd(1, CommandKind::Arm));
+    ticks(&mut c, &shared, 0, 10);
+    for _ in 0..99 {
+        c.record_work(5_000_000, true);
+    }
+    ticks(&mut c, &shared, 10, 11);
+    assert_eq!(c.state(), DaemonState::Armed);
+}

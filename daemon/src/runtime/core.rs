@@ -253,7 +253,11 @@ impl<S: DriverSet> LoopCore<S> {
 
         // 4. sensors and loop faults
         let mut loop_faults = FaultSet::EMPTY;
-        if self.timing.consecutive_overruns >= self.p.overrun_fault_ticks {
+        // Only while rendering torque: an idle loop that falls behind (start-up, a loaded
+        // machine) harms nobody, and latching then would only block arming.
+        if self.sm.state().torque_enabled()
+            && self.timing.consecutive_overruns >= self.p.overrun_fault_ticks
+        {
             loop_faults.insert(FaultKind::Overrun);
         }
         self.read_sensors(&mut loop_faults);

@@ -105,11 +105,15 @@ fn official_python_client_drives_a_trial_and_reads_the_daemon() {
         .output()
         .unwrap_or_else(|e| panic!("python_client.py: {e}"));
     let stdout = String::from_utf8_lossy(&out.stdout).to_string();
-    assert!(
-        out.status.success(),
-        "python_client.py failed: {stdout}\n{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    if !out.status.success() {
+        d.signal(libc::SIGTERM);
+        let done = d.wait(Duration::from_secs(10));
+        panic!(
+            "python_client.py failed: {stdout}\n{}\nhscd: {}",
+            String::from_utf8_lossy(&out.stderr),
+            done.stderr
+        );
+    }
     for verdict in [
         "command 1 (seq",
         "command 3 (seq",

@@ -572,6 +572,36 @@ fn hscd() -> PathBuf {
     p
 }
 
+/// What the hscd test saw on the bus.
+#[derive(Default)]
+struct Seen {
+    status: Vec<status_t>,
+    events: Vec<event_t>,
+    authority: Vec<authority_t>,
+    wheel: Vec<hsc_lcmtypes::hsc::wheel_state_t>,
+    human: Vec<human_intent_t>,
+}
+
+impl Seen {
+    fn pump(&mut self, sub: &lcm::Subscription, for_: Duration) {
+        let until = Instant::now() + for_;
+        while Instant::now() < until {
+            let Ok(Some(m)) = sub.recv_timeout(Duration::from_millis(20)) else {
+                continue;
+            };
+            match m.channel.as_str() {
+                "HSC_STATUS" => self.status.extend(status_t::decode(&m.data).ok()),
+                "HSC_EVENT" => self.events.extend(event_t::decode(&m.data).ok()),
+                "HSC_AUTHORITY" => self.authority.extend(authority_t::decode(&m.data).ok()),
+                "HSC_HUMAN_INTENT" => self.human.extend(human_intent_t::decode(&m.data).ok()),
+                _ => self
+                    .wheel
+                    .extend(hsc_lcmtypes::hsc::wheel_state_t::decode(&m.data).ok()),
+            }
+        }
+    }
+}
+
 #[test]
 fn a_running_hscd_accepts_the_intents() {
     require_netns();
@@ -579,7 +609,7 @@ fn a_running_hscd_accepts_the_intents() {
     let lcm = Lcm::new(&u).unwrap_or_else(|e| panic!("{e}"));
     let all = lcm
         .subscribe(
-            "HSC_STATUS|HSC_EVENT|HSC_AUTHORITY",
+            "HSC_STATUS|HSC_EVENT|HSC_AUTHORITY|HSC_WHEEL_STATE|HSC_HUMAN_INTENT",
             SubscribeOptions::unlimited(),
         )
         .unwrap_or_else(|e| panic!("{e}"));
@@ -592,32 +622,15 @@ fn a_running_hscd_accepts_the_intents() {
             .spawn()
             .unwrap_or_else(|e| panic!("spawning hscd: {e}")),
     );
-    let (mut status, mut events, mut authority) = (Vec::new(), Vec::new(), Vec::new());
-    let pump = |until: Instant,
-                status: &mut Vec<status_t>,
-                events: &mut Vec<event_t>,
-                authority: &mut Vec<authority_t>| {
-        while Instant::now() < until {
-            let Ok(Some(m)) = all.recv_timeout(Duration::from_millis(20)) else {
-                continue;
-            };
-            match m.channel.as_str() {
-                "HSC_STATUS" => status.extend(status_t::decode(&m.data).ok()),
-                "HSC_EVENT" => events.extend(event_t::decode(&m.data).ok()),
-                _ => authority.extend(authority_t::decode(&m.data).ok()),
-            }
-        }
-    };
+    let mut seen = Seen::default();
     let ready = Instant::now() + Duration::from_secs(20);
-    while status.is_empty() && Instant::now() < ready {
-        pump(
-            Instant::now() + Duration::from_millis(100),
-            &mut status,
-            &mut events,
-            &mut authority,
-        );
+    while seen.status.is_empty() && Instant::now() < ready {
+        seen.pump(&all, Duration::from_millis(100));
     }
-    assert!(!status.is_empty(), "no HSC_STATUS from hscd within 20 s");
+    assert!(
+        !seen.status.is_empty(),
+        "no HSC_STATUS from hscd within 20 s"
+    );
     let script = examples().join("paper_noncoop.toml");
     let intent = spawn_intent(&[
         &script.to_string_lossy(),
@@ -650,30 +663,20 @@ fn a_running_hscd_accepts_the_intents() {
         lcm.publish_message("HSC_TRIAL_CMD", &cmd)
             .unwrap_or_else(|e| panic!("{e}"));
         let answered = Instant::now() + Duration::from_secs(5);
-        while !events.iter().any(|e| e.cmd_seq == cmd.seq) && Instant::now() < answered {
-            pump(
-                Instant::now() + Duration::from_millis(50),
-                &mut status,
-                &mut events,
-                &mut authority,
-            );
+        while !seen.events.iter().any(|e| e.cmd_seq == cmd.seq) && Instant::now() < answered {
+            seen.pump(&all, Duration::from_millis(50));
         }
-        let ev = events.iter().find(|e| e.cmd_seq == cmd.seq);
+        let ev = seen.events.iter().find(|e| e.cmd_seq == cmd.seq);
         assert_eq!(
             ev.map(|e| e.kind),
             Some(event_t::KIND_COMMAND_ACCEPTED),
             "{ev:?}"
         );
     }
-    let from = status.len();
-    pump(
-        Instant::now() + Duration::from_secs(4),
-        &mut status,
-        &mut events,
-        &mut authority,
-    );
+    let from = seen.status.len();
+    seen.pump(&all, Duration::from_secs(4));
     wait_ok(intent, Duration::from_secs(20));
-    let during: Vec<&status_t> = status[from..]
+    let during: Vec<&status_t> = seen.status[from..]
         .iter()
         .filter(|s| s.state == status_t::STATE_RUNNING)
         .collect();
@@ -690,14 +693,16 @@ fn a_running_hscd_accepts_the_intents() {
         );
         assert!(s.human_intent_received > 0 && s.automation_intent_received > 0);
         for age in [s.human_intent_age_ms, s.automation_intent_age_ms] {
-            assert!((0.0..100.0).contains(&age), "intent age {age} ms: {s:?}");
+            // Sent every 10 ms; the daemon calls an intent stale at 250 ms.
+            assert!((0.0..200.0).contains(&age), "intent age {age} ms: {s:?}");
         }
         assert!(!s.human_preview_held && !s.automation_preview_held, "{s:?}");
         assert_eq!(s.fault_flags, 0, "{s:?}");
     }
-    let steps: Vec<&authority_t> = authority.iter().filter(|a| a.trial_id == 7).collect();
+    let steps: Vec<&authority_t> = seen.authority.iter().filter(|a| a.trial_id == 7).collect();
     assert!(
-        steps.len() >= 20,
+        // 4 s of trial at Ts = 0.1: about 40 (fewer reach us on a loaded machine).
+        steps.len() >= 10,
         "controller steps in the trial: {}",
         steps.len()
     );
@@ -705,6 +710,42 @@ fn a_running_hscd_accepts_the_intents() {
         steps.iter().all(|a| !a.preview_held),
         "the previews cover every horizon"
     );
+    // The loop's theta_H and theta_A follow the script in time: the daemon read the previews
+    // where they were stamped. (Linear interpolation between Ts samples: < 1e-4 rad here.)
+    let first = seen
+        .human
+        .first()
+        .unwrap_or_else(|| panic!("no human intent seen"));
+    let origin = first.preview_start_utime + 100_000;
+    let sc = paper_run("fig4").unwrap_or_else(|| panic!("fig4"));
+    let last_sent = seen.human.last().map_or(0, |h| h.utime);
+    let checked: Vec<_> = seen
+        .wheel
+        .iter()
+        .filter(|w| w.utime > origin + 300_000 && w.utime < last_sent)
+        .collect();
+    assert!(
+        checked.len() > 1000,
+        "wheel states to check: {}",
+        checked.len()
+    );
+    for w in checked {
+        // The loop evaluates at the tick's scheduled time (utime is stamped with the actual).
+        let sched_utime = w.utime - (w.actual_ns - w.scheduled_ns) / 1000;
+        let t = (sched_utime - origin) as f64 * 1e-6;
+        let want = sc.human_intent_rad(t);
+        assert!(
+            (w.theta_h_rad - want).abs() < 2e-4,
+            "t {t}: {} vs {want}",
+            w.theta_h_rad
+        );
+        assert!(
+            (w.theta_a_rad + want).abs() < 2e-4,
+            "t {t}: {} vs {}",
+            w.theta_a_rad,
+            -want
+        );
+    }
 }
 
 /// A stand-in daemon on a manual-style clock: wheel states whose loop time runs `speed` times

@@ -1,0 +1,154 @@
+//! The hscd command line without a network: `--print-config`, config errors, and short runs on
+//! the in-process `memq://` bus (`--duration`, `--realtime` reporting, manual clock).
+
+use std::process::Command;
+
+use hsc_daemon::config::{ClockKind, Config};
+
+fn hscd(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_hscd"))
+        .args(args)
+        .env_remove("LCM_DEFAULT_URL")
+        .output()
+        .unwrap_or_else(|e| panic!("hscd: {e}"))
+}
+
+fn summary(out: &std::process::Output) -> serde_json::Value {
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let line = stdout
+        .lines()
+        .find(|l| l.contains("hscd_summary"))
+        .unwrap_or_else(|| {
+            panic!(
+                "no summary: {stdout}\n{}",
+                String::from_utf8_lossy(&out.stderr)
+            )
+        });
+    let v: serde_json::Value = serde_json::from_str(line).unwrap_or_else(|e| panic!("{e}"));
+    v["hscd_summary"].clone()
+}
+
+#[test]
+fn print_config_shows_the_effective_config_with_flags_applied() {
+    let out = hscd(&[
+        "--print-config",
+        "--clock",
+        "manual",
+        "--lcm-url",
+        "memq://",
+    ]);
+    assert!(out.status.success());
+    let text = String::from_utf8_lossy(&out.stdout);
+    let cfg = Config::from_toml_str(&text, "<stdout>").unwrap_or_else(|e| panic!("{e}\n{text}"));
+    assert_eq!(cfg.loop_().clock, ClockKind::Manual);
+    assert_eq!(cfg.lcm().url.as_deref(), Some("memq://"));
+    // Without flags: the defaults, and the default bus URL resolved.
+    let out = hscd(&["--print-config"]);
+    let cfg = Config::from_toml_str(&String::from_utf8_lossy(&out.stdout), "<stdout>")
+        .unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(
+        cfg.lcm().url.as_deref(),
+        Some("udpm://239.255.76.67:7667?ttl=0")
+    );
+    assert_eq!(cfg.loop_().rate_hz, Config::default().loop_().rate_hz);
+}
+
+#[test]
+fn bad_config_and_flags_fail_with_the_reason() {
+    let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
+    let p = dir.path().join("bad.toml");
+    std::fs::write(&p, "[limits]\ntorque_max_nm = -1\n").unwrap_or_else(|e| panic!("{e}"));
+    let out = hscd(&["--config", &p.to_string_lossy(), "--print-config"]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("limits.torque_max_nm"), "{err}");
+    let out = hscd(&[
+        "--lcm-url",
+        "udpm://239.255.76.67:7667?ttl=1",
+        "--print-config",
+    ]);
+    assert!(!out.status.success(), "ttl > 0 is refused by default");
+    let out = hscd(&[
+        "--lcm-url",
+        "memq://",
+        "--sim-scenario",
+        "nope",
+        "--duration",
+        "0.1",
+    ]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("paper-coop"));
+    let out = hscd(&[
+        "--lcm-url",
+        "memq://",
+        "--sim-fault",
+        "melt@5",
+        "--duration",
+        "0.1",
+    ]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("unknown fault"));
+    let out = hscd(&["--lcm-url", "memq://", "--duration", "-1"]);
+    assert!(!out.status.success());
+}
+
+#[test]
+fn duration_runs_that_many_ticks_and_exits_cleanly() {
+    let out = hscd(&["--lcm-url", "memq://", "--duration", "0.3"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let s = summary(&out);
+    assert_eq!(s["ticks"], 300);
+    assert_eq!(s["final_state"], "IDLE");
+    assert_eq!(s["signalled"], false);
+    assert_eq!(s["realtime_flags"], 0);
+    assert_eq!(s["published"]["wheel_state"], 300);
+}
+
+#[test]
+fn realtime_flag_is_reported_whatever_the_os_grants() {
+    let out = hscd(&["--lcm-url", "memq://", "--duration", "0.2", "--realtime"]);
+    assert!(out.status.success(), "refusals must not be fatal");
+    let s = summary(&out);
+    let flags = s["realtime_flags"].as_i64().unwrap_or(0);
+    assert_eq!(flags & 1, 1, "RT_REQUESTED");
+    assert_eq!(flags & 16, 16, "RT_PREFAULT always succeeds");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("realtime: SCHED_FIFO"), "{err}");
+}
+
+#[test]
+fn manual_clock_scenario_runs_faster_than_real_time() {
+    let started = std::time::Instant::now();
+    let out = hscd(&[
+        "--lcm-url",
+        "memq://",
+        "--clock",
+        "manual",
+        "--sim-scenario",
+        "paper-coop",
+        "--duration",
+        "30",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        started.elapsed().as_secs_f64() < 25.0,
+        "30 s of loop time took {:?}",
+        started.elapsed()
+    );
+    let s = summary(&out);
+    assert_eq!(
+        (s["ticks"].as_u64(), s["final_state"].as_str()),
+        (Some(30_000), Some("RUNNING"))
+    );
+    assert_eq!(s["published"]["authority"], 300);
+    assert_eq!(s["telemetry_dropped"], 0, "the manual clock never drops");
+    assert_eq!(s["overruns"], 0);
+}

@@ -78,11 +78,26 @@ pub struct RunReport {
 /// Runs the daemon to completion.
 pub fn run(opts: Options) -> anyhow::Result<RunReport> {
     let cfg = &opts.config;
-    if cfg.drivers().set == DriverSet::Hardware {
-        bail!(
-            "drivers.set = \"hardware\": the hardware serial set is not implemented yet (use \"sim\")"
-        );
+    match cfg.drivers().set {
+        DriverSet::Sim => {
+            let rig =
+                SimRig::new(&sim_config(cfg, opts.faults.clone())).context("simulated rig")?;
+            run_on(opts, rig)
+        }
+        DriverSet::Hardware => {
+            let set = open_hardware(cfg)?;
+            let link = set.stats();
+            let report = run_on(opts, set);
+            tracing::info!(link = %link.snapshot(), "bridge link statistics");
+            report
+        }
     }
+}
+
+/// The daemon on a given driver set (the loop is monomorphised over it).
+fn run_on<S: hsc_drivers::DriverSet + 'static>(opts: Options, rig: S) -> anyhow::Result<RunReport> {
+    let cfg = &opts.config;
+    let driver = hsc_drivers::DriverSet::name(&rig);
     let url = cfg
         .lcm()
         .url
@@ -91,7 +106,6 @@ pub fn run(opts: Options) -> anyhow::Result<RunReport> {
     let params = LoopParams::from_config(cfg, opts.duration_s);
     let controller =
         Controller::new(controller_config(cfg)).context("controller config rejected")?;
-    let rig = SimRig::new(&sim_config(cfg, opts.faults.clone())).context("simulated rig")?;
 
     // Half a second of wheel states buffered, at least.
     let shared = Arc::new(Shared::new(
@@ -128,7 +142,7 @@ pub fn run(opts: Options) -> anyhow::Result<RunReport> {
     );
     let info = PublisherInfo {
         epoch_utime,
-        driver: "sim",
+        driver,
         version: version(),
         config_hash: format!("{:016x}", cfg.hash()),
     };
@@ -170,6 +184,39 @@ pub fn run(opts: Options) -> anyhow::Result<RunReport> {
         published: counts,
         signalled: shared.stop.load(Ordering::Acquire),
     })
+}
+
+// --- The hardware driver set (drivers.set = "hardware") ---------------------------------
+
+/// Environment variable naming the rig's calibration file (written by `hsc-calibrate`); the
+/// config has no key for it yet.
+pub const CALIBRATION_ENV: &str = "HSC_CALIBRATION";
+
+/// Opens the serial bridge from the config and waits (up to 5 s) until the device has
+/// answered the handshake, taken its configuration and streams samples, so that the loop's
+/// first tick already has a healthy link.
+fn open_hardware(cfg: &Config) -> anyhow::Result<hsc_drivers::hardware::HardwareSet> {
+    use hsc_drivers::hardware::{HardwareCalibration, HardwareConfig, HardwareSet};
+    let path = std::env::var_os(CALIBRATION_ENV).with_context(|| {
+        format!(
+            "drivers.set = \"hardware\" needs the rig's calibration file: set {CALIBRATION_ENV}=PATH \
+             (written by hsc-calibrate)"
+        )
+    })?;
+    let calibration = HardwareCalibration::load(std::path::Path::new(&path))?;
+    let hw = &cfg.drivers().hardware;
+    let wd = cfg.watchdog();
+    let mut hc = HardwareConfig::new(&hw.device, calibration);
+    hc.baud = hw.baud;
+    hc.watchdog_ms = (wd.motor_command_timeout_s * 1000.0)
+        .round()
+        .clamp(1.0, 1000.0) as u16;
+    hc.link.sample_timeout_us = (wd.bridge_heartbeat_timeout_s * 1e6).round() as u64;
+    hc.sample_period_us = (1e6 / f64::from(cfg.loop_().rate_hz)).round() as u32;
+    let mut set = HardwareSet::start(hc).context("starting the serial bridge")?;
+    set.wait_ready(std::time::Duration::from_secs(5))
+        .with_context(|| format!("serial bridge on {}", hw.device))?;
+    Ok(set)
 }
 
 fn wall_utime() -> i64 {

@@ -6,8 +6,16 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use hsc_drivers::hardware::{HardwareCalibration, HardwareConfig, HardwareSet, LinkFault};
+use hsc_drivers::hardware::{HardwareCalibration, HardwareConfig, HardwareSet, LinkStats};
 use hsc_drivers::{DriverSet, Encoder, Error as _, ErrorKind, GripForce, Motor};
+
+/// Every test here runs real-time processes (the emulator, hscd): one at a time, or a loaded
+/// 2-core machine turns scheduling hiccups into link faults.
+static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn serial() -> std::sync::MutexGuard<'static, ()> {
+    SERIAL.lock().unwrap_or_else(|p| p.into_inner())
+}
 
 struct Emu {
     child: Child,
@@ -121,6 +129,7 @@ fn last_rows_disabled(rows: &[Vec<String>], n: usize) {
 
 #[test]
 fn handshake_samples_torque_and_round_trip() {
+    let _serial = serial();
     let emu = Emu::start(&[]);
     let mut set = hw(&emu);
     assert_eq!(set.name(), "hardware");
@@ -161,6 +170,7 @@ fn handshake_samples_torque_and_round_trip() {
 
 #[test]
 fn device_watchdog_cuts_torque_when_commands_stop() {
+    let _serial = serial();
     let emu = Emu::start(&[]);
     let mut set = hw(&emu);
     set.motor()
@@ -189,7 +199,8 @@ fn device_watchdog_cuts_torque_when_commands_stop() {
 
 /// Runs torque through the link, injects `fault` 0.5 s after enabling, and checks that the
 /// driver reports it, the device ends at zero torque, and nothing re-enables it.
-fn link_fault_ends_safe(fault: &str, want: &[LinkFault]) {
+fn link_fault_ends_safe(fault: &str, seen: impl Fn(&LinkStats) -> bool) {
+    let _serial = serial();
     let emu = Emu::start(&["--fault", fault]);
     let mut set = hw(&emu);
     set.motor()
@@ -201,6 +212,7 @@ fn link_fault_ends_safe(fault: &str, want: &[LinkFault]) {
     assert!(enc_err > 0, "{fault}: the encoder never reported the fault");
     let st = set.stats().snapshot();
     assert!(st.fault_events > 0, "{fault}: {st}");
+    assert!(seen(&st), "{fault}: not what the statistics show: {st}");
     // After the fault window the link is healthy again, but torque stays off until enable.
     let (err, _, _) = drive(&mut set, Duration::from_millis(300), |_| 0.5);
     assert_eq!(err, None, "{fault}: disabled motor should drop commands");
@@ -211,26 +223,29 @@ fn link_fault_ends_safe(fault: &str, want: &[LinkFault]) {
     drop(set);
     let rows = emu.finish();
     last_rows_disabled(&rows, 20);
-    let _ = want;
 }
 
 #[test]
 fn crc_burst_is_a_fault_and_ends_at_zero_torque() {
-    link_fault_ends_safe("crc@0.5+0.3", &[LinkFault::CrcErrors]);
+    link_fault_ends_safe("crc@0.5+0.3", |st| st.crc_errors > 10);
 }
 
 #[test]
 fn dropped_frames_are_a_fault_and_end_at_zero_torque() {
-    link_fault_ends_safe("drop@0.5+0.3", &[]);
+    link_fault_ends_safe("drop@0.5+0.3", |st| st.missing_samples > 50);
 }
 
 #[test]
 fn stalled_device_is_a_fault_and_ends_at_zero_torque() {
-    link_fault_ends_safe("stall@0.5+0.4", &[]);
+    // A stalled device sends nothing, but its sample counter runs on.
+    link_fault_ends_safe("stall@0.5+0.4", |st| {
+        st.missing_samples > 50 && st.crc_errors == 0
+    });
 }
 
 #[test]
 fn unplugged_device_reconnects_without_torque() {
+    let _serial = serial();
     let emu = Emu::start(&["--fault", "unplug@0.5+0.5"]);
     let mut set = hw(&emu);
     set.motor()
@@ -277,6 +292,7 @@ fn unplugged_device_reconnects_without_torque() {
 
 #[test]
 fn version_mismatch_is_refused() {
+    let _serial = serial();
     let emu = Emu::start(&["--protocol-version", "9"]);
     let mut cfg = HardwareConfig::new(emu.link(), HardwareCalibration::nominal());
     cfg.reopen_interval_us = 50_000;
@@ -289,4 +305,305 @@ fn version_mismatch_is_refused() {
     let r = set.encoder().read();
     assert!(r.is_err());
     assert!(set.motor().enable().is_err());
+}
+
+// --- hscd on the hardware set against the emulator ------------------------------------------
+
+use hsc_lcmtypes::hsc::{authority_t, event_t, status_t, wheel_state_t};
+use lcm::{Lcm, Message, SubscribeOptions};
+
+/// hscd opens UDP multicast sockets: only inside a private network namespace.
+fn require_netns() {
+    if std::env::var("HSC_NETNS").as_deref() != Ok("1") {
+        panic!(
+            "this test runs hscd on UDP multicast and must run in a private network namespace \
+             with HSC_NETNS=1. Run `scripts/test`, or:\n  unshare -n bash -c 'ip link set lo up \
+             && ip link set lo multicast on && ip route add 224.0.0.0/4 dev lo && HSC_NETNS=1 \
+             cargo test -p hsc-tools --test bridge_emu --offline'"
+        );
+    }
+}
+
+/// The workspace's hscd binary (built by `cargo build --workspace`, as scripts/test does).
+fn hscd_bin() -> PathBuf {
+    let exe = std::env::current_exe().unwrap_or_else(|e| panic!("current_exe: {e}"));
+    // target/debug/deps/bridge_emu-HASH → target/debug/hscd
+    let bin = exe
+        .parent()
+        .and_then(Path::parent)
+        .map(|d| d.join("hscd"))
+        .unwrap_or_else(|| panic!("no target dir above {}", exe.display()));
+    assert!(
+        bin.exists(),
+        "{} is missing: build it first (`cargo build -p hsc-daemon --bin hscd`; scripts/test does)",
+        bin.display()
+    );
+    bin
+}
+
+#[derive(Default)]
+struct Seen {
+    authority: Vec<authority_t>,
+    status: Vec<status_t>,
+    events: Vec<event_t>,
+    wheel: Vec<wheel_state_t>,
+}
+
+struct HscdRun {
+    summary: serde_json::Value,
+    seen: Seen,
+    stderr: String,
+}
+
+const HW_TOML: &str = "\
+[loop]
+rate_hz = 250
+[watchdog]
+encoder_timeout_s = 0.2
+grip_timeout_s = 0.3
+motor_command_timeout_s = 0.2
+bridge_heartbeat_timeout_s = 0.3
+[publish]
+wheel_state_decimation = 25
+";
+
+/// Runs hscd with `--sim-scenario scenario --duration duration_s` on its own bus; `hardware`:
+/// on the emulator at `link` (realtime clock), else on the simulated set (manual clock).
+fn run_hscd(port: u16, scenario: &str, duration_s: f64, hardware: Option<&Path>) -> HscdRun {
+    require_netns();
+    let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("tempdir: {e}"));
+    let mut toml = HW_TOML.to_owned();
+    if let Some(link) = hardware {
+        toml += &format!(
+            "[drivers]\nset = \"hardware\"\n[drivers.hardware]\ndevice = \"{}\"\n",
+            link.display()
+        );
+    }
+    let cfg = dir.path().join("hscd.toml");
+    let cal = dir.path().join("rig.toml");
+    std::fs::write(&cfg, toml).unwrap_or_else(|e| panic!("{e}"));
+    HardwareCalibration::nominal()
+        .save(&cal)
+        .unwrap_or_else(|e| panic!("{e}"));
+    let url = format!("udpm://239.255.76.67:{port}?ttl=0");
+    let lcm = Lcm::new(&url).unwrap_or_else(|e| panic!("lcm: {e}"));
+    let sub = lcm
+        .subscribe(
+            "HSC_AUTHORITY|HSC_STATUS|HSC_EVENT|HSC_WHEEL_STATE",
+            SubscribeOptions::unlimited(),
+        )
+        .unwrap_or_else(|e| panic!("subscribe: {e}"));
+    let dur = duration_s.to_string();
+    let clock = if hardware.is_some() {
+        "realtime"
+    } else {
+        "manual"
+    };
+    let child = Command::new(hscd_bin())
+        .args(["--config"])
+        .arg(&cfg)
+        .args([
+            "--lcm-url",
+            &url,
+            "--clock",
+            clock,
+            "--sim-scenario",
+            scenario,
+        ])
+        .args(["--duration", &dur])
+        .env("HSC_CALIBRATION", &cal)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap_or_else(|e| panic!("spawning hscd: {e}"));
+    let mut seen = Seen::default();
+    let collect = |seen: &mut Seen, until: Instant| {
+        while Instant::now() < until {
+            let Ok(Some(m)) = sub.recv_timeout(Duration::from_millis(20)) else {
+                continue;
+            };
+            match m.channel.as_str() {
+                "HSC_AUTHORITY" => seen.authority.extend(authority_t::decode(&m.data).ok()),
+                "HSC_STATUS" => seen.status.extend(status_t::decode(&m.data).ok()),
+                "HSC_EVENT" => seen.events.extend(event_t::decode(&m.data).ok()),
+                "HSC_WHEEL_STATE" => seen.wheel.extend(wheel_state_t::decode(&m.data).ok()),
+                _ => {}
+            }
+        }
+    };
+    let wait_s = duration_s * if hardware.is_some() { 1.0 } else { 0.0 } + 2.0;
+    collect(&mut seen, Instant::now() + Duration::from_secs_f64(wait_s));
+    let out = child
+        .wait_with_output()
+        .unwrap_or_else(|e| panic!("hscd: {e}"));
+    collect(&mut seen, Instant::now() + Duration::from_millis(300));
+    let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(out.status.success(), "hscd failed: {stderr}");
+    let line = stdout
+        .lines()
+        .find(|l| l.contains("hscd_summary"))
+        .unwrap_or_else(|| panic!("no summary: {stdout}\n{stderr}"));
+    let v: serde_json::Value =
+        serde_json::from_str(line).unwrap_or_else(|e| panic!("summary: {e}: {line}"));
+    seen.authority.sort_by_key(|m| m.step);
+    HscdRun {
+        summary: v["hscd_summary"].clone(),
+        seen,
+        stderr,
+    }
+}
+
+/// The scenario's trial on the hardware set (through the emulator, with the simulated human
+/// of the same scenario behind it) against the simulated set: the same Z_A sequence (the
+/// controller runs on intents and Z_H, so the link must not change a single step), the trial
+/// running to the end without a fault, torque flowing through the device, zero at the end.
+fn same_authority_as_the_simulated_set(port: u16, scenario: &str, duration_s: f64) -> Vec<f64> {
+    let _serial = serial();
+    let sim = run_hscd(port, scenario, duration_s, None);
+    let emu = Emu::start(&["--scenario", scenario]);
+    let hw = run_hscd(port + 1, scenario, duration_s, Some(&emu.link()));
+    let rows = emu.finish();
+    assert_eq!(hw.summary["final_state"], "RUNNING", "{}", hw.stderr);
+    assert!(hw.seen.status.iter().all(|s| s.driver == "hardware"));
+    assert!(hw.seen.status.iter().all(|s| s.fault_flags == 0));
+    let steps = (duration_s / 0.1) as usize - 1;
+    assert!(
+        hw.seen.authority.len() >= steps && sim.seen.authority.len() >= steps,
+        "authority steps: hardware {}, sim {}",
+        hw.seen.authority.len(),
+        sim.seen.authority.len()
+    );
+    let mut k_a = Vec::new();
+    for (h, s) in hw
+        .seen
+        .authority
+        .iter()
+        .zip(&sim.seen.authority)
+        .take(steps)
+    {
+        assert_eq!(h.step, s.step);
+        assert!(
+            (h.k_a_nm_per_rad - s.k_a_nm_per_rad).abs() < 1e-9
+                && (h.b_a_nms_per_rad - s.b_a_nms_per_rad).abs() < 1e-9,
+            "{scenario} step {}: Z_A hardware ({}, {}) vs sim ({}, {})",
+            h.step,
+            h.b_a_nms_per_rad,
+            h.k_a_nm_per_rad,
+            s.b_a_nms_per_rad,
+            s.k_a_nm_per_rad
+        );
+        k_a.push(h.k_a_nm_per_rad);
+    }
+    // The wheel the daemon measured through the link follows the one the simulated set
+    // integrates (same plant, same human; only the link's latency and the clock differ).
+    let angle_at = |w: &[wheel_state_t], tick: i64| {
+        w.iter()
+            .find(|m| m.tick == tick)
+            .map(|m| m.angle_rad)
+            .unwrap_or(f64::NAN)
+    };
+    let (mut worst, mut compared, mut moved) = (0.0f64, 0, 0.0f64);
+    for tick in (250..(duration_s as i64 - 1) * 250).step_by(250) {
+        let (h, s) = (
+            angle_at(&hw.seen.wheel, tick),
+            angle_at(&sim.seen.wheel, tick),
+        );
+        if (h - s).is_finite() {
+            worst = worst.max((h - s).abs());
+            moved = moved.max(s.abs());
+            compared += 1;
+        }
+    }
+    assert!(
+        compared >= 5,
+        "{scenario}: only {compared} wheel states to compare"
+    );
+    assert!(
+        moved > 0.05,
+        "{scenario}: the wheel never moved ({moved} rad)"
+    );
+    assert!(
+        worst < 0.02,
+        "{scenario}: wheel angle differs by {worst} rad"
+    );
+    eprintln!(
+        "{scenario}: wheel angle within {worst:.4} rad of the simulated set (max |angle| {moved:.3})"
+    );
+    assert!(
+        rows.iter().any(|r| r[2] != "0"),
+        "no torque reached the device"
+    );
+    last_rows_disabled(&rows, 5);
+    k_a
+}
+
+#[test]
+fn hscd_cooperative_trial_on_the_emulator_matches_the_simulated_set() {
+    let k_a = same_authority_as_the_simulated_set(17941, "paper-coop", 12.0);
+    // Fig. 3: K_A tracks K_H = 1.0 for k < 80, then drops with K_H = 0.05.
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    assert!((mean(&k_a[10..79]) - 1.0).abs() < 0.05, "{k_a:?}");
+    assert!(mean(&k_a[90..]) < 0.5, "{k_a:?}");
+}
+
+#[test]
+fn hscd_non_cooperative_trial_on_the_emulator_matches_the_simulated_set() {
+    same_authority_as_the_simulated_set(17943, "paper-noncoop", 12.0);
+}
+
+/// hscd on the emulator with a link fault 1.5 s into the trial: the daemon ends FAULTED, the
+/// device at zero torque and disabled from shortly after the fault to the end.
+fn hscd_link_fault_ends_safe(port: u16, fault: &str) {
+    let _serial = serial();
+    let emu = Emu::start(&["--scenario", "paper-coop", "--fault", fault]);
+    let run = run_hscd(port, "paper-coop", 5.0, Some(&emu.link()));
+    let rows = emu.finish();
+    assert_eq!(
+        run.summary["final_state"], "FAULTED",
+        "{fault}: {}",
+        run.stderr
+    );
+    assert!(
+        run.seen
+            .events
+            .iter()
+            .any(|e| e.kind == event_t::KIND_FAULT),
+        "{fault}: no fault event"
+    );
+    let t_of = |r: &Vec<String>| r[0].parse::<f64>().unwrap_or(f64::NAN);
+    let first_on = rows
+        .iter()
+        .find(|r| r[1] == "1")
+        .map(t_of)
+        .unwrap_or_else(|| panic!("{fault}: never enabled"));
+    let after: Vec<_> = rows.iter().filter(|r| t_of(r) > first_on + 2.5).collect();
+    assert!(!after.is_empty(), "{fault}: trace ends early");
+    for r in after {
+        assert!(
+            r[1] == "0" && r[2] == "0" && r[3].parse::<f64>().is_ok_and(|t| t.abs() < 1e-3),
+            "{fault}: not safe at t={} ({r:?})",
+            r[0]
+        );
+    }
+}
+
+#[test]
+fn hscd_crc_burst_ends_faulted_at_zero_torque() {
+    hscd_link_fault_ends_safe(17945, "crc@1.5+0.5");
+}
+
+#[test]
+fn hscd_dropped_frames_end_faulted_at_zero_torque() {
+    hscd_link_fault_ends_safe(17946, "drop@1.5+0.5");
+}
+
+#[test]
+fn hscd_stalled_device_ends_faulted_at_zero_torque() {
+    hscd_link_fault_ends_safe(17947, "stall@1.5+0.5");
+}
+
+#[test]
+fn hscd_unplugged_device_ends_faulted_at_zero_torque() {
+    hscd_link_fault_ends_safe(17948, "unplug@1.5+0.5");
 }

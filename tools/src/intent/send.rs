@@ -54,6 +54,11 @@ impl Job {
             )));
         }
         let lockstep_timeout_s = positive("--lockstep-timeout", cli.lockstep_timeout)?;
+        if cli.lockstep && cli.rate_hz != 100.0 {
+            tracing::warn!(
+                "--rate-hz is ignored with --lockstep (one frame per Ts of daemon time)"
+            );
+        }
         let s = script::load(&cli.script)?;
         let ts_s = match cli.ts {
             Some(v) if !(v.is_finite() && v > 0.0 && v <= script::MAX_TS_S) => {

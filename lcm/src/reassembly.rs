@@ -147,7 +147,16 @@ pub struct Reassembler {
     /// The last reassembled message, which `Outcome::Complete` borrows.
     done_channel: String,
     done_payload: Vec<u8>,
+    /// The buffer of the message completed before that one, kept for the next partial (see
+    /// [`SPARE_MAX_FRACTION`]).
+    spare: Vec<u8>,
 }
+
+/// A completed message's buffer is kept for reuse only if it is at most this fraction of
+/// `max_total_bytes` (4 MiB by default): recycling saves an allocation and, for buffers above
+/// malloc's mmap threshold, a page fault per 4 KiB; keeping a huge one would hold memory outside
+/// the budget for nothing.
+pub const SPARE_MAX_FRACTION: usize = 4;
 
 impl Reassembler {
     pub fn new(cfg: ReassemblerConfig) -> Self {
@@ -161,6 +170,7 @@ impl Reassembler {
             recent: HashMap::new(),
             done_channel: String::new(),
             done_payload: Vec::new(),
+            spare: Vec::new(),
         }
     }
 
@@ -342,8 +352,9 @@ impl Reassembler {
         }
         let tick = self.next_tick;
         self.next_tick += 1;
+        let spare = std::mem::take(&mut self.spare);
         self.partials
-            .insert(key, Partial::new(msg_size, n_fragments, now, tick));
+            .insert(key, Partial::new(msg_size, n_fragments, now, tick, spare));
         self.lru.insert((now, tick), key);
         self.stats.bytes_buffered += cost;
         self.stats.partials = self.partials.len();
@@ -364,7 +375,10 @@ impl Reassembler {
         self.stats.completed += 1;
         self.remember_completed(key, p.msg_size, p.n_fragments, now);
         self.done_channel = p.channel.unwrap_or_default();
-        self.done_payload = p.buf;
+        let previous = std::mem::replace(&mut self.done_payload, p.buf);
+        if previous.capacity() <= self.cfg.max_total_bytes / SPARE_MAX_FRACTION {
+            self.spare = previous;
+        }
         Outcome::Complete {
             channel: &self.done_channel,
             payload: &self.done_payload,

@@ -130,21 +130,36 @@ impl<'a> Frames<'a> {
     }
 
     /// Clears `out` and writes the next datagram into it; returns false (leaving `out` empty)
-    /// once every datagram has been produced.
+    /// once every datagram has been produced. Same bytes as [`Frames::next_parts`], joined.
     pub fn next_into(&mut self, out: &mut Vec<u8>) -> bool {
         out.clear();
-        if self.next >= self.count {
+        let mut header = HeaderBuf::default();
+        let Some(body) = self.next_parts(&mut header) else {
             return false;
+        };
+        out.reserve(header.len + body.len());
+        out.extend_from_slice(header.as_slice());
+        out.extend_from_slice(body);
+        true
+    }
+
+    /// Produces the next datagram as two parts, without copying the payload: the header bytes
+    /// (magic, seqno, fragment fields, and `channel\0` where the datagram carries it) written
+    /// into `header`, and the slice of the payload that follows them. The datagram is
+    /// `header.as_slice()` then the returned slice, so a sender can hand both to one
+    /// `sendmsg` as an iovec. Returns `None` once every datagram has been produced.
+    pub fn next_parts(&mut self, header: &mut HeaderBuf) -> Option<&'a [u8]> {
+        header.len = 0;
+        if self.next >= self.count {
+            return None;
         }
         if self.short {
-            out.reserve(SHORT_HEADER_LEN + self.channel.len() + 1 + self.payload.len());
-            out.extend_from_slice(&SHORT_MAGIC.to_be_bytes());
-            out.extend_from_slice(&self.seqno.to_be_bytes());
-            out.extend_from_slice(self.channel.as_bytes());
-            out.push(0);
-            out.extend_from_slice(self.payload);
+            header.put(&SHORT_MAGIC.to_be_bytes());
+            header.put(&self.seqno.to_be_bytes());
+            header.put(self.channel.as_bytes());
+            header.put(&[0]);
             self.next = 1;
-            return true;
+            return Some(self.payload);
         }
         let fragment_no = self.next;
         let room = if fragment_no == 0 {
@@ -153,22 +168,54 @@ impl<'a> Frames<'a> {
             self.fragment_payload
         };
         let take = room.min(self.payload.len() - self.offset);
-        out.reserve(FRAGMENT_HEADER_LEN + self.fragment_payload);
-        out.extend_from_slice(&FRAGMENT_MAGIC.to_be_bytes());
-        out.extend_from_slice(&self.seqno.to_be_bytes());
+        header.put(&FRAGMENT_MAGIC.to_be_bytes());
+        header.put(&self.seqno.to_be_bytes());
         // Both casts are lossless: `frame` checked payload <= 2^28 and count <= 65535.
-        out.extend_from_slice(&(self.payload.len() as u32).to_be_bytes());
-        out.extend_from_slice(&(self.offset as u32).to_be_bytes());
-        out.extend_from_slice(&(fragment_no as u16).to_be_bytes());
-        out.extend_from_slice(&(self.count as u16).to_be_bytes());
+        header.put(&(self.payload.len() as u32).to_be_bytes());
+        header.put(&(self.offset as u32).to_be_bytes());
+        header.put(&(fragment_no as u16).to_be_bytes());
+        header.put(&(self.count as u16).to_be_bytes());
         if fragment_no == 0 {
-            out.extend_from_slice(self.channel.as_bytes());
-            out.push(0);
+            header.put(self.channel.as_bytes());
+            header.put(&[0]);
         }
-        out.extend_from_slice(&self.payload[self.offset..self.offset + take]);
+        let body = &self.payload[self.offset..self.offset + take];
         self.offset += take;
         self.next += 1;
-        true
+        Some(body)
+    }
+}
+
+/// Longest header part of a datagram [`Frames::next_parts`] produces: a fragment header plus a
+/// 63-byte channel and its NUL (a short datagram's 8 + 64 is shorter).
+pub const MAX_HEADER_PART_LEN: usize = FRAGMENT_HEADER_LEN + MAX_CHANNEL_LEN + 1;
+
+/// The header part of one datagram (see [`Frames::next_parts`]), on the stack.
+#[derive(Debug, Clone, Copy)]
+pub struct HeaderBuf {
+    bytes: [u8; MAX_HEADER_PART_LEN],
+    len: usize,
+}
+
+impl Default for HeaderBuf {
+    fn default() -> Self {
+        Self {
+            bytes: [0; MAX_HEADER_PART_LEN],
+            len: 0,
+        }
+    }
+}
+
+impl HeaderBuf {
+    /// The header bytes written so far.
+    pub fn as_slice(&self) -> &[u8] {
+        &self.bytes[..self.len]
+    }
+
+    /// Appends; `frame` checked the channel length, so the total never exceeds the array.
+    fn put(&mut self, b: &[u8]) {
+        self.bytes[self.len..self.len + b.len()].copy_from_slice(b);
+        self.len += b.len();
     }
 }
 

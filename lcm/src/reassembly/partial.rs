@@ -42,7 +42,10 @@ pub(super) struct Partial {
     pub n_fragments: u16,
     /// From fragment 0, once it has arrived.
     pub channel: Option<String>,
-    /// The message payload, `msg_size` bytes.
+    /// The message payload, `msg_size` bytes once complete. Its length is the end of the
+    /// furthest fragment stored so far: fragments arriving in offset order (every known sender's
+    /// order) are appended, so no byte is written twice; only a gap left by an out-of-order
+    /// fragment is zero-filled, and filled for real later (ranges never overlap).
     pub buf: Vec<u8>,
     /// Bit per fragment number.
     seen: Vec<u64>,
@@ -68,12 +71,23 @@ impl Partial {
         PARTIAL_OVERHEAD + msg_size as usize + bitmap + max_ranges * RANGE_COST
     }
 
-    pub fn new(msg_size: u32, n_fragments: u16, now: Instant, tick: u64) -> Self {
+    /// A new partial; `buf` is a recycled buffer (any contents, any capacity), so a stream of
+    /// large messages does not allocate (or page-fault in) a fresh buffer for each. It is used
+    /// only if it fits and is at most twice `msg_size`: the budget charges `msg_size`, so a
+    /// huge recycled buffer under a small message would hide memory from it (a sender could
+    /// park many that way); with this rule a partial never holds more than twice its charge.
+    pub fn new(msg_size: u32, n_fragments: u16, now: Instant, tick: u64, mut buf: Vec<u8>) -> Self {
+        buf.clear();
+        let size = msg_size as usize;
+        if buf.capacity() < size || buf.capacity() > size.saturating_mul(2) {
+            // Fresh rather than `reserve`, which would realloc (and copy) the old allocation.
+            buf = Vec::with_capacity(size);
+        }
         Self {
             msg_size,
             n_fragments,
             channel: None,
-            buf: vec![0; msg_size as usize],
+            buf,
             seen: vec![0; usize::from(n_fragments).div_ceil(64)],
             seen_count: 0,
             covered: 0,
@@ -121,7 +135,19 @@ impl Partial {
                 return Insert::Inconsistent(Inconsistency::Overlap { fragment_no: no });
             }
             self.ranges.insert(offset, (end, no));
-            self.buf[offset as usize..end as usize].copy_from_slice(bytes);
+            let (start, stop) = (offset as usize, end as usize);
+            if start >= self.buf.len() {
+                // The in-order case: append; zeroes only for a gap before an early fragment.
+                self.buf.resize(start, 0);
+                self.buf.extend_from_slice(bytes);
+            } else {
+                // Into a zero-filled gap. Ranges are disjoint and `len` is the end of a stored
+                // range, so `stop <= len` here; the resize is only a guard.
+                if stop > self.buf.len() {
+                    self.buf.resize(stop, 0);
+                }
+                self.buf[start..stop].copy_from_slice(bytes);
+            }
             self.covered += bytes.len() as u64;
         }
         if no == 0 {
@@ -142,6 +168,8 @@ impl Partial {
 
     /// Whether every payload byte has been written (and fragment 0 gave the channel).
     pub fn fully_covered(&self) -> bool {
-        self.covered == u64::from(self.msg_size) && self.channel.is_some()
+        self.covered == u64::from(self.msg_size)
+            && self.buf.len() == self.msg_size as usize
+            && self.channel.is_some()
     }
 }

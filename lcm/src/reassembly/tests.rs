@@ -89,6 +89,15 @@ fn check_invariants(r: &Reassembler) {
         .map(|p| Partial::cost(p.msg_size, p.n_fragments))
         .sum();
     assert_eq!(s.bytes_buffered, charged);
+    for p in r.partials.values() {
+        // Recycled buffers never hide more than the charge again from the budget.
+        assert!(p.buf.len() <= p.msg_size as usize);
+        assert!(
+            p.buf.capacity() <= 2 * p.msg_size as usize,
+            "{}",
+            p.buf.capacity()
+        );
+    }
     for (&(t, tick), k) in &r.lru {
         let p = &r.partials[k];
         assert_eq!((p.last_update, p.tick), (t, tick));
@@ -142,6 +151,44 @@ fn liblcm_300k_in_order_and_reversed() {
         assert_eq!(r.stats().partials, 0);
         assert_eq!(r.stats().bytes_buffered, 0);
     }
+}
+
+/// Buffers are recycled from message to message; a recycled buffer's old bytes must never show
+/// through, whatever order the next message's fragments come in.
+#[test]
+fn recycled_buffers_never_leak_old_bytes() {
+    let mut r = new();
+    let mut rng = Rng::new(7);
+    let now = Instant::now();
+    for seqno in 0..12u32 {
+        let payload = rng.bytes(40_000);
+        let mut d = fragments("REUSE", &payload, seqno, 3_000);
+        match seqno % 3 {
+            0 => {}
+            1 => d.reverse(),
+            _ => rng.shuffle(&mut d),
+        }
+        let got: Vec<Msg> = d
+            .iter()
+            .filter_map(|x| push(&mut r, x, src(1), now))
+            .collect();
+        assert_eq!(got.len(), 1, "seqno {seqno}");
+        assert_eq!(got[0].payload, payload, "seqno {seqno}");
+    }
+    // A big completed buffer is not parked under a small partial.
+    for seqno in 100..103u32 {
+        let d = fragments("BIG", &vec![1u8; 1_000_000], seqno, 60_000);
+        assert!(
+            d.iter()
+                .filter_map(|x| push(&mut r, x, src(1), now))
+                .count()
+                == 1
+        );
+    }
+    let small = fragments("SMALL", &[2u8; 5_000], 200, 1_000);
+    assert_eq!(push(&mut r, &small[0], src(1), now), None);
+    check_invariants(&r);
+    assert!(r.partials.values().all(|p| p.buf.capacity() <= 10_000));
 }
 
 #[test]

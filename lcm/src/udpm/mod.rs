@@ -7,8 +7,9 @@
 //!
 //! Sending happens on the caller's thread under one lock, which makes the per-sender sequence
 //! number (+1 per message, short or fragmented, wrapping, starting at 0 — exactly liblcm) and the
-//! back-to-back order of a message's fragments atomic, and lets one scratch buffer serve every
-//! datagram.
+//! back-to-back order of a message's fragments atomic. Each datagram leaves with one `sendmsg`
+//! whose iovec is the header (on the stack) and the caller's payload slice, so the payload is
+//! never copied in user space (the kernel's copy into its buffer is the only one, as in liblcm).
 //!
 //! Unlike liblcm we never publish `LCM_SELF_TEST` when the receive side starts (it burns
 //! sequence numbers and every other listener sees it); a received `LCM_SELF_TEST` from a liblcm
@@ -19,7 +20,8 @@ mod recvmsg;
 mod skip;
 mod sockets;
 
-use std::net::{SocketAddr, SocketAddrV4, UdpSocket};
+use std::io::IoSlice;
+use std::net::{SocketAddrV4, UdpSocket};
 use std::panic::{self, AssertUnwindSafe};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, PoisonError};
@@ -28,12 +30,12 @@ use crate::handle::{Error, PublishError};
 use crate::reassembly::{Reassembler, ReassemblerConfig, ReassemblyStats};
 use crate::subscription::registry::Registry;
 use crate::url::UdpmConfig;
-use crate::wire::{self, FrameOptions};
+use crate::wire::{self, FrameOptions, HeaderBuf};
+use socket2::{SockAddr, SockRef};
 
 #[derive(Debug)]
 struct SendState {
     seqno: u32,
-    scratch: Vec<u8>,
 }
 
 #[derive(Debug)]
@@ -48,7 +50,7 @@ struct ReceiverHandle {
 #[derive(Debug)]
 pub(crate) struct UdpmTransport {
     cfg: UdpmConfig,
-    dest: SocketAddr,
+    dest: SockAddr,
     socket: UdpSocket,
     send: Mutex<SendState>,
     receiver: Mutex<Option<ReceiverHandle>>,
@@ -58,12 +60,9 @@ impl UdpmTransport {
     pub(crate) fn new(cfg: UdpmConfig) -> Result<Self, Error> {
         Ok(Self {
             cfg,
-            dest: SocketAddr::V4(SocketAddrV4::new(cfg.group, cfg.port)),
+            dest: SockAddr::from(SocketAddrV4::new(cfg.group, cfg.port)),
             socket: sockets::send_socket(&cfg)?,
-            send: Mutex::new(SendState {
-                seqno: 0,
-                scratch: Vec::with_capacity(wire::SHORT_HEADER_LEN + 65_536),
-            }),
+            send: Mutex::new(SendState { seqno: 0 }),
             receiver: Mutex::new(None),
         })
     }
@@ -75,12 +74,23 @@ impl UdpmTransport {
         opts: FrameOptions,
     ) -> Result<(), PublishError> {
         let mut guard = self.send.lock().unwrap_or_else(PoisonError::into_inner);
-        let SendState { seqno, scratch } = &mut *guard;
+        let SendState { seqno } = &mut *guard;
         let mut frames = wire::frame(channel, payload, *seqno, opts)?;
         // The number is used up once framing succeeded, even if a send then fails, as in liblcm.
         *seqno = seqno.wrapping_add(1);
-        while frames.next_into(scratch) {
-            self.socket.send_to(scratch, self.dest)?;
+        let socket = SockRef::from(&self.socket);
+        let mut header = HeaderBuf::default();
+        while let Some(body) = frames.next_parts(&mut header) {
+            let parts = [IoSlice::new(header.as_slice()), IoSlice::new(body)];
+            let want = header.as_slice().len() + body.len();
+            let sent = socket.send_to_vectored(&parts, &self.dest)?;
+            if sent != want {
+                // UDP sends a datagram whole or not at all; anything else is a kernel surprise
+                // that must not pass for success.
+                return Err(
+                    std::io::Error::other(format!("sendmsg sent {sent} of {want} bytes")).into(),
+                );
+            }
         }
         Ok(())
     }

@@ -213,6 +213,18 @@ impl<S: DriverSet> LoopCore<S> {
             self.enable_motor_if_needed();
         }
         self.answer(&cmd, result);
+        // A refused START_TRIAL still carries its controller: hand it back to be freed.
+        if let Some(unused) = cmd.controller.take() {
+            self.retire(unused);
+        }
+    }
+
+    /// Passes a controller to the bus side to be freed (never on the RT thread); if that queue
+    /// is somehow full, it is leaked rather than freed here (bounded: one per command).
+    fn retire(&self, c: Box<hsc_control::Controller>) {
+        if let Err(c) = self.shared.inputs.retired.push(c) {
+            std::mem::forget(c);
+        }
     }
 
     /// A state-machine event on behalf of a command.
@@ -236,11 +248,7 @@ impl<S: DriverSet> LoopCore<S> {
         }
         if let Some(new) = cmd.controller.take() {
             let old = std::mem::replace(&mut self.controller, new);
-            // Freeing is left to the bus side; if its queue is somehow full, keep the old
-            // controller alive rather than free on the RT thread (a bounded leak of one).
-            if let Err(old) = self.shared.inputs.retired.push(old) {
-                std::mem::forget(old);
-            }
+            self.retire(old);
         }
     }
 

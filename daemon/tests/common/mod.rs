@@ -36,9 +36,21 @@ pub fn config_file(toml: &str) -> (tempfile::TempDir, PathBuf) {
     (dir, path)
 }
 
-/// A running hscd.
+/// A running hscd. Its output is read as it comes (a full pipe would stall its logging).
 pub struct Daemon {
     child: Child,
+    stdout: Option<std::thread::JoinHandle<String>>,
+    stderr: Option<std::thread::JoinHandle<String>>,
+}
+
+fn reader<R: Read + Send + 'static>(r: Option<R>) -> Option<std::thread::JoinHandle<String>> {
+    r.map(|mut r| {
+        std::thread::spawn(move || {
+            let mut s = String::new();
+            let _ = r.read_to_string(&mut s);
+            s
+        })
+    })
 }
 
 /// How an hscd run ended.
@@ -70,7 +82,7 @@ impl Finished {
 
 impl Daemon {
     pub fn start(url: &str, args: &[&str]) -> Daemon {
-        let child = Command::new(env!("CARGO_BIN_EXE_hscd"))
+        let mut child = Command::new(env!("CARGO_BIN_EXE_hscd"))
             .arg("--lcm-url")
             .arg(url)
             .args(args)
@@ -80,7 +92,13 @@ impl Daemon {
             .stderr(Stdio::piped())
             .spawn()
             .unwrap_or_else(|e| panic!("spawning hscd: {e}"));
-        Daemon { child }
+        let stdout = reader(child.stdout.take());
+        let stderr = reader(child.stderr.take());
+        Daemon {
+            child,
+            stdout,
+            stderr,
+        }
     }
 
     pub fn pid(&self) -> i32 {
@@ -99,14 +117,11 @@ impl Daemon {
         let deadline = Instant::now() + timeout;
         loop {
             if let Some(status) = self.child.try_wait().unwrap_or(None) {
-                let mut stdout = String::new();
-                let mut stderr = String::new();
-                if let Some(mut o) = self.child.stdout.take() {
-                    let _ = o.read_to_string(&mut stdout);
-                }
-                if let Some(mut e) = self.child.stderr.take() {
-                    let _ = e.read_to_string(&mut stderr);
-                }
+                let join = |h: Option<std::thread::JoinHandle<String>>| {
+                    h.and_then(|h| h.join().ok()).unwrap_or_default()
+                };
+                let stdout = join(self.stdout.take());
+                let stderr = join(self.stderr.take());
                 return Finished {
                     status,
                     stdout,

@@ -13,7 +13,9 @@
 //! - [`spy`]: `hsc-spy`, lcm-spy style live monitoring (per-channel statistics, TUI, `--once
 //!   --json`, the official lcm-spy launcher).
 //! - [`emu`]: `hsc-bridge-emu`, the rig's microcontroller on a pseudo-terminal.
+//! - [`calibrate`]: `hsc-calibrate`, guided rig calibration writing the driver's calibration file.
 
+pub mod calibrate;
 pub mod cli;
 pub mod emu;
 pub mod intent;

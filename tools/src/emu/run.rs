@@ -51,6 +51,11 @@ pub struct Args {
     /// angle_rad, latched, note).
     #[arg(long)]
     pub trace: Option<PathBuf>,
+    /// Read hand commands from stdin, one a line: `hand ANGLE_RAD [K_NM_PER_RAD [B_NMS_PER_RAD]]`
+    /// (the simulated hand holds the wheel there; default a firm 20 N·m/rad, 2 N·m·s/rad) and
+    /// `release` (hands off). For guided calibration (`hsc-calibrate rig`).
+    #[arg(long)]
+    pub stdin_commands: bool,
     /// Stop after this many seconds (default: until SIGINT/SIGTERM).
     #[arg(long)]
     pub duration: Option<f64>,
@@ -75,6 +80,33 @@ struct Emu {
     trace: Option<std::io::BufWriter<std::fs::File>>,
     out: Vec<u8>,
     msgs: Vec<DeviceMsg>,
+    hand: Option<std::sync::mpsc::Receiver<String>>,
+}
+
+/// A stdin hand command: (angle, impedance), or an error for the log.
+pub fn parse_hand(line: &str) -> Result<(f64, hsc_control::Impedance), String> {
+    let w: Vec<&str> = line.split_whitespace().collect();
+    let num = |i: usize, default: f64| -> Result<f64, String> {
+        w.get(i).map_or(Ok(default), |t| {
+            t.parse::<f64>()
+                .ok()
+                .filter(|v| v.is_finite())
+                .ok_or_else(|| format!("`{t}` is not a number"))
+        })
+    };
+    match w.first().copied() {
+        Some("release") if w.len() == 1 => Ok((0.0, hsc_control::Impedance::new(0.0, 0.0))),
+        Some("hand") if (2..=4).contains(&w.len()) => {
+            let (a, k, b) = (num(1, 0.0)?, num(2, 20.0)?, num(3, 2.0)?);
+            if k < 0.0 || b < 0.0 {
+                return Err("impedance must be >= 0".into());
+            }
+            Ok((a, hsc_control::Impedance::new(b, k)))
+        }
+        _ => Err(format!(
+            "`{line}`: expected `hand ANGLE [K [B]]` or `release`"
+        )),
+    }
 }
 
 /// Runs the emulator until the duration or a signal.
@@ -129,7 +161,19 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         trace,
         out: Vec::with_capacity(256),
         msgs: Vec::with_capacity(4),
+        hand: None,
     };
+    if emu.args.stdin_commands {
+        let (tx, rx) = std::sync::mpsc::channel();
+        std::thread::spawn(move || {
+            for line in std::io::stdin().lines().map_while(Result::ok) {
+                if tx.send(line).is_err() {
+                    break;
+                }
+            }
+        });
+        emu.hand = Some(rx);
+    }
     emu.plug()?;
     emu.main_loop(&stop)?;
     if let Some(t) = emu.trace.as_mut() {
@@ -186,6 +230,7 @@ impl Emu {
                 (false, false) => self.plug()?,
                 _ => {}
             }
+            self.hand_commands();
             let stalled = active(&self.args.faults, t, LinkFaultKind::Stall);
             if now >= next_us {
                 next_us += u64::from(self.dev.sample_period_us());
@@ -198,6 +243,16 @@ impl Emu {
             self.wait(next_us - now, stalled);
         }
         Ok(())
+    }
+
+    fn hand_commands(&mut self) {
+        let Some(rx) = &self.hand else { return };
+        while let Ok(line) = rx.try_recv() {
+            match parse_hand(&line).and_then(|(a, z)| self.dev.set_hand(a, z)) {
+                Ok(()) => tracing::info!(command = %line, "hand"),
+                Err(e) => tracing::warn!("stdin: {e}"),
+            }
+        }
     }
 
     fn step(&mut self, now: u64, t: f64, stalled: bool) {

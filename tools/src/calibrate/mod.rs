@@ -1,0 +1,10 @@
+//! `hsc-calibrate`: guided rig calibration writing the hardware driver's calibration file.
+//!
+//! - [`fit`]: the grip-force → K_H line with residuals and refusals, the torque-step
+//!   quadratic (pure).
+//! - [`steps`]: the guided steps against the device through the hardware driver set.
+//! - [`run`]: the CLI (`rig`, `grip-fit`).
+
+pub mod fit;
+pub mod run;
+pub mod steps;

@@ -1,0 +1,187 @@
+//! `hsc-calibrate`: the CLI. `rig` runs the guided steps against the device; `grip-fit` fits
+//! the grip-force → K_H line from recorded pairs. Both write the calibration file the hardware
+//! driver loads (starting from `--from`, or the nominal rig).
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use anyhow::Context;
+use clap::{Parser, Subcommand};
+use hsc_drivers::hardware::{HardwareCalibration, HardwareConfig, HardwareSet};
+
+use super::fit::fit_grip;
+use super::steps;
+use crate::cli::{EXIT_CODES_HELP, InvalidInput, Verbosity};
+
+/// Calibrates the rig and writes the hardware driver's calibration file.
+#[derive(Debug, Parser)]
+#[command(name = "hsc-calibrate", version, after_help = EXIT_CODES_HELP)]
+pub struct Args {
+    #[command(subcommand)]
+    pub command: Cmd,
+    #[command(flatten)]
+    pub verbosity: Verbosity,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Cmd {
+    /// Guided steps against the device (stop hscd first: the port is exclusive): encoder zero
+    /// and direction, motor direction and torque constant, grip ADC zero and scale.
+    Rig {
+        /// Serial device of the bridge (or the emulator's --link).
+        #[arg(long)]
+        device: PathBuf,
+        #[arg(long, default_value_t = 921_600)]
+        baud: u32,
+        /// Calibration to start from (default: the nominal rig).
+        #[arg(long)]
+        from: Option<PathBuf>,
+        /// Where to write the result.
+        #[arg(long)]
+        out: PathBuf,
+        /// Steps to run, in order.
+        #[arg(long, value_delimiter = ',', default_value = "encoder,motor,grip")]
+        steps: Vec<Step>,
+        /// Wheel-side inertia J_SW + J_H + J_A for the torque step, kg·m².
+        #[arg(long, default_value_t = 0.102)]
+        inertia_kg_m2: f64,
+        /// Wheel torque of the test step (with the starting calibration), N·m.
+        #[arg(long, default_value_t = 0.3)]
+        test_torque_nm: f64,
+        /// Reference force for the grip step, N.
+        #[arg(long, default_value_t = 50.0)]
+        reference_n: f64,
+    },
+    /// Fits K_H = k0 + k1·F to recorded pairs (CSV `force_n,k_h_nm_per_rad`, header optional),
+    /// shows the residuals, and stores the line; refuses too few points or a non-monotone fit.
+    GripFit {
+        #[arg(long)]
+        pairs: PathBuf,
+        #[arg(long)]
+        from: Option<PathBuf>,
+        #[arg(long)]
+        out: PathBuf,
+        /// Fewest points accepted.
+        #[arg(long, default_value_t = 5)]
+        min_points: usize,
+        /// How far K_H may dip as the force grows (measurement noise), N·m/rad.
+        #[arg(long, default_value_t = 0.05)]
+        monotone_tolerance: f64,
+    },
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Step {
+    Encoder,
+    Motor,
+    Grip,
+}
+
+fn start_from(from: Option<&Path>) -> anyhow::Result<HardwareCalibration> {
+    match from {
+        Some(p) => HardwareCalibration::load(p).map_err(|e| InvalidInput(e.to_string()).into()),
+        None => Ok(HardwareCalibration::nominal()),
+    }
+}
+
+/// Reads `force_n,k_h_nm_per_rad` pairs; a first line that does not parse is a header.
+pub fn read_pairs(path: &Path) -> anyhow::Result<Vec<(f64, f64)>> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let mut pairs = Vec::new();
+    for (i, line) in text.lines().enumerate() {
+        let line = line.trim();
+        if line.is_empty() || line.starts_with('#') {
+            continue;
+        }
+        let parsed: Option<(f64, f64)> = line
+            .split_once(',')
+            .and_then(|(a, b)| Some((a.trim().parse().ok()?, b.trim().parse().ok()?)));
+        match parsed {
+            Some(p) => pairs.push(p),
+            None if i == 0 => {} // header
+            None => {
+                return Err(InvalidInput(format!(
+                    "{}:{}:1: expected `force_n,k_h_nm_per_rad`, got `{line}`",
+                    path.display(),
+                    i + 1
+                ))
+                .into());
+            }
+        }
+    }
+    Ok(pairs)
+}
+
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let mut out = std::io::stdout().lock();
+    match args.command {
+        Cmd::GripFit {
+            pairs,
+            from,
+            out: file,
+            min_points,
+            monotone_tolerance,
+        } => {
+            let mut cal = start_from(from.as_deref())?;
+            let pts = read_pairs(&pairs)?;
+            let (line, fit) = fit_grip(&pts, min_points, monotone_tolerance)
+                .map_err(|e| InvalidInput(format!("{}: fit refused: {e}", pairs.display())))?;
+            writeln!(out, "force_n,k_h_nm_per_rad,fitted,residual")?;
+            for (p, r) in pts.iter().zip(&fit.residuals) {
+                writeln!(out, "{},{},{:.6},{:+.6}", p.0, p.1, p.1 - r, r)?;
+            }
+            writeln!(
+                out,
+                "K_H = {:.6} + {:.6} F (N·m/rad, F in N); rms residual {:.6} N·m/rad over {} points",
+                line.k0_nm_per_rad,
+                line.k1_nm_per_rad_per_n,
+                fit.rms_residual,
+                pts.len()
+            )?;
+            cal.grip_k_h = Some(line);
+            cal.save(&file)?;
+            writeln!(out, "wrote {}", file.display())?;
+        }
+        Cmd::Rig {
+            device,
+            baud,
+            from,
+            out: file,
+            steps: which,
+            inertia_kg_m2,
+            test_torque_nm,
+            reference_n,
+        } => {
+            let mut cal = start_from(from.as_deref())?;
+            let mut hc = HardwareConfig::new(&device, cal);
+            hc.baud = baud;
+            hc.watchdog_ms = 100;
+            let mut set = HardwareSet::start(hc).context("starting the bridge")?;
+            set.wait_ready(Duration::from_secs(5))
+                .with_context(|| format!("bridge on {}", device.display()))?;
+            steps::check_set(&set)?;
+            let mut input = std::io::stdin().lock();
+            for s in which {
+                match s {
+                    Step::Encoder => steps::encoder(&set, &mut cal, &mut input, &mut out)?,
+                    Step::Motor => steps::motor(
+                        &mut set,
+                        &mut cal,
+                        inertia_kg_m2,
+                        test_torque_nm,
+                        &mut input,
+                        &mut out,
+                    )?,
+                    Step::Grip => {
+                        steps::grip_adc(&set, &mut cal, reference_n, &mut input, &mut out)?
+                    }
+                }
+            }
+            cal.save(&file)?;
+            writeln!(out, "wrote {}", file.display())?;
+        }
+    }
+    Ok(())
+}

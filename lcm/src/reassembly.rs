@@ -28,10 +28,13 @@
 mod partial;
 
 use std::collections::{BTreeMap, HashMap, VecDeque};
+use std::mem::MaybeUninit;
 use std::net::SocketAddr;
 use std::time::{Duration, Instant};
 
-use crate::wire::{Datagram, Malformed, fragment_seqno, parse_datagram, split_channel};
+use crate::wire::{
+    Datagram, FragmentHeader, Malformed, fragment_seqno, parse_datagram, split_channel,
+};
 pub use partial::Inconsistency;
 use partial::{Insert, Partial};
 
@@ -308,30 +311,95 @@ impl Reassembler {
         let Some(p) = self.partials.get_mut(&key) else {
             return Outcome::Dropped(DropReason::Oversized);
         };
-        let result = p.insert(fragment_no, channel, offset, bytes);
-        let old_lru = (p.last_update, p.tick);
-        match result {
+        match p.insert(fragment_no, channel, offset, bytes) {
             Insert::Duplicate => {
                 self.stats.duplicate_fragments += 1;
                 Outcome::Dropped(DropReason::DuplicateFragment)
             }
             Insert::Inconsistent(why) => self.discard(key, why),
-            Insert::Stored => {
-                if p.all_seen() {
-                    if !p.fully_covered() {
-                        return self.discard(key, Inconsistency::Hole);
-                    }
-                    return self.finish(key, now);
+            Insert::Stored => self.stored(key, now),
+        }
+    }
+
+    /// After a fragment of `key` was stored: completes the message or refreshes its LRU place.
+    fn stored(&mut self, key: Key, now: Instant) -> Outcome<'_> {
+        let Some(p) = self.partials.get_mut(&key) else {
+            return Outcome::Pending;
+        };
+        if p.all_seen() {
+            if !p.fully_covered() {
+                return self.discard(key, Inconsistency::Hole);
+            }
+            return self.finish(key, now);
+        }
+        let old_lru = (p.last_update, p.tick);
+        let tick = self.next_tick;
+        self.next_tick += 1;
+        p.last_update = now;
+        p.tick = tick;
+        self.lru.remove(&old_lru);
+        self.lru.insert((now, tick), key);
+        Outcome::Pending
+    }
+
+    /// Zero-copy receive, step 1: given a fragment's header (read with `MSG_PEEK`, validated by
+    /// [`parse_fragment_header`](crate::wire::parse_fragment_header)), returns where its `payload_len` payload bytes should be
+    /// received — straight into its partial's buffer — or `None` when the fragment must take
+    /// the ordinary [`Reassembler::push`] (a one-fragment message, a duplicate or late
+    /// duplicate, a changed shape, a gap fill, an overlap, or a message that does not fit: every
+    /// case where bytes must be compared or something counted). May create the partial (as
+    /// `push` would, with the same budget and eviction) and zero-fill a gap before `offset`;
+    /// counts nothing until [`Reassembler::commit_landed`].
+    pub fn landing(
+        &mut self,
+        h: &FragmentHeader<'_>,
+        source: SocketAddr,
+        now: Instant,
+    ) -> Option<&mut [MaybeUninit<u8>]> {
+        if h.n_fragments == 1 || h.payload_len == 0 {
+            return None;
+        }
+        let key = (source, h.seqno);
+        self.expire(now);
+        match self.partials.get(&key) {
+            Some(p) if p.msg_size != h.msg_size || p.n_fragments != h.n_fragments => return None,
+            Some(_) => {}
+            None => {
+                if self.recent.contains_key(&key)
+                    || !self.admit(key, h.msg_size, h.n_fragments, now)
+                {
+                    return None;
                 }
-                let tick = self.next_tick;
-                self.next_tick += 1;
-                p.last_update = now;
-                p.tick = tick;
-                self.lru.remove(&old_lru);
-                self.lru.insert((now, tick), key);
-                Outcome::Pending
             }
         }
+        self.partials
+            .get_mut(&key)?
+            .landing(h.fragment_no, h.offset, h.payload_len)
+    }
+
+    /// Zero-copy receive, step 2: books the fragment whose payload was received into the slice
+    /// [`Reassembler::landing`] returned for the same header, source and time, and goes on as
+    /// [`Reassembler::push`] would have (same counters, same outcome). `None` if the partial
+    /// changed in between so nothing could be booked (the caller then drops the datagram).
+    ///
+    /// # Safety
+    /// Every byte of the slice `landing` returned must have been written since.
+    pub unsafe fn commit_landed(
+        &mut self,
+        h: &FragmentHeader<'_>,
+        source: SocketAddr,
+        now: Instant,
+    ) -> Option<Outcome<'_>> {
+        let key = (source, h.seqno);
+        let p = self.partials.get_mut(&key)?;
+        // SAFETY: forwarded from the caller; `Partial::commit_landed` re-checks the rest.
+        let booked = unsafe { p.commit_landed(h.fragment_no, h.channel, h.offset, h.payload_len) };
+        if !booked {
+            return None;
+        }
+        self.stats.datagrams += 1;
+        self.stats.fragments += 1;
+        Some(self.stored(key, now))
     }
 
     /// Makes room for and creates a partial; false if it can never fit.

@@ -377,51 +377,104 @@ pub fn parse_datagram(d: &[u8]) -> Result<Datagram<'_>, Malformed> {
             })
         }
         FRAGMENT_MAGIC => {
-            if d.len() < FRAGMENT_HEADER_LEN {
-                return Err(Malformed::TooShort { len: d.len() });
-            }
-            let msg_size = be_u32(d, 8);
-            let offset = be_u32(d, 12);
-            let fragment_no = be_u16(d, 16);
-            let n_fragments = be_u16(d, 18);
-            let data = &d[FRAGMENT_HEADER_LEN..];
-            if n_fragments == 0 {
-                return Err(Malformed::ZeroFragments);
-            }
-            if fragment_no >= n_fragments {
-                return Err(Malformed::FragmentNoOutOfRange {
-                    fragment_no,
-                    n_fragments,
-                });
-            }
-            if msg_size as usize > MAX_MESSAGE_SIZE {
-                return Err(Malformed::MessageTooLarge { msg_size });
-            }
-            let payload_len = if fragment_no == 0 {
-                split_channel(data)?.1.len()
-            } else if data.is_empty() {
-                return Err(Malformed::EmptyFragment { fragment_no });
-            } else {
-                data.len()
-            };
-            if offset as u64 + payload_len as u64 > msg_size as u64 {
-                return Err(Malformed::FragmentOutOfBounds {
-                    offset,
-                    len: payload_len,
-                    msg_size,
-                });
-            }
+            let h = parse_fragment_header(d, d.len())?;
             Ok(Datagram::Fragment {
                 seqno,
-                msg_size,
-                offset,
-                fragment_no,
-                n_fragments,
-                data,
+                msg_size: h.msg_size,
+                offset: h.offset,
+                fragment_no: h.fragment_no,
+                n_fragments: h.n_fragments,
+                data: &d[FRAGMENT_HEADER_LEN..],
             })
         }
         _ => Err(Malformed::BadMagic { magic }),
     }
+}
+
+/// The header of one LC03 datagram, parsed from its first bytes alone (see
+/// [`parse_fragment_header`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct FragmentHeader<'a> {
+    pub seqno: u32,
+    pub msg_size: u32,
+    /// Where the payload bytes go in the message.
+    pub offset: u32,
+    pub fragment_no: u16,
+    pub n_fragments: u16,
+    /// Fragment 0's channel; `None` for the others.
+    pub channel: Option<&'a str>,
+    /// Bytes before the payload bytes: 20, plus `channel\0` in fragment 0.
+    pub header_len: usize,
+    /// Payload bytes the datagram carries after `header_len`.
+    pub payload_len: usize,
+}
+
+/// Validates an LC03 datagram of `datagram_len` bytes from a `prefix` of it that holds at least
+/// its header (all of it, or at least [`MAX_HEADER_PART_LEN`] bytes), exactly as
+/// [`parse_datagram`] validates the whole datagram — it is the same code. Lets a receiver read a
+/// fragment's header before its payload (`recvmsg` with `MSG_PEEK`) and then receive the payload
+/// straight into place. `Err(TooShort)` also when the prefix is too short to tell.
+pub fn parse_fragment_header(
+    prefix: &[u8],
+    datagram_len: usize,
+) -> Result<FragmentHeader<'_>, Malformed> {
+    if datagram_len < FRAGMENT_HEADER_LEN || prefix.len() < FRAGMENT_HEADER_LEN {
+        return Err(Malformed::TooShort { len: datagram_len });
+    }
+    let magic = be_u32(prefix, 0);
+    if magic != FRAGMENT_MAGIC {
+        return Err(Malformed::BadMagic { magic });
+    }
+    let seqno = be_u32(prefix, 4);
+    let msg_size = be_u32(prefix, 8);
+    let offset = be_u32(prefix, 12);
+    let fragment_no = be_u16(prefix, 16);
+    let n_fragments = be_u16(prefix, 18);
+    if n_fragments == 0 {
+        return Err(Malformed::ZeroFragments);
+    }
+    if fragment_no >= n_fragments {
+        return Err(Malformed::FragmentNoOutOfRange {
+            fragment_no,
+            n_fragments,
+        });
+    }
+    if msg_size as usize > MAX_MESSAGE_SIZE {
+        return Err(Malformed::MessageTooLarge { msg_size });
+    }
+    let data_len = datagram_len - FRAGMENT_HEADER_LEN;
+    let (channel, header_len) = if fragment_no == 0 {
+        let data = &prefix[FRAGMENT_HEADER_LEN..];
+        // A prefix that ends before the NUL while the datagram goes on cannot be judged here
+        // (only a shorter-than-header prefix can do that; callers peek MAX_HEADER_PART_LEN).
+        if prefix.len() < datagram_len && data.len() <= MAX_CHANNEL_LEN && !data.contains(&0) {
+            return Err(Malformed::TooShort { len: prefix.len() });
+        }
+        let (c, _) = split_channel(data)?;
+        (Some(c), FRAGMENT_HEADER_LEN + c.len() + 1)
+    } else if data_len == 0 {
+        return Err(Malformed::EmptyFragment { fragment_no });
+    } else {
+        (None, FRAGMENT_HEADER_LEN)
+    };
+    let payload_len = datagram_len - header_len;
+    if offset as u64 + payload_len as u64 > msg_size as u64 {
+        return Err(Malformed::FragmentOutOfBounds {
+            offset,
+            len: payload_len,
+            msg_size,
+        });
+    }
+    Ok(FragmentHeader {
+        seqno,
+        msg_size,
+        offset,
+        fragment_no,
+        n_fragments,
+        channel,
+        header_len,
+        payload_len,
+    })
 }
 
 /// The seqno of an LC03 datagram whose 20-byte header is present, valid or not. Lets the

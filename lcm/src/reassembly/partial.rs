@@ -6,6 +6,7 @@
 //! numbers seen and covered bytes == msg_size" proves every byte was written exactly once.
 
 use std::collections::BTreeMap;
+use std::mem::MaybeUninit;
 use std::ops::Bound;
 use std::time::Instant;
 
@@ -124,17 +125,9 @@ impl Partial {
             };
         }
         if !bytes.is_empty() {
-            let before = self.ranges.range(..=offset).next_back();
-            let after = self
-                .ranges
-                .range((Bound::Excluded(offset), Bound::Unbounded))
-                .next();
-            let overlaps_before = before.is_some_and(|(_, &(e, _))| e > offset);
-            let overlaps_after = after.is_some_and(|(&s, _)| s < end);
-            if overlaps_before || overlaps_after {
+            if self.overlaps(offset, end) {
                 return Insert::Inconsistent(Inconsistency::Overlap { fragment_no: no });
             }
-            self.ranges.insert(offset, (end, no));
             let (start, stop) = (offset as usize, end as usize);
             if start >= self.buf.len() {
                 // The in-order case: append; zeroes only for a gap before an early fragment.
@@ -148,7 +141,26 @@ impl Partial {
                 }
                 self.buf[start..stop].copy_from_slice(bytes);
             }
-            self.covered += bytes.len() as u64;
+        }
+        self.record(no, channel, offset, end);
+        Insert::Stored
+    }
+
+    /// Whether `[offset, end)` overlaps a stored range.
+    fn overlaps(&self, offset: u32, end: u32) -> bool {
+        let before = self.ranges.range(..=offset).next_back();
+        let after = self
+            .ranges
+            .range((Bound::Excluded(offset), Bound::Unbounded))
+            .next();
+        before.is_some_and(|(_, &(e, _))| e > offset) || after.is_some_and(|(&s, _)| s < end)
+    }
+
+    /// Books a stored fragment (its bytes are in `buf`).
+    fn record(&mut self, no: u16, channel: Option<&str>, offset: u32, end: u32) {
+        if end > offset {
+            self.ranges.insert(offset, (end, no));
+            self.covered += u64::from(end - offset);
         }
         if no == 0 {
             self.frag0_offset = Some(offset);
@@ -158,7 +170,55 @@ impl Partial {
             *w |= 1 << (no % 64);
         }
         self.seen_count += 1;
-        Insert::Stored
+    }
+
+    /// Where a new fragment's `len` payload bytes at `offset` can be received straight into
+    /// the buffer: only for a fragment number not seen yet, with bytes, at or past the end of
+    /// what is stored (the in-order case) and overlapping nothing. Anything else (duplicates,
+    /// gap fills, contradictions) takes [`Partial::insert`], which compares and judges bytes.
+    /// A gap before `offset` is zero-filled now. The returned slice is exactly `len` long and
+    /// lies inside the buffer's capacity (`msg_size`); `buf` itself is unchanged until
+    /// [`Partial::commit_landed`].
+    pub fn landing(&mut self, no: u16, offset: u32, len: usize) -> Option<&mut [MaybeUninit<u8>]> {
+        let start = offset as usize;
+        // Lossless: the parser checked offset + len <= msg_size <= 2^28.
+        let end = offset + len as u32;
+        if len == 0 || self.is_seen(no) || start < self.buf.len() || self.overlaps(offset, end) {
+            return None;
+        }
+        self.buf.resize(start, 0);
+        self.buf.spare_capacity_mut().get_mut(..len)
+    }
+
+    /// Books a fragment whose payload bytes were received into the slice
+    /// [`Partial::landing`] returned for the same `no`, `offset` and `len`. Re-checks what
+    /// `landing` checked and returns false, booking nothing, if the partial changed since.
+    ///
+    /// # Safety
+    /// All `len` bytes of that slice must have been written since (the kernel reported them
+    /// received).
+    pub unsafe fn commit_landed(
+        &mut self,
+        no: u16,
+        channel: Option<&str>,
+        offset: u32,
+        len: usize,
+    ) -> bool {
+        let start = offset as usize;
+        let end = offset + len as u32;
+        if len == 0
+            || self.is_seen(no)
+            || start != self.buf.len()
+            || start + len > self.buf.capacity()
+            || self.overlaps(offset, end)
+        {
+            return false;
+        }
+        // SAFETY: `buf[start..start + len]` lies inside the capacity (checked), is where
+        // `landing` pointed (`len == start` still), and the caller guarantees it was written.
+        unsafe { self.buf.set_len(start + len) };
+        self.record(no, channel, offset, end);
+        true
     }
 
     /// Whether every fragment number has arrived.

@@ -22,24 +22,52 @@ pub(crate) struct Datagram {
 /// `CMSG_*` require.
 type CmsgBuf = [u64; 8];
 
+/// Receives one datagram into `buf`.
 pub(crate) fn recv_datagram(fd: RawFd, buf: &mut [u8]) -> io::Result<Datagram> {
+    recv_parts(fd, buf, &mut [], 0)
+}
+
+/// Looks at the next datagram without consuming it: its first `buf.len()` bytes land in `buf`,
+/// and `len` is the datagram's full length (`MSG_PEEK | MSG_TRUNC`), so a receiver can read a
+/// fragment header and decide where the payload goes before receiving it.
+pub(crate) fn peek_datagram(fd: RawFd, buf: &mut [u8]) -> io::Result<Datagram> {
+    recv_parts(fd, buf, &mut [], libc::MSG_PEEK | libc::MSG_TRUNC)
+}
+
+/// One `recvmsg` scattering the datagram over `head`, then `tail` (which the kernel writes and
+/// may start uninitialised: a reassembly buffer's spare capacity). Without `MSG_TRUNC` in
+/// `flags`, `len` is the bytes written: first `head` fills, then the first `len - head.len()`
+/// bytes of `tail` are initialised.
+pub(crate) fn recv_parts(
+    fd: RawFd,
+    head: &mut [u8],
+    tail: &mut [MaybeUninit<u8>],
+    flags: libc::c_int,
+) -> io::Result<Datagram> {
     let mut addr = MaybeUninit::<libc::sockaddr_storage>::zeroed();
     let mut cmsg_buf: CmsgBuf = [0; 8];
-    let mut iov = libc::iovec {
-        iov_base: buf.as_mut_ptr().cast(),
-        iov_len: buf.len(),
-    };
+    let mut iov = [
+        libc::iovec {
+            iov_base: head.as_mut_ptr().cast(),
+            iov_len: head.len(),
+        },
+        libc::iovec {
+            iov_base: tail.as_mut_ptr().cast(),
+            iov_len: tail.len(),
+        },
+    ];
     // SAFETY: msghdr is plain old data; all-zero is a valid empty header.
     let mut msg: libc::msghdr = unsafe { std::mem::zeroed() };
     msg.msg_name = addr.as_mut_ptr().cast();
     msg.msg_namelen = size_of::<libc::sockaddr_storage>() as libc::socklen_t;
-    msg.msg_iov = &mut iov;
-    msg.msg_iovlen = 1;
+    msg.msg_iov = iov.as_mut_ptr();
+    msg.msg_iovlen = if tail.is_empty() { 1 } else { 2 };
     msg.msg_control = cmsg_buf.as_mut_ptr().cast();
     msg.msg_controllen = size_of::<CmsgBuf>() as _;
 
-    // SAFETY: every pointer in `msg` refers to a live local or to `buf`, with its true length.
-    let n = unsafe { libc::recvmsg(fd, &mut msg, 0) };
+    // SAFETY: every pointer in `msg` refers to a live local, `head` or `tail`, each with its true
+    // length; the kernel only writes bytes (any bit pattern is a valid u8 / MaybeUninit<u8>).
+    let n = unsafe { libc::recvmsg(fd, &mut msg, flags) };
     if n < 0 {
         return Err(io::Error::last_os_error());
     }

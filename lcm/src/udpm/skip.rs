@@ -10,7 +10,7 @@
 use std::collections::VecDeque;
 use std::net::SocketAddr;
 
-use crate::wire::{self, Datagram};
+use crate::wire::{self, FragmentHeader};
 
 /// Messages being skipped at once; beyond that the oldest is forgotten (its remaining fragments
 /// then go to the reassembler, which expires them: correct, only slower).
@@ -31,20 +31,22 @@ impl SkipFilter {
         source: SocketAddr,
         wanted: impl FnOnce(&str) -> bool,
     ) -> bool {
-        let Ok(Datagram::Fragment {
-            seqno,
-            fragment_no,
-            n_fragments,
-            data,
-            ..
-        }) = wire::parse_datagram(d)
-        else {
-            return false;
-        };
-        let hit = if fragment_no == 0 {
-            let Ok((channel, _)) = wire::split_channel(data) else {
-                return false;
-            };
+        match wire::parse_fragment_header(d, d.len()) {
+            Ok(h) => self.skip_header(&h, source, wanted),
+            Err(_) => false,
+        }
+    }
+
+    /// [`SkipFilter::skip`] from a fragment's header alone (read with `MSG_PEEK`), so an
+    /// unwanted fragment can be discarded without copying its payload out of the kernel.
+    pub(crate) fn skip_header(
+        &mut self,
+        h: &FragmentHeader<'_>,
+        source: SocketAddr,
+        wanted: impl FnOnce(&str) -> bool,
+    ) -> bool {
+        let (seqno, n_fragments) = (h.seqno, h.n_fragments);
+        let hit = if let Some(channel) = h.channel {
             if wanted(channel) {
                 return false;
             }

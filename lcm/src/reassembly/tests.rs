@@ -660,3 +660,116 @@ proptest! {
         }
     }
 }
+
+/// What the udpm receive loop does with a datagram whose header it peeked: receive the payload
+/// straight into the slice `landing` offers (here: copy it, as the kernel would), then
+/// `commit_landed`; or the ordinary `push` when there is no landing.
+fn push_zero_copy(r: &mut Reassembler, d: &[u8], from: SocketAddr, now: Instant) -> Option<Msg> {
+    let prefix = &d[..d.len().min(crate::wire::MAX_HEADER_PART_LEN)];
+    let Ok(h) = crate::wire::parse_fragment_header(prefix, d.len()) else {
+        return push(r, d, from, now);
+    };
+    let Some(landing) = r.landing(&h, from, now) else {
+        return push(r, d, from, now);
+    };
+    assert_eq!(landing.len(), h.payload_len);
+    for (slot, &b) in landing.iter_mut().zip(&d[h.header_len..]) {
+        slot.write(b);
+    }
+    // SAFETY: every byte of the landing slice was written just above.
+    let out = match unsafe { r.commit_landed(&h, from, now) }.expect("booked") {
+        Outcome::Complete {
+            channel,
+            payload,
+            seqno,
+        } => Some(Msg {
+            channel: channel.to_owned(),
+            payload: payload.to_vec(),
+            seqno,
+        }),
+        Outcome::Pending | Outcome::Dropped(_) => None,
+    };
+    check_invariants(r);
+    out
+}
+
+#[test]
+fn zero_copy_landing_only_for_new_in_order_fragments() {
+    let mut r = new();
+    let now = Instant::now();
+    let payload: Vec<u8> = (0..10_000u32).map(|i| (i * 7 % 251) as u8).collect();
+    let d = fragments("ZC", &payload, 3, 4_000);
+    assert_eq!(d.len(), 3);
+    let hdr = |x: &[u8]| {
+        crate::wire::parse_fragment_header(x, x.len())
+            .map(|h| (h.fragment_no, h.offset, h.payload_len))
+            .expect("header")
+    };
+    assert_eq!(push_zero_copy(&mut r, &d[0], src(1), now), None);
+    // A duplicate of fragment 0 gets no landing (it must be compared, not overwritten).
+    let h0 = crate::wire::parse_fragment_header(&d[0], d[0].len()).expect("header");
+    assert!(r.landing(&h0, src(1), now).is_none());
+    assert_eq!(push_zero_copy(&mut r, &d[0], src(1), now), None);
+    assert_eq!(r.stats().duplicate_fragments, 1);
+    // Fragment 2 before 1: it lands past a zero-filled gap; 1 then fills the gap by copy.
+    let h2 = crate::wire::parse_fragment_header(&d[2], d[2].len()).expect("header");
+    assert_eq!(hdr(&d[2]).0, 2);
+    assert!(r.landing(&h2, src(1), now).is_some());
+    assert_eq!(push_zero_copy(&mut r, &d[2], src(1), now), None);
+    let h1 = crate::wire::parse_fragment_header(&d[1], d[1].len()).expect("header");
+    assert!(
+        r.landing(&h1, src(1), now).is_none(),
+        "gap fills are copied"
+    );
+    let got = push_zero_copy(&mut r, &d[1], src(1), now).expect("complete");
+    assert_eq!(got.payload, payload);
+    assert_eq!(r.stats().completed, 1);
+    // A late duplicate of the completed message gets no landing either.
+    assert!(r.landing(&h1, src(1), now).is_none());
+    // A one-fragment message is delivered from the datagram, never landed.
+    let one = fragments("ONE", &[1, 2, 3], 9, 100);
+    let h = crate::wire::parse_fragment_header(&one[0], one[0].len()).expect("header");
+    assert!(r.landing(&h, src(1), now).is_none());
+}
+
+proptest! {
+    /// The zero-copy receive (peeked header, landing, commit) is indistinguishable from `push`:
+    /// same outcome for every datagram, same counters, for any order, duplicates, interleaved
+    /// messages and corrupted fragments.
+    #[test]
+    fn zero_copy_path_matches_push(seed in any::<u64>(), n_junk in 0usize..40) {
+        let mut rng = Rng::new(seed);
+        let mut ds: Vec<(Vec<u8>, u16)> = Vec::new();
+        for seqno in 0..4u32 {
+            let len = rng.below(150_000);
+            let size = 100 + rng.below(64_000);
+            let payload = rng.bytes(len);
+            let port = 1 + rng.below(2) as u16;
+            for d in fragments("MIX", &payload, seqno, size) {
+                ds.push((d, port));
+            }
+        }
+        for _ in 0..n_junk {
+            let i = rng.below(ds.len());
+            let m = if rng.below(2) == 0 { ds[i].0.clone() } else { mutate(&ds[i].0, &mut rng) };
+            ds.push((m, ds[i].1));
+        }
+        // Mostly in order (the common case the landing serves), sometimes shuffled.
+        if rng.below(3) == 0 {
+            rng.shuffle(&mut ds);
+        } else {
+            for _ in 0..rng.below(4) {
+                let (i, j) = (rng.below(ds.len()), rng.below(ds.len()));
+                ds.swap(i, j);
+            }
+        }
+        let (mut a, mut b) = (new(), new());
+        let now = Instant::now();
+        for (d, port) in &ds {
+            let x = push(&mut a, d, src(*port), now);
+            let y = push_zero_copy(&mut b, d, src(*port), now);
+            prop_assert_eq!(x, y);
+            prop_assert_eq!(a.stats(), b.stats());
+        }
+    }
+}

@@ -321,3 +321,76 @@ proptest! {
         let _ = parse_datagram(&lc03);
     }
 }
+
+#[test]
+fn next_parts_is_next_into_without_the_copy() {
+    for (channel, len) in [("A", 10), ("LONG_CHANNEL_NAME", 200_000), ("", 65_498)] {
+        let payload: Vec<u8> = (0..len).map(|i| (i % 253) as u8).collect();
+        let joined = datagrams(channel, &payload, 42, FrameOptions::liblcm());
+        let mut f = frame(channel, &payload, 42, FrameOptions::liblcm()).expect("frame");
+        let mut header = HeaderBuf::default();
+        let mut parts = Vec::new();
+        while let Some(body) = f.next_parts(&mut header) {
+            assert!(header.as_slice().len() <= MAX_HEADER_PART_LEN);
+            // The body is borrowed from the payload, not copied.
+            let start = body.as_ptr() as usize - payload.as_ptr() as usize;
+            assert!(body.is_empty() || start + body.len() <= payload.len());
+            parts.push([header.as_slice(), body].concat());
+        }
+        assert_eq!(parts, joined);
+    }
+}
+
+proptest! {
+    /// A fragment header parsed from the first MAX_HEADER_PART_LEN bytes (what a receiver
+    /// peeks) agrees with parsing the whole datagram: accepted exactly when the whole datagram
+    /// is, with the same fields and the payload where `header_len` says.
+    #[test]
+    fn fragment_header_from_prefix_agrees_with_parse_datagram(
+        channel in "[A-Za-z0-9_]{0,63}",
+        len in 0usize..150_000,
+        seqno in any::<u32>(),
+        flip in proptest::option::of((0usize..100, 0u8..8)),
+        cut in proptest::option::of(0usize..120),
+    ) {
+        let payload = vec![5u8; len];
+        let opts = FrameOptions { short_max: 0, ..FrameOptions::liblcm() };
+        for mut d in datagrams(&channel, &payload, seqno, opts) {
+            if let Some((at, bit)) = flip && at < d.len() {
+                d[at] ^= 1 << bit;
+            }
+            if let Some(c) = cut {
+                d.truncate(c.min(d.len()));
+            }
+            let prefix = &d[..d.len().min(MAX_HEADER_PART_LEN)];
+            let peeked = parse_fragment_header(prefix, d.len());
+            match parse_datagram(&d) {
+                Ok(Datagram::Fragment { seqno, msg_size, offset, fragment_no, n_fragments, data }) => {
+                    let h = peeked.expect("the whole datagram parsed");
+                    prop_assert_eq!(
+                        (h.seqno, h.msg_size, h.offset, h.fragment_no, h.n_fragments),
+                        (seqno, msg_size, offset, fragment_no, n_fragments)
+                    );
+                    let payload_bytes = if fragment_no == 0 {
+                        let (c, rest) = split_channel(data).expect("channel");
+                        prop_assert_eq!(h.channel, Some(c));
+                        rest
+                    } else {
+                        prop_assert_eq!(h.channel, None);
+                        data
+                    };
+                    prop_assert_eq!(&d[h.header_len..], payload_bytes);
+                    prop_assert_eq!(h.payload_len, payload_bytes.len());
+                }
+                Ok(Datagram::Short { .. }) => prop_assert!(peeked.is_err()),
+                Err(e) => {
+                    let p = peeked.expect_err("the whole datagram was refused");
+                    // Same reason, except the channel length a prefix cannot see in full.
+                    if !matches!(e, Malformed::ChannelTooLong { .. }) {
+                        prop_assert_eq!(p, e);
+                    }
+                }
+            }
+        }
+    }
+}

@@ -206,6 +206,14 @@ fn open_hardware(cfg: &Config) -> anyhow::Result<hsc_drivers::hardware::Hardware
     let calibration = HardwareCalibration::load(std::path::Path::new(&path))?;
     let hw = &cfg.drivers().hardware;
     let wd = cfg.watchdog();
+    if cfg.limits().torque_max_nm > calibration.wheel_torque_limit_nm() {
+        // Not unsafe (the device clamps the current), but the hard clip would never act.
+        tracing::warn!(
+            torque_max_nm = cfg.limits().torque_max_nm,
+            amplifier_limit_nm = calibration.wheel_torque_limit_nm(),
+            "limits.torque_max_nm is above what the calibrated current limit can deliver"
+        );
+    }
     let mut hc = HardwareConfig::new(&hw.device, calibration);
     hc.baud = hw.baud;
     hc.watchdog_ms = (wd.motor_command_timeout_s * 1000.0)

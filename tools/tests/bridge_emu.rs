@@ -91,7 +91,9 @@ fn hw(emu: &Emu) -> HardwareSet {
 }
 
 /// Runs a 1 kHz "control loop" for `dur`: reads both sensors, commands `torque(t)`. Returns
-/// the first motor error, the number of encoder errors and the last angle.
+/// the first motor error, the number of encoder errors and the last angle. Every handle call
+/// must return at once, whatever the link does (the IO thread owns the port): a call that
+/// takes longer than 20 ms fails the test.
 fn drive(
     set: &mut HardwareSet,
     dur: Duration,
@@ -99,7 +101,9 @@ fn drive(
 ) -> (Option<ErrorKind>, usize, f64) {
     let t0 = Instant::now();
     let (mut motor_err, mut enc_err, mut angle) = (None, 0, f64::NAN);
+    let mut slowest = Duration::ZERO;
     while t0.elapsed() < dur {
+        let call = Instant::now();
         match set.encoder().read() {
             Ok(r) => angle = r.angle_rad,
             Err(_) => enc_err += 1,
@@ -112,8 +116,13 @@ fn drive(
         {
             motor_err = Some(e.kind());
         }
+        slowest = slowest.max(call.elapsed());
         std::thread::sleep(Duration::from_millis(1));
     }
+    assert!(
+        slowest < Duration::from_millis(20),
+        "a driver call blocked for {slowest:?}"
+    );
     (motor_err, enc_err, angle)
 }
 

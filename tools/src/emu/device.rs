@@ -279,3 +279,204 @@ impl Device {
         let _ = self.rig.set_human_target(a, r, z);
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use hsc_drivers::SimConfig;
+
+    fn device() -> Device {
+        let rig = SimRig::new(&SimConfig::default()).unwrap_or_else(|e| panic!("{e}"));
+        Device::new(HardwareCalibration::nominal(), rig, None)
+    }
+
+    fn configured(watchdog_ms: u16) -> Device {
+        let mut d = device();
+        assert!(matches!(
+            d.on_host(
+                HostMsg::Hello {
+                    version: 1,
+                    nonce: 9
+                },
+                0
+            ),
+            Some(DeviceMsg::HelloReply { nonce: 9, .. })
+        ));
+        let cfg = HostMsg::Config {
+            seq: 1,
+            current_limit_ma: 5000,
+            watchdog_ms,
+            sample_period_us: 1000,
+        };
+        assert_eq!(d.on_host(cfg, 0), None);
+        d
+    }
+
+    fn samples(d: &mut Device, now_us: u64) -> Vec<DeviceMsg> {
+        let mut out = Vec::new();
+        d.step(now_us, &mut out);
+        out
+    }
+
+    #[test]
+    fn nothing_before_hello_and_no_enable_before_config() {
+        let mut d = device();
+        assert_eq!(d.on_host(HostMsg::Enable { seq: 1 }, 0), None);
+        assert!(!d.is_enabled());
+        assert!(
+            samples(&mut d, 1000).is_empty(),
+            "samples before the handshake"
+        );
+        d.on_host(
+            HostMsg::Hello {
+                version: 1,
+                nonce: 1,
+            },
+            1000,
+        );
+        assert_eq!(
+            d.on_host(HostMsg::Enable { seq: 2 }, 1000),
+            Some(DeviceMsg::Reject {
+                seq: 2,
+                reason: reject_reason::NOT_CONFIGURED
+            })
+        );
+        let s = samples(&mut d, 2000);
+        assert!(matches!(
+            s[..],
+            [DeviceMsg::Sample(Sample {
+                last_seq: 2,
+                flags: 0,
+                ..
+            })]
+        ));
+    }
+
+    #[test]
+    fn watchdog_trips_after_the_timeout_and_only_commands_feed_it() {
+        let mut d = configured(20);
+        d.on_host(HostMsg::Enable { seq: 2 }, 1000);
+        d.on_host(
+            HostMsg::MotorCurrent {
+                seq: 3,
+                current_ma: 1000,
+            },
+            5000,
+        );
+        assert_eq!(d.setpoint_ma(), 1000);
+        // Heartbeats do not feed it.
+        d.on_host(HostMsg::Heartbeat { seq: 4 }, 20_000);
+        assert!(
+            samples(&mut d, 25_000).len() == 1 && d.is_enabled(),
+            "exactly 20 ms is fine"
+        );
+        let out = samples(&mut d, 25_001);
+        assert!(!d.is_enabled() && d.setpoint_ma() == 0);
+        assert!(matches!(
+            out[..],
+            [
+                DeviceMsg::Fault {
+                    fault_bits: fault_bits::WATCHDOG,
+                    last_seq: 4,
+                    ..
+                },
+                DeviceMsg::Sample(Sample {
+                    fault_bits: fault_bits::WATCHDOG,
+                    ..
+                })
+            ]
+        ));
+        // Commands while tripped change nothing; only ENABLE clears it, at zero current.
+        d.on_host(
+            HostMsg::MotorCurrent {
+                seq: 5,
+                current_ma: 1000,
+            },
+            26_000,
+        );
+        assert_eq!(d.setpoint_ma(), 0);
+        d.on_host(HostMsg::Enable { seq: 6 }, 27_000);
+        assert!(d.is_enabled() && d.latched() == 0 && d.setpoint_ma() == 0);
+    }
+
+    #[test]
+    fn current_is_clamped_config_is_refused_while_enabled_hello_resets() {
+        let mut d = configured(50);
+        d.on_host(HostMsg::Enable { seq: 2 }, 0);
+        d.on_host(
+            HostMsg::MotorCurrent {
+                seq: 3,
+                current_ma: -99_999,
+            },
+            1,
+        );
+        assert_eq!(d.setpoint_ma(), -5000);
+        let busy = HostMsg::Config {
+            seq: 4,
+            current_limit_ma: 1,
+            watchdog_ms: 5,
+            sample_period_us: 1000,
+        };
+        assert_eq!(
+            d.on_host(busy, 2),
+            Some(DeviceMsg::Reject {
+                seq: 4,
+                reason: reject_reason::BUSY
+            })
+        );
+        d.on_host(
+            HostMsg::Hello {
+                version: 1,
+                nonce: 2,
+            },
+            3,
+        );
+        assert!(!d.is_enabled() && d.setpoint_ma() == 0);
+        assert_eq!(
+            d.on_host(HostMsg::Enable { seq: 5 }, 4),
+            Some(DeviceMsg::Reject {
+                seq: 5,
+                reason: reject_reason::NOT_CONFIGURED
+            })
+        );
+        let bad = HostMsg::Config {
+            seq: 6,
+            current_limit_ma: 1,
+            watchdog_ms: 0,
+            sample_period_us: 1000,
+        };
+        assert_eq!(
+            d.on_host(bad, 5),
+            Some(DeviceMsg::Reject {
+                seq: 6,
+                reason: reject_reason::OUT_OF_RANGE
+            })
+        );
+    }
+
+    #[test]
+    fn torque_reaches_the_plant_through_the_truth() {
+        let mut d = configured(1000);
+        d.on_host(HostMsg::Enable { seq: 2 }, 0);
+        // 1 A · 0.1 N·m/A · 4.8 = 0.48 N·m at the wheel.
+        d.on_host(
+            HostMsg::MotorCurrent {
+                seq: 3,
+                current_ma: 1000,
+            },
+            0,
+        );
+        for t in 1..=100 {
+            samples(&mut d, t * 1000);
+        }
+        assert!(
+            (d.wheel_torque_nm() - 0.48).abs() < 1e-9,
+            "{}",
+            d.wheel_torque_nm()
+        );
+        assert!(d.rig().wheel_state().angle_rad > 0.0);
+        d.on_host(HostMsg::Disable { seq: 4 }, 100_000);
+        samples(&mut d, 101_000);
+        assert_eq!(d.wheel_torque_nm(), 0.0);
+    }
+}

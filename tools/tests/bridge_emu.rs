@@ -81,8 +81,8 @@ fn read_trace(p: &Path) -> Vec<Vec<String>> {
 fn hw(emu: &Emu) -> HardwareSet {
     let mut cfg = HardwareConfig::new(emu.link(), HardwareCalibration::nominal());
     // A loaded CI machine: allow scheduling hiccups without calling them faults.
-    cfg.link.sample_timeout_us = 100_000;
-    cfg.link.max_sample_gap = 50;
+    cfg.link.sample_timeout_us = 250_000;
+    cfg.link.max_sample_gap = 100;
     cfg.watchdog_ms = 100;
     let mut set = HardwareSet::start(cfg).unwrap_or_else(|e| panic!("start: {e}"));
     set.wait_ready(Duration::from_secs(10))

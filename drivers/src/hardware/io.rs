@@ -15,7 +15,7 @@ use serialport::TTYPort;
 
 use super::frame::{self, Deframer};
 use super::link::{Link, LinkConfig, Received};
-use super::message::{DeviceMsg, HostMsg};
+use super::message::{DeviceMsg, HostMsg, sample_flags};
 use super::shared::{Command, Latest, Shared, fault_to_word};
 use super::stats::{LinkCounters, RttTracker};
 
@@ -48,6 +48,8 @@ struct Io {
     prev_raw: Option<i32>,
     raw_count: i64,
     events_seen: u64,
+    /// When CONFIG last went out (it is repeated until a sample shows it applied).
+    last_config_us: Option<u64>,
     epoch: Instant,
     out: Vec<u8>,
 }
@@ -67,6 +69,7 @@ pub fn run(cfg: IoConfig, shared: Arc<Shared>) {
         prev_raw: None,
         raw_count: 0,
         events_seen: 0,
+        last_config_us: None,
         epoch: Instant::now(),
         out: Vec::with_capacity(256),
     };
@@ -264,6 +267,21 @@ impl Io {
         }
     }
 
+    fn send_config(&mut self, now: u64) {
+        self.last_config_us = Some(now);
+        let (limit, wd, period) = (
+            self.cfg.current_limit_ma,
+            self.cfg.watchdog_ms,
+            self.cfg.sample_period_us,
+        );
+        self.send(|seq| HostMsg::Config {
+            seq,
+            current_limit_ma: limit,
+            watchdog_ms: wd,
+            sample_period_us: period,
+        });
+    }
+
     fn on_message(&mut self, m: &DeviceMsg, now: u64) {
         if let DeviceMsg::Reject { .. } = m {
             LinkCounters::add(&self.shared.counters.rejects, 1);
@@ -271,19 +289,19 @@ impl Io {
         match self.link.received(m, now) {
             Received::HandshakeDone { firmware, .. } => {
                 tracing::info!(firmware, "bridge handshake done");
-                let (limit, wd, period) = (
-                    self.cfg.current_limit_ma,
-                    self.cfg.watchdog_ms,
-                    self.cfg.sample_period_us,
-                );
-                self.send(|seq| HostMsg::Config {
-                    seq,
-                    current_limit_ma: limit,
-                    watchdog_ms: wd,
-                    sample_period_us: period,
-                });
+                self.send_config(now);
             }
             Received::Sample { sample, missing } => {
+                // A lost CONFIG would leave the device unable to enable: repeat it.
+                let configured = sample.flags & sample_flags::CONFIGURED != 0;
+                let retry_us = self.cfg.link.hello_interval_us;
+                if !configured
+                    && self
+                        .last_config_us
+                        .is_none_or(|t| now.saturating_sub(t) >= retry_us)
+                {
+                    self.send_config(now);
+                }
                 let c = &self.shared.counters;
                 LinkCounters::add(&c.samples, 1);
                 LinkCounters::add(&c.missing_samples, u64::from(missing));

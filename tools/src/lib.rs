@@ -14,6 +14,8 @@
 //!   --json`, the official lcm-spy launcher).
 //! - [`emu`]: `hsc-bridge-emu`, the rig's microcontroller on a pseudo-terminal.
 //! - [`calibrate`]: `hsc-calibrate`, guided rig calibration writing the driver's calibration file.
+//! - [`trial`]: `hsc-trial`, the experiment's protocol against hscd (counterbalancing, safety
+//!   envelope, logs, metrics, resume) and its report.
 
 pub mod calibrate;
 pub mod cli;
@@ -23,3 +25,4 @@ pub mod log;
 pub mod schema;
 pub mod sim;
 pub mod spy;
+pub mod trial;

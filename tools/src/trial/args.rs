@@ -1,0 +1,60 @@
+//! The clap command line of `hsc-trial`.
+
+use std::path::PathBuf;
+
+use clap::{Parser, Subcommand};
+
+use crate::cli::{BusArgs, EXIT_CODES_HELP, Verbosity};
+
+#[derive(Debug, Parser)]
+#[command(
+    name = "hsc-trial",
+    version,
+    about = "Run the experiment's conditions against hscd: protocol, counterbalancing, logs, \
+             metrics, resumable; and the report.",
+    after_help = EXIT_CODES_HELP
+)]
+pub struct TrialCli {
+    #[command(subcommand)]
+    pub command: TrialCommand,
+    #[command(flatten)]
+    pub verbosity: Verbosity,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum TrialCommand {
+    /// Run (or continue) a protocol: one folder per participant and trial, results table.
+    Run(RunArgs),
+    /// Print the summary per condition and write the comparison plots for a finished DIR.
+    Report {
+        /// The output folder of `hsc-trial run`.
+        dir: PathBuf,
+    },
+}
+
+#[derive(Debug, clap::Args)]
+pub struct RunArgs {
+    /// The protocol TOML.
+    pub protocol: PathBuf,
+    /// Output folder (created; an existing one with progress.json is continued).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Start hscd (next to this binary) on the simulated driver set with a generated config.
+    #[arg(long)]
+    pub start_daemon: bool,
+    /// Dress rehearsal: no rest between trials, each trial cut to the protocol's
+    /// `rehearse_trial_s` (real-time daemon clock; see the docs).
+    #[arg(long)]
+    pub rehearse: bool,
+    /// The config file the already running hscd was started with (for the envelope check).
+    #[arg(long, value_name = "FILE", conflicts_with = "start_daemon")]
+    pub daemon_config: Option<PathBuf>,
+    /// The hscd binary for --start-daemon (default: next to hsc-trial).
+    #[arg(long, value_name = "PATH")]
+    pub hscd: Option<PathBuf>,
+    /// Do not write the report plots at the end.
+    #[arg(long)]
+    pub no_report: bool,
+    #[command(flatten)]
+    pub bus: BusArgs,
+}

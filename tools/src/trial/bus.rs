@@ -1,0 +1,242 @@
+//! Talking to hscd over LCM: trial commands and their acknowledgements (matched by `cmd_seq`),
+//! the daemon's status, and a watch for faults and E-stops.
+
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, bail};
+use hsc_lcmtypes::hsc::{event_t, status_t, trial_cmd_t};
+use lcm::{Lcm, Message, SubscribeOptions, Subscription};
+
+use crate::intent::send::wall_utime;
+
+pub const TRIAL_CMD: &str = "HSC_TRIAL_CMD";
+pub const EVENT: &str = "HSC_EVENT";
+pub const STATUS: &str = "HSC_STATUS";
+
+/// How long a command may wait for its acknowledgement.
+pub const ACK_TIMEOUT: Duration = Duration::from_secs(3);
+
+/// Why the protocol must stop.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Stop {
+    Fault { flags: i32, text: String },
+    EStop { text: String },
+}
+
+impl std::fmt::Display for Stop {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Stop::Fault { flags, text } => write!(f, "daemon fault (flags {flags:#x}): {text}"),
+            Stop::EStop { text } => write!(f, "E-stop: {text}"),
+        }
+    }
+}
+
+/// Whether an event means the daemon left the trial path (fault latched, E-stop).
+pub fn stop_reason(ev: &event_t) -> Option<Stop> {
+    if ev.to_state == status_t::STATE_ESTOP {
+        return Some(Stop::EStop {
+            text: ev.text.clone(),
+        });
+    }
+    if ev.kind == event_t::KIND_FAULT || ev.to_state == status_t::STATE_FAULTED {
+        return Some(Stop::Fault {
+            flags: ev.fault_flags,
+            text: ev.text.clone(),
+        });
+    }
+    None
+}
+
+pub struct Daemon {
+    lcm: Lcm,
+    events: Subscription,
+    status: Subscription,
+    seq: i64,
+    /// The first fault or E-stop seen, kept until taken.
+    stop: Option<Stop>,
+    last_status: Option<status_t>,
+}
+
+impl std::fmt::Debug for Daemon {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Daemon").field("seq", &self.seq).finish()
+    }
+}
+
+/// Fields of a command beyond its code.
+#[derive(Debug, Clone, Default)]
+pub struct CmdFields {
+    pub condition: i8,
+    pub epsilon_nm: f64,
+    pub solver: i8,
+    pub fixed_b_a_nms_per_rad: f64,
+    pub fixed_k_a_nm_per_rad: f64,
+    pub participant_id: String,
+    pub session_id: String,
+    pub trial_id: i32,
+}
+
+impl Daemon {
+    pub fn connect(url: &str) -> anyhow::Result<Self> {
+        let lcm = Lcm::new(url).with_context(|| format!("opening the bus at {url}"))?;
+        let events = lcm
+            .subscribe(EVENT, SubscribeOptions::unlimited())
+            .context("subscribing to HSC_EVENT")?;
+        let status = lcm
+            .subscribe(STATUS, SubscribeOptions::latest(1))
+            .context("subscribing to HSC_STATUS")?;
+        Ok(Self {
+            lcm,
+            events,
+            status,
+            // The daemon refuses a seq it has seen: start at the wall clock, like every tool.
+            seq: wall_utime(),
+            stop: None,
+            last_status: None,
+        })
+    }
+
+    pub fn lcm(&self) -> &Lcm {
+        &self.lcm
+    }
+
+    /// Waits for a fresh HSC_STATUS.
+    pub fn wait_status(&mut self, timeout: Duration) -> anyhow::Result<status_t> {
+        let deadline = Instant::now() + timeout;
+        loop {
+            self.drain_events();
+            let left = deadline.saturating_duration_since(Instant::now());
+            if left.is_zero() {
+                bail!(
+                    "no HSC_STATUS from hscd within {:.1} s (is it running on this bus?)",
+                    timeout.as_secs_f64()
+                );
+            }
+            if let Ok(Some(m)) = self
+                .status
+                .recv_timeout(left.min(Duration::from_millis(50)))
+            {
+                if let Ok(s) = status_t::decode(&m.data) {
+                    self.last_status = Some(s.clone());
+                    return Ok(s);
+                }
+            }
+        }
+    }
+
+    /// The newest status seen (without waiting).
+    pub fn latest_status(&mut self) -> Option<&status_t> {
+        while let Ok(Some(m)) = self.status.try_recv() {
+            if let Ok(s) = status_t::decode(&m.data) {
+                self.last_status = Some(s);
+            }
+        }
+        self.last_status.as_ref()
+    }
+
+    fn note(&mut self, ev: &event_t) {
+        if self.stop.is_none() {
+            self.stop = stop_reason(ev);
+        }
+    }
+
+    /// Reads queued events; remembers the first fault or E-stop.
+    pub fn drain_events(&mut self) {
+        while let Ok(Some(m)) = self.events.try_recv() {
+            if let Ok(ev) = event_t::decode(&m.data) {
+                self.note(&ev);
+            }
+        }
+    }
+
+    /// A fault or E-stop seen since the last call, if any.
+    pub fn take_stop(&mut self) -> Option<Stop> {
+        self.drain_events();
+        self.stop.take()
+    }
+
+    pub fn peek_stop(&mut self) -> Option<&Stop> {
+        self.drain_events();
+        self.stop.as_ref()
+    }
+
+    /// Sends one command and waits for its acknowledgement; a rejection is an error with the
+    /// daemon's text.
+    pub fn command(&mut self, command: i8, f: &CmdFields) -> anyhow::Result<event_t> {
+        self.seq = self.seq.max(wall_utime()) + 1;
+        let seq = self.seq;
+        let msg = trial_cmd_t {
+            utime: wall_utime(),
+            seq,
+            command,
+            condition: f.condition,
+            epsilon_nm: f.epsilon_nm,
+            solver: f.solver,
+            fixed_b_a_nms_per_rad: f.fixed_b_a_nms_per_rad,
+            fixed_k_a_nm_per_rad: f.fixed_k_a_nm_per_rad,
+            participant_id: f.participant_id.clone(),
+            session_id: f.session_id.clone(),
+            trial_id: f.trial_id,
+            source: "hsc-trial".to_string(),
+        };
+        self.lcm
+            .publish_message(TRIAL_CMD, &msg)
+            .context("publishing HSC_TRIAL_CMD")?;
+        let deadline = Instant::now() + ACK_TIMEOUT;
+        loop {
+            let left = deadline.saturating_duration_since(Instant::now());
+            if left.is_zero() {
+                bail!(
+                    "{} (seq {seq}) was not acknowledged within {:.0} s",
+                    command_name(command),
+                    ACK_TIMEOUT.as_secs_f64()
+                );
+            }
+            let Ok(Some(m)) = self.events.recv_timeout(left) else {
+                continue;
+            };
+            let Ok(ev) = event_t::decode(&m.data) else {
+                continue;
+            };
+            self.note(&ev);
+            if ev.cmd_seq != seq {
+                continue;
+            }
+            if ev.kind == event_t::KIND_COMMAND_ACCEPTED {
+                return Ok(ev);
+            }
+            bail!(
+                "{} rejected by hscd (reason {}): {}",
+                command_name(command),
+                ev.reason,
+                ev.text
+            );
+        }
+    }
+}
+
+pub fn command_name(c: i8) -> &'static str {
+    match c {
+        trial_cmd_t::CMD_ARM => "ARM",
+        trial_cmd_t::CMD_DISARM => "DISARM",
+        trial_cmd_t::CMD_START_TRIAL => "START_TRIAL",
+        trial_cmd_t::CMD_STOP_TRIAL => "STOP_TRIAL",
+        trial_cmd_t::CMD_SET_CONDITION => "SET_CONDITION",
+        trial_cmd_t::CMD_ACK_FAULT => "ACK_FAULT",
+        trial_cmd_t::CMD_PING => "PING",
+        _ => "UNKNOWN",
+    }
+}
+
+pub fn state_name(s: i8) -> &'static str {
+    match s {
+        status_t::STATE_INIT => "INIT",
+        status_t::STATE_IDLE => "IDLE",
+        status_t::STATE_ARMED => "ARMED",
+        status_t::STATE_RUNNING => "RUNNING",
+        status_t::STATE_FAULTED => "FAULTED",
+        status_t::STATE_ESTOP => "ESTOP",
+        _ => "?",
+    }
+}

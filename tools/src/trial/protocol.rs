@@ -1,0 +1,337 @@
+//! The protocol TOML: participants, conditions, scenarios, repetitions, order, rest and the
+//! safety envelope. Parsed strictly (unknown keys are errors) and validated into [`Protocol`];
+//! errors name `file:line:col: key`.
+
+use std::ops::Range;
+use std::path::Path;
+
+use serde::Deserialize;
+use toml::Spanned;
+
+use crate::intent::location::{key_path_at, line_col};
+
+/// How the cells (condition × scenario) are ordered for each participant.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum OrderKind {
+    /// Cyclic Latin square: participant p gets row p mod n.
+    LatinSquare,
+    /// Williams design: also balances first-order carry-over (2n rows for odd n).
+    BalancedLatinSquare,
+    /// A seeded shuffle per participant (reproducible from `seed`).
+    Random,
+    /// The cells in the order written, for everyone.
+    Fixed,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ConditionKind {
+    Adaptive,
+    Fixed,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SolverKind {
+    Clamp,
+    Bounded,
+}
+
+/// An impedance Z = [B, K].
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Impedance {
+    pub b_nms_per_rad: f64,
+    pub k_nm_per_rad: f64,
+}
+
+/// The paper's fixed Z_A = [0.01, 1].
+pub const PAPER_Z_A: Impedance = Impedance {
+    b_nms_per_rad: 0.01,
+    k_nm_per_rad: 1.0,
+};
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawProtocol {
+    name: Option<String>,
+    session: Option<String>,
+    participants: Spanned<Vec<String>>,
+    conditions: Spanned<Vec<RawCondition>>,
+    scenarios: Spanned<Vec<RawScenario>>,
+    repetitions: Option<Spanned<u32>>,
+    order: OrderKind,
+    seed: Option<u64>,
+    rest_s: Option<Spanned<f64>>,
+    trial_s: Option<Spanned<f64>>,
+    rehearse_trial_s: Option<Spanned<f64>>,
+    envelope: RawEnvelope,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawCondition {
+    name: Spanned<String>,
+    kind: ConditionKind,
+    eps_nm: Option<Spanned<f64>>,
+    solver: Option<SolverKind>,
+    z_a: Option<Spanned<Impedance>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawScenario {
+    name: Spanned<String>,
+    script: Spanned<String>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawEnvelope {
+    torque_max_nm: Spanned<f64>,
+    k_a_max_nm_per_rad: Spanned<f64>,
+    b_a_max_nms_per_rad: Spanned<f64>,
+}
+
+/// One experimental condition.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Condition {
+    pub name: String,
+    pub kind: ConditionKind,
+    pub eps_nm: f64,
+    pub solver: SolverKind,
+    /// Fixed Z_A (fixed condition) or Z_A(0) (adaptive).
+    pub z_a: Impedance,
+}
+
+/// One scenario: an intent script (file path resolved against the protocol, or a paper name).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Scenario {
+    pub name: String,
+    pub script: String,
+}
+
+/// What the ethics approval allows; the daemon's limits must lie within it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Envelope {
+    pub torque_max_nm: f64,
+    pub k_a_max_nm_per_rad: f64,
+    pub b_a_max_nms_per_rad: f64,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Protocol {
+    pub name: String,
+    pub session: String,
+    pub participants: Vec<String>,
+    pub conditions: Vec<Condition>,
+    pub scenarios: Vec<Scenario>,
+    pub repetitions: u32,
+    pub order: OrderKind,
+    pub seed: u64,
+    pub rest_s: f64,
+    /// Cap on each trial's length, s (None: the script's length).
+    pub trial_s: Option<f64>,
+    /// Each trial's length under `--rehearse`, s.
+    pub rehearse_trial_s: f64,
+    pub envelope: Envelope,
+    /// FNV-1a of the protocol text: a resume refuses a changed protocol.
+    pub text_hash: String,
+}
+
+/// Default trial length under `--rehearse`.
+pub const DEFAULT_REHEARSE_TRIAL_S: f64 = 5.0;
+
+/// Reads and validates a protocol file.
+pub fn load(path: &Path) -> Result<Protocol, String> {
+    let text =
+        std::fs::read_to_string(path).map_err(|e| format!("reading {}: {e}", path.display()))?;
+    let base = path.parent().unwrap_or(Path::new("."));
+    parse(&text, &path.display().to_string(), base)
+}
+
+/// FNV-1a 64 of `bytes`, hex.
+pub fn fnv1a_hex(bytes: &[u8]) -> String {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in bytes {
+        h ^= u64::from(*b);
+        h = h.wrapping_mul(0x0100_0000_01b3);
+    }
+    format!("{h:016x}")
+}
+
+/// Parses protocol text; `shown` names the file in errors, `base` resolves script paths.
+pub fn parse(text: &str, shown: &str, base: &Path) -> Result<Protocol, String> {
+    let at = |span: Range<usize>, msg: &str| {
+        let (l, c) = line_col(text, span.start);
+        format!("{shown}:{l}:{c}: {}: {msg}", key_path_at(text, span.start))
+    };
+    let raw: RawProtocol = toml::from_str(text).map_err(|e| match e.span() {
+        Some(span) => {
+            let (l, c) = line_col(text, span.start);
+            format!("{shown}:{l}:{c}: {}", e.message())
+        }
+        None => format!("{shown}: {}", e.message()),
+    })?;
+    let positive = |v: &Spanned<f64>, what: &str| {
+        let x = *v.get_ref();
+        if x.is_finite() && x > 0.0 {
+            Ok(x)
+        } else {
+            Err(at(
+                v.span(),
+                &format!("{what} must be finite and > 0, got {x}"),
+            ))
+        }
+    };
+    let participants = raw.participants.get_ref().clone();
+    if participants.is_empty() {
+        return Err(at(raw.participants.span(), "at least one participant"));
+    }
+    if let Some(p) = participants.iter().find(|p| {
+        p.is_empty()
+            || !p
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
+    }) {
+        return Err(at(
+            raw.participants.span(),
+            &format!("participant code {p:?}: use letters, digits, '-' or '_' (it names a folder)"),
+        ));
+    }
+    if has_duplicates(participants.iter()) {
+        return Err(at(
+            raw.participants.span(),
+            "participant codes must be unique",
+        ));
+    }
+    if raw.conditions.get_ref().is_empty() {
+        return Err(at(raw.conditions.span(), "at least one condition"));
+    }
+    let mut conditions = Vec::new();
+    for c in raw.conditions.into_inner() {
+        let eps_nm = match &c.eps_nm {
+            Some(v) if !(v.get_ref().is_finite() && *v.get_ref() >= 0.0) => {
+                return Err(at(
+                    v.span(),
+                    &format!("must be finite and >= 0, got {}", v.get_ref()),
+                ));
+            }
+            Some(v) => *v.get_ref(),
+            None => 0.1,
+        };
+        let z_a = match &c.z_a {
+            Some(z) => {
+                let v = z.get_ref();
+                if ![v.b_nms_per_rad, v.k_nm_per_rad]
+                    .iter()
+                    .all(|x| x.is_finite() && *x >= 0.0)
+                {
+                    return Err(at(z.span(), "B and K must be finite and >= 0"));
+                }
+                *v
+            }
+            None => PAPER_Z_A,
+        };
+        check_name(c.name.get_ref()).map_err(|m| at(c.name.span(), &m))?;
+        conditions.push(Condition {
+            name: c.name.into_inner(),
+            kind: c.kind,
+            eps_nm,
+            solver: c.solver.unwrap_or(SolverKind::Clamp),
+            z_a,
+        });
+    }
+    if has_duplicates(conditions.iter().map(|c| &c.name)) {
+        return Err(format!("{shown}: condition names must be unique"));
+    }
+    if raw.scenarios.get_ref().is_empty() {
+        return Err(at(raw.scenarios.span(), "at least one scenario"));
+    }
+    let mut scenarios = Vec::new();
+    for s in raw.scenarios.into_inner() {
+        check_name(s.name.get_ref()).map_err(|m| at(s.name.span(), &m))?;
+        let written = s.script.get_ref();
+        let as_path = base.join(written);
+        // A relative file is found next to the protocol; otherwise a paper name as written.
+        let script = if Path::new(written).is_absolute() || !as_path.is_file() {
+            written.clone()
+        } else {
+            as_path.display().to_string()
+        };
+        crate::intent::script::load(&script).map_err(|e| at(s.script.span(), &format!("{e:#}")))?;
+        scenarios.push(Scenario {
+            name: s.name.into_inner(),
+            script,
+        });
+    }
+    if has_duplicates(scenarios.iter().map(|s| &s.name)) {
+        return Err(format!("{shown}: scenario names must be unique"));
+    }
+    let repetitions = match &raw.repetitions {
+        Some(r) if *r.get_ref() == 0 => return Err(at(r.span(), "must be >= 1")),
+        Some(r) => *r.get_ref(),
+        None => 1,
+    };
+    let rest_s = match &raw.rest_s {
+        Some(v) if !(v.get_ref().is_finite() && *v.get_ref() >= 0.0) => {
+            return Err(at(
+                v.span(),
+                &format!("must be finite and >= 0, got {}", v.get_ref()),
+            ));
+        }
+        Some(v) => *v.get_ref(),
+        None => 0.0,
+    };
+    let trial_s = raw
+        .trial_s
+        .as_ref()
+        .map(|v| positive(v, "trial_s"))
+        .transpose()?;
+    let rehearse_trial_s = raw
+        .rehearse_trial_s
+        .as_ref()
+        .map(|v| positive(v, "rehearse_trial_s"))
+        .transpose()?
+        .unwrap_or(DEFAULT_REHEARSE_TRIAL_S);
+    let envelope = Envelope {
+        torque_max_nm: positive(&raw.envelope.torque_max_nm, "torque_max_nm")?,
+        k_a_max_nm_per_rad: positive(&raw.envelope.k_a_max_nm_per_rad, "k_a_max_nm_per_rad")?,
+        b_a_max_nms_per_rad: positive(&raw.envelope.b_a_max_nms_per_rad, "b_a_max_nms_per_rad")?,
+    };
+    Ok(Protocol {
+        name: raw.name.unwrap_or_else(|| "protocol".to_string()),
+        session: raw.session.unwrap_or_else(|| "session".to_string()),
+        participants,
+        conditions,
+        scenarios,
+        repetitions,
+        order: raw.order,
+        seed: raw.seed.unwrap_or(0),
+        rest_s,
+        trial_s,
+        rehearse_trial_s,
+        envelope,
+        text_hash: fnv1a_hex(text.as_bytes()),
+    })
+}
+
+fn check_name(name: &str) -> Result<(), String> {
+    if !name.is_empty()
+        && name
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
+    {
+        Ok(())
+    } else {
+        Err(format!(
+            "name {name:?}: use letters, digits, '-' or '_' (it names folders)"
+        ))
+    }
+}
+
+fn has_duplicates<'a>(items: impl Iterator<Item = &'a String>) -> bool {
+    let mut seen = std::collections::HashSet::new();
+    items.into_iter().any(|i| !seen.insert(i))
+}

@@ -1,0 +1,167 @@
+//! One trial's record (`trial.json` in its folder) and the results table built from all of
+//! them (`results.csv`, `results.json`), rebuilt after every trial so a resumed run's table
+//! has every finished trial exactly once.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use anyhow::Context;
+use serde::{Deserialize, Serialize};
+
+use super::metrics::TrialMetrics;
+use super::progress::write_atomic;
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrialRecord {
+    pub format: String,
+    pub trial_id: u32,
+    pub participant: String,
+    pub condition: String,
+    /// `adaptive` or `fixed`.
+    pub condition_kind: String,
+    pub scenario: String,
+    pub repetition: u32,
+    pub position: u32,
+    /// `done` or `failed`.
+    pub outcome: String,
+    /// Why it failed (fault, E-stop, error); empty when done.
+    pub reason: String,
+    pub start_utime: i64,
+    pub end_utime: i64,
+    /// Trial length asked for, s.
+    pub planned_s: f64,
+    /// The trial folder, relative to the output folder.
+    pub folder: String,
+    /// The log file, relative to the trial folder.
+    pub log: String,
+    /// The daemon's controller sample time Ts, s.
+    pub ts_s: f64,
+    pub events: u64,
+    pub dropped: u64,
+    pub daemon_config_hash: String,
+    pub rehearsal: bool,
+    pub metrics: TrialMetrics,
+}
+
+pub const RECORD_FORMAT: &str = "hsc-trial-record/1";
+pub const RECORD_FILE: &str = "trial.json";
+
+/// Columns of results.csv, in order.
+pub const COLUMNS: [&str; 18] = [
+    "trial_id",
+    "participant",
+    "condition",
+    "condition_kind",
+    "scenario",
+    "repetition",
+    "position",
+    "outcome",
+    "steps",
+    "mean_abs_differential_torque_nm",
+    "rms_differential_torque_nm",
+    "mean_authority_share",
+    "rms_theta_s_minus_theta_h_rad",
+    "time_total_torque_below_eps_s",
+    "fault_flags",
+    "events",
+    "dropped",
+    "reason",
+];
+
+impl TrialRecord {
+    pub fn save(&self, folder: &Path) -> anyhow::Result<()> {
+        write_atomic(
+            &folder.join(RECORD_FILE),
+            serde_json::to_string_pretty(self)?.as_bytes(),
+        )
+    }
+
+    pub fn load(folder: &Path) -> anyhow::Result<Self> {
+        let p = folder.join(RECORD_FILE);
+        let text =
+            std::fs::read_to_string(&p).with_context(|| format!("reading {}", p.display()))?;
+        serde_json::from_str(&text).with_context(|| format!("parsing {}", p.display()))
+    }
+
+    fn cells(&self) -> Vec<String> {
+        let m = &self.metrics;
+        vec![
+            self.trial_id.to_string(),
+            self.participant.clone(),
+            self.condition.clone(),
+            self.condition_kind.clone(),
+            self.scenario.clone(),
+            self.repetition.to_string(),
+            self.position.to_string(),
+            self.outcome.clone(),
+            m.steps.to_string(),
+            m.mean_abs_differential_torque_nm.to_string(),
+            m.rms_differential_torque_nm.to_string(),
+            m.mean_authority_share.to_string(),
+            m.rms_theta_s_minus_theta_h_rad.to_string(),
+            m.time_total_torque_below_eps_s.to_string(),
+            m.fault_flags.to_string(),
+            self.events.to_string(),
+            self.dropped.to_string(),
+            self.reason.clone(),
+        ]
+    }
+}
+
+/// Writes DIR/results.csv and DIR/results.json (atomically) for `records`.
+pub fn write_table(dir: &Path, records: &[TrialRecord]) -> anyhow::Result<()> {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    w.write_record(COLUMNS)?;
+    for r in records {
+        w.write_record(r.cells())?;
+    }
+    let bytes = w.into_inner().map_err(|e| anyhow::anyhow!("csv: {e}"))?;
+    write_atomic(&dir.join("results.csv"), &bytes)?;
+    write_atomic(
+        &dir.join("results.json"),
+        serde_json::to_string_pretty(records)?.as_bytes(),
+    )
+}
+
+/// The table as aligned text, one line per trial (for the terminal).
+pub fn format_table(records: &[TrialRecord]) -> String {
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "{:>5} {:<8} {:<12} {:<10} {:<7} {:>9} {:>9} {:>7} {:>10} {:>8} {:>6}",
+        "trial",
+        "part.",
+        "condition",
+        "scenario",
+        "outcome",
+        "mean|d|",
+        "rms d",
+        "share",
+        "rms θS−θH",
+        "t<eps s",
+        "faults"
+    );
+    for r in records {
+        let m = &r.metrics;
+        let _ = writeln!(
+            out,
+            "{:>5} {:<8} {:<12} {:<10} {:<7} {:>9.4} {:>9.4} {:>7.3} {:>10.4} {:>8.1} {:>6}",
+            r.trial_id,
+            r.participant,
+            r.condition,
+            r.scenario,
+            r.outcome,
+            m.mean_abs_differential_torque_nm,
+            m.rms_differential_torque_nm,
+            m.mean_authority_share,
+            m.rms_theta_s_minus_theta_h_rad,
+            m.time_total_torque_below_eps_s,
+            if m.fault_flags == 0 {
+                "-".to_string()
+            } else {
+                format!("{:#x}", m.fault_flags)
+            }
+        );
+    }
+    out
+}

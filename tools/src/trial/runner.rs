@@ -1,0 +1,441 @@
+//! `hsc-trial run`: the protocol, trial by trial, against hscd over LCM; resumable.
+//!
+//! Per trial: start recording, ARM, start the intent script, START_TRIAL with the condition,
+//! run for the trial's length, STOP_TRIAL, DISARM, stop recording, compute the metrics from
+//! the log, write `trial.json`, mark it done in `progress.json`, rebuild the results table.
+//! A fault or E-stop ends the trial as failed and stops the protocol; SIGINT/SIGTERM stops the
+//! trial cleanly and leaves it unfinished (rerun from its start next time).
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, bail};
+use hsc_daemon::config::Config;
+use hsc_lcmtypes::hsc::{status_t, trial_cmd_t};
+
+use super::bus::{CmdFields, Daemon, Stop, state_name};
+use super::envelope::{DaemonLimits, config_hash, violations};
+use super::intents::IntentPlayer;
+use super::metrics;
+use super::order::{PlannedTrial, schedule};
+use super::progress::{Progress, TrialState, move_aside};
+use super::protocol::{ConditionKind, Protocol, SolverKind};
+use super::recorder::{Labels, Recorder};
+use super::results::{RECORD_FORMAT, TrialRecord, format_table, write_table};
+use super::spawn::{SpawnedDaemon, default_hscd, generated_config};
+use crate::cli::{Exit, InvalidInput};
+use crate::intent::plan::Plan;
+use crate::intent::script;
+use crate::intent::send::wall_utime;
+
+/// Intents run this long before START_TRIAL, so the daemon sees them fresh.
+const INTENT_LEAD_S: f64 = 0.3;
+/// After the last intent, how long the recorder keeps listening for the daemon's last messages.
+const RECORD_TAIL: Duration = Duration::from_millis(200);
+
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    pub protocol: PathBuf,
+    pub out: PathBuf,
+    pub start_daemon: bool,
+    pub rehearse: bool,
+    pub daemon_config: Option<PathBuf>,
+    pub hscd: Option<PathBuf>,
+    pub url: String,
+    pub quiet: bool,
+    /// Skip the report plots at the end (the table is still written).
+    pub no_report: bool,
+}
+
+enum Outcome {
+    Done(Box<TrialRecord>),
+    Failed(Box<TrialRecord>, String),
+    Interrupted,
+}
+
+struct Ctx<'a> {
+    p: &'a Protocol,
+    opts: &'a RunOptions,
+    daemon: Daemon,
+    spawned: Option<SpawnedDaemon>,
+    term: Arc<AtomicBool>,
+    ts_s: f64,
+    np: usize,
+    config_hash: String,
+}
+
+pub fn run(opts: &RunOptions) -> anyhow::Result<ExitCode> {
+    let p = super::protocol::load(&opts.protocol).map_err(InvalidInput)?;
+    std::fs::create_dir_all(&opts.out)
+        .with_context(|| format!("creating {}", opts.out.display()))?;
+    let mut progress = Progress::load_or_new(&opts.out, &p.text_hash)?;
+    let plan = schedule(&p);
+
+    let term = Arc::new(AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register_conditional_shutdown(sig, 130, Arc::clone(&term))
+            .context("installing signal handlers")?;
+        signal_hook::flag::register(sig, Arc::clone(&term))
+            .context("installing signal handlers")?;
+    }
+
+    // The daemon's config: generated, or the one the running daemon was started with.
+    let cfg_path = if opts.start_daemon {
+        let path = opts.out.join("hscd.toml");
+        std::fs::write(&path, generated_config(&opts.url))
+            .with_context(|| format!("writing {}", path.display()))?;
+        path
+    } else {
+        opts.daemon_config.clone().ok_or_else(|| {
+            InvalidInput(
+                "the safety envelope needs the daemon's config: pass --daemon-config FILE (the \
+                 file hscd runs with), or --start-daemon"
+                    .to_string(),
+            )
+        })?
+    };
+    let cfg = Config::load(&cfg_path)
+        .map_err(|e| InvalidInput(format!("{e}")))?
+        .with_effective_lcm_url(Some(&opts.url))
+        .map_err(|e| InvalidInput(format!("{e}")))?;
+    let bad = violations(&p.envelope, &DaemonLimits::of(&cfg), &p);
+    if !bad.is_empty() {
+        return Err(InvalidInput(format!(
+            "refusing to start: outside the protocol's safety envelope ({}):\n  {}",
+            opts.protocol.display(),
+            bad.join("\n  ")
+        ))
+        .into());
+    }
+    let spawned = if opts.start_daemon {
+        let hscd = match &opts.hscd {
+            Some(h) => h.clone(),
+            None => default_hscd()?,
+        };
+        Some(SpawnedDaemon::start(
+            &hscd,
+            &cfg_path,
+            &opts.out.join("hscd.log"),
+        )?)
+    } else {
+        None
+    };
+    let mut daemon = Daemon::connect(&opts.url)?;
+    let status = daemon.wait_status(Duration::from_secs(10))?;
+    let want = config_hash(&cfg);
+    if status.config_hash != want {
+        bail!(
+            "the daemon on {} runs config {} but {} is {}: not the config checked against the \
+             envelope (start hscd with exactly that file and no overriding flags)",
+            opts.url,
+            status.config_hash,
+            cfg_path.display(),
+            want
+        );
+    }
+    if status.state != status_t::STATE_IDLE {
+        bail!(
+            "the daemon is {} (fault flags {:#x}), not IDLE: acknowledge or restart it first",
+            state_name(status.state),
+            status.fault_flags
+        );
+    }
+    let mut ctx = Ctx {
+        p: &p,
+        opts,
+        daemon,
+        spawned,
+        term,
+        ts_s: cfg.controller().ts_s,
+        np: cfg.controller().np as usize,
+        config_hash: want,
+    };
+    let total = plan.len();
+    let finished_before = plan
+        .iter()
+        .filter(|t| progress.is_finished(t.trial_id))
+        .count();
+    if !opts.quiet {
+        eprintln!(
+            "hsc-trial: {} — {} trials ({} already finished), {} participants, daemon {} ({}){}",
+            p.name,
+            total,
+            finished_before,
+            p.participants.len(),
+            status.version,
+            status.driver,
+            if opts.rehearse { ", REHEARSAL" } else { "" }
+        );
+    }
+    let mut exit = Exit::Success;
+    let mut ran_any = false;
+    for t in &plan {
+        if progress.is_finished(t.trial_id) {
+            continue;
+        }
+        if ctx.term.load(Ordering::Acquire) {
+            break;
+        }
+        if ran_any && !opts.rehearse && p.rest_s > 0.0 {
+            if !opts.quiet {
+                eprintln!("rest {:.0} s", p.rest_s);
+            }
+            if !sleep_unless(&ctx.term, Duration::from_secs_f64(p.rest_s)) {
+                break;
+            }
+        }
+        let folder = trial_folder(&opts.out, &p, t);
+        if let Some(aside) = move_aside(&folder)? {
+            tracing::warn!(
+                "trial {} was interrupted before: its partial folder is now {}",
+                t.trial_id,
+                aside.display()
+            );
+        }
+        progress.set(t.trial_id, TrialState::Running);
+        progress.save(&opts.out)?;
+        if !opts.quiet {
+            eprintln!(
+                "[{}/{}] trial {} {} {} {} ...",
+                t.trial_id + 1,
+                total,
+                t.trial_id,
+                t.participant,
+                p.conditions[t.condition].name,
+                p.scenarios[t.scenario].name
+            );
+        }
+        ran_any = true;
+        match run_trial(&mut ctx, t, &folder)? {
+            Outcome::Done(rec) => {
+                rec.save(&folder)?;
+                progress.set(t.trial_id, TrialState::Done);
+                progress.save(&opts.out)?;
+                if !opts.quiet {
+                    eprintln!(
+                        "      done: mean|d| {:.4} N·m, share {:.3}, {} events",
+                        rec.metrics.mean_abs_differential_torque_nm,
+                        rec.metrics.mean_authority_share,
+                        rec.events
+                    );
+                }
+            }
+            Outcome::Failed(rec, why) => {
+                rec.save(&folder)?;
+                progress.set(t.trial_id, TrialState::Failed);
+                progress.save(&opts.out)?;
+                eprintln!("      FAILED: {why}; stopping the protocol");
+                exit = Exit::Failure;
+                rebuild_table(&opts.out, &p, &plan)?;
+                break;
+            }
+            Outcome::Interrupted => {
+                eprintln!(
+                    "      interrupted: trial {} will be rerun on resume",
+                    t.trial_id
+                );
+                break;
+            }
+        }
+        rebuild_table(&opts.out, &p, &plan)?;
+    }
+    if let Some(mut d) = ctx.spawned.take() {
+        d.stop();
+    }
+    let records = rebuild_table(&opts.out, &p, &plan)?;
+    let all_done = plan.iter().all(|t| progress.is_finished(t.trial_id));
+    if !opts.quiet {
+        print!("{}", format_table(&records));
+        println!(
+            "results: {} and {}",
+            opts.out.join("results.csv").display(),
+            opts.out.join("results.json").display()
+        );
+    }
+    if all_done && !opts.no_report {
+        let files = super::report::write(&opts.out)?;
+        if !opts.quiet {
+            print!("{}", super::report::summary_text(&records));
+            for f in files {
+                println!("plot: {}", f.display());
+            }
+        }
+    }
+    if !all_done && exit == Exit::Success {
+        // Interrupted: not a failure of the machine, but the protocol is not complete.
+        eprintln!("protocol not finished: rerun the same command to continue with the next trial");
+        return Ok(ExitCode::from(130));
+    }
+    Ok(exit.into())
+}
+
+pub fn trial_folder(out: &Path, p: &Protocol, t: &PlannedTrial) -> PathBuf {
+    out.join(&t.participant).join(t.folder_name(p))
+}
+
+/// Records of every finished trial in schedule order; writes the table.
+fn rebuild_table(
+    out: &Path,
+    p: &Protocol,
+    plan: &[PlannedTrial],
+) -> anyhow::Result<Vec<TrialRecord>> {
+    let records: Vec<TrialRecord> = plan
+        .iter()
+        .filter_map(|t| TrialRecord::load(&trial_folder(out, p, t)).ok())
+        .collect();
+    write_table(out, &records)?;
+    Ok(records)
+}
+
+/// Sleeps unless `term` is set first; false when interrupted.
+fn sleep_unless(term: &AtomicBool, d: Duration) -> bool {
+    let until = Instant::now() + d;
+    while Instant::now() < until {
+        if term.load(Ordering::Acquire) {
+            return false;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    !term.load(Ordering::Acquire)
+}
+
+fn run_trial(ctx: &mut Ctx<'_>, t: &PlannedTrial, folder: &Path) -> anyhow::Result<Outcome> {
+    let p = ctx.p;
+    let cond = &p.conditions[t.condition];
+    let scen = &p.scenarios[t.scenario];
+    std::fs::create_dir_all(folder).with_context(|| format!("creating {}", folder.display()))?;
+    let s = script::load(&scen.script)?;
+    let script_len = s.length_s;
+    let planned_s = {
+        let full = p.trial_s.or(script_len).unwrap_or(30.0);
+        let full = script_len.map_or(full, |l| full.min(l));
+        if ctx.opts.rehearse {
+            full.min(p.rehearse_trial_s)
+        } else {
+            full
+        }
+    };
+    let plan = Plan::new(s, ctx.ts_s, ctx.np, false, "hsc-trial".to_string())
+        .map_err(anyhow::Error::msg)?;
+    let log_name = "log.lcm";
+    let recorder = Recorder::start(
+        ctx.daemon.lcm(),
+        &ctx.opts.url,
+        &folder.join(log_name),
+        Labels {
+            participant: t.participant.clone(),
+            condition: cond.name.clone(),
+            trial: t.trial_id.to_string(),
+        },
+    )?;
+    let fields = CmdFields {
+        condition: match cond.kind {
+            ConditionKind::Adaptive => trial_cmd_t::CONDITION_ADAPTIVE,
+            ConditionKind::Fixed => trial_cmd_t::CONDITION_FIXED,
+        },
+        epsilon_nm: cond.eps_nm,
+        solver: match cond.solver {
+            SolverKind::Clamp => trial_cmd_t::SOLVER_CLAMP,
+            SolverKind::Bounded => trial_cmd_t::SOLVER_BOUNDED,
+        },
+        fixed_b_a_nms_per_rad: cond.z_a.b_nms_per_rad,
+        fixed_k_a_nm_per_rad: cond.z_a.k_nm_per_rad,
+        participant_id: t.participant.clone(),
+        session_id: p.session.clone(),
+        trial_id: t.trial_id as i32,
+    };
+    let start_utime = wall_utime();
+    let mut player: Option<IntentPlayer> = None;
+    // The trial proper; Err(Stop) ends it as failed, Ok(false) interrupted.
+    let result: anyhow::Result<Result<bool, Stop>> = (|| {
+        ctx.daemon.command(trial_cmd_t::CMD_ARM, &fields)?;
+        ctx.daemon
+            .command(trial_cmd_t::CMD_SET_CONDITION, &fields)?;
+        let origin = wall_utime() + (INTENT_LEAD_S * 1e6) as i64;
+        player = Some(IntentPlayer::start(ctx.daemon.lcm().clone(), plan, origin)?);
+        std::thread::sleep(Duration::from_secs_f64(INTENT_LEAD_S));
+        ctx.daemon.command(trial_cmd_t::CMD_START_TRIAL, &fields)?;
+        let end = Instant::now() + Duration::from_secs_f64(planned_s);
+        while Instant::now() < end {
+            if let Some(stop) = ctx.daemon.take_stop() {
+                return Ok(Err(stop));
+            }
+            if ctx.term.load(Ordering::Acquire) {
+                return Ok(Ok(false));
+            }
+            if player.as_ref().is_some_and(IntentPlayer::failed) {
+                bail!("the intent script stopped early");
+            }
+            if let Some(how) = ctx.spawned.as_mut().and_then(SpawnedDaemon::exited) {
+                bail!("hscd exited during the trial ({how}); see hscd.log");
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        ctx.daemon.command(trial_cmd_t::CMD_STOP_TRIAL, &fields)?;
+        ctx.daemon.command(trial_cmd_t::CMD_DISARM, &fields)?;
+        Ok(Ok(true))
+    })();
+    // Leave the rig disarmed whatever happened (refused harmlessly when already idle or
+    // faulted; the daemon zeroes torque on faults by itself).
+    let cleanup = |d: &mut Daemon| {
+        let _ = d.command(trial_cmd_t::CMD_STOP_TRIAL, &fields);
+        let _ = d.command(trial_cmd_t::CMD_DISARM, &fields);
+    };
+    if !matches!(result, Ok(Ok(true))) {
+        cleanup(&mut ctx.daemon);
+    }
+    if let Some(pl) = player.take() {
+        if let Err(e) = pl.finish() {
+            tracing::warn!("intent script: {e:#}");
+        }
+    }
+    std::thread::sleep(RECORD_TAIL);
+    let (events, dropped) = recorder.finish()?;
+    let end_utime = wall_utime();
+    let (outcome, reason) = match &result {
+        Ok(Ok(true)) => ("done", String::new()),
+        Ok(Ok(false)) => return Ok(Outcome::Interrupted),
+        Ok(Err(stop)) => ("failed", stop.to_string()),
+        Err(e) => ("failed", format!("{e:#}")),
+    };
+    let m = metrics::from_log(&folder.join(log_name), t.trial_id as i32, ctx.ts_s)?;
+    let rec = TrialRecord {
+        format: RECORD_FORMAT.to_string(),
+        trial_id: t.trial_id,
+        participant: t.participant.clone(),
+        condition: cond.name.clone(),
+        condition_kind: match cond.kind {
+            ConditionKind::Adaptive => "adaptive",
+            ConditionKind::Fixed => "fixed",
+        }
+        .to_string(),
+        scenario: scen.name.clone(),
+        repetition: t.repetition,
+        position: t.position,
+        outcome: outcome.to_string(),
+        reason: reason.clone(),
+        start_utime,
+        end_utime,
+        planned_s,
+        folder: folder
+            .strip_prefix(&ctx.opts.out)
+            .unwrap_or(folder)
+            .display()
+            .to_string(),
+        log: log_name.to_string(),
+        ts_s: ctx.ts_s,
+        events,
+        dropped,
+        daemon_config_hash: ctx.config_hash.clone(),
+        rehearsal: ctx.opts.rehearse,
+        metrics: m,
+    };
+    Ok(if outcome == "done" {
+        Outcome::Done(Box::new(rec))
+    } else {
+        Outcome::Failed(Box::new(rec), reason)
+    })
+}

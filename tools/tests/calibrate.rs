@@ -9,6 +9,9 @@ use std::time::Duration;
 
 use hsc_drivers::hardware::HardwareCalibration;
 
+/// The two guided tests run real-time processes: one at a time.
+static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 fn calibrate() -> Command {
     Command::new(env!("CARGO_BIN_EXE_hsc-calibrate"))
 }
@@ -98,6 +101,7 @@ fn grip_fit_refuses_too_few_points_and_non_monotone_data() {
 
 #[test]
 fn guided_rig_steps_recover_the_emulated_device() {
+    let _serial = SERIAL.lock().unwrap_or_else(|p| p.into_inner());
     let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
     // A device unlike the nominal rig in every value the steps calibrate.
     let mut truth = HardwareCalibration::nominal();
@@ -194,4 +198,143 @@ fn guided_rig_steps_recover_the_emulated_device() {
     // Untouched: what no step measures stays as it started.
     assert_eq!(got.encoder.counts_per_rev, 10_000);
     assert_eq!(got.motor.wheel_pulley_teeth, 72);
+}
+
+/// The workspace's hscd binary (built by `cargo build --workspace`, as scripts/test does).
+fn hscd_bin() -> std::path::PathBuf {
+    let exe = std::env::current_exe().unwrap_or_else(|e| panic!("current_exe: {e}"));
+    let bin = exe
+        .parent()
+        .and_then(Path::parent)
+        .map(|d| d.join("hscd"))
+        .unwrap_or_else(|| panic!("no target dir above {}", exe.display()));
+    assert!(
+        bin.exists(),
+        "{} is missing: build it first (`cargo build -p hsc-daemon --bin hscd`; scripts/test does)",
+        bin.display()
+    );
+    bin
+}
+
+#[test]
+fn encoder_and_grip_steps_through_a_running_hscd() {
+    let _serial = SERIAL.lock().unwrap_or_else(|p| p.into_inner());
+    if std::env::var("HSC_NETNS").as_deref() != Ok("1") {
+        panic!(
+            "this test runs hscd on UDP multicast and must run in a private network namespace \
+             with HSC_NETNS=1 (scripts/test does; see tools/docs/hardware.md)"
+        );
+    }
+    let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
+    let mut truth = HardwareCalibration::nominal();
+    truth.encoder.direction = -1;
+    truth.encoder.zero_count = -777;
+    truth.grip.adc_zero = 250.0;
+    truth.grip.newtons_per_count = 0.03;
+    let truth_path = dir.path().join("truth.toml");
+    truth.save(&truth_path).unwrap_or_else(|e| panic!("{e}"));
+    // hscd runs with the nominal calibration, which is wrong for this device.
+    let running = dir.path().join("running.toml");
+    HardwareCalibration::nominal()
+        .save(&running)
+        .unwrap_or_else(|e| panic!("{e}"));
+    let link = dir.path().join("tty");
+    let mut emu = Command::new(env!("CARGO_BIN_EXE_hsc-bridge-emu"))
+        .arg("--link")
+        .arg(&link)
+        .arg("--truth")
+        .arg(&truth_path)
+        .args(["--stdin-commands", "--duration", "60", "-q"])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::null())
+        .spawn()
+        .unwrap_or_else(|e| panic!("emulator: {e}"));
+    let mut emu_in = emu.stdin.take().unwrap_or_else(|| panic!("emu stdin"));
+    let t0 = std::time::Instant::now();
+    while std::fs::symlink_metadata(&link).is_err() {
+        assert!(
+            t0.elapsed() < Duration::from_secs(10),
+            "emulator did not come up"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let cfg = write(
+        dir.path(),
+        "hscd.toml",
+        &format!(
+            "[loop]\nrate_hz = 250\n[watchdog]\nencoder_timeout_s = 0.2\ngrip_timeout_s = 0.3\n\
+             motor_command_timeout_s = 0.2\nbridge_heartbeat_timeout_s = 0.3\n\
+             [drivers]\nset = \"hardware\"\n[drivers.hardware]\ndevice = \"{}\"\n",
+            link.display()
+        ),
+    );
+    let url = "udpm://239.255.76.67:17951?ttl=0";
+    let mut hscd = Command::new(hscd_bin())
+        .arg("--config")
+        .arg(&cfg)
+        .args(["--lcm-url", url, "--duration", "40"])
+        .env("HSC_CALIBRATION", &running)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap_or_else(|e| panic!("hscd: {e}"));
+    std::thread::sleep(Duration::from_millis(1500));
+    let out = dir.path().join("rig.toml");
+    let mut tool = calibrate()
+        .args(["rig", "--lcm-url", url, "--steps", "encoder,grip", "--from"])
+        .arg(&running)
+        .arg("--out")
+        .arg(&out)
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap_or_else(|e| panic!("hsc-calibrate: {e}"));
+    let mut tool_in = tool.stdin.take().unwrap_or_else(|| panic!("tool stdin"));
+    let tool_out = BufReader::new(tool.stdout.take().unwrap_or_else(|| panic!("tool stdout")));
+    let mut transcript = String::new();
+    for line in tool_out.lines().map_while(Result::ok) {
+        transcript += &line;
+        transcript.push('\n');
+        let Some(step) = line.strip_prefix("STEP ").and_then(|l| l.split(':').next()) else {
+            continue;
+        };
+        let (cmd, settle_s) = match step {
+            "encoder-zero" => ("hand 0 20 2", 1.5),
+            "encoder-direction" => ("hand 1.5708 20 2", 2.0),
+            "grip-zero" => ("release", 0.3),
+            "grip-reference" => ("hand 0 1.05 2", 0.3),
+            other => panic!("unexpected step {other}"),
+        };
+        writeln!(emu_in, "{cmd}").unwrap_or_else(|e| panic!("{e}"));
+        emu_in.flush().ok();
+        std::thread::sleep(Duration::from_secs_f64(settle_s));
+        writeln!(tool_in).unwrap_or_else(|e| panic!("{e}"));
+        tool_in.flush().ok();
+    }
+    let status = tool.wait().unwrap_or_else(|e| panic!("{e}"));
+    let mut stderr = String::new();
+    if let Some(mut e) = tool.stderr.take() {
+        std::io::Read::read_to_string(&mut e, &mut stderr).ok();
+    }
+    for child in [&mut hscd, &mut emu] {
+        let _ = child.kill();
+        let _ = child.wait();
+    }
+    assert!(status.success(), "{transcript}{stderr}");
+    eprintln!("{transcript}");
+    let got = HardwareCalibration::load(&out).unwrap_or_else(|e| panic!("{e}\n{transcript}"));
+    assert!(
+        (got.encoder.zero_count + 777).abs() <= 3,
+        "{got:?}\n{transcript}"
+    );
+    assert_eq!(got.encoder.direction, -1, "{transcript}");
+    assert!(
+        (got.grip.adc_zero - 250.0).abs() < 15.0,
+        "{got:?}\n{transcript}"
+    );
+    let npc = got.grip.newtons_per_count;
+    assert!((npc - 0.03).abs() < 0.03 * 0.03, "npc {npc}\n{transcript}");
+    // The motor is not touched through a running daemon.
+    assert_eq!(got.motor, HardwareCalibration::nominal().motor);
 }

@@ -26,12 +26,17 @@ pub struct Args {
 
 #[derive(Debug, Subcommand)]
 pub enum Cmd {
-    /// Guided steps against the device (stop hscd first: the port is exclusive): encoder zero
-    /// and direction, motor direction and torque constant, grip ADC zero and scale.
+    /// Guided steps: encoder zero and direction, motor direction and torque constant, grip ADC
+    /// zero and scale. Against the device (`--device`; stop hscd first, the port is exclusive)
+    /// or, for the encoder and grip steps, against a running hscd (`--lcm-url`).
     Rig {
         /// Serial device of the bridge (or the emulator's --link).
+        #[arg(long, conflicts_with = "lcm_url")]
+        device: Option<PathBuf>,
+        /// Bus of a running hscd on the hardware set: read its HSC_WHEEL_STATE instead of the
+        /// device (needs --from: the calibration hscd runs with).
         #[arg(long)]
-        device: PathBuf,
+        lcm_url: Option<String>,
         #[arg(long, default_value_t = 921_600)]
         baud: u32,
         /// Calibration to start from (default: the nominal rig).
@@ -146,6 +151,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }
         Cmd::Rig {
             device,
+            lcm_url,
             baud,
             from,
             out: file,
@@ -155,27 +161,57 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             reference_n,
         } => {
             let mut cal = start_from(from.as_deref())?;
-            let mut hc = HardwareConfig::new(&device, cal);
-            hc.baud = baud;
-            hc.watchdog_ms = 100;
-            let mut set = HardwareSet::start(hc).context("starting the bridge")?;
-            set.wait_ready(Duration::from_secs(5))
-                .with_context(|| format!("bridge on {}", device.display()))?;
-            steps::check_set(&set)?;
             let mut input = std::io::stdin().lock();
-            for s in which {
-                match s {
-                    Step::Encoder => steps::encoder(&set, &mut cal, &mut input, &mut out)?,
-                    Step::Motor => steps::motor(
-                        &mut set,
-                        &mut cal,
-                        inertia_kg_m2,
-                        test_torque_nm,
-                        &mut input,
-                        &mut out,
-                    )?,
-                    Step::Grip => {
-                        steps::grip_adc(&set, &mut cal, reference_n, &mut input, &mut out)?
+            if let Some(url) = lcm_url {
+                // Against a running hscd: encoder and grip only (torque is the daemon's).
+                if from.is_none() {
+                    return Err(InvalidInput(
+                        "--lcm-url needs --from: the calibration hscd runs with".into(),
+                    )
+                    .into());
+                }
+                if which.contains(&Step::Motor) {
+                    return Err(InvalidInput(
+                        "the motor step drives the motor itself: stop hscd and use --device".into(),
+                    )
+                    .into());
+                }
+                let mut src = super::bus::BusSource::new(&url, cal)?;
+                src.wait_ready(Duration::from_secs(5))?;
+                for s in which {
+                    match s {
+                        Step::Encoder => steps::encoder(&mut src, &mut cal, &mut input, &mut out)?,
+                        Step::Grip => {
+                            steps::grip_adc(&mut src, &mut cal, reference_n, &mut input, &mut out)?
+                        }
+                        Step::Motor => {}
+                    }
+                }
+            } else {
+                let device = device.ok_or_else(|| {
+                    InvalidInput("give --device (the bridge) or --lcm-url (a running hscd)".into())
+                })?;
+                let mut hc = HardwareConfig::new(&device, cal);
+                hc.baud = baud;
+                hc.watchdog_ms = 100;
+                let mut set = HardwareSet::start(hc).context("starting the bridge")?;
+                set.wait_ready(Duration::from_secs(5))
+                    .with_context(|| format!("bridge on {}", device.display()))?;
+                steps::check_set(&set)?;
+                for s in which {
+                    match s {
+                        Step::Encoder => steps::encoder(&mut set, &mut cal, &mut input, &mut out)?,
+                        Step::Motor => steps::motor(
+                            &mut set,
+                            &mut cal,
+                            inertia_kg_m2,
+                            test_torque_nm,
+                            &mut input,
+                            &mut out,
+                        )?,
+                        Step::Grip => {
+                            steps::grip_adc(&mut set, &mut cal, reference_n, &mut input, &mut out)?
+                        }
                     }
                 }
             }

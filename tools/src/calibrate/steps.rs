@@ -27,39 +27,47 @@ pub fn prompt(
     Ok(())
 }
 
-/// Averages the raw sample fields over `dur`: (raw count, grip ADC, samples).
-pub fn average_raw(set: &HardwareSet, dur: Duration) -> anyhow::Result<(f64, f64, usize)> {
-    let t0 = Instant::now();
-    let (mut c, mut g, mut n) = (0.0, 0.0, 0usize);
-    while t0.elapsed() < dur {
-        let (raw, adc, ..) = set.raw().context("no sample from the device")?;
-        c += raw as f64;
-        g += f64::from(adc);
-        n += 1;
-        std::thread::sleep(Duration::from_millis(1));
+/// Where the encoder and grip steps read raw values from: the device itself, or a running
+/// hscd's HSC_WHEEL_STATE (see `bus.rs`).
+pub trait RawSource {
+    /// Mean raw encoder count and mean raw grip ADC over `dur`.
+    fn average(&mut self, dur: Duration) -> anyhow::Result<(f64, f64)>;
+}
+
+impl RawSource for HardwareSet {
+    fn average(&mut self, dur: Duration) -> anyhow::Result<(f64, f64)> {
+        let t0 = Instant::now();
+        let (mut c, mut g, mut n) = (0.0, 0.0, 0usize);
+        while t0.elapsed() < dur {
+            let (raw, adc, ..) = self.raw().context("no sample from the device")?;
+            c += raw as f64;
+            g += f64::from(adc);
+            n += 1;
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        if n == 0 {
+            bail!("no samples recorded");
+        }
+        Ok((c / n as f64, g / n as f64))
     }
-    if n == 0 {
-        bail!("no samples recorded");
-    }
-    Ok((c / n as f64, g / n as f64, n))
 }
 
 /// Encoder zero and direction: the wheel straight, then turned counter-clockwise (positive).
 pub fn encoder(
-    set: &HardwareSet,
+    set: &mut impl RawSource,
     cal: &mut HardwareCalibration,
     input: &mut impl BufRead,
     out: &mut impl Write,
 ) -> anyhow::Result<()> {
     prompt(input, out, "encoder-zero", "hold the wheel straight ahead")?;
-    let (zero, ..) = average_raw(set, Duration::from_millis(300))?;
+    let (zero, _) = set.average(Duration::from_millis(300))?;
     prompt(
         input,
         out,
         "encoder-direction",
         "turn the wheel about a quarter turn counter-clockwise (to the left) and hold it",
     )?;
-    let (turned, ..) = average_raw(set, Duration::from_millis(300))?;
+    let (turned, _) = set.average(Duration::from_millis(300))?;
     let delta = turned - zero;
     let quarter = f64::from(cal.encoder.counts_per_rev) / 4.0;
     if delta.abs() < quarter / 4.0 {
@@ -141,7 +149,7 @@ pub fn motor(
 
 /// Grip ADC line: no grip, then a known reference force.
 pub fn grip_adc(
-    set: &HardwareSet,
+    set: &mut impl RawSource,
     cal: &mut HardwareCalibration,
     reference_n: f64,
     input: &mut impl BufRead,
@@ -153,14 +161,14 @@ pub fn grip_adc(
         "grip-zero",
         "take your hands off the grip sensor",
     )?;
-    let (_, zero, _) = average_raw(set, Duration::from_millis(400))?;
+    let (_, zero) = set.average(Duration::from_millis(400))?;
     prompt(
         input,
         out,
         "grip-reference",
         &format!("apply the reference force of {reference_n} N to the grip sensor and hold it"),
     )?;
-    let (_, loaded, _) = average_raw(set, Duration::from_millis(400))?;
+    let (_, loaded) = set.average(Duration::from_millis(400))?;
     let counts = loaded - zero;
     if counts <= 1.0 {
         bail!(

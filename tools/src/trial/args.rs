@@ -52,6 +52,10 @@ pub struct RunArgs {
     /// The hscd binary for --start-daemon (default: next to hsc-trial).
     #[arg(long, value_name = "PATH")]
     pub hscd: Option<PathBuf>,
+    /// Also rerun trials that failed (fault, E-stop) in an earlier run; their folders are
+    /// moved aside first.
+    #[arg(long)]
+    pub retry_failed: bool,
     /// Do not write the report plots at the end.
     #[arg(long)]
     pub no_report: bool,

@@ -53,6 +53,7 @@ pub fn run() -> anyhow::Result<ExitCode> {
             url: a.bus.lcm_url,
             quiet,
             no_report: a.no_report,
+            retry_failed: a.retry_failed,
         }),
         TrialCommand::Report { dir } => {
             report::run(&dir, quiet)?;

@@ -48,6 +48,8 @@ pub struct RunOptions {
     pub quiet: bool,
     /// Skip the report plots at the end (the table is still written).
     pub no_report: bool,
+    /// Rerun trials an earlier run marked failed.
+    pub retry_failed: bool,
 }
 
 enum Outcome {
@@ -73,6 +75,15 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<ExitCode> {
         .with_context(|| format!("creating {}", opts.out.display()))?;
     let mut progress = Progress::load_or_new(&opts.out, &p.text_hash)?;
     let plan = schedule(&p);
+    if opts.retry_failed {
+        // Unfinished again (attempts kept); the failed folder is moved aside like an
+        // interrupted one.
+        for e in progress.trials.values_mut() {
+            if e.state == TrialState::Failed {
+                e.state = TrialState::Running;
+            }
+        }
+    }
 
     let term = Arc::new(AtomicBool::new(false));
     for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {

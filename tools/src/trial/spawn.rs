@@ -50,13 +50,25 @@ impl SpawnedDaemon {
             .open(log_path)
             .with_context(|| format!("opening {}", log_path.display()))?;
         let err = log.try_clone()?;
-        let child = Command::new(hscd)
-            .arg("--config")
+        let mut cmd = Command::new(hscd);
+        cmd.arg("--config")
             .arg(config_path)
             .env("RUST_LOG", "info")
             // Its own process group: a Ctrl-C meant for hsc-trial must not stop the daemon
             // mid-trial; hsc-trial stops the trial, then the daemon, in order.
-            .process_group(0)
+            .process_group(0);
+        // SAFETY: only async-signal-safe calls between fork and exec (prctl).
+        unsafe {
+            cmd.pre_exec(|| {
+                // If hsc-trial dies (even by SIGKILL) the daemon shuts down too, so a resumed
+                // run never finds a stale daemon on its bus.
+                if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM) != 0 {
+                    return Err(std::io::Error::last_os_error());
+                }
+                Ok(())
+            });
+        }
+        let child = cmd
             .stdin(Stdio::null())
             .stdout(log)
             .stderr(err)

@@ -1,0 +1,428 @@
+//! hsc-trial: protocol parsing and ordering, the envelope refusal, a small protocol end to end
+//! against hscd (results sane, report written), resume after SIGKILL with no trial run twice or
+//! skipped, and an E-stop stopping the protocol cleanly.
+//!
+//! Bus tests run hscd (spawned by hsc-trial) on UDP multicast: only inside a private network
+//! namespace (`HSC_NETNS=1`), ttl=0, one port per test in 17971..17979, one test at a time.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use hsc_tools::trial::order::{balanced_latin_square, latin_square, schedule};
+use hsc_tools::trial::protocol::{OrderKind, parse};
+
+static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn serial() -> std::sync::MutexGuard<'static, ()> {
+    SERIAL.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+fn require_netns() {
+    if std::env::var("HSC_NETNS").as_deref() != Ok("1") {
+        panic!(
+            "this test runs hscd on UDP multicast and must run in a private network namespace \
+             with HSC_NETNS=1. Run `scripts/test`, or:\n  unshare -n bash -c 'ip link set lo up \
+             && ip link set lo multicast on && ip route add 224.0.0.0/4 dev lo && HSC_NETNS=1 \
+             cargo test -p hsc-tools --test hsc_trial --offline'"
+        );
+    }
+}
+
+fn url(port: u16) -> String {
+    assert!((17971..17980).contains(&port));
+    format!("udpm://239.255.76.67:{port}?ttl=0")
+}
+
+/// hscd next to hsc-trial (scripts/test builds the whole workspace).
+fn hscd_bin() -> PathBuf {
+    let bin = Path::new(env!("CARGO_BIN_EXE_hsc-trial")).with_file_name("hscd");
+    assert!(
+        bin.exists(),
+        "{} is missing: build it first (`cargo build -p hsc-daemon --bin hscd`; scripts/test does)",
+        bin.display()
+    );
+    bin
+}
+
+const ENVELOPE: &str =
+    "[envelope]\ntorque_max_nm = 5.0\nk_a_max_nm_per_rad = 10.0\nb_a_max_nms_per_rad = 1.0\n";
+const CONDITIONS: &str = "[[conditions]]\nname = \"adaptive\"\nkind = \"adaptive\"\neps_nm = 0.1\n\
+    [[conditions]]\nname = \"fixed\"\nkind = \"fixed\"\nz_a = { b_nms_per_rad = 0.01, k_nm_per_rad = 1.0 }\n";
+
+fn protocol_text(participants: &str, order: &str, trial_s: f64, scenarios: &[&str]) -> String {
+    let mut s = format!(
+        "name = \"test\"\nparticipants = [{participants}]\norder = \"{order}\"\nseed = 5\n\
+         rest_s = 30.0\nrehearse_trial_s = {trial_s}\n{ENVELOPE}{CONDITIONS}"
+    );
+    for sc in scenarios {
+        s += &format!(
+            "[[scenarios]]\nname = \"{}\"\nscript = \"paper-{sc}\"\n",
+            sc
+        );
+    }
+    s
+}
+
+fn write_protocol(dir: &Path, text: &str) -> PathBuf {
+    let p = dir.join("protocol.toml");
+    std::fs::write(&p, text).unwrap_or_else(|e| panic!("{e}"));
+    p
+}
+
+fn trial_cmd(protocol: &Path, out: &Path, port: u16) -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_hsc-trial"));
+    c.arg("run")
+        .arg(protocol)
+        .arg("--out")
+        .arg(out)
+        .args(["--start-daemon", "--rehearse", "--lcm-url", &url(port)])
+        .arg("--hscd")
+        .arg(hscd_bin())
+        .env_remove("RUST_LOG");
+    c
+}
+
+fn read_json(p: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+fn results(out: &Path) -> Vec<serde_json::Value> {
+    read_json(&out.join("results.json"))
+        .as_array()
+        .cloned()
+        .unwrap_or_else(|| panic!("results.json is not an array"))
+}
+
+// --- pure: protocol and order -------------------------------------------------------------
+
+#[test]
+fn protocol_errors_name_file_line_col_and_key() {
+    let base = Path::new(".");
+    let text = protocol_text("\"P1\"", "fixed", 1.0, &["noncoop"]).replace("seed = 5", "seeed = 5");
+    let e = parse(&text, "p.toml", base).err().unwrap_or_default();
+    assert!(e.starts_with("p.toml:4:1:") && e.contains("seeed"), "{e}");
+    let text = protocol_text("\"P1\"", "fixed", 1.0, &["noncoop"])
+        .replace("rest_s = 30.0", "rest_s = -1.0");
+    let e = parse(&text, "p.toml", base).err().unwrap_or_default();
+    assert!(e.starts_with("p.toml:5:") && e.contains("rest_s"), "{e}");
+    let text = protocol_text("\"P1\"", "sideways", 1.0, &["noncoop"]);
+    let e = parse(&text, "p.toml", base).err().unwrap_or_default();
+    assert!(
+        e.contains("p.toml:3:") && e.contains("balanced_latin_square"),
+        "{e}"
+    );
+    let text = protocol_text("\"P1\", \"P1\"", "fixed", 1.0, &["noncoop"]);
+    let e = parse(&text, "p.toml", base).err().unwrap_or_default();
+    assert!(e.contains("unique"), "{e}");
+    let text = protocol_text("\"P1\"", "fixed", 1.0, &["nosuch"]);
+    let e = parse(&text, "p.toml", base).err().unwrap_or_default();
+    assert!(e.contains("scenarios") && e.contains("nosuch"), "{e}");
+}
+
+#[test]
+fn protocol_fields_and_the_example_parse() {
+    let text = protocol_text(
+        "\"P1\", \"P2\"",
+        "balanced_latin_square",
+        2.5,
+        &["coop", "noncoop"],
+    );
+    let p = parse(&text, "p.toml", Path::new(".")).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(p.participants, ["P1", "P2"]);
+    assert_eq!(p.order, OrderKind::BalancedLatinSquare);
+    assert_eq!((p.conditions.len(), p.scenarios.len()), (2, 2));
+    assert_eq!(p.rehearse_trial_s, 2.5);
+    assert_eq!(p.conditions[1].z_a.k_nm_per_rad, 1.0);
+    let example = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/protocols/paper.toml");
+    let ex = hsc_tools::trial::protocol::load(&example).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(
+        schedule(&ex).len(),
+        8,
+        "2 participants x 2 conditions x 2 scenarios"
+    );
+}
+
+#[test]
+fn schedules_counterbalance_and_random_is_reproducible() {
+    let p = |order: &str, who: &str| {
+        parse(
+            &protocol_text(who, order, 1.0, &["coop", "noncoop"]),
+            "p.toml",
+            Path::new("."),
+        )
+        .unwrap_or_else(|e| panic!("{e}"))
+    };
+    let four = "\"A\", \"B\", \"C\", \"D\"";
+    // Balanced Latin square over the 4 cells: every position holds every cell once across the
+    // 4 participants, and each ordered pair of cells is adjacent exactly once.
+    let s = schedule(&p("balanced_latin_square", four));
+    assert_eq!(s.len(), 16);
+    let cell = |t: &hsc_tools::trial::order::PlannedTrial| t.condition * 2 + t.scenario;
+    let rows: Vec<Vec<usize>> = s.chunks(4).map(|c| c.iter().map(cell).collect()).collect();
+    assert_eq!(rows, balanced_latin_square(4));
+    let mut pairs = std::collections::HashSet::new();
+    for r in &rows {
+        for w in r.windows(2) {
+            assert!(pairs.insert((w[0], w[1])), "pair {w:?} twice");
+        }
+    }
+    assert_eq!(pairs.len(), 12);
+    let rows: Vec<Vec<usize>> = schedule(&p("latin_square", four))
+        .chunks(4)
+        .map(|c| c.iter().map(cell).collect())
+        .collect();
+    assert_eq!(rows, latin_square(4));
+    let ids: Vec<u32> = s.iter().map(|t| t.trial_id).collect();
+    assert_eq!(ids, (0..16).collect::<Vec<_>>());
+    let a = schedule(&p("random", four));
+    assert_eq!(a, schedule(&p("random", four)), "same seed, same order");
+    let orders: std::collections::HashSet<Vec<usize>> =
+        a.chunks(4).map(|c| c.iter().map(cell).collect()).collect();
+    assert!(orders.len() > 1, "participants get different random orders");
+    let fixed = schedule(&p("fixed", four));
+    assert!(fixed.chunks(4).all(|c| c.iter().map(cell).eq(0..4)));
+}
+
+#[test]
+fn refuses_a_daemon_beyond_the_envelope_before_the_first_trial() {
+    let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
+    let text = protocol_text("\"P1\"", "fixed", 1.0, &["noncoop"])
+        .replace("torque_max_nm = 5.0", "torque_max_nm = 2.0")
+        .replace("k_a_max_nm_per_rad = 10.0", "k_a_max_nm_per_rad = 0.5");
+    let proto = write_protocol(dir.path(), &text);
+    let out = dir.path().join("out");
+    // The check comes before hscd starts, so this needs no bus (the port is never opened).
+    let o = trial_cmd(&proto, &out, 17971)
+        .output()
+        .unwrap_or_else(|e| panic!("{e}"));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(3), "{err}");
+    assert!(err.contains("refusing to start"), "{err}");
+    assert!(
+        err.contains("limits.torque_max_nm = 5 exceeds the envelope's 2"),
+        "{err}"
+    );
+    assert!(
+        err.contains("condition fixed K_A = 1 exceeds the envelope's 0.5"),
+        "{err}"
+    );
+    assert!(!out.join("hscd.log").exists(), "hscd was not started");
+    assert!(!out.join("P1").exists(), "no trial was run");
+}
+
+// --- against hscd ---------------------------------------------------------------------------
+
+#[test]
+fn small_protocol_end_to_end_with_sane_results_and_report() {
+    require_netns();
+    let _g = serial();
+    let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
+    let proto = write_protocol(
+        dir.path(),
+        &protocol_text("\"P1\"", "fixed", 5.0, &["noncoop"]),
+    );
+    let out = dir.path().join("out");
+    let t0 = Instant::now();
+    let o = trial_cmd(&proto, &out, 17972)
+        .output()
+        .unwrap_or_else(|e| panic!("{e}"));
+    let (stdout, stderr) = (
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr),
+    );
+    assert!(o.status.success(), "{stderr}\n{stdout}");
+    assert!(
+        t0.elapsed() < Duration::from_secs(40),
+        "rest is skipped under --rehearse"
+    );
+    assert!(
+        stderr.contains("[1/2] trial 0 P1 adaptive noncoop"),
+        "{stderr}"
+    );
+    assert!(stdout.contains("summary per condition"), "{stdout}");
+    let rows = results(&out);
+    assert_eq!(rows.len(), 2);
+    for (i, r) in rows.iter().enumerate() {
+        assert_eq!(r["trial_id"], i as u64);
+        assert_eq!(r["outcome"], "done", "{r}");
+        assert_eq!(r["metrics"]["fault_flags"], 0);
+        assert_eq!(r["dropped"], 0);
+        let steps = r["metrics"]["steps"].as_u64().unwrap_or(0);
+        assert!((45..=52).contains(&steps), "5 s at Ts 0.1: {steps} steps");
+        let folder = out.join(r["folder"].as_str().unwrap_or(""));
+        assert!(folder.join("log.lcm").is_file() && folder.join("log.lcm.manifest.json").is_file());
+        let man = read_json(&folder.join("log.lcm.manifest.json"));
+        assert_eq!(man["participant"], "P1");
+        assert_eq!(man["trial"], i.to_string());
+        assert_eq!(man["daemon"]["config_hash"], r["daemon_config_hash"]);
+    }
+    let m = |i: usize, k: &str| rows[i]["metrics"][k].as_f64().unwrap_or(f64::NAN);
+    assert_eq!(rows[0]["condition"], "adaptive");
+    assert_eq!(rows[1]["condition"], "fixed");
+    // Non-cooperative: the adaptive controller lowers the conflict and hands authority back.
+    assert!(
+        m(0, "mean_abs_differential_torque_nm") < 0.6 * m(1, "mean_abs_differential_torque_nm"),
+        "{rows:?}"
+    );
+    assert!(m(0, "mean_authority_share") < m(1, "mean_authority_share"));
+    assert!((0.0..=1.0).contains(&m(1, "mean_authority_share")));
+    assert!(m(0, "rms_differential_torque_nm") >= m(0, "mean_abs_differential_torque_nm"));
+    assert!((0.0..=5.0).contains(&m(0, "time_total_torque_below_eps_s")));
+    // The table on disk.
+    let csv = std::fs::read_to_string(out.join("results.csv")).unwrap_or_default();
+    assert_eq!(csv.lines().count(), 3);
+    assert!(csv.starts_with("trial_id,participant,condition"), "{csv}");
+    // report DIR: table, summary, plots.
+    std::fs::remove_dir_all(out.join("report")).unwrap_or_else(|e| panic!("{e}"));
+    let o = Command::new(env!("CARGO_BIN_EXE_hsc-trial"))
+        .arg("report")
+        .arg(&out)
+        .output()
+        .unwrap_or_else(|e| panic!("{e}"));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(stdout.contains("noncoop    adaptive       1"), "{stdout}");
+    for f in ["conditions.png", "conditions.svg"] {
+        let len = std::fs::metadata(out.join("report").join(f)).map_or(0, |m| m.len());
+        assert!(len > 10_000, "{f}: {len} bytes");
+    }
+    let svg = std::fs::read_to_string(out.join("report/conditions.svg")).unwrap_or_default();
+    assert!(svg.contains("noncoop, fixed"), "panel titles in the SVG");
+}
+
+#[test]
+fn resumes_after_sigkill_with_no_trial_run_twice_or_skipped() {
+    require_netns();
+    let _g = serial();
+    let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
+    let proto = write_protocol(
+        dir.path(),
+        &protocol_text("\"P1\", \"P2\"", "latin_square", 2.0, &["noncoop"]),
+    );
+    let out = dir.path().join("out");
+    let mut child = trial_cmd(&proto, &out, 17973)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap_or_else(|e| panic!("{e}"));
+    // Kill it in the middle of trial 1 (trial 0 done).
+    let t0 = Instant::now();
+    loop {
+        assert!(
+            t0.elapsed() < Duration::from_secs(30),
+            "trial 1 never started"
+        );
+        let p = out.join("progress.json");
+        if p.exists() {
+            let v = read_json(&p);
+            if v["trials"]["1"]["state"] == "running" {
+                break;
+            }
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    std::thread::sleep(Duration::from_millis(800));
+    child.kill().unwrap_or_else(|e| panic!("{e}"));
+    let _ = child.wait();
+    let first = read_json(&out.join("P1/trial-000-adaptive-noncoop/trial.json"));
+    // The spawned hscd dies with its parent; give it its shutdown.
+    std::thread::sleep(Duration::from_millis(500));
+    let o = trial_cmd(&proto, &out, 17973)
+        .output()
+        .unwrap_or_else(|e| panic!("{e}"));
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{stderr}");
+    assert!(stderr.contains("4 trials (1 already finished)"), "{stderr}");
+    assert!(
+        !stderr.contains("trial 0 P1"),
+        "trial 0 is not run again: {stderr}"
+    );
+    let rows = results(&out);
+    let ids: Vec<u64> = rows.iter().filter_map(|r| r["trial_id"].as_u64()).collect();
+    assert_eq!(ids, [0, 1, 2, 3], "every trial once");
+    assert!(rows.iter().all(|r| r["outcome"] == "done"));
+    assert_eq!(
+        rows[0]["start_utime"], first["start_utime"],
+        "trial 0 kept as it was"
+    );
+    let prog = read_json(&out.join("progress.json"));
+    assert_eq!(prog["trials"]["0"]["attempts"], 1);
+    assert_eq!(
+        prog["trials"]["1"]["attempts"], 2,
+        "the interrupted trial ran again"
+    );
+    assert_eq!(prog["trials"]["2"]["attempts"], 1);
+    assert!(
+        out.join("P1/trial-001-fixed-noncoop.interrupted-1")
+            .is_dir()
+    );
+    assert!(out.join("P1/trial-001-fixed-noncoop/trial.json").is_file());
+    // Each trial's log holds only its own trial.
+    for r in &rows {
+        let steps = r["metrics"]["steps"].as_u64().unwrap_or(0);
+        assert!((17..=22).contains(&steps), "2 s trial: {steps} steps");
+    }
+}
+
+#[test]
+fn an_estop_mid_trial_stops_the_protocol_cleanly() {
+    use hsc_lcmtypes::hsc::{estop_t, event_t};
+    use lcm::{Lcm, Message, SubscribeOptions};
+    require_netns();
+    let _g = serial();
+    let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
+    let proto = write_protocol(
+        dir.path(),
+        &protocol_text("\"P1\"", "fixed", 20.0, &["noncoop"]),
+    );
+    let out = dir.path().join("out");
+    let port = 17974;
+    let lcm = Lcm::new(&url(port)).unwrap_or_else(|e| panic!("{e}"));
+    let events = lcm
+        .subscribe("HSC_EVENT", SubscribeOptions::unlimited())
+        .unwrap_or_else(|e| panic!("{e}"));
+    let child = trial_cmd(&proto, &out, port)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap_or_else(|e| panic!("{e}"));
+    let t0 = Instant::now();
+    'wait: loop {
+        assert!(t0.elapsed() < Duration::from_secs(20), "no trial started");
+        while let Ok(Some(m)) = events.recv_timeout(Duration::from_millis(50)) {
+            if event_t::decode(&m.data).is_ok_and(|e| e.kind == event_t::KIND_TRIAL_START) {
+                break 'wait;
+            }
+        }
+    }
+    std::thread::sleep(Duration::from_millis(500));
+    let stop = estop_t {
+        utime: 1,
+        seq: 1,
+        source: "test".into(),
+        reason: "test button".into(),
+    };
+    lcm.publish_message("HSC_ESTOP", &stop)
+        .unwrap_or_else(|e| panic!("{e}"));
+    let o = child.wait_with_output().unwrap_or_else(|e| panic!("{e}"));
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{stderr}");
+    assert!(
+        t0.elapsed() < Duration::from_secs(15),
+        "stopped at once, not after 20 s"
+    );
+    assert!(stderr.contains("FAILED: E-stop"), "{stderr}");
+    let rows = results(&out);
+    assert_eq!(rows.len(), 1, "trial 1 never ran");
+    assert_eq!(rows[0]["outcome"], "failed");
+    assert!(rows[0]["reason"].as_str().unwrap_or("").contains("E-stop"));
+    let prog = read_json(&out.join("progress.json"));
+    assert_eq!(prog["trials"]["0"]["state"], "failed");
+    assert!(prog["trials"].get("1").is_none());
+    assert!(!out.join("P1/trial-001-fixed-noncoop").exists());
+    // hscd was shut down by hsc-trial (its summary line is the last thing in its log).
+    let log = std::fs::read_to_string(out.join("hscd.log")).unwrap_or_default();
+    assert!(log.contains("\"final_state\":\"ESTOP\""), "{log}");
+}

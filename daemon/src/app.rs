@@ -87,7 +87,11 @@ pub fn run(opts: Options) -> anyhow::Result<RunReport> {
         DriverSet::Hardware => {
             let set = open_hardware(cfg)?;
             let link = set.stats();
+            let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
+            let logger = spawn_link_log(link.clone(), stop.clone());
             let report = run_on(opts, set);
+            stop.store(true, Ordering::Release);
+            let _ = logger.map(|h| h.join());
             tracing::info!(link = %link.snapshot(), "bridge link statistics");
             report
         }
@@ -191,6 +195,34 @@ fn run_on<S: hsc_drivers::DriverSet + 'static>(opts: Options, rig: S) -> anyhow:
 /// Environment variable naming the rig's calibration file (written by `hsc-calibrate`); the
 /// config has no key for it yet.
 pub const CALIBRATION_ENV: &str = "HSC_CALIBRATION";
+
+/// Logs the bridge's link statistics every 10 s while they change (HSC_STATUS has no fields
+/// for them yet).
+fn spawn_link_log(
+    link: hsc_drivers::hardware::LinkStatsHandle,
+    stop: Arc<std::sync::atomic::AtomicBool>,
+) -> Option<std::thread::JoinHandle<()>> {
+    std::thread::Builder::new()
+        .name("hscd-link-log".into())
+        .spawn(move || {
+            let mut last = None;
+            let mut waited_ms = 0u32;
+            while !stop.load(Ordering::Acquire) {
+                std::thread::sleep(std::time::Duration::from_millis(100));
+                waited_ms += 100;
+                if waited_ms < 10_000 {
+                    continue;
+                }
+                waited_ms = 0;
+                let s = link.snapshot();
+                if last != Some((s.frames_rx, s.fault_events)) {
+                    last = Some((s.frames_rx, s.fault_events));
+                    tracing::info!(link = %s, "bridge link");
+                }
+            }
+        })
+        .ok()
+}
 
 /// Opens the serial bridge from the config and waits (up to 5 s) until the device has
 /// answered the handshake, taken its configuration and streams samples, so that the loop's

@@ -93,7 +93,7 @@ impl Io {
             self.write(&hello, now);
         }
         self.publish_state();
-        self.send_commands(now);
+        self.send_commands();
         if self.link.is_up()
             && now.saturating_sub(self.last_tx_us) >= self.cfg.heartbeat_interval_us
         {
@@ -158,7 +158,7 @@ impl Io {
         }
     }
 
-    fn send_commands(&mut self, _now: u64) {
+    fn send_commands(&mut self) {
         while let Some(cmd) = self.shared.commands.pop() {
             if !self.link.is_up() {
                 continue; // a command for a link that is down is void (never replayed later)

@@ -426,3 +426,55 @@ fn an_estop_mid_trial_stops_the_protocol_cleanly() {
     let log = std::fs::read_to_string(out.join("hscd.log")).unwrap_or_default();
     assert!(log.contains("\"final_state\":\"ESTOP\""), "{log}");
 }
+
+#[test]
+fn sigint_stops_the_trial_in_order_and_leaves_it_unfinished() {
+    require_netns();
+    let _g = serial();
+    let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
+    let proto = write_protocol(
+        dir.path(),
+        &protocol_text("\"P1\"", "fixed", 20.0, &["noncoop"]),
+    );
+    let out = dir.path().join("out");
+    let child = trial_cmd(&proto, &out, 17975)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap_or_else(|e| panic!("{e}"));
+    let folder = out.join("P1/trial-000-adaptive-noncoop");
+    let t0 = Instant::now();
+    while !folder.join("log.lcm").exists() {
+        assert!(
+            t0.elapsed() < Duration::from_secs(20),
+            "trial 0 never started"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    std::thread::sleep(Duration::from_millis(1500));
+    let pid = i32::try_from(child.id()).unwrap_or_else(|e| panic!("{e}"));
+    // SAFETY: kill(2) on our own child.
+    unsafe {
+        libc::kill(pid, libc::SIGINT);
+    }
+    let t1 = Instant::now();
+    let o = child.wait_with_output().unwrap_or_else(|e| panic!("{e}"));
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(130), "{stderr}");
+    assert!(
+        t1.elapsed() < Duration::from_secs(8),
+        "stops at once, not after 20 s"
+    );
+    assert!(
+        stderr.contains("interrupted: trial 0 will be rerun"),
+        "{stderr}"
+    );
+    let prog = read_json(&out.join("progress.json"));
+    assert_eq!(prog["trials"]["0"]["state"], "running", "left unfinished");
+    assert!(!folder.join("trial.json").exists());
+    // The log was closed properly, and the daemon was disarmed before it was stopped.
+    let man = read_json(&folder.join("log.lcm.manifest.json"));
+    assert_eq!(man["end_reason"], "trial end");
+    let log = std::fs::read_to_string(out.join("hscd.log")).unwrap_or_default();
+    assert!(log.contains("\"final_state\":\"IDLE\""), "{log}");
+}

@@ -21,17 +21,28 @@ pub fn generated_config(url: &str) -> String {
     )
 }
 
-/// hscd next to the running executable.
+/// hscd next to the running executable (a cargo build puts both in target/<profile>/), else
+/// the first `hscd` on PATH.
 pub fn default_hscd() -> anyhow::Result<PathBuf> {
     let exe = std::env::current_exe().context("finding this executable")?;
     let dir = exe.parent().context("no folder above this executable")?;
-    for cand in [dir.join("hscd"), dir.join("../hscd")] {
-        if cand.is_file() {
-            return Ok(cand);
-        }
+    let on_path = std::env::var_os("PATH")
+        .map(|p| {
+            std::env::split_paths(&p)
+                .map(|d| d.join("hscd"))
+                .collect::<Vec<_>>()
+        })
+        .unwrap_or_default();
+    if let Some(found) = [dir.join("hscd"), dir.join("../hscd")]
+        .into_iter()
+        .chain(on_path)
+        .find(|c| c.is_file())
+    {
+        return Ok(found);
     }
     bail!(
-        "hscd not found next to {} (build it: `cargo build -p hsc-daemon --bin hscd`, or pass --hscd PATH)",
+        "hscd not found next to {} nor on PATH (build it: `cargo build -p hsc-daemon --bin \
+         hscd`, or pass --hscd PATH)",
         exe.display()
     )
 }

@@ -478,3 +478,69 @@ fn sigint_stops_the_trial_in_order_and_leaves_it_unfinished() {
     let log = std::fs::read_to_string(out.join("hscd.log")).unwrap_or_default();
     assert!(log.contains("\"final_state\":\"IDLE\""), "{log}");
 }
+
+/// The README's first command: the example protocol, hscd started by hsc-trial, rehearsal.
+#[test]
+fn main_job_the_example_experiment_in_under_a_minute() {
+    require_netns();
+    let _g = serial();
+    let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
+    let example = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/protocols/paper.toml");
+    let out = dir.path().join("trial-out");
+    let t0 = Instant::now();
+    let o = trial_cmd(&example, &out, 17976)
+        .output()
+        .unwrap_or_else(|e| panic!("{e}"));
+    let elapsed = t0.elapsed();
+    let (stdout, stderr) = (
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr),
+    );
+    assert!(o.status.success(), "{stderr}\n{stdout}");
+    assert!(elapsed < Duration::from_secs(60), "took {elapsed:?}");
+    for i in 1..=8 {
+        assert!(
+            stderr.contains(&format!("[{i}/8] trial {}", i - 1)),
+            "progress: {stderr}"
+        );
+    }
+    let rows = results(&out);
+    assert_eq!(rows.len(), 8);
+    assert!(rows.iter().all(|r| r["outcome"] == "done"), "{rows:?}");
+    let order = |who: &str| -> Vec<String> {
+        rows.iter()
+            .filter(|r| r["participant"] == who)
+            .map(|r| format!("{}/{}", r["condition"], r["scenario"]))
+            .collect()
+    };
+    let (p1, p2) = (order("P01"), order("P02"));
+    assert_eq!((p1.len(), p2.len()), (4, 4));
+    assert_ne!(p1, p2, "counterbalanced: the participants' orders differ");
+    let mut cells = p1.clone();
+    cells.sort();
+    let mut cells2 = p2.clone();
+    cells2.sort();
+    assert_eq!(cells, cells2, "each participant gets every cell once");
+    // The table and the report on stdout, the plots on disk.
+    assert_eq!(
+        stdout.lines().filter(|l| l.contains(" done ")).count(),
+        8,
+        "{stdout}"
+    );
+    assert!(stdout.contains("summary per condition"), "{stdout}");
+    for f in ["conditions.png", "conditions.svg"] {
+        assert!(out.join("report").join(f).is_file(), "{f}");
+    }
+    // Non-cooperative: adaptive below fixed for every participant.
+    let d = |who: &str, cond: &str| {
+        rows.iter()
+            .find(|r| {
+                r["participant"] == who && r["condition"] == cond && r["scenario"] == "noncoop"
+            })
+            .and_then(|r| r["metrics"]["mean_abs_differential_torque_nm"].as_f64())
+            .unwrap_or(f64::NAN)
+    };
+    for who in ["P01", "P02"] {
+        assert!(d(who, "adaptive") < d(who, "fixed"), "{who}: {rows:?}");
+    }
+}

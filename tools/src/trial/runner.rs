@@ -135,7 +135,12 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<ExitCode> {
         None
     };
     let mut daemon = Daemon::connect(&opts.url)?;
-    let status = daemon.wait_status(Duration::from_secs(10))?;
+    let mut status = daemon.wait_status(Duration::from_secs(10))?;
+    // A daemon just started reports INIT until its drivers are checked.
+    let init_deadline = Instant::now() + Duration::from_secs(5);
+    while status.state == status_t::STATE_INIT && Instant::now() < init_deadline {
+        status = daemon.wait_status(Duration::from_secs(2))?;
+    }
     let want = config_hash(&cfg);
     if status.config_hash != want {
         bail!(

@@ -544,3 +544,80 @@ fn main_job_the_example_experiment_in_under_a_minute() {
         assert!(d(who, "adaptive") < d(who, "fixed"), "{who}: {rows:?}");
     }
 }
+
+/// An already running daemon: the envelope is checked on `--daemon-config`, and only when that
+/// file is the config the daemon publishes the hash of.
+#[test]
+fn a_running_daemon_is_checked_through_its_config_file_and_hash() {
+    require_netns();
+    let _g = serial();
+    let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
+    let port = 17977;
+    let cfg = |torque: f64| {
+        format!(
+            "[loop]\nclock = \"realtime\"\n[limits]\ntorque_max_nm = {torque}\n[publish]\n\
+             wheel_state_decimation = 10\nstatus_hz = 10\n[lcm]\nurl = \"{}\"\n",
+            url(port)
+        )
+    };
+    let running = dir.path().join("running.toml");
+    let other = dir.path().join("other.toml");
+    std::fs::write(&running, cfg(5.0)).unwrap_or_else(|e| panic!("{e}"));
+    std::fs::write(&other, cfg(4.0)).unwrap_or_else(|e| panic!("{e}"));
+    let mut hscd = Command::new(hscd_bin())
+        .arg("--config")
+        .arg(&running)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap_or_else(|e| panic!("{e}"));
+    let proto = write_protocol(
+        dir.path(),
+        &protocol_text("\"P1\"", "fixed", 2.0, &["noncoop"]).replace(
+            "[[conditions]]\nname = \"fixed\"\nkind = \"fixed\"\nz_a = { b_nms_per_rad = 0.01, k_nm_per_rad = 1.0 }\n",
+            "",
+        ),
+    );
+    let run = |config: &Path, out: &str| {
+        Command::new(env!("CARGO_BIN_EXE_hsc-trial"))
+            .arg("run")
+            .arg(&proto)
+            .arg("--out")
+            .arg(dir.path().join(out))
+            .args(["--rehearse", "--no-report", "--lcm-url", &url(port)])
+            .arg("--daemon-config")
+            .arg(config)
+            .output()
+            .unwrap_or_else(|e| panic!("{e}"))
+    };
+    let wrong = run(&other, "wrong");
+    let right = run(&running, "right");
+    let _ = hscd.kill();
+    let _ = hscd.wait();
+    let err = String::from_utf8_lossy(&wrong.stderr);
+    assert_eq!(wrong.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("not the config checked against the envelope"),
+        "{err}"
+    );
+    assert!(
+        !dir.path().join("wrong/P1").exists(),
+        "no trial against the wrong config"
+    );
+    let err = String::from_utf8_lossy(&right.stderr);
+    assert!(right.status.success(), "{err}");
+    let rows = results(&dir.path().join("right"));
+    assert_eq!(rows.len(), 1);
+    assert_eq!(rows[0]["outcome"], "done");
+    // Without a config file there is nothing to check the envelope against.
+    let o = Command::new(env!("CARGO_BIN_EXE_hsc-trial"))
+        .arg("run")
+        .arg(&proto)
+        .arg("--out")
+        .arg(dir.path().join("none"))
+        .args(["--lcm-url", &url(port)])
+        .output()
+        .unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(o.status.code(), Some(3));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--daemon-config"));
+}

@@ -240,3 +240,42 @@ pub fn state_name(s: i8) -> &'static str {
         _ => "?",
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn faults_and_estops_stop_the_protocol_other_events_do_not() {
+        let ev = |kind, to_state| event_t {
+            kind,
+            to_state,
+            fault_flags: 64,
+            text: "x".into(),
+            ..Default::default()
+        };
+        assert_eq!(
+            stop_reason(&ev(event_t::KIND_FAULT, status_t::STATE_FAULTED)),
+            Some(Stop::Fault {
+                flags: 64,
+                text: "x".into()
+            })
+        );
+        assert!(matches!(
+            stop_reason(&ev(event_t::KIND_TRANSITION, status_t::STATE_ESTOP)),
+            Some(Stop::EStop { .. })
+        ));
+        assert!(matches!(
+            stop_reason(&ev(event_t::KIND_TRANSITION, status_t::STATE_FAULTED)),
+            Some(Stop::Fault { .. })
+        ));
+        for kind in [
+            event_t::KIND_COMMAND_ACCEPTED,
+            event_t::KIND_TRIAL_START,
+            event_t::KIND_TRIAL_END,
+            event_t::KIND_WARNING,
+        ] {
+            assert_eq!(stop_reason(&ev(kind, status_t::STATE_RUNNING)), None);
+        }
+    }
+}

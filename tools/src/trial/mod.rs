@@ -14,12 +14,14 @@
 //! - [`metrics`]: per-trial metrics from the log (pure accumulator).
 //! - [`progress`]: `progress.json`, atomic writes, interrupted folders moved aside.
 //! - [`results`]: `trial.json` records and the results table (CSV, JSON, text).
-//! - [`runner`]: the protocol loop and one trial.
+//! - [`runner`]: the protocol loop (order, resume, rest, table, report).
+//! - [`execute`]: one trial (commands, intents, recording, fault watch, metrics).
 //! - [`report`]: the summary per condition and the comparison plots.
 
 pub mod args;
 pub mod bus;
 pub mod envelope;
+pub mod execute;
 pub mod intents;
 pub mod metrics;
 pub mod order;

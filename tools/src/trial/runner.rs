@@ -14,27 +14,17 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
 use hsc_daemon::config::Config;
-use hsc_lcmtypes::hsc::{status_t, trial_cmd_t};
+use hsc_lcmtypes::hsc::status_t;
 
-use super::bus::{CmdFields, Daemon, Stop, state_name};
+use super::bus::{Daemon, state_name};
 use super::envelope::{DaemonLimits, config_hash, violations};
-use super::intents::IntentPlayer;
-use super::metrics;
+use super::execute::{Ctx, Outcome, run_trial};
 use super::order::{PlannedTrial, schedule};
 use super::progress::{Progress, TrialState, move_aside};
-use super::protocol::{ConditionKind, Protocol, SolverKind};
-use super::recorder::{Labels, Recorder};
-use super::results::{RECORD_FORMAT, TrialRecord, format_table, write_table};
+use super::protocol::Protocol;
+use super::results::{TrialRecord, format_table, write_table};
 use super::spawn::{SpawnedDaemon, default_hscd, generated_config};
 use crate::cli::{Exit, InvalidInput};
-use crate::intent::plan::Plan;
-use crate::intent::script;
-use crate::intent::send::wall_utime;
-
-/// Intents run this long before START_TRIAL, so the daemon sees them fresh.
-const INTENT_LEAD_S: f64 = 0.3;
-/// After the last intent, how long the recorder keeps listening for the daemon's last messages.
-const RECORD_TAIL: Duration = Duration::from_millis(200);
 
 #[derive(Debug, Clone)]
 pub struct RunOptions {
@@ -50,23 +40,6 @@ pub struct RunOptions {
     pub no_report: bool,
     /// Rerun trials an earlier run marked failed.
     pub retry_failed: bool,
-}
-
-enum Outcome {
-    Done(Box<TrialRecord>),
-    Failed(Box<TrialRecord>, String),
-    Interrupted,
-}
-
-struct Ctx<'a> {
-    p: &'a Protocol,
-    opts: &'a RunOptions,
-    daemon: Daemon,
-    spawned: Option<SpawnedDaemon>,
-    term: Arc<AtomicBool>,
-    ts_s: f64,
-    np: usize,
-    config_hash: String,
 }
 
 pub fn run(opts: &RunOptions) -> anyhow::Result<ExitCode> {
@@ -316,142 +289,4 @@ fn sleep_unless(term: &AtomicBool, d: Duration) -> bool {
         std::thread::sleep(Duration::from_millis(20));
     }
     !term.load(Ordering::Acquire)
-}
-
-fn run_trial(ctx: &mut Ctx<'_>, t: &PlannedTrial, folder: &Path) -> anyhow::Result<Outcome> {
-    let p = ctx.p;
-    let cond = &p.conditions[t.condition];
-    let scen = &p.scenarios[t.scenario];
-    std::fs::create_dir_all(folder).with_context(|| format!("creating {}", folder.display()))?;
-    let s = script::load(&scen.script)?;
-    let script_len = s.length_s;
-    let planned_s = {
-        let full = p.trial_s.or(script_len).unwrap_or(30.0);
-        let full = script_len.map_or(full, |l| full.min(l));
-        if ctx.opts.rehearse {
-            full.min(p.rehearse_trial_s)
-        } else {
-            full
-        }
-    };
-    let plan = Plan::new(s, ctx.ts_s, ctx.np, false, "hsc-trial".to_string())
-        .map_err(anyhow::Error::msg)?;
-    let log_name = "log.lcm";
-    let recorder = Recorder::start(
-        ctx.daemon.lcm(),
-        &ctx.opts.url,
-        &folder.join(log_name),
-        Labels {
-            participant: t.participant.clone(),
-            condition: cond.name.clone(),
-            trial: t.trial_id.to_string(),
-        },
-    )?;
-    let fields = CmdFields {
-        condition: match cond.kind {
-            ConditionKind::Adaptive => trial_cmd_t::CONDITION_ADAPTIVE,
-            ConditionKind::Fixed => trial_cmd_t::CONDITION_FIXED,
-        },
-        epsilon_nm: cond.eps_nm,
-        solver: match cond.solver {
-            SolverKind::Clamp => trial_cmd_t::SOLVER_CLAMP,
-            SolverKind::Bounded => trial_cmd_t::SOLVER_BOUNDED,
-        },
-        fixed_b_a_nms_per_rad: cond.z_a.b_nms_per_rad,
-        fixed_k_a_nm_per_rad: cond.z_a.k_nm_per_rad,
-        participant_id: t.participant.clone(),
-        session_id: p.session.clone(),
-        trial_id: t.trial_id as i32,
-    };
-    let start_utime = wall_utime();
-    let mut player: Option<IntentPlayer> = None;
-    // The trial proper; Err(Stop) ends it as failed, Ok(false) interrupted.
-    let result: anyhow::Result<Result<bool, Stop>> = (|| {
-        ctx.daemon.command(trial_cmd_t::CMD_ARM, &fields)?;
-        ctx.daemon
-            .command(trial_cmd_t::CMD_SET_CONDITION, &fields)?;
-        let origin = wall_utime() + (INTENT_LEAD_S * 1e6) as i64;
-        player = Some(IntentPlayer::start(ctx.daemon.lcm().clone(), plan, origin)?);
-        std::thread::sleep(Duration::from_secs_f64(INTENT_LEAD_S));
-        ctx.daemon.command(trial_cmd_t::CMD_START_TRIAL, &fields)?;
-        let end = Instant::now() + Duration::from_secs_f64(planned_s);
-        while Instant::now() < end {
-            if let Some(stop) = ctx.daemon.take_stop() {
-                return Ok(Err(stop));
-            }
-            if ctx.term.load(Ordering::Acquire) {
-                return Ok(Ok(false));
-            }
-            if player.as_ref().is_some_and(IntentPlayer::failed) {
-                bail!("the intent script stopped early");
-            }
-            if let Some(how) = ctx.spawned.as_mut().and_then(SpawnedDaemon::exited) {
-                bail!("hscd exited during the trial ({how}); see hscd.log");
-            }
-            std::thread::sleep(Duration::from_millis(10));
-        }
-        ctx.daemon.command(trial_cmd_t::CMD_STOP_TRIAL, &fields)?;
-        ctx.daemon.command(trial_cmd_t::CMD_DISARM, &fields)?;
-        Ok(Ok(true))
-    })();
-    // Leave the rig disarmed whatever happened (refused harmlessly when already idle or
-    // faulted; the daemon zeroes torque on faults by itself).
-    let cleanup = |d: &mut Daemon| {
-        let _ = d.command(trial_cmd_t::CMD_STOP_TRIAL, &fields);
-        let _ = d.command(trial_cmd_t::CMD_DISARM, &fields);
-    };
-    if !matches!(result, Ok(Ok(true))) {
-        cleanup(&mut ctx.daemon);
-    }
-    if let Some(pl) = player.take() {
-        if let Err(e) = pl.finish() {
-            tracing::warn!("intent script: {e:#}");
-        }
-    }
-    std::thread::sleep(RECORD_TAIL);
-    let (events, dropped) = recorder.finish()?;
-    let end_utime = wall_utime();
-    let (outcome, reason) = match &result {
-        Ok(Ok(true)) => ("done", String::new()),
-        Ok(Ok(false)) => return Ok(Outcome::Interrupted),
-        Ok(Err(stop)) => ("failed", stop.to_string()),
-        Err(e) => ("failed", format!("{e:#}")),
-    };
-    let m = metrics::from_log(&folder.join(log_name), t.trial_id as i32, ctx.ts_s)?;
-    let rec = TrialRecord {
-        format: RECORD_FORMAT.to_string(),
-        trial_id: t.trial_id,
-        participant: t.participant.clone(),
-        condition: cond.name.clone(),
-        condition_kind: match cond.kind {
-            ConditionKind::Adaptive => "adaptive",
-            ConditionKind::Fixed => "fixed",
-        }
-        .to_string(),
-        scenario: scen.name.clone(),
-        repetition: t.repetition,
-        position: t.position,
-        outcome: outcome.to_string(),
-        reason: reason.clone(),
-        start_utime,
-        end_utime,
-        planned_s,
-        folder: folder
-            .strip_prefix(&ctx.opts.out)
-            .unwrap_or(folder)
-            .display()
-            .to_string(),
-        log: log_name.to_string(),
-        ts_s: ctx.ts_s,
-        events,
-        dropped,
-        daemon_config_hash: ctx.config_hash.clone(),
-        rehearsal: ctx.opts.rehearse,
-        metrics: m,
-    };
-    Ok(if outcome == "done" {
-        Outcome::Done(Box::new(rec))
-    } else {
-        Outcome::Failed(Box::new(rec), reason)
-    })
 }

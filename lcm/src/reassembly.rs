@@ -19,12 +19,18 @@
 //!   [`Reassembler::expire`]. Time is always passed in.
 //! - A one-fragment message (fragment 0 of 1 covering it all) is delivered straight from the
 //!   datagram: no buffer, no budget, no eviction.
+//! - Zero copy: a receiver that can read a fragment's header before its payload (`MSG_PEEK`)
+//!   asks [`Reassembler::landing`] where the payload goes, receives it there, and books it with
+//!   [`Reassembler::commit_landed`]; only new in-order fragments get a landing, every other case
+//!   goes through [`Reassembler::push`], so both paths give the same outcomes and counters.
+//!   Buffers fill in offset order without zero-filling and are recycled between messages.
 //! - The last [`RECENT_COMPLETED`] completed (source, seqno) keys are remembered for `max_age`,
 //!   so a late duplicate fragment of a delivered message is counted as a duplicate instead of
 //!   opening a new partial (which would tie up a whole message's budget, or, for a one-fragment
 //!   message, deliver it twice). Duplicated *short* datagrams are delivered twice, as in liblcm:
 //!   they carry nothing to tell them apart from a restarted sender.
 
+mod key_hash;
 mod partial;
 
 use std::collections::{BTreeMap, HashMap, VecDeque};
@@ -35,6 +41,7 @@ use std::time::{Duration, Instant};
 use crate::wire::{
     Datagram, FragmentHeader, Malformed, fragment_seqno, parse_datagram, split_channel,
 };
+use key_hash::KeyHashBuilder;
 pub use partial::Inconsistency;
 use partial::{Insert, Partial};
 
@@ -139,14 +146,14 @@ struct Completed {
 #[derive(Debug)]
 pub struct Reassembler {
     cfg: ReassemblerConfig,
-    partials: HashMap<Key, Partial>,
+    partials: HashMap<Key, Partial, KeyHashBuilder>,
     /// LRU order: (last update, tick) -> key. The first entry is the stalest partial.
     lru: BTreeMap<(Instant, u64), Key>,
     next_tick: u64,
     stats: ReassemblyStats,
     /// Recently completed keys, oldest first, and their shapes.
     recent_order: VecDeque<(Key, Instant)>,
-    recent: HashMap<Key, Completed>,
+    recent: HashMap<Key, Completed, KeyHashBuilder>,
     /// The last reassembled message, which `Outcome::Complete` borrows.
     done_channel: String,
     done_payload: Vec<u8>,
@@ -165,12 +172,12 @@ impl Reassembler {
     pub fn new(cfg: ReassemblerConfig) -> Self {
         Self {
             cfg,
-            partials: HashMap::new(),
+            partials: HashMap::default(),
             lru: BTreeMap::new(),
             next_tick: 0,
             stats: ReassemblyStats::default(),
             recent_order: VecDeque::new(),
-            recent: HashMap::new(),
+            recent: HashMap::default(),
             done_channel: String::new(),
             done_payload: Vec::new(),
             spare: Vec::new(),

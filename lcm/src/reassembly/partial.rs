@@ -49,7 +49,9 @@ pub(super) struct Partial {
     /// fragment is zero-filled, and filled for real later (ranges never overlap).
     pub buf: Vec<u8>,
     /// Bit per fragment number.
-    seen: Vec<u64>,
+    /// Bits of fragments 0..64 (most messages: no allocation), then `seen_rest` for the others.
+    seen_first: u64,
+    seen_rest: Vec<u64>,
     seen_count: u32,
     /// Payload bytes written so far (ranges never overlap, so this is exact coverage).
     covered: u64,
@@ -89,7 +91,8 @@ impl Partial {
             n_fragments,
             channel: None,
             buf,
-            seen: vec![0; usize::from(n_fragments).div_ceil(64)],
+            seen_first: 0,
+            seen_rest: vec![0; usize::from(n_fragments).div_ceil(64).saturating_sub(1)],
             seen_count: 0,
             covered: 0,
             ranges: BTreeMap::new(),
@@ -100,9 +103,11 @@ impl Partial {
     }
 
     fn is_seen(&self, no: u16) -> bool {
-        self.seen
-            .get(usize::from(no) / 64)
-            .is_some_and(|w| w & (1 << (no % 64)) != 0)
+        let bit = 1u64 << (no % 64);
+        match usize::from(no) / 64 {
+            0 => self.seen_first & bit != 0,
+            w => self.seen_rest.get(w - 1).is_some_and(|x| x & bit != 0),
+        }
     }
 
     /// Offers one fragment. `bytes` are its payload bytes (channel already split off), already
@@ -166,8 +171,14 @@ impl Partial {
             self.frag0_offset = Some(offset);
             self.channel = channel.map(str::to_owned);
         }
-        if let Some(w) = self.seen.get_mut(usize::from(no) / 64) {
-            *w |= 1 << (no % 64);
+        let bit = 1u64 << (no % 64);
+        match usize::from(no) / 64 {
+            0 => self.seen_first |= bit,
+            w => {
+                if let Some(x) = self.seen_rest.get_mut(w - 1) {
+                    *x |= bit;
+                }
+            }
         }
         self.seen_count += 1;
     }

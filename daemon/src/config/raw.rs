@@ -373,7 +373,7 @@ impl Default for PublishConfig {
     fn default() -> Self {
         PublishConfig {
             wheel_state_decimation: 1,
-            status_hz: 2,
+            status_hz: 10,
         }
     }
 }

@@ -174,6 +174,6 @@ mod tests {
             (p.period_ns, p.ticks_per_ts, p.max_ticks),
             (1_000_000, 100, Some(2500))
         );
-        assert_eq!(p.status_every_ticks, 500);
+        assert_eq!(p.status_every_ticks, 100);
     }
 }

@@ -278,6 +278,69 @@ fn estop_mid_trial_zeroes_torque_on_the_next_tick() {
     assert_eq!(done.summary()["final_state"], "ESTOP");
 }
 
+/// CMD_ESTOP on HSC_TRIAL_CMD acts like HSC_ESTOP: from RUNNING to ESTOP, torque exactly 0 from
+/// the tick it took effect on (the first wheel state published after the answer's tick - 1),
+/// answered COMMAND_ACCEPTED with its seq, even with a seq that is not fresh.
+#[test]
+fn estop_command_mid_trial_zeroes_torque_on_the_next_tick() {
+    let (d, mut bus, _stream) = running(17716, "30");
+    let mut stop = bus.command(trial_cmd_t::CMD_ESTOP);
+    // Far below the ARM's seq (1001): an E-stop is never refused for a stale seq.
+    stop.seq = 1;
+    let ans = bus.send_command(&stop);
+    assert_accepted(&ans);
+    assert_eq!(ans.command, trial_cmd_t::CMD_ESTOP);
+    assert_eq!(ans.to_state, status_t::STATE_ESTOP, "{ans:?}");
+    let transition = bus
+        .seen
+        .events
+        .iter()
+        .find(|e| e.kind == event_t::KIND_TRANSITION && e.to_state == status_t::STATE_ESTOP)
+        .cloned()
+        .unwrap_or_else(|| panic!("no transition to ESTOP: {:?}", bus.seen.events));
+    assert_eq!(transition.from_state, status_t::STATE_RUNNING);
+    assert_eq!(
+        transition.tick, ans.tick,
+        "E-stop and its answer on one tick"
+    );
+    assert!(transition.text.contains("HSC_TRIAL_CMD"), "{transition:?}");
+    assert!(
+        bus.seen
+            .events
+            .iter()
+            .any(|e| e.kind == event_t::KIND_TRIAL_END && e.tick == ans.tick),
+        "the trial ends with the E-stop"
+    );
+    bus.pump_until(Duration::from_millis(300), |_| false);
+    let before = bus.seen.wheel.iter().rev().find(|w| w.tick == ans.tick - 1);
+    assert!(
+        before.is_some_and(|w| w.torque_applied_nm.abs() > 0.03
+            && w.state == status_t::STATE_RUNNING),
+        "torque was flowing on the tick before: {before:?}"
+    );
+    let after: Vec<&wheel_state_t> = bus
+        .seen
+        .wheel
+        .iter()
+        .filter(|w| w.tick >= ans.tick)
+        .collect();
+    assert!(after.len() > 100, "wheel states after the E-stop");
+    assert_eq!(after[0].tick, ans.tick, "the very next tick is published");
+    for w in &after {
+        assert_eq!(w.torque_applied_nm, 0.0, "tick {}", w.tick);
+        assert_eq!(w.state, status_t::STATE_ESTOP, "tick {}", w.tick);
+    }
+    // Latched like HSC_ESTOP: a second E-stop is accepted, nothing re-arms.
+    let again = bus.command(trial_cmd_t::CMD_ESTOP);
+    assert_accepted(&bus.send_command(&again));
+    let arm = bus.command(trial_cmd_t::CMD_ARM);
+    assert_rejected(&bus.send_command(&arm), event_t::REASON_ESTOP_ACTIVE);
+    d.signal(libc::SIGINT);
+    let done = d.wait(Duration::from_secs(10));
+    assert!(done.status.success(), "{}", done.stderr);
+    assert_eq!(done.summary()["final_state"], "ESTOP");
+}
+
 #[test]
 fn stale_intents_fall_back_to_damping_only() {
     let (d, mut bus, mut stream) = running(17713, "30");

@@ -187,6 +187,7 @@ fn cmd(seq: i64, kind: CommandKind) -> LoopCommand {
         CommandKind::SetCondition => 5,
         CommandKind::AckFault => 6,
         CommandKind::Ping => 7,
+        CommandKind::EStop => 8,
     };
     LoopCommand {
         seq,
@@ -319,7 +320,12 @@ fn faults_latch_until_acknowledged_once_cleared() {
 
 #[test]
 fn estop_zeroes_torque_on_its_tick_from_every_state() {
-    for target in ["idle", "armed", "running", "faulted"] {
+    // Through the flag (HSC_ESTOP), and as a CMD_ESTOP trial command that reaches the loop
+    // without the flag (the bus sets both; the command alone must suffice).
+    let cases = ["idle", "armed", "running", "faulted"]
+        .into_iter()
+        .flat_map(|t| [(t, false), (t, true)]);
+    for (target, via_command) in cases {
         fn fail_late(n: usize) -> Reading {
             if n >= 1200 {
                 Reading::Fail(ErrorKind::Disconnected)
@@ -345,7 +351,11 @@ fn estop_zeroes_torque_on_its_tick_from_every_state() {
         if target == "armed" || target == "running" {
             assert!(last.torque_applied_nm.abs() > 0.05, "{target}: {last:?}");
         }
-        shared.inputs.estop.store(true, Ordering::SeqCst);
+        if via_command {
+            push(&shared, cmd(8, CommandKind::EStop));
+        } else {
+            shared.inputs.estop.store(true, Ordering::SeqCst);
+        }
         let w = ticks(&mut core, &shared, 1300, 1400);
         assert_eq!(w[0].state, DaemonState::EStop, "{target}");
         assert!(w.iter().all(|w| w.torque_applied_nm == 0.0), "{target}");
@@ -354,6 +364,21 @@ fn estop_zeroes_torque_on_its_tick_from_every_state() {
         push(&shared, cmd(9, CommandKind::Arm));
         ticks(&mut core, &shared, 1400, 1401);
         let ev = events(&shared);
+        if via_command {
+            let ans = ev.iter().find(|e| e.cmd_seq == 8).copied();
+            assert_eq!(
+                ans.map(|e| (e.kind, e.tick, e.to)),
+                Some((event_t::KIND_COMMAND_ACCEPTED, 1300, DaemonState::EStop)),
+                "{target}"
+            );
+            let again = ev.iter().filter(|e| e.to == DaemonState::EStop);
+            assert!(
+                again
+                    .clone()
+                    .any(|e| e.kind == event_t::KIND_TRANSITION && e.tick == 1300),
+                "{target}"
+            );
+        }
         let ans = ev.iter().find(|e| e.cmd_seq == 9).copied();
         assert_eq!(
             ans.map(|e| e.reason),

@@ -113,7 +113,21 @@ async fn command_task(sub: Subscription, shared: Arc<Shared>, limits: CommandLim
             reject(counters, TRIAL_CMD, "undecodable or wrong fingerprint");
             continue;
         };
-        let verdict = if seqs.check(&m.source, m.seq) {
+        let fresh = seqs.check(&m.source, m.seq);
+        if m.command == trial_cmd_t::CMD_ESTOP {
+            // Like HSC_ESTOP: any decodable one E-stops, whatever its seq, through the flag
+            // (no queue state can delay it); the queued command only carries the answer.
+            if !shared.inputs.estop.load(Ordering::Acquire) {
+                shared.inputs.estop_seq.store(m.seq, Ordering::Release);
+                shared
+                    .inputs
+                    .estop_via_command
+                    .store(true, Ordering::Release);
+                shared.inputs.estop.store(true, Ordering::Release);
+                tracing::warn!(source = %m.source, seq = m.seq, "E-STOP (HSC_TRIAL_CMD)");
+            }
+        }
+        let verdict = if fresh || m.command == trial_cmd_t::CMD_ESTOP {
             validate::trial_command(&m, &limits)
         } else {
             Err((

@@ -302,5 +302,10 @@ mod tests {
         let mut m = start(f64::NAN);
         m.command = trial_cmd_t::CMD_ARM;
         assert!(trial_command(&m, &limits()).is_ok());
+        // An E-stop is never refused for its other fields.
+        m.command = trial_cmd_t::CMD_ESTOP;
+        m.trial_id = -5;
+        let v = trial_command(&m, &limits()).unwrap_or_else(|e| panic!("{e:?}"));
+        assert_eq!(v.kind, CommandKind::EStop);
     }
 }

@@ -179,6 +179,17 @@ impl<S: DriverSet> LoopCore<S> {
         };
         let result: Result<(), (i16, &'static str)> = match kind {
             CommandKind::Ping => Ok(()),
+            CommandKind::EStop => {
+                // The bus set the E-stop flag before queueing this command, so normally the
+                // flag has already E-stopped the rig at the top of this tick; the direct event
+                // covers a command that reached the loop without the flag (in-process use).
+                // Accepted from every state, like HSC_ESTOP: an E-stop is never refused.
+                self.take_estop();
+                if self.sm.state() != DaemonState::EStop {
+                    self.handle_event(Event::EStop, "HSC_TRIAL_CMD");
+                }
+                Ok(())
+            }
             CommandKind::Arm => self.command_event(Event::Arm),
             CommandKind::Disarm => self.command_event(Event::Disarm),
             CommandKind::StopTrial => self.command_event(Event::StopTrial),

@@ -328,15 +328,22 @@ impl<S: DriverSet> LoopCore<S> {
         }
     }
 
-    fn take_estop(&mut self) {
+    /// Acts on the E-stop flag once (set by HSC_ESTOP or a CMD_ESTOP trial command).
+    pub(super) fn take_estop(&mut self) {
         let inputs = &self.shared.inputs;
         if self.estop_seen || !inputs.estop.load(Ordering::Acquire) {
             return;
         }
         self.estop_seen = true;
         let seq = inputs.estop_seq.load(Ordering::Acquire);
-        self.push_applied(InputChannel::EStop, seq, 0);
-        self.handle_event(Event::EStop, "HSC_ESTOP");
+        // A CMD_ESTOP is journalled as the trial command it is, when the loop answers it.
+        let why = if inputs.estop_via_command.load(Ordering::Acquire) {
+            crate::bus::TRIAL_CMD
+        } else {
+            self.push_applied(InputChannel::EStop, seq, 0);
+            crate::bus::ESTOP
+        };
+        self.handle_event(Event::EStop, why);
     }
 
     /// Newest intent of each agent (latest-value queues: older ones were superseded).

@@ -57,6 +57,8 @@ pub enum CommandKind {
     SetCondition,
     AckFault,
     Ping,
+    /// E-stop: handled like HSC_ESTOP (the bus also sets [`Inputs::estop`]), never refused.
+    EStop,
 }
 
 impl CommandKind {
@@ -70,6 +72,7 @@ impl CommandKind {
             T::CMD_SET_CONDITION => Self::SetCondition,
             T::CMD_ACK_FAULT => Self::AckFault,
             T::CMD_PING => Self::Ping,
+            T::CMD_ESTOP => Self::EStop,
             _ => return None,
         })
     }
@@ -83,6 +86,7 @@ impl CommandKind {
             Self::SetCondition => "SET_CONDITION",
             Self::AckFault => "ACK_FAULT",
             Self::Ping => "PING",
+            Self::EStop => "ESTOP",
         }
     }
 }
@@ -123,8 +127,11 @@ pub struct Inputs {
     /// Set by the bus on any valid estop_t; never cleared (leaving E-stop needs a restart).
     /// A flag rather than a queue entry so that no queue state can delay or lose it.
     pub estop: AtomicBool,
-    /// seq of the estop_t that set the flag (for the event).
+    /// seq of the estop_t (or CMD_ESTOP trial command) that set the flag (for the event).
     pub estop_seq: AtomicI64,
+    /// The flag was set by a CMD_ESTOP on HSC_TRIAL_CMD rather than by HSC_ESTOP (the
+    /// transition names its channel; the command itself is journalled and answered).
+    pub estop_via_command: AtomicBool,
     /// Controllers the loop swapped out, dropped by the bus side (freeing is not RT-safe).
     pub retired: ArrayQueue<Box<Controller>>,
 }
@@ -137,6 +144,7 @@ impl Default for Inputs {
             commands: ArrayQueue::new(COMMAND_QUEUE),
             estop: AtomicBool::new(false),
             estop_seq: AtomicI64::new(-1),
+            estop_via_command: AtomicBool::new(false),
             retired: ArrayQueue::new(COMMAND_QUEUE),
         }
     }
@@ -391,10 +399,10 @@ mod tests {
 
     #[test]
     fn command_codes_round_trip() {
-        for code in 1..=7 {
+        for code in 1..=8 {
             assert!(CommandKind::from_wire(code).is_some());
         }
         assert_eq!(CommandKind::from_wire(0), None);
-        assert_eq!(CommandKind::from_wire(8), None);
+        assert_eq!(CommandKind::from_wire(9), None);
     }
 }

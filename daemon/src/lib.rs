@@ -8,10 +8,12 @@
 //! - [`runtime`]: the control-loop thread (clocks, tick pipeline, timing, realtime setup).
 //! - [`bus`]: LCM inputs (decode, validate, forward) and outputs (publisher task).
 //! - [`app`]: wiring, lifecycle and shutdown of the `hscd` binary.
+//! - [`doctor`]: `hscd --doctor`, where the bus would go (interface, route, ttl).
 
 pub mod app;
 pub mod bus;
 pub mod config;
+pub mod doctor;
 pub mod runtime;
 pub mod safety;
 pub mod state;

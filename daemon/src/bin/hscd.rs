@@ -25,6 +25,10 @@ struct Cli {
     /// Print the effective config (flags and LCM_DEFAULT_URL applied) and exit.
     #[arg(long)]
     print_config: bool,
+    /// Report the LCM URL, group, port, ttl, the interface and route the bus would use, and
+    /// exit: 0 fine, 1 the bus would not work here, 2 it would leave the machine unallowed.
+    #[arg(long)]
+    doctor: bool,
     /// LCM URL (overrides lcm.url and LCM_DEFAULT_URL); ttl > 0 needs lcm.allow_ttl_above_zero.
     #[arg(long, value_name = "URL")]
     lcm_url: Option<String>,
@@ -97,8 +101,31 @@ fn effective_config(cli: &Cli) -> anyhow::Result<Config> {
     Ok(cfg.with_effective_lcm_url(env.as_deref())?)
 }
 
+/// `--doctor`. Reads only the `[lcm]` section, unvalidated: validation applies the ttl policy,
+/// and a URL hscd would refuse is exactly what the doctor must be able to report.
+fn doctor(cli: &Cli) -> anyhow::Result<ExitCode> {
+    let lcm = match &cli.config {
+        Some(p) => {
+            let text =
+                std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+            toml::from_str::<hsc_daemon::config::RawConfig>(&text)
+                .with_context(|| format!("{}", p.display()))?
+                .lcm
+        }
+        None => Config::default().into_raw().lcm,
+    };
+    let url = cli.lcm_url.as_deref().or(lcm.url.as_deref());
+    let env = std::env::var("LCM_DEFAULT_URL").ok();
+    let d = hsc_daemon::doctor::run(url, lcm.allow_ttl_above_zero, env.as_deref());
+    print!("{}", d.text);
+    Ok(ExitCode::from(d.verdict.exit_code()))
+}
+
 fn run() -> anyhow::Result<ExitCode> {
     let cli = Cli::parse();
+    if cli.doctor {
+        return doctor(&cli);
+    }
     let cfg = effective_config(&cli)?;
     if cli.print_config {
         print!("{}", cfg.to_toml_string());

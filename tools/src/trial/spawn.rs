@@ -1,5 +1,5 @@
 //! `--start-daemon`: hscd (found next to this binary, or `--hscd PATH`) on the simulated set
-//! with a generated config, its output in `DIR/hscd.log`; stopped with SIGTERM at the end.
+//! with a generated config and `--realtime`, its output in `DIR/hscd.log`; stopped with SIGTERM at the end.
 
 use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
@@ -64,6 +64,10 @@ impl SpawnedDaemon {
         let mut cmd = Command::new(hscd);
         cmd.arg("--config")
             .arg(config_path)
+            // SCHED_FIFO, mlockall, prefaulted stack where the OS grants them (refusals are
+            // not fatal): on a loaded machine a plain loop now and then stalls past 0.1 s and
+            // hscd latches OVERRUN, which stops the protocol.
+            .arg("--realtime")
             .env("RUST_LOG", "info")
             // Its own process group: a Ctrl-C meant for hsc-trial must not stop the daemon
             // mid-trial; hsc-trial stops the trial, then the daemon, in order.

@@ -192,8 +192,8 @@ fn run_on<S: hsc_drivers::DriverSet + 'static>(opts: Options, rig: S) -> anyhow:
 
 // --- The hardware driver set (drivers.set = "hardware") ---------------------------------
 
-/// Environment variable naming the rig's calibration file (written by `hsc-calibrate`); the
-/// config has no key for it yet.
+/// Environment variable naming the rig's calibration file (written by `hsc-calibrate`); it
+/// overrides `drivers.hardware.calibration`.
 pub const CALIBRATION_ENV: &str = "HSC_CALIBRATION";
 
 /// Logs the bridge's link statistics every 10 s while they change (HSC_STATUS has no fields
@@ -229,13 +229,12 @@ fn spawn_link_log(
 /// first tick already has a healthy link.
 fn open_hardware(cfg: &Config) -> anyhow::Result<hsc_drivers::hardware::HardwareSet> {
     use hsc_drivers::hardware::{HardwareCalibration, HardwareConfig, HardwareSet};
-    let path = std::env::var_os(CALIBRATION_ENV).with_context(|| {
-        format!(
-            "drivers.set = \"hardware\" needs the rig's calibration file: set {CALIBRATION_ENV}=PATH \
-             (written by hsc-calibrate)"
-        )
-    })?;
-    let calibration = HardwareCalibration::load(std::path::Path::new(&path))?;
+    let env = std::env::var(CALIBRATION_ENV).ok();
+    let path = cfg
+        .calibration_path(env.as_deref())?
+        .context("drivers.hardware.calibration: no calibration file")?;
+    let calibration = HardwareCalibration::load(&path)
+        .with_context(|| format!("calibration file {}", path.display()))?;
     let hw = &cfg.drivers().hardware;
     let wd = cfg.watchdog();
     if cfg.limits().torque_max_nm > calibration.wheel_torque_limit_nm() {

@@ -152,3 +152,41 @@ fn manual_clock_scenario_runs_faster_than_real_time() {
     assert_eq!(s["telemetry_dropped"], 0, "the manual clock never drops");
     assert_eq!(s["overruns"], 0);
 }
+
+/// The hardware set reads its calibration file from `drivers.hardware.calibration` (or
+/// `HSC_CALIBRATION`); without either hscd refuses to start and names the key, and a key
+/// naming a missing file fails on that file — before any device is opened.
+#[test]
+fn hardware_set_needs_a_calibration_file() {
+    let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
+    let run = |toml: &str, env: Option<&str>| {
+        let p = dir.path().join("hw.toml");
+        std::fs::write(&p, toml).unwrap_or_else(|e| panic!("{e}"));
+        let mut c = Command::new(env!("CARGO_BIN_EXE_hscd"));
+        c.arg("--config").arg(&p).args(["--lcm-url", "memq://"]);
+        c.env_remove("LCM_DEFAULT_URL")
+            .env_remove("HSC_CALIBRATION");
+        if let Some(e) = env {
+            c.env("HSC_CALIBRATION", e);
+        }
+        let out = c.output().unwrap_or_else(|e| panic!("hscd: {e}"));
+        assert!(!out.status.success());
+        String::from_utf8_lossy(&out.stderr).into_owned()
+    };
+    let hw = "[drivers]\nset = \"hardware\"\n[drivers.hardware]\ndevice = \"/nonexistent/tty\"\n";
+    let e = run(hw, None);
+    assert!(
+        e.contains("drivers.hardware.calibration: required when drivers.set = hardware"),
+        "{e}"
+    );
+    let missing = dir.path().join("missing-cal.toml");
+    let with_key = format!("{hw}calibration = \"{}\"\n", missing.display());
+    let e = run(&with_key, None);
+    assert!(e.contains("missing-cal.toml"), "{e}");
+    // The environment overrides the key.
+    let e = run(&with_key, Some("/nonexistent/env-cal.toml"));
+    assert!(
+        e.contains("env-cal.toml") && !e.contains("missing-cal.toml"),
+        "{e}"
+    );
+}

@@ -178,6 +178,32 @@ impl Config {
         Ok(self)
     }
 
+    /// The calibration file of the hardware set: `env_override` (the caller passes
+    /// `HSC_CALIBRATION`; an empty value counts as unset), else `drivers.hardware.calibration`.
+    /// With `drivers.set = "hardware"` one of them is required; with the simulated set the
+    /// answer may be `None`.
+    pub fn calibration_path(
+        &self,
+        env_override: Option<&str>,
+    ) -> Result<Option<std::path::PathBuf>, ConfigError> {
+        let key = self.raw.drivers.hardware.calibration.as_deref();
+        let chosen = env_override.filter(|e| !e.is_empty()).or(key);
+        match chosen {
+            Some(p) => Ok(Some(std::path::PathBuf::from(p))),
+            None if self.raw.drivers.set == DriverSet::Hardware => {
+                Err(ConfigError::Invalid(vec![FieldError {
+                    source_name: "<config>".to_owned(),
+                    position: None,
+                    key: "drivers.hardware.calibration".to_owned(),
+                    message: "required when drivers.set = hardware: the rig's calibration file \
+                              (written by hsc-calibrate); HSC_CALIBRATION=PATH overrides it"
+                        .to_owned(),
+                }]))
+            }
+            None => Ok(None),
+        }
+    }
+
     /// The bus URL to use: `lcm.url`, else `env_default` (the caller passes `LCM_DEFAULT_URL`),
     /// else [`DEFAULT_LCM_URL`]; the ttl policy applies to whichever is chosen.
     pub fn effective_lcm_url(&self, env_default: Option<&str>) -> Result<String, ConfigError> {

@@ -348,6 +348,11 @@ pub struct HardwareDriversConfig {
     pub device: String,
     /// Baud rate.
     pub baud: u32,
+    /// The rig's calibration file (written by `hsc-calibrate`); relative paths are taken from
+    /// hscd's working directory. Absent by default: required (here or through
+    /// `HSC_CALIBRATION`, which overrides it) when `set = "hardware"`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub calibration: Option<String>,
 }
 
 impl Default for HardwareDriversConfig {
@@ -355,6 +360,7 @@ impl Default for HardwareDriversConfig {
         HardwareDriversConfig {
             device: "/dev/ttyACM0".to_owned(),
             baud: 921_600,
+            calibration: None,
         }
     }
 }

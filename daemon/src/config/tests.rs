@@ -263,3 +263,47 @@ fn load_reports_missing_file_with_path() {
         .unwrap_or_default();
     assert!(e.starts_with("/nonexistent/hscd.toml: "), "{e}");
 }
+
+#[test]
+fn hardware_calibration_is_a_key_required_with_the_hardware_set() {
+    let hw = "[drivers]\nset = \"hardware\"\n";
+    // Neither the key nor the environment: refused, naming the key and the override.
+    let c = Config::from_toml_str(hw, "t").unwrap_or_else(|e| panic!("{e}"));
+    let e = c
+        .calibration_path(None)
+        .err()
+        .map(|e| e.to_string())
+        .unwrap_or_default();
+    assert!(
+        e.contains("drivers.hardware.calibration: required when drivers.set = hardware")
+            && e.contains("HSC_CALIBRATION"),
+        "{e}"
+    );
+    assert!(c.calibration_path(Some("")).is_err(), "empty env = unset");
+    // The environment alone is enough (and the simulated set needs neither).
+    assert_eq!(
+        c.calibration_path(Some("/env/rig.toml")).ok().flatten(),
+        Some("/env/rig.toml".into())
+    );
+    assert_eq!(Config::default().calibration_path(None).ok(), Some(None));
+    // The key, overridden by the environment.
+    let text = format!("{hw}[drivers.hardware]\ncalibration = \"cal/rig.toml\"\n");
+    let c = Config::from_toml_str(&text, "t").unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(
+        c.drivers().hardware.calibration.as_deref(),
+        Some("cal/rig.toml")
+    );
+    assert_eq!(
+        c.calibration_path(None).ok().flatten(),
+        Some("cal/rig.toml".into())
+    );
+    assert_eq!(
+        c.calibration_path(Some("/env/rig.toml")).ok().flatten(),
+        Some("/env/rig.toml".into())
+    );
+    // Printed and parsed back with the key; an empty key is refused at load.
+    let back = Config::from_toml_str(&c.to_toml_string(), "printed");
+    assert_eq!(back.ok(), Some(c));
+    let e = err_text("[drivers.hardware]\ncalibration = \"\"\n");
+    assert!(e.contains("drivers.hardware.calibration: must name"), "{e}");
+}

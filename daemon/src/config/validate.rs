@@ -307,6 +307,12 @@ pub(crate) fn validate(raw: &RawConfig) -> Vec<Problem> {
         );
     }
     c.int_range("drivers.hardware.baud", hw.baud.into(), 1200, 20_000_000);
+    if hw.calibration.as_deref().is_some_and(str::is_empty) {
+        c.fail(
+            "drivers.hardware.calibration",
+            "must name the calibration file (or be left out)".to_owned(),
+        );
+    }
 
     // [publish]
     let pb = &raw.publish;

@@ -9,14 +9,24 @@ use hsc_daemon::safety::SafetyLimits;
 use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {
-    let Ok(text) = std::str::from_utf8(data) else { return };
+    let Ok(text) = std::str::from_utf8(data) else {
+        return;
+    };
     match Config::from_toml_str(text, "fuzz.toml") {
         Ok(cfg) => {
             let l = SafetyLimits::from_config(&cfg);
-            assert!(l.torque_max_nm.is_finite() && l.torque_max_nm > 0.0, "torque_max {}", l.torque_max_nm);
+            assert!(
+                l.torque_max_nm.is_finite() && l.torque_max_nm > 0.0,
+                "torque_max {}",
+                l.torque_max_nm
+            );
             let _ = controller_config(&cfg);
             let p = LoopParams::from_config(&cfg, None);
-            assert!(p.period_s().is_finite() && p.period_s() > 0.0, "period {}", p.period_s());
+            assert!(
+                p.period_s().is_finite() && p.period_s() > 0.0,
+                "period {}",
+                p.period_s()
+            );
         }
         Err(e) => {
             let _ = e.to_string();

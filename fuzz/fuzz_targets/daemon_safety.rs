@@ -11,6 +11,7 @@
 #![no_main]
 
 use arbitrary::Arbitrary;
+use hsc_control::Impedance;
 use hsc_daemon::bus::validate::{self, CommandLimits, SeqTracker};
 use hsc_daemon::config::{Config, ZImpedance};
 use hsc_daemon::runtime::intent::{Timeline, value_at};
@@ -18,7 +19,6 @@ use hsc_daemon::runtime::io::{CommandKind, IntentSample};
 use hsc_daemon::runtime::params::controller_config;
 use hsc_daemon::safety::{FaultKind, FaultSet, SafetyInput, SafetyLimits, SafetyStage};
 use hsc_daemon::state::{DaemonState, Event, StateMachine, is_allowed};
-use hsc_control::Impedance;
 use hsc_lcmtypes::hsc::{automation_intent_t, human_intent_t, trial_cmd_t};
 use libfuzzer_sys::fuzz_target;
 
@@ -36,7 +36,11 @@ struct Preview {
 
 #[derive(Debug, Arbitrary)]
 enum BusMsg {
-    Human { p: Preview, k_h: f64, b_h: f64 },
+    Human {
+        p: Preview,
+        k_h: f64,
+        b_h: f64,
+    },
     Automation(Preview),
     Command {
         seq: i64,
@@ -110,10 +114,20 @@ impl Rig {
         match self.sm.handle(event, now_s) {
             Ok(t) => {
                 assert_eq!(t.from, from);
-                assert!(is_allowed(t.from, t.to), "{} -> {} by {:?}", t.from, t.to, event);
+                assert!(
+                    is_allowed(t.from, t.to),
+                    "{} -> {} by {:?}",
+                    t.from,
+                    t.to,
+                    event
+                );
                 assert_eq!(self.sm.state(), t.to);
             }
-            Err(r) => assert_eq!((r.state, self.sm.state()), (from, from), "refusal moved state"),
+            Err(r) => assert_eq!(
+                (r.state, self.sm.state()),
+                (from, from),
+                "refusal moved state"
+            ),
         }
     }
 }
@@ -128,13 +142,24 @@ fuzz_target!(|input: Input| {
         controller: controller_config(&cfg),
     };
     let mut stage = SafetyStage::new(limits);
-    let mut rig = Rig { sm: StateMachine::new(0.0), active_faults: FaultSet::EMPTY };
-    let mut seqs = (SeqTracker::default(), SeqTracker::default(), SeqTracker::default());
+    let mut rig = Rig {
+        sm: StateMachine::new(0.0),
+        active_faults: FaultSet::EMPTY,
+    };
+    let mut seqs = (
+        SeqTracker::default(),
+        SeqTracker::default(),
+        SeqTracker::default(),
+    );
     let mut automation: Option<IntentSample> = None;
     let mut human: Option<IntentSample> = None;
     // A wall-clock epoch as the loop takes it (2023..2026), not an arbitrary i64.
     let epoch_utime = 1_700_000_000_000_000 + input.epoch_utime.rem_euclid(100_000_000_000_000);
-    let mut timeline = Timeline { epoch_utime, trial_start_s: None, ts_s: 0.1 };
+    let mut timeline = Timeline {
+        epoch_utime,
+        trial_start_s: None,
+        ts_s: 0.1,
+    };
     let mut now_s = 0.0_f64;
     rig.apply(Event::Started, now_s);
 
@@ -168,7 +193,17 @@ fuzz_target!(|input: Input| {
                     human = Some(s);
                 }
             }
-            Some(BusMsg::Command { seq, command, condition, epsilon_nm, solver, b_a, k_a, trial_id, source }) => {
+            Some(BusMsg::Command {
+                seq,
+                command,
+                condition,
+                epsilon_nm,
+                solver,
+                b_a,
+                k_a,
+                trial_id,
+                source,
+            }) => {
                 let m = trial_cmd_t {
                     seq: *seq,
                     command: *command,
@@ -180,20 +215,25 @@ fuzz_target!(|input: Input| {
                     trial_id: *trial_id,
                     ..Default::default()
                 };
-                if seqs.2.check(&format!("c{}", source % 4), m.seq)
-                    && let Ok(v) = validate::trial_command(&m, &cmd_limits)
-                {
+                // CMD_ESTOP stops whatever its seq (as the bus does); the rest need a fresh seq.
+                let fresh = m.command == trial_cmd_t::CMD_ESTOP
+                    || seqs.2.check(&format!("c{}", source % 4), m.seq);
+                if fresh && let Ok(v) = validate::trial_command(&m, &cmd_limits) {
                     let event = match v.kind {
                         CommandKind::Arm => Some(Event::Arm),
                         CommandKind::Disarm => Some(Event::Disarm),
                         CommandKind::StartTrial => Some(Event::StartTrial),
                         CommandKind::StopTrial => Some(Event::StopTrial),
-                        CommandKind::AckFault => Some(Event::AckFault { active_faults: rig.active_faults }),
+                        CommandKind::AckFault => Some(Event::AckFault {
+                            active_faults: rig.active_faults,
+                        }),
+                        CommandKind::EStop => Some(Event::EStop),
                         CommandKind::SetCondition | CommandKind::Ping => None,
                     };
                     if let Some(e) = event {
                         rig.apply(e, now_s);
-                        timeline.trial_start_s = (rig.sm.state() == DaemonState::Running).then_some(now_s);
+                        timeline.trial_start_s =
+                            (rig.sm.state() == DaemonState::Running).then_some(now_s);
                     }
                 }
             }
@@ -208,13 +248,15 @@ fuzz_target!(|input: Input| {
 
         // Intent at the tick time, as the loop computes it.
         let at = |m: &Option<IntentSample>| {
-            m.as_ref().map(|m| value_at(m, timeline.preview_origin_s(m), now_s))
+            m.as_ref()
+                .map(|m| value_at(m, timeline.preview_origin_s(m), now_s))
         };
-        let (theta_a_rad, theta_a_rate_rad_s) = at(&automation).map_or((0.0, 0.0), |v| (v.angle_rad, v.rate_rad_s));
+        let (theta_a_rad, theta_a_rate_rad_s) =
+            at(&automation).map_or((0.0, 0.0), |v| (v.angle_rad, v.rate_rad_s));
         let _ = at(&human);
-        let intent_age_s = automation
-            .as_ref()
-            .map_or(f64::INFINITY, |m| (now_s - timeline.loop_time_s(m.recv_utime)).max(0.0));
+        let intent_age_s = automation.as_ref().map_or(f64::INFINITY, |m| {
+            (now_s - timeline.loop_time_s(m.recv_utime)).max(0.0)
+        });
 
         let input = SafetyInput {
             now_s,
@@ -231,9 +273,17 @@ fuzz_target!(|input: Input| {
         let out = stage.step(&input);
         let t = out.torque_nm;
         assert!(t.is_finite(), "torque {t} not finite for {input:?}");
-        assert!(t.abs() <= limits.torque_max_nm, "torque {t} beyond ±{}", limits.torque_max_nm);
+        assert!(
+            t.abs() <= limits.torque_max_nm,
+            "torque {t} beyond ±{}",
+            limits.torque_max_nm
+        );
         if !input.state.torque_enabled() || !out.faults.is_empty() {
-            assert_eq!(t, 0.0, "torque {t} with state {} and faults {:?}", input.state, out.faults);
+            assert_eq!(
+                t, 0.0,
+                "torque {t} with state {} and faults {:?}",
+                input.state, out.faults
+            );
         }
         for kind in out.faults.iter() {
             rig.apply(Event::Fault(kind), now_s);

@@ -5,8 +5,8 @@
 #![no_main]
 
 use hsc_lcmtypes::hsc;
-use libfuzzer_sys::fuzz_target;
 use lcm::Message;
+use libfuzzer_sys::fuzz_target;
 
 /// Decode as `M` through `hsc_lcmtypes` and check the round trip.
 fn bus_type<M: Message + PartialEq + std::fmt::Debug>(bytes: &[u8]) {
@@ -15,7 +15,11 @@ fn bus_type<M: Message + PartialEq + std::fmt::Debug>(bytes: &[u8]) {
         Ok(b) => b,
         Err(e) => panic!("decoded value does not re-encode: {e}"),
     };
-    assert_eq!(again.len(), first.encoded_len(), "encoded_len disagrees with encode");
+    assert_eq!(
+        again.len(),
+        first.encoded_len(),
+        "encoded_len disagrees with encode"
+    );
     let second = match M::decode(&again) {
         Ok(v) => v,
         Err(e) => panic!("re-encoding does not decode: {e}"),
@@ -25,7 +29,9 @@ fn bus_type<M: Message + PartialEq + std::fmt::Debug>(bytes: &[u8]) {
 }
 
 fuzz_target!(|data: &[u8]| {
-    let Some((&pick, bytes)) = data.split_first() else { return };
+    let Some((&pick, bytes)) = data.split_first() else {
+        return;
+    };
     let names = hsc_tests::GENERATED_FINGERPRINTS;
     let (name, _) = names[usize::from(pick) % names.len()];
     // Every type through the tagged-JSON registry (value compared with float bits exact).

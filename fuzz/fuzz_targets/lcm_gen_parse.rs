@@ -6,7 +6,9 @@
 use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {
-    let Ok(text) = std::str::from_utf8(data) else { return };
+    let Ok(text) = std::str::from_utf8(data) else {
+        return;
+    };
     // Two files from one input (split at the first form feed), to reach cross-file resolution.
     let mut schemas = Vec::new();
     for (i, part) in text.splitn(2, '\u{c}').enumerate() {

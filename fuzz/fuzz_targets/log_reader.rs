@@ -10,14 +10,19 @@ use lcm::log::LogReader;
 use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {
-    let Some((seek, file)) = data.split_first_chunk::<8>() else { return };
+    let Some((seek, file)) = data.split_first_chunk::<8>() else {
+        return;
+    };
     let mut r = LogReader::new(Cursor::new(file));
     let mut last = None;
     let mut ended = false;
     for _ in 0..=file.len() {
         match r.next_event() {
             Ok(Some(ev)) => {
-                assert!(ev.data.len() + ev.channel.len() <= file.len() * 3, "event larger than the file");
+                assert!(
+                    ev.data.len() + ev.channel.len() <= file.len() * 3,
+                    "event larger than the file"
+                );
                 let pos = r.position();
                 assert!(last.is_none_or(|l| pos > l), "position did not advance");
                 assert!(pos <= file.len() as u64, "position {pos} past the end");

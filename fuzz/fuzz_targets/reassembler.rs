@@ -42,10 +42,27 @@ enum Path {
 
 #[derive(Debug, Arbitrary)]
 enum Op {
-    Genuine { msg: u8, frag: u16, path: Path, dt_ms: u8 },
-    Noise { source: u8, bytes: Vec<u8>, dt_ms: u8 },
-    Corrupt { msg: u8, frag: u16, source: u8, at: u16, xor: u8 },
-    Wait { ms: u16 },
+    Genuine {
+        msg: u8,
+        frag: u16,
+        path: Path,
+        dt_ms: u8,
+    },
+    Noise {
+        source: u8,
+        bytes: Vec<u8>,
+        dt_ms: u8,
+    },
+    Corrupt {
+        msg: u8,
+        frag: u16,
+        source: u8,
+        at: u16,
+        xor: u8,
+    },
+    Wait {
+        ms: u16,
+    },
 }
 
 #[derive(Debug, Arbitrary)]
@@ -58,7 +75,12 @@ struct Input {
     ops: Vec<Op>,
 }
 
-const CHANNELS: [&str; 4] = ["HSC_WHEEL_STATE", "", "A", "a_very_long_channel_name_of_sixty_three_bytes_xxxxxxxxxxxxxxxxx"];
+const CHANNELS: [&str; 4] = [
+    "HSC_WHEEL_STATE",
+    "",
+    "A",
+    "a_very_long_channel_name_of_sixty_three_bytes_xxxxxxxxxxxxxxxxx",
+];
 
 fn genuine_source(i: u8) -> SocketAddr {
     SocketAddr::V4(SocketAddrV4::new(Ipv4Addr::new(10, 0, 0, i % 3), 7667))
@@ -96,14 +118,18 @@ fuzz_target!(|input: Input| {
     for (i, m) in input.msgs.iter().take(8).enumerate() {
         let channel = CHANNELS[usize::from(m.channel) % CHANNELS.len()];
         let len = usize::from(m.len % 2048);
-        let payload: Vec<u8> = (0..len).map(|j| (j as u8).wrapping_mul(31) ^ m.fill).collect();
+        let payload: Vec<u8> = (0..len)
+            .map(|j| (j as u8).wrapping_mul(31) ^ m.fill)
+            .collect();
         let opts = FrameOptions {
             short_max: usize::from(m.fragment_payload),
             fragment_payload: channel.len() + 2 + usize::from(m.fragment_payload),
             count_nul: m.fill & 1 == 0,
         };
         let seqno = input.seqno_base.wrapping_add(i as u32);
-        let Ok(mut frames) = frame(channel, &payload, seqno, opts) else { return };
+        let Ok(mut frames) = frame(channel, &payload, seqno, opts) else {
+            return;
+        };
         let mut datagrams = Vec::new();
         let mut out = Vec::new();
         while frames.next_into(&mut out) {
@@ -127,7 +153,12 @@ fuzz_target!(|input: Input| {
     let mut now = t0;
     for op in input.ops.iter().take(512) {
         match op {
-            Op::Genuine { msg, frag, path, dt_ms } => {
+            Op::Genuine {
+                msg,
+                frag,
+                path,
+                dt_ms,
+            } => {
                 if sent.is_empty() {
                     continue;
                 }
@@ -145,15 +176,28 @@ fuzz_target!(|input: Input| {
                         .unwrap_or_else(|| panic!("completed an unknown message {seqno}"));
                     assert_eq!(channel, s.channel, "wrong channel");
                     assert!(payload == s.payload, "wrong payload for seqno {seqno}");
-                    assert!(s.pushed.iter().all(|&p| p), "completed before every fragment arrived");
+                    assert!(
+                        s.pushed.iter().all(|&p| p),
+                        "completed before every fragment arrived"
+                    );
                     s.pushed.iter_mut().for_each(|p| *p = false);
                 }
             }
-            Op::Noise { source, bytes, dt_ms } => {
+            Op::Noise {
+                source,
+                bytes,
+                dt_ms,
+            } => {
                 now += Duration::from_millis(u64::from(*dt_ms));
                 let _ = r.push(bytes, noise_source(*source), now);
             }
-            Op::Corrupt { msg, frag, source, at, xor } => {
+            Op::Corrupt {
+                msg,
+                frag,
+                source,
+                at,
+                xor,
+            } => {
                 if sent.is_empty() {
                     continue;
                 }
@@ -172,7 +216,11 @@ fuzz_target!(|input: Input| {
     }
     r.expire(now + cfg.max_age + Duration::from_secs(1));
     let s = r.stats();
-    assert_eq!((s.partials, s.bytes_buffered), (0, 0), "budget leaked after expiry: {s:?}");
+    assert_eq!(
+        (s.partials, s.bytes_buffered),
+        (0, 0),
+        "budget leaked after expiry: {s:?}"
+    );
 });
 
 /// Feeds one genuine datagram the way the udpm receiver does; returns a completed message.
@@ -184,14 +232,22 @@ fn deliver(
     path: &Path,
 ) -> Option<(String, Vec<u8>, u32)> {
     let complete = |o: Outcome<'_>| match o {
-        Outcome::Complete { channel, payload, seqno } => Some((channel.to_owned(), payload.to_vec(), seqno)),
+        Outcome::Complete {
+            channel,
+            payload,
+            seqno,
+        } => Some((channel.to_owned(), payload.to_vec(), seqno)),
         _ => None,
     };
     if !matches!(path, Path::Push)
         && let Ok(h) = parse_fragment_header(d, d.len())
     {
         if let Some(slot) = r.landing(&h, src, now) {
-            assert_eq!(slot.len(), h.payload_len, "landing slice has the wrong length");
+            assert_eq!(
+                slot.len(),
+                h.payload_len,
+                "landing slice has the wrong length"
+            );
             if matches!(path, Path::Landing) {
                 for (dst, &b) in slot.iter_mut().zip(&d[h.header_len..]) {
                     *dst = MaybeUninit::new(b);

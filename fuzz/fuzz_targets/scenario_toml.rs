@@ -5,7 +5,9 @@
 use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {
-    let Ok(text) = std::str::from_utf8(data) else { return };
+    let Ok(text) = std::str::from_utf8(data) else {
+        return;
+    };
     match hsc_control::Scenario::from_toml_str(text, "fuzz.toml") {
         Ok(sc) => {
             let _ = format!("{sc:?}");

@@ -9,7 +9,9 @@ use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {
     // First byte: chunk size, so frames straddle push() calls at every boundary.
-    let Some((&chunk, bytes)) = data.split_first() else { return };
+    let Some((&chunk, bytes)) = data.split_first() else {
+        return;
+    };
     let chunk = usize::from(chunk).max(1);
     let mut host_side = Deframer::new();
     let mut device_side = Deframer::new();
@@ -32,7 +34,12 @@ fuzz_target!(|data: &[u8]| {
         encode_device(&m, &mut out);
         let mut again = Vec::new();
         Deframer::new().push_device(&out, |r| again.push(r));
-        assert_eq!(again.len(), 1, "{m:?} re-framed into {} results", again.len());
+        assert_eq!(
+            again.len(),
+            1,
+            "{m:?} re-framed into {} results",
+            again.len()
+        );
         assert_eq!(again[0], Ok(m), "device message changed through re-framing");
     }
     for m in hosts {
@@ -40,7 +47,12 @@ fuzz_target!(|data: &[u8]| {
         encode_host(&m, &mut out);
         let mut again = Vec::new();
         Deframer::new().push_host(&out, |r| again.push(r));
-        assert_eq!(again.len(), 1, "{m:?} re-framed into {} results", again.len());
+        assert_eq!(
+            again.len(),
+            1,
+            "{m:?} re-framed into {} results",
+            again.len()
+        );
         assert_eq!(again[0], Ok(m), "host message changed through re-framing");
     }
 });

@@ -418,12 +418,16 @@ pub fn parse_fragment_header(
     prefix: &[u8],
     datagram_len: usize,
 ) -> Result<FragmentHeader<'_>, Malformed> {
-    if datagram_len < FRAGMENT_HEADER_LEN || prefix.len() < FRAGMENT_HEADER_LEN {
+    // The checks in parse_datagram's order, so both give the same reason.
+    if datagram_len < SHORT_HEADER_LEN || prefix.len() < SHORT_HEADER_LEN {
         return Err(Malformed::TooShort { len: datagram_len });
     }
     let magic = be_u32(prefix, 0);
     if magic != FRAGMENT_MAGIC {
         return Err(Malformed::BadMagic { magic });
+    }
+    if datagram_len < FRAGMENT_HEADER_LEN || prefix.len() < FRAGMENT_HEADER_LEN {
+        return Err(Malformed::TooShort { len: datagram_len });
     }
     let seqno = be_u32(prefix, 4);
     let msg_size = be_u32(prefix, 8);

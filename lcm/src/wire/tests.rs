@@ -383,6 +383,10 @@ proptest! {
                     prop_assert_eq!(h.payload_len, payload_bytes.len());
                 }
                 Ok(Datagram::Short { .. }) => prop_assert!(peeked.is_err()),
+                // A bit flip can turn LC03 into LC02: refused as a fragment either way.
+                Err(_) if d.get(..4) == Some(&SHORT_MAGIC.to_be_bytes()[..]) => {
+                    prop_assert!(peeked.is_err());
+                }
                 Err(e) => {
                     let p = peeked.expect_err("the whole datagram was refused");
                     // Same reason, except the channel length a prefix cannot see in full.

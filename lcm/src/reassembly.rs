@@ -78,6 +78,9 @@ pub struct ReassemblyStats {
     pub short: u64,
     /// Valid LC03 datagrams.
     pub fragments: u64,
+    /// Of `fragments`, those received straight into their reassembly buffer
+    /// ([`Reassembler::commit_landed`]) instead of being copied there by `push`.
+    pub landed: u64,
     /// Fragmented messages delivered complete.
     pub completed: u64,
     /// Datagrams that failed [`parse_datagram`].
@@ -406,6 +409,7 @@ impl Reassembler {
         }
         self.stats.datagrams += 1;
         self.stats.fragments += 1;
+        self.stats.landed += 1;
         Some(self.stored(key, now))
     }
 

@@ -159,3 +159,60 @@ fn unwanted_fragmented_messages_are_not_reassembled() {
     );
     assert_eq!(s.reassembly.unwrap().completed, 1);
 }
+
+/// The receive thread peeks at headers while fragments flow and lands wanted payloads straight
+/// in their reassembly buffers; short messages switch peeking off again. A mixed stream (wanted
+/// and unwanted, fragmented and short, liblcm and Java framing, sizes around the fragment
+/// boundaries) must arrive complete, exact and in order, with nothing counted as malformed.
+#[test]
+fn mixed_stream_through_the_zero_copy_receive_path() {
+    common::require_netns();
+    let (a, b) = common::pair(Udpm, 17_619);
+    let sub = b
+        .subscribe("WANTED", SubscribeOptions::unlimited())
+        .unwrap();
+    let sizes = [
+        0, 10, 65_492, 65_493, 65_494, 65_487, 65_488, 130_969, 130_970, 200_000, 300_001,
+    ];
+    let mut expected = Vec::new();
+    for (i, &len) in sizes.iter().enumerate() {
+        let mut payload = common::pattern_bytes(len);
+        if let Some(first) = payload.first_mut() {
+            *first = i as u8;
+        }
+        a.publish("OTHER", &common::pattern_bytes(len + 1_000))
+            .unwrap();
+        if i % 3 == 0 {
+            a.publish_with("WANTED", &payload, lcm::wire::FrameOptions::java())
+                .unwrap();
+        } else {
+            a.publish("WANTED", &payload).unwrap();
+        }
+        expected.push(payload);
+        if i % 2 == 0 {
+            a.publish("OTHER", b"short").unwrap();
+            a.publish("WANTED", b"short").unwrap();
+            expected.push(b"short".to_vec());
+        }
+    }
+    for (i, want) in expected.iter().enumerate() {
+        let m = common::recv(&sub);
+        assert!(
+            m.data == *want,
+            "message {i}: {} bytes, want {}",
+            m.data.len(),
+            want.len()
+        );
+    }
+    let s = b.stats();
+    assert_eq!(s.malformed, 0, "{s:?}");
+    let r = s.reassembly.clone().unwrap();
+    assert_eq!(
+        (r.inconsistent, r.duplicate_fragments, r.partials),
+        (0, 0, 0),
+        "{r:?}"
+    );
+    assert!(s.skipped_fragments > 0, "{s:?}");
+    // Fragments after the first of a burst are received straight into place.
+    assert!(r.landed >= 10, "{r:?}");
+}

@@ -724,6 +724,8 @@ fn zero_copy_landing_only_for_new_in_order_fragments() {
     let got = push_zero_copy(&mut r, &d[1], src(1), now).expect("complete");
     assert_eq!(got.payload, payload);
     assert_eq!(r.stats().completed, 1);
+    // Fragments 0 and 2 landed; the duplicate and the gap fill were pushed.
+    assert_eq!((r.stats().landed, r.stats().fragments), (2, 4));
     // A late duplicate of the completed message gets no landing either.
     assert!(r.landing(&h1, src(1), now).is_none());
     // A one-fragment message is delivered from the datagram, never landed.
@@ -769,7 +771,8 @@ proptest! {
             let x = push(&mut a, d, src(*port), now);
             let y = push_zero_copy(&mut b, d, src(*port), now);
             prop_assert_eq!(x, y);
-            prop_assert_eq!(a.stats(), b.stats());
+            let landed = ReassemblyStats { landed: 0, ..b.stats().clone() };
+            prop_assert_eq!(a.stats(), &landed);
         }
     }
 }

@@ -82,14 +82,14 @@ pub fn run(opts: Options) -> anyhow::Result<RunReport> {
         DriverSet::Sim => {
             let rig =
                 SimRig::new(&sim_config(cfg, opts.faults.clone())).context("simulated rig")?;
-            run_on(opts, rig)
+            run_on(opts, rig, None)
         }
         DriverSet::Hardware => {
             let set = open_hardware(cfg)?;
             let link = set.stats();
             let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
             let logger = spawn_link_log(link.clone(), stop.clone());
-            let report = run_on(opts, set);
+            let report = run_on(opts, set, Some(link.clone()));
             stop.store(true, Ordering::Release);
             let _ = logger.map(|h| h.join());
             tracing::info!(link = %link.snapshot(), "bridge link statistics");
@@ -98,8 +98,13 @@ pub fn run(opts: Options) -> anyhow::Result<RunReport> {
     }
 }
 
-/// The daemon on a given driver set (the loop is monomorphised over it).
-fn run_on<S: hsc_drivers::DriverSet + 'static>(opts: Options, rig: S) -> anyhow::Result<RunReport> {
+/// The daemon on a given driver set (the loop is monomorphised over it); `link`: the hardware
+/// bridge's statistics for HSC_STATUS.
+fn run_on<S: hsc_drivers::DriverSet + 'static>(
+    opts: Options,
+    rig: S,
+    link: Option<hsc_drivers::hardware::LinkStatsHandle>,
+) -> anyhow::Result<RunReport> {
     let cfg = &opts.config;
     let driver = hsc_drivers::DriverSet::name(&rig);
     let url = cfg
@@ -149,6 +154,7 @@ fn run_on<S: hsc_drivers::DriverSet + 'static>(opts: Options, rig: S) -> anyhow:
         driver,
         version: version(),
         config_hash: format!("{:016x}", cfg.hash()),
+        link,
     };
     let limits = CommandLimits {
         torque_max_nm: cfg.limits().torque_max_nm,
@@ -196,8 +202,8 @@ fn run_on<S: hsc_drivers::DriverSet + 'static>(opts: Options, rig: S) -> anyhow:
 /// overrides `drivers.hardware.calibration`.
 pub const CALIBRATION_ENV: &str = "HSC_CALIBRATION";
 
-/// Logs the bridge's link statistics every 10 s while they change (HSC_STATUS has no fields
-/// for them yet).
+/// Logs the bridge's link statistics every 10 s while they change (HSC_STATUS carries them at
+/// its own rate; the log keeps a record in hscd's output).
 fn spawn_link_log(
     link: hsc_drivers::hardware::LinkStatsHandle,
     stop: Arc<std::sync::atomic::AtomicBool>,

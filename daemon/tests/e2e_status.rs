@@ -1,5 +1,5 @@
-//! HSC_STATUS from a real-time hscd on the default config: its rate and what the simulated set
-//! reports in the link fields.
+//! HSC_STATUS from a real-time hscd on the default config: its rate, and the link fields the
+//! simulated set leaves at zero (the hardware set's are tested in tools/tests/bridge_emu.rs).
 
 mod common;
 
@@ -38,6 +38,16 @@ fn status_is_published_at_about_10_hz_by_default() {
         b.seq
     );
     assert!(window.windows(2).all(|w| w[1].seq == w[0].seq + 1));
+    // The simulated set has no serial link: every link_* field stays at zero / false.
+    assert!(window.iter().all(|s| s.driver == "sim"
+        && !s.link_connected
+        && s.link_rtt_samples == 0
+        && s.link_rtt_mean_us == 0.0
+        && s.link_rtt_max_us == 0.0
+        && s.link_frames_rx == 0
+        && s.link_crc_errors == 0
+        && s.link_frame_errors == 0
+        && s.link_fault_events == 0));
     d.signal(libc::SIGTERM);
     let done = d.wait(Duration::from_secs(10));
     assert!(done.status.success(), "{}", done.stderr);

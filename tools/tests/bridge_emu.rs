@@ -381,15 +381,18 @@ wheel_state_decimation = 25
 fn run_hscd(port: u16, scenario: &str, duration_s: f64, hardware: Option<&Path>) -> HscdRun {
     require_netns();
     let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("tempdir: {e}"));
-    let mut toml = HW_TOML.to_owned();
-    if let Some(link) = hardware {
-        toml += &format!(
-            "[drivers]\nset = \"hardware\"\n[drivers.hardware]\ndevice = \"{}\"\n",
-            link.display()
-        );
-    }
     let cfg = dir.path().join("hscd.toml");
     let cal = dir.path().join("rig.toml");
+    let mut toml = HW_TOML.to_owned();
+    if let Some(link) = hardware {
+        // The calibration file through its config key (HSC_CALIBRATION would override it).
+        toml += &format!(
+            "[drivers]\nset = \"hardware\"\n[drivers.hardware]\ndevice = \"{}\"\n\
+             calibration = \"{}\"\n",
+            link.display(),
+            cal.display()
+        );
+    }
     std::fs::write(&cfg, toml).unwrap_or_else(|e| panic!("{e}"));
     HardwareCalibration::nominal()
         .save(&cal)
@@ -420,7 +423,7 @@ fn run_hscd(port: u16, scenario: &str, duration_s: f64, hardware: Option<&Path>)
             scenario,
         ])
         .args(["--duration", &dur])
-        .env("HSC_CALIBRATION", &cal)
+        .env_remove("HSC_CALIBRATION")
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
@@ -476,6 +479,24 @@ fn same_authority_as_the_simulated_set(port: u16, scenario: &str, duration_s: f6
     assert_eq!(hw.summary["final_state"], "RUNNING", "{}", hw.stderr);
     assert!(hw.seen.status.iter().all(|s| s.driver == "hardware"));
     assert!(hw.seen.status.iter().all(|s| s.fault_flags == 0));
+    // HSC_STATUS carries the link statistics on the hardware set, and none on the sim set.
+    let last = hw.seen.status.last().cloned().unwrap_or_default();
+    assert!(
+        last.link_connected
+            && last.link_rtt_samples > 100
+            && last.link_rtt_mean_us > 0.0
+            && last.link_rtt_max_us >= last.link_rtt_mean_us
+            && last.link_frames_rx > 1000
+            && last.link_frames_tx > 1000,
+        "link statistics in the last status: {last:?}"
+    );
+    assert!(
+        sim.seen.status.iter().all(|s| !s.link_connected
+            && s.link_rtt_samples == 0
+            && s.link_rtt_max_us == 0.0
+            && s.link_frames_rx == 0),
+        "the simulated set has no link"
+    );
     let steps = (duration_s / 0.1) as usize - 1;
     assert!(
         hw.seen.authority.len() >= steps && sim.seen.authority.len() >= steps,
@@ -562,8 +583,9 @@ fn hscd_non_cooperative_trial_on_the_emulator_matches_the_simulated_set() {
 }
 
 /// hscd on the emulator with a link fault 1.5 s into the trial: the daemon ends FAULTED, the
-/// device at zero torque and disabled from shortly after the fault to the end.
-fn hscd_link_fault_ends_safe(port: u16, fault: &str) {
+/// device at zero torque and disabled from shortly after the fault to the end; `counter`, the
+/// HSC_STATUS link statistic the fault shows in, rises from the first status to the last.
+fn hscd_link_fault_ends_safe(port: u16, fault: &str, counter: fn(&status_t) -> i64) {
     let _serial = serial();
     let emu = Emu::start(&["--scenario", "paper-coop", "--fault", fault]);
     let run = run_hscd(port, "paper-coop", 5.0, Some(&emu.link()));
@@ -579,6 +601,15 @@ fn hscd_link_fault_ends_safe(port: u16, fault: &str) {
             .iter()
             .any(|e| e.kind == event_t::KIND_FAULT),
         "{fault}: no fault event"
+    );
+    let (first, last) = (
+        run.seen.status.first().map_or(-1, counter),
+        run.seen.status.last().map_or(-1, counter),
+    );
+    assert!(
+        first >= 0 && last > first,
+        "{fault}: link statistic did not rise in HSC_STATUS ({first} -> {last}); last status {:?}",
+        run.seen.status.last()
     );
     let t_of = |r: &Vec<String>| r[0].parse::<f64>().unwrap_or(f64::NAN);
     let first_on = rows
@@ -599,20 +630,20 @@ fn hscd_link_fault_ends_safe(port: u16, fault: &str) {
 
 #[test]
 fn hscd_crc_burst_ends_faulted_at_zero_torque() {
-    hscd_link_fault_ends_safe(17945, "crc@1.5+0.5");
+    hscd_link_fault_ends_safe(17945, "crc@1.5+0.5", |s| s.link_crc_errors);
 }
 
 #[test]
 fn hscd_dropped_frames_end_faulted_at_zero_torque() {
-    hscd_link_fault_ends_safe(17946, "drop@1.5+0.5");
+    hscd_link_fault_ends_safe(17946, "drop@1.5+0.5", |s| s.link_missing_samples);
 }
 
 #[test]
 fn hscd_stalled_device_ends_faulted_at_zero_torque() {
-    hscd_link_fault_ends_safe(17947, "stall@1.5+0.5");
+    hscd_link_fault_ends_safe(17947, "stall@1.5+0.5", |s| s.link_fault_events);
 }
 
 #[test]
 fn hscd_unplugged_device_ends_faulted_at_zero_torque() {
-    hscd_link_fault_ends_safe(17948, "unplug@1.5+0.5");
+    hscd_link_fault_ends_safe(17948, "unplug@1.5+0.5", |s| s.link_fault_events);
 }

@@ -5,10 +5,12 @@
 //! - [`validate`]: pure input validation (finite values, ranges, preview length, sequence
 //!   numbers per sender; the fingerprint is checked by decoding).
 //! - [`inputs`]: one task per input channel.
+//! - [`link`]: the hardware bridge's link statistics as HSC_STATUS `link_*` fields.
 //! - [`publish`]: the publisher task (records → messages), the replay journal.
 
 pub mod codes;
 pub mod inputs;
+pub mod link;
 pub mod publish;
 pub mod validate;
 

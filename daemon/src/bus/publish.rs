@@ -24,6 +24,8 @@ pub struct PublisherInfo {
     pub driver: &'static str,
     pub version: String,
     pub config_hash: String,
+    /// The hardware bridge's statistics (status_t.link_*); None on the simulated set.
+    pub link: Option<hsc_drivers::hardware::LinkStatsHandle>,
 }
 
 /// What the publisher counted.
@@ -243,7 +245,7 @@ impl Publisher {
         };
         let ld = |a: &std::sync::atomic::AtomicU64| a.load(Ordering::Relaxed) as i64;
         let c = &s.counters;
-        let msg = status_t {
+        let mut msg = status_t {
             utime,
             seq: self.status_seq,
             tick: st.tick as i64,
@@ -281,7 +283,11 @@ impl Publisher {
             driver: self.info.driver.to_owned(),
             version: self.info.version.clone(),
             config_hash: self.info.config_hash.clone(),
+            ..Default::default()
         };
+        if let Some(link) = &self.info.link {
+            super::link::fill_link_fields(&mut msg, &link.snapshot(), link.condition().is_none());
+        }
         self.status_seq += 1;
         self.send(STATUS, &msg);
         self.counts.status += 1;

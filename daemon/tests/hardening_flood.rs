@@ -1,0 +1,612 @@
+//! Floods on every input channel of a running hscd (real-time clock, simulated set, a trial
+//! running): valid, garbage, oversized (~1 MiB, fragmented) and wrong-fingerprint messages,
+//! each phase sent as fast as one thread can, after an unloaded phase measured in the same run.
+//!
+//! Asserted (behaviour, never wall-clock latency — `scripts/flood-hscd` prints the p99
+//! lateness unloaded vs flooded): hscd keeps running and exits cleanly; every invalid message
+//! it received is counted as rejected in HSC_STATUS and none accepted, no valid one rejected,
+//! no input E-stops it; HSC_WHEEL_STATE keeps ≥ 90 % of its unloaded rate per loop tick in
+//! every phase; HSC_STATUS, HSC_EVENT and HSC_AUTHORITY arrive with no sequence gap; every
+//! valid command is answered or counted as dropped (full command queue); wheel states and
+//! answers missing on the bus are at most what hscd counted in `telemetry_dropped` — nothing
+//! is lost uncounted. The per-phase table (rates, status-window p99, drops, overruns) is
+//! printed; RELIABILITY.md has the figures.
+//!
+//! `HSC_FLOOD_S` sets the seconds per phase (default 0.5), `HSC_FLOOD_MAX` the messages per
+//! phase (default 10000; oversized ones are capped at 1/100 of it), `HSC_FLOOD_PLAIN=1` runs
+//! hscd without `--realtime`.
+
+mod common;
+
+use std::sync::Arc;
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use hsc_lcmtypes::hsc::{
+    authority_t, automation_intent_t, event_t, human_intent_t, status_t, trial_cmd_t, wheel_state_t,
+};
+use lcm::{Lcm, Message, SubscribeOptions};
+
+const PORT: u16 = 17792;
+const HUMAN: &str = "HSC_HUMAN_INTENT";
+const AUTOMATION: &str = "HSC_AUTOMATION_INTENT";
+const CMD: &str = "HSC_TRIAL_CMD";
+const ESTOP: &str = "HSC_ESTOP";
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Kind {
+    Valid,
+    Garbage,
+    Oversized,
+    WrongFingerprint,
+}
+
+#[derive(Debug, Clone)]
+enum Rec {
+    Wheel(i64),
+    Authority { step: i64 },
+    Status(Box<status_t>),
+    Event(Box<event_t>),
+}
+
+fn env_f64(name: &str, default: f64) -> f64 {
+    std::env::var(name)
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(default)
+}
+
+fn human(seq: i64, n: usize) -> human_intent_t {
+    human_intent_t {
+        utime: seq,
+        seq,
+        preview_start_utime: 0,
+        preview_start_sample: -1,
+        ts_s: 0.1,
+        n: n as i32,
+        preview_angle_rad: vec![0.0; n],
+        k_h_nm_per_rad: 0.5,
+        b_h_nms_per_rad: 0.05,
+        source: "flood".into(),
+    }
+}
+
+fn automation(seq: i64, n: usize) -> automation_intent_t {
+    automation_intent_t {
+        utime: seq,
+        seq,
+        preview_start_utime: 0,
+        preview_start_sample: -1,
+        ts_s: 0.1,
+        n: n as i32,
+        preview_angle_rad: vec![0.0; n],
+        source: "flood".into(),
+    }
+}
+
+fn command(seq: i64) -> trial_cmd_t {
+    // ARM during a running trial: valid, refused by the state machine (ALREADY_ARMED), answered.
+    trial_cmd_t {
+        utime: seq,
+        seq,
+        command: trial_cmd_t::CMD_ARM,
+        condition: trial_cmd_t::CONDITION_ADAPTIVE,
+        epsilon_nm: 0.1,
+        solver: trial_cmd_t::SOLVER_CLAMP,
+        fixed_b_a_nms_per_rad: 0.01,
+        fixed_k_a_nm_per_rad: 1.0,
+        participant_id: "P00".into(),
+        session_id: "flood".into(),
+        trial_id: 1,
+        source: "flood".into(),
+    }
+}
+
+fn encode<M: Message>(m: &M) -> Vec<u8> {
+    m.encode().unwrap_or_else(|e| panic!("encode: {e}"))
+}
+
+/// A deterministic junk generator (xorshift): no fingerprint of ours can come out of it by
+/// chance in a test's worth of messages (2^-64 per message).
+struct Junk(u64);
+impl Junk {
+    fn bytes(&mut self, len: usize) -> Vec<u8> {
+        (0..len)
+            .map(|_| {
+                self.0 ^= self.0 << 13;
+                self.0 ^= self.0 >> 7;
+                self.0 ^= self.0 << 17;
+                self.0 as u8
+            })
+            .collect()
+    }
+}
+
+/// The payload number `i` of a flood of `kind` on `channel`.
+fn payload(kind: Kind, channel: &str, i: i64, junk: &mut Junk) -> Vec<u8> {
+    const BIG: usize = 131_072; // doubles: 1 MiB of preview, far beyond the 1000-sample limit
+    match (kind, channel) {
+        (Kind::Valid, HUMAN) => encode(&human(i, 10)),
+        (Kind::Valid, AUTOMATION) => encode(&automation(i, 10)),
+        (Kind::Valid, CMD) => encode(&command(i)),
+        (Kind::Valid, _) => unreachable!("any decodable E-stop stops the rig: not flooded"),
+        (Kind::Garbage, _) => {
+            let len = 1 + (i as usize * 7919) % 600;
+            junk.bytes(len)
+        }
+        // Oversized and fragmented, but decodable: only validation stands in its way.
+        (Kind::Oversized, HUMAN) => encode(&human(i, BIG)),
+        (Kind::Oversized, AUTOMATION) => encode(&automation(i, BIG)),
+        // No fingerprint of its type: an oversized E-stop must not be decodable.
+        (Kind::Oversized, _) => junk.bytes(BIG * 8),
+        // A well-formed message of another type: the fingerprint check must catch it.
+        (Kind::WrongFingerprint, HUMAN) => encode(&automation(i, 10)),
+        (Kind::WrongFingerprint, _) => encode(&human(i, 10)),
+    }
+}
+
+struct Phase {
+    name: String,
+    start: Instant,
+    end: Instant,
+    sent: u64,
+    send_errors: u64,
+}
+
+fn listener(
+    url: String,
+    stop: Arc<AtomicBool>,
+    out: Arc<Mutex<Vec<(Instant, Rec)>>>,
+) -> std::thread::JoinHandle<()> {
+    std::thread::spawn(move || {
+        // A large receive buffer so that our own side does not lose what hscd published while
+        // the flood shares the socket's group and port.
+        let lcm = Lcm::new(&format!("{url}&recv_buf_size=33554432"))
+            .unwrap_or_else(|e| panic!("lcm: {e}"));
+        let sub = lcm
+            .subscribe(
+                "HSC_WHEEL_STATE|HSC_AUTHORITY|HSC_STATUS|HSC_EVENT",
+                SubscribeOptions::unlimited(),
+            )
+            .unwrap_or_else(|e| panic!("subscribe: {e}"));
+        let mut local = Vec::with_capacity(200_000);
+        while !stop.load(Ordering::Relaxed) {
+            let Ok(Some(m)) = sub.recv_timeout(Duration::from_millis(20)) else {
+                continue;
+            };
+            let now = Instant::now();
+            let rec = match m.channel.as_str() {
+                "HSC_WHEEL_STATE" => wheel_state_t::decode(&m.data)
+                    .ok()
+                    .map(|w| Rec::Wheel(w.tick)),
+                "HSC_AUTHORITY" => authority_t::decode(&m.data)
+                    .ok()
+                    .map(|a| Rec::Authority { step: a.step }),
+                "HSC_STATUS" => status_t::decode(&m.data)
+                    .ok()
+                    .map(|s| Rec::Status(Box::new(s))),
+                "HSC_EVENT" => event_t::decode(&m.data)
+                    .ok()
+                    .map(|e| Rec::Event(Box::new(e))),
+                _ => None,
+            };
+            local.extend(rec.map(|r| (now, r)));
+            if local.len() >= 1024 {
+                out.lock()
+                    .unwrap_or_else(|p| p.into_inner())
+                    .append(&mut local);
+            }
+        }
+        out.lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .append(&mut local);
+    })
+}
+
+fn latest_status(recs: &Arc<Mutex<Vec<(Instant, Rec)>>>, after: Instant) -> Option<status_t> {
+    let g = recs.lock().unwrap_or_else(|p| p.into_inner());
+    g.iter().rev().find_map(|(t, r)| match r {
+        Rec::Status(s) if *t > after => Some((**s).clone()),
+        _ => None,
+    })
+}
+
+fn wait_status(recs: &Arc<Mutex<Vec<(Instant, Rec)>>>, after: Instant) -> status_t {
+    let deadline = Instant::now() + Duration::from_secs(10);
+    loop {
+        if let Some(s) = latest_status(recs, after) {
+            return s;
+        }
+        assert!(Instant::now() < deadline, "no HSC_STATUS within 10 s");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+/// (received, rejected, dropped) of one input channel.
+fn counters(s: &status_t, channel: &str) -> (i64, i64, i64) {
+    match channel {
+        HUMAN => (
+            s.human_intent_received,
+            s.human_intent_rejected,
+            s.human_intent_dropped,
+        ),
+        AUTOMATION => (
+            s.automation_intent_received,
+            s.automation_intent_rejected,
+            s.automation_intent_dropped,
+        ),
+        CMD => (
+            s.trial_cmd_received,
+            s.trial_cmd_rejected,
+            s.trial_cmd_dropped,
+        ),
+        _ => (s.estop_received, s.estop_rejected, 0),
+    }
+}
+
+#[derive(Debug, Default, Clone, Copy)]
+struct Figures {
+    wheel_per_tick: f64,
+    ticks_per_s: f64,
+    authority_per_step: f64,
+    status_per_s: f64,
+    p99_us_median: f64,
+    p99_us_max: f64,
+    running: bool,
+    telemetry_dropped: i64,
+    overruns: i64,
+}
+
+fn figures(recs: &[(Instant, Rec)], p: &Phase) -> Figures {
+    let inside = |t: &Instant| *t >= p.start && *t < p.end;
+    let ticks: Vec<i64> = recs
+        .iter()
+        .filter(|(t, _)| inside(t))
+        .filter_map(|(_, r)| match r {
+            Rec::Wheel(k) => Some(*k),
+            _ => None,
+        })
+        .collect();
+    let (lo, hi) = (
+        ticks.iter().copied().min().unwrap_or(0),
+        ticks.iter().copied().max().unwrap_or(0),
+    );
+    let span = (hi - lo + 1).max(1) as f64;
+    let steps = recs
+        .iter()
+        .filter(|(t, _)| inside(t))
+        .filter(|(_, r)| matches!(r, Rec::Authority { .. }))
+        .count() as f64;
+    let statuses: Vec<&status_t> = recs
+        .iter()
+        .filter(|(t, _)| inside(t))
+        .filter_map(|(_, r)| match r {
+            Rec::Status(s) => Some(&**s),
+            _ => None,
+        })
+        .collect();
+    let mut p99: Vec<f64> = statuses.iter().map(|s| s.lateness_p99_us).collect();
+    p99.sort_by(f64::total_cmp);
+    let secs = (p.end - p.start).as_secs_f64();
+    Figures {
+        wheel_per_tick: ticks.len() as f64 / span,
+        ticks_per_s: span / secs,
+        // Ts = 0.1 s at 1 kHz: one controller step per 100 ticks.
+        authority_per_step: steps / (span / 100.0),
+        status_per_s: statuses.len() as f64 / secs,
+        p99_us_median: p99.get(p99.len() / 2).copied().unwrap_or(f64::NAN),
+        p99_us_max: p99.last().copied().unwrap_or(f64::NAN),
+        running: !statuses.is_empty()
+            && statuses.iter().all(|s| s.state == status_t::STATE_RUNNING),
+        telemetry_dropped: delta(&statuses, |s| s.telemetry_dropped),
+        overruns: delta(&statuses, |s| s.overruns),
+    }
+}
+
+/// Growth of a cumulative status counter from the first to the last status of a window.
+fn delta(statuses: &[&status_t], f: impl Fn(&status_t) -> i64) -> i64 {
+    match (statuses.first(), statuses.last()) {
+        (Some(a), Some(b)) => f(b) - f(a),
+        _ => 0,
+    }
+}
+
+/// The first ten gaps in a sequence (hscd numbers what it publishes without gaps).
+fn gaps(mut seqs: Vec<i64>) -> Vec<(i64, i64)> {
+    seqs.sort_unstable();
+    seqs.dedup();
+    seqs.windows(2)
+        .filter(|w| w[1] != w[0] + 1)
+        .map(|w| (w[0], w[1]))
+        .take(10)
+        .collect()
+}
+
+#[test]
+fn floods_on_every_input_channel_leave_outputs_intact() {
+    common::require_netns();
+    let phase_s = env_f64("HSC_FLOOD_S", 0.5);
+    let max_msgs = env_f64("HSC_FLOOD_MAX", 10_000.0) as u64;
+    let url = common::url(PORT);
+    let recs = Arc::new(Mutex::new(Vec::new()));
+    let stop = Arc::new(AtomicBool::new(false));
+    let listen = listener(url.clone(), stop.clone(), recs.clone());
+    std::thread::sleep(Duration::from_millis(200));
+    // --realtime (SCHED_FIFO when granted): the flood is to load the bus side, not to take
+    // the loop's CPU on a 2-CPU machine; refusals are not fatal. HSC_FLOOD_PLAIN=1: without.
+    let plain = std::env::var("HSC_FLOOD_PLAIN").as_deref() == Ok("1");
+    let args: &[&str] = if plain {
+        &["--sim-scenario", "paper-coop"]
+    } else {
+        &["--sim-scenario", "paper-coop", "--realtime"]
+    };
+    let daemon = common::Daemon::start(&url, args);
+    let t0 = Instant::now();
+    let first = wait_status(&recs, t0);
+    // Let the loop settle (fade-in, first windows) before the unloaded measurement.
+    std::thread::sleep(Duration::from_millis(500));
+    let _ = first;
+
+    let flooder = Lcm::new(&url).unwrap_or_else(|e| panic!("lcm: {e}"));
+    let mut junk = Junk(0x9e37_79b9_7f4a_7c15);
+    let mut seq: i64 = 1;
+    let mut phases: Vec<Phase> = vec![];
+    let before_unloaded = Instant::now();
+    std::thread::sleep(Duration::from_secs_f64(phase_s.max(1.0)));
+    phases.push(Phase {
+        name: "unloaded".into(),
+        start: before_unloaded,
+        end: Instant::now(),
+        sent: 0,
+        send_errors: 0,
+    });
+    type Check = (
+        String,
+        Kind,
+        &'static str,
+        status_t,
+        status_t,
+        u64,
+        (i64, i64),
+    );
+    let mut checks: Vec<Check> = vec![];
+    for kind in [
+        Kind::Valid,
+        Kind::Garbage,
+        Kind::Oversized,
+        Kind::WrongFingerprint,
+    ] {
+        for channel in [HUMAN, AUTOMATION, CMD, ESTOP] {
+            if kind == Kind::Valid && channel == ESTOP {
+                continue;
+            }
+            let cap = if kind == Kind::Oversized {
+                (max_msgs / 100).max(10)
+            } else {
+                max_msgs
+            };
+            let before = wait_status(&recs, Instant::now());
+            let first_seq = seq + 1;
+            let start = Instant::now();
+            let deadline = start + Duration::from_secs_f64(phase_s);
+            let (mut sent, mut errors) = (0u64, 0u64);
+            while Instant::now() < deadline && sent < cap {
+                seq += 1;
+                let data = payload(kind, channel, seq, &mut junk);
+                match flooder.publish(channel, &data) {
+                    Ok(()) => sent += 1,
+                    // The kernel may refuse a burst (ENOBUFS); counted, the flood goes on.
+                    Err(_) => errors += 1,
+                }
+            }
+            // Stay in the phase for its whole length even when the count ran out first.
+            if let Some(left) = deadline.checked_duration_since(Instant::now()) {
+                std::thread::sleep(left);
+            }
+            let end = Instant::now();
+            let name = format!("{kind:?} {channel}");
+            phases.push(Phase {
+                name: name.clone(),
+                start,
+                end,
+                sent,
+                send_errors: errors,
+            });
+            // The status after the flood has settled carries its counters.
+            std::thread::sleep(Duration::from_millis(300));
+            let after = wait_status(&recs, Instant::now());
+            checks.push((name, kind, channel, before, after, sent, (first_seq, seq)));
+        }
+    }
+    let fin = daemon_stop(daemon);
+    std::thread::sleep(Duration::from_millis(300));
+    stop.store(true, Ordering::Relaxed);
+    let _ = listen.join();
+    let recs = std::mem::take(&mut *recs.lock().unwrap_or_else(|p| p.into_inner()));
+
+    // --- the report (scripts/flood-hscd shows it; cargo test keeps it unless --nocapture) ---
+    let base = figures(&recs, &phases[0]);
+    println!(
+        "{:<34} {:>8} {:>6} {:>9} {:>8} {:>9} {:>8} {:>10} {:>10}",
+        "phase",
+        "sent",
+        "err",
+        "wheel/tk",
+        "ticks/s",
+        "auth/step",
+        "status/s",
+        "p99 med µs",
+        "p99 max µs"
+    );
+    let mut all = vec![];
+    for p in &phases {
+        let f = figures(&recs, p);
+        println!(
+            "{:<38} {:>6} {:>5} {:>8.3} {:>7.0} {:>9.3} {:>8.2} {:>10.0} {:>10.0} {:>6} {:>8}",
+            p.name,
+            p.sent,
+            p.send_errors,
+            f.wheel_per_tick,
+            f.ticks_per_s,
+            f.authority_per_step,
+            f.status_per_s,
+            f.p99_us_median,
+            f.p99_us_max,
+            f.telemetry_dropped,
+            f.overruns
+        );
+        all.push((p, f));
+    }
+    let summary = fin.summary();
+    println!("hscd_summary {summary}");
+
+    // --- the assertions (all collected, so one run shows every broken property) ---
+    let mut failed: Vec<String> = vec![];
+    let mut check = |ok: bool, what: String| {
+        if !ok {
+            failed.push(what);
+        }
+    };
+    check(
+        fin.status.success(),
+        format!("hscd exit {:?}: {}", fin.status, fin.stderr),
+    );
+    check(
+        base.running && base.wheel_per_tick > 0.95,
+        format!("unloaded phase not sane: {base:?}"),
+    );
+    for (p, f) in &all {
+        check(
+            f.wheel_per_tick >= 0.9 * base.wheel_per_tick,
+            format!(
+                "{}: HSC_WHEEL_STATE {:.3} per tick vs {:.3} unloaded",
+                p.name, f.wheel_per_tick, base.wheel_per_tick
+            ),
+        );
+        // HSC_AUTHORITY per phase is reported, not asserted: a host stall can latch OVERRUN
+        // and end the trial, and our listener lags behind a 1 MiB flood (its receive times
+        // then misplace messages between phases). Its losslessness is the gap check below.
+    }
+    let answered = |lo: i64, hi: i64| {
+        recs.iter()
+            .filter(|(_, r)| matches!(r, Rec::Event(e) if e.cmd_seq >= lo && e.cmd_seq <= hi))
+            .count() as i64
+    };
+    let mut cmd_unanswered: Vec<i64> = vec![];
+    for (name, kind, channel, before, after, sent, seqs) in &checks {
+        let (r0, j0, d0) = counters(before, channel);
+        let (r1, j1, d1) = counters(after, channel);
+        let (received, rejected, dropped) = (r1 - r0, j1 - j0, d1 - d0);
+        check(
+            received > 0 && *sent > 0,
+            format!("{name}: sent {sent}, hscd received {received}"),
+        );
+        match kind {
+            Kind::Valid => check(rejected == 0, format!("{name}: {rejected} valid rejected")),
+            _ => check(
+                rejected == received,
+                format!("{name}: {received} received, only {rejected} rejected"),
+            ),
+        }
+        if *channel == CMD {
+            // Every command that reached hscd is answered (validation rejections too) or
+            // counted as dropped by a full command queue: none silently lost.
+            // An answer itself can only be lost to a full event queue, which hscd counts in
+            // telemetry_dropped (checked below, over the run).
+            let a = answered(seqs.0, seqs.1);
+            let expect = if *kind == Kind::Valid { received } else { 0 };
+            check(
+                a + dropped <= expect,
+                format!("{name}: {received} received, {a} answered, {dropped} dropped"),
+            );
+            cmd_unanswered.push(expect - a - dropped);
+        }
+        check(
+            after.state != status_t::STATE_ESTOP,
+            format!("{name}: an input E-stopped"),
+        );
+    }
+    // Nothing hscd publishes is lost or out of order.
+    let seqs_of = |f: &dyn Fn(&Rec) -> Option<i64>| -> Vec<i64> {
+        recs.iter().filter_map(|(_, r)| f(r)).collect()
+    };
+    let gap_checks: [(&str, Vec<i64>); 4] = [
+        (
+            "HSC_STATUS seq",
+            seqs_of(&|r| match r {
+                Rec::Status(s) => Some(s.seq),
+                _ => None,
+            }),
+        ),
+        (
+            "HSC_EVENT seq",
+            seqs_of(&|r| match r {
+                Rec::Event(e) => Some(e.seq),
+                _ => None,
+            }),
+        ),
+        (
+            "HSC_WHEEL_STATE tick",
+            seqs_of(&|r| match r {
+                Rec::Wheel(k) => Some(*k),
+                _ => None,
+            }),
+        ),
+        (
+            "HSC_AUTHORITY step",
+            seqs_of(&|r| match r {
+                Rec::Authority { step } => Some(*step),
+                _ => None,
+            }),
+        ),
+    ];
+    // On the real-time clock a full output queue drops the record and counts it
+    // (telemetry_dropped; a stalled host does that): that is the only way a wheel state or a
+    // command answer may go missing. Status, events and authority must all arrive.
+    let counted_drops = summary["telemetry_dropped"].as_i64().unwrap_or(i64::MAX);
+    let mut missing_wheel = 0;
+    for (name, seqs) in gap_checks {
+        let gaps = gaps(seqs);
+        if name.starts_with("HSC_WHEEL_STATE") {
+            missing_wheel = gaps.iter().map(|(a, b)| b - a - 1).sum::<i64>();
+        } else {
+            check(
+                gaps.is_empty(),
+                format!("{name}: sequence gaps (first ten) {gaps:?}"),
+            );
+        }
+    }
+    let unanswered: i64 = cmd_unanswered.iter().sum();
+    println!(
+        "missing on the bus: {missing_wheel} wheel states, {unanswered} command answers; \
+         hscd counted telemetry_dropped {counted_drops}"
+    );
+    check(
+        missing_wheel + unanswered <= counted_drops,
+        format!(
+            "{missing_wheel} wheel states and {unanswered} answers missing, but hscd counted \
+             only {counted_drops} drops"
+        ),
+    );
+    check(
+        summary["published"]["errors"] == 0,
+        format!("summary publish errors: {summary}"),
+    );
+    check(
+        summary["published"]["wheel_state"].as_i64().unwrap_or(-1) + counted_drops
+            >= summary["ticks"].as_i64().unwrap_or(i64::MAX),
+        format!("summary: wheel_state + telemetry_dropped < ticks: {summary}"),
+    );
+    assert!(
+        failed.is_empty(),
+        "{} failures:\n{}",
+        failed.len(),
+        failed.join("\n")
+    );
+}
+
+fn daemon_stop(d: common::Daemon) -> common::Finished {
+    d.signal(libc::SIGINT);
+    d.wait(Duration::from_secs(20))
+}

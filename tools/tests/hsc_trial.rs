@@ -141,6 +141,13 @@ fn protocol_errors_name_file_line_col_and_key() {
     let text = protocol_text("\"P1\", \"P1\"", "fixed", 1.0, &["noncoop"]);
     let e = parse(&text, "p.toml", base).err().unwrap_or_default();
     assert!(e.contains("unique"), "{e}");
+    let text = protocol_text("\"P1\"", "fixed", 1.0, &["noncoop"])
+        .replace("seed = 5", "seed = 5\nrepetitions = 4000000000");
+    let e = parse(&text, "p.toml", base).err().unwrap_or_default();
+    assert!(
+        e.contains("8000000000 trials") && e.contains("at most 10000"),
+        "{e}"
+    );
     let text = protocol_text("\"P1\"", "fixed", 1.0, &["nosuch"]);
     let e = parse(&text, "p.toml", base).err().unwrap_or_default();
     assert!(e.contains("scenarios") && e.contains("nosuch"), "{e}");

@@ -140,6 +140,11 @@ pub struct Protocol {
     pub text_hash: String,
 }
 
+/// Most condition × scenario cells in one protocol.
+pub const MAX_CELLS: usize = 64;
+/// Most trials in one protocol.
+pub const MAX_TRIALS: u64 = 10_000;
+
 /// Default trial length under `--rehearse`.
 pub const DEFAULT_REHEARSE_TRIAL_S: f64 = 5.0;
 
@@ -274,6 +279,19 @@ pub fn parse(text: &str, shown: &str, base: &Path) -> Result<Protocol, String> {
         Some(r) => *r.get_ref(),
         None => 1,
     };
+    let cells = conditions.len() * scenarios.len();
+    if cells > MAX_CELLS {
+        return Err(format!(
+            "{shown}: {cells} condition x scenario cells; at most {MAX_CELLS} (a Latin square \
+             over them is cells x cells)"
+        ));
+    }
+    let total = cells as u64 * participants.len() as u64 * u64::from(repetitions);
+    if total > MAX_TRIALS {
+        return Err(format!(
+            "{shown}: {total} trials (cells x participants x repetitions); at most {MAX_TRIALS}"
+        ));
+    }
     let rest_s = match &raw.rest_s {
         Some(v) if !(v.get_ref().is_finite() && *v.get_ref() >= 0.0) => {
             return Err(at(

@@ -27,12 +27,15 @@ const INTENT_LEAD_S: f64 = 0.3;
 /// After the last intent, how long the recorder keeps listening for the daemon's last messages.
 const RECORD_TAIL: Duration = Duration::from_millis(200);
 
+/// How a trial ended.
 pub(super) enum Outcome {
     Done(Box<TrialRecord>),
     Failed(Box<TrialRecord>, String),
     Interrupted,
 }
 
+/// What every trial of a run shares: the protocol, the options, the daemon link, the stop
+/// flag and the daemon's Ts/Np and config hash.
 pub(super) struct Ctx<'a> {
     pub(super) p: &'a Protocol,
     pub(super) opts: &'a RunOptions,

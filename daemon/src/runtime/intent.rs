@@ -16,9 +16,11 @@ pub struct Timeline {
 }
 
 impl Timeline {
-    /// Loop time of a wall-clock instant, s.
+    /// Loop time of a wall-clock instant, s. `utime` may come off the bus unchecked
+    /// (preview_start_utime), so the difference is taken in i128: an i64 subtraction overflowed
+    /// (a panic on the loop thread in debug builds) for times far from the epoch (fuzzing).
     pub fn loop_time_s(&self, utime: i64) -> f64 {
-        (utime - self.epoch_utime) as f64 * 1e-6
+        (i128::from(utime) - i128::from(self.epoch_utime)) as f64 * 1e-6
     }
 
     /// Loop time of preview sample 0: by sample number inside a trial when the sender gave one,

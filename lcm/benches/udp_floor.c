@@ -1,17 +1,21 @@
 /*
  * udp_floor: the kernel floor under scripts/bench-lcm's round trip, with no LCM at all.
  *
- *   udp_floor pong GROUP PORT          echoes every message arriving on PORT to PORT+1
- *   udp_floor ping GROUP PORT SIZE N   sends N messages of SIZE bytes to PORT, each after the
- *                                      previous echo came back on PORT+1; prints p50/p90 in us
+ *   udp_floor pong GROUP PORT [shared]          echoes every message arriving on PORT to PORT+1
+ *   udp_floor ping GROUP PORT SIZE N [shared]   sends N messages of SIZE bytes to PORT, each
+ *                                               after the previous echo came back on PORT+1;
+ *                                               prints p50/p90 in us
+ *
+ * With `shared` (on both sides) both directions use PORT, as LCM does: each side then also
+ * receives its own datagrams and drops them the cheapest way (peek one byte, zero-length
+ * receive), which is the floor for LCM's one-port semantics.
  *
  * A SIZE-byte message goes out as the datagrams liblcm (and our `lcm`) would send for channel
  * "PING": one of 8 + 5 + SIZE bytes if that fits 65507, else fragments of 20 + 65487 bytes
  * (fragment 0 also carries the 5-byte channel), so the kernel moves exactly the same bytes.
  * Everything else is the least any implementation must do: one sendmsg per datagram straight
  * from the message buffer, one recv per datagram straight into place, a blocking receive thread
- * (the caller's), and no own-echo traffic (each side listens on its own port; LCM puts both
- * directions on one port, so real peers also receive, and must drop, their own datagrams).
+ * (the caller's), and (without `shared`) no own-echo traffic.
  * Same sockets as liblcm: IP_MULTICAST_LOOP, ttl 0, SO_REUSEADDR, bound to GROUP:PORT.
  *
  * Run it inside the benchmark's private network namespace only (scripts/bench-lcm does).
@@ -38,6 +42,26 @@ static void die(const char *what)
 {
     perror(what);
     exit(2);
+}
+
+/* This side's tag in byte 0 of every datagram it sends; 0 unless `shared`. */
+static char me;
+
+/* With `shared`: dequeues, uncopied, every datagram at the head of the queue that we sent. */
+static void drop_own(int rx)
+{
+    while (me) {
+        char h[1];
+        struct iovec iov = {h, 1};
+        struct msghdr m = {.msg_iov = &iov, .msg_iovlen = 1};
+        if (recvmsg(rx, &m, MSG_PEEK) != 1)
+            die("peek");
+        if (h[0] != me)
+            return;
+        struct msghdr z = {0};
+        if (recvmsg(rx, &z, 0) < 0)
+            die("recvmsg");
+    }
 }
 
 static int64_t now_ns(void)
@@ -97,6 +121,7 @@ static int plan(long size, long *hdr, long *body)
 static void send_msg(int s, struct sockaddr_in *to, char *msg, long size, int n, long *hdr, long *body)
 {
     char h[FRAG_HDR + CHANNEL_NUL] = {0};
+    h[0] = me;
     uint32_t sz = htonl((uint32_t)size);
     memcpy(h + 8, &sz, 4);
     long off = 0;
@@ -115,6 +140,7 @@ static uint64_t recv_msg(int s, char *msg, int n, long *hdr, long *body)
     char h[FRAG_HDR + CHANNEL_NUL];
     long off = 0;
     for (int i = 0; i < n; i++) {
+        drop_own(s);
         struct iovec iov[2] = {{h, hdr[i]}, {msg + off, body[i]}};
         struct msghdr m = {.msg_iov = iov, .msg_iovlen = 2};
         if (recvmsg(s, &m, 0) != hdr[i] + body[i])
@@ -140,11 +166,14 @@ int main(int argc, char **argv)
     if (!inet_aton(argv[2], &group))
         return fprintf(stderr, "bad group\n"), 2;
     int port = atoi(argv[3]), ping = !strcmp(argv[1], "ping");
+    int shared = !strcmp(argv[argc - 1], "shared");
+    if (shared)
+        me = ping ? 'P' : 'Q';
     long size = ping && argc > 4 ? atol(argv[4]) : 0, count = ping && argc > 5 ? atol(argv[5]) : 0;
     int tx = send_socket(group);
-    int rx = recv_socket(group, ping ? port + 1 : port);
+    int rx = recv_socket(group, ping && !shared ? port + 1 : port);
     struct sockaddr_in to = {.sin_family = AF_INET, .sin_addr = group,
-                             .sin_port = htons(ping ? port : port + 1)};
+                             .sin_port = htons(ping || shared ? port : port + 1)};
     long hdr[8], body[8];
     char *msg = calloc(1, 300000);
     if (!msg)
@@ -153,6 +182,7 @@ int main(int argc, char **argv)
         printf("READY\n");
         fflush(stdout);
         for (;;) {
+            drop_own(rx);
             char h[12];
             struct iovec iov = {h, sizeof h};
             struct msghdr m = {.msg_iov = &iov, .msg_iovlen = 1};
@@ -186,8 +216,9 @@ int main(int argc, char **argv)
     }
     qsort(rtt, count, sizeof *rtt, cmp);
     double p50 = rtt[(long)(0.5 * (count - 1) + 0.5)] / 1e3, p90 = rtt[(long)(0.9 * (count - 1) + 0.5)] / 1e3;
-    printf("floor size=%ld count=%ld rtt_us p50=%.1f p90=%.1f\n", size, count, p50, p90);
-    printf("{\"impl\":\"floor\",\"mode\":\"ping\",\"size\":%ld,\"count\":%ld,\"p50_us\":%.1f,\"p90_us\":%.1f}\n",
-           size, count, p50, p90);
+    const char *name = shared ? "floor_shared" : "floor";
+    printf("%s size=%ld count=%ld rtt_us p50=%.1f p90=%.1f\n", name, size, count, p50, p90);
+    printf("{\"impl\":\"%s\",\"mode\":\"ping\",\"size\":%ld,\"count\":%ld,\"p50_us\":%.1f,\"p90_us\":%.1f}\n",
+           name, size, count, p50, p90);
     return 0;
 }

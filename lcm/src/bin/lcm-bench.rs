@@ -523,6 +523,9 @@ fn flood_trial(
     })
 }
 
+/// Extra attempts at a rate whose trial was sender-bound before the search accepts that.
+const SENDER_BOUND_RETRIES: usize = 2;
+
 fn flood(tx: Lcm, rx: Lcm, a: &FloodArgs) -> Result<ExitCode> {
     ensure!(a.seconds > 0.0, "--seconds must be positive");
     let sink = match a.via {
@@ -537,6 +540,19 @@ fn flood(tx: Lcm, rx: Lcm, a: &FloodArgs) -> Result<ExitCode> {
             "flood rate={rate:.0} achieved={:.0} sent={} received={}",
             t.achieved_hz, t.sent, t.received
         );
+        Ok(t)
+    };
+    // On a shared machine one preemption of the publishing thread makes a trial sender-bound,
+    // which would end the search far below what the sender can do: retry such a trial (a loss in
+    // a retry counts as a loss).
+    let searched = |rate: f64, payload: &mut [u8]| -> Result<Trial> {
+        let mut t = trial(rate, payload)?;
+        for _ in 0..SENDER_BOUND_RETRIES {
+            if !t.loss_free() || !t.sender_bound(rate) {
+                break;
+            }
+            t = trial(rate, payload)?;
+        }
         Ok(t)
     };
     let via = a.via.name();
@@ -560,7 +576,7 @@ fn flood(tx: Lcm, rx: Lcm, a: &FloodArgs) -> Result<ExitCode> {
     let (mut good, mut bad, mut good_sent, mut sender_bound) = (0.0f64, 0.0f64, 0u64, false);
     let mut rate = 10_000.0;
     while rate <= 4e6 {
-        let t = trial(rate, &mut payload)?;
+        let t = searched(rate, &mut payload)?;
         if !t.loss_free() {
             bad = rate;
             break;
@@ -575,7 +591,7 @@ fn flood(tx: Lcm, rx: Lcm, a: &FloodArgs) -> Result<ExitCode> {
     if bad > 0.0 && good > 0.0 {
         for _ in 0..6 {
             let mid = (good + bad) / 2.0;
-            let t = trial(mid, &mut payload)?;
+            let t = searched(mid, &mut payload)?;
             if !t.loss_free() {
                 bad = mid;
             } else {

@@ -64,6 +64,9 @@ pub struct Options {
     pub faults: FaultPlan,
     /// Replay journal: one JSON line per consumed input with its tick.
     pub journal: Option<PathBuf>,
+    /// `--lockstep` (manual clock only): the wall-clock wait for a covering intent before
+    /// the loop faults (`runtime::lockstep`).
+    pub lockstep: Option<std::time::Duration>,
 }
 
 /// What a run produced.
@@ -140,7 +143,7 @@ fn run_on<S: hsc_drivers::DriverSet + 'static>(
 
     let manual = cfg.loop_().clock == ClockKind::Manual;
     let epoch_utime = wall_utime();
-    let core = LoopCore::new(
+    let mut core = LoopCore::new(
         cfg,
         params,
         rig,
@@ -149,6 +152,7 @@ fn run_on<S: hsc_drivers::DriverSet + 'static>(
         shared.clone(),
         epoch_utime,
     );
+    core.set_lockstep(opts.lockstep.filter(|_| manual));
     let info = PublisherInfo {
         epoch_utime,
         driver,

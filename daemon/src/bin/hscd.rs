@@ -41,6 +41,13 @@ struct Cli {
     /// Ask for SCHED_FIFO, mlockall, a prefaulted stack and 1 ns timer slack (reported).
     #[arg(long)]
     realtime: bool,
+    /// With the manual clock: before each controller sample of a trial, wait (up to
+    /// --lockstep-timeout of wall time, then FAULT_WATCHDOG) for intents made for that sample.
+    #[arg(long)]
+    lockstep: bool,
+    /// --lockstep: seconds of wall time to wait for an intent before faulting.
+    #[arg(long, value_name = "S", default_value_t = 5.0, requires = "lockstep")]
+    lockstep_timeout: f64,
     /// Drive the simulated human and the automation intent from a paper scenario:
     /// paper-coop, paper-noncoop, or a run name (fig3_eps0.1, fig4, ...). Arms and starts a
     /// trial at tick 0.
@@ -152,6 +159,18 @@ fn run() -> anyhow::Result<ExitCode> {
         })?),
         None => None,
     };
+    let lockstep = if cli.lockstep {
+        if cfg.loop_().clock != ClockKind::Manual {
+            bail!("--lockstep needs the manual clock (--clock manual or loop.clock = \"manual\")");
+        }
+        let t = cli.lockstep_timeout;
+        if !(t.is_finite() && t > 0.0 && t <= 3600.0) {
+            bail!("--lockstep-timeout must be in (0, 3600] seconds, got {t}");
+        }
+        Some(std::time::Duration::from_secs_f64(t))
+    } else {
+        None
+    };
     let mut faults = FaultPlan::new();
     for spec in &cli.sim_fault {
         let (f, at, dur) = parse_fault(spec)?;
@@ -164,6 +183,7 @@ fn run() -> anyhow::Result<ExitCode> {
         scenario,
         faults,
         journal: cli.input_journal,
+        lockstep,
     })?;
     let s = &report.summary;
     // One machine-readable line for scripts (scripts/bench-hscd).

@@ -111,6 +111,11 @@ pub struct LoopCore<S: DriverSet> {
     pub(super) estop_seen: bool,
     pub(super) realtime: RealtimeReport,
     pub(super) shut_down: bool,
+    /// `--lockstep`: the wall-clock wait for a covering intent (see `lockstep.rs`).
+    pub(super) lockstep: Option<std::time::Duration>,
+    /// Loop time each agent's current intent was taken in (its age on the manual clock).
+    pub(super) human_taken_s: f64,
+    pub(super) automation_taken_s: f64,
 }
 
 impl<S: DriverSet> LoopCore<S> {
@@ -179,6 +184,9 @@ impl<S: DriverSet> LoopCore<S> {
             estop_seen: false,
             realtime: RealtimeReport::default(),
             shut_down: false,
+            lockstep: None,
+            human_taken_s: 0.0,
+            automation_taken_s: 0.0,
         }
     }
 
@@ -238,7 +246,11 @@ impl<S: DriverSet> LoopCore<S> {
             };
             self.apply_command(cmd);
         }
-        self.take_intents();
+        if self.lockstep_slot() {
+            self.lockstep_wait();
+        } else if !self.lockstep_in_trial() {
+            self.take_intents();
+        }
 
         // 2. intents at this tick
         let (human, automation) = self.intents_now();
@@ -347,7 +359,7 @@ impl<S: DriverSet> LoopCore<S> {
     }
 
     /// Newest intent of each agent (latest-value queues: older ones were superseded).
-    fn take_intents(&mut self) {
+    pub(super) fn take_intents(&mut self) {
         let mut newest_h = None;
         while let Some(m) = self.shared.inputs.human.pop() {
             newest_h = Some(m);
@@ -363,10 +375,12 @@ impl<S: DriverSet> LoopCore<S> {
         if let Some(m) = newest_h {
             self.push_applied(InputChannel::HumanIntent, m.seq, m.recv_utime);
             self.human = Some(m);
+            self.human_taken_s = self.now_s;
         }
         if let Some(m) = newest_a {
             self.push_applied(InputChannel::AutomationIntent, m.seq, m.recv_utime);
             self.automation = Some(m);
+            self.automation_taken_s = self.now_s;
         }
     }
 
@@ -420,18 +434,21 @@ impl<S: DriverSet> LoopCore<S> {
 
     /// Age of the oldest intent the torque depends on: theta_A always, and under the adaptive
     /// condition also the human intent (Z_A is computed from it). Never negative (a message can
-    /// arrive after the tick it is stamped against was due); +inf when never received.
+    /// arrive after the tick it is stamped against was due); +inf when never received. On the
+    /// manual clock loop time is not wall time, so the age is the loop time since the intent
+    /// was taken in (daemon time), not since the bus received it.
     fn intent_age_s(&self) -> f64 {
         if self.scenario.is_some() {
             return 0.0;
         }
-        let age = |m: &Option<IntentSample>| match m {
+        let age = |m: &Option<IntentSample>, taken_s: f64| match m {
+            Some(_) if self.wait_outputs => (self.now_s - taken_s).max(0.0),
             Some(m) => (self.now_s - self.timeline.loop_time_s(m.recv_utime)).max(0.0),
             None => f64::INFINITY,
         };
-        let a = age(&self.automation);
+        let a = age(&self.automation, self.automation_taken_s);
         if self.ctl.condition == Condition::Adaptive && self.trial.is_some() {
-            a.max(age(&self.human))
+            a.max(age(&self.human, self.human_taken_s))
         } else {
             a
         }

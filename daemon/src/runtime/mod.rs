@@ -11,6 +11,7 @@
 //! - [`core`]: `LoopCore`, the tick pipeline (design.md §3); `commands` (trial commands,
 //!   events), `devices` (sensors, motor, simulated world) and `mpc` (the controller slot,
 //!   inline — see its docs) extend it.
+//! - [`lockstep`]: `--lockstep`, daemon time waiting for the intent source (manual clock).
 //! - [`thread`]: the deadline loop and the loop thread.
 
 pub mod clock;
@@ -19,6 +20,7 @@ pub mod core;
 mod devices;
 pub mod intent;
 pub mod io;
+pub mod lockstep;
 mod mpc;
 pub mod params;
 pub mod realtime;

@@ -1,0 +1,169 @@
+//! Lockstep (`--clock manual --lockstep`): daemon time waits for the intent source, so a
+//! simulated trial runs as fast as the machine allows and still gets every intent at the
+//! sample it was made for (deterministic: the same protocol gives the same Z_A sequence).
+//!
+//! The rule: before the controller step of sample k of a trial (the slot's first tick, after
+//! that tick's commands), the loop takes in the newest intents and runs the tick only once the
+//! automation intent — and the human one when the condition is adaptive or a human intent has
+//! been received — *covers* sample k ([`covers`]). While it waits it keeps applying trial
+//! commands (a STOP_TRIAL ends the wait and the trial before step k) and watches the E-stop and
+//! stop flags; it never holds anything the bus side needs (lock-free queues only). Inside a
+//! trial intents are taken in only at these slot ticks, so which tick an intent takes effect at
+//! never depends on the wall clock. After `timeout` of wall time without a covering intent it
+//! latches INVALID_INPUT (FAULT_WATCHDOG) after a WARNING `LOCKSTEP_TIMEOUT` event, which ends
+//! the trial like any fault. Outside a trial the manual clock free-runs as without lockstep.
+//!
+//! The intent source learns which sample is wanted from HSC_AUTHORITY (published at step k
+//! once sample k's intent was taken in: the next wanted sample is k + 1) and from the
+//! START_TRIAL answer (sample 0 is wanted from then on).
+
+use std::time::{Duration, Instant};
+
+use hsc_control::Condition;
+use hsc_drivers::DriverSet;
+use hsc_lcmtypes::hsc::event_t;
+
+use super::core::LoopCore;
+use super::intent::Timeline;
+use super::io::IntentSample;
+use crate::safety::{FaultKind, FaultSet};
+
+/// Default wall-clock wait for a covering intent before the loop faults.
+pub const DEFAULT_TIMEOUT: Duration = Duration::from_secs(5);
+/// Slack on sample times (k·Ts rounding).
+const SLACK_S: f64 = 1e-9;
+/// Pause between polls of the input queues while waiting.
+const POLL: Duration = Duration::from_micros(50);
+
+/// Whether `msg` was made for controller sample `k` of the running trial and reaches its
+/// horizon: preview sample 0 lies at sample k − 1 or k (an older one was made for an earlier
+/// sample, a later one for a future one), and the last preview sample reaches
+/// t_k + Np·Ts, so the controller reads no held value. `t_k_s`: loop time of sample k.
+pub fn covers(msg: &IntentSample, timeline: &Timeline, t_k_s: f64, np: usize) -> bool {
+    let origin_s = timeline.preview_origin_s(msg);
+    let ts = timeline.ts_s;
+    let last_s = origin_s + (msg.n.saturating_sub(1)) as f64 * msg.ts_s;
+    origin_s >= t_k_s - ts - SLACK_S
+        && origin_s <= t_k_s + SLACK_S
+        && last_s >= t_k_s + np as f64 * ts - SLACK_S
+}
+
+impl<S: DriverSet> LoopCore<S> {
+    /// Turns lockstep on (`Some(timeout)`) or off. Only meaningful on the manual clock.
+    pub fn set_lockstep(&mut self, timeout: Option<Duration>) {
+        self.lockstep = timeout;
+    }
+
+    /// Lockstep is on and this tick starts a controller sample of a trial driven by bus intents.
+    pub(super) fn lockstep_slot(&self) -> bool {
+        self.lockstep.is_some()
+            && self.scenario.is_none()
+            && self
+                .trial
+                .is_some_and(|t| (self.tick - t.start_tick) % self.p.ticks_per_ts == 0)
+    }
+
+    /// Lockstep is on and a trial runs: intents are taken in only at slot ticks.
+    pub(super) fn lockstep_in_trial(&self) -> bool {
+        self.lockstep.is_some() && self.scenario.is_none() && self.trial.is_some()
+    }
+
+    /// The newest intents cover the current sample.
+    fn intents_cover_sample(&self) -> bool {
+        let Some(trial) = self.trial else {
+            return true;
+        };
+        let k = self.current_sample();
+        let t_k = trial.start_s + k as f64 * self.p.ts_s;
+        let ok = |m: &Option<IntentSample>| {
+            m.as_ref()
+                .is_some_and(|m| covers(m, &self.timeline, t_k, self.p.np))
+        };
+        let need_human = self.ctl.condition == Condition::Adaptive || self.human.is_some();
+        ok(&self.automation) && (!need_human || ok(&self.human))
+    }
+
+    /// Waits (polling, wall clock bounded by the timeout) until the intents cover the current
+    /// sample, the trial ends, the E-stop or stop flag is set, or the timeout faults the loop.
+    pub(super) fn lockstep_wait(&mut self) {
+        let timeout = self.lockstep.unwrap_or(DEFAULT_TIMEOUT);
+        let started = Instant::now();
+        loop {
+            self.take_intents();
+            if !self.lockstep_slot() || self.intents_cover_sample() {
+                return;
+            }
+            let inputs = &self.shared.inputs;
+            if self.shared.stop.load(std::sync::atomic::Ordering::Acquire) {
+                return;
+            }
+            if inputs.estop.load(std::sync::atomic::Ordering::Acquire) {
+                self.take_estop();
+                return;
+            }
+            if let Some(cmd) = self.shared.inputs.commands.pop() {
+                self.apply_command(cmd);
+                continue;
+            }
+            if started.elapsed() > timeout {
+                let s = self.sm.state();
+                self.emit(
+                    event_t::KIND_WARNING,
+                    s,
+                    s,
+                    -1,
+                    0,
+                    event_t::REASON_NONE,
+                    "LOCKSTEP_TIMEOUT",
+                    "no intent for the wanted sample",
+                );
+                self.apply_faults(FaultSet::only(FaultKind::InvalidInput));
+                return;
+            }
+            std::thread::sleep(POLL);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::runtime::io::MAX_PREVIEW;
+
+    fn msg(start_sample: i64, n: usize) -> IntentSample {
+        IntentSample {
+            seq: 1,
+            utime: 0,
+            recv_utime: 0,
+            preview_start_utime: 0,
+            preview_start_sample: start_sample,
+            ts_s: 0.1,
+            n,
+            angles_rad: [0.0; MAX_PREVIEW],
+            z_h: None,
+        }
+    }
+
+    #[test]
+    fn covers_only_the_sample_it_was_made_for() {
+        let tl = Timeline {
+            epoch_utime: 0,
+            trial_start_s: Some(2.0),
+            ts_s: 0.1,
+        };
+        let np = 20;
+        let t = |k: f64| 2.0 + k * 0.1;
+        // hsc-intent's layout: sample k − 1 .. k + Np + 2.
+        let m = msg(4, np + 4);
+        assert!(covers(&m, &tl, t(5.0), np));
+        assert!(!covers(&m, &tl, t(6.0), np), "made for an earlier sample");
+        assert!(
+            covers(&m, &tl, t(4.0), np),
+            "a preview may also start at sample k"
+        );
+        assert!(!covers(&m, &tl, t(3.0), np), "made for a future sample");
+        // Too short to reach the horizon.
+        assert!(!covers(&msg(5, np), &tl, t(5.0), np));
+        assert!(covers(&msg(5, np + 1), &tl, t(5.0), np));
+    }
+}

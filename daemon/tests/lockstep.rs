@@ -1,0 +1,390 @@
+//! `--lockstep` on the manual clock, in-process on the simulated set (no network): the loop
+//! does not run the tick of controller sample k until intents made for k arrive, keeps
+//! applying commands while it waits, faults after the timeout, and two runs fed the same
+//! intents publish the same Z_A sequence bit for bit.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use hsc_control::{Controller, Impedance};
+use hsc_daemon::config::{ClockKind, Config};
+use hsc_daemon::runtime::io::{
+    AuthorityRecord, CommandKind, EventRecord, IntentSample, LoopCommand, MAX_PREVIEW,
+};
+use hsc_daemon::runtime::{
+    LoopCore, LoopParams, LoopSummary, ManualClock, Shared, controller_config, sim_config,
+};
+use hsc_daemon::state::DaemonState;
+use hsc_drivers::{FaultPlan, SimRig};
+use hsc_lcmtypes::hsc::{event_t, wheel_state_t};
+
+const NP: usize = 20;
+const TS_S: f64 = 0.1;
+/// Ticks per Ts at the default 1 kHz.
+const TPT: u64 = 100;
+
+fn manual_config() -> Config {
+    let mut raw = Config::default().into_raw();
+    raw.loop_.clock = ClockKind::Manual;
+    Config::from_raw(raw).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// Everything the loop published, drained continuously (the manual clock waits for room).
+#[derive(Default)]
+struct Seen {
+    last_tick: Option<u64>,
+    last_state: Option<DaemonState>,
+    last_fault_bits: i32,
+    authority: Vec<AuthorityRecord>,
+    events: Vec<EventRecord>,
+}
+
+struct Rig {
+    shared: Arc<Shared>,
+    seen: Arc<Mutex<Seen>>,
+    done: Arc<AtomicBool>,
+    collector: Option<JoinHandle<()>>,
+    loop_thread: Option<JoinHandle<LoopSummary>>,
+}
+
+impl Rig {
+    /// A loop with lockstep on; `before` are queued before its first tick (applied on tick 0).
+    fn start(timeout: Duration, before: &[CommandKind]) -> Self {
+        let cfg = manual_config();
+        let rig =
+            SimRig::new(&sim_config(&cfg, FaultPlan::new())).unwrap_or_else(|e| panic!("{e}"));
+        let ctl = Controller::new(controller_config(&cfg)).unwrap_or_else(|e| panic!("{e}"));
+        let shared = Arc::new(Shared::new(1000));
+        let mut core = LoopCore::new(
+            &cfg,
+            LoopParams::from_config(&cfg, None),
+            rig,
+            ctl,
+            None,
+            shared.clone(),
+            0,
+        );
+        core.set_lockstep(Some(timeout));
+        for (i, &kind) in before.iter().enumerate() {
+            assert!(shared.inputs.commands.push(cmd(i as i64 + 1, kind)).is_ok());
+        }
+        let seen = Arc::new(Mutex::new(Seen::default()));
+        let done = Arc::new(AtomicBool::new(false));
+        let collector = {
+            let (shared, seen, done) = (shared.clone(), seen.clone(), done.clone());
+            std::thread::spawn(move || {
+                while !done.load(Ordering::Acquire) {
+                    let o = &shared.outputs;
+                    let mut s = seen.lock().unwrap_or_else(|e| e.into_inner());
+                    while let Some(w) = o.wheel.pop() {
+                        s.last_tick = Some(w.tick);
+                        s.last_state = Some(w.state);
+                        s.last_fault_bits = w.fault_bits;
+                    }
+                    while let Some(a) = o.authority.pop() {
+                        s.authority.push(a);
+                    }
+                    while let Some(e) = o.events.pop() {
+                        s.events.push(e);
+                    }
+                    while o.status.pop().is_some() {}
+                    while o.applied.pop().is_some() {}
+                    drop(s);
+                    std::thread::sleep(Duration::from_micros(200));
+                }
+            })
+        };
+        let loop_thread = hsc_daemon::runtime::spawn(core, ManualClock::new(), false)
+            .unwrap_or_else(|e| panic!("{e}"));
+        Self {
+            shared,
+            seen,
+            done,
+            collector: Some(collector),
+            loop_thread: Some(loop_thread),
+        }
+    }
+
+    fn command(&self, seq: i64, kind: CommandKind) {
+        assert!(self.shared.inputs.commands.push(cmd(seq, kind)).is_ok());
+    }
+
+    fn with<T>(&self, f: impl FnOnce(&Seen) -> T) -> T {
+        f(&self.seen.lock().unwrap_or_else(|e| e.into_inner()))
+    }
+
+    /// Polls until `cond` holds (panics after 10 s).
+    fn wait_for(&self, what: &str, cond: impl Fn(&Seen) -> bool) {
+        let t0 = Instant::now();
+        while !self.with(&cond) {
+            assert!(
+                t0.elapsed() < Duration::from_secs(10),
+                "timed out: {what}; tick {:?}, {} steps, events {:?}",
+                self.with(|s| s.last_tick),
+                self.with(|s| s.authority.len()),
+                self.with(|s| s
+                    .events
+                    .iter()
+                    .map(|e| (e.tick, e.subject, e.detail))
+                    .collect::<Vec<_>>())
+            );
+            std::thread::sleep(Duration::from_millis(2));
+        }
+    }
+
+    fn trial_start_tick(&self) -> u64 {
+        self.wait_for("TRIAL_START", |s| {
+            s.events.iter().any(|e| e.kind == event_t::KIND_TRIAL_START)
+        });
+        self.with(|s| {
+            s.events
+                .iter()
+                .find(|e| e.kind == event_t::KIND_TRIAL_START)
+                .map_or(0, |e| e.tick)
+        })
+    }
+
+    /// Intents for sample k of the trial that started on tick `t0`, as hsc-trial sends them:
+    /// preview samples k − 1 ..= k + Np + 2, aligned by time on the loop's timeline (its epoch
+    /// is 0 here), `preview_start_sample` −1.
+    fn send_intents(&self, t0: u64, k: i64, seq: i64) {
+        let first = k - 1;
+        let n = NP + 4;
+        let start_utime = (t0 as i64) * 1000 + (first as f64 * TS_S * 1e6).round() as i64;
+        let mut a = [0.0; MAX_PREVIEW];
+        for (i, v) in a.iter_mut().take(n).enumerate() {
+            let t = (first + i as i64) as f64 * TS_S;
+            *v = 0.3 * (t * 0.9).sin();
+        }
+        let auto = IntentSample {
+            seq,
+            utime: 0,
+            recv_utime: 0,
+            preview_start_utime: start_utime,
+            preview_start_sample: -1,
+            ts_s: TS_S,
+            n,
+            angles_rad: a,
+            z_h: None,
+        };
+        let mut h = a;
+        for v in h.iter_mut().take(n) {
+            *v *= -0.5;
+        }
+        let k_h = if k < 10 { 1.0 } else { 0.05 };
+        let human = IntentSample {
+            angles_rad: h,
+            z_h: Some(Impedance::new(0.01, k_h)),
+            ..auto
+        };
+        let _ = self.shared.inputs.human.force_push(human);
+        let _ = self.shared.inputs.automation.force_push(auto);
+    }
+
+    fn finish(mut self) -> Seen {
+        self.shared.stop.store(true, Ordering::Release);
+        if let Some(t) = self.loop_thread.take() {
+            assert!(t.join().is_ok(), "loop thread panicked");
+        }
+        self.done.store(true, Ordering::Release);
+        if let Some(c) = self.collector.take() {
+            let _ = c.join();
+        }
+        let o = &self.shared.outputs;
+        let mut s = std::mem::take(&mut *self.seen.lock().unwrap_or_else(|e| e.into_inner()));
+        while let Some(a) = o.authority.pop() {
+            s.authority.push(a);
+        }
+        s
+    }
+}
+
+fn cmd(seq: i64, kind: CommandKind) -> LoopCommand {
+    LoopCommand {
+        seq,
+        command: 0,
+        verdict: Ok(kind),
+        params: None,
+        controller: None,
+        recv_utime: 0,
+    }
+}
+
+#[test]
+fn the_loop_does_not_pass_sample_k_until_its_intent_arrives() {
+    let rig = Rig::start(Duration::from_secs(30), &[]);
+    rig.command(1, CommandKind::Arm);
+    // Some free-running ticks first, so the trial starts after tick 0.
+    rig.wait_for("ticks", |s| s.last_tick.is_some_and(|t| t > 10));
+    rig.command(2, CommandKind::StartTrial);
+    let t0 = rig.trial_start_tick();
+    assert!(t0 > 0);
+    // Blocked inside the trial's first tick: nothing of it published, however long we wait.
+    std::thread::sleep(Duration::from_millis(300));
+    rig.with(|s| {
+        assert!(s.authority.is_empty(), "no step before its intent");
+        assert_eq!(
+            s.last_tick,
+            Some(t0 - 1),
+            "the loop ran past the wanted sample"
+        );
+    });
+    for k in 0..3 {
+        rig.send_intents(t0, k, 10 + k);
+        let k_u = k as u64;
+        rig.wait_for("authority step", |s| s.authority.len() as u64 == k_u + 1);
+        // The slot runs to its end and stops before the next sample's tick.
+        let last = t0 + (k_u + 1) * TPT - 1;
+        rig.wait_for("end of the slot", |s| s.last_tick == Some(last));
+        std::thread::sleep(Duration::from_millis(200));
+        rig.with(|s| {
+            assert_eq!(s.last_tick, Some(last), "ran past sample {}", k + 1);
+            assert_eq!(s.authority.len() as u64, k_u + 1);
+            assert_eq!(s.authority[k as usize].step, k_u);
+            assert_eq!(s.authority[k as usize].tick, t0 + k_u * TPT);
+            assert!(!s.authority[k as usize].preview_held);
+            assert_eq!(s.last_fault_bits, 0);
+            assert_eq!(s.last_state, Some(DaemonState::Running));
+        });
+    }
+    // A STOP_TRIAL while the loop waits for sample 3 is applied there: no step 3, the trial
+    // ends on sample 3's tick and the loop free-runs again.
+    rig.command(3, CommandKind::StopTrial);
+    rig.wait_for("free-running after the stop", |s| {
+        s.last_tick.is_some_and(|t| t > t0 + 10 * TPT)
+    });
+    let s = rig.finish();
+    assert_eq!(s.authority.len(), 3);
+    let end = s
+        .events
+        .iter()
+        .find(|e| e.kind == event_t::KIND_TRIAL_END)
+        .unwrap_or_else(|| panic!("no TRIAL_END"));
+    assert_eq!(end.tick, t0 + 3 * TPT);
+}
+
+#[test]
+fn an_intent_for_another_sample_does_not_release_the_loop() {
+    let rig = Rig::start(
+        Duration::from_secs(30),
+        &[CommandKind::Arm, CommandKind::StartTrial],
+    );
+    let t0 = rig.trial_start_tick();
+    rig.send_intents(t0, 0, 10);
+    rig.wait_for("step 0", |s| s.authority.len() == 1);
+    // Sample 0's intent again, and one made for sample 5: neither is for sample 1.
+    rig.send_intents(t0, 0, 11);
+    std::thread::sleep(Duration::from_millis(100));
+    rig.send_intents(t0, 5, 12);
+    std::thread::sleep(Duration::from_millis(300));
+    rig.with(|s| {
+        assert_eq!(s.authority.len(), 1);
+        assert_eq!(s.last_tick, Some(t0 + TPT - 1));
+    });
+    rig.send_intents(t0, 1, 13);
+    rig.wait_for("step 1", |s| s.authority.len() == 2);
+    rig.finish();
+}
+
+#[test]
+fn no_intent_within_the_timeout_faults_like_a_watchdog() {
+    let rig = Rig::start(
+        Duration::from_millis(300),
+        &[CommandKind::Arm, CommandKind::StartTrial],
+    );
+    let t0 = rig.trial_start_tick();
+    let started = Instant::now();
+    rig.wait_for("the fault", |s| {
+        s.events.iter().any(|e| e.kind == event_t::KIND_FAULT)
+    });
+    assert!(
+        started.elapsed() >= Duration::from_millis(250),
+        "faulted before the timeout"
+    );
+    rig.wait_for("ticks after the fault", |s| {
+        s.last_tick.is_some_and(|t| t > t0 + 10)
+    });
+    let s = rig.finish();
+    assert!(s.authority.is_empty());
+    let warn = s
+        .events
+        .iter()
+        .find(|e| e.subject == "LOCKSTEP_TIMEOUT")
+        .unwrap_or_else(|| panic!("no LOCKSTEP_TIMEOUT warning: {:?}", s.events));
+    assert_eq!(warn.tick, t0);
+    let fault = s
+        .events
+        .iter()
+        .find(|e| e.kind == event_t::KIND_FAULT)
+        .unwrap_or_else(|| panic!("no fault"));
+    assert_eq!(fault.tick, t0);
+    assert_ne!(fault.fault_bits & wheel_state_t::FAULT_WATCHDOG, 0);
+    assert!(s.events.iter().any(|e| e.kind == event_t::KIND_TRIAL_END));
+    assert_eq!(s.last_state, Some(DaemonState::Faulted));
+}
+
+/// An intent source that answers each HSC_AUTHORITY step with the next sample's intents, with
+/// a random-ish wall-clock delay so the two runs interleave differently.
+fn lockstep_run(samples: u64, delay_us: fn(u64) -> u64) -> Vec<(u64, u64, u64, u64)> {
+    // Armed and started on tick 0: the plant is at rest until then, so both runs start equal.
+    let rig = Rig::start(
+        Duration::from_secs(30),
+        &[CommandKind::Arm, CommandKind::StartTrial],
+    );
+    let t0 = rig.trial_start_tick();
+    for k in 0..samples {
+        std::thread::sleep(Duration::from_micros(delay_us(k)));
+        rig.send_intents(t0, k as i64, 100 + k as i64);
+        rig.wait_for("step", |s| s.authority.len() as u64 == k + 1);
+    }
+    let s = rig.finish();
+    s.authority
+        .iter()
+        .take(samples as usize)
+        .map(|a| {
+            (
+                a.tick - t0,
+                a.step,
+                a.z_a_next.b_nms_per_rad.to_bits(),
+                a.z_a_next.k_nm_per_rad.to_bits(),
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn two_lockstep_runs_publish_the_same_authority_sequence() {
+    let a = lockstep_run(40, |k| (k * 7919) % 3000);
+    let b = lockstep_run(40, |k| ((k + 3) * 104_729) % 5000);
+    assert_eq!(a.len(), 40);
+    assert_eq!(a, b, "Z_A sequences differ between two lockstep runs");
+    // The controller did adapt (not a constant sequence that is trivially equal).
+    let distinct: std::collections::HashSet<_> = a.iter().map(|x| x.3).collect();
+    assert!(distinct.len() > 5, "Z_A barely moved: {a:?}");
+}
+
+#[test]
+fn hscd_accepts_lockstep_only_with_the_manual_clock() {
+    let hscd = env!("CARGO_BIN_EXE_hscd");
+    let out = std::process::Command::new(hscd)
+        .args(["--lcm-url", "memq://", "--lockstep", "--duration", "0.1"])
+        .output()
+        .unwrap_or_else(|e| panic!("{e}"));
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("--lockstep needs the manual clock"), "{err}");
+    // With the manual clock and no trial it free-runs: 1 s of loop time ends at once.
+    let out = std::process::Command::new(hscd)
+        .args(["--lcm-url", "memq://", "--clock", "manual", "--lockstep"])
+        .args(["--lockstep-timeout", "2", "--duration", "1"])
+        .output()
+        .unwrap_or_else(|e| panic!("{e}"));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(String::from_utf8_lossy(&out.stdout).contains("\"ticks\":1000"));
+}

@@ -372,6 +372,8 @@ encoder_timeout_s = 0.2
 grip_timeout_s = 0.3
 motor_command_timeout_s = 0.2
 bridge_heartbeat_timeout_s = 0.3
+# A host stall on the shared test machine is not the behaviour under test.
+overrun_fault_s = 2.0
 [publish]
 wheel_state_decimation = 25
 ";

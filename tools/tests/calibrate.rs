@@ -263,7 +263,7 @@ fn encoder_and_grip_steps_through_a_running_hscd() {
         "hscd.toml",
         &format!(
             "[loop]\nrate_hz = 250\n[watchdog]\nencoder_timeout_s = 0.2\ngrip_timeout_s = 0.3\n\
-             motor_command_timeout_s = 0.2\nbridge_heartbeat_timeout_s = 0.3\n\
+             motor_command_timeout_s = 0.2\nbridge_heartbeat_timeout_s = 0.3\noverrun_fault_s = 2.0\n\
              [drivers]\nset = \"hardware\"\n[drivers.hardware]\ndevice = \"{}\"\n",
             link.display()
         ),

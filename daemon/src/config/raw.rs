@@ -224,6 +224,11 @@ pub struct WatchdogConfig {
     pub motor_command_timeout_s: f64,
     /// The hardware bridge is declared lost after this long without a heartbeat, s.
     pub bridge_heartbeat_timeout_s: f64,
+    /// The loop overrunning every tick in a row for this long latches OVERRUN while torque is
+    /// enabled, s: a loop that has not kept up for this long is not rendering an impedance.
+    /// Shorter bursts are counted and published, not faulted. On a shared machine running the
+    /// simulated set (CI, rehearsals) a larger value keeps host stalls from ending trials.
+    pub overrun_fault_s: f64,
 }
 
 impl Default for WatchdogConfig {
@@ -235,6 +240,7 @@ impl Default for WatchdogConfig {
             grip_timeout_s: 0.05,
             motor_command_timeout_s: 0.02,
             bridge_heartbeat_timeout_s: 0.1,
+            overrun_fault_s: 0.1,
         }
     }
 }

@@ -244,6 +244,7 @@ pub(crate) fn validate(raw: &RawConfig) -> Vec<Problem> {
             "watchdog.bridge_heartbeat_timeout_s",
             wd.bridge_heartbeat_timeout_s,
         ),
+        ("watchdog.overrun_fault_s", wd.overrun_fault_s),
     ] {
         // One late tick must not trip a timeout, so allow at least two tick periods.
         if c.positive(key, v) && rate_ok && v < 2.0 * tick_s {

@@ -105,11 +105,6 @@ pub struct LoopParams {
     pub max_ticks: Option<u64>,
 }
 
-/// How long the loop may overrun every tick in a row before OVERRUN latches, s: a loop that
-/// has not kept up for 100 ms is not rendering an impedance any more. Shorter bursts (a page
-/// fault, a preempted tick, a loaded machine) are counted and published, not faulted.
-pub const OVERRUN_FAULT_S: f64 = 0.1;
-
 impl LoopParams {
     pub fn from_config(cfg: &Config, duration_s: Option<f64>) -> Self {
         let rate = u64::from(cfg.loop_().rate_hz);
@@ -133,7 +128,8 @@ impl LoopParams {
             grip_b_nms_per_rad: h.grip_b_nms_per_rad,
             grip_timeout_s: cfg.watchdog().grip_timeout_s,
             velocity_cutoff_hz: cfg.loop_().velocity_cutoff_hz,
-            overrun_fault_ticks: ((OVERRUN_FAULT_S * rate as f64).round() as u64).max(2),
+            overrun_fault_ticks: ((cfg.watchdog().overrun_fault_s * rate as f64).round() as u64)
+                .max(2),
             late_limit_ns: period_ns / 4,
             max_ticks: duration_s.map(|d| (d * rate as f64).round().max(0.0) as u64),
         }
@@ -175,5 +171,25 @@ mod tests {
             (1_000_000, 100, Some(2500))
         );
         assert_eq!(p.status_every_ticks, 100);
+        assert_eq!(p.overrun_fault_ticks, 100);
+    }
+
+    #[test]
+    fn overrun_latch_follows_the_config_in_ticks() {
+        let text = "[loop]\nrate_hz = 500\n[watchdog]\noverrun_fault_s = 2.0\n";
+        let cfg = Config::from_toml_str(text, "t.toml").unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(
+            LoopParams::from_config(&cfg, None).overrun_fault_ticks,
+            1000
+        );
+        let bad = "[watchdog]\noverrun_fault_s = 0.0005\n";
+        let err = Config::from_toml_str(bad, "t.toml")
+            .err()
+            .map(|e| e.to_string());
+        assert!(
+            err.as_deref()
+                .is_some_and(|e| e.contains("watchdog.overrun_fault_s")),
+            "{err:?}"
+        );
     }
 }

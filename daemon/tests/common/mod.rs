@@ -39,6 +39,8 @@ pub fn config_file(toml: &str) -> (tempfile::TempDir, PathBuf) {
 /// A running hscd. Its output is read as it comes (a full pipe would stall its logging).
 pub struct Daemon {
     child: Child,
+    /// The tolerant default config of [`Daemon::start`], kept alive while hscd runs.
+    _config: Option<tempfile::TempDir>,
     stdout: Option<std::thread::JoinHandle<String>>,
     stderr: Option<std::thread::JoinHandle<String>>,
 }
@@ -81,8 +83,19 @@ impl Finished {
 }
 
 impl Daemon {
+    /// Starts hscd on `url`. Without a `--config` among `args` it gets the shipped defaults
+    /// except `watchdog.overrun_fault_s = 2`: these tests run hscd on the real-time clock on a
+    /// shared 2-core machine, where a host stall of 100 ms (the default latch) is not the
+    /// behaviour under test. Tests of the OVERRUN latch pass their own config.
     pub fn start(url: &str, args: &[&str]) -> Daemon {
-        let mut child = Command::new(env!("CARGO_BIN_EXE_hscd"))
+        let mut cmd = Command::new(env!("CARGO_BIN_EXE_hscd"));
+        let mut config = None;
+        if !args.contains(&"--config") {
+            let (dir, path) = config_file("[watchdog]\noverrun_fault_s = 2.0\n");
+            cmd.arg("--config").arg(path);
+            config = Some(dir);
+        }
+        let mut child = cmd
             .arg("--lcm-url")
             .arg(url)
             .args(args)
@@ -96,6 +109,7 @@ impl Daemon {
         let stderr = reader(child.stderr.take());
         Daemon {
             child,
+            _config: config,
             stdout,
             stderr,
         }

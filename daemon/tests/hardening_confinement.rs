@@ -32,6 +32,9 @@ const TTL1: &str = "udpm://239.255.76.67:17790?ttl=1";
 
 #[test]
 fn ttl_above_zero_refused_at_start_unless_allowed() {
+    // Should the refusal ever regress, hscd would publish with ttl=1: only where nothing can
+    // leave (the namespace has nothing but lo).
+    common::require_netns();
     // Flag, config file and environment: each is refused with exit 1 and a message naming
     // the ttl and the key that allows it. The refusal comes before any socket is opened.
     let o = hscd(&["--lcm-url", TTL1, "--duration", "0.1"], None);

@@ -1,6 +1,7 @@
 //! hsc-trial: protocol parsing and ordering, the envelope refusal, a small protocol end to end
 //! against hscd (results sane, report written), resume after SIGKILL with no trial run twice or
-//! skipped, and an E-stop stopping the protocol cleanly.
+//! skipped, an E-stop stopping the protocol cleanly, and `--rehearse` in lockstep (full-length
+//! trials, the same Z_A sequence on two runs).
 //!
 //! Bus tests run hscd (spawned by hsc-trial) on UDP multicast: only inside a private network
 //! namespace (`HSC_NETNS=1`), ttl=0, one port per test in 17971..17979, one test at a time.
@@ -279,8 +280,9 @@ fn small_protocol_end_to_end_with_sane_results_and_report() {
         assert_eq!(r["outcome"], "done", "{r}");
         assert_eq!(r["metrics"]["fault_flags"], 0);
         assert_eq!(r["dropped"], 0);
-        let steps = r["metrics"]["steps"].as_u64().unwrap_or(0);
-        assert!((45..=52).contains(&steps), "5 s at Ts 0.1: {steps} steps");
+        // --rehearse --start-daemon: lockstep, the full 30-s script, one step per Ts.
+        assert_eq!(r["planned_s"], 30.0, "{r}");
+        assert_eq!(r["metrics"]["steps"], 300, "30 s at Ts 0.1: {r}");
         let folder = out.join(r["folder"].as_str().unwrap_or(""));
         assert!(folder.join("log.lcm").is_file() && folder.join("log.lcm.manifest.json").is_file());
         let man = read_json(&folder.join("log.lcm.manifest.json"));
@@ -299,7 +301,7 @@ fn small_protocol_end_to_end_with_sane_results_and_report() {
     assert!(m(0, "mean_authority_share") < m(1, "mean_authority_share"));
     assert!((0.0..=1.0).contains(&m(1, "mean_authority_share")));
     assert!(m(0, "rms_differential_torque_nm") >= m(0, "mean_abs_differential_torque_nm"));
-    assert!((0.0..=5.0).contains(&m(0, "time_total_torque_below_eps_s")));
+    assert!((0.0..=30.0).contains(&m(0, "time_total_torque_below_eps_s")));
     // The table on disk.
     let csv = std::fs::read_to_string(out.join("results.csv")).unwrap_or_default();
     assert_eq!(csv.lines().count(), 3);
@@ -347,13 +349,16 @@ fn resumes_after_sigkill_with_no_trial_run_twice_or_skipped() {
         let p = out.join("progress.json");
         if p.exists() {
             let v = read_json(&p);
-            if v["trials"]["1"]["state"] == "running" {
+            if v["trials"]["1"]["state"] == "running"
+                && out.join("P1/trial-001-fixed-noncoop/log.lcm").exists()
+            {
                 break;
             }
         }
-        std::thread::sleep(Duration::from_millis(20));
+        std::thread::sleep(Duration::from_millis(5));
     }
-    std::thread::sleep(Duration::from_millis(800));
+    // A lockstep trial takes about a second of wall time: kill it early in trial 1.
+    std::thread::sleep(Duration::from_millis(50));
     child.kill().unwrap_or_else(|e| panic!("{e}"));
     let _ = child.wait();
     let first = read_json(&out.join("P1/trial-000-adaptive-noncoop/trial.json"));
@@ -393,8 +398,7 @@ fn resumes_after_sigkill_with_no_trial_run_twice_or_skipped() {
     assert!(out.join("P1/trial-001-fixed-noncoop/trial.json").is_file());
     // Each trial's log holds only its own trial.
     for r in &rows {
-        let steps = r["metrics"]["steps"].as_u64().unwrap_or(0);
-        assert!((17..=22).contains(&steps), "2 s trial: {steps} steps");
+        assert_eq!(r["metrics"]["steps"], 300, "full-length 30 s trial: {r}");
     }
 }
 
@@ -429,7 +433,7 @@ fn an_estop_mid_trial_stops_the_protocol_cleanly() {
             }
         }
     }
-    std::thread::sleep(Duration::from_millis(500));
+    std::thread::sleep(Duration::from_millis(50));
     let stop = estop_t {
         utime: 1,
         seq: 1,
@@ -483,7 +487,7 @@ fn sigint_stops_the_trial_in_order_and_leaves_it_unfinished() {
         );
         std::thread::sleep(Duration::from_millis(20));
     }
-    std::thread::sleep(Duration::from_millis(1500));
+    std::thread::sleep(Duration::from_millis(150));
     let pid = i32::try_from(child.id()).unwrap_or_else(|e| panic!("{e}"));
     // SAFETY: kill(2) on our own child.
     unsafe {
@@ -511,9 +515,11 @@ fn sigint_stops_the_trial_in_order_and_leaves_it_unfinished() {
     assert!(log.contains("\"final_state\":\"IDLE\""), "{log}");
 }
 
-/// The README's first command: the example protocol, hscd started by hsc-trial, rehearsal.
+/// The README's first command: the example protocol, hscd started by hsc-trial, rehearsal:
+/// `hscd --clock manual --lockstep`, every trial at its full length (timing not asserted; about
+/// 10 s on the development machine).
 #[test]
-fn main_job_the_example_experiment_in_under_a_minute() {
+fn main_job_the_example_experiment_with_full_length_trials() {
     require_netns();
     let _g = serial();
     let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
@@ -527,9 +533,9 @@ fn main_job_the_example_experiment_in_under_a_minute() {
         String::from_utf8_lossy(&o.stderr),
     );
     assert!(o.status.success(), "{stderr}\n{stdout}");
+    eprintln!("main job: {elapsed:?}");
     if !retried {
-        // One run, as the README's command: under a minute, every trial in order.
-        assert!(elapsed < Duration::from_secs(60), "took {elapsed:?}");
+        // One run, as the README's command: every trial in order.
         for i in 1..=8 {
             assert!(
                 stderr.contains(&format!("[{i}/8] trial {}", i - 1)),
@@ -540,6 +546,12 @@ fn main_job_the_example_experiment_in_under_a_minute() {
     let rows = results(&out);
     assert_eq!(rows.len(), 8);
     assert!(rows.iter().all(|r| r["outcome"] == "done"), "{rows:?}");
+    // Full-length trials: 30 s of the paper scripts, one authority sample per Ts = 0.1 s.
+    for r in &rows {
+        assert_eq!(r["planned_s"], 30.0, "{r}");
+        assert_eq!(r["metrics"]["steps"], 300, "{r}");
+        assert_eq!(r["dropped"], 0, "{r}");
+    }
     let order = |who: &str| -> Vec<String> {
         rows.iter()
             .filter(|r| r["participant"] == who)
@@ -653,4 +665,66 @@ fn a_running_daemon_is_checked_through_its_config_file_and_hash() {
         .unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(o.status.code(), Some(3));
     assert!(String::from_utf8_lossy(&o.stderr).contains("--daemon-config"));
+}
+
+/// (step, K_A, B_A) of every HSC_AUTHORITY step in a trial's log.
+fn authority_sequence(log: &Path) -> Vec<(i64, f64, f64)> {
+    use hsc_lcmtypes::hsc::authority_t;
+    use lcm::Message;
+    let mut r = lcm::log::LogReader::open(log).unwrap_or_else(|e| panic!("{e}"));
+    let mut out = Vec::new();
+    while let Ok(Some(ev)) = r.next_event() {
+        if ev.channel == "HSC_AUTHORITY"
+            && let Ok(a) = authority_t::decode(&ev.data)
+        {
+            out.push((a.step, a.k_a_nm_per_rad, a.b_a_nms_per_rad));
+        }
+    }
+    out
+}
+
+/// Lockstep rehearsal: the same protocol twice gives the same Z_A sequence (the daemon takes
+/// each sample's intent in at that sample, whatever the wall-clock timing). Equal to 1e-9, not
+/// bit for bit: the trial starts at a different absolute loop time in each run (the daemon
+/// free-runs until START_TRIAL), and loop-time arithmetic rounds differently in the last bits
+/// (daemon/tests/lockstep.rs checks bit equality with the trial on tick 0).
+#[test]
+fn two_rehearsals_publish_the_same_authority_sequence() {
+    require_netns();
+    let _g = serial();
+    let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
+    let text = protocol_text("\"P1\"", "fixed", 2.0, &["noncoop"]).replace(
+        "[[conditions]]\nname = \"fixed\"\nkind = \"fixed\"\nz_a = { b_nms_per_rad = 0.01, k_nm_per_rad = 1.0 }\n",
+        "",
+    );
+    // Each trial 3 s (a top-level key, before the first table).
+    let text = text.replacen("rest_s = 30.0\n", "rest_s = 30.0\ntrial_s = 3.0\n", 1);
+    let proto = write_protocol(dir.path(), &text);
+    let run = |name: &str| {
+        let out = dir.path().join(name);
+        let o = trial_cmd(&proto, &out, 17978)
+            .arg("--no-report")
+            .output()
+            .unwrap_or_else(|e| panic!("{e}"));
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        authority_sequence(&out.join("P1/trial-000-adaptive-noncoop/log.lcm"))
+    };
+    let (a, b) = (run("a"), run("b"));
+    assert_eq!(a.len(), 30, "3 s at Ts 0.1");
+    assert_eq!(
+        a.iter().map(|x| x.0).collect::<Vec<_>>(),
+        (0..30).collect::<Vec<i64>>()
+    );
+    assert_eq!(a.len(), b.len());
+    for (x, y) in a.iter().zip(&b) {
+        let close = |p: f64, q: f64| (p - q).abs() <= 1e-9 * (1.0 + p.abs());
+        assert!(
+            x.0 == y.0 && close(x.1, y.1) && close(x.2, y.2),
+            "the two rehearsals' Z_A differ at step {}: {x:?} vs {y:?}",
+            x.0
+        );
+    }
+    // The controller did act (not a trivially equal constant sequence).
+    let moved = a.windows(2).filter(|w| w[0].1 != w[1].1).count();
+    assert!(moved >= 3, "K_A barely moved: {a:?}");
 }

@@ -11,6 +11,7 @@ use hsc_lcmtypes::hsc::trial_cmd_t;
 
 use super::bus::{CmdFields, Daemon, Stop};
 use super::intents::IntentPlayer;
+use super::lockstep::{Samples, StepWatch, wait_daemon_time};
 use super::metrics;
 use super::order::PlannedTrial;
 use super::protocol::{ConditionKind, Protocol, SolverKind};
@@ -45,6 +46,47 @@ pub(super) struct Ctx<'a> {
     pub(super) ts_s: f64,
     pub(super) np: usize,
     pub(super) config_hash: String,
+    /// `--rehearse --start-daemon`: hscd runs `--clock manual --lockstep`; full-length trials
+    /// driven sample by sample (`lockstep.rs`).
+    pub(super) lockstep: bool,
+    /// The daemon's `limits.fade_in_s` (waited out in daemon time before a lockstep trial).
+    pub(super) fade_in_s: f64,
+}
+
+/// A lockstep trial: ARM, SET_CONDITION, the fade-in waited out in daemon time, START_TRIAL,
+/// then one intent per sample until `planned_s / Ts` samples were taken in, STOP_TRIAL, DISARM.
+fn lockstep_trial(
+    ctx: &mut Ctx<'_>,
+    plan: &Plan,
+    fields: &CmdFields,
+    planned_s: f64,
+) -> anyhow::Result<Result<bool, Stop>> {
+    let armed = ctx.daemon.command(trial_cmd_t::CMD_ARM, fields)?;
+    ctx.daemon.command(trial_cmd_t::CMD_SET_CONDITION, fields)?;
+    // Fade-in plus a margin, in daemon time: every trial starts at full torque scale.
+    let fade_us = ((ctx.fade_in_s + 0.5) * 1e6) as i64;
+    wait_daemon_time(&mut ctx.daemon, armed.utime + fade_us)?;
+    let steps = StepWatch::open(ctx.daemon.lcm())?;
+    let started = ctx.daemon.command(trial_cmd_t::CMD_START_TRIAL, fields)?;
+    let samples = (planned_s / ctx.ts_s).round().max(0.0) as u64;
+    let spawned = &mut ctx.spawned;
+    let outcome = steps.run(
+        &mut ctx.daemon,
+        plan,
+        started.utime,
+        samples,
+        fields.trial_id,
+        &ctx.term,
+        || spawned.as_mut().and_then(SpawnedDaemon::exited),
+    )?;
+    match outcome {
+        Samples::Done => {}
+        Samples::Stopped(stop) => return Ok(Err(stop)),
+        Samples::Interrupted => return Ok(Ok(false)),
+    }
+    ctx.daemon.command(trial_cmd_t::CMD_STOP_TRIAL, fields)?;
+    ctx.daemon.command(trial_cmd_t::CMD_DISARM, fields)?;
+    Ok(Ok(true))
 }
 
 pub(super) fn run_trial(
@@ -61,7 +103,7 @@ pub(super) fn run_trial(
     let planned_s = {
         let full = p.trial_s.or(script_len).unwrap_or(30.0);
         let full = script_len.map_or(full, |l| full.min(l));
-        if ctx.opts.rehearse {
+        if ctx.opts.rehearse && !ctx.lockstep {
             full.min(p.rehearse_trial_s)
         } else {
             full
@@ -100,6 +142,9 @@ pub(super) fn run_trial(
     let mut player: Option<IntentPlayer> = None;
     // The trial proper; Err(Stop) ends it as failed, Ok(false) interrupted.
     let result: anyhow::Result<Result<bool, Stop>> = (|| {
+        if ctx.lockstep {
+            return lockstep_trial(ctx, &plan, &fields, planned_s);
+        }
         ctx.daemon.command(trial_cmd_t::CMD_ARM, &fields)?;
         ctx.daemon
             .command(trial_cmd_t::CMD_SET_CONDITION, &fields)?;

@@ -10,7 +10,8 @@
 //! - [`spawn`]: `--start-daemon`, hscd as a child process with a generated config.
 //! - [`bus`]: trial commands and their acknowledgements, status, fault/E-stop watch.
 //! - [`recorder`]: the trial's log through hsc-log's sink, in-process.
-//! - [`intents`]: the scenario's intent script on the bus (hsc-intent's `Plan`).
+//! - [`intents`]: the scenario's intent script on the bus (hsc-intent's `Plan`), real time.
+//! - [`lockstep`]: the same, sample by sample with `hscd --clock manual --lockstep`.
 //! - [`metrics`]: per-trial metrics from the log (pure accumulator).
 //! - [`progress`]: `progress.json`, atomic writes, interrupted folders moved aside.
 //! - [`results`]: `trial.json` records and the results table (CSV, JSON, text).
@@ -23,6 +24,7 @@ pub mod bus;
 pub mod envelope;
 pub mod execute;
 pub mod intents;
+pub mod lockstep;
 pub mod metrics;
 pub mod order;
 pub mod progress;

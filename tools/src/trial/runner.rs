@@ -69,7 +69,7 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<ExitCode> {
     // The daemon's config: generated, or the one the running daemon was started with.
     let cfg_path = if opts.start_daemon {
         let path = opts.out.join("hscd.toml");
-        std::fs::write(&path, generated_config(&opts.url))
+        std::fs::write(&path, generated_config(&opts.url, opts.rehearse))
             .with_context(|| format!("writing {}", path.display()))?;
         path
     } else {
@@ -103,6 +103,7 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<ExitCode> {
             &hscd,
             &cfg_path,
             &opts.out.join("hscd.log"),
+            opts.rehearse,
         )?)
     } else {
         None
@@ -141,6 +142,8 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<ExitCode> {
         ts_s: cfg.controller().ts_s,
         np: cfg.controller().np as usize,
         config_hash: want,
+        lockstep: opts.rehearse && opts.start_daemon,
+        fade_in_s: cfg.limits().fade_in_s,
     };
     let total = plan.len();
     let finished_before = plan

@@ -1,0 +1,130 @@
+//! The trial's intents in lockstep with `hscd --clock manual --lockstep` (`--rehearse
+//! --start-daemon`): for each controller sample k the daemon waits for, the intent for k is
+//! sent, stamped on the daemon's timeline; the daemon's HSC_AUTHORITY step k says it took it
+//! in and sample k + 1 is wanted next. So a full-length trial runs as fast as the machine
+//! allows, and the same protocol gives the same Z_A sequence (hscd's `runtime::lockstep`).
+//!
+//! Sample 0's time on the daemon's timeline is the `utime` of the START_TRIAL answer: the
+//! daemon stamps events with epoch + loop time of their tick, and the trial starts on the
+//! tick that answers the command.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, bail};
+use hsc_lcmtypes::hsc::authority_t;
+use lcm::{Lcm, Message, SubscribeOptions, Subscription};
+
+use super::bus::{Daemon, Stop};
+use crate::intent::plan::Plan;
+use crate::intent::send::wall_utime;
+use crate::intent::{AUTOMATION_INTENT, HUMAN_INTENT};
+
+pub const AUTHORITY: &str = "HSC_AUTHORITY";
+/// Wall time to wait for the daemon's answer (its authority step) to one sample's intents.
+pub const STEP_TIMEOUT: Duration = Duration::from_secs(10);
+
+/// Listens for the daemon's controller steps; open it before START_TRIAL.
+pub struct StepWatch {
+    sub: Subscription,
+}
+
+impl std::fmt::Debug for StepWatch {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("StepWatch").finish()
+    }
+}
+
+/// How a lockstep trial's samples ended.
+#[derive(Debug)]
+pub enum Samples {
+    /// Every sample was taken in.
+    Done,
+    /// A fault or E-stop stopped the trial.
+    Stopped(Stop),
+    /// SIGINT/SIGTERM.
+    Interrupted,
+}
+
+impl StepWatch {
+    pub fn open(lcm: &Lcm) -> anyhow::Result<Self> {
+        let sub = lcm
+            .subscribe(AUTHORITY, SubscribeOptions::unlimited())
+            .context("subscribing to HSC_AUTHORITY")?;
+        Ok(Self { sub })
+    }
+
+    /// Sends sample k's intents for k in 0..samples, each after the daemon took in the one
+    /// before. `origin_utime`: sample 0 on the daemon's timeline; `exited`: whether the
+    /// daemon process is gone (checked while waiting).
+    #[allow(clippy::too_many_arguments)]
+    pub fn run(
+        &self,
+        daemon: &mut Daemon,
+        plan: &Plan,
+        origin_utime: i64,
+        samples: u64,
+        trial_id: i32,
+        term: &AtomicBool,
+        mut exited: impl FnMut() -> Option<String>,
+    ) -> anyhow::Result<Samples> {
+        let lcm = daemon.lcm().clone();
+        // The daemon refuses a seq it has seen: start at the wall clock, like every tool.
+        let seq0 = wall_utime();
+        for k in 0..samples {
+            let seq = seq0 + k as i64;
+            let f = plan
+                .frame(k as f64 * plan.ts_s, origin_utime, wall_utime(), seq)
+                .map_err(anyhow::Error::msg)?;
+            if let Some(h) = &f.human {
+                lcm.publish_message(HUMAN_INTENT, h)
+                    .context("publishing HSC_HUMAN_INTENT")?;
+            }
+            if let Some(a) = &f.automation {
+                lcm.publish_message(AUTOMATION_INTENT, a)
+                    .context("publishing HSC_AUTOMATION_INTENT")?;
+            }
+            let deadline = Instant::now() + STEP_TIMEOUT;
+            loop {
+                if let Some(stop) = daemon.take_stop() {
+                    return Ok(Samples::Stopped(stop));
+                }
+                if term.load(Ordering::Acquire) {
+                    return Ok(Samples::Interrupted);
+                }
+                if let Some(how) = exited() {
+                    bail!("hscd exited during the trial ({how}); see hscd.log");
+                }
+                if Instant::now() > deadline {
+                    bail!(
+                        "hscd did not take in sample {k}'s intents within {:.0} s (lockstep)",
+                        STEP_TIMEOUT.as_secs_f64()
+                    );
+                }
+                let Ok(Some(m)) = self.sub.recv_timeout(Duration::from_millis(20)) else {
+                    continue;
+                };
+                if authority_t::decode(&m.data)
+                    .is_ok_and(|a| a.trial_id == trial_id && a.step == k as i64)
+                {
+                    break;
+                }
+            }
+        }
+        Ok(Samples::Done)
+    }
+}
+
+/// Waits until the daemon's loop time (by its HSC_STATUS) is at least `utime` on its
+/// timeline: lets the fade-in after ARM finish in daemon time before the trial starts, so
+/// every trial starts from the same state however fast the daemon free-runs.
+pub fn wait_daemon_time(daemon: &mut Daemon, utime: i64) -> anyhow::Result<()> {
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while Instant::now() < deadline {
+        let s = daemon.wait_status(Duration::from_secs(2))?;
+        if s.utime >= utime {
+            return Ok(());
+        }
+    }
+    bail!("hscd's loop time did not advance (manual clock, lockstep)")
+}

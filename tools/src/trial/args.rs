@@ -42,8 +42,9 @@ pub struct RunArgs {
     /// Start hscd (next to this binary) on the simulated driver set with a generated config.
     #[arg(long)]
     pub start_daemon: bool,
-    /// Dress rehearsal: no rest between trials, each trial cut to the protocol's
-    /// `rehearse_trial_s` (real-time daemon clock; see the docs).
+    /// Dress rehearsal, no rest between trials. With --start-daemon: hscd on the manual clock
+    /// in lockstep, full-length trials as fast as the machine allows; against a running daemon:
+    /// real time, each trial cut to the protocol's `rehearse_trial_s` (see the docs).
     #[arg(long)]
     pub rehearse: bool,
     /// The config file the already running hscd was started with (for the envelope check).

@@ -22,7 +22,10 @@ fn far_preview_start_utime_does_not_overflow_the_timeline() {
         let t = timeline.loop_time_s(utime);
         assert!(t.is_finite(), "loop time of {utime} is {t}");
         let expected = (utime as f64 - EPOCH_UTIME as f64) * 1e-6;
-        assert!((t - expected).abs() <= expected.abs() * 1e-12, "{t} vs {expected}");
+        assert!(
+            (t - expected).abs() <= expected.abs() * 1e-12,
+            "{t} vs {expected}"
+        );
     }
     // Exact for ordinary times, as before.
     assert_eq!(timeline.loop_time_s(EPOCH_UTIME + 1_500_000), 1.5);

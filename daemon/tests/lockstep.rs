@@ -326,14 +326,21 @@ fn no_intent_within_the_timeout_faults_like_a_watchdog() {
 }
 
 /// An intent source that answers each HSC_AUTHORITY step with the next sample's intents, with
-/// a random-ish wall-clock delay so the two runs interleave differently.
-fn lockstep_run(samples: u64, delay_us: fn(u64) -> u64) -> Vec<(u64, u64, u64, u64)> {
-    // Armed and started on tick 0: the plant is at rest until then, so both runs start equal.
-    let rig = Rig::start(
-        Duration::from_secs(30),
-        &[CommandKind::Arm, CommandKind::StartTrial],
-    );
+/// a random-ish wall-clock delay so the two runs interleave differently. Armed on tick 0, the
+/// trial started once the free-running loop passed `start_after` (the fade-in long over; the
+/// wheel rests until the first intent).
+fn lockstep_run(
+    samples: u64,
+    start_after: u64,
+    delay_us: fn(u64) -> u64,
+) -> Vec<(u64, u64, u64, u64)> {
+    let rig = Rig::start(Duration::from_secs(30), &[CommandKind::Arm]);
+    rig.wait_for("idle ticks", |s| {
+        s.last_tick.is_some_and(|t| t >= start_after)
+    });
+    rig.command(2, CommandKind::StartTrial);
     let t0 = rig.trial_start_tick();
+    assert!(t0 >= start_after);
     for k in 0..samples {
         std::thread::sleep(Duration::from_micros(delay_us(k)));
         rig.send_intents(t0, k as i64, 100 + k as i64);
@@ -356,8 +363,9 @@ fn lockstep_run(samples: u64, delay_us: fn(u64) -> u64) -> Vec<(u64, u64, u64, u
 
 #[test]
 fn two_lockstep_runs_publish_the_same_authority_sequence() {
-    let a = lockstep_run(40, |k| (k * 7919) % 3000);
-    let b = lockstep_run(40, |k| ((k + 3) * 104_729) % 5000);
+    // Different wall-clock delays and trials starting on different ticks: bit-identical Z_A.
+    let a = lockstep_run(40, 2000, |k| (k * 7919) % 3000);
+    let b = lockstep_run(40, 3500, |k| ((k + 3) * 104_729) % 5000);
     assert_eq!(a.len(), 40);
     assert_eq!(a, b, "Z_A sequences differ between two lockstep runs");
     // The controller did adapt (not a constant sequence that is trivially equal).

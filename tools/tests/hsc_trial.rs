@@ -668,7 +668,7 @@ fn a_running_daemon_is_checked_through_its_config_file_and_hash() {
 }
 
 /// (step, K_A, B_A) of every HSC_AUTHORITY step in a trial's log.
-fn authority_sequence(log: &Path) -> Vec<(i64, f64, f64)> {
+fn authority_sequence(log: &Path) -> Vec<(i64, u64, u64)> {
     use hsc_lcmtypes::hsc::authority_t;
     use lcm::Message;
     let mut r = lcm::log::LogReader::open(log).unwrap_or_else(|e| panic!("{e}"));
@@ -677,17 +677,19 @@ fn authority_sequence(log: &Path) -> Vec<(i64, f64, f64)> {
         if ev.channel == "HSC_AUTHORITY"
             && let Ok(a) = authority_t::decode(&ev.data)
         {
-            out.push((a.step, a.k_a_nm_per_rad, a.b_a_nms_per_rad));
+            out.push((
+                a.step,
+                a.k_a_nm_per_rad.to_bits(),
+                a.b_a_nms_per_rad.to_bits(),
+            ));
         }
     }
     out
 }
 
 /// Lockstep rehearsal: the same protocol twice gives the same Z_A sequence (the daemon takes
-/// each sample's intent in at that sample, whatever the wall-clock timing). Equal to 1e-9, not
-/// bit for bit: the trial starts at a different absolute loop time in each run (the daemon
-/// free-runs until START_TRIAL), and loop-time arithmetic rounds differently in the last bits
-/// (daemon/tests/lockstep.rs checks bit equality with the trial on tick 0).
+/// each sample's intent in at that sample, whatever the wall-clock timing), bit for bit, though
+/// the trial starts on another tick in each run (the idle daemon free-runs).
 #[test]
 fn two_rehearsals_publish_the_same_authority_sequence() {
     require_netns();
@@ -715,15 +717,7 @@ fn two_rehearsals_publish_the_same_authority_sequence() {
         a.iter().map(|x| x.0).collect::<Vec<_>>(),
         (0..30).collect::<Vec<i64>>()
     );
-    assert_eq!(a.len(), b.len());
-    for (x, y) in a.iter().zip(&b) {
-        let close = |p: f64, q: f64| (p - q).abs() <= 1e-9 * (1.0 + p.abs());
-        assert!(
-            x.0 == y.0 && close(x.1, y.1) && close(x.2, y.2),
-            "the two rehearsals' Z_A differ at step {}: {x:?} vs {y:?}",
-            x.0
-        );
-    }
+    assert_eq!(a, b, "the two rehearsals' Z_A sequences differ");
     // The controller did act (not a trivially equal constant sequence).
     let moved = a.windows(2).filter(|w| w[0].1 != w[1].1).count();
     assert!(moved >= 3, "K_A barely moved: {a:?}");

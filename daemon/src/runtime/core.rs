@@ -407,7 +407,10 @@ impl<S: DriverSet> LoopCore<S> {
                 ),
             );
         }
+        let frame = self.trial_frame();
         let at = |m: &Option<IntentSample>| match m {
+            // Lockstep trial: in trial time (bit-exact whatever tick the trial started on).
+            Some(m) if let Some(f) = frame => value_at(m, f.origin_s(m), f.time_s(self.now_ns)),
             Some(m) => value_at(m, self.timeline.preview_origin_s(m), t),
             None => IntentValue {
                 angle_rad: 0.0,

@@ -13,6 +13,10 @@
 //! latches INVALID_INPUT (FAULT_WATCHDOG) after a WARNING `LOCKSTEP_TIMEOUT` event, which ends
 //! the trial like any fault. Outside a trial the manual clock free-runs as without lockstep.
 //!
+//! Bit-exact runs: inside a lockstep trial, intents are read in trial time (integer ticks and
+//! µs from the trial's start, [`TrialFrame`]) rather than absolute loop time, so the rounding
+//! does not depend on which tick the trial happened to start on (the idle loop free-runs).
+//!
 //! The intent source learns which sample is wanted from HSC_AUTHORITY (published at step k
 //! once sample k's intent was taken in: the next wanted sample is k + 1) and from the
 //! START_TRIAL answer (sample 0 is wanted from then on).
@@ -48,7 +52,46 @@ pub fn covers(msg: &IntentSample, timeline: &Timeline, t_k_s: f64, np: usize) ->
         && last_s >= t_k_s + np as f64 * ts - SLACK_S
 }
 
+/// Where a lockstep trial sits on the loop's timeline, for reading intents in trial time.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct TrialFrame {
+    epoch_utime: i64,
+    /// Loop time of the trial's sample 0, ns.
+    start_ns: u64,
+    ts_s: f64,
+}
+
+impl TrialFrame {
+    /// Trial time of `msg`'s preview sample 0, s (as `Timeline::preview_origin_s`, minus the
+    /// trial start, from integers).
+    pub(super) fn origin_s(&self, msg: &IntentSample) -> f64 {
+        if msg.preview_start_sample >= 0 {
+            return msg.preview_start_sample as f64 * self.ts_s;
+        }
+        let ns = (i128::from(msg.preview_start_utime) - i128::from(self.epoch_utime)) * 1000
+            - i128::from(self.start_ns);
+        ns as f64 * 1e-9
+    }
+
+    /// Trial time of loop time `now_ns`, s.
+    pub(super) fn time_s(&self, now_ns: u64) -> f64 {
+        (i128::from(now_ns) - i128::from(self.start_ns)) as f64 * 1e-9
+    }
+}
+
 impl<S: DriverSet> LoopCore<S> {
+    /// Inside a lockstep trial driven by bus intents: its frame (intents read in trial time).
+    pub(super) fn trial_frame(&self) -> Option<TrialFrame> {
+        if self.lockstep.is_none() || self.scenario.is_some() {
+            return None;
+        }
+        self.trial.map(|t| TrialFrame {
+            epoch_utime: self.timeline.epoch_utime,
+            start_ns: t.start_tick * self.p.period_ns,
+            ts_s: self.p.ts_s,
+        })
+    }
+
     /// Turns lockstep on (`Some(timeout)`) or off. Only meaningful on the manual clock.
     pub fn set_lockstep(&mut self, timeout: Option<Duration>) {
         self.lockstep = timeout;

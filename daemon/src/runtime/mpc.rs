@@ -43,16 +43,25 @@ impl<S: DriverSet> LoopCore<S> {
             th_a_prev = sc.automation_intent_rad(tp);
             th_a_k = sc.automation_intent_rad(t);
         } else {
-            let t0 = self.trial.map_or(self.now_s, |t| t.start_s);
+            // A lockstep trial reads its intents in trial time (`lockstep.rs`, TrialFrame).
+            let frame = self.trial_frame();
+            let t0 = match frame {
+                Some(_) => 0.0,
+                None => self.trial.map_or(self.now_s, |t| t.start_s),
+            };
             let at = |i: i64| t0 + (k as i64 + i) as f64 * ts;
             let tl = self.timeline;
+            let origin_of = |m: &super::io::IntentSample| match frame {
+                Some(f) => f.origin_s(m),
+                None => tl.preview_origin_s(m),
+            };
             let fill = |msg: &Option<super::io::IntentSample>, out: &mut [f64], held: &mut bool| {
                 let Some(m) = msg else {
                     out.fill(0.0);
                     *held = true;
                     return (0.0, 0.0);
                 };
-                let origin = tl.preview_origin_s(m);
+                let origin = origin_of(m);
                 for (i, v) in out.iter_mut().enumerate() {
                     let val = value_at(m, origin, at(i as i64));
                     *v = val.angle_rad;

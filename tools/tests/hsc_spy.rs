@@ -1,7 +1,7 @@
 //! `hsc-spy` end to end: the built binary on real UDP multicast inside a private network
-//! namespace (`HSC_NETNS=1`, ttl=0, its own port 17751), and `--official-build-only` against the
-//! official lcm-gen and lcm.jar (`HSC_LCM_BIN`, `HSC_LCM_JAR`): lcm-spy's own type database must
-//! find and decode a message our Rust types encoded.
+//! namespace (`HSC_NETNS=1`, ttl=0, its own ports 17751–17753), and `--official-build-only`
+//! against the official lcm-gen and lcm.jar (`HSC_LCM_BIN`, `HSC_LCM_JAR`): lcm-spy's own type
+//! database must find and decode a message our Rust types encoded.
 //!
 //! Run: `scripts/test`, or by hand (see tools/docs/hsc-spy.md):
 //! `HSC_NETNS=1 HSC_LCM_BIN=/tmp/lcmvenv/bin
@@ -231,6 +231,63 @@ fn once_json_reports_types_rates_jitter_and_undecodable() {
     assert_eq!(st["lateness_p99_us"], 17.5);
     let seq = st["seq"].as_i64().expect("seq");
     assert_eq!(st["tick"], 1000 * seq);
+    assert_eq!(doc["link"], Json::Null, "the simulated set has no link");
+}
+
+#[test]
+fn once_json_reports_the_hardware_link() {
+    netns();
+    let port = 17753;
+    let lcm = Lcm::new(&url(port)).expect("open bus");
+    let stop = Arc::new(AtomicBool::new(false));
+    // What hscd publishes with the hardware driver set: counters growing with the sequence.
+    let publisher = publisher(lcm, "HSC_STATUS", &[20], stop.clone(), |i| {
+        hsc::status_t {
+            seq: i,
+            driver: "hardware".into(),
+            link_connected: true,
+            link_rtt_samples: 10 * i,
+            link_rtt_mean_us: 850.5,
+            link_rtt_last_us: 799.25,
+            link_rtt_max_us: 4096.0,
+            link_frames_rx: 1000 * i,
+            link_frames_tx: 1000 * i - 3,
+            link_crc_errors: 2,
+            link_frame_errors: 1,
+            link_reconnects: 1,
+            ..status(i)
+        }
+        .encode()
+        .expect("encode")
+    });
+    thread::sleep(Duration::from_millis(100));
+    let out = Command::new(HSC_SPY)
+        .args([
+            "--once",
+            "--json",
+            "--seconds",
+            "0.5",
+            "--lcm-url",
+            &url(port),
+        ])
+        .output()
+        .expect("running hsc-spy");
+    stop.store(true, Ordering::Relaxed);
+    publisher.join().expect("publisher");
+    let doc: Json = serde_json::from_str(&check(&out, "hsc-spy")).expect("JSON");
+    let link = &doc["link"];
+    let seq = doc["status"]["seq"].as_i64().expect("a status arrived");
+    assert_eq!(link["connected"], true, "{doc}");
+    assert_eq!(link["rtt_samples"], 10 * seq, "{link}");
+    assert_eq!(link["rtt_mean_us"], 850.5);
+    assert_eq!(link["rtt_last_us"], 799.25);
+    assert_eq!(link["rtt_max_us"], 4096.0);
+    assert_eq!(link["frames_rx"], 1000 * seq);
+    assert_eq!(link["frames_tx"], 1000 * seq - 3);
+    assert_eq!(link["crc_errors"], 2);
+    assert_eq!(link["frame_errors"], 1);
+    assert_eq!(link["reconnects"], 1);
+    assert_eq!(link["missing_samples"], 0);
 }
 
 #[test]
@@ -250,6 +307,7 @@ fn once_json_on_a_quiet_bus_is_an_empty_snapshot() {
     let doc: Json = serde_json::from_str(&check(&out, "hsc-spy")).expect("JSON");
     assert_eq!(doc["channels"], Json::Array(vec![]));
     assert_eq!(doc["status"], Json::Null);
+    assert_eq!(doc["link"], Json::Null);
     assert_eq!(doc["seconds"], 0.3);
 }
 

@@ -7,11 +7,16 @@
 //!                "rate_hz": 10.0, "overall_rate_hz": 10.0, "jitter_us": 31.2,
 //!                "mean_gap_us": 100000.0, "bandwidth_bps": 2900.0, "bytes": 5800,
 //!                "last_utime": 1700000000000000, "last_error": null}],
-//!  "status": { …every hsc.status_t field… } | null}
+//!  "status": { …every hsc.status_t field… } | null,
+//!  "link": {"connected": true, "rtt_mean_us": 812.4, "frames_rx": 12000, …} | null}
 //! ```
+//!
+//! `status` and `link` are the daemon's part; `link` is [`super::link::link_json`] of the
+//! status (`null` on the simulated driver set, which has no link).
 
 use serde_json::{Value as Json, json};
 
+use super::link::link_json;
 use super::monitor::{ChannelSnapshot, Snapshot};
 
 /// Rounds to 3 decimals so the output is readable and stable.
@@ -47,6 +52,7 @@ pub fn snapshot_json(snap: &Snapshot, url: &str, seconds: f64, window_s: f64) ->
         "window_s": window_s,
         "channels": snap.channels.iter().map(channel).collect::<Vec<_>>(),
         "status": snap.status.as_ref().map(|v| v.to_json()),
+        "link": link_json(snap.status.as_ref()),
     })
 }
 
@@ -85,5 +91,27 @@ mod tests {
         assert_eq!(x["fingerprint"], "0x0909090909090909");
         assert_eq!(x["undecodable"], 1);
         assert_eq!(j["status"]["tick"], 5);
+        assert_eq!(j["link"], Json::Null, "the simulated set has no link");
+
+        let hw = hsc::status_t {
+            driver: "hardware".into(),
+            link_connected: true,
+            link_rtt_max_us: 2500.0,
+            link_frames_rx: 300,
+            link_crc_errors: 2,
+            ..Default::default()
+        };
+        m.ingest("HSC_STATUS", &hw.encode().unwrap_or_default(), 1_200_000);
+        let j = snapshot_json(&m.snapshot(1_200_000), "memq://", 2.0, 2.0);
+        let link = &j["link"];
+        assert_eq!(link["connected"], true, "{j}");
+        assert_eq!(link["rtt_max_us"], 2500.0);
+        assert_eq!(link["frames_rx"], 300);
+        assert_eq!(link["crc_errors"], 2);
+        assert_eq!(link["frame_errors"], 0);
+        assert_eq!(
+            j["status"]["link_frames_rx"], 300,
+            "status keeps every field"
+        );
     }
 }

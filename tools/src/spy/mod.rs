@@ -7,6 +7,7 @@
 //! - [`monitor`]: [`Monitor`], every channel's statistics plus decoding through the runtime
 //!   schema registry ([`crate::schema`]); [`Snapshot`]s of it.
 //! - [`status`]: the daemon's health from `HSC_STATUS` for the header.
+//! - [`link`]: the serial bridge link from the status's `link_*` fields (header line, JSON).
 //! - [`json`]: the `--once --json` document.
 //! - [`render`]: one TUI frame (ratatui, any backend); [`tui`]: the terminal loop and keys.
 //! - [`live`]: the bus shell (receive-thread handler feeding a shared monitor; the clock).
@@ -15,6 +16,7 @@
 pub mod args;
 pub mod fields;
 pub mod json;
+pub mod link;
 pub mod live;
 pub mod monitor;
 pub mod official;

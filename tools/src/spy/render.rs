@@ -1,4 +1,5 @@
-//! Drawing one frame of the TUI from a [`Snapshot`]: the daemon header (from `HSC_STATUS`), the
+//! Drawing one frame of the TUI from a [`Snapshot`]: the daemon header (from `HSC_STATUS`, with
+//! the serial link when the daemon runs the hardware set; text from [`header_lines`]), the
 //! channel table, and the selected channel's decoded fields with a sparkline each. No terminal
 //! here: it draws into any ratatui backend, so tests render into a `TestBackend`.
 
@@ -9,6 +10,7 @@ use ratatui::text::Line;
 use ratatui::widgets::{Block, Borders, Cell, Paragraph, Row, Table, TableState};
 
 use super::fields::{self, FieldHistory};
+use super::link::LinkSummary;
 use super::monitor::{ChannelSnapshot, STATUS_CHANNEL, Snapshot};
 use super::status::StatusSummary;
 
@@ -29,31 +31,27 @@ pub struct View<'a> {
 
 /// Draws the whole screen.
 pub fn draw(frame: &mut Frame, view: &View) {
+    let header_lines = header_lines(view);
+    // Borders plus the lines: the link line comes and goes with the driver set.
+    let header_height = u16::try_from(header_lines.len() + 2).unwrap_or(u16::MAX);
     let [header, channels, detail, keys] = Layout::vertical([
-        Constraint::Length(5),
+        Constraint::Length(header_height),
         Constraint::Percentage(45),
         Constraint::Min(3),
         Constraint::Length(1),
     ])
     .areas(frame.area());
-    draw_header(frame, header, view);
+    draw_header(frame, header, view, header_lines);
     draw_channels(frame, channels, view);
     draw_detail(frame, detail, view);
     frame.render_widget(Paragraph::new("↑/↓ select   p pause/resume   q quit"), keys);
 }
 
-fn draw_header(frame: &mut Frame, area: Rect, view: &View) {
-    let title = format!(
-        " hsc-spy  {}{} ",
-        view.url,
-        if view.paused { "  [PAUSED]" } else { "" }
-    );
-    let lines: Vec<Line> = match view
-        .snapshot
-        .status
-        .as_ref()
-        .and_then(StatusSummary::from_value)
-    {
+/// The header's text: the daemon and loop lines from the newest status, the link line when
+/// that status has a link (hardware driver set), then the channel and message totals.
+pub fn header_lines(view: &View) -> Vec<String> {
+    let status = view.snapshot.status.as_ref();
+    let mut lines = match status.and_then(StatusSummary::from_value) {
         Some(s) => {
             // A daemon that died leaves its last status on screen: say how old it is.
             let age = view
@@ -65,22 +63,34 @@ fn draw_header(frame: &mut Frame, area: Rect, view: &View) {
                 .map(|t| (view.snapshot.now_utime - t) as f64 / 1e6);
             let age = age.map_or(String::new(), |a| format!("  (status {a:.1} s ago)"));
             vec![
-                Line::from(format!("daemon {}{age}", s.state_line())),
-                Line::from(format!("loop   {}", s.timing_line())),
+                format!("daemon {}{age}", s.state_line()),
+                format!("loop   {}", s.timing_line()),
             ]
         }
         None => vec![
-            Line::from("daemon: no HSC_STATUS received yet"),
-            Line::default(),
+            "daemon: no HSC_STATUS received yet".to_owned(),
+            String::new(),
         ],
     };
+    if let Some(link) = status.and_then(LinkSummary::from_status) {
+        lines.push(format!("link   {}", link.line()));
+    }
     let total: u64 = view.snapshot.channels.iter().map(|c| c.figures.count).sum();
-    let mut lines = lines;
-    lines.push(Line::from(format!(
+    lines.push(format!(
         "{} channels, {} messages",
         view.snapshot.channels.len(),
         total
-    )));
+    ));
+    lines
+}
+
+fn draw_header(frame: &mut Frame, area: Rect, view: &View, lines: Vec<String>) {
+    let title = format!(
+        " hsc-spy  {}{} ",
+        view.url,
+        if view.paused { "  [PAUSED]" } else { "" }
+    );
+    let lines: Vec<Line> = lines.into_iter().map(Line::from).collect();
     frame.render_widget(
         Paragraph::new(lines).block(Block::default().borders(Borders::ALL).title(title)),
         area,
@@ -279,6 +289,10 @@ mod tests {
             "{s}"
         );
         assert!(s.contains("3 channels, 32 messages"), "{s}");
+        assert!(
+            !s.contains("link   "),
+            "the simulated set has no link line:\n{s}"
+        );
         // The newest status arrived at 2.74 s, the frame is drawn at 3 s.
         assert!(s.contains("(status 0.3 s ago)"), "{s}");
         for needle in [
@@ -312,6 +326,64 @@ mod tests {
         assert!(s.contains("not decodable: unknown fingerprint"), "{s}");
         let s = screen(&mut m, 1, false);
         assert!(s.contains("angle_rad") && s.contains("0.25"), "{s}");
+    }
+
+    #[test]
+    fn header_shows_the_link_of_the_hardware_set() {
+        let mut m = Monitor::new(Registry::hsc().unwrap_or_default(), DEFAULT_WINDOW_US);
+        let st = hsc::status_t {
+            state: hsc::status_t::STATE_IDLE,
+            driver: "hardware".into(),
+            link_connected: true,
+            link_rtt_samples: 40,
+            link_rtt_mean_us: 950.0,
+            link_rtt_last_us: 901.0,
+            link_rtt_max_us: 3100.0,
+            link_frames_rx: 5000,
+            link_frames_tx: 4990,
+            link_crc_errors: 1,
+            link_reconnects: 2,
+            ..Default::default()
+        };
+        m.ingest(STATUS_CHANNEL, &st.encode().unwrap_or_default(), 2_000_000);
+        let snap = m.snapshot(3_000_000);
+        let view = View {
+            snapshot: &snap,
+            selected: 0,
+            paused: false,
+            url: "memq://",
+            history: None,
+        };
+        let lines = header_lines(&view);
+        assert_eq!(lines.len(), 4, "{lines:?}");
+        assert!(lines[0].starts_with("daemon IDLE"), "{lines:?}");
+        assert!(lines[1].starts_with("loop   tick 0"), "{lines:?}");
+        assert_eq!(
+            lines[2],
+            "link   connected  rtt mean 950 / last 901 / max 3100 µs (40 round trips)  \
+             frames rx 5000 / tx 4990  errors crc 1 / frame 0  reconnects 2"
+        );
+        assert_eq!(lines[3], "1 channels, 1 messages");
+        // The drawn frame has room for all four lines (the header grows by one).
+        let s = screen(&mut m, 0, false);
+        assert!(
+            s.contains("link   connected  rtt mean 950 / last 901 / max 3100 µs"),
+            "{s}"
+        );
+        assert!(s.contains("1 channels, 1 messages"), "{s}");
+
+        // A link that went away says so.
+        let down = hsc::status_t {
+            link_connected: false,
+            ..st
+        };
+        m.ingest(
+            STATUS_CHANNEL,
+            &down.encode().unwrap_or_default(),
+            2_500_000,
+        );
+        let s = screen(&mut m, 0, false);
+        assert!(s.contains("link   DISCONNECTED  rtt mean 950"), "{s}");
     }
 
     #[test]

@@ -1,7 +1,7 @@
 //! `hsc-intent` end to end, through the built binary: dry-run output against hsc-control's own
 //! intent functions and profiles, the preview layout (length, spacing, hold, loop, start-at),
 //! located errors and exit codes, and — inside a private network namespace (`HSC_NETNS=1`,
-//! ttl=0, one port per test, 17861..17869) — publishing at a rate and a running `hscd`
+//! ttl=0, one port per test, 17861..17869) — publishing at a rate, a running `hscd`
 //! accepting the intents.
 //!
 //! Run: `scripts/test`, or by hand (hscd must be built: `cargo build -p hsc-daemon`):
@@ -937,4 +937,166 @@ fn sigint_ends_an_endless_run_with_success() {
     let stopped = Instant::now();
     wait_ok(child, Duration::from_secs(5));
     assert!(stopped.elapsed() < Duration::from_secs(1), "slow to stop");
+}
+
+/// `hscd --clock manual --lockstep` waits before each trial sample k for intents made for k;
+/// `hsc-intent --lockstep --wait-trial` holds the script's start until the trial begins, then
+/// sends sample k + 1's frame when the daemon reports step k. Every step of the trial runs on
+/// an intent made for it: no LOCKSTEP_TIMEOUT, no fault, no held preview, and the intents sit
+/// on the trial's sample grid with the script's values.
+#[test]
+fn lockstep_drives_a_lockstep_hscd_trial_sample_by_sample() {
+    require_netns();
+    let u = url(17866);
+    let lcm = Lcm::new(&u).unwrap_or_else(|e| panic!("{e}"));
+    let all = lcm
+        .subscribe(
+            "HSC_STATUS|HSC_EVENT|HSC_AUTHORITY|HSC_HUMAN_INTENT",
+            SubscribeOptions::unlimited(),
+        )
+        .unwrap_or_else(|e| panic!("{e}"));
+    let _daemon = Kill(
+        Command::new(hscd())
+            .args(["--lcm-url", &u, "--clock", "manual", "--lockstep"])
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap_or_else(|e| panic!("spawning hscd: {e}")),
+    );
+    let mut seen = Seen::default();
+    let ready = Instant::now() + Duration::from_secs(20);
+    while seen.status.is_empty() && Instant::now() < ready {
+        seen.pump(&all, Duration::from_millis(100));
+    }
+    assert!(
+        !seen.status.is_empty(),
+        "no HSC_STATUS from hscd within 20 s"
+    );
+    // 10 s of the non-cooperative script from 2 s in: trial samples 0..=99 are script
+    // samples 20..=119.
+    let intent = spawn_intent(&[
+        "paper-noncoop",
+        "--lcm-url",
+        &u,
+        "--lockstep",
+        "--wait-trial",
+        "--start-at",
+        "2",
+        "--duration",
+        "10",
+    ]);
+    // Held frames keep coming while no trial runs (the daemon free-runs).
+    let held_until = Instant::now() + Duration::from_secs(10);
+    while seen.human.len() < 5 && Instant::now() < held_until {
+        seen.pump(&all, Duration::from_millis(50));
+    }
+    assert!(seen.human.len() >= 5, "no held frames before the trial");
+    let seq0 = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(1, |d| d.as_micros() as i64);
+    let mut next_seq = seq0;
+    let mut command = |seen: &mut Seen, command: i8| -> event_t {
+        next_seq += 1;
+        let cmd = trial_cmd_t {
+            utime: seq0,
+            seq: next_seq,
+            command,
+            condition: trial_cmd_t::CONDITION_ADAPTIVE,
+            epsilon_nm: 0.1,
+            solver: trial_cmd_t::SOLVER_CLAMP,
+            fixed_b_a_nms_per_rad: 0.01,
+            fixed_k_a_nm_per_rad: 1.0,
+            trial_id: 11,
+            source: "hsc-intent lockstep test".into(),
+            ..Default::default()
+        };
+        lcm.publish_message("HSC_TRIAL_CMD", &cmd)
+            .unwrap_or_else(|e| panic!("{e}"));
+        let answered = Instant::now() + Duration::from_secs(10);
+        while !seen.events.iter().any(|e| e.cmd_seq == cmd.seq) && Instant::now() < answered {
+            seen.pump(&all, Duration::from_millis(20));
+        }
+        let ev = seen.events.iter().find(|e| e.cmd_seq == cmd.seq).cloned();
+        let ev = ev.unwrap_or_else(|| panic!("command {command} not answered"));
+        assert_eq!(ev.kind, event_t::KIND_COMMAND_ACCEPTED, "{ev:?}");
+        ev
+    };
+    command(&mut seen, trial_cmd_t::CMD_ARM);
+    command(&mut seen, trial_cmd_t::CMD_START_TRIAL);
+    // Step 99 is the last one hsc-intent sends a frame for; the daemon then waits at 100.
+    let done = Instant::now() + Duration::from_secs(60);
+    while !seen
+        .authority
+        .iter()
+        .any(|a| a.trial_id == 11 && a.step == 99)
+        && Instant::now() < done
+    {
+        seen.pump(&all, Duration::from_millis(50));
+    }
+    wait_ok(intent, Duration::from_secs(20));
+    command(&mut seen, trial_cmd_t::CMD_STOP_TRIAL);
+    seen.pump(&all, Duration::from_millis(300));
+
+    let bad: Vec<&event_t> = seen
+        .events
+        .iter()
+        .filter(|e| e.kind == event_t::KIND_FAULT || e.text.contains("LOCKSTEP_TIMEOUT"))
+        .collect();
+    assert!(bad.is_empty(), "{bad:?}");
+    let steps: Vec<&authority_t> = seen.authority.iter().filter(|a| a.trial_id == 11).collect();
+    let numbers: Vec<i64> = steps.iter().map(|a| a.step).collect();
+    assert_eq!(
+        numbers,
+        (0..100).collect::<Vec<i64>>(),
+        "one step per sample"
+    );
+    assert!(steps.iter().all(|a| !a.preview_held), "held preview");
+    let start = seen
+        .events
+        .iter()
+        .find(|e| e.kind == event_t::KIND_TRIAL_START && e.trial_id == 11)
+        .unwrap_or_else(|| panic!("no TRIAL_START"))
+        .utime;
+    let end = seen
+        .events
+        .iter()
+        .find(|e| e.kind == event_t::KIND_TRIAL_END && e.trial_id == 11)
+        .unwrap_or_else(|| panic!("no TRIAL_END: {:?}", seen.events));
+    assert_eq!(
+        end.to_state,
+        status_t::STATE_ARMED,
+        "ended by STOP_TRIAL: {end:?}"
+    );
+    // The trial's frames: one per sample k, preview sample 0 at trial sample k − 1, the
+    // script's values from script sample 20 + k − 1.
+    let sc = paper_run("fig4").unwrap_or_else(|| panic!("fig4"));
+    let mut frames: Vec<&human_intent_t> = seen
+        .human
+        .iter()
+        .filter(|h| h.preview_start_utime >= start - 100_000)
+        .collect();
+    // A held frame sent for the very tick the trial started on has frame 0's stamp (and its
+    // values): the one before the trial's own frame 0.
+    if frames.len() > 1 && frames[0].preview_start_utime == frames[1].preview_start_utime {
+        frames.remove(0);
+    }
+    assert_eq!(frames.len(), 100, "frames in the trial");
+    for (k, h) in frames.iter().enumerate() {
+        assert_eq!(
+            h.preview_start_utime,
+            start + (k as i64 - 1) * 100_000,
+            "frame {k} on the trial's grid"
+        );
+        for (i, a) in h.preview_angle_rad.iter().enumerate() {
+            let t = (20 + k as i64 - 1 + i as i64) as f64 * 0.1;
+            assert!((a - sc.human_intent_rad(t)).abs() < 1e-12, "frame {k}[{i}]");
+        }
+    }
+    let last = seen.status.last().unwrap_or_else(|| panic!("no status"));
+    assert_eq!(
+        (last.human_intent_rejected, last.automation_intent_rejected),
+        (0, 0),
+        "{last:?}"
+    );
 }

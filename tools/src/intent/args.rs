@@ -11,6 +11,7 @@ Examples:
   hsc-intent control/scenarios/fig4.toml --start-at 8 --rate-hz 10
   hsc-intent tools/examples/intents/recorded.toml --dry-run --duration 1 | head -2
   hsc-intent paper-noncoop --lockstep                            # follow hscd's (manual) clock
+  hsc-intent paper-noncoop --lockstep --wait-trial               # play the next trial's samples
 
 SCRIPT is an hsc-intent script TOML, any scenario TOML hsc-control accepts, or a paper scenario
 name (paper-coop, paper-noncoop, fig3_eps0.1, fig4, ...). Every message carries a preview of
@@ -62,7 +63,13 @@ pub struct IntentCli {
     /// per channel for each new Ts sample of daemon time.
     #[arg(long)]
     pub lockstep: bool,
-    /// With --lockstep: give up (exit 1) after this long without a wheel state, s.
+    /// With --lockstep: hold the script's first frame (re-sent once per Ts of daemon time)
+    /// until a trial starts, play the script on that trial's samples, and stop when it ends.
+    /// The way to drive `hscd --clock manual --lockstep` by hand.
+    #[arg(long, requires = "lockstep")]
+    pub wait_trial: bool,
+    /// With --lockstep: give up (exit 1) after this long without a message from the daemon
+    /// (wheel state; inside a trial, controller step), s.
     #[arg(long, value_name = "S", default_value_t = 5.0)]
     pub lockstep_timeout: f64,
     /// The messages' `source` (default "hsc-intent NAME"); the daemon checks seq per source.

@@ -12,10 +12,15 @@
 //! - [`plan`]: the messages for one script time (pure): preview layout, hold and loop.
 //! - [`pacing`]: absolute-deadline schedule (pure).
 //! - [`lockstep`]: script time from the daemon's HSC_WHEEL_STATE ticks (pure).
+//! - [`follow`]: `--lockstep` as a whole (pure): wheel states outside trials, the trial's
+//!   controller samples inside one, `--wait-trial`.
+//! - [`follow_bus`]: `--lockstep` on the bus (wheel states, trial events, controller steps).
 //! - [`output`]: `--dry-run` JSON lines.
-//! - [`send`]: the three loops (dry run, real time, lockstep) and the bus.
+//! - [`send`]: the dry-run and real-time loops, the bus sender.
 
 pub mod args;
+pub mod follow;
+mod follow_bus;
 pub mod location;
 pub mod lockstep;
 pub mod output;

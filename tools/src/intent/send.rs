@@ -1,6 +1,6 @@
-//! The loops that send: `--dry-run` (JSON lines, no bus, no waiting), real time (absolute
-//! deadlines at `--rate-hz`), and `--lockstep` (one frame per new Ts sample of the daemon's
-//! own time, from HSC_WHEEL_STATE). Stops at the run length or on SIGINT/SIGTERM.
+//! The loops that send: `--dry-run` (JSON lines, no bus, no waiting) and real time (absolute
+//! deadlines at `--rate-hz`); `--lockstep` is in [`super::follow_bus`]. Stops at the run length
+//! or on SIGINT/SIGTERM.
 
 use std::io::Write;
 use std::sync::Arc;
@@ -8,14 +8,13 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
-use hsc_lcmtypes::hsc::wheel_state_t;
-use lcm::{Lcm, SubscribeOptions};
+use lcm::Lcm;
 
 use super::args::IntentCli;
-use super::lockstep::Lockstep;
+use super::follow::FollowConfig;
 use super::pacing::Pacer;
 use super::plan::{Frame, Plan};
-use super::{AUTOMATION_INTENT, HUMAN_INTENT, WHEEL_STATE, bad_value, output, script};
+use super::{AUTOMATION_INTENT, HUMAN_INTENT, bad_value, follow_bus, output, script};
 
 /// Everything a run needs, validated.
 #[derive(Debug, Clone)]
@@ -26,6 +25,7 @@ pub struct Job {
     /// Script seconds to run from `start_at_s`; None: until stopped.
     pub run_s: Option<f64>,
     pub lockstep: bool,
+    pub wait_trial: bool,
     pub lockstep_timeout_s: f64,
 }
 
@@ -98,6 +98,17 @@ impl Job {
             .source
             .clone()
             .unwrap_or_else(|| format!("hsc-intent {}", s.name));
+        if cli.lockstep {
+            // Inside a trial, script time `--start-at` sits at the trial's sample 0: it must
+            // be a sample of the script.
+            let samples = cli.start_at / ts_s;
+            if (samples - samples.round()).abs() > 1e-6 {
+                return Err(bad_value(format!(
+                    "--start-at {}: must be a multiple of Ts = {ts_s} s with --lockstep",
+                    cli.start_at
+                )));
+            }
+        }
         let plan = Plan::new(s, ts_s, np, cli.looping, source).map_err(bad_value)?;
         Ok(Self {
             plan,
@@ -105,8 +116,19 @@ impl Job {
             start_at_s: cli.start_at,
             run_s,
             lockstep: cli.lockstep,
+            wait_trial: cli.wait_trial,
             lockstep_timeout_s,
         })
+    }
+
+    /// The `--lockstep` follower's settings.
+    pub fn follow_config(&self) -> FollowConfig {
+        FollowConfig {
+            ts_s: self.plan.ts_s,
+            start_at_s: self.start_at_s,
+            run_s: self.run_s,
+            wait_trial: self.wait_trial,
+        }
     }
 
     /// Frame `j` of a wall-paced run is still inside the run.
@@ -174,21 +196,21 @@ pub fn publish(job: &Job, url: &str) -> anyhow::Result<()> {
         sent: 0,
     };
     if job.lockstep {
-        lockstep(job, &lcm, &mut sender, &stop, url)
+        follow_bus::run(job, &lcm, &mut sender, &stop, url)
     } else {
         real_time(job, &mut sender, &stop)
     }
 }
 
-struct Sender<'a> {
+pub(super) struct Sender<'a> {
     lcm: &'a Lcm,
     /// Starts at the wall time in µs so a rerun under the same source keeps increasing.
     seq: i64,
-    sent: u64,
+    pub(super) sent: u64,
 }
 
 impl Sender<'_> {
-    fn send(&mut self, job: &Job, t_s: f64, origin_utime: i64) -> anyhow::Result<()> {
+    pub(super) fn send(&mut self, job: &Job, t_s: f64, origin_utime: i64) -> anyhow::Result<()> {
         let f: Frame = job
             .plan
             .frame(t_s, origin_utime, wall_utime(), self.seq)
@@ -246,52 +268,6 @@ fn real_time(job: &Job, sender: &mut Sender<'_>, stop: &AtomicBool) -> anyhow::R
     tracing::info!(
         frames = sender.sent,
         missed = pacer.missed(),
-        "hsc-intent done"
-    );
-    Ok(())
-}
-
-fn lockstep(
-    job: &Job,
-    lcm: &Lcm,
-    sender: &mut Sender<'_>,
-    stop: &AtomicBool,
-    url: &str,
-) -> anyhow::Result<()> {
-    let sub = lcm
-        .subscribe_typed::<wheel_state_t>(WHEEL_STATE, SubscribeOptions::latest(64))
-        .context("subscribing to HSC_WHEEL_STATE")?;
-    let mut ls = Lockstep::new(job.plan.ts_s, job.start_at_s);
-    let timeout = Duration::from_secs_f64(job.lockstep_timeout_s);
-    let mut last_seen = Instant::now();
-    while !stop.load(Ordering::Relaxed) {
-        let Some((_, ws)) = sub
-            .recv_timeout(Duration::from_millis(50))
-            .context("receiving HSC_WHEEL_STATE")?
-        else {
-            if last_seen.elapsed() > timeout {
-                anyhow::bail!(
-                    "--lockstep: no HSC_WHEEL_STATE for {} s on {url} (is hscd running?)",
-                    job.lockstep_timeout_s
-                );
-            }
-            continue;
-        };
-        last_seen = Instant::now();
-        let scheduled = u64::try_from(ws.scheduled_ns).unwrap_or(0);
-        let actual = u64::try_from(ws.actual_ns).unwrap_or(0);
-        let Some(due) = ls.on_tick(ws.utime, scheduled, actual) else {
-            continue;
-        };
-        if !job.within(due.t_s - job.start_at_s) {
-            break;
-        }
-        sender.send(job, due.t_s, due.origin_utime)?;
-    }
-    tracing::info!(
-        frames = sender.sent,
-        skipped_samples = ls.skipped(),
-        daemon_restarts = ls.restarts(),
         "hsc-intent done"
     );
     Ok(())

@@ -1,6 +1,6 @@
 //! Wiring and lifecycle of hscd: build the drivers, controller and loop from the config; open
-//! the bus; start the loop thread and the tokio bus tasks; stop on SIGINT/SIGTERM or after
-//! `--duration`; flush; report.
+//! the bus; start the loop thread, the publisher thread and the tokio input tasks (one
+//! current-thread runtime); stop on SIGINT/SIGTERM or after `--duration`; flush; report.
 //!
 //! Shutdown order: the stop flag (signal) or the tick budget ends the loop, which writes zero
 //! torque and disables the motor itself (and its drop guard does so again, also on a panic);
@@ -172,20 +172,45 @@ fn run_on<S: hsc_drivers::DriverSet + 'static>(
         .context("tokio runtime")?;
     let published = runtime.block_on(async {
         subs.spawn(shared.clone(), limits);
-        let publisher = tokio::spawn(publish::run(lcm.clone(), shared.clone(), info, journal));
+        // The publisher on its own thread: input floods on this runtime cannot starve it.
+        let (done_tx, done_rx) = tokio::sync::oneshot::channel::<()>();
+        let publisher = {
+            let (lcm, shared) = (lcm.clone(), shared.clone());
+            std::thread::Builder::new()
+                .name("hscd-pub".into())
+                .spawn(move || {
+                    let counts = publish::run(lcm, shared, info, journal);
+                    // The runtime keeps serving the inputs until the publisher has flushed.
+                    let _ = done_tx.send(());
+                    counts
+                })
+                .context("spawning the publisher thread")?
+        };
         tracing::info!(
             url = %url,
             clock = if manual { "manual" } else { "realtime" },
             scenario = opts.scenario.as_ref().map_or("-", |s| s.name.as_str()),
             "hscd ready"
         );
-        let handle = if manual {
+        let handle = match if manual {
             crate::runtime::spawn(core, ManualClock::new(), opts.realtime)
         } else {
             crate::runtime::spawn(core, MonotonicClock::new(), opts.realtime)
-        }
-        .context("spawning the loop thread")?;
-        let counts = publisher.await.context("publisher task")?;
+        } {
+            Ok(h) => h,
+            Err(e) => {
+                // No loop will ever mark itself done: let the publisher flush and end.
+                shared.loop_done.store(true, Ordering::Release);
+                let _ = publisher.join();
+                return Err(anyhow::Error::new(e).context("spawning the loop thread"));
+            }
+        };
+        // Err: the thread ended without sending (it panicked); join reports that below.
+        let _ = done_rx.await;
+        let counts = match publisher.join() {
+            Ok(c) => c,
+            Err(_) => bail!("the publisher thread panicked"),
+        };
         Ok::<_, anyhow::Error>((handle, counts))
     })?;
     let (handle, counts) = published;

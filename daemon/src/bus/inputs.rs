@@ -1,6 +1,10 @@
 //! The input tasks: one per channel, each subscribed with its own bounded queue. A message is
 //! decoded (fingerprint checked), validated, counted, and either forwarded to the loop's queue
 //! or refused. Refusals are counted per channel (status_t.*_rejected) and never acted on.
+//!
+//! A subscription's `recv` is ready at once while its queue holds messages, so a task under a
+//! flood would never hand the (single-threaded) runtime back: each task yields after
+//! [`BUDGET`] messages, so that a flood on one channel cannot hold up another (HSC_ESTOP).
 
 use std::sync::Arc;
 use std::sync::atomic::Ordering;
@@ -53,6 +57,23 @@ enum Agent {
     Automation,
 }
 
+/// Messages a task handles before it lets the other tasks run.
+pub const BUDGET: u32 = 64;
+
+/// Counts messages and yields to the runtime every [`BUDGET`].
+#[derive(Debug, Default)]
+struct Budget(u32);
+
+impl Budget {
+    async fn spend(&mut self) {
+        self.0 += 1;
+        if self.0 >= BUDGET {
+            self.0 = 0;
+            tokio::task::yield_now().await;
+        }
+    }
+}
+
 fn reject(c: &ChannelCounters, channel: &str, why: &str) {
     c.rejected.fetch_add(1, Ordering::Relaxed);
     tracing::debug!(channel, why, "input rejected");
@@ -72,7 +93,9 @@ async fn intent_task(sub: Subscription, shared: Arc<Shared>, agent: Agent) {
             AUTOMATION_INTENT,
         ),
     };
+    let mut budget = Budget::default();
     while let Ok(msg) = sub.recv().await {
+        budget.spend().await;
         counters.received.fetch_add(1, Ordering::Relaxed);
         let decoded: Result<(IntentSample, String), &str> = match agent {
             Agent::Human => human_intent_t::decode(&msg.data)
@@ -106,7 +129,9 @@ async fn intent_task(sub: Subscription, shared: Arc<Shared>, agent: Agent) {
 async fn command_task(sub: Subscription, shared: Arc<Shared>, limits: CommandLimits) {
     let mut seqs = SeqTracker::default();
     let counters = &shared.counters.trial_cmd;
+    let mut budget = Budget::default();
     while let Ok(msg) = sub.recv().await {
+        budget.spend().await;
         counters.received.fetch_add(1, Ordering::Relaxed);
         let Ok(m) = trial_cmd_t::decode(&msg.data) else {
             // Nothing trustworthy to answer (not even a seq): count only.
@@ -171,6 +196,7 @@ async fn command_task(sub: Subscription, shared: Arc<Shared>, limits: CommandLim
 
 async fn estop_task(sub: Subscription, shared: Arc<Shared>) {
     let counters = &shared.counters.estop;
+    let mut budget = Budget::default();
     while let Ok(msg) = sub.recv().await {
         counters.received.fetch_add(1, Ordering::Relaxed);
         match estop_t::decode(&msg.data) {
@@ -186,5 +212,69 @@ async fn estop_task(sub: Subscription, shared: Arc<Shared>) {
             }
             Err(_) => reject(counters, ESTOP, "undecodable or wrong fingerprint"),
         }
+        // After the message, not before: an E-stop is never kept waiting by the yield.
+        budget.spend().await;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::Config;
+    use crate::runtime::{controller_config, params::impedance};
+
+    fn limits() -> CommandLimits {
+        let cfg = Config::default();
+        CommandLimits {
+            torque_max_nm: cfg.limits().torque_max_nm,
+            z_max: impedance(cfg.controller().z_max),
+            controller: controller_config(&cfg),
+        }
+    }
+
+    /// A backlog of junk on HSC_TRIAL_CMD queued ahead of an E-stop: with the per-task budget
+    /// the E-stop task runs after at most one budget of commands, not after the whole backlog.
+    #[test]
+    fn a_flood_on_one_channel_does_not_hold_up_the_estop_task() {
+        const BACKLOG: i64 = 20_000;
+        let lcm = Lcm::new("memq://").unwrap_or_else(|e| panic!("lcm: {e}"));
+        let subs = InputSubscriptions::new(&lcm).unwrap_or_else(|e| panic!("subscribe: {e}"));
+        for i in 0..BACKLOG {
+            let junk = [0xa5u8, (i & 0xff) as u8, 3, 4, 5, 6, 7, 8, 9];
+            lcm.publish(TRIAL_CMD, &junk)
+                .unwrap_or_else(|e| panic!("publish: {e}"));
+        }
+        let stop = estop_t {
+            utime: 1,
+            seq: 7,
+            source: "test".into(),
+            reason: "flood".into(),
+        };
+        lcm.publish(ESTOP, &stop.encode().unwrap_or_else(|e| panic!("{e}")))
+            .unwrap_or_else(|e| panic!("publish: {e}"));
+
+        let shared = Arc::new(Shared::new(16));
+        let rt = tokio::runtime::Builder::new_current_thread()
+            .build()
+            .unwrap_or_else(|e| panic!("runtime: {e}"));
+        let commands_before_estop = rt.block_on(async {
+            subs.spawn(shared.clone(), limits());
+            // Spawned last: runs once every input task has had its turn.
+            let s = shared.clone();
+            let watcher = tokio::spawn(async move {
+                loop {
+                    if s.inputs.estop.load(Ordering::Acquire) {
+                        return s.counters.trial_cmd.received.load(Ordering::Relaxed);
+                    }
+                    tokio::task::yield_now().await;
+                }
+            });
+            watcher.await.unwrap_or_else(|e| panic!("watcher: {e}"))
+        });
+        assert_eq!(shared.inputs.estop_seq.load(Ordering::Acquire), 7);
+        assert!(
+            commands_before_estop <= (4 * u64::from(BUDGET)).min(BACKLOG as u64 / 10),
+            "{commands_before_estop} of {BACKLOG} junk commands handled before the E-stop"
+        );
     }
 }

@@ -1,12 +1,12 @@
-//! The bus side of hscd (tokio tasks): subscribe, decode, validate and forward inputs to the
-//! loop; publish the loop's outputs.
+//! The bus side of hscd: subscribe, decode, validate and forward inputs to the loop (tokio
+//! tasks); publish the loop's outputs (a thread of its own).
 //!
 //! - [`codes`]: daemon enums ↔ the `hsc` schemas' constants.
 //! - [`validate`]: pure input validation (finite values, ranges, preview length, sequence
 //!   numbers per sender; the fingerprint is checked by decoding).
 //! - [`inputs`]: one task per input channel.
 //! - [`link`]: the hardware bridge's link statistics as HSC_STATUS `link_*` fields.
-//! - [`publish`]: the publisher task (records → messages), the replay journal.
+//! - [`publish`]: the publisher thread (records → messages), the replay journal.
 
 pub mod codes;
 pub mod inputs;

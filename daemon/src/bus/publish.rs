@@ -1,6 +1,11 @@
-//! The publisher task: drains the loop's output queues, turns each record into its `hsc`
-//! message and publishes it; writes the replay journal; drops controllers the loop retired.
+//! The publisher: drains the loop's output queues, turns each record into its `hsc` message
+//! and publishes it; writes the replay journal; drops controllers the loop retired. Runs on an
+//! OS thread of its own ("hscd-pub"), not on the tokio runtime: the input tasks decoding a
+//! flood there cannot starve it, and its idle wait is ~200 µs rather than tokio's ms timer.
 //! Runs until the loop has stopped and every queue is empty (the flush on shutdown).
+//!
+//! Sequence numbers are the loop's (`EventRecord::seq`, `StatusRecord::seq`): what the loop
+//! dropped on a full queue is a gap on the bus, and counted in status_t.*_dropped.
 
 use std::io::Write;
 use std::sync::Arc;
@@ -38,8 +43,13 @@ pub struct PublishCounts {
     pub errors: u64,
 }
 
-/// Drains and publishes until `shared.loop_done` and all queues are empty.
-pub async fn run(
+/// How long the publisher sleeps when every queue was empty. Short against the 1 ms tick (an
+/// output waits at most about this long, plus the timer slack); the cost is ~5 k wake-ups/s.
+pub const IDLE_POLL: Duration = Duration::from_micros(200);
+
+/// Drains and publishes until `shared.loop_done` and all queues are empty (blocking; it never
+/// blocks the loop, which only pushes to lock-free queues).
+pub fn run(
     lcm: Lcm,
     shared: Arc<Shared>,
     info: PublisherInfo,
@@ -49,8 +59,6 @@ pub async fn run(
         lcm,
         info,
         counts: PublishCounts::default(),
-        status_seq: 0,
-        event_seq: 0,
         buf: Vec::with_capacity(1024),
     };
     loop {
@@ -61,9 +69,7 @@ pub async fn run(
             break;
         }
         if n == 0 {
-            tokio::time::sleep(Duration::from_millis(1)).await;
-        } else {
-            tokio::task::yield_now().await;
+            std::thread::sleep(IDLE_POLL);
         }
     }
     if let Some(j) = journal.as_mut()
@@ -78,8 +84,6 @@ struct Publisher {
     lcm: Lcm,
     info: PublisherInfo,
     counts: PublishCounts,
-    status_seq: i64,
-    event_seq: i64,
     buf: Vec<u8>,
 }
 
@@ -206,7 +210,7 @@ impl Publisher {
         };
         let msg = event_t {
             utime: self.utime(e.loop_ns),
-            seq: self.event_seq,
+            seq: e.seq,
             tick: e.tick as i64,
             kind: e.kind,
             from_state: state_code(e.from),
@@ -219,8 +223,8 @@ impl Publisher {
             trial_id: e.trial_id,
             condition: condition_code(e.condition),
         };
-        self.event_seq += 1;
         tracing::info!(
+            seq = e.seq,
             tick = e.tick,
             kind = e.kind,
             from = %e.from,
@@ -245,9 +249,11 @@ impl Publisher {
         };
         let ld = |a: &std::sync::atomic::AtomicU64| a.load(Ordering::Relaxed) as i64;
         let c = &s.counters;
+        let d = s.outputs.drops.snapshot();
+        let n = |v: u64| i64::try_from(v).unwrap_or(i64::MAX);
         let mut msg = status_t {
             utime,
-            seq: self.status_seq,
+            seq: st.seq,
             tick: st.tick as i64,
             state: state_code(st.state),
             fault_flags: st.fault_bits,
@@ -274,7 +280,12 @@ impl Publisher {
             human_intent_dropped: ld(&c.human_intent.dropped),
             automation_intent_dropped: ld(&c.automation_intent.dropped),
             trial_cmd_dropped: ld(&c.trial_cmd.dropped),
-            telemetry_dropped: ld(&s.outputs.dropped),
+            telemetry_dropped: n(d.total()),
+            wheel_state_dropped: n(d.wheel),
+            authority_dropped: n(d.authority),
+            event_dropped: n(d.events),
+            status_dropped: n(d.status),
+            journal_dropped: n(d.applied),
             clip_count: st.clip_count as i64,
             clip_peak_nm: st.clip_peak_nm,
             human_preview_held: st.human_preview_held,
@@ -288,7 +299,6 @@ impl Publisher {
         if let Some(link) = &self.info.link {
             super::link::fill_link_fields(&mut msg, &link.snapshot(), link.condition().is_none());
         }
-        self.status_seq += 1;
         self.send(STATUS, &msg);
         self.counts.status += 1;
     }

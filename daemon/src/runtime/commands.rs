@@ -13,10 +13,11 @@ use crate::safety::FaultSet;
 use crate::state::{DaemonState, Event, RejectCode};
 
 impl<S: DriverSet> LoopCore<S> {
-    /// Pushes one HSC_EVENT record.
+    /// Numbers and pushes one HSC_EVENT record. The seq is taken whether or not the queue has
+    /// room, so an event dropped there is a gap in event_t.seq (and counted in event_dropped).
     #[allow(clippy::too_many_arguments)]
     pub(super) fn emit(
-        &self,
+        &mut self,
         kind: i8,
         from: DaemonState,
         to: DaemonState,
@@ -26,7 +27,10 @@ impl<S: DriverSet> LoopCore<S> {
         subject: &'static str,
         detail: &'static str,
     ) {
+        let seq = self.event_seq;
+        self.event_seq += 1;
         let rec = EventRecord {
+            seq,
             tick: self.tick,
             loop_ns: self.now_ns,
             kind,
@@ -41,8 +45,7 @@ impl<S: DriverSet> LoopCore<S> {
             trial_id: self.trial.map_or(-1, |t| t.id),
             condition: self.ctl.condition,
         };
-        let o = &self.shared.outputs;
-        o.push(&o.events, rec, self.wait_outputs);
+        self.shared.outputs.push_event(rec, self.wait_outputs);
     }
 
     /// Feeds an event to the state machine; publishes the transition (and a trial end when it
@@ -263,7 +266,7 @@ impl<S: DriverSet> LoopCore<S> {
         }
     }
 
-    fn answer(&self, cmd: &LoopCommand, result: Result<(), (i16, &'static str)>) {
+    fn answer(&mut self, cmd: &LoopCommand, result: Result<(), (i16, &'static str)>) {
         let s = self.sm.state();
         let subject = CommandKind::from_wire(cmd.command).map_or("UNKNOWN", CommandKind::name);
         match result {

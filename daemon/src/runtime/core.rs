@@ -116,6 +116,10 @@ pub struct LoopCore<S: DriverSet> {
     /// Loop time each agent's current intent was taken in (its age on the manual clock).
     pub(super) human_taken_s: f64,
     pub(super) automation_taken_s: f64,
+    /// The seq of the next HSC_EVENT / HSC_STATUS record (given here, not by the publisher, so
+    /// that a record dropped on a full queue leaves a gap on the bus).
+    pub(super) event_seq: i64,
+    pub(super) status_seq: i64,
 }
 
 impl<S: DriverSet> LoopCore<S> {
@@ -187,6 +191,8 @@ impl<S: DriverSet> LoopCore<S> {
             lockstep: None,
             human_taken_s: 0.0,
             automation_taken_s: 0.0,
+            event_seq: 0,
+            status_seq: 0,
         }
     }
 
@@ -316,8 +322,7 @@ impl<S: DriverSet> LoopCore<S> {
                 fault_bits: self.fault_bits(),
                 limiter_bits: codes::limiter_bits(out.flags),
             };
-            let o = &self.shared.outputs;
-            o.push(&o.wheel, rec, self.wait_outputs);
+            self.shared.outputs.push_wheel(rec, self.wait_outputs);
         }
         if tick % self.p.status_every_ticks == 0 {
             self.push_status(actual_ns);
@@ -464,22 +469,22 @@ impl<S: DriverSet> LoopCore<S> {
     }
 
     pub(super) fn push_applied(&self, channel: InputChannel, seq: i64, recv_utime: i64) {
-        let o = &self.shared.outputs;
-        o.push(
-            &o.applied,
-            AppliedRecord {
-                tick: self.tick,
-                channel,
-                seq,
-                recv_utime,
-            },
-            self.wait_outputs,
-        );
+        let rec = AppliedRecord {
+            tick: self.tick,
+            channel,
+            seq,
+            recv_utime,
+        };
+        self.shared.outputs.push_applied(rec, self.wait_outputs);
     }
 
-    fn push_status(&mut self, actual_ns: u64) {
+    pub(super) fn push_status(&mut self, actual_ns: u64) {
         let c = self.safety.counters();
+        let seq = self.status_seq;
+        // Numbered whether or not the queue takes it: a dropped status is a gap in seq.
+        self.status_seq += 1;
         let rec = StatusRecord {
+            seq,
             tick: self.tick,
             actual_ns,
             state: self.sm.state(),
@@ -496,8 +501,7 @@ impl<S: DriverSet> LoopCore<S> {
             automation_preview_held: self.ctl.automation_preview_held,
             realtime_flags: self.realtime.flags(),
         };
-        let o = &self.shared.outputs;
-        o.push(&o.status, rec, self.wait_outputs);
+        self.shared.outputs.push_status(rec, self.wait_outputs);
     }
 
     /// Zero torque, motor disabled, a last status. Idempotent; also run on drop.
@@ -527,7 +531,7 @@ impl<S: DriverSet> LoopCore<S> {
             late_ticks: self.timing.late_ticks,
             max_compute_us: self.timing.max_compute_ns as f64 / 1000.0,
             max_mpc_us: self.timing.max_mpc_ns as f64 / 1000.0,
-            telemetry_dropped: self.shared.outputs.dropped.load(Ordering::Relaxed),
+            telemetry_dropped: self.shared.outputs.dropped_total(),
             clip_count: c.clip_count,
             realtime: self.realtime,
         }

@@ -1,7 +1,9 @@
 //! What crosses between the bus tasks and the loop thread: plain records in bounded lock-free
 //! queues (`crossbeam_queue::ArrayQueue`, preallocated at start). The loop only ever `pop`s
-//! inputs and `push`es outputs; it never waits on the bus (see [`Outputs::push`] for the one
-//! exception, the manual clock).
+//! inputs and `push`es outputs; it never waits on the bus (see [`push_counted`] for the one
+//! exception, the manual clock). A full output queue drops the record and counts it per queue
+//! ([`OutputDrops`]); events and statuses carry the seq the loop gave them, so a drop is also a
+//! gap on the bus.
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicI64, AtomicU64, Ordering};
@@ -196,6 +198,9 @@ pub struct AuthorityRecord {
 /// One HSC_EVENT.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct EventRecord {
+    /// event_t.seq, given by the loop when it emits the event (before the queue), so an event
+    /// dropped on a full queue is a gap a listener sees.
+    pub seq: i64,
     pub tick: u64,
     /// Loop time of the tick, ns.
     pub loop_ns: u64,
@@ -219,6 +224,8 @@ pub struct EventRecord {
 /// The loop's half of one HSC_STATUS; the publisher adds the bus counters.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StatusRecord {
+    /// status_t.seq, given by the loop when it makes the record (a dropped status is a gap).
+    pub seq: i64,
     pub tick: u64,
     /// Loop time of the tick, ns (utime = epoch + this).
     pub actual_ns: u64,
@@ -267,7 +274,50 @@ pub struct AppliedRecord {
     pub recv_utime: i64,
 }
 
-/// Loop → publisher.
+/// Output records dropped on a full loop → publisher queue, per queue, cumulative
+/// (status_t.*_dropped; their sum is status_t.telemetry_dropped). Written by the loop only.
+#[derive(Debug, Default)]
+pub struct OutputDrops {
+    pub wheel: AtomicU64,
+    pub authority: AtomicU64,
+    pub events: AtomicU64,
+    pub status: AtomicU64,
+    /// Replay-journal records ([`AppliedRecord`]).
+    pub applied: AtomicU64,
+}
+
+/// A snapshot of [`OutputDrops`].
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct DropCounts {
+    pub wheel: u64,
+    pub authority: u64,
+    pub events: u64,
+    pub status: u64,
+    pub applied: u64,
+}
+
+impl DropCounts {
+    /// Every drop (status_t.telemetry_dropped).
+    pub fn total(&self) -> u64 {
+        self.wheel + self.authority + self.events + self.status + self.applied
+    }
+}
+
+impl OutputDrops {
+    pub fn snapshot(&self) -> DropCounts {
+        let ld = |a: &AtomicU64| a.load(Ordering::Relaxed);
+        DropCounts {
+            wheel: ld(&self.wheel),
+            authority: ld(&self.authority),
+            events: ld(&self.events),
+            status: ld(&self.status),
+            applied: ld(&self.applied),
+        }
+    }
+}
+
+/// Loop → publisher. The loop pushes with the `push_*` methods (which count drops per queue);
+/// the publisher pops the queues directly.
 #[derive(Debug)]
 pub struct Outputs {
     pub wheel: ArrayQueue<WheelRecord>,
@@ -275,8 +325,8 @@ pub struct Outputs {
     pub events: ArrayQueue<EventRecord>,
     pub status: ArrayQueue<StatusRecord>,
     pub applied: ArrayQueue<AppliedRecord>,
-    /// Records dropped because a queue was full (status_t.telemetry_dropped).
-    pub dropped: AtomicU64,
+    /// Records dropped because their queue was full.
+    pub drops: OutputDrops,
 }
 
 impl Outputs {
@@ -288,29 +338,53 @@ impl Outputs {
             events: ArrayQueue::new(1024),
             status: ArrayQueue::new(64),
             applied: ArrayQueue::new(1024),
-            dropped: AtomicU64::new(0),
+            drops: OutputDrops::default(),
         }
     }
 
-    /// Pushes a record. Real time (`wait` false): a full queue drops the record and counts it;
-    /// the loop never blocks. Manual clock (`wait` true): nobody waits on the deadlines, so the
-    /// loop yields until the publisher made room (up to a second, then drops and counts): a
-    /// simulated run loses nothing however fast it runs.
-    pub fn push<T>(&self, q: &ArrayQueue<T>, item: T, wait: bool) {
-        let mut item = item;
-        let mut started: Option<Instant> = None;
-        loop {
-            match q.push(item) {
-                Ok(()) => return,
-                Err(back) => item = back,
-            }
-            if !wait || started.get_or_insert_with(Instant::now).elapsed() > Duration::from_secs(1)
-            {
-                self.dropped.fetch_add(1, Ordering::Relaxed);
-                return;
-            }
-            std::thread::yield_now();
+    /// Every record dropped so far, all queues (status_t.telemetry_dropped).
+    pub fn dropped_total(&self) -> u64 {
+        self.drops.snapshot().total()
+    }
+
+    pub fn push_wheel(&self, rec: WheelRecord, wait: bool) {
+        push_counted(&self.wheel, &self.drops.wheel, rec, wait);
+    }
+
+    pub fn push_authority(&self, rec: AuthorityRecord, wait: bool) {
+        push_counted(&self.authority, &self.drops.authority, rec, wait);
+    }
+
+    pub fn push_event(&self, rec: EventRecord, wait: bool) {
+        push_counted(&self.events, &self.drops.events, rec, wait);
+    }
+
+    pub fn push_status(&self, rec: StatusRecord, wait: bool) {
+        push_counted(&self.status, &self.drops.status, rec, wait);
+    }
+
+    pub fn push_applied(&self, rec: AppliedRecord, wait: bool) {
+        push_counted(&self.applied, &self.drops.applied, rec, wait);
+    }
+}
+
+/// Pushes a record. Real time (`wait` false): a full queue drops the record and counts it in
+/// `dropped`; the loop never blocks. Manual clock (`wait` true): nobody waits on the deadlines,
+/// so the loop yields until the publisher made room (up to a second, then drops and counts): a
+/// simulated run loses nothing however fast it runs.
+pub fn push_counted<T>(q: &ArrayQueue<T>, dropped: &AtomicU64, item: T, wait: bool) {
+    let mut item = item;
+    let mut started: Option<Instant> = None;
+    loop {
+        match q.push(item) {
+            Ok(()) => return,
+            Err(back) => item = back,
         }
+        if !wait || started.get_or_insert_with(Instant::now).elapsed() > Duration::from_secs(1) {
+            dropped.fetch_add(1, Ordering::Relaxed);
+            return;
+        }
+        std::thread::yield_now();
     }
 }
 
@@ -374,27 +448,70 @@ mod tests {
 
     #[test]
     fn realtime_push_drops_and_counts_when_full() {
-        let out = Outputs::new(16);
+        let dropped = AtomicU64::new(0);
         let q: ArrayQueue<u32> = ArrayQueue::new(2);
-        out.push(&q, 1, false);
-        out.push(&q, 2, false);
-        out.push(&q, 3, false);
-        assert_eq!(out.dropped.load(Ordering::Relaxed), 1);
+        push_counted(&q, &dropped, 1, false);
+        push_counted(&q, &dropped, 2, false);
+        push_counted(&q, &dropped, 3, false);
+        assert_eq!(dropped.load(Ordering::Relaxed), 1);
         assert_eq!((q.pop(), q.pop(), q.pop()), (Some(1), Some(2), None));
     }
 
     #[test]
     fn manual_push_waits_for_room() {
-        let out = std::sync::Arc::new(Outputs::new(16));
-        let q = std::sync::Arc::new(ArrayQueue::<u32>::new(1));
-        out.push(&q, 1, true);
-        let (o2, q2) = (out.clone(), q.clone());
-        let t = std::thread::spawn(move || o2.push(&q2, 2, true));
+        let dropped = Arc::new(AtomicU64::new(0));
+        let q = Arc::new(ArrayQueue::<u32>::new(1));
+        push_counted(&q, &dropped, 1, true);
+        let (d2, q2) = (dropped.clone(), q.clone());
+        let t = std::thread::spawn(move || push_counted(&q2, &d2, 2, true));
         std::thread::sleep(Duration::from_millis(20));
         assert_eq!(q.pop(), Some(1));
         t.join().ok();
         assert_eq!(q.pop(), Some(2));
-        assert_eq!(out.dropped.load(Ordering::Relaxed), 0);
+        assert_eq!(dropped.load(Ordering::Relaxed), 0);
+    }
+
+    #[test]
+    fn each_output_counts_its_own_drops_and_the_total_is_their_sum() {
+        let out = Outputs::new(16);
+        for _ in 0..out.status.capacity() + 3 {
+            out.push_status(status(), false);
+        }
+        let applied = AppliedRecord {
+            tick: 0,
+            channel: InputChannel::EStop,
+            seq: 0,
+            recv_utime: 0,
+        };
+        for _ in 0..out.applied.capacity() + 2 {
+            out.push_applied(applied, false);
+        }
+        let d = out.drops.snapshot();
+        assert_eq!((d.status, d.applied), (3, 2));
+        assert_eq!((d.wheel, d.authority, d.events), (0, 0, 0));
+        assert_eq!(out.dropped_total(), 5);
+        assert_eq!(d.total(), 5);
+    }
+
+    fn status() -> StatusRecord {
+        StatusRecord {
+            seq: 0,
+            tick: 0,
+            actual_ns: 0,
+            state: DaemonState::Idle,
+            fault_bits: 0,
+            condition: hsc_control::Condition::Fixed,
+            trial_id: -1,
+            period_us: 1000.0,
+            window: crate::runtime::stats::Percentiles::default(),
+            overruns: 0,
+            late_ticks: 0,
+            clip_count: 0,
+            clip_peak_nm: 0.0,
+            human_preview_held: false,
+            automation_preview_held: false,
+            realtime_flags: 0,
+        }
     }
 
     #[test]

@@ -24,6 +24,8 @@ pub mod lockstep;
 mod mpc;
 pub mod params;
 pub mod realtime;
+#[cfg(test)]
+mod seq_gap_tests;
 pub mod stats;
 pub mod thread;
 

@@ -134,8 +134,7 @@ impl<S: DriverSet> LoopCore<S> {
             solver: self.ctl.solver,
             trial_id: self.trial.map_or(-1, |t| t.id),
         };
-        let o = &self.shared.outputs;
-        o.push(&o.authority, rec, self.wait_outputs);
+        self.shared.outputs.push_authority(rec, self.wait_outputs);
         self.ctl.z_a_next = z_next;
     }
 }

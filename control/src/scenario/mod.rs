@@ -13,6 +13,7 @@ mod toml_file;
 pub use intent::{AutomationIntent, Intent};
 pub use paper::{PAPER_RUN_NAMES, paper_run, paper_runs};
 pub use profile::{Profile, ProfileEntry, Switch};
+pub use toml_file::line_col;
 
 use serde::Serialize;
 use thiserror::Error;

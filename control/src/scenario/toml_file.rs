@@ -99,8 +99,10 @@ struct RawWindow {
     end_inclusive: bool,
 }
 
-/// Byte offset → 1-based line and column (in characters).
-fn line_col(text: &str, offset: usize) -> (usize, usize) {
+/// Byte offset → 1-based line and column (columns count characters, not bytes). Shared by
+/// every TOML reader in the workspace (daemon config, intent scripts, trial protocols) so
+/// their `file:line:col` errors agree.
+pub fn line_col(text: &str, offset: usize) -> (usize, usize) {
     let offset = offset.min(text.len());
     let before = text.get(..offset).unwrap_or(text);
     let line = before.matches('\n').count() + 1;

@@ -72,15 +72,8 @@ fn join_lines(errors: &[FieldError]) -> String {
         .join("\n")
 }
 
-/// 1-based (line, column) of a byte offset; columns count characters.
-pub(crate) fn line_col(text: &str, offset: usize) -> (usize, usize) {
-    let offset = offset.min(text.len());
-    let before = text.get(..offset).unwrap_or(text);
-    let line = before.matches('\n').count() + 1;
-    let line_start = before.rfind('\n').map_or(0, |i| i + 1);
-    let col = before.get(line_start..).map_or(0, |s| s.chars().count()) + 1;
-    (line, col)
-}
+/// 1-based (line, column) of a byte offset (the workspace's one implementation).
+pub(crate) use hsc_control::scenario::line_col;
 
 /// A parsed document kept only to answer "where is key X" and "which key is at offset N".
 pub(crate) struct Locator<'a> {
@@ -151,14 +144,6 @@ fn collect_key_at(table: &DeTable<'_>, offset: usize, path: &mut Vec<String>) {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn line_col_counts_from_one() {
-        let t = "a = 1\nbb = 2\n";
-        assert_eq!(line_col(t, 0), (1, 1));
-        assert_eq!(line_col(t, 6), (2, 1));
-        assert_eq!(line_col(t, 8), (2, 3));
-    }
 
     #[test]
     fn locator_finds_nested_keys_both_ways() {

@@ -1,13 +1,8 @@
 //! Where things are in a TOML text: byte offset ↔ line and column, and the dotted key at an
 //! offset (to name the field in errors that only carry a span).
 
-/// Byte offset → 1-based line and column (in characters).
-pub fn line_col(text: &str, offset: usize) -> (usize, usize) {
-    let before = text.get(..offset.min(text.len())).unwrap_or(text);
-    let line = before.matches('\n').count() + 1;
-    let col = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
-    (line, col)
-}
+/// Byte offset → 1-based line and column (in characters): the workspace's one implementation.
+pub use hsc_control::scenario::line_col;
 
 /// The dotted key at `offset` as far as the text shows it, for naming the field in TOML
 /// errors: the last `[table]` header above, the key that opens the line, and the bare key

@@ -6,11 +6,14 @@
 //! lateness unloaded vs flooded): hscd keeps running and exits cleanly; every invalid message
 //! it received is counted as rejected in HSC_STATUS and none accepted, no valid one rejected,
 //! no input E-stops it; HSC_WHEEL_STATE keeps ≥ 90 % of its unloaded rate per loop tick in
-//! every phase; HSC_STATUS, HSC_EVENT and HSC_AUTHORITY arrive with no sequence gap; every
-//! valid command is answered or counted as dropped (full command queue); wheel states and
-//! answers missing on the bus are at most what hscd counted in `telemetry_dropped` — nothing
-//! is lost uncounted. The per-phase table (rates, status-window p99, drops, overruns) is
-//! printed; RELIABILITY.md has the figures.
+//! every phase; HSC_AUTHORITY arrives with no step gap; HSC_STATUS and HSC_EVENT (numbered by
+//! the loop, so a record dropped on a full output queue is a gap) have no more seq gaps than
+//! hscd counted in `status_dropped` / `event_dropped` — none when it counted none; every valid
+//! command is answered or counted as dropped (full command queue); wheel states missing are
+//! at most `wheel_state_dropped`, unanswered commands at most `event_dropped`, both together at
+//! most `telemetry_dropped`, which is the sum of the per-output counters — nothing is lost
+//! uncounted. The per-phase table (rates, status-window p99, drops, overruns) is printed;
+//! RELIABILITY.md has the figures.
 //!
 //! `HSC_FLOOD_S` sets the seconds per phase (default 0.5), `HSC_FLOOD_MAX` the messages per
 //! phase (default 10000; oversized ones are capped at 1/100 of it), `HSC_FLOOD_PLAIN=1` runs
@@ -561,26 +564,84 @@ fn floods_on_every_input_channel_leave_outputs_intact() {
             }),
         ),
     ];
-    // On the real-time clock a full output queue drops the record and counts it
-    // (telemetry_dropped; a stalled host does that): that is the only way a wheel state or a
-    // command answer may go missing. Status, events and authority must all arrive.
+    // On the real-time clock a full output queue drops the record and counts it per output
+    // (a stalled host, or a starved publisher, does that): that is the only way a wheel state,
+    // an event or a status may go missing, and the seqs the loop gave them show the gap. The
+    // last status (the loop's final one, published after everything else) has the totals.
     let counted_drops = summary["telemetry_dropped"].as_i64().unwrap_or(i64::MAX);
+    let last = recs
+        .iter()
+        .filter_map(|(_, r)| match r {
+            Rec::Status(s) => Some(&**s),
+            _ => None,
+        })
+        .max_by_key(|s| s.seq)
+        .cloned()
+        .unwrap_or_default();
+    let per_output = [
+        last.wheel_state_dropped,
+        last.authority_dropped,
+        last.event_dropped,
+        last.status_dropped,
+        last.journal_dropped,
+    ];
+    check(
+        last.telemetry_dropped == per_output.iter().sum::<i64>(),
+        format!(
+            "last status: telemetry_dropped {} is not the sum of the per-output drops \
+             {per_output:?}",
+            last.telemetry_dropped
+        ),
+    );
+    check(
+        last.telemetry_dropped <= counted_drops,
+        format!(
+            "last status counts {} drops, the summary only {counted_drops}",
+            last.telemetry_dropped
+        ),
+    );
     let mut missing_wheel = 0;
+    let mut missing_events = 0;
     for (name, seqs) in gap_checks {
         let gaps = gaps(seqs);
-        if name.starts_with("HSC_WHEEL_STATE") {
-            missing_wheel = gaps.iter().map(|(a, b)| b - a - 1).sum::<i64>();
+        let missing = gaps.iter().map(|(a, b)| b - a - 1).sum::<i64>();
+        let allowed = if name.starts_with("HSC_WHEEL_STATE") {
+            missing_wheel = missing;
+            last.wheel_state_dropped
+        } else if name.starts_with("HSC_EVENT") {
+            missing_events = missing;
+            last.event_dropped
+        } else if name.starts_with("HSC_STATUS") {
+            last.status_dropped
         } else {
-            check(
-                gaps.is_empty(),
-                format!("{name}: sequence gaps (first ten) {gaps:?}"),
-            );
-        }
+            // HSC_AUTHORITY: must all arrive (its queue holds 25 s of steps).
+            0
+        };
+        check(
+            missing <= allowed,
+            format!(
+                "{name}: {missing} missing, hscd counted {allowed} dropped; gaps (first ten) \
+                 {gaps:?}"
+            ),
+        );
     }
     let unanswered: i64 = cmd_unanswered.iter().sum();
     println!(
-        "missing on the bus: {missing_wheel} wheel states, {unanswered} command answers; \
-         hscd counted telemetry_dropped {counted_drops}"
+        "missing on the bus: {missing_wheel} wheel states, {missing_events} events, \
+         {unanswered} command answers; hscd counted telemetry_dropped {counted_drops} \
+         (wheel {}, authority {}, event {}, status {}, journal {})",
+        last.wheel_state_dropped,
+        last.authority_dropped,
+        last.event_dropped,
+        last.status_dropped,
+        last.journal_dropped
+    );
+    check(
+        unanswered <= last.event_dropped,
+        format!(
+            "{unanswered} command answers missing, but hscd counted only {} events dropped",
+            last.event_dropped
+        ),
     );
     check(
         missing_wheel + unanswered <= counted_drops,

@@ -241,20 +241,19 @@ fn deliver(
     };
     if !matches!(path, Path::Push)
         && let Ok(h) = parse_fragment_header(d, d.len())
+        && let Some(slot) = r.landing(&h, src, now)
     {
-        if let Some(slot) = r.landing(&h, src, now) {
-            assert_eq!(
-                slot.len(),
-                h.payload_len,
-                "landing slice has the wrong length"
-            );
-            if matches!(path, Path::Landing) {
-                for (dst, &b) in slot.iter_mut().zip(&d[h.header_len..]) {
-                    *dst = MaybeUninit::new(b);
-                }
-                // SAFETY: every byte of the landing slice was written just above.
-                return unsafe { r.commit_landed(&h, src, now) }.and_then(complete);
+        assert_eq!(
+            slot.len(),
+            h.payload_len,
+            "landing slice has the wrong length"
+        );
+        if matches!(path, Path::Landing) {
+            for (dst, &b) in slot.iter_mut().zip(&d[h.header_len..]) {
+                *dst = MaybeUninit::new(b);
             }
+            // SAFETY: every byte of the landing slice was written just above.
+            return unsafe { r.commit_landed(&h, src, now) }.and_then(complete);
         }
     }
     complete(r.push(d, src, now))

@@ -422,6 +422,8 @@ fn floods_on_every_input_channel_leave_outputs_intact() {
             checks.push((name, kind, channel, before, after, sent, (first_seq, seq)));
         }
     }
+    let (listener_drops, hscd_drops) =
+        (udp_socket_drops(None), udp_socket_drops(Some(daemon.pid())));
     let fin = daemon_stop(daemon);
     std::thread::sleep(Duration::from_millis(300));
     stop.store(true, Ordering::Relaxed);
@@ -627,6 +629,10 @@ fn floods_on_every_input_channel_leave_outputs_intact() {
     }
     let unanswered: i64 = cmd_unanswered.iter().sum();
     println!(
+        "kernel drops at UDP sockets: listener {listener_drops}, hscd {hscd_drops} (hscd's are \
+         inputs it never received)"
+    );
+    println!(
         "missing on the bus: {missing_wheel} wheel states, {missing_events} events, \
          {unanswered} command answers; hscd counted telemetry_dropped {counted_drops} \
          (wheel {}, authority {}, event {}, status {}, journal {})",
@@ -665,6 +671,35 @@ fn floods_on_every_input_channel_leave_outputs_intact() {
         failed.len(),
         failed.join("\n")
     );
+}
+
+/// Datagrams the kernel dropped at the UDP sockets of process `pid` (`self` when None): the
+/// `drops` column of /proc/net/udp for the socket inodes among its fds. Diagnostic only — it
+/// says whether a message missing at the listener was lost at the listener's own socket.
+fn udp_socket_drops(pid: Option<i32>) -> u64 {
+    let dir = pid.map_or_else(|| "/proc/self/fd".to_owned(), |p| format!("/proc/{p}/fd"));
+    let inodes: Vec<String> = std::fs::read_dir(&dir)
+        .map(|d| {
+            d.filter_map(|e| std::fs::read_link(e.ok()?.path()).ok())
+                .filter_map(|l| {
+                    let l = l.to_string_lossy().into_owned();
+                    Some(l.strip_prefix("socket:[")?.strip_suffix(']')?.to_owned())
+                })
+                .collect()
+        })
+        .unwrap_or_default();
+    let table = std::fs::read_to_string("/proc/net/udp").unwrap_or_default();
+    table
+        .lines()
+        .skip(1)
+        .filter_map(|line| {
+            let f: Vec<&str> = line.split_whitespace().collect();
+            let (inode, drops) = (f.get(9)?, f.last()?);
+            inodes
+                .contains(&(*inode).to_owned())
+                .then(|| drops.parse::<u64>().ok())?
+        })
+        .sum()
 }
 
 fn daemon_stop(d: common::Daemon) -> common::Finished {

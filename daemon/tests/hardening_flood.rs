@@ -226,6 +226,21 @@ fn wait_status(recs: &Arc<Mutex<Vec<(Instant, Rec)>>>, after: Instant) -> status
     }
 }
 
+/// The first status after which hscd's received count on `channel` stopped growing (its
+/// backlog is worked off), within 20 s.
+fn wait_settled(recs: &Arc<Mutex<Vec<(Instant, Rec)>>>, channel: &str) -> status_t {
+    let deadline = Instant::now() + Duration::from_secs(20);
+    let mut prev = wait_status(recs, Instant::now());
+    loop {
+        std::thread::sleep(Duration::from_millis(150));
+        let next = wait_status(recs, Instant::now());
+        if counters(&next, channel).0 == counters(&prev, channel).0 || Instant::now() > deadline {
+            return next;
+        }
+        prev = next;
+    }
+}
+
 /// (received, rejected, dropped) of one input channel.
 fn counters(s: &status_t, channel: &str) -> (i64, i64, i64) {
     match channel {
@@ -416,9 +431,11 @@ fn floods_on_every_input_channel_leave_outputs_intact() {
                 sent,
                 send_errors: errors,
             });
-            // The status after the flood has settled carries its counters.
+            // The status after the flood has settled carries its counters: hscd may still be
+            // working through a backlog (HSC_TRIAL_CMD's subscription queue is unbounded), and
+            // an answer counted below must belong to a command counted here.
             std::thread::sleep(Duration::from_millis(300));
-            let after = wait_status(&recs, Instant::now());
+            let after = wait_settled(&recs, channel);
             checks.push((name, kind, channel, before, after, sent, (first_seq, seq)));
         }
     }

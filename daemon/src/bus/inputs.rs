@@ -139,19 +139,6 @@ async fn command_task(sub: Subscription, shared: Arc<Shared>, limits: CommandLim
             continue;
         };
         let fresh = seqs.check(&m.source, m.seq);
-        if m.command == trial_cmd_t::CMD_ESTOP {
-            // Like HSC_ESTOP: any decodable one E-stops, whatever its seq, through the flag
-            // (no queue state can delay it); the queued command only carries the answer.
-            if !shared.inputs.estop.load(Ordering::Acquire) {
-                shared.inputs.estop_seq.store(m.seq, Ordering::Release);
-                shared
-                    .inputs
-                    .estop_via_command
-                    .store(true, Ordering::Release);
-                shared.inputs.estop.store(true, Ordering::Release);
-                tracing::warn!(source = %m.source, seq = m.seq, "E-STOP (HSC_TRIAL_CMD)");
-            }
-        }
         let verdict = if fresh || m.command == trial_cmd_t::CMD_ESTOP {
             validate::trial_command(&m, &limits)
         } else {
@@ -187,7 +174,25 @@ async fn command_task(sub: Subscription, shared: Arc<Shared>, limits: CommandLim
                 }
             }
         };
-        if shared.inputs.commands.push(cmd).is_err() {
+        // A CMD_ESTOP is queued before its flag is set: whichever the loop sees first, it
+        // E-stops on that tick and answers on the same tick (flag first and queue second could
+        // put the answer a tick after the transition, were the loop to run in between).
+        let queued = shared.inputs.commands.push(cmd).is_ok();
+        if m.command == trial_cmd_t::CMD_ESTOP {
+            // Like HSC_ESTOP: any decodable one E-stops, whatever its seq, through the flag
+            // (no queue state can delay or lose it, a full queue included); the queued command
+            // only carries the answer.
+            if !shared.inputs.estop.load(Ordering::Acquire) {
+                shared.inputs.estop_seq.store(m.seq, Ordering::Release);
+                shared
+                    .inputs
+                    .estop_via_command
+                    .store(true, Ordering::Release);
+                shared.inputs.estop.store(true, Ordering::Release);
+                tracing::warn!(source = %m.source, seq = m.seq, "E-STOP (HSC_TRIAL_CMD)");
+            }
+        }
+        if !queued {
             counters.dropped.fetch_add(1, Ordering::Relaxed);
             tracing::warn!("trial command queue full; command dropped unanswered");
         }

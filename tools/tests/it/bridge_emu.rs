@@ -11,11 +11,7 @@ use hsc_drivers::{DriverSet, Encoder, Error as _, ErrorKind, GripForce, Motor};
 
 /// Every test here runs real-time processes (the emulator, hscd): one at a time, or a loaded
 /// 2-core machine turns scheduling hiccups into link faults.
-static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
-
-fn serial() -> std::sync::MutexGuard<'static, ()> {
-    SERIAL.lock().unwrap_or_else(|p| p.into_inner())
-}
+use crate::support::serial;
 
 struct Emu {
     child: Child,
@@ -328,7 +324,7 @@ fn require_netns() {
             "this test runs hscd on UDP multicast and must run in a private network namespace \
              with HSC_NETNS=1. Run `scripts/test`, or:\n  unshare -n bash -c 'ip link set lo up \
              && ip link set lo multicast on && ip route add 224.0.0.0/4 dev lo && HSC_NETNS=1 \
-             cargo test -p hsc-tools --test bridge_emu --offline'"
+             cargo test -p hsc-tools --test it bridge_emu:: --offline'"
         );
     }
 }

@@ -10,7 +10,7 @@ use std::time::Duration;
 use hsc_drivers::hardware::HardwareCalibration;
 
 /// The two guided tests run real-time processes: one at a time.
-static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+use crate::support::serial;
 
 fn calibrate() -> Command {
     Command::new(env!("CARGO_BIN_EXE_hsc-calibrate"))
@@ -101,7 +101,7 @@ fn grip_fit_refuses_too_few_points_and_non_monotone_data() {
 
 #[test]
 fn guided_rig_steps_recover_the_emulated_device() {
-    let _serial = SERIAL.lock().unwrap_or_else(|p| p.into_inner());
+    let _serial = serial();
     let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
     // A device unlike the nominal rig in every value the steps calibrate.
     let mut truth = HardwareCalibration::nominal();
@@ -218,7 +218,7 @@ fn hscd_bin() -> std::path::PathBuf {
 
 #[test]
 fn encoder_and_grip_steps_through_a_running_hscd() {
-    let _serial = SERIAL.lock().unwrap_or_else(|p| p.into_inner());
+    let _serial = serial();
     if std::env::var("HSC_NETNS").as_deref() != Ok("1") {
         panic!(
             "this test runs hscd on UDP multicast and must run in a private network namespace \

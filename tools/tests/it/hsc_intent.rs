@@ -6,8 +6,9 @@
 //!
 //! Run: `scripts/test`, or by hand (hscd must be built: `cargo build -p hsc-daemon`):
 //! `HSC_NETNS=1 unshare -n bash -c 'ip link set lo up && ip link set lo multicast on && ip route
-//!  add 224.0.0.0/4 dev lo && cargo test -p hsc-tools --test hsc_intent --offline'`
+//!  add 224.0.0.0/4 dev lo && cargo test -p hsc-tools --test it hsc_intent:: --offline'`
 
+use crate::support::serial;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
@@ -481,6 +482,7 @@ fn wait_ok(mut k: Kill, timeout: Duration) {
 
 #[test]
 fn publishes_at_the_rate_with_increasing_seq_and_correct_previews() {
+    let _heavy = serial();
     require_netns();
     let u = url(17861);
     let lcm = Lcm::new(&u).unwrap_or_else(|e| panic!("{e}"));
@@ -605,6 +607,7 @@ impl Seen {
 
 #[test]
 fn a_running_hscd_accepts_the_intents() {
+    let _heavy = serial();
     require_netns();
     let u = url(17862);
     let lcm = Lcm::new(&u).unwrap_or_else(|e| panic!("{e}"));
@@ -778,6 +781,7 @@ fn fake_daemon(
 
 #[test]
 fn lockstep_sends_one_frame_per_daemon_sample_on_the_daemon_timeline() {
+    let _heavy = serial();
     require_netns();
     let u = url(17863);
     let lcm = Lcm::new(&u).unwrap_or_else(|e| panic!("{e}"));
@@ -833,6 +837,7 @@ fn lockstep_sends_one_frame_per_daemon_sample_on_the_daemon_timeline() {
 
 #[test]
 fn lockstep_with_a_running_hscd_is_accepted_once_per_ts() {
+    let _heavy = serial();
     require_netns();
     let u = url(17864);
     let lcm = Lcm::new(&u).unwrap_or_else(|e| panic!("{e}"));
@@ -916,6 +921,7 @@ fn an_endless_dry_run_ends_quietly_when_its_reader_leaves() {
 
 #[test]
 fn sigint_ends_an_endless_run_with_success() {
+    let _heavy = serial();
     require_netns();
     let u = url(17865);
     let lcm = Lcm::new(&u).unwrap_or_else(|e| panic!("{e}"));
@@ -946,6 +952,7 @@ fn sigint_ends_an_endless_run_with_success() {
 /// on the trial's sample grid with the script's values.
 #[test]
 fn lockstep_drives_a_lockstep_hscd_trial_sample_by_sample() {
+    let _heavy = serial();
     require_netns();
     let u = url(17866);
     let lcm = Lcm::new(&u).unwrap_or_else(|e| panic!("{e}"));

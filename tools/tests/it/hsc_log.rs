@@ -5,8 +5,9 @@
 //! Run: `scripts/test`, or by hand (see tools/docs/hsc-log.md):
 //! `HSC_NETNS=1 HSC_LCM_PYTHON=/tmp/lcmvenv/bin/python HSC_LCM_BIN=/tmp/lcmvenv/bin unshare -n
 //!  bash -c 'ip link set lo up && ip link set lo multicast on && ip route add 224.0.0.0/4 dev lo
-//!  && cargo test -p hsc-tools --test hsc_log --offline'`
+//!  && cargo test -p hsc-tools --test it hsc_log:: --offline'`
 
+use crate::support::serial;
 use std::collections::BTreeMap;
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
@@ -26,7 +27,7 @@ fn netns() {
         std::env::var("HSC_NETNS").as_deref() == Ok("1"),
         "this test opens UDP multicast sockets and must run inside a private network namespace: \
          run scripts/test, or HSC_NETNS=1 unshare -n bash -c 'ip link set lo up && ip link set lo \
-         multicast on && ip route add 224.0.0.0/4 dev lo && cargo test -p hsc-tools --test hsc_log'"
+         multicast on && ip route add 224.0.0.0/4 dev lo && cargo test -p hsc-tools --test it hsc_log::'"
     );
 }
 
@@ -221,6 +222,7 @@ time.sleep(0.5)
 
 #[test]
 fn python_publisher_to_record_to_python_eventlog() {
+    let _heavy = serial();
     netns();
     let dir = tempfile::tempdir().expect("tempdir");
     let log = dir.path().join("py.lcm");
@@ -537,6 +539,7 @@ fn seq_of(data: &[u8]) -> u64 {
 
 #[test]
 fn our_record_is_replayed_by_official_logplayer() {
+    let _heavy = serial();
     netns();
     let dir = tempfile::tempdir().expect("tempdir");
     let log = dir.path().join("ours.lcm");
@@ -580,6 +583,7 @@ fn write_log(path: &Path, events: &[(i64, &str, Vec<u8>)]) {
 
 #[test]
 fn play_filters_remaps_scales_time_and_loops() {
+    let _heavy = serial();
     netns();
     let dir = tempfile::tempdir().expect("tempdir");
     let log = dir.path().join("play.lcm");
@@ -719,6 +723,7 @@ fn rotation_by_size_gives_complete_parts() {
 
 #[test]
 fn sigint_mid_record_leaves_a_valid_file_and_a_final_manifest() {
+    let _heavy = serial();
     netns();
     let dir = tempfile::tempdir().expect("tempdir");
     let log = dir.path().join("int.lcm");
@@ -782,6 +787,7 @@ fn sigint_mid_record_leaves_a_valid_file_and_a_final_manifest() {
 
 #[test]
 fn load_10k_messages_per_second_zero_drops() {
+    let _heavy = serial();
     netns();
     let dir = tempfile::tempdir().expect("tempdir");
     let log = dir.path().join("load.lcm");

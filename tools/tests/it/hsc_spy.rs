@@ -7,12 +7,12 @@
 //! `HSC_NETNS=1 HSC_LCM_BIN=/tmp/lcmvenv/bin
 //!  HSC_LCM_JAR=/tmp/lcmvenv/lib/python3.11/site-packages/share/java/lcm.jar unshare -n bash -c
 //!  'ip link set lo up && ip link set lo multicast on && ip route add 224.0.0.0/4 dev lo &&
-//!  cargo test -p hsc-tools --test hsc_spy --offline'`
+//!  cargo test -p hsc-tools --test it hsc_spy:: --offline'`
 
 use std::path::PathBuf;
 use std::process::{Command, Output};
+use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{Arc, Mutex};
 use std::thread;
 use std::time::{Duration, Instant};
 
@@ -24,18 +24,14 @@ const HSC_SPY: &str = env!("CARGO_BIN_EXE_hsc-spy");
 
 /// The timing test and the Java build (javac is CPU-heavy) take turns, so the publishers'
 /// pacing is not starved by the compiler on a small machine.
-static HEAVY: Mutex<()> = Mutex::new(());
-
-fn heavy() -> std::sync::MutexGuard<'static, ()> {
-    HEAVY.lock().unwrap_or_else(|p| p.into_inner())
-}
+use crate::support::serial as heavy;
 
 fn netns() {
     assert!(
         std::env::var("HSC_NETNS").as_deref() == Ok("1"),
         "this test opens UDP multicast sockets and must run inside a private network namespace: \
          run scripts/test, or HSC_NETNS=1 unshare -n bash -c 'ip link set lo up && ip link set lo \
-         multicast on && ip route add 224.0.0.0/4 dev lo && cargo test -p hsc-tools --test hsc_spy'"
+         multicast on && ip route add 224.0.0.0/4 dev lo && cargo test -p hsc-tools --test it hsc_spy::'"
     );
 }
 

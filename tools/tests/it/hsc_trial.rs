@@ -13,11 +13,7 @@ use std::time::{Duration, Instant};
 use hsc_tools::trial::order::{balanced_latin_square, latin_square, schedule};
 use hsc_tools::trial::protocol::{OrderKind, parse};
 
-static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
-
-fn serial() -> std::sync::MutexGuard<'static, ()> {
-    SERIAL.lock().unwrap_or_else(|p| p.into_inner())
-}
+use crate::support::serial;
 
 fn require_netns() {
     if std::env::var("HSC_NETNS").as_deref() != Ok("1") {
@@ -25,7 +21,7 @@ fn require_netns() {
             "this test runs hscd on UDP multicast and must run in a private network namespace \
              with HSC_NETNS=1. Run `scripts/test`, or:\n  unshare -n bash -c 'ip link set lo up \
              && ip link set lo multicast on && ip route add 224.0.0.0/4 dev lo && HSC_NETNS=1 \
-             cargo test -p hsc-tools --test hsc_trial --offline'"
+             cargo test -p hsc-tools --test it hsc_trial:: --offline'"
         );
     }
 }

@@ -1,0 +1,19 @@
+//! hsc-tools' integration tests: one binary (one link, shared fixtures), one module per tool.
+//! Each module runs the built binaries (`CARGO_BIN_EXE_*`); the bus tests need a private
+//! network namespace (`HSC_NETNS=1`, ttl=0; `scripts/test` makes it) and use their own ports.
+//!
+//! - [`hsc_intent`], [`hsc_log`], [`hsc_sim`], [`hsc_spy`], [`hsc_trial`]: the experimenter's
+//!   tools, against the official LCM where the issue asks for it.
+//! - [`bridge_emu`], [`calibrate`]: the hardware bridge emulator and hsc-calibrate.
+//! - [`support`]: what the modules share.
+//!
+//! Run one module: `cargo test -p hsc-tools --test it hsc_trial::`.
+
+mod bridge_emu;
+mod calibrate;
+mod hsc_intent;
+mod hsc_log;
+mod hsc_sim;
+mod hsc_spy;
+mod hsc_trial;
+mod support;

@@ -44,7 +44,8 @@ pub struct PublishCounts {
 }
 
 /// How long the publisher sleeps when every queue was empty. Short against the 1 ms tick (an
-/// output waits at most about this long, plus the timer slack); the cost is ~5 k wake-ups/s.
+/// output waits at most about this long, plus the timer slack); the cost is the wake-ups
+/// (≈ 3 k/s at 1 kHz, see daemon/README.md, "Threads").
 pub const IDLE_POLL: Duration = Duration::from_micros(200);
 
 /// Drains and publishes until `shared.loop_done` and all queues are empty (blocking; it never

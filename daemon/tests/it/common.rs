@@ -5,10 +5,26 @@
 use std::io::Read;
 use std::path::PathBuf;
 use std::process::{Child, Command, ExitStatus, Stdio};
+use std::sync::{RwLock, RwLockReadGuard, RwLockWriteGuard};
 use std::time::{Duration, Instant};
 
 use hsc_lcmtypes::hsc::{authority_t, event_t, status_t, trial_cmd_t, wheel_state_t};
 use lcm::{Lcm, Message, SubscribeOptions, Subscription};
+
+/// The bus tests that run a real-time hscd share the machine; the flood test must have it to
+/// itself (its floods take both CPUs, and its loop-timing figures are meant unloaded). When
+/// each test file was its own binary, cargo ran the flood binary alone; this keeps it so.
+static BUS: RwLock<()> = RwLock::new(());
+
+/// For a bus test that may run beside others (not beside the flood).
+pub fn bus_shared() -> RwLockReadGuard<'static, ()> {
+    BUS.read().unwrap_or_else(|p| p.into_inner())
+}
+
+/// For the flood test: no other bus test runs meanwhile.
+pub fn bus_alone() -> RwLockWriteGuard<'static, ()> {
+    BUS.write().unwrap_or_else(|p| p.into_inner())
+}
 
 /// These tests open UDP multicast sockets: only inside a private network namespace.
 pub fn require_netns() {

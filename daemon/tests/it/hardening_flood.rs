@@ -19,8 +19,6 @@
 //! phase (default 10000; oversized ones are capped at 1/100 of it), `HSC_FLOOD_PLAIN=1` runs
 //! hscd without `--realtime`.
 
-mod common;
-
 use std::sync::Arc;
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -343,10 +341,11 @@ fn gaps(mut seqs: Vec<i64>) -> Vec<(i64, i64)> {
 
 #[test]
 fn floods_on_every_input_channel_leave_outputs_intact() {
-    common::require_netns();
+    let _bus = crate::common::bus_alone();
+    crate::common::require_netns();
     let phase_s = env_f64("HSC_FLOOD_S", 0.5);
     let max_msgs = env_f64("HSC_FLOOD_MAX", 10_000.0) as u64;
-    let url = common::url(PORT);
+    let url = crate::common::url(PORT);
     let recs = Arc::new(Mutex::new(Vec::new()));
     let stop = Arc::new(AtomicBool::new(false));
     let listen = listener(url.clone(), stop.clone(), recs.clone());
@@ -359,7 +358,7 @@ fn floods_on_every_input_channel_leave_outputs_intact() {
     } else {
         &["--sim-scenario", "paper-coop", "--realtime"]
     };
-    let daemon = common::Daemon::start(&url, args);
+    let daemon = crate::common::Daemon::start(&url, args);
     let t0 = Instant::now();
     let first = wait_status(&recs, t0);
     // Let the loop settle (fade-in, first windows) before the unloaded measurement.
@@ -719,7 +718,7 @@ fn udp_socket_drops(pid: Option<i32>) -> u64 {
         .sum()
 }
 
-fn daemon_stop(d: common::Daemon) -> common::Finished {
+fn daemon_stop(d: crate::common::Daemon) -> crate::common::Finished {
     d.signal(libc::SIGINT);
     d.wait(Duration::from_secs(20))
 }

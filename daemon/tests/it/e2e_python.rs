@@ -4,13 +4,11 @@
 //! listener decodes HSC_AUTHORITY, HSC_STATUS and HSC_WHEEL_STATE; our own decoder sees the
 //! same authority messages with the same values.
 
-mod common;
-
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::Duration;
 
-use common::{Bus, Daemon, require_netns, url};
+use crate::common::{Bus, Daemon, require_netns, url};
 
 fn env_path(var: &str) -> PathBuf {
     match std::env::var_os(var) {
@@ -74,6 +72,7 @@ print(json.dumps(seen))
 
 #[test]
 fn official_python_client_drives_a_trial_and_reads_the_daemon() {
+    let _bus = crate::common::bus_shared();
     require_netns();
     let python = env_path("HSC_LCM_PYTHON");
     let types = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));

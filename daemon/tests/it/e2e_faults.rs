@@ -2,11 +2,9 @@
 //! (deterministic: the fault starts at a known rig tick). Each fault gives its documented
 //! state, event and zero or bounded torque (daemon/README.md, "Faults").
 
-mod common;
-
 use std::time::Duration;
 
-use common::{Bus, Daemon, Seen, require_netns, url};
+use crate::common::{Bus, Daemon, Seen, require_netns, url};
 use hsc_lcmtypes::hsc::{event_t, status_t, wheel_state_t};
 
 const FAULT_TICK: i64 = 1500;
@@ -91,6 +89,7 @@ fn bounded_until(s: &Seen, end: i64) {
 
 #[test]
 fn motor_fault_latches_driver_and_motor_on_its_tick() {
+    let _bus = crate::common::bus_shared();
     let s = run(17721, "motor_fault@1500");
     let t = faulted_at(&s, wheel_state_t::FAULT_MOTOR | wheel_state_t::FAULT_DRIVER);
     assert_eq!(t, FAULT_TICK, "the motor's first refused command");
@@ -99,6 +98,7 @@ fn motor_fault_latches_driver_and_motor_on_its_tick() {
 
 #[test]
 fn encoder_dropout_latches_encoder_timeout_after_the_watchdog() {
+    let _bus = crate::common::bus_shared();
     let s = run(17722, "encoder_dropout@1500");
     let t = faulted_at(&s, wheel_state_t::FAULT_ENCODER);
     // watchdog.encoder_timeout_s = 10 ms: the 10th or 11th tick without a sample.
@@ -116,6 +116,7 @@ fn encoder_dropout_latches_encoder_timeout_after_the_watchdog() {
 
 #[test]
 fn short_encoder_dropout_is_ridden_through() {
+    let _bus = crate::common::bus_shared();
     let s = run(17723, "encoder_dropout@1500+3");
     assert!(
         s.events.iter().all(|e| e.kind != event_t::KIND_FAULT),
@@ -133,6 +134,7 @@ fn short_encoder_dropout_is_ridden_through() {
 
 #[test]
 fn grip_out_of_range_latches_grip_timeout() {
+    let _bus = crate::common::bus_shared();
     let s = run(17724, "grip_out_of_range@1500");
     let t = faulted_at(&s, wheel_state_t::FAULT_GRIP);
     // watchdog.grip_timeout_s = 50 ms.
@@ -145,6 +147,7 @@ fn grip_out_of_range_latches_grip_timeout() {
 
 #[test]
 fn stuck_encoder_is_not_detectable_but_torque_stays_bounded() {
+    let _bus = crate::common::bus_shared();
     let s = run(17725, "encoder_stuck@1500");
     assert!(s.events.iter().all(|e| e.kind != event_t::KIND_FAULT));
     let stuck = wheel(&s, FAULT_TICK).encoder_counts;

@@ -1,16 +1,15 @@
 //! HSC_STATUS from a real-time hscd on the default config: its rate, and the link fields the
-//! simulated set leaves at zero (the hardware set's are tested in tools/tests/bridge_emu.rs).
-
-mod common;
+//! simulated set leaves at zero (the hardware set's are tested in tools/tests/it/bridge_emu.rs).
 
 use std::time::{Duration, Instant};
 
-use common::{Bus, Daemon, require_netns, url};
+use crate::common::{Bus, Daemon, require_netns, url};
 
 /// The default `publish.status_hz` is 10: over 2 s of a real-time run the daemon publishes
 /// about 20 statuses, spaced about 100 ms apart on its own timeline.
 #[test]
 fn status_is_published_at_about_10_hz_by_default() {
+    let _bus = crate::common::bus_shared();
     require_netns();
     let u = url(17741);
     let mut bus = Bus::new(&u);

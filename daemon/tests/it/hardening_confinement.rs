@@ -5,8 +5,6 @@
 //! Nothing here sends a datagram: the doctor only `connect`s a UDP socket, and the ttl=1 runs
 //! are refused before any socket is opened, or use `--print-config`/`--doctor`.
 
-mod common;
-
 use std::path::Path;
 use std::process::{Command, Output};
 
@@ -32,9 +30,10 @@ const TTL1: &str = "udpm://239.255.76.67:17790?ttl=1";
 
 #[test]
 fn ttl_above_zero_refused_at_start_unless_allowed() {
+    let _bus = crate::common::bus_shared();
     // Should the refusal ever regress, hscd would publish with ttl=1: only where nothing can
     // leave (the namespace has nothing but lo).
-    common::require_netns();
+    crate::common::require_netns();
     // Flag, config file and environment: each is refused with exit 1 and a message naming
     // the ttl and the key that allows it. The refusal comes before any socket is opened.
     let o = hscd(&["--lcm-url", TTL1, "--duration", "0.1"], None);
@@ -46,7 +45,7 @@ fn ttl_above_zero_refused_at_start_unless_allowed() {
     );
     assert!(!out.contains("hscd_summary"), "{out}");
 
-    let (_dir, cfg) = common::config_file(&format!("[lcm]\nurl = \"{TTL1}\"\n"));
+    let (_dir, cfg) = crate::common::config_file(&format!("[lcm]\nurl = \"{TTL1}\"\n"));
     let o = hscd(&["--duration", "0.1"], Some(&cfg));
     let (_, err) = text(&o);
     assert_eq!(o.status.code(), Some(1), "{err}");
@@ -65,7 +64,7 @@ fn ttl_above_zero_refused_at_start_unless_allowed() {
     );
 
     // Allowed by the config: accepted (shown by --print-config, which opens no socket).
-    let (_dir, cfg) = common::config_file(&format!(
+    let (_dir, cfg) = crate::common::config_file(&format!(
         "[lcm]\nurl = \"{TTL1}\"\nallow_ttl_above_zero = true\n"
     ));
     let o = hscd(&["--print-config"], Some(&cfg));
@@ -76,8 +75,9 @@ fn ttl_above_zero_refused_at_start_unless_allowed() {
 
 #[test]
 fn doctor_reports_the_namespace_bus() {
-    common::require_netns();
-    let o = hscd(&["--doctor", "--lcm-url", &common::url(17791)], None);
+    let _bus = crate::common::bus_shared();
+    crate::common::require_netns();
+    let o = hscd(&["--doctor", "--lcm-url", &crate::common::url(17791)], None);
     let (out, err) = text(&o);
     assert_eq!(o.status.code(), Some(0), "stdout {out}\nstderr {err}");
     for line in [
@@ -104,7 +104,8 @@ fn doctor_reports_the_namespace_bus() {
 
 #[test]
 fn doctor_flags_ttl_above_zero_and_reports_the_allowed_case() {
-    common::require_netns();
+    let _bus = crate::common::bus_shared();
+    crate::common::require_netns();
     // Not allowed: exit 2 and the reason; the URL is reported rather than refused outright.
     let o = hscd(&["--doctor", "--lcm-url", TTL1], None);
     let (out, err) = text(&o);
@@ -114,7 +115,7 @@ fn doctor_flags_ttl_above_zero_and_reports_the_allowed_case() {
     assert!(out.contains("verdict: WOULD LEAVE THE MACHINE"), "{out}");
 
     // Same URL from a config that allows it: the route is lo here, so it stays on the host.
-    let (_dir, cfg) = common::config_file(&format!(
+    let (_dir, cfg) = crate::common::config_file(&format!(
         "[lcm]\nurl = \"{TTL1}\"\nallow_ttl_above_zero = true\n"
     ));
     let o = hscd(&["--doctor"], Some(&cfg));
@@ -133,7 +134,8 @@ fn doctor_flags_ttl_above_zero_and_reports_the_allowed_case() {
 
 #[test]
 fn doctor_without_a_multicast_route_is_unusable() {
-    common::require_netns();
+    let _bus = crate::common::bus_shared();
+    crate::common::require_netns();
     // A namespace of its own with lo down and no routes: nothing to route the group through.
     let exe = env!("CARGO_BIN_EXE_hscd");
     let o = Command::new("unshare")

@@ -4,12 +4,10 @@
 //! official one (Python `lcm.EventLog`, `HSC_LCM_PYTHON`), both seeing the same events.
 //!
 //! `hsc-trial` killed mid-protocol and resumed (no trial run twice or skipped) is tested in
-//! `tools/tests/hsc_trial.rs::resumes_after_sigkill_with_no_trial_run_twice_or_skipped`.
+//! `tools/tests/it/hsc_trial.rs::resumes_after_sigkill_with_no_trial_run_twice_or_skipped`.
 //!
 //! Needs the `hsc-log` binary next to hscd (`cargo build --workspace`, which `scripts/test`
 //! does first) and the official Python lcm: both missing → the test panics, never skips.
-
-mod common;
 
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
@@ -168,13 +166,14 @@ fn both_read_to_the_end(path: &Path, min_events: u64) -> Read {
 
 #[test]
 fn sigkill_hscd_mid_trial_leaves_the_log_readable() {
-    common::require_netns();
-    let url = common::url(17794);
+    let _bus = crate::common::bus_shared();
+    crate::common::require_netns();
+    let url = crate::common::url(17794);
     let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("tempdir: {e}"));
     let log = dir.path().join("kill-hscd.lcm");
     let rec = record(&url, &log);
-    let daemon = common::Daemon::start(&url, &["--sim-scenario", "paper-coop"]);
-    let mut bus = common::Bus::new(&url);
+    let daemon = crate::common::Daemon::start(&url, &["--sim-scenario", "paper-coop"]);
+    let mut bus = crate::common::Bus::new(&url);
     bus.wait_ready();
     // Mid-trial: the trial starts at tick 0; a second of it, then SIGKILL (no shutdown path).
     let ok = bus.pump_until(Duration::from_secs(20), |s| s.authority.len() >= 10);
@@ -214,11 +213,12 @@ fn sigkill_hscd_mid_trial_leaves_the_log_readable() {
 
 #[test]
 fn sigkill_hsc_log_mid_record_leaves_the_log_readable() {
-    common::require_netns();
-    let url = common::url(17795);
+    let _bus = crate::common::bus_shared();
+    crate::common::require_netns();
+    let url = crate::common::url(17795);
     let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("tempdir: {e}"));
-    let daemon = common::Daemon::start(&url, &["--sim-scenario", "paper-coop"]);
-    let mut bus = common::Bus::new(&url);
+    let daemon = crate::common::Daemon::start(&url, &["--sim-scenario", "paper-coop"]);
+    let mut bus = crate::common::Bus::new(&url);
     bus.wait_ready();
     // Three kills at different moments of the 0.5 s flush cycle (the file is cut wherever the
     // kernel had it: at worst inside an event).

@@ -2,11 +2,9 @@
 //! publishes equals `hsc_control::simulate` on the same scenario (1e-9), and the paper's two
 //! behaviours show up in what it publishes.
 
-mod common;
-
 use std::time::Duration;
 
-use common::{Bus, Daemon, config_file, require_netns, url};
+use crate::common::{Bus, Daemon, config_file, require_netns, url};
 use hsc_control::{SimOptions, paper_run, simulate};
 use hsc_daemon::app::sim_scenario;
 use hsc_daemon::config::Config;
@@ -95,11 +93,13 @@ fn assert_equivalent(port: u16, alias: &str, run: &str) {
 
 #[test]
 fn cooperative_z_a_sequence_equals_hsc_sim() {
+    let _bus = crate::common::bus_shared();
     assert_equivalent(17701, "paper-coop", "fig3_eps0.1");
 }
 
 #[test]
 fn non_cooperative_z_a_sequence_equals_hsc_sim() {
+    let _bus = crate::common::bus_shared();
     assert_equivalent(17702, "paper-noncoop", "fig4");
 }
 
@@ -116,6 +116,7 @@ fn mean(v: &[f64]) -> f64 {
 
 #[test]
 fn cooperative_k_a_follows_k_h() {
+    let _bus = crate::common::bus_shared();
     let a = run_scenario(17703, "paper-coop", "");
     let k = k_a_series(&a);
     // K_H: 1.0 for k < 80, 0.05 for 80 <= k < 200, 0.75 after (Fig 3).
@@ -131,6 +132,7 @@ fn cooperative_k_a_follows_k_h() {
 
 #[test]
 fn non_cooperative_adaptive_halves_the_differential_torque_of_fixed() {
+    let _bus = crate::common::bus_shared();
     let adaptive = run_scenario(17704, "paper-noncoop", "");
     let fixed = run_scenario(
         17705,

@@ -1,14 +1,12 @@
 //! hscd on the real-time clock, end to end over LCM with our types: trial commands and their
 //! answers, E-stop mid-trial, stale intents, invalid inputs, graceful shutdown.
 
-mod common;
-
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-use common::{Bus, Daemon, require_netns, url};
+use crate::common::{Bus, Daemon, require_netns, url};
 use hsc_lcmtypes::hsc::{
     automation_intent_t, estop_t, event_t, human_intent_t, status_t, trial_cmd_t, wheel_state_t,
 };
@@ -120,6 +118,7 @@ fn running(port: u16, duration: &str) -> (Daemon, Bus, IntentStream) {
 
 #[test]
 fn commands_walk_the_state_machine_and_each_is_answered() {
+    let _bus = crate::common::bus_shared();
     require_netns();
     let u = url(17711);
     let mut bus = Bus::new(&u);
@@ -173,7 +172,7 @@ fn commands_walk_the_state_machine_and_each_is_answered() {
     }));
     let steps: Vec<i64> = bus.seen.authority.iter().map(|a| a.step).collect();
     assert_eq!(steps[..5], [0, 1, 2, 3, 4]);
-    let status_ok = |s: &common::Seen| {
+    let status_ok = |s: &crate::common::Seen| {
         s.status.iter().any(|st| {
             st.state == status_t::STATE_RUNNING
                 && st.trial_cmd_rejected >= 3
@@ -230,6 +229,7 @@ fn commands_walk_the_state_machine_and_each_is_answered() {
 
 #[test]
 fn estop_mid_trial_zeroes_torque_on_the_next_tick() {
+    let _bus = crate::common::bus_shared();
     let (d, mut bus, _stream) = running(17712, "30");
     bus.publish(
         "HSC_ESTOP",
@@ -240,7 +240,7 @@ fn estop_mid_trial_zeroes_torque_on_the_next_tick() {
             reason: "test".into(),
         },
     );
-    let estop = |s: &common::Seen| {
+    let estop = |s: &crate::common::Seen| {
         s.events
             .iter()
             .any(|e| e.kind == event_t::KIND_TRANSITION && e.to_state == status_t::STATE_ESTOP)
@@ -283,6 +283,7 @@ fn estop_mid_trial_zeroes_torque_on_the_next_tick() {
 /// answered COMMAND_ACCEPTED with its seq, even with a seq that is not fresh.
 #[test]
 fn estop_command_mid_trial_zeroes_torque_on_the_next_tick() {
+    let _bus = crate::common::bus_shared();
     let (d, mut bus, _stream) = running(17716, "30");
     let mut stop = bus.command(trial_cmd_t::CMD_ESTOP);
     // Far below the ARM's seq (1001): an E-stop is never refused for a stale seq.
@@ -343,6 +344,7 @@ fn estop_command_mid_trial_zeroes_torque_on_the_next_tick() {
 
 #[test]
 fn stale_intents_fall_back_to_damping_only() {
+    let _bus = crate::common::bus_shared();
     let (d, mut bus, mut stream) = running(17713, "30");
     // Only what is published from now on counts (earlier states may predate the intents).
     let t0 = bus.seen.wheel.last().map_or(0, |w| w.tick);
@@ -391,6 +393,7 @@ fn stale_intents_fall_back_to_damping_only() {
 
 #[test]
 fn invalid_inputs_are_counted_and_never_reach_the_motor() {
+    let _bus = crate::common::bus_shared();
     let (d, mut bus, _stream) = running(17714, "30");
     let from_tick = bus.seen.wheel.last().map_or(0, |w| w.tick);
     let seq = now_utime() + 1_000_000;
@@ -406,7 +409,7 @@ fn invalid_inputs_are_counted_and_never_reach_the_motor() {
     // Wrong type on the channel: the fingerprint does not match.
     let wrong = bus.command(trial_cmd_t::CMD_PING);
     bus.publish("HSC_AUTOMATION_INTENT", &wrong);
-    let counted = |s: &common::Seen| {
+    let counted = |s: &crate::common::Seen| {
         s.status
             .iter()
             .any(|st| st.human_intent_rejected >= 2 && st.automation_intent_rejected >= 2)
@@ -431,6 +434,7 @@ fn invalid_inputs_are_counted_and_never_reach_the_motor() {
 
 #[test]
 fn input_journal_records_each_consumed_input_with_its_tick() {
+    let _bus = crate::common::bus_shared();
     require_netns();
     let u = url(17715);
     let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));

@@ -363,16 +363,11 @@ impl<S: DriverSet> LoopCore<S> {
         self.handle_event(Event::EStop, why);
     }
 
-    /// Newest intent of each agent (latest-value queues: older ones were superseded).
+    /// Newest intent of each agent, if a new one arrived (latest-value slots: one wait-free
+    /// swap each; an intent displaced before the loop took it was counted dropped by the bus).
     pub(super) fn take_intents(&mut self) {
-        let mut newest_h = None;
-        while let Some(m) = self.shared.inputs.human.pop() {
-            newest_h = Some(m);
-        }
-        let mut newest_a = None;
-        while let Some(m) = self.shared.inputs.automation.pop() {
-            newest_a = Some(m);
-        }
+        let newest_h = self.shared.inputs.human.pop();
+        let newest_a = self.shared.inputs.automation.pop();
         // With a scenario the intents come from it; bus intents are counted but not used.
         if self.scenario.is_some() {
             return;

@@ -1,23 +1,22 @@
-//! What crosses between the bus tasks and the loop thread: plain records in bounded lock-free
-//! queues (`crossbeam_queue::ArrayQueue`, preallocated at start). The loop only ever `pop`s
-//! inputs and `push`es outputs; it never waits on the bus (see [`push_counted`] for the one
-//! exception, the manual clock). A full output queue drops the record and counts it per queue
-//! ([`OutputDrops`]); events and statuses carry the seq the loop gave them, so a drop is also a
-//! gap on the bus.
+//! What crosses between the bus tasks and the loop thread: plain records in bounded wait-free
+//! single-producer single-consumer queues ([`Spsc`], preallocated at start) and latest-value
+//! slots for the intents ([`Latest`]); see `spsc.rs` for why the loop can never wait for another
+//! thread's progress on them. The loop only ever takes inputs and pushes outputs (see
+//! [`push_counted`] for the one exception, the manual clock's back-pressure). A full output
+//! queue drops the record and counts it per queue ([`OutputDrops`]); events and statuses carry
+//! the seq the loop gave them, so a drop is also a gap on the bus.
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicI64, AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
-use crossbeam_queue::ArrayQueue;
 use hsc_control::{Condition, Controller, CostTerms, Impedance, Solver};
 
+pub use super::spsc::{Latest, Spsc};
 use crate::state::DaemonState;
 
 /// Longest intent preview accepted (human_intent_t.n is 1..1000).
 pub const MAX_PREVIEW: usize = 1000;
-/// Latest-value intent queues: a few slots so a burst never blocks the bus task.
-pub const INTENT_QUEUE: usize = 4;
 /// FIFO of trial commands.
 pub const COMMAND_QUEUE: usize = 64;
 /// Commands applied per tick at most (the rest wait for the next tick).
@@ -123,9 +122,11 @@ pub struct LoopCommand {
 /// Bus → loop.
 #[derive(Debug)]
 pub struct Inputs {
-    pub human: ArrayQueue<IntentSample>,
-    pub automation: ArrayQueue<IntentSample>,
-    pub commands: ArrayQueue<LoopCommand>,
+    /// Latest value: the bus `force_push`es (a displaced unread intent is counted in
+    /// `*_intent_dropped`), the loop takes the newest once per tick.
+    pub human: Latest<IntentSample>,
+    pub automation: Latest<IntentSample>,
+    pub commands: Spsc<LoopCommand>,
     /// Set by the bus on any valid estop_t; never cleared (leaving E-stop needs a restart).
     /// A flag rather than a queue entry so that no queue state can delay or lose it.
     pub estop: AtomicBool,
@@ -134,21 +135,32 @@ pub struct Inputs {
     /// The flag was set by a CMD_ESTOP on HSC_TRIAL_CMD rather than by HSC_ESTOP (the
     /// transition names its channel; the command itself is journalled and answered).
     pub estop_via_command: AtomicBool,
-    /// Controllers the loop swapped out, dropped by the bus side (freeing is not RT-safe).
-    pub retired: ArrayQueue<Box<Controller>>,
+    /// Controllers the loop swapped out, dropped by the publisher thread (freeing is not
+    /// RT-safe). Loop → publisher, like the outputs.
+    pub retired: Spsc<Box<Controller>>,
 }
 
 impl Default for Inputs {
     fn default() -> Self {
         Self {
-            human: ArrayQueue::new(INTENT_QUEUE),
-            automation: ArrayQueue::new(INTENT_QUEUE),
-            commands: ArrayQueue::new(COMMAND_QUEUE),
+            human: Latest::new(),
+            automation: Latest::new(),
+            commands: Spsc::to_loop(COMMAND_QUEUE),
             estop: AtomicBool::new(false),
             estop_seq: AtomicI64::new(-1),
             estop_via_command: AtomicBool::new(false),
-            retired: ArrayQueue::new(COMMAND_QUEUE),
+            retired: Spsc::from_loop(COMMAND_QUEUE),
         }
+    }
+}
+
+impl Inputs {
+    /// Times the loop found one of its input ends held by another thread (0 unless misused).
+    pub fn loop_busy(&self) -> u64 {
+        self.human.loop_busy()
+            + self.automation.loop_busy()
+            + self.commands.loop_busy()
+            + self.retired.loop_busy()
     }
 }
 
@@ -320,11 +332,11 @@ impl OutputDrops {
 /// the publisher pops the queues directly.
 #[derive(Debug)]
 pub struct Outputs {
-    pub wheel: ArrayQueue<WheelRecord>,
-    pub authority: ArrayQueue<AuthorityRecord>,
-    pub events: ArrayQueue<EventRecord>,
-    pub status: ArrayQueue<StatusRecord>,
-    pub applied: ArrayQueue<AppliedRecord>,
+    pub wheel: Spsc<WheelRecord>,
+    pub authority: Spsc<AuthorityRecord>,
+    pub events: Spsc<EventRecord>,
+    pub status: Spsc<StatusRecord>,
+    pub applied: Spsc<AppliedRecord>,
     /// Records dropped because their queue was full.
     pub drops: OutputDrops,
 }
@@ -333,11 +345,11 @@ impl Outputs {
     /// Queues sized for about half a second of 1 kHz telemetry.
     pub fn new(wheel_capacity: usize) -> Self {
         Self {
-            wheel: ArrayQueue::new(wheel_capacity.max(16)),
-            authority: ArrayQueue::new(256),
-            events: ArrayQueue::new(1024),
-            status: ArrayQueue::new(64),
-            applied: ArrayQueue::new(1024),
+            wheel: Spsc::from_loop(wheel_capacity.max(16)),
+            authority: Spsc::from_loop(256),
+            events: Spsc::from_loop(1024),
+            status: Spsc::from_loop(64),
+            applied: Spsc::from_loop(1024),
             drops: OutputDrops::default(),
         }
     }
@@ -345,6 +357,16 @@ impl Outputs {
     /// Every record dropped so far, all queues (status_t.telemetry_dropped).
     pub fn dropped_total(&self) -> u64 {
         self.drops.snapshot().total()
+    }
+
+    /// Times the loop found one of its output ends held by another thread (0 unless misused;
+    /// each such record is also a counted drop).
+    pub fn loop_busy(&self) -> u64 {
+        self.wheel.loop_busy()
+            + self.authority.loop_busy()
+            + self.events.loop_busy()
+            + self.status.loop_busy()
+            + self.applied.loop_busy()
     }
 
     pub fn push_wheel(&self, rec: WheelRecord, wait: bool) {
@@ -371,8 +393,9 @@ impl Outputs {
 /// Pushes a record. Real time (`wait` false): a full queue drops the record and counts it in
 /// `dropped`; the loop never blocks. Manual clock (`wait` true): nobody waits on the deadlines,
 /// so the loop yields until the publisher made room (up to a second, then drops and counts): a
-/// simulated run loses nothing however fast it runs.
-pub fn push_counted<T>(q: &ArrayQueue<T>, dropped: &AtomicU64, item: T, wait: bool) {
+/// simulated run loses nothing however fast it runs. This is the one place the loop waits for
+/// another thread, and only on the manual clock (no deadline to miss).
+pub fn push_counted<T>(q: &Spsc<T>, dropped: &AtomicU64, item: T, wait: bool) {
     let mut item = item;
     let mut started: Option<Instant> = None;
     loop {
@@ -431,6 +454,12 @@ pub struct Shared {
 }
 
 impl Shared {
+    /// Times the loop found one of its queue ends held by another thread (0 unless something
+    /// misuses the loop's ends; see `spsc.rs`).
+    pub fn loop_busy(&self) -> u64 {
+        self.inputs.loop_busy() + self.outputs.loop_busy()
+    }
+
     pub fn new(wheel_capacity: usize) -> Self {
         Self {
             inputs: Inputs::default(),
@@ -449,7 +478,7 @@ mod tests {
     #[test]
     fn realtime_push_drops_and_counts_when_full() {
         let dropped = AtomicU64::new(0);
-        let q: ArrayQueue<u32> = ArrayQueue::new(2);
+        let q: Spsc<u32> = Spsc::from_loop(2);
         push_counted(&q, &dropped, 1, false);
         push_counted(&q, &dropped, 2, false);
         push_counted(&q, &dropped, 3, false);
@@ -460,7 +489,7 @@ mod tests {
     #[test]
     fn manual_push_waits_for_room() {
         let dropped = Arc::new(AtomicU64::new(0));
-        let q = Arc::new(ArrayQueue::<u32>::new(1));
+        let q = Arc::new(Spsc::<u32>::from_loop(1));
         push_counted(&q, &dropped, 1, true);
         let (d2, q2) = (dropped.clone(), q.clone());
         let t = std::thread::spawn(move || push_counted(&q2, &d2, 2, true));

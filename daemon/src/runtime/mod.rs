@@ -4,7 +4,9 @@
 //!   `ManualClock` (steps without sleeping; deterministic simulation).
 //! - [`realtime`]: `--realtime` (SCHED_FIFO, mlockall, prefaulted stack, 1 ns timer slack) and
 //!   the report of what was granted.
-//! - [`io`]: the records and bounded lock-free queues between the bus and the loop.
+//! - [`io`]: the records and bounded queues between the bus and the loop.
+//! - [`spsc`]: those queues — wait-free SPSC rings (`rtrb`) and latest-value slots — whose
+//!   loop end never waits for another thread (no priority inversion under SCHED_FIFO).
 //! - [`params`]: config → controller config, simulated-rig config, loop parameters.
 //! - [`intent`]: intent previews as functions of loop time (pure).
 //! - [`stats`]: lateness percentiles, overruns, compute times (allocation-free).
@@ -26,6 +28,7 @@ pub mod params;
 pub mod realtime;
 #[cfg(test)]
 mod seq_gap_tests;
+pub mod spsc;
 pub mod stats;
 pub mod thread;
 

@@ -1,8 +1,6 @@
 //! `lcm-bench` as `scripts/bench-lcm` runs it: the JSON line it prints is what the comparison
 //! parses, so its shape is tested here (flood over memq; ping/pong over udpm in the namespace).
 
-mod common;
-
 use std::io::{BufRead, BufReader};
 use std::process::{Child, Command, Stdio};
 use std::time::Duration;
@@ -74,8 +72,9 @@ fn bad_url_is_a_clear_error() {
 
 #[test]
 fn ping_through_pong_over_udpm() {
-    common::require_netns();
-    let url = common::udpm_url(17_650);
+    let _bus = crate::common::bus_alone();
+    crate::common::require_netns();
+    let url = crate::common::udpm_url(17_650);
     for via in ["handler", "queue"] {
         let mut pong = Command::new(BIN)
             .args(["pong", "--lcm-url", &url, "--via", via])

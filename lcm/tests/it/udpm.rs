@@ -1,86 +1,110 @@
 //! The udpm transport between two handles in one process (each with its own sockets, as two
-//! processes would have). Must run in a private network namespace: see `common::require_netns`.
-//! Every test has its own port because tests run in parallel.
+//! processes would have). Must run in a private network namespace: see
+//! [`crate::common::require_netns`]. Every test has its own port because tests run in parallel;
+//! each holds [`crate::common::bus_shared`], so the `lcm-bench` ping/pong runs apart from them.
 
-mod common;
-
-use common::Kind::Udpm;
+use crate::common::Kind::Udpm;
 use lcm::{Lcm, SubscribeOptions};
 
 #[test]
 fn small_message() {
-    common::small_message(Udpm, 17_601);
+    let _bus = crate::common::bus_shared();
+    crate::common::small_message(Udpm, 17_601);
 }
 
 #[test]
 fn fragmented_up_to_1_mib() {
-    common::fragmented_messages(Udpm, 17_602);
+    let _bus = crate::common::bus_shared();
+    crate::common::fragmented_messages(Udpm, 17_602);
 }
 
 #[test]
 fn regex_subscriptions_are_anchored() {
-    common::regex_subscriptions(Udpm, 17_603);
+    let _bus = crate::common::bus_shared();
+    crate::common::regex_subscriptions(Udpm, 17_603);
 }
 
 #[test]
 fn seqno_counts_every_message_including_fragmented() {
-    common::seqno_counts_every_message(Udpm, 17_604);
+    let _bus = crate::common::bus_shared();
+    crate::common::seqno_counts_every_message(Udpm, 17_604);
 }
 
 #[test]
 fn java_style_fragments_reassemble() {
-    common::java_framing(Udpm, 17_605);
+    let _bus = crate::common::bus_shared();
+    crate::common::java_framing(Udpm, 17_605);
 }
 
 #[test]
 fn queue_overflow_drop_newest_and_drop_oldest() {
-    common::overflow_policies(Udpm, 17_606);
+    let _bus = crate::common::bus_shared();
+    crate::common::overflow_policies(Udpm, 17_606);
 }
 
 #[test]
 fn typed_subscription_counts_undecodable() {
-    common::typed_subscription(Udpm, 17_607);
+    let _bus = crate::common::bus_shared();
+    crate::common::typed_subscription(Udpm, 17_607);
 }
 
 #[test]
 fn recv_utime_is_kernel_wall_clock() {
-    common::recv_utime_is_wall_clock(Udpm, 17_608);
+    let _bus = crate::common::bus_shared();
+    crate::common::recv_utime_is_wall_clock(Udpm, 17_608);
 }
 
 #[test]
 fn channel_of_64_bytes_rejected_63_delivered() {
-    common::long_channel_rejected(Udpm, 17_609);
+    let _bus = crate::common::bus_shared();
+    crate::common::long_channel_rejected(Udpm, 17_609);
 }
 
 #[test]
 fn dropping_the_handle_closes_subscriptions() {
-    common::close_wakes_receivers(Udpm, 17_610);
+    let _bus = crate::common::bus_shared();
+    crate::common::close_wakes_receivers(Udpm, 17_610);
 }
 
 #[test]
 fn unsubscribe_on_drop() {
-    common::unsubscribe_on_drop(Udpm, 17_611);
+    let _bus = crate::common::bus_shared();
+    crate::common::unsubscribe_on_drop(Udpm, 17_611);
 }
 
-#[tokio::test(flavor = "current_thread")]
-async fn async_recv_current_thread_runtime() {
-    common::async_recv(Udpm, 17_612).await;
+// The runtimes are built by hand rather than by `#[tokio::test]` so the bus guard is taken
+// outside the future (a std lock held across `.await` is what clippy rightly refuses).
+#[test]
+fn async_recv_current_thread_runtime() {
+    let _bus = crate::common::bus_shared();
+    let rt = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .unwrap();
+    rt.block_on(crate::common::async_recv(Udpm, 17_612));
 }
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn async_recv_multi_thread_runtime() {
-    common::async_recv(Udpm, 17_613).await;
+#[test]
+fn async_recv_multi_thread_runtime() {
+    let _bus = crate::common::bus_shared();
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .unwrap();
+    rt.block_on(crate::common::async_recv(Udpm, 17_613));
 }
 
 #[test]
 fn one_handle_hears_itself_and_reports_source_and_socket_buffer() {
-    common::require_netns();
-    let lcm = Lcm::new(&common::udpm_url(17_614)).unwrap();
+    let _bus = crate::common::bus_shared();
+    crate::common::require_netns();
+    let lcm = Lcm::new(&crate::common::udpm_url(17_614)).unwrap();
     assert_eq!(lcm.recv_buffer_bytes(), None, "receive socket must be lazy");
     let sub = lcm.subscribe("SELF", SubscribeOptions::default()).unwrap();
     assert!(lcm.recv_buffer_bytes().is_some_and(|b| b > 0));
     lcm.publish("SELF", b"loop").unwrap();
-    let m = common::recv(&sub);
+    let m = crate::common::recv(&sub);
     assert_eq!(m.data, b"loop");
     let src = m.source.expect("udpm gives the sender address");
     assert!(src.ip().is_loopback() || src.is_ipv4(), "{src}");
@@ -90,8 +114,9 @@ fn one_handle_hears_itself_and_reports_source_and_socket_buffer() {
 
 #[test]
 fn malformed_datagrams_are_counted_not_delivered() {
-    common::require_netns();
-    let url = common::udpm_url(17_615);
+    let _bus = crate::common::bus_shared();
+    crate::common::require_netns();
+    let url = crate::common::udpm_url(17_615);
     let lcm = Lcm::new(&url).unwrap();
     let sub = lcm.subscribe(".*", SubscribeOptions::default()).unwrap();
     // Raw datagrams from a plain socket: bad magic, too short, a 64-byte channel.
@@ -105,29 +130,31 @@ fn malformed_datagrams_are_counted_not_delivered() {
     long.extend_from_slice(b"\0x");
     raw.send_to(&long, dest).unwrap();
     lcm.publish("OK", b"fine").unwrap();
-    assert_eq!(common::recv(&sub).channel, "OK");
+    assert_eq!(crate::common::recv(&sub).channel, "OK");
     let t0 = std::time::Instant::now();
     while lcm.stats().malformed < 3 {
-        assert!(t0.elapsed() < common::WAIT, "{:?}", lcm.stats());
+        assert!(t0.elapsed() < crate::common::WAIT, "{:?}", lcm.stats());
         std::thread::sleep(std::time::Duration::from_millis(2));
     }
-    common::wait_received(&lcm, 1);
+    crate::common::wait_received(&lcm, 1);
     assert_eq!(lcm.stats().received, 1);
     assert!(sub.try_recv().unwrap().is_none());
 }
 
 #[test]
 fn handler_subscriptions_run_on_the_receive_thread() {
-    common::handler_subscriptions(Udpm, 17_616);
+    let _bus = crate::common::bus_shared();
+    crate::common::handler_subscriptions(Udpm, 17_616);
 }
 
 #[test]
 fn recv_buf_size_option_sets_so_rcvbuf() {
-    common::require_netns();
+    let _bus = crate::common::bus_shared();
+    crate::common::require_netns();
     let small = Lcm::new("udpm://239.255.76.67:17617?ttl=0&recv_buf_size=1048576").unwrap();
     let _s = small.subscribe("X", SubscribeOptions::default()).unwrap();
     let granted_small = small.recv_buffer_bytes().unwrap();
-    let big = Lcm::new(&common::udpm_url(17_617)).unwrap();
+    let big = Lcm::new(&crate::common::udpm_url(17_617)).unwrap();
     let _b = big.subscribe("X", SubscribeOptions::default()).unwrap();
     let granted_big = big.recv_buffer_bytes().unwrap();
     // Linux reports twice the requested size; the 8 MiB default may be capped by rmem_max when
@@ -141,16 +168,18 @@ fn recv_buf_size_option_sets_so_rcvbuf() {
 
 #[test]
 fn unwanted_fragmented_messages_are_not_reassembled() {
-    common::require_netns();
-    let (a, b) = common::pair(Udpm, 17_618);
+    let _bus = crate::common::bus_shared();
+    crate::common::require_netns();
+    let (a, b) = crate::common::pair(Udpm, 17_618);
     let sub = b.subscribe("WANTED", SubscribeOptions::default()).unwrap();
-    a.publish("OTHER", &common::pattern_bytes(300_000)).unwrap(); // 5 fragments
+    a.publish("OTHER", &crate::common::pattern_bytes(300_000))
+        .unwrap(); // 5 fragments
     a.publish("OTHER", b"short").unwrap();
-    a.publish("WANTED", &common::pattern_bytes(300_000))
+    a.publish("WANTED", &crate::common::pattern_bytes(300_000))
         .unwrap();
-    let m = common::recv(&sub);
-    assert!(m.data == common::pattern_bytes(300_000));
-    common::wait_received(&b, 2);
+    let m = crate::common::recv(&sub);
+    assert!(m.data == crate::common::pattern_bytes(300_000));
+    crate::common::wait_received(&b, 2);
     let s = b.stats();
     assert_eq!(s.skipped_fragments, 5, "{s:?}");
     assert_eq!(
@@ -166,8 +195,9 @@ fn unwanted_fragmented_messages_are_not_reassembled() {
 /// boundaries) must arrive complete, exact and in order, with nothing counted as malformed.
 #[test]
 fn mixed_stream_through_the_zero_copy_receive_path() {
-    common::require_netns();
-    let (a, b) = common::pair(Udpm, 17_619);
+    let _bus = crate::common::bus_shared();
+    crate::common::require_netns();
+    let (a, b) = crate::common::pair(Udpm, 17_619);
     let sub = b
         .subscribe("WANTED", SubscribeOptions::unlimited())
         .unwrap();
@@ -176,11 +206,11 @@ fn mixed_stream_through_the_zero_copy_receive_path() {
     ];
     let mut expected = Vec::new();
     for (i, &len) in sizes.iter().enumerate() {
-        let mut payload = common::pattern_bytes(len);
+        let mut payload = crate::common::pattern_bytes(len);
         if let Some(first) = payload.first_mut() {
             *first = i as u8;
         }
-        a.publish("OTHER", &common::pattern_bytes(len + 1_000))
+        a.publish("OTHER", &crate::common::pattern_bytes(len + 1_000))
             .unwrap();
         if i % 3 == 0 {
             a.publish_with("WANTED", &payload, lcm::wire::FrameOptions::java())
@@ -196,7 +226,7 @@ fn mixed_stream_through_the_zero_copy_receive_path() {
         }
     }
     for (i, want) in expected.iter().enumerate() {
-        let m = common::recv(&sub);
+        let m = crate::common::recv(&sub);
         assert!(
             m.data == *want,
             "message {i}: {} bytes, want {}",

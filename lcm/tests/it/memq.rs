@@ -1,68 +1,66 @@
 //! `memq://` passes the same behaviour suite as udpm (no sockets, no namespace needed).
 
-mod common;
-
-use common::Kind::Memq;
+use crate::common::Kind::Memq;
 use lcm::{Lcm, SubscribeOptions};
 
 #[test]
 fn small_message() {
-    common::small_message(Memq, 1);
+    crate::common::small_message(Memq, 1);
 }
 
 #[test]
 fn fragmented_sizes_up_to_1_mib() {
-    common::fragmented_messages(Memq, 2);
+    crate::common::fragmented_messages(Memq, 2);
 }
 
 #[test]
 fn regex_subscriptions_are_anchored() {
-    common::regex_subscriptions(Memq, 3);
+    crate::common::regex_subscriptions(Memq, 3);
 }
 
 #[test]
 fn seqno_counts_every_message() {
-    common::seqno_counts_every_message(Memq, 4);
+    crate::common::seqno_counts_every_message(Memq, 4);
 }
 
 #[test]
 fn java_framing_options_accepted() {
-    common::java_framing(Memq, 5);
+    crate::common::java_framing(Memq, 5);
 }
 
 #[test]
 fn queue_overflow_drop_newest_and_drop_oldest() {
-    common::overflow_policies(Memq, 6);
+    crate::common::overflow_policies(Memq, 6);
 }
 
 #[test]
 fn typed_subscription_counts_undecodable() {
-    common::typed_subscription(Memq, 7);
+    crate::common::typed_subscription(Memq, 7);
 }
 
 #[test]
 fn recv_utime_is_wall_clock() {
-    common::recv_utime_is_wall_clock(Memq, 8);
+    crate::common::recv_utime_is_wall_clock(Memq, 8);
 }
 
 #[test]
 fn channel_of_64_bytes_rejected_63_delivered() {
-    common::long_channel_rejected(Memq, 9);
+    crate::common::long_channel_rejected(Memq, 9);
 }
 
 #[test]
 fn dropping_the_handle_closes_subscriptions() {
-    common::close_wakes_receivers(Memq, 10);
+    crate::common::close_wakes_receivers(Memq, 10);
 }
 
 #[test]
 fn unsubscribe_on_drop() {
-    common::unsubscribe_on_drop(Memq, 11);
+    crate::common::unsubscribe_on_drop(Memq, 11);
 }
 
 #[tokio::test(flavor = "current_thread")]
 async fn async_recv_current_thread_runtime() {
-    common::async_recv(Memq, 12).await;
+    crate::common::async_recv(Memq, 12).await;
 }
 
 #[test]
@@ -94,7 +92,7 @@ fn unnamed_memq_is_private_and_named_memq_is_shared() {
 
 #[test]
 fn handler_subscriptions_run_synchronously() {
-    common::handler_subscriptions(Memq, 13);
+    crate::common::handler_subscriptions(Memq, 13);
 }
 
 #[test]
@@ -102,7 +100,7 @@ fn typed_receive_future_is_send_for_a_send_message() {
     fn assert_send<T: Send>(_: &T) {}
     let lcm = Lcm::new("memq://").unwrap();
     let typed = lcm
-        .subscribe_typed::<common::Point>("PT", SubscribeOptions::default())
+        .subscribe_typed::<crate::common::Point>("PT", SubscribeOptions::default())
         .unwrap();
     assert_send(&typed.recv());
     assert_send(&typed.next());

@@ -2,8 +2,6 @@
 //! against official lcm-gen 1.5.3 `-d` output (values recorded from the binary).
 #![allow(clippy::unwrap_used)]
 
-mod common;
-
 use lcm_gen::{TypeSet, parse, resolve};
 
 /// (type, base hash, fingerprint) from spec section 4.3.
@@ -18,7 +16,7 @@ const SPEC_TABLE: &[(&str, u64, u64)] = &[
 
 #[test]
 fn spec_table_fixtures() {
-    let set = common::load(common::SPEC_FIXTURES);
+    let set = crate::common::load(crate::common::SPEC_FIXTURES);
     for &(name, base, fp) in SPEC_TABLE {
         assert_eq!(set.base_hash(name), Some(base), "base hash of {name}");
         assert_eq!(set.fingerprint(name), Some(fp), "fingerprint of {name}");
@@ -34,13 +32,13 @@ fn spec_table_fixtures() {
 /// lcm-gen would call plain_t "other.plain_t" after tree_t.lcm).
 #[test]
 fn file_order_and_no_package_leak() {
-    let mut rels = common::SPEC_FIXTURES.to_vec();
+    let mut rels = crate::common::SPEC_FIXTURES.to_vec();
     rels.reverse();
-    let set = common::load(&rels);
+    let set = crate::common::load(&rels);
     for &(name, _, fp) in SPEC_TABLE {
         assert_eq!(set.fingerprint(name), Some(fp), "{name}");
     }
-    let set = common::load(&[
+    let set = crate::common::load(&[
         "tests/fixtures/lcm/extra/tree_t.lcm",
         "tests/fixtures/lcm/extra/plain_t.lcm",
     ]);
@@ -103,7 +101,7 @@ fn more_official_base_hashes() {
 #[test]
 fn edge_fixture_fingerprints() {
     // Official: lcm-gen -d for the base hashes, generated Python for the fingerprints.
-    let set = common::load(common::EDGE_FIXTURES);
+    let set = crate::common::load(crate::common::EDGE_FIXTURES);
     for (name, base, fp) in [
         ("edge.big_t", 0xfdb034ae801bdca1u64, 0x827897b5ccddbcb6u64),
         ("edge.tree2_t", 0xc2d89b5abf44ff8a, 0x85b136b57e89ff15),

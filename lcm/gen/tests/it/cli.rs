@@ -1,13 +1,11 @@
 //! The `lcm-gen` binary and the `compile` build helper, from the outside.
 #![allow(clippy::unwrap_used)]
 
-mod common;
-
 use std::process::Command;
 
 fn lcm_gen(args: &[&str]) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_lcm-gen"))
-        .current_dir(common::workspace())
+        .current_dir(crate::common::workspace())
         .args(args)
         .output()
         .unwrap()
@@ -16,7 +14,7 @@ fn lcm_gen(args: &[&str]) -> std::process::Output {
 #[test]
 fn fingerprints_in_file_then_declaration_order() {
     let mut args = vec!["--fingerprints"];
-    args.extend_from_slice(common::SPEC_FIXTURES);
+    args.extend_from_slice(crate::common::SPEC_FIXTURES);
     let out = lcm_gen(&args);
     assert!(
         out.status.success(),
@@ -47,10 +45,10 @@ other.wrap_t 0x02969a68cce3cd78
 #[test]
 fn rust_to_stdout_equals_the_library_output() {
     let mut args = vec!["--rust", "-"];
-    args.extend_from_slice(common::SPEC_FIXTURES);
+    args.extend_from_slice(crate::common::SPEC_FIXTURES);
     let out = lcm_gen(&args);
     assert!(out.status.success());
-    let want = lcm_gen::generate_rust(&common::load(common::SPEC_FIXTURES)).unwrap();
+    let want = lcm_gen::generate_rust(&crate::common::load(crate::common::SPEC_FIXTURES)).unwrap();
     assert_eq!(String::from_utf8(out.stdout).unwrap(), want);
 }
 
@@ -59,7 +57,7 @@ fn rust_to_a_file() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("out.rs");
     let mut args = vec!["-o", path.to_str().unwrap()];
-    args.extend_from_slice(common::SPEC_FIXTURES);
+    args.extend_from_slice(crate::common::SPEC_FIXTURES);
     assert!(lcm_gen(&args).status.success());
     let text = std::fs::read_to_string(&path).unwrap();
     assert!(text.starts_with(
@@ -105,9 +103,9 @@ fn exit_codes() {
 fn compile_writes_only_on_change() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("gen/types.rs");
-    let schemas: Vec<_> = common::SPEC_FIXTURES
+    let schemas: Vec<_> = crate::common::SPEC_FIXTURES
         .iter()
-        .map(|r| common::workspace().join(r))
+        .map(|r| crate::common::workspace().join(r))
         .collect();
     lcm_gen::compile(&schemas, &out).unwrap();
     let first = std::fs::read_to_string(&out).unwrap();

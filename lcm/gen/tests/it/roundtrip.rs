@@ -7,11 +7,11 @@ use proptest::prelude::*;
 
 #[allow(dead_code)]
 mod all {
-    include!("golden/all.rs");
+    include!("../golden/all.rs");
 }
 #[allow(dead_code)]
 mod edge {
-    include!("golden/edge.rs");
+    include!("../golden/edge.rs");
 }
 
 use all::demo::{matrix_t, point_t, sample_t};
@@ -147,6 +147,8 @@ fn plain() -> impl Strategy<Value = plain_t> {
 }
 
 proptest! {
+    #![proptest_config(crate::common::persist_beside_module(ProptestConfig::default()))]
+
     #[test]
     fn point_roundtrips(v in point()) { check_roundtrip(&v); prop_assert_eq!(point_t::decode(&v.encode().unwrap()).unwrap(), v); }
     #[test]

@@ -4,8 +4,6 @@
 use lcm_gen::{parse, resolve};
 use proptest::prelude::*;
 
-mod common;
-
 /// The first error for `src` (parse, then resolve, then Rust generation), as displayed.
 fn error(src: &str) -> String {
     let schema = match parse("m.lcm", src) {
@@ -355,14 +353,16 @@ fn no_panic(src: &str) {
 }
 
 fn fixture_texts() -> Vec<String> {
-    common::SPEC_FIXTURES
+    crate::common::SPEC_FIXTURES
         .iter()
-        .chain(common::EDGE_FIXTURES)
-        .map(|rel| common::read(rel))
+        .chain(crate::common::EDGE_FIXTURES)
+        .map(|rel| crate::common::read(rel))
         .collect()
 }
 
 proptest! {
+    #![proptest_config(crate::common::persist_beside_module(ProptestConfig::default()))]
+
     #[test]
     fn random_bytes_never_panic(bytes in prop::collection::vec(any::<u8>(), 0..400)) {
         no_panic(&String::from_utf8_lossy(&bytes));

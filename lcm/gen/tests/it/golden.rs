@@ -1,11 +1,10 @@
 //! The emitter's output for the fixtures is pinned in `tests/golden/*.rs` (which
-//! `tests/roundtrip.rs` compiles and exercises). `UPDATE_GOLDEN=1` rewrites them.
+//! [`crate::roundtrip`] compiles and exercises). `UPDATE_GOLDEN=1` rewrites them:
+//! `UPDATE_GOLDEN=1 cargo test -p lcm-gen --test it golden::`.
 #![allow(clippy::unwrap_used)]
 
-mod common;
-
 fn check(name: &str, rels: &[&str]) {
-    let code = lcm_gen::generate_rust(&common::load(rels)).unwrap();
+    let code = lcm_gen::generate_rust(&crate::common::load(rels)).unwrap();
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("tests/golden")
         .join(name);
@@ -33,17 +32,17 @@ fn check(name: &str, rels: &[&str]) {
 
 #[test]
 fn spec_fixtures_match_golden() {
-    check("all.rs", common::SPEC_FIXTURES);
+    check("all.rs", crate::common::SPEC_FIXTURES);
 }
 
 #[test]
 fn edge_fixtures_match_golden() {
-    check("edge.rs", common::EDGE_FIXTURES);
+    check("edge.rs", crate::common::EDGE_FIXTURES);
 }
 
 #[test]
 fn generation_is_deterministic() {
-    let a = lcm_gen::generate_rust(&common::load(common::SPEC_FIXTURES)).unwrap();
-    let b = lcm_gen::generate_rust(&common::load(common::SPEC_FIXTURES)).unwrap();
+    let a = lcm_gen::generate_rust(&crate::common::load(crate::common::SPEC_FIXTURES)).unwrap();
+    let b = lcm_gen::generate_rust(&crate::common::load(crate::common::SPEC_FIXTURES)).unwrap();
     assert_eq!(a, b);
 }

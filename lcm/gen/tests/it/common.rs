@@ -1,7 +1,8 @@
-//! Fixture lists shared by the integration tests.
-#![allow(dead_code)]
+//! Fixture lists shared by the integration tests, and their proptest persistence.
 
 use std::path::{Path, PathBuf};
+
+use proptest::test_runner::{Config as ProptestConfig, FileFailurePersistence};
 
 /// The workspace root (two levels above this crate).
 pub fn workspace() -> PathBuf {
@@ -38,4 +39,18 @@ pub fn load(rels: &[&str]) -> lcm_gen::TypeSet {
         .map(|rel| lcm_gen::parse(rel, &read(rel)).unwrap_or_else(|e| panic!("{e}")))
         .collect();
     lcm_gen::resolve(&schemas).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// `config` with its failing cases saved beside the module, as `tests/it/MODULE.proptest-regressions`.
+/// proptest's default (`SourceParallel`) walks up from the module file to the first directory
+/// holding a `main.rs`, which is now `tests/it/`, and would use `tests/proptest-regressions/MODULE.txt`;
+/// with `tests/X.rs` there was no `main.rs` above, and the default fell back to the file beside
+/// the source, where the rest of the workspace keeps them.
+pub fn persist_beside_module(config: ProptestConfig) -> ProptestConfig {
+    ProptestConfig {
+        failure_persistence: Some(Box::new(FileFailurePersistence::WithSource(
+            "proptest-regressions",
+        ))),
+        ..config
+    }
 }

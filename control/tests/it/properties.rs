@@ -57,7 +57,10 @@ fn check(z: Impedance, upper: Option<Impedance>) -> Result<(), TestCaseError> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 400, ..ProptestConfig::default() })]
+    #![proptest_config(crate::common::persist_beside_module(ProptestConfig {
+        cases: 400,
+        ..ProptestConfig::default()
+    }))]
 
     #[test]
     fn clamp_outputs_finite_and_non_negative((np, ts, eps, z_a, z_h, th_h, th_a) in case()) {
@@ -93,7 +96,10 @@ proptest! {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 40, ..ProptestConfig::default() })]
+    #![proptest_config(crate::common::persist_beside_module(ProptestConfig {
+        cases: 40,
+        ..ProptestConfig::default()
+    }))]
 
     /// Whole short runs: random eps, c, K_H (including 0), Ts and Np stay finite, Z_A >= 0.
     #[test]

@@ -1,6 +1,8 @@
 //! Proves `Controller::step` never touches the allocator after `new`, for both solvers and with
-//! the solver comparison on. A counting `#[global_allocator]` counts only on the armed thread,
-//! so the test harness's own threads cannot disturb the count.
+//! the solver comparison on. The counting `#[global_allocator]` here is the allocator of the
+//! whole integration-test binary, but it counts only on the thread that armed it (thread-local
+//! flag and count), so the other modules' tests, running on their own threads meanwhile, cannot
+//! disturb the count.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test helpers may panic
 
 use std::alloc::{GlobalAlloc, Layout, System};

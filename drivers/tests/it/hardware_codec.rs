@@ -226,7 +226,7 @@ fn crc_errors_are_told_apart_from_framing_errors() {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(2000))]
+    #![proptest_config(crate::common::persist_beside_module(ProptestConfig::with_cases(2000)))]
 
     #[test]
     fn random_bytes_never_panic_the_deframer(bytes in proptest::collection::vec(any::<u8>(), 0..600)) {

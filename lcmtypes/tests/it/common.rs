@@ -3,10 +3,19 @@
 //! The official peer is found only through the `HSC_LCM_*` variables `scripts/test` exports; a
 //! missing variable is a broken test setup, so it panics with instructions instead of skipping.
 
-#![allow(dead_code)] // each test binary uses a different subset
-
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
+use std::sync::{Mutex, MutexGuard};
+
+/// One lock for the heavy tests (gcc, javac and Python on every schema; the Python self-test on
+/// the bus, which gives up after 5 s): when each file was its own test binary, cargo ran them
+/// one after another, so they never overlapped on the 2-CPU CI machine; this keeps it so.
+static HEAVY: Mutex<()> = Mutex::new(());
+
+/// Holds [`HEAVY`] for the caller's test (a panicking holder does not poison it for the rest).
+pub fn serial() -> MutexGuard<'static, ()> {
+    HEAVY.lock().unwrap_or_else(|p| p.into_inner())
+}
 
 /// The eight schemas, one per channel of design.md section 5, in channel-table order.
 pub const SCHEMAS: [(&str, &str); 8] = [

@@ -2,9 +2,7 @@
 //! it publishes a human intent and a trial command and reads both back over UDP multicast.
 //! (The end-to-end run against hscd comes with the daemon.)
 
-mod common;
-
-use common::{generate_python, lcm_python, run_ok};
+use crate::common::{generate_python, lcm_python, run_ok};
 use std::path::Path;
 use std::process::Command;
 
@@ -22,6 +20,7 @@ fn require_netns() {
 
 #[test]
 fn python_client_self_test_round_trips_over_the_bus() {
+    let _heavy = crate::common::serial();
     require_netns();
     let python = lcm_python();
     let tmp = tempfile::tempdir().expect("temp dir");

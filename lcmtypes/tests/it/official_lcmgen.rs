@@ -2,9 +2,7 @@
 //! C with gcc against the official headers, Python byte-compiled and round-tripped with the
 //! official interpreter, Java with javac against `lcm.jar`.
 
-mod common;
-
-use common::{SCHEMAS, lcm_gen, lcm_python, required_path, run_ok, schema_path};
+use crate::common::{SCHEMAS, lcm_gen, lcm_python, required_path, run_ok, schema_path};
 use std::path::Path;
 use std::process::Command;
 
@@ -61,6 +59,7 @@ fn every_channel_has_a_conforming_schema() {
 
 #[test]
 fn official_lcmgen_output_compiles_in_c_python_and_java() {
+    let _heavy = crate::common::serial();
     let include = required_path("HSC_LCM_INCLUDE");
     let jar = required_path("HSC_LCM_JAR");
     let python = lcm_python();

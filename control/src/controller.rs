@@ -2,7 +2,7 @@
 //!
 //! Configure once with [`ControllerConfig`]; [`Controller::new`] preallocates every matrix and
 //! workspace; [`Controller::step`] then never touches the allocator (proved by
-//! `tests/alloc_free.rs`). Solver time is the caller's business: nothing here reads a clock.
+//! `tests/it/alloc_free.rs`). Solver time is the caller's business: nothing here reads a clock.
 
 use nalgebra::DVector;
 use serde::{Deserialize, Serialize};

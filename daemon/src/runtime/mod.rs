@@ -21,6 +21,8 @@ mod commands;
 pub mod core;
 mod devices;
 pub mod intent;
+#[cfg(test)]
+mod inversion_tests;
 pub mod io;
 pub mod lockstep;
 mod mpc;

@@ -126,6 +126,19 @@ impl<T> Spsc<T> {
     }
 }
 
+#[cfg(test)]
+impl<T> Spsc<T> {
+    /// Holds the producer end (as a producer preempted mid-push would), for tests.
+    pub(crate) fn hold_producer(&self) -> MutexGuard<'_, Producer<T>> {
+        self.producer.lock().unwrap_or_else(PoisonError::into_inner)
+    }
+
+    /// Holds the consumer end (as a consumer preempted mid-pop would), for tests.
+    pub(crate) fn hold_consumer(&self) -> MutexGuard<'_, Consumer<T>> {
+        self.consumer.lock().unwrap_or_else(PoisonError::into_inner)
+    }
+}
+
 impl<T> fmt::Debug for Spsc<T> {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.debug_struct("Spsc")
@@ -248,6 +261,14 @@ impl<T> Latest<T> {
     /// Times the loop found the reader end held by another thread (0 unless misused).
     pub fn loop_busy(&self) -> u64 {
         self.loop_busy.load(Ordering::Relaxed)
+    }
+}
+
+#[cfg(test)]
+impl<T> Latest<T> {
+    /// Holds the writer's end (as a producer preempted mid-write would), for tests.
+    pub(crate) fn hold_writer(&self) -> MutexGuard<'_, u8> {
+        self.writer.lock().unwrap_or_else(PoisonError::into_inner)
     }
 }
 

@@ -218,6 +218,15 @@ fn run_on<S: hsc_drivers::DriverSet + 'static>(
         Ok(s) => s,
         Err(_) => bail!("the control loop panicked (motor disabled by its drop guard)"),
     };
+    // Each queue end is used by one thread, so this is 0 unless something misuses the loop's.
+    let busy = shared.loop_busy();
+    if busy > 0 {
+        tracing::warn!(
+            busy,
+            "the loop found its queue ends held by another thread: those inputs waited a \
+             tick, those outputs were dropped (and counted)"
+        );
+    }
     Ok(RunReport {
         summary,
         published: counts,

@@ -6,7 +6,7 @@
 //! - [`state`]: the daemon state machine (Init, Idle, Armed, Running, Faulted, EStop).
 //! - [`velocity`]: filtered wheel-rate estimate from the quantised encoder angle.
 //! - [`runtime`]: the control-loop thread (clocks, tick pipeline, timing, realtime setup).
-//! - [`bus`]: LCM inputs (decode, validate, forward) and outputs (publisher task).
+//! - [`bus`]: LCM inputs (decode, validate, forward) and outputs (publisher thread).
 //! - [`app`]: wiring, lifecycle and shutdown of the `hscd` binary.
 //! - [`doctor`]: `hscd --doctor`, where the bus would go (interface, route, ttl).
 

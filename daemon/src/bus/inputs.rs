@@ -119,7 +119,8 @@ async fn intent_task(sub: Subscription, shared: Arc<Shared>, agent: Agent) {
         counters
             .last_accepted_utime
             .store(sample.recv_utime, Ordering::Relaxed);
-        // Latest value: a full queue gives up its oldest entry (counted as dropped).
+        // Latest value: the newest always replaces the one before; if the loop never took
+        // that one, it is handed back here and counted as dropped.
         if queue.force_push(sample).is_some() {
             counters.dropped.fetch_add(1, Ordering::Relaxed);
         }

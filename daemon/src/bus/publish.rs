@@ -49,7 +49,7 @@ pub struct PublishCounts {
 pub const IDLE_POLL: Duration = Duration::from_micros(200);
 
 /// Drains and publishes until `shared.loop_done` and all queues are empty (blocking; it never
-/// blocks the loop, which only pushes to lock-free queues).
+/// blocks the loop, whose pushes never wait for this thread: `runtime/spsc.rs`).
 pub fn run(
     lcm: Lcm,
     shared: Arc<Shared>,

@@ -7,7 +7,7 @@
 //! automation intent — and the human one when the condition is adaptive or a human intent has
 //! been received — *covers* sample k ([`covers`]). While it waits it keeps applying trial
 //! commands (a STOP_TRIAL ends the wait and the trial before step k) and watches the E-stop and
-//! stop flags; it never holds anything the bus side needs (lock-free queues only). Inside a
+//! stop flags; it never holds anything the bus side needs (its own ends of the wait-free queues only). Inside a
 //! trial intents are taken in only at these slot ticks, so which tick an intent takes effect at
 //! never depends on the wall clock. After `timeout` of wall time without a covering intent it
 //! latches INVALID_INPUT (FAULT_WATCHDOG) after a WARNING `LOCKSTEP_TIMEOUT` event, which ends

@@ -1,6 +1,6 @@
 //! The hardware driver set: [`HardwareSet`] owns the IO thread; [`HwMotor`], [`HwEncoder`] and
 //! [`HwGrip`] are the RT-side handles. A handle call never blocks and never allocates: reads
-//! copy the newest sample out of a seqlock, commands go into a bounded lock-free queue.
+//! copy the newest sample out of a seqlock, commands go into a bounded wait-free ring (`shared`).
 //!
 //! Fault rules (drivers/PROTOCOL.md §6):
 //! - while the link has a condition (not connected, sample timeout, CRC threshold,
@@ -154,13 +154,13 @@ impl Motor for HwMotor {
         });
         if let Some(f) = fault {
             self.enabled = false;
-            self.shared.send(Command::Disable, true);
+            self.shared.send_disable();
             return Err(f.into());
         }
         let current_ma = self.cal.current_ma(wheel_torque_nm);
-        if !self.shared.send(Command::Current { current_ma }, false) {
+        if !self.shared.send(Command::Current { current_ma }) {
             self.enabled = false;
-            self.shared.send(Command::Disable, true);
+            self.shared.send_disable();
             return Err(HwError::QueueFull);
         }
         Ok(())
@@ -173,7 +173,7 @@ impl Motor for HwMotor {
         // The device clears its latched faults on ENABLE when their cause is gone, and starts
         // at zero current; a refusal comes back as a REJECT, which latches us again.
         self.events_at_enable = self.shared.events();
-        if !self.shared.send(Command::Enable, false) {
+        if !self.shared.send(Command::Enable) {
             return Err(HwError::QueueFull);
         }
         self.enabled = true;
@@ -182,7 +182,7 @@ impl Motor for HwMotor {
 
     fn disable(&mut self) -> Result<(), HwError> {
         self.enabled = false;
-        self.shared.send(Command::Disable, true);
+        self.shared.send_disable();
         match self.shared.condition() {
             Some(f @ (LinkFault::NotConnected | LinkFault::Disconnected)) => Err(f.into()),
             _ => Ok(()),
@@ -335,7 +335,7 @@ impl HardwareSet {
 impl Drop for HardwareSet {
     /// Sends DISABLE (the IO thread does on its way out) and joins the IO thread.
     fn drop(&mut self) {
-        self.shared.send(Command::Disable, true);
+        self.shared.send_disable();
         self.shared
             .stop
             .store(true, std::sync::atomic::Ordering::Release);

@@ -116,7 +116,7 @@ impl Io {
         if let Ok(port) = opened {
             // A fresh device: nothing queued for the old one may reach it (an ENABLE in
             // particular), and the count unwrapping starts over.
-            while self.shared.commands.pop().is_some() {}
+            self.shared.clear_commands();
             self.port = Some(port);
             self.deframer = Deframer::new();
             self.prev_raw = None;
@@ -159,7 +159,7 @@ impl Io {
     }
 
     fn send_commands(&mut self) {
-        while let Some(cmd) = self.shared.commands.pop() {
+        while let Some(cmd) = self.shared.next_command() {
             if !self.link.is_up() {
                 continue; // a command for a link that is down is void (never replayed later)
             }

@@ -1,11 +1,23 @@
 //! What the IO thread and the device handles share: the latest sample (seqlock), the link's
-//! condition and fault-event counter (atomics), the command queue to the IO thread (bounded,
-//! lock-free) and its wake-up pipe.
+//! condition and fault-event counter (atomics), the command queue to the IO thread and its
+//! wake-up pipe.
+//!
+//! The command queue is a wait-free single-producer single-consumer ring (`rtrb`), not an MPMC
+//! `ArrayQueue`: the producer is the motor handle on hscd's loop thread (SCHED_FIFO with
+//! `--realtime`), the consumer this crate's IO thread (SCHED_OTHER). An `ArrayQueue::push` can
+//! wait for a pop that was preempted half-way, and a FIFO thread waiting on its own CPU for a
+//! SCHED_OTHER one is a priority inversion (hscd's input queues showed 100–220 ms ticks from
+//! exactly that, RELIABILITY.md finding 3). Each end sits in its own mutex only to make the
+//! sharing sound — one thread uses each end — and the handles' end is taken with `try_lock`
+//! only, so sending never waits. A DISABLE must never be lost: when it finds the ring full (or
+//! its end held) it sets [`Shared::send_disable`]'s flag instead, which the IO thread serves
+//! before anything queued.
 
 use std::os::fd::{AsRawFd, FromRawFd, OwnedFd};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Mutex, PoisonError, TryLockError};
 
-use crossbeam_queue::ArrayQueue;
+use rtrb::{Consumer, Producer, RingBuffer};
 
 use super::link::LinkFault;
 use super::slot::SeqSlot;
@@ -97,7 +109,12 @@ pub struct Shared {
     /// Latching device fault bits.
     pub device_bits: AtomicU64,
     pub counters: LinkCounters,
-    pub commands: ArrayQueue<Command>,
+    /// The handles' end of the command ring (`try_lock` only: sending never waits).
+    commands_tx: Mutex<Producer<Command>>,
+    /// The IO thread's end.
+    commands_rx: Mutex<Consumer<Command>>,
+    /// A DISABLE that could not be queued: served before the queue, which it voids.
+    disable_pending: AtomicBool,
     pub stop: AtomicBool,
     wake_rx: OwnedFd,
     wake_tx: OwnedFd,
@@ -114,6 +131,7 @@ impl Shared {
         // SAFETY: both descriptors were just created and are owned by nobody else.
         let (wake_rx, wake_tx) =
             unsafe { (OwnedFd::from_raw_fd(fds[0]), OwnedFd::from_raw_fd(fds[1])) };
+        let (tx, rx) = RingBuffer::new(COMMAND_QUEUE);
         Ok(Self {
             latest: SeqSlot::default(),
             device_time: AtomicU64::new(0),
@@ -122,7 +140,9 @@ impl Shared {
             last_event: AtomicU64::new(0),
             device_bits: AtomicU64::new(0),
             counters: LinkCounters::default(),
-            commands: ArrayQueue::new(COMMAND_QUEUE),
+            commands_tx: Mutex::new(tx),
+            commands_rx: Mutex::new(rx),
+            disable_pending: AtomicBool::new(false),
             stop: AtomicBool::new(false),
             wake_rx,
             wake_tx,
@@ -161,20 +181,61 @@ impl Shared {
         word_to_fault(self.last_event.load(Ordering::Acquire))
     }
 
-    /// Queues a command and wakes the IO thread. `force`: replace the oldest command when full
-    /// (for DISABLE, which must never be lost). Returns false when it could not be queued.
-    pub fn send(&self, cmd: Command, force: bool) -> bool {
-        let queued = if force {
-            self.commands.force_push(cmd);
-            true
-        } else {
-            self.commands.push(cmd).is_ok()
+    /// Queues a command and wakes the IO thread; false (counted in `commands_dropped`) when the
+    /// ring is full. Never waits. For DISABLE use [`Self::send_disable`].
+    pub fn send(&self, cmd: Command) -> bool {
+        let queued = match self.commands_tx.try_lock() {
+            Ok(mut tx) => tx.push(cmd).is_ok(),
+            Err(TryLockError::Poisoned(p)) => p.into_inner().push(cmd).is_ok(),
+            // Another thread is sending at this instant (the handles are used from one thread;
+            // a drop on another can overlap): as full, never a wait.
+            Err(TryLockError::WouldBlock) => false,
         };
         if !queued {
             LinkCounters::add(&self.counters.commands_dropped, 1);
         }
         self.wake();
         queued
+    }
+
+    /// Queues a DISABLE, which is never lost: when the ring is full it is flagged instead, and
+    /// the IO thread sends it before anything still queued (and voids that: commands that
+    /// waited behind a DISABLE are stale, and none may re-enable the motor). Never waits.
+    pub fn send_disable(&self) {
+        let queued = match self.commands_tx.try_lock() {
+            Ok(mut tx) => tx.push(Command::Disable).is_ok(),
+            Err(TryLockError::Poisoned(p)) => p.into_inner().push(Command::Disable).is_ok(),
+            Err(TryLockError::WouldBlock) => false,
+        };
+        if !queued {
+            self.disable_pending.store(true, Ordering::Release);
+        }
+        self.wake();
+    }
+
+    /// The next command for the device (IO thread): a flagged DISABLE first (voiding the
+    /// queue), then the queue in order.
+    pub fn next_command(&self) -> Option<Command> {
+        let mut rx = self
+            .commands_rx
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner);
+        if self.disable_pending.swap(false, Ordering::AcqRel) {
+            while rx.pop().is_ok() {}
+            return Some(Command::Disable);
+        }
+        rx.pop().ok()
+    }
+
+    /// Voids every queued command and a flagged DISABLE (IO thread, on a fresh device: nothing
+    /// meant for the old one may reach it).
+    pub fn clear_commands(&self) {
+        let mut rx = self
+            .commands_rx
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner);
+        self.disable_pending.store(false, Ordering::Release);
+        while rx.pop().is_ok() {}
     }
 
     /// Wakes the IO thread (a non-blocking one-byte write; a full pipe already means "awake").
@@ -195,5 +256,80 @@ impl Shared {
         while unsafe { libc::read(self.wake_rx.as_raw_fd(), buf.as_mut_ptr().cast(), buf.len()) }
             > 0
         {}
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::sync::Barrier;
+    use std::time::{Duration, Instant};
+
+    use super::*;
+
+    fn drain(s: &Shared) -> Vec<Command> {
+        std::iter::from_fn(|| s.next_command()).collect()
+    }
+
+    #[test]
+    fn commands_keep_their_order_and_a_full_ring_refuses_and_counts() {
+        let s = Shared::new().unwrap_or_else(|e| panic!("{e}"));
+        assert!(s.send(Command::Enable));
+        s.send_disable();
+        assert_eq!(drain(&s), [Command::Enable, Command::Disable]);
+        for i in 0..COMMAND_QUEUE {
+            assert!(s.send(Command::Current {
+                current_ma: i as i32
+            }));
+        }
+        assert!(!s.send(Command::Current { current_ma: -1 }), "full");
+        assert_eq!(s.counters.commands_dropped.load(Ordering::Relaxed), 1);
+        assert_eq!(drain(&s).len(), COMMAND_QUEUE);
+    }
+
+    #[test]
+    fn a_disable_on_a_full_ring_is_never_lost_and_goes_first() {
+        let s = Shared::new().unwrap_or_else(|e| panic!("{e}"));
+        assert!(s.send(Command::Enable));
+        while s.send(Command::Current { current_ma: 5 }) {}
+        s.send_disable();
+        // Served before the queue, which it voids (no stale ENABLE or current after it).
+        assert_eq!(drain(&s), [Command::Disable]);
+        // A fresh device voids a flagged DISABLE too (the IO thread then sends its own).
+        while s.send(Command::Current { current_ma: 5 }) {}
+        s.send_disable();
+        s.clear_commands();
+        assert_eq!(s.next_command(), None);
+    }
+
+    /// Sending never waits for the other side: with the IO thread's end held, a send lands at
+    /// once; with the sending end itself held elsewhere, it fails at once (and a DISABLE is
+    /// flagged) instead of waiting.
+    #[test]
+    fn sending_never_waits_for_another_thread() {
+        let s = Shared::new().unwrap_or_else(|e| panic!("{e}"));
+        let (held, release) = (Barrier::new(2), Barrier::new(2));
+        for end in ["rx", "tx"] {
+            std::thread::scope(|sc| {
+                sc.spawn(|| {
+                    let _g = if end == "rx" {
+                        (Some(s.commands_rx.lock()), None)
+                    } else {
+                        (None, Some(s.commands_tx.lock()))
+                    };
+                    held.wait();
+                    release.wait();
+                });
+                held.wait();
+                let t = Instant::now();
+                let sent = s.send(Command::Current { current_ma: 1 });
+                s.send_disable();
+                let took = t.elapsed();
+                release.wait();
+                assert!(took < Duration::from_millis(50), "{end}: took {took:?}");
+                assert_eq!(sent, end == "rx", "{end}");
+            });
+        }
+        // rx held: both queued; tx held: the DISABLE was flagged and goes first.
+        assert_eq!(drain(&s), [Command::Disable]);
     }
 }

@@ -168,9 +168,20 @@ impl ChildGuard {
 
     /// Waits for a clean exit and panics (with stderr) on anything else.
     pub fn wait_success(&mut self, timeout: Duration) {
+        self.wait_success_while(timeout, || {});
+    }
+
+    /// As [`Self::wait_success`], calling `poke` about every 100 ms while the child runs (for
+    /// peers that act on a signal only once more input arrives).
+    pub fn wait_success_while(&mut self, timeout: Duration, mut poke: impl FnMut()) {
         self.close_stdin();
         let deadline = Instant::now() + timeout;
+        let mut next_poke = Instant::now() + Duration::from_millis(100);
         loop {
+            if Instant::now() >= next_poke {
+                poke();
+                next_poke += Duration::from_millis(100);
+            }
             match self.child.try_wait() {
                 Ok(Some(status)) if status.success() => return,
                 Ok(Some(status)) => panic!(

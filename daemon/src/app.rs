@@ -67,6 +67,8 @@ pub struct Options {
     /// `--lockstep` (manual clock only): the wall-clock wait for a covering intent before
     /// the loop faults (`runtime::lockstep`).
     pub lockstep: Option<std::time::Duration>,
+    /// `--rt-cpu`: the loop thread alone on this CPU, every other thread off it.
+    pub rt_cpu: Option<usize>,
 }
 
 /// What a run produced.
@@ -80,6 +82,11 @@ pub struct RunReport {
 
 /// Runs the daemon to completion.
 pub fn run(opts: Options) -> anyhow::Result<RunReport> {
+    // Before any thread exists: every thread spawned from here on inherits "off the loop's
+    // CPU"; the loop thread then pins itself to it.
+    if let Some(cpu) = opts.rt_cpu {
+        crate::runtime::affinity::keep_off(cpu).map_err(anyhow::Error::msg)?;
+    }
     let cfg = &opts.config;
     match cfg.drivers().set {
         DriverSet::Sim => {
@@ -193,9 +200,9 @@ fn run_on<S: hsc_drivers::DriverSet + 'static>(
             "hscd ready"
         );
         let handle = match if manual {
-            crate::runtime::spawn(core, ManualClock::new(), opts.realtime)
+            crate::runtime::spawn(core, ManualClock::new(), opts.realtime, opts.rt_cpu)
         } else {
-            crate::runtime::spawn(core, MonotonicClock::new(), opts.realtime)
+            crate::runtime::spawn(core, MonotonicClock::new(), opts.realtime, opts.rt_cpu)
         } {
             Ok(h) => h,
             Err(e) => {

@@ -41,6 +41,10 @@ struct Cli {
     /// Ask for SCHED_FIFO, mlockall, a prefaulted stack and 1 ns timer slack (reported).
     #[arg(long)]
     realtime: bool,
+    /// Run the loop thread alone on CPU N and every other hscd thread on the other CPUs
+    /// (reported in status_t.realtime_flags, RT_CPU_PINNED). Pairs with --realtime.
+    #[arg(long, value_name = "N")]
+    rt_cpu: Option<usize>,
     /// With the manual clock: before each controller sample of a trial, wait (up to
     /// --lockstep-timeout of wall time, then FAULT_WATCHDOG) for intents made for that sample.
     #[arg(long)]
@@ -184,6 +188,7 @@ fn run() -> anyhow::Result<ExitCode> {
         faults,
         journal: cli.input_journal,
         lockstep,
+        rt_cpu: cli.rt_cpu,
     })?;
     let s = &report.summary;
     // One machine-readable line for scripts (scripts/bench-hscd).

@@ -2,6 +2,7 @@
 //!
 //! - [`clock`]: the `Clock` trait, `MonotonicClock` (absolute-deadline sleeps) and
 //!   `ManualClock` (steps without sleeping; deterministic simulation).
+//! - [`affinity`]: `--rt-cpu`, the loop thread alone on a CPU, the other threads off it.
 //! - [`realtime`]: `--realtime` (SCHED_FIFO, mlockall, prefaulted stack, 1 ns timer slack) and
 //!   the report of what was granted.
 //! - [`io`]: the records and bounded queues between the bus and the loop.
@@ -16,6 +17,7 @@
 //! - [`lockstep`]: `--lockstep`, daemon time waiting for the intent source (manual clock).
 //! - [`thread`]: the deadline loop and the loop thread.
 
+pub mod affinity;
 pub mod clock;
 mod commands;
 pub mod core;

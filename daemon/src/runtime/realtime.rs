@@ -8,6 +8,7 @@ pub const RT_SCHED_FIFO: i32 = 2;
 pub const RT_MLOCKALL: i32 = 4;
 pub const RT_TIMER_SLACK: i32 = 8;
 pub const RT_PREFAULT: i32 = 16;
+pub const RT_CPU_PINNED: i32 = 32;
 
 /// SCHED_FIFO priority of the loop thread: above ordinary FIFO work and PREEMPT_RT's threaded
 /// IRQs (50), below the kernel's own per-CPU watchdog/migration threads (99).
@@ -24,6 +25,8 @@ pub struct RealtimeReport {
     pub mlockall: bool,
     pub timer_slack: bool,
     pub prefault: bool,
+    /// `--rt-cpu`: the CPU the loop thread is pinned to (alone), if pinning succeeded.
+    pub pinned_cpu: Option<usize>,
 }
 
 impl RealtimeReport {
@@ -36,6 +39,7 @@ impl RealtimeReport {
             (self.mlockall, RT_MLOCKALL),
             (self.timer_slack, RT_TIMER_SLACK),
             (self.prefault, RT_PREFAULT),
+            (self.pinned_cpu.is_some(), RT_CPU_PINNED),
         ] {
             if on {
                 f |= bit;
@@ -46,8 +50,11 @@ impl RealtimeReport {
 
     /// One line for the log: what was granted and what was not.
     pub fn describe(&self) -> String {
+        let pinned = self
+            .pinned_cpu
+            .map_or(String::new(), |c| format!("; loop thread alone on CPU {c}"));
         if !self.requested {
-            return "realtime not requested (plain scheduling)".to_owned();
+            return format!("realtime not requested (plain scheduling){pinned}");
         }
         let yn = |b: bool| if b { "yes" } else { "NO" };
         format!(
@@ -56,7 +63,7 @@ impl RealtimeReport {
             yn(self.mlockall),
             yn(self.timer_slack),
             yn(self.prefault)
-        )
+        ) + &pinned
     }
 }
 

@@ -43,12 +43,14 @@ pub fn run_loop<S: DriverSet, C: Clock>(core: &mut LoopCore<S>, clock: &mut C) -
     core.shutdown()
 }
 
-/// Spawns the loop thread ("hscd-rt"): applies `--realtime` on it, runs the loop, marks
-/// `loop_done`. The core (and with it the motor's drop guard) lives and dies on that thread.
+/// Spawns the loop thread ("hscd-rt"): pins it to `cpu` (`--rt-cpu`, see [`super::affinity`]),
+/// applies `--realtime` on it, runs the loop, marks `loop_done`. The core (and with it the
+/// motor's drop guard) lives and dies on that thread.
 pub fn spawn<S, C>(
     core: LoopCore<S>,
     mut clock: C,
     realtime_requested: bool,
+    cpu: Option<usize>,
 ) -> std::io::Result<JoinHandle<LoopSummary>>
 where
     S: DriverSet + 'static,
@@ -69,7 +71,13 @@ where
             }
             let _done = Done(core.shared.clone());
             let mut core = core;
-            let report = realtime::setup_current_thread(realtime_requested);
+            let mut report = realtime::setup_current_thread(realtime_requested);
+            if let Some(c) = cpu {
+                match super::affinity::pin_current_thread(&[c]) {
+                    Ok(()) => report.pinned_cpu = Some(c),
+                    Err(e) => tracing::warn!(cpu = c, "--rt-cpu: pinning the loop thread: {e}"),
+                }
+            }
             tracing::info!("{}", report.describe());
             core.set_realtime(report);
             run_loop(&mut core, &mut clock)

@@ -190,3 +190,80 @@ fn hardware_set_needs_a_calibration_file() {
         "{e}"
     );
 }
+
+/// `--rt-cpu N`: while hscd runs, its loop thread ("hscd-rt") may run only on CPU N and every
+/// other thread only elsewhere (read from /proc); the summary reports RT_CPU_PINNED. A CPU the
+/// process may not use is refused before anything starts.
+#[test]
+fn rt_cpu_puts_the_loop_thread_alone_on_its_cpu() {
+    let allowed = hsc_daemon::runtime::affinity::allowed_cpus().unwrap_or_default();
+    let bad = hscd(&[
+        "--lcm-url",
+        "memq://",
+        "--duration",
+        "0.1",
+        "--rt-cpu",
+        "4095",
+    ]);
+    assert!(!bad.status.success());
+    assert!(
+        String::from_utf8_lossy(&bad.stderr).contains("not a CPU"),
+        "{}",
+        String::from_utf8_lossy(&bad.stderr)
+    );
+    assert!(
+        allowed.len() >= 2,
+        "this test needs two CPUs (the loop's and the bus side's), found {allowed:?}"
+    );
+    let cpu = allowed[allowed.len() - 1];
+    let child = Command::new(env!("CARGO_BIN_EXE_hscd"))
+        .args(["--lcm-url", "memq://", "--duration", "2", "--rt-cpu"])
+        .arg(cpu.to_string())
+        .env_remove("LCM_DEFAULT_URL")
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap_or_else(|e| panic!("hscd: {e}"));
+    let tasks = format!("/proc/{}/task", child.id());
+    // Thread name → its Cpus_allowed_list, once the loop thread is up.
+    let mut seen = std::collections::BTreeMap::new();
+    let until = std::time::Instant::now() + std::time::Duration::from_secs(10);
+    while !seen.contains_key("hscd-rt") && std::time::Instant::now() < until {
+        std::thread::sleep(std::time::Duration::from_millis(50));
+        seen.clear();
+        for t in std::fs::read_dir(&tasks).into_iter().flatten().flatten() {
+            let read = |f: &str| std::fs::read_to_string(t.path().join(f)).unwrap_or_default();
+            let list = read("status")
+                .lines()
+                .find_map(|l| {
+                    l.strip_prefix("Cpus_allowed_list:")
+                        .map(|v| v.trim().to_owned())
+                })
+                .unwrap_or_default();
+            seen.insert(read("comm").trim().to_owned(), list);
+        }
+    }
+    let out = child
+        .wait_with_output()
+        .unwrap_or_else(|e| panic!("hscd: {e}"));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(seen.get("hscd-rt"), Some(&cpu.to_string()), "{seen:?}");
+    assert!(seen.len() >= 2, "{seen:?}");
+    for (name, list) in &seen {
+        if name != "hscd-rt" {
+            // Off the loop's CPU: a list like "0" or "0-2" that does not cover `cpu` (the
+            // test picks the highest allowed CPU, so "below it" is enough to check).
+            let max = list
+                .split([',', '-'])
+                .filter_map(|n| n.parse::<usize>().ok())
+                .max();
+            assert!(max.is_some_and(|m| m < cpu), "{name}: {list} ({seen:?})");
+        }
+    }
+    let flags = summary(&out)["realtime_flags"].as_i64().unwrap_or(0);
+    assert_eq!(flags & 32, 32, "RT_CPU_PINNED in {flags}");
+}

@@ -343,6 +343,15 @@ fn gaps(mut seqs: Vec<i64>) -> Vec<(i64, i64)> {
 fn floods_on_every_input_channel_leave_outputs_intact() {
     let _bus = crate::common::bus_alone();
     crate::common::require_netns();
+    // HSC_FLOOD_RT_CPU=N (scripts/flood-hscd PIN=1): hscd --rt-cpu N, and this test's own
+    // threads (listener, senders; spawned below, so they inherit it) kept off CPU N.
+    let rt_cpu = std::env::var("HSC_FLOOD_RT_CPU").ok();
+    if let Some(n) = &rt_cpu {
+        let cpu = n
+            .parse()
+            .unwrap_or_else(|e| panic!("HSC_FLOOD_RT_CPU={n}: {e}"));
+        hsc_daemon::runtime::affinity::keep_off(cpu).unwrap_or_else(|e| panic!("{e}"));
+    }
     let phase_s = env_f64("HSC_FLOOD_S", 0.5);
     let max_msgs = env_f64("HSC_FLOOD_MAX", 10_000.0) as u64;
     let url = crate::common::url(PORT);
@@ -353,12 +362,14 @@ fn floods_on_every_input_channel_leave_outputs_intact() {
     // --realtime (SCHED_FIFO when granted): the flood is to load the bus side, not to take
     // the loop's CPU on a 2-CPU machine; refusals are not fatal. HSC_FLOOD_PLAIN=1: without.
     let plain = std::env::var("HSC_FLOOD_PLAIN").as_deref() == Ok("1");
-    let args: &[&str] = if plain {
-        &["--sim-scenario", "paper-coop"]
-    } else {
-        &["--sim-scenario", "paper-coop", "--realtime"]
-    };
-    let daemon = crate::common::Daemon::start(&url, args);
+    let mut args = vec!["--sim-scenario", "paper-coop"];
+    if !plain {
+        args.push("--realtime");
+    }
+    if let Some(n) = &rt_cpu {
+        args.extend(["--rt-cpu", n.as_str()]);
+    }
+    let daemon = crate::common::Daemon::start(&url, &args);
     let t0 = Instant::now();
     let first = wait_status(&recs, t0);
     // Let the loop settle (fade-in, first windows) before the unloaded measurement.

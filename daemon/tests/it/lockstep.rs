@@ -96,7 +96,7 @@ impl Rig {
                 }
             })
         };
-        let loop_thread = hsc_daemon::runtime::spawn(core, ManualClock::new(), false)
+        let loop_thread = hsc_daemon::runtime::spawn(core, ManualClock::new(), false, None)
             .unwrap_or_else(|e| panic!("{e}"));
         Self {
             shared,

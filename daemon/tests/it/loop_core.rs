@@ -448,7 +448,7 @@ fn a_panic_inside_a_tick_leaves_the_motor_disabled() {
     let (core, log) = core(at_angle, Some(1200));
     let shared = shared_of(&core);
     push(&shared, cmd(1, CommandKind::Arm));
-    let handle = hsc_daemon::runtime::spawn(core, ManualClock::new(), false)
+    let handle = hsc_daemon::runtime::spawn(core, ManualClock::new(), false, None)
         .unwrap_or_else(|e| panic!("{e}"));
     // Drain so the manual clock's back-pressure never stalls the loop.
     while !shared.loop_done.load(Ordering::Acquire) {

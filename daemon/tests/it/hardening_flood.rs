@@ -159,8 +159,13 @@ fn listener(
     url: String,
     stop: Arc<AtomicBool>,
     out: Arc<Mutex<Vec<(Instant, Rec)>>>,
+    keep_off_cpu: Option<usize>,
 ) -> std::thread::JoinHandle<()> {
     std::thread::spawn(move || {
+        // Before the bus handle exists: its receive thread inherits this affinity.
+        if let Some(cpu) = keep_off_cpu {
+            hsc_daemon::runtime::affinity::keep_off(cpu).unwrap_or_else(|e| panic!("{e}"));
+        }
         // A large receive buffer so that our own side does not lose what hscd published while
         // the flood shares the socket's group and port.
         let lcm = Lcm::new(&format!("{url}&recv_buf_size=33554432"))
@@ -344,20 +349,19 @@ fn floods_on_every_input_channel_leave_outputs_intact() {
     let _bus = crate::common::bus_alone();
     crate::common::require_netns();
     // HSC_FLOOD_RT_CPU=N (scripts/flood-hscd PIN=1): hscd --rt-cpu N, and this test's own
-    // threads (listener, senders; spawned below, so they inherit it) kept off CPU N.
+    // threads (the listener, and this one, which sends the floods) kept off CPU N — this one
+    // only after hscd is spawned, which would inherit it.
     let rt_cpu = std::env::var("HSC_FLOOD_RT_CPU").ok();
-    if let Some(n) = &rt_cpu {
-        let cpu = n
-            .parse()
-            .unwrap_or_else(|e| panic!("HSC_FLOOD_RT_CPU={n}: {e}"));
-        hsc_daemon::runtime::affinity::keep_off(cpu).unwrap_or_else(|e| panic!("{e}"));
-    }
+    let keep_off_cpu: Option<usize> = rt_cpu.as_ref().map(|n| {
+        n.parse()
+            .unwrap_or_else(|e| panic!("HSC_FLOOD_RT_CPU={n}: {e}"))
+    });
     let phase_s = env_f64("HSC_FLOOD_S", 0.5);
     let max_msgs = env_f64("HSC_FLOOD_MAX", 10_000.0) as u64;
     let url = crate::common::url(PORT);
     let recs = Arc::new(Mutex::new(Vec::new()));
     let stop = Arc::new(AtomicBool::new(false));
-    let listen = listener(url.clone(), stop.clone(), recs.clone());
+    let listen = listener(url.clone(), stop.clone(), recs.clone(), keep_off_cpu);
     std::thread::sleep(Duration::from_millis(200));
     // --realtime (SCHED_FIFO when granted): the flood is to load the bus side, not to take
     // the loop's CPU on a 2-CPU machine; refusals are not fatal. HSC_FLOOD_PLAIN=1: without.
@@ -370,6 +374,9 @@ fn floods_on_every_input_channel_leave_outputs_intact() {
         args.extend(["--rt-cpu", n.as_str()]);
     }
     let daemon = crate::common::Daemon::start(&url, &args);
+    if let Some(cpu) = keep_off_cpu {
+        hsc_daemon::runtime::affinity::keep_off(cpu).unwrap_or_else(|e| panic!("{e}"));
+    }
     let t0 = Instant::now();
     let first = wait_status(&recs, t0);
     // Let the loop settle (fade-in, first windows) before the unloaded measurement.

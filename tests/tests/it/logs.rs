@@ -108,12 +108,7 @@ fn official_logger_records_our_traffic() {
         std::thread::sleep(Duration::from_millis(50));
     }
     logger.interrupt();
-    // lcm-logger 1.5.3 has also sat on its SIGINT until one more message arrived (a CI run:
-    // no exit within 20 s on a quiet bus), so the FLUSH traffic goes on until it exits; those
-    // events are not counted below.
-    logger.wait_success_while(PEER_TIMEOUT, || {
-        let _ = ours.publish("FLUSH", b"f");
-    });
+    logger.wait_success(PEER_TIMEOUT);
 
     let (events, truncated) = read_all(&file);
     assert_eq!(

@@ -2,6 +2,7 @@
 //! as lines on a channel, stderr collected for failure messages, every wait bounded.
 
 use std::io::{BufRead, BufReader, Read, Write};
+use std::os::unix::process::CommandExt;
 use std::process::{Child, ChildStdin, Command, Stdio};
 use std::sync::mpsc::{self, Receiver, RecvTimeoutError};
 use std::sync::{Arc, Mutex};
@@ -26,6 +27,18 @@ impl ChildGuard {
         cmd.stdin(Stdio::piped())
             .stdout(Stdio::piped())
             .stderr(Stdio::piped());
+        // A test run started in the background (`scripts/test &`, nohup) has SIGINT ignored,
+        // and children inherit that; the official lcm-logger is a Python script that then never
+        // sees the SIGINT [`Self::interrupt`] sends (Python installs no handler for a signal
+        // ignored at start-up) — CI once waited 20 s for it. Peers start with the default.
+        // SAFETY: signal(2) is async-signal-safe, as pre_exec requires; no allocation.
+        unsafe {
+            cmd.pre_exec(|| {
+                libc::signal(libc::SIGINT, libc::SIG_DFL);
+                libc::signal(libc::SIGTERM, libc::SIG_DFL);
+                Ok(())
+            });
+        }
         let mut child = cmd
             .spawn()
             .unwrap_or_else(|e| panic!("could not start {name} ({cmd:?}): {e}"));
@@ -168,20 +181,9 @@ impl ChildGuard {
 
     /// Waits for a clean exit and panics (with stderr) on anything else.
     pub fn wait_success(&mut self, timeout: Duration) {
-        self.wait_success_while(timeout, || {});
-    }
-
-    /// As [`Self::wait_success`], calling `poke` about every 100 ms while the child runs (for
-    /// peers that act on a signal only once more input arrives).
-    pub fn wait_success_while(&mut self, timeout: Duration, mut poke: impl FnMut()) {
         self.close_stdin();
         let deadline = Instant::now() + timeout;
-        let mut next_poke = Instant::now() + Duration::from_millis(100);
         loop {
-            if Instant::now() >= next_poke {
-                poke();
-                next_poke += Duration::from_millis(100);
-            }
             match self.child.try_wait() {
                 Ok(Some(status)) if status.success() => return,
                 Ok(Some(status)) => panic!(

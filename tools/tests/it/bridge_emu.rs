@@ -2,6 +2,7 @@
 //! torque, round-trip statistics, the device watchdog, and every injected link fault ending in
 //! zero torque with the motor left disabled.
 
+use crate::support::{hscd_bin, require_netns, serial};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
@@ -9,9 +10,8 @@ use std::time::{Duration, Instant};
 use hsc_drivers::hardware::{HardwareCalibration, HardwareConfig, HardwareSet, LinkStats};
 use hsc_drivers::{DriverSet, Encoder, Error as _, ErrorKind, GripForce, Motor};
 
-/// Every test here runs real-time processes (the emulator, hscd): one at a time, or a loaded
-/// 2-core machine turns scheduling hiccups into link faults.
-use crate::support::serial;
+// Every test here runs real-time processes (the emulator, hscd) under `serial()`: one at a
+// time, or a loaded 2-core machine turns scheduling hiccups into link faults.
 
 struct Emu {
     child: Child,
@@ -316,35 +316,6 @@ fn version_mismatch_is_refused() {
 
 use hsc_lcmtypes::hsc::{authority_t, event_t, status_t, wheel_state_t};
 use lcm::{Lcm, Message, SubscribeOptions};
-
-/// hscd opens UDP multicast sockets: only inside a private network namespace.
-fn require_netns() {
-    if std::env::var("HSC_NETNS").as_deref() != Ok("1") {
-        panic!(
-            "this test runs hscd on UDP multicast and must run in a private network namespace \
-             with HSC_NETNS=1. Run `scripts/test`, or:\n  unshare -n bash -c 'ip link set lo up \
-             && ip link set lo multicast on && ip route add 224.0.0.0/4 dev lo && HSC_NETNS=1 \
-             cargo test -p hsc-tools --test it bridge_emu:: --offline'"
-        );
-    }
-}
-
-/// The workspace's hscd binary (built by `cargo build --workspace`, as scripts/test does).
-fn hscd_bin() -> PathBuf {
-    let exe = std::env::current_exe().unwrap_or_else(|e| panic!("current_exe: {e}"));
-    // target/debug/deps/bridge_emu-HASH → target/debug/hscd
-    let bin = exe
-        .parent()
-        .and_then(Path::parent)
-        .map(|d| d.join("hscd"))
-        .unwrap_or_else(|| panic!("no target dir above {}", exe.display()));
-    assert!(
-        bin.exists(),
-        "{} is missing: build it first (`cargo build -p hsc-daemon --bin hscd`; scripts/test does)",
-        bin.display()
-    );
-    bin
-}
 
 #[derive(Default)]
 struct Seen {

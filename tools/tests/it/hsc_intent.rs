@@ -8,7 +8,7 @@
 //! `HSC_NETNS=1 unshare -n bash -c 'ip link set lo up && ip link set lo multicast on && ip route
 //!  add 224.0.0.0/4 dev lo && cargo test -p hsc-tools --test it hsc_intent:: --offline'`
 
-use crate::support::serial;
+use crate::support::{hscd_bin as hscd, require_netns, serial};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
@@ -427,19 +427,9 @@ fn bad_input_is_located_and_exits_non_zero() {
 
 // ---- on the bus (private network namespace only) ----
 
-fn require_netns() {
-    assert!(
-        std::env::var("HSC_NETNS").as_deref() == Ok("1"),
-        "this test opens UDP multicast sockets and must run inside a private network namespace: \
-         run scripts/test, or HSC_NETNS=1 unshare -n bash -c 'ip link set lo up && ip link set lo \
-         multicast on && ip route add 224.0.0.0/4 dev lo && cargo test -p hsc-tools --test \
-         hsc_intent --offline'"
-    );
-}
-
 fn url(port: u16) -> String {
     assert!((17861..17870).contains(&port));
-    format!("udpm://239.255.76.67:{port}?ttl=0")
+    crate::support::bus_url(port)
 }
 
 struct Kill(Child);
@@ -562,19 +552,6 @@ fn publishes_at_the_rate_with_increasing_seq_and_correct_previews() {
     }
 }
 
-fn hscd() -> PathBuf {
-    // Built beside this binary by `cargo build --workspace` (scripts/test) or
-    // `cargo build -p hsc-daemon`.
-    let p = Path::new(BIN).with_file_name("hscd");
-    assert!(
-        p.is_file(),
-        "{} not found: build the daemon first (`cargo build -p hsc-daemon`; scripts/test builds \
-         the whole workspace)",
-        p.display()
-    );
-    p
-}
-
 /// What the hscd test saw on the bus.
 #[derive(Default)]
 struct Seen {
@@ -586,6 +563,41 @@ struct Seen {
 }
 
 impl Seen {
+    /// Publishes a trial command for the adaptive condition (eps 0.1, clamp) and waits for
+    /// hscd's answer, which must accept it.
+    fn command(
+        &mut self,
+        lcm: &Lcm,
+        sub: &lcm::Subscription,
+        seq: i64,
+        command: i8,
+        trial_id: i32,
+    ) -> event_t {
+        let cmd = trial_cmd_t {
+            utime: seq,
+            seq,
+            command,
+            condition: trial_cmd_t::CONDITION_ADAPTIVE,
+            epsilon_nm: 0.1,
+            solver: trial_cmd_t::SOLVER_CLAMP,
+            fixed_b_a_nms_per_rad: 0.01,
+            fixed_k_a_nm_per_rad: 1.0,
+            trial_id,
+            source: "hsc-intent test".into(),
+            ..Default::default()
+        };
+        lcm.publish_message("HSC_TRIAL_CMD", &cmd)
+            .unwrap_or_else(|e| panic!("{e}"));
+        let answered = Instant::now() + Duration::from_secs(10);
+        while !self.events.iter().any(|e| e.cmd_seq == seq) && Instant::now() < answered {
+            self.pump(sub, Duration::from_millis(20));
+        }
+        let ev = self.events.iter().find(|e| e.cmd_seq == seq).cloned();
+        let ev = ev.unwrap_or_else(|| panic!("command {command} not answered"));
+        assert_eq!(ev.kind, event_t::KIND_COMMAND_ACCEPTED, "{ev:?}");
+        ev
+    }
+
     fn pump(&mut self, sub: &lcm::Subscription, for_: Duration) {
         let until = Instant::now() + for_;
         while Instant::now() < until {
@@ -651,31 +663,7 @@ fn a_running_hscd_accepts_the_intents() {
         .into_iter()
         .enumerate()
     {
-        let cmd = trial_cmd_t {
-            utime: seq0,
-            seq: seq0 + i as i64,
-            command,
-            condition: trial_cmd_t::CONDITION_ADAPTIVE,
-            epsilon_nm: 0.1,
-            solver: trial_cmd_t::SOLVER_CLAMP,
-            fixed_b_a_nms_per_rad: 0.01,
-            fixed_k_a_nm_per_rad: 1.0,
-            trial_id: 7,
-            source: "hsc-intent test".into(),
-            ..Default::default()
-        };
-        lcm.publish_message("HSC_TRIAL_CMD", &cmd)
-            .unwrap_or_else(|e| panic!("{e}"));
-        let answered = Instant::now() + Duration::from_secs(5);
-        while !seen.events.iter().any(|e| e.cmd_seq == cmd.seq) && Instant::now() < answered {
-            seen.pump(&all, Duration::from_millis(50));
-        }
-        let ev = seen.events.iter().find(|e| e.cmd_seq == cmd.seq);
-        assert_eq!(
-            ev.map(|e| e.kind),
-            Some(event_t::KIND_COMMAND_ACCEPTED),
-            "{ev:?}"
-        );
+        seen.command(&lcm, &all, seq0 + i as i64, command, 7);
     }
     let from = seen.status.len();
     seen.pump(&all, Duration::from_secs(4));
@@ -1002,35 +990,8 @@ fn lockstep_drives_a_lockstep_hscd_trial_sample_by_sample() {
     let seq0 = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .map_or(1, |d| d.as_micros() as i64);
-    let mut next_seq = seq0;
-    let mut command = |seen: &mut Seen, command: i8| -> event_t {
-        next_seq += 1;
-        let cmd = trial_cmd_t {
-            utime: seq0,
-            seq: next_seq,
-            command,
-            condition: trial_cmd_t::CONDITION_ADAPTIVE,
-            epsilon_nm: 0.1,
-            solver: trial_cmd_t::SOLVER_CLAMP,
-            fixed_b_a_nms_per_rad: 0.01,
-            fixed_k_a_nm_per_rad: 1.0,
-            trial_id: 11,
-            source: "hsc-intent lockstep test".into(),
-            ..Default::default()
-        };
-        lcm.publish_message("HSC_TRIAL_CMD", &cmd)
-            .unwrap_or_else(|e| panic!("{e}"));
-        let answered = Instant::now() + Duration::from_secs(10);
-        while !seen.events.iter().any(|e| e.cmd_seq == cmd.seq) && Instant::now() < answered {
-            seen.pump(&all, Duration::from_millis(20));
-        }
-        let ev = seen.events.iter().find(|e| e.cmd_seq == cmd.seq).cloned();
-        let ev = ev.unwrap_or_else(|| panic!("command {command} not answered"));
-        assert_eq!(ev.kind, event_t::KIND_COMMAND_ACCEPTED, "{ev:?}");
-        ev
-    };
-    command(&mut seen, trial_cmd_t::CMD_ARM);
-    command(&mut seen, trial_cmd_t::CMD_START_TRIAL);
+    seen.command(&lcm, &all, seq0, trial_cmd_t::CMD_ARM, 11);
+    seen.command(&lcm, &all, seq0 + 1, trial_cmd_t::CMD_START_TRIAL, 11);
     // Step 99 is the last one hsc-intent sends a frame for; the daemon then waits at 100.
     let done = Instant::now() + Duration::from_secs(60);
     while !seen
@@ -1042,7 +1003,7 @@ fn lockstep_drives_a_lockstep_hscd_trial_sample_by_sample() {
         seen.pump(&all, Duration::from_millis(50));
     }
     wait_ok(intent, Duration::from_secs(20));
-    command(&mut seen, trial_cmd_t::CMD_STOP_TRIAL);
+    seen.command(&lcm, &all, seq0 + 2, trial_cmd_t::CMD_STOP_TRIAL, 11);
     seen.pump(&all, Duration::from_millis(300));
 
     let bad: Vec<&event_t> = seen

@@ -7,7 +7,7 @@
 //!  bash -c 'ip link set lo up && ip link set lo multicast on && ip route add 224.0.0.0/4 dev lo
 //!  && cargo test -p hsc-tools --test it hsc_log:: --offline'`
 
-use crate::support::serial;
+use crate::support::{bus_url as url, check, require_netns as netns, serial};
 use std::collections::BTreeMap;
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
@@ -21,15 +21,6 @@ use lcm::{Lcm, SubscribeOptions};
 use serde_json::Value as Json;
 
 const HSC_LOG: &str = env!("CARGO_BIN_EXE_hsc-log");
-
-fn netns() {
-    assert!(
-        std::env::var("HSC_NETNS").as_deref() == Ok("1"),
-        "this test opens UDP multicast sockets and must run inside a private network namespace: \
-         run scripts/test, or HSC_NETNS=1 unshare -n bash -c 'ip link set lo up && ip link set lo \
-         multicast on && ip route add 224.0.0.0/4 dev lo && cargo test -p hsc-tools --test it hsc_log::'"
-    );
-}
 
 fn env_path(var: &str) -> PathBuf {
     match std::env::var_os(var) {
@@ -49,21 +40,6 @@ fn official(tool: &str) -> PathBuf {
     let p = env_path("HSC_LCM_BIN").join(tool);
     assert!(p.exists(), "official {tool} not found at {}", p.display());
     p
-}
-
-fn url(port: u16) -> String {
-    format!("udpm://239.255.76.67:{port}?ttl=0")
-}
-
-fn check(out: &Output, what: &str) -> String {
-    assert!(
-        out.status.success(),
-        "{what} failed ({}):\nstdout:\n{}\nstderr:\n{}",
-        out.status,
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout).into_owned()
 }
 
 /// Runs a Python script with the official module (and `pythonpath` for generated types).
@@ -358,7 +334,7 @@ fn official_logger_file_info_and_export_match_python_decoding() {
         "lcm-gen -p",
     );
     let log = dir.path().join("official.lcm");
-    let logger = Command::new(official("lcm-logger"))
+    let logger = crate::support::default_signals(&mut Command::new(official("lcm-logger")))
         .arg(format!("--lcm-url={}", url(17712)))
         .arg("-q")
         .arg(&log)

@@ -9,8 +9,9 @@
 //!  'ip link set lo up && ip link set lo multicast on && ip route add 224.0.0.0/4 dev lo &&
 //!  cargo test -p hsc-tools --test it hsc_spy:: --offline'`
 
+use crate::support::{bus_url as url, check, require_netns as netns, serial as heavy};
 use std::path::PathBuf;
-use std::process::{Command, Output};
+use std::process::Command;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::thread;
@@ -22,18 +23,8 @@ use serde_json::Value as Json;
 
 const HSC_SPY: &str = env!("CARGO_BIN_EXE_hsc-spy");
 
-/// The timing test and the Java build (javac is CPU-heavy) take turns, so the publishers'
-/// pacing is not starved by the compiler on a small machine.
-use crate::support::serial as heavy;
-
-fn netns() {
-    assert!(
-        std::env::var("HSC_NETNS").as_deref() == Ok("1"),
-        "this test opens UDP multicast sockets and must run inside a private network namespace: \
-         run scripts/test, or HSC_NETNS=1 unshare -n bash -c 'ip link set lo up && ip link set lo \
-         multicast on && ip route add 224.0.0.0/4 dev lo && cargo test -p hsc-tools --test it hsc_spy::'"
-    );
-}
+// The timing test and the Java build (javac is CPU-heavy) take turns under `heavy()`, so the
+// publishers' pacing is not starved by the compiler on a small machine.
 
 fn env_path(var: &str) -> PathBuf {
     match std::env::var_os(var) {
@@ -44,21 +35,6 @@ fn env_path(var: &str) -> PathBuf {
              HSC_LCM_JAR=/tmp/lcmvenv/lib/python3.11/site-packages/share/java/lcm.jar)"
         ),
     }
-}
-
-fn url(port: u16) -> String {
-    format!("udpm://239.255.76.67:{port}?ttl=0")
-}
-
-fn check(out: &Output, what: &str) -> String {
-    assert!(
-        out.status.success(),
-        "{what} failed ({}):\nstdout:\n{}\nstderr:\n{}",
-        out.status,
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout).into_owned()
 }
 
 /// Publishes `payload(i)` on `channel` at the given gaps (cycled), on absolute deadlines so the

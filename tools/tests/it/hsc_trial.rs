@@ -6,6 +6,7 @@
 //! Bus tests run hscd (spawned by hsc-trial) on UDP multicast: only inside a private network
 //! namespace (`HSC_NETNS=1`), ttl=0, one port per test in 17971..17979, one test at a time.
 
+use crate::support::{hscd_bin, require_netns, serial};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -13,33 +14,9 @@ use std::time::{Duration, Instant};
 use hsc_tools::trial::order::{balanced_latin_square, latin_square, schedule};
 use hsc_tools::trial::protocol::{OrderKind, parse};
 
-use crate::support::serial;
-
-fn require_netns() {
-    if std::env::var("HSC_NETNS").as_deref() != Ok("1") {
-        panic!(
-            "this test runs hscd on UDP multicast and must run in a private network namespace \
-             with HSC_NETNS=1. Run `scripts/test`, or:\n  unshare -n bash -c 'ip link set lo up \
-             && ip link set lo multicast on && ip route add 224.0.0.0/4 dev lo && HSC_NETNS=1 \
-             cargo test -p hsc-tools --test it hsc_trial:: --offline'"
-        );
-    }
-}
-
 fn url(port: u16) -> String {
     assert!((17971..17980).contains(&port));
-    format!("udpm://239.255.76.67:{port}?ttl=0")
-}
-
-/// hscd next to hsc-trial (scripts/test builds the whole workspace).
-fn hscd_bin() -> PathBuf {
-    let bin = Path::new(env!("CARGO_BIN_EXE_hsc-trial")).with_file_name("hscd");
-    assert!(
-        bin.exists(),
-        "{} is missing: build it first (`cargo build -p hsc-daemon --bin hscd`; scripts/test does)",
-        bin.display()
-    );
-    bin
+    crate::support::bus_url(port)
 }
 
 const ENVELOPE: &str =

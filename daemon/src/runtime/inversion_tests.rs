@@ -13,25 +13,14 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Barrier};
 use std::time::{Duration, Instant};
 
-use hsc_control::Controller;
-use hsc_drivers::{FaultPlan, SimRig};
+use hsc_drivers::SimRig;
 use hsc_lcmtypes::hsc::event_t;
 
 use super::core::LoopCore;
 use super::io::{CommandKind, IntentSample, Latest, LoopCommand, MAX_PREVIEW, Shared, Spsc};
-use super::params::{LoopParams, controller_config, sim_config};
-use crate::config::Config;
 
 fn core() -> (LoopCore<SimRig>, Arc<Shared>) {
-    let cfg = Config::default();
-    let rig = SimRig::new(&sim_config(&cfg, FaultPlan::default()))
-        .unwrap_or_else(|e| panic!("sim rig: {e}"));
-    let controller =
-        Controller::new(controller_config(&cfg)).unwrap_or_else(|e| panic!("controller: {e:?}"));
-    let shared = Arc::new(Shared::new(100_000));
-    let params = LoopParams::from_config(&cfg, None);
-    let core = LoopCore::new(&cfg, params, rig, controller, None, shared.clone(), 0);
-    (core, shared)
+    super::test_core::sim_core(100_000)
 }
 
 fn intent(seq: i64) -> IntentSample {

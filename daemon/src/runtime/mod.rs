@@ -34,6 +34,8 @@ pub mod realtime;
 mod seq_gap_tests;
 pub mod spsc;
 pub mod stats;
+#[cfg(test)]
+mod test_core;
 pub mod thread;
 
 pub use clock::{Clock, ManualClock, MonotonicClock};

@@ -6,28 +6,17 @@ use std::sync::Arc;
 use std::sync::atomic::Ordering;
 use std::time::Duration;
 
-use hsc_control::Controller;
-use hsc_drivers::{FaultPlan, SimRig};
+use hsc_drivers::SimRig;
 use hsc_lcmtypes::hsc::{event_t, status_t};
 use lcm::{Lcm, Message, SubscribeOptions, Subscription};
 
 use super::core::LoopCore;
 use super::io::Shared;
-use super::params::{LoopParams, controller_config, sim_config};
 use crate::bus::publish::{self, PublisherInfo};
-use crate::config::Config;
 use crate::state::DaemonState;
 
 fn core() -> (LoopCore<SimRig>, Arc<Shared>) {
-    let cfg = Config::default();
-    let rig = SimRig::new(&sim_config(&cfg, FaultPlan::default()))
-        .unwrap_or_else(|e| panic!("sim rig: {e}"));
-    let controller =
-        Controller::new(controller_config(&cfg)).unwrap_or_else(|e| panic!("controller: {e:?}"));
-    let shared = Arc::new(Shared::new(16));
-    let params = LoopParams::from_config(&cfg, None);
-    let core = LoopCore::new(&cfg, params, rig, controller, None, shared.clone(), 0);
-    (core, shared)
+    super::test_core::sim_core(16)
 }
 
 fn info() -> PublisherInfo {

@@ -443,6 +443,19 @@ impl Drop for Kill {
     }
 }
 
+/// hscd with `args`, output discarded, killed when dropped.
+fn spawn_hscd(args: &[&str]) -> Kill {
+    Kill(
+        Command::new(hscd())
+            .args(args)
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap_or_else(|e| panic!("spawning hscd: {e}")),
+    )
+}
+
 fn spawn_intent(args: &[&str]) -> Kill {
     Kill(
         Command::new(BIN)
@@ -629,15 +642,7 @@ fn a_running_hscd_accepts_the_intents() {
             SubscribeOptions::unlimited(),
         )
         .unwrap_or_else(|e| panic!("{e}"));
-    let _daemon = Kill(
-        Command::new(hscd())
-            .args(["--lcm-url", &u, "--duration", "12"])
-            .stdin(Stdio::null())
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .unwrap_or_else(|e| panic!("spawning hscd: {e}")),
-    );
+    let _daemon = spawn_hscd(&["--lcm-url", &u, "--duration", "12"]);
     let mut seen = Seen::default();
     let ready = Instant::now() + Duration::from_secs(20);
     while seen.status.is_empty() && Instant::now() < ready {
@@ -832,15 +837,7 @@ fn lockstep_with_a_running_hscd_is_accepted_once_per_ts() {
     let st = lcm
         .subscribe_typed::<status_t>("HSC_STATUS", SubscribeOptions::unlimited())
         .unwrap_or_else(|e| panic!("{e}"));
-    let _daemon = Kill(
-        Command::new(hscd())
-            .args(["--lcm-url", &u, "--duration", "8"])
-            .stdin(Stdio::null())
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .unwrap_or_else(|e| panic!("spawning hscd: {e}")),
-    );
+    let _daemon = spawn_hscd(&["--lcm-url", &u, "--duration", "8"]);
     let first = st
         .recv_timeout(Duration::from_secs(20))
         .ok()
@@ -950,15 +947,7 @@ fn lockstep_drives_a_lockstep_hscd_trial_sample_by_sample() {
             SubscribeOptions::unlimited(),
         )
         .unwrap_or_else(|e| panic!("{e}"));
-    let _daemon = Kill(
-        Command::new(hscd())
-            .args(["--lcm-url", &u, "--clock", "manual", "--lockstep"])
-            .stdin(Stdio::null())
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .unwrap_or_else(|e| panic!("spawning hscd: {e}")),
-    );
+    let _daemon = spawn_hscd(&["--lcm-url", &u, "--clock", "manual", "--lockstep"]);
     let mut seen = Seen::default();
     let ready = Instant::now() + Duration::from_secs(20);
     while seen.status.is_empty() && Instant::now() < ready {

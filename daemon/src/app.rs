@@ -69,6 +69,9 @@ pub struct Options {
     pub lockstep: Option<std::time::Duration>,
     /// `--rt-cpu`: the loop thread alone on this CPU, every other thread off it.
     pub rt_cpu: Option<usize>,
+    /// `--rt-spin-us`: the loop spins this long before each deadline instead of sleeping
+    /// (0: sleeps all the way). Needs `rt_cpu`; at most half a period.
+    pub rt_spin_us: u32,
 }
 
 /// What a run produced.
@@ -84,10 +87,11 @@ pub struct RunReport {
 pub fn run(opts: Options) -> anyhow::Result<RunReport> {
     // Before any thread exists: every thread spawned from here on inherits "off the loop's
     // CPU"; the loop thread then pins itself to it.
+    let cfg = &opts.config;
+    check_spin(opts.rt_spin_us, opts.rt_cpu, cfg.loop_().rate_hz)?;
     if let Some(cpu) = opts.rt_cpu {
         crate::runtime::affinity::keep_off(cpu).map_err(anyhow::Error::msg)?;
     }
-    let cfg = &opts.config;
     match cfg.drivers().set {
         DriverSet::Sim => {
             let rig =
@@ -202,7 +206,12 @@ fn run_on<S: hsc_drivers::DriverSet + 'static>(
         let handle = match if manual {
             crate::runtime::spawn(core, ManualClock::new(), opts.realtime, opts.rt_cpu)
         } else {
-            crate::runtime::spawn(core, MonotonicClock::new(), opts.realtime, opts.rt_cpu)
+            crate::runtime::spawn(
+                core,
+                MonotonicClock::with_spin_ns(u64::from(opts.rt_spin_us) * 1000),
+                opts.realtime,
+                opts.rt_cpu,
+            )
         } {
             Ok(h) => h,
             Err(e) => {
@@ -249,6 +258,25 @@ pub const CALIBRATION_ENV: &str = "HSC_CALIBRATION";
 
 /// Logs the bridge's link statistics every 10 s while they change (HSC_STATUS carries them at
 /// its own rate; the log keeps a record in hscd's output).
+/// `--rt-spin-us`: only with `--rt-cpu` (a spinning SCHED_FIFO thread on a shared CPU starves
+/// everything else there) and at most half a period (RT throttling and the tick's own work
+/// need the rest).
+fn check_spin(spin_us: u32, rt_cpu: Option<usize>, rate_hz: u32) -> anyhow::Result<()> {
+    if spin_us == 0 {
+        return Ok(());
+    }
+    if rt_cpu.is_none() {
+        bail!("--rt-spin-us {spin_us} needs --rt-cpu: the loop must have its CPU to itself");
+    }
+    let half_period_us = 500_000 / rate_hz.max(1);
+    if spin_us > half_period_us {
+        bail!(
+            "--rt-spin-us {spin_us}: at most half a period ({half_period_us} µs at {rate_hz} Hz)"
+        );
+    }
+    Ok(())
+}
+
 fn spawn_link_log(
     link: hsc_drivers::hardware::LinkStatsHandle,
     stop: Arc<std::sync::atomic::AtomicBool>,

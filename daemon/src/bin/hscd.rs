@@ -45,6 +45,11 @@ struct Cli {
     /// (reported in status_t.realtime_flags, RT_CPU_PINNED). Pairs with --realtime.
     #[arg(long, value_name = "N")]
     rt_cpu: Option<usize>,
+    /// With --rt-cpu: sleep only to S µs before each deadline and spin the rest, so the tick
+    /// starts within a clock read of its deadline instead of after the OS's wake-up latency.
+    /// Costs S µs of that CPU per tick; at most half a period (RT_SPIN in realtime_flags).
+    #[arg(long, value_name = "S", requires = "rt_cpu")]
+    rt_spin_us: Option<u32>,
     /// With the manual clock: before each controller sample of a trial, wait (up to
     /// --lockstep-timeout of wall time, then FAULT_WATCHDOG) for intents made for that sample.
     #[arg(long)]
@@ -189,6 +194,7 @@ fn run() -> anyhow::Result<ExitCode> {
         journal: cli.input_journal,
         lockstep,
         rt_cpu: cli.rt_cpu,
+        rt_spin_us: cli.rt_spin_us.unwrap_or(0),
     })?;
     let s = &report.summary;
     // One machine-readable line for scripts (scripts/bench-hscd).

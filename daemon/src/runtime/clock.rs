@@ -4,6 +4,12 @@
 //! simulated run is deterministic and as fast as the machine allows.
 //!
 //! Times are nanoseconds since the clock's epoch (when the loop's tick 0 was due).
+//!
+//! `hscd --rt-spin-us S` makes the monotonic clock sleep only to S µs before a deadline and
+//! spin the rest: the wake-up from sleep (tens to hundreds of µs, most of it a halted vCPU or a
+//! deep C-state coming back) then happens before the deadline instead of after it, and the
+//! tick starts within a clock read of its deadline. It costs S µs of CPU per tick, which is
+//! why `--rt-spin-us` needs `--rt-cpu` (the loop alone on its CPU) and at most half a period.
 
 /// The loop's time source.
 pub trait Clock: Send {
@@ -14,6 +20,10 @@ pub trait Clock: Send {
     /// True for a clock that never sleeps (simulation): the loop may then apply back-pressure
     /// instead of dropping telemetry, because nobody waits on its deadlines.
     fn is_manual(&self) -> bool;
+    /// How long before each deadline the clock spins instead of sleeping (`--rt-spin-us`).
+    fn spin_ns(&self) -> u64 {
+        0
+    }
 }
 
 /// Steps by one period per tick without sleeping: `now` is always the last deadline asked for.
@@ -46,6 +56,8 @@ impl Clock for ManualClock {
 #[derive(Debug, Clone)]
 pub struct MonotonicClock {
     epoch: libc::timespec,
+    /// Spin this long before each deadline instead of sleeping (0: sleep all the way).
+    spin_ns: u64,
 }
 
 fn monotonic_now() -> libc::timespec {
@@ -65,27 +77,21 @@ fn ts_to_ns(ts: &libc::timespec) -> i128 {
 }
 
 impl MonotonicClock {
-    /// A clock whose epoch is now.
+    /// A clock whose epoch is now, sleeping all the way to each deadline.
     pub fn new() -> Self {
+        Self::with_spin_ns(0)
+    }
+
+    /// A clock whose epoch is now, sleeping to `spin_ns` before each deadline and spinning
+    /// from there (`--rt-spin-us`).
+    pub fn with_spin_ns(spin_ns: u64) -> Self {
         Self {
             epoch: monotonic_now(),
+            spin_ns,
         }
     }
-}
 
-impl Default for MonotonicClock {
-    fn default() -> Self {
-        Self::new()
-    }
-}
-
-impl Clock for MonotonicClock {
-    fn now_ns(&mut self) -> u64 {
-        let d = ts_to_ns(&monotonic_now()) - ts_to_ns(&self.epoch);
-        u64::try_from(d.max(0)).unwrap_or(u64::MAX)
-    }
-
-    fn sleep_until_ns(&mut self, deadline_ns: u64) {
+    fn nanosleep_until(&self, deadline_ns: u64) {
         let abs = ts_to_ns(&self.epoch) + i128::from(deadline_ns);
         let target = libc::timespec {
             tv_sec: (abs / 1_000_000_000) as libc::time_t,
@@ -109,9 +115,46 @@ impl Clock for MonotonicClock {
             }
         }
     }
+}
+
+/// Where a wait for `deadline_ns` sleeps to before it spins: None when it is already inside
+/// the spin window (or past the deadline) and must not sleep at all.
+pub fn sleep_target_ns(now_ns: u64, deadline_ns: u64, spin_ns: u64) -> Option<u64> {
+    let wake = deadline_ns.saturating_sub(spin_ns);
+    (now_ns < wake).then_some(wake)
+}
+
+impl Default for MonotonicClock {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl Clock for MonotonicClock {
+    fn now_ns(&mut self) -> u64 {
+        let d = ts_to_ns(&monotonic_now()) - ts_to_ns(&self.epoch);
+        u64::try_from(d.max(0)).unwrap_or(u64::MAX)
+    }
+
+    fn sleep_until_ns(&mut self, deadline_ns: u64) {
+        if self.spin_ns == 0 {
+            self.nanosleep_until(deadline_ns);
+            return;
+        }
+        if let Some(wake) = sleep_target_ns(self.now_ns(), deadline_ns, self.spin_ns) {
+            self.nanosleep_until(wake);
+        }
+        while self.now_ns() < deadline_ns {
+            std::hint::spin_loop();
+        }
+    }
 
     fn is_manual(&self) -> bool {
         false
+    }
+
+    fn spin_ns(&self) -> u64 {
+        self.spin_ns
     }
 }
 
@@ -144,5 +187,56 @@ mod tests {
         c.sleep_until_ns(0);
         assert!(c.now_ns() - before < 50_000_000);
         assert!(!c.is_manual());
+    }
+
+    #[test]
+    fn spin_window_decides_whether_to_sleep() {
+        // Far from the deadline: sleep to the start of the spin window.
+        assert_eq!(sleep_target_ns(0, 1_000_000, 200_000), Some(800_000));
+        // Inside the window, at its start, or past the deadline: no sleep at all.
+        assert_eq!(sleep_target_ns(850_000, 1_000_000, 200_000), None);
+        assert_eq!(sleep_target_ns(800_000, 1_000_000, 200_000), None);
+        assert_eq!(sleep_target_ns(2_000_000, 1_000_000, 200_000), None);
+        // A spin longer than the time since the epoch saturates at 0.
+        assert_eq!(sleep_target_ns(0, 100_000, 200_000), None);
+        // No spin: sleep to the deadline itself.
+        assert_eq!(sleep_target_ns(0, 1_000_000, 0), Some(1_000_000));
+    }
+
+    /// This thread's voluntary context switches so far: each sleep is one, a spin none.
+    fn voluntary_switches() -> u64 {
+        let status = std::fs::read_to_string("/proc/thread-self/status").unwrap_or_default();
+        status
+            .lines()
+            .find_map(|l| l.strip_prefix("voluntary_ctxt_switches:"))
+            .and_then(|v| v.trim().parse().ok())
+            .unwrap_or_else(|| panic!("no voluntary_ctxt_switches in /proc/thread-self/status"))
+    }
+
+    #[test]
+    fn spinning_clock_reaches_the_deadline_without_sleeping_inside_the_window() {
+        // Spin window longer than the wait: the whole wait is a spin, no context switch asked.
+        let mut c = MonotonicClock::with_spin_ns(50_000_000);
+        let deadline = c.now_ns() + 5_000_000;
+        let before = voluntary_switches();
+        c.sleep_until_ns(deadline);
+        let woke = c.now_ns();
+        let switches = voluntary_switches() - before;
+        assert!(woke >= deadline, "woke {woke} before {deadline}");
+        assert_eq!(switches, 0, "slept {switches} times inside the spin window");
+        // Without a spin window the same wait sleeps (the check above can see a sleep).
+        let mut plain = MonotonicClock::new();
+        let deadline = plain.now_ns() + 5_000_000;
+        let before = voluntary_switches();
+        plain.sleep_until_ns(deadline);
+        assert!(plain.now_ns() >= deadline);
+        assert!(voluntary_switches() > before, "a plain wait must sleep");
+        // A wait longer than the window sleeps first, then still never returns early.
+        let mut c = MonotonicClock::with_spin_ns(1_000_000);
+        let deadline = c.now_ns() + 10_000_000;
+        let before = voluntary_switches();
+        c.sleep_until_ns(deadline);
+        assert!(c.now_ns() >= deadline);
+        assert!(voluntary_switches() > before, "slept to the window's start");
     }
 }

@@ -9,6 +9,7 @@ pub const RT_MLOCKALL: i32 = 4;
 pub const RT_TIMER_SLACK: i32 = 8;
 pub const RT_PREFAULT: i32 = 16;
 pub const RT_CPU_PINNED: i32 = 32;
+pub const RT_SPIN: i32 = 64;
 
 /// SCHED_FIFO priority of the loop thread: above ordinary FIFO work and PREEMPT_RT's threaded
 /// IRQs (50), below the kernel's own per-CPU watchdog/migration threads (99).
@@ -27,6 +28,8 @@ pub struct RealtimeReport {
     pub prefault: bool,
     /// `--rt-cpu`: the CPU the loop thread is pinned to (alone), if pinning succeeded.
     pub pinned_cpu: Option<usize>,
+    /// `--rt-spin-us`: the loop spins this long before each deadline (0: it sleeps to it).
+    pub spin_us: u32,
 }
 
 impl RealtimeReport {
@@ -40,6 +43,7 @@ impl RealtimeReport {
             (self.timer_slack, RT_TIMER_SLACK),
             (self.prefault, RT_PREFAULT),
             (self.pinned_cpu.is_some(), RT_CPU_PINNED),
+            (self.spin_us > 0, RT_SPIN),
         ] {
             if on {
                 f |= bit;
@@ -50,9 +54,15 @@ impl RealtimeReport {
 
     /// One line for the log: what was granted and what was not.
     pub fn describe(&self) -> String {
-        let pinned = self
+        let mut pinned = self
             .pinned_cpu
             .map_or(String::new(), |c| format!("; loop thread alone on CPU {c}"));
+        if self.spin_us > 0 {
+            pinned += &format!(
+                ", spinning the last {} µs before each deadline",
+                self.spin_us
+            );
+        }
         if !self.requested {
             return format!("realtime not requested (plain scheduling){pinned}");
         }

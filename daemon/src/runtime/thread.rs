@@ -78,6 +78,7 @@ where
                     Err(e) => tracing::warn!(cpu = c, "--rt-cpu: pinning the loop thread: {e}"),
                 }
             }
+            report.spin_us = u32::try_from(clock.spin_ns() / 1000).unwrap_or(u32::MAX);
             tracing::info!("{}", report.describe());
             core.set_realtime(report);
             run_loop(&mut core, &mut clock)

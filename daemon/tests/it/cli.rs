@@ -267,3 +267,53 @@ fn rt_cpu_puts_the_loop_thread_alone_on_its_cpu() {
     let flags = summary(&out)["realtime_flags"].as_i64().unwrap_or(0);
     assert_eq!(flags & 32, 32, "RT_CPU_PINNED in {flags}");
 }
+
+/// `--rt-spin-us S`: refused without `--rt-cpu` (a spinning loop on a shared CPU would starve
+/// the rest of the machine there) and above half a period; accepted, it is reported as RT_SPIN
+/// beside RT_CPU_PINNED. (That the spin really replaces the sleep is the clock's unit test.)
+#[test]
+fn rt_spin_us_needs_rt_cpu_and_at_most_half_a_period() {
+    let stderr = |o: &std::process::Output| String::from_utf8_lossy(&o.stderr).into_owned();
+    let alone = hscd(&[
+        "--lcm-url",
+        "memq://",
+        "--duration",
+        "0.1",
+        "--rt-spin-us",
+        "100",
+    ]);
+    assert_eq!(alone.status.code(), Some(2), "{}", stderr(&alone));
+    assert!(stderr(&alone).contains("--rt-cpu"), "{}", stderr(&alone));
+    let allowed = hsc_daemon::runtime::affinity::allowed_cpus().unwrap_or_default();
+    assert!(
+        allowed.len() >= 2,
+        "this test needs two CPUs, found {allowed:?}"
+    );
+    let cpu = allowed[allowed.len() - 1].to_string();
+    let base = [
+        "--lcm-url",
+        "memq://",
+        "--duration",
+        "0.5",
+        "--rt-cpu",
+        cpu.as_str(),
+    ];
+    let too_long = hscd(&[&base[..], &["--rt-spin-us", "501"]].concat());
+    assert_eq!(too_long.status.code(), Some(1), "{}", stderr(&too_long));
+    assert!(
+        stderr(&too_long).contains("at most half a period (500 µs at 1000 Hz)"),
+        "{}",
+        stderr(&too_long)
+    );
+    let ok = hscd(&[&base[..], &["--rt-spin-us", "500"]].concat());
+    assert!(ok.status.success(), "{}", stderr(&ok));
+    let flags = summary(&ok)["realtime_flags"].as_i64().unwrap_or(0);
+    assert_eq!(
+        flags & (32 | 64),
+        32 | 64,
+        "RT_CPU_PINNED and RT_SPIN in {flags}"
+    );
+    let plain = hscd(&base);
+    let flags = summary(&plain)["realtime_flags"].as_i64().unwrap_or(0);
+    assert_eq!(flags & 64, 0, "no RT_SPIN without --rt-spin-us: {flags}");
+}

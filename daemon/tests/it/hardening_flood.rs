@@ -29,6 +29,8 @@ use hsc_lcmtypes::hsc::{
 };
 use lcm::{Lcm, Message, SubscribeOptions};
 
+use crate::flood_timing as timing;
+
 const PORT: u16 = 17792;
 const HUMAN: &str = "HSC_HUMAN_INTENT";
 const AUTOMATION: &str = "HSC_AUTOMATION_INTENT";
@@ -45,8 +47,15 @@ enum Kind {
 
 #[derive(Debug, Clone)]
 enum Rec {
-    Wheel(i64),
-    Authority { step: i64 },
+    /// A tick: its number, when it ran (`utime`, µs since the epoch) and its wake-up lateness.
+    Wheel {
+        tick: i64,
+        utime: i64,
+        late_ns: u64,
+    },
+    Authority {
+        step: i64,
+    },
     Status(Box<status_t>),
     Event(Box<event_t>),
 }
@@ -151,8 +160,65 @@ struct Phase {
     name: String,
     start: Instant,
     end: Instant,
+    /// The same bounds on the clock of `wheel_state_t.utime`.
+    start_us: i64,
+    end_us: i64,
+    /// Steal time on the loop's CPU (all CPUs when not pinned) during the phase, ms.
+    steal_ms: Option<f64>,
+    /// Interrupts the loop's CPU took during the phase (pinned runs only).
+    irqs: String,
     sent: u64,
     send_errors: u64,
+}
+
+impl Phase {
+    /// No message sent (idle or busy).
+    fn unloaded(&self) -> bool {
+        self.name.starts_with("unloaded")
+    }
+
+    /// Unloaded, but the sender thread spinning: the machine as busy as under a flood, with
+    /// nothing sent to hscd.
+    fn busy(&self) -> bool {
+        self.name.starts_with("unloaded, busy")
+    }
+}
+
+/// Bounds of a phase being measured: both clocks and the steal counter at its start.
+struct Open {
+    start: Instant,
+    start_us: i64,
+    steal0: Option<f64>,
+    irq0: Vec<(String, u64)>,
+    cpu: Option<usize>,
+}
+
+impl Open {
+    fn now(cpu: Option<usize>) -> Open {
+        Open {
+            start: Instant::now(),
+            start_us: timing::unix_us(),
+            steal0: timing::steal_ms(cpu),
+            irq0: cpu.map(timing::interrupts).unwrap_or_default(),
+            cpu,
+        }
+    }
+
+    fn close(self, name: String, sent: u64, send_errors: u64) -> Phase {
+        let steal1 = timing::steal_ms(self.cpu);
+        let irq1 = self.cpu.map(timing::interrupts).unwrap_or_default();
+        Phase {
+            name,
+            start: self.start,
+            end: Instant::now(),
+            start_us: self.start_us,
+            end_us: timing::unix_us(),
+            steal_ms: self.steal0.zip(steal1).map(|(a, b)| b - a),
+            irqs: timing::interrupt_delta(&self.irq0, &irq1),
+            sent,
+            send_errors,
+        }
+    }
 }
 
 fn listener(
@@ -183,9 +249,11 @@ fn listener(
             };
             let now = Instant::now();
             let rec = match m.channel.as_str() {
-                "HSC_WHEEL_STATE" => wheel_state_t::decode(&m.data)
-                    .ok()
-                    .map(|w| Rec::Wheel(w.tick)),
+                "HSC_WHEEL_STATE" => wheel_state_t::decode(&m.data).ok().map(|w| Rec::Wheel {
+                    tick: w.tick,
+                    utime: w.utime,
+                    late_ns: u64::try_from(w.actual_ns - w.scheduled_ns).unwrap_or(0),
+                }),
                 "HSC_AUTHORITY" => authority_t::decode(&m.data)
                     .ok()
                     .map(|a| Rec::Authority { step: a.step }),
@@ -285,7 +353,7 @@ fn figures(recs: &[(Instant, Rec)], p: &Phase) -> Figures {
         .iter()
         .filter(|(t, _)| inside(t))
         .filter_map(|(_, r)| match r {
-            Rec::Wheel(k) => Some(*k),
+            Rec::Wheel { tick, .. } => Some(*tick),
             _ => None,
         })
         .collect();
@@ -373,6 +441,11 @@ fn floods_on_every_input_channel_leave_outputs_intact() {
     if let Some(n) = &rt_cpu {
         args.extend(["--rt-cpu", n.as_str()]);
     }
+    // HSC_FLOOD_SPIN_US=S (scripts/flood-hscd SPIN=S, with PIN=1): hscd --rt-spin-us S.
+    let spin = std::env::var("HSC_FLOOD_SPIN_US").ok();
+    if let Some(s) = &spin {
+        args.extend(["--rt-spin-us", s.as_str()]);
+    }
     let daemon = crate::common::Daemon::start(&url, &args);
     if let Some(cpu) = keep_off_cpu {
         hsc_daemon::runtime::affinity::keep_off(cpu).unwrap_or_else(|e| panic!("{e}"));
@@ -387,15 +460,27 @@ fn floods_on_every_input_channel_leave_outputs_intact() {
     let mut junk = Junk(0x9e37_79b9_7f4a_7c15);
     let mut seq: i64 = 1;
     let mut phases: Vec<Phase> = vec![];
-    let before_unloaded = Instant::now();
-    std::thread::sleep(Duration::from_secs_f64(phase_s.max(1.0)));
-    phases.push(Phase {
-        name: "unloaded".into(),
-        start: before_unloaded,
-        end: Instant::now(),
-        sent: 0,
-        send_errors: 0,
-    });
+    // HSC_FLOOD_INTERLEAVE=1 (scripts/flood-hscd): before every flood phase and after the
+    // last, an unloaded phase and an unloaded-but-busy one (the sender thread spins and sends
+    // nothing), so the host's drift shows as the unloaded phases' spread, and a flood can be
+    // told apart from merely keeping the machine busy (a busy VM wakes its vCPUs sooner).
+    let interleave = std::env::var("HSC_FLOOD_INTERLEAVE").as_deref() == Ok("1");
+    let mut unloaded_phases = 0;
+    let mut unloaded = |phases: &mut Vec<Phase>| {
+        unloaded_phases += 1;
+        let open = Open::now(keep_off_cpu);
+        std::thread::sleep(Duration::from_secs_f64(phase_s.max(1.0)));
+        phases.push(open.close(format!("unloaded #{unloaded_phases}"), 0, 0));
+        if interleave {
+            let open = Open::now(keep_off_cpu);
+            let end = open.start + Duration::from_secs_f64(phase_s.max(1.0));
+            while Instant::now() < end {
+                std::hint::spin_loop();
+            }
+            phases.push(open.close(format!("unloaded, busy #{unloaded_phases}"), 0, 0));
+        }
+    };
+    unloaded(&mut phases);
     type Check = (
         String,
         Kind,
@@ -421,10 +506,13 @@ fn floods_on_every_input_channel_leave_outputs_intact() {
             } else {
                 max_msgs
             };
+            if interleave {
+                unloaded(&mut phases);
+            }
             let before = wait_status(&recs, Instant::now());
             let first_seq = seq + 1;
-            let start = Instant::now();
-            let deadline = start + Duration::from_secs_f64(phase_s);
+            let open = Open::now(keep_off_cpu);
+            let deadline = open.start + Duration::from_secs_f64(phase_s);
             let (mut sent, mut errors) = (0u64, 0u64);
             while Instant::now() < deadline && sent < cap {
                 seq += 1;
@@ -439,15 +527,8 @@ fn floods_on_every_input_channel_leave_outputs_intact() {
             if let Some(left) = deadline.checked_duration_since(Instant::now()) {
                 std::thread::sleep(left);
             }
-            let end = Instant::now();
             let name = format!("{kind:?} {channel}");
-            phases.push(Phase {
-                name: name.clone(),
-                start,
-                end,
-                sent,
-                send_errors: errors,
-            });
+            phases.push(open.close(name.clone(), sent, errors));
             // The status after the flood has settled carries its counters: hscd may still be
             // working through a backlog (HSC_TRIAL_CMD's subscription queue is unbounded), and
             // an answer counted below must belong to a command counted here.
@@ -455,6 +536,9 @@ fn floods_on_every_input_channel_leave_outputs_intact() {
             let after = wait_settled(&recs, channel);
             checks.push((name, kind, channel, before, after, sent, (first_seq, seq)));
         }
+    }
+    if interleave {
+        unloaded(&mut phases);
     }
     let (listener_drops, hscd_drops) =
         (udp_socket_drops(None), udp_socket_drops(Some(daemon.pid())));
@@ -466,6 +550,7 @@ fn floods_on_every_input_channel_leave_outputs_intact() {
 
     // --- the report (scripts/flood-hscd shows it; cargo test keeps it unless --nocapture) ---
     let base = figures(&recs, &phases[0]);
+    assert!(phases[0].unloaded() && !phases[0].busy());
     println!(
         "{:<34} {:>8} {:>6} {:>9} {:>8} {:>9} {:>8} {:>10} {:>10}",
         "phase",
@@ -499,6 +584,7 @@ fn floods_on_every_input_channel_leave_outputs_intact() {
     }
     let summary = fin.summary();
     println!("hscd_summary {summary}");
+    print_timing(&recs, &phases);
 
     // --- the assertions (all collected, so one run shows every broken property) ---
     let mut failed: Vec<String> = vec![];
@@ -588,7 +674,7 @@ fn floods_on_every_input_channel_leave_outputs_intact() {
         (
             "HSC_WHEEL_STATE tick",
             seqs_of(&|r| match r {
-                Rec::Wheel(k) => Some(*k),
+                Rec::Wheel { tick, .. } => Some(*tick),
                 _ => None,
             }),
         ),
@@ -705,6 +791,105 @@ fn floods_on_every_input_channel_leave_outputs_intact() {
         failed.len(),
         failed.join("\n")
     );
+}
+
+/// The lateness table: every phase's p50 / p99 / max over all its ticks and the steal time,
+/// each flood phase against the pooled unloaded phases (and their spread), then all flood
+/// ticks together against all unloaded ticks.
+fn print_timing(recs: &[(Instant, Rec)], phases: &[Phase]) {
+    let ticks: Vec<(i64, u64)> = recs
+        .iter()
+        .filter_map(|(_, r)| match r {
+            Rec::Wheel { utime, late_ns, .. } => Some((*utime, *late_ns)),
+            _ => None,
+        })
+        .collect();
+    let lat: Vec<timing::Lateness> = phases
+        .iter()
+        .map(|p| timing::lateness_between(&ticks, p.start_us, p.end_us))
+        .collect();
+    // 0: idle, 1: busy, 2: flood.
+    let class = |p: &Phase| match (p.unloaded(), p.busy()) {
+        (true, false) => 0,
+        (true, true) => 1,
+        _ => 2,
+    };
+    let pick = |c: usize| -> Vec<&timing::Lateness> {
+        phases
+            .iter()
+            .zip(&lat)
+            .filter(|(p, _)| class(p) == c)
+            .map(|(_, l)| l)
+            .collect()
+    };
+    let pooled: Vec<timing::Lateness> = (0..3).map(|c| timing::Lateness::pooled(pick(c))).collect();
+    let p99s: Vec<Vec<f64>> = (0..2)
+        .map(|c| pick(c).iter().map(|l| l.p99_us()).collect())
+        .collect();
+    println!(
+        "lateness {:<32} {:>6} {:>8} {:>8} {:>9} {:>9} {:>7} {:>7}  verdict (against idle; busy)",
+        "phase", "ticks", "p50 µs", "p99 µs", "max µs", "steal ms", "p99/idle", "p99/busy"
+    );
+    let word = |v: timing::Verdict| {
+        if v.within_10_percent {
+            "within 10 %"
+        } else if v.inside_unloaded_spread {
+            "> 10 %, inside the spread"
+        } else {
+            "WORSE than every phase"
+        }
+    };
+    for (p, l) in phases.iter().zip(&lat) {
+        let steal = p.steal_ms.map_or("-".to_owned(), |s| format!("{s:.0}"));
+        let idle = timing::verdict(l.p99_us(), &p99s[0], pooled[0].p99_us());
+        let busy = (!p99s[1].is_empty())
+            .then(|| timing::verdict(l.p99_us(), &p99s[1], pooled[1].p99_us()));
+        let verdict = match (class(p), busy) {
+            (2, Some(b)) => format!("{}; {}", word(idle), word(b)),
+            (2, None) => word(idle).to_owned(),
+            _ => String::new(),
+        };
+        println!(
+            "lateness {:<32} {:>6} {:>8.1} {:>8.1} {:>9.0} {:>9} {:>8.2} {:>8}  {verdict}",
+            p.name,
+            l.count(),
+            l.p50_us(),
+            l.p99_us(),
+            l.max_us(),
+            steal,
+            idle.ratio,
+            busy.map_or("-".to_owned(), |b| format!("{:.2}", b.ratio)),
+        );
+        if !p.irqs.is_empty() {
+            println!("lateness   irqs on the loop's CPU: {}", p.irqs);
+        }
+    }
+    let names = ["unloaded", "unloaded, busy", "flooded"];
+    for (c, name) in names.iter().enumerate() {
+        let l = &pooled[c];
+        if l.count() == 0 {
+            continue;
+        }
+        let spread = p99s.get(c).map_or(String::new(), |v| {
+            let lo = v.iter().copied().fold(f64::INFINITY, f64::min);
+            let hi = v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            format!(" (phase p99s {lo:.1}–{hi:.1} µs)")
+        });
+        let vs_busy = if pooled[1].count() > 0 {
+            format!(", / busy p99 {:.2}", l.p99_us() / pooled[1].p99_us())
+        } else {
+            String::new()
+        };
+        println!(
+            "lateness pooled {name}: p50 {:.1} µs, p99 {:.1} µs, max {:.0} µs over {} ticks{spread}; \
+             p99 / unloaded p99 {:.2}{vs_busy}",
+            l.p50_us(),
+            l.p99_us(),
+            l.max_us(),
+            l.count(),
+            l.p99_us() / pooled[0].p99_us(),
+        );
+    }
 }
 
 /// Datagrams the kernel dropped at the UDP sockets of process `pid` (`self` when None): the

@@ -26,6 +26,7 @@ mod e2e_faults;
 mod e2e_python;
 mod e2e_sim;
 mod e2e_status;
+mod flood_timing;
 mod fuzz_regressions;
 mod hardening_confinement;
 mod hardening_flood;

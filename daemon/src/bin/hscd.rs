@@ -212,6 +212,14 @@ fn run() -> anyhow::Result<ExitCode> {
                 "max_compute_us": s.max_compute_us,
                 "max_mpc_us": s.max_mpc_us,
                 "telemetry_dropped": s.telemetry_dropped,
+                // Per output, as status_t.*_dropped (their sum is telemetry_dropped).
+                "dropped": {
+                    "wheel_state": s.dropped.wheel,
+                    "authority": s.dropped.authority,
+                    "event": s.dropped.events,
+                    "status": s.dropped.status,
+                    "journal": s.dropped.applied,
+                },
                 "clip_count": s.clip_count,
                 "realtime_flags": s.realtime.flags(),
                 "published": {

@@ -71,6 +71,8 @@ pub struct LoopSummary {
     pub max_compute_us: f64,
     pub max_mpc_us: f64,
     pub telemetry_dropped: u64,
+    /// The same drops per output (their sum is `telemetry_dropped`).
+    pub dropped: super::io::DropCounts,
     pub clip_count: u64,
     pub realtime: RealtimeReport,
 }
@@ -527,6 +529,7 @@ impl<S: DriverSet> LoopCore<S> {
             max_compute_us: self.timing.max_compute_ns as f64 / 1000.0,
             max_mpc_us: self.timing.max_mpc_ns as f64 / 1000.0,
             telemetry_dropped: self.shared.outputs.dropped_total(),
+            dropped: self.shared.outputs.drops.snapshot(),
             clip_count: c.clip_count,
             realtime: self.realtime,
         }

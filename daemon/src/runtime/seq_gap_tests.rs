@@ -98,6 +98,10 @@ fn an_event_dropped_on_a_full_queue_is_a_seq_gap_counted_in_event_dropped() {
     assert_eq!((st.event_dropped, st.telemetry_dropped), (1, 1));
     assert_eq!((st.status_dropped, st.wheel_state_dropped), (0, 0));
     assert_eq!((st.authority_dropped, st.journal_dropped), (0, 0));
+    // The exit summary counts the same per output.
+    let summary = core.shutdown();
+    assert_eq!((summary.dropped.events, summary.dropped.total()), (1, 1));
+    assert_eq!(summary.telemetry_dropped, 1);
 }
 
 #[test]

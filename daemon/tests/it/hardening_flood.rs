@@ -715,6 +715,22 @@ fn floods_on_every_input_channel_leave_outputs_intact() {
             last.telemetry_dropped
         ),
     );
+    // The exit summary has the same counters per output; the last status was made before the
+    // summary, so each of its counters is at most the summary's.
+    let in_summary = |k: &str| summary["dropped"][k].as_i64().unwrap_or(-1);
+    let summary_per_output =
+        ["wheel_state", "authority", "event", "status", "journal"].map(in_summary);
+    check(
+        summary_per_output.iter().sum::<i64>() == counted_drops
+            && per_output
+                .iter()
+                .zip(&summary_per_output)
+                .all(|(st, su)| st <= su),
+        format!(
+            "summary drops {summary_per_output:?} (total {counted_drops}) against the last \
+             status's {per_output:?}"
+        ),
+    );
     check(
         last.telemetry_dropped <= counted_drops,
         format!(

@@ -47,6 +47,15 @@ pub fn fault_names(flags: i64) -> Vec<String> {
         .collect()
 }
 
+/// `status_t`'s per-output drop counters and the names the header gives them.
+pub const DROP_FIELDS: [(&str, &str); 5] = [
+    ("wheel_state_dropped", "wheel_state"),
+    ("authority_dropped", "authority"),
+    ("event_dropped", "event"),
+    ("status_dropped", "status"),
+    ("journal_dropped", "journal"),
+];
+
 /// What the header shows of one status message.
 #[derive(Debug, Clone, PartialEq)]
 pub struct StatusSummary {
@@ -59,6 +68,9 @@ pub struct StatusSummary {
     pub lateness_max_us: f64,
     pub overruns: i64,
     pub late_ticks: i64,
+    /// Output records hscd dropped on a full queue, per output (`status_t.*_dropped`), in the
+    /// order of [`DROP_FIELDS`]; all 0 for a status from before those fields.
+    pub dropped: [i64; 5],
     pub driver: String,
     pub version: String,
 }
@@ -79,6 +91,7 @@ impl StatusSummary {
             lateness_max_us: float("lateness_max_us"),
             overruns: int("overruns"),
             late_ticks: int("late_ticks"),
+            dropped: DROP_FIELDS.map(|(field, _)| int(field)),
             driver: text(s, "driver"),
             version: text(s, "version"),
         })
@@ -97,11 +110,25 @@ impl StatusSummary {
         )
     }
 
-    /// `tick 1234  period 1000 µs  lateness p50 3.1 / p99 12.0 / max 40.2 µs  overruns 0  late 0`.
+    /// `tick 1234  period 1000 µs  lateness p50 3.1 / p99 12.0 / max 40.2 µs  overruns 0  late 0
+    /// dropped 0`; drops by output when there are any (`dropped 12 (wheel_state 10, event 2)`):
+    /// a dropped record is a gap a listener will see, so it belongs beside the timing.
     pub fn timing_line(&self) -> String {
+        let total: i64 = self.dropped.iter().sum();
+        let by_output: Vec<String> = DROP_FIELDS
+            .iter()
+            .zip(self.dropped)
+            .filter(|(_, n)| *n != 0)
+            .map(|((_, name), n)| format!("{name} {n}"))
+            .collect();
+        let dropped = if by_output.is_empty() {
+            format!("{total}")
+        } else {
+            format!("{total} ({})", by_output.join(", "))
+        };
         format!(
             "tick {}  period {:.0} µs  lateness p50 {:.1} / p99 {:.1} / max {:.1} µs  overruns {}  \
-             late {}",
+             late {}  dropped {dropped}",
             self.tick,
             self.period_us,
             self.lateness_p50_us,
@@ -170,6 +197,31 @@ mod tests {
             timing.starts_with("tick 77  period 1000 µs  lateness p50 0.0 / p99 12.5"),
             "{timing}"
         );
-        assert!(timing.ends_with("overruns 3  late 0"), "{timing}");
+        assert!(
+            timing.ends_with("overruns 3  late 0  dropped 0"),
+            "{timing}"
+        );
+    }
+
+    #[test]
+    fn drops_by_output_in_the_timing_line() {
+        let msg = status_t {
+            wheel_state_dropped: 10,
+            event_dropped: 2,
+            telemetry_dropped: 12,
+            ..Default::default()
+        };
+        let reg = Registry::hsc().unwrap_or_default();
+        let bytes = msg.encode().unwrap_or_default();
+        let (_, v) = reg.decode(&bytes).unwrap_or(("", Value::Bool(false)));
+        let Some(s) = StatusSummary::from_value(&v) else {
+            panic!("not a struct: {v:?}")
+        };
+        assert_eq!(s.dropped, [10, 0, 2, 0, 0]);
+        let timing = s.timing_line();
+        assert!(
+            timing.ends_with("dropped 12 (wheel_state 10, event 2)"),
+            "{timing}"
+        );
     }
 }

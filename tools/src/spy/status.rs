@@ -56,6 +56,34 @@ pub const DROP_FIELDS: [(&str, &str); 5] = [
     ("journal_dropped", "journal"),
 ];
 
+/// What `status_t.realtime_flags` says, for the header: `off` (not requested), the grants
+/// (`FIFO|MLOCK|SLACK|PREFAULT|PINNED|SPIN`), and `FIFO refused` when `--realtime` was asked
+/// for but SCHED_FIFO was not granted (the rig then runs with ordinary scheduling).
+pub fn realtime_names(flags: i64) -> String {
+    const GRANTS: [(i32, &str); 6] = [
+        (status_t::RT_SCHED_FIFO, "FIFO"),
+        (status_t::RT_MLOCKALL, "MLOCK"),
+        (status_t::RT_TIMER_SLACK, "SLACK"),
+        (status_t::RT_PREFAULT, "PREFAULT"),
+        (status_t::RT_CPU_PINNED, "PINNED"),
+        (status_t::RT_SPIN, "SPIN"),
+    ];
+    let has = |bit: i32| flags & i64::from(bit) != 0;
+    let mut names: Vec<&str> = GRANTS
+        .iter()
+        .filter(|(bit, _)| has(*bit))
+        .map(|(_, n)| *n)
+        .collect();
+    if has(status_t::RT_REQUESTED) && !has(status_t::RT_SCHED_FIFO) {
+        names.push("FIFO refused");
+    }
+    if names.is_empty() {
+        "off".to_owned()
+    } else {
+        names.join("|")
+    }
+}
+
 /// What the header shows of one status message.
 #[derive(Debug, Clone, PartialEq)]
 pub struct StatusSummary {
@@ -71,6 +99,8 @@ pub struct StatusSummary {
     /// Output records hscd dropped on a full queue, per output (`status_t.*_dropped`), in the
     /// order of [`DROP_FIELDS`]; all 0 for a status from before those fields.
     pub dropped: [i64; 5],
+    /// `status_t.realtime_flags`.
+    pub realtime_flags: i64,
     pub driver: String,
     pub version: String,
 }
@@ -92,12 +122,13 @@ impl StatusSummary {
             overruns: int("overruns"),
             late_ticks: int("late_ticks"),
             dropped: DROP_FIELDS.map(|(field, _)| int(field)),
+            realtime_flags: int("realtime_flags"),
             driver: text(s, "driver"),
             version: text(s, "version"),
         })
     }
 
-    /// `RUNNING  faults: STALE_INTENT|MOTOR  driver sim  hscd 0.1.0`.
+    /// `RUNNING  faults: STALE_INTENT|MOTOR  driver sim  rt FIFO|MLOCK  hscd 0.1.0`.
     pub fn state_line(&self) -> String {
         let faults = if self.faults.is_empty() {
             "none".to_owned()
@@ -105,8 +136,12 @@ impl StatusSummary {
             self.faults.join("|")
         };
         format!(
-            "{}  faults: {}  driver {}  {}",
-            self.state, faults, self.driver, self.version
+            "{}  faults: {}  driver {}  rt {}  {}",
+            self.state,
+            faults,
+            self.driver,
+            realtime_names(self.realtime_flags),
+            self.version
         )
     }
 
@@ -190,7 +225,7 @@ mod tests {
         assert_eq!((s.tick, s.overruns), (77, 3));
         assert_eq!(
             s.state_line(),
-            "FAULTED  faults: WATCHDOG  driver sim  hscd 0.1.0"
+            "FAULTED  faults: WATCHDOG  driver sim  rt off  hscd 0.1.0"
         );
         let timing = s.timing_line();
         assert!(
@@ -201,6 +236,17 @@ mod tests {
             timing.ends_with("overruns 3  late 0  dropped 0"),
             "{timing}"
         );
+    }
+
+    #[test]
+    fn realtime_grants_by_name() {
+        assert_eq!(realtime_names(0), "off");
+        assert_eq!(realtime_names(31), "FIFO|MLOCK|SLACK|PREFAULT");
+        assert_eq!(realtime_names(127), "FIFO|MLOCK|SLACK|PREFAULT|PINNED|SPIN");
+        // Requested, FIFO refused (no CAP_SYS_NICE), memory locked anyway.
+        assert_eq!(realtime_names(1 | 4), "MLOCK|FIFO refused");
+        // --rt-cpu without --realtime.
+        assert_eq!(realtime_names(32), "PINNED");
     }
 
     #[test]

@@ -88,7 +88,12 @@ pub fn run(opts: Options) -> anyhow::Result<RunReport> {
     // Before any thread exists: every thread spawned from here on inherits "off the loop's
     // CPU"; the loop thread then pins itself to it.
     let cfg = &opts.config;
-    check_spin(opts.rt_spin_us, opts.rt_cpu, cfg.loop_().rate_hz)?;
+    check_spin(
+        opts.rt_spin_us,
+        opts.rt_cpu,
+        cfg.loop_().rate_hz,
+        cfg.loop_().clock == ClockKind::Manual,
+    )?;
     if let Some(cpu) = opts.rt_cpu {
         crate::runtime::affinity::keep_off(cpu).map_err(anyhow::Error::msg)?;
     }
@@ -259,11 +264,19 @@ pub const CALIBRATION_ENV: &str = "HSC_CALIBRATION";
 /// Logs the bridge's link statistics every 10 s while they change (HSC_STATUS carries them at
 /// its own rate; the log keeps a record in hscd's output).
 /// `--rt-spin-us`: only with `--rt-cpu` (a spinning SCHED_FIFO thread on a shared CPU starves
-/// everything else there) and at most half a period (RT throttling and the tick's own work
-/// need the rest).
-fn check_spin(spin_us: u32, rt_cpu: Option<usize>, rate_hz: u32) -> anyhow::Result<()> {
+/// everything else there), at most half a period (RT throttling and the tick's own work need
+/// the rest), and only on the real-time clock (the manual one never sleeps).
+fn check_spin(
+    spin_us: u32,
+    rt_cpu: Option<usize>,
+    rate_hz: u32,
+    manual: bool,
+) -> anyhow::Result<()> {
     if spin_us == 0 {
         return Ok(());
+    }
+    if manual {
+        bail!("--rt-spin-us {spin_us}: the manual clock never sleeps, so there is nothing to spin");
     }
     if rt_cpu.is_none() {
         bail!("--rt-spin-us {spin_us} needs --rt-cpu: the loop must have its CPU to itself");

@@ -305,6 +305,13 @@ fn rt_spin_us_needs_rt_cpu_and_at_most_half_a_period() {
         "{}",
         stderr(&too_long)
     );
+    let manual = hscd(&[&base[..], &["--rt-spin-us", "100", "--clock", "manual"]].concat());
+    assert_eq!(manual.status.code(), Some(1), "{}", stderr(&manual));
+    assert!(
+        stderr(&manual).contains("manual clock"),
+        "{}",
+        stderr(&manual)
+    );
     let ok = hscd(&[&base[..], &["--rt-spin-us", "500"]].concat());
     assert!(ok.status.success(), "{}", stderr(&ok));
     let flags = summary(&ok)["realtime_flags"].as_i64().unwrap_or(0);

@@ -269,7 +269,8 @@ fn rt_cpu_puts_the_loop_thread_alone_on_its_cpu() {
 }
 
 /// `--rt-spin-us S`: refused without `--rt-cpu` (a spinning loop on a shared CPU would starve
-/// the rest of the machine there) and above half a period; accepted, it is reported as RT_SPIN
+/// the rest of the machine there), above half a period and with the manual clock (which never
+/// sleeps); accepted, it is reported as RT_SPIN
 /// beside RT_CPU_PINNED. (That the spin really replaces the sleep is the clock's unit test.)
 #[test]
 fn rt_spin_us_needs_rt_cpu_and_at_most_half_a_period() {

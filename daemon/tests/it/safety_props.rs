@@ -98,7 +98,16 @@ fn check(limits: SafetyLimits, ticks: Vec<Tick>) -> Result<(), TestCaseError> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 512, ..ProptestConfig::default() })]
+    // New failing cases are saved beside this file (`safety_props.proptest-regressions`) and
+    // replayed from there; proptest's default would put them under `tests/proptest-regressions/`
+    // (the first directory up from here that has a main.rs is `tests/it/`).
+    #![proptest_config(ProptestConfig {
+        cases: 512,
+        failure_persistence: Some(Box::new(
+            proptest::test_runner::FileFailurePersistence::WithSource("proptest-regressions"),
+        )),
+        ..ProptestConfig::default()
+    })]
 
     #[test]
     fn torque_is_finite_bounded_and_gated_default_limits(ticks in proptest::collection::vec(tick(), 1..64)) {

@@ -17,7 +17,11 @@
 //!
 //! `HSC_FLOOD_S` sets the seconds per phase (default 0.5), `HSC_FLOOD_MAX` the messages per
 //! phase (default 10000; oversized ones are capped at 1/100 of it), `HSC_FLOOD_PLAIN=1` runs
-//! hscd without `--realtime`.
+//! hscd without `--realtime`, `HSC_FLOOD_RT_CPU=N` with `--rt-cpu N` (this test's threads off
+//! CPU N), `HSC_FLOOD_SPIN_US=S` with `--rt-spin-us S`, and `HSC_FLOOD_INTERLEAVE=1` puts an
+//! idle and a busy unloaded phase before every flood phase. The lateness lines (every tick,
+//! per phase, against the unloaded phases) are [`crate::flood_timing`]'s; `scripts/flood-hscd`
+//! sets all of these.
 
 use std::sync::Arc;
 use std::sync::Mutex;

@@ -31,7 +31,7 @@ pub struct IntentSample {
     /// When the bus accepted it, µs since the Unix epoch.
     pub recv_utime: i64,
     pub preview_start_utime: i64,
-    /// Controller sample of preview[0], or -1 (align by time).
+    /// Controller sample of `preview[0]`, or -1 (align by time).
     pub preview_start_sample: i64,
     pub ts_s: f64,
     /// Valid samples in `angles_rad`, 1..=MAX_PREVIEW.

@@ -14,7 +14,7 @@
 //! the trial like any fault. Outside a trial the manual clock free-runs as without lockstep.
 //!
 //! Bit-exact runs: inside a lockstep trial, intents are read in trial time (integer ticks and
-//! µs from the trial's start, [`TrialFrame`]) rather than absolute loop time, so the rounding
+//! µs from the trial's start, `TrialFrame`) rather than absolute loop time, so the rounding
 //! does not depend on which tick the trial happened to start on (the idle loop free-runs).
 //!
 //! The intent source learns which sample is wanted from HSC_AUTHORITY (published at step k

@@ -156,7 +156,7 @@ const INDEX: u8 = 0b011;
 /// A wait-free latest-value slot from one producer to the loop (a triple buffer).
 ///
 /// Three slots; at any time the writer owns one, the reader owns one, and the third is the
-/// "back" slot named by `back` (with [`FRESH`] when it holds an unread value). Those three
+/// "back" slot named by `back` (with `FRESH` when it holds an unread value). Those three
 /// indices are always a permutation of 0, 1, 2, so no slot is ever touched by both sides:
 /// - write: fill the writer's slot, then swap it in as the back slot (marked fresh) and take
 ///   the old back slot as the writer's; if that one was fresh, its value was never read and is

@@ -14,7 +14,7 @@
 //! - [`lockstep`]: script time from the daemon's HSC_WHEEL_STATE ticks (pure).
 //! - [`follow`]: `--lockstep` as a whole (pure): wheel states outside trials, the trial's
 //!   controller samples inside one, `--wait-trial`.
-//! - [`follow_bus`]: `--lockstep` on the bus (wheel states, trial events, controller steps).
+//! - `follow_bus`: `--lockstep` on the bus (wheel states, trial events, controller steps).
 //! - [`output`]: `--dry-run` JSON lines.
 //! - [`send`]: the dry-run and real-time loops, the bus sender.
 

@@ -1,5 +1,5 @@
 //! The loops that send: `--dry-run` (JSON lines, no bus, no waiting) and real time (absolute
-//! deadlines at `--rate-hz`); `--lockstep` is in [`super::follow_bus`]. Stops at the run length
+//! deadlines at `--rate-hz`); `--lockstep` is in `super::follow_bus`. Stops at the run length
 //! or on SIGINT/SIGTERM.
 
 use std::io::Write;

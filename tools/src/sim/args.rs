@@ -35,7 +35,7 @@ pub struct SimCli {
 
 #[derive(Debug, Subcommand)]
 pub enum Command {
-    /// Run all 12 paper runs; write <run>.csv, metrics.json and fig3..fig6 (.png and .svg).
+    /// Run all 12 paper runs; write RUN.csv for each, metrics.json and fig3..fig6 (.png and .svg).
     #[command(after_help = "Example: hsc-sim paper --out out/paper")]
     Paper(PaperArgs),
     /// Run user scenarios (TOML), optionally swept over parameters.

@@ -26,7 +26,7 @@ pub fn generated_config(url: &str, manual: bool) -> String {
     )
 }
 
-/// hscd next to the running executable (a cargo build puts both in target/<profile>/), else
+/// hscd next to the running executable (a cargo build puts both in `target/<profile>/`), else
 /// the first `hscd` on PATH.
 pub fn default_hscd() -> anyhow::Result<PathBuf> {
     let exe = std::env::current_exe().context("finding this executable")?;

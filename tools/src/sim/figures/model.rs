@@ -26,7 +26,7 @@ pub struct Series {
     pub label: String,
     pub color: Rgb,
     pub dashed: bool,
-    /// (t [s], value)
+    /// (t in s, value)
     pub points: Vec<(f64, f64)>,
 }
 

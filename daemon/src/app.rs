@@ -85,8 +85,6 @@ pub struct RunReport {
 
 /// Runs the daemon to completion.
 pub fn run(opts: Options) -> anyhow::Result<RunReport> {
-    // Before any thread exists: every thread spawned from here on inherits "off the loop's
-    // CPU"; the loop thread then pins itself to it.
     let cfg = &opts.config;
     check_spin(
         opts.rt_spin_us,
@@ -94,6 +92,8 @@ pub fn run(opts: Options) -> anyhow::Result<RunReport> {
         cfg.loop_().rate_hz,
         cfg.loop_().clock == ClockKind::Manual,
     )?;
+    // Before any thread exists: every thread spawned from here on inherits "off the loop's
+    // CPU"; the loop thread then pins itself to it.
     if let Some(cpu) = opts.rt_cpu {
         crate::runtime::affinity::keep_off(cpu).map_err(anyhow::Error::msg)?;
     }

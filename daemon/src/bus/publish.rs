@@ -52,10 +52,9 @@ pub struct PublishCounts {
     pub errors: u64,
 }
 
-/// How long the publisher sleeps when every queue was empty under the manual clock, and between
-/// the retries after a paced wake-up that found nothing. Short against the 1 ms tick: an output
-/// waits at most about this long, plus the timer slack. Polling with it alone cost ≈ 3 k
-/// wake-ups/s at 1 kHz, hence the pacing (daemon/README.md, "Threads").
+/// How long the publisher sleeps when every queue was empty. Short against the 1 ms tick (an
+/// output waits at most about this long, plus the timer slack); the cost is the wake-ups
+/// (≈ 3 k/s at 1 kHz, see daemon/README.md, "Threads").
 pub const IDLE_POLL: Duration = Duration::from_micros(200);
 
 /// How long after a tick's deadline the paced publisher wakes: the loop's usual wake-up

@@ -132,7 +132,6 @@ fn run_on<S: hsc_drivers::DriverSet + 'static>(
         .clone()
         .context("lcm.url must be resolved before run")?;
     let params = LoopParams::from_config(cfg, opts.duration_s);
-    let params_period_ns = params.period_ns;
     let controller =
         Controller::new(controller_config(cfg)).context("controller config rejected")?;
 
@@ -191,19 +190,12 @@ fn run_on<S: hsc_drivers::DriverSet + 'static>(
         subs.spawn(shared.clone(), limits);
         // The publisher on its own thread: input floods on this runtime cannot starve it.
         let (done_tx, done_rx) = tokio::sync::oneshot::channel::<()>();
-        // The loop's clock, made here so that the publisher can wake on the same tick grid.
-        let clock =
-            (!manual).then(|| MonotonicClock::with_spin_ns(u64::from(opts.rt_spin_us) * 1000));
-        let pacer = clock.as_ref().map(|c| publish::Pacer {
-            clock: c.without_spin(),
-            period_ns: params_period_ns,
-        });
         let publisher = {
             let (lcm, shared) = (lcm.clone(), shared.clone());
             std::thread::Builder::new()
                 .name("hscd-pub".into())
                 .spawn(move || {
-                    let counts = publish::run(lcm, shared, info, journal, pacer);
+                    let counts = publish::run(lcm, shared, info, journal);
                     // The runtime keeps serving the inputs until the publisher has flushed.
                     let _ = done_tx.send(());
                     counts
@@ -216,11 +208,16 @@ fn run_on<S: hsc_drivers::DriverSet + 'static>(
             scenario = opts.scenario.as_ref().map_or("-", |s| s.name.as_str()),
             "hscd ready"
         );
-        let spawned = match clock {
-            None => crate::runtime::spawn(core, ManualClock::new(), opts.realtime, opts.rt_cpu),
-            Some(c) => crate::runtime::spawn(core, c, opts.realtime, opts.rt_cpu),
-        };
-        let handle = match spawned {
+        let handle = match if manual {
+            crate::runtime::spawn(core, ManualClock::new(), opts.realtime, opts.rt_cpu)
+        } else {
+            crate::runtime::spawn(
+                core,
+                MonotonicClock::with_spin_ns(u64::from(opts.rt_spin_us) * 1000),
+                opts.realtime,
+                opts.rt_cpu,
+            )
+        } {
             Ok(h) => h,
             Err(e) => {
                 // No loop will ever mark itself done: let the publisher flush and end.

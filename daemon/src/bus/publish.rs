@@ -1,15 +1,8 @@
 //! The publisher: drains the loop's output queues, turns each record into its `hsc` message
 //! and publishes it; writes the replay journal; drops controllers the loop retired. Runs on an
 //! OS thread of its own ("hscd-pub"), not on the tokio runtime: the input tasks decoding a
-//! flood there cannot starve it, and it sleeps in µs rather than tokio's ms timer.
+//! flood there cannot starve it, and its idle wait is ~200 µs rather than tokio's ms timer.
 //! Runs until the loop has stopped and every queue is empty (the flush on shutdown).
-//!
-//! On the real-time clock it wakes on the loop's own tick grid ([`Pacer`]): `PACE_OFFSET`
-//! after each tick's deadline, when the tick's records are normally queued, drains, and
-//! sleeps to the next tick; if it found nothing (the tick was late) it looks again up to
-//! `PACE_RETRIES` times, `IDLE_POLL` apart. About one wake-up per tick instead of one per
-//! 200 µs. Under the manual clock (no wall-clock grid; the loop may wait on us) it polls
-//! every `IDLE_POLL`.
 //!
 //! Sequence numbers are the loop's (`EventRecord::seq`, `StatusRecord::seq`): what the loop
 //! dropped on a full queue is a gap on the bus, and counted in status_t.*_dropped.
@@ -18,8 +11,6 @@ use std::io::Write;
 use std::sync::Arc;
 use std::sync::atomic::Ordering;
 use std::time::Duration;
-
-use crate::runtime::clock::{Clock, MonotonicClock};
 
 use hsc_lcmtypes::hsc::{authority_t, event_t, status_t, wheel_state_t};
 use lcm::Lcm;
@@ -57,84 +48,13 @@ pub struct PublishCounts {
 /// (≈ 3 k/s at 1 kHz, see daemon/README.md, "Threads").
 pub const IDLE_POLL: Duration = Duration::from_micros(200);
 
-/// How long after a tick's deadline the paced publisher wakes: the loop's usual wake-up
-/// lateness and tick work fit in it (lateness p50 30–70 µs plain, < 1 µs spinning, work a few
-/// µs), and the publisher's own wake-up latency comes on top.
-pub const PACE_OFFSET: Duration = Duration::from_micros(100);
-
-/// Looks after a paced wake-up that found nothing, `IDLE_POLL` apart, before sleeping to the
-/// next tick (a tick later than that is published with the next one).
-pub const PACE_RETRIES: u32 = 2;
-
-/// The loop's tick grid, for the publisher's wake-ups (real-time clock only).
-#[derive(Debug, Clone)]
-pub struct Pacer {
-    /// The loop's clock (same epoch, never spinning).
-    pub clock: MonotonicClock,
-    pub period_ns: u64,
-}
-
-impl Pacer {
-    fn sleep_to_next_tick(&mut self) {
-        let now = self.clock.now_ns();
-        let wake = next_wake_ns(now, self.period_ns, PACE_OFFSET.as_nanos() as u64);
-        self.clock.sleep_until_ns(wake);
-    }
-}
-
-/// What the publisher does after a drain pass.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Next {
-    /// The pass published something: drain again at once (a pass is bounded per queue).
-    Drain,
-    /// Nothing yet: look again after `IDLE_POLL`.
-    Poll,
-    /// Sleep to `PACE_OFFSET` after the next tick's deadline.
-    NextTick,
-}
-
-/// The paced publisher's decision after each drain pass, from what it found since its last
-/// tick-aligned wake-up (pure, so the policy is tested without threads or clocks).
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
-pub struct Pace {
-    found: bool,
-    misses: u32,
-}
-
-impl Pace {
-    /// `published`: records the pass just published.
-    pub fn after_drain(&mut self, published: usize) -> Next {
-        if published > 0 {
-            self.found = true;
-            return Next::Drain;
-        }
-        if self.found || self.misses >= PACE_RETRIES {
-            *self = Pace::default();
-            Next::NextTick
-        } else {
-            self.misses += 1;
-            Next::Poll
-        }
-    }
-}
-
-/// The first time after `now_ns` that lies `offset_ns` after a tick deadline (`k·period_ns`).
-pub fn next_wake_ns(now_ns: u64, period_ns: u64, offset_ns: u64) -> u64 {
-    let period = period_ns.max(1);
-    let offset = offset_ns % period;
-    let base = now_ns / period * period + offset;
-    if base > now_ns { base } else { base + period }
-}
-
 /// Drains and publishes until `shared.loop_done` and all queues are empty (blocking; it never
-/// blocks the loop, whose pushes never wait for this thread: `runtime/spsc.rs`). `pacer`: wake
-/// on the loop's tick grid (real-time clock); None: poll every `IDLE_POLL` (manual clock).
+/// blocks the loop, whose pushes never wait for this thread: `runtime/spsc.rs`).
 pub fn run(
     lcm: Lcm,
     shared: Arc<Shared>,
     info: PublisherInfo,
     mut journal: Option<Box<dyn Write + Send>>,
-    mut pacer: Option<Pacer>,
 ) -> PublishCounts {
     let mut p = Publisher {
         lcm,
@@ -142,7 +62,6 @@ pub fn run(
         counts: PublishCounts::default(),
         buf: Vec::with_capacity(1024),
     };
-    let mut pace = Pace::default();
     loop {
         // Read the flag before draining: whatever the loop pushed before setting it is drained.
         let done = shared.loop_done.load(Ordering::Acquire);
@@ -150,16 +69,8 @@ pub fn run(
         if done && n == 0 {
             break;
         }
-        let Some(pc) = pacer.as_mut() else {
-            if n == 0 {
-                std::thread::sleep(IDLE_POLL);
-            }
-            continue;
-        };
-        match pace.after_drain(n) {
-            Next::Drain => {}
-            Next::Poll => std::thread::sleep(IDLE_POLL),
-            Next::NextTick => pc.sleep_to_next_tick(),
+        if n == 0 {
+            std::thread::sleep(IDLE_POLL);
         }
     }
     if let Some(j) = journal.as_mut()
@@ -403,48 +314,4 @@ pub fn journal_line(a: &AppliedRecord) -> String {
         "recv_utime": a.recv_utime,
     })
     .to_string()
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn pace_sleeps_to_the_next_tick_once_a_tick_was_published_or_retries_ran_out() {
-        let mut p = Pace::default();
-        // A tick's records: drain to empty, then sleep to the next tick.
-        assert_eq!(p.after_drain(3), Next::Drain);
-        assert_eq!(p.after_drain(1), Next::Drain);
-        assert_eq!(p.after_drain(0), Next::NextTick);
-        // A late tick: nothing at the paced wake-up, so look again, PACE_RETRIES times...
-        for _ in 0..PACE_RETRIES {
-            assert_eq!(p.after_drain(0), Next::Poll);
-        }
-        // ... then give up until the next tick.
-        assert_eq!(p.after_drain(0), Next::NextTick);
-        // Found on a retry: published, then the next tick (the retry count starts over).
-        assert_eq!(p.after_drain(0), Next::Poll);
-        assert_eq!(p.after_drain(2), Next::Drain);
-        assert_eq!(p.after_drain(0), Next::NextTick);
-        assert_eq!(p, Pace::default());
-    }
-
-    #[test]
-    fn wakes_offset_after_the_next_tick_deadline() {
-        const P: u64 = 1_000_000;
-        const O: u64 = 100_000;
-        // Just after a tick's deadline, before its offset: that same tick's offset.
-        assert_eq!(next_wake_ns(5 * P + 10, P, O), 5 * P + O);
-        // At or after the offset: the next tick's.
-        assert_eq!(next_wake_ns(5 * P + O, P, O), 6 * P + O);
-        assert_eq!(next_wake_ns(5 * P + 900_000, P, O), 6 * P + O);
-        // Always strictly in the future, and on the grid.
-        for now in (0..3 * P).step_by(37_321) {
-            let w = next_wake_ns(now, P, O);
-            assert!(w > now && w - now <= P && w % P == O, "{now} -> {w}");
-        }
-        // An offset longer than the period wraps; a zero period does not divide by zero.
-        assert_eq!(next_wake_ns(10, P, P + O), O);
-        assert_eq!(next_wake_ns(10, 0, 0), 11);
-    }
 }

@@ -91,15 +91,6 @@ impl MonotonicClock {
         }
     }
 
-    /// The same clock (same epoch) without the spin: for a thread that paces itself on the
-    /// loop's ticks but must never spin (the publisher).
-    pub fn without_spin(&self) -> Self {
-        Self {
-            epoch: self.epoch,
-            spin_ns: 0,
-        }
-    }
-
     fn nanosleep_until(&self, deadline_ns: u64) {
         let abs = ts_to_ns(&self.epoch) + i128::from(deadline_ns);
         let target = libc::timespec {

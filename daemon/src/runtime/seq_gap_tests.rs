@@ -33,7 +33,7 @@ fn info() -> PublisherInfo {
 /// loop is marked done).
 fn publish_all(lcm: &Lcm, shared: &Arc<Shared>) {
     shared.loop_done.store(true, Ordering::Release);
-    let counts = publish::run(lcm.clone(), shared.clone(), info(), None, None);
+    let counts = publish::run(lcm.clone(), shared.clone(), info(), None);
     assert_eq!(counts.errors, 0);
 }
 

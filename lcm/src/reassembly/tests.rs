@@ -751,8 +751,11 @@ proptest! {
                 ds.push((d, port));
             }
         }
+        // Junk is made from the real fragments only: `mutate` edits header fields, and a
+        // datagram it already truncated has none to edit (a test-side index panic, seen once).
+        let real = ds.len();
         for _ in 0..n_junk {
-            let i = rng.below(ds.len());
+            let i = rng.below(real);
             let m = if rng.below(2) == 0 { ds[i].0.clone() } else { mutate(&ds[i].0, &mut rng) };
             ds.push((m, ds[i].1));
         }

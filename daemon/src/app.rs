@@ -350,7 +350,8 @@ fn open_hardware(cfg: &Config) -> anyhow::Result<hsc_drivers::hardware::Hardware
     Ok(set)
 }
 
-fn wall_utime() -> i64 {
+/// Microseconds since the Unix epoch: the clock of every `utime` hscd publishes.
+pub fn wall_utime() -> i64 {
     std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .map_or(0, |d| i64::try_from(d.as_micros()).unwrap_or(i64::MAX))

@@ -160,12 +160,8 @@ pub fn interrupt_delta(before: &[(String, u64)], after: &[(String, u64)]) -> Str
         .join(" ")
 }
 
-/// Microseconds since the Unix epoch, the clock of `wheel_state_t.utime`.
-pub fn unix_us() -> i64 {
-    std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| i64::try_from(d.as_micros()).unwrap_or(i64::MAX))
-}
+/// Microseconds since the Unix epoch, the clock of `wheel_state_t.utime` (hscd's own).
+pub use hsc_daemon::app::wall_utime as unix_us;
 
 #[cfg(test)]
 mod tests {

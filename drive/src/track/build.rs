@@ -1,0 +1,1 @@
+//! Track builders: TOML segments, CSV trajectories, JOAN trajectories (to be filled in).

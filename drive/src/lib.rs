@@ -4,10 +4,20 @@
 //! Module map:
 //! - [`track`]: the centreline (arc length, heading, curvature), lanes and the closest-point
 //!   query; [`track::build`] makes tracks from TOML segments, CSV and JOAN trajectories.
+//! - [`path`]: an agent's path (a lane plus a smooth lateral-offset profile along s).
+//! - [`speed`]: the longitudinal speed, constant or a profile along s.
+//! - [`vehicle`]: the linear single-track model, blended into a kinematic one at walking speed.
+//! - [`road_feel`]: τ_V, the self-aligning torque through the steering ratio to the wheel.
+//! - [`planner`]: the path-following steering planner and its preview over the horizon.
 //!
 //! Frame everywhere: right-handed plane, x east, y north, heading counter-clockwise from +x,
 //! curvature and lateral offsets positive to the left.
 
+pub mod path;
+pub mod planner;
+pub mod road_feel;
+pub mod speed;
 pub mod track;
+pub mod vehicle;
 
 pub use track::{CentrePoint, Lanes, Projection, Station, Track, TrackError};

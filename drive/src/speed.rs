@@ -1,0 +1,89 @@
+//! The vehicle's longitudinal speed: constant, or piecewise linear in the arc length (a
+//! profile from the scenario or from an imported trajectory's speed column).
+
+/// Speed along the track.
+#[derive(Debug, Clone, PartialEq)]
+pub enum SpeedProfile {
+    Constant(f64),
+    /// (s_m, speed_m_s) knots, increasing in s; held beyond the ends (on a closed track the
+    /// caller wraps s first).
+    AlongTrack(Vec<(f64, f64)>),
+}
+
+/// Why a profile is refused.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SpeedError {
+    #[error("speed must be finite and non-negative, got {0} m/s")]
+    Invalid(f64),
+    #[error("speed profile knot {index}: s must increase (s = {s_m} m)")]
+    NotIncreasing { index: usize, s_m: f64 },
+    #[error("a speed profile needs at least one knot")]
+    Empty,
+}
+
+impl SpeedProfile {
+    /// Checks finiteness, non-negative speeds and increasing knots.
+    pub fn validate(&self) -> Result<(), SpeedError> {
+        match self {
+            Self::Constant(v) => check(*v),
+            Self::AlongTrack(knots) => {
+                if knots.is_empty() {
+                    return Err(SpeedError::Empty);
+                }
+                for (i, &(s, v)) in knots.iter().enumerate() {
+                    check(v)?;
+                    if !s.is_finite() || (i > 0 && s <= knots[i - 1].0) {
+                        return Err(SpeedError::NotIncreasing { index: i, s_m: s });
+                    }
+                }
+                Ok(())
+            }
+        }
+    }
+
+    /// Speed at arc length `s_m`, m/s. O(log n).
+    pub fn at(&self, s_m: f64) -> f64 {
+        match self {
+            Self::Constant(v) => *v,
+            Self::AlongTrack(knots) => {
+                let i = knots.partition_point(|k| k.0 <= s_m);
+                if i == 0 {
+                    return knots[0].1;
+                }
+                if i == knots.len() {
+                    return knots[i - 1].1;
+                }
+                let (a, b) = (knots[i - 1], knots[i]);
+                a.1 + (s_m - a.0) / (b.0 - a.0) * (b.1 - a.1)
+            }
+        }
+    }
+}
+
+fn check(v: f64) -> Result<(), SpeedError> {
+    if v.is_finite() && v >= 0.0 {
+        Ok(())
+    } else {
+        Err(SpeedError::Invalid(v))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn piecewise_linear_and_held() {
+        let p = SpeedProfile::AlongTrack(vec![(0.0, 10.0), (100.0, 20.0)]);
+        p.validate().expect("valid");
+        assert_eq!(p.at(-5.0), 10.0);
+        assert_eq!(p.at(50.0), 15.0);
+        assert_eq!(p.at(500.0), 20.0);
+        assert!(
+            SpeedProfile::AlongTrack(vec![(0.0, 1.0), (0.0, 2.0)])
+                .validate()
+                .is_err()
+        );
+        assert!(SpeedProfile::Constant(f64::NAN).validate().is_err());
+    }
+}

@@ -248,6 +248,15 @@ impl Track {
         }
     }
 
+    /// Replaces the curvature of every point (the builders smooth differenced curvature).
+    /// `curvature_1_m` holds one value per point; extra values are ignored, missing ones leave
+    /// their points as they were.
+    pub(crate) fn set_curvature(&mut self, curvature_1_m: &[f64]) {
+        for (p, &k) in self.points.iter_mut().zip(curvature_1_m) {
+            p.curvature_1_m = k;
+        }
+    }
+
     /// Length of the centreline, m (a closed track's includes the seam segment).
     pub fn length_m(&self) -> f64 {
         self.length_m

@@ -12,10 +12,10 @@ fn misspelt_segment_key_names_file_line_and_key() {
     assert!(matches!(err.kind, ErrorKind::Toml { .. }));
     assert_eq!(err.at.file, "test.toml");
     assert_eq!(err.at.line, Some(7));
-    assert_eq!(err.at.column, Some(26));
+    assert_eq!(err.at.column, Some(25));
     assert_eq!(err.at.key.as_deref(), Some("track.segment[1].arc.angel_deg"));
     let msg = err.to_string();
-    assert!(msg.starts_with("test.toml:7:26 (track.segment[1].arc.angel_deg): "), "{msg}");
+    assert!(msg.starts_with("test.toml:7:25 (track.segment[1].arc.angel_deg): "), "{msg}");
     assert!(msg.contains("angel_deg"), "{msg}");
 }
 

@@ -14,11 +14,12 @@ fn joan_left_turn(r: f64, turn_deg: f64, degrees: bool, ninth: bool) -> String {
         rows.push((s, 0.0, 0.0, s));
         s += 0.7;
     }
-    let mut phi = 0.0f64;
-    while phi <= turn_deg.to_radians() {
+    let turn = turn_deg.to_radians();
+    let n = (r * turn / 0.9).ceil() as usize;
+    for i in 0..=n {
+        let phi = turn * i as f64 / n as f64;
         let (x, y_ours) = (40.0 + r * phi.sin(), r * (1.0 - phi.cos()));
         rows.push((x, -y_ours, -phi, 40.0 + r * phi));
-        phi += 0.9 / r;
     }
     for (i, (x, y, yaw, s)) in rows.into_iter().enumerate() {
         let yaw = if degrees { yaw.to_degrees() } else { yaw };

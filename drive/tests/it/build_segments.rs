@@ -49,9 +49,11 @@ fn arc_ends_at_the_closed_form_pose() {
             // Every sample on the circle.
             assert!(((p.x_m - cx).hypot(p.y_m - cy) - r).abs() < 1e-9);
         }
-        // Polyline length: the arc less the chord deficit of 0.25 m steps (h³/24R² each).
+        // Polyline length: n chords of the evenly divided arc.
         let arc_len = r * a.abs();
-        assert!((b.track.length_m() - arc_len).abs() < 1e-4, "{}", b.track.length_m());
+        let n = (arc_len / 0.25).round();
+        let chords = n * 2.0 * r * (arc_len / n / (2.0 * r)).sin();
+        assert!((b.track.length_m() - chords).abs() < 1e-9, "{}", b.track.length_m());
     }
 }
 
@@ -127,8 +129,11 @@ fn lane_change_ends_offset_on_the_original_heading() {
         assert!((kmax - expected).abs() / expected < 0.01, "{kmax} vs {expected}");
         let first_turn = pts.iter().find(|p| p.curvature_1_m.abs() > 1e-6).expect("turns");
         assert_eq!(first_turn.curvature_1_m.signum(), offset.signum());
+        // Curvature changes by at most one step of its steepest slope, q‴ = 60·d/L³ at the
+        // ends: no jump anywhere, the joins with the straights included.
+        let max_step = b.report.spacing_m * 60.0 * offset.abs() / 120.0f64.powi(3) * 1.05;
         for w in pts.windows(2) {
-            assert!((w[1].curvature_1_m - w[0].curvature_1_m).abs() < 1e-4);
+            assert!((w[1].curvature_1_m - w[0].curvature_1_m).abs() < max_step);
         }
         // Even spacing by arc length even through the lane change.
         assert!(b.report.spacing_spread_m < 1e-4, "{}", b.report.spacing_spread_m);

@@ -17,7 +17,7 @@
 //! output slice.
 
 use crate::path::Path;
-use crate::speed::SpeedProfile;
+use crate::profile::Profile;
 use crate::track::{Projection, Track, wrap_angle};
 use crate::vehicle::{self, VehicleParams, VehicleState};
 
@@ -66,7 +66,8 @@ impl PlannerParams {
 pub struct Road<'a> {
     pub track: &'a Track,
     pub vehicle: &'a VehicleParams,
-    pub speed: &'a SpeedProfile,
+    /// Longitudinal speed along the track, m/s.
+    pub speed: &'a Profile,
 }
 
 /// Where the vehicle is relative to a path.
@@ -216,7 +217,7 @@ mod tests {
     fn the_planner_alone_keeps_a_clothoid_lane_at_20_m_s() {
         let track = clothoid_road();
         let vp = VehicleParams::default();
-        let speed = SpeedProfile::Constant(20.0);
+        let speed = Profile::Constant(20.0);
         let road = Road {
             track: &track,
             vehicle: &vp,
@@ -258,7 +259,7 @@ mod tests {
     fn a_vehicle_left_of_its_path_steers_right() {
         let track = clothoid_road();
         let vp = VehicleParams::default();
-        let speed = SpeedProfile::Constant(15.0);
+        let speed = Profile::Constant(15.0);
         let road = Road {
             track: &track,
             vehicle: &vp,

@@ -1,39 +1,40 @@
-//! The vehicle's longitudinal speed: constant, or piecewise linear in the arc length (a
-//! profile from the scenario or from an imported trajectory's speed column).
+//! A quantity along the track: constant, or piecewise linear in the arc length. The vehicle's
+//! speed (from the scenario or an imported trajectory's speed column) and a participant's
+//! stiffness K_H (e.g. stiffening before an obstacle) are profiles.
 
-/// Speed along the track.
+/// A value along the track.
 #[derive(Debug, Clone, PartialEq)]
-pub enum SpeedProfile {
+pub enum Profile {
     Constant(f64),
-    /// (s_m, speed_m_s) knots, increasing in s; held beyond the ends (on a closed track the
+    /// (s_m, value) knots, increasing in s; held beyond the ends (on a closed track the
     /// caller wraps s first).
     AlongTrack(Vec<(f64, f64)>),
 }
 
 /// Why a profile is refused.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum SpeedError {
-    #[error("speed must be finite and non-negative, got {0} m/s")]
+pub enum ProfileError {
+    #[error("values must be finite and non-negative, got {0}")]
     Invalid(f64),
-    #[error("speed profile knot {index}: s must increase (s = {s_m} m)")]
+    #[error("profile knot {index}: s must increase (s = {s_m} m)")]
     NotIncreasing { index: usize, s_m: f64 },
-    #[error("a speed profile needs at least one knot")]
+    #[error("a profile needs at least one knot")]
     Empty,
 }
 
-impl SpeedProfile {
+impl Profile {
     /// Checks finiteness, non-negative speeds and increasing knots.
-    pub fn validate(&self) -> Result<(), SpeedError> {
+    pub fn validate(&self) -> Result<(), ProfileError> {
         match self {
             Self::Constant(v) => check(*v),
             Self::AlongTrack(knots) => {
                 if knots.is_empty() {
-                    return Err(SpeedError::Empty);
+                    return Err(ProfileError::Empty);
                 }
                 for (i, &(s, v)) in knots.iter().enumerate() {
                     check(v)?;
                     if !s.is_finite() || (i > 0 && s <= knots[i - 1].0) {
-                        return Err(SpeedError::NotIncreasing { index: i, s_m: s });
+                        return Err(ProfileError::NotIncreasing { index: i, s_m: s });
                     }
                 }
                 Ok(())
@@ -41,7 +42,7 @@ impl SpeedProfile {
         }
     }
 
-    /// Speed at arc length `s_m`, m/s. O(log n).
+    /// The value at arc length `s_m`. O(log n).
     pub fn at(&self, s_m: f64) -> f64 {
         match self {
             Self::Constant(v) => *v,
@@ -60,11 +61,11 @@ impl SpeedProfile {
     }
 }
 
-fn check(v: f64) -> Result<(), SpeedError> {
+fn check(v: f64) -> Result<(), ProfileError> {
     if v.is_finite() && v >= 0.0 {
         Ok(())
     } else {
-        Err(SpeedError::Invalid(v))
+        Err(ProfileError::Invalid(v))
     }
 }
 
@@ -74,16 +75,16 @@ mod tests {
 
     #[test]
     fn piecewise_linear_and_held() {
-        let p = SpeedProfile::AlongTrack(vec![(0.0, 10.0), (100.0, 20.0)]);
+        let p = Profile::AlongTrack(vec![(0.0, 10.0), (100.0, 20.0)]);
         p.validate().expect("valid");
         assert_eq!(p.at(-5.0), 10.0);
         assert_eq!(p.at(50.0), 15.0);
         assert_eq!(p.at(500.0), 20.0);
         assert!(
-            SpeedProfile::AlongTrack(vec![(0.0, 1.0), (0.0, 2.0)])
+            Profile::AlongTrack(vec![(0.0, 1.0), (0.0, 2.0)])
                 .validate()
                 .is_err()
         );
-        assert!(SpeedProfile::Constant(f64::NAN).validate().is_err());
+        assert!(Profile::Constant(f64::NAN).validate().is_err());
     }
 }

@@ -215,7 +215,7 @@ fn emit_struct(ctx: &Ctx<'_>, s: &Struct, out: &mut Out) {
     let name = ident(&s.name);
     let full = s.full_name();
     out.doc(s.doc.as_deref());
-    if s.doc.is_some() {
+    if s.doc.as_deref().is_some_and(|d| !d.trim().is_empty()) {
         out.line("///");
     }
     out.line(&format!("/// LCM type `{full}`, from `{}`.", s.file));
@@ -263,7 +263,9 @@ fn emit_struct(ctx: &Ctx<'_>, s: &Struct, out: &mut Out) {
 
     if !s.consts.is_empty() {
         out.line("");
-        out.line("#[allow(non_upper_case_globals)]");
+        // A schema's value is its own: `const double PI=3.1415926;` (official lcmtest) is not
+        // an approximation this code chose.
+        out.line("#[allow(non_upper_case_globals, clippy::approx_constant)]");
         out.open(&format!("impl {name} {{"));
         for c in &s.consts {
             out.doc(c.doc.as_deref());

@@ -29,10 +29,16 @@ impl Out {
     /// `///` lines for a schema comment. Schema comments are prose, not markdown: leading
     /// whitespace is dropped and code fences broken (so rustdoc never finds a doctest), and
     /// brackets and angle brackets are escaped (so `x[i]` and `Vec<T>` are not read as links
-    /// or HTML).
+    /// or HTML). Blank lines before and after the text are dropped, and a comment with no text
+    /// at all (`//` alone, `/**/`) emits nothing: an empty `///` fails `clippy::empty_docs`.
     pub fn doc(&mut self, text: Option<&str>) {
         let Some(text) = text else { return };
-        for l in text.lines() {
+        let lines: Vec<&str> = text.lines().collect();
+        let Some(first) = lines.iter().position(|l| !l.trim().is_empty()) else {
+            return;
+        };
+        let last = lines.iter().rposition(|l| !l.trim().is_empty()).unwrap_or(first);
+        for l in &lines[first..=last] {
             let mut l = l.trim().replace("```", "`\u{200b}``").replace('\\', "\\\\");
             for c in ['[', ']', '<', '>'] {
                 l = l.replace(c, &format!("\\{c}"));

@@ -76,7 +76,7 @@ pub mod demo {
         pub inner: sample_t,
     }
 
-    #[allow(non_upper_case_globals)]
+    #[allow(non_upper_case_globals, clippy::approx_constant)]
     impl matrix_t {
         pub const FLAG_A: i8 = 1;
         pub const FLAG_B: i8 = 2;
@@ -300,7 +300,7 @@ pub mod demo {
         pub origin: point_t,
     }
 
-    #[allow(non_upper_case_globals)]
+    #[allow(non_upper_case_globals, clippy::approx_constant)]
     impl sample_t {
         pub const MAX_N: i32 = 16;
         pub const GAIN: f64 = 2.5;
@@ -469,7 +469,7 @@ pub mod other {
         pub blob: [[u8; 3]; 2],
     }
 
-    #[allow(non_upper_case_globals)]
+    #[allow(non_upper_case_globals, clippy::approx_constant)]
     impl wrap_t {
         pub const NPTS: i16 = 2;
     }

@@ -145,7 +145,7 @@ pub mod edge {
         }
     }
 
-    #[allow(non_upper_case_globals)]
+    #[allow(non_upper_case_globals, clippy::approx_constant)]
     impl big_t {
         pub const N: i32 = 40;
         pub const MIN8: i8 = -128;

@@ -46,3 +46,42 @@ fn generation_is_deterministic() {
     let b = lcm_gen::generate_rust(&crate::common::load(crate::common::SPEC_FIXTURES)).unwrap();
     assert_eq!(a, b);
 }
+
+/// Official lcm-proj/lcm `test/types/lcmtest/comments_t.lcm` and `exampleconst_t.lcm` have
+/// comments with no text (`//` alone, `/**/`, `/* */`) and `const double PI=3.1415926;`. The
+/// emitter once turned the first into a bare `///` doc (`clippy::empty_docs`) and left the
+/// second to `clippy::approx_constant`, which is deny by default: generated code failed
+/// `cargo clippy -D warnings` on the official test schemas.
+#[test]
+fn empty_comments_and_pi_like_consts_give_clippy_clean_text() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("c_t.lcm");
+    std::fs::write(
+        &path,
+        "package p;\n//\nstruct c_t\n{\n    //\n    int8_t a; //\n    /**/\n    int16_t b;\n    \
+         float // x\n /* */ e /* */ ;\n    // \n    //\n    // kept\n    //\n    int32_t c;\n    \
+         /**/ const double PI=3.1415926;\n}\n",
+    )
+    .unwrap();
+    let code = lcm_gen::generate_rust(&lcm_gen::load(&[path]).unwrap()).unwrap();
+    let mut block: Vec<&str> = Vec::new();
+    for line in code.lines().map(str::trim).chain([""]) {
+        if let Some(text) = line.strip_prefix("///") {
+            block.push(text);
+            continue;
+        }
+        if !block.is_empty() {
+            assert!(
+                block.first().is_some_and(|t| !t.trim().is_empty())
+                    && block.last().is_some_and(|t| !t.trim().is_empty()),
+                "doc block with blank first or last line {block:?} in:\n{code}"
+            );
+            block.clear();
+        }
+    }
+    assert!(code.contains("/// kept\n"), "{code}");
+    assert!(
+        code.contains("#[allow(non_upper_case_globals, clippy::approx_constant)]"),
+        "{code}"
+    );
+}

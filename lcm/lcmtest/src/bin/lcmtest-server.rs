@@ -1,0 +1,55 @@
+//! `lcmtest-server`: our side of the official LCM test suite's server (lcm-proj/lcm
+//! `test/c/server.c`), for any client of that suite on the bus: echoes `TEST_ECHO` on
+//! `TEST_ECHO_REPLY`, answers `test_<package>_<type>` with the fill of count + 1 on
+//! `test_<package>_<type>_reply` (counts reset by a `primitives_t` whose `i64` is 0), checks
+//! every request field (unless `--no-check-requests`), and quits on `TEST_QUIT`. Prints `READY`
+//! once subscribed; exit 1 at the first wrong request.
+
+use std::process::ExitCode;
+
+use anyhow::Result;
+use clap::Parser;
+use lcm_lcmtest::{cli, server};
+
+#[derive(Debug, Parser)]
+#[command(
+    name = "lcmtest-server",
+    version,
+    about = "Server side of the official LCM test suite's exchange",
+    after_help = cli::EXIT_CODES_HELP
+)]
+struct Cli {
+    /// LCM URL (default: $LCM_DEFAULT_URL, else udpm://239.255.76.67:7667?ttl=0).
+    #[arg(long = "lcm-url", visible_alias = "url")]
+    lcm_url: Option<String>,
+    /// Answer whatever decodes, as the official server does, instead of checking each
+    /// request against the fill rule of the client's iteration.
+    #[arg(long)]
+    no_check_requests: bool,
+    /// Print the fingerprint of every generated test type and exit.
+    #[arg(long)]
+    fingerprints: bool,
+}
+
+fn run() -> Result<ExitCode> {
+    let args = match cli::parse::<Cli>() {
+        Ok(a) => a,
+        Err(code) => return Ok(code),
+    };
+    if args.fingerprints {
+        return Ok(cli::print_fingerprints());
+    }
+    let lcm = cli::open_bus(args.lcm_url.as_deref())?;
+    let opts = server::ServerOptions {
+        check_requests: !args.no_check_requests,
+    };
+    let mut out = std::io::stdout().lock();
+    Ok(match server::run(&lcm, opts, &mut out)? {
+        server::Outcome::Quit => ExitCode::SUCCESS,
+        server::Outcome::Failed(_) => ExitCode::from(cli::EXIT_FAILURE),
+    })
+}
+
+fn main() -> ExitCode {
+    cli::main_with("lcmtest-server", run)
+}

@@ -17,8 +17,9 @@ pub fn serial() -> MutexGuard<'static, ()> {
     HEAVY.lock().unwrap_or_else(|p| p.into_inner())
 }
 
-/// The eight schemas, one per channel of design.md section 5, in channel-table order.
-pub const SCHEMAS: [(&str, &str); 8] = [
+/// The schemas, one per channel of design.md section 5, in channel-table order (a test checks
+/// the list against `hsc/*.lcm`, so a new schema cannot miss the official checks).
+pub const SCHEMAS: [(&str, &str); 11] = [
     ("HSC_WHEEL_STATE", "wheel_state_t"),
     ("HSC_AUTHORITY", "authority_t"),
     ("HSC_STATUS", "status_t"),
@@ -27,6 +28,9 @@ pub const SCHEMAS: [(&str, &str); 8] = [
     ("HSC_AUTOMATION_INTENT", "automation_intent_t"),
     ("HSC_TRIAL_CMD", "trial_cmd_t"),
     ("HSC_ESTOP", "estop_t"),
+    ("HSC_VEHICLE_STATE", "vehicle_state_t"),
+    ("HSC_ROAD_TORQUE", "road_torque_t"),
+    ("HSC_SIM_HUMAN", "sim_human_t"),
 ];
 
 /// The value of a required environment variable, as a path that must exist.

@@ -58,6 +58,23 @@ fn every_channel_has_a_conforming_schema() {
 }
 
 #[test]
+fn the_schema_list_is_every_file_in_hsc() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("hsc");
+    let mut on_disk: Vec<String> = std::fs::read_dir(&dir)
+        .expect("lcmtypes/hsc")
+        .flatten()
+        .filter_map(|e| {
+            let name = e.file_name().to_string_lossy().into_owned();
+            name.strip_suffix(".lcm").map(str::to_owned)
+        })
+        .collect();
+    on_disk.sort();
+    let mut listed: Vec<String> = SCHEMAS.iter().map(|(_, n)| (*n).to_owned()).collect();
+    listed.sort();
+    assert_eq!(listed, on_disk, "common::SCHEMAS must list every hsc/*.lcm");
+}
+
+#[test]
 fn official_lcmgen_output_compiles_in_c_python_and_java() {
     let _heavy = crate::common::serial();
     let include = required_path("HSC_LCM_INCLUDE");
@@ -167,5 +184,8 @@ print('ok', len([{list}]))
             .env("PYTHONPATH", py_dir),
         "python round trip of the generated types",
     );
-    assert_eq!(String::from_utf8_lossy(&out.stdout).trim(), "ok 8");
+    assert_eq!(
+        String::from_utf8_lossy(&out.stdout).trim(),
+        format!("ok {}", SCHEMAS.len())
+    );
 }

@@ -24,12 +24,24 @@ pub(crate) const HSC_SCHEMAS: &[(&str, &str)] = &[
         include_str!("../../../lcmtypes/hsc/human_intent_t.lcm"),
     ),
     (
+        "hsc/road_torque_t.lcm",
+        include_str!("../../../lcmtypes/hsc/road_torque_t.lcm"),
+    ),
+    (
+        "hsc/sim_human_t.lcm",
+        include_str!("../../../lcmtypes/hsc/sim_human_t.lcm"),
+    ),
+    (
         "hsc/status_t.lcm",
         include_str!("../../../lcmtypes/hsc/status_t.lcm"),
     ),
     (
         "hsc/trial_cmd_t.lcm",
         include_str!("../../../lcmtypes/hsc/trial_cmd_t.lcm"),
+    ),
+    (
+        "hsc/vehicle_state_t.lcm",
+        include_str!("../../../lcmtypes/hsc/vehicle_state_t.lcm"),
     ),
     (
         "hsc/wheel_state_t.lcm",

@@ -25,12 +25,24 @@ pub const HSC_SCHEMA_FILES: &[(&str, &str)] = &[
         include_str!("../../../lcmtypes/hsc/human_intent_t.lcm"),
     ),
     (
+        "road_torque_t.lcm",
+        include_str!("../../../lcmtypes/hsc/road_torque_t.lcm"),
+    ),
+    (
+        "sim_human_t.lcm",
+        include_str!("../../../lcmtypes/hsc/sim_human_t.lcm"),
+    ),
+    (
         "status_t.lcm",
         include_str!("../../../lcmtypes/hsc/status_t.lcm"),
     ),
     (
         "trial_cmd_t.lcm",
         include_str!("../../../lcmtypes/hsc/trial_cmd_t.lcm"),
+    ),
+    (
+        "vehicle_state_t.lcm",
+        include_str!("../../../lcmtypes/hsc/vehicle_state_t.lcm"),
     ),
     (
         "wheel_state_t.lcm",

@@ -220,9 +220,11 @@ pub struct SpeedProfile {
 /// A built track and what came with it.
 #[derive(Debug, Clone)]
 pub struct BuiltTrack {
+    /// The centreline and its lanes.
     pub track: Track,
     /// From a trajectory's speed column, if it had one.
     pub speed: Option<SpeedProfile>,
+    /// What was built and what was decided on the way.
     pub report: TrackReport,
 }
 
@@ -231,15 +233,20 @@ pub struct BuiltTrack {
 pub struct TrackReport {
     /// The display name of the source.
     pub name: String,
+    /// Segments, CSV or JOAN.
     pub format: SourceFormat,
+    /// Centreline length, m (a closed track's includes the seam).
     pub length_m: f64,
     pub closed: bool,
+    /// Number of centreline points.
     pub points: usize,
     /// Mean distance between consecutive points, m.
     pub spacing_m: f64,
     /// Largest minus smallest distance between consecutive points, m.
     pub spacing_spread_m: f64,
+    /// Smallest (most rightward) curvature, 1/m.
     pub curvature_min_1_m: f64,
+    /// Largest (most leftward) curvature, 1/m.
     pub curvature_max_1_m: f64,
     pub lanes: Lanes,
     /// Slowest and fastest speed of the speed profile.

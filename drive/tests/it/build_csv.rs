@@ -39,18 +39,34 @@ fn circle_round_trip_curvature_length_spacing_speed() {
         smooth_m: 5.0,
         ..ImportOptions::default()
     };
-    let b = build::from_csv(&circle_csv(r, "x_m,y_m,speed_m_s"), "circle.csv", &opts)
-        .expect("import");
+    let b =
+        build::from_csv(&circle_csv(r, "x_m,y_m,speed_m_s"), "circle.csv", &opts).expect("import");
     let t = &b.track;
     assert!(t.is_closed());
-    assert!((t.length_m() - TAU * r).abs() / (TAU * r) < 2e-4, "{}", t.length_m());
+    assert!(
+        (t.length_m() - TAU * r).abs() / (TAU * r) < 2e-4,
+        "{}",
+        t.length_m()
+    );
     for p in t.points() {
-        assert!((p.curvature_1_m * r - 1.0).abs() < 0.01, "{}", p.curvature_1_m * r);
+        assert!(
+            (p.curvature_1_m * r - 1.0).abs() < 0.01,
+            "{}",
+            p.curvature_1_m * r
+        );
         assert!(((p.x_m).hypot(p.y_m - r) - r).abs() < 0.01);
     }
     // Even spacing: within 0.1 % of 0.5 m everywhere, seam included.
-    assert!((b.report.spacing_m - 0.5).abs() < 0.01, "{}", b.report.spacing_m);
-    assert!(b.report.spacing_spread_m < 5e-4, "{}", b.report.spacing_spread_m);
+    assert!(
+        (b.report.spacing_m - 0.5).abs() < 0.01,
+        "{}",
+        b.report.spacing_m
+    );
+    assert!(
+        b.report.spacing_spread_m < 5e-4,
+        "{}",
+        b.report.spacing_spread_m
+    );
     // Speed at each point: 10 + 2 sin φ of that point's angle (linear between rows).
     let speed = b.speed.as_ref().expect("speed profile");
     assert_eq!(speed.points.len(), t.points().len());
@@ -61,15 +77,25 @@ fn circle_round_trip_curvature_length_spacing_speed() {
     }
     assert!(speed.points.windows(2).all(|w| w[1].0 > w[0].0));
     assert!(
-        b.report.notes.iter().any(|n| n.contains("repeated the first: dropped")),
+        b.report
+            .notes
+            .iter()
+            .any(|n| n.contains("repeated the first: dropped")),
         "{:?}",
         b.report.notes
     );
     let (lo, hi) = b.report.speed_range_m_s.expect("range");
-    assert!((lo - 8.0).abs() < 0.01 && (hi - 12.0).abs() < 0.01, "{lo} {hi}");
+    assert!(
+        (lo - 8.0).abs() < 0.01 && (hi - 12.0).abs() < 0.01,
+        "{lo} {hi}"
+    );
     // Heading a quarter lap on: north.
     let st = t.station(t.length_m() / 4.0);
-    assert!((st.heading_rad - PI / 2.0).abs() < 2e-3, "{}", st.heading_rad);
+    assert!(
+        (st.heading_rad - PI / 2.0).abs() < 2e-3,
+        "{}",
+        st.heading_rad
+    );
 }
 
 #[test]
@@ -82,7 +108,12 @@ fn columns_in_any_order_and_heading_is_checked() {
     let csv = circle_csv(r, "speed_m_s, heading_rad, y_m, x_m");
     let b = build::from_csv(&csv, "c.csv", &opts).expect("import");
     assert!((b.track.points()[0].curvature_1_m * r - 1.0).abs() < 0.01);
-    assert!(b.report.notes.iter().any(|n| n.contains("heading_rad checked")));
+    assert!(
+        b.report
+            .notes
+            .iter()
+            .any(|n| n.contains("heading_rad checked"))
+    );
     // Headings in degrees in a radians column: refused, naming the column.
     let wrong = csv
         .lines()
@@ -91,7 +122,10 @@ fn columns_in_any_order_and_heading_is_checked() {
             if i == 0 {
                 return l.to_owned();
             }
-            let f: Vec<f64> = l.split(',').map(|c| c.trim().parse().expect("num")).collect();
+            let f: Vec<f64> = l
+                .split(',')
+                .map(|c| c.trim().parse().expect("num"))
+                .collect();
             format!("{}, {}, {}, {}", f[0], f[1].to_degrees(), f[2], f[3])
         })
         .collect::<Vec<_>>()
@@ -116,8 +150,14 @@ fn open_csv_through_a_spec_file() {
     assert!(first.x_m.abs() < 1e-9 && (last.x_m - 300.0).abs() < 1e-9);
     assert!((b.report.spacing_m - 1.0).abs() < 0.01);
     // y = 10 sin(x/50): curvature ≈ y'' = −(10/2500) sin(x/50) near the crests.
-    let st = b.track.station(b.track.project(50.0 * PI / 2.0, 10.0, None).station.s_m);
-    assert!((st.curvature_1_m + 0.004).abs() < 2e-4, "{}", st.curvature_1_m);
+    let st = b
+        .track
+        .station(b.track.project(50.0 * PI / 2.0, 10.0, None).station.s_m);
+    assert!(
+        (st.curvature_1_m + 0.004).abs() < 2e-4,
+        "{}",
+        st.curvature_1_m
+    );
 }
 
 #[test]
@@ -131,6 +171,10 @@ fn example_recorded_lap_builds() {
     )
     .expect("build");
     let expected = 800.0 + TAU * 60.0;
-    assert!((b.track.length_m() - expected).abs() < 1.0, "{}", b.track.length_m());
+    assert!(
+        (b.track.length_m() - expected).abs() < 1.0,
+        "{}",
+        b.track.length_m()
+    );
     assert!((b.report.curvature_max_1_m - 1.0 / 60.0).abs() < 0.002);
 }

@@ -14,7 +14,11 @@ fn straight_has_its_length_and_direction() {
          [[track.segment]]\nstraight = { length_m = 123.4 }\n",
     )
     .expect("build");
-    assert!((b.track.length_m() - 123.4).abs() < 1e-9, "{}", b.track.length_m());
+    assert!(
+        (b.track.length_m() - 123.4).abs() < 1e-9,
+        "{}",
+        b.track.length_m()
+    );
     let end = last(&b);
     let h = 30f64.to_radians();
     assert!((end.x_m - (10.0 + 123.4 * h.cos())).abs() < 1e-9);
@@ -42,7 +46,10 @@ fn arc_ends_at_the_closed_form_pose() {
         let h1 = h0 + a;
         let (ex, ey) = (cx + side * r * h1.sin(), cy - side * r * h1.cos());
         let end = last(&b);
-        assert!((end.x_m - ex).abs() < 1e-9 && (end.y_m - ey).abs() < 1e-9, "{angle_deg}: {end:?}");
+        assert!(
+            (end.x_m - ex).abs() < 1e-9 && (end.y_m - ey).abs() < 1e-9,
+            "{angle_deg}: {end:?}"
+        );
         assert!((end.heading_rad - h1).abs() < 1e-12, "{}", end.heading_rad);
         for p in b.track.points() {
             assert!((p.curvature_1_m - side / r).abs() < 1e-15);
@@ -53,7 +60,11 @@ fn arc_ends_at_the_closed_form_pose() {
         let arc_len = r * a.abs();
         let n = (arc_len / 0.25).round();
         let chords = n * 2.0 * r * (arc_len / n / (2.0 * r)).sin();
-        assert!((b.track.length_m() - chords).abs() < 1e-9, "{}", b.track.length_m());
+        assert!(
+            (b.track.length_m() - chords).abs() < 1e-9,
+            "{}",
+            b.track.length_m()
+        );
     }
 }
 
@@ -86,7 +97,11 @@ fn clothoid_end_heading_and_position() {
         );
         let b = build_toml(&text).expect("build");
         let end = last(&b);
-        assert!((end.heading_rad - l * (k0 + k1) / 2.0).abs() < 1e-12, "{}", end.heading_rad);
+        assert!(
+            (end.heading_rad - l * (k0 + k1) / 2.0).abs() < 1e-12,
+            "{}",
+            end.heading_rad
+        );
         assert!((end.curvature_1_m - k1).abs() < 1e-12);
         let (x, y) = clothoid_reference(l, k0, k1, 200_000);
         assert!(
@@ -124,10 +139,19 @@ fn lane_change_ends_offset_on_the_original_heading() {
         // It turns towards the offset first, then back; peak curvature of the quintic
         // 10√3/3·d/L² at t = (3 ± √3)/6, and never a curvature jump into the straights.
         let pts = b.track.points();
-        let kmax = pts.iter().map(|p| p.curvature_1_m.abs()).fold(0.0, f64::max);
+        let kmax = pts
+            .iter()
+            .map(|p| p.curvature_1_m.abs())
+            .fold(0.0, f64::max);
         let expected = 10.0 * 3f64.sqrt() / 3.0 * offset.abs() / (120.0f64 * 120.0);
-        assert!((kmax - expected).abs() / expected < 0.01, "{kmax} vs {expected}");
-        let first_turn = pts.iter().find(|p| p.curvature_1_m.abs() > 1e-6).expect("turns");
+        assert!(
+            (kmax - expected).abs() / expected < 0.01,
+            "{kmax} vs {expected}"
+        );
+        let first_turn = pts
+            .iter()
+            .find(|p| p.curvature_1_m.abs() > 1e-6)
+            .expect("turns");
         assert_eq!(first_turn.curvature_1_m.signum(), offset.signum());
         // Curvature changes by at most one step of its steepest slope, q‴ = 60·d/L³ at the
         // ends: no jump anywhere, the joins with the straights included.
@@ -136,7 +160,11 @@ fn lane_change_ends_offset_on_the_original_heading() {
             assert!((w[1].curvature_1_m - w[0].curvature_1_m).abs() < max_step);
         }
         // Even spacing by arc length even through the lane change.
-        assert!(b.report.spacing_spread_m < 1e-4, "{}", b.report.spacing_spread_m);
+        assert!(
+            b.report.spacing_spread_m < 1e-4,
+            "{}",
+            b.report.spacing_spread_m
+        );
     }
 }
 
@@ -150,7 +178,11 @@ const OVAL: &str = "[track]\nclosed = true\n\
 fn closed_oval_closes_and_a_broken_one_is_refused_with_the_gap() {
     let b = build_toml(&OVAL.replace("ANGLE", "180.0")).expect("closes");
     let expected = 600.0 + 2.0 * PI * 100.0;
-    assert!((b.track.length_m() - expected).abs() < 1e-3, "{}", b.track.length_m());
+    assert!(
+        (b.track.length_m() - expected).abs() < 1e-3,
+        "{}",
+        b.track.length_m()
+    );
     assert!(b.track.is_closed());
     // The seam is one ordinary step long.
     let pts = b.track.points();
@@ -168,7 +200,10 @@ fn closed_oval_closes_and_a_broken_one_is_refused_with_the_gap() {
     };
     // One degree short of 180° at R = 100: the end is off by R·|(sin 1°, 1 − cos 1°)|·... ≈
     // 2R·sin(0.5°) and the heading by 1°.
-    assert!((gap_m - 200.0 * 0.5f64.to_radians().sin()).abs() < 1e-6, "{gap_m}");
+    assert!(
+        (gap_m - 200.0 * 0.5f64.to_radians().sin()).abs() < 1e-6,
+        "{gap_m}"
+    );
     assert!((heading_gap_rad - 1f64.to_radians()).abs() < 1e-9);
     let msg = err.to_string();
     assert!(msg.contains("test.toml") && msg.contains("1.7453"), "{msg}");
@@ -176,7 +211,8 @@ fn closed_oval_closes_and_a_broken_one_is_refused_with_the_gap() {
 
 #[test]
 fn example_tracks_build() {
-    let lc = build_toml(include_str!("../../examples/tracks/lane_change.toml")).expect("lane change");
+    let lc =
+        build_toml(include_str!("../../examples/tracks/lane_change.toml")).expect("lane change");
     assert!(!lc.track.is_closed());
     let end = last(&lc);
     // Two lane changes cancel; the bend turns 0.24 + 30° in all.
@@ -186,7 +222,12 @@ fn example_tracks_build() {
     assert_eq!(oval.track.points().len(), 26_500);
     assert!(oval.track.length_m() > 5000.0);
     let report = oval.report.to_string();
-    for needle in ["closed", "26500 at 0.2000 m", "tightest radius 400.0 m", "2 × 3.50 m"] {
+    for needle in [
+        "closed",
+        "26500 at 0.2000 m",
+        "tightest radius 400.0 m",
+        "2 × 3.50 m",
+    ] {
         assert!(report.contains(needle), "{needle} in\n{report}");
     }
 }

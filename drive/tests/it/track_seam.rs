@@ -30,8 +30,16 @@ fn hinted_and_unhinted_agree_across_the_seam() {
                 fresh.station.s_m
             );
             assert!((hinted.lateral_m - fresh.lateral_m).abs() < 1e-9);
-            assert!((hinted.lateral_m - lateral).abs() < 1e-3, "{}", hinted.lateral_m);
-            assert!(t.ds(s, hinted.station.s_m).abs() < 1e-3, "{s} vs {}", hinted.station.s_m);
+            assert!(
+                (hinted.lateral_m - lateral).abs() < 1e-3,
+                "{}",
+                hinted.lateral_m
+            );
+            assert!(
+                t.ds(s, hinted.station.s_m).abs() < 1e-3,
+                "{s} vs {}",
+                hinted.station.s_m
+            );
             hint = Some(hinted);
             s += 0.07;
         }

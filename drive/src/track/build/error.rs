@@ -62,7 +62,9 @@ impl fmt::Display for Location {
 #[derive(Debug, thiserror::Error)]
 #[error("{at}: {kind}")]
 pub struct BuildError {
+    /// Where.
     pub at: Location,
+    /// What.
     #[source]
     pub kind: ErrorKind,
 }

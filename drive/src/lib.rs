@@ -14,6 +14,9 @@
 //! - [`events`]: obstacles and footprints (collisions, clearance, lateral extent).
 //! - [`metrics`]: a trial's driving metrics (deviations, departures, TLC, reversals, ...).
 //! - [`rng`]: the seeded random source (SplitMix64, Box–Muller).
+//! - [`scenario`]: the drive scenario TOML (track, speed, paths, participant, obstacles, ...).
+//! - [`world`]: a scenario stepped tick by tick from the wheel: vehicle, τ_V, the simulated
+//!   participant's hands, both intents' previews, events and metrics.
 //!
 //! Frame everywhere: right-handed plane, x east, y north, heading counter-clockwise from +x,
 //! curvature and lateral offsets positive to the left.
@@ -26,7 +29,11 @@ pub mod planner;
 pub mod profile;
 pub mod rng;
 pub mod road_feel;
+pub mod scenario;
 pub mod track;
 pub mod vehicle;
+pub mod world;
 
+pub use scenario::{Scenario, ScenarioError};
 pub use track::{CentrePoint, Lanes, Projection, Station, Track, TrackError};
+pub use world::{VehicleReport, World};

@@ -15,7 +15,7 @@ use anyhow::{Context, bail};
 use hsc_control::{Condition, Controller, Scenario, paper_run};
 use hsc_drivers::{FaultPlan, SimRig};
 
-use crate::bus::inputs::InputSubscriptions;
+use crate::bus::inputs::{InputSubscriptions, WorldOptions};
 use crate::bus::publish::{self, PublishCounts, PublisherInfo};
 use crate::bus::validate::CommandLimits;
 use crate::config::{ClockKind, Config, DriverSet};
@@ -187,7 +187,7 @@ fn run_on<S: hsc_drivers::DriverSet + 'static>(
         .build()
         .context("tokio runtime")?;
     let published = runtime.block_on(async {
-        subs.spawn(shared.clone(), limits);
+        subs.spawn(shared.clone(), limits, WorldOptions::from_config(cfg));
         // The publisher on its own thread: input floods on this runtime cannot starve it.
         let (done_tx, done_rx) = tokio::sync::oneshot::channel::<()>();
         let publisher = {

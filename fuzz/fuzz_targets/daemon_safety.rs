@@ -269,6 +269,7 @@ fuzz_target!(|input: Input| {
             wheel_rate_rad_s: tick.wheel_rate_rad_s,
             intent_age_s,
             encoder_age_s: tick.encoder_age_s,
+            road_torque_nm: 0.0,
         };
         let out = stage.step(&input);
         let t = out.torque_nm;

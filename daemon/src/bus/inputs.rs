@@ -9,14 +9,17 @@
 use std::sync::Arc;
 use std::sync::atomic::Ordering;
 
-use hsc_lcmtypes::hsc::{automation_intent_t, estop_t, event_t, human_intent_t, trial_cmd_t};
+use hsc_lcmtypes::hsc::{
+    automation_intent_t, estop_t, event_t, human_intent_t, road_torque_t, sim_human_t, trial_cmd_t,
+};
 use lcm::{Lcm, Message, SubscribeOptions, Subscription};
 
-use super::validate::{self, CommandLimits, SeqTracker};
-use super::{AUTOMATION_INTENT, ESTOP, HUMAN_INTENT, TRIAL_CMD};
+use super::validate::{self, CommandLimits, RoadLimits, SeqTracker};
+use super::{AUTOMATION_INTENT, ESTOP, HUMAN_INTENT, ROAD_TORQUE, SIM_HUMAN, TRIAL_CMD};
+use crate::config::{Config, DriverSet, RoadSource, SimHumanSource};
 use crate::runtime::io::{ChannelCounters, IntentSample, LoopCommand, Shared};
 
-/// The four input subscriptions, made before the loop starts so nothing sent after "ready" is
+/// The input subscriptions, made before the loop starts so nothing sent after "ready" is
 /// missed.
 #[derive(Debug)]
 pub struct InputSubscriptions {
@@ -24,22 +27,67 @@ pub struct InputSubscriptions {
     automation: Subscription,
     trial_cmd: Subscription,
     estop: Subscription,
+    road: Subscription,
+    sim_human: Subscription,
+}
+
+/// What the driving world's input tasks need from the config.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WorldOptions {
+    /// `[road] source = "bus"`: forward HSC_ROAD_TORQUE (else count it as ignored).
+    pub road_from_bus: bool,
+    pub road: RoadLimits,
+    /// Forward HSC_SIM_HUMAN: the simulated set with `[sim_human] source` other than
+    /// "intent" (else count it as ignored, and say so once in the log).
+    pub sim_human_accepted: bool,
+    /// Why HSC_SIM_HUMAN is ignored, for that log line.
+    pub sim_human_ignored_why: &'static str,
+}
+
+impl WorldOptions {
+    pub fn from_config(cfg: &Config) -> Self {
+        let hardware = cfg.drivers().set == DriverSet::Hardware;
+        let intent_only = cfg.sim_human().source == SimHumanSource::Intent;
+        Self {
+            road_from_bus: cfg.road().source == RoadSource::Bus,
+            road: RoadLimits {
+                gain: cfg.road().gain,
+                max_nm: cfg.road().max_nm,
+            },
+            sim_human_accepted: !hardware && !intent_only,
+            sim_human_ignored_why: if hardware {
+                "the hardware set has no simulated human"
+            } else {
+                "[sim_human] source = intent"
+            },
+        }
+    }
 }
 
 impl InputSubscriptions {
     pub fn new(lcm: &Lcm) -> Result<Self, lcm::Error> {
         // Intents: the newest few matter. Commands and E-stops: never drop one in the library.
         let latest = SubscribeOptions::latest(8);
+        let world_queue = SubscribeOptions {
+            queue_capacity: crate::runtime::io::WORLD_QUEUE,
+            ..SubscribeOptions::default()
+        };
         Ok(Self {
             human: lcm.subscribe(HUMAN_INTENT, latest)?,
             automation: lcm.subscribe(AUTOMATION_INTENT, latest)?,
             trial_cmd: lcm.subscribe(TRIAL_CMD, SubscribeOptions::unlimited())?,
             estop: lcm.subscribe(ESTOP, SubscribeOptions::unlimited())?,
+            // A lockstep world sends a block of messages at once: keep them in order, as many
+            // as the loop's FIFO holds (a flood beyond that is dropped by the library).
+            road: lcm.subscribe(ROAD_TORQUE, world_queue)?,
+            sim_human: lcm.subscribe(SIM_HUMAN, world_queue)?,
         })
     }
 
     /// Spawns one task per channel on the current tokio runtime.
-    pub fn spawn(self, shared: Arc<Shared>, limits: CommandLimits) {
+    pub fn spawn(self, shared: Arc<Shared>, limits: CommandLimits, world: WorldOptions) {
+        tokio::spawn(road_task(self.road, shared.clone(), world));
+        tokio::spawn(sim_human_task(self.sim_human, shared.clone(), world));
         tokio::spawn(intent_task(self.human, shared.clone(), Agent::Human));
         tokio::spawn(intent_task(
             self.automation,
@@ -200,6 +248,100 @@ async fn command_task(sub: Subscription, shared: Arc<Shared>, limits: CommandLim
     }
 }
 
+async fn road_task(sub: Subscription, shared: Arc<Shared>, world: WorldOptions) {
+    let mut seqs = SeqTracker::default();
+    let c = &shared.counters;
+    let counters = &c.road_torque;
+    let mut budget = Budget::default();
+    let mut said_ignored = false;
+    while let Ok(msg) = sub.recv().await {
+        budget.spend().await;
+        counters.received.fetch_add(1, Ordering::Relaxed);
+        if !world.road_from_bus {
+            c.road_torque_ignored.fetch_add(1, Ordering::Relaxed);
+            if !said_ignored {
+                said_ignored = true;
+                tracing::warn!(
+                    channel = ROAD_TORQUE,
+                    "road torque received but [road] source = none: ignored (counted in \
+                     status_t.road_torque_ignored)"
+                );
+            }
+            continue;
+        }
+        let checked = road_torque_t::decode(&msg.data)
+            .map_err(|_| "undecodable or wrong fingerprint")
+            .and_then(|m| {
+                let (s, clipped) = validate::road_torque(&m, msg.recv_utime, &world.road)?;
+                Ok((s, clipped, m.source))
+            });
+        let (sample, clipped, source) = match checked {
+            Ok(v) => v,
+            Err(why) => {
+                reject(counters, ROAD_TORQUE, why);
+                continue;
+            }
+        };
+        if !seqs.check(&source, sample.seq) {
+            reject(counters, ROAD_TORQUE, "seq not increasing");
+            continue;
+        }
+        if clipped {
+            c.road_torque_clipped.fetch_add(1, Ordering::Relaxed);
+        }
+        counters
+            .last_accepted_utime
+            .store(sample.recv_utime, Ordering::Relaxed);
+        if shared.inputs.road.push(sample).is_err() {
+            counters.dropped.fetch_add(1, Ordering::Relaxed);
+        }
+    }
+}
+
+async fn sim_human_task(sub: Subscription, shared: Arc<Shared>, world: WorldOptions) {
+    let mut seqs = SeqTracker::default();
+    let c = &shared.counters;
+    let counters = &c.sim_human;
+    let mut budget = Budget::default();
+    let mut said_ignored = false;
+    while let Ok(msg) = sub.recv().await {
+        budget.spend().await;
+        counters.received.fetch_add(1, Ordering::Relaxed);
+        if !world.sim_human_accepted {
+            c.sim_human_ignored.fetch_add(1, Ordering::Relaxed);
+            if !said_ignored {
+                said_ignored = true;
+                tracing::warn!(
+                    channel = SIM_HUMAN,
+                    why = world.sim_human_ignored_why,
+                    "simulated-human messages ignored (counted in status_t.sim_human_ignored)"
+                );
+            }
+            continue;
+        }
+        let checked = sim_human_t::decode(&msg.data)
+            .map_err(|_| "undecodable or wrong fingerprint")
+            .and_then(|m| Ok((validate::sim_human(&m, msg.recv_utime)?, m.source)));
+        let (sample, source) = match checked {
+            Ok(v) => v,
+            Err(why) => {
+                reject(counters, SIM_HUMAN, why);
+                continue;
+            }
+        };
+        if !seqs.check(&source, sample.seq) {
+            reject(counters, SIM_HUMAN, "seq not increasing");
+            continue;
+        }
+        counters
+            .last_accepted_utime
+            .store(sample.recv_utime, Ordering::Relaxed);
+        if shared.inputs.sim_human.push(sample).is_err() {
+            counters.dropped.fetch_add(1, Ordering::Relaxed);
+        }
+    }
+}
+
 async fn estop_task(sub: Subscription, shared: Arc<Shared>) {
     let counters = &shared.counters.estop;
     let mut budget = Budget::default();
@@ -226,7 +368,6 @@ async fn estop_task(sub: Subscription, shared: Arc<Shared>) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::config::Config;
     use crate::runtime::{controller_config, params::impedance};
 
     fn limits() -> CommandLimits {
@@ -264,7 +405,11 @@ mod tests {
             .build()
             .unwrap_or_else(|e| panic!("runtime: {e}"));
         let commands_before_estop = rt.block_on(async {
-            subs.spawn(shared.clone(), limits());
+            subs.spawn(
+                shared.clone(),
+                limits(),
+                WorldOptions::from_config(&Config::default()),
+            );
             // Spawned last: runs once every input task has had its turn.
             let s = shared.clone();
             let watcher = tokio::spawn(async move {

@@ -22,3 +22,7 @@ pub const HUMAN_INTENT: &str = "HSC_HUMAN_INTENT";
 pub const AUTOMATION_INTENT: &str = "HSC_AUTOMATION_INTENT";
 pub const TRIAL_CMD: &str = "HSC_TRIAL_CMD";
 pub const ESTOP: &str = "HSC_ESTOP";
+pub const ROAD_TORQUE: &str = "HSC_ROAD_TORQUE";
+pub const SIM_HUMAN: &str = "HSC_SIM_HUMAN";
+/// Published by the driving world for everyone else; hscd does not subscribe to it.
+pub const VEHICLE_STATE: &str = "HSC_VEHICLE_STATE";

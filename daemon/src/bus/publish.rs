@@ -295,6 +295,21 @@ impl Publisher {
             driver: self.info.driver.to_owned(),
             version: self.info.version.clone(),
             config_hash: self.info.config_hash.clone(),
+            road_torque_nm: st.road_torque_nm,
+            road_torque_age_ms: st.road_age_s.map_or(-1.0, |a| a * 1000.0),
+            road_torque_stale: st.road_stale,
+            road_torque_received: ld(&c.road_torque.received),
+            road_torque_rejected: ld(&c.road_torque.rejected),
+            road_torque_clipped: ld(&c.road_torque_clipped),
+            road_torque_dropped: ld(&c.road_torque.dropped),
+            road_torque_ignored: ld(&c.road_torque_ignored),
+            sim_human_active: st.sim_human_active,
+            sim_human_stale: st.sim_human_stale,
+            sim_human_age_ms: st.sim_human_age_s.map_or(-1.0, |a| a * 1000.0),
+            sim_human_received: ld(&c.sim_human.received),
+            sim_human_rejected: ld(&c.sim_human.rejected),
+            sim_human_dropped: ld(&c.sim_human.dropped),
+            sim_human_ignored: ld(&c.sim_human_ignored),
             ..Default::default()
         };
         if let Some(link) = &self.info.link {

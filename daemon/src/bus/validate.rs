@@ -5,10 +5,14 @@
 use std::collections::HashMap;
 
 use hsc_control::{Controller, ControllerConfig, Impedance};
-use hsc_lcmtypes::hsc::{automation_intent_t, event_t, human_intent_t, trial_cmd_t};
+use hsc_lcmtypes::hsc::{
+    automation_intent_t, event_t, human_intent_t, road_torque_t, sim_human_t, trial_cmd_t,
+};
 
 use super::codes::{condition_from_code, solver_from_code};
-use crate::runtime::io::{CommandKind, IntentSample, MAX_PREVIEW, TrialParams};
+use crate::runtime::io::{
+    CommandKind, IntentSample, MAX_PREVIEW, RoadSample, SimHumanSample, TrialParams,
+};
 
 /// Largest |intent angle| accepted, rad (two turns each way: far beyond any end-stop).
 pub const MAX_INTENT_ANGLE_RAD: f64 = 4.0 * std::f64::consts::PI;
@@ -17,6 +21,13 @@ pub const MAX_PREVIEW_TS_S: f64 = 10.0;
 /// Largest scripted K_H, N·m/rad, and B_H, N·m·s/rad.
 pub const MAX_K_H_NM_PER_RAD: f64 = 1000.0;
 pub const MAX_B_H_NMS_PER_RAD: f64 = 100.0;
+/// Largest |road_torque_t.torque_nm| accepted, N·m: far beyond any road feel on a steering
+/// shaft (a few N·m) and beyond the simulated motor's 66 N·m; larger is a broken sender.
+pub const MAX_ROAD_TORQUE_NM: f64 = 100.0;
+/// Largest |sim_human_t.target_rate_rad_s| accepted, rad/s.
+pub const MAX_SIM_HUMAN_RATE_RAD_S: f64 = 100.0;
+/// Largest valid_ticks accepted (a minute at 2 kHz).
+pub const MAX_VALID_TICKS: i32 = 120_000;
 /// Senders remembered per channel; beyond it the table restarts (seq checks restart too).
 pub const MAX_SENDERS: usize = 256;
 
@@ -132,6 +143,93 @@ pub fn automation_intent(
         },
         recv_utime,
     )
+}
+
+/// The tick fields road_torque_t and sim_human_t share.
+fn world_range(
+    tick: i64,
+    valid_ticks: i32,
+    wheel_tick: i64,
+    trial_id: i32,
+) -> Result<u32, &'static str> {
+    if tick < -1 {
+        return Err("tick must be >= -1");
+    }
+    if !(1..=MAX_VALID_TICKS).contains(&valid_ticks) {
+        return Err("valid_ticks must be in 1..=120000");
+    }
+    if wheel_tick < -1 {
+        return Err("wheel_tick must be >= -1");
+    }
+    if trial_id < -1 {
+        return Err("trial_id must be >= -1");
+    }
+    u32::try_from(valid_ticks).map_err(|_| "valid_ticks must be >= 1")
+}
+
+/// `[road]` gain and bound, applied by [`road_torque`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RoadLimits {
+    pub gain: f64,
+    pub max_nm: f64,
+}
+
+/// A road torque: finite |torque_nm| ≤ [`MAX_ROAD_TORQUE_NM`] (beyond it the sender is broken
+/// and nothing is acted on), the tick fields; then gain × torque clipped to ±max_nm. Returns
+/// the sample and whether it was clipped. The seq check is the caller's ([`SeqTracker`]).
+pub fn road_torque(
+    m: &road_torque_t,
+    recv_utime: i64,
+    lim: &RoadLimits,
+) -> Result<(RoadSample, bool), &'static str> {
+    if !(m.torque_nm.is_finite() && m.torque_nm.abs() <= MAX_ROAD_TORQUE_NM) {
+        return Err("torque_nm must be finite and within ±100 N·m");
+    }
+    let valid_ticks = world_range(m.tick, m.valid_ticks, m.wheel_tick, m.trial_id)?;
+    let scaled = lim.gain * m.torque_nm;
+    let torque_nm = scaled.clamp(-lim.max_nm, lim.max_nm);
+    Ok((
+        RoadSample {
+            seq: m.seq,
+            recv_utime,
+            tick: m.tick,
+            valid_ticks,
+            trial_id: m.trial_id,
+            torque_nm,
+        },
+        torque_nm != scaled,
+    ))
+}
+
+/// A simulated human's hands: finite target within ±4π rad, |rate| ≤ 100 rad/s, Z_H in the
+/// intents' ranges, the tick fields.
+pub fn sim_human(m: &sim_human_t, recv_utime: i64) -> Result<SimHumanSample, &'static str> {
+    let a = m.target_angle_rad;
+    if !(a.is_finite() && a.abs() <= MAX_INTENT_ANGLE_RAD) {
+        return Err("target_angle_rad must be finite and within ±4π rad");
+    }
+    let r = m.target_rate_rad_s;
+    if !(r.is_finite() && r.abs() <= MAX_SIM_HUMAN_RATE_RAD_S) {
+        return Err("target_rate_rad_s must be finite and within ±100 rad/s");
+    }
+    let (k, b) = (m.k_h_nm_per_rad, m.b_h_nms_per_rad);
+    if !(k.is_finite() && (0.0..=MAX_K_H_NM_PER_RAD).contains(&k)) {
+        return Err("k_h_nm_per_rad must be finite and in [0, 1000]");
+    }
+    if !(b.is_finite() && (0.0..=MAX_B_H_NMS_PER_RAD).contains(&b)) {
+        return Err("b_h_nms_per_rad must be finite and in [0, 100]");
+    }
+    let valid_ticks = world_range(m.tick, m.valid_ticks, m.wheel_tick, m.trial_id)?;
+    Ok(SimHumanSample {
+        seq: m.seq,
+        recv_utime,
+        tick: m.tick,
+        valid_ticks,
+        trial_id: m.trial_id,
+        target_angle_rad: a,
+        target_rate_rad_s: r,
+        z_h: Impedance::new(b, k),
+    })
 }
 
 /// Limits a trial command's condition fields are checked against.
@@ -253,6 +351,88 @@ mod tests {
         assert!(!t.check("a", 4));
         assert!(t.check("b", 1));
         assert!(t.check("a", 6));
+    }
+
+    fn road(torque_nm: f64) -> road_torque_t {
+        road_torque_t {
+            seq: 1,
+            tick: -1,
+            valid_ticks: 1,
+            wheel_tick: -1,
+            trial_id: -1,
+            torque_nm,
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn road_torques_reject_absurd_values_and_clip_within_the_bound() {
+        let lim = RoadLimits {
+            gain: 2.0,
+            max_nm: 5.0,
+        };
+        let (s, clipped) = road_torque(&road(1.5), 9, &lim).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(
+            (s.torque_nm, clipped, s.recv_utime, s.tick),
+            (3.0, false, 9, -1)
+        );
+        let (s, clipped) = road_torque(&road(-4.0), 9, &lim).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!((s.torque_nm, clipped), (-5.0, true));
+        let (s, clipped) = road_torque(&road(100.0), 9, &lim).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!((s.torque_nm, clipped), (5.0, true));
+        for bad in [f64::NAN, f64::INFINITY, -f64::INFINITY, 100.5, -1e9] {
+            assert!(road_torque(&road(bad), 9, &lim).is_err(), "{bad}");
+        }
+        let with = |f: fn(&mut road_torque_t)| {
+            let mut m = road(1.0);
+            f(&mut m);
+            road_torque(&m, 0, &lim)
+        };
+        assert!(with(|m| m.valid_ticks = 0).is_err());
+        assert!(with(|m| m.valid_ticks = -3).is_err());
+        assert!(with(|m| m.valid_ticks = MAX_VALID_TICKS + 1).is_err());
+        assert!(with(|m| m.tick = -2).is_err());
+        assert!(with(|m| m.trial_id = -2).is_err());
+        assert!(with(|m| m.wheel_tick = -5).is_err());
+        assert!(
+            with(|m| {
+                m.tick = 500;
+                m.valid_ticks = 10;
+                m.trial_id = 3;
+            })
+            .is_ok_and(|(s, _)| (s.tick, s.valid_ticks, s.trial_id) == (500, 10, 3))
+        );
+    }
+
+    #[test]
+    fn sim_human_messages_check_target_rate_and_z_h() {
+        let ok = sim_human_t {
+            seq: 1,
+            tick: -1,
+            valid_ticks: 1,
+            wheel_tick: -1,
+            trial_id: -1,
+            target_angle_rad: 0.3,
+            target_rate_rad_s: -0.5,
+            k_h_nm_per_rad: 1.0,
+            b_h_nms_per_rad: 0.01,
+            ..Default::default()
+        };
+        let s = sim_human(&ok, 4).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(s.z_h, Impedance::new(0.01, 1.0));
+        assert_eq!((s.target_angle_rad, s.target_rate_rad_s), (0.3, -0.5));
+        let bad = |f: fn(&mut sim_human_t)| {
+            let mut m = ok.clone();
+            f(&mut m);
+            sim_human(&m, 4).is_err()
+        };
+        assert!(bad(|m| m.target_angle_rad = f64::NAN));
+        assert!(bad(|m| m.target_angle_rad = 20.0));
+        assert!(bad(|m| m.target_rate_rad_s = f64::INFINITY));
+        assert!(bad(|m| m.target_rate_rad_s = 101.0));
+        assert!(bad(|m| m.k_h_nm_per_rad = -1.0));
+        assert!(bad(|m| m.b_h_nms_per_rad = f64::NAN));
+        assert!(bad(|m| m.valid_ticks = 0));
     }
 
     fn limits() -> CommandLimits {

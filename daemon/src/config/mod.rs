@@ -18,7 +18,8 @@ pub use lcm_url::{DEFAULT_LCM_URL, LcmUrl, check_lcm_url, parse_lcm_url};
 pub use raw::{
     ClockKind, Condition, ControllerConfig, DriverSet, DriversConfig, HardwareDriversConfig,
     HumanConfig, HumanSource, LcmConfig, LimitsConfig, LoopConfig, PublishConfig, RawConfig,
-    SimDriversConfig, Solver, WatchdogConfig, ZImpedance,
+    RoadConfig, RoadSource, SimDriversConfig, SimHumanConfig, SimHumanSource, Solver,
+    WatchdogConfig, ZImpedance,
 };
 
 use error::{Locator, line_col};
@@ -142,6 +143,14 @@ impl Config {
     /// `[human]`
     pub fn human(&self) -> &HumanConfig {
         &self.raw.human
+    }
+    /// `[road]`
+    pub fn road(&self) -> &RoadConfig {
+        &self.raw.road
+    }
+    /// `[sim_human]`
+    pub fn sim_human(&self) -> &SimHumanConfig {
+        &self.raw.sim_human
     }
     /// `[drivers]`
     pub fn drivers(&self) -> &DriversConfig {

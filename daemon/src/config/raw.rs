@@ -50,6 +50,10 @@ pub struct RawConfig {
     pub watchdog: WatchdogConfig,
     /// `[human]`
     pub human: HumanConfig,
+    /// `[road]`
+    pub road: RoadConfig,
+    /// `[sim_human]`
+    pub sim_human: SimHumanConfig,
     /// `[drivers]`
     pub drivers: DriversConfig,
     /// `[publish]`
@@ -276,6 +280,78 @@ impl Default for HumanConfig {
             grip_k0_nm_per_rad: 0.05,
             grip_k1_nm_per_rad_per_n: 0.05,
             grip_b_nms_per_rad: 0.01,
+        }
+    }
+}
+
+/// Where the road torque tau_V comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RoadSource {
+    /// No road torque (the paper's tau_V = 0); HSC_ROAD_TORQUE is counted and ignored.
+    None,
+    /// HSC_ROAD_TORQUE from the driving world.
+    Bus,
+}
+
+/// `[road]`: the road torque tau_V from the driving world, added to the automation's torque
+/// command before the safety stage (so every torque limit bounds the sum).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RoadConfig {
+    /// Source of tau_V.
+    pub source: RoadSource,
+    /// Factor on the received torque (the rig's road-feel scaling).
+    pub gain: f64,
+    /// Bound on |gain * torque| before it is added, N·m (clipped, counted).
+    pub max_nm: f64,
+    /// No message for this long (loop time) makes the value stale, s.
+    pub stale_timeout_s: f64,
+    /// A stale value fades linearly to 0 over this long, s (0: drops to 0 at once).
+    pub fade_s: f64,
+}
+
+impl Default for RoadConfig {
+    fn default() -> Self {
+        RoadConfig {
+            source: RoadSource::None,
+            gain: 1.0,
+            max_nm: 5.0,
+            stale_timeout_s: 0.05,
+            fade_s: 0.2,
+        }
+    }
+}
+
+/// What the simulated human's hands act toward.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SimHumanSource {
+    /// HSC_SIM_HUMAN while fresh, else the HSC_HUMAN_INTENT preview; a lockstep trial waits
+    /// for HSC_SIM_HUMAN only once it has taken one in.
+    Auto,
+    /// As `auto`, and a lockstep trial waits for an HSC_SIM_HUMAN covering every tick from its
+    /// first (bit-exact lockstep with a world that sends them). Simulated set only.
+    Bus,
+    /// Always the HSC_HUMAN_INTENT preview; HSC_SIM_HUMAN is counted and ignored.
+    Intent,
+}
+
+/// `[sim_human]`: the simulated participant's hands (simulated driver set only).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SimHumanConfig {
+    /// Source of the hands' target and Z_H.
+    pub source: SimHumanSource,
+    /// No HSC_SIM_HUMAN for this long (loop time): back to the intent-driven human, s.
+    pub stale_timeout_s: f64,
+}
+
+impl Default for SimHumanConfig {
+    fn default() -> Self {
+        SimHumanConfig {
+            source: SimHumanSource::Auto,
+            stale_timeout_s: 0.05,
         }
     }
 }

@@ -2,7 +2,12 @@
 //! first) and named by its full dotted key.
 
 use super::lcm_url::check_lcm_url;
-use super::raw::{DriverSet, RawConfig, ZImpedance};
+use super::raw::{DriverSet, RawConfig, SimHumanSource, ZImpedance};
+
+/// Largest `road.max_nm` and `road.gain`: the bus side rejects |torque| above
+/// `bus::validate::MAX_ROAD_TORQUE_NM` (100 N·m) anyway.
+pub const MAX_ROAD_NM: f64 = 100.0;
+pub const MAX_ROAD_GAIN: f64 = 10.0;
 
 /// A problem before it is tied to a file position.
 #[derive(Debug, Clone, PartialEq)]
@@ -267,6 +272,43 @@ pub(crate) fn validate(raw: &RawConfig) -> Vec<Problem> {
         hu.grip_k1_nm_per_rad_per_n,
     );
     c.non_negative("human.grip_b_nms_per_rad", hu.grip_b_nms_per_rad);
+
+    // [road]
+    let rd = &raw.road;
+    if c.non_negative("road.gain", rd.gain) {
+        c.at_most("road.gain", rd.gain, MAX_ROAD_GAIN);
+    }
+    if c.positive("road.max_nm", rd.max_nm) {
+        c.at_most("road.max_nm", rd.max_nm, MAX_ROAD_NM);
+    }
+    if c.non_negative("road.fade_s", rd.fade_s) {
+        c.at_most("road.fade_s", rd.fade_s, 10.0);
+    }
+    // [sim_human]
+    let sh = &raw.sim_human;
+    for (key, v) in [
+        ("road.stale_timeout_s", rd.stale_timeout_s),
+        ("sim_human.stale_timeout_s", sh.stale_timeout_s),
+    ] {
+        if c.positive(key, v) && c.at_most(key, v, 10.0) && rate_ok && v < 2.0 * tick_s {
+            c.fail(
+                key,
+                format!(
+                    "must be at least two ticks ({} s at loop.rate_hz = {}), got {v}",
+                    2.0 * tick_s,
+                    lp.rate_hz
+                ),
+            );
+        }
+    }
+    if sh.source == SimHumanSource::Bus && raw.drivers.set == DriverSet::Hardware {
+        c.fail(
+            "sim_human.source",
+            "\"bus\" drives the simulated human, which only the simulated set has \
+             (drivers.set = hardware)"
+                .to_owned(),
+        );
+    }
 
     // [drivers]
     let sim = &raw.drivers.sim;

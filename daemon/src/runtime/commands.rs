@@ -132,6 +132,7 @@ impl<S: DriverSet> LoopCore<S> {
             id,
         });
         self.timeline.trial_start_s = Some(self.now_s);
+        self.sim_human_in_trial = false;
         let s = self.sm.state();
         self.emit(
             event_t::KIND_TRIAL_START,

@@ -3,14 +3,16 @@
 //! reads a clock except to time the controller step for the HSC_AUTHORITY diagnostic.
 //!
 //! One tick, in order:
-//! 1. E-stop flag, then queued trial commands, then the newest intents.
+//! 1. E-stop flag, then queued trial commands, then the newest intents and world inputs (road
+//!    torque, simulated human; inside a lockstep trial: the ones covering this tick, waited for).
 //! 2. Intent angles and rates at the tick time.
 //! 3. At the first tick of each Ts slot of a trial: Z_A(k) takes effect and the controller
 //!    computes Z_A(k+1) (adaptive) or keeps it (fixed) — see `mpc.rs`.
 //! 4. Encoder and grip force; velocity estimate; loop-detected faults (driver errors, grip
 //!    timeout, overruns) are applied to the state machine before the safety stage runs.
-//! 5. Safety stage (tau_A = K_A (theta_A − theta) + B_A (thetadot_A − thetadot) and its limiters);
-//!    its faults go to the state machine; torque is 0 unless the state allows it.
+//! 5. Safety stage (tau_A = K_A (theta_A − theta) + B_A (thetadot_A − thetadot), plus the road
+//!    torque tau_V, and the limiters on the sum); its faults go to the state machine; torque is 0
+//!    unless the state allows it.
 //! 6. Motor; simulated world advanced by one period; telemetry pushed.
 //!
 //! Commands and events live in `commands.rs`, the controller slot in `mpc.rs`.
@@ -24,11 +26,13 @@ use hsc_lcmtypes::hsc::event_t;
 
 use super::intent::{IntentValue, Timeline, value_at};
 use super::io::{
-    AppliedRecord, COMMANDS_PER_TICK, InputChannel, IntentSample, Shared, StatusRecord, WheelRecord,
+    AppliedRecord, COMMANDS_PER_TICK, InputChannel, IntentSample, RoadSample, Shared,
+    SimHumanSample, StatusRecord, WheelRecord,
 };
 use super::params::{LoopParams, z_impedance};
 use super::realtime::RealtimeReport;
 use super::stats::TimingStats;
+use super::world::Track;
 use crate::bus::codes;
 use crate::config::{Config, HumanSource};
 use crate::safety::{FaultKind, FaultSet, SafetyInput, SafetyLimits, SafetyStage};
@@ -122,6 +126,15 @@ pub struct LoopCore<S: DriverSet> {
     /// that a record dropped on a full queue leaves a gap on the bus).
     pub(super) event_seq: i64,
     pub(super) status_seq: i64,
+    /// The driving world's inputs (`world.rs`, `road.rs`).
+    pub(super) road: Track<RoadSample>,
+    pub(super) sim_human: Track<SimHumanSample>,
+    /// This lockstep trial has taken an HSC_SIM_HUMAN in (from then on it waits for them).
+    pub(super) sim_human_in_trial: bool,
+    /// Road torque added on the last tick and whether it was stale (status).
+    pub(super) road_status: (f64, bool),
+    /// The simulated human followed HSC_SIM_HUMAN on the last tick; or its message was stale.
+    pub(super) sim_status: (bool, bool),
 }
 
 impl<S: DriverSet> LoopCore<S> {
@@ -195,6 +208,11 @@ impl<S: DriverSet> LoopCore<S> {
             automation_taken_s: 0.0,
             event_seq: 0,
             status_seq: 0,
+            road: Track::default(),
+            sim_human: Track::default(),
+            sim_human_in_trial: false,
+            road_status: (0.0, false),
+            sim_status: (false, false),
         }
     }
 
@@ -254,10 +272,12 @@ impl<S: DriverSet> LoopCore<S> {
             };
             self.apply_command(cmd);
         }
-        if self.lockstep_slot() {
+        if self.lockstep_in_trial() {
+            // Intents at the slot tick, world inputs every tick (`lockstep.rs`).
             self.lockstep_wait();
-        } else if !self.lockstep_in_trial() {
+        } else {
             self.take_intents();
+            self.take_world();
         }
 
         // 2. intents at this tick
@@ -286,6 +306,7 @@ impl<S: DriverSet> LoopCore<S> {
             .update(self.encoder.angle_rad, self.p.period_s());
         self.feed_simulated_human(human, &mut loop_faults);
         self.apply_faults(loop_faults);
+        let road_torque_nm = self.road_torque_now();
 
         // 5. safety stage
         let input = SafetyInput {
@@ -299,6 +320,7 @@ impl<S: DriverSet> LoopCore<S> {
             wheel_rate_rad_s: rate_rad_s,
             intent_age_s: self.intent_age_s(),
             encoder_age_s: (self.now_s - self.encoder_time_s).max(0.0),
+            road_torque_nm,
         };
         let out = self.safety.step(&input);
         self.apply_faults(out.faults);
@@ -477,6 +499,7 @@ impl<S: DriverSet> LoopCore<S> {
 
     pub(super) fn push_status(&mut self, actual_ns: u64) {
         let c = self.safety.counters();
+        let (road_age_s, sim_human_age_s) = self.world_ages_s();
         let seq = self.status_seq;
         // Numbered whether or not the queue takes it: a dropped status is a gap in seq.
         self.status_seq += 1;
@@ -497,6 +520,12 @@ impl<S: DriverSet> LoopCore<S> {
             human_preview_held: self.ctl.human_preview_held,
             automation_preview_held: self.ctl.automation_preview_held,
             realtime_flags: self.realtime.flags(),
+            road_torque_nm: self.road_status.0,
+            road_age_s,
+            road_stale: self.road_status.1,
+            sim_human_active: self.sim_status.0,
+            sim_human_stale: self.sim_status.1,
+            sim_human_age_s,
         };
         self.shared.outputs.push_status(rec, self.wait_outputs);
     }

@@ -39,8 +39,20 @@ impl<S: DriverSet> LoopCore<S> {
         }
     }
 
-    /// Simulated set: the human acts toward theta_H through Z_H.
+    /// Simulated set: the human acts toward theta_H through Z_H — or, while HSC_SIM_HUMAN is
+    /// fresh (`road.rs`), toward that message's target through its Z_H (the controller's
+    /// theta_H preview and Z_H stay those of HSC_HUMAN_INTENT / the grip sensor).
     pub(super) fn feed_simulated_human(&mut self, human: IntentValue, faults: &mut FaultSet) {
+        if let Some(t) = self.sim_target_now() {
+            if let Some(rig) = self.drivers.simulation()
+                && rig
+                    .set_human_target(t.angle_rad, t.rate_rad_s, t.z_h)
+                    .is_err()
+            {
+                faults.insert(FaultKind::Driver);
+            }
+            return;
+        }
         let have_target = self.scenario.is_some() || self.human.is_some();
         if !have_target {
             return;

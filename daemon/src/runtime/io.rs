@@ -21,6 +21,41 @@ pub const MAX_PREVIEW: usize = 1000;
 pub const COMMAND_QUEUE: usize = 64;
 /// Commands applied per tick at most (the rest wait for the next tick).
 pub const COMMANDS_PER_TICK: usize = 8;
+/// FIFO of road-torque and of sim-human messages: a lockstep world may send a block of many
+/// messages at once (e.g. 100 ticks at valid_ticks = 1), which the loop takes tick by tick.
+pub const WORLD_QUEUE: usize = 1024;
+/// Messages of each world input the loop takes at most per tick outside a lockstep trial
+/// (keeping the newest); the rest wait for the next tick.
+pub const WORLD_PER_TICK: usize = 64;
+
+/// A validated HSC_ROAD_TORQUE as the loop consumes it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RoadSample {
+    pub seq: i64,
+    /// When the bus accepted it, µs since the Unix epoch.
+    pub recv_utime: i64,
+    /// First tick it is for, -1 = apply on arrival.
+    pub tick: i64,
+    /// Ticks from `tick` it covers, >= 1.
+    pub valid_ticks: u32,
+    pub trial_id: i32,
+    /// `[road] gain` × torque_nm, clipped to ±`[road] max_nm`, N·m.
+    pub torque_nm: f64,
+}
+
+/// A validated HSC_SIM_HUMAN as the loop consumes it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SimHumanSample {
+    pub seq: i64,
+    pub recv_utime: i64,
+    pub tick: i64,
+    pub valid_ticks: u32,
+    pub trial_id: i32,
+    pub target_angle_rad: f64,
+    pub target_rate_rad_s: f64,
+    /// The Z_H the hands act through, [B_H, K_H].
+    pub z_h: Impedance,
+}
 
 /// A validated intent as the loop consumes it.
 #[derive(Debug, Clone, Copy)]
@@ -127,6 +162,10 @@ pub struct Inputs {
     pub human: Latest<IntentSample>,
     pub automation: Latest<IntentSample>,
     pub commands: Spsc<LoopCommand>,
+    /// FIFOs (not latest-value slots: a lockstep block is many messages, each needed at its own
+    /// ticks). Outside a lockstep trial the loop drains them and keeps the newest.
+    pub road: Spsc<RoadSample>,
+    pub sim_human: Spsc<SimHumanSample>,
     /// Set by the bus on any valid estop_t; never cleared (leaving E-stop needs a restart).
     /// A flag rather than a queue entry so that no queue state can delay or lose it.
     pub estop: AtomicBool,
@@ -146,6 +185,8 @@ impl Default for Inputs {
             human: Latest::new(),
             automation: Latest::new(),
             commands: Spsc::to_loop(COMMAND_QUEUE),
+            road: Spsc::to_loop(WORLD_QUEUE),
+            sim_human: Spsc::to_loop(WORLD_QUEUE),
             estop: AtomicBool::new(false),
             estop_seq: AtomicI64::new(-1),
             estop_via_command: AtomicBool::new(false),
@@ -160,6 +201,8 @@ impl Inputs {
         self.human.loop_busy()
             + self.automation.loop_busy()
             + self.commands.loop_busy()
+            + self.road.loop_busy()
+            + self.sim_human.loop_busy()
             + self.retired.loop_busy()
     }
 }
@@ -255,6 +298,15 @@ pub struct StatusRecord {
     pub automation_preview_held: bool,
     /// status_t.RT_* bits.
     pub realtime_flags: i32,
+    /// The road torque added this tick, N·m (status_t.road_torque_nm).
+    pub road_torque_nm: f64,
+    /// Loop time since the road value in use became valid, s; None if none.
+    pub road_age_s: Option<f64>,
+    pub road_stale: bool,
+    /// The simulated human follows HSC_SIM_HUMAN this tick.
+    pub sim_human_active: bool,
+    pub sim_human_stale: bool,
+    pub sim_human_age_s: Option<f64>,
 }
 
 /// Which input an [`AppliedRecord`] is about.
@@ -439,6 +491,14 @@ pub struct BusCounters {
     pub automation_intent: ChannelCounters,
     pub trial_cmd: ChannelCounters,
     pub estop: ChannelCounters,
+    pub road_torque: ChannelCounters,
+    pub sim_human: ChannelCounters,
+    /// Accepted road torques whose gain × torque was clipped to `[road] max_nm`.
+    pub road_torque_clipped: AtomicU64,
+    /// Road torques received with `[road] source = none`.
+    pub road_torque_ignored: AtomicU64,
+    /// Sim-human messages received on the hardware set or with `[sim_human] source = intent`.
+    pub sim_human_ignored: AtomicU64,
 }
 
 /// Everything the loop thread and the bus side share.
@@ -540,6 +600,12 @@ mod tests {
             human_preview_held: false,
             automation_preview_held: false,
             realtime_flags: 0,
+            road_torque_nm: 0.0,
+            road_age_s: None,
+            road_stale: false,
+            sim_human_active: false,
+            sim_human_stale: false,
+            sim_human_age_s: None,
         }
     }
 

@@ -1,4 +1,5 @@
-//! Lockstep (`--clock manual --lockstep`): daemon time waits for the intent source, so a
+//! Lockstep (`--clock manual --lockstep`): daemon time waits for the intent source (and the
+//! driving world, below), so a
 //! simulated trial runs as fast as the machine allows and still gets every intent at the
 //! sample it was made for (deterministic: the same protocol gives the same Z_A sequence).
 //!
@@ -20,6 +21,26 @@
 //! The intent source learns which sample is wanted from HSC_AUTHORITY (published at step k
 //! once sample k's intent was taken in: the next wanted sample is k + 1) and from the
 //! START_TRIAL answer (sample 0 is wanted from then on).
+//!
+//! The driving world, every tick. Inside a lockstep trial the loop also waits, before every
+//! tick t, for the world inputs the trial runs on: HSC_ROAD_TORQUE when `[road] source =
+//! "bus"`, HSC_SIM_HUMAN when `[sim_human] source = "bus"` (or `"auto"` once the trial has
+//! taken one in). Each must be a message of the running trial (`trial_id`) whose range covers
+//! t, `tick <= t < tick + valid_ticks` (`world.rs`, [`crate::runtime::world::fit`]); exactly that
+//! message's value is applied at t (no stale fade), so the applied values depend only on the
+//! messages, never on when they arrived. Same timeout and fault as for the intents; the
+//! warning's text names the missing input.
+//!
+//! The world's protocol (lcmtypes/README.md, "Driving simulator integration"):
+//! 1. HSC_EVENT `KIND_TRIAL_START` (then the START_TRIAL's `COMMAND_ACCEPTED`) carries the trial's
+//!    first tick t0 (`event_t.tick`) and its id (`event_t.trial_id`); the loop is then waiting
+//!    at t0.
+//! 2. The world resets its vehicle and publishes block [t0, t0 + B): road torque and sim-human
+//!    messages with that `trial_id` covering every tick of it (any split into messages), plus
+//!    the intents of sample 0.
+//! 3. Once it has received HSC_WHEEL_STATE up to t0 + B − 1 (the loop is then waiting at
+//!    t0 + B) it computes and publishes [t0 + B, t0 + 2B), and so on; intents for sample k + 1
+//!    after HSC_AUTHORITY step k. A block must not need a wheel state of its own ticks.
 
 use std::time::{Duration, Instant};
 
@@ -126,16 +147,33 @@ impl<S: DriverSet> LoopCore<S> {
         ok(&self.automation) && (!need_human || ok(&self.human))
     }
 
-    /// Waits (polling, wall clock bounded by the timeout) until the intents cover the current
-    /// sample, the trial ends, the E-stop or stop flag is set, or the timeout faults the loop.
+    /// Waits (polling, wall clock bounded by the timeout) until this tick's inputs are there —
+    /// at a slot tick the intents covering the current sample, at every tick the world inputs
+    /// covering the tick ([`LoopCore::world_missing`]) — or the trial ends, the E-stop or stop
+    /// flag is set, or the timeout faults the loop. Returns at once when nothing is missing.
     pub(super) fn lockstep_wait(&mut self) {
         let timeout = self.lockstep.unwrap_or(DEFAULT_TIMEOUT);
-        let started = Instant::now();
+        let mut started: Option<Instant> = None;
         loop {
-            self.take_intents();
-            if !self.lockstep_slot() || self.intents_cover_sample() {
+            if !self.lockstep_in_trial() {
+                // A command ended the trial while we waited: this tick runs outside it.
+                self.take_intents();
+                self.take_world();
                 return;
             }
+            let slot = self.lockstep_slot();
+            if slot {
+                self.take_intents();
+            }
+            let missing = if slot && !self.intents_cover_sample() {
+                Some("no intent for the wanted sample")
+            } else {
+                self.world_missing()
+            };
+            let Some(missing) = missing else {
+                return;
+            };
+            let started = *started.get_or_insert_with(Instant::now);
             let inputs = &self.shared.inputs;
             if self.shared.stop.load(std::sync::atomic::Ordering::Acquire) {
                 return;
@@ -158,7 +196,7 @@ impl<S: DriverSet> LoopCore<S> {
                     0,
                     event_t::REASON_NONE,
                     "LOCKSTEP_TIMEOUT",
-                    "no intent for the wanted sample",
+                    missing,
                 );
                 self.apply_faults(FaultSet::only(FaultKind::InvalidInput));
                 return;

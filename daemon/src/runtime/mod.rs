@@ -14,7 +14,10 @@
 //! - [`core`]: `LoopCore`, the tick pipeline (design.md §3); `commands` (trial commands,
 //!   events), `devices` (sensors, motor, simulated world) and `mpc` (the controller slot,
 //!   inline — see its docs) extend it.
-//! - [`lockstep`]: `--lockstep`, daemon time waiting for the intent source (manual clock).
+//! - [`world`]: the driving world's inputs (road torque, simulated human): on arrival with a
+//!   stale fade, or by tick coverage in lockstep (pure); `road` applies them in the loop.
+//! - [`lockstep`]: `--lockstep`, daemon time waiting for the intent source and the driving
+//!   world (manual clock).
 //! - [`thread`]: the deadline loop and the loop thread.
 
 pub mod affinity;
@@ -30,6 +33,7 @@ pub mod lockstep;
 mod mpc;
 pub mod params;
 pub mod realtime;
+mod road;
 #[cfg(test)]
 mod seq_gap_tests;
 pub mod spsc;
@@ -37,6 +41,7 @@ pub mod stats;
 #[cfg(test)]
 mod test_core;
 pub mod thread;
+pub mod world;
 
 pub use clock::{Clock, ManualClock, MonotonicClock};
 pub use core::{LoopCore, LoopSummary};

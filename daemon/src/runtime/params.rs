@@ -5,7 +5,7 @@
 use hsc_control::{Condition, ControllerConfig, Impedance, Solver};
 use hsc_drivers::{FaultPlan, GripCalibration, SimConfig};
 
-use crate::config::{self, Config, HumanSource, ZImpedance};
+use crate::config::{self, Config, HumanSource, RoadSource, SimHumanSource, ZImpedance};
 
 /// Z in the controller's type.
 pub fn impedance(z: ZImpedance) -> Impedance {
@@ -103,6 +103,13 @@ pub struct LoopParams {
     pub late_limit_ns: u64,
     /// Stop after this many ticks (`--duration`).
     pub max_ticks: Option<u64>,
+    /// `[road] source = "bus"`.
+    pub road_from_bus: bool,
+    pub road_stale_timeout_s: f64,
+    pub road_fade_s: f64,
+    /// `[sim_human]`.
+    pub sim_human_source: SimHumanSource,
+    pub sim_human_stale_timeout_s: f64,
 }
 
 impl LoopParams {
@@ -132,6 +139,11 @@ impl LoopParams {
                 .max(2),
             late_limit_ns: period_ns / 4,
             max_ticks: duration_s.map(|d| (d * rate as f64).round().max(0.0) as u64),
+            road_from_bus: cfg.road().source == RoadSource::Bus,
+            road_stale_timeout_s: cfg.road().stale_timeout_s,
+            road_fade_s: cfg.road().fade_s,
+            sim_human_source: cfg.sim_human().source,
+            sim_human_stale_timeout_s: cfg.sim_human().stale_timeout_s,
         }
     }
 

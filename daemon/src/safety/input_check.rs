@@ -22,6 +22,7 @@ pub fn check_inputs(
         input.theta_a_rate_rad_s,
         input.wheel_angle_rad,
         input.wheel_rate_rad_s,
+        input.road_torque_nm,
     ];
     if values.iter().any(|v| !v.is_finite()) {
         faults.insert(FaultKind::NanInput);

@@ -4,7 +4,8 @@
 //! Order, one file per stage:
 //! 0. `input_check`: NaN/inf or impossible inputs, encoder timeout, angle fault → torque 0.
 //! 1. `stale`: intent older than `intent_stale_s` → damping only.
-//! 2. `impedance`: Z_A clamped to [0, max] and rate-limited; tau_A computed from it.
+//! 2. `impedance`: Z_A clamped to [0, max] and rate-limited; tau_A computed from it; the road
+//!    torque tau_V (an input, from the driving world) added, so every later stage bounds the sum.
 //! 3. `end_stop`: spring (and damping) beyond ±`end_stop_angle_rad`.
 //! 4. `fade`: linear 0→1 over `fade_in_s` after torque is enabled.
 //! 5. `speed`: above `speed_max_rad_s` braking only, plus damping on the excess.
@@ -111,7 +112,7 @@ impl SafetyStage {
             input.theta_a_rate_rad_s,
             input.wheel_angle_rad,
             input.wheel_rate_rad_s,
-        );
+        ) + input.road_torque_nm;
         let mut flags = LimiterFlags::NONE;
 
         // 1. stale-input fallback
@@ -142,7 +143,7 @@ impl SafetyStage {
             request.theta_a_rate_rad_s,
             input.wheel_angle_rad,
             input.wheel_rate_rad_s,
-        );
+        ) + input.road_torque_nm;
 
         // 3. soft end-stops
         let (stop_nm, at_stop) = end_stop_torque_nm(

@@ -334,3 +334,63 @@ fn faults_are_reported_in_disabled_states_too() {
     assert_eq!(out.faults, FaultSet::only(FaultKind::EncoderTimeout));
     assert_eq!(out.torque_nm, 0.0);
 }
+
+#[test]
+fn road_torque_is_added_before_the_limiters_which_bound_the_sum() {
+    // Unlimited: tau_A + tau_V, and the request telemetry includes tau_V.
+    let mut s = SafetyStage::new(wide());
+    let input = SafetyInput {
+        road_torque_nm: -0.25,
+        ..tracking_input(2.0, 0.0, 0.3)
+    };
+    let out = s.step(&input);
+    assert!((out.torque_nm - (0.6 - 0.25)).abs() < 1e-12, "{out:?}");
+    assert!((out.requested_torque_nm - (0.6 - 0.25)).abs() < 1e-12);
+    // A huge tau_V: slew-limited, then held at the hard clip, never beyond it.
+    let l = SafetyLimits {
+        torque_max_nm: 5.0,
+        slew_max_nm_per_s: 200.0,
+        ..wide()
+    };
+    let mut s = SafetyStage::new(l);
+    let huge = SafetyInput {
+        road_torque_nm: 1e6,
+        ..tracking_input(1.0, 0.0, 0.0)
+    };
+    let first = s.step(&huge);
+    assert!((first.torque_nm - 0.2).abs() < 1e-9, "slewed: {first:?}");
+    assert!(first.flags.contains(LimiterFlags::SLEW));
+    let out = run(&mut s, huge, 100);
+    assert_eq!(out.torque_nm, 5.0);
+    assert!(out.flags.contains(LimiterFlags::CLIP));
+    assert_eq!(out.requested_torque_nm, 1e6);
+    // The fade-in scales it like the rest of the command.
+    let mut s = SafetyStage::new(SafetyLimits {
+        fade_in_s: 1.0,
+        ..wide()
+    });
+    let mut input = SafetyInput {
+        road_torque_nm: 2.0,
+        ..tracking_input(0.0, 0.0, 0.0)
+    };
+    let out = s.step(&input);
+    assert_eq!(out.torque_nm, 0.0, "fade starts at 0: {out:?}");
+    input.now_s += 0.5;
+    let out = s.step(&input);
+    assert!((out.torque_nm - 1.0).abs() < 1e-9, "{out:?}");
+    // Torque disabled: 0, whatever tau_V.
+    let mut s = SafetyStage::new(wide());
+    let idle = SafetyInput {
+        state: DaemonState::Idle,
+        road_torque_nm: 3.0,
+        ..running_input()
+    };
+    assert_eq!(s.step(&idle).torque_nm, 0.0);
+    // A non-finite tau_V is a NaN input fault, torque 0.
+    let out = s.step(&SafetyInput {
+        road_torque_nm: f64::NAN,
+        ..running_input()
+    });
+    assert_eq!(out.torque_nm, 0.0);
+    assert!(out.faults.contains(FaultKind::NanInput));
+}

@@ -28,6 +28,9 @@ pub struct SafetyInput {
     pub intent_age_s: f64,
     /// Age of the latest encoder sample, s.
     pub encoder_age_s: f64,
+    /// Road torque tau_V from the driving world (already scaled and bounded by `[road]`), N·m:
+    /// added to tau_A after the impedance law (stage 2), so stages 3–7 bound the sum.
+    pub road_torque_nm: f64,
 }
 
 /// One tick's result.
@@ -36,7 +39,8 @@ pub struct SafetyOutput {
     /// Torque to command at the wheel, N·m. Always finite and within ±torque_max; exactly 0
     /// unless the state enables torque and no fault is present.
     pub torque_nm: f64,
-    /// tau_A from the requested Z_A before any limiting (telemetry), N·m; 0 if not computable.
+    /// tau_A from the requested Z_A before any limiting, plus the road torque (telemetry:
+    /// wheel_state_t.torque_requested_nm), N·m; 0 if not computable or torque is disabled.
     pub requested_torque_nm: f64,
     /// Z_A actually rendered (after stale fallback and range/rate limits).
     pub z_a_applied: ZImpedance,
@@ -96,6 +100,7 @@ pub(crate) mod tests_support {
             wheel_rate_rad_s: 0.0,
             intent_age_s: 0.01,
             encoder_age_s: 0.0,
+            road_torque_nm: 0.0,
         }
     }
 }

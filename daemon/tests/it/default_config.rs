@@ -24,6 +24,8 @@ fn printed_config_is_complete_and_round_trips() {
         "[limits]",
         "[watchdog]",
         "[human]",
+        "[road]",
+        "[sim_human]",
         "[drivers]",
         "[drivers.sim]",
         "[drivers.hardware]",

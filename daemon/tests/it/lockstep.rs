@@ -10,8 +10,10 @@ use std::time::{Duration, Instant};
 
 use hsc_control::{Controller, Impedance};
 use hsc_daemon::config::{ClockKind, Config};
+use hsc_daemon::config::{RoadSource, SimHumanSource};
 use hsc_daemon::runtime::io::{
-    AuthorityRecord, CommandKind, EventRecord, IntentSample, LoopCommand, MAX_PREVIEW,
+    AuthorityRecord, CommandKind, EventRecord, IntentSample, LoopCommand, MAX_PREVIEW, RoadSample,
+    SimHumanSample,
 };
 use hsc_daemon::runtime::{
     LoopCore, LoopParams, LoopSummary, ManualClock, Shared, controller_config, sim_config,
@@ -39,6 +41,8 @@ struct Seen {
     last_fault_bits: i32,
     authority: Vec<AuthorityRecord>,
     events: Vec<EventRecord>,
+    /// (tick, angle bits, torque requested bits, torque applied bits) of every wheel state.
+    wheel: Vec<(u64, u64, u64, u64)>,
 }
 
 struct Rig {
@@ -52,7 +56,10 @@ struct Rig {
 impl Rig {
     /// A loop with lockstep on; `before` are queued before its first tick (applied on tick 0).
     fn start(timeout: Duration, before: &[CommandKind]) -> Self {
-        let cfg = manual_config();
+        Self::start_with(manual_config(), timeout, before)
+    }
+
+    fn start_with(cfg: Config, timeout: Duration, before: &[CommandKind]) -> Self {
         let rig =
             SimRig::new(&sim_config(&cfg, FaultPlan::new())).unwrap_or_else(|e| panic!("{e}"));
         let ctl = Controller::new(controller_config(&cfg)).unwrap_or_else(|e| panic!("{e}"));
@@ -82,6 +89,12 @@ impl Rig {
                         s.last_tick = Some(w.tick);
                         s.last_state = Some(w.state);
                         s.last_fault_bits = w.fault_bits;
+                        s.wheel.push((
+                            w.tick,
+                            w.angle_rad.to_bits(),
+                            w.torque_requested_nm.to_bits(),
+                            w.torque_applied_nm.to_bits(),
+                        ));
                     }
                     while let Some(a) = o.authority.pop() {
                         s.authority.push(a);
@@ -395,4 +408,176 @@ fn hscd_accepts_lockstep_only_with_the_manual_clock() {
         String::from_utf8_lossy(&out.stderr)
     );
     assert!(String::from_utf8_lossy(&out.stdout).contains("\"ticks\":1000"));
+}
+
+// --- The driving world in lockstep ------------------------------------------------------------
+
+/// Ticks per world block (what the world publishes at once) and per message in it.
+const BLOCK: u64 = 50;
+const PER_MSG: u64 = 10;
+/// The trial id of the in-process START_TRIAL (no params: 0).
+const TRIAL: i32 = 0;
+
+/// Lockstep with road torque and the simulated human from the bus.
+fn world_config() -> Config {
+    let mut raw = manual_config().into_raw();
+    raw.road.source = RoadSource::Bus;
+    raw.sim_human.source = SimHumanSource::Bus;
+    Config::from_raw(raw).unwrap_or_else(|e| panic!("{e}"))
+}
+
+impl Rig {
+    /// One block [start, start + BLOCK) of road torque and sim-human messages, as the world
+    /// computes them (functions of the trial tick only), for trial `trial_id`.
+    fn send_block(&self, t0: u64, start: u64, trial_id: i32, seq: &mut i64) {
+        for first in (start..start + BLOCK).step_by(PER_MSG as usize) {
+            *seq += 1;
+            let x = (first - t0) as f64 * 1e-3;
+            let road = RoadSample {
+                seq: *seq,
+                recv_utime: 0,
+                tick: first as i64,
+                valid_ticks: PER_MSG as u32,
+                trial_id,
+                torque_nm: 0.4 * (x * 2.0).sin(),
+            };
+            assert!(self.shared.inputs.road.push(road).is_ok());
+            let hands = SimHumanSample {
+                seq: *seq,
+                recv_utime: 0,
+                tick: first as i64,
+                valid_ticks: PER_MSG as u32,
+                trial_id,
+                target_angle_rad: -0.2 * (x * 1.3).sin(),
+                target_rate_rad_s: -0.26 * (x * 1.3).cos(),
+                z_h: Impedance::new(0.05, 2.0),
+            };
+            assert!(self.shared.inputs.sim_human.push(hands).is_ok());
+        }
+    }
+}
+
+/// A world in lockstep: on the trial start, block [t0, t0 + BLOCK) and the intents of sample
+/// 0; each later block once the wheel states up to its first tick − 1 are out; each sample's
+/// intents once the previous step is out. With random-ish wall-clock delays. Returns every
+/// wheel state of the trial's first `ticks` ticks, relative to t0, as bits.
+fn world_run(ticks: u64, start_after: u64, delay_us: fn(u64) -> u64) -> Vec<(u64, u64, u64, u64)> {
+    let rig = Rig::start_with(world_config(), Duration::from_secs(30), &[CommandKind::Arm]);
+    rig.wait_for("idle ticks", |s| {
+        s.last_tick.is_some_and(|t| t >= start_after)
+    });
+    rig.command(2, CommandKind::StartTrial);
+    let t0 = rig.trial_start_tick();
+    let mut seq = 0;
+    let (mut next_block, mut next_sample) = (t0, 0u64);
+    loop {
+        let (last, steps) = rig.with(|s| (s.last_tick.unwrap_or(0), s.authority.len() as u64));
+        if last >= t0 + ticks {
+            break;
+        }
+        if next_block <= t0 + ticks && last + 1 >= next_block {
+            std::thread::sleep(Duration::from_micros(delay_us(next_block)));
+            rig.send_block(t0, next_block, TRIAL, &mut seq);
+            next_block += BLOCK;
+        }
+        if steps >= next_sample {
+            rig.send_intents(t0, next_sample as i64, 100 + next_sample as i64);
+            next_sample += 1;
+        }
+        std::thread::sleep(Duration::from_micros(100));
+    }
+    let s = rig.finish();
+    assert_eq!(s.last_fault_bits, 0);
+    s.wheel
+        .iter()
+        .filter(|w| w.0 >= t0 && w.0 < t0 + ticks)
+        .map(|w| (w.0 - t0, w.1, w.2, w.3))
+        .collect()
+}
+
+#[test]
+fn two_lockstep_runs_with_the_driving_world_publish_identical_wheel_states() {
+    let ticks = 600;
+    let a = world_run(ticks, 2000, |t| (t * 7919) % 2000);
+    let b = world_run(ticks, 3300, |t| ((t + 3) * 104_729) % 4000);
+    assert_eq!(a.len() as u64, ticks, "a wheel state per tick");
+    assert!(a == b, "wheel states differ between two lockstep runs");
+    // The road torque and the hands did something (not a wheel at rest, trivially equal).
+    let angles: std::collections::HashSet<u64> = a.iter().map(|w| w.1).collect();
+    assert!(angles.len() > 100, "the wheel barely moved");
+    assert!(a.iter().any(|w| f64::from_bits(w.2).abs() > 0.1));
+}
+
+#[test]
+fn a_missing_world_block_times_out_into_a_watchdog_fault() {
+    let rig = Rig::start_with(
+        world_config(),
+        Duration::from_millis(300),
+        &[CommandKind::Arm, CommandKind::StartTrial],
+    );
+    let t0 = rig.trial_start_tick();
+    let mut seq = 0;
+    rig.send_intents(t0, 0, 10);
+    rig.send_block(t0, t0, TRIAL, &mut seq);
+    // The next block, but made for another trial: never used inside this one.
+    rig.send_block(t0, t0 + BLOCK, 7, &mut seq);
+    rig.wait_for("the fault", |s| {
+        s.events.iter().any(|e| e.kind == event_t::KIND_FAULT)
+    });
+    let s = rig.finish();
+    let warn = s
+        .events
+        .iter()
+        .find(|e| e.subject == "LOCKSTEP_TIMEOUT")
+        .unwrap_or_else(|| panic!("no LOCKSTEP_TIMEOUT: {:?}", s.events));
+    assert_eq!(
+        warn.tick,
+        t0 + BLOCK,
+        "waited at the first tick not covered"
+    );
+    assert!(warn.detail.contains("HSC_ROAD_TORQUE"), "{}", warn.detail);
+    let fault = s
+        .events
+        .iter()
+        .find(|e| e.kind == event_t::KIND_FAULT)
+        .unwrap_or_else(|| panic!("no fault"));
+    assert_eq!(fault.tick, t0 + BLOCK);
+    assert_ne!(fault.fault_bits & wheel_state_t::FAULT_WATCHDOG, 0);
+    // Every tick of the first block ran, none after it before the fault.
+    let ran: Vec<u64> = s.wheel.iter().map(|w| w.0).filter(|&t| t >= t0).collect();
+    assert_eq!(ran.first(), Some(&t0));
+    assert!(ran.contains(&(t0 + BLOCK - 1)));
+    assert_eq!(s.last_state, Some(DaemonState::Faulted));
+}
+
+#[test]
+fn without_the_sim_human_block_the_loop_waits_too() {
+    let rig = Rig::start_with(
+        world_config(),
+        Duration::from_millis(300),
+        &[CommandKind::Arm, CommandKind::StartTrial],
+    );
+    let t0 = rig.trial_start_tick();
+    rig.send_intents(t0, 0, 10);
+    // Road torque only.
+    let road = RoadSample {
+        seq: 1,
+        recv_utime: 0,
+        tick: t0 as i64,
+        valid_ticks: 100,
+        trial_id: TRIAL,
+        torque_nm: 0.1,
+    };
+    assert!(rig.shared.inputs.road.push(road).is_ok());
+    rig.wait_for("the fault", |s| {
+        s.events.iter().any(|e| e.kind == event_t::KIND_FAULT)
+    });
+    let s = rig.finish();
+    let warn = s
+        .events
+        .iter()
+        .find(|e| e.subject == "LOCKSTEP_TIMEOUT")
+        .unwrap_or_else(|| panic!("no LOCKSTEP_TIMEOUT"));
+    assert_eq!(warn.tick, t0);
+    assert!(warn.detail.contains("HSC_SIM_HUMAN"), "{}", warn.detail);
 }

@@ -36,6 +36,7 @@ impl Rig {
                 wheel_rate_rad_s: 0.0,
                 intent_age_s: 0.01,
                 encoder_age_s: 0.0,
+                road_torque_nm: 0.0,
             },
             events: Vec::new(),
         };

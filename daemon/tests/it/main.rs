@@ -34,5 +34,6 @@ mod hardening_kill;
 mod lockstep;
 mod loop_core;
 mod loop_scenarios;
+mod road;
 mod safety_props;
 mod state_table;

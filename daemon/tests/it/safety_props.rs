@@ -41,8 +41,21 @@ fn state() -> impl Strategy<Value = DaemonState> {
     ]
 }
 
-/// (state, dt, B, K, theta_A, thetadot_A, theta, thetadot, intent age, encoder age)
-type Tick = (DaemonState, f64, f64, f64, f64, f64, f64, f64, f64, f64);
+/// (state, dt, B, K, theta_A, thetadot_A, theta, thetadot, intent age, encoder age, road
+/// torque tau_V: the bound holds for the sum, whatever the driving world sends)
+type Tick = (
+    DaemonState,
+    f64,
+    f64,
+    f64,
+    f64,
+    f64,
+    f64,
+    f64,
+    f64,
+    f64,
+    f64,
+);
 
 fn tick() -> impl Strategy<Value = Tick> {
     (
@@ -56,13 +69,16 @@ fn tick() -> impl Strategy<Value = Tick> {
         value(20.0),
         age(),
         prop_oneof![4 => 0.0..0.005f64, 1 => age()],
+        prop_oneof![3 => Just(0.0), 2 => value(100.0)],
     )
 }
 
 fn check(limits: SafetyLimits, ticks: Vec<Tick>) -> Result<(), TestCaseError> {
     let mut stage = SafetyStage::new(limits);
     let mut now_s = 0.0;
-    for (state, dt_s, b, k, th_a, thd_a, th, thd, intent_age_s, encoder_age_s) in ticks {
+    for (state, dt_s, b, k, th_a, thd_a, th, thd, intent_age_s, encoder_age_s, road_torque_nm) in
+        ticks
+    {
         if dt_s.is_finite() && dt_s > 0.0 {
             now_s += dt_s;
         }
@@ -77,6 +93,7 @@ fn check(limits: SafetyLimits, ticks: Vec<Tick>) -> Result<(), TestCaseError> {
             wheel_rate_rad_s: thd,
             intent_age_s,
             encoder_age_s,
+            road_torque_nm,
         };
         let out = stage.step(&input);
         prop_assert!(out.torque_nm.is_finite(), "{:?} -> {:?}", input, out);

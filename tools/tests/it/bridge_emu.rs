@@ -348,6 +348,17 @@ wheel_state_decimation = 25
 /// Runs hscd with `--sim-scenario scenario --duration duration_s` on its own bus; `hardware`:
 /// on the emulator at `link` (realtime clock), else on the simulated set (manual clock).
 fn run_hscd(port: u16, scenario: &str, duration_s: f64, hardware: Option<&Path>) -> HscdRun {
+    run_hscd_with(port, scenario, duration_s, hardware, "")
+}
+
+/// [`run_hscd`] with `extra_toml` appended to the config.
+fn run_hscd_with(
+    port: u16,
+    scenario: &str,
+    duration_s: f64,
+    hardware: Option<&Path>,
+    extra_toml: &str,
+) -> HscdRun {
     require_netns();
     let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("tempdir: {e}"));
     let cfg = dir.path().join("hscd.toml");
@@ -362,6 +373,7 @@ fn run_hscd(port: u16, scenario: &str, duration_s: f64, hardware: Option<&Path>)
             cal.display()
         );
     }
+    toml += extra_toml;
     std::fs::write(&cfg, toml).unwrap_or_else(|e| panic!("{e}"));
     HardwareCalibration::nominal()
         .save(&cal)
@@ -615,4 +627,80 @@ fn hscd_stalled_device_ends_faulted_at_zero_torque() {
 #[test]
 fn hscd_unplugged_device_ends_faulted_at_zero_torque() {
     hscd_link_fault_ends_safe(17948, "unplug@1.5+0.5", |s| s.link_fault_events);
+}
+
+/// hscd on the hardware set (the emulator) with `[road] source = "bus"` and a driving world
+/// sending a road torque of 40 N·m (clipped to 50 by `road.max_nm`): the torque hscd commands
+/// and the device renders never exceeds `limits.torque_max_nm` (1 N·m here), the hard clip
+/// acts, and HSC_STATUS shows the road torque in use, fresh.
+#[test]
+fn hscd_road_torque_on_the_emulator_is_clipped_at_torque_max() {
+    use hsc_lcmtypes::hsc::road_torque_t;
+    use std::sync::Arc;
+    use std::sync::atomic::{AtomicBool, Ordering};
+    let _serial = serial();
+    let port = 17949;
+    let emu = Emu::start(&["--scenario", "paper-coop"]);
+    let stop = Arc::new(AtomicBool::new(false));
+    let world = {
+        let (stop, url) = (stop.clone(), format!("udpm://239.255.76.67:{port}?ttl=0"));
+        std::thread::spawn(move || {
+            let lcm = Lcm::new(&url).unwrap_or_else(|e| panic!("lcm: {e}"));
+            let mut seq = 0;
+            while !stop.load(Ordering::Acquire) {
+                seq += 1;
+                let m = road_torque_t {
+                    utime: seq,
+                    seq,
+                    tick: -1,
+                    valid_ticks: 1,
+                    wheel_tick: -1,
+                    trial_id: -1,
+                    torque_nm: 40.0,
+                    source: "bridge-emu test".into(),
+                };
+                let _ = lcm.publish_message("HSC_ROAD_TORQUE", &m);
+                std::thread::sleep(Duration::from_millis(5));
+            }
+        })
+    };
+    let run = run_hscd_with(
+        port,
+        "paper-coop",
+        4.0,
+        Some(&emu.link()),
+        "[limits]\ntorque_max_nm = 1.0\n[road]\nsource = \"bus\"\nmax_nm = 50.0\n\
+         stale_timeout_s = 0.2\n",
+    );
+    stop.store(true, Ordering::Release);
+    let _ = world.join();
+    let rows = emu.finish();
+    assert_eq!(run.summary["final_state"], "RUNNING", "{}", run.stderr);
+    assert!(!run.seen.wheel.is_empty());
+    for w in &run.seen.wheel {
+        assert!(w.torque_applied_nm.abs() <= 1.0 + 1e-12, "{w:?}");
+    }
+    assert!(
+        run.seen.wheel.iter().any(|w| w.torque_applied_nm == 1.0
+            && w.limiter_flags & wheel_state_t::LIMIT_CLIP != 0
+            && w.torque_requested_nm > 39.0),
+        "the road torque never reached the clip"
+    );
+    let last = run.seen.status.last().cloned().unwrap_or_default();
+    assert!(
+        last.road_torque_nm == 40.0
+            && !last.road_torque_stale
+            && last.road_torque_received > 100
+            && last.road_torque_rejected == 0
+            && last.road_torque_clipped == 0,
+        "{last:?}"
+    );
+    // What the device rendered (its trace, from the motor current) stays within the clip.
+    let rendered: Vec<f64> = rows.iter().filter_map(|r| r[3].parse().ok()).collect();
+    assert!(
+        rendered.iter().any(|t| *t > 0.9),
+        "no torque reached the device"
+    );
+    assert!(rendered.iter().all(|t| t.abs() <= 1.05), "beyond the clip");
+    last_rows_disabled(&rows, 5);
 }

@@ -1,6 +1,8 @@
 //! Our server side of the exchange: official `server.c`'s channels, counts, reset rule and
-//! replies, plus a check of every request against the fill rule (the official server does not
-//! look at requests; ours fails on the first wrong field, so a client's encoding is checked too).
+//! replies. Optionally ([`ServerOptions::check_requests`]) it also checks every request against
+//! the fill rule and fails on the first wrong field, so a client's encoding is checked too; the
+//! official server does not look at requests, and the official Java client's requests do not
+//! follow the rules (`ranges` all zero, list items' `i16 = -100k`), so it is off by default.
 
 use std::io::Write;
 
@@ -14,7 +16,8 @@ use crate::{lcmtest, lcmtest2};
 #[derive(Debug, Clone, Copy)]
 pub struct ServerOptions {
     /// Check each request against `fill(count)` (the iteration the client is at) and stop on
-    /// the first wrong field. Off: answer whatever decodes, as official `server.c` does.
+    /// the first wrong field. Off (the binary's default): answer whatever decodes, as official
+    /// `server.c` does.
     pub check_requests: bool,
 }
 

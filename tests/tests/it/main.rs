@@ -14,12 +14,15 @@
 //! - `adversarial`: hostile datagrams over real UDP and into the pure reassembler.
 //! - `logs`: lcm-logger, lcm-logplayer and `lcm.EventLog` against our log reader/writer.
 //! - `bench_c_peer`: the liblcm benchmark peer of `scripts/bench-lcm` compiles and runs.
+//! - `lcmtest_exchange`: the official test suite's client/server exchange, our `lcm-lcmtest`
+//!   binaries against each other and against Python peers on the official module.
 
 mod adversarial;
 mod bench_c_peer;
 mod codec_vs_python;
 mod fingerprints;
 mod java_fragments;
+mod lcmtest_exchange;
 mod logs;
 mod support;
 mod udpm_interop;

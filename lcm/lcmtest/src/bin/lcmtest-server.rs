@@ -1,9 +1,9 @@
 //! `lcmtest-server`: our side of the official LCM test suite's server (lcm-proj/lcm
 //! `test/c/server.c`), for any client of that suite on the bus: echoes `TEST_ECHO` on
 //! `TEST_ECHO_REPLY`, answers `test_<package>_<type>` with the fill of count + 1 on
-//! `test_<package>_<type>_reply` (counts reset by a `primitives_t` whose `i64` is 0), checks
-//! every request field (unless `--no-check-requests`), and quits on `TEST_QUIT`. Prints `READY`
-//! once subscribed; exit 1 at the first wrong request.
+//! `test_<package>_<type>_reply` (counts reset by a `primitives_t` whose `i64` is 0), and quits
+//! on `TEST_QUIT`. Prints `READY` once subscribed. With `--check-requests` it also checks every
+//! request field and exits 1 at the first wrong one.
 
 use std::process::ExitCode;
 
@@ -22,10 +22,11 @@ struct Cli {
     /// LCM URL (default: $LCM_DEFAULT_URL, else udpm://239.255.76.67:7667?ttl=0).
     #[arg(long = "lcm-url", visible_alias = "url")]
     lcm_url: Option<String>,
-    /// Answer whatever decodes, as the official server does, instead of checking each
-    /// request against the fill rule of the client's iteration.
+    /// Also check every request against the fill rule of the client's iteration and stop at
+    /// the first wrong field. Off by default, as in the official server: the official Java
+    /// client's requests do not follow the rules (zero `ranges`, list items' `i16 = -100k`).
     #[arg(long)]
-    no_check_requests: bool,
+    check_requests: bool,
     /// Print the fingerprint of every generated test type and exit.
     #[arg(long)]
     fingerprints: bool,
@@ -41,7 +42,7 @@ fn run() -> Result<ExitCode> {
     }
     let lcm = cli::open_bus(args.lcm_url.as_deref())?;
     let opts = server::ServerOptions {
-        check_requests: !args.no_check_requests,
+        check_requests: args.check_requests,
     };
     let mut out = std::io::stdout().lock();
     Ok(match server::run(&lcm, opts, &mut out)? {

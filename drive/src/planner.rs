@@ -40,7 +40,7 @@ impl Default for PlannerParams {
         Self {
             look_ahead_s: 0.9,
             look_ahead_min_m: 4.0,
-            substep_s: 0.01,
+            substep_s: 0.025,
             max_road_wheel_rad: 0.6,
         }
     }

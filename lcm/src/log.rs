@@ -14,8 +14,8 @@ pub mod writer;
 
 use thiserror::Error;
 
-pub use event::{EventHeader, HEADER_LEN, LogEvent, MAX_LOG_CHANNEL_LEN, SYNC_WORD};
-pub use reader::{LogReadStats, LogReader};
+pub use event::{EventHeader, EventRef, HEADER_LEN, LogEvent, MAX_LOG_CHANNEL_LEN, SYNC_WORD};
+pub use reader::{BULK_CHUNK, LogReadStats, LogReader};
 pub use writer::LogWriter;
 
 /// Why a log operation failed.

@@ -22,6 +22,34 @@ pub struct LogEvent {
     pub data: Vec<u8>,
 }
 
+/// One event borrowed from a reader's window ([`super::LogReader::next_event_ref`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct EventRef<'a> {
+    pub eventnum: i64,
+    pub timestamp_us: i64,
+    /// The channel name's bytes as stored (see [`EventRef::channel_lossy`]).
+    pub channel: &'a [u8],
+    /// The message bytes.
+    pub data: &'a [u8],
+}
+
+impl<'a> EventRef<'a> {
+    /// The channel as [`LogEvent::channel`] has it (non-UTF-8 bytes replaced with U+FFFD).
+    pub fn channel_lossy(&self) -> std::borrow::Cow<'a, str> {
+        String::from_utf8_lossy(self.channel)
+    }
+
+    /// An owned copy.
+    pub fn to_owned_event(&self) -> LogEvent {
+        LogEvent {
+            eventnum: self.eventnum,
+            timestamp_us: self.timestamp_us,
+            channel: self.channel_lossy().into_owned(),
+            data: self.data.to_vec(),
+        }
+    }
+}
+
 /// A header that passed the official reader's sanity checks.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct EventHeader {

@@ -12,11 +12,13 @@ use std::io::{self, BufReader, Read, Seek, SeekFrom};
 use std::path::Path;
 
 use super::LogError;
-use super::event::{EventHeader, HEADER_LEN, LogEvent, SYNC_WORD};
+use super::event::{EventHeader, EventRef, HEADER_LEN, LogEvent, SYNC_WORD};
 use super::parser::{self, Step};
 
 /// Bytes read at a time when scanning.
 const CHUNK: usize = 64 * 1024;
+/// Bytes read at a time by [`LogReader::open_bulk`] (whole-file scans: info, export).
+pub const BULK_CHUNK: usize = 1024 * 1024;
 /// A candidate whose span exceeds the window by more than this is checked by streaming over it
 /// before the window grows to hold it (see [`LogReader::precheck`]).
 const LARGE_SPAN: u64 = 1 << 20;
@@ -60,6 +62,11 @@ pub struct LogReader<R: Read + Seek> {
     run_skipped: u64,
     /// Reached the end; further calls return `None` without reading.
     done: bool,
+    /// Bytes of the event last lent out by [`LogReader::next_event_ref`], dropped from the
+    /// window on the next call (the borrow had to end first).
+    lent: u64,
+    /// Bytes read at a time.
+    chunk: usize,
     stats: LogReadStats,
 }
 
@@ -71,6 +78,15 @@ impl LogReader<BufReader<File>> {
             8 * 1024,
             File::open(path)?,
         )))
+    }
+
+    /// Opens a log file for one sequential pass over all of it: reads [`BULK_CHUNK`] at a time
+    /// (fewer system calls and window moves). The window still grows only as far as the event
+    /// being read, so memory stays flat in the log size.
+    pub fn open_bulk(path: impl AsRef<Path>) -> io::Result<Self> {
+        let mut r = Self::new(BufReader::with_capacity(8 * 1024, File::open(path)?));
+        r.chunk = BULK_CHUNK;
+        Ok(r)
     }
 }
 
@@ -87,6 +103,8 @@ impl<R: Read + Seek> LogReader<R> {
             pending_tail: None,
             run_skipped: 0,
             done: false,
+            lent: 0,
+            chunk: CHUNK,
             stats: LogReadStats::default(),
         }
     }
@@ -96,18 +114,52 @@ impl<R: Read + Seek> LogReader<R> {
     }
 
     #[cfg(test)]
+    pub(crate) fn set_chunk(&mut self, chunk: usize) {
+        self.chunk = chunk.max(1);
+    }
+
+    #[cfg(test)]
     pub(crate) fn buffer_capacity(&self) -> usize {
         self.buf.capacity()
     }
 
     /// File offset of the next byte the reader will look at.
     pub fn position(&self) -> u64 {
-        self.pos
+        self.pos + self.lent
+    }
+
+    /// Drops the event lent by [`LogReader::next_event_ref`] from the window.
+    fn settle(&mut self) {
+        if self.lent > 0 {
+            let n = std::mem::take(&mut self.lent);
+            self.consume(n);
+        }
+    }
+
+    /// The next event borrowed from the reader's window (no copy, no allocation), or `None` at
+    /// the end; the same events, in the same order, with the same statistics as
+    /// [`LogReader::next_event`]. The borrow ends before the next call.
+    pub fn next_event_ref(&mut self) -> Result<Option<EventRef<'_>>, LogError> {
+        self.settle();
+        let Some(header) = self.advance()? else {
+            return Ok(None);
+        };
+        self.lent = header.event_len();
+        self.stats.events += 1;
+        let w = self.window();
+        let channel_end = HEADER_LEN + header.channel_len;
+        Ok(Some(EventRef {
+            eventnum: header.eventnum,
+            timestamp_us: header.timestamp_us,
+            channel: &w[HEADER_LEN..channel_end],
+            data: &w[channel_end..channel_end + header.data_len],
+        }))
     }
 
     /// The next event, or `None` at the end (including after a truncated tail, which is then in
     /// [`LogReadStats::truncated_tail`]).
     pub fn next_event(&mut self) -> Result<Option<LogEvent>, LogError> {
+        self.settle();
         let Some(header) = self.advance()? else {
             return Ok(None);
         };
@@ -129,6 +181,7 @@ impl<R: Read + Seek> LogReader<R> {
     /// `eventlog.c` does). Exact for monotone timestamps; for others it lands on *an* event
     /// whose timestamp is `>=` the target and whose predecessor at the probe is `<` it.
     pub fn seek_to_timestamp(&mut self, timestamp_us: i64) -> Result<(), LogError> {
+        self.settle();
         // Probes land mid-event and skip bytes that are not garbage: keep them out of the stats.
         let saved = self.stats.clone();
         let result = self.bisect(timestamp_us);
@@ -225,7 +278,7 @@ impl<R: Read + Seek> LogReader<R> {
     fn fill(&mut self, need: u64) -> Result<(), LogError> {
         let have = self.window().len() as u64;
         let left = self.file_left()?;
-        let target = need.max(have + CHUNK as u64).min(have + left);
+        let target = need.max(have + self.chunk as u64).min(have + left);
         if target <= have {
             return Ok(());
         }

@@ -26,6 +26,18 @@ fn read_all(bytes: &[u8]) -> (Vec<LogEvent>, LogReadStats) {
     (events, r.stats().clone())
 }
 
+/// The borrowing reader, with a tiny read chunk and with the bulk one.
+fn read_all_ref(bytes: &[u8], chunk: usize) -> (Vec<LogEvent>, LogReadStats) {
+    let mut r = LogReader::new(Cursor::new(bytes));
+    r.set_chunk(chunk);
+    let mut events = Vec::new();
+    while let Some(e) = r.next_event_ref().expect("read") {
+        events.push(e.to_owned_event());
+    }
+    assert!(r.next_event_ref().expect("read").is_none());
+    (events, r.stats().clone())
+}
+
 fn ev(eventnum: i64, (ts, ch, data): &Ev) -> LogEvent {
     LogEvent {
         eventnum,
@@ -437,6 +449,9 @@ proptest! {
 
         let (read, stats) = read_all(&file);
         let want: Vec<LogEvent> = events.iter().enumerate().map(|(i, e)| ev(i as i64, e)).collect();
+        for chunk in [7, BULK_CHUNK] {
+            prop_assert_eq!(read_all_ref(&file, chunk), (want.clone(), stats.clone()));
+        }
         prop_assert_eq!(read, want);
         prop_assert_eq!(stats.skipped_bytes, total as u64);
         prop_assert_eq!(stats.resyncs, runs as u64);
@@ -454,10 +469,15 @@ proptest! {
         }
         let mut r = LogReader::new(Cursor::new(&bytes));
         let mut n = 0;
-        while let Some(_e) = r.next_event().expect("no I/O errors on a Cursor") {
+        let mut owned = Vec::new();
+        while let Some(e) = r.next_event().expect("no I/O errors on a Cursor") {
             n += 1;
+            owned.push(e);
         }
         prop_assert!(n * 29 <= bytes.len());
+        for chunk in [5, BULK_CHUNK] {
+            prop_assert_eq!(read_all_ref(&bytes, chunk), (owned.clone(), r.stats().clone()));
+        }
         let _ = r.seek_to_timestamp(0);
     }
 }

@@ -12,6 +12,7 @@ Examples:
   hsc-log record -o s01.lcm --channel 'HSC_.*' --max-size-mb 512      # s01.lcm.00, .01, ...
   hsc-log info s01.lcm                      # channels, types, counts, rates, gaps, tail
   hsc-log export s01.lcm --out s01/          # s01/HSC_WHEEL_STATE.csv, ... and .jsonl
+  hsc-log export s01.lcm --out s01/ --format csv --jobs 2
   hsc-log play s01.lcm --speed 2 --loop --channel 'HSC_WHEEL.*' --remap HSC_WHEEL_STATE=REPLAY
 
 Files are official LCM event logs (lcm-logger, lcm-logplayer and Python lcm.EventLog read them);
@@ -44,6 +45,9 @@ pub enum Command {
     Export(ExportArgs),
     /// Replay onto the bus with the original timing scaled, optionally looped, filtered, remapped.
     Play(PlayArgs),
+    /// Write a deterministic synthetic session (for scripts/bench-hsc-log).
+    #[command(hide = true)]
+    Synth(super::synth::SynthArgs),
 }
 
 #[derive(Debug, Args)]
@@ -108,6 +112,8 @@ pub struct InfoArgs {
 pub enum Format {
     Csv,
     Jsonl,
+    /// CSV and JSON lines (the default).
+    Both,
 }
 
 #[derive(Debug, Args)]
@@ -123,9 +129,14 @@ pub struct ExportArgs {
     /// Only channels matching this regex (anchored).
     #[arg(short, long)]
     pub channel: Option<String>,
-    /// Formats to write.
-    #[arg(long, value_enum, value_delimiter = ',', default_values_t = [Format::Csv, Format::Jsonl])]
+    /// What to write: csv (one file per channel and type), jsonl (one per channel) or both.
+    /// The default stays both, as before the flag existed; `csv,jsonl` also means both.
+    #[arg(long, value_enum, value_delimiter = ',', default_values_t = [Format::Both])]
     pub format: Vec<Format>,
+    /// Worker threads formatting batches of the log (default: one per CPU). The output is the
+    /// same for any number.
+    #[arg(short, long, value_name = "N")]
+    pub jobs: Option<usize>,
 }
 
 #[derive(Debug, Args)]

@@ -9,18 +9,21 @@
 use std::collections::{BTreeMap, BTreeSet, HashMap};
 use std::fs::File;
 use std::io::{BufWriter, Write};
-use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use std::sync::Arc;
 
 use anyhow::Context;
 use indicatif::{ProgressBar, ProgressStyle};
-use lcm::log::{HEADER_LEN, LogEvent};
-use regex::Regex;
+use lcm::log::LogEvent;
 
 use super::args::{ExportArgs, Format};
-use super::input::{channel_filter, for_each_event, log_files, registry, total_bytes};
-use crate::schema::{Registry, Shape};
+use super::batch::{self, BATCH_BYTES, Batch};
+use super::input::{channel_filter, log_files, registry, total_bytes};
+use crate::schema::decode::ValueBuilder;
+use crate::schema::text::{push_csv_field, push_f64_debug, push_f64_json, push_int, push_json_str};
+use crate::schema::walk::Validate;
+use crate::schema::{Registry, Scalar, Shape, TypeInfo, Visitor, Walker};
 
 /// First CSV column: the event's log timestamp (receive time), µs since the Unix epoch.
 pub const TIME_COLUMN: &str = "log_timestamp_us";
@@ -90,10 +93,6 @@ fn unique(used: &mut BTreeSet<String>, stem: &str, ext: &str) -> String {
     name
 }
 
-fn event_len(ev: &LogEvent) -> u64 {
-    (HEADER_LEN + ev.channel.len() + ev.data.len()) as u64
-}
-
 fn progress(quiet: bool, total: u64) -> ProgressBar {
     if quiet {
         return ProgressBar::hidden();
@@ -107,61 +106,597 @@ fn progress(quiet: bool, total: u64) -> ProgressBar {
     bar
 }
 
+/// Which outputs `--format` asks for: (CSV, JSON lines).
+pub fn formats(format: &[Format]) -> (bool, bool) {
+    let any = |f: Format| format.contains(&f) || format.contains(&Format::Both);
+    (any(Format::Csv), any(Format::Jsonl))
+}
+
+/// Worker threads: `--jobs`, else one per CPU.
+pub fn jobs(requested: Option<usize>) -> usize {
+    requested
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, usize::from))
+        .max(1)
+}
+
 pub fn run(args: &ExportArgs, quiet: bool) -> anyhow::Result<ExitCode> {
     let reg = registry(args.types.types.as_deref())?;
     let filter = channel_filter(args.channel.as_deref())?;
     let files = log_files(&args.logs);
-    let csv = args.format.contains(&Format::Csv);
-    let jsonl = args.format.contains(&Format::Jsonl);
+    let (csv, jsonl) = formats(&args.format);
+    let jobs = jobs(args.jobs);
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;
     let passes = if csv { 2 } else { 1 };
     let bar = progress(quiet, total_bytes(&files) * passes);
-    let keep =
-        |ev: &LogEvent, f: &Option<Regex>| f.as_ref().is_none_or(|r| r.is_match(&ev.channel));
+    let keep = |ch: &str| filter.as_ref().is_none_or(|r| r.is_match(ch));
+    let inc = |n: u64| bar.inc(n);
 
     let mut layout = Layout::default();
     if csv {
         bar.set_message("scanning");
-        for_each_event(&files, |_, ev| {
-            bar.inc(event_len(ev));
-            if keep(ev, &filter) {
-                layout.add(ev, &reg);
-            }
-            Ok(ControlFlow::Continue(()))
-        })?;
+        batch::run(
+            &files,
+            jobs,
+            &keep,
+            &inc,
+            ScanState::default,
+            |st, b| Ok(scan(&reg, st, b)),
+            |part| {
+                layout.absorb(&reg, part);
+                Ok(())
+            },
+        )?;
     }
 
+    let plan = CsvPlan::new(&layout);
     let mut out = Outputs::new(&args.out, &layout, csv)?;
     bar.set_message("writing");
-    let mut jsonl_files: HashMap<String, BufWriter<File>> = HashMap::new();
-    let mut jsonl_names = BTreeSet::new();
-    let mut jsonl_rows: BTreeMap<String, (String, u64)> = BTreeMap::new();
-    for_each_event(&files, |_, ev| {
-        bar.inc(event_len(ev));
-        if !keep(ev, &filter) {
-            return Ok(ControlFlow::Continue(()));
+    batch::run(
+        &files,
+        jobs,
+        &keep,
+        &inc,
+        || Formatter::new(&reg, &plan, csv, jsonl),
+        |f, b| f.format(b),
+        |chunks| out.write(chunks),
+    )?;
+    bar.finish_and_clear();
+    for (name, rows) in out.finish()? {
+        println!("{} ({rows} rows)", args.out.join(name).display());
+    }
+    for (name, rows) in out.jsonl_rows.values() {
+        println!("{} ({rows} lines)", args.out.join(name).display());
+    }
+    for (ch, n) in &layout.undecodable {
+        tracing::warn!(
+            "{ch}: {n} messages of unknown type or undecodable (not in the CSV; pass --types DIR)"
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// A scan worker's state.
+#[derive(Debug, Default)]
+struct ScanState {
+    walker: Walker,
+    valid: ValidCache,
+}
+
+/// Validation of fixed-size messages by length. A type with a fixed shape and no strings reads
+/// the same bytes, nests as deep and spends the same value budget in every message, and the
+/// budget only grows with the length; so once a message of length L walked cleanly, any of
+/// length >= L does too. Shorter ones (and other types) are walked.
+#[derive(Debug, Default)]
+struct ValidCache {
+    /// By type index: the shortest length that walked cleanly.
+    ok_from: HashMap<usize, usize>,
+}
+
+impl ValidCache {
+    fn valid(&mut self, reg: &Registry, walker: &mut Walker, idx: usize, data: &[u8]) -> bool {
+        if self.ok_from.get(&idx).is_some_and(|&l| data.len() >= l) {
+            return true;
         }
-        let decoded = reg.decode(&ev.data);
-        if csv {
-            if let Ok((ty, v)) = &decoded {
-                out.write_row(&ev.channel, ty, ev.timestamp_us, v)?;
+        let ok = walker.walk_as(reg, idx, data, &mut Validate).is_ok();
+        if ok && reg.type_at(idx).is_some_and(TypeInfo::is_fixed_size) {
+            let l = self.ok_from.entry(idx).or_insert(data.len());
+            *l = (*l).min(data.len());
+        }
+        ok
+    }
+}
+
+/// What the layout scan learns from one batch.
+#[derive(Debug)]
+pub struct LayoutPart {
+    channels: Arc<Vec<Arc<str>>>,
+    /// By (channel number, type index): rows and the shape seen.
+    found: HashMap<(u32, usize), (u64, Shape)>,
+    undecodable: HashMap<u32, u64>,
+}
+
+/// The layout scan of one batch: every message walked (validated); a fixed-shape type's shape
+/// from its first message, a variable one merged over all of them.
+fn scan(reg: &Registry, st: &mut ScanState, b: &Batch) -> LayoutPart {
+    let walker = &mut st.walker;
+    let mut part = LayoutPart {
+        channels: b.channels.clone(),
+        found: HashMap::new(),
+        undecodable: HashMap::new(),
+    };
+    for e in &b.events {
+        let data = b.data(e);
+        let ok = match reg.type_index_of(data) {
+            Err(_) => false,
+            Ok(idx) => {
+                let fixed = reg.type_at(idx).is_some_and(|t| t.is_fixed_shape());
+                match part.found.get_mut(&(e.channel, idx)) {
+                    Some((rows, _)) if fixed => {
+                        let ok = st.valid.valid(reg, walker, idx, data);
+                        *rows += u64::from(ok);
+                        ok
+                    }
+                    _ => {
+                        let mut vb = ValueBuilder::default();
+                        match walker.walk_as(reg, idx, data, &mut vb) {
+                            Ok(()) => {
+                                let v = vb.finish();
+                                let (rows, shape) = part.found.entry((e.channel, idx)).or_default();
+                                *rows += 1;
+                                shape.merge(&v);
+                                true
+                            }
+                            Err(_) => false,
+                        }
+                    }
+                }
+            }
+        };
+        if !ok {
+            *part.undecodable.entry(e.channel).or_default() += 1;
+        }
+    }
+    part
+}
+
+impl Layout {
+    /// Adds one batch's scan.
+    pub fn absorb(&mut self, reg: &Registry, part: LayoutPart) {
+        let name = |ch: u32| part.channels.get(ch as usize).map_or("", |c| c).to_owned();
+        for ((ch, idx), (rows, shape)) in part.found {
+            let Some(t) = reg.type_at(idx) else { continue };
+            let key = (name(ch), t.name.to_string());
+            *self.rows.entry(key.clone()).or_default() += rows;
+            self.shapes.entry(key).or_default().absorb(&shape);
+        }
+        for (ch, n) in part.undecodable {
+            *self.undecodable.entry(name(ch)).or_default() += n;
+        }
+    }
+}
+
+/// The CSV files by (channel, type name): their number and column layout.
+struct CsvPlan {
+    files: HashMap<(String, String), usize>,
+    /// By file number.
+    shapes: Vec<Shape>,
+}
+
+impl CsvPlan {
+    fn new(layout: &Layout) -> Self {
+        let mut files = HashMap::new();
+        let mut shapes = Vec::new();
+        for (i, key) in layout.csv_names().into_keys().enumerate() {
+            shapes.push(layout.shapes.get(&key).cloned().unwrap_or_default());
+            files.insert(key, i);
+        }
+        Self { files, shapes }
+    }
+}
+
+/// How one (channel, fingerprint) is written.
+struct Route {
+    fingerprint: u64,
+    ty: Option<usize>,
+    /// CSV file number and whether the type's rows stream straight from the walk.
+    csv: Option<(usize, bool)>,
+    /// `,"channel":…,"type":…,"value":` for the JSON lines.
+    json_head: Vec<u8>,
+}
+
+/// One batch's output: bytes and row counts per CSV file (by number) and per channel's JSON
+/// lines (in order of first appearance in the batch).
+#[derive(Debug)]
+pub struct Chunks {
+    channels: Arc<Vec<Arc<str>>>,
+    csv: Vec<(usize, Vec<u8>, u64)>,
+    jsonl: Vec<(u32, Vec<u8>, u64)>,
+}
+
+/// A worker's formatting state.
+struct Formatter<'p> {
+    reg: &'p Registry,
+    plan: &'p CsvPlan,
+    csv: bool,
+    jsonl: bool,
+    walker: Walker,
+    routes: Vec<Vec<Route>>,
+    json_stack: Vec<(bool, bool)>,
+}
+
+impl<'p> Formatter<'p> {
+    fn new(reg: &'p Registry, plan: &'p CsvPlan, csv: bool, jsonl: bool) -> Self {
+        Self {
+            reg,
+            plan,
+            csv,
+            jsonl,
+            walker: Walker::new(),
+            routes: Vec::new(),
+            json_stack: Vec::new(),
+        }
+    }
+
+    fn route(&mut self, channel: u32, name: &str, fingerprint: u64) -> usize {
+        let ch = channel as usize;
+        if self.routes.len() <= ch {
+            self.routes.resize_with(ch + 1, Vec::new);
+        }
+        if let Some(i) = self.routes[ch]
+            .iter()
+            .position(|r| r.fingerprint == fingerprint)
+        {
+            return i;
+        }
+        let ty = self.reg.type_index_of(&fingerprint.to_be_bytes()).ok();
+        let t = ty.and_then(|i| self.reg.type_at(i));
+        let csv = t.and_then(|t| {
+            self.plan
+                .files
+                .get(&(name.to_owned(), t.name.to_string()))
+                .map(|&id| (id, t.is_fixed_shape()))
+        });
+        let mut json_head = b",\"channel\":".to_vec();
+        push_json_str(&mut json_head, name);
+        json_head.extend_from_slice(b",\"type\":");
+        if let Some(t) = t {
+            push_json_str(&mut json_head, &t.name);
+        }
+        json_head.extend_from_slice(b",\"value\":");
+        self.routes[ch].push(Route {
+            fingerprint,
+            ty,
+            csv,
+            json_head,
+        });
+        self.routes[ch].len() - 1
+    }
+
+    fn format(&mut self, b: &Batch) -> anyhow::Result<Chunks> {
+        let reg = self.reg;
+        let mut csv_at: Vec<Option<usize>> =
+            vec![None; if self.csv { self.plan.shapes.len() } else { 0 }];
+        let mut json_at: Vec<Option<usize>> = Vec::new();
+        let mut chunks = Chunks {
+            channels: b.channels.clone(),
+            csv: Vec::new(),
+            jsonl: Vec::new(),
+        };
+        for e in &b.events {
+            let data = b.data(e);
+            let name = b.channel(e);
+            let route = data
+                .get(..8)
+                .and_then(|h| <[u8; 8]>::try_from(h).ok())
+                .map(|h| self.route(e.channel, name, u64::from_be_bytes(h)));
+            let route = route.map(|i| &self.routes[e.channel as usize][i]);
+            if self.csv {
+                if let Some((Some(idx), Some((file, fixed)))) = route.map(|r| (r.ty, r.csv)) {
+                    let slot = *csv_at[file].get_or_insert_with(|| {
+                        chunks
+                            .csv
+                            .push((file, Vec::with_capacity(2 * BATCH_BYTES), 0));
+                        chunks.csv.len() - 1
+                    });
+                    let (_, out, rows) = &mut chunks.csv[slot];
+                    let start = out.len();
+                    push_int(out, e.timestamp_us);
+                    let ok = if fixed {
+                        self.walker
+                            .walk_as(reg, idx, data, &mut CsvRow { out })
+                            .is_ok()
+                    } else {
+                        let mut vb = ValueBuilder::default();
+                        let ok = self.walker.walk_as(reg, idx, data, &mut vb).is_ok();
+                        if ok {
+                            if let Some(shape) = self.plan.shapes.get(file) {
+                                shape.write_row(&vb.finish(), out);
+                            }
+                        }
+                        ok
+                    };
+                    if ok {
+                        out.push(b'\n');
+                        *rows += 1;
+                    } else {
+                        out.truncate(start);
+                    }
+                }
+            }
+            if self.jsonl {
+                let ch = e.channel as usize;
+                if json_at.len() <= ch {
+                    json_at.resize(ch + 1, None);
+                }
+                let slot = *json_at[ch].get_or_insert_with(|| {
+                    chunks
+                        .jsonl
+                        .push((e.channel, Vec::with_capacity(3 * BATCH_BYTES), 0));
+                    chunks.jsonl.len() - 1
+                });
+                let (_, out, lines) = &mut chunks.jsonl[slot];
+                let start = out.len();
+                out.extend_from_slice(b"{\"timestamp_us\":");
+                push_int(out, e.timestamp_us);
+                let walked = match route.and_then(|r| r.ty.map(|t| (t, r))) {
+                    Some((idx, r)) => {
+                        out.extend_from_slice(&r.json_head);
+                        self.json_stack.clear();
+                        let mut v = JsonValue {
+                            out,
+                            stack: &mut self.json_stack,
+                        };
+                        self.walker.walk_as(reg, idx, data, &mut v)
+                    }
+                    None => reg.type_index_of(data).map(|_| ()),
+                };
+                match walked {
+                    Ok(()) => out.extend_from_slice(b"}\n"),
+                    Err(err) => {
+                        out.truncate(start);
+                        let line = serde_json::json!({
+                            "timestamp_us": e.timestamp_us,
+                            "channel": name,
+                            "type": null,
+                            "data_len": data.len(),
+                            "error": err.to_string(),
+                        });
+                        serde_json::to_writer(&mut *out, &line)?;
+                        out.push(b'\n');
+                    }
+                }
+                *lines += 1;
             }
         }
-        if jsonl {
-            let w = match jsonl_files.get_mut(&ev.channel) {
-                Some(w) => w,
-                None => {
-                    let name = unique(&mut jsonl_names, &sanitize(&ev.channel), "jsonl");
-                    let path = args.out.join(&name);
+        Ok(chunks)
+    }
+}
+
+/// A fixed-shape message as the rest of its CSV row: `,cell` per scalar.
+struct CsvRow<'o> {
+    out: &'o mut Vec<u8>,
+}
+
+impl<'a> Visitor<'a> for CsvRow<'_> {
+    #[inline]
+    fn scalar(&mut self, s: Scalar<'a>) {
+        let out = &mut *self.out;
+        out.push(b',');
+        match s {
+            Scalar::I8(v) => push_int(out, v),
+            Scalar::I16(v) => push_int(out, v),
+            Scalar::I32(v) => push_int(out, v),
+            Scalar::I64(v) => push_int(out, v),
+            Scalar::Byte(v) => push_int(out, v),
+            Scalar::Bool(v) => out.extend_from_slice(if v { b"true" } else { b"false" }),
+            Scalar::F32(v) => push_f64_debug(out, f64::from(v)),
+            Scalar::F64(v) => push_f64_debug(out, v),
+            Scalar::Str(b) => push_csv_field(out, String::from_utf8_lossy(b).as_bytes()),
+        }
+    }
+}
+
+/// A message as the JSON `value` serde_json would print for [`crate::schema::Value::to_json`]:
+/// members in schema order, compact.
+struct JsonValue<'o> {
+    out: &'o mut Vec<u8>,
+    /// Open containers: (is an array, nothing written in it yet).
+    stack: &'o mut Vec<(bool, bool)>,
+}
+
+impl JsonValue<'_> {
+    #[inline]
+    fn element(&mut self) {
+        if let Some((true, first)) = self.stack.last_mut() {
+            if !*first {
+                self.out.push(b',');
+            }
+            *first = false;
+        }
+    }
+}
+
+impl<'a> Visitor<'a> for JsonValue<'_> {
+    fn begin_struct(&mut self, _ty: &TypeInfo) {
+        self.element();
+        self.out.push(b'{');
+        self.stack.push((false, true));
+    }
+    #[inline]
+    fn member(&mut self, ty: &TypeInfo, index: usize) {
+        if let Some((_, first)) = self.stack.last_mut() {
+            if !*first {
+                self.out.push(b',');
+            }
+            *first = false;
+        }
+        push_json_str(self.out, ty.member_name(index));
+        self.out.push(b':');
+    }
+    fn end_struct(&mut self) {
+        self.stack.pop();
+        self.out.push(b'}');
+    }
+    fn begin_array(&mut self, _len: usize) {
+        self.element();
+        self.out.push(b'[');
+        self.stack.push((true, true));
+    }
+    fn end_array(&mut self) {
+        self.stack.pop();
+        self.out.push(b']');
+    }
+    #[inline]
+    fn scalar(&mut self, s: Scalar<'a>) {
+        self.element();
+        let out = &mut *self.out;
+        match s {
+            Scalar::I8(v) => push_int(out, v),
+            Scalar::I16(v) => push_int(out, v),
+            Scalar::I32(v) => push_int(out, v),
+            Scalar::I64(v) => push_int(out, v),
+            Scalar::Byte(v) => push_int(out, v),
+            Scalar::Bool(v) => out.extend_from_slice(if v { b"true" } else { b"false" }),
+            Scalar::F32(v) => push_f64_json(out, f64::from(v)),
+            Scalar::F64(v) => push_f64_json(out, v),
+            Scalar::Str(b) => push_json_str(out, &String::from_utf8_lossy(b)),
+        }
+    }
+}
+
+/// Output file buffer size (chunks larger than this go straight to the file).
+const FILE_BUFFER: usize = 1 << 20;
+
+/// The open output files, written by the consumer in batch order.
+struct Outputs {
+    dir: PathBuf,
+    csv: Vec<(BufWriter<File>, String, u64)>,
+    jsonl: HashMap<u32, (BufWriter<File>, String)>,
+    jsonl_names: BTreeSet<String>,
+    /// By channel: file name and lines.
+    jsonl_rows: BTreeMap<String, (String, u64)>,
+}
+
+impl Outputs {
+    fn new(dir: &Path, layout: &Layout, csv: bool) -> anyhow::Result<Self> {
+        let mut files = Vec::new();
+        if csv {
+            for (key, name) in layout.csv_names() {
+                let path: PathBuf = dir.join(&name);
+                let mut header = vec![TIME_COLUMN.to_owned()];
+                header.extend(layout.shapes[&key].columns(""));
+                let mut h = csv::Writer::from_writer(Vec::new());
+                h.write_record(&header)
+                    .with_context(|| format!("writing {}", path.display()))?;
+                let header = h
+                    .into_inner()
+                    .map_err(|e| anyhow::anyhow!("writing {}: {e}", path.display()))?;
+                let mut w = BufWriter::with_capacity(
+                    FILE_BUFFER,
+                    File::create(&path).with_context(|| format!("creating {}", path.display()))?,
+                );
+                w.write_all(&header)
+                    .with_context(|| format!("writing {}", path.display()))?;
+                files.push((w, name, 0));
+            }
+        }
+        Ok(Self {
+            dir: dir.to_owned(),
+            csv: files,
+            jsonl: HashMap::new(),
+            jsonl_names: BTreeSet::new(),
+            jsonl_rows: BTreeMap::new(),
+        })
+    }
+
+    fn write(&mut self, chunks: Chunks) -> anyhow::Result<()> {
+        for (id, bytes, rows) in chunks.csv {
+            if let Some((w, name, n)) = self.csv.get_mut(id) {
+                w.write_all(&bytes)
+                    .with_context(|| format!("writing {name}"))?;
+                *n += rows;
+            }
+        }
+        for (ch, bytes, lines) in chunks.jsonl {
+            let channel = chunks.channels.get(ch as usize).map_or("", |c| c);
+            let (w, name) = match self.jsonl.entry(ch) {
+                std::collections::hash_map::Entry::Occupied(o) => o.into_mut(),
+                std::collections::hash_map::Entry::Vacant(v) => {
+                    let name = unique(&mut self.jsonl_names, &sanitize(channel), "jsonl");
+                    let path = self.dir.join(&name);
                     let f = File::create(&path)
                         .with_context(|| format!("creating {}", path.display()))?;
-                    jsonl_rows.insert(ev.channel.clone(), (name, 0));
-                    jsonl_files
-                        .entry(ev.channel.clone())
-                        .or_insert(BufWriter::new(f))
+                    self.jsonl_rows
+                        .insert(channel.to_owned(), (name.clone(), 0));
+                    v.insert((BufWriter::with_capacity(FILE_BUFFER, f), name))
                 }
             };
+            w.write_all(&bytes)
+                .with_context(|| format!("writing {name}"))?;
+            if let Some((_, n)) = self.jsonl_rows.get_mut(channel) {
+                *n += lines;
+            }
+        }
+        Ok(())
+    }
+
+    /// Flushes every file; the CSV files and their rows, by name.
+    fn finish(&mut self) -> anyhow::Result<Vec<(String, u64)>> {
+        let mut done = Vec::new();
+        for (w, name, n) in &mut self.csv {
+            w.flush().with_context(|| format!("writing {name}"))?;
+            done.push((name.clone(), *n));
+        }
+        for (w, name) in self.jsonl.values_mut() {
+            w.flush().with_context(|| format!("writing {name}"))?;
+        }
+        done.sort();
+        Ok(done)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::log::args::TypesArg;
+    use lcm::log::{LogReader, LogWriter};
+
+    /// The export as it was before the streaming path (Value tree, `Shape::row`, the `csv`
+    /// crate, `serde_json` values), kept as the reference: file name -> bytes.
+    fn reference_export(log: &Path, reg: &Registry) -> BTreeMap<String, Vec<u8>> {
+        let events: Vec<LogEvent> = LogReader::open(log)
+            .unwrap()
+            .map(|e| e.unwrap())
+            .collect();
+        let mut layout = Layout::default();
+        for ev in &events {
+            layout.add(ev, reg);
+        }
+        let names = layout.csv_names();
+        let mut csv_out: BTreeMap<(String, String), csv::Writer<Vec<u8>>> = BTreeMap::new();
+        for key in names.keys() {
+            let mut w = csv::Writer::from_writer(Vec::new());
+            let mut header = vec![TIME_COLUMN.to_owned()];
+            header.extend(layout.shapes[key].columns(""));
+            w.write_record(&header).unwrap();
+            csv_out.insert(key.clone(), w);
+        }
+        let mut jsonl: BTreeMap<String, Vec<u8>> = BTreeMap::new();
+        let mut jsonl_names = BTreeSet::new();
+        let mut jsonl_file: HashMap<String, String> = HashMap::new();
+        for ev in &events {
+            let decoded = reg.decode(&ev.data);
+            if let Ok((ty, v)) = &decoded {
+                let key = (ev.channel.clone(), (*ty).to_owned());
+                let mut row = vec![ev.timestamp_us.to_string()];
+                layout.shapes[&key].row(v, &mut row);
+                csv_out.get_mut(&key).unwrap().write_record(&row).unwrap();
+            }
+            let name = jsonl_file
+                .entry(ev.channel.clone())
+                .or_insert_with(|| unique(&mut jsonl_names, &sanitize(&ev.channel), "jsonl"))
+                .clone();
             let line = match &decoded {
                 Ok((ty, v)) => serde_json::json!({
                     "timestamp_us": ev.timestamp_us,
@@ -177,100 +712,111 @@ pub fn run(args: &ExportArgs, quiet: bool) -> anyhow::Result<ExitCode> {
                     "error": e.to_string(),
                 }),
             };
-            serde_json::to_writer(&mut *w, &line)?;
-            w.write_all(b"\n")?;
-            if let Some((_, n)) = jsonl_rows.get_mut(&ev.channel) {
-                *n += 1;
-            }
+            let out = jsonl.entry(name).or_default();
+            serde_json::to_writer(&mut *out, &line).unwrap();
+            out.push(b'\n');
         }
-        Ok(ControlFlow::Continue(()))
-    })?;
-    bar.finish_and_clear();
-    for w in jsonl_files.values_mut() {
-        w.flush().context("writing JSON lines")?;
-    }
-    for (name, rows) in out.finish()? {
-        println!("{} ({rows} rows)", args.out.join(name).display());
-    }
-    for (name, rows) in jsonl_rows.values() {
-        println!("{} ({rows} lines)", args.out.join(name).display());
-    }
-    for (ch, n) in &layout.undecodable {
-        tracing::warn!(
-            "{ch}: {n} messages of unknown type or undecodable (not in the CSV; pass --types DIR)"
-        );
-    }
-    Ok(ExitCode::SUCCESS)
-}
-
-/// One CSV file being written: the writer, its file name, rows so far.
-type CsvOut = (csv::Writer<BufWriter<File>>, String, u64);
-
-/// The open CSV writers, created in the second pass from the first pass's layout.
-struct Outputs {
-    writers: HashMap<(String, String), CsvOut>,
-    shapes: BTreeMap<(String, String), Shape>,
-    row: Vec<String>,
-}
-
-impl Outputs {
-    fn new(dir: &Path, layout: &Layout, csv: bool) -> anyhow::Result<Self> {
-        let mut writers = HashMap::new();
-        if csv {
-            for (key, name) in layout.csv_names() {
-                let path: PathBuf = dir.join(&name);
-                let mut w = csv::Writer::from_writer(BufWriter::new(
-                    File::create(&path).with_context(|| format!("creating {}", path.display()))?,
-                ));
-                let mut header = vec![TIME_COLUMN.to_owned()];
-                header.extend(layout.shapes[&key].columns(""));
-                w.write_record(&header)
-                    .with_context(|| format!("writing {}", path.display()))?;
-                writers.insert(key, (w, name, 0));
-            }
+        let mut files: BTreeMap<String, Vec<u8>> = jsonl;
+        for (key, w) in csv_out {
+            files.insert(names[&key].clone(), w.into_inner().unwrap());
         }
-        Ok(Self {
-            writers,
-            shapes: layout.shapes.clone(),
-            row: Vec::new(),
-        })
+        files
     }
 
-    fn write_row(
-        &mut self,
-        channel: &str,
-        ty: &str,
-        t: i64,
-        v: &crate::schema::Value,
-    ) -> anyhow::Result<()> {
-        let key = (channel.to_owned(), ty.to_owned());
-        let (Some((w, name, n)), Some(shape)) = (self.writers.get_mut(&key), self.shapes.get(&key))
-        else {
-            return Ok(());
+    fn read_dir(dir: &Path) -> BTreeMap<String, Vec<u8>> {
+        std::fs::read_dir(dir)
+            .unwrap()
+            .map(|e| {
+                let e = e.unwrap();
+                (
+                    e.file_name().to_string_lossy().into_owned(),
+                    std::fs::read(e.path()).unwrap(),
+                )
+            })
+            .collect()
+    }
+
+    /// Every hsc type (the synthetic session fills each from its schema, variable previews and
+    /// strings included), plus what the CSV leaves out: unknown fingerprints, short and
+    /// truncated messages, a channel carrying two types, odd characters in names and strings.
+    #[test]
+    fn export_of_every_hsc_type_is_byte_identical_to_the_value_tree_path() {
+        let reg = Registry::hsc().unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        let log = dir.path().join("s.lcm");
+        super::super::synth::write_session(&reg, &log, 600_000, 7).unwrap();
+        let mut w = LogWriter::append(&log).unwrap();
+        let mut rng = super::super::synth::Rng::new(3);
+        let mut msg = |ty: &str, rng: &mut super::super::synth::Rng| {
+            let idx = reg.index_of_name(ty).unwrap();
+            let mut f = super::super::synth::Fill {
+                rng,
+                utime: 5,
+                counter: 1,
+                var_len: 3,
+            };
+            let mut out = Vec::new();
+            super::super::synth::encode(&reg, idx, &mut f, &mut out);
+            out
         };
-        self.row.clear();
-        self.row.push(t.to_string());
-        shape.row(v, &mut self.row);
-        w.write_record(&self.row)
-            .with_context(|| format!("writing {name}"))?;
-        *n += 1;
-        Ok(())
-    }
-
-    fn finish(self) -> anyhow::Result<Vec<(String, u64)>> {
-        let mut done = Vec::new();
-        for (_, (mut w, name, n)) in self.writers {
-            w.flush().with_context(|| format!("writing {name}"))?;
-            done.push((name, n));
+        let status = msg("hsc.status_t", &mut rng);
+        let wheel = msg("hsc.wheel_state_t", &mut rng);
+        let intent = msg("hsc.human_intent_t", &mut rng);
+        w.write_event(1, "MIXED", &status).unwrap();
+        w.write_event(2, "MIXED", &wheel).unwrap();
+        w.write_event(3, "MIXED", &wheel[..wheel.len() - 1]).unwrap();
+        w.write_event(4, "MIXED", &intent[..20]).unwrap();
+        w.write_event(5, "RAW \"x\"", b"abc").unwrap();
+        w.write_event(6, "RAW \"x\"", &[0xff; 16]).unwrap();
+        w.write_event(7, "A/B", &intent).unwrap();
+        w.write_event(8, "A_B", &intent).unwrap();
+        w.flush().unwrap();
+        drop(w);
+        let want = reference_export(&log, &reg);
+        assert!(want.len() > 20, "{:?}", want.keys());
+        for jobs in [1, 3] {
+            let out = dir.path().join(format!("out{jobs}"));
+            let args = ExportArgs {
+                logs: vec![log.clone()],
+                out: out.clone(),
+                types: TypesArg { types: None },
+                channel: None,
+                format: vec![Format::Both],
+                jobs: Some(jobs),
+            };
+            run(&args, true).unwrap();
+            let got = read_dir(&out);
+            assert_eq!(got.keys().collect::<Vec<_>>(), want.keys().collect::<Vec<_>>());
+            for (name, bytes) in &want {
+                assert!(
+                    got[name] == *bytes,
+                    "{name} differs (jobs {jobs}):\n{}\nvs\n{}",
+                    String::from_utf8_lossy(&got[name][..got[name].len().min(600)]),
+                    String::from_utf8_lossy(&bytes[..bytes.len().min(600)])
+                );
+            }
         }
-        done.sort();
-        Ok(done)
+        // One format at a time writes the same files as both.
+        for (f, ext) in [(Format::Csv, "csv"), (Format::Jsonl, "jsonl")] {
+            let out = dir.path().join(ext);
+            let args = ExportArgs {
+                logs: vec![log.clone()],
+                out: out.clone(),
+                types: TypesArg { types: None },
+                channel: None,
+                format: vec![f],
+                jobs: Some(2),
+            };
+            run(&args, true).unwrap();
+            let got = read_dir(&out);
+            let only: BTreeMap<_, _> = want
+                .iter()
+                .filter(|(n, _)| n.ends_with(&format!(".{ext}")))
+                .map(|(n, b)| (n.clone(), b.clone()))
+                .collect();
+            assert_eq!(got, only);
+        }
     }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
 
     #[test]
     fn names_are_safe_and_unique() {

@@ -5,11 +5,12 @@ use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use lcm::log::{LogEvent, LogReadStats};
+use anyhow::Context;
+use lcm::log::{LogEvent, LogReadStats, LogReader};
 use serde::Serialize;
 
 use super::args::InfoArgs;
-use super::input::{for_each_event, log_files, registry};
+use super::input::{log_files, registry};
 use crate::schema::Registry;
 
 /// Longest list of session-wide gaps reported.
@@ -65,6 +66,9 @@ pub struct ChannelSummary {
     /// By fingerprint (`0x…` hex; `"short"` for messages under 8 bytes; `"other"` once 16
     /// distinct fingerprints were seen on the channel).
     pub types: BTreeMap<String, TypeCount>,
+    /// The last event's fingerprint and the key it was counted under.
+    #[serde(skip)]
+    pub last_type: Option<(Option<u64>, String)>,
 }
 
 #[derive(Debug, Clone, Serialize, PartialEq)]
@@ -96,7 +100,12 @@ impl Summary {
     }
 
     pub fn add(&mut self, ev: &LogEvent, reg: &Registry) {
-        let t = ev.timestamp_us;
+        self.add_parts(ev.timestamp_us, &ev.channel, &ev.data, reg);
+    }
+
+    /// [`Summary::add`] of an event borrowed from the reader (`channel` as
+    /// [`lcm::log::EventRef::channel_lossy`] gives it).
+    pub fn add_parts(&mut self, t: i64, channel: &str, data: &[u8], reg: &Registry) {
         let gap_us = self.gap_us();
         if let Some(prev) = self.last_utime {
             if t < prev {
@@ -112,14 +121,14 @@ impl Summary {
             }
         }
         self.events += 1;
-        self.bytes += ev.data.len() as u64;
+        self.bytes += data.len() as u64;
         self.first_utime = Some(self.first_utime.map_or(t, |f| f.min(t)));
         self.last_utime = Some(t);
-        let c = match self.channels.get_mut(&ev.channel) {
+        let c = match self.channels.get_mut(channel) {
             Some(c) => c,
             None => self
                 .channels
-                .entry(ev.channel.clone())
+                .entry(channel.to_owned())
                 .or_insert(ChannelSummary {
                     first_utime: t,
                     last_utime: t,
@@ -134,10 +143,23 @@ impl Summary {
             c.max_gap_ms = c.max_gap_ms.max(dt as f64 / 1000.0);
         }
         c.count += 1;
-        c.bytes += ev.data.len() as u64;
+        c.bytes += data.len() as u64;
         c.last_utime = t;
-        let key = match ev.data.get(..8).and_then(|h| <[u8; 8]>::try_from(h).ok()) {
-            Some(h) => format!("{:#018x}", u64::from_be_bytes(h)),
+        let fp = data
+            .get(..8)
+            .and_then(|h| <[u8; 8]>::try_from(h).ok())
+            .map(u64::from_be_bytes);
+        // The same fingerprint as the last event of the channel (the usual case): no key text.
+        if let Some((last, key)) = &c.last_type {
+            if *last == fp {
+                if let Some(entry) = c.types.get_mut(key) {
+                    entry.count += 1;
+                    return;
+                }
+            }
+        }
+        let key = match fp {
+            Some(fp) => format!("{fp:#018x}"),
             None => "short".to_owned(),
         };
         let key = if c.types.len() >= MAX_TYPES_PER_CHANNEL && !c.types.contains_key(&key) {
@@ -145,6 +167,7 @@ impl Summary {
         } else {
             key
         };
+        c.last_type = Some((fp, key.clone()));
         let entry = c.types.entry(key).or_insert_with_key(|k| TypeCount {
             name: u64::from_str_radix(k.trim_start_matches("0x"), 16)
                 .ok()
@@ -273,12 +296,16 @@ pub fn run(args: &InfoArgs) -> anyhow::Result<ExitCode> {
     let reg = registry(args.types.types.as_deref())?;
     let files: Vec<PathBuf> = log_files(&args.logs);
     let mut summary = Summary::new(args.gap_ms);
-    let stats = for_each_event(&files, |_, ev| {
-        summary.add(ev, &reg);
-        Ok(std::ops::ControlFlow::Continue(()))
-    })?;
-    for (f, st) in files.iter().zip(&stats) {
-        summary.add_file(&f.display().to_string(), st);
+    for path in &files {
+        let mut reader =
+            LogReader::open_bulk(path).with_context(|| format!("opening {}", path.display()))?;
+        while let Some(ev) = reader
+            .next_event_ref()
+            .with_context(|| format!("reading {}", path.display()))?
+        {
+            summary.add_parts(ev.timestamp_us, &ev.channel_lossy(), ev.data, &reg);
+        }
+        summary.add_file(&path.display().to_string(), reader.stats());
     }
     summary.finish();
     if args.json {

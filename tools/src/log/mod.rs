@@ -10,8 +10,11 @@
 //! - [`export`]: CSV per channel and type, JSON lines per channel.
 //! - [`play`]: replay with scaled timing, loop, filter, remap.
 //! - [`input`]: reading a session of several files, the channel filter, `--types`.
+//! - [`batch`]: a session read in batches, worked on in parallel, consumed in order (export).
+//! - [`synth`]: the deterministic synthetic session the bench script exports (hidden command).
 
 pub mod args;
+pub mod batch;
 pub mod export;
 pub mod info;
 pub mod input;
@@ -20,6 +23,7 @@ pub mod play;
 pub mod record;
 pub mod rotation;
 pub mod sink;
+pub mod synth;
 
 use std::process::ExitCode;
 
@@ -35,5 +39,6 @@ pub fn run() -> anyhow::Result<ExitCode> {
         args::Command::Info(a) => info::run(a),
         args::Command::Export(a) => export::run(a, quiet),
         args::Command::Play(a) => play::run(a, quiet),
+        args::Command::Synth(a) => synth::run(a),
     }
 }

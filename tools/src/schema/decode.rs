@@ -1,5 +1,5 @@
-//! Bytes to [`Value`], following a [`Registry`] layout exactly as the generated decoders do:
-//! fingerprint, then members in order, arrays row-major, nested structs as bare bodies.
+//! Bytes to [`Value`]: the [`ValueBuilder`] visitor on the one decode path ([`super::walk`]),
+//! which follows a [`Registry`] layout exactly as the generated decoders do.
 //!
 //! Hostile input cannot make it panic or allocate much: array counts are checked against the
 //! remaining input (`Reader::check_count`, as generated code does), struct nesting goes through
@@ -8,11 +8,9 @@
 
 use std::sync::Arc;
 
-use lcm::Reader;
-use lcm_gen::ir::Primitive;
-
-use super::registry::{DimLayout, Elem, Registry};
+use super::registry::{Registry, TypeInfo};
 use super::value::{StructValue, Value};
+use super::walk::{Scalar, Visitor, Walker, fingerprint_of};
 
 /// Why a message could not be decoded.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
@@ -37,44 +35,13 @@ pub enum DecodeError {
     },
 }
 
-/// Values allowed per input byte (every real value but an empty array or empty struct takes at
-/// least one byte), plus a constant for small messages full of empty arrays.
-const VALUES_PER_BYTE: usize = 2;
-const VALUES_BASE: usize = 4096;
-
-enum Fail {
-    Wire(lcm::DecodeError),
-    Budget,
-}
-
-impl From<lcm::DecodeError> for Fail {
-    fn from(e: lcm::DecodeError) -> Self {
-        Fail::Wire(e)
-    }
-}
-
-struct Ctx<'r> {
-    reg: &'r Registry,
-    budget: usize,
-}
-
-impl Ctx<'_> {
-    fn spend(&mut self, n: usize) -> Result<(), Fail> {
-        self.budget = self.budget.checked_sub(n).ok_or(Fail::Budget)?;
-        Ok(())
-    }
-}
-
 impl Registry {
     /// Decodes a whole message (fingerprint + body) as whatever type its fingerprint names.
     /// Trailing bytes are ignored, as the official decoders ignore them.
     pub fn decode(&self, data: &[u8]) -> Result<(&str, Value), DecodeError> {
-        let fingerprint = fingerprint_of(data)?;
-        let idx = self
-            .index_of_fingerprint(fingerprint)
-            .ok_or(DecodeError::UnknownFingerprint { fingerprint })?;
-        let v = self.decode_index(idx, &data[8..], data.len())?;
-        Ok((&self.types[idx].name, v))
+        let mut b = ValueBuilder::default();
+        let idx = Walker::new().walk(self, data, &mut b)?;
+        Ok((&self.types[idx].name, b.finish()))
     }
 
     /// Decodes a whole message as `type_name`, checking its fingerprint.
@@ -93,124 +60,84 @@ impl Registry {
                 },
             });
         }
-        self.decode_index(idx, &data[8..], data.len())
-    }
-
-    fn decode_index(&self, idx: usize, body: &[u8], len: usize) -> Result<Value, DecodeError> {
-        let limit = len
-            .saturating_mul(VALUES_PER_BYTE)
-            .saturating_add(VALUES_BASE);
-        let mut ctx = Ctx {
-            reg: self,
-            budget: limit,
-        };
-        let mut r = Reader::new(body);
-        let type_name = self.types[idx].name.clone();
-        decode_struct(&mut ctx, idx, &mut r).map_err(|f| match f {
-            Fail::Wire(source) => DecodeError::Body { type_name, source },
-            Fail::Budget => DecodeError::TooManyValues {
-                type_name,
-                limit,
-                len,
-            },
-        })
+        let mut b = ValueBuilder::default();
+        Walker::new().walk_as(self, idx, data, &mut b)?;
+        Ok(b.finish())
     }
 }
 
-fn fingerprint_of(data: &[u8]) -> Result<u64, DecodeError> {
-    let head: [u8; 8] = data
-        .get(..8)
-        .and_then(|h| h.try_into().ok())
-        .ok_or(DecodeError::NoFingerprint { len: data.len() })?;
-    Ok(u64::from_be_bytes(head))
+#[derive(Debug)]
+enum Frame {
+    Struct(StructValue, Option<Arc<str>>),
+    Array(Vec<Value>),
 }
 
-fn decode_struct(ctx: &mut Ctx<'_>, idx: usize, r: &mut Reader<'_>) -> Result<Value, Fail> {
-    ctx.spend(1)?;
-    let reg = ctx.reg;
-    let t = &reg.types[idx];
-    let mut fields: Vec<(Arc<str>, Value)> = Vec::with_capacity(t.members.len());
-    let mut nested_err = None;
-    // `nested` bounds the recursion depth; it only takes a closure returning lcm's error, so a
-    // budget failure is carried out beside it.
-    let out = r.nested(|r| {
-        for m in &t.members {
-            let mut counts = Vec::with_capacity(m.dims.len());
-            for d in &m.dims {
-                let n = match *d {
-                    DimLayout::Fixed(n) => n as i64,
-                    DimLayout::Member(j) => {
-                        fields.get(j).and_then(|(_, v)| v.as_i64()).unwrap_or(-1)
-                    }
-                };
-                counts.push(n);
+/// The [`Visitor`] that builds the [`Value`] tree.
+#[derive(Debug, Default)]
+pub struct ValueBuilder {
+    stack: Vec<Frame>,
+    done: Option<Value>,
+}
+
+impl ValueBuilder {
+    fn attach(&mut self, v: Value) {
+        match self.stack.last_mut() {
+            Some(Frame::Struct(s, name)) => {
+                let name = name.take().unwrap_or_else(|| Arc::from(""));
+                s.fields.push((name, v));
             }
-            match decode_member(ctx, m.elem, &counts, r) {
-                Ok(v) => fields.push((m.name.clone(), v)),
-                Err(Fail::Wire(e)) => return Err(e),
-                Err(Fail::Budget) => {
-                    nested_err = Some(Fail::Budget);
-                    return Ok(());
-                }
-            }
+            Some(Frame::Array(items)) => items.push(v),
+            None => self.done = Some(v),
         }
-        Ok(())
-    });
-    if let Some(f) = nested_err {
-        return Err(f);
     }
-    out?;
-    Ok(Value::Struct(Box::new(StructValue {
-        type_name: t.name.clone(),
-        fields,
-    })))
-}
 
-/// Smallest encoding of one element of `elem`.
-fn elem_min_size(ctx: &Ctx<'_>, elem: Elem) -> usize {
-    match elem {
-        Elem::Prim(p) => p.min_size(),
-        Elem::Struct(j) => ctx.reg.types[j].min_body_size,
+    /// The value built by a complete walk (an empty struct after a failed one).
+    pub fn finish(self) -> Value {
+        self.done.unwrap_or(Value::Array(Vec::new()))
     }
 }
 
-fn decode_member(
-    ctx: &mut Ctx<'_>,
-    elem: Elem,
-    counts: &[i64],
-    r: &mut Reader<'_>,
-) -> Result<Value, Fail> {
-    let Some((&n, inner)) = counts.split_first() else {
-        return decode_elem(ctx, elem, r);
-    };
-    // The least one element of this dimension takes: the inner fixed counts times the element
-    // size (a variable inner count may be 0, so it contributes 0).
-    let mut min = elem_min_size(ctx, elem);
-    for &c in inner {
-        min = min.saturating_mul(usize::try_from(c).unwrap_or(0));
+impl<'a> Visitor<'a> for ValueBuilder {
+    fn begin_struct(&mut self, ty: &TypeInfo) {
+        self.stack.push(Frame::Struct(
+            StructValue {
+                type_name: ty.name.clone(),
+                fields: Vec::with_capacity(ty.members.len()),
+            },
+            None,
+        ));
     }
-    let n = r.check_count(n, min)?;
-    ctx.spend(n)?;
-    let mut items = Vec::with_capacity(n);
-    for _ in 0..n {
-        items.push(decode_member(ctx, elem, inner, r)?);
+    fn member(&mut self, ty: &TypeInfo, index: usize) {
+        if let (Some(Frame::Struct(_, name)), Some(m)) =
+            (self.stack.last_mut(), ty.members.get(index))
+        {
+            *name = Some(m.name.clone());
+        }
     }
-    Ok(Value::Array(items))
-}
-
-fn decode_elem(ctx: &mut Ctx<'_>, elem: Elem, r: &mut Reader<'_>) -> Result<Value, Fail> {
-    Ok(match elem {
-        Elem::Struct(j) => return decode_struct(ctx, j, r),
-        Elem::Prim(p) => match p {
-            Primitive::Int8 => Value::I8(r.get_i8()?),
-            Primitive::Int16 => Value::I16(r.get_i16()?),
-            Primitive::Int32 => Value::I32(r.get_i32()?),
-            Primitive::Int64 => Value::I64(r.get_i64()?),
-            Primitive::Byte => Value::Byte(r.get_u8()?),
-            Primitive::Boolean => Value::Bool(r.get_bool()?),
-            Primitive::Float => Value::F32(r.get_f32()?),
-            Primitive::Double => Value::F64(r.get_f64()?),
-            Primitive::String => Value::Str(r.get_string()?),
-        },
-    })
+    fn end_struct(&mut self) {
+        if let Some(Frame::Struct(s, _)) = self.stack.pop() {
+            self.attach(Value::Struct(Box::new(s)));
+        }
+    }
+    fn begin_array(&mut self, len: usize) {
+        self.stack.push(Frame::Array(Vec::with_capacity(len)));
+    }
+    fn end_array(&mut self) {
+        if let Some(Frame::Array(items)) = self.stack.pop() {
+            self.attach(Value::Array(items));
+        }
+    }
+    fn scalar(&mut self, s: Scalar<'a>) {
+        self.attach(match s {
+            Scalar::I8(v) => Value::I8(v),
+            Scalar::I16(v) => Value::I16(v),
+            Scalar::I32(v) => Value::I32(v),
+            Scalar::I64(v) => Value::I64(v),
+            Scalar::Byte(v) => Value::Byte(v),
+            Scalar::Bool(v) => Value::Bool(v),
+            Scalar::F32(v) => Value::F32(v),
+            Scalar::F64(v) => Value::F64(v),
+            Scalar::Str(b) => Value::Str(String::from_utf8_lossy(b).into_owned()),
+        });
+    }
 }

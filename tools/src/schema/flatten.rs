@@ -139,6 +139,53 @@ impl Shape {
     }
 }
 
+impl Shape {
+    /// [`Shape::row`] as CSV text: appends `,` and each of the [`Shape::width`] cells, quoted
+    /// as the `csv` crate quotes them.
+    pub fn write_row(&self, v: &Value, out: &mut Vec<u8>) {
+        match (self, v) {
+            (Shape::Empty, _) => {}
+            (Shape::Scalar, v) if v.is_scalar() => {
+                out.push(b',');
+                v.push_csv_cell(out);
+            }
+            (Shape::Struct(fields), Value::Struct(s)) if fields.len() == s.fields.len() => {
+                for ((_, fs), (_, fv)) in fields.iter().zip(&s.fields) {
+                    fs.write_row(fv, out);
+                }
+            }
+            (Shape::Array { len, elem }, Value::Array(items)) => {
+                for i in 0..*len {
+                    match items.get(i) {
+                        Some(it) => elem.write_row(it, out),
+                        None => out.extend(std::iter::repeat_n(b',', elem.width())),
+                    }
+                }
+            }
+            (s, _) => out.extend(std::iter::repeat_n(b',', s.width())),
+        }
+    }
+
+    /// Widens the shape to cover everything `other` covers (what [`Shape::merge`] of every value
+    /// behind `other` would have done).
+    pub fn absorb(&mut self, other: &Shape) {
+        match (&mut *self, other) {
+            (_, Shape::Empty) => {}
+            (Shape::Empty, o) => *self = o.clone(),
+            (Shape::Struct(fields), Shape::Struct(of)) => {
+                for ((_, fs), (_, os)) in fields.iter_mut().zip(of) {
+                    fs.absorb(os);
+                }
+            }
+            (Shape::Array { len, elem }, Shape::Array { len: ol, elem: oe }) => {
+                *len = (*len).max(*ol);
+                elem.absorb(oe);
+            }
+            _ => {}
+        }
+    }
+}
+
 fn blank(n: usize, out: &mut Vec<String>) {
     out.extend(std::iter::repeat_n(String::new(), n));
 }

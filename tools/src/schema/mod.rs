@@ -5,7 +5,10 @@
 //! - [`value`]: [`Value`], the decoded tree (struct fields in schema order, arrays, primitives).
 //! - [`registry`]: [`Registry`], types compiled from a `lcm_gen::TypeSet`, keyed by the full
 //!   recursive fingerprint; the embedded `hsc` schemas.
-//! - [`decode`]: bytes to [`Value`], never panicking, allocation bounded by the input.
+//! - [`walk`]: the one decode path, bytes walked in schema order into a [`walk::Visitor`]
+//!   (never panicking, allocation bounded by the input).
+//! - [`decode`]: bytes to [`Value`] (the tree-building visitor).
+//! - [`text`]: scalars formatted straight into byte buffers (CSV and JSON text, exact).
 //! - [`flatten`]: [`Shape`], one CSV column per scalar (`m[1][2]`, `origin.x`), variable arrays
 //!   widened to the longest seen.
 //! - [`json`]: [`Value`] to `serde_json::Value` for JSON lines.
@@ -15,7 +18,9 @@ mod embedded;
 pub mod flatten;
 pub mod json;
 pub mod registry;
+pub mod text;
 pub mod value;
+pub mod walk;
 
 #[cfg(test)]
 mod tests;
@@ -24,3 +29,4 @@ pub use decode::DecodeError;
 pub use flatten::Shape;
 pub use registry::{Registry, RegistryError, TypeInfo};
 pub use value::{StructValue, Value};
+pub use walk::{Scalar, Visitor, Walker};

@@ -43,6 +43,8 @@ pub(crate) struct MemberLayout {
     pub(crate) name: Arc<str>,
     pub(crate) elem: Elem,
     pub(crate) dims: Vec<DimLayout>,
+    /// Where the walk keeps this member's value when a later dimension reads it.
+    pub(crate) slot: Option<usize>,
 }
 
 /// One known type.
@@ -57,6 +59,31 @@ pub struct TypeInfo {
     /// The schema file it came from, as named when loading.
     pub file: String,
     pub(crate) members: Vec<MemberLayout>,
+    /// Members that size a later dimension (each has a `slot`).
+    pub(crate) dim_slots: usize,
+    /// No variable dimension anywhere inside (nested types included): every message of the type
+    /// has the same scalars in the same order, so its CSV columns follow from one message.
+    pub(crate) fixed_shape: bool,
+    /// Fixed shape and no string anywhere inside: every message's body is the same size.
+    pub(crate) fixed_size: bool,
+}
+
+impl TypeInfo {
+    /// The name of member `index` (in schema order).
+    pub fn member_name(&self, index: usize) -> &str {
+        self.members.get(index).map_or("", |m| &m.name)
+    }
+
+    /// Whether every message of this type has the same scalars in the same order (no variable
+    /// dimension anywhere inside it).
+    pub fn is_fixed_shape(&self) -> bool {
+        self.fixed_shape
+    }
+
+    /// Fixed shape and no strings: every message of the type reads the same bytes.
+    pub fn is_fixed_size(&self) -> bool {
+        self.fixed_size
+    }
 }
 
 /// Types by fingerprint and by name.
@@ -171,7 +198,18 @@ impl Registry {
                     name: Arc::from(m.name.as_str()),
                     elem,
                     dims,
+                    slot: None,
                 });
+            }
+            let mut dim_slots = 0;
+            for i in 0..members.len() {
+                let sizes_a_dim = members
+                    .iter()
+                    .any(|m| m.dims.contains(&DimLayout::Member(i)));
+                if sizes_a_dim {
+                    members[i].slot = Some(dim_slots);
+                    dim_slots += 1;
+                }
             }
             let info = TypeInfo {
                 name: Arc::from(full.as_str()),
@@ -179,6 +217,9 @@ impl Registry {
                 min_body_size: set.min_body_size(&full).unwrap_or_default(),
                 file: s.file.clone(),
                 members,
+                dim_slots,
+                fixed_shape: false,
+                fixed_size: false,
             };
             let i = reg.types.len();
             match reg.by_fingerprint.get(&info.fingerprint) {
@@ -191,6 +232,16 @@ impl Registry {
             }
             reg.by_name.insert(full, i);
             reg.types.push(info);
+        }
+        let mut state = vec![Fixed::Unknown; reg.types.len()];
+        for i in 0..reg.types.len() {
+            let fixed = fixed_shape(&reg.types, i, &mut state);
+            reg.types[i].fixed_shape = fixed;
+        }
+        let mut state = vec![Fixed::Unknown; reg.types.len()];
+        for i in 0..reg.types.len() {
+            let fixed = fixed_size(&reg.types, i, &mut state);
+            reg.types[i].fixed_size = fixed;
         }
         Ok(reg)
     }
@@ -222,6 +273,53 @@ impl Registry {
     pub(crate) fn index_of_name(&self, full_name: &str) -> Option<usize> {
         self.by_name.get(full_name).copied()
     }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Fixed {
+    Unknown,
+    Visiting,
+    Yes,
+    No,
+}
+
+/// Whether type `i` has no variable dimension anywhere inside; a type that contains itself
+/// (through a variable array, the only way it can) is not fixed.
+fn fixed_shape(types: &[TypeInfo], i: usize, state: &mut [Fixed]) -> bool {
+    match state[i] {
+        Fixed::Yes => return true,
+        Fixed::No | Fixed::Visiting => return false,
+        Fixed::Unknown => {}
+    }
+    state[i] = Fixed::Visiting;
+    let fixed = types[i].members.iter().all(|m| {
+        m.dims.iter().all(|d| matches!(d, DimLayout::Fixed(_)))
+            && match m.elem {
+                Elem::Prim(_) => true,
+                Elem::Struct(j) => fixed_shape(types, j, state),
+            }
+    });
+    state[i] = if fixed { Fixed::Yes } else { Fixed::No };
+    fixed
+}
+
+/// [`fixed_shape`] without strings.
+fn fixed_size(types: &[TypeInfo], i: usize, state: &mut [Fixed]) -> bool {
+    match state[i] {
+        Fixed::Yes => return true,
+        Fixed::No | Fixed::Visiting => return false,
+        Fixed::Unknown => {}
+    }
+    state[i] = Fixed::Visiting;
+    let fixed = types[i].members.iter().all(|m| {
+        m.dims.iter().all(|d| matches!(d, DimLayout::Fixed(_)))
+            && match m.elem {
+                Elem::Prim(p) => p != Primitive::String,
+                Elem::Struct(j) => fixed_size(types, j, state),
+            }
+    });
+    state[i] = if fixed { Fixed::Yes } else { Fixed::No };
+    fixed
 }
 
 fn collect_lcm_files(dir: &Path, out: &mut Vec<PathBuf>) -> Result<(), RegistryError> {

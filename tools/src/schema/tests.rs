@@ -191,7 +191,7 @@ fn every_hsc_type_decodes_like_the_generated_code() {
     roundtrip::<hsc::status_t>(&reg);
     roundtrip::<hsc::trial_cmd_t>(&reg);
     roundtrip::<hsc::wheel_state_t>(&reg);
-    assert_eq!(reg.types().count(), 8);
+    assert_eq!(reg.types().count(), super::embedded::HSC_SCHEMAS.len());
     assert!(reg.collisions().is_empty());
 }
 
@@ -365,7 +365,7 @@ fn user_types_shadow_embedded_ones_of_the_same_name() {
     let reg =
         Registry::from_sources(&[mine], super::embedded::HSC_SCHEMAS.iter().copied()).unwrap();
     assert_eq!(reg.by_name("hsc.estop_t").unwrap().file, "mine.lcm");
-    assert_eq!(reg.types().count(), 8);
+    assert_eq!(reg.types().count(), super::embedded::HSC_SCHEMAS.len());
 }
 
 proptest! {

@@ -98,6 +98,26 @@ impl Value {
     }
 }
 
+impl Value {
+    /// [`Value::write_scalar`] as one CSV cell (quoted as the `csv` crate quotes), appended to
+    /// a byte buffer.
+    pub fn push_csv_cell(&self, out: &mut Vec<u8>) {
+        use super::text::{push_csv_field, push_f64_debug, push_int};
+        match self {
+            Value::I8(v) => push_int(out, *v),
+            Value::I16(v) => push_int(out, *v),
+            Value::I32(v) => push_int(out, *v),
+            Value::I64(v) => push_int(out, *v),
+            Value::Byte(v) => push_int(out, *v),
+            Value::Bool(v) => out.extend_from_slice(if *v { b"true" } else { b"false" }),
+            Value::F32(v) => push_f64_debug(out, f64::from(*v)),
+            Value::F64(v) => push_f64_debug(out, *v),
+            Value::Str(s) => push_csv_field(out, s.as_bytes()),
+            Value::Array(_) | Value::Struct(_) => {}
+        }
+    }
+}
+
 fn write_float(out: &mut String, v: f64) -> std::fmt::Result {
     if v.is_nan() {
         out.push_str("NaN");

@@ -6,11 +6,14 @@
 //!   laid out exactly as the schema spells them; consts are associated consts
 //!   (`hsc::event_t::KIND_FAULT`). Every type implements [`Message`] with its official
 //!   fingerprint, so `T::decode(bytes)` / `value.encode()` interoperate with official LCM.
+//! - [`channels`]: every channel name, typed by the message it carries.
 //!
 //! The generated source is `$OUT_DIR/lcmtypes.rs`; `cargo run -p lcm-gen -- --rust -
 //! lcmtypes/hsc/*.lcm` prints the same text for reading.
 
 pub use lcm::Message;
+
+pub mod channels;
 
 include!(concat!(env!("OUT_DIR"), "/lcmtypes.rs"));
 

@@ -2,7 +2,7 @@
 //!
 //! Module map:
 //! - [`cli`]: the shape every tool shares (`--lcm-url`, `-v`/`-q` → tracing, exit codes, the
-//!   thin-main helper).
+//!   thin-main helper): the `hsc-cli` crate, re-exported.
 //! - [`sim`]: `hsc-sim`, offline reproduction of the paper's experiments (runs, sweeps, solver
 //!   comparison, CSV, metrics.json, figures).
 //! - [`intent`]: `hsc-intent`, scripted human and automation intents onto the bus (scripts,
@@ -18,7 +18,7 @@
 //!   envelope, logs, metrics, resume) and its report.
 
 pub mod calibrate;
-pub mod cli;
+pub use hsc_cli as cli;
 pub mod emu;
 pub mod intent;
 pub mod log;

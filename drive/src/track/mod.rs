@@ -11,9 +11,10 @@
 //! preview that runs past the finish stays defined.
 //!
 //! [`Track::project`] finds the closest centreline point: with the previous answer as a hint it
-//! walks from there (O(1) amortised for a vehicle that moves a few points per query); without
-//! one it asks a uniform grid over the segments (O(1) expected, independent of the track
-//! length), and the hint path falls back to the grid when the walk ends far from the centreline.
+//! walks from there to the nearest local minimum of the distance (O(1) amortised for a vehicle
+//! that moves a few points per query, and continuous: a vehicle on a hairpin keeps its own
+//! branch); without one, or when the walk runs far, it asks a uniform grid over the segments
+//! (exact; O(1) expected near the track, independent of its length).
 
 pub mod build;
 mod grid;
@@ -415,24 +416,21 @@ impl Track {
     /// point (walks from its segment; O(1) amortised), or `None` (the grid; O(1) expected).
     pub fn project(&self, x_m: f64, y_m: f64, hint: Option<&Projection>) -> Projection {
         let best = match hint {
-            Some(h) if h.segment < self.segment_count() => {
-                let (seg, d2) = self.walk(h.segment, x_m, y_m);
-                // A walk that ends far off the road may sit in a local minimum of another
-                // branch: ask the grid, which is exact.
-                let far = 2.0 * self.lanes.half_width_m() + 10.0;
-                if d2 <= far * far {
-                    seg
-                } else {
-                    self.grid_closest(x_m, y_m)
-                }
-            }
+            Some(h) if h.segment < self.segment_count() => match self.walk(h.segment, x_m, y_m) {
+                Some(seg) => seg,
+                // The walk ran out: the point moved too far for the hint to mean anything.
+                None => self.grid_closest(x_m, y_m),
+            },
             _ => self.grid_closest(x_m, y_m),
         };
         self.projection_on(best, x_m, y_m)
     }
 
-    /// Steepest descent over segments from `start`: the local minimum of the distance.
-    fn walk(&self, start: usize, x: f64, y: f64) -> (usize, f64) {
+    /// Steepest descent over segments from `start`: the local minimum of the distance nearest
+    /// the previous answer, which keeps a moving point's station continuous (also off the
+    /// road, where a grid search would cost more the farther the point is). `None` when the
+    /// walk goes on for more than [`MAX_WALK_SEGMENTS`] in a direction.
+    fn walk(&self, start: usize, x: f64, y: f64) -> Option<usize> {
         let m = self.segment_count();
         let step = |i: usize, fwd: bool| -> Option<usize> {
             if fwd {
@@ -455,18 +453,22 @@ impl Track {
         let mut best_d2 = self.to_segment(start, x, y).0;
         for fwd in [true, false] {
             let mut i = best;
-            for _ in 0..MAX_WALK_SEGMENTS {
-                let Some(j) = step(i, fwd) else { break };
+            let mut walked = 0;
+            while let Some(j) = step(i, fwd) {
                 let d2 = self.to_segment(j, x, y).0;
                 if d2 >= best_d2 {
                     break;
+                }
+                walked += 1;
+                if walked > MAX_WALK_SEGMENTS {
+                    return None;
                 }
                 best = j;
                 best_d2 = d2;
                 i = j;
             }
         }
-        (best, best_d2)
+        Some(best)
     }
 
     fn grid_closest(&self, x: f64, y: f64) -> usize {

@@ -1,5 +1,7 @@
-//! The CLI shape every hsc tool shares: bus URL, verbosity, tracing setup, exit codes, and the
-//! thin `main` that turns `run() -> anyhow::Result<ExitCode>` into a process exit status.
+//! The CLI shape every hsc tool shares: bus URL, verbosity, tracing setup, exit codes, the
+//! shutdown flag, and the thin `main` that turns `run() -> anyhow::Result<ExitCode>` into a
+//! process exit status. A crate of its own (clap, tracing-subscriber, signal-hook and nothing
+//! else) so a small tool links it without the other tools' dependencies.
 //!
 //! Exit codes (documented in every tool's `--help` via [`EXIT_CODES_HELP`]):
 //!
@@ -9,10 +11,13 @@
 //! | 1 | runtime failure (I/O, simulation, bus) |
 //! | 2 | usage error (bad command line; clap's own code) |
 //! | 3 | invalid input file or value (scenario, config, protocol): the message names file:line:col |
+//! | 130 | interrupted by a second SIGINT/SIGTERM ([`shutdown_flag`]) |
 
 use std::fmt;
 use std::io::IsTerminal;
 use std::process::ExitCode;
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
 
 use clap::Args;
 use tracing_subscriber::EnvFilter;
@@ -102,6 +107,18 @@ impl Verbosity {
             .with_target(false)
             .try_init();
     }
+}
+
+/// A flag that the first SIGINT or SIGTERM sets, so the tool stops cleanly at its next check
+/// (closing logs, disarming the rig); a second one ends the process at once with exit code
+/// 130, for a tool that is stuck.
+pub fn shutdown_flag() -> std::io::Result<Arc<AtomicBool>> {
+    let flag = Arc::new(AtomicBool::new(false));
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register_conditional_shutdown(sig, 130, Arc::clone(&flag))?;
+        signal_hook::flag::register(sig, Arc::clone(&flag))?;
+    }
+    Ok(flag)
 }
 
 /// The exit code for an error that reached `main`.

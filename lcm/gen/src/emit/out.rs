@@ -37,7 +37,10 @@ impl Out {
         let Some(first) = lines.iter().position(|l| !l.trim().is_empty()) else {
             return;
         };
-        let last = lines.iter().rposition(|l| !l.trim().is_empty()).unwrap_or(first);
+        let last = lines
+            .iter()
+            .rposition(|l| !l.trim().is_empty())
+            .unwrap_or(first);
         for l in &lines[first..=last] {
             let mut l = l.trim().replace("```", "`\u{200b}``").replace('\\', "\\\\");
             for c in ['[', ']', '<', '>'] {

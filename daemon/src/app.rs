@@ -67,6 +67,10 @@ pub struct Options {
     /// `--lockstep` (manual clock only): the wall-clock wait for a covering intent before
     /// the loop faults (`runtime::lockstep`).
     pub lockstep: Option<std::time::Duration>,
+    /// `--lockstep-hold`: between lockstep trials the loop ticks only on request.
+    pub lockstep_hold: bool,
+    /// `--epoch-utime` (manual clock): wall-clock µs of loop time 0; None: the wall clock now.
+    pub epoch_utime: Option<i64>,
     /// `--rt-cpu`: the loop thread alone on this CPU, every other thread off it.
     pub rt_cpu: Option<usize>,
     /// `--rt-spin-us`: the loop spins this long before each deadline instead of sleeping
@@ -158,7 +162,10 @@ fn run_on<S: hsc_drivers::DriverSet + 'static>(
     };
 
     let manual = cfg.loop_().clock == ClockKind::Manual;
-    let epoch_utime = wall_utime();
+    let epoch_utime = match opts.epoch_utime {
+        Some(e) if manual => e,
+        _ => wall_utime(),
+    };
     let mut core = LoopCore::new(
         cfg,
         params,
@@ -169,6 +176,7 @@ fn run_on<S: hsc_drivers::DriverSet + 'static>(
         epoch_utime,
     );
     core.set_lockstep(opts.lockstep.filter(|_| manual));
+    core.set_hold(opts.lockstep_hold);
     let info = PublisherInfo {
         epoch_utime,
         driver,

@@ -57,6 +57,16 @@ struct Cli {
     /// --lockstep: seconds of wall time to wait for an intent before faulting.
     #[arg(long, value_name = "S", default_value_t = 5.0, requires = "lockstep")]
     lockstep_timeout: f64,
+    /// With --lockstep: between trials the loop does not tick by itself; each trial command
+    /// runs one tick, and a CMD_PING whose utime lies ahead on the loop's timeline runs the
+    /// loop to that time (answered there). hsc-trial --rehearse uses it.
+    #[arg(long, requires = "lockstep")]
+    lockstep_hold: bool,
+    /// With the manual clock: the wall-clock µs of loop time 0 (every published utime is this
+    /// plus loop time), instead of the wall clock at start-up; a fixed value makes the stamps
+    /// of a simulated run reproducible.
+    #[arg(long, value_name = "US")]
+    epoch_utime: Option<i64>,
     /// Drive the simulated human and the automation intent from a paper scenario:
     /// paper-coop, paper-noncoop, or a run name (fig3_eps0.1, fig4, ...). Arms and starts a
     /// trial at tick 0.
@@ -180,6 +190,16 @@ fn run() -> anyhow::Result<ExitCode> {
     } else {
         None
     };
+    if let Some(e) = cli.epoch_utime {
+        if cfg.loop_().clock != ClockKind::Manual {
+            bail!(
+                "--epoch-utime needs the manual clock: the real-time clock's stamps are the wall clock"
+            );
+        }
+        if e < 0 {
+            bail!("--epoch-utime must be >= 0, got {e}");
+        }
+    }
     let mut faults = FaultPlan::new();
     for spec in &cli.sim_fault {
         let (f, at, dur) = parse_fault(spec)?;
@@ -193,6 +213,8 @@ fn run() -> anyhow::Result<ExitCode> {
         faults,
         journal: cli.input_journal,
         lockstep,
+        lockstep_hold: cli.lockstep_hold,
+        epoch_utime: cli.epoch_utime,
         rt_cpu: cli.rt_cpu,
         rt_spin_us: cli.rt_spin_us.unwrap_or(0),
     })?;

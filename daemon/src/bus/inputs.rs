@@ -208,6 +208,7 @@ async fn command_task(sub: Subscription, shared: Arc<Shared>, limits: CommandLim
                     params: v.params,
                     controller: v.controller,
                     recv_utime: msg.recv_utime,
+                    utime: m.utime,
                 }
             }
             Err(refusal) => {
@@ -220,6 +221,7 @@ async fn command_task(sub: Subscription, shared: Arc<Shared>, limits: CommandLim
                     params: None,
                     controller: None,
                     recv_utime: msg.recv_utime,
+                    utime: m.utime,
                 }
             }
         };

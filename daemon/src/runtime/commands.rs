@@ -182,7 +182,13 @@ impl<S: DriverSet> LoopCore<S> {
             }
         };
         let result: Result<(), (i16, &'static str)> = match kind {
-            CommandKind::Ping => Ok(()),
+            CommandKind::Ping => {
+                if self.start_advance(cmd.seq, cmd.command, cmd.utime) {
+                    // Answered on the tick that reaches its time (`lockstep.rs`).
+                    return;
+                }
+                Ok(())
+            }
             CommandKind::EStop => {
                 // The bus set the E-stop flag before queueing this command, so normally the
                 // flag has already E-stopped the rig at the top of this tick; the direct event
@@ -194,7 +200,13 @@ impl<S: DriverSet> LoopCore<S> {
                 }
                 Ok(())
             }
-            CommandKind::Arm => self.command_event(Event::Arm),
+            CommandKind::Arm => {
+                let r = self.command_event(Event::Arm);
+                if r.is_ok() {
+                    self.reset_world();
+                }
+                r
+            }
             CommandKind::Disarm => self.command_event(Event::Disarm),
             CommandKind::StopTrial => self.command_event(Event::StopTrial),
             CommandKind::AckFault => {
@@ -219,6 +231,7 @@ impl<S: DriverSet> LoopCore<S> {
                 if r.is_ok() {
                     self.take_trial_params(&mut cmd);
                     let id = cmd.params.map_or(0, |p| p.trial_id);
+                    self.reset_world();
                     self.begin_trial(id);
                 }
                 r
@@ -268,15 +281,25 @@ impl<S: DriverSet> LoopCore<S> {
     }
 
     fn answer(&mut self, cmd: &LoopCommand, result: Result<(), (i16, &'static str)>) {
+        self.answer_parts(cmd.seq, cmd.command, result);
+    }
+
+    /// The COMMAND_ACCEPTED / COMMAND_REJECTED event for command `seq` (wire code `command`).
+    pub(super) fn answer_parts(
+        &mut self,
+        seq: i64,
+        command: i8,
+        result: Result<(), (i16, &'static str)>,
+    ) {
         let s = self.sm.state();
-        let subject = CommandKind::from_wire(cmd.command).map_or("UNKNOWN", CommandKind::name);
+        let subject = CommandKind::from_wire(command).map_or("UNKNOWN", CommandKind::name);
         match result {
             Ok(()) => self.emit(
                 event_t::KIND_COMMAND_ACCEPTED,
                 s,
                 s,
-                cmd.seq,
-                cmd.command,
+                seq,
+                command,
                 event_t::REASON_NONE,
                 subject,
                 "accepted",
@@ -285,8 +308,8 @@ impl<S: DriverSet> LoopCore<S> {
                 event_t::KIND_COMMAND_REJECTED,
                 s,
                 s,
-                cmd.seq,
-                cmd.command,
+                seq,
+                command,
                 reason,
                 subject,
                 why,

@@ -135,6 +135,16 @@ pub struct LoopCore<S: DriverSet> {
     pub(super) road_status: (f64, bool),
     /// The simulated human followed HSC_SIM_HUMAN on the last tick; or its message was stale.
     pub(super) sim_status: (bool, bool),
+    /// `--lockstep-hold`: outside a trial the loop does not tick by itself (`lockstep.rs`).
+    pub(super) hold: bool,
+    /// The command a held loop took off the queue, applied on the tick it released.
+    pub(super) held_command: Option<super::io::LoopCommand>,
+    /// A held loop running to a CMD_PING's time: (target loop ns, the PING's seq and code),
+    /// answered on the tick that reaches it.
+    pub(super) advance: Option<(u64, i64, i8)>,
+    /// A human intent was taken in during this run (lockstep then waits for one at every
+    /// sample, also after a reset cleared the last one).
+    pub(super) human_seen: bool,
 }
 
 impl<S: DriverSet> LoopCore<S> {
@@ -213,6 +223,10 @@ impl<S: DriverSet> LoopCore<S> {
             sim_human_in_trial: false,
             road_status: (0.0, false),
             sim_status: (false, false),
+            hold: false,
+            held_command: None,
+            advance: None,
+            human_seen: false,
         }
     }
 
@@ -266,12 +280,21 @@ impl<S: DriverSet> LoopCore<S> {
 
         // 1. inputs
         self.take_estop();
-        for _ in 0..COMMANDS_PER_TICK {
-            let Some(cmd) = self.shared.inputs.commands.pop() else {
-                break;
-            };
-            self.apply_command(cmd);
+        if self.holding() {
+            // Held between trials: the one command that released this tick (`lockstep.rs`).
+            if let Some(cmd) = self.held_command.take() {
+                self.apply_command(cmd);
+            }
+        } else if !self.lockstep_in_trial() || self.lockstep_slot() {
+            // Inside a lockstep trial commands, like intents, act only at sample gates.
+            for _ in 0..COMMANDS_PER_TICK {
+                let Some(cmd) = self.shared.inputs.commands.pop() else {
+                    break;
+                };
+                self.apply_command(cmd);
+            }
         }
+        self.finish_advance();
         if self.lockstep_in_trial() {
             // Intents at the slot tick, world inputs every tick (`lockstep.rs`).
             self.lockstep_wait();
@@ -400,6 +423,7 @@ impl<S: DriverSet> LoopCore<S> {
             self.push_applied(InputChannel::HumanIntent, m.seq, m.recv_utime);
             self.human = Some(m);
             self.human_taken_s = self.now_s;
+            self.human_seen = true;
         }
         if let Some(m) = newest_a {
             self.push_applied(InputChannel::AutomationIntent, m.seq, m.recv_utime);

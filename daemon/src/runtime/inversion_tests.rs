@@ -52,6 +52,7 @@ fn the_loop_ticks_on_while_every_bus_end_is_held_for_100_ms() {
         params: None,
         controller: None,
         recv_utime: 0,
+        utime: 0,
     };
     assert!(shared.inputs.commands.push(ping).is_ok());
 

@@ -152,6 +152,8 @@ pub struct LoopCommand {
     /// command's eps and solver (building allocates; swapping a Box does not).
     pub controller: Option<Box<Controller>>,
     pub recv_utime: i64,
+    /// trial_cmd_t.utime as sent (a CMD_PING's target time with `--lockstep-hold`).
+    pub utime: i64,
 }
 
 /// Bus → loop.

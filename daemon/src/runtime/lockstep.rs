@@ -118,6 +118,91 @@ impl<S: DriverSet> LoopCore<S> {
         self.lockstep = timeout;
     }
 
+    /// `--lockstep-hold`: outside a trial the loop does not tick by itself (see [`Self::hold_wait`]).
+    /// Only meaningful with lockstep on.
+    pub fn set_hold(&mut self, hold: bool) {
+        self.hold = hold;
+    }
+
+    /// Held between trials: lockstep with `--lockstep-hold`, no trial running, no scenario.
+    pub(super) fn holding(&self) -> bool {
+        self.hold && self.lockstep.is_some() && self.scenario.is_none() && self.trial.is_none()
+    }
+
+    /// Called by the loop thread before each tick after tick 0 (`next_ns`: that tick's loop
+    /// time). While held, returns only once the tick has a reason to run: a trial command
+    /// (taken off the queue here and applied on that tick, one per tick), or a CMD_PING's time
+    /// not yet reached ([`Self::start_advance`]), or the E-stop or stop flag. So between
+    /// lockstep trials loop time passes only on request and every command acts on a tick
+    /// fixed by the commands before it, never by the wall clock.
+    pub fn hold_wait(&mut self, next_ns: u64) {
+        if !self.holding() || self.held_command.is_some() {
+            return;
+        }
+        if self.advance.is_some_and(|(target, _, _)| next_ns <= target) {
+            return;
+        }
+        use std::sync::atomic::Ordering::Acquire;
+        loop {
+            if self.shared.stop.load(Acquire)
+                || (!self.estop_seen && self.shared.inputs.estop.load(Acquire))
+            {
+                return;
+            }
+            if let Some(cmd) = self.shared.inputs.commands.pop() {
+                self.held_command = Some(cmd);
+                return;
+            }
+            std::thread::sleep(POLL);
+        }
+    }
+
+    /// A CMD_PING on a held loop whose `utime` lies ahead on the loop's timeline: the loop
+    /// runs to that time (no command taken meanwhile) and answers it on the tick that reaches
+    /// it. Returns false (answer at once) otherwise.
+    pub(super) fn start_advance(&mut self, seq: i64, command: i8, utime: i64) -> bool {
+        if !self.holding() {
+            return false;
+        }
+        let ahead_us = i128::from(utime) - i128::from(self.timeline.epoch_utime);
+        let Ok(target_ns) = u64::try_from(ahead_us * 1000) else {
+            return false;
+        };
+        if target_ns <= self.now_ns {
+            return false;
+        }
+        self.advance = Some((target_ns, seq, command));
+        true
+    }
+
+    /// Answers a CMD_PING whose time this tick reached (or a trial that began meanwhile).
+    pub(super) fn finish_advance(&mut self) {
+        if let Some((target, seq, command)) = self.advance
+            && (self.now_ns >= target || !self.holding())
+        {
+            self.advance = None;
+            self.answer_parts(seq, command, Ok(()));
+        }
+    }
+
+    /// Lockstep on the simulated set: ARM and START_TRIAL put the simulated world back to
+    /// rest ([`hsc_drivers::SimRig::reset_to_rest`]), restart the velocity filter and forget
+    /// the intents of the trial before (the controller is new with every START_TRIAL). So the
+    /// wheel rests through the fade-in (stale intents: damping only, against a wheel at rest)
+    /// and every trial starts from the same state, whatever ran before it.
+    pub(super) fn reset_world(&mut self) {
+        if self.lockstep.is_none() || self.scenario.is_some() {
+            return;
+        }
+        let Some(rig) = self.drivers.simulation() else {
+            return;
+        };
+        rig.reset_to_rest();
+        self.velocity.reset();
+        self.human = None;
+        self.automation = None;
+    }
+
     /// Lockstep is on and this tick starts a controller sample of a trial driven by bus intents.
     pub(super) fn lockstep_slot(&self) -> bool {
         self.lockstep.is_some()
@@ -143,7 +228,7 @@ impl<S: DriverSet> LoopCore<S> {
             m.as_ref()
                 .is_some_and(|m| covers(m, &self.timeline, t_k, self.p.np))
         };
-        let need_human = self.ctl.condition == Condition::Adaptive || self.human.is_some();
+        let need_human = self.ctl.condition == Condition::Adaptive || self.human_seen;
         ok(&self.automation) && (!need_human || ok(&self.human))
     }
 
@@ -182,7 +267,10 @@ impl<S: DriverSet> LoopCore<S> {
                 self.take_estop();
                 return;
             }
-            if let Some(cmd) = self.shared.inputs.commands.pop() {
+            // Commands act at sample gates only (a STOP_TRIAL sent while the loop waits for a
+            // world block inside a sample is applied at the next gate): never at a tick that
+            // depends on wall-clock timing.
+            if slot && let Some(cmd) = self.shared.inputs.commands.pop() {
                 self.apply_command(cmd);
                 continue;
             }

@@ -26,6 +26,13 @@ pub fn run_loop<S: DriverSet, C: Clock>(core: &mut LoopCore<S>, clock: &mut C) -
             break;
         }
         let scheduled = tick * period;
+        if tick > 0 {
+            // `--lockstep-hold`: between trials, wait here (not ticking) for a reason to tick.
+            core.hold_wait(scheduled);
+            if shared.stop.load(Ordering::Acquire) {
+                break;
+            }
+        }
         clock.sleep_until_ns(scheduled);
         let actual = clock.now_ns();
         // Compute time from the OS clock even under the manual clock (the benchmark's "worst

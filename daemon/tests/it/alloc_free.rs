@@ -64,6 +64,7 @@ fn command(seq: i64, kind: CommandKind, controller: Option<Box<Controller>>) -> 
         }),
         controller,
         recv_utime: 0,
+        utime: 0,
     }
 }
 

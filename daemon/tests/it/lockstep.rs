@@ -60,6 +60,11 @@ impl Rig {
     }
 
     fn start_with(cfg: Config, timeout: Duration, before: &[CommandKind]) -> Self {
+        Self::start_opts(cfg, timeout, before, false)
+    }
+
+    /// `hold`: `--lockstep-hold` (between trials the loop ticks only on request).
+    fn start_opts(cfg: Config, timeout: Duration, before: &[CommandKind], hold: bool) -> Self {
         let rig =
             SimRig::new(&sim_config(&cfg, FaultPlan::new())).unwrap_or_else(|e| panic!("{e}"));
         let ctl = Controller::new(controller_config(&cfg)).unwrap_or_else(|e| panic!("{e}"));
@@ -74,6 +79,7 @@ impl Rig {
             0,
         );
         core.set_lockstep(Some(timeout));
+        core.set_hold(hold);
         for (i, &kind) in before.iter().enumerate() {
             assert!(shared.inputs.commands.push(cmd(i as i64 + 1, kind)).is_ok());
         }
@@ -124,6 +130,26 @@ impl Rig {
         assert!(self.shared.inputs.commands.push(cmd(seq, kind)).is_ok());
     }
 
+    /// A command with its `utime` (a CMD_PING's target on a held loop; epoch 0 here).
+    fn command_at(&self, seq: i64, kind: CommandKind, utime: i64) {
+        let c = LoopCommand {
+            utime,
+            ..cmd(seq, kind)
+        };
+        assert!(self.shared.inputs.commands.push(c).is_ok());
+    }
+
+    /// Waits for command `seq`'s answer; its tick.
+    fn answered(&self, seq: i64) -> u64 {
+        self.wait_for("the answer", |s| s.events.iter().any(|e| e.cmd_seq == seq));
+        self.with(|s| {
+            s.events
+                .iter()
+                .find(|e| e.cmd_seq == seq)
+                .map_or(0, |e| e.tick)
+        })
+    }
+
     fn with<T>(&self, f: impl FnOnce(&Seen) -> T) -> T {
         f(&self.seen.lock().unwrap_or_else(|e| e.into_inner()))
     }
@@ -163,13 +189,18 @@ impl Rig {
     /// preview samples k − 1 ..= k + Np + 2, aligned by time on the loop's timeline (its epoch
     /// is 0 here), `preview_start_sample` −1.
     fn send_intents(&self, t0: u64, k: i64, seq: i64) {
+        self.send_intents_scaled(t0, k, seq, 1.0);
+    }
+
+    /// [`Self::send_intents`] with the paths scaled by `amp`.
+    fn send_intents_scaled(&self, t0: u64, k: i64, seq: i64, amp: f64) {
         let first = k - 1;
         let n = NP + 4;
         let start_utime = (t0 as i64) * 1000 + (first as f64 * TS_S * 1e6).round() as i64;
         let mut a = [0.0; MAX_PREVIEW];
         for (i, v) in a.iter_mut().take(n).enumerate() {
             let t = (first + i as i64) as f64 * TS_S;
-            *v = 0.3 * (t * 0.9).sin();
+            *v = amp * 0.3 * (t * 0.9).sin();
         }
         let auto = IntentSample {
             seq,
@@ -222,6 +253,7 @@ fn cmd(seq: i64, kind: CommandKind) -> LoopCommand {
         params: None,
         controller: None,
         recv_utime: 0,
+        utime: 0,
     }
 }
 
@@ -408,6 +440,114 @@ fn hscd_accepts_lockstep_only_with_the_manual_clock() {
         String::from_utf8_lossy(&out.stderr)
     );
     assert!(String::from_utf8_lossy(&out.stdout).contains("\"ticks\":1000"));
+}
+
+// --- `--lockstep-hold`: no ticks between trials, every trial from rest ---------------------
+
+#[test]
+fn a_held_loop_ticks_only_for_commands_and_up_to_a_pings_time() {
+    let rig = Rig::start_opts(manual_config(), Duration::from_secs(30), &[], true);
+    rig.wait_for("tick 0", |s| s.last_tick == Some(0));
+    std::thread::sleep(Duration::from_millis(200));
+    assert_eq!(rig.with(|s| s.last_tick), Some(0), "ticked by itself");
+    // Each command runs exactly one tick of its own.
+    rig.command(1, CommandKind::Ping);
+    assert_eq!(rig.answered(1), 1);
+    rig.command(2, CommandKind::Arm);
+    assert_eq!(rig.answered(2), 2);
+    std::thread::sleep(Duration::from_millis(200));
+    assert_eq!(rig.with(|s| s.last_tick), Some(2), "armed, still held");
+    // A PING for loop time 0.5 s (epoch 0) runs the loop there, answered on that tick.
+    rig.command_at(3, CommandKind::Ping, 500_000);
+    assert_eq!(rig.answered(3), 500);
+    rig.wait_for("tick 500", |s| s.last_tick == Some(500));
+    std::thread::sleep(Duration::from_millis(200));
+    assert_eq!(
+        rig.with(|s| s.last_tick),
+        Some(500),
+        "held again at its time"
+    );
+    // A time already passed: answered at once, on the next tick.
+    rig.command_at(4, CommandKind::Ping, 100_000);
+    assert_eq!(rig.answered(4), 501);
+    let s = rig.finish();
+    assert_eq!(s.last_state, Some(DaemonState::Armed));
+    let ticks: Vec<u64> = s.wheel.iter().map(|w| w.0).collect();
+    assert_eq!(
+        ticks,
+        (0..=501).collect::<Vec<u64>>(),
+        "no tick twice, none skipped"
+    );
+}
+
+/// One trial on a held loop as hsc-trial runs it: ARM, a PING 1.5 s ahead (the fade-in),
+/// START_TRIAL, the intents of `samples` samples (`amp` scales the paths), STOP_TRIAL,
+/// DISARM. Returns the trial's wheel states, ticks counted from its start.
+fn held_trial(rig: &Rig, seq: &mut i64, samples: u64, amp: f64) -> Vec<(u64, u64, u64, u64)> {
+    let mut next = || {
+        *seq += 1;
+        *seq
+    };
+    let arm = next();
+    rig.command(arm, CommandKind::Arm);
+    let a = rig.answered(arm);
+    let ping = next();
+    rig.command_at(ping, CommandKind::Ping, ((a + 1500) * 1000) as i64);
+    assert_eq!(rig.answered(ping), a + 1500);
+    let start = next();
+    rig.command(start, CommandKind::StartTrial);
+    let t0 = rig.answered(start);
+    assert_eq!(t0, a + 1501, "START_TRIAL on the tick after the PING's");
+    let steps0 = rig.with(|s| s.authority.len() as u64);
+    for k in 0..samples {
+        rig.send_intents_scaled(t0, k as i64, next(), amp);
+        rig.wait_for("step", |s| s.authority.len() as u64 == steps0 + k + 1);
+    }
+    let stop = next();
+    rig.command(stop, CommandKind::StopTrial);
+    assert_eq!(
+        rig.answered(stop),
+        t0 + samples * TPT,
+        "stopped at sample N's gate"
+    );
+    let disarm = next();
+    rig.command(disarm, CommandKind::Disarm);
+    assert_eq!(rig.answered(disarm), t0 + samples * TPT + 1);
+    rig.with(|s| {
+        s.wheel
+            .iter()
+            .filter(|w| (t0..t0 + samples * TPT).contains(&w.0))
+            .map(|w| (w.0 - t0, w.1, w.2, w.3))
+            .collect()
+    })
+}
+
+#[test]
+fn every_held_lockstep_trial_starts_at_rest_whatever_ran_before() {
+    let rig = Rig::start_opts(manual_config(), Duration::from_secs(30), &[], true);
+    let mut seq = 0;
+    let first = held_trial(&rig, &mut seq, 8, 1.0);
+    // A different trial in between leaves the wheel somewhere else, moving.
+    let other = held_trial(&rig, &mut seq, 5, 3.0);
+    let again = held_trial(&rig, &mut seq, 8, 1.0);
+    rig.finish();
+    assert_eq!(first.len() as u64, 8 * TPT);
+    assert_eq!(
+        first[0].1,
+        0.0f64.to_bits(),
+        "the trial's first tick sees the wheel at its initial angle"
+    );
+    assert_ne!(
+        first[..5 * TPT as usize],
+        other[..],
+        "the other trial moved differently"
+    );
+    let moved = first.iter().filter(|w| w.1 != first[0].1).count();
+    assert!(moved > 100, "the wheel barely moved: {moved} ticks");
+    assert_eq!(
+        first, again,
+        "the same trial after another one gives other wheel states"
+    );
 }
 
 // --- The driving world in lockstep ------------------------------------------------------------

@@ -196,6 +196,7 @@ fn cmd(seq: i64, kind: CommandKind) -> LoopCommand {
         params: None,
         controller: None,
         recv_utime: 0,
+        utime: 0,
     }
 }
 

@@ -154,6 +154,7 @@ impl<S: DriverSet> Loop<S> {
             params: None,
             controller: None,
             recv_utime: 0,
+            utime: 0,
         };
         assert!(self.shared.inputs.commands.push(cmd).is_ok());
     }

@@ -37,6 +37,11 @@ impl SimGrip {
         }
     }
 
+    /// Restarts the noise stream from `seed` (as a fresh sensor).
+    pub(crate) fn reseed(&mut self, seed: u64) {
+        self.rng = ChaCha8Rng::seed_from_u64(seed);
+    }
+
     pub(crate) fn latch(&mut self, tick: u64, k_h_nm_per_rad: f64) {
         self.tick = tick;
         self.k_h_nm_per_rad = k_h_nm_per_rad;

@@ -55,6 +55,13 @@ impl SimMotor {
         self.faulted = faulted;
     }
 
+    /// The current lag back at 0 (no torque in flight); enabled or not stays as it was.
+    pub(crate) fn reset_lag(&mut self) {
+        self.requested_wheel_nm = 0.0;
+        self.command_motor_nm = 0.0;
+        self.motor_nm = 0.0;
+    }
+
     fn cut(&mut self) {
         self.enabled = false;
         self.command_motor_nm = 0.0;

@@ -41,6 +41,10 @@ pub struct SimRig {
     grip: SimGrip,
     tick: u64,
     time_s: f64,
+    /// Where [`SimRig::reset_to_rest`] puts the wheel and the human (from the config).
+    initial_angle_rad: f64,
+    initial_human: Impedance,
+    seed: u64,
 }
 
 impl SimRig {
@@ -73,7 +77,33 @@ impl SimRig {
             ),
             tick: 0,
             time_s: 0.0,
+            initial_angle_rad: cfg.initial_angle_rad,
+            initial_human: cfg.human,
+            seed: cfg.seed,
         })
+    }
+
+    /// Puts the world back into the state [`SimRig::new`] made: the wheel at rest at the
+    /// initial angle, the human holding it there with the configured Z_H, the motor's current
+    /// lag at 0 (enabled or not as it was), the sensors showing that state and the grip noise
+    /// restarted from the seed. The tick counter, the simulated time and the fault plan go on
+    /// (faults stay scheduled on the rig's ticks). A lockstep trial starts from here, so the
+    /// same trial gives the same samples whatever ran before it.
+    pub fn reset_to_rest(&mut self) {
+        self.plant = WheelState {
+            angle_rad: self.initial_angle_rad,
+            rate_rad_s: 0.0,
+        };
+        self.human = HumanTarget {
+            angle_rad: self.initial_angle_rad,
+            rate_rad_s: 0.0,
+            z: self.initial_human,
+        };
+        self.human_elapsed_s = 0.0;
+        self.motor.reset_lag();
+        self.encoder.latch(self.tick, self.plant.angle_rad);
+        self.grip.reseed(self.seed);
+        self.grip.latch(self.tick, self.human.z.k_nm_per_rad);
     }
 
     /// Sets the simulated human's intent and impedance (the daemon feeds them from
@@ -210,5 +240,65 @@ impl DriverSet for SimRig {
     }
     fn simulation(&mut self) -> Option<&mut SimRig> {
         Some(self)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::traits::{Encoder, GripForce, Motor};
+
+    #[test]
+    fn reset_to_rest_gives_the_fresh_rig_again() {
+        let cfg = SimConfig {
+            initial_angle_rad: 0.2,
+            ..SimConfig::default()
+        };
+        let mut fresh = SimRig::new(&cfg).unwrap_or_else(|e| panic!("{e}"));
+        let mut used = fresh.clone();
+        // Disturb everything: torque, a moving human, noise draws, many ticks.
+        used.motor().enable().unwrap_or_else(|e| panic!("{e}"));
+        used.motor()
+            .set_torque_nm(2.0)
+            .unwrap_or_else(|e| panic!("{e}"));
+        used.set_human_target(1.0, 0.5, Impedance::new(0.1, 3.0))
+            .unwrap_or_else(|e| panic!("{e}"));
+        for _ in 0..500 {
+            let _ = used.grip().read_n();
+            used.step(0.001).unwrap_or_else(|e| panic!("{e}"));
+        }
+        assert!(
+            (used.wheel_state().angle_rad - 0.2).abs() > 1e-3,
+            "it moved"
+        );
+        used.reset_to_rest();
+        assert_eq!(used.wheel_state(), fresh.wheel_state());
+        assert_eq!(used.human_target(), fresh.human_target());
+        assert_eq!(used.motor_ref().motor_torque_nm(), 0.0);
+        assert!(used.motor_ref().is_enabled(), "enabled stays as it was");
+        assert_eq!(used.tick(), 500, "the tick counter goes on");
+        // From here both give the same samples, bit for bit (with the motor at the same
+        // command; the fresh one enabled too).
+        fresh.motor().enable().unwrap_or_else(|e| panic!("{e}"));
+        for _ in 0..200 {
+            for r in [&mut used, &mut fresh] {
+                r.motor()
+                    .set_torque_nm(0.5)
+                    .unwrap_or_else(|e| panic!("{e}"));
+                r.step(0.001).unwrap_or_else(|e| panic!("{e}"));
+            }
+            let (a, b) = (used.encoder().read(), fresh.encoder().read());
+            assert_eq!(a.ok().map(|r| r.counts), b.ok().map(|r| r.counts));
+            let (ga, gb) = (used.grip().read_n(), fresh.grip().read_n());
+            assert_eq!(
+                ga.ok().map(f64::to_bits),
+                gb.ok().map(f64::to_bits),
+                "grip noise restarted from the seed"
+            );
+            assert_eq!(
+                used.wheel_state().angle_rad.to_bits(),
+                fresh.wheel_state().angle_rad.to_bits()
+            );
+        }
     }
 }

@@ -145,6 +145,10 @@ pub struct LoopCore<S: DriverSet> {
     /// A human intent was taken in during this run (lockstep then waits for one at every
     /// sample, also after a reset cleared the last one).
     pub(super) human_seen: bool,
+    /// The tick telemetry decimation counts from (wheel states every N ticks, statuses):
+    /// 0, or under lockstep the tick of the last world reset, so what is published of a
+    /// trial does not depend on the tick it started on.
+    pub(super) telemetry_origin: u64,
 }
 
 impl<S: DriverSet> LoopCore<S> {
@@ -227,6 +231,7 @@ impl<S: DriverSet> LoopCore<S> {
             held_command: None,
             advance: None,
             human_seen: false,
+            telemetry_origin: 0,
         }
     }
 
@@ -352,7 +357,8 @@ impl<S: DriverSet> LoopCore<S> {
         // 6. motor, world, telemetry
         let applied_nm = self.drive_motor(&out);
         self.step_world();
-        if tick % self.p.wheel_decimation == 0 {
+        let since_origin = tick.saturating_sub(self.telemetry_origin);
+        if since_origin % self.p.wheel_decimation == 0 {
             let rec = WheelRecord {
                 tick,
                 scheduled_ns,
@@ -371,7 +377,7 @@ impl<S: DriverSet> LoopCore<S> {
             };
             self.shared.outputs.push_wheel(rec, self.wait_outputs);
         }
-        if tick % self.p.status_every_ticks == 0 {
+        if since_origin % self.p.status_every_ticks == 0 {
             self.push_status(actual_ns);
         }
     }

@@ -189,7 +189,9 @@ impl<S: DriverSet> LoopCore<S> {
     /// rest ([`hsc_drivers::SimRig::reset_to_rest`]), restart the velocity filter and forget
     /// the intents of the trial before (the controller is new with every START_TRIAL). So the
     /// wheel rests through the fade-in (stale intents: damping only, against a wheel at rest)
-    /// and every trial starts from the same state, whatever ran before it.
+    /// and every trial starts from the same state, whatever ran before it. Telemetry
+    /// decimation counts from this tick on (a trial's wheel states and statuses fall on the
+    /// same ticks of the trial whatever tick it started on).
     pub(super) fn reset_world(&mut self) {
         if self.lockstep.is_none() || self.scenario.is_some() {
             return;
@@ -199,6 +201,7 @@ impl<S: DriverSet> LoopCore<S> {
         };
         rig.reset_to_rest();
         self.velocity.reset();
+        self.telemetry_origin = self.tick;
         self.human = None;
         self.automation = None;
     }

@@ -53,6 +53,9 @@ pub struct Daemon {
     events: Subscription,
     status: Subscription,
     seq: i64,
+    /// Daemon-timeline stamps (a held lockstep rehearsal): the newest daemon `utime` this
+    /// client acted on; every command is stamped with it (see [`Daemon::command_at`]).
+    stamp: Option<i64>,
     /// The first fault or E-stop seen, kept until taken.
     stop: Option<Stop>,
     last_status: Option<status_t>,
@@ -92,6 +95,7 @@ impl Daemon {
             status,
             // The daemon refuses a seq it has seen: start at the wall clock, like every tool.
             seq: wall_utime(),
+            stamp: None,
             stop: None,
             last_status: None,
         })
@@ -99,6 +103,42 @@ impl Daemon {
 
     pub fn lcm(&self) -> &Lcm {
         &self.lcm
+    }
+
+    /// From now on commands are stamped on the daemon's timeline, not the wall clock (a
+    /// rehearsal against `hscd --lockstep-hold --epoch-utime`): utime = the newest daemon
+    /// utime acted on, seq = max(last seq + 1, utime). Then, waits (up to `timeout`) until
+    /// the daemon answers a CMD_PING, resent every second until it is on the bus, and lets
+    /// 0.2 s of daemon time pass so that it publishes a status. Returns the status.
+    pub fn start_daemon_clock(&mut self, timeout: Duration) -> anyhow::Result<status_t> {
+        self.stamp = Some(0);
+        self.seq = 0;
+        let deadline = Instant::now() + timeout;
+        let f = CmdFields::default();
+        loop {
+            match self.command_within(trial_cmd_t::CMD_PING, &f, None, Duration::from_secs(1)) {
+                Ok(_) => break,
+                Err(e) if Instant::now() > deadline => {
+                    return Err(e.context("hscd did not answer a PING (is it running?)"));
+                }
+                Err(_) => {}
+            }
+        }
+        let now = self.stamp.unwrap_or(0);
+        self.command_at(trial_cmd_t::CMD_PING, &f, Some(now + 200_000))?;
+        self.wait_status(Duration::from_secs(2))
+    }
+
+    /// Daemon-timeline stamps: the newest daemon utime acted on.
+    pub fn stamp(&self) -> Option<i64> {
+        self.stamp
+    }
+
+    /// Daemon-timeline stamps: a daemon message with `utime` was acted on.
+    pub fn acted_on(&mut self, utime: i64) {
+        if let Some(s) = &mut self.stamp {
+            *s = (*s).max(utime);
+        }
     }
 
     /// Waits for a fresh HSC_STATUS.
@@ -164,10 +204,41 @@ impl Daemon {
     /// Sends one command and waits for its acknowledgement; a rejection is an error with the
     /// daemon's text.
     pub fn command(&mut self, command: i8, f: &CmdFields) -> anyhow::Result<event_t> {
-        self.seq = self.seq.max(wall_utime()) + 1;
+        self.command_at(command, f, None)
+    }
+
+    /// [`Daemon::command`] with its utime given (with daemon-timeline stamps: a CMD_PING's
+    /// target time; None: the newest daemon utime acted on, or the wall clock).
+    pub fn command_at(
+        &mut self,
+        command: i8,
+        f: &CmdFields,
+        utime: Option<i64>,
+    ) -> anyhow::Result<event_t> {
+        self.command_within(command, f, utime, ACK_TIMEOUT)
+    }
+
+    fn command_within(
+        &mut self,
+        command: i8,
+        f: &CmdFields,
+        utime: Option<i64>,
+        timeout: Duration,
+    ) -> anyhow::Result<event_t> {
+        let utime = match self.stamp {
+            Some(stamp) => {
+                let u = utime.unwrap_or(stamp);
+                self.seq = (self.seq + 1).max(u);
+                u
+            }
+            None => {
+                self.seq = self.seq.max(wall_utime()) + 1;
+                utime.unwrap_or_else(wall_utime)
+            }
+        };
         let seq = self.seq;
         let msg = trial_cmd_t {
-            utime: wall_utime(),
+            utime,
             seq,
             command,
             condition: f.condition,
@@ -183,14 +254,14 @@ impl Daemon {
         self.lcm
             .publish_message(TRIAL_CMD, &msg)
             .context("publishing HSC_TRIAL_CMD")?;
-        let deadline = Instant::now() + ACK_TIMEOUT;
+        let deadline = Instant::now() + timeout;
         loop {
             let left = deadline.saturating_duration_since(Instant::now());
             if left.is_zero() {
                 bail!(
                     "{} (seq {seq}) was not acknowledged within {:.0} s",
                     command_name(command),
-                    ACK_TIMEOUT.as_secs_f64()
+                    timeout.as_secs_f64()
                 );
             }
             let Ok(Some(m)) = self.events.recv_timeout(left) else {
@@ -203,6 +274,7 @@ impl Daemon {
             if ev.cmd_seq != seq {
                 continue;
             }
+            self.acted_on(ev.utime);
             if ev.kind == event_t::KIND_COMMAND_ACCEPTED {
                 return Ok(ev);
             }

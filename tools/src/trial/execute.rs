@@ -11,11 +11,11 @@ use hsc_lcmtypes::hsc::trial_cmd_t;
 
 use super::bus::{CmdFields, Daemon, Stop};
 use super::intents::IntentPlayer;
-use super::lockstep::{Samples, StepWatch, wait_daemon_time};
+use super::lockstep::{Samples, StepWatch};
 use super::metrics;
 use super::order::PlannedTrial;
 use super::protocol::{ConditionKind, Protocol, SolverKind};
-use super::recorder::{Labels, Recorder};
+use super::recorder::{Labels, Recorder, Stamps};
 use super::results::{RECORD_FORMAT, TrialRecord};
 use super::runner::RunOptions;
 use super::spawn::SpawnedDaemon;
@@ -53,19 +53,25 @@ pub(super) struct Ctx<'a> {
     pub(super) fade_in_s: f64,
 }
 
-/// A lockstep trial: ARM, SET_CONDITION, the fade-in waited out in daemon time, START_TRIAL,
-/// then one intent per sample until `planned_s / Ts` samples were taken in, STOP_TRIAL, DISARM.
+/// A lockstep trial: ARM, SET_CONDITION, the fade-in run through in daemon time (a CMD_PING
+/// for its end: the held daemon runs there and answers), START_TRIAL, then one intent per
+/// sample until `planned_s / Ts` samples were taken in, STOP_TRIAL, DISARM. `times`: the ARM
+/// and the DISARM answers' utimes (the trial's start and end on the daemon's timeline).
 fn lockstep_trial(
     ctx: &mut Ctx<'_>,
     plan: &Plan,
     fields: &CmdFields,
     planned_s: f64,
+    times: &mut (i64, i64),
 ) -> anyhow::Result<Result<bool, Stop>> {
     let armed = ctx.daemon.command(trial_cmd_t::CMD_ARM, fields)?;
+    times.0 = armed.utime;
     ctx.daemon.command(trial_cmd_t::CMD_SET_CONDITION, fields)?;
-    // Fade-in plus a margin, in daemon time: every trial starts at full torque scale.
+    // Fade-in plus a margin, in daemon time: every trial starts at full torque scale (the
+    // daemon reset the simulated wheel to rest at ARM; it rests through the fade-in).
     let fade_us = ((ctx.fade_in_s + 0.5) * 1e6) as i64;
-    wait_daemon_time(&mut ctx.daemon, armed.utime + fade_us)?;
+    ctx.daemon
+        .command_at(trial_cmd_t::CMD_PING, fields, Some(armed.utime + fade_us))?;
     let steps = StepWatch::open(ctx.daemon.lcm())?;
     let started = ctx.daemon.command(trial_cmd_t::CMD_START_TRIAL, fields)?;
     let samples = (planned_s / ctx.ts_s).round().max(0.0) as u64;
@@ -80,12 +86,13 @@ fn lockstep_trial(
         || spawned.as_mut().and_then(SpawnedDaemon::exited),
     )?;
     match outcome {
-        Samples::Done => {}
+        Samples::Done { last_utime } => ctx.daemon.acted_on(last_utime),
         Samples::Stopped(stop) => return Ok(Err(stop)),
         Samples::Interrupted => return Ok(Ok(false)),
     }
     ctx.daemon.command(trial_cmd_t::CMD_STOP_TRIAL, fields)?;
-    ctx.daemon.command(trial_cmd_t::CMD_DISARM, fields)?;
+    let disarmed = ctx.daemon.command(trial_cmd_t::CMD_DISARM, fields)?;
+    times.1 = disarmed.utime;
     Ok(Ok(true))
 }
 
@@ -121,6 +128,10 @@ pub(super) fn run_trial(
             condition: cond.name.clone(),
             trial: t.trial_id.to_string(),
         },
+        match ctx.daemon.stamp() {
+            Some(open_utime) if ctx.lockstep => Stamps::Daemon { open_utime },
+            _ => Stamps::Receive,
+        },
     )?;
     let fields = CmdFields {
         condition: match cond.kind {
@@ -138,12 +149,14 @@ pub(super) fn run_trial(
         session_id: p.session.clone(),
         trial_id: t.trial_id as i32,
     };
-    let start_utime = wall_utime();
+    let mut start_utime = wall_utime();
+    // Lockstep: the trial's start and end on the daemon's timeline (ARM and DISARM answers).
+    let mut times = (0i64, 0i64);
     let mut player: Option<IntentPlayer> = None;
     // The trial proper; Err(Stop) ends it as failed, Ok(false) interrupted.
     let result: anyhow::Result<Result<bool, Stop>> = (|| {
         if ctx.lockstep {
-            return lockstep_trial(ctx, &plan, &fields, planned_s);
+            return lockstep_trial(ctx, &plan, &fields, planned_s, &mut times);
         }
         ctx.daemon.command(trial_cmd_t::CMD_ARM, &fields)?;
         ctx.daemon
@@ -187,8 +200,15 @@ pub(super) fn run_trial(
         }
     }
     std::thread::sleep(RECORD_TAIL);
-    let (events, dropped) = recorder.finish()?;
-    let end_utime = wall_utime();
+    let stamp = ctx.daemon.stamp().filter(|_| ctx.lockstep);
+    let (events, dropped) = recorder.finish(stamp)?;
+    let mut end_utime = wall_utime();
+    if let Some(now) = stamp {
+        // Daemon time: the ARM answer (or, had it failed, the time before it) and the last
+        // daemon utime acted on (the DISARM answer).
+        start_utime = if times.0 > 0 { times.0 } else { now };
+        end_utime = if times.1 > 0 { times.1 } else { now };
+    }
     let (outcome, reason) = match &result {
         Ok(Ok(true)) => ("done", String::new()),
         Ok(Ok(false)) => return Ok(Outcome::Interrupted),

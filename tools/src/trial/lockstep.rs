@@ -7,6 +7,11 @@
 //! Sample 0's time on the daemon's timeline is the `utime` of the START_TRIAL answer: the
 //! daemon stamps events with epoch + loop time of their tick, and the trial starts on the
 //! tick that answers the command.
+//!
+//! Stamps (daemon/README.md, "Stamps and sequence numbers under the manual clock"): the
+//! intents of sample k carry the `utime` of the daemon message they answer (the START_TRIAL
+//! answer for sample 0, HSC_AUTHORITY step k − 1 after it) and seq = max(last seq + 1, that
+//! utime), so two rehearsals send the same bytes.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
@@ -17,7 +22,6 @@ use lcm::{Lcm, Message, SubscribeOptions, Subscription};
 
 use super::bus::{Daemon, Stop};
 use crate::intent::plan::Plan;
-use crate::intent::send::wall_utime;
 use crate::intent::{AUTOMATION_INTENT, HUMAN_INTENT};
 
 pub const AUTHORITY: &str = "HSC_AUTHORITY";
@@ -38,8 +42,8 @@ impl std::fmt::Debug for StepWatch {
 /// How a lockstep trial's samples ended.
 #[derive(Debug)]
 pub enum Samples {
-    /// Every sample was taken in.
-    Done,
+    /// Every sample was taken in; the `utime` of the last HSC_AUTHORITY step.
+    Done { last_utime: i64 },
     /// A fault or E-stop stopped the trial.
     Stopped(Stop),
     /// SIGINT/SIGTERM.
@@ -69,12 +73,14 @@ impl StepWatch {
         mut exited: impl FnMut() -> Option<String>,
     ) -> anyhow::Result<Samples> {
         let lcm = daemon.lcm().clone();
-        // The daemon refuses a seq it has seen: start at the wall clock, like every tool.
-        let seq0 = wall_utime();
+        // Stamped on the daemon's timeline: utime = the daemon message answered, seq from it
+        // (strictly increasing, also across the trials of one daemon run).
+        let mut answered_utime = origin_utime;
+        let mut seq = 0i64;
         for k in 0..samples {
-            let seq = seq0 + k as i64;
+            seq = (seq + 1).max(answered_utime);
             let f = plan
-                .frame(k as f64 * plan.ts_s, origin_utime, wall_utime(), seq)
+                .frame(k as f64 * plan.ts_s, origin_utime, answered_utime, seq)
                 .map_err(anyhow::Error::msg)?;
             if let Some(h) = &f.human {
                 lcm.publish_message(HUMAN_INTENT, h)
@@ -104,27 +110,17 @@ impl StepWatch {
                 let Ok(Some(m)) = self.sub.recv_timeout(Duration::from_millis(20)) else {
                     continue;
                 };
-                if authority_t::decode(&m.data)
-                    .is_ok_and(|a| a.trial_id == trial_id && a.step == k as i64)
+                if let Ok(a) = authority_t::decode(&m.data)
+                    && a.trial_id == trial_id
+                    && a.step == k as i64
                 {
+                    answered_utime = a.utime;
                     break;
                 }
             }
         }
-        Ok(Samples::Done)
+        Ok(Samples::Done {
+            last_utime: answered_utime,
+        })
     }
-}
-
-/// Waits until the daemon's loop time (by its HSC_STATUS) is at least `utime` on its
-/// timeline: lets the fade-in after ARM finish in daemon time before the trial starts, so
-/// every trial starts from the same state however fast the daemon free-runs.
-pub fn wait_daemon_time(daemon: &mut Daemon, utime: i64) -> anyhow::Result<()> {
-    let deadline = Instant::now() + Duration::from_secs(10);
-    while Instant::now() < deadline {
-        let s = daemon.wait_status(Duration::from_secs(2))?;
-        if s.utime >= utime {
-            return Ok(());
-        }
-    }
-    bail!("hscd's loop time did not advance (manual clock, lockstep)")
 }

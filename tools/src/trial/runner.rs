@@ -109,7 +109,13 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<ExitCode> {
         None
     };
     let mut daemon = Daemon::connect(&opts.url)?;
-    let mut status = daemon.wait_status(Duration::from_secs(10))?;
+    let lockstep = opts.rehearse && opts.start_daemon;
+    let mut status = if lockstep {
+        // hscd --lockstep-hold publishes only when asked to run: stamps on its timeline.
+        daemon.start_daemon_clock(Duration::from_secs(10))?
+    } else {
+        daemon.wait_status(Duration::from_secs(10))?
+    };
     // A daemon just started reports INIT until its drivers are checked.
     let init_deadline = Instant::now() + Duration::from_secs(5);
     while status.state == status_t::STATE_INIT && Instant::now() < init_deadline {
@@ -142,7 +148,7 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<ExitCode> {
         ts_s: cfg.controller().ts_s,
         np: cfg.controller().np as usize,
         config_hash: want,
-        lockstep: opts.rehearse && opts.start_daemon,
+        lockstep,
         fade_in_s: cfg.limits().fade_in_s,
     };
     let total = plan.len();

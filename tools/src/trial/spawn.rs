@@ -52,6 +52,10 @@ pub fn default_hscd() -> anyhow::Result<PathBuf> {
     )
 }
 
+/// `--epoch-utime` of a rehearsal's hscd (2026-01-01T00:00:00Z): every stamp of a rehearsal
+/// is this plus daemon time, so two rehearsals of a protocol stamp alike.
+pub const REHEARSAL_EPOCH_UTIME: i64 = 1_767_225_600_000_000;
+
 #[derive(Debug)]
 pub struct SpawnedDaemon {
     child: Option<Child>,
@@ -59,8 +63,9 @@ pub struct SpawnedDaemon {
 }
 
 impl SpawnedDaemon {
-    /// `lockstep`: the config has the manual clock; run `--lockstep` (and not `--realtime`: a
-    /// SCHED_FIFO loop that never sleeps between trials would starve hsc-trial).
+    /// `lockstep`: the config has the manual clock; run `--lockstep --lockstep-hold` with the
+    /// fixed epoch [`REHEARSAL_EPOCH_UTIME`] (and not `--realtime`: a SCHED_FIFO loop that
+    /// never sleeps would starve hsc-trial).
     pub fn start(
         hscd: &Path,
         config_path: &Path,
@@ -76,7 +81,8 @@ impl SpawnedDaemon {
         let mut cmd = Command::new(hscd);
         cmd.arg("--config").arg(config_path);
         if lockstep {
-            cmd.arg("--lockstep");
+            cmd.args(["--lockstep", "--lockstep-hold", "--epoch-utime"])
+                .arg(REHEARSAL_EPOCH_UTIME.to_string());
         } else {
             // SCHED_FIFO, mlockall, prefaulted stack where the OS grants them (refusals are
             // not fatal): on a loaded machine a plain loop now and then stalls past 0.1 s and

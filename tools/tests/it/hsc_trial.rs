@@ -695,3 +695,146 @@ fn two_rehearsals_publish_the_same_authority_sequence() {
     let moved = a.windows(2).filter(|w| w[0].1 != w[1].1).count();
     assert!(moved >= 3, "K_A barely moved: {a:?}");
 }
+
+/// Every event of a log: (timestamp, channel, data).
+fn log_events(log: &Path) -> Vec<(i64, String, Vec<u8>)> {
+    let mut r = lcm::log::LogReader::open(log).unwrap_or_else(|e| panic!("{e}"));
+    let mut out = Vec::new();
+    while let Some(ev) = r
+        .next_event()
+        .unwrap_or_else(|e| panic!("{}: {e}", log.display()))
+    {
+        out.push((ev.timestamp_us, ev.channel, ev.data));
+    }
+    out
+}
+
+/// HSC_STATUS without the fields daemon/README.md lists as not reproducible (the bus side's
+/// counters and ages, read by the publisher when it sends the status).
+fn status_without_bus_side(data: &[u8]) -> hsc_lcmtypes::hsc::status_t {
+    use lcm::Message;
+    let mut s = hsc_lcmtypes::hsc::status_t::decode(data).unwrap_or_else(|e| panic!("{e}"));
+    for v in [
+        &mut s.human_intent_age_ms,
+        &mut s.automation_intent_age_ms,
+        &mut s.trial_cmd_age_ms,
+    ] {
+        *v = 0.0;
+    }
+    for v in [
+        &mut s.human_intent_received,
+        &mut s.automation_intent_received,
+        &mut s.trial_cmd_received,
+        &mut s.estop_received,
+        &mut s.human_intent_rejected,
+        &mut s.automation_intent_rejected,
+        &mut s.trial_cmd_rejected,
+        &mut s.estop_rejected,
+        &mut s.human_intent_dropped,
+        &mut s.automation_intent_dropped,
+        &mut s.trial_cmd_dropped,
+        &mut s.road_torque_received,
+        &mut s.road_torque_rejected,
+        &mut s.road_torque_clipped,
+        &mut s.road_torque_dropped,
+        &mut s.road_torque_ignored,
+        &mut s.sim_human_received,
+        &mut s.sim_human_rejected,
+        &mut s.sim_human_dropped,
+        &mut s.sim_human_ignored,
+    ] {
+        *v = 0;
+    }
+    s
+}
+
+/// The check: the README's main job twice into two folders. results.csv and
+/// results.json, and every trial's record and manifest, are identical byte for byte; every
+/// log has the same events with the same timestamps, channels and bytes, except the fields
+/// daemon/README.md lists as wall-clock by definition (HSC_AUTHORITY `solver_time_us`, the
+/// bus-side counters and ages of HSC_STATUS), compared field by field without them. And the
+/// two simulated participants (the same model) get identical metrics in the same cell.
+#[test]
+fn two_rehearsals_of_the_main_job_are_identical() {
+    use hsc_lcmtypes::hsc::authority_t;
+    use lcm::Message;
+    require_netns();
+    let _g = serial();
+    let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
+    let example = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/protocols/paper.toml");
+    let run = |name: &str| {
+        let out = dir.path().join(name);
+        let o = trial_cmd(&example, &out, 17979)
+            .arg("--no-report")
+            .output()
+            .unwrap_or_else(|e| panic!("{e}"));
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        out
+    };
+    let (a, b) = (run("a"), run("b"));
+    let bytes = |p: &Path| std::fs::read(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+    for f in ["results.csv", "results.json"] {
+        assert!(bytes(&a.join(f)) == bytes(&b.join(f)), "{f} differs");
+    }
+    let rows = results(&a);
+    assert_eq!(rows.len(), 8);
+    let (mut events, mut masked) = (0usize, 0usize);
+    for r in &rows {
+        assert_eq!(r["outcome"], "done", "{r}");
+        let folder = r["folder"].as_str().unwrap_or("");
+        for f in ["trial.json", "log.lcm.manifest.json"] {
+            let p = Path::new(folder).join(f);
+            assert!(
+                bytes(&a.join(&p)) == bytes(&b.join(&p)),
+                "{} differs",
+                p.display()
+            );
+        }
+        let la = log_events(&a.join(folder).join("log.lcm"));
+        let lb = log_events(&b.join(folder).join("log.lcm"));
+        assert_eq!(la.len(), lb.len(), "{folder}: event counts");
+        assert_eq!(la.len() as u64, r["events"].as_u64().unwrap_or(0));
+        assert!(
+            la.windows(2).all(|w| w[0].0 <= w[1].0),
+            "{folder}: timestamps go back"
+        );
+        for (i, (x, y)) in la.iter().zip(&lb).enumerate() {
+            assert_eq!((x.0, &x.1), (y.0, &y.1), "{folder}: event {i}");
+            events += 1;
+            if x.2 == y.2 {
+                continue;
+            }
+            masked += 1;
+            match x.1.as_str() {
+                "HSC_STATUS" => assert_eq!(
+                    status_without_bus_side(&x.2),
+                    status_without_bus_side(&y.2),
+                    "{folder}: event {i}"
+                ),
+                "HSC_AUTHORITY" => {
+                    let wall = |d: &[u8]| {
+                        let mut m = authority_t::decode(d).unwrap_or_else(|e| panic!("{e}"));
+                        m.solver_time_us = 0.0;
+                        m
+                    };
+                    assert_eq!(wall(&x.2), wall(&y.2), "{folder}: event {i}");
+                }
+                other => panic!("{folder}: event {i} on {other} differs"),
+            }
+        }
+    }
+    eprintln!("{events} events compared, {masked} equal only without the wall-clock fields");
+    // The same cell of the two participants (one simulated model): the same metrics.
+    for r in rows.iter().filter(|r| r["participant"] == "P01") {
+        let twin = rows
+            .iter()
+            .find(|x| {
+                x["participant"] == "P02"
+                    && x["condition"] == r["condition"]
+                    && x["scenario"] == r["scenario"]
+            })
+            .unwrap_or_else(|| panic!("no P02 twin of {r}"));
+        assert_eq!(r["metrics"], twin["metrics"], "{r}\n{twin}");
+        assert_eq!(r["events"], twin["events"]);
+    }
+}

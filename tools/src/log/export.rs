@@ -18,7 +18,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use lcm::log::LogEvent;
 
 use super::args::{ExportArgs, Format};
-use super::batch::{self, BATCH_BYTES, Batch};
+use super::batch::{self, Batch};
 use super::input::{channel_filter, log_files, registry, total_bytes};
 use crate::schema::decode::ValueBuilder;
 use crate::schema::text::{push_csv_field, push_f64_debug, push_f64_json, push_int, push_json_str};
@@ -394,9 +394,7 @@ impl<'p> Formatter<'p> {
             if self.csv {
                 if let Some((Some(idx), Some((file, fixed)))) = route.map(|r| (r.ty, r.csv)) {
                     let slot = *csv_at[file].get_or_insert_with(|| {
-                        chunks
-                            .csv
-                            .push((file, Vec::with_capacity(2 * BATCH_BYTES), 0));
+                        chunks.csv.push((file, Vec::with_capacity(64 * 1024), 0));
                         chunks.csv.len() - 1
                     });
                     let (_, out, rows) = &mut chunks.csv[slot];
@@ -432,7 +430,7 @@ impl<'p> Formatter<'p> {
                 let slot = *json_at[ch].get_or_insert_with(|| {
                     chunks
                         .jsonl
-                        .push((e.channel, Vec::with_capacity(3 * BATCH_BYTES), 0));
+                        .push((e.channel, Vec::with_capacity(64 * 1024), 0));
                     chunks.jsonl.len() - 1
                 });
                 let (_, out, lines) = &mut chunks.jsonl[slot];
@@ -665,10 +663,7 @@ mod tests {
     /// The export as it was before the streaming path (Value tree, `Shape::row`, the `csv`
     /// crate, `serde_json` values), kept as the reference: file name -> bytes.
     fn reference_export(log: &Path, reg: &Registry) -> BTreeMap<String, Vec<u8>> {
-        let events: Vec<LogEvent> = LogReader::open(log)
-            .unwrap()
-            .map(|e| e.unwrap())
-            .collect();
+        let events: Vec<LogEvent> = LogReader::open(log).unwrap().map(|e| e.unwrap()).collect();
         let mut layout = Layout::default();
         for ev in &events {
             layout.add(ev, reg);
@@ -747,7 +742,7 @@ mod tests {
         super::super::synth::write_session(&reg, &log, 600_000, 7).unwrap();
         let mut w = LogWriter::append(&log).unwrap();
         let mut rng = super::super::synth::Rng::new(3);
-        let mut msg = |ty: &str, rng: &mut super::super::synth::Rng| {
+        let msg = |ty: &str, rng: &mut super::super::synth::Rng| {
             let idx = reg.index_of_name(ty).unwrap();
             let mut f = super::super::synth::Fill {
                 rng,
@@ -764,7 +759,8 @@ mod tests {
         let intent = msg("hsc.human_intent_t", &mut rng);
         w.write_event(1, "MIXED", &status).unwrap();
         w.write_event(2, "MIXED", &wheel).unwrap();
-        w.write_event(3, "MIXED", &wheel[..wheel.len() - 1]).unwrap();
+        w.write_event(3, "MIXED", &wheel[..wheel.len() - 1])
+            .unwrap();
         w.write_event(4, "MIXED", &intent[..20]).unwrap();
         w.write_event(5, "RAW \"x\"", b"abc").unwrap();
         w.write_event(6, "RAW \"x\"", &[0xff; 16]).unwrap();
@@ -786,7 +782,10 @@ mod tests {
             };
             run(&args, true).unwrap();
             let got = read_dir(&out);
-            assert_eq!(got.keys().collect::<Vec<_>>(), want.keys().collect::<Vec<_>>());
+            assert_eq!(
+                got.keys().collect::<Vec<_>>(),
+                want.keys().collect::<Vec<_>>()
+            );
             for (name, bytes) in &want {
                 assert!(
                     got[name] == *bytes,

@@ -1,0 +1,3 @@
+//! `hsc-view` (work in progress).
+
+fn main() {}

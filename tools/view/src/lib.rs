@@ -1,0 +1,1 @@
+//! `hsc-view`: the participant's screen and the experimenter's live view (work in progress).

@@ -142,7 +142,7 @@ pub struct DriveMetrics {
 }
 
 /// The metrics of a trial.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct DriveSummary {
     pub duration_s: f64,
     pub lane_rms_m: f64,
@@ -153,13 +153,13 @@ pub struct DriveSummary {
     pub automation_path_max_m: f64,
     pub lane_departures: u64,
     pub time_out_of_lane_s: f64,
-    /// Infinite when the vehicle never moved toward an edge.
-    pub min_tlc_s: f64,
+    /// None when the vehicle never moved toward an edge.
+    pub min_tlc_s: Option<f64>,
     pub steering_reversals: u64,
     pub steering_reversals_per_min: f64,
     pub collisions: u64,
-    /// Infinite without obstacles.
-    pub min_obstacle_clearance_m: f64,
+    /// None without obstacles.
+    pub min_obstacle_clearance_m: Option<f64>,
 }
 
 impl DriveMetrics {
@@ -229,7 +229,7 @@ impl DriveMetrics {
             automation_path_max_m: self.automation.max,
             lane_departures: self.departures,
             time_out_of_lane_s: self.out_of_lane_s,
-            min_tlc_s: self.min_tlc_s,
+            min_tlc_s: Some(self.min_tlc_s).filter(|v| v.is_finite()),
             steering_reversals: self.reversals.count,
             steering_reversals_per_min: if t > 0.0 {
                 self.reversals.count as f64 * 60.0 / t
@@ -237,7 +237,7 @@ impl DriveMetrics {
                 0.0
             },
             collisions: self.collisions,
-            min_obstacle_clearance_m: self.min_clearance_m,
+            min_obstacle_clearance_m: Some(self.min_clearance_m).filter(|v| v.is_finite()),
         }
     }
 }
@@ -303,8 +303,11 @@ mod tests {
         let r = m.summary();
         assert_eq!(r.lane_departures, 2);
         assert!((r.time_out_of_lane_s - 0.03).abs() < 1e-12);
-        assert!((r.min_tlc_s - 0.4).abs() < 1e-12, "{}", r.min_tlc_s);
+        assert!(
+            r.min_tlc_s.is_some_and(|t| (t - 0.4).abs() < 1e-12),
+            "{r:?}"
+        );
         assert_eq!(r.collisions, 1);
-        assert_eq!(r.min_obstacle_clearance_m, 0.0);
+        assert_eq!(r.min_obstacle_clearance_m, Some(0.0));
     }
 }

@@ -56,9 +56,13 @@ impl Default for ParticipantParams {
             reaction_delay_s: 0.2,
             noise_rad: 0.005,
             noise_time_constant_s: 0.5,
-            k_h_nm_per_rad: 1.0,
+            // A driver's grip, not the paper's K_H = 1, B_H = 0.01: with the paper's light
+            // wheel (J 0.1 kg·m², B_SW 0.01) those leave the wheel ringing at ζ ≈ 0.04 and
+            // the vehicle weaving (measured: 60-100 steering reversals/min, lane RMS up to
+            // 1.7 m on the curvy example); K_H 2, B_H 0.2 give ζ ≈ 0.3 and lane RMS 0.1-0.45 m.
+            k_h_nm_per_rad: 2.0,
             k_h_along: Vec::new(),
-            b_h_nms_per_rad: 0.01,
+            b_h_nms_per_rad: 0.2,
         }
     }
 }
@@ -130,6 +134,20 @@ pub struct ParticipantSpread {
 }
 
 impl ParticipantSpread {
+    /// A standard deviation that is not finite and non-negative, by name.
+    pub fn invalid_key(&self) -> Option<&'static str> {
+        [
+            ("preview_s", self.preview_s),
+            ("gain", self.gain),
+            ("reaction_delay_s", self.reaction_delay_s),
+            ("noise_rad", self.noise_rad),
+            ("k_h_nm_per_rad", self.k_h_nm_per_rad),
+        ]
+        .into_iter()
+        .find(|(_, v)| !(v.is_finite() && *v >= 0.0))
+        .map(|(k, _)| k)
+    }
+
     /// Participant `index` of a protocol seeded with `seed`: the same on every run, and
     /// independent of how many participants there are.
     pub fn draw(&self, nominal: &ParticipantParams, seed: u64, index: u64) -> ParticipantParams {

@@ -244,6 +244,12 @@ impl Scenario {
         raw.participant
             .validate()
             .map_err(|e| invalid(&format!("participant.{}", e.key), e.reason))?;
+        if let Some(key) = raw.participant_spread.invalid_key() {
+            return Err(invalid(
+                &format!("participant_spread.{key}"),
+                "a standard deviation must be finite and >= 0".to_owned(),
+            ));
+        }
         for (i, o) in raw.obstacles.iter().enumerate() {
             let ok = o.s_m.is_finite()
                 && o.lateral_m.is_finite()

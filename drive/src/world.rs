@@ -392,10 +392,13 @@ mod tests {
         let human = drive(load(OBSTACLE), Agent::Human).metrics();
         eprintln!("obstacle, human alone: {human:?}");
         assert_eq!(human.collisions, 0, "{human:?}");
-        assert!(human.min_obstacle_clearance_m > 0.3, "{human:?}");
+        assert!(
+            human.min_obstacle_clearance_m.is_some_and(|c| c > 0.3),
+            "{human:?}"
+        );
         let automation = drive(load(OBSTACLE), Agent::Automation).metrics();
         assert!(automation.collisions >= 1, "{automation:?}");
-        assert_eq!(automation.min_obstacle_clearance_m, 0.0);
+        assert_eq!(automation.min_obstacle_clearance_m, Some(0.0));
     }
 
     #[test]

@@ -35,6 +35,7 @@ pub enum Command {
         scenarios: Vec<PathBuf>,
     },
     /// Run the world against hscd's wheel states until interrupted (or `--exit-after-trials`).
+    /// Prints `ready` on stdout once subscribed.
     #[command(after_help = EXIT_CODES_HELP)]
     Run(RunArgs),
 }

@@ -60,6 +60,13 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
     let sub = lcm
         .subscribe(&pattern, SubscribeOptions::unlimited())
         .context("subscribing")?;
+    // A trial driver that starts this process waits for this line: from here on no wheel
+    // state or event is missed.
+    {
+        let mut out = std::io::stdout().lock();
+        writeln!(out, "ready").context("writing to stdout")?;
+        out.flush().context("writing to stdout")?;
+    }
     tracing::info!(
         scenario = %link.world().scenario().name,
         mode = if args.lockstep { "lockstep" } else { "real time" },

@@ -10,11 +10,12 @@ use anyhow::{Context, bail};
 use hsc_lcmtypes::hsc::trial_cmd_t;
 
 use super::bus::{CmdFields, Daemon, Stop};
+use super::drive::{self, World, WorldArgs};
 use super::intents::IntentPlayer;
 use super::lockstep::{Samples, StepWatch};
 use super::metrics;
 use super::order::PlannedTrial;
-use super::protocol::{ConditionKind, Protocol, SolverKind};
+use super::protocol::{ConditionKind, Protocol, ScenarioSource, SolverKind};
 use super::recorder::{Labels, Recorder, Stamps};
 use super::results::{RECORD_FORMAT, TrialRecord};
 use super::runner::RunOptions;
@@ -96,6 +97,49 @@ fn lockstep_trial(
     Ok(Ok(true))
 }
 
+/// A lockstep trial of a drive scenario: as [`lockstep_trial`], but the world sends the
+/// intents (and road torque and hands); hsc-trial waits for `planned_s / Ts` controller steps.
+/// The world sends nothing past its scenario, so the daemon waits at the next sample gate,
+/// where STOP_TRIAL lands in every rehearsal alike.
+fn lockstep_drive_trial(
+    ctx: &mut Ctx<'_>,
+    world: &mut World,
+    fields: &CmdFields,
+    planned_s: f64,
+    times: &mut (i64, i64),
+) -> anyhow::Result<Result<bool, Stop>> {
+    let armed = ctx.daemon.command(trial_cmd_t::CMD_ARM, fields)?;
+    times.0 = armed.utime;
+    ctx.daemon.command(trial_cmd_t::CMD_SET_CONDITION, fields)?;
+    let fade_us = ((ctx.fade_in_s + 0.5) * 1e6) as i64;
+    ctx.daemon
+        .command_at(trial_cmd_t::CMD_PING, fields, Some(armed.utime + fade_us))?;
+    let steps = StepWatch::open(ctx.daemon.lcm())?;
+    ctx.daemon.command(trial_cmd_t::CMD_START_TRIAL, fields)?;
+    let samples = (planned_s / ctx.ts_s).round().max(0.0) as u64;
+    let spawned = &mut ctx.spawned;
+    let outcome = steps.wait_steps(&mut ctx.daemon, samples, fields.trial_id, &ctx.term, || {
+        spawned
+            .as_mut()
+            .and_then(SpawnedDaemon::exited)
+            .map(|how| format!("hscd exited ({how})"))
+            .or_else(|| {
+                world
+                    .exited()
+                    .map(|how| format!("hsc-drive exited ({how})"))
+            })
+    })?;
+    match outcome {
+        Samples::Done { last_utime } => ctx.daemon.acted_on(last_utime),
+        Samples::Stopped(stop) => return Ok(Err(stop)),
+        Samples::Interrupted => return Ok(Ok(false)),
+    }
+    ctx.daemon.command(trial_cmd_t::CMD_STOP_TRIAL, fields)?;
+    let disarmed = ctx.daemon.command(trial_cmd_t::CMD_DISARM, fields)?;
+    times.1 = disarmed.utime;
+    Ok(Ok(true))
+}
+
 pub(super) fn run_trial(
     ctx: &mut Ctx<'_>,
     t: &PlannedTrial,
@@ -105,19 +149,28 @@ pub(super) fn run_trial(
     let cond = &p.conditions[t.condition];
     let scen = &p.scenarios[t.scenario];
     std::fs::create_dir_all(folder).with_context(|| format!("creating {}", folder.display()))?;
-    let s = script::load(&scen.script)?;
-    let script_len = s.length_s;
-    let planned_s = {
-        let full = p.trial_s.or(script_len).unwrap_or(30.0);
-        let full = script_len.map_or(full, |l| full.min(l));
-        if ctx.opts.rehearse && !ctx.lockstep {
-            full.min(p.rehearse_trial_s)
-        } else {
-            full
+    // The full length: the script's or the drive scenario's, capped by the protocol.
+    let (full_s, plan, drive_path) = match &scen.source {
+        ScenarioSource::Script(path) => {
+            let s = script::load(path)?;
+            let script_len = s.length_s;
+            let full = p.trial_s.or(script_len).unwrap_or(30.0);
+            let full = script_len.map_or(full, |l| full.min(l));
+            let plan = Plan::new(s, ctx.ts_s, ctx.np, false, "hsc-trial".to_string())
+                .map_err(anyhow::Error::msg)?;
+            (full, Some(plan), None)
         }
+        ScenarioSource::Drive { path, duration_s } => (
+            p.trial_s.map_or(*duration_s, |t| t.min(*duration_s)),
+            None,
+            Some(path.clone()),
+        ),
     };
-    let plan = Plan::new(s, ctx.ts_s, ctx.np, false, "hsc-trial".to_string())
-        .map_err(anyhow::Error::msg)?;
+    let planned_s = if ctx.opts.rehearse && !ctx.lockstep {
+        full_s.min(p.rehearse_trial_s)
+    } else {
+        full_s
+    };
     let log_name = "log.lcm";
     let recorder = Recorder::start(
         ctx.daemon.lcm(),
@@ -153,17 +206,40 @@ pub(super) fn run_trial(
     // Lockstep: the trial's start and end on the daemon's timeline (ARM and DISARM answers).
     let mut times = (0i64, 0i64);
     let mut player: Option<IntentPlayer> = None;
+    // A drive scenario's world, started before ARM so it sees the trial start.
+    let mut world = match &drive_path {
+        Some(path) => {
+            let participant = drive::participant(p, t, path)?;
+            Some(World::start(&WorldArgs {
+                scenario: path,
+                folder,
+                participant: &participant,
+                seed: drive::noise_seed(p, t),
+                lockstep: ctx.lockstep,
+                url: &ctx.opts.url,
+                ts_s: ctx.ts_s,
+                np: ctx.np,
+            })?)
+        }
+        None => None,
+    };
     // The trial proper; Err(Stop) ends it as failed, Ok(false) interrupted.
     let result: anyhow::Result<Result<bool, Stop>> = (|| {
         if ctx.lockstep {
-            return lockstep_trial(ctx, &plan, &fields, planned_s, &mut times);
+            return match (&plan, world.as_mut()) {
+                (Some(plan), _) => lockstep_trial(ctx, plan, &fields, planned_s, &mut times),
+                (None, Some(w)) => lockstep_drive_trial(ctx, w, &fields, planned_s, &mut times),
+                (None, None) => bail!("a scenario without a script or a world"),
+            };
         }
         ctx.daemon.command(trial_cmd_t::CMD_ARM, &fields)?;
         ctx.daemon
             .command(trial_cmd_t::CMD_SET_CONDITION, &fields)?;
-        let origin = wall_utime() + (INTENT_LEAD_S * 1e6) as i64;
-        player = Some(IntentPlayer::start(ctx.daemon.lcm().clone(), plan, origin)?);
-        std::thread::sleep(Duration::from_secs_f64(INTENT_LEAD_S));
+        if let Some(plan) = plan.clone() {
+            let origin = wall_utime() + (INTENT_LEAD_S * 1e6) as i64;
+            player = Some(IntentPlayer::start(ctx.daemon.lcm().clone(), plan, origin)?);
+            std::thread::sleep(Duration::from_secs_f64(INTENT_LEAD_S));
+        }
         ctx.daemon.command(trial_cmd_t::CMD_START_TRIAL, &fields)?;
         let end = Instant::now() + Duration::from_secs_f64(planned_s);
         while Instant::now() < end {
@@ -178,6 +254,9 @@ pub(super) fn run_trial(
             }
             if let Some(how) = ctx.spawned.as_mut().and_then(SpawnedDaemon::exited) {
                 bail!("hscd exited during the trial ({how}); see hscd.log");
+            }
+            if let Some(how) = world.as_mut().and_then(World::exited) {
+                bail!("hsc-drive exited during the trial ({how}); see hsc-drive.log");
             }
             std::thread::sleep(Duration::from_millis(10));
         }
@@ -194,6 +273,12 @@ pub(super) fn run_trial(
     if !matches!(result, Ok(Ok(true))) {
         cleanup(&mut ctx.daemon);
     }
+    // The world writes its metrics when the daemon ends the trial, then exits; a trial that
+    // failed or was interrupted keeps none.
+    let drive_metrics = match world.take() {
+        Some(w) if matches!(result, Ok(Ok(true))) => w.finish()?,
+        _ => None,
+    };
     if let Some(pl) = player.take() {
         if let Err(e) = pl.finish() {
             tracing::warn!("intent script: {e:#}");
@@ -246,6 +331,7 @@ pub(super) fn run_trial(
         daemon_config_hash: ctx.config_hash.clone(),
         rehearsal: ctx.opts.rehearse,
         metrics: m,
+        drive: drive_metrics,
     };
     Ok(if outcome == "done" {
         Outcome::Done(Box::new(rec))

@@ -123,4 +123,49 @@ impl StepWatch {
             last_utime: answered_utime,
         })
     }
+
+    /// A drive scenario's trial: the world (hsc-drive) sends the intents; waits until the
+    /// daemon's controller has taken `samples` steps of trial `trial_id` (step k within
+    /// [`STEP_TIMEOUT`] of step k − 1). `exited`: whether hscd or the world is gone.
+    pub fn wait_steps(
+        &self,
+        daemon: &mut Daemon,
+        samples: u64,
+        trial_id: i32,
+        term: &AtomicBool,
+        mut exited: impl FnMut() -> Option<String>,
+    ) -> anyhow::Result<Samples> {
+        let mut last_utime = 0i64;
+        let mut next = 0u64;
+        let mut deadline = Instant::now() + STEP_TIMEOUT;
+        while next < samples {
+            if let Some(stop) = daemon.take_stop() {
+                return Ok(Samples::Stopped(stop));
+            }
+            if term.load(Ordering::Acquire) {
+                return Ok(Samples::Interrupted);
+            }
+            if let Some(how) = exited() {
+                bail!("{how} during the trial; see hscd.log and hsc-drive.log");
+            }
+            if Instant::now() > deadline {
+                bail!(
+                    "hscd took no controller step {next} within {:.0} s (lockstep with hsc-drive)",
+                    STEP_TIMEOUT.as_secs_f64()
+                );
+            }
+            let Ok(Some(m)) = self.sub.recv_timeout(Duration::from_millis(20)) else {
+                continue;
+            };
+            if let Ok(a) = authority_t::decode(&m.data)
+                && a.trial_id == trial_id
+                && a.step >= next as i64
+            {
+                next = a.step as u64 + 1;
+                last_utime = a.utime;
+                deadline = Instant::now() + STEP_TIMEOUT;
+            }
+        }
+        Ok(Samples::Done { last_utime })
+    }
 }

@@ -9,6 +9,8 @@
 //! - [`envelope`]: the daemon's limits and the conditions against the envelope (pure).
 //! - [`spawn`]: `--start-daemon`, hscd as a child process with a generated config.
 //! - [`bus`]: trial commands and their acknowledgements, status, fault/E-stop watch.
+//! - [`drive`]: a drive scenario's world (`hsc-drive` as a child process), its participant
+//!   and its driving metrics.
 //! - [`recorder`]: the trial's log through hsc-log's sink, in-process.
 //! - [`intents`]: the scenario's intent script on the bus (hsc-intent's `Plan`), real time.
 //! - [`lockstep`]: the same, sample by sample with `hscd --clock manual --lockstep`.
@@ -21,6 +23,7 @@
 
 pub mod args;
 pub mod bus;
+pub mod drive;
 pub mod envelope;
 pub mod execute;
 pub mod intents;

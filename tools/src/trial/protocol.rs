@@ -8,6 +8,8 @@ use std::path::Path;
 use serde::Deserialize;
 use toml::Spanned;
 
+use hsc_drive::participant::{ParticipantParams, ParticipantSpread};
+
 use crate::intent::location::{key_path_at, line_col};
 
 /// How the cells (condition × scenario) are ordered for each participant.
@@ -67,6 +69,17 @@ struct RawProtocol {
     trial_s: Option<Spanned<f64>>,
     rehearse_trial_s: Option<Spanned<f64>>,
     envelope: RawEnvelope,
+    #[serde(default)]
+    simulated_participants: Option<Spanned<RawSimulated>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawSimulated {
+    #[serde(default)]
+    nominal: Option<ParticipantParams>,
+    #[serde(default)]
+    spread: ParticipantSpread,
 }
 
 #[derive(Debug, Deserialize)]
@@ -83,7 +96,10 @@ struct RawCondition {
 #[serde(deny_unknown_fields)]
 struct RawScenario {
     name: Spanned<String>,
-    script: Spanned<String>,
+    #[serde(default)]
+    script: Option<Spanned<String>>,
+    #[serde(default)]
+    drive: Option<Spanned<String>>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -105,11 +121,41 @@ pub struct Condition {
     pub z_a: Impedance,
 }
 
-/// One scenario: an intent script (file path resolved against the protocol, or a paper name).
+/// One scenario: an intent script (file path resolved against the protocol, or a paper name),
+/// or a drive scenario that `hsc-drive` runs (a vehicle on a road; both intents from it).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Scenario {
     pub name: String,
-    pub script: String,
+    pub source: ScenarioSource,
+}
+
+/// What drives a scenario's intents.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ScenarioSource {
+    /// An hsc-intent script (path or paper name).
+    Script(String),
+    /// A drive scenario TOML (path), run by `hsc-drive`; its length is the trial's.
+    Drive { path: String, duration_s: f64 },
+}
+
+impl Scenario {
+    /// The drive scenario's file, if this is one.
+    pub fn drive(&self) -> Option<&str> {
+        match &self.source {
+            ScenarioSource::Drive { path, .. } => Some(path),
+            ScenarioSource::Script(_) => None,
+        }
+    }
+}
+
+/// The simulated participants of a driving protocol: participant i (in the order of
+/// `participants`) is `spread.draw(nominal, seed, i)` — the same draw, so the same person, in
+/// every scenario — where `nominal` is this one or, without it, the scenario's own
+/// `[participant]` (which keeps a scenario's K_H profile, e.g. stiffening before an obstacle).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct SimulatedParticipants {
+    pub nominal: Option<ParticipantParams>,
+    pub spread: ParticipantSpread,
 }
 
 /// What the ethics approval allows; the daemon's limits must lie within it.
@@ -138,6 +184,9 @@ pub struct Protocol {
     pub envelope: Envelope,
     /// FNV-1a of the protocol text: a resume refuses a changed protocol.
     pub text_hash: String,
+    /// Who the simulated participants of drive scenarios are (None: each drive scenario's
+    /// own `[participant]` and `[participant_spread]`).
+    pub simulated: Option<SimulatedParticipants>,
 }
 
 /// Most condition × scenario cells in one protocol.
@@ -257,20 +306,73 @@ pub fn parse(text: &str, shown: &str, base: &Path) -> Result<Protocol, String> {
     let mut scenarios = Vec::new();
     for s in raw.scenarios.into_inner() {
         check_name(s.name.get_ref()).map_err(|m| at(s.name.span(), &m))?;
-        let written = s.script.get_ref();
-        let as_path = base.join(written);
-        // A relative file is found next to the protocol; otherwise a paper name as written.
-        let script = if Path::new(written).is_absolute() || !as_path.is_file() {
-            written.clone()
-        } else {
-            as_path.display().to_string()
+        let source = match (&s.script, &s.drive) {
+            (Some(script), None) => {
+                let written = script.get_ref();
+                let as_path = base.join(written);
+                // A relative file is found next to the protocol; otherwise a paper name.
+                let resolved = if Path::new(written).is_absolute() || !as_path.is_file() {
+                    written.clone()
+                } else {
+                    as_path.display().to_string()
+                };
+                crate::intent::script::load(&resolved)
+                    .map_err(|e| at(script.span(), &format!("{e:#}")))?;
+                ScenarioSource::Script(resolved)
+            }
+            (None, Some(drive)) => {
+                let path = base.join(drive.get_ref());
+                let shown_path = path.display().to_string();
+                let text = std::fs::read_to_string(&path)
+                    .map_err(|e| at(drive.span(), &format!("reading {shown_path}: {e}")))?;
+                let dir = path.parent().unwrap_or(Path::new(".")).to_path_buf();
+                let scn = hsc_drive::Scenario::from_toml(&text, &shown_path, |f| {
+                    std::fs::read_to_string(dir.join(f))
+                })
+                .map_err(|e| at(drive.span(), &e.to_string()))?;
+                ScenarioSource::Drive {
+                    path: shown_path,
+                    duration_s: scn.duration_s,
+                }
+            }
+            _ => {
+                return Err(at(
+                    s.name.span(),
+                    "a scenario needs exactly one of script (an intent script) and drive (a \
+                     drive scenario for hsc-drive)",
+                ));
+            }
         };
-        crate::intent::script::load(&script).map_err(|e| at(s.script.span(), &format!("{e:#}")))?;
         scenarios.push(Scenario {
             name: s.name.into_inner(),
-            script,
+            source,
         });
     }
+    let simulated = match raw.simulated_participants {
+        Some(sp) => {
+            let span = sp.span();
+            let sp = sp.into_inner();
+            if let Some(n) = &sp.nominal {
+                n.validate().map_err(|e| {
+                    at(
+                        span.clone(),
+                        &format!("simulated_participants.nominal: {e}"),
+                    )
+                })?;
+            }
+            if let Some(key) = sp.spread.invalid_key() {
+                return Err(at(
+                    span,
+                    &format!("simulated_participants.spread.{key}: must be finite and >= 0"),
+                ));
+            }
+            Some(SimulatedParticipants {
+                nominal: sp.nominal,
+                spread: sp.spread,
+            })
+        }
+        None => None,
+    };
     if has_duplicates(scenarios.iter().map(|s| &s.name)) {
         return Err(format!("{shown}: scenario names must be unique"));
     }
@@ -332,6 +434,7 @@ pub fn parse(text: &str, shown: &str, base: &Path) -> Result<Protocol, String> {
         rehearse_trial_s,
         envelope,
         text_hash: fnv1a_hex(text.as_bytes()),
+        simulated,
     })
 }
 

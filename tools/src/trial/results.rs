@@ -8,6 +8,8 @@ use std::path::Path;
 use anyhow::Context;
 use serde::{Deserialize, Serialize};
 
+use hsc_drive::metrics::DriveSummary;
+
 use super::metrics::TrialMetrics;
 use super::progress::write_atomic;
 
@@ -41,13 +43,16 @@ pub struct TrialRecord {
     pub daemon_config_hash: String,
     pub rehearsal: bool,
     pub metrics: TrialMetrics,
+    /// A drive scenario's driving metrics (hsc-drive's, for the trial).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub drive: Option<DriveSummary>,
 }
 
 pub const RECORD_FORMAT: &str = "hsc-trial-record/1";
 pub const RECORD_FILE: &str = "trial.json";
 
 /// Columns of results.csv, in order.
-pub const COLUMNS: [&str; 18] = [
+pub const COLUMNS: [&str; 31] = [
     "trial_id",
     "participant",
     "condition",
@@ -66,6 +71,20 @@ pub const COLUMNS: [&str; 18] = [
     "events",
     "dropped",
     "reason",
+    // Drive scenarios only (empty otherwise): hsc-drive's driving metrics.
+    "lane_rms_m",
+    "lane_max_m",
+    "human_path_rms_m",
+    "human_path_max_m",
+    "automation_path_rms_m",
+    "automation_path_max_m",
+    "lane_departures",
+    "time_out_of_lane_s",
+    "min_tlc_s",
+    "steering_reversals_per_min",
+    "collisions",
+    "min_obstacle_clearance_m",
+    "drive_duration_s",
 ];
 
 impl TrialRecord {
@@ -85,7 +104,7 @@ impl TrialRecord {
 
     fn cells(&self) -> Vec<String> {
         let m = &self.metrics;
-        vec![
+        let mut cells = vec![
             self.trial_id.to_string(),
             self.participant.clone(),
             self.condition.clone(),
@@ -104,7 +123,27 @@ impl TrialRecord {
             self.events.to_string(),
             self.dropped.to_string(),
             self.reason.clone(),
-        ]
+        ];
+        let opt = |v: Option<f64>| v.map(|v| v.to_string()).unwrap_or_default();
+        match &self.drive {
+            Some(d) => cells.extend([
+                d.lane_rms_m.to_string(),
+                d.lane_max_m.to_string(),
+                d.human_path_rms_m.to_string(),
+                d.human_path_max_m.to_string(),
+                d.automation_path_rms_m.to_string(),
+                d.automation_path_max_m.to_string(),
+                d.lane_departures.to_string(),
+                d.time_out_of_lane_s.to_string(),
+                opt(d.min_tlc_s),
+                d.steering_reversals_per_min.to_string(),
+                d.collisions.to_string(),
+                opt(d.min_obstacle_clearance_m),
+                d.duration_s.to_string(),
+            ]),
+            None => cells.extend(std::iter::repeat_n(String::new(), 13)),
+        }
+        cells
     }
 }
 

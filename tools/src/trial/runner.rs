@@ -69,8 +69,15 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<ExitCode> {
     // The daemon's config: generated, or the one the running daemon was started with.
     let cfg_path = if opts.start_daemon {
         let path = opts.out.join("hscd.toml");
-        std::fs::write(&path, generated_config(&opts.url, opts.rehearse))
-            .with_context(|| format!("writing {}", path.display()))?;
+        std::fs::write(
+            &path,
+            generated_config(
+                &opts.url,
+                opts.rehearse,
+                p.scenarios.iter().any(|s| s.drive().is_some()),
+            ),
+        )
+        .with_context(|| format!("writing {}", path.display()))?;
         path
     } else {
         opts.daemon_config.clone().ok_or_else(|| {

@@ -1,1 +1,36 @@
-//! `hsc-view`: the participant's screen and the experimenter's live view (work in progress).
+//! `hsc-view`: the participant's driving screen and the experimenter's live view, served to a
+//! browser. It reads the bus (HSC_VEHICLE_STATE, HSC_WHEEL_STATE, HSC_AUTHORITY, HSC_STATUS,
+//! HSC_EVENT; HSC_TRIAL_CMD only for the participant's name) and the drive scenario, and
+//! writes one thing: HSC_ESTOP, from the experimenter's E-stop button.
+//!
+//! Module map:
+//! - [`args`]: the command line.
+//! - [`scene`]: the scenario as the pages draw it (centreline, lanes, paths, obstacles), pure.
+//! - [`state`]: the latest bus state and what each page has seen of it (coalescing), pure.
+//! - [`auth`]: who may E-stop (the token policy), pure.
+//! - [`assets`]: the pages, embedded (no build step, nothing fetched at run time).
+//! - [`server`]: the bus thread, the HTTP server and the pages' WebSocket tasks.
+
+use std::path::Path;
+
+use anyhow::Context;
+use hsc_cli::InvalidInput;
+use hsc_drive::Scenario;
+
+pub mod args;
+pub mod assets;
+pub mod auth;
+pub mod scene;
+pub mod server;
+pub mod state;
+
+/// Reads and validates a scenario (track files it names are read beside it); errors are
+/// [`InvalidInput`] naming file, line, column and key.
+pub fn load_scenario(path: &Path) -> anyhow::Result<Scenario> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("reading scenario {}", path.display()))?;
+    let dir = path.parent().unwrap_or(Path::new(".")).to_path_buf();
+    let name = path.display().to_string();
+    Scenario::from_toml(&text, &name, |file| std::fs::read_to_string(dir.join(file)))
+        .map_err(|e| InvalidInput(e.to_string()).into())
+}

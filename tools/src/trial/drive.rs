@@ -33,6 +33,9 @@ const EXIT_TIMEOUT: Duration = Duration::from_secs(10);
 pub const PARTICIPANT_FILE: &str = "participant.toml";
 /// The world's metrics line, in the trial folder.
 pub const METRICS_FILE: &str = "drive.jsonl";
+/// The drive scenario as run, copied into the trial folder (with the track file it names, if
+/// any): the folder says what was driven, and the report reads it.
+pub const SCENARIO_FILE: &str = "scenario.toml";
 
 /// `hsc-drive` next to the running executable, else on PATH.
 pub fn hsc_drive_bin() -> anyhow::Result<PathBuf> {
@@ -95,6 +98,30 @@ pub fn noise_seed(p: &Protocol, t: &PlannedTrial) -> u64 {
         ^ u64::from(t.repetition).wrapping_mul(0x1656_67B1_9E37_79F9)
 }
 
+/// Copies the scenario (and a track file it names) into the trial folder.
+fn copy_scenario(scenario: &str, folder: &Path) -> anyhow::Result<()> {
+    let text = std::fs::read_to_string(scenario).with_context(|| format!("reading {scenario}"))?;
+    std::fs::write(folder.join(SCENARIO_FILE), &text)
+        .with_context(|| format!("writing {}", folder.join(SCENARIO_FILE).display()))?;
+    let file = toml::from_str::<toml::Table>(&text)
+        .ok()
+        .and_then(|t| t.get("track")?.get("file")?.as_str().map(str::to_owned));
+    if let Some(name) = file {
+        let src = Path::new(scenario)
+            .parent()
+            .unwrap_or(Path::new("."))
+            .join(&name);
+        let dst = folder.join(&name);
+        if let Some(parent) = dst.parent() {
+            std::fs::create_dir_all(parent)
+                .with_context(|| format!("creating {}", parent.display()))?;
+        }
+        std::fs::copy(&src, &dst)
+            .with_context(|| format!("copying {} into the trial folder", src.display()))?;
+    }
+    Ok(())
+}
+
 /// A running world.
 #[derive(Debug)]
 pub struct World {
@@ -131,6 +158,7 @@ impl World {
         .context("writing the participant file")?;
         std::fs::write(&participant_path, text)
             .with_context(|| format!("writing {}", participant_path.display()))?;
+        copy_scenario(a.scenario, a.folder)?;
         let metrics = a.folder.join(METRICS_FILE);
         // A rerun of an interrupted trial starts from an empty metrics file.
         let _ = std::fs::remove_file(&metrics);

@@ -8,7 +8,7 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
-use hsc_lcmtypes::hsc::authority_t;
+use hsc_lcmtypes::hsc::{authority_t, vehicle_state_t};
 use lcm::Message;
 use lcm::log::LogReader;
 
@@ -224,16 +224,19 @@ pub fn figure(dir: &Path, records: &[TrialRecord]) -> anyhow::Result<Figure> {
     Ok(fig)
 }
 
-/// Writes DIR/results.{csv,json} (from the trial records) and DIR/report/conditions.{png,svg};
-/// returns the plot files.
+/// Writes DIR/results.{csv,json} (from the trial records), DIR/report/conditions.{png,svg} and,
+/// with drive trials, DIR/report/driving.{png,svg}; returns the plot files.
 pub fn write(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
     let records = load_records(dir)?;
     write_table(dir, &records)?;
     let fig = figure(dir, &records)?;
     let out = dir.join("report");
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
-    let files = write_png_and_svg(&fig, &out, "conditions")?;
-    Ok(files.to_vec())
+    let mut files = write_png_and_svg(&fig, &out, "conditions")?.to_vec();
+    if let Some(fig) = driving_figure(dir, &records)? {
+        files.extend(write_png_and_svg(&fig, &out, "driving")?);
+    }
+    Ok(files)
 }
 
 /// `hsc-trial report DIR`: prints the table and the summary, writes the plots.
@@ -248,4 +251,188 @@ pub fn run(dir: &Path, quiet: bool) -> anyhow::Result<()> {
         }
     }
     Ok(())
+}
+
+/// A drive trial's vehicle in the track frame: (s, lateral from the centreline, lateral from
+/// the human path), every vehicle state of the trial.
+fn drive_series(
+    folder: &Path,
+    rec: &TrialRecord,
+    scn: &hsc_drive::Scenario,
+) -> anyhow::Result<Vec<(f64, f64, f64)>> {
+    let path = folder.join(&rec.log);
+    let mut reader =
+        LogReader::open(&path).with_context(|| format!("opening {}", path.display()))?;
+    let lanes = scn.track.lanes();
+    let mut out = Vec::new();
+    while let Some(ev) = reader.next_event()? {
+        if ev.channel != "HSC_VEHICLE_STATE" {
+            continue;
+        }
+        let Ok(v) = vehicle_state_t::decode(&ev.data) else {
+            continue;
+        };
+        if v.trial_id != rec.trial_id as i32 {
+            continue;
+        }
+        let human = scn.human.lateral_at(&lanes, v.s_m).offset_m;
+        out.push((v.s_m, v.human_path_offset_m + human, v.human_path_offset_m));
+    }
+    Ok(out)
+}
+
+/// The drive scenario a trial ran, from the copy in its folder.
+fn trial_scenario(folder: &Path) -> anyhow::Result<Option<hsc_drive::Scenario>> {
+    let path = folder.join(super::drive::SCENARIO_FILE);
+    if !path.is_file() {
+        return Ok(None);
+    }
+    let text =
+        std::fs::read_to_string(&path).with_context(|| format!("reading {}", path.display()))?;
+    let shown = path.display().to_string();
+    hsc_drive::Scenario::from_toml(&text, &shown, |f| std::fs::read_to_string(folder.join(f)))
+        .map(Some)
+        .map_err(|e| anyhow::anyhow!("{e}"))
+}
+
+/// Per drive scenario one row: the road in the track frame (s along, lateral across: lane
+/// markings, both agents' paths, obstacles, each trial's vehicle coloured by condition) and
+/// the lateral deviation from the human's path along s. None without drive trials.
+pub fn driving_figure(dir: &Path, records: &[TrialRecord]) -> anyhow::Result<Option<Figure>> {
+    let done: Vec<&TrialRecord> = records
+        .iter()
+        .filter(|r| r.outcome == "done" && r.drive.is_some())
+        .collect();
+    let mut conditions: Vec<String> = Vec::new();
+    let mut scenarios: Vec<String> = Vec::new();
+    for r in &done {
+        if !conditions.contains(&r.condition) {
+            conditions.push(r.condition.clone());
+        }
+        if !scenarios.contains(&r.scenario) {
+            scenarios.push(r.scenario.clone());
+        }
+    }
+    let grey = (150, 150, 150);
+    let mut panels = Vec::new();
+    for s in &scenarios {
+        let trials: Vec<&&TrialRecord> = done.iter().filter(|r| &r.scenario == s).collect();
+        let Some(first) = trials.first() else {
+            continue;
+        };
+        let Some(scn) = trial_scenario(&dir.join(&first.folder))? else {
+            continue;
+        };
+        let mut road = Vec::new();
+        let mut deviation = Vec::new();
+        let mut s_max: f64 = 0.0;
+        let mut series = Vec::new();
+        for r in &trials {
+            let pts = drive_series(&dir.join(&r.folder), r, &scn)?;
+            s_max = pts.iter().fold(s_max, |m, p| m.max(p.0));
+            series.push((r, pts));
+        }
+        let lanes = scn.track.lanes();
+        let along: Vec<f64> = (0..=200).map(|i| s_max * f64::from(i) / 200.0).collect();
+        let line = |lat: &dyn Fn(f64) -> f64| along.iter().map(|&x| (x, lat(x))).collect();
+        for k in 0..=lanes.count {
+            let off = -lanes.half_width_m() + f64::from(k) * lanes.width_m;
+            let edge = k == 0 || k == lanes.count;
+            road.push(Series {
+                label: if k == 0 {
+                    "lane markings".into()
+                } else {
+                    String::new()
+                },
+                color: grey,
+                dashed: !edge,
+                points: line(&|_| off),
+            });
+        }
+        for (name, path, color) in [
+            ("human path", &scn.human, (44, 160, 44)),
+            ("automation path", &scn.automation, (31, 119, 180)),
+        ] {
+            road.push(Series {
+                label: name.into(),
+                color,
+                dashed: true,
+                points: line(&|x| path.lateral_at(&lanes, x).offset_m),
+            });
+        }
+        for (i, o) in scn.obstacles.iter().filter(|o| o.s_m <= s_max).enumerate() {
+            let (a, b) = (o.s_m - o.length_m / 2.0, o.s_m + o.length_m / 2.0);
+            let (lo, hi) = (o.lateral_m - o.width_m / 2.0, o.lateral_m + o.width_m / 2.0);
+            road.push(Series {
+                label: if i == 0 {
+                    "obstacle".into()
+                } else {
+                    String::new()
+                },
+                color: (214, 39, 40),
+                dashed: false,
+                points: vec![(a, lo), (b, lo), (b, hi), (a, hi), (a, lo)],
+            });
+        }
+        let mut labelled: Vec<&str> = Vec::new();
+        for (r, pts) in &series {
+            let ci = conditions
+                .iter()
+                .position(|c| *c == r.condition)
+                .unwrap_or(0);
+            let color = [
+                (255, 127, 14),
+                (148, 103, 189),
+                (140, 86, 75),
+                (23, 190, 207),
+            ][ci % 4];
+            // One legend entry per condition (its trials share the colour).
+            let label = if labelled.contains(&r.condition.as_str()) {
+                String::new()
+            } else {
+                labelled.push(&r.condition);
+                let n = series
+                    .iter()
+                    .filter(|(x, _)| x.condition == r.condition)
+                    .count();
+                format!("{} ({n} trials)", r.condition)
+            };
+            road.push(Series {
+                label: label.clone(),
+                color,
+                dashed: false,
+                points: pts.iter().map(|p| (p.0, p.1)).collect(),
+            });
+            deviation.push(Series {
+                label,
+                color,
+                dashed: false,
+                points: pts.iter().map(|p| (p.0, p.2)).collect(),
+            });
+        }
+        let half = lanes.half_width_m();
+        let mut top = Panel::new(
+            &format!("{s}: the road from above (track frame), vehicles by condition"),
+            "lateral [m]",
+            road,
+        );
+        top.x_label = "s [m]".into();
+        top.y_range = Some((-1.4 * half, 2.6 * half));
+        let mut dev = Panel::new(
+            &format!("{s}: lateral deviation from the human's path"),
+            "deviation [m]",
+            deviation,
+        );
+        dev.x_label = "s [m]".into();
+        panels.push(top);
+        panels.push(dev);
+    }
+    if panels.is_empty() {
+        return Ok(None);
+    }
+    Ok(Some(Figure::grid(
+        "Driving trials per scenario: paths against the lanes and obstacles, deviation along s",
+        2,
+        panels,
+    )))
 }

@@ -73,6 +73,11 @@ fn draw_panel<DB: DrawingBackend>(
         } else {
             chart.draw_series(LineSeries::new(points, style))?
         };
+        // A series without a label (a second lane marking, the rest of a group) draws no
+        // legend entry.
+        if s.label.is_empty() {
+            continue;
+        }
         let dashed = s.dashed;
         anno.label(s.label.as_str()).legend(move |(x, y)| {
             let first = if dashed { 8 } else { 20 };

@@ -55,6 +55,10 @@ pub struct RunArgs {
     /// Draw participant N from the scenario's `[participant_spread]` with `--seed`.
     #[arg(long, value_name = "N")]
     pub participant_index: Option<u64>,
+    /// Cut the scenario to this many seconds (a protocol's trial length). In lockstep the
+    /// world sends nothing past it, so hscd waits there for the trial driver's stop.
+    #[arg(long, value_name = "S")]
+    pub duration_s: Option<f64>,
     /// Seed of the participant draw and of the motor noise.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,

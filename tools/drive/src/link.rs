@@ -142,6 +142,9 @@ pub struct Link {
     trial: Option<Running>,
     /// Real time: the last wheel tick stepped (outside trials too).
     last_tick: Option<i64>,
+    /// The running trial ended on this tick (hscd's KIND_TRIAL_END) with this reason; it is
+    /// finished once the wheel states before it have been stepped.
+    ending: Option<(i64, String)>,
     /// Wheel states that skipped ticks (real time: stepped over; lockstep: a broken run).
     gaps: u64,
     preview: Vec<f64>,
@@ -159,6 +162,7 @@ impl Link {
             world,
             trial: None,
             last_tick: None,
+            ending: None,
             gaps: 0,
             preview,
         })
@@ -203,24 +207,65 @@ impl Link {
                 None
             }
             event_t::KIND_TRIAL_END => {
-                let t = self.trial.take()?;
-                (t.id == ev.trial_id).then(|| TrialDone {
-                    trial_id: t.id,
-                    first_tick: t.t0,
-                    ticks: u64::try_from(t.last_tick - t.t0 + 1).unwrap_or(0),
-                    reason: ev.text.clone(),
-                    metrics: self.world.metrics(),
-                })
+                let t = self.trial?;
+                if t.id != ev.trial_id {
+                    return None;
+                }
+                // hscd publishes events and wheel states on separate queues: the trial's last
+                // wheel states may still be on their way. Finish once they are stepped.
+                let cap = t.t0 + i64::try_from(self.duration_ticks).unwrap_or(i64::MAX);
+                self.ending = Some((ev.tick.min(cap), ev.text.clone()));
+                self.try_finish()
             }
             _ => None,
         }
     }
 
-    /// An HSC_WHEEL_STATE.
-    pub fn on_wheel(&mut self, ws: &wheel_state_t, out: &mut Vec<Out>) {
+    /// An HSC_WHEEL_STATE; returns the trial that it completed, if any.
+    pub fn on_wheel(&mut self, ws: &wheel_state_t, out: &mut Vec<Out>) -> Option<TrialDone> {
         match self.cfg.mode {
             Mode::Lockstep => self.on_wheel_lockstep(ws, out),
             Mode::RealTime => self.on_wheel_real_time(ws, out),
+        }
+        self.try_finish()
+    }
+
+    /// The ended trial, once every wheel state before its end was stepped.
+    fn try_finish(&mut self) -> Option<TrialDone> {
+        let (end, _) = self.ending.as_ref()?;
+        let t = self.trial?;
+        if t.last_tick + 1 < *end {
+            return None;
+        }
+        Some(self.finish_now())
+    }
+
+    /// Finishes an ended trial with what was stepped (the caller gave up waiting for its last
+    /// wheel states: lost on the way).
+    pub fn finish_pending(&mut self) -> Option<TrialDone> {
+        self.ending.as_ref()?;
+        self.trial?;
+        Some(self.finish_now())
+    }
+
+    /// Whether a trial has ended and waits for its last wheel states.
+    pub fn is_ending(&self) -> bool {
+        self.ending.is_some()
+    }
+
+    fn finish_now(&mut self) -> TrialDone {
+        let (_, reason) = self.ending.take().unwrap_or_default();
+        let t = self.trial.take().unwrap_or(Running {
+            id: -1,
+            t0: 0,
+            last_tick: -1,
+        });
+        TrialDone {
+            trial_id: t.id,
+            first_tick: t.t0,
+            ticks: u64::try_from(t.last_tick - t.t0 + 1).unwrap_or(0),
+            reason,
+            metrics: self.world.metrics(),
         }
     }
 
@@ -229,7 +274,10 @@ impl Link {
         if ws.tick <= t.last_tick {
             return; // before the trial, or a repeat
         }
-        let end = t.t0 + i64::try_from(self.duration_ticks).unwrap_or(i64::MAX);
+        let mut end = t.t0 + i64::try_from(self.duration_ticks).unwrap_or(i64::MAX);
+        if let Some((ended, _)) = &self.ending {
+            end = end.min(*ended);
+        }
         if ws.tick >= end {
             return; // past the scenario: hscd waits at `end` for the trial driver's stop
         }
@@ -264,6 +312,13 @@ impl Link {
     fn on_wheel_real_time(&mut self, ws: &wheel_state_t, out: &mut Vec<Out>) {
         if self.trial.is_some_and(|t| ws.tick < t.t0) {
             return; // from before the trial started (the world was reset since)
+        }
+        if let (Some((end, _)), Some(t)) = (&self.ending, &mut self.trial)
+            && ws.tick >= *end
+        {
+            // Past the trial's end: it is complete (the metrics cover the trial alone).
+            t.last_tick = t.last_tick.max(*end - 1);
+            return;
         }
         let steps = match self.last_tick {
             Some(last) if ws.tick <= last => return,
@@ -526,13 +581,44 @@ mod tests {
             text: "stopped".into(),
             ..Default::default()
         };
-        let done = l.on_event(&end, &mut out).expect("trial done");
+        let done = l
+            .on_event(&end, &mut out)
+            .expect("the last wheel state was stepped: done");
         assert_eq!(done.ticks, n as u64);
         assert!(
             (done.metrics.duration_s - 60.0).abs() < 1e-6,
             "{:?}",
             done.metrics
         );
+    }
+
+    #[test]
+    fn a_trial_end_before_its_last_wheel_states_waits_for_them() {
+        let mut l = link(Mode::Lockstep);
+        let mut out = Vec::new();
+        l.on_event(&start(0, 4), &mut out);
+        for t in 0..995 {
+            assert!(l.on_wheel(&wheel(t, 0.0), &mut out).is_none());
+        }
+        let end = event_t {
+            kind: event_t::KIND_TRIAL_END,
+            trial_id: 4,
+            tick: 1000,
+            ..Default::default()
+        };
+        assert!(
+            l.on_event(&end, &mut out).is_none(),
+            "ticks 995..999 are still to come"
+        );
+        assert!(l.is_ending());
+        for t in 995..999 {
+            assert!(l.on_wheel(&wheel(t, 0.0), &mut out).is_none());
+        }
+        let done = l
+            .on_wheel(&wheel(999, 0.0), &mut out)
+            .expect("done at the last tick");
+        assert_eq!(done.ticks, 1000);
+        assert!(!l.is_ending());
     }
 
     #[test]

@@ -17,8 +17,19 @@ use crate::args::RunArgs;
 use crate::link::{Link, LinkConfig, Mode, Out, TrialDone};
 use crate::load;
 
+/// How long an ended trial waits for wheel states still on their way.
+const ENDING_TIMEOUT: Duration = Duration::from_secs(1);
+
 pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
-    let scenario = load::scenario(&args.scenario)?;
+    let mut scenario = load::scenario(&args.scenario)?;
+    if let Some(d) = args.duration_s {
+        if !(d.is_finite() && d > 0.0) {
+            anyhow::bail!(hsc_cli::InvalidInput(format!(
+                "--duration-s must be positive, got {d}"
+            )));
+        }
+        scenario.duration_s = scenario.duration_s.min(d);
+    }
     let participant = match (&args.participant, args.participant_index) {
         (Some(path), _) => load::participant(path)?,
         (None, Some(i)) => scenario
@@ -75,17 +86,36 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
     );
     let mut out = Vec::with_capacity(8);
     let mut done = 0u64;
+    // An ended trial waits this long at most for its last wheel states.
+    let mut ending_since: Option<std::time::Instant> = None;
     while !stop.load(Ordering::Acquire) {
-        let Some(m) = sub
+        let m = sub
             .recv_timeout(Duration::from_millis(50))
-            .context("receiving")?
-        else {
+            .context("receiving")?;
+        if link.is_ending() {
+            let since = *ending_since.get_or_insert_with(std::time::Instant::now);
+            if m.is_none() && since.elapsed() > ENDING_TIMEOUT {
+                tracing::warn!(
+                    "the trial's last wheel states did not arrive; finishing without them"
+                );
+                if let Some(t) = link.finish_pending() {
+                    report(args, &t)?;
+                    done += 1;
+                    if args.exit_after_trials.is_some_and(|n| done >= n) {
+                        break;
+                    }
+                }
+            }
+        } else {
+            ending_since = None;
+        }
+        let Some(m) = m else {
             continue;
         };
         let mut finished = None;
         if m.channel == channels::WHEEL_STATE.name() {
             match wheel_state_t::decode(&m.data) {
-                Ok(ws) => link.on_wheel(&ws, &mut out),
+                Ok(ws) => finished = link.on_wheel(&ws, &mut out),
                 Err(e) => tracing::debug!(error = %e, "undecodable wheel state"),
             }
         } else {

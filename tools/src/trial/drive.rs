@@ -140,6 +140,8 @@ pub struct WorldArgs<'a> {
     pub url: &'a str,
     pub ts_s: f64,
     pub np: usize,
+    /// The trial's length: the world stops there.
+    pub duration_s: f64,
 }
 
 #[derive(serde::Serialize)]
@@ -176,6 +178,8 @@ impl World {
             .arg(a.ts_s.to_string())
             .arg("--np")
             .arg(a.np.to_string())
+            .arg("--duration-s")
+            .arg(a.duration_s.to_string())
             .arg("--metrics-out")
             .arg(&metrics)
             .arg("-q")

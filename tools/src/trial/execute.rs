@@ -219,6 +219,7 @@ pub(super) fn run_trial(
                 url: &ctx.opts.url,
                 ts_s: ctx.ts_s,
                 np: ctx.np,
+                duration_s: planned_s,
             })?)
         }
         None => None,

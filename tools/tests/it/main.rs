@@ -16,4 +16,5 @@ mod hsc_log;
 mod hsc_sim;
 mod hsc_spy;
 mod hsc_trial;
+mod hsc_trial_drive;
 mod support;

@@ -54,13 +54,23 @@ pub(super) struct Ctx<'a> {
     pub(super) fade_in_s: f64,
 }
 
+/// What feeds a lockstep trial's samples.
+enum Feed<'a> {
+    /// hsc-trial sends the script's intents, one sample after the other.
+    Script(&'a Plan),
+    /// A drive scenario's world sends the intents (and road torque and hands); hsc-trial
+    /// waits for the controller's steps. The world sends nothing past the trial's length, so
+    /// the daemon waits at that sample gate, where STOP_TRIAL lands in every rehearsal alike.
+    World(&'a mut World),
+}
+
 /// A lockstep trial: ARM, SET_CONDITION, the fade-in run through in daemon time (a CMD_PING
-/// for its end: the held daemon runs there and answers), START_TRIAL, then one intent per
-/// sample until `planned_s / Ts` samples were taken in, STOP_TRIAL, DISARM. `times`: the ARM
-/// and the DISARM answers' utimes (the trial's start and end on the daemon's timeline).
+/// for its end: the held daemon runs there and answers), START_TRIAL, then the samples until
+/// `planned_s / Ts` were taken in, STOP_TRIAL, DISARM. `times`: the ARM and the DISARM
+/// answers' utimes (the trial's start and end on the daemon's timeline).
 fn lockstep_trial(
     ctx: &mut Ctx<'_>,
-    plan: &Plan,
+    feed: Feed<'_>,
     fields: &CmdFields,
     planned_s: f64,
     times: &mut (i64, i64),
@@ -77,58 +87,30 @@ fn lockstep_trial(
     let started = ctx.daemon.command(trial_cmd_t::CMD_START_TRIAL, fields)?;
     let samples = (planned_s / ctx.ts_s).round().max(0.0) as u64;
     let spawned = &mut ctx.spawned;
-    let outcome = steps.run(
-        &mut ctx.daemon,
-        plan,
-        started.utime,
-        samples,
-        fields.trial_id,
-        &ctx.term,
-        || spawned.as_mut().and_then(SpawnedDaemon::exited),
-    )?;
-    match outcome {
-        Samples::Done { last_utime } => ctx.daemon.acted_on(last_utime),
-        Samples::Stopped(stop) => return Ok(Err(stop)),
-        Samples::Interrupted => return Ok(Ok(false)),
-    }
-    ctx.daemon.command(trial_cmd_t::CMD_STOP_TRIAL, fields)?;
-    let disarmed = ctx.daemon.command(trial_cmd_t::CMD_DISARM, fields)?;
-    times.1 = disarmed.utime;
-    Ok(Ok(true))
-}
-
-/// A lockstep trial of a drive scenario: as [`lockstep_trial`], but the world sends the
-/// intents (and road torque and hands); hsc-trial waits for `planned_s / Ts` controller steps.
-/// The world sends nothing past its scenario, so the daemon waits at the next sample gate,
-/// where STOP_TRIAL lands in every rehearsal alike.
-fn lockstep_drive_trial(
-    ctx: &mut Ctx<'_>,
-    world: &mut World,
-    fields: &CmdFields,
-    planned_s: f64,
-    times: &mut (i64, i64),
-) -> anyhow::Result<Result<bool, Stop>> {
-    let armed = ctx.daemon.command(trial_cmd_t::CMD_ARM, fields)?;
-    times.0 = armed.utime;
-    ctx.daemon.command(trial_cmd_t::CMD_SET_CONDITION, fields)?;
-    let fade_us = ((ctx.fade_in_s + 0.5) * 1e6) as i64;
-    ctx.daemon
-        .command_at(trial_cmd_t::CMD_PING, fields, Some(armed.utime + fade_us))?;
-    let steps = StepWatch::open(ctx.daemon.lcm())?;
-    ctx.daemon.command(trial_cmd_t::CMD_START_TRIAL, fields)?;
-    let samples = (planned_s / ctx.ts_s).round().max(0.0) as u64;
-    let spawned = &mut ctx.spawned;
-    let outcome = steps.wait_steps(&mut ctx.daemon, samples, fields.trial_id, &ctx.term, || {
-        spawned
-            .as_mut()
-            .and_then(SpawnedDaemon::exited)
-            .map(|how| format!("hscd exited ({how})"))
-            .or_else(|| {
-                world
-                    .exited()
-                    .map(|how| format!("hsc-drive exited ({how})"))
-            })
-    })?;
+    let outcome = match feed {
+        Feed::Script(plan) => steps.run(
+            &mut ctx.daemon,
+            plan,
+            started.utime,
+            samples,
+            fields.trial_id,
+            &ctx.term,
+            || spawned.as_mut().and_then(SpawnedDaemon::exited),
+        )?,
+        Feed::World(world) => {
+            steps.wait_steps(&mut ctx.daemon, samples, fields.trial_id, &ctx.term, || {
+                spawned
+                    .as_mut()
+                    .and_then(SpawnedDaemon::exited)
+                    .map(|how| format!("hscd exited ({how})"))
+                    .or_else(|| {
+                        world
+                            .exited()
+                            .map(|how| format!("hsc-drive exited ({how})"))
+                    })
+            })?
+        }
+    };
     match outcome {
         Samples::Done { last_utime } => ctx.daemon.acted_on(last_utime),
         Samples::Stopped(stop) => return Ok(Err(stop)),
@@ -227,11 +209,12 @@ pub(super) fn run_trial(
     // The trial proper; Err(Stop) ends it as failed, Ok(false) interrupted.
     let result: anyhow::Result<Result<bool, Stop>> = (|| {
         if ctx.lockstep {
-            return match (&plan, world.as_mut()) {
-                (Some(plan), _) => lockstep_trial(ctx, plan, &fields, planned_s, &mut times),
-                (None, Some(w)) => lockstep_drive_trial(ctx, w, &fields, planned_s, &mut times),
+            let feed = match (&plan, world.as_mut()) {
+                (Some(plan), _) => Feed::Script(plan),
+                (None, Some(w)) => Feed::World(w),
                 (None, None) => bail!("a scenario without a script or a world"),
             };
+            return lockstep_trial(ctx, feed, &fields, planned_s, &mut times);
         }
         ctx.daemon.command(trial_cmd_t::CMD_ARM, &fields)?;
         ctx.daemon

@@ -2,13 +2,14 @@
 //! starts from, against a real hscd: its road torque is taken in (fresh, counted), its vehicle
 //! states decode with our types, its intents drive the trial.
 
-use std::path::Path;
 use std::process::Command;
 use std::time::Duration;
 
 use hsc_lcmtypes::hsc::trial_cmd_t;
 
-use crate::support::{Driver, bus_url, hscd, require_netns, root, serial, spawn};
+use crate::support::{
+    Driver, bus_url, python_types, require_netns, root, serial, spawn, start_hscd,
+};
 
 #[test]
 fn the_python_external_simulator_drives_hscd() {
@@ -19,33 +20,9 @@ fn the_python_external_simulator_drives_hscd() {
     let cfg = dir.path().join("hscd.toml");
     std::fs::write(&cfg, "[road]\nsource = \"bus\"\n").expect("config");
     let py = std::env::var("HSC_LCM_PYTHON").expect("HSC_LCM_PYTHON (scripts/test sets it)");
-    let bin = std::env::var("HSC_LCM_BIN").expect("HSC_LCM_BIN (scripts/test sets it)");
-    let types = dir.path().join("py");
-    let schemas: Vec<_> = std::fs::read_dir(root().join("lcmtypes/hsc"))
-        .expect("schemas")
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|x| x == "lcm"))
-        .collect();
-    let out = Command::new(Path::new(&bin).join("lcm-gen"))
-        .arg("-p")
-        .arg("--ppath")
-        .arg(&types)
-        .args(&schemas)
-        .output()
-        .expect("lcm-gen");
-    assert!(
-        out.status.success(),
-        "lcm-gen: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let types = python_types(dir.path());
     let mut driver = Driver::new(&url);
-    let _hscd = spawn(
-        Command::new(hscd())
-            .args(["--duration", "20", "--lcm-url", &url, "--config"])
-            .arg(&cfg),
-        &dir.path().join("hscd.log"),
-    );
-    assert!(driver.pump_until(Duration::from_secs(20), |s| !s.statuses.is_empty()));
+    let _hscd = start_hscd(&mut driver, &url, &cfg, &["--duration", "20"], dir.path());
     let sim = spawn(
         Command::new(py)
             .arg(root().join("lcmtypes/examples/external_simulator.py"))

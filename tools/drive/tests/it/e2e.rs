@@ -6,7 +6,9 @@ use std::time::Duration;
 
 use hsc_lcmtypes::hsc::{event_t, status_t, trial_cmd_t, vehicle_state_t};
 
-use crate::support::{Driver, Proc, bus_url, hsc_drive, hscd, require_netns, root, serial, spawn};
+use crate::support::{
+    Driver, Proc, bus_url, hsc_drive, python_types, require_netns, root, serial, spawn, start_hscd,
+};
 
 /// hscd takes τ_V and the simulated participant's hands from the bus.
 const HSCD_TOML: &str = "[road]\nsource = \"bus\"\n[sim_human]\nsource = \"bus\"\n";
@@ -34,22 +36,12 @@ fn lockstep_trial(port: u16, dir: &Path) -> (Vec<vehicle_state_t>, String) {
     let scn = scenario(dir, seconds);
     let metrics = dir.join("metrics.jsonl");
     let mut driver = Driver::new(&url);
-    let _hscd = spawn(
-        Command::new(hscd())
-            .args([
-                "--clock",
-                "manual",
-                "--lockstep",
-                "--lcm-url",
-                &url,
-                "--config",
-            ])
-            .arg(&cfg),
-        &dir.join("hscd.log"),
-    );
-    assert!(
-        driver.pump_until(Duration::from_secs(20), |s| !s.statuses.is_empty()),
-        "no HSC_STATUS from hscd"
+    let _hscd = start_hscd(
+        &mut driver,
+        &url,
+        &cfg,
+        &["--clock", "manual", "--lockstep"],
+        dir,
     );
     let mut drive = spawn(
         Command::new(hsc_drive())
@@ -185,13 +177,7 @@ fn real_time_world_feeds_hscd_road_torque_and_is_read_by_official_python() {
     std::fs::write(&cfg, HSCD_TOML).expect("config");
     let scn = scenario(dir.path(), 30.0);
     let mut driver = Driver::new(&url);
-    let _hscd = spawn(
-        Command::new(hscd())
-            .args(["--duration", "20", "--lcm-url", &url, "--config"])
-            .arg(&cfg),
-        &dir.path().join("hscd.log"),
-    );
-    assert!(driver.pump_until(Duration::from_secs(20), |s| !s.statuses.is_empty()));
+    let _hscd = start_hscd(&mut driver, &url, &cfg, &["--duration", "20"], dir.path());
     let _drive: Proc = spawn(
         Command::new(hsc_drive())
             .arg("run")
@@ -227,19 +213,7 @@ fn real_time_world_feeds_hscd_road_torque_and_is_read_by_official_python() {
 /// Subscribes with the official `lcm` module and lcm-gen's Python for one second.
 fn python_reads_vehicle_states(url: &str, dir: &Path) -> (usize, String, f64) {
     let py = std::env::var("HSC_LCM_PYTHON").expect("HSC_LCM_PYTHON (scripts/test sets it)");
-    let bin = std::env::var("HSC_LCM_BIN").expect("HSC_LCM_BIN (scripts/test sets it)");
-    let out = Command::new(Path::new(&bin).join("lcm-gen"))
-        .arg("-p")
-        .arg("--ppath")
-        .arg(dir)
-        .arg(root().join("lcmtypes/hsc/vehicle_state_t.lcm"))
-        .output()
-        .expect("lcm-gen");
-    assert!(
-        out.status.success(),
-        "lcm-gen: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let dir = python_types(dir);
     let script = format!(
         r#"
 import sys, time, lcm

@@ -173,3 +173,50 @@ impl Driver {
         );
     }
 }
+
+/// hscd on `url` with `config` and `args`, its log in `dir/hscd.log`; returns once the driver
+/// has seen its first status.
+pub fn start_hscd(
+    driver: &mut Driver,
+    url: &str,
+    config: &Path,
+    args: &[&str],
+    dir: &Path,
+) -> Proc {
+    let p = spawn(
+        Command::new(hscd())
+            .args(args)
+            .args(["--lcm-url", url, "--config"])
+            .arg(config),
+        &dir.join("hscd.log"),
+    );
+    assert!(
+        driver.pump_until(Duration::from_secs(20), |s| !s.statuses.is_empty()),
+        "no HSC_STATUS from hscd"
+    );
+    p
+}
+
+/// The official peer's types: lcm-gen's Python output of every hsc schema, in `dir/py`.
+pub fn python_types(dir: &Path) -> PathBuf {
+    let bin = std::env::var("HSC_LCM_BIN").expect("HSC_LCM_BIN (scripts/test sets it)");
+    let types = dir.join("py");
+    let schemas: Vec<_> = std::fs::read_dir(root().join("lcmtypes/hsc"))
+        .expect("schemas")
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "lcm"))
+        .collect();
+    let out = Command::new(Path::new(&bin).join("lcm-gen"))
+        .arg("-p")
+        .arg("--ppath")
+        .arg(&types)
+        .args(&schemas)
+        .output()
+        .expect("lcm-gen");
+    assert!(
+        out.status.success(),
+        "lcm-gen: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    types
+}

@@ -47,8 +47,9 @@ pub fn draw(frame: &mut Frame, view: &View) {
     frame.render_widget(Paragraph::new("↑/↓ select   p pause/resume   q quit"), keys);
 }
 
-/// The header's text: the daemon and loop lines from the newest status, the link line when
-/// that status has a link (hardware driver set), then the channel and message totals.
+/// The header's text: the daemon and loop lines from the newest status, the world line when a
+/// driving world feeds hscd (road torque, the simulated hands), the link line when that status
+/// has a link (hardware driver set), then the channel and message totals.
 pub fn header_lines(view: &View) -> Vec<String> {
     let status = view.snapshot.status.as_ref();
     let mut lines = match status.and_then(StatusSummary::from_value) {
@@ -72,6 +73,12 @@ pub fn header_lines(view: &View) -> Vec<String> {
             String::new(),
         ],
     };
+    if let Some(world) = status
+        .and_then(StatusSummary::from_value)
+        .and_then(|s| s.world.line())
+    {
+        lines.push(format!("world  {world}"));
+    }
     if let Some(link) = status.and_then(LinkSummary::from_status) {
         lines.push(format!("link   {}", link.line()));
     }

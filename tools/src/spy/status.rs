@@ -103,6 +103,51 @@ pub struct StatusSummary {
     pub realtime_flags: i64,
     pub driver: String,
     pub version: String,
+    /// The driving world's inputs (HSC_ROAD_TORQUE, HSC_SIM_HUMAN) as hscd took them.
+    pub world: WorldInputs,
+}
+
+/// What hscd says of the driving world's inputs (`status_t.road_torque_*`, `sim_human_*`).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct WorldInputs {
+    pub road_torque_nm: f64,
+    pub road_age_ms: f64,
+    pub road_stale: bool,
+    pub road_received: i64,
+    pub road_rejected: i64,
+    pub road_clipped: i64,
+    pub hands_active: bool,
+    pub hands_stale: bool,
+    pub hands_received: i64,
+    pub hands_rejected: i64,
+}
+
+impl WorldInputs {
+    /// `road τ_V -0.112 N·m fresh (age 2 ms, rx 1200, rejected 0, clipped 0)  hands bus fresh
+    /// (rx 1200, rejected 0)`; None when no world has sent anything (most sessions).
+    pub fn line(&self) -> Option<String> {
+        if self.road_received == 0 && self.hands_received == 0 {
+            return None;
+        }
+        let fresh = |stale: bool| if stale { "STALE" } else { "fresh" };
+        let road = format!(
+            "road τ_V {:+.3} N·m {} (age {:.0} ms, rx {}, rejected {}, clipped {})",
+            self.road_torque_nm,
+            fresh(self.road_stale),
+            self.road_age_ms,
+            self.road_received,
+            self.road_rejected,
+            self.road_clipped
+        );
+        let hands = format!(
+            "hands {} {} (rx {}, rejected {})",
+            if self.hands_active { "bus" } else { "intent" },
+            fresh(self.hands_stale),
+            self.hands_received,
+            self.hands_rejected
+        );
+        Some(format!("{road}  {hands}"))
+    }
 }
 
 impl StatusSummary {
@@ -125,6 +170,18 @@ impl StatusSummary {
             realtime_flags: int("realtime_flags"),
             driver: text(s, "driver"),
             version: text(s, "version"),
+            world: WorldInputs {
+                road_torque_nm: float("road_torque_nm"),
+                road_age_ms: float("road_torque_age_ms"),
+                road_stale: float("road_torque_stale") > 0.5,
+                road_received: int("road_torque_received"),
+                road_rejected: int("road_torque_rejected"),
+                road_clipped: int("road_torque_clipped"),
+                hands_active: float("sim_human_active") > 0.5,
+                hands_stale: float("sim_human_stale") > 0.5,
+                hands_received: int("sim_human_received"),
+                hands_rejected: int("sim_human_rejected"),
+            },
         })
     }
 
@@ -187,6 +244,20 @@ mod tests {
     use super::*;
     use crate::schema::Registry;
     use hsc_lcmtypes::Message;
+
+    #[test]
+    fn the_world_line_shows_only_with_a_world() {
+        let mut w = WorldInputs::default();
+        assert_eq!(w.line(), None);
+        w.road_received = 12;
+        w.road_torque_nm = -0.25;
+        w.road_stale = true;
+        w.hands_active = true;
+        w.hands_received = 3;
+        let line = w.line().unwrap_or_default();
+        assert!(line.starts_with("road τ_V -0.250 N·m STALE"), "{line}");
+        assert!(line.contains("hands bus fresh (rx 3"), "{line}");
+    }
 
     #[test]
     fn names_of_states_and_faults() {

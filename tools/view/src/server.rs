@@ -759,15 +759,20 @@ async fn serve(
     let frag = token
         .as_ref()
         .map_or(String::new(), |t| format!("#token={t}"));
-    // One line for scripts first (the port when bound to :0), then the two pages.
-    println!("hsc-view listening on {base}");
-    println!("  driver's view:       {base}/");
-    println!("  experimenter's view: {base}/experimenter{frag}");
+    // One line for scripts first (the port when bound to :0), then the two pages. A closed
+    // stdout is not an error for a server.
+    let mut banner = format!(
+        "hsc-view listening on {base}\n  driver's view:       {base}/\n  \
+         experimenter's view: {base}/experimenter{frag}\n"
+    );
     if let Some(t) = &token {
-        println!("  E-stop token:        {t}");
+        banner.push_str(&format!("  E-stop token:        {t}\n"));
     }
-    use std::io::Write;
-    let _ = std::io::stdout().flush();
+    {
+        use std::io::Write;
+        let mut out = std::io::stdout().lock();
+        let _ = out.write_all(banner.as_bytes()).and_then(|()| out.flush());
+    }
     tracing::info!(
         url = %base,
         scenario = %scene.name,

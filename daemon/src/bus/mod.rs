@@ -14,15 +14,18 @@ pub mod link;
 pub mod publish;
 pub mod validate;
 
-pub const WHEEL_STATE: &str = "HSC_WHEEL_STATE";
-pub const AUTHORITY: &str = "HSC_AUTHORITY";
-pub const STATUS: &str = "HSC_STATUS";
-pub const EVENT: &str = "HSC_EVENT";
-pub const HUMAN_INTENT: &str = "HSC_HUMAN_INTENT";
-pub const AUTOMATION_INTENT: &str = "HSC_AUTOMATION_INTENT";
-pub const TRIAL_CMD: &str = "HSC_TRIAL_CMD";
-pub const ESTOP: &str = "HSC_ESTOP";
-pub const ROAD_TORQUE: &str = "HSC_ROAD_TORQUE";
-pub const SIM_HUMAN: &str = "HSC_SIM_HUMAN";
+use hsc_lcmtypes::channels;
+
+// The channel names, spelled once in hsc-lcmtypes (typed there by their messages).
+pub const WHEEL_STATE: &str = channels::WHEEL_STATE.name();
+pub const AUTHORITY: &str = channels::AUTHORITY.name();
+pub const STATUS: &str = channels::STATUS.name();
+pub const EVENT: &str = channels::EVENT.name();
+pub const HUMAN_INTENT: &str = channels::HUMAN_INTENT.name();
+pub const AUTOMATION_INTENT: &str = channels::AUTOMATION_INTENT.name();
+pub const TRIAL_CMD: &str = channels::TRIAL_CMD.name();
+pub const ESTOP: &str = channels::ESTOP.name();
+pub const ROAD_TORQUE: &str = channels::ROAD_TORQUE.name();
+pub const SIM_HUMAN: &str = channels::SIM_HUMAN.name();
 /// Published by the driving world for everyone else; hscd does not subscribe to it.
-pub const VEHICLE_STATE: &str = "HSC_VEHICLE_STATE";
+pub const VEHICLE_STATE: &str = channels::VEHICLE_STATE.name();

@@ -38,9 +38,9 @@ use clap::Parser;
 
 use crate::cli::InvalidInput;
 
-pub const HUMAN_INTENT: &str = "HSC_HUMAN_INTENT";
-pub const AUTOMATION_INTENT: &str = "HSC_AUTOMATION_INTENT";
-pub const WHEEL_STATE: &str = "HSC_WHEEL_STATE";
+pub const HUMAN_INTENT: &str = hsc_lcmtypes::channels::HUMAN_INTENT.name();
+pub const AUTOMATION_INTENT: &str = hsc_lcmtypes::channels::AUTOMATION_INTENT.name();
+pub const WHEEL_STATE: &str = hsc_lcmtypes::channels::WHEEL_STATE.name();
 
 /// Ts and Np when neither the command line nor the script names them (the paper's).
 pub const DEFAULT_TS_S: f64 = 0.1;

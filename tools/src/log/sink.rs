@@ -15,7 +15,7 @@ use super::manifest::{DaemonInfo, Manifest, SessionInfo, write_atomic};
 use super::rotation::{PartState, Rotation};
 
 /// The daemon's status channel; its `version` and `config_hash` go into the manifest.
-pub const STATUS_CHANNEL: &str = "HSC_STATUS";
+pub const STATUS_CHANNEL: &str = hsc_lcmtypes::channels::STATUS.name();
 
 /// Write buffer of a part: 1 MiB keeps syscalls rare at 10 000 messages/s.
 const WRITE_BUFFER: usize = 1024 * 1024;

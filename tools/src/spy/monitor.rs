@@ -11,7 +11,7 @@ use super::fields::{self, FieldHistory};
 use super::stats::{ChannelStats, RateFigures};
 
 /// The channel the daemon publishes its health on.
-pub const STATUS_CHANNEL: &str = "HSC_STATUS";
+pub const STATUS_CHANNEL: &str = hsc_lcmtypes::channels::STATUS.name();
 /// The type expected there.
 pub const STATUS_TYPE: &str = "hsc.status_t";
 /// The default sliding window of the live figures, µs.

@@ -9,9 +9,9 @@ use lcm::{Lcm, Message, SubscribeOptions, Subscription};
 
 use crate::intent::send::wall_utime;
 
-pub const TRIAL_CMD: &str = "HSC_TRIAL_CMD";
-pub const EVENT: &str = "HSC_EVENT";
-pub const STATUS: &str = "HSC_STATUS";
+pub const TRIAL_CMD: &str = hsc_lcmtypes::channels::TRIAL_CMD.name();
+pub const EVENT: &str = hsc_lcmtypes::channels::EVENT.name();
+pub const STATUS: &str = hsc_lcmtypes::channels::STATUS.name();
 
 /// How long a command may wait for its acknowledgement.
 pub const ACK_TIMEOUT: Duration = Duration::from_secs(3);

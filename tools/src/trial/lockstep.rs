@@ -24,7 +24,7 @@ use super::bus::{Daemon, Stop};
 use crate::intent::plan::Plan;
 use crate::intent::{AUTOMATION_INTENT, HUMAN_INTENT};
 
-pub const AUTHORITY: &str = "HSC_AUTHORITY";
+pub const AUTHORITY: &str = hsc_lcmtypes::channels::AUTHORITY.name();
 /// Wall time to wait for the daemon's answer (its authority step) to one sample's intents.
 pub const STEP_TIMEOUT: Duration = Duration::from_secs(10);
 

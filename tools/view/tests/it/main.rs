@@ -13,6 +13,7 @@
 //!   never a panic, while the bus side keeps its rates; a stalled client and a frozen tab do
 //!   not make hsc-view buffer.
 
+mod bench;
 mod cdp;
 mod hardening;
 mod pages;

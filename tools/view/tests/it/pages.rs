@@ -160,7 +160,7 @@ fn driver_view_markings_follow_the_vehicle_and_obstacles_are_drawn() {
         b.eval(&page, &format!("{ds}.y"))
     );
     let (png, img) = b.screenshot(&page);
-    save_screenshot("hsc-view-driver-centre.png", &png);
+    save_screenshot("hsc-view-driver-centre.png", &png, false);
     assert_eq!((img.width, img.height), (960, 540));
     let rows = markings_around_centre(&img, 2.0);
     assert!(
@@ -168,12 +168,16 @@ fn driver_view_markings_follow_the_vehicle_and_obstacles_are_drawn() {
         "markings found on {} rows: {rows:?}",
         rows.len()
     );
+    // Per row within 4 px or 4 % of the lane's width on screen (a dash's slanted end, the
+    // heading's last milliradians), and 2 px on average.
     for &(y, l, r) in &rows {
         assert!(
-            (l + r).abs() <= 4.0,
+            (l + r).abs() <= 4.0_f64.max(0.04 * (r - l)),
             "row {y}: markings at {l:+.1} and {r:+.1} px from the centre are not symmetric"
         );
     }
+    let asym = rows.iter().map(|&(_, l, r)| (l + r).abs()).sum::<f64>() / rows.len() as f64;
+    assert!(asym <= 2.0, "mean asymmetry {asym:.2} px: {rows:?}");
     let centred: f64 = rows.iter().map(|&(_, l, r)| (l + r) / 2.0).sum::<f64>() / rows.len() as f64;
     // The obstacle ahead (20-80 m) is drawn.
     let orange = count(&img, is_obstacle);
@@ -192,7 +196,7 @@ fn driver_view_markings_follow_the_vehicle_and_obstacles_are_drawn() {
         b.eval(&page, &format!("{ds}.y"))
     );
     let (png, img) = b.screenshot(&page);
-    save_screenshot("hsc-view-driver-offset.png", &png);
+    save_screenshot("hsc-view-driver-offset.png", &png, false);
     let rows = markings_around_centre(&img, 1.0);
     assert!(rows.len() >= 8, "markings found on {} rows", rows.len());
     for &(y, l, r) in &rows {
@@ -275,17 +279,18 @@ fn experimenter_view_places_the_vehicle_and_estop_needs_the_token() {
         b.eval(&drv, &format!("{ds}.s"))
     );
     let (png, img) = b.screenshot(&drv);
-    save_screenshot("hsc-view-driver.png", &png);
+    save_screenshot("hsc-view-driver.png", &png, true);
     assert!(count(&img, is_obstacle) > 50, "the obstacle ahead is drawn");
 
     // The map puts the vehicle where HSC_VEHICLE_STATE says.
     let (png, img) = b.screenshot(&exp);
-    let at = b.eval(&exp, &format!(
-        "(() => {{ const m = document.getElementById('map'); const r = m.getBoundingClientRect(); const d = m.dataset; \
-           const w = hscMap.worldToCss(+d.vx, +d.vy); \
-           return {{ vx: +d.vx, vy: +d.vy, vu: +d.vu, px: +d.px, py: +d.py, wx: w[0], wy: w[1], left: r.left, top: r.top }}; }})()"
-    ));
-    save_screenshot("hsc-view-experimenter.png", &png);
+    const MAP_JS: &str = "(() => { const m = document.getElementById('map'); \
+        const r = m.getBoundingClientRect(); const d = m.dataset; \
+        const w = hscMap.worldToCss(+d.vx, +d.vy); \
+        return { vx: +d.vx, vy: +d.vy, vu: +d.vu, px: +d.px, py: +d.py, wx: w[0], wy: w[1], \
+        left: r.left, top: r.top }; })()";
+    let at = b.eval(&exp, MAP_JS);
+    save_screenshot("hsc-view-experimenter.png", &png, true);
     bus.pump(Duration::from_millis(300));
     let vu = at["vu"].as_f64().unwrap_or(0.0) as i64;
     let v = bus

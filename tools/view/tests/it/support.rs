@@ -322,13 +322,13 @@ impl Bus {
     }
 }
 
-/// Where screenshots go: target/hsc-view-screenshots/ always; docs/ too with
-/// HSC_VIEW_UPDATE_DOCS=1.
-pub fn save_screenshot(name: &str, png: &[u8]) {
+/// Where screenshots go: target/hsc-view-screenshots/ always; the README's (`docs`) into
+/// docs/ too with HSC_VIEW_UPDATE_DOCS=1.
+pub fn save_screenshot(name: &str, png: &[u8], docs: bool) {
     let dir = root().join("target/hsc-view-screenshots");
     std::fs::create_dir_all(&dir).expect("screenshot dir");
     std::fs::write(dir.join(name), png).expect("screenshot");
-    if std::env::var("HSC_VIEW_UPDATE_DOCS").as_deref() == Ok("1") {
+    if docs && std::env::var("HSC_VIEW_UPDATE_DOCS").as_deref() == Ok("1") {
         std::fs::write(root().join("docs").join(name), png).expect("docs screenshot");
     }
 }

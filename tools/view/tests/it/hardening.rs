@@ -8,7 +8,7 @@ use tungstenite::Message;
 
 use crate::cdp::Browser;
 use crate::pages::straight_scenario;
-use crate::support::{Rig, http, http_bytes, require_netns, serial};
+use crate::support::{Bus, Rig, http, http_bytes, require_netns, serial};
 
 const TOKEN: &str = "hardening-token-0123456789";
 
@@ -173,13 +173,30 @@ fn malformed_oversized_and_unauthenticated_requests_get_a_4xx_and_a_log_line() {
             n
         })
     };
-    let during = rig.vehicle_rate(Duration::from_secs(3));
+    // hsc-view takes in what the bus carries: compared with this test's own subscriber over
+    // the same window (the machine's load moves the publisher's rate, not the comparison).
+    let mut bus = Bus::new(&rig.url);
+    bus.pump(Duration::from_millis(200));
+    let (seen0, view0) = (
+        bus.vehicles.len(),
+        rig.stats()["bus"]["vehicle"].as_u64().unwrap_or(0),
+    );
+    bus.pump(Duration::from_secs(3));
+    let (seen1, view1) = (
+        bus.vehicles.len(),
+        rig.stats()["bus"]["vehicle"].as_u64().unwrap_or(0),
+    );
     stop.store(true, std::sync::atomic::Ordering::Relaxed);
     let flooded = flood.join().unwrap_or(0);
     assert!(flooded > 50, "{flooded} bad requests sent");
+    let (seen, took) = ((seen1 - seen0) as f64, (view1 - view0) as f64);
     assert!(
-        during > 0.9 * before,
-        "{during:.0} vehicle states/s during the flood, {before:.0} before"
+        seen > 100.0,
+        "{seen} vehicle states on the bus in 3 s of flood"
+    );
+    assert!(
+        took >= 0.95 * seen,
+        "hsc-view took in {took} vehicle states while the bus carried {seen} (before: {before:.0}/s)"
     );
     let stats = rig.stats();
     assert_eq!(stats["bus_dropped"], 0, "{stats}");

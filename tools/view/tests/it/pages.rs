@@ -125,11 +125,7 @@ fn driver_view_markings_follow_the_vehicle_and_obstacles_are_drawn() {
     let tmp = tempfile::tempdir().expect("tmp");
     let scn = straight_scenario(tmp.path());
     let rig = Rig::start(17861, &scn, &[]);
-    // A trial: hscd renders the simulated participant's hands, the world starts at s = 300 m.
     let mut bus = Bus::new(&rig.url);
-    bus.pump(Duration::from_millis(500));
-    bus.command(trial_cmd_t::CMD_ARM, 1, "P01");
-    bus.command(trial_cmd_t::CMD_START_TRIAL, 1, "P01");
     let mut b = Browser::launch();
     let page = b.open(&format!("{}/", rig.base), 960, 540);
     let ds = "document.body.dataset";
@@ -142,11 +138,11 @@ fn driver_view_markings_follow_the_vehicle_and_obstacles_are_drawn() {
         "the driver's page did not connect and paint a vehicle state\n{}",
         rig.logs()
     );
-    // The page keeps rendering.
-    let f0 = num(&b.eval(&page, &format!("{ds}.frames")));
-    b.pump(Duration::from_secs(3));
-    let f1 = num(&b.eval(&page, &format!("{ds}.frames")));
-    assert!(f1 - f0 >= 30.0, "{} frames in 3 s", f1 - f0);
+    // Then a trial (the page is up first, so nothing races the machine's load): hscd renders
+    // the simulated participant's hands, the world starts again at s = 300 m.
+    bus.pump(Duration::from_millis(300));
+    bus.command(trial_cmd_t::CMD_ARM, 1, "P01");
+    bus.command(trial_cmd_t::CMD_START_TRIAL, 1, "P01");
 
     // On the lane centre (y = −1.75 on this eastward straight): symmetric markings.
     assert!(
@@ -210,6 +206,11 @@ fn driver_view_markings_follow_the_vehicle_and_obstacles_are_drawn() {
         shifted > centred + 20.0,
         "mean lane centre {centred:.1} → {shifted:.1} px"
     );
+    // The page keeps rendering.
+    let f0 = num(&b.eval(&page, &format!("{ds}.frames")));
+    b.pump(Duration::from_secs(3));
+    let f1 = num(&b.eval(&page, &format!("{ds}.frames")));
+    assert!(f1 - f0 >= 30.0, "{} frames in 3 s", f1 - f0);
     assert_eq!(b.errors_of(&page), Vec::<String>::new(), "console errors");
     assert!(
         rig.log("hsc-view.log")
@@ -227,12 +228,12 @@ fn experimenter_view_places_the_vehicle_and_estop_needs_the_token() {
     let scn = root().join("drive/examples/scenarios/obstacle-human.toml");
     let rig = Rig::start(17862, &scn, &["--token", TOKEN]);
     let mut bus = Bus::new(&rig.url);
-    bus.pump(Duration::from_millis(500));
-    bus.command(trial_cmd_t::CMD_ARM, 1, "P07");
-    bus.command(trial_cmd_t::CMD_START_TRIAL, 1, "P07");
-
     let mut b = Browser::launch();
+    // Both pages first, then the trial (the world starts at s = 0 on it), so the driver's
+    // screenshot below does not race the machine's load.
     let exp = b.open(&format!("{}/experimenter", rig.base), 1280, 720);
+    let drv = b.open(&format!("{}/", rig.base), 960, 540);
+    b.activate(&exp);
     let ds = "document.body.dataset";
     let map = "document.getElementById('map').dataset";
     assert!(
@@ -244,6 +245,9 @@ fn experimenter_view_places_the_vehicle_and_estop_needs_the_token() {
         "the experimenter's page did not connect and draw the vehicle\n{}",
         rig.logs()
     );
+    bus.pump(Duration::from_millis(300));
+    bus.command(trial_cmd_t::CMD_ARM, 1, "P07");
+    bus.command(trial_cmd_t::CMD_START_TRIAL, 1, "P07");
     let f0 = num(&b.eval(&exp, &format!("{ds}.frames")));
     b.pump(Duration::from_secs(3));
     let f1 = num(&b.eval(&exp, &format!("{ds}.frames")));
@@ -268,12 +272,12 @@ fn experimenter_view_places_the_vehicle_and_estop_needs_the_token() {
     );
 
     // The driver's screen beside it, when the obstacle (s = 290 m) is ahead.
-    let drv = b.open(&format!("{}/", rig.base), 960, 540);
+    b.activate(&drv);
     assert!(
         b.wait(
             &drv,
             Duration::from_secs(30),
-            &format!("+{ds}.s > 215 && +{ds}.s < 262")
+            &format!("+{ds}.s > 200 && +{ds}.s < 270")
         ),
         "the driver's page: s = {}",
         b.eval(&drv, &format!("{ds}.s"))

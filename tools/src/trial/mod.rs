@@ -4,6 +4,8 @@
 //!
 //! Module map:
 //! - [`args`]: the clap command line.
+//! - [`analysis`]: the within-participant comparison of the conditions (stats.csv, tidy.csv,
+//!   rm_anova.csv, the paired plot, the text summary; pure).
 //! - [`protocol`]: the protocol TOML → validated [`protocol::Protocol`].
 //! - [`order`]: Latin square, balanced Latin square, seeded random, fixed; the schedule (pure).
 //! - [`envelope`]: the daemon's limits and the conditions against the envelope (pure).
@@ -20,7 +22,9 @@
 //! - [`runner`]: the protocol loop (order, resume, rest, table, report).
 //! - [`execute`]: one trial (commands, intents, recording, fault watch, metrics).
 //! - [`report`]: the summary per condition and the comparison plots.
+//! - [`stats`]: paired t, Wilcoxon, repeated-measures ANOVA, Friedman (pure, scipy's conventions).
 
+pub mod analysis;
 pub mod args;
 pub mod bus;
 pub mod drive;
@@ -37,6 +41,7 @@ pub mod report;
 pub mod results;
 pub mod runner;
 pub mod spawn;
+pub mod stats;
 
 use std::process::ExitCode;
 

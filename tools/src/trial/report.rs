@@ -1,7 +1,8 @@
 //! `hsc-trial report DIR`: the summary per condition and scenario (mean ± SD over trials) and
 //! plots comparing the conditions like the paper's Fig 6: per scenario, the differential torque
 //! d = tau_H − tau_A and the authority share over the trial, one panel per condition, one line
-//! per trial, side-by-side panels on one y range.
+//! per trial, side-by-side panels on one y range; and the within-participant statistics of
+//! [`super::analysis`] (tables and the per-participant plot).
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -12,6 +13,8 @@ use hsc_lcmtypes::hsc::{authority_t, vehicle_state_t};
 use lcm::Message;
 use lcm::log::LogReader;
 
+use super::analysis;
+use super::progress::write_atomic;
 use super::results::{RECORD_FILE, TrialRecord, format_table, write_table};
 use crate::sim::figures::model::PALETTE;
 use crate::sim::figures::{Figure, Panel, Series, write_png_and_svg};
@@ -224,9 +227,20 @@ pub fn figure(dir: &Path, records: &[TrialRecord]) -> anyhow::Result<Figure> {
     Ok(fig)
 }
 
-/// Writes DIR/results.{csv,json} (from the trial records), DIR/report/conditions.{png,svg} and,
-/// with drive trials, DIR/report/driving.{png,svg}; returns the plot files.
-pub fn write(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
+/// What [`write`] wrote.
+#[derive(Debug, Clone)]
+pub struct Written {
+    /// The plots and the statistics tables.
+    pub files: Vec<PathBuf>,
+    /// The statistics' text summary (for the terminal).
+    pub stats_text: String,
+}
+
+/// Writes DIR/results.{csv,json} (from the trial records), DIR/report/conditions.{png,svg},
+/// with drive trials DIR/report/driving.{png,svg}, and the within-participant statistics:
+/// DIR/report/stats.csv, tidy.csv, rm_anova.csv (more than two conditions) and
+/// paired.{png,svg} (at least two conditions).
+pub fn write(dir: &Path) -> anyhow::Result<Written> {
     let records = load_records(dir)?;
     write_table(dir, &records)?;
     let fig = figure(dir, &records)?;
@@ -236,18 +250,48 @@ pub fn write(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
     if let Some(fig) = driving_figure(dir, &records)? {
         files.extend(write_png_and_svg(&fig, &out, "driving")?);
     }
-    Ok(files)
+    let a = analysis::analyse(&records);
+    let mut tables = vec![
+        ("stats.csv", analysis::stats_csv(&a)?),
+        ("tidy.csv", analysis::tidy_csv(&records)?),
+    ];
+    if a.conditions.len() > 2 {
+        tables.push(("rm_anova.csv", analysis::rm_csv(&a)?));
+    }
+    for (name, bytes) in tables {
+        let path = out.join(name);
+        write_atomic(&path, &bytes)?;
+        files.push(path);
+    }
+    if let Some(fig) = analysis::paired_figure(&a) {
+        files.extend(write_png_and_svg(&fig, &out, "paired")?);
+    }
+    Ok(Written {
+        files,
+        stats_text: analysis::summary_text(&a),
+    })
 }
 
-/// `hsc-trial report DIR`: prints the table and the summary, writes the plots.
+/// How a report file is announced: `plot` or `table`.
+pub fn report_kind(f: &Path) -> &'static str {
+    if f.extension().is_some_and(|e| e == "csv") {
+        "table"
+    } else {
+        "plot"
+    }
+}
+
+/// `hsc-trial report DIR`: prints the table, the summary and the statistics, writes the plots
+/// and tables.
 pub fn run(dir: &Path, quiet: bool) -> anyhow::Result<()> {
-    let files = write(dir)?;
+    let written = write(dir)?;
     let records = load_records(dir)?;
     if !quiet {
         print!("{}", format_table(&records));
         print!("{}", summary_text(&records));
-        for f in files {
-            println!("plot: {}", f.display());
+        print!("{}", written.stats_text);
+        for f in written.files {
+            println!("{}: {}", report_kind(&f), f.display());
         }
     }
     Ok(())

@@ -261,11 +261,12 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<ExitCode> {
         );
     }
     if all_done && !opts.no_report {
-        let files = super::report::write(&opts.out)?;
+        let written = super::report::write(&opts.out)?;
         if !opts.quiet {
             print!("{}", super::report::summary_text(&records));
-            for f in files {
-                println!("plot: {}", f.display());
+            print!("{}", written.stats_text);
+            for f in written.files {
+                println!("{}: {}", super::report::report_kind(&f), f.display());
             }
         }
     }

@@ -5,6 +5,7 @@
 //! - [`hsc_intent`], [`hsc_log`], [`hsc_sim`], [`hsc_spy`], [`hsc_trial`]: the experimenter's
 //!   tools, against the official LCM where the issue asks for it.
 //! - [`bridge_emu`], [`calibrate`]: the hardware bridge emulator and hsc-calibrate.
+//! - [`trial_stats`]: hsc-trial report's statistics against scipy.
 //! - [`support`]: what the modules share.
 //!
 //! Run one module: `cargo test -p hsc-tools --test it hsc_trial::`.
@@ -18,3 +19,4 @@ mod hsc_spy;
 mod hsc_trial;
 mod hsc_trial_drive;
 mod support;
+mod trial_stats;

@@ -39,6 +39,8 @@ pub struct Panel {
     pub series: Vec<Series>,
     /// Fixed y range; `None` fits the data.
     pub y_range: Option<(f64, f64)>,
+    /// A categorical x axis: names for x = 0, 1, … (ticks only there); empty for a numeric one.
+    pub x_categories: Vec<String>,
 }
 
 impl Panel {
@@ -49,11 +51,16 @@ impl Panel {
             y_label: y_label.to_string(),
             series,
             y_range: None,
+            x_categories: Vec::new(),
         }
     }
 
     /// The x range of all points (0..1 when empty).
     pub fn x_extent(&self) -> (f64, f64) {
+        if !self.x_categories.is_empty() {
+            // Room beside the first and last category, so their points are not on the frame.
+            return (-0.3, self.x_categories.len() as f64 - 0.7);
+        }
         extent(
             self.series
                 .iter()

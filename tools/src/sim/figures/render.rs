@@ -46,7 +46,19 @@ fn draw_panel<DB: DrawingBackend>(
         .x_label_area_size(40)
         .y_label_area_size(70)
         .build_cartesian_2d(x0..x1, y0..y1)?;
-    let x_fmt = move |v: &f64| tick_label(*v, x1 - x0);
+    let categories = &panel.x_categories;
+    // A categorical axis names the integer ticks and leaves the others blank (plotters' tick
+    // steps are 1, 2 or 5 × 10^k, so every integer in range is a tick when the step ≤ 1).
+    let x_fmt = move |v: &f64| {
+        if categories.is_empty() {
+            return tick_label(*v, x1 - x0);
+        }
+        let i = v.round();
+        if (v - i).abs() > 1e-6 || i < 0.0 {
+            return String::new();
+        }
+        categories.get(i as usize).cloned().unwrap_or_default()
+    };
     let y_fmt = move |v: &f64| tick_label(*v, y1 - y0);
     chart
         .configure_mesh()
@@ -56,7 +68,11 @@ fn draw_panel<DB: DrawingBackend>(
         .axis_desc_style(("sans-serif", 14))
         .light_line_style(RGBColor(235, 235, 235))
         .bold_line_style(RGBColor(215, 215, 215))
-        .x_labels(8)
+        .x_labels(if categories.is_empty() {
+            8
+        } else {
+            2 * categories.len() + 1
+        })
         .y_labels(6)
         .x_label_formatter(&x_fmt)
         .y_label_formatter(&y_fmt)

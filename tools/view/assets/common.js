@@ -27,7 +27,13 @@ const HSC = (() => {
         const at = nowUs();
         let m;
         try { m = JSON.parse(e.data); } catch (_) { return; }
-        if (m.t === 'hello') onHello(m);
+        if (m.t === 'hello') {
+          // The server now serves another scene (hsc-trial --view restarts hsc-view with
+          // each trial's scenario): load the page again, with its scene.
+          if (ds.scene_id && m.scene && m.scene !== ds.scene_id) { location.reload(); return; }
+          if (m.scene) ds.scene_id = m.scene;
+          onHello(m);
+        }
         else if (m.t === 's') onFrame(m, at);
       };
       ws.onclose = () => {

@@ -537,6 +537,16 @@ fn upgrade(mut req: Request<Incoming>, ctx: &Arc<Ctx>, seen: &Seen) -> Resp {
 
 type Ws = WebSocketStream<TokioIo<hyper::upgrade::Upgraded>>;
 
+/// FNV-1a 64 of the scene's JSON, hex: the scene's identity for the pages.
+fn scene_id(json: &[u8]) -> String {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in json {
+        h ^= u64::from(*b);
+        h = h.wrapping_mul(0x0100_0000_01b3);
+    }
+    format!("{h:016x}")
+}
+
 /// One page's task: frames out at the display rate, the page's statistics in.
 async fn page(ws: Ws, ctx: &Ctx, id: u64, role: Role) {
     let (mut tx, mut rx) = ws.split();
@@ -549,6 +559,9 @@ async fn page(ws: Ws, ctx: &Ctx, id: u64, role: Role) {
         "rate_hz": (1e3 / period.as_secs_f64()).round() / 1e3,
         "authority": matches!(role, Role::Driver { authority: true } | Role::Experimenter),
         "token_required": ctx.cfg.token.is_some(),
+        // Which scene this server serves: a page that loaded another one (hsc-trial restarts
+        // hsc-view with each trial's scenario) reloads.
+        "scene": scene_id(&ctx.scene_json),
         "version": env!("CARGO_PKG_VERSION"),
         "server_u": now_us(),
     });

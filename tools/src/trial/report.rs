@@ -227,7 +227,7 @@ pub fn figure(dir: &Path, records: &[TrialRecord]) -> anyhow::Result<Figure> {
     Ok(fig)
 }
 
-/// What [`write`] wrote.
+/// What [`write()`] wrote.
 #[derive(Debug, Clone)]
 pub struct Written {
     /// The plots and the statistics tables.

@@ -144,7 +144,10 @@ fn run_on<S: hsc_drivers::DriverSet + 'static>(
         usize::try_from(cfg.loop_().rate_hz).unwrap_or(1000) / 2,
     ));
     let lcm = lcm::Lcm::new(&url).with_context(|| format!("opening the bus at {url}"))?;
-    let subs = InputSubscriptions::new(&lcm).context("subscribing")?;
+    // Lockstep: the world inputs are handed to the loop on the receive thread (`inputs.rs`).
+    let lockstep_on = opts.lockstep.is_some() && cfg.loop_().clock == ClockKind::Manual;
+    let lockstep_world = lockstep_on.then(|| (shared.clone(), WorldOptions::from_config(cfg)));
+    let subs = InputSubscriptions::with_world(&lcm, lockstep_world).context("subscribing")?;
 
     // A second signal while shutting down exits at once; the first only sets the flag.
     for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
@@ -183,6 +186,7 @@ fn run_on<S: hsc_drivers::DriverSet + 'static>(
         version: version(),
         config_hash: format!("{:016x}", cfg.hash()),
         link,
+        manual_clock: manual,
     };
     let limits = CommandLimits {
         torque_max_nm: cfg.limits().torque_max_nm,
@@ -195,7 +199,8 @@ fn run_on<S: hsc_drivers::DriverSet + 'static>(
         .build()
         .context("tokio runtime")?;
     let published = runtime.block_on(async {
-        subs.spawn(shared.clone(), limits, WorldOptions::from_config(cfg));
+        // Held until the run ends: the lockstep world handlers, if any.
+        let _world_handlers = subs.spawn(shared.clone(), limits, WorldOptions::from_config(cfg));
         // The publisher on its own thread: input floods on this runtime cannot starve it.
         let (done_tx, done_rx) = tokio::sync::oneshot::channel::<()>();
         let publisher = {

@@ -5,6 +5,20 @@
 //! A subscription's `recv` is ready at once while its queue holds messages, so a task under a
 //! flood would never hand the (single-threaded) runtime back: each task yields after
 //! [`BUDGET`] messages, so that a flood on one channel cannot hold up another (HSC_ESTOP).
+//!
+//! After each input handed to the loop (queued, or a flag set) a task wakes the loop thread
+//! (`Inputs::wake_loop`): under lockstep the loop parks while it waits for exactly these inputs,
+//! and the wake ends its wait at once instead of at its next poll. On the real-time clock no
+//! loop thread is registered and the wake is one atomic load.
+//!
+//! Under lockstep the driving world's inputs (HSC_ROAD_TORQUE, HSC_SIM_HUMAN) skip the task:
+//! they are validated and handed over by a handler on the bus's receive thread
+//! (`Lcm::subscribe_fn`), the same code as the task runs. A lockstep world waits for hscd's
+//! next wheel state after every block, so each block's hand-off is on the critical path of the
+//! round trip, and the task's wake-up on the runtime thread was about 35–45 µs of it on the
+//! 2-CPU machine (daemon/README.md, "Threads"). Handling a message is a decode, a check and a
+//! wait-free push (a few µs), so other channels wait no longer than that behind it. On the
+//! real-time clock both stay tasks, budgeted like every other channel.
 
 use std::sync::Arc;
 use std::sync::atomic::Ordering;
@@ -12,7 +26,7 @@ use std::sync::atomic::Ordering;
 use hsc_lcmtypes::hsc::{
     automation_intent_t, estop_t, event_t, human_intent_t, road_torque_t, sim_human_t, trial_cmd_t,
 };
-use lcm::{Lcm, Message, SubscribeOptions, Subscription};
+use lcm::{HandlerSubscription, Lcm, Message, MessageRef, SubscribeOptions, Subscription};
 
 use super::validate::{self, CommandLimits, RoadLimits, SeqTracker};
 use super::{AUTOMATION_INTENT, ESTOP, HUMAN_INTENT, ROAD_TORQUE, SIM_HUMAN, TRIAL_CMD};
@@ -27,9 +41,23 @@ pub struct InputSubscriptions {
     automation: Subscription,
     trial_cmd: Subscription,
     estop: Subscription,
-    road: Subscription,
-    sim_human: Subscription,
+    road: WorldSubscription,
+    sim_human: WorldSubscription,
 }
+
+/// How one of the driving world's inputs is taken in.
+#[derive(Debug)]
+enum WorldSubscription {
+    /// A queue drained by a task on the runtime (real time).
+    Task(Subscription),
+    /// A handler on the bus's receive thread, already handing messages to the loop (lockstep).
+    Handler(HandlerSubscription),
+}
+
+/// The lockstep world handlers; dropping this unsubscribes them (keep it while the loop runs).
+#[derive(Debug, Default)]
+#[must_use = "dropping it unsubscribes the lockstep world inputs"]
+pub struct WorldHandlers(Vec<HandlerSubscription>);
 
 /// What the driving world's input tasks need from the config.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -65,7 +93,17 @@ impl WorldOptions {
 }
 
 impl InputSubscriptions {
+    /// Every input through a task (`spawn`).
     pub fn new(lcm: &Lcm) -> Result<Self, lcm::Error> {
+        Self::with_world(lcm, None)
+    }
+
+    /// `lockstep_world`: under lockstep, the world inputs go to the loop from a handler on the
+    /// receive thread (subscribed here, so they flow from now on) instead of a task.
+    pub fn with_world(
+        lcm: &Lcm,
+        lockstep_world: Option<(Arc<Shared>, WorldOptions)>,
+    ) -> Result<Self, lcm::Error> {
         // Intents: the newest few matter. Commands and E-stops: never drop one in the library.
         let latest = SubscribeOptions::latest(8);
         let world_queue = SubscribeOptions {
@@ -79,15 +117,48 @@ impl InputSubscriptions {
             estop: lcm.subscribe(ESTOP, SubscribeOptions::unlimited())?,
             // A lockstep world sends a block of messages at once: keep them in order, as many
             // as the loop's FIFO holds (a flood beyond that is dropped by the library).
-            road: lcm.subscribe(ROAD_TORQUE, world_queue)?,
-            sim_human: lcm.subscribe(SIM_HUMAN, world_queue)?,
+            road: match &lockstep_world {
+                Some((shared, world)) => {
+                    let mut intake = RoadIntake::new(shared.clone(), *world);
+                    WorldSubscription::Handler(lcm.subscribe_fn(ROAD_TORQUE, move |m| {
+                        intake.take(m);
+                    })?)
+                }
+                None => WorldSubscription::Task(lcm.subscribe(ROAD_TORQUE, world_queue)?),
+            },
+            sim_human: match &lockstep_world {
+                Some((shared, world)) => {
+                    let mut intake = SimHumanIntake::new(shared.clone(), *world);
+                    WorldSubscription::Handler(lcm.subscribe_fn(SIM_HUMAN, move |m| {
+                        intake.take(m);
+                    })?)
+                }
+                None => WorldSubscription::Task(lcm.subscribe(SIM_HUMAN, world_queue)?),
+            },
         })
     }
 
-    /// Spawns one task per channel on the current tokio runtime.
-    pub fn spawn(self, shared: Arc<Shared>, limits: CommandLimits, world: WorldOptions) {
-        tokio::spawn(road_task(self.road, shared.clone(), world));
-        tokio::spawn(sim_human_task(self.sim_human, shared.clone(), world));
+    /// Spawns one task per channel on the current tokio runtime (the world inputs: unless they
+    /// have handlers, which the returned guard keeps subscribed).
+    pub fn spawn(
+        self,
+        shared: Arc<Shared>,
+        limits: CommandLimits,
+        world: WorldOptions,
+    ) -> WorldHandlers {
+        let mut handlers = WorldHandlers::default();
+        match self.road {
+            WorldSubscription::Task(sub) => {
+                tokio::spawn(road_task(sub, shared.clone(), world));
+            }
+            WorldSubscription::Handler(h) => handlers.0.push(h),
+        }
+        match self.sim_human {
+            WorldSubscription::Task(sub) => {
+                tokio::spawn(sim_human_task(sub, shared.clone(), world));
+            }
+            WorldSubscription::Handler(h) => handlers.0.push(h),
+        }
         tokio::spawn(intent_task(self.human, shared.clone(), Agent::Human));
         tokio::spawn(intent_task(
             self.automation,
@@ -96,6 +167,7 @@ impl InputSubscriptions {
         ));
         tokio::spawn(command_task(self.trial_cmd, shared.clone(), limits));
         tokio::spawn(estop_task(self.estop, shared));
+        handlers
     }
 }
 
@@ -172,6 +244,7 @@ async fn intent_task(sub: Subscription, shared: Arc<Shared>, agent: Agent) {
         if queue.force_push(sample).is_some() {
             counters.dropped.fetch_add(1, Ordering::Relaxed);
         }
+        shared.inputs.wake_loop.wake();
     }
 }
 
@@ -247,46 +320,76 @@ async fn command_task(sub: Subscription, shared: Arc<Shared>, limits: CommandLim
             counters.dropped.fetch_add(1, Ordering::Relaxed);
             tracing::warn!("trial command queue full; command dropped unanswered");
         }
+        shared.inputs.wake_loop.wake();
     }
 }
 
 async fn road_task(sub: Subscription, shared: Arc<Shared>, world: WorldOptions) {
-    let mut seqs = SeqTracker::default();
-    let c = &shared.counters;
-    let counters = &c.road_torque;
+    let mut intake = RoadIntake::new(shared, world);
     let mut budget = Budget::default();
-    let mut said_ignored = false;
     while let Ok(msg) = sub.recv().await {
         budget.spend().await;
+        intake.take(&MessageRef {
+            channel: &msg.channel,
+            data: &msg.data,
+            recv_utime: msg.recv_utime,
+            seqno: msg.seqno,
+            source: msg.source,
+        });
+    }
+}
+
+/// HSC_ROAD_TORQUE, one message at a time (from [`road_task`] or the lockstep handler).
+struct RoadIntake {
+    shared: Arc<Shared>,
+    world: WorldOptions,
+    seqs: SeqTracker,
+    said_ignored: bool,
+}
+
+impl RoadIntake {
+    fn new(shared: Arc<Shared>, world: WorldOptions) -> Self {
+        Self {
+            shared,
+            world,
+            seqs: SeqTracker::default(),
+            said_ignored: false,
+        }
+    }
+
+    fn take(&mut self, msg: &MessageRef<'_>) {
+        let shared = &self.shared;
+        let c = &shared.counters;
+        let counters = &c.road_torque;
         counters.received.fetch_add(1, Ordering::Relaxed);
-        if !world.road_from_bus {
+        if !self.world.road_from_bus {
             c.road_torque_ignored.fetch_add(1, Ordering::Relaxed);
-            if !said_ignored {
-                said_ignored = true;
+            if !self.said_ignored {
+                self.said_ignored = true;
                 tracing::warn!(
                     channel = ROAD_TORQUE,
                     "road torque received but [road] source = none: ignored (counted in \
                      status_t.road_torque_ignored)"
                 );
             }
-            continue;
+            return;
         }
-        let checked = road_torque_t::decode(&msg.data)
+        let checked = road_torque_t::decode(msg.data)
             .map_err(|_| "undecodable or wrong fingerprint")
             .and_then(|m| {
-                let (s, clipped) = validate::road_torque(&m, msg.recv_utime, &world.road)?;
+                let (s, clipped) = validate::road_torque(&m, msg.recv_utime, &self.world.road)?;
                 Ok((s, clipped, m.source))
             });
         let (sample, clipped, source) = match checked {
             Ok(v) => v,
             Err(why) => {
                 reject(counters, ROAD_TORQUE, why);
-                continue;
+                return;
             }
         };
-        if !seqs.check(&source, sample.seq) {
+        if !self.seqs.check(&source, sample.seq) {
             reject(counters, ROAD_TORQUE, "seq not increasing");
-            continue;
+            return;
         }
         if clipped {
             c.road_torque_clipped.fetch_add(1, Ordering::Relaxed);
@@ -297,43 +400,73 @@ async fn road_task(sub: Subscription, shared: Arc<Shared>, world: WorldOptions) 
         if shared.inputs.road.push(sample).is_err() {
             counters.dropped.fetch_add(1, Ordering::Relaxed);
         }
+        shared.inputs.wake_loop.wake();
     }
 }
 
 async fn sim_human_task(sub: Subscription, shared: Arc<Shared>, world: WorldOptions) {
-    let mut seqs = SeqTracker::default();
-    let c = &shared.counters;
-    let counters = &c.sim_human;
+    let mut intake = SimHumanIntake::new(shared, world);
     let mut budget = Budget::default();
-    let mut said_ignored = false;
     while let Ok(msg) = sub.recv().await {
         budget.spend().await;
+        intake.take(&MessageRef {
+            channel: &msg.channel,
+            data: &msg.data,
+            recv_utime: msg.recv_utime,
+            seqno: msg.seqno,
+            source: msg.source,
+        });
+    }
+}
+
+/// HSC_SIM_HUMAN, one message at a time (from [`sim_human_task`] or the lockstep handler).
+struct SimHumanIntake {
+    shared: Arc<Shared>,
+    world: WorldOptions,
+    seqs: SeqTracker,
+    said_ignored: bool,
+}
+
+impl SimHumanIntake {
+    fn new(shared: Arc<Shared>, world: WorldOptions) -> Self {
+        Self {
+            shared,
+            world,
+            seqs: SeqTracker::default(),
+            said_ignored: false,
+        }
+    }
+
+    fn take(&mut self, msg: &MessageRef<'_>) {
+        let shared = &self.shared;
+        let c = &shared.counters;
+        let counters = &c.sim_human;
         counters.received.fetch_add(1, Ordering::Relaxed);
-        if !world.sim_human_accepted {
+        if !self.world.sim_human_accepted {
             c.sim_human_ignored.fetch_add(1, Ordering::Relaxed);
-            if !said_ignored {
-                said_ignored = true;
+            if !self.said_ignored {
+                self.said_ignored = true;
                 tracing::warn!(
                     channel = SIM_HUMAN,
-                    why = world.sim_human_ignored_why,
+                    why = self.world.sim_human_ignored_why,
                     "simulated-human messages ignored (counted in status_t.sim_human_ignored)"
                 );
             }
-            continue;
+            return;
         }
-        let checked = sim_human_t::decode(&msg.data)
+        let checked = sim_human_t::decode(msg.data)
             .map_err(|_| "undecodable or wrong fingerprint")
             .and_then(|m| Ok((validate::sim_human(&m, msg.recv_utime)?, m.source)));
         let (sample, source) = match checked {
             Ok(v) => v,
             Err(why) => {
                 reject(counters, SIM_HUMAN, why);
-                continue;
+                return;
             }
         };
-        if !seqs.check(&source, sample.seq) {
+        if !self.seqs.check(&source, sample.seq) {
             reject(counters, SIM_HUMAN, "seq not increasing");
-            continue;
+            return;
         }
         counters
             .last_accepted_utime
@@ -341,6 +474,7 @@ async fn sim_human_task(sub: Subscription, shared: Arc<Shared>, world: WorldOpti
         if shared.inputs.sim_human.push(sample).is_err() {
             counters.dropped.fetch_add(1, Ordering::Relaxed);
         }
+        shared.inputs.wake_loop.wake();
     }
 }
 
@@ -357,6 +491,7 @@ async fn estop_task(sub: Subscription, shared: Arc<Shared>) {
                 if !shared.inputs.estop.load(Ordering::Acquire) {
                     shared.inputs.estop_seq.store(m.seq, Ordering::Release);
                     shared.inputs.estop.store(true, Ordering::Release);
+                    shared.inputs.wake_loop.wake();
                     tracing::warn!(source = %m.source, reason = %m.reason, "E-STOP");
                 }
             }
@@ -379,6 +514,58 @@ mod tests {
             z_max: impedance(cfg.controller().z_max),
             controller: controller_config(&cfg),
         }
+    }
+
+    /// Lockstep: the world inputs reach the loop's queues from the handler (on memq, the
+    /// publisher's own thread: no runtime at all), validated and counted like the task does,
+    /// and the loop thread is woken.
+    #[test]
+    fn lockstep_world_inputs_are_handed_over_without_a_task() {
+        let lcm = Lcm::new("memq://").unwrap_or_else(|e| panic!("lcm: {e}"));
+        let shared = Arc::new(Shared::new(16));
+        let world = WorldOptions {
+            road_from_bus: true,
+            sim_human_accepted: true,
+            ..WorldOptions::from_config(&Config::default())
+        };
+        let subs = InputSubscriptions::with_world(&lcm, Some((shared.clone(), world)))
+            .unwrap_or_else(|e| panic!("subscribe: {e}"));
+        shared.inputs.wake_loop.register_current();
+        let road = |seq: i64, torque_nm: f64| road_torque_t {
+            utime: 1,
+            seq,
+            tick: 100,
+            valid_ticks: 10,
+            wheel_tick: 99,
+            trial_id: 3,
+            torque_nm,
+            source: "test".into(),
+        };
+        for m in [road(1, 0.5), road(1, 0.6), road(2, f64::NAN)] {
+            lcm.publish(ROAD_TORQUE, &m.encode().unwrap_or_else(|e| panic!("{e}")))
+                .unwrap_or_else(|e| panic!("publish: {e}"));
+        }
+        let got = shared
+            .inputs
+            .road
+            .pop()
+            .unwrap_or_else(|| panic!("no road sample"));
+        assert_eq!(
+            (got.seq, got.tick, got.valid_ticks, got.trial_id),
+            (1, 100, 10, 3)
+        );
+        assert!(
+            shared.inputs.road.pop().is_none(),
+            "the stale seq and the NaN were refused"
+        );
+        let c = &shared.counters.road_torque;
+        assert_eq!(c.received.load(Ordering::Relaxed), 3);
+        assert_eq!(c.rejected.load(Ordering::Relaxed), 2);
+        // The wake is pending: this park returns at once.
+        let t = std::time::Instant::now();
+        std::thread::park_timeout(std::time::Duration::from_secs(10));
+        assert!(t.elapsed() < std::time::Duration::from_secs(5));
+        drop(subs);
     }
 
     /// A backlog of junk on HSC_TRIAL_CMD queued ahead of an E-stop: with the per-task budget
@@ -407,7 +594,7 @@ mod tests {
             .build()
             .unwrap_or_else(|e| panic!("runtime: {e}"));
         let commands_before_estop = rt.block_on(async {
-            subs.spawn(
+            let _handlers = subs.spawn(
                 shared.clone(),
                 limits(),
                 WorldOptions::from_config(&Config::default()),

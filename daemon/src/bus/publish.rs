@@ -4,6 +4,12 @@
 //! flood there cannot starve it, and its idle wait is ~200 µs rather than tokio's ms timer.
 //! Runs until the loop has stopped and every queue is empty (the flush on shutdown).
 //!
+//! The idle wait: on the real-time clock a plain sleep of [`IDLE_POLL`]. On the manual clock a
+//! park of at most as long, which the loop ends early (`Outputs::wake_publisher`) when it starts
+//! to wait for the bus under lockstep: the wheel state a lockstep world needs to compute its
+//! next block then goes out at once instead of after up to one idle wait — that wait was half
+//! the round trip of a lockstep driving trial (daemon/README.md, "Threads").
+//!
 //! Sequence numbers are the loop's (`EventRecord::seq`, `StatusRecord::seq`): what the loop
 //! dropped on a full queue is a gap on the bus, and counted in status_t.*_dropped.
 
@@ -31,6 +37,8 @@ pub struct PublisherInfo {
     pub config_hash: String,
     /// The hardware bridge's statistics (status_t.link_*); None on the simulated set.
     pub link: Option<hsc_drivers::hardware::LinkStatsHandle>,
+    /// The loop runs on the manual clock: idle waits are parks the loop may end early.
+    pub manual_clock: bool,
 }
 
 /// What the publisher counted.
@@ -56,6 +64,12 @@ pub fn run(
     info: PublisherInfo,
     mut journal: Option<Box<dyn Write + Send>>,
 ) -> PublishCounts {
+    // Registered only on the manual clock: on the real-time one nothing ever wakes this thread
+    // and its idle wait stays the plain sleep it always was.
+    let wakeable = info.manual_clock;
+    if wakeable {
+        shared.outputs.wake_publisher.register_current();
+    }
     let mut p = Publisher {
         lcm,
         info,
@@ -70,7 +84,11 @@ pub fn run(
             break;
         }
         if n == 0 {
-            std::thread::sleep(IDLE_POLL);
+            if wakeable {
+                std::thread::park_timeout(IDLE_POLL);
+            } else {
+                std::thread::sleep(IDLE_POLL);
+            }
         }
     }
     if let Some(j) = journal.as_mut()

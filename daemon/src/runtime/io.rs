@@ -5,9 +5,14 @@
 //! [`push_counted`] for the one exception, the manual clock's back-pressure). A full output
 //! queue drops the record and counts it per queue ([`OutputDrops`]); events and statuses carry
 //! the seq the loop gave them, so a drop is also a gap on the bus.
+//!
+//! Under lockstep the two sides also wake each other ([`ThreadWaker`]): the loop wakes the
+//! publisher when it starts waiting for the bus, the bus tasks wake the loop when they hand it
+//! an input. On the real-time clock neither waker is registered and nothing changes.
 
-use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicI64, AtomicU64, Ordering};
+use std::sync::{Arc, OnceLock};
+use std::thread::Thread;
 use std::time::{Duration, Instant};
 
 use hsc_control::{Condition, Controller, CostTerms, Impedance, Solver};
@@ -27,6 +32,35 @@ pub const WORLD_QUEUE: usize = 1024;
 /// Messages of each world input the loop takes at most per tick outside a lockstep trial
 /// (keeping the newest); the rest wait for the next tick.
 pub const WORLD_PER_TICK: usize = 64;
+
+/// A thread that waits in a timed `std::thread::park_timeout` and that another thread may wake
+/// early. Empty until that thread registers itself ([`Self::register_current`]); waking an
+/// empty one does nothing (one atomic load). Waking a registered one is `Thread::unpark`: an
+/// atomic swap of its park token, plus a futex wake only when it is parked — it never blocks
+/// and never allocates, so the loop thread may call it. A wake is never lost: one that comes
+/// before the park makes the park return at once. The woken thread always re-checks what it
+/// waits for (a park may also end by its timeout or spuriously).
+#[derive(Debug, Default)]
+pub struct ThreadWaker(OnceLock<Thread>);
+
+impl ThreadWaker {
+    /// Registers the calling thread (once; a later call from any thread is ignored).
+    pub fn register_current(&self) {
+        let _ = self.0.set(std::thread::current());
+    }
+
+    /// A thread is registered.
+    pub fn is_registered(&self) -> bool {
+        self.0.get().is_some()
+    }
+
+    /// Wakes the registered thread from its park (or makes its next park return at once).
+    pub fn wake(&self) {
+        if let Some(t) = self.0.get() {
+            t.unpark();
+        }
+    }
+}
 
 /// A validated HSC_ROAD_TORQUE as the loop consumes it.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -179,6 +213,10 @@ pub struct Inputs {
     /// Controllers the loop swapped out, dropped by the publisher thread (freeing is not
     /// RT-safe). Loop → publisher, like the outputs.
     pub retired: Spsc<Box<Controller>>,
+    /// The loop thread while lockstep is on (registered by `run_loop`; empty on the real-time
+    /// clock): the bus tasks wake it after every input they hand over, so a lockstep wait ends
+    /// when its input arrives rather than at its next poll (`lockstep.rs`).
+    pub wake_loop: ThreadWaker,
 }
 
 impl Default for Inputs {
@@ -193,6 +231,7 @@ impl Default for Inputs {
             estop_seq: AtomicI64::new(-1),
             estop_via_command: AtomicBool::new(false),
             retired: Spsc::from_loop(COMMAND_QUEUE),
+            wake_loop: ThreadWaker::default(),
         }
     }
 }
@@ -393,6 +432,10 @@ pub struct Outputs {
     pub applied: Spsc<AppliedRecord>,
     /// Records dropped because their queue was full.
     pub drops: OutputDrops,
+    /// The publisher thread on the manual clock (registered by `publish::run`; empty on the
+    /// real-time clock, whose publisher only ever sleeps): the loop wakes it when it starts a
+    /// lockstep wait, so the records the bus side waits for go out at once.
+    pub wake_publisher: ThreadWaker,
 }
 
 impl Outputs {
@@ -405,6 +448,7 @@ impl Outputs {
             status: Spsc::from_loop(64),
             applied: Spsc::from_loop(1024),
             drops: OutputDrops::default(),
+            wake_publisher: ThreadWaker::default(),
         }
     }
 
@@ -448,7 +492,10 @@ impl Outputs {
 /// `dropped`; the loop never blocks. Manual clock (`wait` true): nobody waits on the deadlines,
 /// so the loop yields until the publisher made room (up to a second, then drops and counts): a
 /// simulated run loses nothing however fast it runs. This is the one place the loop waits for
-/// another thread, and only on the manual clock (no deadline to miss).
+/// another thread, and only on the manual clock (no deadline to miss). It does not wake the
+/// publisher ([`Outputs::wake_publisher`]): a free-running manual clock (outside a lockstep
+/// trial, without `--lockstep-hold`) is paced by the publisher's idle wait, and waking it here
+/// made that free run flood the bus with wheel states (≈ 130 k/s) until listeners lost messages.
 pub fn push_counted<T>(q: &Spsc<T>, dropped: &AtomicU64, item: T, wait: bool) {
     let mut item = item;
     let mut started: Option<Instant> = None;
@@ -609,6 +656,38 @@ mod tests {
             sim_human_stale: false,
             sim_human_age_s: None,
         }
+    }
+
+    /// A wake that comes before the park is kept (the park returns at once); one from another
+    /// thread ends a long park early; an unregistered waker wakes nobody.
+    #[test]
+    fn a_thread_waker_is_never_lost_and_ends_a_park_early() {
+        ThreadWaker::default().wake();
+        let w = Arc::new(ThreadWaker::default());
+        w.register_current();
+        assert!(w.is_registered());
+        w.wake();
+        let t = Instant::now();
+        std::thread::park_timeout(Duration::from_secs(10));
+        assert!(
+            t.elapsed() < Duration::from_secs(5),
+            "the early wake was lost"
+        );
+        let w2 = w.clone();
+        let waker = std::thread::spawn(move || {
+            std::thread::sleep(Duration::from_millis(20));
+            w2.wake();
+        });
+        let t = Instant::now();
+        // Spurious returns are allowed: park until the wake or the (long) timeout.
+        while t.elapsed() < Duration::from_millis(15) {
+            std::thread::park_timeout(Duration::from_secs(10));
+        }
+        assert!(
+            t.elapsed() < Duration::from_secs(5),
+            "the wake did not end the park"
+        );
+        waker.join().ok();
     }
 
     #[test]

@@ -14,6 +14,16 @@
 //! latches INVALID_INPUT (FAULT_WATCHDOG) after a WARNING `LOCKSTEP_TIMEOUT` event, which ends
 //! the trial like any fault. Outside a trial the manual clock free-runs as without lockstep.
 //!
+//! Waking, not polling: when a wait starts the loop wakes the publisher (the records the bus
+//! side waits for, e.g. the wheel state that releases the world's next block, go out at once
+//! instead of after the publisher's idle wait), then parks; the bus side (its tasks, and the
+//! world inputs' handlers on the receive thread, `bus/inputs.rs`) wakes it after every input it
+//! hands over (`Inputs::wake_loop`), so a wait ends when its input arrives. The park
+//! still times out after [`POLL`], so the stop flag (set by a signal handler, which wakes
+//! nobody) and the timeout are seen as before. Both wakes are `Thread::unpark` (an atomic swap,
+//! a futex wake if the thread is parked): never blocking, never allocating, and a wake that
+//! comes before the park is not lost. None of this runs on the real-time clock (no lockstep).
+//!
 //! Bit-exact runs: inside a lockstep trial, intents are read in trial time (integer ticks and
 //! µs from the trial's start, `TrialFrame`) rather than absolute loop time, so the rounding
 //! does not depend on which tick the trial happened to start on (the idle loop free-runs).
@@ -57,8 +67,11 @@ use crate::safety::{FaultKind, FaultSet};
 pub const DEFAULT_TIMEOUT: Duration = Duration::from_secs(5);
 /// Slack on sample times (k·Ts rounding).
 const SLACK_S: f64 = 1e-9;
-/// Pause between polls of the input queues while waiting.
-const POLL: Duration = Duration::from_micros(50);
+/// Longest park between looks at the input queues while waiting. The bus tasks end it early
+/// when they hand over an input, so this bounds only how late the stop flag (a signal, which
+/// wakes nobody) and the timeout are seen, and how many idle wake-ups a wait costs (the 50 µs
+/// poll this replaced woke the loop ~5 times per world block on the 2-CPU machine).
+const POLL: Duration = Duration::from_millis(1);
 
 /// Whether `msg` was made for controller sample `k` of the running trial and reaches its
 /// horizon: preview sample 0 lies at sample k − 1 or k (an older one was made for an earlier
@@ -143,6 +156,8 @@ impl<S: DriverSet> LoopCore<S> {
             return;
         }
         use std::sync::atomic::Ordering::Acquire;
+        // The answer of the command that released the last tick goes out now.
+        self.shared.outputs.wake_publisher.wake();
         loop {
             if self.shared.stop.load(Acquire)
                 || (!self.estop_seen && self.shared.inputs.estop.load(Acquire))
@@ -153,7 +168,7 @@ impl<S: DriverSet> LoopCore<S> {
                 self.held_command = Some(cmd);
                 return;
             }
-            std::thread::sleep(POLL);
+            std::thread::park_timeout(POLL);
         }
     }
 
@@ -261,6 +276,11 @@ impl<S: DriverSet> LoopCore<S> {
             let Some(missing) = missing else {
                 return;
             };
+            if started.is_none() {
+                // What the bus side needs to send this input (the wheel states so far, the
+                // authority step) goes out now, not at the publisher's next idle poll.
+                self.shared.outputs.wake_publisher.wake();
+            }
             let started = *started.get_or_insert_with(Instant::now);
             let inputs = &self.shared.inputs;
             if self.shared.stop.load(std::sync::atomic::Ordering::Acquire) {
@@ -292,7 +312,7 @@ impl<S: DriverSet> LoopCore<S> {
                 self.apply_faults(FaultSet::only(FaultKind::InvalidInput));
                 return;
             }
-            std::thread::sleep(POLL);
+            std::thread::park_timeout(POLL);
         }
     }
 }

@@ -26,6 +26,7 @@ fn info() -> PublisherInfo {
         version: "test".into(),
         config_hash: "0".into(),
         link: None,
+        manual_clock: false,
     }
 }
 

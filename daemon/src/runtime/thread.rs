@@ -20,6 +20,11 @@ pub fn run_loop<S: DriverSet, C: Clock>(core: &mut LoopCore<S>, clock: &mut C) -
     let period = core.params().period_ns;
     let max_ticks = core.params().max_ticks;
     let shared: Arc<Shared> = core.shared.clone();
+    if core.lockstep.is_some() {
+        // Lockstep (manual clock only): the bus tasks wake this thread from its lockstep waits.
+        // On the real-time clock nothing is registered and the bus tasks wake nobody.
+        shared.inputs.wake_loop.register_current();
+    }
     let mut tick: u64 = 0;
     loop {
         if shared.stop.load(Ordering::Acquire) || max_ticks.is_some_and(|m| tick >= m) {

@@ -126,8 +126,10 @@ impl Rig {
         }
     }
 
+    /// Like the bus tasks: the input, then a wake of the loop (`Inputs::wake_loop`).
     fn command(&self, seq: i64, kind: CommandKind) {
         assert!(self.shared.inputs.commands.push(cmd(seq, kind)).is_ok());
+        self.shared.inputs.wake_loop.wake();
     }
 
     /// A command with its `utime` (a CMD_PING's target on a held loop; epoch 0 here).
@@ -137,6 +139,7 @@ impl Rig {
             ..cmd(seq, kind)
         };
         assert!(self.shared.inputs.commands.push(c).is_ok());
+        self.shared.inputs.wake_loop.wake();
     }
 
     /// Waits for command `seq`'s answer; its tick.
@@ -225,6 +228,7 @@ impl Rig {
         };
         let _ = self.shared.inputs.human.force_push(human);
         let _ = self.shared.inputs.automation.force_push(auto);
+        self.shared.inputs.wake_loop.wake();
     }
 
     fn finish(mut self) -> Seen {
@@ -594,6 +598,7 @@ impl Rig {
             };
             assert!(self.shared.inputs.sim_human.push(hands).is_ok());
         }
+        self.shared.inputs.wake_loop.wake();
     }
 }
 

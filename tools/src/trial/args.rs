@@ -57,6 +57,11 @@ pub struct RunArgs {
     /// moved aside first.
     #[arg(long)]
     pub retry_failed: bool,
+    /// Serve the participant's screen and the experimenter's view (hsc-view, next to this
+    /// binary) for the drive trials, on ADDR (default 127.0.0.1:8460; off loopback the
+    /// E-stop needs the token: set HSC_VIEW_TOKEN). Restarted with each trial's scenario.
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = "127.0.0.1:8460")]
+    pub view: Option<String>,
     /// Do not write the report plots at the end.
     #[arg(long)]
     pub no_report: bool,

@@ -39,26 +39,7 @@ pub const SCENARIO_FILE: &str = "scenario.toml";
 
 /// `hsc-drive` next to the running executable, else on PATH.
 pub fn hsc_drive_bin() -> anyhow::Result<PathBuf> {
-    let exe = std::env::current_exe().context("finding this executable")?;
-    let dir = exe.parent().context("no folder above this executable")?;
-    let on_path = std::env::var_os("PATH")
-        .map(|p| {
-            std::env::split_paths(&p)
-                .map(|d| d.join("hsc-drive"))
-                .collect::<Vec<_>>()
-        })
-        .unwrap_or_default();
-    [dir.join("hsc-drive"), dir.join("../hsc-drive")]
-        .into_iter()
-        .chain(on_path)
-        .find(|c| c.is_file())
-        .with_context(|| {
-            format!(
-                "hsc-drive not found next to {} nor on PATH (build it: `cargo build -p \
-                 hsc-drive-tool --bin hsc-drive`)",
-                exe.display()
-            )
-        })
+    sibling_bin("hsc-drive")
 }
 
 /// The participant of trial `t` in the drive scenario at `path` (see the module doc).
@@ -260,4 +241,72 @@ impl Drop for World {
             self.kill();
         }
     }
+}
+
+/// `--view`: hsc-view (found like hsc-drive) serving the trial's scenario, for the participant's
+/// screen and the experimenter's view; restarted with each drive trial's scenario (the pages
+/// reload when their scene changes) and stopped after it.
+#[derive(Debug)]
+pub struct View {
+    child: Child,
+}
+
+impl View {
+    /// Starts hsc-view on `bind` for `scenario`, its log in the trial folder.
+    pub fn start(scenario: &str, folder: &Path, url: &str, bind: &str) -> anyhow::Result<Self> {
+        let bin = sibling_bin("hsc-view")?;
+        let log =
+            std::fs::File::create(folder.join("hsc-view.log")).context("creating hsc-view.log")?;
+        let child = Command::new(bin)
+            .arg(scenario)
+            .args(["--bind", bind, "--lcm-url", url])
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(log)
+            .spawn()
+            .context("starting hsc-view")?;
+        Ok(Self { child })
+    }
+}
+
+impl Drop for View {
+    fn drop(&mut self) {
+        // SIGTERM lets it close its pages' sockets; then make sure it is gone.
+        // SAFETY: kill(2) on our own child's pid; no memory is touched.
+        unsafe {
+            libc::kill(self.child.id() as i32, libc::SIGTERM);
+        }
+        let end = Instant::now() + Duration::from_secs(2);
+        while Instant::now() < end {
+            if let Ok(Some(_)) = self.child.try_wait() {
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+/// A tool binary next to the running executable, else on PATH.
+fn sibling_bin(name: &str) -> anyhow::Result<PathBuf> {
+    let exe = std::env::current_exe().context("finding this executable")?;
+    let dir = exe.parent().context("no folder above this executable")?;
+    let on_path = std::env::var_os("PATH")
+        .map(|p| {
+            std::env::split_paths(&p)
+                .map(|d| d.join(name))
+                .collect::<Vec<_>>()
+        })
+        .unwrap_or_default();
+    [dir.join(name), dir.join("..").join(name)]
+        .into_iter()
+        .chain(on_path)
+        .find(|c| c.is_file())
+        .with_context(|| {
+            format!(
+                "{name} not found next to {} nor on PATH (build it: `cargo build --bins`)",
+                exe.display()
+            )
+        })
 }

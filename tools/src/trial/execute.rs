@@ -10,7 +10,7 @@ use anyhow::{Context, bail};
 use hsc_lcmtypes::hsc::trial_cmd_t;
 
 use super::bus::{CmdFields, Daemon, Stop};
-use super::drive::{self, World, WorldArgs};
+use super::drive::{self, View, World, WorldArgs};
 use super::intents::IntentPlayer;
 use super::lockstep::{Samples, StepWatch};
 use super::metrics;
@@ -188,7 +188,12 @@ pub(super) fn run_trial(
     // Lockstep: the trial's start and end on the daemon's timeline (ARM and DISARM answers).
     let mut times = (0i64, 0i64);
     let mut player: Option<IntentPlayer> = None;
-    // A drive scenario's world, started before ARM so it sees the trial start.
+    // The screens first (pages connect while the world starts), then the world, before ARM
+    // so it sees the trial start.
+    let _view = match (&drive_path, &ctx.opts.view) {
+        (Some(path), Some(bind)) => Some(View::start(path, folder, &ctx.opts.url, bind)?),
+        _ => None,
+    };
     let mut world = match &drive_path {
         Some(path) => {
             let participant = drive::participant(p, t, path)?;

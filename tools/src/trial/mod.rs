@@ -66,6 +66,7 @@ pub fn run() -> anyhow::Result<ExitCode> {
             quiet,
             no_report: a.no_report,
             retry_failed: a.retry_failed,
+            view: a.view,
         }),
         TrialCommand::Report { dir } => {
             report::run(&dir, quiet)?;

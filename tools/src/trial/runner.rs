@@ -40,6 +40,8 @@ pub struct RunOptions {
     pub no_report: bool,
     /// Rerun trials an earlier run marked failed.
     pub retry_failed: bool,
+    /// `--view`: serve hsc-view on this address for the drive trials.
+    pub view: Option<String>,
 }
 
 pub fn run(opts: &RunOptions) -> anyhow::Result<ExitCode> {
@@ -174,6 +176,12 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<ExitCode> {
             status.driver,
             if opts.rehearse { ", REHEARSAL" } else { "" }
         );
+        if let Some(bind) = &opts.view {
+            eprintln!(
+                "hsc-view (drive trials): http://{bind}/ the participant's screen, \
+                 http://{bind}/experimenter the experimenter's view"
+            );
+        }
     }
     let mut exit = Exit::Success;
     let mut ran_any = false;

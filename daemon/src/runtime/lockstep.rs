@@ -19,7 +19,7 @@
 //! instead of after the publisher's idle wait), then parks; the bus side (its tasks, and the
 //! world inputs' handlers on the receive thread, `bus/inputs.rs`) wakes it after every input it
 //! hands over (`Inputs::wake_loop`), so a wait ends when its input arrives. The park
-//! still times out after [`POLL`], so the stop flag (set by a signal handler, which wakes
+//! still times out after `POLL`, so the stop flag (set by a signal handler, which wakes
 //! nobody) and the timeout are seen as before. Both wakes are `Thread::unpark` (an atomic swap,
 //! a futex wake if the thread is parked): never blocking, never allocating, and a wake that
 //! comes before the park is not lost. None of this runs on the real-time clock (no lockstep).
@@ -145,7 +145,7 @@ impl<S: DriverSet> LoopCore<S> {
     /// Called by the loop thread before each tick after tick 0 (`next_ns`: that tick's loop
     /// time). While held, returns only once the tick has a reason to run: a trial command
     /// (taken off the queue here and applied on that tick, one per tick), or a CMD_PING's time
-    /// not yet reached ([`Self::start_advance`]), or the E-stop or stop flag. So between
+    /// not yet reached (`start_advance`), or the E-stop or stop flag. So between
     /// lockstep trials loop time passes only on request and every command acts on a tick
     /// fixed by the commands before it, never by the wall clock.
     pub fn hold_wait(&mut self, next_ns: u64) {

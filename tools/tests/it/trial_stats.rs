@@ -151,6 +151,8 @@ fn pairs(
 
 #[test]
 fn statistics_match_scipy() {
+    // CPU-heavy (scipy, many cases): not beside the timing-sensitive daemon tests.
+    let _heavy = crate::support::serial();
     // (data, the Wilcoxon method scipy's 'auto' takes for it)
     let sets = vec![
         (pairs(1, 8, 0.3, None, 0), Some(WilcoxonMethod::Exact)),
@@ -322,6 +324,7 @@ fn record(id: u32, p: &str, c: &str, s: &str, rep: u32, g: &mut Lcg) -> TrialRec
 /// scenarios, 2 repetitions): stats.csv, rm_anova.csv against scipy from its tidy.csv.
 #[test]
 fn report_stats_match_scipy_on_its_own_tidy_table() {
+    let _heavy = crate::support::serial();
     let dir = tempfile::tempdir().expect("tempdir");
     let mut g = Lcg(7);
     let mut id = 0;

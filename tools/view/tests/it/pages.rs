@@ -191,9 +191,20 @@ fn driver_view_markings_follow_the_vehicle_and_obstacles_are_drawn() {
         b.eval(&page, &format!("{ds}.s")),
         b.eval(&page, &format!("{ds}.y"))
     );
-    let (png, img) = b.screenshot(&page);
+    // The page's state has moved; the compositor's picture can lag it by a frame or two on a
+    // loaded machine, so look again (a few times, 300 ms apart) before judging the pixels.
+    let mut attempt = 0;
+    let (png, rows) = loop {
+        let (png, img) = b.screenshot(&page);
+        let rows = markings_around_centre(&img, 1.0);
+        attempt += 1;
+        let moved = rows.len() >= 8 && rows.iter().all(|&(_, l, r)| (l + r) / 2.0 > 3.0);
+        if moved || attempt >= 5 {
+            break (png, rows);
+        }
+        std::thread::sleep(Duration::from_millis(300));
+    };
     save_screenshot("hsc-view-driver-offset.png", &png, false);
-    let rows = markings_around_centre(&img, 1.0);
     assert!(rows.len() >= 8, "markings found on {} rows", rows.len());
     for &(y, l, r) in &rows {
         assert!(

@@ -660,6 +660,24 @@ fn a_running_hscd_accepts_the_intents() {
         "--duration",
         "6",
     ]);
+    // The trial starts only once the daemon has the previews: a controller step before the
+    // first intent arrives holds them (rightly), and hsc-intent's start-up on a loaded machine
+    // can take longer than the two commands below.
+    let flowing = Instant::now() + Duration::from_secs(20);
+    while !seen
+        .status
+        .iter()
+        .any(|s| s.human_intent_received > 0 && s.automation_intent_received > 0)
+        && Instant::now() < flowing
+    {
+        seen.pump(&all, Duration::from_millis(50));
+    }
+    assert!(
+        seen.status
+            .iter()
+            .any(|s| s.human_intent_received > 0 && s.automation_intent_received > 0),
+        "hscd reported no intents within 20 s of starting hsc-intent"
+    );
     // Arm and start a trial so the controller consumes the previews every Ts.
     let seq0 = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)

@@ -1,6 +1,6 @@
 //! `hsc-calibrate`: the CLI. `rig` runs the guided steps against the device; `grip-fit` fits
-//! the grip-force → K_H line from recorded pairs. Both write the calibration file the hardware
-//! driver loads (starting from `--from`, or the nominal rig).
+//! the grip-force → K_H line from recorded pairs; `nominal` writes the nominal rig. Each writes
+//! the calibration file the hardware driver loads (starting from `--from`, or the nominal rig).
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -74,6 +74,14 @@ pub enum Cmd {
         #[arg(long, default_value_t = 0.05)]
         monotone_tolerance: f64,
     },
+    /// Writes the nominal rig's calibration (the data-sheet values the emulator's default truth
+    /// also uses): a starting point for `rig --from`, and what hscd needs to run the hardware
+    /// set against `hsc-bridge-emu` out of the box.
+    Nominal {
+        /// Where to write it.
+        #[arg(long)]
+        out: PathBuf,
+    },
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -122,6 +130,10 @@ pub fn read_pairs(path: &Path) -> anyhow::Result<Vec<(f64, f64)>> {
 pub fn run(args: Args) -> anyhow::Result<()> {
     let mut out = std::io::stdout().lock();
     match args.command {
+        Cmd::Nominal { out: file } => {
+            HardwareCalibration::nominal().save(&file)?;
+            writeln!(out, "wrote {}", file.display())?;
+        }
         Cmd::GripFit {
             pairs,
             from,

@@ -5,6 +5,7 @@
 //! - [`hsc_intent`], [`hsc_log`], [`hsc_sim`], [`hsc_spy`], [`hsc_trial`]: the experimenter's
 //!   tools, against the official LCM where the issue asks for it.
 //! - [`bridge_emu`], [`calibrate`]: the hardware bridge emulator and hsc-calibrate.
+//! - [`first_steps`]: the hardware guide's first commands, as written, on the emulator.
 //! - [`trial_stats`]: hsc-trial report's statistics against scipy.
 //! - [`support`]: what the modules share.
 //!
@@ -12,6 +13,7 @@
 
 mod bridge_emu;
 mod calibrate;
+mod first_steps;
 mod hsc_intent;
 mod hsc_log;
 mod hsc_sim;

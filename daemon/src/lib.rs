@@ -9,11 +9,13 @@
 //! - [`bus`]: LCM inputs (decode, validate, forward) and outputs (publisher thread).
 //! - [`app`]: wiring, lifecycle and shutdown of the `hscd` binary.
 //! - [`doctor`]: `hscd --doctor`, where the bus would go (interface, route, ttl).
+//! - [`replay`]: the loop re-executed offline on recorded inputs (`hsc-replay`).
 
 pub mod app;
 pub mod bus;
 pub mod config;
 pub mod doctor;
+pub mod replay;
 pub mod runtime;
 pub mod safety;
 pub mod state;

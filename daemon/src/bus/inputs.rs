@@ -261,43 +261,13 @@ async fn command_task(sub: Subscription, shared: Arc<Shared>, limits: CommandLim
             continue;
         };
         let fresh = seqs.check(&m.source, m.seq);
-        let verdict = if fresh || m.command == trial_cmd_t::CMD_ESTOP {
-            validate::trial_command(&m, &limits)
-        } else {
-            Err((
-                event_t::REASON_STALE_SEQ,
-                "seq not greater than the last one seen",
-            ))
-        };
-        let cmd = match verdict {
-            Ok(v) => {
-                counters
-                    .last_accepted_utime
-                    .store(msg.recv_utime, Ordering::Relaxed);
-                LoopCommand {
-                    seq: m.seq,
-                    command: m.command,
-                    verdict: Ok(v.kind),
-                    params: v.params,
-                    controller: v.controller,
-                    recv_utime: msg.recv_utime,
-                    utime: m.utime,
-                }
-            }
-            Err(refusal) => {
-                reject(counters, TRIAL_CMD, refusal.1);
-                // Forwarded anyway so the loop answers it on HSC_EVENT; it acts on nothing.
-                LoopCommand {
-                    seq: m.seq,
-                    command: m.command,
-                    verdict: Err(refusal),
-                    params: None,
-                    controller: None,
-                    recv_utime: msg.recv_utime,
-                    utime: m.utime,
-                }
-            }
-        };
+        let (cmd, refused) = loop_command(&m, msg.recv_utime, fresh, &limits);
+        match refused {
+            None => counters
+                .last_accepted_utime
+                .store(msg.recv_utime, Ordering::Relaxed),
+            Some(why) => reject(counters, TRIAL_CMD, why),
+        }
         // A CMD_ESTOP is queued before its flag is set: whichever the loop sees first, it
         // E-stops on that tick and answers on the same tick (flag first and queue second could
         // put the answer a tick after the transition, were the loop to run in between).
@@ -321,6 +291,52 @@ async fn command_task(sub: Subscription, shared: Arc<Shared>, limits: CommandLim
             tracing::warn!("trial command queue full; command dropped unanswered");
         }
         shared.inputs.wake_loop.wake();
+    }
+}
+
+/// The loop's form of one decoded trial command (`fresh`: its seq is greater than its sender's
+/// last): validated and, for START_TRIAL / SET_CONDITION, with its controller built. A refused
+/// command is still forwarded (the loop answers it on HSC_EVENT); the second value is why it
+/// was refused. Pure apart from building the controller; `crate::replay` uses it too.
+pub fn loop_command(
+    m: &trial_cmd_t,
+    recv_utime: i64,
+    fresh: bool,
+    limits: &CommandLimits,
+) -> (LoopCommand, Option<&'static str>) {
+    let verdict = if fresh || m.command == trial_cmd_t::CMD_ESTOP {
+        validate::trial_command(m, limits)
+    } else {
+        Err((
+            event_t::REASON_STALE_SEQ,
+            "seq not greater than the last one seen",
+        ))
+    };
+    match verdict {
+        Ok(v) => (
+            LoopCommand {
+                seq: m.seq,
+                command: m.command,
+                verdict: Ok(v.kind),
+                params: v.params,
+                controller: v.controller,
+                recv_utime,
+                utime: m.utime,
+            },
+            None,
+        ),
+        Err(refusal) => (
+            LoopCommand {
+                seq: m.seq,
+                command: m.command,
+                verdict: Err(refusal),
+                params: None,
+                controller: None,
+                recv_utime,
+                utime: m.utime,
+            },
+            Some(refusal.1),
+        ),
     }
 }
 

@@ -107,10 +107,6 @@ struct Publisher {
 }
 
 impl Publisher {
-    fn utime(&self, loop_ns: u64) -> i64 {
-        self.info.epoch_utime + (loop_ns / 1000) as i64
-    }
-
     fn send<M: lcm::Message>(&mut self, channel: &str, msg: &M) {
         self.buf.clear();
         let ok =
@@ -161,87 +157,19 @@ impl Publisher {
     }
 
     fn wheel(&mut self, w: &WheelRecord) {
-        let msg = wheel_state_t {
-            utime: self.utime(w.actual_ns),
-            tick: w.tick as i64,
-            scheduled_ns: w.scheduled_ns as i64,
-            actual_ns: w.actual_ns as i64,
-            angle_rad: w.angle_rad,
-            rate_rad_s: w.rate_rad_s,
-            encoder_counts: w.encoder_counts,
-            theta_h_rad: w.theta_h_rad,
-            theta_a_rad: w.theta_a_rad,
-            torque_requested_nm: w.torque_requested_nm,
-            torque_applied_nm: w.torque_applied_nm,
-            grip_force_n: w.grip_force_n,
-            state: state_code(w.state),
-            fault_flags: w.fault_bits,
-            limiter_flags: w.limiter_bits,
-        };
+        let msg = wheel_message(w, self.info.epoch_utime);
         self.send(WHEEL_STATE, &msg);
         self.counts.wheel += 1;
     }
 
     fn authority(&mut self, a: &AuthorityRecord) {
-        let (k_h, k_a) = (a.z_h.k_nm_per_rad, a.z_a_next.k_nm_per_rad);
-        let share = if k_h + k_a > 0.0 {
-            k_a / (k_h + k_a)
-        } else {
-            0.5
-        };
-        let msg = authority_t {
-            utime: self.utime(a.loop_ns),
-            tick: a.tick as i64,
-            step: a.step as i64,
-            k_h_nm_per_rad: k_h,
-            b_h_nms_per_rad: a.z_h.b_nms_per_rad,
-            k_a_nm_per_rad: k_a,
-            b_a_nms_per_rad: a.z_a_next.b_nms_per_rad,
-            gamma_b_nms_per_rad: a.gamma.b_nms_per_rad,
-            gamma_k_nm_per_rad: a.gamma.k_nm_per_rad,
-            authority_share: share,
-            tau_h_nm: a.tau_h_nm,
-            tau_a_nm: a.tau_a_nm,
-            conflict_nm: (a.tau_h_nm - a.tau_a_nm).abs(),
-            total_nm: a.tau_h_nm + a.tau_a_nm,
-            epsilon_nm: a.eps_nm,
-            cost_total: a.cost.total,
-            cost_disagreement: a.cost.disagreement,
-            cost_safety: a.cost.safety_floor,
-            cost_smoothing: a.cost.tie_break,
-            active_set_size: a.active_set_size as i32,
-            solver_iterations: a.iterations as i32,
-            solver_time_us: a.solver_time_ns as f64 / 1000.0,
-            preview_held: a.preview_held,
-            condition: condition_code(a.condition),
-            solver: solver_code(a.solver),
-            trial_id: a.trial_id,
-        };
+        let msg = authority_message(a, self.info.epoch_utime);
         self.send(AUTHORITY, &msg);
         self.counts.authority += 1;
     }
 
     fn event(&mut self, e: &EventRecord) {
-        let text = if e.detail.is_empty() {
-            e.subject.to_owned()
-        } else {
-            format!("{}: {}", e.subject, e.detail)
-        };
-        let msg = event_t {
-            utime: self.utime(e.loop_ns),
-            seq: e.seq,
-            tick: e.tick as i64,
-            kind: e.kind,
-            from_state: state_code(e.from),
-            to_state: state_code(e.to),
-            fault_flags: e.fault_bits,
-            cmd_seq: e.cmd_seq,
-            command: e.command,
-            reason: e.reason,
-            text,
-            trial_id: e.trial_id,
-            condition: condition_code(e.condition),
-        };
+        let msg = event_message(e, self.info.epoch_utime);
         tracing::info!(
             seq = e.seq,
             tick = e.tick,
@@ -257,85 +185,182 @@ impl Publisher {
     }
 
     fn status(&mut self, st: &StatusRecord, s: &Shared) {
-        let utime = self.utime(st.actual_ns);
-        let age = |c: &ChannelCounters| {
-            let last = c.last_accepted_utime.load(Ordering::Relaxed);
-            if last < 0 {
-                -1.0
-            } else {
-                ((utime - last) as f64 / 1000.0).max(0.0)
-            }
-        };
-        let ld = |a: &std::sync::atomic::AtomicU64| a.load(Ordering::Relaxed) as i64;
-        let c = &s.counters;
-        let d = s.outputs.drops.snapshot();
-        let n = |v: u64| i64::try_from(v).unwrap_or(i64::MAX);
-        let mut msg = status_t {
-            utime,
-            seq: st.seq,
-            tick: st.tick as i64,
-            state: state_code(st.state),
-            fault_flags: st.fault_bits,
-            condition: condition_code(st.condition),
-            trial_id: st.trial_id,
-            period_us: st.period_us,
-            window_ticks: st.window.count as i64,
-            lateness_p50_us: st.window.p50_us,
-            lateness_p99_us: st.window.p99_us,
-            lateness_max_us: st.window.max_us,
-            overruns: st.overruns as i64,
-            late_ticks: st.late_ticks as i64,
-            human_intent_age_ms: age(&c.human_intent),
-            automation_intent_age_ms: age(&c.automation_intent),
-            trial_cmd_age_ms: age(&c.trial_cmd),
-            human_intent_received: ld(&c.human_intent.received),
-            automation_intent_received: ld(&c.automation_intent.received),
-            trial_cmd_received: ld(&c.trial_cmd.received),
-            estop_received: ld(&c.estop.received),
-            human_intent_rejected: ld(&c.human_intent.rejected),
-            automation_intent_rejected: ld(&c.automation_intent.rejected),
-            trial_cmd_rejected: ld(&c.trial_cmd.rejected),
-            estop_rejected: ld(&c.estop.rejected),
-            human_intent_dropped: ld(&c.human_intent.dropped),
-            automation_intent_dropped: ld(&c.automation_intent.dropped),
-            trial_cmd_dropped: ld(&c.trial_cmd.dropped),
-            telemetry_dropped: n(d.total()),
-            wheel_state_dropped: n(d.wheel),
-            authority_dropped: n(d.authority),
-            event_dropped: n(d.events),
-            status_dropped: n(d.status),
-            journal_dropped: n(d.applied),
-            clip_count: st.clip_count as i64,
-            clip_peak_nm: st.clip_peak_nm,
-            human_preview_held: st.human_preview_held,
-            automation_preview_held: st.automation_preview_held,
-            realtime_flags: st.realtime_flags,
-            driver: self.info.driver.to_owned(),
-            version: self.info.version.clone(),
-            config_hash: self.info.config_hash.clone(),
-            road_torque_nm: st.road_torque_nm,
-            road_torque_age_ms: st.road_age_s.map_or(-1.0, |a| a * 1000.0),
-            road_torque_stale: st.road_stale,
-            road_torque_received: ld(&c.road_torque.received),
-            road_torque_rejected: ld(&c.road_torque.rejected),
-            road_torque_clipped: ld(&c.road_torque_clipped),
-            road_torque_dropped: ld(&c.road_torque.dropped),
-            road_torque_ignored: ld(&c.road_torque_ignored),
-            sim_human_active: st.sim_human_active,
-            sim_human_stale: st.sim_human_stale,
-            sim_human_age_ms: st.sim_human_age_s.map_or(-1.0, |a| a * 1000.0),
-            sim_human_received: ld(&c.sim_human.received),
-            sim_human_rejected: ld(&c.sim_human.rejected),
-            sim_human_dropped: ld(&c.sim_human.dropped),
-            sim_human_ignored: ld(&c.sim_human_ignored),
-            ..Default::default()
-        };
-        if let Some(link) = &self.info.link {
-            super::link::fill_link_fields(&mut msg, &link.snapshot(), link.condition().is_none());
-        }
+        let msg = status_message(st, s, &self.info);
         self.send(STATUS, &msg);
         self.counts.status += 1;
     }
+}
+
+// --- Records → messages (pure; also `crate::replay`'s conversion) ----------------------------
+
+/// Wall-clock µs of loop time `loop_ns` on a loop whose time 0 is `epoch_utime`.
+fn utime_at(epoch_utime: i64, loop_ns: u64) -> i64 {
+    epoch_utime + (loop_ns / 1000) as i64
+}
+
+/// The HSC_WHEEL_STATE of one wheel record.
+pub fn wheel_message(w: &WheelRecord, epoch_utime: i64) -> wheel_state_t {
+    wheel_state_t {
+        utime: utime_at(epoch_utime, w.actual_ns),
+        tick: w.tick as i64,
+        scheduled_ns: w.scheduled_ns as i64,
+        actual_ns: w.actual_ns as i64,
+        angle_rad: w.angle_rad,
+        rate_rad_s: w.rate_rad_s,
+        encoder_counts: w.encoder_counts,
+        theta_h_rad: w.theta_h_rad,
+        theta_a_rad: w.theta_a_rad,
+        torque_requested_nm: w.torque_requested_nm,
+        torque_applied_nm: w.torque_applied_nm,
+        grip_force_n: w.grip_force_n,
+        state: state_code(w.state),
+        fault_flags: w.fault_bits,
+        limiter_flags: w.limiter_bits,
+    }
+}
+
+/// The HSC_AUTHORITY of one controller step.
+pub fn authority_message(a: &AuthorityRecord, epoch_utime: i64) -> authority_t {
+    let (k_h, k_a) = (a.z_h.k_nm_per_rad, a.z_a_next.k_nm_per_rad);
+    let share = if k_h + k_a > 0.0 {
+        k_a / (k_h + k_a)
+    } else {
+        0.5
+    };
+    authority_t {
+        utime: utime_at(epoch_utime, a.loop_ns),
+        tick: a.tick as i64,
+        step: a.step as i64,
+        k_h_nm_per_rad: k_h,
+        b_h_nms_per_rad: a.z_h.b_nms_per_rad,
+        k_a_nm_per_rad: k_a,
+        b_a_nms_per_rad: a.z_a_next.b_nms_per_rad,
+        gamma_b_nms_per_rad: a.gamma.b_nms_per_rad,
+        gamma_k_nm_per_rad: a.gamma.k_nm_per_rad,
+        authority_share: share,
+        tau_h_nm: a.tau_h_nm,
+        tau_a_nm: a.tau_a_nm,
+        conflict_nm: (a.tau_h_nm - a.tau_a_nm).abs(),
+        total_nm: a.tau_h_nm + a.tau_a_nm,
+        epsilon_nm: a.eps_nm,
+        cost_total: a.cost.total,
+        cost_disagreement: a.cost.disagreement,
+        cost_safety: a.cost.safety_floor,
+        cost_smoothing: a.cost.tie_break,
+        active_set_size: a.active_set_size as i32,
+        solver_iterations: a.iterations as i32,
+        solver_time_us: a.solver_time_ns as f64 / 1000.0,
+        preview_held: a.preview_held,
+        condition: condition_code(a.condition),
+        solver: solver_code(a.solver),
+        trial_id: a.trial_id,
+    }
+}
+
+/// The HSC_EVENT of one event record.
+pub fn event_message(e: &EventRecord, epoch_utime: i64) -> event_t {
+    let text = if e.detail.is_empty() {
+        e.subject.to_owned()
+    } else {
+        format!("{}: {}", e.subject, e.detail)
+    };
+    event_t {
+        utime: utime_at(epoch_utime, e.loop_ns),
+        seq: e.seq,
+        tick: e.tick as i64,
+        kind: e.kind,
+        from_state: state_code(e.from),
+        to_state: state_code(e.to),
+        fault_flags: e.fault_bits,
+        cmd_seq: e.cmd_seq,
+        command: e.command,
+        reason: e.reason,
+        text,
+        trial_id: e.trial_id,
+        condition: condition_code(e.condition),
+    }
+}
+
+/// The HSC_STATUS of one status record: the loop's half from `st`, the bus counters from `s`,
+/// the static facts from `info`.
+pub fn status_message(st: &StatusRecord, s: &Shared, info: &PublisherInfo) -> status_t {
+    let utime = utime_at(info.epoch_utime, st.actual_ns);
+    let age = |c: &ChannelCounters| {
+        let last = c.last_accepted_utime.load(Ordering::Relaxed);
+        if last < 0 {
+            -1.0
+        } else {
+            ((utime - last) as f64 / 1000.0).max(0.0)
+        }
+    };
+    let ld = |a: &std::sync::atomic::AtomicU64| a.load(Ordering::Relaxed) as i64;
+    let c = &s.counters;
+    let d = s.outputs.drops.snapshot();
+    let n = |v: u64| i64::try_from(v).unwrap_or(i64::MAX);
+    let mut msg = status_t {
+        utime,
+        seq: st.seq,
+        tick: st.tick as i64,
+        state: state_code(st.state),
+        fault_flags: st.fault_bits,
+        condition: condition_code(st.condition),
+        trial_id: st.trial_id,
+        period_us: st.period_us,
+        window_ticks: st.window.count as i64,
+        lateness_p50_us: st.window.p50_us,
+        lateness_p99_us: st.window.p99_us,
+        lateness_max_us: st.window.max_us,
+        overruns: st.overruns as i64,
+        late_ticks: st.late_ticks as i64,
+        human_intent_age_ms: age(&c.human_intent),
+        automation_intent_age_ms: age(&c.automation_intent),
+        trial_cmd_age_ms: age(&c.trial_cmd),
+        human_intent_received: ld(&c.human_intent.received),
+        automation_intent_received: ld(&c.automation_intent.received),
+        trial_cmd_received: ld(&c.trial_cmd.received),
+        estop_received: ld(&c.estop.received),
+        human_intent_rejected: ld(&c.human_intent.rejected),
+        automation_intent_rejected: ld(&c.automation_intent.rejected),
+        trial_cmd_rejected: ld(&c.trial_cmd.rejected),
+        estop_rejected: ld(&c.estop.rejected),
+        human_intent_dropped: ld(&c.human_intent.dropped),
+        automation_intent_dropped: ld(&c.automation_intent.dropped),
+        trial_cmd_dropped: ld(&c.trial_cmd.dropped),
+        telemetry_dropped: n(d.total()),
+        wheel_state_dropped: n(d.wheel),
+        authority_dropped: n(d.authority),
+        event_dropped: n(d.events),
+        status_dropped: n(d.status),
+        journal_dropped: n(d.applied),
+        clip_count: st.clip_count as i64,
+        clip_peak_nm: st.clip_peak_nm,
+        human_preview_held: st.human_preview_held,
+        automation_preview_held: st.automation_preview_held,
+        realtime_flags: st.realtime_flags,
+        driver: info.driver.to_owned(),
+        version: info.version.clone(),
+        config_hash: info.config_hash.clone(),
+        road_torque_nm: st.road_torque_nm,
+        road_torque_age_ms: st.road_age_s.map_or(-1.0, |a| a * 1000.0),
+        road_torque_stale: st.road_stale,
+        road_torque_received: ld(&c.road_torque.received),
+        road_torque_rejected: ld(&c.road_torque.rejected),
+        road_torque_clipped: ld(&c.road_torque_clipped),
+        road_torque_dropped: ld(&c.road_torque.dropped),
+        road_torque_ignored: ld(&c.road_torque_ignored),
+        sim_human_active: st.sim_human_active,
+        sim_human_stale: st.sim_human_stale,
+        sim_human_age_ms: st.sim_human_age_s.map_or(-1.0, |a| a * 1000.0),
+        sim_human_received: ld(&c.sim_human.received),
+        sim_human_rejected: ld(&c.sim_human.rejected),
+        sim_human_dropped: ld(&c.sim_human.dropped),
+        sim_human_ignored: ld(&c.sim_human_ignored),
+        ..Default::default()
+    };
+    if let Some(link) = &info.link {
+        super::link::fill_link_fields(&mut msg, &link.snapshot(), link.condition().is_none());
+    }
+    msg
 }
 
 /// One JSON line of the replay journal.

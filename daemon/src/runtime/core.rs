@@ -49,7 +49,7 @@ pub(super) struct Trial {
 
 /// The controller's per-trial state.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub(super) struct ControlState {
+pub(crate) struct ControlState {
     pub condition: Condition,
     pub solver: Solver,
     pub eps_nm: f64,
@@ -90,12 +90,12 @@ pub struct LoopCore<S: DriverSet> {
     pub(super) controller: Box<Controller>,
     pub(super) scenario: Option<Scenario>,
     pub(super) sm: StateMachine,
-    pub(super) safety: SafetyStage,
+    pub(crate) safety: SafetyStage,
     pub(super) velocity: VelocityEstimator,
     pub(super) timing: TimingStats,
     pub(super) timeline: Timeline,
     pub(super) trial: Option<Trial>,
-    pub(super) ctl: ControlState,
+    pub(crate) ctl: ControlState,
     pub(super) human: Option<IntentSample>,
     pub(super) automation: Option<IntentSample>,
     pub(super) preview_h: Vec<f64>,
@@ -124,8 +124,8 @@ pub struct LoopCore<S: DriverSet> {
     pub(super) automation_taken_s: f64,
     /// The seq of the next HSC_EVENT / HSC_STATUS record (given here, not by the publisher, so
     /// that a record dropped on a full queue leaves a gap on the bus).
-    pub(super) event_seq: i64,
-    pub(super) status_seq: i64,
+    pub(crate) event_seq: i64,
+    pub(crate) status_seq: i64,
     /// The driving world's inputs (`world.rs`, `road.rs`).
     pub(super) road: Track<RoadSample>,
     pub(super) sim_human: Track<SimHumanSample>,

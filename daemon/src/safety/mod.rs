@@ -82,6 +82,12 @@ impl SafetyStage {
         self.counters = SafetyCounters::default();
     }
 
+    /// Restores counters carried over from before (an offline replay that starts mid-session,
+    /// `crate::replay`).
+    pub fn set_counters(&mut self, c: SafetyCounters) {
+        self.counters = c;
+    }
+
     /// Torque commanded on the last tick, N·m.
     pub fn last_torque_nm(&self) -> f64 {
         self.prev_torque_nm

@@ -1,0 +1,386 @@
+//! Offline re-execution of the control loop, for `hsc-replay` (issue 14): a [`LoopCore`] built
+//! from a [`Config`] exactly as `hscd` builds it, stepped tick by tick by the caller, fed the
+//! recorded inputs at the ticks the input journal gives, and returning what the publisher would
+//! have sent, as the same LCM messages (`bus::publish`'s record → message conversion).
+//!
+//! How an input is fed: [`Replay::feed`] takes the raw payload of a journalled input (decoded,
+//! validated and numbered exactly as the bus tasks do: `bus::validate`, `bus::inputs`), and puts
+//! it in the loop's queue; the next [`Replay::tick`] takes it, as the live loop took it at that
+//! tick. Everything runs on the calling thread; nothing sleeps (a lockstep wait that finds an
+//! input missing times out at once: the replay then differs from the recording, which is what
+//! the comparison reports).
+//!
+//! What a replay cannot know: the host's timing (lateness, overruns, solver time) and the bus
+//! counters of HSC_STATUS (received, rejected, dropped, ages, link statistics) are not loop
+//! outputs; they come out as 0 here and `hsc-replay` leaves them out of its comparison.
+//!
+//! A replay that starts mid-session ([`Resume`]): the caller runs the ticks before the first
+//! recorded input without inputs, then restores the bookkeeping the recording shows (output
+//! sequence numbers, the safety counters, the preview-held flags) before that tick.
+
+use std::sync::Arc;
+
+use hsc_control::Controller;
+use hsc_drivers::{DriverSet, FaultPlan, SimRig};
+use hsc_lcmtypes::hsc::{
+    authority_t, automation_intent_t, estop_t, event_t, human_intent_t, status_t, trial_cmd_t,
+    wheel_state_t,
+};
+use lcm::Message;
+
+use crate::bus::inputs::loop_command;
+use crate::bus::publish::{
+    PublisherInfo, authority_message, event_message, status_message, wheel_message,
+};
+use crate::bus::validate::{self, CommandLimits, SeqTracker};
+use crate::config::Config;
+use crate::runtime::io::{AppliedRecord, InputChannel};
+use crate::runtime::params::{impedance, sim_config};
+use crate::runtime::{LoopCore, LoopParams, Shared, controller_config};
+use crate::safety::SafetyCounters;
+
+/// Why a replay could not be built or fed.
+#[derive(Debug, thiserror::Error)]
+pub enum ReplayError {
+    #[error("the simulated set rejects the config: {0}")]
+    Sim(String),
+    #[error("the controller rejects the config: {0}")]
+    Controller(String),
+    #[error("{channel} seq {seq}: {why}")]
+    Input {
+        channel: &'static str,
+        seq: i64,
+        why: String,
+    },
+}
+
+/// How the recorded session ran.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ReplayOptions {
+    /// Wall-clock µs of loop time 0 (`--epoch-utime` of a rehearsal; for a real-time session
+    /// `utime - actual_ns / 1000` of any wheel state).
+    pub epoch_utime: i64,
+    /// The session ran `--lockstep` (manual clock).
+    pub lockstep: bool,
+}
+
+/// One recorded input, as it crossed the bus: its payload and its receive time.
+#[derive(Debug, Clone, Copy)]
+pub enum Input<'a> {
+    HumanIntent { data: &'a [u8], recv_utime: i64 },
+    AutomationIntent { data: &'a [u8], recv_utime: i64 },
+    TrialCmd { data: &'a [u8], recv_utime: i64 },
+    EStop { data: &'a [u8], recv_utime: i64 },
+}
+
+/// What the publisher would have sent (and the journal line it would have written).
+#[derive(Debug, Clone, PartialEq)]
+pub enum Output {
+    Wheel(wheel_state_t),
+    Authority(authority_t),
+    Event(event_t),
+    Status(status_t),
+    Applied(AppliedRecord),
+}
+
+impl Output {
+    /// The channel it is published on (the journal's pseudo-channel for [`Output::Applied`]).
+    pub fn channel(&self) -> &'static str {
+        match self {
+            Self::Wheel(_) => crate::bus::WHEEL_STATE,
+            Self::Authority(_) => crate::bus::AUTHORITY,
+            Self::Event(_) => crate::bus::EVENT,
+            Self::Status(_) => crate::bus::STATUS,
+            Self::Applied(_) => "journal",
+        }
+    }
+
+    /// The tick it was made on.
+    pub fn tick(&self) -> i64 {
+        match self {
+            Self::Wheel(m) => m.tick,
+            Self::Authority(m) => m.tick,
+            Self::Event(m) => m.tick,
+            Self::Status(m) => m.tick,
+            Self::Applied(a) => i64::try_from(a.tick).unwrap_or(i64::MAX),
+        }
+    }
+
+    /// The LCM payload (None for the journal records).
+    pub fn encode(&self) -> Option<Vec<u8>> {
+        match self {
+            Self::Wheel(m) => m.encode().ok(),
+            Self::Authority(m) => m.encode().ok(),
+            Self::Event(m) => m.encode().ok(),
+            Self::Status(m) => m.encode().ok(),
+            Self::Applied(_) => None,
+        }
+    }
+}
+
+/// Bookkeeping carried from before a mid-session replay's first tick (see the module docs).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Resume {
+    pub event_seq: i64,
+    pub status_seq: i64,
+    pub clip_count: u64,
+    pub clip_peak_nm: f64,
+    pub human_preview_held: bool,
+    pub automation_preview_held: bool,
+}
+
+/// The loop being replayed.
+#[derive(Debug)]
+pub struct Replay<S: DriverSet> {
+    core: LoopCore<S>,
+    shared: Arc<Shared>,
+    info: PublisherInfo,
+    limits: CommandLimits,
+    /// The command task's sender table (a stale seq is refused the same way).
+    cmd_seqs: SeqTracker,
+}
+
+/// Outputs buffered per tick at most (far more than one tick makes).
+const QUEUE: usize = 4096;
+
+impl Replay<SimRig> {
+    /// The simulated set of `cfg` (its `[drivers.sim]`, seed included), as `hscd` builds it.
+    pub fn sim(cfg: &Config, opts: ReplayOptions) -> Result<Self, ReplayError> {
+        let rig = SimRig::new(&sim_config(cfg, FaultPlan::default()))
+            .map_err(|e| ReplayError::Sim(e.to_string()))?;
+        Self::new(cfg, rig, opts)
+    }
+}
+
+impl<S: DriverSet> Replay<S> {
+    /// A loop on `drivers` ready for tick 0.
+    pub fn new(cfg: &Config, drivers: S, opts: ReplayOptions) -> Result<Self, ReplayError> {
+        let controller = Controller::new(controller_config(cfg))
+            .map_err(|e| ReplayError::Controller(format!("{e:?}")))?;
+        let shared = Arc::new(Shared::new(QUEUE));
+        let params = LoopParams::from_config(cfg, None);
+        let driver = drivers.name();
+        let mut core = LoopCore::new(
+            cfg,
+            params,
+            drivers,
+            controller,
+            None,
+            shared.clone(),
+            opts.epoch_utime,
+        );
+        // A missing input never arrives offline: time out at once instead of after 5 s.
+        let manual = cfg.loop_().clock == crate::config::ClockKind::Manual;
+        core.set_lockstep((opts.lockstep && manual).then_some(std::time::Duration::ZERO));
+        let info = PublisherInfo {
+            epoch_utime: opts.epoch_utime,
+            driver,
+            version: concat!("hscd ", env!("CARGO_PKG_VERSION")).to_string(),
+            config_hash: format!("{:016x}", cfg.hash()),
+            link: None,
+            manual_clock: manual,
+        };
+        let limits = CommandLimits {
+            torque_max_nm: cfg.limits().torque_max_nm,
+            z_max: impedance(cfg.controller().z_max),
+            controller: controller_config(cfg),
+        };
+        Ok(Self {
+            core,
+            shared,
+            info,
+            limits,
+            cmd_seqs: SeqTracker::default(),
+        })
+    }
+
+    /// The driver set (a playback set is given each tick's recorded samples through this).
+    pub fn drivers(&mut self) -> &mut S {
+        self.core.drivers()
+    }
+
+    /// Loop period, ns.
+    pub fn period_ns(&self) -> u64 {
+        self.core.params().period_ns
+    }
+
+    /// Restores the bookkeeping of a mid-session start (before the first fed tick).
+    pub fn resume(&mut self, r: &Resume) {
+        self.core.event_seq = r.event_seq;
+        self.core.status_seq = r.status_seq;
+        self.core.ctl.human_preview_held = r.human_preview_held;
+        self.core.ctl.automation_preview_held = r.automation_preview_held;
+        let c = self.core.safety.counters();
+        self.core.safety.set_counters(SafetyCounters {
+            clip_count: r.clip_count,
+            peak_abs_torque_nm: r.clip_peak_nm,
+            ..c
+        });
+    }
+
+    /// Hands one recorded input to the loop; the next [`Self::tick`] takes it.
+    pub fn feed(&mut self, input: Input<'_>) -> Result<(), ReplayError> {
+        let inputs = &self.shared.inputs;
+        let bad = |channel: &'static str, seq: i64, why: &str| ReplayError::Input {
+            channel,
+            seq,
+            why: why.to_string(),
+        };
+        match input {
+            Input::HumanIntent { data, recv_utime } => {
+                let ch = crate::bus::HUMAN_INTENT;
+                let m = human_intent_t::decode(data).map_err(|e| bad(ch, -1, &e.to_string()))?;
+                let s = validate::human_intent(&m, recv_utime).map_err(|w| bad(ch, m.seq, w))?;
+                let _ = inputs.human.force_push(s);
+            }
+            Input::AutomationIntent { data, recv_utime } => {
+                let ch = crate::bus::AUTOMATION_INTENT;
+                let m =
+                    automation_intent_t::decode(data).map_err(|e| bad(ch, -1, &e.to_string()))?;
+                let s =
+                    validate::automation_intent(&m, recv_utime).map_err(|w| bad(ch, m.seq, w))?;
+                let _ = inputs.automation.force_push(s);
+            }
+            Input::TrialCmd { data, recv_utime } => {
+                let ch = crate::bus::TRIAL_CMD;
+                let m = trial_cmd_t::decode(data).map_err(|e| bad(ch, -1, &e.to_string()))?;
+                let fresh = self.cmd_seqs.check(&m.source, m.seq);
+                let (cmd, _) = loop_command(&m, recv_utime, fresh, &self.limits);
+                if inputs.commands.push(cmd).is_err() {
+                    return Err(bad(
+                        ch,
+                        m.seq,
+                        "more commands on one tick than the queue holds",
+                    ));
+                }
+                if m.command == trial_cmd_t::CMD_ESTOP && !inputs.estop.load(ORD) {
+                    inputs.estop_seq.store(m.seq, ORD);
+                    inputs.estop_via_command.store(true, ORD);
+                    inputs.estop.store(true, ORD);
+                }
+            }
+            Input::EStop { data, .. } => {
+                let ch = crate::bus::ESTOP;
+                let m = estop_t::decode(data).map_err(|e| bad(ch, -1, &e.to_string()))?;
+                if !inputs.estop.load(ORD) {
+                    inputs.estop_seq.store(m.seq, ORD);
+                    inputs.estop.store(true, ORD);
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Runs tick `tick` (due at `tick` periods; `actual_ns`: when the recorded one started,
+    /// for the telemetry stamps) and appends what it published to `out`.
+    pub fn tick(&mut self, tick: u64, actual_ns: u64, out: &mut Vec<Output>) {
+        let scheduled = tick * self.core.params().period_ns;
+        self.core.tick(tick, scheduled, actual_ns);
+        self.core.record_work(0, false);
+        self.drain(out);
+    }
+
+    /// The loop's shutdown (torque 0, motor disabled, a last event and status), as at the end
+    /// of a session.
+    pub fn finish(mut self, out: &mut Vec<Output>) {
+        self.core.shutdown();
+        self.drain(out);
+    }
+
+    /// The queues in the publisher's order: events, authority, wheel states, statuses, journal.
+    fn drain(&mut self, out: &mut Vec<Output>) {
+        let o = &self.shared.outputs;
+        let epoch = self.info.epoch_utime;
+        while let Some(e) = o.events.pop() {
+            out.push(Output::Event(event_message(&e, epoch)));
+        }
+        while let Some(a) = o.authority.pop() {
+            out.push(Output::Authority(authority_message(&a, epoch)));
+        }
+        while let Some(w) = o.wheel.pop() {
+            out.push(Output::Wheel(wheel_message(&w, epoch)));
+        }
+        while let Some(st) = o.status.pop() {
+            out.push(Output::Status(status_message(
+                &st,
+                &self.shared,
+                &self.info,
+            )));
+        }
+        while let Some(a) = o.applied.pop() {
+            out.push(Output::Applied(a));
+        }
+        while let Some(old) = self.shared.inputs.retired.pop() {
+            drop(old);
+        }
+    }
+}
+
+const ORD: std::sync::atomic::Ordering = std::sync::atomic::Ordering::SeqCst;
+
+/// The journal's channel name of an applied record.
+pub fn applied_channel(a: &AppliedRecord) -> &'static str {
+    match a.channel {
+        InputChannel::HumanIntent => crate::bus::HUMAN_INTENT,
+        InputChannel::AutomationIntent => crate::bus::AUTOMATION_INTENT,
+        InputChannel::TrialCmd => crate::bus::TRIAL_CMD,
+        InputChannel::EStop => crate::bus::ESTOP,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn arm(seq: i64) -> Vec<u8> {
+        trial_cmd_t {
+            utime: 1,
+            seq,
+            command: trial_cmd_t::CMD_ARM,
+            source: "test".into(),
+            ..Default::default()
+        }
+        .encode()
+        .unwrap_or_else(|e| panic!("{e}"))
+    }
+
+    /// Two replays of the same inputs give the same messages; the command is answered on the
+    /// tick it was fed and journalled there.
+    #[test]
+    fn the_same_inputs_give_the_same_outputs() {
+        let run = || {
+            let cfg = Config::default();
+            let opts = ReplayOptions {
+                epoch_utime: 1_000_000,
+                lockstep: false,
+            };
+            let mut r = Replay::sim(&cfg, opts).unwrap_or_else(|e| panic!("{e}"));
+            let mut out = Vec::new();
+            for t in 0..300u64 {
+                if t == 100 {
+                    let data = arm(1);
+                    r.feed(Input::TrialCmd {
+                        data: &data,
+                        recv_utime: 1_000_000 + 99_000,
+                    })
+                    .unwrap_or_else(|e| panic!("{e}"));
+                }
+                r.tick(t, t * r.period_ns(), &mut out);
+            }
+            r.finish(&mut out);
+            out
+        };
+        let (a, b) = (run(), run());
+        assert_eq!(a, b);
+        let applied: Vec<_> = a
+            .iter()
+            .filter_map(|o| match o {
+                Output::Applied(x) => Some((x.tick, applied_channel(x), x.seq)),
+                _ => None,
+            })
+            .collect();
+        assert_eq!(applied, vec![(100, crate::bus::TRIAL_CMD, 1)]);
+        assert!(a.iter().any(|o| matches!(o, Output::Event(e)
+            if e.tick == 100 && e.kind == event_t::KIND_COMMAND_ACCEPTED && e.cmd_seq == 1)));
+    }
+}

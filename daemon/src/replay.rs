@@ -79,7 +79,8 @@ pub enum Output {
     Wheel(wheel_state_t),
     Authority(authority_t),
     Event(event_t),
-    Status(status_t),
+    /// Boxed: a status is several times the size of the others.
+    Status(Box<status_t>),
     Applied(AppliedRecord),
 }
 

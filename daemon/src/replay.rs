@@ -302,11 +302,8 @@ impl<S: DriverSet> Replay<S> {
             out.push(Output::Wheel(wheel_message(&w, epoch)));
         }
         while let Some(st) = o.status.pop() {
-            out.push(Output::Status(status_message(
-                &st,
-                &self.shared,
-                &self.info,
-            )));
+            let msg = status_message(&st, &self.shared, &self.info);
+            out.push(Output::Status(Box::new(msg)));
         }
         while let Some(a) = o.applied.pop() {
             out.push(Output::Applied(a));

@@ -167,7 +167,7 @@ fn run_on<S: hsc_drivers::DriverSet + 'static>(
     let manual = cfg.loop_().clock == ClockKind::Manual;
     let epoch_utime = match opts.epoch_utime {
         Some(e) if manual => e,
-        _ => wall_utime(),
+        _ => lcm::utime_now(),
     };
     let mut core = LoopCore::new(
         cfg,
@@ -361,13 +361,6 @@ fn open_hardware(cfg: &Config) -> anyhow::Result<hsc_drivers::hardware::Hardware
     set.wait_ready(std::time::Duration::from_secs(5))
         .with_context(|| format!("serial bridge on {}", hw.device))?;
     Ok(set)
-}
-
-/// Microseconds since the Unix epoch: the clock of every `utime` hscd publishes.
-pub fn wall_utime() -> i64 {
-    std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| i64::try_from(d.as_micros()).unwrap_or(i64::MAX))
 }
 
 #[cfg(test)]

@@ -242,7 +242,7 @@ pub fn diagnose(
         }
     };
     let (group, port, ttl) = match parsed {
-        LcmUrl::Memq => {
+        LcmUrl::Memq { .. } => {
             let _ = writeln!(t, "provider: memq (in-process queue, no network)");
             let _ = writeln!(t, "verdict: OK");
             return Diagnosis {
@@ -250,7 +250,7 @@ pub fn diagnose(
                 verdict: Verdict::Ok,
             };
         }
-        LcmUrl::Udpm { group, port, ttl } => (group, port, ttl),
+        LcmUrl::Udpm(c) => (c.group, c.port, c.ttl),
     };
     let refused = ttl > 0 && !allow_ttl_above_zero;
     let _ = writeln!(t, "provider: udpm");
@@ -395,7 +395,7 @@ pub fn run(
 ) -> Diagnosis {
     let (url, source) = chosen_url(config_url, env_default);
     let facts = match parse_lcm_url(&url) {
-        Ok(LcmUrl::Udpm { group, port, .. }) => gather(group, port),
+        Ok(LcmUrl::Udpm(c)) => gather(c.group, c.port),
         _ => BusFacts::unknown(),
     };
     diagnose(&url, source, allow_ttl_above_zero, &facts)

@@ -9,6 +9,7 @@
 //! - [`url`]: provider URLs (`udpm://`, `memq://`, `LCM_DEFAULT_URL`), pure.
 //! - [`handle`]: [`Lcm`], the handle: publish, subscribe, stats.
 //! - [`subscription`]: subscriptions, their bounded queues, blocking/async/typed receive.
+//! - [`utime`]: [`utime_now`], the wall clock of `recv_utime` and log timestamps.
 //! - `udpm`: the UDP multicast transport (sockets, receive thread); `memq`: the in-process bus.
 //!
 //! Transport, fragment reassembly and log files are added by later modules (see `lcm/README.md`).
@@ -24,6 +25,7 @@ mod memq;
 pub mod subscription;
 mod udpm;
 pub mod url;
+pub mod utime;
 
 pub use codec::{DecodeError, EncodeError, Reader, Writer};
 pub use message::Message;
@@ -34,3 +36,4 @@ pub use subscription::{
     SubscribeOptions, Subscription, TypedSubscription,
 };
 pub use url::{LcmUrl, UdpmConfig, UrlError};
+pub use utime::utime_now;

@@ -15,7 +15,7 @@ use std::sync::{Arc, Mutex, OnceLock, PoisonError, Weak};
 
 use crate::handle::PublishError;
 use crate::subscription::registry::{Incoming, Registry};
-use crate::subscription::wall_clock_utime;
+use crate::utime::utime_now;
 use crate::wire::{self, FrameOptions};
 
 #[derive(Debug, Default)]
@@ -93,7 +93,7 @@ impl MemqTransport {
             payload,
             seqno,
             source: None,
-            recv_utime: wall_clock_utime(),
+            recv_utime: utime_now(),
         };
         for r in &members {
             r.dispatch(msg);

@@ -267,14 +267,6 @@ impl Drop for HandlerSubscription {
     }
 }
 
-/// Cheap wall-clock reading in µs since the Unix epoch (0 if the clock is before 1970).
-pub(crate) fn wall_clock_utime() -> i64 {
-    std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map(|d| i64::try_from(d.as_micros()).unwrap_or(i64::MAX))
-        .unwrap_or(0)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;

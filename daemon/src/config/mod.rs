@@ -4,7 +4,7 @@
 //! - `raw`: the section structs, their defaults and serde shape.
 //! - `validate`: range and cross-key checks.
 //! - `error`: [`ConfigError`], position lookup.
-//! - `lcm_url`: the LCM URL check (ttl policy).
+//! - `lcm_url`: the bus URL: [`lcm::url`] parsing plus the daemon's ttl policy.
 
 mod error;
 mod lcm_url;
@@ -14,7 +14,7 @@ mod validate;
 use std::path::Path;
 
 pub use error::{ConfigError, FieldError};
-pub use lcm_url::{DEFAULT_LCM_URL, LcmUrl, check_lcm_url, parse_lcm_url};
+pub use lcm_url::{DEFAULT_LCM_URL, LcmUrl, UrlPolicyError, check_lcm_url, parse_lcm_url};
 pub use raw::{
     ClockKind, Condition, ControllerConfig, DriverSet, DriversConfig, HardwareDriversConfig,
     HumanConfig, HumanSource, LcmConfig, LimitsConfig, LoopConfig, PublishConfig, RawConfig,
@@ -223,12 +223,12 @@ impl Config {
         };
         check_lcm_url(url, self.raw.lcm.allow_ttl_above_zero)
             .map(|_| url.to_owned())
-            .map_err(|message| {
+            .map_err(|e| {
                 ConfigError::Invalid(vec![FieldError {
                     source_name: "<environment>".to_owned(),
                     position: None,
                     key: key.to_owned(),
-                    message,
+                    message: e.to_string(),
                 }])
             })
     }

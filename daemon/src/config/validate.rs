@@ -370,7 +370,7 @@ pub(crate) fn validate(raw: &RawConfig) -> Vec<Problem> {
     // [lcm]
     if let Some(url) = &raw.lcm.url {
         if let Err(e) = check_lcm_url(url, raw.lcm.allow_ttl_above_zero) {
-            c.fail("lcm.url", e);
+            c.fail("lcm.url", e.to_string());
         }
     }
 

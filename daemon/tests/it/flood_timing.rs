@@ -161,7 +161,7 @@ pub fn interrupt_delta(before: &[(String, u64)], after: &[(String, u64)]) -> Str
 }
 
 /// Microseconds since the Unix epoch, the clock of `wheel_state_t.utime` (hscd's own).
-pub use hsc_daemon::app::wall_utime as unix_us;
+pub use lcm::utime_now as unix_us;
 
 #[cfg(test)]
 mod tests {

@@ -19,7 +19,7 @@ use super::recvmsg::{peek_datagram, recv_datagram, recv_parts};
 use super::skip::SkipFilter;
 use crate::reassembly::{DropReason, Outcome, Reassembler};
 use crate::subscription::registry::{Counters, Incoming, Registry};
-use crate::subscription::wall_clock_utime;
+use crate::utime::utime_now;
 use crate::wire::{self, MAX_CHANNEL_LEN, MAX_HEADER_PART_LEN};
 
 /// Larger than any IPv4 UDP payload (65507), so a datagram is never truncated.
@@ -79,7 +79,7 @@ impl ReceiveLoop {
             }
             // Read both clocks here, in the I/O layer; the wall clock only if the kernel gave
             // no timestamp.
-            let recv_utime = d.kernel_utime.unwrap_or_else(wall_clock_utime);
+            let recv_utime = d.kernel_utime.unwrap_or_else(utime_now);
             let now = Instant::now();
             let source = d.source.unwrap_or(UNKNOWN_SOURCE);
             let datagram = &buf[..d.len];
@@ -147,7 +147,7 @@ impl ReceiveLoop {
             Counters::bump(&self.registry.counters.malformed);
             return Ok(Peeked::Consumed);
         }
-        let recv_utime = d.kernel_utime.unwrap_or_else(wall_clock_utime);
+        let recv_utime = d.kernel_utime.unwrap_or_else(utime_now);
         // SAFETY: recvmsg wrote all `p.len` = header_len + payload_len bytes, header_len into
         // `got`, so the `payload_len` after them filled the whole landing slice.
         match unsafe { r.commit_landed(&h, source, now) } {

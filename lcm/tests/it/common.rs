@@ -1,8 +1,7 @@
-//! Shared pieces of the transport tests: the network-namespace guard, the bus lock, handle
+//! Shared pieces of the transport tests: the network-namespace guard, handle
 //! pairs, a test message type, and the behaviour suite that udpm and memq must both pass.
 #![allow(clippy::unwrap_used)] // test support: a failed unwrap is a failed test
 
-use std::sync::{RwLock, RwLockReadGuard, RwLockWriteGuard};
 use std::time::{Duration, Instant};
 
 use lcm::{
@@ -11,24 +10,6 @@ use lcm::{
 };
 
 pub const WAIT: Duration = Duration::from_secs(5);
-
-/// The udpm tests ran in parallel with each other in their own binary, and the `lcm-bench`
-/// ping/pong (two processes pushing 100 kB fragmented messages through the loopback) in another
-/// binary, before or after them, never beside them. In one binary they would overlap on the
-/// 2-CPU CI machine, and the bus tests' 5 s receive waits and loss-free assumptions were not
-/// written for that; this lock keeps the old schedule.
-static BUS: RwLock<()> = RwLock::new(());
-
-/// For a udpm test, which may run beside the other udpm tests.
-pub fn bus_shared() -> RwLockReadGuard<'static, ()> {
-    // A test that panicked while holding the lock does not fail the rest.
-    BUS.read().unwrap_or_else(|p| p.into_inner())
-}
-
-/// For the `lcm-bench` ping/pong: no udpm test runs meanwhile.
-pub fn bus_alone() -> RwLockWriteGuard<'static, ()> {
-    BUS.write().unwrap_or_else(|p| p.into_inner())
-}
 
 /// Multicast tests may only run in a private network namespace (scripts/test sets HSC_NETNS=1
 /// after `unshare -n`). Never skip silently, never touch the host network.

@@ -1,74 +1,62 @@
 //! The udpm transport between two handles in one process (each with its own sockets, as two
 //! processes would have). Must run in a private network namespace: see
-//! [`crate::common::require_netns`]. Every test has its own port because tests run in parallel;
-//! each holds [`crate::common::bus_shared`], so the `lcm-bench` ping/pong runs apart from them.
+//! [`crate::common::require_netns`]. Every test has its own port because tests run in parallel.
 
 use crate::common::Kind::Udpm;
 use lcm::{Lcm, SubscribeOptions};
 
 #[test]
 fn small_message() {
-    let _bus = crate::common::bus_shared();
     crate::common::small_message(Udpm, 17_601);
 }
 
 #[test]
 fn fragmented_up_to_1_mib() {
-    let _bus = crate::common::bus_shared();
     crate::common::fragmented_messages(Udpm, 17_602);
 }
 
 #[test]
 fn regex_subscriptions_are_anchored() {
-    let _bus = crate::common::bus_shared();
     crate::common::regex_subscriptions(Udpm, 17_603);
 }
 
 #[test]
 fn seqno_counts_every_message_including_fragmented() {
-    let _bus = crate::common::bus_shared();
     crate::common::seqno_counts_every_message(Udpm, 17_604);
 }
 
 #[test]
 fn java_style_fragments_reassemble() {
-    let _bus = crate::common::bus_shared();
     crate::common::java_framing(Udpm, 17_605);
 }
 
 #[test]
 fn queue_overflow_drop_newest_and_drop_oldest() {
-    let _bus = crate::common::bus_shared();
     crate::common::overflow_policies(Udpm, 17_606);
 }
 
 #[test]
 fn typed_subscription_counts_undecodable() {
-    let _bus = crate::common::bus_shared();
     crate::common::typed_subscription(Udpm, 17_607);
 }
 
 #[test]
 fn recv_utime_is_kernel_wall_clock() {
-    let _bus = crate::common::bus_shared();
     crate::common::recv_utime_is_wall_clock(Udpm, 17_608);
 }
 
 #[test]
 fn channel_of_64_bytes_rejected_63_delivered() {
-    let _bus = crate::common::bus_shared();
     crate::common::long_channel_rejected(Udpm, 17_609);
 }
 
 #[test]
 fn dropping_the_handle_closes_subscriptions() {
-    let _bus = crate::common::bus_shared();
     crate::common::close_wakes_receivers(Udpm, 17_610);
 }
 
 #[test]
 fn unsubscribe_on_drop() {
-    let _bus = crate::common::bus_shared();
     crate::common::unsubscribe_on_drop(Udpm, 17_611);
 }
 
@@ -76,7 +64,6 @@ fn unsubscribe_on_drop() {
 // outside the future (a std lock held across `.await` is what clippy rightly refuses).
 #[test]
 fn async_recv_current_thread_runtime() {
-    let _bus = crate::common::bus_shared();
     let rt = tokio::runtime::Builder::new_current_thread()
         .enable_all()
         .build()
@@ -86,7 +73,6 @@ fn async_recv_current_thread_runtime() {
 
 #[test]
 fn async_recv_multi_thread_runtime() {
-    let _bus = crate::common::bus_shared();
     let rt = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
         .enable_all()
@@ -97,7 +83,6 @@ fn async_recv_multi_thread_runtime() {
 
 #[test]
 fn one_handle_hears_itself_and_reports_source_and_socket_buffer() {
-    let _bus = crate::common::bus_shared();
     crate::common::require_netns();
     let lcm = Lcm::new(&crate::common::udpm_url(17_614)).unwrap();
     assert_eq!(lcm.recv_buffer_bytes(), None, "receive socket must be lazy");
@@ -114,7 +99,6 @@ fn one_handle_hears_itself_and_reports_source_and_socket_buffer() {
 
 #[test]
 fn malformed_datagrams_are_counted_not_delivered() {
-    let _bus = crate::common::bus_shared();
     crate::common::require_netns();
     let url = crate::common::udpm_url(17_615);
     let lcm = Lcm::new(&url).unwrap();
@@ -143,13 +127,11 @@ fn malformed_datagrams_are_counted_not_delivered() {
 
 #[test]
 fn handler_subscriptions_run_on_the_receive_thread() {
-    let _bus = crate::common::bus_shared();
     crate::common::handler_subscriptions(Udpm, 17_616);
 }
 
 #[test]
 fn recv_buf_size_option_sets_so_rcvbuf() {
-    let _bus = crate::common::bus_shared();
     crate::common::require_netns();
     let small = Lcm::new("udpm://239.255.76.67:17617?ttl=0&recv_buf_size=1048576").unwrap();
     let _s = small.subscribe("X", SubscribeOptions::default()).unwrap();
@@ -168,7 +150,6 @@ fn recv_buf_size_option_sets_so_rcvbuf() {
 
 #[test]
 fn unwanted_fragmented_messages_are_not_reassembled() {
-    let _bus = crate::common::bus_shared();
     crate::common::require_netns();
     let (a, b) = crate::common::pair(Udpm, 17_618);
     let sub = b.subscribe("WANTED", SubscribeOptions::default()).unwrap();
@@ -195,7 +176,6 @@ fn unwanted_fragmented_messages_are_not_reassembled() {
 /// boundaries) must arrive complete, exact and in order, with nothing counted as malformed.
 #[test]
 fn mixed_stream_through_the_zero_copy_receive_path() {
-    let _bus = crate::common::bus_shared();
     crate::common::require_netns();
     let (a, b) = crate::common::pair(Udpm, 17_619);
     let sub = b

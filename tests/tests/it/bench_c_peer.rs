@@ -70,7 +70,7 @@ fn c_ping_through_our_lcm_bench_pong() {
     let (_, url) = support::netns_url();
     let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("tempdir: {e}"));
     let bin = compile_c_peer(dir.path());
-    let mut pong_cmd = Command::new(support::workspace_binary("lcm", "lcm-bench"));
+    let mut pong_cmd = Command::new(support::workspace_binary("lcm-bench", "lcm-bench"));
     pong_cmd.args(["--lcm-url", &url, "pong"]);
     let mut pong = ChildGuard::spawn("lcm-bench pong", pong_cmd);
     pong.expect_line("READY", PEER_TIMEOUT);

@@ -22,8 +22,9 @@ use std::sync::atomic::AtomicBool;
 use clap::Args;
 use tracing_subscriber::EnvFilter;
 
-/// The default LCM URL: the official default group and port, kept on this host (ttl=0).
-pub const DEFAULT_LCM_URL: &str = "udpm://239.255.76.67:7667?ttl=0";
+/// The default LCM URL: the official default group and port, kept on this host (ttl=0). The
+/// `lcm` crate owns it (and the parser).
+pub use lcm::url::DEFAULT_URL as DEFAULT_LCM_URL;
 
 /// Appended to every tool's `--help`.
 pub const EXIT_CODES_HELP: &str = "Exit codes: 0 success, 1 runtime failure, 2 usage error, \

@@ -8,7 +8,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
-use lcm::Lcm;
+use lcm::{Lcm, utime_now};
 
 use super::args::IntentCli;
 use super::follow::FollowConfig;
@@ -137,17 +137,10 @@ impl Job {
     }
 }
 
-/// Wall-clock µs since the Unix epoch.
-pub fn wall_utime() -> i64 {
-    std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| i64::try_from(d.as_micros()).unwrap_or(i64::MAX))
-}
-
 /// `--dry-run`: every frame the real-time run would send, at its nominal times, as JSON lines
 /// on stdout (at once; nothing is paced or published).
 pub fn dry_run(job: &Job) -> anyhow::Result<()> {
-    let start_utime = wall_utime();
+    let start_utime = utime_now();
     let origin_utime = start_utime - (job.start_at_s * 1e6).round() as i64;
     let pacer = Pacer::new(job.rate_hz);
     let stdout = std::io::stdout();
@@ -192,7 +185,7 @@ pub fn publish(job: &Job, url: &str) -> anyhow::Result<()> {
     );
     let mut sender = Sender {
         lcm: &lcm,
-        seq: wall_utime(),
+        seq: utime_now(),
         sent: 0,
     };
     if job.lockstep {
@@ -213,7 +206,7 @@ impl Sender<'_> {
     pub(super) fn send(&mut self, job: &Job, t_s: f64, origin_utime: i64) -> anyhow::Result<()> {
         let f: Frame = job
             .plan
-            .frame(t_s, origin_utime, wall_utime(), self.seq)
+            .frame(t_s, origin_utime, utime_now(), self.seq)
             .map_err(bad_value)?;
         if let Some(h) = &f.human {
             self.lcm
@@ -248,7 +241,7 @@ fn sleep_until(deadline: Instant, stop: &AtomicBool) -> bool {
 
 fn real_time(job: &Job, sender: &mut Sender<'_>, stop: &AtomicBool) -> anyhow::Result<()> {
     let start = Instant::now();
-    let origin_utime = wall_utime() - (job.start_at_s * 1e6).round() as i64;
+    let origin_utime = utime_now() - (job.start_at_s * 1e6).round() as i64;
     let mut pacer = Pacer::new(job.rate_hz);
     loop {
         let due = pacer.next_frame();

@@ -11,7 +11,7 @@ use std::process::ExitCode;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::thread;
-use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use std::time::{Duration, Instant};
 
 use anyhow::Context;
 use lcm::{Lcm, RecvError, SubscribeOptions, Subscription};
@@ -27,12 +27,8 @@ const FLUSH_EVERY: Duration = Duration::from_millis(500);
 /// How long the writer waits for a message before checking the stop flag.
 const POLL: Duration = Duration::from_millis(20);
 
-pub fn now_us() -> i64 {
-    SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map(|d| d.as_micros() as i64)
-        .unwrap_or(0)
-}
+/// The trial recorder's name for [`lcm::utime_now`].
+pub use lcm::utime_now as now_us;
 
 pub fn run(args: &RecordArgs, quiet: bool) -> anyhow::Result<ExitCode> {
     for (flag, v) in [

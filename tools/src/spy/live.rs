@@ -2,19 +2,11 @@
 //! every channel into a shared monitor; the wall clock is read here and only here.
 
 use std::sync::{Arc, Mutex, MutexGuard};
-use std::time::{SystemTime, UNIX_EPOCH};
 
 use anyhow::Context;
 use lcm::{HandlerSubscription, Lcm};
 
 use super::monitor::Monitor;
-
-/// Now as µs since the Unix epoch, the clock `recv_utime` uses.
-pub fn now_utime() -> i64 {
-    SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map_or(0, |d| i64::try_from(d.as_micros()).unwrap_or(i64::MAX))
-}
 
 /// A monitor fed from the bus until dropped.
 #[derive(Debug)]

@@ -56,7 +56,7 @@ pub fn run() -> anyhow::Result<ExitCode> {
     let live = live::LiveMonitor::start(url, Monitor::new(reg, window_us))?;
     if cli.once {
         std::thread::sleep(Duration::from_secs_f64(cli.seconds));
-        let snap = live.lock().snapshot(live::now_utime());
+        let snap = live.lock().snapshot(lcm::utime_now());
         let doc = json::snapshot_json(&snap, url, cli.seconds, cli.window);
         let mut out = std::io::stdout().lock();
         serde_json::to_writer(&mut out, &doc).context("writing the snapshot")?;

@@ -10,7 +10,9 @@ use ratatui::DefaultTerminal;
 use ratatui::crossterm::event::{self, Event, KeyCode, KeyEventKind, KeyModifiers};
 
 use super::fields::FieldHistory;
-use super::live::{LiveMonitor, now_utime};
+use lcm::utime_now as now_utime;
+
+use super::live::LiveMonitor;
 use super::monitor::Snapshot;
 use super::render::{View, draw};
 

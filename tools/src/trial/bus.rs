@@ -7,7 +7,7 @@ use anyhow::{Context, bail};
 use hsc_lcmtypes::hsc::{event_t, status_t, trial_cmd_t};
 use lcm::{Lcm, Message, SubscribeOptions, Subscription};
 
-use crate::intent::send::wall_utime;
+use lcm::utime_now;
 
 pub const TRIAL_CMD: &str = hsc_lcmtypes::channels::TRIAL_CMD.name();
 pub const EVENT: &str = hsc_lcmtypes::channels::EVENT.name();
@@ -94,7 +94,7 @@ impl Daemon {
             events,
             status,
             // The daemon refuses a seq it has seen: start at the wall clock, like every tool.
-            seq: wall_utime(),
+            seq: utime_now(),
             stamp: None,
             stop: None,
             last_status: None,
@@ -232,8 +232,8 @@ impl Daemon {
                 u
             }
             None => {
-                self.seq = self.seq.max(wall_utime()) + 1;
-                utime.unwrap_or_else(wall_utime)
+                self.seq = self.seq.max(utime_now()) + 1;
+                utime.unwrap_or_else(utime_now)
             }
         };
         let seq = self.seq;

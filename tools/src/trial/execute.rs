@@ -22,7 +22,7 @@ use super::runner::RunOptions;
 use super::spawn::SpawnedDaemon;
 use crate::intent::plan::Plan;
 use crate::intent::script;
-use crate::intent::send::wall_utime;
+use lcm::utime_now;
 
 /// Intents run this long before START_TRIAL, so the daemon sees them fresh.
 const INTENT_LEAD_S: f64 = 0.3;
@@ -184,7 +184,7 @@ pub(super) fn run_trial(
         session_id: p.session.clone(),
         trial_id: t.trial_id as i32,
     };
-    let mut start_utime = wall_utime();
+    let mut start_utime = utime_now();
     // Lockstep: the trial's start and end on the daemon's timeline (ARM and DISARM answers).
     let mut times = (0i64, 0i64);
     let mut player: Option<IntentPlayer> = None;
@@ -225,7 +225,7 @@ pub(super) fn run_trial(
         ctx.daemon
             .command(trial_cmd_t::CMD_SET_CONDITION, &fields)?;
         if let Some(plan) = plan.clone() {
-            let origin = wall_utime() + (INTENT_LEAD_S * 1e6) as i64;
+            let origin = utime_now() + (INTENT_LEAD_S * 1e6) as i64;
             player = Some(IntentPlayer::start(ctx.daemon.lcm().clone(), plan, origin)?);
             std::thread::sleep(Duration::from_secs_f64(INTENT_LEAD_S));
         }
@@ -276,7 +276,7 @@ pub(super) fn run_trial(
     std::thread::sleep(RECORD_TAIL);
     let stamp = ctx.daemon.stamp().filter(|_| ctx.lockstep);
     let (events, dropped) = recorder.finish(stamp)?;
-    let mut end_utime = wall_utime();
+    let mut end_utime = utime_now();
     if let Some(now) = stamp {
         // Daemon time: the ARM answer (or, had it failed, the time before it) and the last
         // daemon utime acted on (the DISARM answer).

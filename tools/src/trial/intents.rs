@@ -7,10 +7,9 @@ use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
-use lcm::Lcm;
+use lcm::{Lcm, utime_now};
 
 use crate::intent::plan::Plan;
-use crate::intent::send::wall_utime;
 use crate::intent::{AUTOMATION_INTENT, HUMAN_INTENT};
 
 /// Frames per second on each intent channel (hsc-intent's default).
@@ -32,12 +31,12 @@ impl IntentPlayer {
             .name("hsc-trial-intents".into())
             .spawn(move || {
                 let started = Instant::now();
-                let mut seq = wall_utime();
+                let mut seq = utime_now();
                 let mut sent = 0u64;
                 let period = Duration::from_secs_f64(1.0 / RATE_HZ);
                 let mut j = 0u32;
                 while !flag.load(Ordering::Acquire) {
-                    let now = wall_utime();
+                    let now = utime_now();
                     let t_s = ((now - origin_utime) as f64 * 1e-6).max(0.0);
                     let f = plan
                         .frame(t_s, origin_utime, now, seq)

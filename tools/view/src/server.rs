@@ -17,7 +17,7 @@ use std::net::SocketAddr;
 use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, AtomicI64, AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
-use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use std::time::{Duration, Instant};
 
 use anyhow::Context;
 use futures_util::{SinkExt, StreamExt};
@@ -130,13 +130,6 @@ pub struct Ctx {
 
 fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
     m.lock().unwrap_or_else(|p| p.into_inner())
-}
-
-/// Wall clock, µs since the epoch.
-pub fn now_us() -> i64 {
-    SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map_or(0, |d| i64::try_from(d.as_micros()).unwrap_or(i64::MAX))
 }
 
 type Resp = Response<Full<Bytes>>;
@@ -387,7 +380,7 @@ async fn estop(req: Request<Incoming>, ctx: &Ctx, seen: &Seen) -> Resp {
             Err(_) => return refuse(ctx, seen, StatusCode::BAD_REQUEST, "malformed JSON body"),
         }
     };
-    let utime = now_us();
+    let utime = lcm::utime_now();
     let prev = ctx.estop_seq.fetch_max(utime, Ordering::AcqRel);
     let seq = if prev >= utime {
         ctx.estop_seq.fetch_add(1, Ordering::AcqRel) + 1
@@ -563,7 +556,7 @@ async fn page(ws: Ws, ctx: &Ctx, id: u64, role: Role) {
         // hsc-view with each trial's scenario) reloads.
         "scene": scene_id(&ctx.scene_json),
         "version": env!("CARGO_PKG_VERSION"),
-        "server_u": now_us(),
+        "server_u": lcm::utime_now(),
     });
     if tx.send(WsMessage::text(hello.to_string())).await.is_err() {
         return;
@@ -578,7 +571,7 @@ async fn page(ws: Ws, ctx: &Ctx, id: u64, role: Role) {
             _ = tick.tick() => {
                 let text = {
                     let store = lock(&ctx.store);
-                    let f = store.frame(&mut cur, role, now_us());
+                    let f = store.frame(&mut cur, role, lcm::utime_now());
                     if f.is_empty() { None } else { serde_json::to_string(&f).ok() }
                 };
                 let Some(text) = text else { continue };

@@ -1,5 +1,7 @@
 //! `lcm-bench` as `scripts/bench-lcm` runs it: the JSON line it prints is what the comparison
-//! parses, so its shape is tested here (flood over memq; ping/pong over udpm in the namespace).
+//! parses, so its shape is tested here (flood over memq; ping/pong over udpm in the namespace,
+//! port 17650). Its own test binary, so the ping/pong never runs beside lcm's udpm tests.
+#![allow(clippy::unwrap_used)] // a failed unwrap is a failed test
 
 use std::io::{BufRead, BufReader};
 use std::process::{Child, Command, Stdio};
@@ -23,6 +25,17 @@ fn field<'a>(json: &'a str, key: &str) -> &'a str {
     let rest = &json[at + key.len() + 3..];
     let end = rest.find([',', '}']).unwrap_or(rest.len());
     rest[..end].trim_matches('"')
+}
+
+/// Multicast tests may only run in a private network namespace (scripts/test sets HSC_NETNS=1
+/// after `unshare -n`). Never skip silently, never touch the host network.
+fn require_netns() {
+    if std::env::var("HSC_NETNS").as_deref() != Ok("1") {
+        panic!(
+            "this test opens UDP multicast sockets and must run in a private network namespace \
+             with HSC_NETNS=1. Run `HSC_TEST_ONLY=1 scripts/test -p lcm-bench`"
+        );
+    }
 }
 
 struct Kill(Child);
@@ -72,12 +85,11 @@ fn bad_url_is_a_clear_error() {
 
 #[test]
 fn ping_through_pong_over_udpm() {
-    let _bus = crate::common::bus_alone();
-    crate::common::require_netns();
-    let url = crate::common::udpm_url(17_650);
+    require_netns();
+    let url = "udpm://239.255.76.67:17650?ttl=0";
     for via in ["handler", "queue"] {
         let mut pong = Command::new(BIN)
-            .args(["pong", "--lcm-url", &url, "--via", via])
+            .args(["pong", "--lcm-url", url, "--via", via])
             .stdout(Stdio::piped())
             .spawn()
             .unwrap();
@@ -88,7 +100,7 @@ fn ping_through_pong_over_udpm() {
         assert_eq!(ready.trim(), "READY");
         let _pong = Kill(pong);
         let out = Command::new(BIN)
-            .args(["ping", "--lcm-url", &url, "--via", via])
+            .args(["ping", "--lcm-url", url, "--via", via])
             .args(["--size", "100000", "--count", "20", "--warmup", "2"])
             .output()
             .unwrap();

@@ -8,11 +8,13 @@
 //! - [`runtime`]: the control-loop thread (clocks, tick pipeline, timing, realtime setup).
 //! - [`bus`]: LCM inputs (decode, validate, forward) and outputs (publisher thread).
 //! - [`app`]: wiring, lifecycle and shutdown of the `hscd` binary.
+//! - [`cli`]: `hscd`'s command line (clap), for the binary, its man page and tests.
 //! - [`doctor`]: `hscd --doctor`, where the bus would go (interface, route, ttl).
 //! - [`replay`]: the loop re-executed offline on recorded inputs (`hsc-replay`).
 
 pub mod app;
 pub mod bus;
+pub mod cli;
 pub mod config;
 pub mod doctor;
 pub mod replay;

@@ -1,86 +1,13 @@
 //! hscd: the rig daemon. Thin main: flags → effective config → `hsc_daemon::app::run`.
 
-use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::{Context, bail};
-use clap::{Parser, ValueEnum};
+use clap::Parser as _;
 use hsc_daemon::app::{self, Options};
+use hsc_daemon::cli::{Cli, ClockArg};
 use hsc_daemon::config::{ClockKind, Config};
 use hsc_drivers::{Fault, FaultPlan};
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-enum ClockArg {
-    Realtime,
-    Manual,
-}
-
-/// The hsc-rig daemon: 1 kHz haptic shared-control loop on the LCM bus.
-#[derive(Debug, Parser)]
-#[command(version, about)]
-struct Cli {
-    /// Config file (TOML); absent: the built-in defaults (daemon/config/hscd.default.toml).
-    #[arg(long, value_name = "FILE")]
-    config: Option<PathBuf>,
-    /// Print the effective config (flags and LCM_DEFAULT_URL applied) and exit.
-    #[arg(long)]
-    print_config: bool,
-    /// Report the LCM URL, group, port, ttl, the interface and route the bus would use, and
-    /// exit: 0 fine, 1 the bus would not work here, 2 it would leave the machine unallowed.
-    #[arg(long)]
-    doctor: bool,
-    /// LCM URL (overrides lcm.url and LCM_DEFAULT_URL); ttl > 0 needs lcm.allow_ttl_above_zero.
-    #[arg(long, value_name = "URL")]
-    lcm_url: Option<String>,
-    /// Run for this many seconds of loop time, then shut down cleanly.
-    #[arg(long, value_name = "S")]
-    duration: Option<f64>,
-    /// realtime: sleep to absolute deadlines; manual: step tick by tick as fast as possible.
-    #[arg(long, value_enum)]
-    clock: Option<ClockArg>,
-    /// Ask for SCHED_FIFO, mlockall, a prefaulted stack and 1 ns timer slack (reported).
-    #[arg(long)]
-    realtime: bool,
-    /// Run the loop thread alone on CPU N and every other hscd thread on the other CPUs
-    /// (reported in status_t.realtime_flags, RT_CPU_PINNED). Pairs with --realtime.
-    #[arg(long, value_name = "N")]
-    rt_cpu: Option<usize>,
-    /// With --rt-cpu: sleep only to S µs before each deadline and spin the rest, so the tick
-    /// starts within a clock read of its deadline instead of after the OS's wake-up latency.
-    /// Costs S µs of that CPU per tick; at most half a period (RT_SPIN in realtime_flags).
-    #[arg(long, value_name = "S", requires = "rt_cpu")]
-    rt_spin_us: Option<u32>,
-    /// With the manual clock: before each controller sample of a trial, wait (up to
-    /// --lockstep-timeout of wall time, then FAULT_WATCHDOG) for intents made for that sample.
-    #[arg(long)]
-    lockstep: bool,
-    /// --lockstep: seconds of wall time to wait for an intent before faulting.
-    #[arg(long, value_name = "S", default_value_t = 5.0, requires = "lockstep")]
-    lockstep_timeout: f64,
-    /// With --lockstep: between trials the loop does not tick by itself; each trial command
-    /// runs one tick, and a CMD_PING whose utime lies ahead on the loop's timeline runs the
-    /// loop to that time (answered there). hsc-trial --rehearse uses it.
-    #[arg(long, requires = "lockstep")]
-    lockstep_hold: bool,
-    /// With the manual clock: the wall-clock µs of loop time 0 (every published utime is this
-    /// plus loop time), instead of the wall clock at start-up; a fixed value makes the stamps
-    /// of a simulated run reproducible.
-    #[arg(long, value_name = "US")]
-    epoch_utime: Option<i64>,
-    /// Drive the simulated human and the automation intent from a paper scenario:
-    /// paper-coop, paper-noncoop, or a run name (fig3_eps0.1, fig4, ...). Arms and starts a
-    /// trial at tick 0.
-    #[arg(long, value_name = "NAME")]
-    sim_scenario: Option<String>,
-    /// Test only: inject a fault into the simulated set, KIND@TICK[+TICKS] with KIND one of
-    /// encoder_dropout, encoder_stuck, motor_fault, grip_out_of_range. Repeatable.
-    #[arg(long, value_name = "SPEC")]
-    sim_fault: Vec<String>,
-    /// Write the replay journal (one JSON line per consumed input and the tick it took
-    /// effect at) to FILE.
-    #[arg(long, value_name = "FILE")]
-    input_journal: Option<PathBuf>,
-}
 
 fn parse_fault(spec: &str) -> anyhow::Result<(Fault, u64, Option<u64>)> {
     let (kind, rest) = spec

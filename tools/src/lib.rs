@@ -14,9 +14,12 @@
 //!   --json`, the official lcm-spy launcher).
 //! - [`emu`]: `hsc-bridge-emu`, the rig's microcontroller on a pseudo-terminal.
 //! - [`calibrate`]: `hsc-calibrate`, guided rig calibration writing the driver's calibration file.
+//! - [`bundle`]: session bundles (`bundle.json`: log, input journal, config, seeds, versions),
+//!   written by hsc-trial and `hsc-log record --bundle`, read by `hsc-replay`.
 //! - [`trial`]: `hsc-trial`, the experiment's protocol against hscd (counterbalancing, safety
 //!   envelope, logs, metrics, resume) and its report.
 
+pub mod bundle;
 pub mod calibrate;
 pub use hsc_cli as cli;
 pub mod emu;

@@ -10,6 +10,7 @@
 //! - [`order`]: Latin square, balanced Latin square, seeded random, fixed; the schedule (pure).
 //! - [`envelope`]: the daemon's limits and the conditions against the envelope (pure).
 //! - [`spawn`]: `--start-daemon`, hscd as a child process with a generated config.
+//! - [`bundles`]: each trial folder as a session bundle (`bundle.json`, the journal slice).
 //! - [`bus`]: trial commands and their acknowledgements, status, fault/E-stop watch.
 //! - [`drive`]: a drive scenario's world (`hsc-drive` as a child process), its participant
 //!   and its driving metrics.
@@ -26,6 +27,7 @@
 
 pub mod analysis;
 pub mod args;
+pub mod bundles;
 pub mod bus;
 pub mod drive;
 pub mod envelope;

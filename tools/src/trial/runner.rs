@@ -113,6 +113,7 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<ExitCode> {
             &cfg_path,
             &opts.out.join("hscd.log"),
             opts.rehearse,
+            Some(&opts.out.join(super::bundles::RUN_JOURNAL)),
         )?)
     } else {
         None
@@ -185,6 +186,9 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<ExitCode> {
     }
     let mut exit = Exit::Success;
     let mut ran_any = false;
+    // Trials that ran (done or failed) in this invocation: bundled once the daemon stopped.
+    let mut ran: Vec<&PlannedTrial> = Vec::new();
+    let daemon_version = status.version.clone();
     for t in &plan {
         if progress.is_finished(t.trial_id) {
             continue;
@@ -222,7 +226,11 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<ExitCode> {
             );
         }
         ran_any = true;
-        match run_trial(&mut ctx, t, &folder)? {
+        let outcome = run_trial(&mut ctx, t, &folder)?;
+        if !matches!(outcome, Outcome::Interrupted) {
+            ran.push(t);
+        }
+        match outcome {
             Outcome::Done(rec) => {
                 rec.save(&folder)?;
                 progress.set(t.trial_id, TrialState::Done);
@@ -255,9 +263,20 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<ExitCode> {
         }
         rebuild_table(&opts.out, &p, &plan)?;
     }
+    let started_daemon = ctx.spawned.is_some();
     if let Some(mut d) = ctx.spawned.take() {
         d.stop();
     }
+    write_bundles(
+        opts,
+        &p,
+        &ran,
+        &cfg,
+        &ctx.config_hash,
+        ctx.lockstep,
+        started_daemon,
+        daemon_version,
+    )?;
     let records = rebuild_table(&opts.out, &p, &plan)?;
     let all_done = plan.iter().all(|t| progress.is_finished(t.trial_id));
     if !opts.quiet {
@@ -284,6 +303,49 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<ExitCode> {
         return Ok(ExitCode::from(130));
     }
     Ok(exit.into())
+}
+
+/// Every trial of `ran` as a session bundle (`bundles.rs`), from the run's journal when this
+/// run started the daemon (which has stopped: the journal is complete).
+#[allow(clippy::too_many_arguments)]
+fn write_bundles(
+    opts: &RunOptions,
+    p: &Protocol,
+    ran: &[&PlannedTrial],
+    cfg: &Config,
+    config_hash: &str,
+    lockstep: bool,
+    started_daemon: bool,
+    daemon_version: String,
+) -> anyhow::Result<()> {
+    use super::bundles::{RUN_JOURNAL, RunFacts, write_trial_bundle};
+    let journal = if started_daemon {
+        let path = opts.out.join(RUN_JOURNAL);
+        let text = std::fs::read_to_string(&path)
+            .with_context(|| format!("reading the daemon's journal {}", path.display()))?;
+        Some(crate::bundle::parse_journal(&text).map_err(anyhow::Error::msg)?)
+    } else {
+        None
+    };
+    let config_text = cfg.to_toml_string();
+    let facts = RunFacts {
+        config_text: &config_text,
+        config_hash: config_hash.to_string(),
+        seed: cfg.drivers().sim.seed,
+        driver_set: match cfg.drivers().set {
+            hsc_daemon::config::DriverSet::Sim => "sim",
+            hsc_daemon::config::DriverSet::Hardware => "hardware",
+        }
+        .to_string(),
+        lockstep,
+        epoch_utime: lockstep.then_some(super::spawn::REHEARSAL_EPOCH_UTIME),
+        daemon_version,
+        journal,
+    };
+    for t in ran {
+        write_trial_bundle(&trial_folder(&opts.out, p, t), p, t, &facts)?;
+    }
+    Ok(())
 }
 
 pub fn trial_folder(out: &Path, p: &Protocol, t: &PlannedTrial) -> PathBuf {

@@ -82,6 +82,7 @@ impl SpawnedDaemon {
         config_path: &Path,
         log_path: &Path,
         lockstep: bool,
+        journal: Option<&Path>,
     ) -> anyhow::Result<Self> {
         let log = std::fs::OpenOptions::new()
             .create(true)
@@ -91,6 +92,10 @@ impl SpawnedDaemon {
         let err = log.try_clone()?;
         let mut cmd = Command::new(hscd);
         cmd.arg("--config").arg(config_path);
+        if let Some(j) = journal {
+            // The replay journal: every input with the tick it took effect at (hsc-replay).
+            cmd.arg("--input-journal").arg(j);
+        }
         if lockstep {
             cmd.args(["--lockstep", "--lockstep-hold", "--epoch-utime"])
                 .arg(REHEARSAL_EPOCH_UTIME.to_string());

@@ -10,6 +10,8 @@ use lcm_gen::SchemaError;
 use lcm_gen::ir::{DimMode, Primitive, Schema, TypeRef};
 
 use super::embedded::HSC_SCHEMAS;
+use super::plan::Compiled;
+use super::text::push_json_str;
 
 /// Why a registry could not be built.
 #[derive(Debug, thiserror::Error)]
@@ -45,6 +47,8 @@ pub(crate) struct MemberLayout {
     pub(crate) dims: Vec<DimLayout>,
     /// Where the walk keeps this member's value when a later dimension reads it.
     pub(crate) slot: Option<usize>,
+    /// `"name":` as JSON writes it.
+    pub(crate) json_key: Box<[u8]>,
 }
 
 /// One known type.
@@ -95,6 +99,8 @@ pub struct Registry {
     /// Pairs of type names that share a fingerprint (the hash ignores names, so two structs with
     /// identical members collide); the first loaded wins the fingerprint.
     collisions: Vec<(Arc<str>, Arc<str>)>,
+    /// By type index: layouts and decode plans ([`super::plan`]).
+    pub(crate) compiled: Vec<Compiled>,
 }
 
 impl Registry {
@@ -194,11 +200,15 @@ impl Registry {
                     };
                     dims.push(dim);
                 }
+                let mut json_key = Vec::with_capacity(m.name.len() + 3);
+                push_json_str(&mut json_key, &m.name);
+                json_key.push(b':');
                 members.push(MemberLayout {
                     name: Arc::from(m.name.as_str()),
                     elem,
                     dims,
                     slot: None,
+                    json_key: json_key.into(),
                 });
             }
             let mut dim_slots = 0;
@@ -243,6 +253,7 @@ impl Registry {
             let fixed = fixed_size(&reg.types, i, &mut state);
             reg.types[i].fixed_size = fixed;
         }
+        reg.compile_plans();
         Ok(reg)
     }
 

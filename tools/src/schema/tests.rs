@@ -9,6 +9,7 @@ use lcm_gen::ir::Primitive;
 use proptest::prelude::*;
 
 use super::registry::{DimLayout, Elem};
+use super::walk::Scalar;
 use super::*;
 
 /// splitmix64: tiny, seeded, good enough to spread test values.
@@ -379,4 +380,217 @@ proptest! {
         let _ = reg.decode(&msg);
         let _ = hsc_reg.decode(&msg);
     }
+}
+
+/// Fixed-size layouts the `hsc` schemas do not use: nested struct arrays, multi-dimensional
+/// arrays, empty structs, every primitive.
+const FIXED_DEMO: &str = r#"
+package fx;
+struct vec_t { double x; float y; }
+struct none_t { }
+struct all_t {
+    int64_t utime;
+    vec_t v[2];
+    double m[2][3];
+    none_t e[3];
+    int8_t a; int16_t b; int32_t c; byte d; boolean f;
+    vec_t one;
+}
+"#;
+
+/// Replaces some floats by NaN, infinities and -0.0 and some integers by their extremes.
+fn spice(reg: &Registry, v: &mut Value, rng: &mut Rng) {
+    match v {
+        Value::F64(x) if rng.below(3) == 0 => {
+            *x = [f64::NAN, f64::INFINITY, f64::NEG_INFINITY, -0.0, 1e-7, 1e16]
+                [rng.below(6) as usize];
+        }
+        Value::F32(x) if rng.below(3) == 0 => {
+            *x = [f32::NAN, f32::INFINITY, f32::NEG_INFINITY, -0.0][rng.below(4) as usize];
+        }
+        Value::I64(x) if rng.below(3) == 0 => *x = [i64::MIN, i64::MAX][rng.below(2) as usize],
+        Value::I32(x) if rng.below(3) == 0 => *x = [i32::MIN, i32::MAX][rng.below(2) as usize],
+        Value::Array(items) => items.iter_mut().for_each(|i| spice(reg, i, rng)),
+        Value::Struct(s) => {
+            // Array sizes stay: members a dimension reads are left alone.
+            let t = reg.by_name(&s.type_name).unwrap();
+            for (i, (_, f)) in s.fields.iter_mut().enumerate() {
+                if t.members[i].slot.is_none() {
+                    spice(reg, f, rng);
+                }
+            }
+        }
+        _ => {}
+    }
+}
+
+fn scalars_of(v: &Value, out: &mut Vec<Value>) {
+    match v {
+        Value::Array(items) => items.iter().for_each(|i| scalars_of(i, out)),
+        Value::Struct(s) => s.fields.iter().for_each(|(_, f)| scalars_of(f, out)),
+        v => out.push(v.clone()),
+    }
+}
+
+fn scalar_value(s: Scalar<'_>) -> Value {
+    match s {
+        Scalar::I8(v) => Value::I8(v),
+        Scalar::I16(v) => Value::I16(v),
+        Scalar::I32(v) => Value::I32(v),
+        Scalar::I64(v) => Value::I64(v),
+        Scalar::Byte(v) => Value::Byte(v),
+        Scalar::Bool(v) => Value::Bool(v),
+        Scalar::F32(v) => Value::F32(v),
+        Scalar::F64(v) => Value::F64(v),
+        Scalar::Str(b) => Value::Str(String::from_utf8_lossy(b).into_owned()),
+    }
+}
+
+fn kind_of(v: &Value) -> ScalarKind {
+    match v {
+        Value::I8(_) => ScalarKind::I8,
+        Value::I16(_) => ScalarKind::I16,
+        Value::I32(_) => ScalarKind::I32,
+        Value::I64(_) => ScalarKind::I64,
+        Value::Byte(_) => ScalarKind::Byte,
+        Value::Bool(_) => ScalarKind::Bool,
+        Value::F32(_) => ScalarKind::F32,
+        Value::F64(_) => ScalarKind::F64,
+        _ => ScalarKind::Str,
+    }
+}
+
+#[derive(Default)]
+struct Collect(Vec<(Slot, Value)>);
+
+impl<'a> ScalarVisitor<'a> for Collect {
+    fn scalar(&mut self, at: Slot, value: Scalar<'a>) {
+        self.0.push((at, scalar_value(value)));
+    }
+}
+
+/// NaN-aware equality of scalars (bit patterns of floats).
+fn same(a: &Value, b: &Value) -> bool {
+    match (a, b) {
+        (Value::F64(x), Value::F64(y)) => x.to_bits() == y.to_bits(),
+        (Value::F32(x), Value::F32(y)) => x.to_bits() == y.to_bits(),
+        _ => a == b,
+    }
+}
+
+/// The public decode API against the value tree: scalars in order with their leaves and
+/// columns, the JSON object, the same errors for damaged messages.
+fn check_decoder(reg: &Registry, idx: usize, seeds: u64) {
+    let layout = reg.layout(idx).unwrap();
+    let mut dec = Decoder::new(reg);
+    for seed in 0..seeds {
+        let mut rng = Rng(seed);
+        let mut v = random_struct(reg, idx, &mut rng);
+        spice(reg, &mut v, &mut rng);
+        let bytes = encode_message(reg, &v);
+        let (_, decoded) = reg.decode(&bytes).unwrap();
+        let mut want = Vec::new();
+        scalars_of(&decoded, &mut want);
+        let mut got = Collect::default();
+        assert_eq!(dec.visit(&bytes, &mut got).unwrap(), idx);
+        assert_eq!(got.0.len(), want.len(), "{} seed {seed}", layout.name);
+        for (i, ((at, g), w)) in got.0.iter().zip(&want).enumerate() {
+            assert!(
+                same(g, w),
+                "{} seed {seed} #{i}: {g:?} vs {w:?}",
+                layout.name
+            );
+            assert_eq!(at.ordinal, i);
+            let leaf = &layout.leaves[at.leaf];
+            assert_eq!(leaf.kind, kind_of(w), "{} {}", layout.name, leaf.name);
+            if let Some(cols) = &layout.columns {
+                assert_eq!(cols[i].leaf, at.leaf, "{} {}", layout.name, cols[i].name);
+                assert_eq!(cols[i].kind, leaf.kind);
+            }
+        }
+        if let Some(cols) = &layout.columns {
+            let names: Vec<String> = cols.iter().map(|c| c.name.clone()).collect();
+            assert_eq!(names, Shape::of(&decoded).columns(""), "{}", layout.name);
+        }
+        let mut out = b"x".to_vec();
+        assert_eq!(dec.append_json(&bytes, &mut out).unwrap(), idx);
+        assert_eq!(
+            String::from_utf8(out[1..].to_vec()).unwrap(),
+            decoded.to_json().to_string(),
+            "{} seed {seed}",
+            layout.name
+        );
+        for cut in [0, 3, 8, 9, bytes.len() / 2, bytes.len().saturating_sub(1)] {
+            let cut = cut.min(bytes.len());
+            if cut == bytes.len() {
+                continue;
+            }
+            let part = &bytes[..cut];
+            let Err(e) = reg.decode(part) else { continue };
+            assert_eq!(dec.visit(part, &mut Collect::default()).unwrap_err(), e);
+            let mut out = b"keep".to_vec();
+            assert_eq!(dec.append_json(part, &mut out).unwrap_err(), e);
+            assert_eq!(out, b"keep");
+        }
+    }
+}
+
+#[test]
+fn decoder_api_agrees_with_the_value_tree_for_every_type() {
+    let hsc_reg = Registry::hsc().unwrap();
+    for t in hsc_reg.types() {
+        check_decoder(&hsc_reg, hsc_reg.index_of(&t.name).unwrap(), 100);
+    }
+    let wheel = hsc_reg.index_of("hsc.wheel_state_t").unwrap();
+    assert!(hsc_reg.compiled[wheel].fixed.is_some());
+    let cols = hsc_reg.layout(wheel).unwrap().columns.as_ref().unwrap();
+    assert_eq!(cols.len(), 15);
+    assert_eq!(
+        (cols[0].name.as_str(), cols[0].kind),
+        ("utime", ScalarKind::I64)
+    );
+    let human = hsc_reg.index_of("hsc.human_intent_t").unwrap();
+    let layout = hsc_reg.layout(human).unwrap();
+    assert!(layout.columns.is_none());
+    assert!(layout.leaves.iter().any(Leaf::is_variable));
+
+    let demo = demo();
+    for name in ["demo.grid_t", "demo.point_t", "demo.empty_t"] {
+        check_decoder(&demo, demo.index_of(name).unwrap(), 100);
+    }
+    let grid = demo.layout(demo.index_of("demo.grid_t").unwrap()).unwrap();
+    let leaf = |n: &str| grid.leaves.iter().find(|l| l.name == n).unwrap();
+    assert_eq!(leaf("pts.label").kind, ScalarKind::Str);
+    assert_eq!(leaf("pts.label").dims, [Dim::Var("n".into())]);
+    assert_eq!(leaf("m").dims, [Dim::Fixed(2), Dim::Fixed(3)]);
+    assert_eq!(leaf("raw").dims, [Dim::Var("k".into()), Dim::Fixed(2)]);
+
+    let s = lcm_gen::parse("fx.lcm", FIXED_DEMO).unwrap();
+    let fx = Registry::from_sources(&[s], std::iter::empty()).unwrap();
+    let all = fx.index_of("fx.all_t").unwrap();
+    assert!(fx.compiled[all].fixed.is_some());
+    for name in ["fx.all_t", "fx.vec_t", "fx.none_t"] {
+        check_decoder(&fx, fx.index_of(name).unwrap(), 200);
+    }
+    let cols = fx.layout(all).unwrap().columns.as_ref().unwrap();
+    let names: Vec<&str> = cols.iter().map(|c| c.name.as_str()).collect();
+    assert_eq!(
+        &names[..5],
+        ["utime", "v[0].x", "v[0].y", "v[1].x", "v[1].y"]
+    );
+    assert_eq!(names.last(), Some(&"one.y"));
+}
+
+/// Messages longer than the fixed plan (trailing bytes, ignored as the walk ignores them) and
+/// a zero-filled message decode the same through the plan as through the value tree.
+#[test]
+fn fixed_plans_ignore_trailing_bytes_like_the_walk() {
+    let reg = Registry::hsc().unwrap();
+    let idx = reg.index_of("hsc.wheel_state_t").unwrap();
+    let mut bytes = encode_message(&reg, &random_struct(&reg, idx, &mut Rng(5)));
+    bytes.extend_from_slice(b"trailing");
+    let (_, v) = reg.decode(&bytes).unwrap();
+    let mut out = Vec::new();
+    Decoder::new(&reg).append_json(&bytes, &mut out).unwrap();
+    assert_eq!(out, v.to_json().to_string().into_bytes());
 }

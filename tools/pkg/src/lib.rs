@@ -30,7 +30,7 @@ pub fn binaries() -> Vec<Binary> {
         name,
     };
     vec![
-        // HSCD_PENDING bin("hscd", hsc_daemon::cli::Cli::command()),
+        bin("hscd", hsc_daemon::cli::Cli::command()),
         bin("hsc-sim", hsc_tools::sim::args::SimCli::command()),
         bin("hsc-intent", hsc_tools::intent::args::IntentCli::command()),
         bin("hsc-log", hsc_tools::log::args::LogCli::command()),
@@ -98,7 +98,11 @@ pub fn generate(out: &Path) -> anyhow::Result<Written> {
             let mut cmd = b.command.clone();
             let mut buf = Vec::new();
             clap_complete::generate(shell, &mut cmd, b.name, &mut buf);
-            std::fs::write(&path, buf).with_context(|| format!("writing {}", path.display()))?;
+            let mut text = String::from_utf8(buf).context("a completion script is not UTF-8")?;
+            if shell == Shell::Bash {
+                text = fix_bash_subcommand_states(&text, b.name);
+            }
+            std::fs::write(&path, text).with_context(|| format!("writing {}", path.display()))?;
             written.completions.push(path);
         }
     }
@@ -110,6 +114,22 @@ pub fn generate(out: &Path) -> anyhow::Result<Written> {
 /// date (the page is then the same for the same source: a reproducible package).
 fn man_command(b: &Binary) -> clap::Command {
     b.command.clone().version(env!("CARGO_PKG_VERSION"))
+}
+
+/// clap_complete 4.6's bash script names a subcommand's state `hsc__log__subcmd__export` in
+/// its word loop but `hsc__subcmd__log__subcmd__export` in the `case` arms that complete it
+/// (the bin name's `-` escaped twice differently; clap-rs/clap#6421, open): for a bin name
+/// with a hyphen, no subcommand's options ever complete. This spells the arms as the loop does.
+pub fn fix_bash_subcommand_states(script: &str, bin: &str) -> String {
+    let loop_name = bin.replace('-', "__");
+    let arm_name = bin.replace('-', "__subcmd__");
+    if loop_name == arm_name {
+        return script.to_owned();
+    }
+    script.replace(
+        &format!("{arm_name}__subcmd__"),
+        &format!("{loop_name}__subcmd__"),
+    )
 }
 
 fn list(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {

@@ -9,6 +9,7 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, bail};
 use hsc_lcmtypes::hsc::trial_cmd_t;
 
+use super::bar::TrialBars;
 use super::bus::{CmdFields, Daemon, Stop};
 use super::drive::{self, View, World, WorldArgs};
 use super::intents::IntentPlayer;
@@ -40,6 +41,8 @@ pub(super) enum Outcome {
 /// flag and the daemon's Ts/Np and config hash.
 pub(super) struct Ctx<'a> {
     pub(super) p: &'a Protocol,
+    /// The progress bars (hidden under -q or off a terminal): told each trial's length.
+    pub(super) bars: &'a TrialBars,
     pub(super) opts: &'a RunOptions,
     pub(super) daemon: Daemon,
     pub(super) spawned: Option<SpawnedDaemon>,
@@ -153,6 +156,7 @@ pub(super) fn run_trial(
     } else {
         full_s
     };
+    ctx.bars.planned(planned_s, ctx.lockstep);
     let log_name = "log.lcm";
     let recorder = Recorder::start(
         ctx.daemon.lcm(),

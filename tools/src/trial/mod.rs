@@ -21,12 +21,14 @@
 //! - [`progress`]: `progress.json`, atomic writes, interrupted folders moved aside.
 //! - [`results`]: `trial.json` records and the results table (CSV, JSON, text).
 //! - [`runner`]: the protocol loop (order, resume, rest, table, report).
+//! - [`bar`]: the progress bars over the protocol and the running trial, with an ETA.
 //! - [`execute`]: one trial (commands, intents, recording, fault watch, metrics).
 //! - [`report`]: the summary per condition and the comparison plots.
 //! - [`stats`]: paired t, Wilcoxon, repeated-measures ANOVA, Friedman (pure, scipy's conventions).
 
 pub mod analysis;
 pub mod args;
+pub mod bar;
 pub mod bundles;
 pub mod bus;
 pub mod drive;

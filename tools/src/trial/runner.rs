@@ -16,6 +16,7 @@ use anyhow::{Context, bail};
 use hsc_daemon::config::Config;
 use hsc_lcmtypes::hsc::status_t;
 
+use super::bar::TrialBars;
 use super::bus::{Daemon, state_name};
 use super::envelope::{DaemonLimits, config_hash, violations};
 use super::execute::{Ctx, Outcome, run_trial};
@@ -149,8 +150,16 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<ExitCode> {
             status.fault_flags
         );
     }
+    let total = plan.len();
+    let finished_before = plan
+        .iter()
+        .filter(|t| progress.is_finished(t.trial_id))
+        .count();
+    let rest_s = if opts.rehearse { 0.0 } else { p.rest_s };
+    let bars = TrialBars::new(total, finished_before, rest_s, opts.quiet);
     let mut ctx = Ctx {
         p: &p,
+        bars: &bars,
         opts,
         daemon,
         spawned,
@@ -161,13 +170,8 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<ExitCode> {
         lockstep,
         fade_in_s: cfg.limits().fade_in_s,
     };
-    let total = plan.len();
-    let finished_before = plan
-        .iter()
-        .filter(|t| progress.is_finished(t.trial_id))
-        .count();
     if !opts.quiet {
-        eprintln!(
+        bars.say(&format!(
             "hsc-trial: {} — {} trials ({} already finished), {} participants, daemon {} ({}){}",
             p.name,
             total,
@@ -176,12 +180,12 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<ExitCode> {
             status.version,
             status.driver,
             if opts.rehearse { ", REHEARSAL" } else { "" }
-        );
+        ));
         if let Some(bind) = &opts.view {
-            eprintln!(
+            bars.say(&format!(
                 "hsc-view (drive trials): http://{bind}/ the participant's screen, \
                  http://{bind}/experimenter the experimenter's view"
-            );
+            ));
         }
     }
     let mut exit = Exit::Success;
@@ -198,8 +202,9 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<ExitCode> {
         }
         if ran_any && !opts.rehearse && p.rest_s > 0.0 {
             if !opts.quiet {
-                eprintln!("rest {:.0} s", p.rest_s);
+                bars.say(&format!("rest {:.0} s", p.rest_s));
             }
+            bars.resting(p.rest_s);
             if !sleep_unless(&ctx.term, Duration::from_secs_f64(p.rest_s)) {
                 break;
             }
@@ -214,19 +219,17 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<ExitCode> {
         }
         progress.set(t.trial_id, TrialState::Running);
         progress.save(&opts.out)?;
+        let label = format!(
+            "trial {} {} {} {}",
+            t.trial_id, t.participant, p.conditions[t.condition].name, p.scenarios[t.scenario].name
+        );
         if !opts.quiet {
-            eprintln!(
-                "[{}/{}] trial {} {} {} {} ...",
-                t.trial_id + 1,
-                total,
-                t.trial_id,
-                t.participant,
-                p.conditions[t.condition].name,
-                p.scenarios[t.scenario].name
-            );
+            bars.say(&format!("[{}/{}] {label} ...", t.trial_id + 1, total));
         }
         ran_any = true;
+        bars.begins(&label);
         let outcome = run_trial(&mut ctx, t, &folder)?;
+        bars.ends(matches!(outcome, Outcome::Done(_)));
         if !matches!(outcome, Outcome::Interrupted) {
             ran.push(t);
         }
@@ -236,28 +239,28 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<ExitCode> {
                 progress.set(t.trial_id, TrialState::Done);
                 progress.save(&opts.out)?;
                 if !opts.quiet {
-                    eprintln!(
+                    bars.say(&format!(
                         "      done: mean|d| {:.4} N·m, share {:.3}, {} events",
                         rec.metrics.mean_abs_differential_torque_nm,
                         rec.metrics.mean_authority_share,
                         rec.events
-                    );
+                    ));
                 }
             }
             Outcome::Failed(rec, why) => {
                 rec.save(&folder)?;
                 progress.set(t.trial_id, TrialState::Failed);
                 progress.save(&opts.out)?;
-                eprintln!("      FAILED: {why}; stopping the protocol");
+                bars.say(&format!("      FAILED: {why}; stopping the protocol"));
                 exit = Exit::Failure;
                 rebuild_table(&opts.out, &p, &plan)?;
                 break;
             }
             Outcome::Interrupted => {
-                eprintln!(
+                bars.say(&format!(
                     "      interrupted: trial {} will be rerun on resume",
                     t.trial_id
-                );
+                ));
                 break;
             }
         }
@@ -277,6 +280,9 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<ExitCode> {
         started_daemon,
         daemon_version,
     )?;
+    // The bars off the screen before the table and the report are printed.
+    drop(ctx);
+    drop(bars);
     let records = rebuild_table(&opts.out, &p, &plan)?;
     let all_done = plan.iter().all(|t| progress.is_finished(t.trial_id));
     if !opts.quiet {

@@ -13,6 +13,9 @@ Examples:
   hsc-log info s01.lcm                      # channels, types, counts, rates, gaps, tail
   hsc-log export s01.lcm --out s01/          # s01/HSC_WHEEL_STATE.csv, ... and .jsonl
   hsc-log export s01.lcm --out s01/ --format csv --jobs 2
+  hsc-log export s01.lcm --out s01/ --format parquet   # s01/HSC_WHEEL_STATE.parquet, ...
+  hsc-log export s01.lcm --format mcap -o s01.mcap     # open in Foxglove / Lichtblick
+  hsc-log plot s01.lcm -f HSC_WHEEL_STATE.angle_rad -f 'HSC_AUTHORITY.k_*' -o s01.png
   hsc-log play s01.lcm --speed 2 --loop --channel 'HSC_WHEEL.*' --remap HSC_WHEEL_STATE=REPLAY
 
 Files are official LCM event logs (lcm-logger, lcm-logplayer and Python lcm.EventLog read them);
@@ -45,6 +48,8 @@ pub enum Command {
     Export(ExportArgs),
     /// Replay onto the bus with the original timing scaled, optionally looped, filtered, remapped.
     Play(PlayArgs),
+    /// Numeric fields over time to a PNG or SVG, one panel per channel (units from the schemas).
+    Plot(super::formats::plot::PlotArgs),
     /// Write a deterministic synthetic session (for scripts/bench-hsc-log).
     #[command(hide = true)]
     Synth(super::synth::SynthArgs),
@@ -114,6 +119,10 @@ pub enum Format {
     Jsonl,
     /// CSV and JSON lines (the default).
     Both,
+    /// One Parquet file per channel and type (the CSV's columns, typed).
+    Parquet,
+    /// One MCAP file (JSON messages with JSON Schemas; Foxglove views of the driving world).
+    Mcap,
 }
 
 #[derive(Debug, Args)]
@@ -129,7 +138,9 @@ pub struct ExportArgs {
     /// Only channels matching this regex (anchored).
     #[arg(short, long)]
     pub channel: Option<String>,
-    /// What to write: csv (one file per channel and type), jsonl (one per channel) or both.
+    /// What to write: csv (one file per channel and type), jsonl (one per channel), both,
+    /// parquet (one per channel and type) or mcap (one file: `--out FILE.mcap`, or
+    /// `--out DIR` for DIR/LOGSTEM.mcap and one per trial of a folder given as a log).
     /// The default stays both, as before the flag existed; `csv,jsonl` also means both.
     #[arg(long, value_enum, value_delimiter = ',', default_values_t = [Format::Both])]
     pub format: Vec<Format>,

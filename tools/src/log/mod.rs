@@ -11,11 +11,13 @@
 //! - [`play`]: replay with scaled timing, loop, filter, remap.
 //! - [`input`]: reading a session of several files, the channel filter, `--types`.
 //! - [`batch`]: a session read in batches, worked on in parallel, consumed in order (export).
+//! - [`formats`]: Parquet, MCAP with the Foxglove views of the driving world, plots.
 //! - [`synth`]: the deterministic synthetic session the bench script exports (hidden command).
 
 pub mod args;
 pub mod batch;
 pub mod export;
+pub mod formats;
 pub mod info;
 pub mod input;
 pub mod manifest;
@@ -37,8 +39,9 @@ pub fn run() -> anyhow::Result<ExitCode> {
     match &cli.command {
         args::Command::Record(a) => record::run(a, quiet),
         args::Command::Info(a) => info::run(a),
-        args::Command::Export(a) => export::run(a, quiet),
+        args::Command::Export(a) => formats::export::run(a, quiet),
         args::Command::Play(a) => play::run(a, quiet),
+        args::Command::Plot(a) => formats::plot::run(a),
         args::Command::Synth(a) => synth::run(a),
     }
 }

@@ -6,6 +6,8 @@
 //!   tools, against the official LCM where the issue asks for it.
 //! - [`bridge_emu`], [`calibrate`]: the hardware bridge emulator and hsc-calibrate.
 //! - [`first_steps`]: the hardware guide's first commands, as written, on the emulator.
+//! - [`hsc_log_formats`]: hsc-log's Parquet and MCAP exports against pyarrow, the Python
+//!   `mcap` reader and `jsonschema`.
 //! - [`trial_stats`]: hsc-trial report's statistics against scipy.
 //! - [`support`]: what the modules share.
 //!
@@ -16,6 +18,7 @@ mod calibrate;
 mod first_steps;
 mod hsc_intent;
 mod hsc_log;
+mod hsc_log_formats;
 mod hsc_sim;
 mod hsc_spy;
 mod hsc_trial;

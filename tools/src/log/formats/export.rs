@@ -1,0 +1,128 @@
+//! `hsc-log export` for the formats of this module: `--format parquet` and `--format mcap`
+//! beside the CSV/JSON-lines export (which [`crate::log::export`] does, unchanged).
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use anyhow::Context;
+use indicatif::{ProgressBar, ProgressStyle};
+
+use super::columns::columns;
+use super::docs::Docs;
+use super::parquet_out::{Files, ParquetFile};
+use super::session::{Shapes, for_each};
+use crate::log::args::{ExportArgs, Format};
+use crate::log::input::{channel_filter, log_files, registry, total_bytes};
+use crate::schema::Registry;
+
+/// `hsc-log export`: CSV/JSON lines through the existing exporter, then Parquet and MCAP.
+pub fn run(args: &ExportArgs, quiet: bool) -> anyhow::Result<ExitCode> {
+    let parquet = args.format.contains(&Format::Parquet);
+    let mcap = args.format.contains(&Format::Mcap);
+    let text = args
+        .format
+        .iter()
+        .any(|f| matches!(f, Format::Csv | Format::Jsonl | Format::Both));
+    if text {
+        let code = crate::log::export::run(args, quiet)?;
+        if code != ExitCode::SUCCESS {
+            return Ok(code);
+        }
+    }
+    if parquet {
+        export_parquet(args, &args.out, quiet)?;
+    }
+    if mcap {
+        super::mcap_out::export(args, quiet)?;
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+pub(crate) fn progress(quiet: bool, total: u64) -> ProgressBar {
+    if quiet {
+        return ProgressBar::hidden();
+    }
+    let bar = ProgressBar::new(total);
+    if let Ok(style) =
+        ProgressStyle::with_template("{msg} [{bar:40}] {bytes}/{total_bytes} ({eta} left)")
+    {
+        bar.set_style(style.progress_chars("=> "));
+    }
+    bar
+}
+
+/// The first pass: every (channel, type)'s shape.
+pub(crate) fn scan(
+    reg: &Registry,
+    files: &[PathBuf],
+    filter: Option<&regex::Regex>,
+    bar: &ProgressBar,
+) -> anyhow::Result<Shapes> {
+    let mut shapes = Shapes::default();
+    for_each(
+        files,
+        filter,
+        |n| bar.inc(n),
+        |ch, ev| {
+            shapes.add(reg, ch, ev.data);
+            Ok(())
+        },
+    )?;
+    Ok(shapes)
+}
+
+fn export_parquet(args: &ExportArgs, out: &Path, quiet: bool) -> anyhow::Result<()> {
+    let reg = registry(args.types.types.as_deref())?;
+    let docs = Docs::load(args.types.types.as_deref());
+    let filter = channel_filter(args.channel.as_deref())?;
+    let files = log_files(&args.logs);
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let bar = progress(quiet, total_bytes(&files) * 2);
+    bar.set_message("parquet: scanning");
+    let shapes = scan(&reg, &files, filter.as_ref(), &bar)?;
+    let names = shapes.names("parquet");
+    let mut open: Files = Files::new();
+    for (key, (shape, _)) in &shapes.by_key {
+        let cols = columns(&reg, &docs, &key.1, shape);
+        let path = out.join(&names[key]);
+        open.insert(
+            key.clone(),
+            ParquetFile::create(&path, &key.0, &key.1, shape.clone(), &cols)?,
+        );
+    }
+    bar.set_message("parquet: writing");
+    let mut key = (String::new(), String::new());
+    for_each(
+        &files,
+        filter.as_ref(),
+        |n| bar.inc(n),
+        |ch, ev| {
+            // Undecodable messages were counted by the scan; they have no row.
+            let Ok((ty, v)) = reg.decode(ev.data) else {
+                return Ok(());
+            };
+            key.0.clear();
+            key.0.push_str(ch);
+            key.1.clear();
+            key.1.push_str(ty);
+            if let Some(f) = open.get_mut(&key) {
+                f.push(ev.timestamp_us, &v)?;
+            }
+            Ok(())
+        },
+    )?;
+    for (key, f) in open {
+        f.finish()
+            .with_context(|| format!("writing {}", out.join(&names[&key]).display()))?;
+    }
+    bar.finish_and_clear();
+    for (key, (_, rows)) in &shapes.by_key {
+        println!("{} ({rows} rows)", out.join(&names[key]).display());
+    }
+    for (ch, n) in &shapes.undecodable {
+        tracing::warn!(
+            "{ch}: {n} messages of unknown type or undecodable (not in the Parquet files; pass --types DIR)"
+        );
+    }
+    Ok(())
+}

@@ -1,0 +1,269 @@
+//! `hsc-log export --format mcap`: the session as one MCAP file (chunked, indexed, no
+//! compression: the `mcap` crate's zstd and lz4 bind C libraries). One MCAP channel per LCM
+//! channel and type, message encoding `json` (the JSON-lines export's `value` object) with the
+//! type's JSON Schema ([`super::jsonschema`]); log and publish time are the event's log
+//! timestamp; each part's manifest is a metadata record `hsc.manifest`. Where the driving world
+//! is on the log, its Foxglove views are extra channels ([`super::foxglove`]).
+//!
+//! `--out FILE.mcap` names the file; any other `--out` is a directory that gets `LOGSTEM.mcap`.
+//! A directory among the logs (a bundle or run folder of hsc-trial) gives one MCAP per folder
+//! holding logs (one per trial), at the same relative path under `--out`.
+
+use std::collections::{BTreeMap, HashMap};
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+
+use ::mcap::WriteOptions;
+use ::mcap::records::{MessageHeader, Metadata};
+use anyhow::Context;
+
+use super::docs::Docs;
+use super::foxglove::WorldViews;
+use super::jsonschema::schema_of;
+use super::session::for_each;
+use crate::log::args::ExportArgs;
+use crate::log::input::{MANIFEST_SUFFIX, channel_filter, log_files, registry, total_bytes};
+use crate::schema::Registry;
+
+/// One MCAP file to write and the logs (parts of one session) it comes from.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Job {
+    pub out: PathBuf,
+    pub logs: Vec<PathBuf>,
+}
+
+/// What `export --format mcap` writes: one file for the logs given, or one per folder of a
+/// bundle/run folder given as a directory.
+pub fn plan(logs: &[PathBuf], out: &Path) -> anyhow::Result<Vec<Job>> {
+    let mut jobs = Vec::new();
+    let files: Vec<PathBuf> = log_files(logs)
+        .into_iter()
+        .filter(|p| !p.is_dir())
+        .collect();
+    let to_file = out.extension().is_some_and(|e| e == "mcap");
+    if !files.is_empty() {
+        let out = if to_file {
+            out.to_owned()
+        } else {
+            let stem = files[0]
+                .file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_else(|| "session".into());
+            let stem = stem.strip_suffix(".lcm").unwrap_or(&stem).to_owned();
+            out.join(format!("{stem}.mcap"))
+        };
+        jobs.push(Job { out, logs: files });
+    }
+    for dir in logs.iter().filter(|p| p.is_dir()) {
+        if to_file {
+            anyhow::bail!(crate::cli::InvalidInput(format!(
+                "{} is a folder: give --out a directory (one MCAP per trial), not a .mcap file",
+                dir.display()
+            )));
+        }
+        let mut found = BTreeMap::new();
+        collect_logs(dir, &mut found)?;
+        for (folder, mut parts) in found {
+            parts.sort();
+            let rel = folder.strip_prefix(dir).unwrap_or(&folder);
+            let base = dir.file_name().map(PathBuf::from).unwrap_or_default();
+            let rel = if rel.as_os_str().is_empty() {
+                base
+            } else {
+                rel.to_owned()
+            };
+            let mut path = out.join(rel);
+            path.set_extension("mcap");
+            jobs.push(Job {
+                out: path,
+                logs: parts,
+            });
+        }
+    }
+    Ok(jobs)
+}
+
+/// Log files (`*.lcm`, rotated `*.lcm.NN`) under `dir`, by folder.
+fn collect_logs(dir: &Path, out: &mut BTreeMap<PathBuf, Vec<PathBuf>>) -> anyhow::Result<()> {
+    let rd = std::fs::read_dir(dir).with_context(|| format!("reading {}", dir.display()))?;
+    for entry in rd {
+        let path = entry?.path();
+        if path.is_dir() {
+            collect_logs(&path, out)?;
+            continue;
+        }
+        let name = path
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        if name.ends_with(MANIFEST_SUFFIX) {
+            continue;
+        }
+        let rotated = name
+            .rsplit_once(".lcm.")
+            .is_some_and(|(_, n)| !n.is_empty() && n.bytes().all(|b| b.is_ascii_digit()));
+        if name.ends_with(".lcm") || rotated {
+            out.entry(dir.to_owned()).or_default().push(path);
+        }
+    }
+    Ok(())
+}
+
+pub fn export(args: &ExportArgs, quiet: bool) -> anyhow::Result<()> {
+    let reg = registry(args.types.types.as_deref())?;
+    let docs = Docs::load(args.types.types.as_deref());
+    let filter = channel_filter(args.channel.as_deref())?;
+    for job in plan(&args.logs, &args.out)? {
+        if let Some(parent) = job.out.parent() {
+            std::fs::create_dir_all(parent)
+                .with_context(|| format!("creating {}", parent.display()))?;
+        }
+        let bar = super::export::progress(quiet, total_bytes(&job.logs));
+        bar.set_message("mcap");
+        let counts = write_one(&reg, &docs, filter.as_ref(), &job, |n| bar.inc(n))?;
+        bar.finish_and_clear();
+        println!(
+            "{} ({} messages on {} channels)",
+            job.out.display(),
+            counts.messages,
+            counts.channels
+        );
+        for (ch, n) in &counts.undecodable {
+            tracing::warn!(
+                "{ch}: {n} messages of unknown type or undecodable (not in the MCAP; pass --types DIR)"
+            );
+        }
+    }
+    Ok(())
+}
+
+/// What one MCAP got.
+#[derive(Debug, Default)]
+pub struct Counts {
+    pub messages: u64,
+    pub channels: usize,
+    pub undecodable: BTreeMap<String, u64>,
+}
+
+/// The MCAP channel of an LCM (channel, fingerprint), or `None` when the type is unknown.
+struct Route {
+    id: Option<u16>,
+    seq: u32,
+}
+
+fn write_one(
+    reg: &Registry,
+    docs: &Docs,
+    filter: Option<&regex::Regex>,
+    job: &Job,
+    progress: impl FnMut(u64),
+) -> anyhow::Result<Counts> {
+    let file = File::create(&job.out).with_context(|| format!("creating {}", job.out.display()))?;
+    let opts = WriteOptions::new()
+        .compression(None)
+        .profile("")
+        .library(format!("hsc-log {}", env!("CARGO_PKG_VERSION")));
+    let mut w = opts.create(BufWriter::new(file))?;
+    for (i, log) in job.logs.iter().enumerate() {
+        if let Some(meta) = manifest_metadata(log) {
+            w.write_metadata(&Metadata {
+                name: if job.logs.len() > 1 {
+                    format!("hsc.manifest.{i}")
+                } else {
+                    "hsc.manifest".into()
+                },
+                metadata: meta,
+            })?;
+        }
+    }
+    let mut schemas: HashMap<String, u16> = HashMap::new();
+    let mut routes: HashMap<(String, u64), Route> = HashMap::new();
+    let mut counts = Counts::default();
+    let mut body = Vec::with_capacity(4096);
+    let mut world = WorldViews::new();
+    for_each(&job.logs, filter, progress, |ch, ev| {
+        let fp = ev
+            .data
+            .get(..8)
+            .and_then(|h| h.try_into().ok())
+            .map_or(0, u64::from_be_bytes);
+        let key = (ch.to_owned(), fp);
+        if !routes.contains_key(&key) {
+            let id = match reg.by_fingerprint(fp) {
+                Some(t) => {
+                    let name = t.name.to_string();
+                    let sid = match schemas.get(&name) {
+                        Some(&s) => s,
+                        None => {
+                            let js = schema_of(reg, docs, &name).unwrap_or_default();
+                            let s = w.add_schema(&name, "jsonschema", &serde_json::to_vec(&js)?)?;
+                            schemas.insert(name.clone(), s);
+                            s
+                        }
+                    };
+                    let meta = BTreeMap::from([
+                        ("lcm.type".to_owned(), name),
+                        ("lcm.fingerprint".to_owned(), format!("{fp:016x}")),
+                    ]);
+                    counts.channels += 1;
+                    Some(w.add_channel(sid, ch, "json", &meta)?)
+                }
+                None => None,
+            };
+            routes.insert(key.clone(), Route { id, seq: 0 });
+        }
+        let Some(route) = routes.get_mut(&key) else {
+            return Ok(());
+        };
+        let decoded = match route.id {
+            Some(_) => reg.decode(ev.data).ok(),
+            None => None,
+        };
+        let (Some(id), Some((_, v))) = (route.id, decoded) else {
+            *counts.undecodable.entry(ch.to_owned()).or_default() += 1;
+            return Ok(());
+        };
+        body.clear();
+        serde_json::to_writer(&mut body, &v.to_json())?;
+        let t = u64::try_from(ev.timestamp_us)
+            .unwrap_or(0)
+            .saturating_mul(1000);
+        w.write_to_known_channel(
+            &MessageHeader {
+                channel_id: id,
+                sequence: route.seq,
+                log_time: t,
+                publish_time: t,
+            },
+            &body,
+        )?;
+        route.seq = route.seq.wrapping_add(1);
+        counts.messages += 1;
+        world.on_message(&mut w, ch, &v, t)?;
+        Ok(())
+    })?;
+    w.finish()?;
+    Ok(counts)
+}
+
+/// The manifest beside `log` as MCAP metadata: each top-level field, strings as they are and
+/// anything else as its JSON text.
+fn manifest_metadata(log: &Path) -> Option<BTreeMap<String, String>> {
+    let path = PathBuf::from(format!("{}{MANIFEST_SUFFIX}", log.display()));
+    let text = std::fs::read_to_string(path).ok()?;
+    let serde_json::Value::Object(m) = serde_json::from_str(&text).ok()? else {
+        return None;
+    };
+    Some(
+        m.into_iter()
+            .map(|(k, v)| {
+                let s = match v {
+                    serde_json::Value::String(s) => s,
+                    other => other.to_string(),
+                };
+                (k, s)
+            })
+            .collect(),
+    )
+}

@@ -1,0 +1,106 @@
+//! Reading a session for the column formats: every event of every file in order, borrowed from
+//! the reader (no copy), and the first pass that learns each (channel, type)'s [`Shape`].
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+
+use anyhow::Context;
+use lcm::log::{EventRef, LogReader};
+use regex::Regex;
+
+use crate::schema::{Registry, Shape};
+
+/// Calls `f` for every event of `files` in order whose channel passes `filter`; `progress`
+/// gets the bytes of log read so far in each file.
+pub fn for_each(
+    files: &[PathBuf],
+    filter: Option<&Regex>,
+    mut progress: impl FnMut(u64),
+    mut f: impl FnMut(&str, &EventRef<'_>) -> anyhow::Result<()>,
+) -> anyhow::Result<()> {
+    for path in files {
+        let mut reader =
+            LogReader::open_bulk(path).with_context(|| format!("opening {}", path.display()))?;
+        let mut last = 0;
+        loop {
+            let pos = reader.position();
+            progress(pos - last);
+            last = pos;
+            let Some(ev) = reader
+                .next_event_ref()
+                .with_context(|| format!("reading {}", path.display()))?
+            else {
+                break;
+            };
+            let channel = ev.channel_lossy();
+            if filter.is_none_or(|r| r.is_match(&channel)) {
+                f(&channel, &ev)?;
+            }
+        }
+    }
+    Ok(())
+}
+
+/// What the first pass learns per (channel, type name): the shape and the number of messages.
+#[derive(Debug, Default)]
+pub struct Shapes {
+    pub by_key: BTreeMap<(String, String), (Shape, u64)>,
+    /// Messages no known type decodes, per channel.
+    pub undecodable: BTreeMap<String, u64>,
+}
+
+impl Shapes {
+    pub fn add(&mut self, reg: &Registry, channel: &str, data: &[u8]) {
+        match reg.decode(data) {
+            Ok((ty, v)) => {
+                let e = self
+                    .by_key
+                    .entry((channel.to_owned(), ty.to_owned()))
+                    .or_default();
+                e.0.merge(&v);
+                e.1 += 1;
+            }
+            Err(_) => *self.undecodable.entry(channel.to_owned()).or_default() += 1,
+        }
+    }
+
+    /// Output names `CHANNEL.EXT`, or `CHANNEL.TYPE.EXT` for a channel with several types, as
+    /// the CSV export names its files.
+    pub fn names(&self, ext: &str) -> BTreeMap<(String, String), String> {
+        let mut per_channel: BTreeMap<&str, usize> = BTreeMap::new();
+        for (ch, _) in self.by_key.keys() {
+            *per_channel.entry(ch).or_default() += 1;
+        }
+        let mut used = std::collections::BTreeSet::new();
+        let mut out = BTreeMap::new();
+        for (ch, ty) in self.by_key.keys() {
+            let stem = if per_channel[ch.as_str()] > 1 {
+                format!("{}.{}", sanitize(ch), sanitize(ty))
+            } else {
+                sanitize(ch)
+            };
+            let mut name = format!("{stem}.{ext}");
+            let mut i = 2;
+            while !used.insert(name.clone()) {
+                name = format!("{stem}~{i}.{ext}");
+                i += 1;
+            }
+            out.insert((ch.clone(), ty.clone()), name);
+        }
+        out
+    }
+}
+
+/// A file-name-safe channel: anything but `[A-Za-z0-9_.-]` becomes `_` (as the CSV export).
+pub fn sanitize(channel: &str) -> String {
+    channel
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.') {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect()
+}

@@ -72,10 +72,24 @@ struct Channels<'f> {
     names: Arc<Vec<Arc<str>>>,
     /// By the stored bytes (two byte strings may share a lossy name, and then a number).
     raw: HashMap<Vec<u8>, Option<u32>>,
+    /// The first [`RECENT`] distinct channels, searched before hashing: a session has a
+    /// dozen channels, and comparing a few short names beats SipHash on every event.
+    recent: Vec<(Box<[u8]>, Option<u32>)>,
 }
 
+/// Channels looked up without hashing.
+const RECENT: usize = 32;
+
 impl Channels<'_> {
+    #[inline]
     fn id(&mut self, raw: &[u8]) -> Option<u32> {
+        if let Some((_, id)) = self.recent.iter().find(|(r, _)| **r == *raw) {
+            return *id;
+        }
+        self.id_slow(raw)
+    }
+
+    fn id_slow(&mut self, raw: &[u8]) -> Option<u32> {
         if let Some(&id) = self.raw.get(raw) {
             return id;
         }
@@ -95,6 +109,9 @@ impl Channels<'_> {
             }
         };
         self.raw.insert(raw.to_vec(), id);
+        if self.recent.len() < RECENT {
+            self.recent.push((raw.into(), id));
+        }
         id
     }
 }
@@ -112,6 +129,7 @@ fn read_batches(
         ids: HashMap::new(),
         names: Arc::new(Vec::new()),
         raw: HashMap::new(),
+        recent: Vec::new(),
     };
     let mut stats = Vec::with_capacity(files.len());
     let mut seq = 0;

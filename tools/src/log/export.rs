@@ -21,9 +21,8 @@ use super::args::{ExportArgs, Format};
 use super::batch::{self, Batch};
 use super::input::{channel_filter, log_files, registry, total_bytes};
 use crate::schema::decode::ValueBuilder;
-use crate::schema::text::{push_csv_field, push_f64_debug, push_f64_json, push_int, push_json_str};
-use crate::schema::walk::Validate;
-use crate::schema::{Registry, Scalar, Shape, TypeInfo, Visitor, Walker};
+use crate::schema::text::{push_int, push_json_str};
+use crate::schema::{Decoder, Registry, Shape};
 
 /// First CSV column: the event's log timestamp (receive time), µs since the Unix epoch.
 pub const TIME_COLUMN: &str = "log_timestamp_us";
@@ -140,7 +139,9 @@ pub fn run(args: &ExportArgs, quiet: bool) -> anyhow::Result<ExitCode> {
             jobs,
             &keep,
             &inc,
-            ScanState::default,
+            || ScanState {
+                dec: Decoder::new(&reg),
+            },
             |st, b| Ok(scan(&reg, st, b)),
             |part| {
                 layout.absorb(&reg, part);
@@ -177,34 +178,8 @@ pub fn run(args: &ExportArgs, quiet: bool) -> anyhow::Result<ExitCode> {
 }
 
 /// A scan worker's state.
-#[derive(Debug, Default)]
-struct ScanState {
-    walker: Walker,
-    valid: ValidCache,
-}
-
-/// Validation of fixed-size messages by length. A type with a fixed shape and no strings reads
-/// the same bytes, nests as deep and spends the same value budget in every message, and the
-/// budget only grows with the length; so once a message of length L walked cleanly, any of
-/// length >= L does too. Shorter ones (and other types) are walked.
-#[derive(Debug, Default)]
-struct ValidCache {
-    /// By type index: the shortest length that walked cleanly.
-    ok_from: HashMap<usize, usize>,
-}
-
-impl ValidCache {
-    fn valid(&mut self, reg: &Registry, walker: &mut Walker, idx: usize, data: &[u8]) -> bool {
-        if self.ok_from.get(&idx).is_some_and(|&l| data.len() >= l) {
-            return true;
-        }
-        let ok = walker.walk_as(reg, idx, data, &mut Validate).is_ok();
-        if ok && reg.type_at(idx).is_some_and(TypeInfo::is_fixed_size) {
-            let l = self.ok_from.entry(idx).or_insert(data.len());
-            *l = (*l).min(data.len());
-        }
-        ok
-    }
+struct ScanState<'r> {
+    dec: Decoder<'r>,
 }
 
 /// What the layout scan learns from one batch.
@@ -218,8 +193,8 @@ pub struct LayoutPart {
 
 /// The layout scan of one batch: every message walked (validated); a fixed-shape type's shape
 /// from its first message, a variable one merged over all of them.
-fn scan(reg: &Registry, st: &mut ScanState, b: &Batch) -> LayoutPart {
-    let walker = &mut st.walker;
+fn scan(reg: &Registry, st: &mut ScanState<'_>, b: &Batch) -> LayoutPart {
+    let dec = &mut st.dec;
     let mut part = LayoutPart {
         channels: b.channels.clone(),
         found: HashMap::new(),
@@ -233,13 +208,13 @@ fn scan(reg: &Registry, st: &mut ScanState, b: &Batch) -> LayoutPart {
                 let fixed = reg.type_at(idx).is_some_and(|t| t.is_fixed_shape());
                 match part.found.get_mut(&(e.channel, idx)) {
                     Some((rows, _)) if fixed => {
-                        let ok = st.valid.valid(reg, walker, idx, data);
+                        let ok = dec.validate_as(idx, data).is_ok();
                         *rows += u64::from(ok);
                         ok
                     }
                     _ => {
                         let mut vb = ValueBuilder::default();
-                        match walker.walk_as(reg, idx, data, &mut vb) {
+                        match dec.walk_as(idx, data, &mut vb) {
                             Ok(()) => {
                                 let v = vb.finish();
                                 let (rows, shape) = part.found.entry((e.channel, idx)).or_default();
@@ -299,8 +274,8 @@ impl CsvPlan {
 struct Route {
     fingerprint: u64,
     ty: Option<usize>,
-    /// CSV file number and whether the type's rows stream straight from the walk.
-    csv: Option<(usize, bool)>,
+    /// CSV file number.
+    csv: Option<usize>,
     /// `,"channel":…,"type":…,"value":` for the JSON lines.
     json_head: Vec<u8>,
 }
@@ -320,9 +295,8 @@ struct Formatter<'p> {
     plan: &'p CsvPlan,
     csv: bool,
     jsonl: bool,
-    walker: Walker,
+    dec: Decoder<'p>,
     routes: Vec<Vec<Route>>,
-    json_stack: Vec<(bool, bool)>,
 }
 
 impl<'p> Formatter<'p> {
@@ -332,9 +306,8 @@ impl<'p> Formatter<'p> {
             plan,
             csv,
             jsonl,
-            walker: Walker::new(),
+            dec: Decoder::new(reg),
             routes: Vec::new(),
-            json_stack: Vec::new(),
         }
     }
 
@@ -355,7 +328,7 @@ impl<'p> Formatter<'p> {
             self.plan
                 .files
                 .get(&(name.to_owned(), t.name.to_string()))
-                .map(|&id| (id, t.is_fixed_shape()))
+                .copied()
         });
         let mut json_head = b",\"channel\":".to_vec();
         push_json_str(&mut json_head, name);
@@ -392,7 +365,7 @@ impl<'p> Formatter<'p> {
                 .map(|h| self.route(e.channel, name, u64::from_be_bytes(h)));
             let route = route.map(|i| &self.routes[e.channel as usize][i]);
             if self.csv {
-                if let Some((Some(idx), Some((file, fixed)))) = route.map(|r| (r.ty, r.csv)) {
+                if let Some((Some(idx), Some(file))) = route.map(|r| (r.ty, r.csv)) {
                     let slot = *csv_at[file].get_or_insert_with(|| {
                         chunks.csv.push((file, Vec::with_capacity(64 * 1024), 0));
                         chunks.csv.len() - 1
@@ -400,19 +373,19 @@ impl<'p> Formatter<'p> {
                     let (_, out, rows) = &mut chunks.csv[slot];
                     let start = out.len();
                     push_int(out, e.timestamp_us);
-                    let ok = if fixed {
-                        self.walker
-                            .walk_as(reg, idx, data, &mut CsvRow { out })
-                            .is_ok()
-                    } else {
-                        let mut vb = ValueBuilder::default();
-                        let ok = self.walker.walk_as(reg, idx, data, &mut vb).is_ok();
-                        if ok {
-                            if let Some(shape) = self.plan.shapes.get(file) {
-                                shape.write_row(&vb.finish(), out);
+                    let ok = match self.dec.append_csv_cells_as(idx, data, out) {
+                        Some(r) => r.is_ok(),
+                        // Variable arrays: the row as wide as the file's shape.
+                        None => {
+                            let mut vb = ValueBuilder::default();
+                            let ok = self.dec.walk_as(idx, data, &mut vb).is_ok();
+                            if ok {
+                                if let Some(shape) = self.plan.shapes.get(file) {
+                                    shape.write_row(&vb.finish(), out);
+                                }
                             }
+                            ok
                         }
-                        ok
                     };
                     if ok {
                         out.push(b'\n');
@@ -440,12 +413,7 @@ impl<'p> Formatter<'p> {
                 let walked = match route.and_then(|r| r.ty.map(|t| (t, r))) {
                     Some((idx, r)) => {
                         out.extend_from_slice(&r.json_head);
-                        self.json_stack.clear();
-                        let mut v = JsonValue {
-                            out,
-                            stack: &mut self.json_stack,
-                        };
-                        self.walker.walk_as(reg, idx, data, &mut v)
+                        self.dec.append_json_as(idx, data, out)
                     }
                     None => reg.type_index_of(data).map(|_| ()),
                 };
@@ -471,100 +439,9 @@ impl<'p> Formatter<'p> {
     }
 }
 
-/// A fixed-shape message as the rest of its CSV row: `,cell` per scalar.
-struct CsvRow<'o> {
-    out: &'o mut Vec<u8>,
-}
-
-impl<'a> Visitor<'a> for CsvRow<'_> {
-    #[inline]
-    fn scalar(&mut self, s: Scalar<'a>) {
-        let out = &mut *self.out;
-        out.push(b',');
-        match s {
-            Scalar::I8(v) => push_int(out, v),
-            Scalar::I16(v) => push_int(out, v),
-            Scalar::I32(v) => push_int(out, v),
-            Scalar::I64(v) => push_int(out, v),
-            Scalar::Byte(v) => push_int(out, v),
-            Scalar::Bool(v) => out.extend_from_slice(if v { b"true" } else { b"false" }),
-            Scalar::F32(v) => push_f64_debug(out, f64::from(v)),
-            Scalar::F64(v) => push_f64_debug(out, v),
-            Scalar::Str(b) => push_csv_field(out, String::from_utf8_lossy(b).as_bytes()),
-        }
-    }
-}
-
-/// A message as the JSON `value` serde_json would print for [`crate::schema::Value::to_json`]:
-/// members in schema order, compact.
-struct JsonValue<'o> {
-    out: &'o mut Vec<u8>,
-    /// Open containers: (is an array, nothing written in it yet).
-    stack: &'o mut Vec<(bool, bool)>,
-}
-
-impl JsonValue<'_> {
-    #[inline]
-    fn element(&mut self) {
-        if let Some((true, first)) = self.stack.last_mut() {
-            if !*first {
-                self.out.push(b',');
-            }
-            *first = false;
-        }
-    }
-}
-
-impl<'a> Visitor<'a> for JsonValue<'_> {
-    fn begin_struct(&mut self, _ty: &TypeInfo) {
-        self.element();
-        self.out.push(b'{');
-        self.stack.push((false, true));
-    }
-    #[inline]
-    fn member(&mut self, ty: &TypeInfo, index: usize) {
-        if let Some((_, first)) = self.stack.last_mut() {
-            if !*first {
-                self.out.push(b',');
-            }
-            *first = false;
-        }
-        push_json_str(self.out, ty.member_name(index));
-        self.out.push(b':');
-    }
-    fn end_struct(&mut self) {
-        self.stack.pop();
-        self.out.push(b'}');
-    }
-    fn begin_array(&mut self, _len: usize) {
-        self.element();
-        self.out.push(b'[');
-        self.stack.push((true, true));
-    }
-    fn end_array(&mut self) {
-        self.stack.pop();
-        self.out.push(b']');
-    }
-    #[inline]
-    fn scalar(&mut self, s: Scalar<'a>) {
-        self.element();
-        let out = &mut *self.out;
-        match s {
-            Scalar::I8(v) => push_int(out, v),
-            Scalar::I16(v) => push_int(out, v),
-            Scalar::I32(v) => push_int(out, v),
-            Scalar::I64(v) => push_int(out, v),
-            Scalar::Byte(v) => push_int(out, v),
-            Scalar::Bool(v) => out.extend_from_slice(if v { b"true" } else { b"false" }),
-            Scalar::F32(v) => push_f64_json(out, f64::from(v)),
-            Scalar::F64(v) => push_f64_json(out, v),
-            Scalar::Str(b) => push_json_str(out, &String::from_utf8_lossy(b)),
-        }
-    }
-}
-
-/// Output file buffer size (chunks larger than this go straight to the file).
-const FILE_BUFFER: usize = 1 << 20;
+/// Output file buffer size: a batch's chunk for a busy file is larger and goes straight to the
+/// file (no copy); the small chunks of quiet channels are gathered.
+const FILE_BUFFER: usize = 64 << 10;
 
 /// The open output files, written by the consumer in batch order.
 struct Outputs {

@@ -804,4 +804,83 @@ impl<'r> Decoder<'r> {
         }
         r
     }
+
+    /// Appends `,cell` for every column of a fixed-shape message (what `hsc-log export` writes
+    /// after the time column); `None` when the type has variable arrays (its CSV needs a
+    /// [`super::Shape`]). On an error `out` is left as it was.
+    pub(crate) fn append_csv_cells_as(
+        &mut self,
+        idx: usize,
+        data: &[u8],
+        out: &mut Vec<u8>,
+    ) -> Option<Result<(), DecodeError>> {
+        let reg = self.reg;
+        let c = reg.compiled.get(idx)?;
+        if let Some(plan) = &c.fixed {
+            if let Some(body) = plan.body(data) {
+                for op in &plan.ops {
+                    out.push(b',');
+                    push_csv_scalar(out, read_op(body, op));
+                }
+                return Some(Ok(()));
+            }
+        }
+        c.layout.columns.as_ref()?;
+        let start = out.len();
+        let r = self.walker.walk_as(reg, idx, data, &mut CsvCells { out });
+        if r.is_err() {
+            out.truncate(start);
+        }
+        Some(r)
+    }
+
+    /// Walks with any [`Visitor`] (the value tree for variable-shape CSV rows and layouts).
+    pub(crate) fn walk_as<'a, V: Visitor<'a>>(
+        &mut self,
+        idx: usize,
+        data: &'a [u8],
+        v: &mut V,
+    ) -> Result<(), DecodeError> {
+        self.walker.walk_as(self.reg, idx, data, v)
+    }
+
+    /// Whether a message of the type at `idx` is well formed, without visiting anything.
+    pub fn validate_as(&mut self, idx: usize, data: &[u8]) -> Result<(), DecodeError> {
+        if let Some(plan) = self.reg.compiled.get(idx).and_then(|c| c.fixed.as_ref()) {
+            if plan.body(data).is_some() {
+                return Ok(());
+            }
+        }
+        self.walker.walk_as(self.reg, idx, data, &mut Validate)
+    }
+}
+
+/// A fixed-shape message as CSV cells: `,cell` per scalar.
+struct CsvCells<'o> {
+    out: &'o mut Vec<u8>,
+}
+
+impl<'a> Visitor<'a> for CsvCells<'_> {
+    #[inline]
+    fn scalar(&mut self, s: Scalar<'a>) {
+        self.out.push(b',');
+        push_csv_scalar(self.out, s);
+    }
+}
+
+/// One scalar as a CSV cell (what [`super::Value::push_csv_cell`] writes).
+#[inline]
+pub(crate) fn push_csv_scalar(out: &mut Vec<u8>, s: Scalar<'_>) {
+    use super::text::{push_csv_field, push_f64_debug, push_int};
+    match s {
+        Scalar::I8(v) => push_int(out, v),
+        Scalar::I16(v) => push_int(out, v),
+        Scalar::I32(v) => push_int(out, v),
+        Scalar::I64(v) => push_int(out, v),
+        Scalar::Byte(v) => push_int(out, v),
+        Scalar::Bool(v) => out.extend_from_slice(if v { b"true" } else { b"false" }),
+        Scalar::F32(v) => push_f64_debug(out, f64::from(v)),
+        Scalar::F64(v) => push_f64_debug(out, v),
+        Scalar::Str(b) => push_csv_field(out, String::from_utf8_lossy(b).as_bytes()),
+    }
 }

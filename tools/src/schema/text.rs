@@ -23,6 +23,19 @@ pub fn push_int<I: itoa::Integer>(out: &mut Vec<u8>, v: I) {
 /// Appends `v` as Rust's `{:?}` prints it, except that NaN and the infinities are `NaN`, `inf`,
 /// `-inf` (which `{:?}` also prints).
 pub fn push_f64_debug(out: &mut Vec<u8>, v: f64) {
+    if (1e-4..1e16).contains(&v.abs()) {
+        // The common case. Here std prints plain digits, and so does zmij (plain for decimal
+        // exponents -5..=15, always with a `.`): the texts agree but for a rounding tie.
+        let mut b = zmij::Buffer::new();
+        let s = b.format_finite(v).as_bytes();
+        if short_expansion(v).is_some_and(|exact| exact == printed_digits(s) + 1) {
+            use std::io::Write as _;
+            let _ = write!(out, "{v:?}");
+            return;
+        }
+        out.extend_from_slice(s);
+        return;
+    }
     if !v.is_finite() {
         out.extend_from_slice(if v.is_nan() {
             b"NaN"

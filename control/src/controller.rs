@@ -38,6 +38,84 @@ pub enum Condition {
     Fixed,
 }
 
+/// A name that is not one of a vocabulary's spellings (`"clamp"`, `"fixed"`, ...).
+#[derive(Debug, Clone, PartialEq, Eq, Error)]
+#[error("unknown {what} `{given}` (expected {expected})")]
+pub struct UnknownName {
+    /// What was being named ("solver", "condition").
+    pub what: &'static str,
+    /// The text given.
+    pub given: String,
+    /// The spellings accepted, for the message.
+    pub expected: &'static str,
+}
+
+impl Solver {
+    /// Every solver, in documentation order.
+    pub const ALL: [Solver; 2] = [Solver::Clamp, Solver::Bounded];
+
+    /// The spelling used in TOML files, on the command line and in results (`clamp`, `bounded`).
+    pub const fn name(self) -> &'static str {
+        match self {
+            Solver::Clamp => "clamp",
+            Solver::Bounded => "bounded",
+        }
+    }
+}
+
+impl std::fmt::Display for Solver {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for Solver {
+    type Err = UnknownName;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Solver::ALL
+            .into_iter()
+            .find(|v| v.name() == s)
+            .ok_or_else(|| UnknownName {
+                what: "solver",
+                given: s.to_owned(),
+                expected: "clamp or bounded",
+            })
+    }
+}
+
+impl Condition {
+    /// Both conditions, in documentation order.
+    pub const ALL: [Condition; 2] = [Condition::Adaptive, Condition::Fixed];
+
+    /// The spelling used in TOML files, on the command line and in results (`adaptive`, `fixed`).
+    pub const fn name(self) -> &'static str {
+        match self {
+            Condition::Adaptive => "adaptive",
+            Condition::Fixed => "fixed",
+        }
+    }
+}
+
+impl std::fmt::Display for Condition {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for Condition {
+    type Err = UnknownName;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Condition::ALL
+            .into_iter()
+            .find(|v| v.name() == s)
+            .ok_or_else(|| UnknownName {
+                what: "condition",
+                given: s.to_owned(),
+                expected: "adaptive or fixed",
+            })
+    }
+}
+
 impl Condition {
     /// Z_A(k+1) under this condition, given Z_A(k) and (adaptive only) the controller's answer.
     pub fn next(self, z_a: Impedance, adaptive_answer: impl FnOnce() -> Impedance) -> Impedance {
@@ -331,6 +409,27 @@ fn first_block(z: &DVector<f64>) -> Impedance {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn names_round_trip_through_text_and_serde() {
+        for s in Solver::ALL {
+            assert_eq!(s.name().parse::<Solver>(), Ok(s));
+            assert_eq!(s.to_string(), s.name());
+            let toml = toml::to_string(&std::collections::BTreeMap::from([("v", s)]));
+            assert_eq!(
+                toml.ok().as_deref(),
+                Some(format!("v = \"{}\"\n", s.name()).as_str())
+            );
+        }
+        for c in Condition::ALL {
+            assert_eq!(c.name().parse::<Condition>(), Ok(c));
+            assert_eq!(c.to_string(), c.name());
+        }
+        let e = "Clamp".parse::<Solver>().unwrap_err().to_string();
+        assert_eq!(e, "unknown solver `Clamp` (expected clamp or bounded)");
+        let e = "adapt".parse::<Condition>().unwrap_err().to_string();
+        assert_eq!(e, "unknown condition `adapt` (expected adaptive or fixed)");
+    }
 
     #[test]
     fn bad_configs_are_rejected() {

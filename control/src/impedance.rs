@@ -11,6 +11,9 @@ pub struct Impedance {
 }
 
 impl Impedance {
+    /// Zero impedance (no torque at all).
+    pub const ZERO: Impedance = Impedance::new(0.0, 0.0);
+
     pub const fn new(b_nms_per_rad: f64, k_nm_per_rad: f64) -> Self {
         Self {
             b_nms_per_rad,

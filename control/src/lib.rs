@@ -30,9 +30,10 @@ pub mod sim;
 pub use clamp::stacked_system;
 pub use controller::{
     Condition, ConfigError, Controller, ControllerConfig, Solver, StepError, StepOutput,
+    UnknownName,
 };
 pub use horizon::{CostTerms, SignRule};
 pub use impedance::{Impedance, ImpedanceDynamics};
 pub use metrics::{Metrics, Stats, Window, WindowMetrics, metrics};
-pub use scenario::{Scenario, ScenarioError, paper_run, paper_runs};
+pub use scenario::{Scenario, ScenarioError, paper_run, paper_run_or_alias, paper_runs};
 pub use sim::{Sample, SimError, SimOptions, SimResult, simulate};

@@ -12,21 +12,17 @@ use std::sync::Arc;
 use std::sync::atomic::Ordering;
 
 use anyhow::{Context, bail};
-use hsc_control::{Condition, Controller, Scenario, paper_run};
+use hsc_control::{Condition, Controller, Scenario, paper_run_or_alias};
 use hsc_drivers::{FaultPlan, SimRig};
 
 use crate::bus::inputs::{InputSubscriptions, WorldOptions};
 use crate::bus::publish::{self, PublishCounts, PublisherInfo};
 use crate::bus::validate::CommandLimits;
 use crate::config::{ClockKind, Config, DriverSet};
-use crate::runtime::params::{impedance, sim_config};
+use crate::runtime::params::sim_config;
 use crate::runtime::{
     LoopCore, LoopParams, LoopSummary, ManualClock, MonotonicClock, Shared, controller_config,
 };
-
-/// Names `--sim-scenario` accepts besides the paper's run names (`hsc_control::PAPER_RUN_NAMES`).
-pub const SCENARIO_ALIASES: [(&str, &str); 2] =
-    [("paper-coop", "fig3_eps0.1"), ("paper-noncoop", "fig4")];
 
 /// The daemon's version string (status_t.version).
 pub fn version() -> String {
@@ -37,17 +33,14 @@ pub fn version() -> String {
 /// profile, with the controller, condition and Z_A(0) of the daemon's config (so `hsc-sim` on
 /// this scenario computes the Z_A sequence the daemon publishes).
 pub fn sim_scenario(name: &str, cfg: &Config) -> Option<Scenario> {
-    let run = SCENARIO_ALIASES
-        .iter()
-        .find(|(alias, _)| *alias == name)
-        .map_or(name, |(_, run)| run);
-    let mut sc = paper_run(run)?;
+    // A paper run's name or one of `hsc_control::scenario::PAPER_SCENARIO_ALIASES`.
+    let mut sc = paper_run_or_alias(name)?;
     sc.controller = controller_config(cfg);
     let c = cfg.controller();
-    sc.condition = crate::runtime::params::condition(c.condition);
+    sc.condition = c.condition;
     sc.z_a0 = match sc.condition {
-        Condition::Adaptive => impedance(c.z_a_initial),
-        Condition::Fixed => impedance(c.fixed_z_a),
+        Condition::Adaptive => c.z_a_initial,
+        Condition::Fixed => c.fixed_z_a,
     };
     Some(sc)
 }
@@ -190,7 +183,7 @@ fn run_on<S: hsc_drivers::DriverSet + 'static>(
     };
     let limits = CommandLimits {
         torque_max_nm: cfg.limits().torque_max_nm,
-        z_max: impedance(cfg.controller().z_max),
+        z_max: cfg.controller().z_max,
         controller: controller_config(cfg),
     };
 

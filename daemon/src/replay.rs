@@ -35,7 +35,7 @@ use crate::bus::publish::{
 use crate::bus::validate::{self, CommandLimits, SeqTracker};
 use crate::config::Config;
 use crate::runtime::io::{AppliedRecord, InputChannel};
-use crate::runtime::params::{impedance, sim_config};
+use crate::runtime::params::sim_config;
 use crate::runtime::{LoopCore, LoopParams, Shared, controller_config};
 use crate::safety::SafetyCounters;
 
@@ -183,7 +183,7 @@ impl<S: DriverSet> Replay<S> {
         };
         let limits = CommandLimits {
             torque_max_nm: cfg.limits().torque_max_nm,
-            z_max: impedance(cfg.controller().z_max),
+            z_max: cfg.controller().z_max,
             controller: controller_config(cfg),
         };
         Ok(Self {

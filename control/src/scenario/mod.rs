@@ -11,7 +11,10 @@ mod profile;
 mod toml_file;
 
 pub use intent::{AutomationIntent, Intent};
-pub use paper::{PAPER_RUN_NAMES, paper_run, paper_runs};
+pub use paper::{
+    PAPER_RUN_NAMES, PAPER_SCENARIO_ALIASES, paper_run, paper_run_or_alias, paper_runs,
+    resolve_paper_alias,
+};
 pub use profile::{Profile, ProfileEntry, Switch};
 pub use toml_file::line_col;
 

@@ -59,6 +59,27 @@ fn base(name: &str, c: f64, eps_nm: f64, k_h: Profile, condition: Condition) -> 
     }
 }
 
+/// Names for the paper's two showcase runs, accepted wherever a run name is (`hscd
+/// --sim-scenario`, `hsc-intent`, `hsc-bridge-emu --scenario`): the cooperative Fig 3 run and
+/// the non-cooperative Fig 4 run.
+pub const PAPER_SCENARIO_ALIASES: [(&str, &str); 2] =
+    [("paper-coop", "fig3_eps0.1"), ("paper-noncoop", "fig4")];
+
+/// The run name `name` stands for: an alias of [`PAPER_SCENARIO_ALIASES`] resolved, any other
+/// name unchanged.
+pub fn resolve_paper_alias(name: &str) -> &str {
+    PAPER_SCENARIO_ALIASES
+        .iter()
+        .find(|(alias, _)| *alias == name)
+        .map_or(name, |(_, run)| run)
+}
+
+/// A paper run by its name or an alias ([`PAPER_SCENARIO_ALIASES`]). The scenario keeps the
+/// run's own name.
+pub fn paper_run_or_alias(name: &str) -> Option<Scenario> {
+    paper_run(resolve_paper_alias(name))
+}
+
 /// One of the paper's runs by name (see [`PAPER_RUN_NAMES`]).
 pub fn paper_run(name: &str) -> Option<Scenario> {
     use Condition::{Adaptive, Fixed};
@@ -108,6 +129,19 @@ pub fn paper_runs() -> Vec<Scenario> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn aliases_name_paper_runs() {
+        for (alias, run) in PAPER_SCENARIO_ALIASES {
+            assert_eq!(resolve_paper_alias(alias), run);
+            assert_eq!(
+                paper_run_or_alias(alias).map(|s| s.name),
+                Some(run.to_owned())
+            );
+        }
+        assert_eq!(resolve_paper_alias("fig4"), "fig4");
+        assert!(paper_run_or_alias("paper-other").is_none());
+    }
 
     #[test]
     fn twelve_valid_runs_with_the_spec_parameters() {

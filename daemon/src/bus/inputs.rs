@@ -521,13 +521,13 @@ async fn estop_task(sub: Subscription, shared: Arc<Shared>) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::runtime::{controller_config, params::impedance};
+    use crate::runtime::controller_config;
 
     fn limits() -> CommandLimits {
         let cfg = Config::default();
         CommandLimits {
             torque_max_nm: cfg.limits().torque_max_nm,
-            z_max: impedance(cfg.controller().z_max),
+            z_max: cfg.controller().z_max,
             controller: controller_config(&cfg),
         }
     }

@@ -16,10 +16,9 @@ use std::path::Path;
 pub use error::{ConfigError, FieldError};
 pub use lcm_url::{DEFAULT_LCM_URL, LcmUrl, UrlPolicyError, check_lcm_url, parse_lcm_url};
 pub use raw::{
-    ClockKind, Condition, ControllerConfig, DriverSet, DriversConfig, HardwareDriversConfig,
-    HumanConfig, HumanSource, LcmConfig, LimitsConfig, LoopConfig, PublishConfig, RawConfig,
-    RoadConfig, RoadSource, SimDriversConfig, SimHumanConfig, SimHumanSource, Solver,
-    WatchdogConfig, ZImpedance,
+    ClockKind, ControllerConfig, DriverSet, DriversConfig, HardwareDriversConfig, HumanConfig,
+    HumanSource, LcmConfig, LimitsConfig, LoopConfig, PublishConfig, RawConfig, RoadConfig,
+    RoadSource, SimDriversConfig, SimHumanConfig, SimHumanSource, WatchdogConfig,
 };
 
 use error::{Locator, line_col};

@@ -4,36 +4,8 @@
 //! These types are plain data the loop reads directly once wrapped in a validated
 //! [`Config`](super::Config); nothing here checks ranges.
 
+use hsc_control::{Condition, Impedance, Solver};
 use serde::{Deserialize, Serialize};
-
-/// An impedance Z = [B, K] (damping first, like the controller spec).
-///
-/// Defined here because `hsc_control::Impedance` had not landed when this crate was written; the
-/// field names match it so the conversion is a field-by-field copy.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ZImpedance {
-    /// Damping B, N·m·s/rad.
-    pub b_nms_per_rad: f64,
-    /// Stiffness K, N·m/rad.
-    pub k_nm_per_rad: f64,
-}
-
-impl ZImpedance {
-    /// Zero impedance (no torque at all).
-    pub const ZERO: ZImpedance = ZImpedance {
-        b_nms_per_rad: 0.0,
-        k_nm_per_rad: 0.0,
-    };
-
-    /// Builds an impedance from damping and stiffness.
-    pub const fn new(b_nms_per_rad: f64, k_nm_per_rad: f64) -> Self {
-        ZImpedance {
-            b_nms_per_rad,
-            k_nm_per_rad,
-        }
-    }
-}
 
 /// The whole file.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
@@ -94,26 +66,6 @@ impl Default for LoopConfig {
     }
 }
 
-/// Which least-squares solver the MPC uses.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Solver {
-    /// The paper's modified least squares: solve, then clamp Z at 0.
-    Clamp,
-    /// Bounded-variable least squares, 0 <= Z <= z_max.
-    Bounded,
-}
-
-/// Experiment condition.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Condition {
-    /// Z_A modulated by the MPC every Ts.
-    Adaptive,
-    /// Z_A held at `fixed_z_a`.
-    Fixed,
-}
-
 /// `[controller]`: the impedance-modulation MPC (algorithm.md section 4).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -135,11 +87,11 @@ pub struct ControllerConfig {
     /// Impedance dynamics beta (scalar times identity).
     pub beta: f64,
     /// Upper bound on Z_A for the bounded solver.
-    pub z_max: ZImpedance,
+    pub z_max: Impedance,
     /// Z_A in the fixed condition.
-    pub fixed_z_a: ZImpedance,
+    pub fixed_z_a: Impedance,
     /// Z_A(0) in the adaptive condition.
-    pub z_a_initial: ZImpedance,
+    pub z_a_initial: Impedance,
 }
 
 impl Default for ControllerConfig {
@@ -153,9 +105,9 @@ impl Default for ControllerConfig {
             condition: Condition::Adaptive,
             alpha: 1.0,
             beta: 1.0,
-            z_max: ZImpedance::new(1.0, 10.0),
-            fixed_z_a: ZImpedance::new(0.01, 1.0),
-            z_a_initial: ZImpedance::new(0.01, 1.0),
+            z_max: Impedance::new(1.0, 10.0),
+            fixed_z_a: Impedance::new(0.01, 1.0),
+            z_a_initial: Impedance::new(0.01, 1.0),
         }
     }
 }

@@ -2,7 +2,9 @@
 //! first) and named by its full dotted key.
 
 use super::lcm_url::check_lcm_url;
-use super::raw::{DriverSet, RawConfig, SimHumanSource, ZImpedance};
+use hsc_control::Impedance;
+
+use super::raw::{DriverSet, RawConfig, SimHumanSource};
 
 /// Largest `road.max_nm` and `road.gain`: the bus side rejects |torque| above
 /// `bus::validate::MAX_ROAD_TORQUE_NM` (100 N·m) anyway.
@@ -52,13 +54,13 @@ impl Checker {
         (lo..=hi).contains(&v) || self.fail(key, format!("must be in {lo}..={hi}, got {v}"))
     }
 
-    fn impedance(&mut self, key: &str, z: ZImpedance) -> bool {
+    fn impedance(&mut self, key: &str, z: Impedance) -> bool {
         let b = self.non_negative(&format!("{key}.b_nms_per_rad"), z.b_nms_per_rad);
         let k = self.non_negative(&format!("{key}.k_nm_per_rad"), z.k_nm_per_rad);
         b && k
     }
 
-    fn impedance_within(&mut self, key: &str, z: ZImpedance, max_key: &str, max: ZImpedance) {
+    fn impedance_within(&mut self, key: &str, z: Impedance, max_key: &str, max: Impedance) {
         if z.b_nms_per_rad > max.b_nms_per_rad {
             self.fail(
                 &format!("{key}.b_nms_per_rad"),
@@ -204,7 +206,7 @@ pub(crate) fn validate(raw: &RawConfig) -> Vec<Problem> {
         );
     }
     if zmax_ok && kmax_ok && bmax_ok {
-        let limit = ZImpedance::new(lm.b_a_max_nms_per_rad, lm.k_a_max_nm_per_rad);
+        let limit = Impedance::new(lm.b_a_max_nms_per_rad, lm.k_a_max_nm_per_rad);
         c.impedance_within(
             "controller.z_max",
             ct.z_max,

@@ -29,7 +29,7 @@ use super::io::{
     AppliedRecord, COMMANDS_PER_TICK, InputChannel, IntentSample, RoadSample, Shared,
     SimHumanSample, StatusRecord, WheelRecord,
 };
-use super::params::{LoopParams, z_impedance};
+use super::params::LoopParams;
 use super::realtime::RealtimeReport;
 use super::stats::TimingStats;
 use super::world::Track;
@@ -341,7 +341,7 @@ impl<S: DriverSet> LoopCore<S> {
             now_s: self.now_s,
             dt_s: self.p.period_s(),
             state: self.sm.state(),
-            z_a: z_impedance(self.ctl.z_a),
+            z_a: self.ctl.z_a,
             theta_a_rad: automation.angle_rad,
             theta_a_rate_rad_s: automation.rate_rad_s,
             wheel_angle_rad: self.encoder.angle_rad,

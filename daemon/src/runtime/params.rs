@@ -5,31 +5,7 @@
 use hsc_control::{Condition, ControllerConfig, Impedance, Solver};
 use hsc_drivers::{FaultPlan, GripCalibration, SimConfig};
 
-use crate::config::{self, Config, HumanSource, RoadSource, SimHumanSource, ZImpedance};
-
-/// Z in the controller's type.
-pub fn impedance(z: ZImpedance) -> Impedance {
-    Impedance::new(z.b_nms_per_rad, z.k_nm_per_rad)
-}
-
-/// Z in the safety stage's type.
-pub fn z_impedance(z: Impedance) -> ZImpedance {
-    ZImpedance::new(z.b_nms_per_rad, z.k_nm_per_rad)
-}
-
-pub fn condition(c: config::Condition) -> Condition {
-    match c {
-        config::Condition::Adaptive => Condition::Adaptive,
-        config::Condition::Fixed => Condition::Fixed,
-    }
-}
-
-pub fn solver(s: config::Solver) -> Solver {
-    match s {
-        config::Solver::Clamp => Solver::Clamp,
-        config::Solver::Bounded => Solver::Bounded,
-    }
-}
+use crate::config::{Config, HumanSource, RoadSource, SimHumanSource};
 
 /// The live controller's config: `[controller]` with the spec's iteration caps.
 pub fn controller_config(cfg: &Config) -> ControllerConfig {
@@ -41,8 +17,8 @@ pub fn controller_config(cfg: &Config) -> ControllerConfig {
         lambda: c.lambda,
         alpha: c.alpha,
         beta: c.beta,
-        solver: solver(c.solver),
-        z_max: Some(impedance(c.z_max)),
+        solver: c.solver,
+        z_max: Some(c.z_max),
         ..ControllerConfig::default()
     }
 }
@@ -125,11 +101,11 @@ impl LoopParams {
             np: c.np as usize,
             wheel_decimation: u64::from(cfg.publish().wheel_state_decimation).max(1),
             status_every_ticks: (rate / u64::from(cfg.publish().status_hz).max(1)).max(1),
-            condition: condition(c.condition),
-            solver: solver(c.solver),
+            condition: c.condition,
+            solver: c.solver,
             eps_nm: c.eps_nm,
-            fixed_z_a: impedance(c.fixed_z_a),
-            z_a_initial: impedance(c.z_a_initial),
+            fixed_z_a: c.fixed_z_a,
+            z_a_initial: c.z_a_initial,
             human_source: h.source,
             grip: grip_calibration(cfg),
             grip_b_nms_per_rad: h.grip_b_nms_per_rad,

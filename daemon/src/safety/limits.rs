@@ -1,7 +1,9 @@
 //! The numbers the safety stage enforces, copied out of the validated config so the per-tick
 //! code reads plain fields.
 
-use crate::config::{Config, ZImpedance};
+use hsc_control::Impedance;
+
+use crate::config::Config;
 
 /// Largest tick interval accepted, s. A longer gap means the loop stalled with a human on the
 /// wheel; the stage treats it as an invalid input (fault) rather than slewing across it.
@@ -11,9 +13,9 @@ pub const MAX_DT_S: f64 = 0.5;
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SafetyLimits {
     /// Upper bound of the rendered Z_A.
-    pub z_max: ZImpedance,
+    pub z_max: Impedance,
     /// Largest change of Z_A per second (per component).
-    pub z_rate_max_per_s: ZImpedance,
+    pub z_rate_max_per_s: Impedance,
     /// Hard clip, N·m.
     pub torque_max_nm: f64,
     /// Slew limit, N·m/s.
@@ -46,8 +48,8 @@ impl SafetyLimits {
         let l = config.limits();
         let w = config.watchdog();
         SafetyLimits {
-            z_max: ZImpedance::new(l.b_a_max_nms_per_rad, l.k_a_max_nm_per_rad),
-            z_rate_max_per_s: ZImpedance::new(
+            z_max: Impedance::new(l.b_a_max_nms_per_rad, l.k_a_max_nm_per_rad),
+            z_rate_max_per_s: Impedance::new(
                 l.b_a_rate_max_nms_per_rad_per_s,
                 l.k_a_rate_max_nm_per_rad_per_s,
             ),

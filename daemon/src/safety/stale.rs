@@ -6,13 +6,13 @@
 //! known; the rate term toward zero speed is kept so a released wheel slows down. The next stage
 //! rate-limits the move to this impedance, so going stale (and recovering) is smooth.
 
-use crate::config::ZImpedance;
+use hsc_control::Impedance;
 
 /// The impedance request and the reference rate it acts against.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Request {
     /// Requested Z_A.
-    pub z: ZImpedance,
+    pub z: Impedance,
     /// Reference rate thetadot_A, rad/s.
     pub theta_a_rate_rad_s: f64,
 }
@@ -25,7 +25,7 @@ pub fn stale_fallback(
     stale_damping_nms_per_rad: f64,
 ) -> (Request, bool) {
     if intent_age_s > intent_stale_s {
-        let z = ZImpedance::new(stale_damping_nms_per_rad, 0.0);
+        let z = Impedance::new(stale_damping_nms_per_rad, 0.0);
         (
             Request {
                 z,
@@ -43,7 +43,7 @@ mod tests {
     use super::*;
 
     const REQ: Request = Request {
-        z: ZImpedance::new(0.3, 2.0),
+        z: Impedance::new(0.3, 2.0),
         theta_a_rate_rad_s: 1.5,
     };
 
@@ -60,7 +60,7 @@ mod tests {
         assert_eq!(
             r,
             Request {
-                z: ZImpedance::new(0.05, 0.0),
+                z: Impedance::new(0.05, 0.0),
                 theta_a_rate_rad_s: 0.0
             }
         );

@@ -2,14 +2,14 @@
 
 use super::types::tests_support::running_input;
 use super::*;
-use crate::config::ZImpedance;
 use crate::state::DaemonState;
+use hsc_control::Impedance;
 
 /// Limits with every limiter out of the way unless a test sets it.
 fn wide() -> SafetyLimits {
     SafetyLimits {
-        z_max: ZImpedance::new(100.0, 1000.0),
-        z_rate_max_per_s: ZImpedance::new(1e9, 1e9),
+        z_max: Impedance::new(100.0, 1000.0),
+        z_rate_max_per_s: Impedance::new(1e9, 1e9),
         torque_max_nm: 1000.0,
         slew_max_nm_per_s: 1e9,
         speed_max_rad_s: 1e6,
@@ -37,7 +37,7 @@ fn run(stage: &mut SafetyStage, mut input: SafetyInput, n: usize) -> SafetyOutpu
 
 fn tracking_input(k: f64, b: f64, err_rad: f64) -> SafetyInput {
     SafetyInput {
-        z_a: ZImpedance::new(b, k),
+        z_a: Impedance::new(b, k),
         theta_a_rad: err_rad,
         ..running_input()
     }
@@ -86,14 +86,14 @@ fn stale_intent_renders_damping_only() {
     let out = s.step(&input);
     assert!(out.flags.contains(LimiterFlags::STALE_FALLBACK));
     assert!((out.torque_nm - (-0.05 * 1.0)).abs() < 1e-12, "{out:?}");
-    assert_eq!(out.z_a_applied, ZImpedance::new(0.05, 0.0));
+    assert_eq!(out.z_a_applied, Impedance::new(0.05, 0.0));
     assert_eq!(s.counters().stale_ticks, 1);
 }
 
 #[test]
 fn going_stale_moves_the_impedance_at_the_rate_limit_not_at_once() {
     let mut l = wide();
-    l.z_rate_max_per_s = ZImpedance::new(2.0, 20.0);
+    l.z_rate_max_per_s = Impedance::new(2.0, 20.0);
     let mut s = SafetyStage::new(l);
     let fresh = tracking_input(1.0, 0.01, 0.2);
     let out = run(&mut s, fresh, 10);
@@ -118,11 +118,11 @@ fn going_stale_moves_the_impedance_at_the_rate_limit_not_at_once() {
 #[test]
 fn impedance_limits_act_before_the_torque_is_computed() {
     let mut l = wide();
-    l.z_max = ZImpedance::new(1.0, 2.0);
+    l.z_max = Impedance::new(1.0, 2.0);
     let mut s = SafetyStage::new(l);
     let out = s.step(&tracking_input(50.0, -3.0, 0.1));
     assert!(out.flags.contains(LimiterFlags::IMPEDANCE_CLAMPED));
-    assert_eq!(out.z_a_applied, ZImpedance::new(0.0, 2.0));
+    assert_eq!(out.z_a_applied, Impedance::new(0.0, 2.0));
     assert!((out.torque_nm - 0.2).abs() < 1e-12);
     assert!(
         (out.requested_torque_nm - 5.0).abs() < 1e-12,

@@ -1,8 +1,8 @@
 //! What goes into and comes out of one safety-stage tick.
 
 use super::fault::{FaultKind, FaultSet, LimiterFlags};
-use crate::config::ZImpedance;
 use crate::state::DaemonState;
+use hsc_control::Impedance;
 
 /// One tick's inputs. Every float must be finite, except that ages may be `+inf` (never
 /// received). The loop passes finite placeholders (e.g. zeros) for values it does not have yet.
@@ -15,7 +15,7 @@ pub struct SafetyInput {
     /// State-machine state this tick (after applying this tick's events).
     pub state: DaemonState,
     /// Z_A requested by the controller (MPC output or the fixed impedance).
-    pub z_a: ZImpedance,
+    pub z_a: Impedance,
     /// Automation intent angle theta_A at this tick, rad.
     pub theta_a_rad: f64,
     /// Automation intent rate thetadot_A at this tick, rad/s.
@@ -43,7 +43,7 @@ pub struct SafetyOutput {
     /// wheel_state_t.torque_requested_nm), N·m; 0 if not computable or torque is disabled.
     pub requested_torque_nm: f64,
     /// Z_A actually rendered (after stale fallback and range/rate limits).
-    pub z_a_applied: ZImpedance,
+    pub z_a_applied: Impedance,
     /// Fade-in factor applied, 0..=1.
     pub fade: f64,
     /// Limiters that acted.
@@ -62,7 +62,7 @@ impl SafetyOutput {
         SafetyOutput {
             torque_nm: 0.0,
             requested_torque_nm: 0.0,
-            z_a_applied: ZImpedance::ZERO,
+            z_a_applied: Impedance::ZERO,
             fade: 0.0,
             flags: LimiterFlags::NONE,
             faults,
@@ -93,7 +93,7 @@ pub(crate) mod tests_support {
             now_s: 10.0,
             dt_s: 0.001,
             state: DaemonState::Running,
-            z_a: ZImpedance::new(0.01, 1.0),
+            z_a: Impedance::new(0.01, 1.0),
             theta_a_rad: 0.0,
             theta_a_rate_rad_s: 0.0,
             wheel_angle_rad: 0.0,

@@ -1,7 +1,8 @@
 //! The state machine and the safety stage driven together the way the RT loop will drive them:
 //! each tick, apply pending events, step the safety stage, feed its faults back as events.
 
-use hsc_daemon::config::{Config, ZImpedance};
+use hsc_control::Impedance;
+use hsc_daemon::config::Config;
 use hsc_daemon::safety::{
     FaultKind, FaultSet, LimiterFlags, SafetyInput, SafetyLimits, SafetyOutput, SafetyStage,
 };
@@ -102,7 +103,7 @@ fn estop_zeroes_torque_on_the_next_tick_from_every_state() {
         let out = rig.tick();
         assert_eq!(out.torque_nm, 0.0, "from {target}");
         // And it stays 0 until reset, whatever the inputs ask for.
-        rig.input.z_a = ZImpedance::new(1.0, 10.0);
+        rig.input.z_a = Impedance::new(1.0, 10.0);
         assert_eq!(rig.ticks(100).torque_nm, 0.0);
         assert_eq!(
             rig.command(Event::Arm).map_err(|r| r.code).err(),
@@ -139,7 +140,7 @@ fn stale_intent_falls_back_to_damping_and_recovers_smoothly() {
     assert!(first.flags.contains(LimiterFlags::STALE_FALLBACK));
     // After the stiffness has been rate-limited away (K 1.0 at 20/s = 50 ms), damping only.
     let out = rig.ticks(100);
-    assert_eq!(out.z_a_applied, ZImpedance::new(0.05, 0.0));
+    assert_eq!(out.z_a_applied, Impedance::new(0.05, 0.0));
     assert!((out.torque_nm - (-0.05 * 2.0)).abs() < 1e-12, "{out:?}");
     assert_eq!(
         rig.sm.state(),

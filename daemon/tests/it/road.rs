@@ -7,7 +7,7 @@
 use std::sync::{Arc, Mutex};
 
 use hsc_control::{Controller, Impedance};
-use hsc_daemon::config::{ClockKind, Config, RawConfig, RoadSource, ZImpedance};
+use hsc_daemon::config::{ClockKind, Config, RawConfig, RoadSource};
 use hsc_daemon::runtime::io::{
     CommandKind, IntentSample, LoopCommand, MAX_PREVIEW, RoadSample, SimHumanSample, StatusRecord,
     WheelRecord,
@@ -90,8 +90,8 @@ fn config(edit: impl FnOnce(&mut RawConfig)) -> Config {
     let mut raw = Config::default().into_raw();
     raw.loop_.clock = ClockKind::Manual;
     raw.limits.fade_in_s = 0.0;
-    raw.controller.fixed_z_a = ZImpedance::new(0.0, 0.0);
-    raw.controller.z_a_initial = ZImpedance::new(0.0, 0.0);
+    raw.controller.fixed_z_a = Impedance::new(0.0, 0.0);
+    raw.controller.z_a_initial = Impedance::new(0.0, 0.0);
     raw.road.source = RoadSource::Bus;
     raw.road.max_nm = 50.0;
     edit(&mut raw);

@@ -1,7 +1,8 @@
 //! Property: whatever the inputs (NaN, inf, huge, ordinary), the motor torque is finite, within
 //! ±torque_max, and exactly 0 unless the state is Armed/Running with no fault present.
 
-use hsc_daemon::config::{Config, ZImpedance};
+use hsc_control::Impedance;
+use hsc_daemon::config::Config;
 use hsc_daemon::safety::{SafetyInput, SafetyLimits, SafetyStage};
 use hsc_daemon::state::DaemonState;
 use proptest::prelude::*;
@@ -86,7 +87,7 @@ fn check(limits: SafetyLimits, ticks: Vec<Tick>) -> Result<(), TestCaseError> {
             now_s,
             dt_s,
             state,
-            z_a: ZImpedance::new(b, k),
+            z_a: Impedance::new(b, k),
             theta_a_rad: th_a,
             theta_a_rate_rad_s: thd_a,
             wheel_angle_rad: th,
@@ -137,8 +138,8 @@ proptest! {
             torque_max_nm: 0.5,
             slew_max_nm_per_s: 1e6,
             fade_in_s: 0.0,
-            z_max: ZImpedance::new(1e6, 1e6),
-            z_rate_max_per_s: ZImpedance::new(1e12, 1e12),
+            z_max: Impedance::new(1e6, 1e6),
+            z_rate_max_per_s: Impedance::new(1e12, 1e12),
             ..SafetyLimits::default()
         };
         check(l, ticks)?;

@@ -63,9 +63,6 @@ pub struct Args {
     pub verbosity: Verbosity,
 }
 
-/// Paper-run aliases, as hscd's `--sim-scenario` takes them.
-const ALIASES: [(&str, &str); 2] = [("paper-coop", "fig3_eps0.1"), ("paper-noncoop", "fig4")];
-
 fn load<T: serde::de::DeserializeOwned>(p: &PathBuf) -> anyhow::Result<T> {
     let text = std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
     toml::from_str(&text).map_err(|e| InvalidInput(format!("{}: {e}", p.display())).into())
@@ -122,12 +119,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let rig = SimRig::new(&sim).map_err(|e| InvalidInput(format!("sim config: {e}")))?;
     let scenario = match &args.scenario {
         Some(name) => {
-            let run = ALIASES
-                .iter()
-                .find(|(a, _)| a == name)
-                .map_or(name.as_str(), |(_, r)| r);
+            // The paper's run names and hscd's `--sim-scenario` aliases.
             Some(
-                hsc_control::paper_run(run)
+                hsc_control::paper_run_or_alias(name)
                     .ok_or_else(|| InvalidInput(format!("unknown scenario `{name}`")))?,
             )
         }

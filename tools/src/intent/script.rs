@@ -7,16 +7,14 @@
 use std::path::Path;
 
 use hsc_control::Scenario;
-use hsc_control::scenario::{AutomationIntent, Intent, PAPER_RUN_NAMES, Profile, paper_run};
+use hsc_control::scenario::{
+    AutomationIntent, Intent, PAPER_RUN_NAMES, Profile, paper_run_or_alias,
+};
 
 use super::location::{key_path_at, offset_of};
 use super::raw::RawScript;
 use super::validate::Ctx;
 use crate::cli::InvalidInput;
-
-/// Names accepted besides the paper's run names, as `hscd --sim-scenario` spells them.
-pub const PAPER_ALIASES: [(&str, &str); 2] =
-    [("paper-coop", "fig3_eps0.1"), ("paper-noncoop", "fig4")];
 
 /// Largest Np accepted (the daemon's `controller.np` range).
 pub const MAX_NP: usize = 500;
@@ -96,11 +94,8 @@ pub fn load(arg: &str) -> anyhow::Result<Script> {
             .map_or_else(|| arg.to_string(), |s| s.to_string_lossy().into_owned());
         return parse(&text, arg, &stem, base).map_err(|m| InvalidInput(m).into());
     }
-    let run = PAPER_ALIASES
-        .iter()
-        .find(|(alias, _)| *alias == arg)
-        .map_or(arg, |(_, run)| run);
-    match paper_run(run) {
+    // The paper's run names and hscd's `--sim-scenario` aliases.
+    match paper_run_or_alias(arg) {
         Some(sc) => {
             let mut s = Script::from_scenario(&sc);
             s.name = arg.to_string();

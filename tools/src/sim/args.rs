@@ -2,7 +2,8 @@
 
 use std::path::PathBuf;
 
-use clap::{Args, Parser, Subcommand, ValueEnum};
+use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser};
+use clap::{Args, Parser, Subcommand};
 use hsc_control::{Impedance, Solver};
 
 use crate::cli::Verbosity;
@@ -52,29 +53,18 @@ Sweepable parameters: eps, ts, np, lambda, alpha, beta, c, steps, b_a0, k_a0, z_
     Compare(CompareArgs),
 }
 
-/// The solver choice as typed on the command line.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum SolverArg {
-    /// The paper's modified least squares (solve, then clamp negatives to 0).
-    Clamp,
-    /// The exact optimum with 0 <= Z_A <= Z_max (uses --z-max unless the scenario sets z_max).
-    Bounded,
-}
-
-impl SolverArg {
-    pub fn solver(self) -> Solver {
-        match self {
-            SolverArg::Clamp => Solver::Clamp,
-            SolverArg::Bounded => Solver::Bounded,
-        }
-    }
-
-    pub fn name(self) -> &'static str {
-        match self {
-            SolverArg::Clamp => "clamp",
-            SolverArg::Bounded => "bounded",
-        }
-    }
+/// `--solver`: [`Solver`]'s own spellings (`Solver::from_str`), with a description of each for
+/// `--help` and the shell completions (clap's `ValueEnum` cannot be derived on a control type
+/// without a clap dependency in `hsc-control`).
+fn solver_parser() -> impl TypedValueParser<Value = Solver> {
+    PossibleValuesParser::new([
+        PossibleValue::new(Solver::Clamp.name())
+            .help("The paper's modified least squares (solve, then clamp negatives to 0)"),
+        PossibleValue::new(Solver::Bounded.name()).help(
+            "The exact optimum with 0 <= Z_A <= Z_max (uses --z-max unless the scenario sets z_max)",
+        ),
+    ])
+    .try_map(|name| name.parse::<Solver>())
 }
 
 /// Options every simulating subcommand shares.
@@ -95,8 +85,8 @@ pub struct PaperArgs {
     #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
     /// Solver for every adaptive run.
-    #[arg(long, value_enum, default_value_t = SolverArg::Clamp)]
-    pub solver: SolverArg,
+    #[arg(long, value_parser = solver_parser(), default_value_t = Solver::Clamp)]
+    pub solver: Solver,
     /// Skip the figures (CSV and metrics.json only).
     #[arg(long)]
     pub no_figures: bool,
@@ -113,8 +103,8 @@ pub struct RunArgs {
     #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
     /// Solver; overrides the scenario's `solver` when given.
-    #[arg(long, value_enum)]
-    pub solver: Option<SolverArg>,
+    #[arg(long, value_parser = solver_parser())]
+    pub solver: Option<Solver>,
     /// Sweep a parameter: name=v1,v2,… ; repeat for a grid (every combination is run).
     #[arg(long, value_name = "NAME=V1,V2,...", value_parser = SweepAxis::parse)]
     pub sweep: Vec<SweepAxis>,
@@ -128,8 +118,8 @@ pub struct RunArgs {
 #[derive(Debug, Clone, Args)]
 pub struct CompareArgs {
     /// The two solvers to compare, in order: the ratio is second / first.
-    #[arg(long, value_enum, num_args = 1, default_values_t = [SolverArg::Clamp, SolverArg::Bounded])]
-    pub solver: Vec<SolverArg>,
+    #[arg(long, value_parser = solver_parser(), num_args = 1, default_values_t = Solver::ALL)]
+    pub solver: Vec<Solver>,
     #[command(flatten)]
     pub sim: SimArgs,
 }

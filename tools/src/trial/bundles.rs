@@ -12,7 +12,7 @@ use anyhow::Context;
 
 use super::drive::{METRICS_FILE, PARTICIPANT_FILE, SCENARIO_FILE};
 use super::order::PlannedTrial;
-use super::protocol::{ConditionKind, Protocol, ScenarioSource};
+use super::protocol::{Protocol, ScenarioSource};
 use crate::bundle::{
     BUNDLE_FORMAT, Bundle, JournalLine, Program, UNKNOWN_COMMIT, file_entry, journal_text,
     slice_journal,
@@ -104,15 +104,15 @@ pub fn write_trial_bundle(
         config_hash: run.config_hash.clone(),
         seed: run.seed,
         driver_set: run.driver_set.clone(),
-        clock: if run.lockstep { "lockstep" } else { "realtime" }.to_string(),
+        // hsc-trial runs its lockstep daemon with --lockstep-hold.
+        clock: if run.lockstep {
+            "lockstep-hold"
+        } else {
+            "realtime"
+        }
+        .to_string(),
         epoch_utime: run.epoch_utime,
-        condition: Some(
-            match cond.kind {
-                ConditionKind::Adaptive => "adaptive",
-                ConditionKind::Fixed => "fixed",
-            }
-            .to_string(),
-        ),
+        condition: Some(cond.kind.name().to_string()),
         condition_name: Some(cond.name.clone()),
         trial_id: i32::try_from(t.trial_id).ok(),
         participant: Some(t.participant.clone()),

@@ -8,7 +8,9 @@
 
 use hsc_daemon::config::Config;
 
-use super::protocol::{ConditionKind, Envelope, Protocol};
+use hsc_control::Condition;
+
+use super::protocol::{Envelope, Protocol};
 
 /// The limits of a daemon config that the envelope bounds.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -63,7 +65,7 @@ pub fn violations(env: &Envelope, daemon: &DaemonLimits, p: &Protocol) -> Vec<St
             c.z_a.b_nms_per_rad,
             env.b_a_max_nms_per_rad,
         );
-        if c.kind == ConditionKind::Adaptive {
+        if c.kind == Condition::Adaptive {
             check(
                 &format!("condition {} eps", c.name),
                 c.eps_nm,

@@ -16,7 +16,9 @@ use super::intents::IntentPlayer;
 use super::lockstep::{Samples, StepWatch};
 use super::metrics;
 use super::order::PlannedTrial;
-use super::protocol::{ConditionKind, Protocol, ScenarioSource, SolverKind};
+use hsc_control::{Condition, Solver};
+
+use super::protocol::{Protocol, ScenarioSource};
 use super::recorder::{Labels, Recorder, Stamps};
 use super::results::{RECORD_FORMAT, TrialRecord};
 use super::runner::RunOptions;
@@ -174,13 +176,13 @@ pub(super) fn run_trial(
     )?;
     let fields = CmdFields {
         condition: match cond.kind {
-            ConditionKind::Adaptive => trial_cmd_t::CONDITION_ADAPTIVE,
-            ConditionKind::Fixed => trial_cmd_t::CONDITION_FIXED,
+            Condition::Adaptive => trial_cmd_t::CONDITION_ADAPTIVE,
+            Condition::Fixed => trial_cmd_t::CONDITION_FIXED,
         },
         epsilon_nm: cond.eps_nm,
         solver: match cond.solver {
-            SolverKind::Clamp => trial_cmd_t::SOLVER_CLAMP,
-            SolverKind::Bounded => trial_cmd_t::SOLVER_BOUNDED,
+            Solver::Clamp => trial_cmd_t::SOLVER_CLAMP,
+            Solver::Bounded => trial_cmd_t::SOLVER_BOUNDED,
         },
         fixed_b_a_nms_per_rad: cond.z_a.b_nms_per_rad,
         fixed_k_a_nm_per_rad: cond.z_a.k_nm_per_rad,
@@ -299,11 +301,7 @@ pub(super) fn run_trial(
         trial_id: t.trial_id,
         participant: t.participant.clone(),
         condition: cond.name.clone(),
-        condition_kind: match cond.kind {
-            ConditionKind::Adaptive => "adaptive",
-            ConditionKind::Fixed => "fixed",
-        }
-        .to_string(),
+        condition_kind: cond.kind.name().to_string(),
         scenario: scen.name.clone(),
         repetition: t.repetition,
         position: t.position,

@@ -8,6 +8,7 @@ use std::path::Path;
 use serde::Deserialize;
 use toml::Spanned;
 
+use hsc_control::{Impedance, Solver};
 use hsc_drive::participant::{ParticipantParams, ParticipantSpread};
 
 use crate::intent::location::{key_path_at, line_col};
@@ -26,33 +27,8 @@ pub enum OrderKind {
     Fixed,
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum ConditionKind {
-    Adaptive,
-    Fixed,
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum SolverKind {
-    Clamp,
-    Bounded,
-}
-
-/// An impedance Z = [B, K].
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Impedance {
-    pub b_nms_per_rad: f64,
-    pub k_nm_per_rad: f64,
-}
-
 /// The paper's fixed Z_A = [0.01, 1].
-pub const PAPER_Z_A: Impedance = Impedance {
-    b_nms_per_rad: 0.01,
-    k_nm_per_rad: 1.0,
-};
+pub const PAPER_Z_A: Impedance = Impedance::new(0.01, 1.0);
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -86,9 +62,9 @@ struct RawSimulated {
 #[serde(deny_unknown_fields)]
 struct RawCondition {
     name: Spanned<String>,
-    kind: ConditionKind,
+    kind: hsc_control::Condition,
     eps_nm: Option<Spanned<f64>>,
-    solver: Option<SolverKind>,
+    solver: Option<Solver>,
     z_a: Option<Spanned<Impedance>>,
 }
 
@@ -114,9 +90,9 @@ struct RawEnvelope {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Condition {
     pub name: String,
-    pub kind: ConditionKind,
+    pub kind: hsc_control::Condition,
     pub eps_nm: f64,
-    pub solver: SolverKind,
+    pub solver: Solver,
     /// Fixed Z_A (fixed condition) or Z_A(0) (adaptive).
     pub z_a: Impedance,
 }
@@ -293,7 +269,7 @@ pub fn parse(text: &str, shown: &str, base: &Path) -> Result<Protocol, String> {
             name: c.name.into_inner(),
             kind: c.kind,
             eps_nm,
-            solver: c.solver.unwrap_or(SolverKind::Clamp),
+            solver: c.solver.unwrap_or(Solver::Clamp),
             z_a,
         });
     }

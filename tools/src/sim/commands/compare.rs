@@ -12,7 +12,7 @@ use clap::error::ErrorKind;
 use hsc_control::{SimOptions, Solver, paper_runs};
 
 use super::{name_width, num};
-use crate::sim::args::{CompareArgs, SimCli, SolverArg};
+use crate::sim::args::{CompareArgs, SimCli};
 use crate::sim::batch::{Job, apply_solver, progress_bar, simulate_all};
 use crate::sim::report::{Range, RunReport};
 
@@ -27,11 +27,11 @@ fn ratio(first: Option<f64>, second: Option<f64>) -> String {
     }
 }
 
-fn jobs_for(solver: SolverArg, args: &CompareArgs) -> Vec<Job> {
+fn jobs_for(solver: Solver, args: &CompareArgs) -> Vec<Job> {
     paper_runs()
         .into_iter()
         .map(|mut scenario| {
-            apply_solver(&mut scenario, solver.solver(), args.sim.z_max);
+            apply_solver(&mut scenario, solver, args.sim.z_max);
             // The same-state comparison runs the bounded solver beside clamp, which needs bounds.
             scenario.controller.z_max.get_or_insert(args.sim.z_max);
             Job {
@@ -114,10 +114,7 @@ pub fn compare(args: &CompareArgs, quiet: bool) -> anyhow::Result<()> {
         "J = objective summed over the steps of each solver's own run; ratio = J {nb} / J {na}; \
 same-state = {nb}'s J on {na}'s step inputs / J {na}; fixed runs take no step (-)."
     )?;
-    if [first, second]
-        .iter()
-        .any(|s| s.solver() == Solver::Bounded)
-    {
+    if [first, second].iter().any(|s| *s == Solver::Bounded) {
         writeln!(
             out,
             "bounded: 0 <= Z_A <= Z_max = [{}, {}] (--z-max)",

@@ -16,7 +16,7 @@ pub fn paper(args: &PaperArgs, quiet: bool) -> anyhow::Result<()> {
     let jobs: Vec<Job> = paper_runs()
         .into_iter()
         .map(|mut scenario| {
-            apply_solver(&mut scenario, args.solver.solver(), args.sim.z_max);
+            apply_solver(&mut scenario, args.solver, args.sim.z_max);
             Job {
                 name: scenario.name.clone(),
                 scenario,

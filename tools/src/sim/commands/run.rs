@@ -52,7 +52,7 @@ fn load(path: &Path) -> anyhow::Result<Scenario> {
 fn jobs_for(path: &Path, args: &RunArgs) -> anyhow::Result<Vec<Job>> {
     let mut base = load(path)?;
     if let Some(s) = args.solver {
-        apply_solver(&mut base, s.solver(), args.sim.z_max);
+        apply_solver(&mut base, s, args.sim.z_max);
     }
     let stem = run_stem(&base.name);
     let points = grid(&args.sweep).map_err(|e| InvalidInput(format!("--sweep: {e}")))?;

@@ -16,6 +16,7 @@ Examples:
   hsc-log export s01.lcm --out s01/ --format parquet   # s01/HSC_WHEEL_STATE.parquet, ...
   hsc-log export s01.lcm --format mcap -o s01.mcap     # open in Foxglove / Lichtblick
   hsc-log plot s01.lcm -f HSC_WHEEL_STATE.angle_rad -f 'HSC_AUTHORITY.k_*' -o s01.png
+  hsc-log live                               # Foxglove: open ws://127.0.0.1:8765
   hsc-log play s01.lcm --speed 2 --loop --channel 'HSC_WHEEL.*' --remap HSC_WHEEL_STATE=REPLAY
 
 Files are official LCM event logs (lcm-logger, lcm-logplayer and Python lcm.EventLog read them);
@@ -50,6 +51,8 @@ pub enum Command {
     Play(PlayArgs),
     /// Numeric fields over time to a PNG or SVG, one panel per channel (units from the schemas).
     Plot(super::formats::plot::PlotArgs),
+    /// Relay the bus live to Foxglove / Lichtblick (Foxglove WebSocket server on localhost).
+    Live(super::formats::live::LiveArgs),
     /// Write a deterministic synthetic session (for scripts/bench-hsc-log).
     #[command(hide = true)]
     Synth(super::synth::SynthArgs),

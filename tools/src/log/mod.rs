@@ -11,7 +11,7 @@
 //! - [`play`]: replay with scaled timing, loop, filter, remap.
 //! - [`input`]: reading a session of several files, the channel filter, `--types`.
 //! - [`batch`]: a session read in batches, worked on in parallel, consumed in order (export).
-//! - [`formats`]: Parquet, MCAP with the Foxglove views of the driving world, plots.
+//! - [`formats`]: Parquet, MCAP and Foxglove (views, live relay), plots.
 //! - [`synth`]: the deterministic synthetic session the bench script exports (hidden command).
 
 pub mod args;
@@ -42,6 +42,7 @@ pub fn run() -> anyhow::Result<ExitCode> {
         args::Command::Export(a) => formats::export::run(a, quiet),
         args::Command::Play(a) => play::run(a, quiet),
         args::Command::Plot(a) => formats::plot::run(a),
+        args::Command::Live(a) => formats::live::run(a, quiet),
         args::Command::Synth(a) => synth::run(a),
     }
 }

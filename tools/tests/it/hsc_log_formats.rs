@@ -507,3 +507,212 @@ fn plot_draws_named_fields_with_units_and_rejects_unknown_ones() {
     let err = String::from_utf8_lossy(&bad.stderr);
     assert!(err.contains("no_such_field"), "{err}");
 }
+
+/// A Foxglove WebSocket client: connects with the subprotocol (or without, to see the refusal).
+fn ws_connect(
+    addr: &str,
+    subprotocol: bool,
+) -> Result<tungstenite::WebSocket<std::net::TcpStream>, String> {
+    use tungstenite::client::IntoClientRequest;
+    let mut req = format!("ws://{addr}")
+        .into_client_request()
+        .expect("request");
+    if subprotocol {
+        req.headers_mut().insert(
+            "Sec-WebSocket-Protocol",
+            tungstenite::http::HeaderValue::from_static("foxglove.websocket.v1"),
+        );
+    }
+    let stream = std::net::TcpStream::connect(addr).expect("connect");
+    stream
+        .set_read_timeout(Some(std::time::Duration::from_secs(20)))
+        .expect("timeout");
+    tungstenite::client(req, stream)
+        .map(|(ws, resp)| {
+            assert_eq!(
+                resp.headers()
+                    .get("Sec-WebSocket-Protocol")
+                    .and_then(|v| v.to_str().ok()),
+                Some("foxglove.websocket.v1")
+            );
+            ws
+        })
+        .map_err(|e| e.to_string())
+}
+
+#[test]
+fn live_relays_the_bus_to_a_foxglove_websocket_client() {
+    use std::collections::{BTreeMap, BTreeSet};
+    use std::io::BufRead;
+    use std::sync::Arc;
+    use std::sync::atomic::{AtomicBool, Ordering};
+    use std::time::{Duration, Instant};
+    use tungstenite::Message;
+
+    crate::support::require_netns();
+    let _guard = serial();
+    let fx = fixture();
+    let url = crate::support::bus_url(17791);
+    // What the relay must send: our own decoding of the same messages (the JSON-lines export).
+    let jsonl = fx.root.join("jsonl");
+    export(&fx.synth, &jsonl, &fx.types, "jsonl");
+    let mut expected: BTreeMap<String, BTreeSet<String>> = BTreeMap::new();
+    for ch in ["HSC_WHEEL_STATE", "HSC_VEHICLE_STATE"] {
+        let text = std::fs::read_to_string(jsonl.join(format!("{ch}.jsonl"))).expect("jsonl");
+        for line in text.lines() {
+            let v: Json = serde_json::from_str(line).expect("line");
+            expected
+                .entry(ch.to_owned())
+                .or_default()
+                .insert(v["value"].to_string());
+        }
+    }
+
+    let mut live = crate::support::default_signals(&mut Command::new(HSC_LOG))
+        .args([
+            "live",
+            "--lcm-url",
+            &url,
+            "--listen",
+            "127.0.0.1:0",
+            "--duration",
+            "60",
+            "-q",
+        ])
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .expect("hsc-log live");
+    let mut first = String::new();
+    std::io::BufReader::new(live.stdout.take().expect("stdout"))
+        .read_line(&mut first)
+        .expect("address line");
+    let addr = first
+        .trim()
+        .strip_prefix("ws://")
+        .expect("ws:// address")
+        .to_owned();
+
+    // The published messages: the synthetic session's wheel and vehicle states, over and over.
+    let stop = Arc::new(AtomicBool::new(false));
+    let publisher = {
+        let stop = Arc::clone(&stop);
+        let url = url.clone();
+        let synth = fx.synth.clone();
+        std::thread::spawn(move || {
+            let lcm = lcm::Lcm::new(&url).expect("lcm");
+            let mut reader = lcm::log::LogReader::open(&synth).expect("log");
+            let mut events = Vec::new();
+            while let Some(e) = reader.next_event().expect("event") {
+                if e.channel == "HSC_WHEEL_STATE" || e.channel == "HSC_VEHICLE_STATE" {
+                    events.push(e);
+                }
+            }
+            while !stop.load(Ordering::Acquire) {
+                for e in events.iter().take(400) {
+                    lcm.publish(&e.channel, &e.data).expect("publish");
+                    std::thread::sleep(Duration::from_micros(500));
+                }
+            }
+        })
+    };
+
+    // Without the subprotocol the server refuses.
+    assert!(
+        ws_connect(&addr, false).is_err(),
+        "accepted a plain WebSocket"
+    );
+    let mut ws = ws_connect(&addr, true).expect("foxglove client");
+    let mut channels: BTreeMap<String, (u64, Json)> = BTreeMap::new();
+    let mut server_info = false;
+    let mut subscribed = false;
+    let mut got: BTreeMap<u32, usize> = BTreeMap::new();
+    let deadline = Instant::now() + Duration::from_secs(40);
+    while got.values().filter(|&&n| n >= 20).count() < 3 {
+        assert!(
+            Instant::now() < deadline,
+            "timed out: info {server_info}, channels {:?}, got {got:?}",
+            channels.keys().collect::<Vec<_>>()
+        );
+        match ws.read().expect("read") {
+            Message::Text(t) => {
+                let m: Json = serde_json::from_str(&t).expect("JSON");
+                match m["op"].as_str() {
+                    Some("serverInfo") => server_info = true,
+                    Some("advertise") => {
+                        assert!(server_info, "serverInfo comes first");
+                        for c in m["channels"].as_array().expect("channels") {
+                            assert_eq!(c["encoding"], "json");
+                            assert_eq!(c["schemaEncoding"], "jsonschema");
+                            let schema: Json =
+                                serde_json::from_str(c["schema"].as_str().expect("schema"))
+                                    .expect("schema JSON");
+                            channels.insert(
+                                c["topic"].as_str().expect("topic").to_owned(),
+                                (c["id"].as_u64().expect("id"), schema),
+                            );
+                        }
+                    }
+                    _ => {}
+                }
+                let want = ["HSC_WHEEL_STATE", "HSC_VEHICLE_STATE", "/tf"];
+                if !subscribed && want.iter().all(|t| channels.contains_key(*t)) {
+                    let subs: Vec<Json> = want
+                        .iter()
+                        .enumerate()
+                        .map(|(i, t)| serde_json::json!({ "id": 100 + i, "channelId": channels[*t].0 }))
+                        .collect();
+                    ws.send(Message::text(
+                        serde_json::json!({ "op": "subscribe", "subscriptions": subs }).to_string(),
+                    ))
+                    .expect("subscribe");
+                    subscribed = true;
+                }
+            }
+            Message::Binary(b) => {
+                assert!(subscribed, "data before any subscription");
+                assert_eq!(b[0], 1, "opcode message data");
+                let sub = u32::from_le_bytes(b[1..5].try_into().expect("sub id"));
+                let t_ns = u64::from_le_bytes(b[5..13].try_into().expect("time"));
+                assert!(
+                    t_ns > 1_600_000_000_000_000_000,
+                    "receive time in ns: {t_ns}"
+                );
+                let msg: Json = serde_json::from_slice(&b[13..]).expect("payload JSON");
+                match sub {
+                    100 => assert!(expected["HSC_WHEEL_STATE"].contains(&msg.to_string())),
+                    101 => assert!(expected["HSC_VEHICLE_STATE"].contains(&msg.to_string())),
+                    102 => {
+                        assert_eq!(msg["parent_frame_id"], "world");
+                        assert_eq!(msg["child_frame_id"], "vehicle");
+                    }
+                    other => panic!("subscription {other} was never made"),
+                }
+                *got.entry(sub).or_default() += 1;
+            }
+            _ => {}
+        }
+    }
+    let wheel_schema = &channels["HSC_WHEEL_STATE"].1;
+    assert_eq!(wheel_schema["title"], "hsc.wheel_state_t");
+    assert_eq!(
+        wheel_schema["properties"]["angle_rad"]["x-unit"], "rad",
+        "{wheel_schema}"
+    );
+    stop.store(true, Ordering::Release);
+    publisher.join().expect("publisher");
+    let _ = ws.close(None);
+    // SIGTERM ends it cleanly.
+    sigterm(&live);
+    let status = live.wait().expect("wait");
+    assert!(status.success(), "hsc-log live exit: {status:?}");
+}
+
+fn sigterm(child: &std::process::Child) {
+    check(
+        &Command::new("kill")
+            .args(["-TERM", &child.id().to_string()])
+            .output()
+            .expect("kill"),
+        "kill",
+    );
+}

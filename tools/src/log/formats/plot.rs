@@ -217,6 +217,7 @@ pub fn run(args: &PlotArgs) -> anyhow::Result<ExitCode> {
                     .copied()
                     .flatten()
                     .and_then(|c| c.as_f64())
+                    .filter(|y| y.is_finite())
                 {
                     targets[i].points.push((t, y));
                 }

@@ -187,3 +187,68 @@ impl WorldViews {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::schema::Registry;
+    use crate::schema::registry::Elem;
+
+    const LAYOUT: &str = include_str!("../../../docs/foxglove-layout.json");
+
+    /// The channels the layout reads and their types (as hscd and hsc-drive publish them).
+    const CHANNELS: &[(&str, &str)] = &[
+        ("HSC_AUTHORITY", "hsc.authority_t"),
+        ("HSC_VEHICLE_STATE", "hsc.vehicle_state_t"),
+        ("HSC_WHEEL_STATE", "hsc.wheel_state_t"),
+        ("HSC_ROAD_TORQUE", "hsc.road_torque_t"),
+        ("HSC_STATUS", "hsc.status_t"),
+    ];
+
+    #[test]
+    fn the_layout_names_only_fields_and_topics_we_publish() {
+        let reg = Registry::hsc().expect("registry");
+        let layout: Json = serde_json::from_str(LAYOUT).expect("layout JSON");
+        let cfg = layout["configById"].as_object().expect("configById");
+        let mut plots = 0;
+        for (id, panel) in cfg {
+            if id.starts_with("Plot!") {
+                for p in panel["paths"].as_array().expect("paths") {
+                    let path = p["value"].as_str().expect("path");
+                    let (topic, field) = path.split_once('.').expect("TOPIC.field");
+                    let ty = CHANNELS
+                        .iter()
+                        .find(|(c, _)| *c == topic)
+                        .map(|(_, t)| *t)
+                        .unwrap_or_else(|| panic!("{path}: unknown channel"));
+                    let t = reg.by_name(ty).expect("type");
+                    let m = t
+                        .members
+                        .iter()
+                        .find(|m| &*m.name == field)
+                        .unwrap_or_else(|| panic!("{path}: no such member"));
+                    assert!(m.dims.is_empty(), "{path}: a scalar");
+                    assert!(
+                        matches!(m.elem, Elem::Prim(p) if p != lcm_gen::ir::Primitive::String),
+                        "{path}: numeric"
+                    );
+                    plots += 1;
+                }
+            }
+            if id.starts_with("RawMessages!") {
+                let topic = panel["topicPath"].as_str().expect("topic");
+                assert!(CHANNELS.iter().any(|(c, _)| *c == topic), "{topic}");
+            }
+            if id.starts_with("3D!") {
+                assert_eq!(panel["followTf"], "vehicle");
+                for topic in panel["topics"].as_object().expect("topics").keys() {
+                    assert!(
+                        [POSE_TOPIC, SCENE_TOPIC].contains(&topic.as_str()),
+                        "{topic}"
+                    );
+                }
+            }
+        }
+        assert!(plots >= 12, "{plots} plotted fields");
+    }
+}

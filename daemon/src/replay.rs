@@ -62,6 +62,9 @@ pub struct ReplayOptions {
     pub epoch_utime: i64,
     /// The session ran `--lockstep` (manual clock).
     pub lockstep: bool,
+    /// ... and `--lockstep-hold`: between trials a tick runs only for a command (taken by
+    /// `LoopCore::hold_wait` before the tick) or a CMD_PING's advance.
+    pub hold: bool,
 }
 
 /// One recorded input, as it crossed the bus: its payload and its receive time.
@@ -120,7 +123,7 @@ impl Output {
 }
 
 /// Bookkeeping carried from before a mid-session replay's first tick (see the module docs).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Resume {
     pub event_seq: i64,
     pub status_seq: i64,
@@ -128,6 +131,10 @@ pub struct Resume {
     pub clip_peak_nm: f64,
     pub human_preview_held: bool,
     pub automation_preview_held: bool,
+    /// The condition fields in force before the first tick (those of the session's last
+    /// START_TRIAL / SET_CONDITION before it), as a trial command carries them; None: the
+    /// config's. Outside a trial they set the impedance rendered while armed.
+    pub trial_params: Option<trial_cmd_t>,
 }
 
 /// The loop being replayed.
@@ -139,6 +146,9 @@ pub struct Replay<S: DriverSet> {
     limits: CommandLimits,
     /// The command task's sender table (a stale seq is refused the same way).
     cmd_seqs: SeqTracker,
+    hold: bool,
+    /// A command was fed for the next tick (with `hold`: `hold_wait` takes it first).
+    command_fed: bool,
 }
 
 /// Outputs buffered per tick at most (far more than one tick makes).
@@ -172,7 +182,9 @@ impl<S: DriverSet> Replay<S> {
         );
         // A missing input never arrives offline: time out at once instead of after 5 s.
         let manual = cfg.loop_().clock == crate::config::ClockKind::Manual;
-        core.set_lockstep((opts.lockstep && manual).then_some(std::time::Duration::ZERO));
+        let lockstep = opts.lockstep && manual;
+        core.set_lockstep(lockstep.then_some(std::time::Duration::ZERO));
+        core.set_hold(lockstep && opts.hold);
         let info = PublisherInfo {
             epoch_utime: opts.epoch_utime,
             driver,
@@ -192,6 +204,8 @@ impl<S: DriverSet> Replay<S> {
             info,
             limits,
             cmd_seqs: SeqTracker::default(),
+            hold: lockstep && opts.hold,
+            command_fed: false,
         })
     }
 
@@ -217,6 +231,20 @@ impl<S: DriverSet> Replay<S> {
             peak_abs_torque_nm: r.clip_peak_nm,
             ..c
         });
+        // As `take_trial_params` outside a trial (validated as the bus validates a command).
+        if let Some(m) = &r.trial_params
+            && let Ok(v) = validate::trial_command(m, &self.limits)
+            && let Some(p) = v.params
+        {
+            let ctl = &mut self.core.ctl;
+            ctl.condition = p.condition;
+            ctl.solver = p.solver;
+            ctl.eps_nm = p.eps_nm;
+            ctl.fixed_z_a = p.fixed_z_a;
+            ctl.z_a_initial = p.fixed_z_a;
+            ctl.z_a = p.fixed_z_a;
+            ctl.z_a_next = p.fixed_z_a;
+        }
     }
 
     /// Hands one recorded input to the loop; the next [`Self::tick`] takes it.
@@ -247,6 +275,7 @@ impl<S: DriverSet> Replay<S> {
                 let m = trial_cmd_t::decode(data).map_err(|e| bad(ch, -1, &e.to_string()))?;
                 let fresh = self.cmd_seqs.check(&m.source, m.seq);
                 let (cmd, _) = loop_command(&m, recv_utime, fresh, &self.limits);
+                self.command_fed = true;
                 if inputs.commands.push(cmd).is_err() {
                     return Err(bad(
                         ch,
@@ -276,6 +305,11 @@ impl<S: DriverSet> Replay<S> {
     /// for the telemetry stamps) and appends what it published to `out`.
     pub fn tick(&mut self, tick: u64, actual_ns: u64, out: &mut Vec<Output>) {
         let scheduled = tick * self.core.params().period_ns;
+        if self.hold && std::mem::take(&mut self.command_fed) {
+            // As the loop thread: a held loop takes the command that releases this tick here.
+            // Never called without one (it would wait for a command that cannot come).
+            self.core.hold_wait(scheduled);
+        }
         self.core.tick(tick, scheduled, actual_ns);
         self.core.record_work(0, false);
         self.drain(out);
@@ -351,6 +385,7 @@ mod tests {
             let opts = ReplayOptions {
                 epoch_utime: 1_000_000,
                 lockstep: false,
+                hold: false,
             };
             let mut r = Replay::sim(&cfg, opts).unwrap_or_else(|e| panic!("{e}"));
             let mut out = Vec::new();

@@ -38,7 +38,8 @@ pub struct Bundle {
     pub seed: u64,
     /// `"sim"` or `"hardware"`.
     pub driver_set: String,
-    /// `"lockstep"` (manual clock, `--lockstep`) or `"realtime"`.
+    /// `"realtime"`, `"lockstep"` (manual clock, `--lockstep`) or `"lockstep-hold"` (and
+    /// `--lockstep-hold`, as hsc-trial's rehearsals run).
     pub clock: String,
     /// Wall-clock µs at the daemon's loop time 0 when known (a rehearsal's `--epoch-utime`);
     /// `null`: taken from the log's wheel states.
@@ -58,6 +59,23 @@ pub struct Bundle {
     pub software: Vec<Program>,
     /// Set on a counterfactual: what it was made from and what was changed.
     pub counterfactual: Option<CounterfactualInfo>,
+    /// The condition fields in force in the daemon before the session's first input (the
+    /// previous trial's, when one daemon ran several); `null`: the config's. Outside a trial
+    /// they decide the impedance rendered while armed, so a replay restores them.
+    pub carried: Option<CarriedCommand>,
+}
+
+/// Condition fields as a trial command carries them (trial_cmd_t codes and units).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CarriedCommand {
+    /// trial_cmd_t.CONDITION_*.
+    pub condition: i8,
+    pub epsilon_nm: f64,
+    /// trial_cmd_t.SOLVER_*.
+    pub solver: i8,
+    pub fixed_b_a_nms_per_rad: f64,
+    pub fixed_k_a_nm_per_rad: f64,
 }
 
 /// One file of the bundle, relative to the folder.
@@ -483,6 +501,7 @@ mod tests {
             world_seed: None,
             software: vec![],
             counterfactual: None,
+            carried: None,
         }
     }
 

@@ -14,9 +14,11 @@ use super::drive::{METRICS_FILE, PARTICIPANT_FILE, SCENARIO_FILE};
 use super::order::PlannedTrial;
 use super::protocol::{Protocol, ScenarioSource};
 use crate::bundle::{
-    BUNDLE_FORMAT, Bundle, JournalLine, Program, UNKNOWN_COMMIT, file_entry, journal_text,
-    slice_journal,
+    BUNDLE_FORMAT, Bundle, CarriedCommand, JournalLine, Program, UNKNOWN_COMMIT, file_entry,
+    journal_text, slice_journal,
 };
+use hsc_control::{Condition, Solver};
+use hsc_lcmtypes::hsc::trial_cmd_t;
 
 /// The journal file of a run's daemon, in the output folder.
 pub const RUN_JOURNAL: &str = "hscd.journal.jsonl";
@@ -55,10 +57,13 @@ pub fn this_program(name: &str) -> Program {
 }
 
 /// Writes `folder/bundle.json` for trial `t` (and its journal slice and config copy).
+/// `previous`: the trial the same daemon ran before this one (its condition fields are still in
+/// force when this one arms).
 pub fn write_trial_bundle(
     folder: &Path,
     p: &Protocol,
     t: &PlannedTrial,
+    previous: Option<&PlannedTrial>,
     run: &RunFacts<'_>,
 ) -> anyhow::Result<()> {
     let log = folder.join("log.lcm");
@@ -131,6 +136,22 @@ pub fn write_trial_bundle(
             },
         ],
         counterfactual: None,
+        carried: previous.map(|prev| {
+            let c = &p.conditions[prev.condition];
+            CarriedCommand {
+                condition: match c.kind {
+                    Condition::Adaptive => trial_cmd_t::CONDITION_ADAPTIVE,
+                    Condition::Fixed => trial_cmd_t::CONDITION_FIXED,
+                },
+                epsilon_nm: c.eps_nm,
+                solver: match c.solver {
+                    Solver::Clamp => trial_cmd_t::SOLVER_CLAMP,
+                    Solver::Bounded => trial_cmd_t::SOLVER_BOUNDED,
+                },
+                fixed_b_a_nms_per_rad: c.z_a.b_nms_per_rad,
+                fixed_k_a_nm_per_rad: c.z_a.k_nm_per_rad,
+            }
+        }),
     };
     crate::bundle::write(folder, &b)
         .with_context(|| format!("writing {}/bundle.json", folder.display()))

@@ -348,8 +348,9 @@ fn write_bundles(
         daemon_version,
         journal,
     };
-    for t in ran {
-        write_trial_bundle(&trial_folder(&opts.out, p, t), p, t, &facts)?;
+    for (i, t) in ran.iter().enumerate() {
+        let previous = i.checked_sub(1).map(|j| ran[j]);
+        write_trial_bundle(&trial_folder(&opts.out, p, t), p, t, previous, &facts)?;
     }
     Ok(())
 }

@@ -1,0 +1,190 @@
+//! The command line of `hsc-replay` (clap derive, the shared shape of `hsc-cli`). Exit codes:
+//! 0 identical / done, 1 different (verify) or a failure, 2 usage, 3 an incomplete or invalid
+//! bundle.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::Context;
+use clap::{Parser, Subcommand};
+use hsc_cli::{Exit, InvalidInput, Verbosity};
+
+use crate::counterfactual::{Variant, run_all, table, variants};
+use crate::session::{self, Session, SessionError};
+use crate::verify::{VerifyOptions, verify};
+
+#[derive(Debug, Parser)]
+#[command(
+    name = "hsc-replay",
+    version,
+    about = "Re-execute session bundles offline: verify a build, run counterfactuals"
+)]
+pub struct ReplayCli {
+    #[command(flatten)]
+    pub verbosity: Verbosity,
+    #[command(subcommand)]
+    pub command: ReplayCommand,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum ReplayCommand {
+    /// Re-execute the loop on the recorded inputs and compare every published message.
+    Verify {
+        /// The bundle folder (a trial folder of hsc-trial, a `hsc-log record --bundle` folder).
+        bundle: PathBuf,
+        /// Compare from this tick on.
+        #[arg(long)]
+        from: Option<u64>,
+        /// Compare up to this tick.
+        #[arg(long)]
+        to: Option<u64>,
+        /// Replay with this simulated-set seed instead of the bundle's.
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Replay with this hscd config instead of the bundle's.
+        #[arg(long)]
+        config: Option<PathBuf>,
+    },
+    /// Replay recorded input under another condition or setting; write bundles and a table.
+    Counterfactual {
+        /// Bundle folders.
+        #[arg(required = true)]
+        bundles: Vec<PathBuf>,
+        /// The condition to replay under.
+        #[arg(long, value_parser = ["fixed", "adaptive"])]
+        condition: Option<String>,
+        /// A setting: eps=N·m, z_a=B,K, solver=clamp|bounded, condition=…, seed=N.
+        #[arg(long = "set", value_name = "NAME=VALUE")]
+        sets: Vec<String>,
+        /// One run per value: NAME=V1,V2,… (z_a values separated by ';').
+        #[arg(long = "sweep", value_name = "NAME=V1,V2,...")]
+        sweeps: Vec<String>,
+        /// Output folder (one bundle, or one sub-folder per bundle and setting).
+        #[arg(long)]
+        out: PathBuf,
+        /// Parallel jobs (default: the cores).
+        #[arg(long)]
+        jobs: Option<usize>,
+    },
+    /// Check a bundle is complete (every file there with its SHA-256).
+    Check { bundle: PathBuf },
+    /// Compare two bundles' outputs message by message (ticks, stamps, seqs, trial ids aside).
+    Compare { a: PathBuf, b: PathBuf },
+}
+
+fn load(dir: &std::path::Path) -> anyhow::Result<Session> {
+    session::load(dir).map_err(|e| match e {
+        SessionError::Bundle(_) | SessionError::Invalid { .. } => {
+            anyhow::Error::new(InvalidInput(e.to_string()))
+        }
+    })
+}
+
+/// `hsc-replay`'s `run()`.
+pub fn run() -> anyhow::Result<ExitCode> {
+    let cli = ReplayCli::parse();
+    cli.verbosity.init_tracing();
+    let quiet = cli.verbosity.is_quiet();
+    match cli.command {
+        ReplayCommand::Check { bundle } => {
+            load(&bundle)?;
+            println!("{}: complete", bundle.display());
+            Ok(ExitCode::SUCCESS)
+        }
+        ReplayCommand::Verify {
+            bundle,
+            from,
+            to,
+            seed,
+            config,
+        } => {
+            let s = load(&bundle)?;
+            let config_text = match config {
+                Some(p) => Some(
+                    std::fs::read_to_string(&p)
+                        .with_context(|| format!("reading {}", p.display()))?,
+                ),
+                None => None,
+            };
+            let o = VerifyOptions {
+                from,
+                to,
+                seed,
+                config_text,
+            };
+            let r = verify(&s, &o).map_err(|e| anyhow::Error::new(InvalidInput(e.to_string())))?;
+            print!("{r}");
+            Ok(if r.identical() {
+                ExitCode::SUCCESS
+            } else {
+                Exit::Failure.into()
+            })
+        }
+        ReplayCommand::Counterfactual {
+            bundles,
+            condition,
+            mut sets,
+            sweeps,
+            out,
+            jobs,
+        } => {
+            if let Some(c) = condition {
+                sets.insert(0, format!("condition={c}"));
+            }
+            let vars: Vec<Variant> = variants(&sets, &sweeps).map_err(InvalidInput)?;
+            let sessions = bundles
+                .iter()
+                .map(|b| load(b))
+                .collect::<anyhow::Result<Vec<_>>>()?;
+            let jobs = jobs.unwrap_or_else(|| {
+                std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get)
+            });
+            let total = sessions.len() * vars.len();
+            let bar = if quiet {
+                indicatif::ProgressBar::hidden()
+            } else {
+                let b = indicatif::ProgressBar::new(total as u64);
+                if let Ok(style) = indicatif::ProgressStyle::with_template(
+                    "{bar:40} {pos}/{len} counterfactuals, {elapsed} (eta {eta})",
+                ) {
+                    b.set_style(style);
+                }
+                b
+            };
+            let made = run_all(&sessions, &vars, &out, jobs, &|done, _| {
+                bar.set_position(done as u64)
+            })?;
+            bar.finish_and_clear();
+            for m in &made {
+                print!("{}", table(m));
+            }
+            println!(
+                "{} counterfactual bundle(s) under {}",
+                made.len(),
+                out.display()
+            );
+            Ok(ExitCode::SUCCESS)
+        }
+        ReplayCommand::Compare { a, b } => {
+            let (sa, sb) = (load(&a)?, load(&b)?);
+            let c = crate::compare_sessions(&sa, &sb);
+            match &c.first {
+                None => {
+                    println!("identical: {} messages", c.identical);
+                    Ok(ExitCode::SUCCESS)
+                }
+                Some(d) => {
+                    println!(
+                        "DIFFERENT: {} message {} (tick {} of {}): {:?}",
+                        d.channel,
+                        d.index,
+                        d.tick,
+                        a.display(),
+                        d.kind
+                    );
+                    Ok(Exit::Failure.into())
+                }
+            }
+        }
+    }
+}

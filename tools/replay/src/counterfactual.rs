@@ -1,0 +1,401 @@
+//! `hsc-replay counterfactual`: a bundle's recorded input (the participant's intents and Z_H,
+//! the automation's intents, the experimenter's commands at their ticks) replayed on the
+//! simulated set under another condition or controller setting ([`Variant`]); the result is a
+//! bundle of the same shape (log, journal, config, `bundle.json` with `kind = counterfactual`)
+//! and a table of the trial metrics, original beside counterfactual (`comparison.csv`).
+//! [`run_all`] runs many bundles × variants in parallel over the cores.
+
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use anyhow::{Context, bail};
+use hsc_daemon::replay::{Output, applied_channel};
+use hsc_lcmtypes::hsc::trial_cmd_t;
+use hsc_tools::bundle::{
+    self, BUNDLE_FORMAT, Bundle, CounterfactualInfo, JournalLine, Program, file_entry, journal_text,
+};
+use hsc_tools::trial::metrics::{TrialMetrics, from_log};
+use lcm::Message;
+
+use crate::exec::{CommandChanges, execute};
+use crate::session::Session;
+
+/// One setting to replay under.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Variant {
+    /// `NAME=VALUE` items as given (`condition=fixed`, `eps=0.2`): the folder name and the
+    /// bundle's record of what changed.
+    pub items: Vec<String>,
+    pub changes: CommandChanges,
+    pub seed: Option<u64>,
+}
+
+impl Variant {
+    /// Folder-safe label (`condition=fixed,eps=0.2`).
+    pub fn label(&self) -> String {
+        if self.items.is_empty() {
+            return "as-recorded".to_string();
+        }
+        self.items
+            .join(",")
+            .chars()
+            .map(|c| {
+                if c.is_ascii_alphanumeric() || "=.,_-".contains(c) {
+                    c
+                } else {
+                    '_'
+                }
+            })
+            .collect()
+    }
+
+    /// Adds one `NAME=VALUE`: `condition` (fixed|adaptive), `eps` (N·m), `solver`
+    /// (clamp|bounded), `z_a` (B,K), `seed` (the simulated set's).
+    pub fn set(&mut self, item: &str) -> Result<(), String> {
+        let (name, value) = item
+            .split_once('=')
+            .ok_or_else(|| format!("{item:?}: expected NAME=VALUE"))?;
+        let num = |v: &str| {
+            v.trim()
+                .parse::<f64>()
+                .ok()
+                .filter(|x| x.is_finite())
+                .ok_or_else(|| format!("{item:?}: {v:?} is not a finite number"))
+        };
+        match name.trim() {
+            "condition" => {
+                self.changes.condition = Some(match value.trim() {
+                    "fixed" => trial_cmd_t::CONDITION_FIXED,
+                    "adaptive" => trial_cmd_t::CONDITION_ADAPTIVE,
+                    v => {
+                        return Err(format!(
+                            "{item:?}: condition {v:?} is not fixed or adaptive"
+                        ));
+                    }
+                });
+            }
+            "eps" | "eps_nm" => self.changes.eps_nm = Some(num(value)?),
+            "solver" => {
+                self.changes.solver = Some(match value.trim() {
+                    "clamp" => trial_cmd_t::SOLVER_CLAMP,
+                    "bounded" => trial_cmd_t::SOLVER_BOUNDED,
+                    v => return Err(format!("{item:?}: solver {v:?} is not clamp or bounded")),
+                });
+            }
+            "z_a" => {
+                let (b, k) = value
+                    .split_once(',')
+                    .ok_or_else(|| format!("{item:?}: z_a=B,K (N·m·s/rad, N·m/rad)"))?;
+                self.changes.z_a = Some((num(b)?, num(k)?));
+            }
+            "seed" => {
+                self.seed = Some(
+                    value
+                        .trim()
+                        .parse()
+                        .map_err(|_| format!("{item:?}: the seed is a non-negative integer"))?,
+                );
+            }
+            other => {
+                return Err(format!(
+                    "{item:?}: unknown setting {other:?} (condition, eps, solver, z_a, seed)"
+                ));
+            }
+        }
+        self.items.push(item.trim().to_string());
+        Ok(())
+    }
+}
+
+/// `--sweep NAME=V1,V2,…` (z_a values separated by `;`: `z_a=0.01,1;0.02,2`) → one item per
+/// value.
+pub fn sweep_items(sweep: &str) -> Result<Vec<String>, String> {
+    let (name, values) = sweep
+        .split_once('=')
+        .ok_or_else(|| format!("--sweep {sweep:?}: expected NAME=V1,V2,..."))?;
+    let sep = if name.trim() == "z_a" { ';' } else { ',' };
+    let items: Vec<String> = values
+        .split(sep)
+        .filter(|v| !v.trim().is_empty())
+        .map(|v| format!("{}={}", name.trim(), v.trim()))
+        .collect();
+    if items.is_empty() {
+        return Err(format!("--sweep {sweep:?}: no values"));
+    }
+    Ok(items)
+}
+
+/// The variants of `--set` items and `--sweep`s (the cartesian product of the sweeps, each
+/// with every `--set`).
+pub fn variants(sets: &[String], sweeps: &[String]) -> Result<Vec<Variant>, String> {
+    let mut base = Variant::default();
+    for s in sets {
+        base.set(s)?;
+    }
+    let mut out = vec![base];
+    for sw in sweeps {
+        let items = sweep_items(sw)?;
+        let mut next = Vec::new();
+        for v in &out {
+            for it in &items {
+                let mut w = v.clone();
+                w.set(it)?;
+                next.push(w);
+            }
+        }
+        out = next;
+    }
+    Ok(out)
+}
+
+/// One counterfactual made.
+#[derive(Debug, Clone)]
+pub struct Made {
+    pub source: PathBuf,
+    pub dir: PathBuf,
+    pub variant: Variant,
+    pub original: TrialMetrics,
+    pub counterfactual: TrialMetrics,
+    pub ticks: u64,
+}
+
+/// Replays `s` under `v` and writes the counterfactual bundle into `out` (created).
+pub fn make(s: &Session, v: &Variant, out: &Path) -> anyhow::Result<Made> {
+    let seed = v.seed.unwrap_or(s.bundle.seed);
+    let cfg = s.config(seed)?;
+    let ex = execute(s, &cfg, &v.changes)?;
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+
+    // The log: the inputs as fed and every output, stamped with each message's own utime and
+    // in (stamp, channel) order, as a rehearsal's log is.
+    let mut events: Vec<(i64, String, Vec<u8>)> = Vec::new();
+    for i in &ex.fed {
+        let t = hsc_tools::trial::recorder::message_utime(&i.data).unwrap_or(i.line.recv_utime);
+        events.push((t, i.line.channel.clone(), i.data.clone()));
+    }
+    let mut journal = Vec::new();
+    for o in &ex.outputs {
+        match o {
+            Output::Applied(a) => journal.push(JournalLine {
+                tick: a.tick,
+                channel: applied_channel(a).to_string(),
+                seq: a.seq,
+                recv_utime: a.recv_utime,
+            }),
+            _ => {
+                if let Some(data) = o.encode() {
+                    let t = hsc_tools::trial::recorder::message_utime(&data).unwrap_or(0);
+                    events.push((t, o.channel().to_string(), data));
+                }
+            }
+        }
+    }
+    events.sort_by(|a, b| (a.0, &a.1).cmp(&(b.0, &b.1)));
+    let log_path = out.join("log.lcm");
+    let mut w = lcm::log::LogWriter::create(&log_path)
+        .with_context(|| format!("creating {}", log_path.display()))?;
+    for (t, ch, data) in &events {
+        w.write_event(*t, ch, data)
+            .with_context(|| format!("writing {}", log_path.display()))?;
+    }
+    w.flush()?;
+    drop(w);
+    std::fs::write(out.join("journal.jsonl"), journal_text(&journal))?;
+    std::fs::write(out.join("hscd.toml"), cfg.to_toml_string())?;
+
+    let mut files = std::collections::BTreeMap::new();
+    files.insert("log".to_string(), file_entry(out, "log.lcm")?);
+    files.insert("journal".to_string(), file_entry(out, "journal.jsonl")?);
+    files.insert("config".to_string(), file_entry(out, "hscd.toml")?);
+    for role in ["scenario", "participant", "drive"] {
+        if let Some(f) = s.bundle.files.get(role) {
+            std::fs::copy(s.dir.join(&f.path), out.join(&f.path))
+                .with_context(|| format!("copying the {role} file"))?;
+            files.insert(role.to_string(), file_entry(out, &f.path)?);
+        }
+    }
+    let condition = match v.changes.condition {
+        Some(trial_cmd_t::CONDITION_FIXED) => Some("fixed".to_string()),
+        Some(trial_cmd_t::CONDITION_ADAPTIVE) => Some("adaptive".to_string()),
+        _ => s.bundle.condition.clone(),
+    };
+    let mut software = vec![this_program()];
+    software.extend(s.bundle.software.iter().cloned());
+    let b = Bundle {
+        format: BUNDLE_FORMAT.to_string(),
+        kind: "counterfactual".to_string(),
+        files,
+        config_hash: format!("{:016x}", cfg.hash()),
+        seed,
+        driver_set: s.bundle.driver_set.clone(),
+        clock: s.bundle.clock.clone(),
+        epoch_utime: Some(s.epoch_utime),
+        condition,
+        condition_name: None,
+        trial_id: s.bundle.trial_id,
+        participant: s.bundle.participant.clone(),
+        participant_params: s.bundle.participant_params.clone(),
+        scenario: s.bundle.scenario.clone(),
+        world_seed: s.bundle.world_seed,
+        software,
+        counterfactual: Some(CounterfactualInfo {
+            source: s.dir.display().to_string(),
+            source_log_sha256: s
+                .bundle
+                .files
+                .get("log")
+                .map(|f| f.sha256.clone())
+                .unwrap_or_default(),
+            changes: v.items.clone(),
+        }),
+        carried: s.bundle.carried,
+    };
+    bundle::write(out, &b)?;
+
+    let ts_s = cfg.controller().ts_s;
+    let trial_id = s.bundle.trial_id.or_else(|| trial_of(s)).unwrap_or(0);
+    let original = from_log(&s.dir.join(&s.bundle.files["log"].path), trial_id, ts_s)?;
+    let counterfactual = from_log(&log_path, trial_id, ts_s)?;
+    std::fs::write(
+        out.join("comparison.csv"),
+        comparison_csv(&original, &counterfactual),
+    )?;
+    Ok(Made {
+        source: s.dir.clone(),
+        dir: out.to_path_buf(),
+        variant: v.clone(),
+        original,
+        counterfactual,
+        ticks: ex.ticks,
+    })
+}
+
+/// The trial id of the session's START_TRIAL, if any.
+fn trial_of(s: &Session) -> Option<i32> {
+    s.inputs.iter().find_map(|i| {
+        trial_cmd_t::decode(&i.data)
+            .ok()
+            .filter(|m| m.command == trial_cmd_t::CMD_START_TRIAL)
+            .map(|m| m.trial_id)
+    })
+}
+
+/// hsc-replay's identity (version, the commit its build script found).
+pub fn this_program() -> Program {
+    Program {
+        name: "hsc-replay".to_string(),
+        version: env!("CARGO_PKG_VERSION").to_string(),
+        commit: env!("HSC_GIT_COMMIT").to_string(),
+    }
+}
+
+/// The metrics as (name, value) pairs in their declared order.
+fn metric_pairs(m: &TrialMetrics) -> Vec<(String, f64)> {
+    match serde_json::to_value(m) {
+        Ok(serde_json::Value::Object(map)) => map
+            .into_iter()
+            .filter_map(|(k, v)| v.as_f64().map(|x| (k, x)))
+            .collect(),
+        _ => Vec::new(),
+    }
+}
+
+/// `metric,original,counterfactual,difference`.
+pub fn comparison_csv(a: &TrialMetrics, b: &TrialMetrics) -> String {
+    let mut s = String::from("metric,original,counterfactual,difference\n");
+    for ((name, x), (_, y)) in metric_pairs(a).into_iter().zip(metric_pairs(b)) {
+        s += &format!("{name},{x},{y},{}\n", y - x);
+    }
+    s
+}
+
+/// The side-by-side table of one counterfactual.
+pub fn table(m: &Made) -> String {
+    let mut s = format!(
+        "{} [{}] -> {}\n  {:<36} {:>14} {:>14} {:>14}\n",
+        m.source.display(),
+        m.variant.label(),
+        m.dir.display(),
+        "metric",
+        "original",
+        "counterfactual",
+        "difference"
+    );
+    for ((name, x), (_, y)) in metric_pairs(&m.original)
+        .into_iter()
+        .zip(metric_pairs(&m.counterfactual))
+    {
+        s += &format!("  {name:<36} {x:>14.6} {y:>14.6} {:>14.6}\n", y - x);
+    }
+    s
+}
+
+/// Every bundle under every variant, `jobs` at a time (threads), each into
+/// `out/<bundle folder>/<variant label>` (or `out` itself for one bundle and one variant);
+/// `progress` is called after each one with (done, total).
+pub fn run_all(
+    sessions: &[Session],
+    variants: &[Variant],
+    out: &Path,
+    jobs: usize,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> anyhow::Result<Vec<Made>> {
+    let single = sessions.len() == 1 && variants.len() == 1;
+    let mut work = Vec::new();
+    for (si, s) in sessions.iter().enumerate() {
+        for (vi, v) in variants.iter().enumerate() {
+            let dir = if single {
+                out.to_path_buf()
+            } else {
+                let name = s.dir.file_name().map_or_else(
+                    || format!("bundle{si}"),
+                    |n| n.to_string_lossy().into_owned(),
+                );
+                let name = if sessions.len() > 1 {
+                    format!("{si:03}-{name}")
+                } else {
+                    name
+                };
+                out.join(name).join(v.label())
+            };
+            work.push((si, vi, dir));
+        }
+    }
+    let total = work.len();
+    let next = AtomicUsize::new(0);
+    let done = AtomicUsize::new(0);
+    let results: Mutex<Vec<Option<anyhow::Result<Made>>>> =
+        Mutex::new((0..total).map(|_| None).collect());
+    std::thread::scope(|scope| {
+        for _ in 0..jobs.clamp(1, total.max(1)) {
+            scope.spawn(|| {
+                loop {
+                    let i = next.fetch_add(1, Ordering::Relaxed);
+                    let Some((si, vi, dir)) = work.get(i) else {
+                        break;
+                    };
+                    let r = make(&sessions[*si], &variants[*vi], dir);
+                    if let Ok(mut g) = results.lock() {
+                        g[i] = Some(r);
+                    }
+                    progress(done.fetch_add(1, Ordering::Relaxed) + 1, total);
+                }
+            });
+        }
+    });
+    let results = results
+        .into_inner()
+        .map_err(|_| anyhow::anyhow!("a counterfactual worker panicked"))?;
+    let mut made = Vec::with_capacity(total);
+    for (i, r) in results.into_iter().enumerate() {
+        match r {
+            Some(Ok(m)) => made.push(m),
+            Some(Err(e)) => {
+                return Err(e.context(format!("counterfactual into {}", work[i].2.display())));
+            }
+            None => bail!("counterfactual {i} did not run"),
+        }
+    }
+    Ok(made)
+}

@@ -1,0 +1,246 @@
+//! The re-execution: [`hsc_daemon::replay::Replay`] on the session's config and seed, fed the
+//! journalled inputs at their ticks, from the session's first tick to its last (see
+//! [`crate::session::Session::first_tick`]). A session that starts mid-run (a trial of a longer
+//! daemon run) first runs the ticks before its first input without inputs, then restores the
+//! bookkeeping its recording shows (output seqs, safety counters, preview-held flags) — exact
+//! for lockstep rehearsals (ARM puts the simulated world back to rest and restarts its noise),
+//! and for any session whose daemon had nothing before it (a first trial, a recording from the
+//! daemon's start).
+//!
+//! A counterfactual changes the trial commands ([`CommandChanges`]): the condition, ε, the
+//! solver, the fixed Z_A of START_TRIAL and SET_CONDITION; everything else is fed as recorded.
+
+use hsc_daemon::config::Config;
+use hsc_daemon::replay::{Input, Output, Replay, ReplayError, ReplayOptions, Resume};
+use hsc_lcmtypes::hsc::{event_t, status_t, trial_cmd_t};
+use lcm::Message;
+
+use crate::session::{RecordedInput, Session};
+
+/// Changes to the recorded trial commands (all `None`: replay as recorded).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct CommandChanges {
+    /// trial_cmd_t.CONDITION_*.
+    pub condition: Option<i8>,
+    pub eps_nm: Option<f64>,
+    /// trial_cmd_t.SOLVER_*.
+    pub solver: Option<i8>,
+    /// Fixed Z_A (fixed condition) / Z_A(0) (adaptive): (B_A N·m·s/rad, K_A N·m/rad).
+    pub z_a: Option<(f64, f64)>,
+}
+
+impl CommandChanges {
+    pub fn is_none(&self) -> bool {
+        *self == Self::default()
+    }
+
+    /// The payload of a trial command with the changes applied (START_TRIAL and SET_CONDITION
+    /// only; every other command unchanged). Undecodable payloads are left as they are (the
+    /// replay refuses them with the daemon's own words).
+    pub fn apply(&self, data: &[u8]) -> Vec<u8> {
+        let Ok(mut m) = trial_cmd_t::decode(data) else {
+            return data.to_vec();
+        };
+        if !matches!(
+            m.command,
+            trial_cmd_t::CMD_START_TRIAL | trial_cmd_t::CMD_SET_CONDITION
+        ) || self.is_none()
+        {
+            return data.to_vec();
+        }
+        if let Some(c) = self.condition {
+            m.condition = c;
+        }
+        if let Some(e) = self.eps_nm {
+            m.epsilon_nm = e;
+        }
+        if let Some(s) = self.solver {
+            m.solver = s;
+        }
+        if let Some((b, k)) = self.z_a {
+            m.fixed_b_a_nms_per_rad = b;
+            m.fixed_k_a_nm_per_rad = k;
+        }
+        m.encode().unwrap_or_else(|_| data.to_vec())
+    }
+}
+
+/// What a re-execution produced.
+#[derive(Debug, Clone)]
+pub struct Execution {
+    /// Every output from the first replayed tick on, in publishing order, with the journal
+    /// records ([`Output::Applied`]).
+    pub outputs: Vec<Output>,
+    /// The inputs as fed (changed commands included), in journal order.
+    pub fed: Vec<RecordedInput>,
+    /// Ticks run in all (those before the first input included).
+    pub ticks: u64,
+    pub first_tick: u64,
+    pub last_tick: u64,
+}
+
+/// Why a re-execution failed.
+#[derive(Debug, thiserror::Error)]
+pub enum ExecError {
+    #[error(transparent)]
+    Replay(#[from] ReplayError),
+    #[error("the bundle's driver set is {0:?}: this build replays the simulated set")]
+    DriverSet(String),
+}
+
+/// Runs the session on `cfg` (its config with the seed to use) with `changes`.
+pub fn execute(
+    s: &Session,
+    cfg: &Config,
+    changes: &CommandChanges,
+) -> Result<Execution, ExecError> {
+    if s.bundle.driver_set != "sim" {
+        return Err(ExecError::DriverSet(s.bundle.driver_set.clone()));
+    }
+    let opts = ReplayOptions {
+        epoch_utime: s.epoch_utime,
+        lockstep: s.bundle.clock.starts_with("lockstep"),
+        hold: s.bundle.clock == "lockstep-hold",
+    };
+    let mut r = Replay::sim(cfg, opts)?;
+    let period = r.period_ns();
+    let (first, last) = (s.first_tick(), s.last_tick());
+    let mut scratch = Vec::new();
+    for t in 0..first {
+        r.tick(t, t * period, &mut scratch);
+        scratch.clear();
+    }
+    if !s.from_daemon_start {
+        r.resume(&resume_at(s, first));
+    }
+    let mut outputs = Vec::new();
+    let mut fed = Vec::with_capacity(s.inputs.len());
+    let mut next = s.inputs.iter().peekable();
+    for t in first..=last {
+        while let Some(i) = next.next_if(|i| i.line.tick <= t) {
+            let data = if i.line.channel == "HSC_TRIAL_CMD" {
+                changes.apply(&i.data)
+            } else {
+                i.data.clone()
+            };
+            let recv_utime = i.line.recv_utime;
+            let input = match i.line.channel.as_str() {
+                "HSC_HUMAN_INTENT" => Input::HumanIntent {
+                    data: &data,
+                    recv_utime,
+                },
+                "HSC_AUTOMATION_INTENT" => Input::AutomationIntent {
+                    data: &data,
+                    recv_utime,
+                },
+                "HSC_TRIAL_CMD" => Input::TrialCmd {
+                    data: &data,
+                    recv_utime,
+                },
+                _ => Input::EStop {
+                    data: &data,
+                    recv_utime,
+                },
+            };
+            r.feed(input)?;
+            fed.push(RecordedInput {
+                line: i.line.clone(),
+                data,
+            });
+        }
+        let actual = s.actual_ns.get(&t).copied().unwrap_or(t * period);
+        r.tick(t, actual, &mut outputs);
+    }
+    if s.shutdown_tick
+        .is_some_and(|st| u64::try_from(st).ok() == Some(last))
+    {
+        r.finish(&mut outputs);
+    }
+    if !s.from_daemon_start {
+        carry_first_window(s, first, &mut outputs);
+    }
+    Ok(Execution {
+        outputs,
+        fed,
+        ticks: last + 1,
+        first_tick: first,
+        last_tick: last,
+    })
+}
+
+/// The bookkeeping before tick `first` as the recording shows it: the seq of the first event
+/// and status from `first` on, and that status's safety counters and preview-held flags (the
+/// first tick of a session is an ARM: no controller step and no clip on it).
+pub fn resume_at(s: &Session, first: u64) -> Resume {
+    let first = i64::try_from(first).unwrap_or(i64::MAX);
+    let event_seq = s
+        .outputs
+        .get("HSC_EVENT")
+        .and_then(|v| v.iter().find(|o| o.tick >= first))
+        .and_then(|o| event_t::decode(&o.data).ok())
+        .map_or(0, |e| e.seq);
+    let status = s
+        .outputs
+        .get("HSC_STATUS")
+        .and_then(|v| v.iter().find(|o| o.tick >= first))
+        .and_then(|o| status_t::decode(&o.data).ok());
+    let trial_params = s.bundle.carried.map(|c| trial_cmd_t {
+        command: trial_cmd_t::CMD_SET_CONDITION,
+        condition: c.condition,
+        epsilon_nm: c.epsilon_nm,
+        solver: c.solver,
+        fixed_b_a_nms_per_rad: c.fixed_b_a_nms_per_rad,
+        fixed_k_a_nm_per_rad: c.fixed_k_a_nm_per_rad,
+        ..Default::default()
+    });
+    match status {
+        Some(st) => Resume {
+            event_seq,
+            status_seq: st.seq,
+            clip_count: u64::try_from(st.clip_count).unwrap_or(0),
+            clip_peak_nm: st.clip_peak_nm,
+            human_preview_held: st.human_preview_held,
+            automation_preview_held: st.automation_preview_held,
+            trial_params,
+        },
+        None => Resume {
+            event_seq,
+            status_seq: 0,
+            clip_count: 0,
+            clip_peak_nm: 0.0,
+            human_preview_held: false,
+            automation_preview_held: false,
+            trial_params,
+        },
+    }
+}
+
+/// A mid-session start: the first status's timing window (`window_ticks`, the ticks since the
+/// status before it) counts ticks of the daemon's run before the bundle, which the replay did
+/// not run as they were; it is taken from the recording, like the other carried bookkeeping.
+fn carry_first_window(s: &Session, first: u64, outputs: &mut [Output]) {
+    let first = i64::try_from(first).unwrap_or(i64::MAX);
+    let recorded = s
+        .outputs
+        .get("HSC_STATUS")
+        .and_then(|v| v.iter().find(|o| o.tick >= first))
+        .and_then(|o| status_t::decode(&o.data).ok());
+    let replayed = outputs.iter_mut().find_map(|o| match o {
+        Output::Status(st) if st.tick >= first => Some(st),
+        _ => None,
+    });
+    if let (Some(rec), Some(rep)) = (recorded, replayed)
+        && rec.tick == rep.tick
+    {
+        rep.window_ticks = rec.window_ticks;
+    }
+}
+
+/// The replayed daemon outputs (no journal records) with ticks in `from..=to`, per channel.
+pub fn published(outputs: &[Output], from: i64, to: i64) -> Vec<(&'static str, i64, Vec<u8>)> {
+    outputs
+        .iter()
+        .filter(|o| (from..=to).contains(&o.tick()))
+        .filter_map(|o| o.encode().map(|d| (o.channel(), o.tick(), d)))
+        .collect()
+}

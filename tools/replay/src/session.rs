@@ -1,0 +1,241 @@
+//! A bundle loaded for replay: the manifest checked complete ([`hsc_tools::bundle::check`]),
+//! the config parsed, the journal parsed, every journalled input's payload found in the log,
+//! the daemon's recorded outputs with their ticks, the loop's epoch, and the window the
+//! recording covers.
+
+use std::collections::{BTreeMap, VecDeque};
+use std::path::{Path, PathBuf};
+
+use hsc_daemon::config::Config;
+use hsc_lcmtypes::hsc::{
+    authority_t, automation_intent_t, estop_t, event_t, human_intent_t, status_t, trial_cmd_t,
+    wheel_state_t,
+};
+use hsc_tools::bundle::{self, Bundle, BundleError, JournalLine};
+use lcm::Message;
+
+/// The daemon's output channels, in the publisher's drain order.
+pub const OUTPUT_CHANNELS: [&str; 4] = [
+    "HSC_EVENT",
+    "HSC_AUTHORITY",
+    "HSC_WHEEL_STATE",
+    "HSC_STATUS",
+];
+
+/// Why a session cannot be replayed.
+#[derive(Debug, thiserror::Error)]
+pub enum SessionError {
+    #[error(transparent)]
+    Bundle(#[from] BundleError),
+    #[error("{path}: {why}")]
+    Invalid { path: String, why: String },
+}
+
+/// One journalled input and its payload.
+#[derive(Debug, Clone)]
+pub struct RecordedInput {
+    pub line: JournalLine,
+    pub data: Vec<u8>,
+}
+
+/// One recorded daemon output.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct RecordedOutput {
+    pub channel: &'static str,
+    pub tick: i64,
+    pub data: Vec<u8>,
+}
+
+/// A bundle ready to replay.
+#[derive(Debug, Clone)]
+pub struct Session {
+    pub dir: PathBuf,
+    pub bundle: Bundle,
+    pub config_text: String,
+    /// Inputs in journal order (ticks non-decreasing).
+    pub inputs: Vec<RecordedInput>,
+    /// Outputs per channel in log order.
+    pub outputs: BTreeMap<&'static str, Vec<RecordedOutput>>,
+    /// Wall-clock µs of loop time 0.
+    pub epoch_utime: i64,
+    /// `actual_ns` of every tick with a recorded wheel state (real time: the telemetry stamps).
+    pub actual_ns: BTreeMap<u64, u64>,
+    /// The log holds the daemon's start (event seq 0 at tick 0): replay from tick 0 without
+    /// restored bookkeeping, compare from tick 0.
+    pub from_daemon_start: bool,
+    /// The log holds the daemon's SHUTDOWN event: replay ends with the loop's shutdown.
+    pub shutdown_tick: Option<i64>,
+    /// Every input message of the log, in log order (a counterfactual's log keeps them).
+    pub log_inputs: Vec<(String, i64, Vec<u8>)>,
+}
+
+impl Session {
+    /// First tick replayed with inputs (the journal's first), or 0 from a daemon start.
+    pub fn first_tick(&self) -> u64 {
+        if self.from_daemon_start {
+            return 0;
+        }
+        self.inputs.first().map_or(0, |i| i.line.tick)
+    }
+
+    /// Last tick the recording covers completely: the last output tick (a lockstep session
+    /// stops between trials with everything published; a real-time recording may have stopped
+    /// in the middle of its last tick's messages, so that one is left out).
+    pub fn last_tick(&self) -> u64 {
+        let last = self
+            .outputs
+            .values()
+            .flat_map(|v| v.last().map(|o| o.tick))
+            .max()
+            .unwrap_or(0);
+        let last = u64::try_from(last).unwrap_or(0);
+        if self.shutdown_tick.is_some() || self.bundle.clock.starts_with("lockstep") {
+            last
+        } else {
+            last.saturating_sub(1)
+        }
+    }
+
+    /// The config the session ran with, with `seed` as `[drivers.sim] seed`.
+    pub fn config(&self, seed: u64) -> Result<Config, SessionError> {
+        let path = self
+            .bundle
+            .path_of(&self.dir, "config")
+            .unwrap_or_default()
+            .display()
+            .to_string();
+        let bad = |why: String| SessionError::Invalid {
+            path: path.clone(),
+            why,
+        };
+        let cfg =
+            Config::from_toml_str(&self.config_text, &path).map_err(|e| bad(e.to_string()))?;
+        let mut raw = cfg.into_raw();
+        raw.drivers.sim.seed = seed;
+        Config::from_raw(raw).map_err(|e| bad(e.to_string()))
+    }
+}
+
+/// Loads and checks `dir` (see the module docs).
+pub fn load(dir: &Path) -> Result<Session, SessionError> {
+    let b = bundle::check(dir)?;
+    let path_of = |role: &str| b.path_of(dir, role).unwrap_or_default();
+    let invalid = |p: &Path, why: String| SessionError::Invalid {
+        path: p.display().to_string(),
+        why,
+    };
+    let config_path = path_of("config");
+    let config_text =
+        std::fs::read_to_string(&config_path).map_err(|e| invalid(&config_path, e.to_string()))?;
+    let journal_path = path_of("journal");
+    let journal_text = std::fs::read_to_string(&journal_path)
+        .map_err(|e| invalid(&journal_path, e.to_string()))?;
+    let lines = bundle::parse_journal(&journal_text).map_err(|e| invalid(&journal_path, e))?;
+
+    let log_path = path_of("log");
+    let mut reader =
+        lcm::log::LogReader::open(&log_path).map_err(|e| invalid(&log_path, e.to_string()))?;
+    let mut payloads: BTreeMap<(String, i64), VecDeque<Vec<u8>>> = BTreeMap::new();
+    let mut outputs: BTreeMap<&'static str, Vec<RecordedOutput>> = BTreeMap::new();
+    let mut actual_ns = BTreeMap::new();
+    let mut epoch: Option<i64> = None;
+    let mut from_daemon_start = false;
+    let mut shutdown_tick = None;
+    let mut log_inputs = Vec::new();
+    while let Some(ev) = reader
+        .next_event()
+        .map_err(|e| invalid(&log_path, e.to_string()))?
+    {
+        let ch = ev.channel.as_str();
+        let input_seq = match ch {
+            "HSC_HUMAN_INTENT" => human_intent_t::decode(&ev.data).ok().map(|m| m.seq),
+            "HSC_AUTOMATION_INTENT" => automation_intent_t::decode(&ev.data).ok().map(|m| m.seq),
+            "HSC_TRIAL_CMD" => trial_cmd_t::decode(&ev.data).ok().map(|m| m.seq),
+            "HSC_ESTOP" => estop_t::decode(&ev.data).ok().map(|m| m.seq),
+            _ => None,
+        };
+        if let Some(seq) = input_seq {
+            payloads
+                .entry((ch.to_string(), seq))
+                .or_default()
+                .push_back(ev.data.clone());
+            log_inputs.push((ch.to_string(), seq, ev.data));
+            continue;
+        }
+        let Some(&channel) = OUTPUT_CHANNELS.iter().find(|c| **c == ch) else {
+            continue;
+        };
+        let tick = match channel {
+            "HSC_WHEEL_STATE" => wheel_state_t::decode(&ev.data).ok().map(|m| {
+                if let (Ok(t), Ok(a)) = (u64::try_from(m.tick), u64::try_from(m.actual_ns)) {
+                    actual_ns.insert(t, a);
+                }
+                epoch.get_or_insert(m.utime - m.actual_ns / 1000);
+                m.tick
+            }),
+            "HSC_AUTHORITY" => authority_t::decode(&ev.data).ok().map(|m| m.tick),
+            "HSC_EVENT" => event_t::decode(&ev.data).ok().map(|m| {
+                if m.seq == 0 && m.tick == 0 {
+                    from_daemon_start = true;
+                }
+                if m.text.starts_with("SHUTDOWN") {
+                    shutdown_tick = Some(m.tick);
+                }
+                m.tick
+            }),
+            _ => status_t::decode(&ev.data).ok().map(|m| m.tick),
+        };
+        let Some(tick) = tick else {
+            return Err(invalid(
+                &log_path,
+                format!("an undecodable {channel} message (wrong type or truncated)"),
+            ));
+        };
+        outputs.entry(channel).or_default().push(RecordedOutput {
+            channel,
+            tick,
+            data: ev.data,
+        });
+    }
+
+    let mut inputs = Vec::with_capacity(lines.len());
+    for line in lines {
+        let data = payloads
+            .get_mut(&(line.channel.clone(), line.seq))
+            .and_then(VecDeque::pop_front)
+            .ok_or_else(|| {
+                invalid(
+                    &log_path,
+                    format!(
+                        "the journal's {} seq {} (tick {}) is not in the log: the log does not \
+                         hold every input the journal names",
+                        line.channel, line.seq, line.tick
+                    ),
+                )
+            })?;
+        inputs.push(RecordedInput { line, data });
+    }
+    let epoch_utime = match (b.epoch_utime, epoch) {
+        (Some(e), _) | (None, Some(e)) => e,
+        (None, None) => {
+            return Err(invalid(
+                &log_path,
+                "no wheel state in the log and no epoch_utime in the bundle: the loop's time \
+                 origin is unknown"
+                    .to_string(),
+            ));
+        }
+    };
+    Ok(Session {
+        dir: dir.to_path_buf(),
+        bundle: b,
+        config_text,
+        inputs,
+        outputs,
+        epoch_utime,
+        actual_ns,
+        from_daemon_start,
+        shutdown_tick,
+        log_inputs,
+    })
+}

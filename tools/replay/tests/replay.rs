@@ -1,0 +1,463 @@
+//! hsc-replay against real sessions: bundles made by `hsc-trial --start-daemon` (a lockstep
+//! rehearsal of 2 participants × 2 conditions, and a real-time run), then `verify` (passes;
+//! fails at the right tick naming the field when an input, the config or the seed differs),
+//! the refusal of a bundle without its journal, `counterfactual --condition fixed` equal to the
+//! real fixed rehearsal, and a sweep of 3 values on 4 bundles writing 12 bundles.
+//!
+//! The sessions run hscd on UDP multicast: only inside a private network namespace
+//! (`HSC_NETNS=1`, ttl=0; `scripts/test` makes it), ports 17961 (both rehearsals, one after the other) and 17962.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::sync::{Mutex, MutexGuard, OnceLock};
+
+use hsc_lcmtypes::hsc::{automation_intent_t, trial_cmd_t};
+use lcm::Message;
+use lcm::log::{LogReader, LogWriter};
+
+static HEAVY: Mutex<()> = Mutex::new(());
+
+fn serial() -> MutexGuard<'static, ()> {
+    HEAVY.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+fn require_netns() {
+    assert!(
+        std::env::var("HSC_NETNS").as_deref() == Ok("1"),
+        "these tests run hscd on UDP multicast and must run inside a private network namespace \
+         with HSC_NETNS=1: run HSC_TEST_ONLY=1 scripts/test -p hsc-replay-tool"
+    );
+}
+
+fn bin(name: &str) -> PathBuf {
+    let p = Path::new(env!("CARGO_BIN_EXE_hsc-replay")).with_file_name(name);
+    assert!(
+        p.is_file(),
+        "{} is missing: build the workspace first (`cargo build --workspace`; scripts/test does)",
+        p.display()
+    );
+    p
+}
+
+fn replay(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_hsc-replay"))
+        .args(args)
+        .arg("-q")
+        .output()
+        .unwrap_or_else(|e| panic!("hsc-replay: {e}"))
+}
+
+fn text(o: &Output) -> String {
+    format!(
+        "status {:?}\nstdout:\n{}\nstderr:\n{}",
+        o.status.code(),
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
+
+const PROTOCOL: &str = "name = \"replay\"\nparticipants = [PARTICIPANTS]\norder = \"fixed\"\n\
+    seed = 5\nrest_s = 0.0\ntrial_s = TRIAL_S\n\
+    [envelope]\ntorque_max_nm = 5.0\nk_a_max_nm_per_rad = 10.0\nb_a_max_nms_per_rad = 1.0\n\
+    CONDITIONS    [[scenarios]]\nname = \"noncoop\"\nscript = \"paper-noncoop\"\n";
+
+const ADAPTIVE: &str = "[[conditions]]\nname = \"adaptive\"\nkind = \"adaptive\"\neps_nm = 0.1\n";
+const FIXED: &str = "[[conditions]]\nname = \"fixed\"\nkind = \"fixed\"\n\
+    z_a = { b_nms_per_rad = 0.01, k_nm_per_rad = 1.0 }\n";
+
+/// Runs a protocol with hsc-trial (`--start-daemon`, `--rehearse` when `rehearse`) and returns
+/// the trial folders (bundles) in trial order.
+fn run_protocol(
+    dir: &Path,
+    participants: &str,
+    conditions: &str,
+    trial_s: f64,
+    rehearse: bool,
+    port: u16,
+) -> Vec<PathBuf> {
+    let protocol = dir.join("protocol.toml");
+    std::fs::write(
+        &protocol,
+        PROTOCOL
+            .replace("PARTICIPANTS", participants)
+            .replace("CONDITIONS", conditions)
+            .replace("TRIAL_S", &trial_s.to_string()),
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    let out = dir.join("out");
+    let mut cmd = Command::new(bin("hsc-trial"));
+    cmd.arg("run")
+        .arg(&protocol)
+        .arg("--out")
+        .arg(&out)
+        .arg("--start-daemon")
+        .args(["--lcm-url", &format!("udpm://239.255.76.67:{port}?ttl=0")])
+        .arg("--hscd")
+        .arg(bin("hscd"))
+        .args(["--no-report", "-q"])
+        .env_remove("RUST_LOG");
+    if rehearse {
+        cmd.arg("--rehearse");
+    }
+    let o = cmd.output().unwrap_or_else(|e| panic!("hsc-trial: {e}"));
+    assert!(o.status.success(), "hsc-trial run: {}", text(&o));
+    let results: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(out.join("results.json")).unwrap_or_else(|e| panic!("{e}")),
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    results
+        .as_array()
+        .unwrap_or_else(|| panic!("results.json"))
+        .iter()
+        .map(|r| out.join(r["folder"].as_str().unwrap_or_default()))
+        .collect()
+}
+
+/// The lockstep rehearsal: P1 adaptive, P1 fixed, P2 adaptive, P2 fixed (2 s each).
+fn rehearsal() -> &'static [PathBuf] {
+    static R: OnceLock<(tempfile::TempDir, Vec<PathBuf>)> = OnceLock::new();
+    &R.get_or_init(|| {
+        require_netns();
+        let _g = serial();
+        let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
+        let folders = run_protocol(
+            dir.path(),
+            "\"P1\", \"P2\"",
+            &format!("{ADAPTIVE}{FIXED}"),
+            2.0,
+            true,
+            17961,
+        );
+        assert_eq!(folders.len(), 4, "{folders:?}");
+        (dir, folders)
+    })
+    .1
+}
+
+/// P1's fixed trial alone, the first (and only) trial of its daemon: what the daemon carries
+/// from one trial to the next (the safety counters, the previous condition) is the same as
+/// for the adaptive trial of [`rehearsal`], which was its daemon's first too.
+/// The same bus URL as [`rehearsal`] (one after the other, under [`serial`]): the URL is part of
+/// the config and so of the config hash every status carries.
+fn fixed_first() -> &'static Path {
+    static R: OnceLock<(tempfile::TempDir, Vec<PathBuf>)> = OnceLock::new();
+    &R.get_or_init(|| {
+        require_netns();
+        let _g = serial();
+        let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
+        let folders = run_protocol(dir.path(), "\"P1\"", FIXED, 2.0, true, 17961);
+        assert_eq!(folders.len(), 1, "{folders:?}");
+        (dir, folders)
+    })
+    .1[0]
+}
+
+/// A copy of a bundle folder to alter.
+fn copy_bundle(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap_or_else(|e| panic!("{e}"));
+    for e in std::fs::read_dir(from).unwrap_or_else(|e| panic!("{e}")) {
+        let e = e.unwrap_or_else(|e| panic!("{e}"));
+        if e.path().is_file() {
+            std::fs::copy(e.path(), to.join(e.file_name())).unwrap_or_else(|e| panic!("{e}"));
+        }
+    }
+}
+
+fn journal(dir: &Path) -> Vec<hsc_replay::bundle::JournalLine> {
+    let t = std::fs::read_to_string(dir.join("journal.jsonl")).unwrap_or_else(|e| panic!("{e}"));
+    hsc_replay::bundle::parse_journal(&t).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// The bundle's manifest with the log's hash brought up to date (after an edit of the log).
+fn rehash_log(dir: &Path) {
+    let mut b = hsc_replay::bundle::load(dir).unwrap_or_else(|e| panic!("{e}"));
+    b.files.insert(
+        "log".into(),
+        hsc_replay::bundle::file_entry(dir, "log.lcm").unwrap_or_else(|e| panic!("{e}")),
+    );
+    hsc_replay::bundle::write(dir, &b).unwrap_or_else(|e| panic!("{e}"));
+}
+
+fn the_first_start_trial(dir: &Path) -> trial_cmd_t {
+    let mut r = LogReader::open(dir.join("log.lcm")).unwrap_or_else(|e| panic!("{e}"));
+    while let Some(ev) = r.next_event().unwrap_or_else(|e| panic!("{e}")) {
+        if ev.channel == "HSC_TRIAL_CMD"
+            && let Ok(m) = trial_cmd_t::decode(&ev.data)
+            && m.command == trial_cmd_t::CMD_START_TRIAL
+        {
+            return m;
+        }
+    }
+    panic!("no START_TRIAL in {}", dir.display())
+}
+
+#[test]
+fn every_rehearsal_bundle_verifies_identical() {
+    for b in rehearsal() {
+        let o = replay(&["verify", &b.display().to_string()]);
+        let out = text(&o);
+        assert_eq!(o.status.code(), Some(0), "{out}");
+        assert!(
+            out.contains("identical:") && out.contains("messages identical"),
+            "{out}"
+        );
+    }
+    let m = hsc_replay::bundle::check(&rehearsal()[0]).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(
+        (m.kind.as_str(), m.clock.as_str()),
+        ("trial", "lockstep-hold")
+    );
+    assert_eq!(m.condition.as_deref(), Some("adaptive"));
+    assert!(
+        m.software
+            .iter()
+            .any(|p| p.name == "hscd" && p.version.starts_with("hscd "))
+    );
+}
+
+#[test]
+fn a_bundle_without_its_journal_is_refused_naming_it() {
+    let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
+    let b = dir.path().join("b");
+    copy_bundle(&rehearsal()[0], &b);
+    std::fs::remove_file(b.join("journal.jsonl")).unwrap_or_else(|e| panic!("{e}"));
+    let o = replay(&["verify", &b.display().to_string()]);
+    let out = text(&o);
+    assert_eq!(o.status.code(), Some(3), "{out}");
+    assert!(
+        out.contains("incomplete bundle: the journal is missing"),
+        "{out}"
+    );
+}
+
+#[test]
+fn an_altered_input_fails_at_its_tick_naming_the_field() {
+    let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
+    let b = dir.path().join("b");
+    copy_bundle(&rehearsal()[1], &b);
+    // The 6th automation intent the loop took in (sample 5 of the trial): its preview moved.
+    let line = journal(&b)
+        .into_iter()
+        .filter(|l| l.channel == "HSC_AUTOMATION_INTENT")
+        .nth(5)
+        .unwrap_or_else(|| panic!("no 6th automation intent"));
+    let src = b.join("log.lcm");
+    let tmp = b.join("log.tmp");
+    {
+        let mut r = LogReader::open(&src).unwrap_or_else(|e| panic!("{e}"));
+        let mut w = LogWriter::create(&tmp).unwrap_or_else(|e| panic!("{e}"));
+        let mut altered = 0;
+        while let Some(ev) = r.next_event().unwrap_or_else(|e| panic!("{e}")) {
+            let mut data = ev.data.clone();
+            if ev.channel == "HSC_AUTOMATION_INTENT"
+                && let Ok(mut m) = automation_intent_t::decode(&ev.data)
+                && m.seq == line.seq
+            {
+                for a in &mut m.preview_angle_rad {
+                    *a += 0.05;
+                }
+                data = m.encode().unwrap_or_else(|e| panic!("{e}"));
+                altered += 1;
+            }
+            w.write_event(ev.timestamp_us, &ev.channel, &data)
+                .unwrap_or_else(|e| panic!("{e}"));
+        }
+        w.flush().unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(altered, 1);
+    }
+    std::fs::rename(&tmp, &src).unwrap_or_else(|e| panic!("{e}"));
+    // Unchanged manifest: the log is not the one the bundle was made with.
+    let o = replay(&["verify", &b.display().to_string()]);
+    assert_eq!(o.status.code(), Some(3), "{}", text(&o));
+    assert!(
+        text(&o).contains("the log (log.lcm) is not the file"),
+        "{}",
+        text(&o)
+    );
+    rehash_log(&b);
+    let o = replay(&["verify", &b.display().to_string()]);
+    let out = text(&o);
+    assert_eq!(o.status.code(), Some(1), "{out}");
+    assert!(
+        out.contains(&format!("DIFFERENT at tick {} on HSC_AUTHORITY", line.tick)),
+        "the controller step of that sample differs first ({line:?}):\n{out}"
+    );
+    assert!(out.contains("tau_a_nm: recorded"), "{out}");
+    assert!(
+        out.contains(&format!("HSC_AUTOMATION_INTENT seq {}", line.seq)),
+        "that tick's inputs are listed:\n{out}"
+    );
+}
+
+#[test]
+fn another_config_or_seed_fails_at_the_first_tick_naming_the_field() {
+    let b = &rehearsal()[0];
+    let first = journal(b)[0].tick;
+    let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
+    let cfg = std::fs::read_to_string(b.join("hscd.toml")).unwrap_or_else(|e| panic!("{e}"));
+    let other = dir.path().join("other.toml");
+    let changed = cfg.replace("overrun_fault_s = 2.0", "overrun_fault_s = 3.0");
+    assert_ne!(
+        changed, cfg,
+        "the generated config sets overrun_fault_s = 2.0"
+    );
+    std::fs::write(&other, changed).unwrap_or_else(|e| panic!("{e}"));
+    let o = replay(&[
+        "verify",
+        &b.display().to_string(),
+        "--config",
+        &other.display().to_string(),
+    ]);
+    let out = text(&o);
+    assert_eq!(o.status.code(), Some(1), "{out}");
+    assert!(
+        out.contains(&format!("DIFFERENT at tick {first} on HSC_STATUS")),
+        "{out}"
+    );
+    assert!(out.contains("config_hash: recorded"), "{out}");
+
+    let o = replay(&["verify", &b.display().to_string(), "--seed", "7"]);
+    let out = text(&o);
+    assert_eq!(o.status.code(), Some(1), "{out}");
+    assert!(
+        out.contains(&format!("DIFFERENT at tick {first} on HSC_WHEEL_STATE")),
+        "{out}"
+    );
+    assert!(out.contains("grip_force_n: recorded"), "{out}");
+    // --from/--to: a window without any difference of the seed... there is none (the grip
+    // noise differs on every tick), so a window is checked on the unchanged replay instead.
+    let o = replay(&[
+        "verify",
+        &b.display().to_string(),
+        "--from",
+        &(first + 500).to_string(),
+        "--to",
+        &(first + 900).to_string(),
+    ]);
+    let out = text(&o);
+    assert_eq!(o.status.code(), Some(0), "{out}");
+    assert!(out.contains("identical: 401 ticks"), "{out}");
+}
+
+#[test]
+fn the_adaptive_session_replayed_fixed_equals_the_fixed_rehearsal() {
+    let (adaptive, fixed) = (&rehearsal()[0], fixed_first());
+    let f = the_first_start_trial(fixed);
+    assert_eq!(f.condition, trial_cmd_t::CONDITION_FIXED);
+    let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
+    let cf = dir.path().join("cf");
+    let o = replay(&[
+        "counterfactual",
+        &adaptive.display().to_string(),
+        "--condition",
+        "fixed",
+        "--set",
+        &format!("eps={}", f.epsilon_nm),
+        "--set",
+        &format!("z_a={},{}", f.fixed_b_a_nms_per_rad, f.fixed_k_a_nm_per_rad),
+        "--set",
+        if f.solver == trial_cmd_t::SOLVER_BOUNDED {
+            "solver=bounded"
+        } else {
+            "solver=clamp"
+        },
+        "--out",
+        &cf.display().to_string(),
+    ]);
+    let out = text(&o);
+    assert_eq!(o.status.code(), Some(0), "{out}");
+    assert!(out.contains("mean_authority_share"), "the table: {out}");
+    let o = replay(&[
+        "compare",
+        &cf.display().to_string(),
+        &fixed.display().to_string(),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    // The counterfactual is a bundle of the same shape: it verifies too.
+    let o = replay(&["verify", &cf.display().to_string()]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    // And it is not simply the adaptive session again.
+    let o = replay(&[
+        "compare",
+        &cf.display().to_string(),
+        &adaptive.display().to_string(),
+    ]);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    let m = hsc_replay::bundle::check(&cf).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(m.kind, "counterfactual");
+    assert_eq!(m.condition.as_deref(), Some("fixed"));
+}
+
+#[test]
+fn a_sweep_over_3_values_on_4_bundles_writes_12_bundles() {
+    let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
+    let out = dir.path().join("sweep");
+    let mut args = vec!["counterfactual".to_string()];
+    args.extend(rehearsal().iter().map(|b| b.display().to_string()));
+    args.extend(
+        [
+            "--condition",
+            "adaptive",
+            "--sweep",
+            "eps=0.05,0.1,0.2",
+            "--jobs",
+            "2",
+            "--out",
+        ]
+        .map(String::from),
+    );
+    args.push(out.display().to_string());
+    let refs: Vec<&str> = args.iter().map(String::as_str).collect();
+    let o = replay(&refs);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    let mut bundles = Vec::new();
+    for b in std::fs::read_dir(&out).unwrap_or_else(|e| panic!("{e}")) {
+        for v in std::fs::read_dir(b.unwrap_or_else(|e| panic!("{e}")).path())
+            .unwrap_or_else(|e| panic!("{e}"))
+        {
+            let p = v.unwrap_or_else(|e| panic!("{e}")).path();
+            let m = hsc_replay::bundle::check(&p).unwrap_or_else(|e| panic!("{e}"));
+            bundles.push((p, m));
+        }
+    }
+    assert_eq!(bundles.len(), 12, "{bundles:?}");
+    let mut changes: Vec<String> = bundles
+        .iter()
+        .filter_map(|(_, m)| m.counterfactual.as_ref().map(|c| c.changes.join(" ")))
+        .collect();
+    changes.sort();
+    changes.dedup();
+    assert_eq!(
+        changes,
+        [
+            "condition=adaptive eps=0.05",
+            "condition=adaptive eps=0.1",
+            "condition=adaptive eps=0.2"
+        ]
+    );
+}
+
+#[test]
+fn a_real_time_session_verifies_identical() {
+    require_netns();
+    let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
+    let folders = {
+        let _g = serial();
+        run_protocol(
+            dir.path(),
+            "\"P1\"",
+            &format!("{ADAPTIVE}{FIXED}"),
+            1.0,
+            false,
+            17962,
+        )
+    };
+    assert_eq!(folders.len(), 2);
+    let m = hsc_replay::bundle::check(&folders[0]).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(m.clock, "realtime");
+    // The first trial of the daemon: nothing came before its first input.
+    let o = replay(&["verify", &folders[0].display().to_string()]);
+    let out = text(&o);
+    assert_eq!(o.status.code(), Some(0), "{out}");
+    assert!(out.contains("messages identical"), "{out}");
+}

@@ -1,6 +1,11 @@
-//! Wiring and lifecycle of hscd: build the drivers, controller and loop from the config; open
-//! the bus; start the loop thread, the publisher thread and the tokio input tasks (one
-//! current-thread runtime); stop on SIGINT/SIGTERM or after `--duration`; flush; report.
+//! Wiring and lifecycle of hscd: build the drivers, controller and loop from the config; on
+//! the caller's bus, start the loop thread, the publisher thread and the tokio input tasks (one
+//! current-thread runtime); stop when the caller's shutdown flag is set (the `hscd` binary
+//! sets it on SIGINT/SIGTERM) or after `--duration`; flush; report.
+//!
+//! [`run`] takes the bus and the shutdown flag, the way mini-redis's `run(listener, shutdown)`
+//! does: the binary opens the bus from the config and installs the signal handlers; a test
+//! runs the daemon in its own process on a named `memq://` bus and stops it by setting the flag.
 //!
 //! Shutdown order: the stop flag (signal) or the tick budget ends the loop, which writes zero
 //! torque and disables the motor itself (and its drop guard does so again, also on a panic);
@@ -9,7 +14,7 @@
 
 use std::path::PathBuf;
 use std::sync::Arc;
-use std::sync::atomic::Ordering;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 use anyhow::{Context, bail};
 use hsc_control::{Condition, Controller, Scenario, paper_run_or_alias};
@@ -45,21 +50,25 @@ pub fn sim_scenario(name: &str, cfg: &Config) -> Option<Scenario> {
     Some(sc)
 }
 
-/// Everything `run` needs, resolved by the binary from flags and config.
+/// Everything `run` needs, resolved by the binary from flags and config
+/// ([`crate::cli::Cli::options`]); [`Options::validate`] checks the values.
 #[derive(Debug, Clone)]
 pub struct Options {
     /// The effective config (CLI overrides applied, `lcm.url` resolved).
     pub config: Config,
+    /// `--duration`: seconds of loop time, then a clean shutdown; None: until the flag is set.
     pub duration_s: Option<f64>,
+    /// `--realtime`: SCHED_FIFO, mlockall, prefaulted stack, 1 ns timer slack (reported).
     pub realtime: bool,
+    /// `--sim-scenario`: the paper run the simulated human and the automation intent follow.
     pub scenario: Option<Scenario>,
     /// Faults injected into the simulated set (test-only `--sim-fault`).
     pub faults: FaultPlan,
     /// Replay journal: one JSON line per consumed input with its tick.
     pub journal: Option<PathBuf>,
-    /// `--lockstep` (manual clock only): the wall-clock wait for a covering intent before
-    /// the loop faults (`runtime::lockstep`).
-    pub lockstep: Option<std::time::Duration>,
+    /// `--lockstep` with its `--lockstep-timeout` (s, manual clock only): the wall-clock wait
+    /// for a covering intent before the loop faults (`runtime::lockstep`); None: no lockstep.
+    pub lockstep_timeout_s: Option<f64>,
     /// `--lockstep-hold`: between lockstep trials the loop ticks only on request.
     pub lockstep_hold: bool,
     /// `--epoch-utime` (manual clock): wall-clock µs of loop time 0; None: the wall clock now.
@@ -71,24 +80,135 @@ pub struct Options {
     pub rt_spin_us: u32,
 }
 
+impl Options {
+    /// `config` with every flag at its default: run until the shutdown flag, no scenario, no
+    /// lockstep, no real-time setup.
+    pub fn new(config: Config) -> Options {
+        Options {
+            config,
+            duration_s: None,
+            realtime: false,
+            scenario: None,
+            faults: FaultPlan::new(),
+            journal: None,
+            lockstep_timeout_s: None,
+            lockstep_hold: false,
+            epoch_utime: None,
+            rt_cpu: None,
+            rt_spin_us: 0,
+        }
+    }
+
+    /// Every check of the flags' values and of how they combine with the config (the only
+    /// place they are checked; [`run`] calls it first). The messages name the flag.
+    pub fn validate(&self) -> Result<(), OptionsError> {
+        let bad = |m: String| Err(OptionsError(m));
+        let manual = self.config.loop_().clock == ClockKind::Manual;
+        if let Some(d) = self.duration_s
+            && !(d.is_finite() && d > 0.0)
+        {
+            return bad(format!(
+                "--duration must be a positive number of seconds, got {d}"
+            ));
+        }
+        if let Some(t) = self.lockstep_timeout_s {
+            if !manual {
+                return bad(
+                    "--lockstep needs the manual clock (--clock manual or loop.clock = \"manual\")"
+                        .to_owned(),
+                );
+            }
+            if !(t.is_finite() && t > 0.0 && t <= 3600.0) {
+                return bad(format!(
+                    "--lockstep-timeout must be in (0, 3600] seconds, got {t}"
+                ));
+            }
+        } else if self.lockstep_hold {
+            return bad("--lockstep-hold needs --lockstep".to_owned());
+        }
+        if let Some(e) = self.epoch_utime {
+            if !manual {
+                return bad(
+                    "--epoch-utime needs the manual clock: the real-time clock's stamps \
+                            are the wall clock"
+                        .to_owned(),
+                );
+            }
+            if e < 0 {
+                return bad(format!("--epoch-utime must be >= 0, got {e}"));
+            }
+        }
+        check_spin(
+            self.rt_spin_us,
+            self.rt_cpu,
+            self.config.loop_().rate_hz,
+            manual,
+        )
+    }
+}
+
+/// A flag value [`Options::validate`] refused (a usage error: the message names the flag).
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{0}")]
+pub struct OptionsError(pub String);
+
 /// What a run produced.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RunReport {
+    /// The loop's own figures (ticks, final state, lateness, drops, ...).
     pub summary: LoopSummary,
+    /// What the publisher put on the bus.
     pub published: PublishCounts,
     /// A signal (not the duration) ended the run.
     pub signalled: bool,
 }
 
-/// Runs the daemon to completion.
-pub fn run(opts: Options) -> anyhow::Result<RunReport> {
+impl RunReport {
+    /// The `hscd_summary` object `hscd` prints as its last stdout line (scripts/bench-hscd and
+    /// the tests read it).
+    pub fn summary_json(&self) -> serde_json::Value {
+        let s = &self.summary;
+        serde_json::json!({
+            "hscd_summary": {
+                "ticks": s.ticks,
+                "final_state": s.final_state.name(),
+                "lateness_p50_us": s.lateness.p50_us,
+                "lateness_p99_us": s.lateness.p99_us,
+                "lateness_max_us": s.lateness.max_us,
+                "overruns": s.overruns,
+                "late_ticks": s.late_ticks,
+                "max_compute_us": s.max_compute_us,
+                "max_mpc_us": s.max_mpc_us,
+                "telemetry_dropped": s.telemetry_dropped,
+                // Per output, as status_t.*_dropped (their sum is telemetry_dropped).
+                "dropped": {
+                    "wheel_state": s.dropped.wheel,
+                    "authority": s.dropped.authority,
+                    "event": s.dropped.events,
+                    "status": s.dropped.status,
+                    "journal": s.dropped.applied,
+                },
+                "clip_count": s.clip_count,
+                "realtime_flags": s.realtime.flags(),
+                "published": {
+                    "wheel_state": self.published.wheel,
+                    "authority": self.published.authority,
+                    "event": self.published.events,
+                    "status": self.published.status,
+                    "errors": self.published.errors,
+                },
+                "signalled": self.signalled,
+            }
+        })
+    }
+}
+
+/// Runs the daemon to completion on `bus` (the caller opened it, normally from
+/// `cfg.lcm().url`); setting `shutdown` stops it cleanly (the loop disables the motor, the
+/// publisher drains, the journal is flushed). [`Options::validate`] is checked first.
+pub fn run(opts: Options, bus: lcm::Lcm, shutdown: Arc<AtomicBool>) -> anyhow::Result<RunReport> {
+    opts.validate()?;
     let cfg = &opts.config;
-    check_spin(
-        opts.rt_spin_us,
-        opts.rt_cpu,
-        cfg.loop_().rate_hz,
-        cfg.loop_().clock == ClockKind::Manual,
-    )?;
     // Before any thread exists: every thread spawned from here on inherits "off the loop's
     // CPU"; the loop thread then pins itself to it.
     if let Some(cpu) = opts.rt_cpu {
@@ -98,14 +218,14 @@ pub fn run(opts: Options) -> anyhow::Result<RunReport> {
         DriverSet::Sim => {
             let rig =
                 SimRig::new(&sim_config(cfg, opts.faults.clone())).context("simulated rig")?;
-            run_on(opts, rig, None)
+            run_on(opts, rig, None, bus, shutdown)
         }
         DriverSet::Hardware => {
             let set = open_hardware(cfg)?;
             let link = set.stats();
             let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
             let logger = spawn_link_log(link.clone(), stop.clone());
-            let report = run_on(opts, set, Some(link.clone()));
+            let report = run_on(opts, set, Some(link.clone()), bus, shutdown);
             stop.store(true, Ordering::Release);
             let _ = logger.map(|h| h.join());
             tracing::info!(link = %link.snapshot(), "bridge link statistics");
@@ -120,35 +240,26 @@ fn run_on<S: hsc_drivers::DriverSet + 'static>(
     opts: Options,
     rig: S,
     link: Option<hsc_drivers::hardware::LinkStatsHandle>,
+    lcm: lcm::Lcm,
+    shutdown: Arc<AtomicBool>,
 ) -> anyhow::Result<RunReport> {
     let cfg = &opts.config;
     let driver = hsc_drivers::DriverSet::name(&rig);
-    let url = cfg
-        .lcm()
-        .url
-        .clone()
-        .context("lcm.url must be resolved before run")?;
+    // For the log only: the caller opened the bus (normally from this URL).
+    let url = cfg.lcm().url.clone().unwrap_or_else(|| "-".to_owned());
     let params = LoopParams::from_config(cfg, opts.duration_s);
     let controller =
         Controller::new(controller_config(cfg)).context("controller config rejected")?;
 
     // Half a second of wheel states buffered, at least.
-    let shared = Arc::new(Shared::new(
-        usize::try_from(cfg.loop_().rate_hz).unwrap_or(1000) / 2,
-    ));
-    let lcm = lcm::Lcm::new(&url).with_context(|| format!("opening the bus at {url}"))?;
+    let mut shared = Shared::new(usize::try_from(cfg.loop_().rate_hz).unwrap_or(1000) / 2);
+    // The caller's flag is the loop's stop flag (hscd: set by SIGINT/SIGTERM).
+    shared.stop = shutdown;
+    let shared = Arc::new(shared);
     // Lockstep: the world inputs are handed to the loop on the receive thread (`inputs.rs`).
-    let lockstep_on = opts.lockstep.is_some() && cfg.loop_().clock == ClockKind::Manual;
+    let lockstep_on = opts.lockstep_timeout_s.is_some() && cfg.loop_().clock == ClockKind::Manual;
     let lockstep_world = lockstep_on.then(|| (shared.clone(), WorldOptions::from_config(cfg)));
     let subs = InputSubscriptions::with_world(&lcm, lockstep_world).context("subscribing")?;
-
-    // A second signal while shutting down exits at once; the first only sets the flag.
-    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-        signal_hook::flag::register_conditional_shutdown(sig, 130, shared.stop.clone())
-            .context("installing signal handlers")?;
-        signal_hook::flag::register(sig, shared.stop.clone())
-            .context("installing signal handlers")?;
-    }
 
     let journal: Option<Box<dyn std::io::Write + Send>> = match &opts.journal {
         Some(p) => Some(Box::new(std::io::BufWriter::new(
@@ -171,7 +282,10 @@ fn run_on<S: hsc_drivers::DriverSet + 'static>(
         shared.clone(),
         epoch_utime,
     );
-    core.set_lockstep(opts.lockstep.filter(|_| manual));
+    let lockstep = opts
+        .lockstep_timeout_s
+        .map(std::time::Duration::from_secs_f64);
+    core.set_lockstep(lockstep.filter(|_| manual));
     core.set_hold(opts.lockstep_hold);
     let info = PublisherInfo {
         epoch_utime,
@@ -277,21 +391,25 @@ fn check_spin(
     rt_cpu: Option<usize>,
     rate_hz: u32,
     manual: bool,
-) -> anyhow::Result<()> {
+) -> Result<(), OptionsError> {
     if spin_us == 0 {
         return Ok(());
     }
     if manual {
-        bail!("--rt-spin-us {spin_us}: the manual clock never sleeps, so there is nothing to spin");
+        return Err(OptionsError(format!(
+            "--rt-spin-us {spin_us}: the manual clock never sleeps, so there is nothing to spin"
+        )));
     }
     if rt_cpu.is_none() {
-        bail!("--rt-spin-us {spin_us} needs --rt-cpu: the loop must have its CPU to itself");
+        return Err(OptionsError(format!(
+            "--rt-spin-us {spin_us} needs --rt-cpu: the loop must have its CPU to itself"
+        )));
     }
     let half_period_us = 500_000 / rate_hz.max(1);
     if spin_us > half_period_us {
-        bail!(
+        return Err(OptionsError(format!(
             "--rt-spin-us {spin_us}: at most half a period ({half_period_us} µs at {rate_hz} Hz)"
-        );
+        )));
     }
     Ok(())
 }

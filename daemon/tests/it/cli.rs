@@ -9,6 +9,7 @@ fn hscd(args: &[&str]) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_hscd"))
         .args(args)
         .env_remove("LCM_DEFAULT_URL")
+        .env_remove("HSCD_CONFIG")
         .output()
         .unwrap_or_else(|e| panic!("hscd: {e}"))
 }
@@ -59,9 +60,17 @@ fn bad_config_and_flags_fail_with_the_reason() {
     let p = dir.path().join("bad.toml");
     std::fs::write(&p, "[limits]\ntorque_max_nm = -1\n").unwrap_or_else(|e| panic!("{e}"));
     let out = hscd(&["--config", &p.to_string_lossy(), "--print-config"]);
-    assert!(!out.status.success());
+    assert_eq!(
+        out.status.code(),
+        Some(3),
+        "a wrong config is invalid input"
+    );
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("limits.torque_max_nm"), "{err}");
+    // Unreadable: a runtime failure, naming the file.
+    let out = hscd(&["--config", "/nonexistent/hscd.toml", "--print-config"]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("/nonexistent/hscd.toml"));
     let out = hscd(&[
         "--lcm-url",
         "udpm://239.255.76.67:7667?ttl=1",
@@ -76,7 +85,11 @@ fn bad_config_and_flags_fail_with_the_reason() {
         "--duration",
         "0.1",
     ]);
-    assert!(!out.status.success());
+    assert_eq!(
+        out.status.code(),
+        Some(2),
+        "an unknown scenario is a usage error"
+    );
     assert!(String::from_utf8_lossy(&out.stderr).contains("paper-coop"));
     let out = hscd(&[
         "--lcm-url",
@@ -89,7 +102,54 @@ fn bad_config_and_flags_fail_with_the_reason() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("unknown fault"));
     let out = hscd(&["--lcm-url", "memq://", "--duration", "-1"]);
-    assert!(!out.status.success());
+    assert_eq!(out.status.code(), Some(2));
+}
+
+#[test]
+fn config_comes_from_the_flag_then_hscd_config_then_the_built_in_defaults() {
+    let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
+    let env_cfg = dir.path().join("env.toml");
+    std::fs::write(&env_cfg, "[publish]\nstatus_hz = 7\n").unwrap_or_else(|e| panic!("{e}"));
+    let flag_cfg = dir.path().join("flag.toml");
+    std::fs::write(&flag_cfg, "[publish]\nstatus_hz = 3\n").unwrap_or_else(|e| panic!("{e}"));
+    let run = |args: &[&str], env: Option<&std::path::Path>| {
+        let mut c = Command::new(env!("CARGO_BIN_EXE_hscd"));
+        c.args(args)
+            .env_remove("LCM_DEFAULT_URL")
+            .env_remove("HSCD_CONFIG");
+        if let Some(e) = env {
+            c.env("HSCD_CONFIG", e);
+        }
+        c.output().unwrap_or_else(|e| panic!("hscd: {e}"))
+    };
+    let shown = |o: &std::process::Output| {
+        let text = String::from_utf8_lossy(&o.stdout).into_owned();
+        let cfg = Config::from_toml_str(&text, "printed").unwrap_or_else(|e| panic!("{e}"));
+        cfg.publish().status_hz
+    };
+    // $HSCD_CONFIG when there is no --config; --config wins over it.
+    assert_eq!(shown(&run(&["--print-config"], Some(&env_cfg))), 7);
+    let flag = flag_cfg.to_string_lossy();
+    assert_eq!(
+        shown(&run(&["--config", &flag, "--print-config"], Some(&env_cfg))),
+        3
+    );
+    // Neither (and no /etc/hsc/hscd.toml on a test machine): the built-in defaults.
+    assert_eq!(
+        shown(&run(&["--print-config"], None)),
+        Config::default().publish().status_hz
+    );
+    // The choice is logged at start-up and printed by --doctor.
+    let o = run(
+        &["--lcm-url", "memq://", "--duration", "0.05"],
+        Some(&env_cfg),
+    );
+    assert!(o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("env.toml ($HSCD_CONFIG)"), "{err}");
+    let o = run(&["--lcm-url", "memq://", "--doctor"], None);
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(out.starts_with("config: built-in defaults"), "{out}");
 }
 
 #[test]
@@ -300,14 +360,14 @@ fn rt_spin_us_needs_rt_cpu_and_at_most_half_a_period() {
         cpu.as_str(),
     ];
     let too_long = hscd(&[&base[..], &["--rt-spin-us", "501"]].concat());
-    assert_eq!(too_long.status.code(), Some(1), "{}", stderr(&too_long));
+    assert_eq!(too_long.status.code(), Some(2), "{}", stderr(&too_long));
     assert!(
         stderr(&too_long).contains("at most half a period (500 µs at 1000 Hz)"),
         "{}",
         stderr(&too_long)
     );
     let manual = hscd(&[&base[..], &["--rt-spin-us", "100", "--clock", "manual"]].concat());
-    assert_eq!(manual.status.code(), Some(1), "{}", stderr(&manual));
+    assert_eq!(manual.status.code(), Some(2), "{}", stderr(&manual));
     assert!(
         stderr(&manual).contains("manual clock"),
         "{}",

@@ -1,5 +1,6 @@
-//! Shared by the end-to-end tests: run the built `hscd` on a private bus and talk to it with
-//! our `lcm` and `hsc-lcmtypes`.
+//! Shared by the end-to-end tests: run the built `hscd` on a private bus ([`Daemon`]), or the
+//! daemon in this process on a named `memq://` bus ([`InProcess`]), and talk to it with our
+//! `lcm` and `hsc-lcmtypes` ([`Bus`]).
 #![allow(dead_code)]
 
 use std::io::Read;
@@ -173,6 +174,108 @@ impl Drop for Daemon {
         if let Ok(None) = self.child.try_wait() {
             let _ = self.child.kill();
             let _ = self.child.wait();
+        }
+    }
+}
+
+/// A named in-process bus for one test: `memq://NAME` (no sockets, no namespace).
+pub fn memq(name: &str) -> String {
+    format!("memq://{name}")
+}
+
+/// hscd in this process: `hsc_daemon::app::run` on a thread, on the caller's `memq://` bus,
+/// from the same flags through the same library code as the binary (`Cli`, its config,
+/// `Options::validate`), stopped by setting its shutdown flag as SIGINT would.
+pub struct InProcess {
+    run: Option<std::thread::JoinHandle<anyhow::Result<hsc_daemon::app::RunReport>>>,
+    shutdown: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    _config: Option<tempfile::TempDir>,
+}
+
+impl InProcess {
+    /// Starts the daemon on `url` (a `memq://NAME` the test's [`Bus`] also opens). As
+    /// [`Daemon::start`]: without `--config` among `args`, the shipped defaults with
+    /// `watchdog.overrun_fault_s = 2`.
+    pub fn start(url: &str, args: &[&str]) -> InProcess {
+        use clap::Parser as _;
+        assert!(
+            url.starts_with("memq://"),
+            "in-process hscd runs on memq, not {url}"
+        );
+        let mut argv = vec!["hscd".to_owned(), "--lcm-url".to_owned(), url.to_owned()];
+        let mut config = None;
+        if !args.contains(&"--config") {
+            let (dir, path) = config_file("[watchdog]\noverrun_fault_s = 2.0\n");
+            argv.push("--config".to_owned());
+            argv.push(path.to_string_lossy().into_owned());
+            config = Some(dir);
+        }
+        argv.extend(args.iter().map(|a| (*a).to_owned()));
+        let cli = hsc_daemon::cli::Cli::try_parse_from(&argv)
+            .unwrap_or_else(|e| panic!("hscd flags {argv:?}: {e}"));
+        let source = cli.config_source();
+        let cfg = cli
+            .effective_config(&source)
+            .unwrap_or_else(|e| panic!("config: {e}"));
+        let opts = cli.options(cfg).unwrap_or_else(|e| panic!("flags: {e}"));
+        let bus = Lcm::new(url).unwrap_or_else(|e| panic!("lcm {url}: {e}"));
+        let shutdown = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let flag = shutdown.clone();
+        let run = std::thread::Builder::new()
+            .name("hscd-in-process".into())
+            .spawn(move || hsc_daemon::app::run(opts, bus, flag))
+            .unwrap_or_else(|e| panic!("spawning hscd: {e}"));
+        InProcess {
+            run: Some(run),
+            shutdown,
+            _config: config,
+        }
+    }
+
+    /// What SIGINT/SIGTERM does to hscd: the loop stops cleanly (motor off, queues drained).
+    pub fn stop(&self) {
+        self.shutdown
+            .store(true, std::sync::atomic::Ordering::Release);
+    }
+
+    /// Waits for the run to end (stopping it after `timeout`, which fails the test). The
+    /// result reads like a process's: exit 0 and the `hscd_summary` line on stdout, or exit 1
+    /// and the error on stderr.
+    pub fn wait(mut self, timeout: Duration) -> Finished {
+        use std::os::unix::process::ExitStatusExt as _;
+        let deadline = Instant::now() + timeout;
+        let Some(run) = self.run.take() else {
+            panic!("waited twice");
+        };
+        while !run.is_finished() {
+            if Instant::now() > deadline {
+                self.stop();
+                let _ = run.join();
+                panic!("in-process hscd did not finish within {timeout:?}");
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        match run.join() {
+            Ok(Ok(report)) => Finished {
+                status: ExitStatus::from_raw(0),
+                stdout: format!("{}\n", report.summary_json()),
+                stderr: String::new(),
+            },
+            Ok(Err(e)) => Finished {
+                status: ExitStatus::from_raw(1 << 8),
+                stdout: String::new(),
+                stderr: format!("{e:#}"),
+            },
+            Err(_) => panic!("in-process hscd panicked"),
+        }
+    }
+}
+
+impl Drop for InProcess {
+    fn drop(&mut self) {
+        self.stop();
+        if let Some(run) = self.run.take() {
+            let _ = run.join();
         }
     }
 }

@@ -1,12 +1,14 @@
 //! hscd on the real-time clock, end to end over LCM with our types: trial commands and their
-//! answers, E-stop mid-trial, stale intents, invalid inputs, graceful shutdown.
+//! answers, E-stop mid-trial, stale intents, invalid inputs, graceful shutdown (the shutdown
+//! flag, which hscd's SIGINT/SIGTERM handlers set; `hardening_kill` sends the real signals to
+//! the binary). In process on a named `memq://` bus.
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-use crate::common::{Bus, Daemon, require_netns, url};
+use crate::common::{Bus, InProcess, memq};
 use hsc_lcmtypes::hsc::{
     automation_intent_t, estop_t, event_t, human_intent_t, status_t, trial_cmd_t, wheel_state_t,
 };
@@ -97,11 +99,10 @@ fn assert_rejected(e: &event_t, reason: i16) {
 }
 
 /// Up, armed, running with fresh intents and torque faded in.
-fn running(port: u16, duration: &str) -> (Daemon, Bus, IntentStream) {
-    require_netns();
-    let u = url(port);
+fn running(port: u16, duration: &str) -> (InProcess, Bus, IntentStream) {
+    let u = memq(&format!("e2e-commands-{}", port));
     let mut bus = Bus::new(&u);
-    let d = Daemon::start(&u, &["--duration", duration]);
+    let d = InProcess::start(&u, &["--duration", duration]);
     bus.wait_ready();
     let stream = IntentStream::start(bus.lcm.clone());
     let arm = bus.command(trial_cmd_t::CMD_ARM);
@@ -119,10 +120,9 @@ fn running(port: u16, duration: &str) -> (Daemon, Bus, IntentStream) {
 #[test]
 fn commands_walk_the_state_machine_and_each_is_answered() {
     let _bus = crate::common::bus_shared();
-    require_netns();
-    let u = url(17711);
+    let u = memq(&format!("e2e-commands-{}", 17711));
     let mut bus = Bus::new(&u);
-    let d = Daemon::start(&u, &["--duration", "30"]);
+    let d = InProcess::start(&u, &["--duration", "30"]);
     bus.wait_ready();
     let mut stream = IntentStream::start(bus.lcm.clone());
 
@@ -221,7 +221,7 @@ fn commands_walk_the_state_machine_and_each_is_answered() {
         assert_eq!(answers(seq), 1, "seq {seq}");
     }
     assert_eq!(answers(arm.seq), 2, "the ARM and its replay");
-    d.signal(libc::SIGTERM);
+    d.stop(); // as SIGTERM does
     let done = d.wait(Duration::from_secs(10));
     assert!(done.status.success(), "{}", done.stderr);
     assert_eq!(done.summary()["signalled"], true);
@@ -272,7 +272,7 @@ fn estop_mid_trial_zeroes_torque_on_the_next_tick() {
     // Nothing re-arms an E-stopped rig.
     let arm = bus.command(trial_cmd_t::CMD_ARM);
     assert_rejected(&bus.send_command(&arm), event_t::REASON_ESTOP_ACTIVE);
-    d.signal(libc::SIGINT);
+    d.stop(); // as SIGINT does
     let done = d.wait(Duration::from_secs(10));
     assert!(done.status.success(), "{}", done.stderr);
     assert_eq!(done.summary()["final_state"], "ESTOP");
@@ -336,7 +336,7 @@ fn estop_command_mid_trial_zeroes_torque_on_the_next_tick() {
     assert_accepted(&bus.send_command(&again));
     let arm = bus.command(trial_cmd_t::CMD_ARM);
     assert_rejected(&bus.send_command(&arm), event_t::REASON_ESTOP_ACTIVE);
-    d.signal(libc::SIGINT);
+    d.stop(); // as SIGINT does
     let done = d.wait(Duration::from_secs(10));
     assert!(done.status.success(), "{}", done.stderr);
     assert_eq!(done.summary()["final_state"], "ESTOP");
@@ -435,20 +435,19 @@ fn invalid_inputs_are_counted_and_never_reach_the_motor() {
 #[test]
 fn input_journal_records_each_consumed_input_with_its_tick() {
     let _bus = crate::common::bus_shared();
-    require_netns();
-    let u = url(17715);
+    let u = memq(&format!("e2e-commands-{}", 17715));
     let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
     let journal = dir.path().join("inputs.jsonl");
     let j = journal.to_string_lossy().to_string();
     let mut bus = Bus::new(&u);
-    let d = Daemon::start(&u, &["--duration", "30", "--input-journal", &j]);
+    let d = InProcess::start(&u, &["--duration", "30", "--input-journal", &j]);
     bus.wait_ready();
     let mut stream = IntentStream::start(bus.lcm.clone());
     let arm = bus.command(trial_cmd_t::CMD_ARM);
     let answer = bus.send_command(&arm);
     bus.pump_until(Duration::from_millis(300), |_| false);
     stream.stop();
-    d.signal(libc::SIGTERM);
+    d.stop(); // as SIGTERM does
     let done = d.wait(Duration::from_secs(10));
     assert!(done.status.success(), "{}", done.stderr);
     let text = std::fs::read_to_string(&journal).unwrap_or_else(|e| panic!("{e}"));

@@ -1,19 +1,19 @@
 //! Fault injection end to end: `hscd --clock manual --sim-scenario paper-coop --sim-fault ...`
 //! (deterministic: the fault starts at a known rig tick). Each fault gives its documented
-//! state, event and zero or bounded torque (daemon/README.md, "Faults").
+//! state, event and zero or bounded torque (daemon/README.md, "Faults"). In process on a
+//! named `memq://` bus.
 
 use std::time::Duration;
 
-use crate::common::{Bus, Daemon, Seen, require_netns, url};
+use crate::common::{Bus, InProcess, Seen, memq};
 use hsc_lcmtypes::hsc::{event_t, status_t, wheel_state_t};
 
 const FAULT_TICK: i64 = 1500;
 
 fn run(port: u16, fault: &str) -> Seen {
-    require_netns();
-    let u = url(port);
+    let u = memq(&format!("e2e-faults-{}", port));
     let mut bus = Bus::new(&u);
-    let d = Daemon::start(
+    let d = InProcess::start(
         &u,
         &[
             "--clock",

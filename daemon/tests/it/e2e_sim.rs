@@ -1,10 +1,11 @@
 //! hscd on the manual clock with the paper's scenarios, end to end over LCM: the Z_A sequence it
 //! publishes equals `hsc_control::simulate` on the same scenario (1e-9), and the paper's two
-//! behaviours show up in what it publishes.
+//! behaviours show up in what it publishes. In process ([`InProcess`], `app::run` from the same
+//! flags) on a named `memq://` bus: no sockets, no namespace.
 
 use std::time::Duration;
 
-use crate::common::{Bus, Daemon, config_file, require_netns, url};
+use crate::common::{Bus, InProcess, config_file, memq};
 use hsc_control::{SimOptions, paper_run, simulate};
 use hsc_daemon::app::sim_scenario;
 use hsc_daemon::config::Config;
@@ -13,13 +14,13 @@ use hsc_lcmtypes::hsc::authority_t;
 /// Runs `hscd --clock manual --sim-scenario NAME` for 30 s of loop time and returns the
 /// authority messages, ordered by step.
 fn run_scenario(port: u16, name: &str, extra_toml: &str) -> Vec<authority_t> {
-    require_netns();
-    let u = url(port);
+    // `port` names the test's own bus (it was the udpm port when these ran the binary).
+    let u = memq(&format!("e2e-sim-{port}"));
     let toml = format!("[publish]\nwheel_state_decimation = 100\n{extra_toml}");
     let (_dir, cfg) = config_file(&toml);
     let mut bus = Bus::new(&u);
     let cfg_s = cfg.to_string_lossy().to_string();
-    let d = Daemon::start(
+    let d = InProcess::start(
         &u,
         &[
             "--clock",

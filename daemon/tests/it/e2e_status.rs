@@ -3,17 +3,16 @@
 
 use std::time::{Duration, Instant};
 
-use crate::common::{Bus, Daemon, require_netns, url};
+use crate::common::{Bus, InProcess, memq};
 
 /// The default `publish.status_hz` is 10: over 2 s of a real-time run the daemon publishes
 /// about 20 statuses, spaced about 100 ms apart on its own timeline.
 #[test]
 fn status_is_published_at_about_10_hz_by_default() {
     let _bus = crate::common::bus_shared();
-    require_netns();
-    let u = url(17741);
+    let u = memq(&format!("e2e-status-{}", 17741));
     let mut bus = Bus::new(&u);
-    let d = Daemon::start(&u, &["--duration", "30"]);
+    let d = InProcess::start(&u, &["--duration", "30"]);
     bus.wait_ready();
     let first_seq = bus.seen.status.len();
     let t0 = Instant::now();
@@ -47,7 +46,7 @@ fn status_is_published_at_about_10_hz_by_default() {
         && s.link_crc_errors == 0
         && s.link_frame_errors == 0
         && s.link_fault_events == 0));
-    d.signal(libc::SIGTERM);
+    d.stop(); // as SIGTERM does
     let done = d.wait(Duration::from_secs(10));
     assert!(done.status.success(), "{}", done.stderr);
 }

@@ -15,6 +15,7 @@ fn hscd(args: &[&str], config: Option<&Path>) -> Output {
     }
     c.args(args)
         .env_remove("LCM_DEFAULT_URL")
+        .env_remove("HSCD_CONFIG")
         .output()
         .unwrap_or_else(|e| panic!("running hscd: {e}"))
 }
@@ -34,11 +35,11 @@ fn ttl_above_zero_refused_at_start_unless_allowed() {
     // Should the refusal ever regress, hscd would publish with ttl=1: only where nothing can
     // leave (the namespace has nothing but lo).
     crate::common::require_netns();
-    // Flag, config file and environment: each is refused with exit 1 and a message naming
-    // the ttl and the key that allows it. The refusal comes before any socket is opened.
+    // Flag, config file and environment: each is refused with exit 3 (invalid input: the
+    // config) and a message naming the ttl and the key that allows it. The refusal comes before any socket is opened.
     let o = hscd(&["--lcm-url", TTL1, "--duration", "0.1"], None);
     let (out, err) = text(&o);
-    assert_eq!(o.status.code(), Some(1), "stdout {out}\nstderr {err}");
+    assert_eq!(o.status.code(), Some(3), "stdout {out}\nstderr {err}");
     assert!(
         err.contains("ttl=1") && err.contains("allow_ttl_above_zero"),
         "{err}"
@@ -48,7 +49,7 @@ fn ttl_above_zero_refused_at_start_unless_allowed() {
     let (_dir, cfg) = crate::common::config_file(&format!("[lcm]\nurl = \"{TTL1}\"\n"));
     let o = hscd(&["--duration", "0.1"], Some(&cfg));
     let (_, err) = text(&o);
-    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert_eq!(o.status.code(), Some(3), "{err}");
     assert!(err.contains("lcm.url") && err.contains("ttl=1"), "{err}");
 
     let o = Command::new(env!("CARGO_BIN_EXE_hscd"))
@@ -57,7 +58,7 @@ fn ttl_above_zero_refused_at_start_unless_allowed() {
         .output()
         .unwrap_or_else(|e| panic!("running hscd: {e}"));
     let (_, err) = text(&o);
-    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert_eq!(o.status.code(), Some(3), "{err}");
     assert!(
         err.contains("LCM_DEFAULT_URL") && err.contains("ttl=1"),
         "{err}"
@@ -106,10 +107,12 @@ fn doctor_reports_the_namespace_bus() {
 fn doctor_flags_ttl_above_zero_and_reports_the_allowed_case() {
     let _bus = crate::common::bus_shared();
     crate::common::require_netns();
-    // Not allowed: exit 2 and the reason; the URL is reported rather than refused outright.
+    // Not allowed: exit 4 (--doctor's own code; 2 is a usage error) and the reason; the URL
+    // is reported rather than refused outright.
     let o = hscd(&["--doctor", "--lcm-url", TTL1], None);
     let (out, err) = text(&o);
-    assert_eq!(o.status.code(), Some(2), "stdout {out}\nstderr {err}");
+    assert_eq!(o.status.code(), Some(4), "stdout {out}\nstderr {err}");
+    assert!(out.starts_with("config: built-in defaults"), "{out}");
     assert!(out.contains("ttl: 1\n"), "{out}");
     assert!(out.contains("ttl above zero refused: yes"), "{out}");
     assert!(out.contains("verdict: WOULD LEAVE THE MACHINE"), "{out}");

@@ -21,7 +21,9 @@ use lcm::{HandlerSubscription, Lcm, SubscribeOptions, Subscription};
 #[command(
     name = "lcm-bench",
     version,
-    about = "LCM latency and throughput benchmark"
+    about = "LCM latency and throughput benchmark",
+    after_help = "Exit codes: 0 success, 1 runtime failure (bus, lost round trips, a wrong-size \
+                  echo), 2 usage error (a flag or its value, a URL lcm refuses)."
 )]
 struct Cli {
     /// Provider URL (default: $LCM_DEFAULT_URL, else udpm://239.255.76.67:7667?ttl=0).
@@ -116,12 +118,44 @@ struct FloodArgs {
     channel: String,
 }
 
+/// A flag value the benchmark cannot use (exit 2, like clap's own usage errors).
+#[derive(Debug)]
+struct Usage(String);
+
+impl std::fmt::Display for Usage {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for Usage {}
+
+/// `Err(Usage(message))` unless `ok`.
+fn usage(ok: bool, message: &str) -> Result<()> {
+    if ok {
+        Ok(())
+    } else {
+        Err(Usage(message.to_owned()).into())
+    }
+}
+
+/// The workspace's exit-code table (`hsc_cli::Exit`): 2 for a bad flag value (a URL `lcm`
+/// refuses, a size or rate out of range), 1 for everything that went wrong while running.
+fn exit_code(e: &anyhow::Error) -> u8 {
+    let bad_flag = e.chain().any(|c| {
+        c.is::<Usage>()
+            || c.is::<lcm::UrlError>()
+            || matches!(c.downcast_ref::<lcm::Error>(), Some(lcm::Error::Url(_)))
+    });
+    if bad_flag { 2 } else { 1 }
+}
+
 fn main() -> ExitCode {
     match run() {
         Ok(code) => code,
         Err(e) => {
             eprintln!("lcm-bench: {e:#}");
-            ExitCode::from(2)
+            ExitCode::from(exit_code(&e))
         }
     }
 }
@@ -277,11 +311,11 @@ impl PingRun {
 }
 
 fn ping(lcm: &Lcm, a: &PingArgs) -> Result<ExitCode> {
-    ensure!(
+    usage(
         a.size >= 8,
-        "--size must be at least 8 (the sequence number)"
-    );
-    ensure!(a.count > 0, "--count must be positive");
+        "--size must be at least 8 (the sequence number)",
+    )?;
+    usage(a.count > 0, "--count must be positive")?;
     let run = match a.via {
         Via::Handler => ping_via_handler(lcm, a)?,
         Via::Queue => ping_via_queue(lcm, a)?,
@@ -527,7 +561,7 @@ fn flood_trial(
 const SENDER_BOUND_RETRIES: usize = 2;
 
 fn flood(tx: Lcm, rx: Lcm, a: &FloodArgs) -> Result<ExitCode> {
-    ensure!(a.seconds > 0.0, "--seconds must be positive");
+    usage(a.seconds > 0.0, "--seconds must be positive")?;
     let sink = match a.via {
         Via::Handler => Sink::handler(&rx, &a.channel)?,
         Via::Queue => Sink::queue(subscribe_exact(&rx, &a.channel, a.queue)?),
@@ -557,7 +591,7 @@ fn flood(tx: Lcm, rx: Lcm, a: &FloodArgs) -> Result<ExitCode> {
     };
     let via = a.via.name();
     if let Some(rate) = a.rate {
-        ensure!(rate > 0.0, "--rate must be positive");
+        usage(rate > 0.0, "--rate must be positive")?;
         let t = trial(rate, &mut payload)?;
         let lost = t.sent.saturating_sub(t.received);
         println!(

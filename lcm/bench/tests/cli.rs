@@ -79,8 +79,17 @@ fn bad_url_is_a_clear_error() {
         .args(["flood", "--url", "udpm://?tll=0", "--rate", "10"])
         .output()
         .unwrap();
-    assert_eq!(out.status.code(), Some(2));
+    assert_eq!(
+        out.status.code(),
+        Some(2),
+        "a URL lcm refuses is a usage error"
+    );
     assert!(String::from_utf8_lossy(&out.stderr).contains("tll"));
+    let out = Command::new(BIN)
+        .args(["flood", "--lcm-url", "memq://bench", "--rate", "0"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2), "--rate 0");
 }
 
 #[test]

@@ -7,10 +7,12 @@ use std::process::ExitCode;
 use anyhow::Context as _;
 use clap::{ArgGroup, Parser};
 
-/// Exit code for schema errors (parse, semantic or cross-file).
-const EXIT_SCHEMA: u8 = 1;
-/// Exit code for I/O errors (a schema or the output cannot be read or written).
-const EXIT_IO: u8 = 3;
+/// Exit code for schema errors (parse, semantic or cross-file): invalid input, the message names
+/// file:line:col (the workspace's exit-code table, `hsc_cli::Exit`).
+const EXIT_SCHEMA: u8 = 3;
+/// Exit code for I/O errors (a schema or the output cannot be read or written): a runtime
+/// failure.
+const EXIT_IO: u8 = 1;
 
 #[derive(Debug, Parser)]
 #[command(
@@ -21,8 +23,8 @@ const EXIT_IO: u8 = 3;
                   Each schema file is parsed on its own (a `package` directive never carries \
                   over to the next file, unlike official lcm-gen); references between the files \
                   are then resolved together.",
-    after_help = "Exit codes:\n  0  success\n  1  schema error (printed as file:line:col: message)\n  \
-                  2  bad command line\n  3  I/O error (cannot read a schema or write the output)",
+    after_help = "Exit codes:\n  0  success\n  1  I/O error (cannot read a schema or write the output)\n  \
+                  2  bad command line\n  3  schema error (printed as file:line:col: message)",
     group(ArgGroup::new("mode").required(true).multiple(true).args(["fingerprints", "rust"]))
 )]
 struct Cli {

@@ -3,15 +3,19 @@
 //! process exit status. A crate of its own (clap, tracing-subscriber, signal-hook and nothing
 //! else) so a small tool links it without the other tools' dependencies.
 //!
-//! Exit codes (documented in every tool's `--help` via [`EXIT_CODES_HELP`]):
+//! Exit codes, the one table of every hsc binary (`hscd`, the tools, `lcm-gen`, `lcm-bench`;
+//! documented in each one's `--help`, most via [`EXIT_CODES_HELP`]):
 //!
 //! | code | meaning |
 //! |------|---------|
 //! | 0 | success |
-//! | 1 | runtime failure (I/O, simulation, bus) |
-//! | 2 | usage error (bad command line; clap's own code) |
-//! | 3 | invalid input file or value (scenario, config, protocol): the message names file:line:col |
+//! | 1 | runtime failure (I/O, simulation, bus, drivers) |
+//! | 2 | usage error (bad command line or flag value; clap's own code, [`UsageError`]) |
+//! | 3 | invalid input file or value (scenario, config, protocol, schema): the message names file:line:col ([`InvalidInput`]) |
 //! | 130 | interrupted by a second SIGINT/SIGTERM ([`shutdown_flag`]) |
+//!
+//! A binary may add codes of its own above 3, documented in its `--help`: `hscd --doctor` 4
+//! (the bus would leave the machine unallowed).
 
 use std::fmt;
 use std::io::IsTerminal;
@@ -28,16 +32,22 @@ pub use lcm::url::DEFAULT_URL as DEFAULT_LCM_URL;
 
 /// Appended to every tool's `--help`.
 pub const EXIT_CODES_HELP: &str = "Exit codes: 0 success, 1 runtime failure, 2 usage error, \
-3 invalid input (file:line:col in the message).";
+3 invalid input (file:line:col in the message), 130 interrupted (a second Ctrl-C).";
 
-/// Process exit codes shared by all tools.
+/// Process exit codes shared by all tools (the table above).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[repr(u8)]
 pub enum Exit {
+    /// 0: success.
     Success = 0,
+    /// 1: runtime failure.
     Failure = 1,
+    /// 2: usage error.
     Usage = 2,
+    /// 3: invalid input (file:line:col in the message).
     InvalidInput = 3,
+    /// 130: a second SIGINT/SIGTERM (128 + SIGINT, as a shell reports it).
+    Interrupted = 130,
 }
 
 impl From<Exit> for ExitCode {
@@ -58,6 +68,20 @@ impl fmt::Display for InvalidInput {
 }
 
 impl std::error::Error for InvalidInput {}
+
+/// Wrap an error with this to make the tool exit with [`Exit::Usage`]: a flag's value that
+/// clap accepted but the tool cannot use (`--duration -1`, an unknown scenario name). The
+/// message, which names the flag, is shown as is.
+#[derive(Debug)]
+pub struct UsageError(pub String);
+
+impl fmt::Display for UsageError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for UsageError {}
 
 /// `--lcm-url` for tools that talk to the bus.
 #[derive(Debug, Clone, Args)]
@@ -116,7 +140,11 @@ impl Verbosity {
 pub fn shutdown_flag() -> std::io::Result<Arc<AtomicBool>> {
     let flag = Arc::new(AtomicBool::new(false));
     for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-        signal_hook::flag::register_conditional_shutdown(sig, 130, Arc::clone(&flag))?;
+        signal_hook::flag::register_conditional_shutdown(
+            sig,
+            Exit::Interrupted as i32,
+            Arc::clone(&flag),
+        )?;
         signal_hook::flag::register(sig, Arc::clone(&flag))?;
     }
     Ok(flag)
@@ -126,6 +154,8 @@ pub fn shutdown_flag() -> std::io::Result<Arc<AtomicBool>> {
 pub fn exit_for(err: &anyhow::Error) -> Exit {
     if err.chain().any(|e| e.is::<InvalidInput>()) {
         Exit::InvalidInput
+    } else if err.chain().any(|e| e.is::<UsageError>()) {
+        Exit::Usage
     } else {
         Exit::Failure
     }
@@ -196,6 +226,21 @@ mod tests {
             .context("printing the table");
         assert!(is_broken_pipe(&e));
         assert!(!is_broken_pipe(&anyhow::anyhow!("other")));
+    }
+
+    #[test]
+    fn usage_error_gives_code_2_and_the_table_holds() {
+        let e = anyhow::Error::new(UsageError("--duration -1".into())).context("flags");
+        assert_eq!(exit_for(&e), Exit::Usage);
+        let codes = [
+            Exit::Success,
+            Exit::Failure,
+            Exit::Usage,
+            Exit::InvalidInput,
+            Exit::Interrupted,
+        ]
+        .map(|e| e as u8);
+        assert_eq!(codes, [0, 1, 2, 3, 130]);
     }
 
     #[test]

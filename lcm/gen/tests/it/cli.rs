@@ -71,7 +71,11 @@ fn exit_codes() {
     let bad = dir.path().join("bad.lcm");
     std::fs::write(&bad, "struct a {\n  int32_t x\n}\n").unwrap();
     let out = lcm_gen(&["--fingerprints", bad.to_str().unwrap()]);
-    assert_eq!(out.status.code(), Some(1));
+    assert_eq!(
+        out.status.code(),
+        Some(3),
+        "a schema error is invalid input"
+    );
     let stderr = String::from_utf8(out.stderr).unwrap();
     assert_eq!(
         stderr,
@@ -83,7 +87,11 @@ fn exit_codes() {
 
     let missing = dir.path().join("missing.lcm");
     let out = lcm_gen(&["--fingerprints", missing.to_str().unwrap()]);
-    assert_eq!(out.status.code(), Some(3));
+    assert_eq!(
+        out.status.code(),
+        Some(1),
+        "an unreadable file is a runtime failure"
+    );
 
     assert_eq!(
         lcm_gen(&["tests/fixtures/lcm/demo/point_t.lcm"])
@@ -94,7 +102,7 @@ fn exit_codes() {
     assert_eq!(lcm_gen(&["--fingerprints"]).status.code(), Some(2));
     let help = String::from_utf8(lcm_gen(&["--help"]).stdout).unwrap();
     assert!(
-        help.contains("Exit codes:") && help.contains("1  schema error"),
+        help.contains("Exit codes:") && help.contains("3  schema error"),
         "{help}"
     );
 }

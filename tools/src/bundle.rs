@@ -303,6 +303,76 @@ pub fn journal_text(lines: &[JournalLine]) -> String {
     s
 }
 
+/// `hsc-log record --bundle`: the folder of `log` made a bundle of kind `recording` — the
+/// journal copied in as `journal.jsonl` (its part for the inputs the log holds), the daemon's
+/// config as `hscd.toml` (effective: the recording's bus URL where the file names none, as hscd
+/// resolves it), and `bundle.json`. The clock is the config's (`lockstep` for the manual clock:
+/// a recording cannot tell `--lockstep-hold`). Returns the folder.
+pub fn write_recording_bundle(
+    log: &Path,
+    config_file: &Path,
+    journal: &Path,
+    lcm_url: &str,
+) -> anyhow::Result<PathBuf> {
+    use anyhow::Context;
+    let dir = log
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."))
+        .to_path_buf();
+    let log_name = log
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .context("the log has no file name")?;
+    let cfg = hsc_daemon::config::Config::load(config_file)
+        .map_err(|e| anyhow::anyhow!("{e}"))?
+        .with_effective_lcm_url(Some(lcm_url))
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let text = std::fs::read_to_string(journal)
+        .with_context(|| format!("reading the journal {}", journal.display()))?;
+    let lines = parse_journal(&text).map_err(anyhow::Error::msg)?;
+    let lines = slice_journal(&lines, log)?.unwrap_or(lines);
+    std::fs::write(dir.join("journal.jsonl"), journal_text(&lines))?;
+    std::fs::write(dir.join("hscd.toml"), cfg.to_toml_string())?;
+    let mut files = BTreeMap::new();
+    files.insert("log".to_string(), file_entry(&dir, &log_name)?);
+    files.insert("journal".to_string(), file_entry(&dir, "journal.jsonl")?);
+    files.insert("config".to_string(), file_entry(&dir, "hscd.toml")?);
+    let manual = cfg.loop_().clock == hsc_daemon::config::ClockKind::Manual;
+    let b = Bundle {
+        format: BUNDLE_FORMAT.to_string(),
+        kind: "recording".to_string(),
+        files,
+        config_hash: format!("{:016x}", cfg.hash()),
+        seed: cfg.drivers().sim.seed,
+        driver_set: match cfg.drivers().set {
+            hsc_daemon::config::DriverSet::Sim => "sim",
+            hsc_daemon::config::DriverSet::Hardware => "hardware",
+        }
+        .to_string(),
+        clock: if manual { "lockstep" } else { "realtime" }.to_string(),
+        epoch_utime: None,
+        condition: None,
+        condition_name: None,
+        trial_id: None,
+        participant: None,
+        participant_params: None,
+        scenario: None,
+        world_seed: None,
+        software: vec![Program {
+            name: "hsc-log".to_string(),
+            version: env!("CARGO_PKG_VERSION").to_string(),
+            commit: option_env!("HSC_GIT_COMMIT")
+                .unwrap_or(UNKNOWN_COMMIT)
+                .to_string(),
+        }],
+        counterfactual: None,
+        carried: None,
+    };
+    write(&dir, &b)?;
+    Ok(dir)
+}
+
 /// SHA-256 of a file, lower-case hex.
 pub fn sha256_file(path: &Path) -> std::io::Result<String> {
     use std::io::Read;

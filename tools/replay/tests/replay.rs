@@ -461,3 +461,65 @@ fn a_real_time_session_verifies_identical() {
     assert_eq!(o.status.code(), Some(0), "{out}");
     assert!(out.contains("messages identical"), "{out}");
 }
+
+/// `hsc-log record --bundle` from before hscd starts until after it stopped (real time, no
+/// inputs): the whole session, tick 0 to the shutdown, verifies.
+#[test]
+fn a_recording_from_the_daemon_start_verifies_identical() {
+    require_netns();
+    let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
+    let d = dir.path();
+    let url = "udpm://239.255.76.67:17964?ttl=0";
+    let cfg = d.join("hscd.in.toml");
+    std::fs::write(
+        &cfg,
+        format!("[drivers]\nset = \"sim\"\n[lcm]\nurl = \"{url}\"\n"),
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    let journal = d.join("run.journal.jsonl");
+    let session = d.join("s");
+    std::fs::create_dir_all(&session).unwrap_or_else(|e| panic!("{e}"));
+    let _g = serial();
+    let rec = Command::new(bin("hsc-log"))
+        .args([
+            "record",
+            "-q",
+            "--lcm-url",
+            url,
+            "-c",
+            "HSC_.*",
+            "--duration",
+            "3",
+        ])
+        .arg("-o")
+        .arg(session.join("log.lcm"))
+        .arg("--bundle")
+        .arg("--daemon-config")
+        .arg(&cfg)
+        .arg("--journal")
+        .arg(&journal)
+        .spawn()
+        .unwrap_or_else(|e| panic!("hsc-log: {e}"));
+    std::thread::sleep(std::time::Duration::from_millis(500));
+    let o = Command::new(bin("hscd"))
+        .arg("--config")
+        .arg(&cfg)
+        .arg("--input-journal")
+        .arg(&journal)
+        .args(["--duration", "1.0"])
+        .env_remove("RUST_LOG")
+        .output()
+        .unwrap_or_else(|e| panic!("hscd: {e}"));
+    assert!(o.status.success(), "hscd: {}", text(&o));
+    let o = rec.wait_with_output().unwrap_or_else(|e| panic!("{e}"));
+    assert!(o.status.success(), "hsc-log record: {}", text(&o));
+    let m = hsc_replay::bundle::check(&session).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(
+        (m.kind.as_str(), m.clock.as_str()),
+        ("recording", "realtime")
+    );
+    let o = replay(&["verify", &session.display().to_string()]);
+    let out = text(&o);
+    assert_eq!(o.status.code(), Some(0), "{out}");
+    assert!(out.contains("identical: 1000 ticks (0..=999)"), "{out}");
+}

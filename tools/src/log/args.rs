@@ -90,6 +90,16 @@ pub struct RecordArgs {
     /// Stop by itself after this many seconds.
     #[arg(long, value_name = "S")]
     pub duration: Option<f64>,
+    /// When recording ends, make the log's folder a session bundle for hsc-replay
+    /// (bundle.json, the journal, the config); stop hscd first, so its journal is complete.
+    #[arg(long, requires_all = ["daemon_config", "journal"])]
+    pub bundle: bool,
+    /// With --bundle: the config file hscd ran with.
+    #[arg(long, value_name = "FILE")]
+    pub daemon_config: Option<PathBuf>,
+    /// With --bundle: hscd's --input-journal file.
+    #[arg(long, value_name = "FILE")]
+    pub journal: Option<PathBuf>,
 }
 
 #[derive(Debug, Args)]

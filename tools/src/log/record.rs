@@ -40,6 +40,9 @@ pub fn run(args: &RecordArgs, quiet: bool) -> anyhow::Result<ExitCode> {
             return Err(InvalidInput(format!("{flag} must be a positive number, not {v}")).into());
         }
     }
+    if args.bundle && (args.max_size_mb.is_some() || args.max_duration_s.is_some()) {
+        return Err(InvalidInput("--bundle records one log file: no rotation".into()).into());
+    }
     regex::Regex::new(&args.channel).map_err(|e| {
         InvalidInput(format!(
             "--channel {:?} is not a valid regex: {e}",
@@ -133,6 +136,18 @@ pub fn run(args: &RecordArgs, quiet: bool) -> anyhow::Result<ExitCode> {
     let files = sink.finish(now_us(), &reason, dropped)?;
     result?;
     drop(lcm);
+    if args.bundle {
+        // One file (no rotation: checked above); its folder becomes the bundle.
+        let (Some(log), Some(cfg), Some(journal)) =
+            (files.first(), &args.daemon_config, &args.journal)
+        else {
+            anyhow::bail!("--bundle: no log file was written");
+        };
+        let dir = crate::bundle::write_recording_bundle(log, cfg, journal, &args.bus.lcm_url)?;
+        if !quiet {
+            eprintln!("session bundle: {}", dir.display());
+        }
+    }
 
     let summary = serde_json::json!({
         "files": files.iter().map(|f| f.display().to_string()).collect::<Vec<_>>(),

@@ -39,7 +39,7 @@ pub fn run() -> anyhow::Result<ExitCode> {
     match &cli.command {
         args::Command::Record(a) => record::run(a, quiet),
         args::Command::Info(a) => info::run(a),
-        args::Command::Export(a) => formats::export::run(a, quiet),
+        args::Command::Export(a) => formats::export::run(a, cli.scenario.as_deref(), quiet),
         args::Command::Play(a) => play::run(a, quiet),
         args::Command::Plot(a) => formats::plot::run(a),
         args::Command::Live(a) => formats::live::run(a, quiet),

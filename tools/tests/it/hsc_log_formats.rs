@@ -213,7 +213,11 @@ print(json.dumps(out))
 "#;
 
 fn export(log: &Path, out: &Path, types: &Path, formats: &str) -> String {
-    hsc_log(&[
+    export_with(log, out, types, formats, &[])
+}
+
+fn export_with(log: &Path, out: &Path, types: &Path, formats: &str, extra: &[&str]) -> String {
+    let mut args = vec![
         "export",
         log.to_str().expect("path"),
         "--out",
@@ -223,8 +227,16 @@ fn export(log: &Path, out: &Path, types: &Path, formats: &str) -> String {
         "--format",
         formats,
         "-q",
-    ])
+    ];
+    args.extend_from_slice(extra);
+    hsc_log(&args)
 }
+
+/// A drive scenario of the examples (road, lanes, both paths, obstacles).
+const SCENARIO: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/../drive/examples/scenarios/obstacle-human.toml"
+);
 
 #[test]
 fn parquet_equals_the_csv_export_typed_as_the_schema() {
@@ -374,7 +386,12 @@ fn mcap_is_read_by_the_official_reader_and_equals_python_lcm_decoding() {
     .expect("manifest");
     for (log, stem) in [(&fx.synth, "synth"), (&fx.demo, "demo")] {
         let mcap = fx.root.join(format!("{stem}.mcap"));
-        export(log, &mcap, &fx.types, "mcap");
+        let extra: &[&str] = if stem == "synth" {
+            &["--scenario", SCENARIO]
+        } else {
+            &[]
+        };
+        export_with(log, &mcap, &fx.types, "mcap", extra);
         let types = channel_types(log, &fx.types);
         let got: Json = serde_json::from_str(&run_py(
             PY_MCAP_CHECK,
@@ -394,6 +411,8 @@ fn mcap_is_read_by_the_official_reader_and_equals_python_lcm_decoding() {
             let m = &got["metadata"]["hsc.manifest"];
             assert_eq!(m["participant"], "P07", "{got}");
             assert_eq!(m["events"], "1");
+            // The scenario's scene, once, validated against foxglove.SceneUpdate like the rest.
+            assert_eq!(got["counts"]["/hsc/track"], 1, "{got}");
             let vehicle = &counts["HSC_VEHICLE_STATE"];
             assert!(vehicle.as_u64().expect("count") > 0);
             assert_eq!(

@@ -9,14 +9,14 @@ use indicatif::{ProgressBar, ProgressStyle};
 
 use super::columns::columns;
 use super::docs::Docs;
-use super::parquet_out::{Files, ParquetFile};
+use super::parquet_out::{Collect, Files, ParquetFile};
 use super::session::{Shapes, for_each};
 use crate::log::args::{ExportArgs, Format};
 use crate::log::input::{channel_filter, log_files, registry, total_bytes};
-use crate::schema::Registry;
+use crate::schema::{Decoder, Registry};
 
 /// `hsc-log export`: CSV/JSON lines through the existing exporter, then Parquet and MCAP.
-pub fn run(args: &ExportArgs, quiet: bool) -> anyhow::Result<ExitCode> {
+pub fn run(args: &ExportArgs, scenario: Option<&Path>, quiet: bool) -> anyhow::Result<ExitCode> {
     let parquet = args.format.contains(&Format::Parquet);
     let mcap = args.format.contains(&Format::Mcap);
     let text = args
@@ -33,7 +33,7 @@ pub fn run(args: &ExportArgs, quiet: bool) -> anyhow::Result<ExitCode> {
         export_parquet(args, &args.out, quiet)?;
     }
     if mcap {
-        super::mcap_out::export(args, quiet)?;
+        super::mcap_out::export(args, scenario, quiet)?;
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -92,20 +92,34 @@ fn export_parquet(args: &ExportArgs, out: &Path, quiet: bool) -> anyhow::Result<
     }
     bar.set_message("parquet: writing");
     let mut key = (String::new(), String::new());
+    let mut dec = Decoder::new(&reg);
     for_each(
         &files,
         filter.as_ref(),
         |n| bar.inc(n),
         |ch, ev| {
             // Undecodable messages were counted by the scan; they have no row.
-            let Ok((ty, v)) = reg.decode(ev.data) else {
+            let Some((idx, t)) = reg
+                .type_index_of(ev.data)
+                .ok()
+                .and_then(|i| reg.type_at(i).map(|t| (i, t)))
+            else {
                 return Ok(());
             };
             key.0.clear();
             key.0.push_str(ch);
             key.1.clear();
-            key.1.push_str(ty);
-            if let Some(f) = open.get_mut(&key) {
+            key.1.push_str(&t.name);
+            let Some(f) = open.get_mut(&key) else {
+                return Ok(());
+            };
+            if t.is_fixed_shape() {
+                // Every message has the same columns: its scalars in wire order are the row.
+                let mut row = Collect(Vec::with_capacity(f.width()));
+                if dec.visit_as(idx, ev.data, &mut row).is_ok() {
+                    f.push_scalars(ev.timestamp_us, &row.0)?;
+                }
+            } else if let Ok((_, v)) = reg.decode(ev.data) {
                 f.push(ev.timestamp_us, &v)?;
             }
             Ok(())

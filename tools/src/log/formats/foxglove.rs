@@ -79,7 +79,11 @@ pub fn schemas() -> [(&'static str, Json); 3] {
                     "timestamp": time_schema(), "frame_id": { "type": "string" },
                     "id": { "type": "string" }, "frame_locked": { "type": "boolean" },
                     "cubes": { "type": "array", "items": { "type": "object", "properties": {
-                        "pose": pose_schema(), "size": vec3_schema(), "color": color } } }
+                        "pose": pose_schema(), "size": vec3_schema(), "color": color.clone() } } },
+                    "lines": { "type": "array", "items": { "type": "object", "properties": {
+                        "type": { "type": "integer" }, "pose": pose_schema(),
+                        "thickness": { "type": "number" }, "scale_invariant": { "type": "boolean" },
+                        "points": { "type": "array", "items": vec3_schema() }, "color": color } } }
                 } } } } }),
         ),
     ]

@@ -33,6 +33,7 @@ use super::jsonschema::schema_of;
 use crate::cli::{BusArgs, InvalidInput};
 use crate::log::args::TypesArg;
 use crate::log::input::registry;
+use crate::schema::Decoder;
 
 /// The subprotocol of the Foxglove WebSocket protocol, version 1.
 pub const SUBPROTOCOL: &str = "foxglove.websocket.v1";
@@ -154,6 +155,8 @@ pub fn run(args: &LiveArgs, quiet: bool) -> anyhow::Result<ExitCode> {
     let mut routes: HashMap<(String, u64), Option<u32>> = HashMap::new();
     let mut view_ids: BTreeMap<&'static str, u32> = BTreeMap::new();
     let mut schemas: HashMap<String, String> = HashMap::new();
+    let mut dec = Decoder::new(&reg);
+    let vehicle = reg.index_of(super::foxglove::VEHICLE_TYPE);
     while !term.load(Ordering::Acquire) && deadline.is_none_or(|d| started.elapsed() < d) {
         let Some(m) = sub
             .recv_timeout(Duration::from_millis(50))
@@ -197,17 +200,23 @@ pub fn run(args: &LiveArgs, quiet: bool) -> anyhow::Result<ExitCode> {
             }
         };
         let Some(id) = route else { continue };
-        let Ok((_, v)) = reg.decode(&m.data) else {
+        let mut body = Vec::with_capacity(m.data.len() * 3);
+        let Ok(ty) = dec.append_json(&m.data, &mut body) else {
             continue;
         };
-        let json = Arc::new(serde_json::to_vec(&v.to_json())?);
         let mut h = lock(&hub);
         h.broadcast(&Out::Data {
             channel: id,
             time_ns,
-            json,
+            json: Arc::new(body),
         });
-        if let Some(vs) = views(&v, time_ns) {
+        // Only vehicle states are decoded a second time, into the value tree the views read.
+        let value = if Some(ty) == vehicle {
+            reg.decode(&m.data).ok()
+        } else {
+            None
+        };
+        if let Some(vs) = value.and_then(|(_, v)| views(&v, time_ns)) {
             for (schema_name, msg) in vs {
                 let id = match view_ids.get(schema_name) {
                     Some(&id) => id,

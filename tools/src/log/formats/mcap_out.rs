@@ -1,6 +1,7 @@
 //! `hsc-log export --format mcap`: the session as one MCAP file (chunked, indexed, no
 //! compression: the `mcap` crate's zstd and lz4 bind C libraries). One MCAP channel per LCM
-//! channel and type, message encoding `json` (the JSON-lines export's `value` object) with the
+//! channel and type, message encoding `json` (the JSON-lines export's `value` object, from
+//! [`Decoder::append_json`]) with the
 //! type's JSON Schema ([`super::jsonschema`]); log and publish time are the event's log
 //! timestamp; each part's manifest is a metadata record `hsc.manifest`. Where the driving world
 //! is on the log, its Foxglove views are extra channels ([`super::foxglove`]).
@@ -24,7 +25,7 @@ use super::jsonschema::schema_of;
 use super::session::for_each;
 use crate::log::args::ExportArgs;
 use crate::log::input::{MANIFEST_SUFFIX, channel_filter, log_files, registry, total_bytes};
-use crate::schema::Registry;
+use crate::schema::{Decoder, Registry};
 
 /// One MCAP file to write and the logs (parts of one session) it comes from.
 #[derive(Debug, Clone, PartialEq)]
@@ -110,10 +111,11 @@ fn collect_logs(dir: &Path, out: &mut BTreeMap<PathBuf, Vec<PathBuf>>) -> anyhow
     Ok(())
 }
 
-pub fn export(args: &ExportArgs, quiet: bool) -> anyhow::Result<()> {
+pub fn export(args: &ExportArgs, scenario: Option<&Path>, quiet: bool) -> anyhow::Result<()> {
     let reg = registry(args.types.types.as_deref())?;
     let docs = Docs::load(args.types.types.as_deref());
     let filter = channel_filter(args.channel.as_deref())?;
+    let scenario = scenario.map(super::scene::load).transpose()?;
     for job in plan(&args.logs, &args.out)? {
         if let Some(parent) = job.out.parent() {
             std::fs::create_dir_all(parent)
@@ -121,7 +123,9 @@ pub fn export(args: &ExportArgs, quiet: bool) -> anyhow::Result<()> {
         }
         let bar = super::export::progress(quiet, total_bytes(&job.logs));
         bar.set_message("mcap");
-        let counts = write_one(&reg, &docs, filter.as_ref(), &job, |n| bar.inc(n))?;
+        let counts = write_one(&reg, &docs, filter.as_ref(), scenario.as_ref(), &job, |n| {
+            bar.inc(n)
+        })?;
         bar.finish_and_clear();
         println!(
             "{} ({} messages on {} channels)",
@@ -156,6 +160,7 @@ fn write_one(
     reg: &Registry,
     docs: &Docs,
     filter: Option<&regex::Regex>,
+    scenario: Option<&hsc_drive::Scenario>,
     job: &Job,
     progress: impl FnMut(u64),
 ) -> anyhow::Result<Counts> {
@@ -182,7 +187,16 @@ fn write_one(
     let mut counts = Counts::default();
     let mut body = Vec::with_capacity(4096);
     let mut world = WorldViews::new();
+    let mut dec = Decoder::new(reg);
+    let vehicle = reg.index_of(super::foxglove::VEHICLE_TYPE);
+    let mut scene_pending = scenario;
     for_each(&job.logs, filter, progress, |ch, ev| {
+        if let Some(sc) = scene_pending.take() {
+            let t = u64::try_from(ev.timestamp_us)
+                .unwrap_or(0)
+                .saturating_mul(1000);
+            write_scene(&mut w, sc, t)?;
+        }
         let fp = ev
             .data
             .get(..8)
@@ -216,16 +230,15 @@ fn write_one(
         let Some(route) = routes.get_mut(&key) else {
             return Ok(());
         };
+        body.clear();
         let decoded = match route.id {
-            Some(_) => reg.decode(ev.data).ok(),
+            Some(id) => dec.append_json(ev.data, &mut body).ok().map(|ty| (id, ty)),
             None => None,
         };
-        let (Some(id), Some((_, v))) = (route.id, decoded) else {
+        let Some((id, ty)) = decoded else {
             *counts.undecodable.entry(ch.to_owned()).or_default() += 1;
             return Ok(());
         };
-        body.clear();
-        serde_json::to_writer(&mut body, &v.to_json())?;
         let t = u64::try_from(ev.timestamp_us)
             .unwrap_or(0)
             .saturating_mul(1000);
@@ -240,11 +253,47 @@ fn write_one(
         )?;
         route.seq = route.seq.wrapping_add(1);
         counts.messages += 1;
-        world.on_message(&mut w, ch, &v, t)?;
+        // The driving world's views need the vehicle state's values: only those messages are
+        // decoded a second time, into the value tree.
+        if vehicle == Some(ty) {
+            if let Ok((_, v)) = reg.decode(ev.data) {
+                world.on_message(&mut w, ch, &v, t)?;
+            }
+        }
         Ok(())
     })?;
     w.finish()?;
     Ok(counts)
+}
+
+/// The scenario's static scene on [`super::scene::TRACK_TOPIC`].
+fn write_scene<W: std::io::Write + std::io::Seek>(
+    w: &mut ::mcap::Writer<W>,
+    sc: &hsc_drive::Scenario,
+    time_ns: u64,
+) -> anyhow::Result<()> {
+    let schema = super::foxglove::schemas()
+        .into_iter()
+        .find(|(n, _)| *n == "foxglove.SceneUpdate")
+        .map(|(_, s)| s)
+        .unwrap_or_default();
+    let sid = w.add_schema(
+        "foxglove.SceneUpdate",
+        "jsonschema",
+        &serde_json::to_vec(&schema)?,
+    )?;
+    let cid = w.add_channel(sid, super::scene::TRACK_TOPIC, "json", &BTreeMap::new())?;
+    let body = serde_json::to_vec(&super::scene::track_scene(sc, time_ns))?;
+    w.write_to_known_channel(
+        &MessageHeader {
+            channel_id: cid,
+            sequence: 0,
+            log_time: time_ns,
+            publish_time: time_ns,
+        },
+        &body,
+    )?;
+    Ok(())
 }
 
 /// The manifest beside `log` as MCAP metadata: each top-level field, strings as they are and

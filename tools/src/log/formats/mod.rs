@@ -13,6 +13,7 @@
 //! - [`jsonschema`]: JSON Schemas of our types from the IR (MCAP and Foxglove channels).
 //! - [`mcap_out`]: the MCAP export (one file per session or per trial of a run folder).
 //! - [`foxglove`]: the vehicle as foxglove.PoseInFrame, FrameTransform and SceneUpdate.
+//! - [`scene`]: the drive scenario (road, lanes, paths, obstacles) as a foxglove.SceneUpdate.
 //! - [`live`]: `hsc-log live`, the Foxglove WebSocket relay of the bus.
 //! - [`plot`]: `hsc-log plot`.
 //! - [`export`]: `hsc-log export`'s dispatch to these writers and the CSV/JSON-lines one.
@@ -26,4 +27,5 @@ pub mod live;
 pub mod mcap_out;
 pub mod parquet_out;
 pub mod plot;
+pub mod scene;
 pub mod session;

@@ -25,10 +25,10 @@ use parquet::file::writer::SerializedFileWriter;
 use parquet::schema::types::Type;
 
 use super::columns::{Column, cells};
-use crate::schema::{Shape, Value};
+use crate::schema::{Scalar, ScalarVisitor, Shape, Slot, Value};
 
-/// Cells buffered per file before a row group is written (about 16 MB of doubles).
-pub const ROW_GROUP_CELLS: usize = 2 << 20;
+/// Cells buffered per file before a row group is written (about 8 MB of doubles).
+pub const ROW_GROUP_CELLS: usize = 1 << 20;
 
 /// The first column, as in the CSV export: the event's log timestamp, µs since the Unix epoch.
 pub const TIME_COLUMN: &str = "log_timestamp_us";
@@ -88,6 +88,26 @@ impl Buf {
             (Buf::F64(b), Value::F64(x)) => b.push(*x),
             (Buf::Bool(b), Value::Bool(x)) => b.push(*x),
             (Buf::Bytes(b), Value::Str(s)) => b.push(ByteArray::from(s.as_bytes().to_vec())),
+            _ => return false,
+        }
+        true
+    }
+
+    /// [`Buf::push`] for a scalar straight off the wire (strings: invalid UTF-8 replaced, as
+    /// the value tree and the CSV do).
+    fn push_scalar(&mut self, v: &Scalar<'_>) -> bool {
+        match (self, *v) {
+            (Buf::I32(b), Scalar::I8(x)) => b.push(i32::from(x)),
+            (Buf::I32(b), Scalar::I16(x)) => b.push(i32::from(x)),
+            (Buf::I32(b), Scalar::I32(x)) => b.push(x),
+            (Buf::I32(b), Scalar::Byte(x)) => b.push(i32::from(x)),
+            (Buf::I64(b), Scalar::I64(x)) => b.push(x),
+            (Buf::F32(b), Scalar::F32(x)) => b.push(x),
+            (Buf::F64(b), Scalar::F64(x)) => b.push(x),
+            (Buf::Bool(b), Scalar::Bool(x)) => b.push(x),
+            (Buf::Bytes(b), Scalar::Str(x)) => b.push(ByteArray::from(
+                String::from_utf8_lossy(x).into_owned().into_bytes(),
+            )),
             _ => return false,
         }
         true
@@ -177,6 +197,11 @@ impl ParquetFile {
         })
     }
 
+    /// Columns besides the timestamp.
+    pub fn width(&self) -> usize {
+        self.bufs.len()
+    }
+
     /// Adds one message as a row.
     pub fn push(&mut self, timestamp_us: i64, v: &Value) -> anyhow::Result<()> {
         let mut row = Vec::with_capacity(self.bufs.len());
@@ -190,6 +215,21 @@ impl ParquetFile {
                 .is_some_and(|cell| buf.push(cell));
             def.push(i16::from(ok));
         }
+        self.end_row()
+    }
+
+    /// Adds one message of a fixed-shape type as a row, from its scalars in column order
+    /// (the schema decoder's [`crate::schema::Decoder::visit`]).
+    pub fn push_scalars(&mut self, timestamp_us: i64, row: &[Scalar<'_>]) -> anyhow::Result<()> {
+        self.time.push(timestamp_us);
+        for (i, (buf, def)) in self.bufs.iter_mut().zip(&mut self.defs).enumerate() {
+            let ok = row.get(i).is_some_and(|cell| buf.push_scalar(cell));
+            def.push(i16::from(ok));
+        }
+        self.end_row()
+    }
+
+    fn end_row(&mut self) -> anyhow::Result<()> {
         self.rows += 1;
         if self.rows * self.cells_per_row >= ROW_GROUP_CELLS {
             self.flush()?;
@@ -240,6 +280,16 @@ impl ParquetFile {
         let mut inner = self.writer.into_inner()?;
         std::io::Write::flush(&mut inner)?;
         Ok(())
+    }
+}
+
+/// A message's scalars in column order, kept only once the whole message decoded.
+#[derive(Debug, Default)]
+pub struct Collect<'a>(pub Vec<Scalar<'a>>);
+
+impl<'a> ScalarVisitor<'a> for Collect<'a> {
+    fn scalar(&mut self, _at: Slot, v: Scalar<'a>) {
+        self.0.push(v);
     }
 }
 

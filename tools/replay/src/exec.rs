@@ -86,6 +86,11 @@ pub enum ExecError {
     Replay(#[from] ReplayError),
     #[error("the bundle's driver set is {0:?}: this build replays the simulated set")]
     DriverSet(String),
+    #[error(
+        "a driving trial ([road] or [sim_human] source = \"bus\"): the world's inputs \
+         (HSC_ROAD_TORQUE, HSC_SIM_HUMAN) are not journalled, and this build does not replay them"
+    )]
+    World,
 }
 
 /// Runs the session on `cfg` (its config with the seed to use) with `changes`.
@@ -96,6 +101,10 @@ pub fn execute(
 ) -> Result<Execution, ExecError> {
     if s.bundle.driver_set != "sim" {
         return Err(ExecError::DriverSet(s.bundle.driver_set.clone()));
+    }
+    use hsc_daemon::config::{RoadSource, SimHumanSource};
+    if cfg.road().source == RoadSource::Bus || cfg.sim_human().source == SimHumanSource::Bus {
+        return Err(ExecError::World);
     }
     let opts = ReplayOptions {
         epoch_utime: s.epoch_utime,

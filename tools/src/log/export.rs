@@ -20,8 +20,9 @@ use lcm::log::LogEvent;
 use super::args::{ExportArgs, Format};
 use super::batch::{self, Batch};
 use super::input::{channel_filter, log_files, registry, total_bytes};
-use crate::schema::decode::ValueBuilder;
+use crate::schema::flatten::ShapeMerge;
 use crate::schema::text::{push_int, push_json_str};
+use crate::schema::walk::fingerprint_of;
 use crate::schema::{Decoder, Registry, Shape};
 
 /// First CSV column: the event's log timestamp (receive time), µs since the Unix epoch.
@@ -151,14 +152,15 @@ pub fn run(args: &ExportArgs, quiet: bool) -> anyhow::Result<ExitCode> {
     }
 
     let plan = CsvPlan::new(&layout);
-    let mut out = Outputs::new(&args.out, &layout, csv)?;
+    let pool = BufferPool::default();
+    let mut out = Outputs::new(&args.out, &layout, csv, &pool)?;
     bar.set_message("writing");
     batch::run(
         &files,
         jobs,
         &keep,
         &inc,
-        || Formatter::new(&reg, &plan, csv, jsonl),
+        || Formatter::new(&reg, &plan, &pool, csv, jsonl),
         |f, b| f.format(b),
         |chunks| out.write(chunks),
     )?;
@@ -200,36 +202,52 @@ fn scan(reg: &Registry, st: &mut ScanState<'_>, b: &Batch) -> LayoutPart {
         found: HashMap::new(),
         undecodable: HashMap::new(),
     };
+    // By channel number: (fingerprint, type index, rows, shape) per fingerprint seen, looked
+    // up without hashing (a channel carries one type, rarely a few).
+    let mut seen: Vec<Vec<(u64, Option<usize>, u64, Shape)>> = Vec::new();
     for e in &b.events {
         let data = b.data(e);
-        let ok = match reg.type_index_of(data) {
-            Err(_) => false,
-            Ok(idx) => {
+        let ch = e.channel as usize;
+        let Ok(fingerprint) = fingerprint_of(data) else {
+            *part.undecodable.entry(e.channel).or_default() += 1;
+            continue;
+        };
+        if seen.len() <= ch {
+            seen.resize_with(ch + 1, Vec::new);
+        }
+        let types = &mut seen[ch];
+        let at = match types.iter().position(|t| t.0 == fingerprint) {
+            Some(i) => i,
+            None => {
+                let idx = reg.type_index_of(data).ok();
+                types.push((fingerprint, idx, 0, Shape::Empty));
+                types.len() - 1
+            }
+        };
+        let (_, idx, rows, shape) = &mut types[at];
+        let ok = match *idx {
+            None => false,
+            Some(idx) => {
                 let fixed = reg.type_at(idx).is_some_and(|t| t.is_fixed_shape());
-                match part.found.get_mut(&(e.channel, idx)) {
-                    Some((rows, _)) if fixed => {
-                        let ok = dec.validate_as(idx, data).is_ok();
-                        *rows += u64::from(ok);
-                        ok
-                    }
-                    _ => {
-                        let mut vb = ValueBuilder::default();
-                        match dec.walk_as(idx, data, &mut vb) {
-                            Ok(()) => {
-                                let v = vb.finish();
-                                let (rows, shape) = part.found.entry((e.channel, idx)).or_default();
-                                *rows += 1;
-                                shape.merge(&v);
-                                true
-                            }
-                            Err(_) => false,
-                        }
-                    }
+                let ok = dec.validate_as(idx, data).is_ok();
+                // A fixed shape follows from the first message; a variable one is merged over
+                // every message.
+                if ok && (!fixed || *rows == 0) {
+                    let _ = dec.walk_as(idx, data, &mut ShapeMerge::new(shape));
                 }
+                *rows += u64::from(ok);
+                ok
             }
         };
         if !ok {
             *part.undecodable.entry(e.channel).or_default() += 1;
+        }
+    }
+    for (ch, types) in seen.into_iter().enumerate() {
+        for (_, idx, rows, shape) in types {
+            if let (Some(idx), true) = (idx, rows > 0) {
+                part.found.insert((ch as u32, idx), (rows, shape));
+            }
         }
     }
     part
@@ -293,6 +311,7 @@ pub struct Chunks {
 struct Formatter<'p> {
     reg: &'p Registry,
     plan: &'p CsvPlan,
+    pool: &'p BufferPool,
     csv: bool,
     jsonl: bool,
     dec: Decoder<'p>,
@@ -300,10 +319,17 @@ struct Formatter<'p> {
 }
 
 impl<'p> Formatter<'p> {
-    fn new(reg: &'p Registry, plan: &'p CsvPlan, csv: bool, jsonl: bool) -> Self {
+    fn new(
+        reg: &'p Registry,
+        plan: &'p CsvPlan,
+        pool: &'p BufferPool,
+        csv: bool,
+        jsonl: bool,
+    ) -> Self {
         Self {
             reg,
             plan,
+            pool,
             csv,
             jsonl,
             dec: Decoder::new(reg),
@@ -367,7 +393,7 @@ impl<'p> Formatter<'p> {
             if self.csv {
                 if let Some((Some(idx), Some(file))) = route.map(|r| (r.ty, r.csv)) {
                     let slot = *csv_at[file].get_or_insert_with(|| {
-                        chunks.csv.push((file, Vec::with_capacity(64 * 1024), 0));
+                        chunks.csv.push((file, self.pool.take(), 0));
                         chunks.csv.len() - 1
                     });
                     let (_, out, rows) = &mut chunks.csv[slot];
@@ -376,16 +402,13 @@ impl<'p> Formatter<'p> {
                     let ok = match self.dec.append_csv_cells_as(idx, data, out) {
                         Some(r) => r.is_ok(),
                         // Variable arrays: the row as wide as the file's shape.
-                        None => {
-                            let mut vb = ValueBuilder::default();
-                            let ok = self.dec.walk_as(idx, data, &mut vb).is_ok();
-                            if ok {
-                                if let Some(shape) = self.plan.shapes.get(file) {
-                                    shape.write_row(&vb.finish(), out);
-                                }
-                            }
-                            ok
-                        }
+                        None => match self.plan.shapes.get(file) {
+                            Some(shape) => self
+                                .dec
+                                .append_shaped_csv_cells_as(idx, data, shape, out)
+                                .is_ok(),
+                            None => false,
+                        },
                     };
                     if ok {
                         out.push(b'\n');
@@ -401,9 +424,7 @@ impl<'p> Formatter<'p> {
                     json_at.resize(ch + 1, None);
                 }
                 let slot = *json_at[ch].get_or_insert_with(|| {
-                    chunks
-                        .jsonl
-                        .push((e.channel, Vec::with_capacity(64 * 1024), 0));
+                    chunks.jsonl.push((e.channel, self.pool.take(), 0));
                     chunks.jsonl.len() - 1
                 });
                 let (_, out, lines) = &mut chunks.jsonl[slot];
@@ -443,8 +464,42 @@ impl<'p> Formatter<'p> {
 /// file (no copy); the small chunks of quiet channels are gathered.
 const FILE_BUFFER: usize = 64 << 10;
 
+/// Output buffers handed back by the writer for the formatters to fill again: a batch's chunk
+/// of a busy file is megabytes, and a fresh one would grow by doubling (copying) and fault in
+/// new pages every batch.
+#[derive(Debug, Default)]
+struct BufferPool(std::sync::Mutex<Vec<Vec<u8>>>);
+
+/// Buffers kept (more are dropped; memory stays bounded by the batches in flight).
+const POOL_MAX: usize = 64;
+/// Larger buffers are not kept.
+const POOL_BUFFER_MAX: usize = 32 << 20;
+
+impl BufferPool {
+    fn take(&self) -> Vec<u8> {
+        self.0
+            .lock()
+            .ok()
+            .and_then(|mut p| p.pop())
+            .unwrap_or_else(|| Vec::with_capacity(64 * 1024))
+    }
+
+    fn give(&self, mut b: Vec<u8>) {
+        if b.capacity() > POOL_BUFFER_MAX {
+            return;
+        }
+        b.clear();
+        if let Ok(mut p) = self.0.lock() {
+            if p.len() < POOL_MAX {
+                p.push(b);
+            }
+        }
+    }
+}
+
 /// The open output files, written by the consumer in batch order.
-struct Outputs {
+struct Outputs<'p> {
+    pool: &'p BufferPool,
     dir: PathBuf,
     csv: Vec<(BufWriter<File>, String, u64)>,
     jsonl: HashMap<u32, (BufWriter<File>, String)>,
@@ -453,8 +508,8 @@ struct Outputs {
     jsonl_rows: BTreeMap<String, (String, u64)>,
 }
 
-impl Outputs {
-    fn new(dir: &Path, layout: &Layout, csv: bool) -> anyhow::Result<Self> {
+impl<'p> Outputs<'p> {
+    fn new(dir: &Path, layout: &Layout, csv: bool, pool: &'p BufferPool) -> anyhow::Result<Self> {
         let mut files = Vec::new();
         if csv {
             for (key, name) in layout.csv_names() {
@@ -477,6 +532,7 @@ impl Outputs {
             }
         }
         Ok(Self {
+            pool,
             dir: dir.to_owned(),
             csv: files,
             jsonl: HashMap::new(),
@@ -492,6 +548,7 @@ impl Outputs {
                     .with_context(|| format!("writing {name}"))?;
                 *n += rows;
             }
+            self.pool.give(bytes);
         }
         for (ch, bytes, lines) in chunks.jsonl {
             let channel = chunks.channels.get(ch as usize).map_or("", |c| c);
@@ -512,6 +569,7 @@ impl Outputs {
             if let Some((_, n)) = self.jsonl_rows.get_mut(channel) {
                 *n += lines;
             }
+            self.pool.give(bytes);
         }
         Ok(())
     }

@@ -189,3 +189,190 @@ impl Shape {
 fn blank(n: usize, out: &mut Vec<String>) {
     out.extend(std::iter::repeat_n(String::new(), n));
 }
+
+/// [`Shape::write_row`] while walking, without the value tree: `,cell` per column of `shape`
+/// for the message being walked (empty cells where it has fewer array elements).
+pub(crate) struct ShapeRow<'s, 'o> {
+    root: &'s Shape,
+    out: &'o mut Vec<u8>,
+    stack: &'o mut Vec<RowFrame<'s>>,
+}
+
+/// One open struct or array of a [`ShapeRow`] walk.
+#[derive(Debug)]
+pub(crate) enum RowFrame<'s> {
+    Struct {
+        fields: &'s [(Arc<str>, Shape)],
+        cur: Option<&'s Shape>,
+    },
+    Array {
+        len: usize,
+        elem: &'s Shape,
+        seen: usize,
+    },
+    /// Inside something the shape has no columns for.
+    Skip,
+}
+
+impl<'s, 'o> ShapeRow<'s, 'o> {
+    pub(crate) fn new(
+        root: &'s Shape,
+        out: &'o mut Vec<u8>,
+        stack: &'o mut Vec<RowFrame<'s>>,
+    ) -> Self {
+        stack.clear();
+        Self { root, out, stack }
+    }
+
+    /// The shape of the value that comes next (`None`: no columns for it).
+    fn next_shape(&mut self) -> Option<&'s Shape> {
+        match self.stack.last_mut() {
+            None => Some(self.root),
+            Some(RowFrame::Struct { cur, .. }) => *cur,
+            Some(RowFrame::Array { len, elem, seen }) => {
+                let s = (*seen < *len).then_some(*elem);
+                *seen += 1;
+                s
+            }
+            Some(RowFrame::Skip) => None,
+        }
+    }
+
+    fn blank(&mut self, s: &Shape) {
+        self.out.extend(std::iter::repeat_n(b',', s.width()));
+    }
+}
+
+impl<'a> super::walk::Visitor<'a> for ShapeRow<'_, '_> {
+    fn begin_struct(&mut self, _ty: &super::TypeInfo) {
+        let frame = match self.next_shape() {
+            Some(Shape::Struct(fields)) => RowFrame::Struct { fields, cur: None },
+            Some(Shape::Empty) | None => RowFrame::Skip,
+            Some(s) => {
+                self.blank(s);
+                RowFrame::Skip
+            }
+        };
+        self.stack.push(frame);
+    }
+    fn member(&mut self, _ty: &super::TypeInfo, index: usize) {
+        if let Some(RowFrame::Struct { fields, cur }) = self.stack.last_mut() {
+            *cur = fields.get(index).map(|(_, s)| s);
+        }
+    }
+    fn end_struct(&mut self) {
+        self.stack.pop();
+    }
+    fn begin_array(&mut self, _len: usize) {
+        let frame = match self.next_shape() {
+            Some(Shape::Array { len, elem }) => RowFrame::Array {
+                len: *len,
+                elem,
+                seen: 0,
+            },
+            Some(Shape::Empty) | None => RowFrame::Skip,
+            Some(s) => {
+                self.blank(s);
+                RowFrame::Skip
+            }
+        };
+        self.stack.push(frame);
+    }
+    fn end_array(&mut self) {
+        if let Some(RowFrame::Array { len, elem, seen }) = self.stack.pop() {
+            if seen < len {
+                let n = (len - seen) * elem.width();
+                self.out.extend(std::iter::repeat_n(b',', n));
+            }
+        }
+    }
+    #[inline]
+    fn scalar(&mut self, s: super::walk::Scalar<'a>) {
+        match self.next_shape() {
+            Some(Shape::Scalar) => {
+                self.out.push(b',');
+                super::plan::push_csv_scalar(self.out, s);
+            }
+            Some(Shape::Empty) | None => {}
+            Some(other) => self.blank(other),
+        }
+    }
+}
+
+/// [`Shape::merge`] while walking, without the value tree: widens `shape` to cover the message
+/// being walked. Walk a message with it only after it validated (a failed walk stops midway,
+/// and the shape would cover the part seen).
+pub(crate) struct ShapeMerge<'s> {
+    root: &'s mut Shape,
+    /// From the root to the value being walked: `Some(i)` a struct member, `None` an array
+    /// element.
+    path: Vec<Option<usize>>,
+}
+
+impl<'s> ShapeMerge<'s> {
+    pub(crate) fn new(root: &'s mut Shape) -> Self {
+        Self {
+            root,
+            path: Vec::with_capacity(8),
+        }
+    }
+
+    /// The shape node of the value being walked (`None` where the shape is of another kind).
+    fn node(&mut self) -> Option<&mut Shape> {
+        let mut s: &mut Shape = self.root;
+        for step in &self.path {
+            s = match (s, step) {
+                (Shape::Struct(fields), Some(i)) => &mut fields.get_mut(*i)?.1,
+                (Shape::Array { elem, .. }, None) => elem,
+                _ => return None,
+            };
+        }
+        Some(s)
+    }
+}
+
+impl<'a> super::walk::Visitor<'a> for ShapeMerge<'_> {
+    fn begin_struct(&mut self, ty: &super::TypeInfo) {
+        if let Some(s) = self.node() {
+            if *s == Shape::Empty {
+                *s = Shape::Struct(
+                    ty.members
+                        .iter()
+                        .map(|m| (m.name.clone(), Shape::Empty))
+                        .collect(),
+                );
+            }
+        }
+        self.path.push(Some(usize::MAX));
+    }
+    fn member(&mut self, _ty: &super::TypeInfo, index: usize) {
+        if let Some(step) = self.path.last_mut() {
+            *step = Some(index);
+        }
+    }
+    fn end_struct(&mut self) {
+        self.path.pop();
+    }
+    fn begin_array(&mut self, len: usize) {
+        match self.node() {
+            Some(s @ Shape::Empty) => {
+                *s = Shape::Array {
+                    len,
+                    elem: Box::new(Shape::Empty),
+                }
+            }
+            Some(Shape::Array { len: l, .. }) => *l = (*l).max(len),
+            _ => {}
+        }
+        self.path.push(None);
+    }
+    fn end_array(&mut self) {
+        self.path.pop();
+    }
+    #[inline]
+    fn scalar(&mut self, _s: super::walk::Scalar<'a>) {
+        if let Some(s @ Shape::Empty) = self.node() {
+            *s = Shape::Scalar;
+        }
+    }
+}

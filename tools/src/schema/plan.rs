@@ -66,6 +66,7 @@ use std::sync::Arc;
 use lcm_gen::ir::Primitive;
 
 use super::decode::DecodeError;
+use super::flatten::{Shape, ShapeRow};
 use super::registry::{DimLayout, Elem, Registry, TypeInfo};
 use super::text::{push_f64_json, push_json_str};
 use super::walk::{Scalar, Validate, Visitor, Walker};
@@ -832,6 +833,31 @@ impl<'r> Decoder<'r> {
             out.truncate(start);
         }
         Some(r)
+    }
+
+    /// Appends `,cell` for every column of `shape` (grown over the messages of a file with
+    /// [`super::Shape::merge`]): [`super::Shape::write_row`] of the message, without the value
+    /// tree. On an error `out` is left as it was.
+    pub(crate) fn append_shaped_csv_cells_as(
+        &mut self,
+        idx: usize,
+        data: &[u8],
+        shape: &Shape,
+        out: &mut Vec<u8>,
+    ) -> Result<(), DecodeError> {
+        let start = out.len();
+        // Borrows the shape, so it cannot live in the decoder; one small allocation.
+        let mut stack = Vec::with_capacity(8);
+        let r = self.walker.walk_as(
+            self.reg,
+            idx,
+            data,
+            &mut ShapeRow::new(shape, out, &mut stack),
+        );
+        if r.is_err() {
+            out.truncate(start);
+        }
+        r
     }
 
     /// Walks with any [`Visitor`] (the value tree for variable-shape CSV rows and layouts).

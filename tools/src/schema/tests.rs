@@ -594,3 +594,49 @@ fn fixed_plans_ignore_trailing_bytes_like_the_walk() {
     Decoder::new(&reg).append_json(&bytes, &mut out).unwrap();
     assert_eq!(out, v.to_json().to_string().into_bytes());
 }
+
+/// The streaming shape merge and row writer (no value tree) against `Shape::merge` and
+/// `Shape::write_row`: variable arrays of structs with strings (quotes, commas, newlines),
+/// 2-D arrays with a variable outer dimension, rows shorter than the widest.
+#[test]
+fn streaming_csv_rows_match_the_value_tree() {
+    use super::flatten::ShapeMerge;
+    let reg = demo();
+    let idx = reg.index_of("demo.grid_t").unwrap();
+    let mut dec = Decoder::new(&reg);
+    let msgs: Vec<Vec<u8>> = (0..60)
+        .map(|seed| {
+            let mut rng = Rng(seed);
+            let mut v = random_struct(&reg, idx, &mut rng);
+            spice(&reg, &mut v, &mut rng);
+            encode_message(&reg, &v)
+        })
+        .collect();
+    let mut tree_shape = Shape::Empty;
+    let mut streamed = Shape::Empty;
+    for m in &msgs {
+        tree_shape.merge(&reg.decode(m).unwrap().1);
+        dec.walk_as(idx, m, &mut ShapeMerge::new(&mut streamed))
+            .unwrap();
+    }
+    assert_eq!(streamed, tree_shape);
+    for m in &msgs {
+        let mut want = Vec::new();
+        tree_shape.write_row(&reg.decode(m).unwrap().1, &mut want);
+        let mut got = Vec::new();
+        dec.append_shaped_csv_cells_as(idx, m, &tree_shape, &mut got)
+            .unwrap();
+        assert_eq!(
+            String::from_utf8_lossy(&got),
+            String::from_utf8_lossy(&want)
+        );
+    }
+    // A cut message leaves the row as it was.
+    let mut out = b"x".to_vec();
+    let m = &msgs[0];
+    assert!(
+        dec.append_shaped_csv_cells_as(idx, &m[..m.len() - 1], &tree_shape, &mut out)
+            .is_err()
+    );
+    assert_eq!(out, b"x");
+}

@@ -32,7 +32,7 @@ pub use lcm::url::DEFAULT_URL as DEFAULT_LCM_URL;
 
 /// Appended to every tool's `--help`.
 pub const EXIT_CODES_HELP: &str = "Exit codes: 0 success, 1 runtime failure, 2 usage error, \
-3 invalid input (file:line:col in the message), 130 interrupted (a second Ctrl-C).";
+3 invalid input (file:line:col in the message), 130 interrupted (SIGINT/SIGTERM).";
 
 /// Process exit codes shared by all tools (the table above).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

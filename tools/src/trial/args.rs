@@ -4,7 +4,13 @@ use std::path::PathBuf;
 
 use clap::{Parser, Subcommand};
 
-use crate::cli::{BusArgs, EXIT_CODES_HELP, Verbosity};
+use crate::cli::{BusArgs, Verbosity};
+
+/// hsc-cli's exit-code table, with what each code means for a study.
+const AFTER_HELP: &str = "Exit codes: 0 every trial done, 1 a trial failed (fault, E-stop, \
+rejected command, daemon gone) or a runtime error, 2 usage error, 3 invalid protocol or an \
+envelope violation (file:line:col: key in the message), 130 interrupted by SIGINT/SIGTERM (the \
+trial in progress is stopped and set aside; rerun the same command to continue).";
 
 #[derive(Debug, Parser)]
 #[command(
@@ -12,7 +18,7 @@ use crate::cli::{BusArgs, EXIT_CODES_HELP, Verbosity};
     version,
     about = "Run the experiment's conditions against hscd: protocol, counterbalancing, logs, \
              metrics, resumable; and the report.",
-    after_help = EXIT_CODES_HELP
+    after_help = AFTER_HELP
 )]
 pub struct TrialCli {
     #[command(subcommand)]

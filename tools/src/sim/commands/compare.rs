@@ -114,7 +114,7 @@ pub fn compare(args: &CompareArgs, quiet: bool) -> anyhow::Result<()> {
         "J = objective summed over the steps of each solver's own run; ratio = J {nb} / J {na}; \
 same-state = {nb}'s J on {na}'s step inputs / J {na}; fixed runs take no step (-)."
     )?;
-    if [first, second].iter().any(|s| *s == Solver::Bounded) {
+    if [first, second].contains(&Solver::Bounded) {
         writeln!(
             out,
             "bounded: 0 <= Z_A <= Z_max = [{}, {}] (--z-max)",

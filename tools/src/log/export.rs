@@ -184,6 +184,9 @@ struct ScanState<'r> {
     dec: Decoder<'r>,
 }
 
+/// A scan's (fingerprint, type index, rows, shape) on one channel.
+type Seen = (u64, Option<usize>, u64, Shape);
+
 /// What the layout scan learns from one batch.
 #[derive(Debug)]
 pub struct LayoutPart {
@@ -204,7 +207,7 @@ fn scan(reg: &Registry, st: &mut ScanState<'_>, b: &Batch) -> LayoutPart {
     };
     // By channel number: (fingerprint, type index, rows, shape) per fingerprint seen, looked
     // up without hashing (a channel carries one type, rarely a few).
-    let mut seen: Vec<Vec<(u64, Option<usize>, u64, Shape)>> = Vec::new();
+    let mut seen: Vec<Vec<Seen>> = Vec::new();
     for e in &b.events {
         let data = b.data(e);
         let ch = e.channel as usize;

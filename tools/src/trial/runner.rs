@@ -270,7 +270,9 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<ExitCode> {
     if let Some(mut d) = ctx.spawned.take() {
         d.stop();
     }
-    write_bundles(
+    // The bundles are for replaying the sessions later: a failure to write them is reported,
+    // never a reason to fail a study whose trials ran (hsc-replay then finds no bundle.json).
+    if let Err(e) = write_bundles(
         opts,
         &p,
         &ran,
@@ -279,7 +281,9 @@ pub fn run(opts: &RunOptions) -> anyhow::Result<ExitCode> {
         ctx.lockstep,
         started_daemon,
         daemon_version,
-    )?;
+    ) {
+        tracing::warn!("session bundles not written: {e:#}");
+    }
     // The bars off the screen before the table and the report are printed.
     drop(ctx);
     drop(bars);

@@ -521,7 +521,7 @@ fn the_deb_holds_the_binaries_pages_completions_unit_conffiles_and_examples() {
     // Only what is checked (the disk of a CI machine is not large).
     let root = out_dir.path().join("root");
     std::fs::create_dir_all(&root).unwrap_or_else(|e| panic!("{e}"));
-    let tar = Command::new("dpkg-deb")
+    let mut tar = Command::new("dpkg-deb")
         .arg("--fsys-tarfile")
         .arg(&deb)
         .stdout(std::process::Stdio::piped())
@@ -529,6 +529,7 @@ fn the_deb_holds_the_binaries_pages_completions_unit_conffiles_and_examples() {
         .unwrap_or_else(|e| panic!("dpkg-deb --fsys-tarfile: {e}"));
     let stdout = tar
         .stdout
+        .take()
         .unwrap_or_else(|| panic!("dpkg-deb --fsys-tarfile: no stdout"));
     run(
         Command::new("tar")
@@ -547,6 +548,10 @@ fn the_deb_holds_the_binaries_pages_completions_unit_conffiles_and_examples() {
             .stdin(stdout),
         "tar -x (the package's files)",
     );
+    let status = tar
+        .wait()
+        .unwrap_or_else(|e| panic!("dpkg-deb --fsys-tarfile: {e}"));
+    assert!(status.success(), "dpkg-deb --fsys-tarfile: {status}");
     run(
         Command::new("gzip")
             .arg("-t")

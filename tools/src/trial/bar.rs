@@ -7,7 +7,8 @@
 //! The ETA is [`EtaModel`] (pure): the trials finished in this run give the ratio of wall time
 //! to planned trial length (ARM, fade-in, recording tail, metrics; under `--rehearse` the
 //! lockstep's speed-up), the trials still to come are taken at the mean planned length seen so
-//! far, plus the protocol's rest between trials.
+//! far, plus the protocol's rest between trials. Before a trial has finished: its planned
+//! length plus [`DEFAULT_OVERHEAD_S`] (real time), or no estimate (lockstep).
 
 use std::io::IsTerminal;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -43,6 +44,9 @@ pub struct EtaModel {
     planned: Vec<f64>,
     /// The rest before each further trial.
     rest_s: f64,
+    /// The trials run on the daemon's clock (lockstep), faster than real time by a factor only
+    /// a finished trial tells: no estimate before one.
+    lockstep: bool,
 }
 
 impl EtaModel {
@@ -53,9 +57,10 @@ impl EtaModel {
         }
     }
 
-    /// A trial's planned length became known.
-    pub fn planned(&mut self, planned_s: f64) {
+    /// A trial's planned length became known; `lockstep`: it runs on the daemon's clock.
+    pub fn planned(&mut self, planned_s: f64, lockstep: bool) {
         self.planned.push(planned_s);
+        self.lockstep |= lockstep;
     }
 
     /// A trial finished after `wall_s` with `planned_s` planned.
@@ -78,9 +83,9 @@ impl EtaModel {
 
     /// Seconds left: the running trial's rest of its expected time (or the rest period left,
     /// `rest_left_s`), then `after` more trials, each after a rest. `None` while no trial's
-    /// length is known yet.
+    /// length is known yet, and under lockstep until a trial has finished.
     pub fn eta_s(&self, current: Option<Current>, rest_left_s: f64, after: usize) -> Option<f64> {
-        if self.planned.is_empty() {
+        if self.planned.is_empty() || (self.lockstep && self.done.is_empty()) {
             return None;
         }
         let mean_planned = self.planned.iter().sum::<f64>() / self.planned.len() as f64;
@@ -240,7 +245,7 @@ impl TrialBars {
     pub fn planned(&self, planned_s: f64, lockstep: bool) {
         if let Some(l) = &self.live {
             let mut s = lock(&l.state);
-            s.eta.planned(planned_s);
+            s.eta.planned(planned_s, lockstep);
             if let Some(t) = s.trial.as_mut() {
                 t.1 = Some(planned_s);
                 t.2 = lockstep;
@@ -305,7 +310,7 @@ fn redraw(s: &State, protocol: &ProgressBar, trial: &ProgressBar) {
     };
     protocol.set_message(match eta {
         Some(e) => format!("about {} left", fmt_duration(e)),
-        None => "ETA after the first trial starts".to_owned(),
+        None => "ETA once a trial has run".to_owned(),
     });
     match s.trial {
         Some((t0, Some(planned), lockstep)) => {
@@ -362,7 +367,7 @@ mod tests {
     #[test]
     fn first_trial_counts_its_length_plus_the_default_overhead() {
         let mut m = EtaModel::new(10.0);
-        m.planned(60.0);
+        m.planned(60.0, false);
         let cur = Current {
             planned_s: Some(60.0),
             elapsed_s: 20.0,
@@ -375,9 +380,9 @@ mod tests {
     #[test]
     fn finished_trials_set_the_wall_to_planned_ratio() {
         let mut m = EtaModel::new(0.0);
-        m.planned(60.0);
+        m.planned(60.0, false);
         m.finished(66.0, 60.0); // 1.1
-        m.planned(30.0);
+        m.planned(30.0, false);
         let cur = Current {
             planned_s: Some(30.0),
             elapsed_s: 3.0,
@@ -387,7 +392,12 @@ mod tests {
         assert!((e - (30.0 + 2.0 * 49.5)).abs() < 1e-9, "{e}");
         // Lockstep rehearsal: 60 s trials done in 6 s.
         let mut fast = EtaModel::new(0.0);
-        fast.planned(60.0);
+        fast.planned(60.0, true);
+        assert_eq!(
+            fast.eta_s(None, 0.0, 10),
+            None,
+            "no guess at the lockstep's speed"
+        );
         fast.finished(6.0, 60.0);
         let e = fast.eta_s(None, 0.0, 10).unwrap_or(f64::NAN);
         assert!((e - 60.0).abs() < 1e-9, "{e}");
@@ -396,7 +406,7 @@ mod tests {
     #[test]
     fn an_overrunning_trial_and_the_rest_period() {
         let mut m = EtaModel::new(5.0);
-        m.planned(10.0);
+        m.planned(10.0, false);
         let late = Current {
             planned_s: Some(10.0),
             elapsed_s: 30.0,

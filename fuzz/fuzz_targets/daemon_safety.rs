@@ -13,7 +13,7 @@
 use arbitrary::Arbitrary;
 use hsc_control::Impedance;
 use hsc_daemon::bus::validate::{self, CommandLimits, SeqTracker};
-use hsc_daemon::config::{Config, ZImpedance};
+use hsc_daemon::config::Config;
 use hsc_daemon::runtime::intent::{Timeline, value_at};
 use hsc_daemon::runtime::io::{CommandKind, IntentSample};
 use hsc_daemon::runtime::params::controller_config;
@@ -262,7 +262,7 @@ fuzz_target!(|input: Input| {
             now_s,
             dt_s,
             state: rig.sm.state(),
-            z_a: ZImpedance::new(tick.z_a.0, tick.z_a.1),
+            z_a: Impedance::new(tick.z_a.0, tick.z_a.1),
             theta_a_rad,
             theta_a_rate_rad_s,
             wheel_angle_rad: tick.wheel_angle_rad,

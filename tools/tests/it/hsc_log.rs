@@ -976,3 +976,169 @@ fn info_reports_a_truncated_tail_and_export_keeps_the_events_before_it() {
     let text = hsc_log(&["info", log.to_str().expect("path")]);
     assert!(text.contains("truncated tail at offset 158"), "{text}");
 }
+
+/// A fixed-size user type (decoded by offset from its compiled plan, not walked): nested struct
+/// arrays, a 2-D array, every integer width at its extremes, NaN and infinities.
+const FIXED_SCHEMA: &str = "package fx;
+struct vec_t { double x; float y; }
+struct pose_t {
+    int64_t utime;
+    vec_t corners[2];
+    double m[2][3];
+    int8_t a; int16_t b; int32_t c; byte d[2]; boolean ok;
+}
+";
+
+const PY_WRITE_FIXED_LOG: &str = r#"
+import sys, lcm
+from fx import pose_t, vec_t
+special = [float("nan"), float("inf"), float("-inf"), -0.0, 1e-7, 1e16, 5e-324, 1.7976931348623157e308]
+log = lcm.EventLog(sys.argv[1], "w", overwrite=True)
+for i in range(40):
+    p = pose_t()
+    p.utime = [-2**63, 2**63 - 1, 0][i % 3] if i < 6 else 1000 + i
+    p.corners = []
+    for k in range(2):
+        v = vec_t(); v.x = special[(i + k) % len(special)] if i % 2 else i / 7.0 - k; v.y = [float("nan"), 0.1 * i, float("inf")][(i + k) % 3]
+        p.corners.append(v)
+    p.m = [[special[(i + r * 3 + c) % len(special)] if i % 3 == 0 else r * 10 + c + i / 9.0 for c in range(3)] for r in range(2)]
+    p.a, p.b, p.c = [(-128, -32768, -2**31), (127, 32767, 2**31 - 1)][i % 2]
+    p.d = bytes([i % 256, 255 - i % 256])
+    p.ok = i % 2 == 0
+    log.write_event(7_000_000 + i, "POSE", p.encode())
+log.close()
+"#;
+
+const PY_FLATTEN_FIXED_LOG: &str = r#"
+import json, math, sys, lcm
+from fx import pose_t
+def flat(prefix, v, out):
+    if hasattr(v, "__slots__"):
+        for name in v.__slots__:
+            flat(name if not prefix else prefix + "." + name, getattr(v, name), out)
+    elif isinstance(v, (list, tuple)):
+        for i, x in enumerate(v):
+            flat("%s[%d]" % (prefix, i), x, out)
+    elif isinstance(v, bytes):
+        for i, x in enumerate(v):
+            out["%s[%d]" % (prefix, i)] = x
+    elif isinstance(v, float):
+        out[prefix] = {"float": repr(v)}
+    else:
+        out[prefix] = v
+rows = []
+for e in lcm.EventLog(sys.argv[1], "r"):
+    cols = {}
+    flat("", pose_t.decode(e.data), cols)
+    rows.append({"t": e.timestamp, "cols": cols})
+print(json.dumps(rows))
+"#;
+
+/// Floats compared by value, NaN equal to NaN (Python prints `nan`, the CSV `NaN`).
+fn same_value(csv: &str, py: &Json) -> bool {
+    match py.get("float").and_then(Json::as_str) {
+        Some(p) => match (csv.parse::<f64>(), p.parse::<f64>()) {
+            (Ok(a), Ok(b)) => a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan()),
+            _ => false,
+        },
+        None => same_cell(csv, py),
+    }
+}
+
+#[test]
+fn export_of_a_fixed_size_type_matches_python_in_csv_and_json_lines() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let schemas = dir.path().join("schemas");
+    std::fs::create_dir_all(&schemas).expect("mkdir");
+    let schema = schemas.join("fx.lcm");
+    std::fs::write(&schema, FIXED_SCHEMA).expect("schema");
+    let py = dir.path().join("py");
+    check(
+        &Command::new(official("lcm-gen"))
+            .arg("-p")
+            .arg("--ppath")
+            .arg(&py)
+            .arg(&schema)
+            .output()
+            .expect("lcm-gen"),
+        "lcm-gen -p",
+    );
+    let log = dir.path().join("pose.lcm");
+    let log_s = log.to_str().expect("path");
+    run_py(PY_WRITE_FIXED_LOG, &[log_s], Some(&py));
+    let rows: Vec<Json> =
+        serde_json::from_str(&run_py(PY_FLATTEN_FIXED_LOG, &[log_s], Some(&py))).expect("json");
+    assert_eq!(rows.len(), 40);
+    let types = schemas.to_str().expect("path");
+    let mut outs = Vec::new();
+    for jobs in ["1", "2"] {
+        let out = dir.path().join(format!("out{jobs}"));
+        let out_s = out.to_str().expect("path").to_owned();
+        hsc_log(&[
+            "export", log_s, "--out", &out_s, "--types", types, "-j", jobs, "-q",
+        ]);
+        outs.push(out);
+    }
+    for name in ["POSE.csv", "POSE.jsonl"] {
+        let a = std::fs::read(outs[0].join(name)).expect("file");
+        let b = std::fs::read(outs[1].join(name)).expect("file");
+        assert!(a == b, "{name}: -j 1 and -j 2 differ");
+    }
+    let mut rdr = csv::Reader::from_path(outs[0].join("POSE.csv")).expect("csv");
+    let header: Vec<String> = rdr
+        .headers()
+        .expect("header")
+        .iter()
+        .map(str::to_owned)
+        .collect();
+    assert_eq!(
+        &header[..5],
+        [
+            "log_timestamp_us",
+            "utime",
+            "corners[0].x",
+            "corners[0].y",
+            "corners[1].x"
+        ]
+    );
+    let got: Vec<csv::StringRecord> = rdr.records().map(|r| r.expect("row")).collect();
+    assert_eq!(got.len(), rows.len());
+    let jsonl = std::fs::read_to_string(outs[0].join("POSE.jsonl")).expect("jsonl");
+    let lines: Vec<Json> = jsonl
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("json line"))
+        .collect();
+    assert_eq!(lines.len(), rows.len());
+    for ((row, py), line) in got.iter().zip(&rows).zip(&lines) {
+        assert_eq!(row[0], py["t"].to_string());
+        assert_eq!(line["timestamp_us"], py["t"]);
+        assert_eq!(line["type"], "fx.pose_t");
+        let cols = py["cols"].as_object().expect("cols");
+        assert_eq!(cols.len(), header.len() - 1);
+        for (i, h) in header.iter().enumerate().skip(1) {
+            let want = &cols[h];
+            assert!(same_value(&row[i], want), "{h}: {:?} vs {want}", &row[i]);
+        }
+        // JSON: the same values (non-finite floats as strings).
+        let v = &line["value"];
+        assert_eq!(v["utime"], cols["utime"]);
+        assert_eq!(v["c"], cols["c"]);
+        // The floats from the line's own text (serde_json's parser is not correctly rounded).
+        let raw = jsonl
+            .lines()
+            .nth(got.iter().position(|r| r == row).expect("row"))
+            .expect("line");
+        let m = &raw[raw.find("\"m\":[[").expect("m") + 6..];
+        let m = &m[..m.find("]]").expect("m end")];
+        let cells: Vec<&str> = m.split("],[").flat_map(|r| r.split(',')).collect();
+        assert_eq!(cells.len(), 6);
+        for (k, cell) in cells.iter().enumerate() {
+            let want = &cols[&format!("m[{}][{}]", k / 3, k % 3)];
+            assert!(
+                same_value(cell.trim_matches('"'), want),
+                "m #{k}: {cell} vs {want}"
+            );
+        }
+    }
+    assert!(jsonl.contains("\"NaN\"") && jsonl.contains("\"-inf\""));
+}

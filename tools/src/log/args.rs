@@ -35,8 +35,8 @@ Exit codes: 0 success (also after SIGINT/SIGTERM), 1 runtime failure, 2 usage er
 pub struct LogCli {
     #[command(flatten)]
     pub verbosity: Verbosity,
-    /// For `export --format mcap`: the drive scenario the session ran (hsc-drive TOML), drawn
-    /// as a foxglove.SceneUpdate on /hsc/track (road, lanes, both paths, obstacles).
+    /// For `export --format mcap` and `live`: the drive scenario (hsc-drive TOML), drawn as a
+    /// foxglove.SceneUpdate on /hsc/track (road, lanes, both paths, obstacles).
     #[arg(long, global = true, value_name = "FILE")]
     pub scenario: Option<PathBuf>,
     #[command(subcommand)]

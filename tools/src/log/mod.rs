@@ -42,7 +42,7 @@ pub fn run() -> anyhow::Result<ExitCode> {
         args::Command::Export(a) => formats::export::run(a, cli.scenario.as_deref(), quiet),
         args::Command::Play(a) => play::run(a, quiet),
         args::Command::Plot(a) => formats::plot::run(a),
-        args::Command::Live(a) => formats::live::run(a, quiet),
+        args::Command::Live(a) => formats::live::run(a, cli.scenario.as_deref(), quiet),
         args::Command::Synth(a) => synth::run(a),
     }
 }

@@ -596,6 +596,8 @@ fn live_relays_the_bus_to_a_foxglove_websocket_client() {
             "127.0.0.1:0",
             "--duration",
             "60",
+            "--scenario",
+            SCENARIO,
             "-q",
         ])
         .stdout(std::process::Stdio::piped())
@@ -646,7 +648,7 @@ fn live_relays_the_bus_to_a_foxglove_websocket_client() {
     let mut subscribed = false;
     let mut got: BTreeMap<u32, usize> = BTreeMap::new();
     let deadline = Instant::now() + Duration::from_secs(40);
-    while got.values().filter(|&&n| n >= 20).count() < 3 {
+    while got.values().filter(|&&n| n >= 20).count() < 3 || !got.contains_key(&103) {
         assert!(
             Instant::now() < deadline,
             "timed out: info {server_info}, channels {:?}, got {got:?}",
@@ -673,7 +675,7 @@ fn live_relays_the_bus_to_a_foxglove_websocket_client() {
                     }
                     _ => {}
                 }
-                let want = ["HSC_WHEEL_STATE", "HSC_VEHICLE_STATE", "/tf"];
+                let want = ["HSC_WHEEL_STATE", "HSC_VEHICLE_STATE", "/tf", "/hsc/track"];
                 if !subscribed && want.iter().all(|t| channels.contains_key(*t)) {
                     let subs: Vec<Json> = want
                         .iter()
@@ -703,6 +705,13 @@ fn live_relays_the_bus_to_a_foxglove_websocket_client() {
                     102 => {
                         assert_eq!(msg["parent_frame_id"], "world");
                         assert_eq!(msg["child_frame_id"], "vehicle");
+                    }
+                    103 => {
+                        // The scenario's static scene, sent once on subscribing.
+                        assert!(!got.contains_key(&103), "the scene twice");
+                        let e = &msg["entities"][0];
+                        assert_eq!(e["frame_id"], "world");
+                        assert!(!e["lines"].as_array().expect("lines").is_empty());
                     }
                     other => panic!("subscription {other} was never made"),
                 }

@@ -59,12 +59,13 @@ pub(crate) fn scan(
     bar: &ProgressBar,
 ) -> anyhow::Result<Shapes> {
     let mut shapes = Shapes::default();
+    let mut dec = Decoder::new(reg);
     for_each(
         files,
         filter,
         |n| bar.inc(n),
         |ch, ev| {
-            shapes.add(reg, ch, ev.data);
+            shapes.add_with(&mut dec, ch, ev.data);
             Ok(())
         },
     )?;

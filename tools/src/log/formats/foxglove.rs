@@ -247,7 +247,8 @@ mod tests {
                 assert_eq!(panel["followTf"], "vehicle");
                 for topic in panel["topics"].as_object().expect("topics").keys() {
                     assert!(
-                        [POSE_TOPIC, SCENE_TOPIC].contains(&topic.as_str()),
+                        [POSE_TOPIC, SCENE_TOPIC, super::super::scene::TRACK_TOPIC]
+                            .contains(&topic.as_str()),
                         "{topic}"
                     );
                 }

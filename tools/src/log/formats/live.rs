@@ -91,6 +91,8 @@ struct Hub {
     channels: Vec<Channel>,
     clients: Vec<SyncSender<Out>>,
     lost: u64,
+    /// Static messages (the scenario's scene) sent to whoever subscribes to their channel.
+    latched: Vec<(u32, u64, Arc<Vec<u8>>)>,
 }
 
 impl Hub {
@@ -116,7 +118,12 @@ impl Hub {
     }
 }
 
-pub fn run(args: &LiveArgs, quiet: bool) -> anyhow::Result<ExitCode> {
+pub fn run(
+    args: &LiveArgs,
+    scenario: Option<&std::path::Path>,
+    quiet: bool,
+) -> anyhow::Result<ExitCode> {
+    let scenario = scenario.map(super::scene::load).transpose()?;
     let reg = registry(args.types.types.as_deref())?;
     let docs = Docs::load(args.types.types.as_deref());
     let term = Arc::new(AtomicBool::new(false));
@@ -142,6 +149,28 @@ pub fn run(args: &LiveArgs, quiet: bool) -> anyhow::Result<ExitCode> {
         );
     }
     let hub = Arc::new(Mutex::new(Hub::default()));
+    if let Some(sc) = &scenario {
+        // The scene is static: advertised from the start and sent to each client that
+        // subscribes to it (stamped with the time the relay started).
+        let schema = view_schemas()
+            .into_iter()
+            .find(|(n, _)| *n == "foxglove.SceneUpdate")
+            .map(|(_, s)| s.to_string())
+            .unwrap_or_default();
+        let now_ns = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| u64::try_from(d.as_nanos()).unwrap_or(u64::MAX));
+        let body = serde_json::to_vec(&super::scene::track_scene(sc, now_ns))?;
+        let mut h = lock(&hub);
+        let id = h.channels.len() as u32 + 1;
+        h.advertise(Channel {
+            id,
+            topic: super::scene::TRACK_TOPIC.to_owned(),
+            schema_name: "foxglove.SceneUpdate".to_owned(),
+            schema,
+        });
+        h.latched.push((id, now_ns, Arc::new(body)));
+    }
     {
         let hub = Arc::clone(&hub);
         thread::Builder::new()
@@ -316,15 +345,28 @@ fn serve(stream: TcpStream, hub: &Mutex<Hub>) -> anyhow::Result<()> {
         }
         h.clients.push(tx);
     }
-    client_loop(&mut ws, &rx)
+    let latched = lock(hub).latched.clone();
+    client_loop(&mut ws, &rx, &latched)
 }
 
 /// Subscription ids by channel id, as the client asked.
-fn client_loop(ws: &mut WebSocket<TcpStream>, rx: &Receiver<Out>) -> anyhow::Result<()> {
+fn client_loop(
+    ws: &mut WebSocket<TcpStream>,
+    rx: &Receiver<Out>,
+    latched: &[(u32, u64, Arc<Vec<u8>>)],
+) -> anyhow::Result<()> {
     let mut subs: HashMap<u32, u32> = HashMap::new();
     loop {
         match ws.read() {
-            Ok(Message::Text(t)) => on_request(&t, &mut subs),
+            Ok(Message::Text(t)) => {
+                for ch in on_request(&t, &mut subs) {
+                    for (id, time_ns, json) in latched.iter().filter(|l| l.0 == ch) {
+                        if let Some(&sub) = subs.get(id) {
+                            ws.send(Message::binary(frame(sub, *time_ns, json)))?;
+                        }
+                    }
+                }
+            }
             Ok(Message::Close(_)) => return Ok(()),
             Ok(_) => {}
             Err(tungstenite::Error::Io(e))
@@ -348,12 +390,7 @@ fn client_loop(ws: &mut WebSocket<TcpStream>, rx: &Receiver<Out>) -> anyhow::Res
                     let Some(&sub) = subs.get(&channel) else {
                         continue;
                     };
-                    let mut frame = Vec::with_capacity(13 + json.len());
-                    frame.push(1u8);
-                    frame.extend_from_slice(&sub.to_le_bytes());
-                    frame.extend_from_slice(&time_ns.to_le_bytes());
-                    frame.extend_from_slice(&json);
-                    ws.send(Message::binary(frame))?;
+                    ws.send(Message::binary(frame(sub, time_ns, &json)))?;
                 }
             }
         }
@@ -362,9 +399,21 @@ fn client_loop(ws: &mut WebSocket<TcpStream>, rx: &Receiver<Out>) -> anyhow::Res
 
 /// `subscribe` / `unsubscribe`; anything else a client may send is ignored (this server
 /// advertises no capabilities).
-fn on_request(text: &str, subs: &mut HashMap<u32, u32>) {
+/// A binary message-data frame: opcode 1, subscription id, time (ns), payload.
+fn frame(sub: u32, time_ns: u64, json: &[u8]) -> Vec<u8> {
+    let mut f = Vec::with_capacity(13 + json.len());
+    f.push(1u8);
+    f.extend_from_slice(&sub.to_le_bytes());
+    f.extend_from_slice(&time_ns.to_le_bytes());
+    f.extend_from_slice(json);
+    f
+}
+
+/// Returns the channels newly subscribed to.
+fn on_request(text: &str, subs: &mut HashMap<u32, u32>) -> Vec<u32> {
+    let mut added = Vec::new();
     let Ok(req) = serde_json::from_str::<Json>(text) else {
-        return;
+        return added;
     };
     match req["op"].as_str() {
         Some("subscribe") => {
@@ -374,6 +423,7 @@ fn on_request(text: &str, subs: &mut HashMap<u32, u32>) {
                 };
                 if let (Ok(id), Ok(ch)) = (u32::try_from(id), u32::try_from(ch)) {
                     subs.insert(ch, id);
+                    added.push(ch);
                 }
             }
         }
@@ -386,4 +436,5 @@ fn on_request(text: &str, subs: &mut HashMap<u32, u32>) {
         }
         _ => {}
     }
+    added
 }

@@ -8,7 +8,7 @@ use anyhow::Context;
 use lcm::log::{EventRef, LogReader};
 use regex::Regex;
 
-use crate::schema::{Registry, Shape};
+use crate::schema::{Decoder, Registry, Shape};
 
 /// Calls `f` for every event of `files` in order whose channel passes `filter`; `progress`
 /// gets the bytes of log read so far in each file.
@@ -51,6 +51,26 @@ pub struct Shapes {
 
 impl Shapes {
     pub fn add(&mut self, reg: &Registry, channel: &str, data: &[u8]) {
+        self.add_with(&mut Decoder::new(reg), channel, data);
+    }
+
+    /// [`Shapes::add`] with a decoder kept across messages: a fixed-shape type's shape comes
+    /// from its first message on the channel, later ones are only validated (the schema
+    /// decoder's [`Decoder::validate_as`]: by length for fixed-size types).
+    pub fn add_with(&mut self, dec: &mut Decoder<'_>, channel: &str, data: &[u8]) {
+        let reg = dec.registry();
+        if let Ok(idx) = reg.type_index_of(data) {
+            if let Some(t) = reg.type_at(idx).filter(|t| t.is_fixed_shape()) {
+                let key = (channel.to_owned(), t.name.to_string());
+                if let Some(e) = self.by_key.get_mut(&key) {
+                    match dec.validate_as(idx, data) {
+                        Ok(()) => e.1 += 1,
+                        Err(_) => *self.undecodable.entry(key.0).or_default() += 1,
+                    }
+                    return;
+                }
+            }
+        }
         match reg.decode(data) {
             Ok((ty, v)) => {
                 let e = self

@@ -6,7 +6,7 @@
 //! `hsc-replay counterfactual`; read by `hsc-replay`, which refuses an incomplete bundle
 //! ([`check`]) with the name of what is missing.
 //!
-//! Pure apart from [`write`], [`load`], [`check`] and [`file_entry`] (file reads and writes).
+//! Pure apart from [`write()`], [`load`], [`check`] and [`file_entry`] (file reads and writes).
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};

@@ -40,6 +40,7 @@ pub fn binaries() -> Vec<Binary> {
         bin("hsc-calibrate", hsc_tools::calibrate::run::Args::command()),
         bin("hsc-drive", hsc_drive_tool::args::Cli::command()),
         bin("hsc-view", hsc_view_tool::args::Cli::command()),
+        bin("hsc-replay", hsc_replay::cli::ReplayCli::command()),
     ]
 }
 

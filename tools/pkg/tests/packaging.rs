@@ -307,7 +307,8 @@ fn every_binary_gets_a_man_page_and_bash_zsh_fish_completions_that_name_its_opti
             "hsc-bridge-emu",
             "hsc-calibrate",
             "hsc-drive",
-            "hsc-view"
+            "hsc-view",
+            "hsc-replay"
         ]
     );
     for b in &bins {
@@ -414,7 +415,7 @@ fn the_deb_holds_the_binaries_pages_completions_unit_conffiles_and_examples() {
             .arg(bin_dir())
             .arg("--out")
             .arg(out_dir.path())
-            .args(["--compression", "gzip"]),
+            .args(["--compression", "gzip", "--level", "1"]),
         "scripts/package-deb",
     );
     let deb = PathBuf::from(text(&built).trim());

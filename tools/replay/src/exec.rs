@@ -84,8 +84,10 @@ pub struct Execution {
 pub enum ExecError {
     #[error(transparent)]
     Replay(#[from] ReplayError),
-    #[error("the bundle's driver set is {0:?}: this build replays the simulated set")]
+    #[error("the bundle's driver set is {0:?}: this build replays \"sim\" and \"hardware\"")]
     DriverSet(String),
+    #[error("a hardware session replays from its recorded samples: {0}")]
+    Hardware(String),
     #[error(
         "a driving trial ([road] or [sim_human] source = \"bus\"): the world's inputs \
          (HSC_ROAD_TORQUE, HSC_SIM_HUMAN) are not journalled, and this build does not replay them"
@@ -99,9 +101,6 @@ pub fn execute(
     cfg: &Config,
     changes: &CommandChanges,
 ) -> Result<Execution, ExecError> {
-    if s.bundle.driver_set != "sim" {
-        return Err(ExecError::DriverSet(s.bundle.driver_set.clone()));
-    }
     use hsc_daemon::config::{RoadSource, SimHumanSource};
     if cfg.road().source == RoadSource::Bus || cfg.sim_human().source == SimHumanSource::Bus {
         return Err(ExecError::World);
@@ -111,7 +110,43 @@ pub fn execute(
         lockstep: s.bundle.clock.starts_with("lockstep"),
         hold: s.bundle.clock == "lockstep-hold",
     };
-    let mut r = Replay::sim(cfg, opts)?;
+    match s.bundle.driver_set.as_str() {
+        "sim" => run(s, changes, Replay::sim(cfg, opts)?, |_, _| {}),
+        "hardware" => {
+            // Every tick's encoder and grip sample comes from its recorded wheel state: a
+            // recording from the daemon's start with a wheel state on every tick.
+            let last = s.last_tick();
+            if !s.from_daemon_start {
+                return Err(ExecError::Hardware(
+                    "the recording does not start with the daemon (tick 0)".into(),
+                ));
+            }
+            if let Some(t) = (0..=last).find(|t| !s.samples.contains_key(t)) {
+                return Err(ExecError::Hardware(format!(
+                    "no recorded wheel state for tick {t} ([publish] wheel_state_decimation \
+                     must be 1)"
+                )));
+            }
+            let r = Replay::new(cfg, crate::playback::PlaybackSet::default(), opts)?;
+            run(s, changes, r, |r, t| {
+                let (counts, angle_rad, grip_n) = s.samples.get(&t).copied().unwrap_or_default();
+                r.drivers().set(
+                    Some(hsc_drivers::EncoderReading { counts, angle_rad }),
+                    Some(grip_n),
+                );
+            })
+        }
+        other => Err(ExecError::DriverSet(other.to_string())),
+    }
+}
+
+/// The re-execution proper on a built replay; `before_tick` feeds a playback set its samples.
+fn run<S: hsc_drivers::DriverSet>(
+    s: &Session,
+    changes: &CommandChanges,
+    mut r: Replay<S>,
+    mut before_tick: impl FnMut(&mut Replay<S>, u64),
+) -> Result<Execution, ExecError> {
     let period = r.period_ns();
     let (first, last) = (s.first_tick(), s.last_tick());
     let mut scratch = Vec::new();
@@ -158,6 +193,7 @@ pub fn execute(
             });
         }
         let actual = s.actual_ns.get(&t).copied().unwrap_or(t * period);
+        before_tick(&mut r, t);
         r.tick(t, actual, &mut outputs);
     }
     if s.shutdown_tick

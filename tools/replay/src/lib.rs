@@ -13,6 +13,7 @@
 //! - [`session`]: a bundle loaded for replay (manifest checked complete, inputs matched to
 //!   the journal, recorded outputs, epoch, window).
 //! - [`exec`]: the re-execution (and the changed trial commands of a counterfactual).
+//! - [`playback`]: a hardware session's driver set: each tick's recorded encoder and grip.
 //! - [`compare`]: field-by-field comparison, what is left out and why.
 //! - [`verify`]: `verify`'s replay, comparison and report.
 //! - [`counterfactual`]: variants, the counterfactual bundle, the metrics table, the parallel
@@ -23,6 +24,7 @@ pub mod cli;
 pub mod compare;
 pub mod counterfactual;
 pub mod exec;
+pub mod playback;
 pub mod session;
 pub mod verify;
 

@@ -60,6 +60,9 @@ pub struct Session {
     pub epoch_utime: i64,
     /// `actual_ns` of every tick with a recorded wheel state (real time: the telemetry stamps).
     pub actual_ns: BTreeMap<u64, u64>,
+    /// (encoder counts, angle, grip force) of every tick with a recorded wheel state: a
+    /// hardware session's samples.
+    pub samples: BTreeMap<u64, (i64, f64, f64)>,
     /// The log holds the daemon's start (event seq 0 at tick 0): replay from tick 0 without
     /// restored bookkeeping, compare from tick 0.
     pub from_daemon_start: bool,
@@ -138,6 +141,7 @@ pub fn load(dir: &Path) -> Result<Session, SessionError> {
     let mut payloads: BTreeMap<(String, i64), VecDeque<Vec<u8>>> = BTreeMap::new();
     let mut outputs: BTreeMap<&'static str, Vec<RecordedOutput>> = BTreeMap::new();
     let mut actual_ns = BTreeMap::new();
+    let mut samples = BTreeMap::new();
     let mut epoch: Option<i64> = None;
     let mut from_daemon_start = false;
     let mut shutdown_tick = None;
@@ -169,6 +173,7 @@ pub fn load(dir: &Path) -> Result<Session, SessionError> {
             "HSC_WHEEL_STATE" => wheel_state_t::decode(&ev.data).ok().map(|m| {
                 if let (Ok(t), Ok(a)) = (u64::try_from(m.tick), u64::try_from(m.actual_ns)) {
                     actual_ns.insert(t, a);
+                    samples.insert(t, (m.encoder_counts, m.angle_rad, m.grip_force_n));
                 }
                 epoch.get_or_insert(m.utime - m.actual_ns / 1000);
                 m.tick
@@ -234,6 +239,7 @@ pub fn load(dir: &Path) -> Result<Session, SessionError> {
         outputs,
         epoch_utime,
         actual_ns,
+        samples,
         from_daemon_start,
         shutdown_tick,
         log_inputs,

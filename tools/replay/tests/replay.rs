@@ -2,10 +2,12 @@
 //! rehearsal of 2 participants × 2 conditions, and a real-time run), then `verify` (passes;
 //! fails at the right tick naming the field when an input, the config or the seed differs),
 //! the refusal of a bundle without its journal, `counterfactual --condition fixed` equal to the
-//! real fixed rehearsal, and a sweep of 3 values on 4 bundles writing 12 bundles.
+//! real fixed rehearsal, a sweep of 3 values on 4 bundles writing 12 bundles, and the
+//! recordings of `hsc-log record --bundle` (the simulated set in real time, and the hardware
+//! set on `hsc-bridge-emu`) verifying from the daemon's start.
 //!
 //! The sessions run hscd on UDP multicast: only inside a private network namespace
-//! (`HSC_NETNS=1`, ttl=0; `scripts/test` makes it), ports 17961 (both rehearsals, one after the other) and 17962.
+//! (`HSC_NETNS=1`, ttl=0; `scripts/test` makes it), ports 17961 (both rehearsals, one after the other), 17962, 17964 and 17965.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -522,4 +524,92 @@ fn a_recording_from_the_daemon_start_verifies_identical() {
     let out = text(&o);
     assert_eq!(o.status.code(), Some(0), "{out}");
     assert!(out.contains("identical: 1000 ticks (0..=999)"), "{out}");
+}
+
+/// A hardware session on `hsc-bridge-emu` (the rig's microcontroller on a pseudo-terminal),
+/// recorded with `hsc-log record --bundle` from the daemon's start with a wheel state on every
+/// tick: replayed from its recorded encoder and grip samples, it verifies.
+#[test]
+fn a_hardware_emulator_session_verifies_identical() {
+    require_netns();
+    let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
+    let d = dir.path();
+    let url = "udpm://239.255.76.67:17965?ttl=0";
+    let link = d.join("tty");
+    let cal = d.join("rig.toml");
+    hsc_drivers::hardware::HardwareCalibration::nominal()
+        .save(&cal)
+        .unwrap_or_else(|e| panic!("{e}"));
+    let cfg = d.join("hscd.in.toml");
+    std::fs::write(
+        &cfg,
+        format!(
+            "[loop]\nrate_hz = 250\n[watchdog]\nencoder_timeout_s = 0.2\ngrip_timeout_s = 0.3\n\
+             motor_command_timeout_s = 0.2\nbridge_heartbeat_timeout_s = 0.3\n\
+             overrun_fault_s = 2.0\n[publish]\nwheel_state_decimation = 1\n\
+             [drivers]\nset = \"hardware\"\n[drivers.hardware]\ndevice = \"{}\"\n\
+             calibration = \"{}\"\n[lcm]\nurl = \"{url}\"\n",
+            link.display(),
+            cal.display()
+        ),
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    let journal = d.join("run.journal.jsonl");
+    let session = d.join("s");
+    std::fs::create_dir_all(&session).unwrap_or_else(|e| panic!("{e}"));
+    let _g = serial();
+    let mut emu = Command::new(bin("hsc-bridge-emu"))
+        .arg("--link")
+        .arg(&link)
+        .args(["--duration", "30", "-q"])
+        .stdout(std::process::Stdio::null())
+        .spawn()
+        .unwrap_or_else(|e| panic!("hsc-bridge-emu: {e}"));
+    let t0 = std::time::Instant::now();
+    while std::fs::symlink_metadata(&link).is_err() {
+        assert!(t0.elapsed().as_secs() < 10, "the emulator did not come up");
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    let rec = Command::new(bin("hsc-log"))
+        .args([
+            "record",
+            "-q",
+            "--lcm-url",
+            url,
+            "-c",
+            "HSC_.*",
+            "--duration",
+            "5",
+        ])
+        .arg("-o")
+        .arg(session.join("log.lcm"))
+        .arg("--bundle")
+        .arg("--daemon-config")
+        .arg(&cfg)
+        .arg("--journal")
+        .arg(&journal)
+        .spawn()
+        .unwrap_or_else(|e| panic!("hsc-log: {e}"));
+    std::thread::sleep(std::time::Duration::from_millis(500));
+    let o = Command::new(bin("hscd"))
+        .arg("--config")
+        .arg(&cfg)
+        .arg("--input-journal")
+        .arg(&journal)
+        .args(["--duration", "2.0"])
+        .env_remove("RUST_LOG")
+        .env_remove("HSC_CALIBRATION")
+        .output()
+        .unwrap_or_else(|e| panic!("hscd: {e}"));
+    let _ = emu.kill();
+    let _ = emu.wait();
+    assert!(o.status.success(), "hscd: {}", text(&o));
+    let o = rec.wait_with_output().unwrap_or_else(|e| panic!("{e}"));
+    assert!(o.status.success(), "hsc-log record: {}", text(&o));
+    let m = hsc_replay::bundle::check(&session).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(m.driver_set, "hardware");
+    let o = replay(&["verify", &session.display().to_string()]);
+    let out = text(&o);
+    assert_eq!(o.status.code(), Some(0), "{out}");
+    assert!(out.contains("identical: 500 ticks (0..=499)"), "{out}");
 }

@@ -7,7 +7,8 @@
 //! set on `hsc-bridge-emu`) verifying from the daemon's start.
 //!
 //! The sessions run hscd on UDP multicast: only inside a private network namespace
-//! (`HSC_NETNS=1`, ttl=0; `scripts/test` makes it), ports 17961 (both rehearsals, one after the other), 17962, 17964 and 17965.
+//! (`HSC_NETNS=1`, ttl=0; `scripts/test` makes it), ports 17961 (both rehearsals, one after
+//! the other), 17962, 17964 and 17965.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};

@@ -18,15 +18,18 @@ use regex::Regex;
 
 use super::columns::{cells, columns};
 use super::docs::{Docs, unit};
+use super::parquet_out::Collect;
 use super::session::{Shapes, for_each};
 use crate::cli::InvalidInput;
 use crate::log::args::TypesArg;
 use crate::log::input::{log_files, registry};
+use crate::schema::{Decoder, Scalar};
 use crate::sim::figures::model::{Figure, PALETTE, Panel, Series};
 use crate::sim::figures::render::write_png_and_svg;
 
-/// Points drawn per series at most.
-pub const MAX_POINTS: usize = 4000;
+/// Points drawn per series at most: about one per pixel column of the 900 px figure (more,
+/// and plotters' thick-line joins of near-vertical zig-zags overshoot the chart).
+pub const MAX_POINTS: usize = 800;
 
 #[derive(Debug, Args)]
 pub struct PlotArgs {
@@ -177,6 +180,7 @@ pub fn run(args: &PlotArgs) -> anyhow::Result<ExitCode> {
     }
 
     // Second pass: the values.
+    let mut dec = Decoder::new(&reg);
     let from = args.from.unwrap_or(f64::NEG_INFINITY);
     let to = args.to.unwrap_or(f64::INFINITY);
     let mut by_key: BTreeMap<(String, String), (Vec<usize>, crate::schema::Shape)> =
@@ -203,23 +207,31 @@ pub fn run(args: &PlotArgs) -> anyhow::Result<ExitCode> {
             if t < from || t > to {
                 return Ok(());
             }
-            let Ok((ty, v)) = reg.decode(ev.data) else {
+            let Some((tidx, ty)) = reg
+                .type_index_of(ev.data)
+                .ok()
+                .and_then(|i| reg.type_at(i).map(|t| (i, t)))
+            else {
                 return Ok(());
             };
-            let Some((idx, shape)) = by_key.get(&(ch.to_owned(), ty.to_owned())) else {
+            let Some((idx, shape)) = by_key.get(&(ch.to_owned(), ty.name.to_string())) else {
                 return Ok(());
             };
-            let mut row = Vec::with_capacity(shape.width());
-            cells(shape, &v, &mut row);
-            for &i in idx {
-                if let Some(y) = row
-                    .get(targets[i].col)
-                    .copied()
-                    .flatten()
-                    .and_then(|c| c.as_f64())
-                    .filter(|y| y.is_finite())
-                {
-                    targets[i].points.push((t, y));
+            if ty.is_fixed_shape() {
+                // The scalars in wire order are the columns.
+                let mut row = Collect(Vec::with_capacity(shape.width()));
+                if dec.visit_as(tidx, ev.data, &mut row).is_ok() {
+                    for &i in idx {
+                        let y = row.0.get(targets[i].col).and_then(scalar_f64);
+                        add_point(&mut targets[i], t, y);
+                    }
+                }
+            } else if let Ok((_, v)) = reg.decode(ev.data) {
+                let mut row = Vec::with_capacity(shape.width());
+                cells(shape, &v, &mut row);
+                for &i in idx {
+                    let y = row.get(targets[i].col).copied().flatten();
+                    add_point(&mut targets[i], t, y.and_then(|c| c.as_f64()));
                 }
             }
             Ok(())
@@ -295,6 +307,29 @@ fn figure(title: &str, targets: Vec<Target>, overlay: bool) -> Figure {
         })
         .collect();
     Figure::grid(title, 1, panels)
+}
+
+/// Adds a point if the value is finite (plotters cannot place NaN or infinity).
+fn add_point(target: &mut Target, t: f64, y: Option<f64>) {
+    if let Some(y) = y.filter(|y| y.is_finite()) {
+        target.points.push((t, y));
+    }
+}
+
+/// A numeric scalar as f64 (booleans 0/1, as [`crate::schema::Value::as_f64`]); strings none.
+fn scalar_f64(s: &Scalar<'_>) -> Option<f64> {
+    Some(match *s {
+        Scalar::I8(v) => f64::from(v),
+        Scalar::I16(v) => f64::from(v),
+        Scalar::I32(v) => f64::from(v),
+        // Lossy above 2^53, which is what plotting wants.
+        Scalar::I64(v) => v as f64,
+        Scalar::Byte(v) => f64::from(v),
+        Scalar::Bool(v) => f64::from(u8::from(v)),
+        Scalar::F32(v) => f64::from(v),
+        Scalar::F64(v) => v,
+        Scalar::Str(_) => return None,
+    })
 }
 
 /// At most `max` points: the minimum and the maximum of each of `max / 2` buckets in order.

@@ -13,6 +13,8 @@
 //! - [`scenario`]: intent functions, impedance profiles, the paper's 12 runs, TOML scenarios.
 //! - [`sim`]: the offline simulator (spec §5 order, RK4 with 1 ms substeps).
 //! - [`metrics`](mod@metrics): torques, authority share, means and RMS over named windows.
+//! - [`located`]: [`located::Located`], the one `file:line:col: key: message` error of the
+//!   workspace's TOML readers.
 
 mod bounded;
 mod clamp;
@@ -20,6 +22,7 @@ pub mod controller;
 mod horizon;
 pub mod impedance;
 mod linalg;
+pub mod located;
 pub mod metrics;
 pub mod plant;
 pub mod prediction;

@@ -1,6 +1,5 @@
 //! Config errors, and mapping them back to `file:line:col` and a dotted key.
 
-use std::fmt;
 use std::ops::Range;
 
 use toml::Spanned;
@@ -37,32 +36,9 @@ impl ConfigError {
     }
 }
 
-/// One problem, tied to a key where one is known.
-#[derive(Debug, Clone, PartialEq)]
-pub struct FieldError {
-    /// Where the config came from (a path, or a label such as `<builtin>`).
-    pub source_name: String,
-    /// 1-based line and column of the offending key or value, when the text shows it.
-    pub position: Option<(usize, usize)>,
-    /// Full dotted key, e.g. `limits.torque_max_nm` (empty when the problem has no key).
-    pub key: String,
-    /// What is wrong.
-    pub message: String,
-}
-
-impl fmt::Display for FieldError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{}", self.source_name)?;
-        if let Some((line, col)) = self.position {
-            write!(f, ":{line}:{col}")?;
-        }
-        if self.key.is_empty() {
-            write!(f, ": {}", self.message)
-        } else {
-            write!(f, ": {}: {}", self.key, self.message)
-        }
-    }
-}
+/// One problem, tied to a key where one is known: the workspace's one located error
+/// ([`hsc_control::located::Located`], which trial protocols use too).
+pub use hsc_control::located::Located as FieldError;
 
 fn join_lines(errors: &[FieldError]) -> String {
     errors

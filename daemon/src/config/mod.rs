@@ -49,7 +49,7 @@ impl Config {
             let locator = Locator::new(text);
             let span = e.span();
             ConfigError::Parse(FieldError {
-                source_name: source.to_owned(),
+                file: source.to_owned(),
                 position: span.as_ref().map(|s| line_col(text, s.start)),
                 key: span
                     .and_then(|s| locator.key_at(s.start))
@@ -88,7 +88,7 @@ impl Config {
         let mut errors: Vec<FieldError> = problems
             .into_iter()
             .map(|p| FieldError {
-                source_name: source.to_owned(),
+                file: source.to_owned(),
                 position: locator.and_then(|l| l.position_of(&p.key)),
                 key: p.key,
                 message: p.message,
@@ -200,7 +200,7 @@ impl Config {
             Some(p) => Ok(Some(std::path::PathBuf::from(p))),
             None if self.raw.drivers.set == DriverSet::Hardware => {
                 Err(ConfigError::Invalid(vec![FieldError {
-                    source_name: "<config>".to_owned(),
+                    file: "<config>".to_owned(),
                     position: None,
                     key: "drivers.hardware.calibration".to_owned(),
                     message: "required when drivers.set = hardware: the rig's calibration file \
@@ -224,7 +224,7 @@ impl Config {
             .map(|_| url.to_owned())
             .map_err(|e| {
                 ConfigError::Invalid(vec![FieldError {
-                    source_name: "<environment>".to_owned(),
+                    file: "<environment>".to_owned(),
                     position: None,
                     key: key.to_owned(),
                     message: e.to_string(),

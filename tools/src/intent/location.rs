@@ -49,7 +49,12 @@ pub fn key_path_at(text: &str, offset: usize) -> String {
     if !line_key.is_empty() {
         parts.push(line_key.clone());
     }
-    if !here.is_empty() && here != line_key {
+    // A value (`-1.0`, `5`) is not a key: only a bare key starting like an identifier counts.
+    let here_is_key = here
+        .chars()
+        .next()
+        .is_some_and(|c| c.is_ascii_alphabetic() || c == '_');
+    if here_is_key && here != line_key {
         parts.push(here);
     }
     if parts.is_empty() {

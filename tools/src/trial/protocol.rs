@@ -1,6 +1,6 @@
 //! The protocol TOML: participants, conditions, scenarios, repetitions, order, rest and the
 //! safety envelope. Parsed strictly (unknown keys are errors) and validated into [`Protocol`];
-//! errors name `file:line:col: key`.
+//! errors are [`Located`] (`file:line:col: key: message`), the workspace's one located error.
 
 use std::ops::Range;
 use std::path::Path;
@@ -11,7 +11,9 @@ use toml::Spanned;
 use hsc_control::{Impedance, Solver};
 use hsc_drive::participant::{ParticipantParams, ParticipantSpread};
 
-use crate::intent::location::{key_path_at, line_col};
+use hsc_control::located::Located;
+
+use crate::intent::location::key_path_at;
 
 /// How the cells (condition × scenario) are ordered for each participant.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
@@ -174,9 +176,9 @@ pub const MAX_TRIALS: u64 = 10_000;
 pub const DEFAULT_REHEARSE_TRIAL_S: f64 = 5.0;
 
 /// Reads and validates a protocol file.
-pub fn load(path: &Path) -> Result<Protocol, String> {
-    let text =
-        std::fs::read_to_string(path).map_err(|e| format!("reading {}: {e}", path.display()))?;
+pub fn load(path: &Path) -> Result<Protocol, Located> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| Located::in_file(&path.display().to_string(), format!("reading it: {e}")))?;
     let base = path.parent().unwrap_or(Path::new("."));
     parse(&text, &path.display().to_string(), base)
 }
@@ -192,18 +194,17 @@ pub fn fnv1a_hex(bytes: &[u8]) -> String {
 }
 
 /// Parses protocol text; `shown` names the file in errors, `base` resolves script paths.
-pub fn parse(text: &str, shown: &str, base: &Path) -> Result<Protocol, String> {
+pub fn parse(text: &str, shown: &str, base: &Path) -> Result<Protocol, Located> {
     let at = |span: Range<usize>, msg: &str| {
-        let (l, c) = line_col(text, span.start);
-        format!("{shown}:{l}:{c}: {}: {msg}", key_path_at(text, span.start))
+        Located::at(
+            shown,
+            text,
+            span.clone(),
+            key_path_at(text, span.start),
+            msg,
+        )
     };
-    let raw: RawProtocol = toml::from_str(text).map_err(|e| match e.span() {
-        Some(span) => {
-            let (l, c) = line_col(text, span.start);
-            format!("{shown}:{l}:{c}: {}", e.message())
-        }
-        None => format!("{shown}: {}", e.message()),
-    })?;
+    let raw: RawProtocol = toml::from_str(text).map_err(|e| Located::from_toml(shown, text, &e))?;
     let positive = |v: &Spanned<f64>, what: &str| {
         let x = *v.get_ref();
         if x.is_finite() && x > 0.0 {
@@ -264,7 +265,9 @@ pub fn parse(text: &str, shown: &str, base: &Path) -> Result<Protocol, String> {
             }
             None => PAPER_Z_A,
         };
-        check_name(c.name.get_ref()).map_err(|m| at(c.name.span(), &m))?;
+        if let Some(m) = name_problem(c.name.get_ref()) {
+            return Err(at(c.name.span(), &m));
+        }
         conditions.push(Condition {
             name: c.name.into_inner(),
             kind: c.kind,
@@ -274,14 +277,16 @@ pub fn parse(text: &str, shown: &str, base: &Path) -> Result<Protocol, String> {
         });
     }
     if has_duplicates(conditions.iter().map(|c| &c.name)) {
-        return Err(format!("{shown}: condition names must be unique"));
+        return Err(Located::in_file(shown, "condition names must be unique"));
     }
     if raw.scenarios.get_ref().is_empty() {
         return Err(at(raw.scenarios.span(), "at least one scenario"));
     }
     let mut scenarios = Vec::new();
     for s in raw.scenarios.into_inner() {
-        check_name(s.name.get_ref()).map_err(|m| at(s.name.span(), &m))?;
+        if let Some(m) = name_problem(s.name.get_ref()) {
+            return Err(at(s.name.span(), &m));
+        }
         let source = match (&s.script, &s.drive) {
             (Some(script), None) => {
                 let written = script.get_ref();
@@ -350,7 +355,7 @@ pub fn parse(text: &str, shown: &str, base: &Path) -> Result<Protocol, String> {
         None => None,
     };
     if has_duplicates(scenarios.iter().map(|s| &s.name)) {
-        return Err(format!("{shown}: scenario names must be unique"));
+        return Err(Located::in_file(shown, "scenario names must be unique"));
     }
     let repetitions = match &raw.repetitions {
         Some(r) if *r.get_ref() == 0 => return Err(at(r.span(), "must be >= 1")),
@@ -359,15 +364,19 @@ pub fn parse(text: &str, shown: &str, base: &Path) -> Result<Protocol, String> {
     };
     let cells = conditions.len() * scenarios.len();
     if cells > MAX_CELLS {
-        return Err(format!(
-            "{shown}: {cells} condition x scenario cells; at most {MAX_CELLS} (a Latin square \
-             over them is cells x cells)"
+        return Err(Located::in_file(
+            shown,
+            format!(
+                "{cells} condition x scenario cells; at most {MAX_CELLS} (a Latin square over \
+                 them is cells x cells)"
+            ),
         ));
     }
     let total = cells as u64 * participants.len() as u64 * u64::from(repetitions);
     if total > MAX_TRIALS {
-        return Err(format!(
-            "{shown}: {total} trials (cells x participants x repetitions); at most {MAX_TRIALS}"
+        return Err(Located::in_file(
+            shown,
+            format!("{total} trials (cells x participants x repetitions); at most {MAX_TRIALS}"),
         ));
     }
     let rest_s = match &raw.rest_s {
@@ -414,18 +423,13 @@ pub fn parse(text: &str, shown: &str, base: &Path) -> Result<Protocol, String> {
     })
 }
 
-fn check_name(name: &str) -> Result<(), String> {
-    if !name.is_empty()
+/// What is wrong with a condition or scenario name, if anything (it names folders).
+fn name_problem(name: &str) -> Option<String> {
+    let ok = !name.is_empty()
         && name
             .chars()
-            .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
-    {
-        Ok(())
-    } else {
-        Err(format!(
-            "name {name:?}: use letters, digits, '-' or '_' (it names folders)"
-        ))
-    }
+            .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_');
+    (!ok).then(|| format!("name {name:?}: use letters, digits, '-' or '_' (it names folders)"))
 }
 
 fn has_duplicates<'a>(items: impl Iterator<Item = &'a String>) -> bool {

@@ -46,7 +46,7 @@ pub struct RunOptions {
 }
 
 pub fn run(opts: &RunOptions) -> anyhow::Result<ExitCode> {
-    let p = super::protocol::load(&opts.protocol).map_err(InvalidInput)?;
+    let p = super::protocol::load(&opts.protocol).map_err(|e| InvalidInput(e.to_string()))?;
     std::fs::create_dir_all(&opts.out)
         .with_context(|| format!("creating {}", opts.out.display()))?;
     let mut progress = Progress::load_or_new(&opts.out, &p.text_hash)?;

@@ -100,30 +100,56 @@ fn results(out: &Path) -> Vec<serde_json::Value> {
 fn protocol_errors_name_file_line_col_and_key() {
     let base = Path::new(".");
     let text = protocol_text("\"P1\"", "fixed", 1.0, &["noncoop"]).replace("seed = 5", "seeed = 5");
-    let e = parse(&text, "p.toml", base).err().unwrap_or_default();
+    let e = parse(&text, "p.toml", base)
+        .err()
+        .map(|e| e.to_string())
+        .unwrap_or_default();
     assert!(e.starts_with("p.toml:4:1:") && e.contains("seeed"), "{e}");
     let text = protocol_text("\"P1\"", "fixed", 1.0, &["noncoop"])
         .replace("rest_s = 30.0", "rest_s = -1.0");
-    let e = parse(&text, "p.toml", base).err().unwrap_or_default();
+    // The located error's parts, as well as its text.
+    let located = parse(&text, "p.toml", base).err();
+    assert!(
+        located
+            .as_ref()
+            .is_some_and(|l| l.file == "p.toml" && l.key == "rest_s" && l.position.is_some()),
+        "{located:?}"
+    );
+    let e = parse(&text, "p.toml", base)
+        .err()
+        .map(|e| e.to_string())
+        .unwrap_or_default();
     assert!(e.starts_with("p.toml:5:") && e.contains("rest_s"), "{e}");
     let text = protocol_text("\"P1\"", "sideways", 1.0, &["noncoop"]);
-    let e = parse(&text, "p.toml", base).err().unwrap_or_default();
+    let e = parse(&text, "p.toml", base)
+        .err()
+        .map(|e| e.to_string())
+        .unwrap_or_default();
     assert!(
         e.contains("p.toml:3:") && e.contains("balanced_latin_square"),
         "{e}"
     );
     let text = protocol_text("\"P1\", \"P1\"", "fixed", 1.0, &["noncoop"]);
-    let e = parse(&text, "p.toml", base).err().unwrap_or_default();
+    let e = parse(&text, "p.toml", base)
+        .err()
+        .map(|e| e.to_string())
+        .unwrap_or_default();
     assert!(e.contains("unique"), "{e}");
     let text = protocol_text("\"P1\"", "fixed", 1.0, &["noncoop"])
         .replace("seed = 5", "seed = 5\nrepetitions = 4000000000");
-    let e = parse(&text, "p.toml", base).err().unwrap_or_default();
+    let e = parse(&text, "p.toml", base)
+        .err()
+        .map(|e| e.to_string())
+        .unwrap_or_default();
     assert!(
         e.contains("8000000000 trials") && e.contains("at most 10000"),
         "{e}"
     );
     let text = protocol_text("\"P1\"", "fixed", 1.0, &["nosuch"]);
-    let e = parse(&text, "p.toml", base).err().unwrap_or_default();
+    let e = parse(&text, "p.toml", base)
+        .err()
+        .map(|e| e.to_string())
+        .unwrap_or_default();
     assert!(e.contains("scenarios") && e.contains("nosuch"), "{e}");
 }
 

@@ -23,6 +23,14 @@ pub fn run(args: &ExportArgs, scenario: Option<&Path>, quiet: bool) -> anyhow::R
         .format
         .iter()
         .any(|f| matches!(f, Format::Csv | Format::Jsonl | Format::Both));
+    if (text || parquet) && args.out.extension().is_some_and(|e| e == "mcap") {
+        return Err(crate::cli::InvalidInput(format!(
+            "--out {}: CSV, JSON lines and Parquet go into a directory; export MCAP to a file \
+             on its own (--format mcap) or give a directory for all of them",
+            args.out.display()
+        ))
+        .into());
+    }
     if text {
         let code = crate::log::export::run(args, quiet)?;
         if code != ExitCode::SUCCESS {

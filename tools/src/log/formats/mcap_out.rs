@@ -316,3 +316,54 @@ fn manifest_metadata(log: &Path) -> Option<BTreeMap<String, String>> {
             .collect(),
     )
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn plan_names_one_file_or_one_per_trial_folder() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let root = dir.path();
+        for t in ["P01/trial-000-a", "P01/trial-001-b", "P02/trial-000-a"] {
+            std::fs::create_dir_all(root.join("run").join(t)).expect("dir");
+            std::fs::write(root.join("run").join(t).join("log.lcm"), b"").expect("log");
+            std::fs::write(
+                root.join("run").join(t).join("log.lcm.manifest.json"),
+                b"{}",
+            )
+            .expect("manifest");
+        }
+        // Rotated parts of one trial go into one file, in order.
+        std::fs::write(root.join("run/P02/trial-000-a/log.lcm.01"), b"").expect("part");
+        let jobs = plan(&[root.join("run")], &root.join("out")).expect("plan");
+        let outs: Vec<_> = jobs
+            .iter()
+            .map(|j| j.out.strip_prefix(root).expect("under root").to_owned())
+            .collect();
+        assert_eq!(
+            outs,
+            [
+                "out/P01/trial-000-a.mcap",
+                "out/P01/trial-001-b.mcap",
+                "out/P02/trial-000-a.mcap"
+            ]
+            .map(PathBuf::from)
+        );
+        assert_eq!(jobs[2].logs.len(), 2, "{:?}", jobs[2].logs);
+        assert!(jobs[2].logs[0].ends_with("log.lcm"));
+
+        let s = root.join("s.lcm");
+        let one = plan(std::slice::from_ref(&s), &root.join("x.mcap")).expect("plan");
+        assert_eq!(
+            one,
+            [Job {
+                out: root.join("x.mcap"),
+                logs: vec![s.clone()]
+            }]
+        );
+        let in_dir = plan(std::slice::from_ref(&s), &root.join("d")).expect("plan");
+        assert_eq!(in_dir[0].out, root.join("d/s.mcap"));
+        assert!(plan(&[root.join("run")], &root.join("x.mcap")).is_err());
+    }
+}

@@ -396,7 +396,9 @@ impl<'p> Formatter<'p> {
             if self.csv {
                 if let Some((Some(idx), Some(file))) = route.map(|r| (r.ty, r.csv)) {
                     let slot = *csv_at[file].get_or_insert_with(|| {
-                        chunks.csv.push((file, self.pool.take(), 0));
+                        chunks
+                            .csv
+                            .push((file, self.pool.take((false, file as u32)), 0));
                         chunks.csv.len() - 1
                     });
                     let (_, out, rows) = &mut chunks.csv[slot];
@@ -427,7 +429,9 @@ impl<'p> Formatter<'p> {
                     json_at.resize(ch + 1, None);
                 }
                 let slot = *json_at[ch].get_or_insert_with(|| {
-                    chunks.jsonl.push((e.channel, self.pool.take(), 0));
+                    chunks
+                        .jsonl
+                        .push((e.channel, self.pool.take((true, e.channel)), 0));
                     chunks.jsonl.len() - 1
                 });
                 let (_, out, lines) = &mut chunks.jsonl[slot];
@@ -469,32 +473,37 @@ const FILE_BUFFER: usize = 64 << 10;
 
 /// Output buffers handed back by the writer for the formatters to fill again: a batch's chunk
 /// of a busy file is megabytes, and a fresh one would grow by doubling (copying) and fault in
-/// new pages every batch.
+/// new pages every batch. Kept per output (CSV file number or JSON-lines channel), so a quiet
+/// channel's chunk never holds a busy one's megabytes.
 #[derive(Debug, Default)]
-struct BufferPool(std::sync::Mutex<Vec<Vec<u8>>>);
+struct BufferPool(std::sync::Mutex<(HashMap<PoolKey, Vec<Vec<u8>>>, usize)>);
 
-/// Buffers kept (more are dropped; memory stays bounded by the batches in flight).
-const POOL_MAX: usize = 64;
-/// Larger buffers are not kept.
-const POOL_BUFFER_MAX: usize = 32 << 20;
+/// (is JSON lines, CSV file number or channel number).
+type PoolKey = (bool, u32);
+
+/// Capacity kept in the pool, in bytes (more is freed: memory stays bounded by the batches in
+/// flight, and the pool adds at most this).
+const POOL_BYTES: usize = 16 << 20;
 
 impl BufferPool {
-    fn take(&self) -> Vec<u8> {
+    fn take(&self, key: PoolKey) -> Vec<u8> {
         self.0
             .lock()
             .ok()
-            .and_then(|mut p| p.pop())
+            .and_then(|mut p| {
+                let b = p.0.get_mut(&key)?.pop()?;
+                p.1 -= b.capacity();
+                Some(b)
+            })
             .unwrap_or_else(|| Vec::with_capacity(64 * 1024))
     }
 
-    fn give(&self, mut b: Vec<u8>) {
-        if b.capacity() > POOL_BUFFER_MAX {
-            return;
-        }
+    fn give(&self, key: PoolKey, mut b: Vec<u8>) {
         b.clear();
         if let Ok(mut p) = self.0.lock() {
-            if p.len() < POOL_MAX {
-                p.push(b);
+            if p.1 + b.capacity() <= POOL_BYTES {
+                p.1 += b.capacity();
+                p.0.entry(key).or_default().push(b);
             }
         }
     }
@@ -551,7 +560,7 @@ impl<'p> Outputs<'p> {
                     .with_context(|| format!("writing {name}"))?;
                 *n += rows;
             }
-            self.pool.give(bytes);
+            self.pool.give((false, id as u32), bytes);
         }
         for (ch, bytes, lines) in chunks.jsonl {
             let channel = chunks.channels.get(ch as usize).map_or("", |c| c);
@@ -572,7 +581,7 @@ impl<'p> Outputs<'p> {
             if let Some((_, n)) = self.jsonl_rows.get_mut(channel) {
                 *n += lines;
             }
-            self.pool.give(bytes);
+            self.pool.give((true, ch), bytes);
         }
         Ok(())
     }

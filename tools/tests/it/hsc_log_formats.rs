@@ -442,10 +442,17 @@ fn mcap_from_a_run_folder_gives_one_file_per_trial() {
         let src = if i == 0 { &fx.synth } else { &fx.demo };
         std::fs::copy(src, d.join("log.lcm")).expect("copy");
         std::fs::write(d.join("trial.json"), "{}").expect("trial.json");
+        if i == 0 {
+            // hsc-trial's copy of the drive scenario: the trial's MCAP draws that road.
+            std::fs::copy(SCENARIO, d.join("scenario.toml")).expect("scenario copy");
+        }
     }
     let out = fx.root.join("mcaps");
     let text = export(&run, &out, &fx.types, "mcap");
-    for (t, log) in [("trial-000-a", &fx.synth), ("trial-001-b", &fx.demo)] {
+    for (t, log, scenes) in [
+        ("trial-000-a", &fx.synth, Some(1)),
+        ("trial-001-b", &fx.demo, None),
+    ] {
         let mcap = out.join("P01").join(format!("{t}.mcap"));
         assert!(
             mcap.exists(),
@@ -453,7 +460,7 @@ fn mcap_from_a_run_folder_gives_one_file_per_trial() {
             mcap.display()
         );
         let types = channel_types(log, &fx.types);
-        run_py(
+        let got: Json = serde_json::from_str(&run_py(
             PY_MCAP_CHECK,
             &[
                 mcap.to_str().expect("path"),
@@ -461,7 +468,9 @@ fn mcap_from_a_run_folder_gives_one_file_per_trial() {
                 &types.to_string(),
             ],
             Some(&fx.pytypes),
-        );
+        ))
+        .expect("python JSON");
+        assert_eq!(got["counts"]["/hsc/track"].as_u64(), scenes, "{t}: {got}");
     }
 }
 

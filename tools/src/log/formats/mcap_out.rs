@@ -123,9 +123,14 @@ pub fn export(args: &ExportArgs, scenario: Option<&Path>, quiet: bool) -> anyhow
         }
         let bar = super::export::progress(quiet, total_bytes(&job.logs));
         bar.set_message("mcap");
-        let counts = write_one(&reg, &docs, filter.as_ref(), scenario.as_ref(), &job, |n| {
-            bar.inc(n)
-        })?;
+        // Without --scenario, a trial folder's own copy of its drive scenario draws the scene:
+        // each trial of a run folder gets the road it was driven on.
+        let own = match &scenario {
+            Some(_) => None,
+            None => trial_scenario(&job),
+        };
+        let scene = scenario.as_ref().or(own.as_ref());
+        let counts = write_one(&reg, &docs, filter.as_ref(), scene, &job, |n| bar.inc(n))?;
         bar.finish_and_clear();
         println!(
             "{} ({} messages on {} channels)",
@@ -140,6 +145,24 @@ pub fn export(args: &ExportArgs, scenario: Option<&Path>, quiet: bool) -> anyhow
         }
     }
     Ok(())
+}
+
+/// The drive scenario hsc-trial copied into the folder of the job's logs (`scenario.toml`), if
+/// there is one. A copy that no longer loads is reported and the MCAP is written without the
+/// scene: the messages are the export's point, the scene is a view.
+fn trial_scenario(job: &Job) -> Option<hsc_drive::Scenario> {
+    let dir = job.logs.first()?.parent()?;
+    let path = dir.join(crate::trial::drive::SCENARIO_FILE);
+    if !path.is_file() {
+        return None;
+    }
+    match super::scene::load(&path) {
+        Ok(sc) => Some(sc),
+        Err(e) => {
+            tracing::warn!(path = %path.display(), "no drive scene in the MCAP: {e:#}");
+            None
+        }
+    }
 }
 
 /// What one MCAP got.

@@ -23,8 +23,8 @@ use std::sync::Arc;
 use hsc_control::Controller;
 use hsc_drivers::{DriverSet, FaultPlan, SimRig};
 use hsc_lcmtypes::hsc::{
-    authority_t, automation_intent_t, estop_t, event_t, human_intent_t, status_t, trial_cmd_t,
-    wheel_state_t,
+    authority_t, automation_intent_t, estop_t, event_t, human_intent_t, road_torque_t, sim_human_t,
+    status_t, trial_cmd_t, wheel_state_t,
 };
 use lcm::Message;
 
@@ -32,7 +32,7 @@ use crate::bus::inputs::loop_command;
 use crate::bus::publish::{
     PublisherInfo, authority_message, event_message, status_message, wheel_message,
 };
-use crate::bus::validate::{self, CommandLimits, SeqTracker};
+use crate::bus::validate::{self, CommandLimits, RoadLimits, SeqTracker};
 use crate::config::Config;
 use crate::runtime::io::{AppliedRecord, InputChannel};
 use crate::runtime::params::sim_config;
@@ -70,10 +70,35 @@ pub struct ReplayOptions {
 /// One recorded input, as it crossed the bus: its payload and its receive time.
 #[derive(Debug, Clone, Copy)]
 pub enum Input<'a> {
-    HumanIntent { data: &'a [u8], recv_utime: i64 },
-    AutomationIntent { data: &'a [u8], recv_utime: i64 },
-    TrialCmd { data: &'a [u8], recv_utime: i64 },
-    EStop { data: &'a [u8], recv_utime: i64 },
+    HumanIntent {
+        data: &'a [u8],
+        recv_utime: i64,
+    },
+    AutomationIntent {
+        data: &'a [u8],
+        recv_utime: i64,
+    },
+    TrialCmd {
+        data: &'a [u8],
+        recv_utime: i64,
+    },
+    EStop {
+        data: &'a [u8],
+        recv_utime: i64,
+    },
+    RoadTorque {
+        data: &'a [u8],
+        recv_utime: i64,
+    },
+    SimHuman {
+        data: &'a [u8],
+        recv_utime: i64,
+    },
+    /// A CMD_ESTOP's flag, at the tick the loop acted on it (the journal's `estop_flag` line;
+    /// `seq`: the command's). The command itself is fed as [`Input::TrialCmd`] at its own tick.
+    EStopFlag {
+        seq: i64,
+    },
 }
 
 /// What the publisher would have sent (and the journal line it would have written).
@@ -144,11 +169,15 @@ pub struct Replay<S: DriverSet> {
     shared: Arc<Shared>,
     info: PublisherInfo,
     limits: CommandLimits,
+    /// `[road]` gain and bound (the road intake's validation).
+    road: RoadLimits,
     /// The command task's sender table (a stale seq is refused the same way).
     cmd_seqs: SeqTracker,
     hold: bool,
     /// A command was fed for the next tick (with `hold`: `hold_wait` takes it first).
     command_fed: bool,
+    /// ... and regardless of `hold` (an E-stop flag fed after it acts after the commands).
+    command_fed_this_tick: bool,
 }
 
 /// Outputs buffered per tick at most (far more than one tick makes).
@@ -198,14 +227,20 @@ impl<S: DriverSet> Replay<S> {
             z_max: cfg.controller().z_max,
             controller: controller_config(cfg),
         };
+        let road = RoadLimits {
+            gain: cfg.road().gain,
+            max_nm: cfg.road().max_nm,
+        };
         Ok(Self {
             core,
             shared,
             info,
             limits,
+            road,
             cmd_seqs: SeqTracker::default(),
             hold: lockstep && opts.hold,
             command_fed: false,
+            command_fed_this_tick: false,
         })
     }
 
@@ -276,6 +311,7 @@ impl<S: DriverSet> Replay<S> {
                 let fresh = self.cmd_seqs.check(&m.source, m.seq);
                 let (cmd, _) = loop_command(&m, recv_utime, fresh, &self.limits);
                 self.command_fed = true;
+                self.command_fed_this_tick = true;
                 if inputs.commands.push(cmd).is_err() {
                     return Err(bad(
                         ch,
@@ -283,10 +319,46 @@ impl<S: DriverSet> Replay<S> {
                         "more commands on one tick than the queue holds",
                     ));
                 }
-                if m.command == trial_cmd_t::CMD_ESTOP && !inputs.estop.load(ORD) {
-                    inputs.estop_seq.store(m.seq, ORD);
+                // A CMD_ESTOP's flag is raised by its own journal line ([`Input::EStopFlag`]),
+                // at the tick the daemon acted on it: the bus raises it on receipt, and inside
+                // a lockstep trial the loop sees it while waiting, ticks before it answers the
+                // command at the next sample gate.
+            }
+            Input::EStopFlag { seq } => {
+                // Journal order: after a command of its tick, the loop saw the flag after the
+                // tick's commands (waiting inside a lockstep trial); else at the tick's top.
+                if self.command_fed_this_tick {
+                    self.core.replay_estop_after_commands = Some(seq);
+                } else if !inputs.estop.load(ORD) {
+                    inputs.estop_seq.store(seq, ORD);
                     inputs.estop_via_command.store(true, ORD);
                     inputs.estop.store(true, ORD);
+                }
+            }
+            Input::RoadTorque { data, recv_utime } => {
+                // As `bus::inputs::RoadIntake` (a journalled message passed its seq check).
+                let ch = crate::bus::ROAD_TORQUE;
+                let m = road_torque_t::decode(data).map_err(|e| bad(ch, -1, &e.to_string()))?;
+                let (s, _clipped) = validate::road_torque(&m, recv_utime, &self.road)
+                    .map_err(|w| bad(ch, m.seq, w))?;
+                if inputs.road.push(s).is_err() {
+                    return Err(bad(
+                        ch,
+                        m.seq,
+                        "more road torques on one tick than the queue holds",
+                    ));
+                }
+            }
+            Input::SimHuman { data, recv_utime } => {
+                let ch = crate::bus::SIM_HUMAN;
+                let m = sim_human_t::decode(data).map_err(|e| bad(ch, -1, &e.to_string()))?;
+                let s = validate::sim_human(&m, recv_utime).map_err(|w| bad(ch, m.seq, w))?;
+                if inputs.sim_human.push(s).is_err() {
+                    return Err(bad(
+                        ch,
+                        m.seq,
+                        "more sim-human messages on one tick than the queue holds",
+                    ));
                 }
             }
             Input::EStop { data, .. } => {
@@ -310,6 +382,7 @@ impl<S: DriverSet> Replay<S> {
             // Never called without one (it would wait for a command that cannot come).
             self.core.hold_wait(scheduled);
         }
+        self.command_fed_this_tick = false;
         self.core.tick(tick, scheduled, actual_ns);
         self.core.record_work(0, false);
         self.drain(out);
@@ -357,6 +430,9 @@ pub fn applied_channel(a: &AppliedRecord) -> &'static str {
         InputChannel::AutomationIntent => crate::bus::AUTOMATION_INTENT,
         InputChannel::TrialCmd => crate::bus::TRIAL_CMD,
         InputChannel::EStop => crate::bus::ESTOP,
+        InputChannel::RoadTorque => crate::bus::ROAD_TORQUE,
+        InputChannel::SimHuman => crate::bus::SIM_HUMAN,
+        InputChannel::EStopFlag => crate::runtime::io::ESTOP_FLAG,
     }
 }
 
@@ -374,6 +450,142 @@ mod tests {
         }
         .encode()
         .unwrap_or_else(|e| panic!("{e}"))
+    }
+
+    fn cmd(seq: i64, command: i8) -> trial_cmd_t {
+        trial_cmd_t {
+            utime: 1,
+            seq,
+            command,
+            source: "test".into(),
+            condition: trial_cmd_t::CONDITION_FIXED,
+            epsilon_nm: 0.1,
+            solver: trial_cmd_t::SOLVER_CLAMP,
+            fixed_b_a_nms_per_rad: 0.01,
+            fixed_k_a_nm_per_rad: 1.0,
+            trial_id: 1,
+            ..Default::default()
+        }
+    }
+
+    fn manual_clock() -> Config {
+        let mut raw = Config::default().into_raw();
+        raw.loop_.clock = crate::config::ClockKind::Manual;
+        Config::from_raw(raw).unwrap_or_else(|e| panic!("{e}"))
+    }
+
+    /// A CMD_ESTOP inside a lockstep trial, as the daemon takes it: the bus raises the flag
+    /// while the loop waits for the trial's intents, the loop E-stops on that tick and answers
+    /// the command on the next. Fed the journal this run wrote (the `estop_flag` line included),
+    /// a replay makes the same messages: the E-stop at the flag's tick, not the command's.
+    #[test]
+    fn a_cmd_estop_inside_a_lockstep_trial_replays_at_the_flags_tick() {
+        let cfg = manual_clock();
+        let opts = ReplayOptions {
+            epoch_utime: 1_000_000,
+            lockstep: true,
+            hold: false,
+        };
+        let payload = |c: &trial_cmd_t| c.encode().unwrap_or_else(|e| panic!("{e}"));
+        let (arm, start, estop) = (
+            payload(&cmd(1, trial_cmd_t::CMD_ARM)),
+            payload(&cmd(2, trial_cmd_t::CMD_START_TRIAL)),
+            cmd(3, trial_cmd_t::CMD_ESTOP),
+        );
+        let feed_at = |r: &mut Replay<SimRig>, t: u64| {
+            let data = match t {
+                10 => &arm,
+                20 => &start,
+                _ => return,
+            };
+            r.feed(Input::TrialCmd {
+                data,
+                recv_utime: 1_000_000,
+            })
+            .unwrap_or_else(|e| panic!("{e}"));
+        };
+
+        // The live run: a loop that waits (up to 5 s) for the trial's first intents, and a bus
+        // thread that raises the flag once the wait started (the loop wakes the publisher then)
+        // and queues the command.
+        let mut live = Replay::sim(&cfg, opts).unwrap_or_else(|e| panic!("{e}"));
+        live.core
+            .set_lockstep(Some(std::time::Duration::from_secs(5)));
+        let (tx, rx) = std::sync::mpsc::channel();
+        let shared = live.shared.clone();
+        let limits = live.limits;
+        let sent = estop.clone();
+        let mut bus = Some(std::thread::spawn(move || {
+            shared.outputs.wake_publisher.register_current();
+            let _ = tx.send(());
+            std::thread::park();
+            let inputs = &shared.inputs;
+            inputs.estop_seq.store(sent.seq, ORD);
+            inputs.estop_via_command.store(true, ORD);
+            inputs.estop.store(true, ORD);
+            let (c, _) = loop_command(&sent, 1_000_000, true, &limits);
+            assert!(inputs.commands.push(c).is_ok());
+        }));
+        rx.recv().unwrap_or_else(|e| panic!("{e}"));
+        let mut rec = Vec::new();
+        for t in 0..40u64 {
+            feed_at(&mut live, t);
+            live.tick(t, t * live.period_ns(), &mut rec);
+            if t == 20
+                && let Some(b) = bus.take()
+            {
+                b.join().unwrap_or_else(|_| panic!("bus thread"));
+            }
+        }
+        let journal: Vec<_> = rec
+            .iter()
+            .filter_map(|o| match o {
+                Output::Applied(a) => Some((a.tick, applied_channel(a), a.seq)),
+                _ => None,
+            })
+            .collect();
+        assert_eq!(
+            journal,
+            vec![
+                (10, crate::bus::TRIAL_CMD, 1),
+                (20, crate::bus::TRIAL_CMD, 2),
+                (20, crate::runtime::io::ESTOP_FLAG, 3),
+                (21, crate::bus::TRIAL_CMD, 3),
+            ]
+        );
+        let estop_tick = |out: &[Output]| {
+            out.iter().find_map(|o| match o {
+                Output::Event(e)
+                    if e.kind == event_t::KIND_TRANSITION && e.text.starts_with("ESTOP") =>
+                {
+                    Some(e.tick)
+                }
+                _ => None,
+            })
+        };
+        assert_eq!(estop_tick(&rec), Some(20));
+
+        // The replay, fed what the journal says at its ticks.
+        let mut r = Replay::sim(&cfg, opts).unwrap_or_else(|e| panic!("{e}"));
+        let estop_data = payload(&estop);
+        let mut out = Vec::new();
+        for t in 0..40u64 {
+            feed_at(&mut r, t);
+            if t == 20 {
+                r.feed(Input::EStopFlag { seq: 3 })
+                    .unwrap_or_else(|e| panic!("{e}"));
+            }
+            if t == 21 {
+                r.feed(Input::TrialCmd {
+                    data: &estop_data,
+                    recv_utime: 1_000_000,
+                })
+                .unwrap_or_else(|e| panic!("{e}"));
+            }
+            r.tick(t, t * r.period_ns(), &mut out);
+        }
+        assert_eq!(estop_tick(&out), Some(20));
+        assert_eq!(out, rec, "the replay differs from the live run");
     }
 
     /// Two replays of the same inputs give the same messages; the command is answered on the

@@ -137,6 +137,9 @@ pub struct LoopCore<S: DriverSet> {
     pub(super) sim_status: (bool, bool),
     /// `--lockstep-hold`: outside a trial the loop does not tick by itself (`lockstep.rs`).
     pub(super) hold: bool,
+    /// A replay only (`crate::replay`): the seq of a CMD_ESTOP whose flag the recorded loop
+    /// saw after this tick's commands (while it waited inside a lockstep trial), raised there.
+    pub(crate) replay_estop_after_commands: Option<i64>,
     /// The command a held loop took off the queue, applied on the tick it released.
     pub(super) held_command: Option<super::io::LoopCommand>,
     /// A held loop running to a CMD_PING's time: (target loop ns, the PING's seq and code),
@@ -228,6 +231,7 @@ impl<S: DriverSet> LoopCore<S> {
             road_status: (0.0, false),
             sim_status: (false, false),
             hold: false,
+            replay_estop_after_commands: None,
             held_command: None,
             advance: None,
             human_seen: false,
@@ -300,6 +304,14 @@ impl<S: DriverSet> LoopCore<S> {
             }
         }
         self.finish_advance();
+        if let Some(seq) = self.replay_estop_after_commands.take() {
+            let inputs = &self.shared.inputs;
+            if !inputs.estop.load(Ordering::Acquire) {
+                inputs.estop_seq.store(seq, Ordering::Release);
+                inputs.estop_via_command.store(true, Ordering::Release);
+                inputs.estop.store(true, Ordering::Release);
+            }
+        }
         if self.lockstep_in_trial() {
             // Intents at the slot tick, world inputs every tick (`lockstep.rs`).
             self.lockstep_wait();
@@ -406,8 +418,10 @@ impl<S: DriverSet> LoopCore<S> {
         }
         self.estop_seen = true;
         let seq = inputs.estop_seq.load(Ordering::Acquire);
-        // A CMD_ESTOP is journalled as the trial command it is, when the loop answers it.
+        // A CMD_ESTOP is journalled as the trial command it is, when the loop answers it; the
+        // flag's own record says when it acted (a replay raises it at that tick).
         let why = if inputs.estop_via_command.load(Ordering::Acquire) {
+            self.push_applied(InputChannel::EStopFlag, seq, 0);
             crate::bus::TRIAL_CMD
         } else {
             self.push_applied(InputChannel::EStop, seq, 0);

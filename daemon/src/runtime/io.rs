@@ -357,7 +357,19 @@ pub enum InputChannel {
     AutomationIntent,
     TrialCmd,
     EStop,
+    /// HSC_ROAD_TORQUE, journalled when the loop takes it off its queue (the tick it was taken
+    /// at, whatever it then did with it: held, set aside for a later tick, skipped).
+    RoadTorque,
+    /// HSC_SIM_HUMAN, journalled like [`Self::RoadTorque`].
+    SimHuman,
+    /// The E-stop flag of a CMD_ESTOP acted on (the bus sets it on receipt, before the loop
+    /// answers the command; inside a lockstep trial that is ticks before the command's own
+    /// record). Its `seq` is the command's; it has no payload of its own.
+    EStopFlag,
 }
+
+/// The journal's pseudo-channel of [`InputChannel::EStopFlag`].
+pub const ESTOP_FLAG: &str = "estop_flag";
 
 impl InputChannel {
     pub const fn channel(self) -> &'static str {
@@ -366,6 +378,9 @@ impl InputChannel {
             Self::AutomationIntent => crate::bus::AUTOMATION_INTENT,
             Self::TrialCmd => crate::bus::TRIAL_CMD,
             Self::EStop => crate::bus::ESTOP,
+            Self::RoadTorque => crate::bus::ROAD_TORQUE,
+            Self::SimHuman => crate::bus::SIM_HUMAN,
+            Self::EStopFlag => ESTOP_FLAG,
         }
     }
 }

@@ -6,9 +6,24 @@ use hsc_control::Impedance;
 use hsc_drivers::DriverSet;
 
 use super::core::LoopCore;
-use super::io::WORLD_PER_TICK;
+use super::io::{AppliedRecord, InputChannel, Outputs, WORLD_PER_TICK};
 use super::world::fade;
 use crate::config::SimHumanSource;
+
+/// The replay journal's record of a world message taken off its queue at `tick` (whatever the
+/// loop then does with it): a replay hands it over before that tick and the loop takes it
+/// exactly there (`crate::replay`).
+fn journal_taken(outputs: &Outputs, tick: u64, wait: bool) -> impl Fn(InputChannel, i64, i64) + '_ {
+    move |channel, seq, recv_utime| {
+        let rec = AppliedRecord {
+            tick,
+            channel,
+            seq,
+            recv_utime,
+        };
+        outputs.push_applied(rec, wait);
+    }
+}
 
 /// The simulated human's target from HSC_SIM_HUMAN at one tick.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -31,15 +46,27 @@ impl<S: DriverSet> LoopCore<S> {
                 tl.loop_time_s(recv_utime).min(now_s)
             }
         };
-        let inputs = &self.shared.inputs;
+        let (inputs, outputs, wait) =
+            (&self.shared.inputs, &self.shared.outputs, self.wait_outputs);
+        let journal = journal_taken(outputs, tick, wait);
         self.road.take_newest(
-            || inputs.road.pop(),
+            || {
+                inputs
+                    .road
+                    .pop()
+                    .inspect(|m| journal(InputChannel::RoadTorque, m.seq, m.recv_utime))
+            },
             WORLD_PER_TICK,
             tick,
             |m| from(m.recv_utime),
         );
         self.sim_human.take_newest(
-            || inputs.sim_human.pop(),
+            || {
+                inputs
+                    .sim_human
+                    .pop()
+                    .inspect(|m| journal(InputChannel::SimHuman, m.seq, m.recv_utime))
+            },
             WORLD_PER_TICK,
             tick,
             |m| from(m.recv_utime),
@@ -54,16 +81,32 @@ impl<S: DriverSet> LoopCore<S> {
         // No trial: nothing to wait for.
         let trial = self.trial?;
         let (t, period_s) = (self.tick, self.p.period_s());
-        let inputs = &self.shared.inputs;
-        if self.p.road_from_bus && !self.road.cover(|| inputs.road.pop(), t, trial.id, period_s) {
+        let (inputs, outputs, wait) =
+            (&self.shared.inputs, &self.shared.outputs, self.wait_outputs);
+        let journal = journal_taken(outputs, t, wait);
+        let road = || {
+            inputs
+                .road
+                .pop()
+                .inspect(|m| journal(InputChannel::RoadTorque, m.seq, m.recv_utime))
+        };
+        if self.p.road_from_bus && !self.road.cover(road, t, trial.id, period_s) {
             return Some("no HSC_ROAD_TORQUE covering the tick");
         }
         if self.scenario.is_some() || self.p.sim_human_source == SimHumanSource::Intent {
             return None;
         }
-        let covered = self
-            .sim_human
-            .cover(|| inputs.sim_human.pop(), t, trial.id, period_s);
+        let covered = self.sim_human.cover(
+            || {
+                inputs
+                    .sim_human
+                    .pop()
+                    .inspect(|m| journal(InputChannel::SimHuman, m.seq, m.recv_utime))
+            },
+            t,
+            trial.id,
+            period_s,
+        );
         self.sim_human_in_trial |= covered;
         let needed = self.p.sim_human_source == SimHumanSource::Bus || self.sim_human_in_trial;
         if needed && !covered {

@@ -21,20 +21,16 @@ pub use toml_file::line_col;
 use serde::Serialize;
 use thiserror::Error;
 
+use crate::located::Located;
 use crate::metrics::Window;
 use crate::plant::WheelParams;
 use crate::{Condition, Controller, ControllerConfig, Impedance};
 
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum ScenarioError {
-    /// A TOML problem, located: `file:line:col: message`.
-    #[error("{source_name}:{line}:{col}: {message}")]
-    At {
-        source_name: String,
-        line: usize,
-        col: usize,
-        message: String,
-    },
+    /// A TOML problem, located: `file:line:col: key: message`.
+    #[error(transparent)]
+    At(#[from] Located),
     #[error("unknown parameter `{0}` (known: {known})", known = PARAM_NAMES.join(", "))]
     UnknownParam(String),
     #[error("parameter `{name}` = {value}: {message}")]
@@ -222,7 +218,7 @@ impl Scenario {
         Ok(())
     }
 
-    /// Parse and validate a TOML scenario; errors read `source_name:line:col: message`.
+    /// Parse and validate a TOML scenario; errors read `source_name:line:col: key: message`.
     pub fn from_toml_str(text: &str, source_name: &str) -> Result<Scenario, ScenarioError> {
         toml_file::parse(text, source_name)
     }

@@ -31,6 +31,7 @@ use std::ops::Range;
 use toml::Spanned;
 
 use super::{AutomationIntent, Intent, Profile, ProfileEntry, Scenario, ScenarioError, Switch};
+use crate::located::Locator;
 use crate::metrics::Window;
 use crate::plant::WheelParams;
 use crate::{Condition, ConfigError, Controller, ControllerConfig, Impedance, SignRule, Solver};
@@ -110,27 +111,22 @@ pub fn line_col(text: &str, offset: usize) -> (usize, usize) {
     (line, col)
 }
 
+/// Errors are keyed by the key their span lies in (the document's own spans).
 struct Ctx<'a> {
-    text: &'a str,
-    source: &'a str,
+    locator: Locator<'a>,
 }
 
 impl Ctx<'_> {
     fn err(&self, span: Range<usize>, message: impl Into<String>) -> ScenarioError {
-        let (line, col) = line_col(self.text, span.start);
-        ScenarioError::At {
-            source_name: self.source.to_string(),
-            line,
-            col,
-            message: message.into(),
-        }
+        ScenarioError::At(self.locator.spanned(span, message))
     }
 }
 
 pub(super) fn parse(text: &str, source: &str) -> Result<Scenario, ScenarioError> {
-    let cx = Ctx { text, source };
-    let raw: RawScenario = toml::from_str(text)
-        .map_err(|e| cx.err(e.span().unwrap_or(0..0), e.message().trim_end().to_string()))?;
+    let cx = Ctx {
+        locator: Locator::new(source, text),
+    };
+    let raw: RawScenario = toml::from_str(text).map_err(|e| cx.locator.from_toml(&e))?;
     let d = ControllerConfig::default();
     let get = |v: &Option<Spanned<f64>>, default: f64| v.as_ref().map_or(default, |s| *s.get_ref());
     let span_of = |v: &Option<Spanned<f64>>| v.as_ref().map_or(0..0, |s| s.span());

@@ -30,14 +30,10 @@ j_sw_kgm2 = 0.1
 
 fn err(text: &str) -> (usize, usize, String) {
     match Scenario::from_toml_str(text, "s.toml") {
-        Err(ScenarioError::At {
-            source_name,
-            line,
-            col,
-            message,
-        }) => {
-            assert_eq!(source_name, "s.toml");
-            (line, col, message)
+        Err(ScenarioError::At(e)) => {
+            assert_eq!(e.file, "s.toml");
+            let (line, col) = e.position.unwrap_or_else(|| panic!("no position: {e}"));
+            (line, col, e.message)
         }
         other => panic!("expected a located error, got {other:?}"),
     }

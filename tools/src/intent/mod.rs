@@ -7,7 +7,6 @@
 //! - [`script`]: validated [`script::Script`] from a script TOML, a scenario TOML or a paper
 //!   scenario name; `file:line:col: field: message` errors.
 //! - [`validate`]: raw structs → `Script`, each problem located at its key.
-//! - [`location`]: offsets ↔ line:col and the dotted key at an offset, for error messages.
 //! - [`table`]: CSV time tables (recorded paths, K_H/B_H over time); `file:line: column` errors.
 //! - [`plan`]: the messages for one script time (pure): preview layout, hold and loop.
 //! - [`pacing`]: absolute-deadline schedule (pure).
@@ -21,7 +20,6 @@
 pub mod args;
 pub mod follow;
 mod follow_bus;
-pub mod location;
 pub mod lockstep;
 pub mod output;
 pub mod pacing;

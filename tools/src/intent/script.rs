@@ -6,12 +6,12 @@
 
 use std::path::Path;
 
-use hsc_control::Scenario;
+use hsc_control::located::{Located, Locator};
 use hsc_control::scenario::{
     AutomationIntent, Intent, PAPER_RUN_NAMES, Profile, paper_run_or_alias,
 };
+use hsc_control::{Scenario, ScenarioError};
 
-use super::location::{key_path_at, offset_of};
 use super::raw::RawScript;
 use super::validate::Ctx;
 use crate::cli::InvalidInput;
@@ -92,7 +92,7 @@ pub fn load(arg: &str) -> anyhow::Result<Script> {
         let stem = path
             .file_stem()
             .map_or_else(|| arg.to_string(), |s| s.to_string_lossy().into_owned());
-        return parse(&text, arg, &stem, base).map_err(|m| InvalidInput(m).into());
+        return parse(&text, arg, &stem, base).map_err(|e| InvalidInput(e.to_string()).into());
     }
     // The paper's run names and hscd's `--sim-scenario` aliases.
     match paper_run_or_alias(arg) {
@@ -111,7 +111,7 @@ pub fn load(arg: &str) -> anyhow::Result<Script> {
 
 /// Parses script or scenario TOML text; `shown` names it in errors, `stem` is the default
 /// name, CSV files are relative to `base`. Errors read `shown:line:col: field: message`.
-pub fn parse(text: &str, shown: &str, stem: &str, base: &Path) -> Result<Script, String> {
+pub fn parse(text: &str, shown: &str, stem: &str, base: &Path) -> Result<Script, Located> {
     // A scenario file has top-level human_intent/automation_intent; a script has tables.
     if let Ok(table) = text.parse::<toml::Table>()
         && (table.contains_key("human_intent") || table.contains_key("automation_intent"))
@@ -119,21 +119,14 @@ pub fn parse(text: &str, shown: &str, stem: &str, base: &Path) -> Result<Script,
         return Scenario::from_toml_str(text, shown)
             .map(|sc| Script::from_scenario(&sc))
             .map_err(|e| match e {
-                // Name the field as script errors do (hsc-control's message has no field).
-                hsc_control::ScenarioError::At {
-                    line, col, message, ..
-                } => {
-                    let field = key_path_at(text, offset_of(text, line, col));
-                    format!("{shown}:{line}:{col}: {field}: {message}")
-                }
-                other => other.to_string(),
+                ScenarioError::At(located) => located,
+                other => Located::in_file(shown, other.to_string()),
             });
     }
-    let cx = Ctx { text, shown, base };
-    let raw: RawScript = toml::from_str(text).map_err(|e| {
-        let span = e.span().unwrap_or(0..0);
-        let field = key_path_at(text, span.start);
-        cx.at(span, &field, e.message().trim_end())
-    })?;
+    let cx = Ctx {
+        locator: Locator::new(shown, text),
+        base,
+    };
+    let raw: RawScript = toml::from_str(text).map_err(|e| cx.locator.from_toml(&e))?;
     cx.script(raw, stem)
 }

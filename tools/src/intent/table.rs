@@ -4,6 +4,37 @@
 
 use std::path::Path;
 
+/// One problem in a CSV table: `file:line: column: message` (line 0 when unknown).
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{file}:{line}: {column}: {message}")]
+pub struct TableError {
+    /// The file as named in the script.
+    pub file: String,
+    /// 1-based line (1 is the header).
+    pub line: u64,
+    /// The column (or `header`, `row`) the problem is in.
+    pub column: String,
+    pub message: String,
+}
+
+/// The file could not be read at all.
+#[derive(Debug, thiserror::Error)]
+#[error("{file}: {source}")]
+pub struct ReadError {
+    pub file: String,
+    #[source]
+    pub source: std::io::Error,
+}
+
+/// Why a table could not be used.
+#[derive(Debug, thiserror::Error)]
+pub enum PairsError {
+    #[error(transparent)]
+    Read(#[from] ReadError),
+    #[error(transparent)]
+    Table(#[from] TableError),
+}
+
 /// Largest table accepted, rows (a 1 kHz recording of over 16 minutes).
 pub const MAX_ROWS: usize = 1_000_000;
 
@@ -15,9 +46,12 @@ pub fn read_pairs(
     shown: &str,
     time_column: &str,
     value_column: &str,
-) -> Result<Vec<(f64, f64)>, String> {
-    let text = std::fs::read_to_string(path).map_err(|e| format!("{shown}: {e}"))?;
-    parse_pairs(&text, shown, time_column, value_column)
+) -> Result<Vec<(f64, f64)>, PairsError> {
+    let text = std::fs::read_to_string(path).map_err(|source| ReadError {
+        file: shown.to_string(),
+        source,
+    })?;
+    Ok(parse_pairs(&text, shown, time_column, value_column)?)
 }
 
 /// [`read_pairs`] on text already read.
@@ -26,7 +60,13 @@ pub fn parse_pairs(
     shown: &str,
     time_column: &str,
     value_column: &str,
-) -> Result<Vec<(f64, f64)>, String> {
+) -> Result<Vec<(f64, f64)>, TableError> {
+    let err = |line: u64, column: &str, message: String| TableError {
+        file: shown.to_string(),
+        line,
+        column: column.to_string(),
+        message,
+    };
     let mut rdr = csv::ReaderBuilder::new()
         .has_headers(true)
         .comment(Some(b'#'))
@@ -34,14 +74,15 @@ pub fn parse_pairs(
         .from_reader(text.as_bytes());
     let headers = rdr
         .headers()
-        .map_err(|e| format!("{shown}:1: header: {e}"))?
+        .map_err(|e| err(1, "header", e.to_string()))?
         .clone();
     let index = |name: &str| {
         headers.iter().position(|h| h == name).ok_or_else(|| {
             let have: Vec<&str> = headers.iter().collect();
-            format!(
-                "{shown}:1: {name}: no such column (columns: {})",
-                have.join(", ")
+            err(
+                1,
+                name,
+                format!("no such column (columns: {})", have.join(", ")),
             )
         })
     };
@@ -50,41 +91,43 @@ pub fn parse_pairs(
     for rec in rdr.records() {
         let rec = rec.map_err(|e| {
             let line = e.position().map_or(0, |p| p.line());
-            format!("{shown}:{line}: row: {e}")
+            err(line, "row", e.to_string())
         })?;
         let line = rec.position().map_or(0, |p| p.line());
-        let cell = |i: usize, name: &str| -> Result<f64, String> {
+        let cell = |i: usize, name: &str| -> Result<f64, TableError> {
             let raw = rec
                 .get(i)
-                .ok_or_else(|| format!("{shown}:{line}: {name}: missing cell"))?;
+                .ok_or_else(|| err(line, name, "missing cell".into()))?;
             let v: f64 = raw
                 .parse()
-                .map_err(|_| format!("{shown}:{line}: {name}: `{raw}` is not a number"))?;
+                .map_err(|_| err(line, name, format!("`{raw}` is not a number")))?;
             if v.is_finite() {
                 Ok(v)
             } else {
-                Err(format!("{shown}:{line}: {name}: must be finite, got {raw}"))
+                Err(err(line, name, format!("must be finite, got {raw}")))
             }
         };
         let (t, v) = (cell(ti, time_column)?, cell(vi, value_column)?);
         if let Some(&(prev, _)) = out.last()
             && t <= prev
         {
-            return Err(format!(
-                "{shown}:{line}: {time_column}: times must increase strictly ({t} after {prev})"
+            return Err(err(
+                line,
+                time_column,
+                format!("times must increase strictly ({t} after {prev})"),
             ));
         }
         if out.len() >= MAX_ROWS {
-            return Err(format!(
-                "{shown}:{line}: row: more than {MAX_ROWS} rows (split the recording)"
+            return Err(err(
+                line,
+                "row",
+                format!("more than {MAX_ROWS} rows (split the recording)"),
             ));
         }
         out.push((t, v));
     }
     if out.is_empty() {
-        return Err(format!(
-            "{shown}:1: {value_column}: the table has no data rows"
-        ));
+        return Err(err(1, value_column, "the table has no data rows".into()));
     }
     Ok(out)
 }
@@ -105,6 +148,7 @@ mod tests {
         let e = |t: &str| {
             parse_pairs(t, "p.csv", "t_s", "angle_rad")
                 .err()
+                .map(|e| e.to_string())
                 .unwrap_or_default()
         };
         assert_eq!(

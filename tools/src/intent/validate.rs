@@ -6,10 +6,10 @@
 use std::ops::Range;
 use std::path::Path;
 
+use hsc_control::located::{Located, Locator};
 use hsc_control::scenario::{AutomationIntent, Intent, Profile, ProfileEntry, Switch};
 use toml::Spanned;
 
-use super::location::line_col;
 use super::raw::{RawPath, RawProfile, RawScript};
 use super::script::{
     HumanScript, MAX_B_H_NMS_PER_RAD, MAX_K_H_NM_PER_RAD, MAX_NP, MAX_TS_S, Script,
@@ -17,18 +17,16 @@ use super::script::{
 use super::table;
 
 pub(super) struct Ctx<'a> {
-    pub text: &'a str,
-    pub shown: &'a str,
+    pub locator: Locator<'a>,
     pub base: &'a Path,
 }
 
 impl Ctx<'_> {
-    pub fn at(&self, span: Range<usize>, field: &str, message: &str) -> String {
-        let (line, col) = line_col(self.text, span.start);
-        format!("{}:{line}:{col}: {field}: {message}", self.shown)
+    pub fn at(&self, span: Range<usize>, field: &str, message: &str) -> Located {
+        self.locator.at(span, field, message)
     }
 
-    pub fn script(&self, raw: RawScript, stem: &str) -> Result<Script, String> {
+    pub fn script(&self, raw: RawScript, stem: &str) -> Result<Script, Located> {
         let name = raw
             .name
             .map_or_else(|| stem.to_string(), Spanned::into_inner);
@@ -79,7 +77,7 @@ impl Ctx<'_> {
         if raw.human.is_none() && raw.automation.is_none() {
             return Err(self.at(
                 0..0,
-                "(top level)",
+                "",
                 "a script needs a [human] table, an [automation] table, or both",
             ));
         }
@@ -135,7 +133,7 @@ impl Ctx<'_> {
         raw: &Spanned<RawPath>,
         field: &str,
         automation: bool,
-    ) -> Result<AutomationIntent, String> {
+    ) -> Result<AutomationIntent, Located> {
         let r = raw.get_ref();
         let span = |s: &Option<Spanned<f64>>| s.as_ref().map(Spanned::span);
         let present: Vec<(&str, Range<usize>)> = [
@@ -258,7 +256,7 @@ impl Ctx<'_> {
                     time_column,
                     angle_column,
                 )
-                .map_err(|m| self.at(file.span(), &format!("{field}.file"), &m))?;
+                .map_err(|e| self.at(file.span(), &format!("{field}.file"), &e.to_string()))?;
                 Intent::Table { points }
             }
             "lane_change" => Intent::LaneChange {
@@ -294,7 +292,12 @@ impl Ctx<'_> {
     }
 
     /// K_H or B_H: a constant, switch points (`from_s` or `from_step`), or a CSV time table.
-    fn profile(&self, raw: &Spanned<RawProfile>, field: &str, max: f64) -> Result<Profile, String> {
+    fn profile(
+        &self,
+        raw: &Spanned<RawProfile>,
+        field: &str,
+        max: f64,
+    ) -> Result<Profile, Located> {
         let in_range = |v: f64| v.is_finite() && (0.0..=max).contains(&v);
         let range_msg =
             |v: f64| format!("must be finite and in [0, {max}] (what the daemon accepts), got {v}");
@@ -347,7 +350,7 @@ impl Ctx<'_> {
                     time_column,
                     &c.value_column,
                 )
-                .map_err(|m| self.at(raw.span(), &format!("{field}.file"), &m))?;
+                .map_err(|e| self.at(raw.span(), &format!("{field}.file"), &e.to_string()))?;
                 let mut entries = Vec::with_capacity(pairs.len());
                 for (i, (t, v)) in pairs.iter().enumerate() {
                     if !in_range(*v) {

@@ -11,9 +11,7 @@ use toml::Spanned;
 use hsc_control::{Impedance, Solver};
 use hsc_drive::participant::{ParticipantParams, ParticipantSpread};
 
-use hsc_control::located::Located;
-
-use crate::intent::location::key_path_at;
+use hsc_control::located::{Located, Locator};
 
 /// How the cells (condition × scenario) are ordered for each participant.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
@@ -195,15 +193,8 @@ pub fn fnv1a_hex(bytes: &[u8]) -> String {
 
 /// Parses protocol text; `shown` names the file in errors, `base` resolves script paths.
 pub fn parse(text: &str, shown: &str, base: &Path) -> Result<Protocol, Located> {
-    let at = |span: Range<usize>, msg: &str| {
-        Located::at(
-            shown,
-            text,
-            span.clone(),
-            key_path_at(text, span.start),
-            msg,
-        )
-    };
+    let locator = Locator::new(shown, text);
+    let at = |span: Range<usize>, msg: &str| locator.spanned(span, msg);
     let raw: RawProtocol = toml::from_str(text).map_err(|e| Located::from_toml(shown, text, &e))?;
     let positive = |v: &Spanned<f64>, what: &str| {
         let x = *v.get_ref();

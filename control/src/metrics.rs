@@ -5,6 +5,14 @@ use serde::Serialize;
 
 use crate::sim::{Sample, SimResult};
 
+/// A window whose end is before its start (or either is NaN).
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+#[error("needs start_s <= end_s, got [{start_s}, {end_s}]")]
+pub struct WindowError {
+    pub start_s: f64,
+    pub end_s: f64,
+}
+
 /// A named window on t_k: [start, end) or [start, end].
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Window {
@@ -46,12 +54,12 @@ impl Window {
         after_start && before_end
     }
 
-    pub fn check(&self) -> Result<(), String> {
+    pub fn check(&self) -> Result<(), WindowError> {
         if self.start_s.is_nan() || self.end_s.is_nan() || self.end_s < self.start_s {
-            return Err(format!(
-                "needs start_s <= end_s, got [{}, {}]",
-                self.start_s, self.end_s
-            ));
+            return Err(WindowError {
+                start_s: self.start_s,
+                end_s: self.end_s,
+            });
         }
         Ok(())
     }

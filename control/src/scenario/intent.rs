@@ -3,6 +3,17 @@
 use serde::Serialize;
 use std::f64::consts::PI;
 
+/// What is wrong with an intent's parameters: the parameter (`param`) and the problem, shown as
+/// `` `param` problem `` (e.g. `` `period_s` must be finite and > 0, got -2 ``).
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("`{param}` {problem}")]
+pub struct IntentError {
+    /// The offending parameter, as the TOML key names it.
+    pub param: &'static str,
+    /// What is wrong with it.
+    pub problem: String,
+}
+
 /// An agent's intended wheel angle as a function of time.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 #[serde(tag = "kind", rename_all = "snake_case")]
@@ -141,19 +152,20 @@ impl Intent {
     }
 
     /// Problems with the parameters, if any (finite values, positive periods, ordering).
-    pub fn check(&self) -> Result<(), String> {
-        let finite = |name: &str, v: f64| {
+    pub fn check(&self) -> Result<(), IntentError> {
+        let bad = |param: &'static str, problem: String| IntentError { param, problem };
+        let finite = |name: &'static str, v: f64| {
             if v.is_finite() {
                 Ok(())
             } else {
-                Err(format!("`{name}` must be finite, got {v}"))
+                Err(bad(name, format!("must be finite, got {v}")))
             }
         };
-        let positive = |name: &str, v: f64| {
+        let positive = |name: &'static str, v: f64| {
             if v.is_finite() && v > 0.0 {
                 Ok(())
             } else {
-                Err(format!("`{name}` must be finite and > 0, got {v}"))
+                Err(bad(name, format!("must be finite and > 0, got {v}")))
             }
         };
         match self {
@@ -190,22 +202,29 @@ impl Intent {
                 if end_s > start_s {
                     Ok(())
                 } else {
-                    Err(format!(
-                        "`end_s` ({end_s}) must be after `start_s` ({start_s})"
+                    Err(bad(
+                        "end_s",
+                        format!("({end_s}) must be after `start_s` ({start_s})"),
                     ))
                 }
             }
             Intent::Table { points } => {
                 if points.is_empty() {
-                    return Err("`points` must hold at least one [t_s, angle_rad] pair".into());
+                    return Err(bad(
+                        "points",
+                        "must hold at least one [t_s, angle_rad] pair".into(),
+                    ));
                 }
                 for (i, (t, a)) in points.iter().enumerate() {
                     finite("points", *t)?;
                     finite("points", *a)?;
                     if i > 0 && *t <= points[i - 1].0 {
-                        return Err(format!(
-                            "`points` times must increase strictly (entry {i}: {t} after {})",
-                            points[i - 1].0
+                        return Err(bad(
+                            "points",
+                            format!(
+                                "times must increase strictly (entry {i}: {t} after {})",
+                                points[i - 1].0
+                            ),
                         ));
                     }
                 }

@@ -10,12 +10,12 @@ mod paper;
 mod profile;
 mod toml_file;
 
-pub use intent::{AutomationIntent, Intent};
+pub use intent::{AutomationIntent, Intent, IntentError};
 pub use paper::{
     PAPER_RUN_NAMES, PAPER_SCENARIO_ALIASES, paper_run, paper_run_or_alias, paper_runs,
     resolve_paper_alias,
 };
-pub use profile::{Profile, ProfileEntry, Switch};
+pub use profile::{Profile, ProfileEntry, ProfileError, Switch};
 pub use toml_file::line_col;
 
 use serde::Serialize;

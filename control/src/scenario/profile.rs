@@ -2,6 +2,23 @@
 
 use serde::Serialize;
 
+/// What is wrong with a profile (entries counted from 0).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ProfileError {
+    #[error("profile must have at least one entry")]
+    Empty,
+    #[error("the first entry must start at step 0 (or time 0)")]
+    LateStart,
+    #[error("entry {entry}: value must be finite and >= 0, got {value}")]
+    Value { entry: usize, value: f64 },
+    #[error("entry {entry}: from_s must be finite")]
+    FromS { entry: usize },
+    #[error("entry {entry}: switch points must increase strictly")]
+    NotIncreasing { entry: usize },
+    #[error("entry {entry}: do not mix from_step and from_s in one profile")]
+    Mixed { entry: usize },
+}
+
 /// Where an entry starts: at a step index, or at a time (resolved with the scenario's Ts, so a
 /// time-based profile keeps its timing when Ts is swept).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -68,16 +85,16 @@ impl Profile {
     }
 
     /// Problems, if any: empty, not starting at 0, non-monotone switches, negative values.
-    pub fn check(&self) -> Result<(), String> {
+    pub fn check(&self) -> Result<(), ProfileError> {
         let Some(first) = self.entries.first() else {
-            return Err("profile must have at least one entry".into());
+            return Err(ProfileError::Empty);
         };
         let start_ok = match first.from {
             Switch::Step(s) => s == 0,
             Switch::Time(t) => t <= 0.0,
         };
         if !start_ok {
-            return Err("the first entry must start at step 0 (or time 0)".into());
+            return Err(ProfileError::LateStart);
         }
         let key = |s: Switch| match s {
             Switch::Step(k) => (0, k as f64),
@@ -85,25 +102,23 @@ impl Profile {
         };
         for (i, e) in self.entries.iter().enumerate() {
             if !(e.value.is_finite() && e.value >= 0.0) {
-                return Err(format!(
-                    "entry {i}: value must be finite and >= 0, got {}",
-                    e.value
-                ));
+                return Err(ProfileError::Value {
+                    entry: i,
+                    value: e.value,
+                });
             }
             if let Switch::Time(t) = e.from {
                 if !t.is_finite() {
-                    return Err(format!("entry {i}: from_s must be finite"));
+                    return Err(ProfileError::FromS { entry: i });
                 }
             }
             if i > 0 {
                 let (a, b) = (key(self.entries[i - 1].from), key(e.from));
                 if a.0 == b.0 && b.1 <= a.1 {
-                    return Err(format!("entry {i}: switch points must increase strictly"));
+                    return Err(ProfileError::NotIncreasing { entry: i });
                 }
                 if a.0 != b.0 {
-                    return Err(format!(
-                        "entry {i}: do not mix from_step and from_s in one profile"
-                    ));
+                    return Err(ProfileError::Mixed { entry: i });
                 }
             }
         }

@@ -338,7 +338,7 @@ fn intent(cx: &Ctx<'_>, raw: &Spanned<RawIntent>, automation: bool) -> Result<Ki
             return Ok(Kind::Scaled(c));
         }
     };
-    i.check().map_err(|m| cx.err(at(), m))?;
+    i.check().map_err(|m| cx.err(at(), m.to_string()))?;
     Ok(Kind::Plain(i))
 }
 
@@ -365,7 +365,7 @@ fn profile(cx: &Ctx<'_>, raw: &Spanned<Vec<Spanned<RawEntry>>>) -> Result<Profil
             entries: entries.clone(),
         };
         if let Err(m) = p.check() {
-            return Err(cx.err(e.span(), m));
+            return Err(cx.err(e.span(), m.to_string()));
         }
     }
     if entries.is_empty() {

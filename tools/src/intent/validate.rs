@@ -277,17 +277,13 @@ impl Ctx<'_> {
                 return Ok(AutomationIntent::ScaledHuman { c });
             }
         };
-        // hsc-control names the offending parameter in backticks: point at that key.
-        intent.check().map_err(|m| {
-            let named = m.split('`').nth(1).unwrap_or("");
-            match present.iter().find(|(n, _)| *n == named) {
-                Some((n, s)) => {
-                    let rest = m.split_once("` ").map_or(m.as_str(), |(_, r)| r);
-                    self.at(s.clone(), &format!("{field}.{n}"), rest)
-                }
-                None => self.at(raw.span(), field, &m),
-            }
-        })?;
+        // hsc-control names the offending parameter: point at that key.
+        intent
+            .check()
+            .map_err(|e| match present.iter().find(|(n, _)| *n == e.param) {
+                Some((n, s)) => self.at(s.clone(), &format!("{field}.{n}"), &e.problem),
+                None => self.at(raw.span(), field, &e.to_string()),
+            })?;
         Ok(AutomationIntent::Own { intent })
     }
 
@@ -335,7 +331,7 @@ impl Ctx<'_> {
                     let p = Profile {
                         entries: entries.clone(),
                     };
-                    p.check().map_err(|m| at(&m))?;
+                    p.check().map_err(|e| at(&e.to_string()))?;
                 }
                 if entries.is_empty() {
                     return Err(self.at(raw.span(), field, "needs at least one entry"));

@@ -202,7 +202,7 @@ impl<S: DriverSet> LoopCore<S> {
 
     /// Lockstep on the simulated set: ARM and START_TRIAL put the simulated world back to
     /// rest ([`hsc_drivers::SimRig::reset_to_rest`]), restart the velocity filter and forget
-    /// the intents of the trial before (the controller is new with every START_TRIAL). So the
+    /// the intents and the world's held messages of the trial before (the controller is new with every START_TRIAL). So the
     /// wheel rests through the fade-in (stale intents: damping only, against a wheel at rest)
     /// and every trial starts from the same state, whatever ran before it. Telemetry
     /// decimation counts from this tick on (a trial's wheel states and statuses fall on the
@@ -219,6 +219,11 @@ impl<S: DriverSet> LoopCore<S> {
         self.telemetry_origin = self.tick;
         self.human = None;
         self.automation = None;
+        // ... and the driving world's messages held from the trial before (its last road torque
+        // was still applied, fading, while the next trial armed): a replay of a later trial
+        // starts from this state without the run before it.
+        self.road = super::world::Track::default();
+        self.sim_human = super::world::Track::default();
     }
 
     /// Lockstep is on and this tick starts a controller sample of a trial driven by bus intents.

@@ -136,6 +136,9 @@ pub fn run() -> anyhow::Result<ExitCode> {
                 .iter()
                 .map(|b| load(b))
                 .collect::<anyhow::Result<Vec<_>>>()?;
+            if let Some(why) = sessions.iter().find_map(crate::counterfactual::refusal) {
+                return Err(InvalidInput(why).into());
+            }
             let jobs = jobs.unwrap_or_else(|| {
                 std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get)
             });

@@ -160,8 +160,34 @@ pub struct Made {
     pub ticks: u64,
 }
 
+/// Why a session has no counterfactual in this build, if it has none: a driving trial. Its
+/// world (hsc-drive: the vehicle, the road feel, the automation's planner and the simulated
+/// participant) answered the wheel it saw; under another condition the wheel moves otherwise,
+/// the participant model steers otherwise and the road torque changes, so replaying the
+/// recorded road torque and sim-human targets would be a counterfactual of nobody. A true one
+/// re-runs the world in lockstep with the replayed loop, which this build does not do.
+pub fn refusal(s: &Session) -> Option<String> {
+    let world = s.world_in_log
+        || s.bundle.files.contains_key("drive")
+        || s.inputs
+            .iter()
+            .any(|i| crate::session::WORLD_CHANNELS.contains(&i.line.channel.as_str()));
+    world.then(|| {
+        format!(
+            "{}: a driving trial has no counterfactual in this build: the simulated participant \
+             and the vehicle (hsc-drive) would react to the changed wheel, and replaying their \
+             recorded HSC_ROAD_TORQUE / HSC_SIM_HUMAN under another condition would not be what \
+             they did; the world is not re-run in-process (verify replays it as recorded)",
+            s.dir.display()
+        )
+    })
+}
+
 /// Replays `s` under `v` and writes the counterfactual bundle into `out` (created).
 pub fn make(s: &Session, v: &Variant, out: &Path) -> anyhow::Result<Made> {
+    if let Some(why) = refusal(s) {
+        bail!(why);
+    }
     let seed = v.seed.unwrap_or(s.bundle.seed);
     let cfg = s.config(seed)?;
     let ex = execute(s, &cfg, &v.changes)?;

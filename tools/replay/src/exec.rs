@@ -15,7 +15,7 @@ use hsc_daemon::replay::{Input, Output, Replay, ReplayError, ReplayOptions, Resu
 use hsc_lcmtypes::hsc::{event_t, status_t, trial_cmd_t};
 use lcm::Message;
 
-use crate::session::{RecordedInput, Session};
+use crate::session::{ESTOP_FLAG, RecordedInput, Session, WORLD_CHANNELS};
 
 /// Changes to the recorded trial commands (all `None`: replay as recorded).
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -89,10 +89,17 @@ pub enum ExecError {
     #[error("a hardware session replays from its recorded samples: {0}")]
     Hardware(String),
     #[error(
-        "a driving trial ([road] or [sim_human] source = \"bus\"): the world's inputs \
-         (HSC_ROAD_TORQUE, HSC_SIM_HUMAN) are not journalled, and this build does not replay them"
+        "a journal without the world's inputs: the config takes HSC_ROAD_TORQUE or HSC_SIM_HUMAN \
+         from the bus ([road] or [sim_human] source = \"bus\") and the log holds them, but the \
+         journal names none (written by an hscd that did not journal them): not replayable"
     )]
-    World,
+    WorldNotJournalled,
+    #[error(
+        "an hscd --sim-scenario session: its intents come from the daemon's built-in scenario \
+         (not from the bus, so not journalled), and the bundle names neither the scenario nor its \
+         settings: this build does not replay it"
+    )]
+    SimScenario,
 }
 
 /// Runs the session on `cfg` (its config with the seed to use) with `changes`.
@@ -101,9 +108,19 @@ pub fn execute(
     cfg: &Config,
     changes: &CommandChanges,
 ) -> Result<Execution, ExecError> {
-    use hsc_daemon::config::{RoadSource, SimHumanSource};
-    if cfg.road().source == RoadSource::Bus || cfg.sim_human().source == SimHumanSource::Bus {
-        return Err(ExecError::World);
+    if s.sim_scenario {
+        return Err(ExecError::SimScenario);
+    }
+    if s.world_in_log
+        && !s
+            .inputs
+            .iter()
+            .any(|i| WORLD_CHANNELS.contains(&i.line.channel.as_str()))
+    {
+        use hsc_daemon::config::{RoadSource, SimHumanSource};
+        if cfg.road().source == RoadSource::Bus || cfg.sim_human().source == SimHumanSource::Bus {
+            return Err(ExecError::WorldNotJournalled);
+        }
     }
     let opts = ReplayOptions {
         epoch_utime: s.epoch_utime,
@@ -181,6 +198,15 @@ fn run<S: hsc_drivers::DriverSet>(
                     data: &data,
                     recv_utime,
                 },
+                "HSC_ROAD_TORQUE" => Input::RoadTorque {
+                    data: &data,
+                    recv_utime,
+                },
+                "HSC_SIM_HUMAN" => Input::SimHuman {
+                    data: &data,
+                    recv_utime,
+                },
+                ESTOP_FLAG => Input::EStopFlag { seq: i.line.seq },
                 _ => Input::EStop {
                     data: &data,
                     recv_utime,

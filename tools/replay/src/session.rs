@@ -8,8 +8,8 @@ use std::path::{Path, PathBuf};
 
 use hsc_daemon::config::Config;
 use hsc_lcmtypes::hsc::{
-    authority_t, automation_intent_t, estop_t, event_t, human_intent_t, status_t, trial_cmd_t,
-    wheel_state_t,
+    authority_t, automation_intent_t, estop_t, event_t, human_intent_t, road_torque_t, sim_human_t,
+    status_t, trial_cmd_t, wheel_state_t,
 };
 use hsc_tools::bundle::{self, Bundle, BundleError, JournalLine};
 use lcm::Message;
@@ -21,6 +21,12 @@ pub const OUTPUT_CHANNELS: [&str; 4] = [
     "HSC_WHEEL_STATE",
     "HSC_STATUS",
 ];
+
+/// The journal's pseudo-channel of a CMD_ESTOP's flag (`hsc_daemon::runtime::io::ESTOP_FLAG`).
+pub const ESTOP_FLAG: &str = "estop_flag";
+
+/// The world's input channels (a driving trial's).
+pub const WORLD_CHANNELS: [&str; 2] = ["HSC_ROAD_TORQUE", "HSC_SIM_HUMAN"];
 
 /// Why a session cannot be replayed.
 #[derive(Debug, thiserror::Error)]
@@ -70,6 +76,11 @@ pub struct Session {
     pub shutdown_tick: Option<i64>,
     /// Every input message of the log, in log order (a counterfactual's log keeps them).
     pub log_inputs: Vec<(String, i64, Vec<u8>)>,
+    /// The log holds HSC_ROAD_TORQUE or HSC_SIM_HUMAN messages (a driving trial's world).
+    pub world_in_log: bool,
+    /// The log shows an `hscd --sim-scenario` start (the ARM and START_TRIAL of tick 0 made by
+    /// the daemon's built-in scenario, event text "…: sim scenario").
+    pub sim_scenario: bool,
 }
 
 impl Session {
@@ -146,6 +157,8 @@ pub fn load(dir: &Path) -> Result<Session, SessionError> {
     let mut from_daemon_start = false;
     let mut shutdown_tick = None;
     let mut log_inputs = Vec::new();
+    let mut world_in_log = false;
+    let mut sim_scenario = false;
     while let Some(ev) = reader
         .next_event()
         .map_err(|e| invalid(&log_path, e.to_string()))?
@@ -156,9 +169,12 @@ pub fn load(dir: &Path) -> Result<Session, SessionError> {
             "HSC_AUTOMATION_INTENT" => automation_intent_t::decode(&ev.data).ok().map(|m| m.seq),
             "HSC_TRIAL_CMD" => trial_cmd_t::decode(&ev.data).ok().map(|m| m.seq),
             "HSC_ESTOP" => estop_t::decode(&ev.data).ok().map(|m| m.seq),
+            "HSC_ROAD_TORQUE" => road_torque_t::decode(&ev.data).ok().map(|m| m.seq),
+            "HSC_SIM_HUMAN" => sim_human_t::decode(&ev.data).ok().map(|m| m.seq),
             _ => None,
         };
         if let Some(seq) = input_seq {
+            world_in_log |= WORLD_CHANNELS.contains(&ch);
             payloads
                 .entry((ch.to_string(), seq))
                 .or_default()
@@ -183,6 +199,9 @@ pub fn load(dir: &Path) -> Result<Session, SessionError> {
                 if m.seq == 0 && m.tick == 0 {
                     from_daemon_start = true;
                 }
+                if m.kind == event_t::KIND_TRANSITION && m.text.ends_with(": sim scenario") {
+                    sim_scenario = true;
+                }
                 if m.text.starts_with("SHUTDOWN") {
                     shutdown_tick = Some(m.tick);
                 }
@@ -205,6 +224,14 @@ pub fn load(dir: &Path) -> Result<Session, SessionError> {
 
     let mut inputs = Vec::with_capacity(lines.len());
     for line in lines {
+        if line.channel == ESTOP_FLAG {
+            // A CMD_ESTOP's flag: no payload of its own (the command is its own line).
+            inputs.push(RecordedInput {
+                line,
+                data: Vec::new(),
+            });
+            continue;
+        }
         let data = payloads
             .get_mut(&(line.channel.clone(), line.seq))
             .and_then(VecDeque::pop_front)
@@ -243,5 +270,7 @@ pub fn load(dir: &Path) -> Result<Session, SessionError> {
         from_daemon_start,
         shutdown_tick,
         log_inputs,
+        world_in_log,
+        sim_scenario,
     })
 }

@@ -205,3 +205,51 @@ fn a_counterfactual_of_a_driving_trial_is_refused_by_name() {
     );
     assert!(!dir.path().join("cf").exists(), "nothing written");
 }
+
+/// An `hscd --sim-scenario` session recorded from the daemon's start: its intents come from the
+/// daemon's built-in scenario, not from the bus, so verify refuses it by name (exit 3).
+#[test]
+fn a_sim_scenario_session_is_refused_by_name() {
+    require_netns();
+    let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
+    let d = dir.path();
+    let url = "udpm://239.255.76.67:17967?ttl=0";
+    let cfg = d.join("hscd.in.toml");
+    std::fs::write(
+        &cfg,
+        format!("[drivers]\nset = \"sim\"\n[lcm]\nurl = \"{url}\"\n"),
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    let journal = d.join("run.journal.jsonl");
+    let session = d.join("s");
+    std::fs::create_dir_all(&session).unwrap_or_else(|e| panic!("{e}"));
+    let rec = Command::new(bin("hsc-log"))
+        .args(["record", "-q", "--lcm-url", url, "-c", "HSC_.*"])
+        .args(["--duration", "2.5"])
+        .arg("-o")
+        .arg(session.join("log.lcm"))
+        .arg("--bundle")
+        .arg("--daemon-config")
+        .arg(&cfg)
+        .arg("--journal")
+        .arg(&journal)
+        .spawn()
+        .unwrap_or_else(|e| panic!("hsc-log: {e}"));
+    std::thread::sleep(std::time::Duration::from_millis(500));
+    let o = Command::new(bin("hscd"))
+        .arg("--config")
+        .arg(&cfg)
+        .arg("--input-journal")
+        .arg(&journal)
+        .args(["--sim-scenario", "paper-coop", "--duration", "0.5"])
+        .env_remove("RUST_LOG")
+        .output()
+        .unwrap_or_else(|e| panic!("hscd: {e}"));
+    assert!(o.status.success(), "hscd: {}", text(&o));
+    let o = rec.wait_with_output().unwrap_or_else(|e| panic!("{e}"));
+    assert!(o.status.success(), "hsc-log record: {}", text(&o));
+    let o = replay(&["verify", &session.display().to_string()]);
+    let out = text(&o);
+    assert_eq!(o.status.code(), Some(3), "{out}");
+    assert!(out.contains("an hscd --sim-scenario session"), "{out}");
+}

@@ -225,7 +225,7 @@ impl Cli {
         };
         let mut faults = FaultPlan::new();
         for spec in &self.sim_fault {
-            let (f, at, dur) = parse_fault(spec).map_err(UsageError)?;
+            let (f, at, dur) = parse_fault(spec).map_err(|e| UsageError(e.to_string()))?;
             faults = faults.with(f, at, dur);
         }
         Ok(Options {
@@ -244,29 +244,39 @@ impl Cli {
     }
 }
 
+/// A `--sim-fault` that does not parse: shown as `--sim-fault SPEC: PROBLEM`.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("--sim-fault {spec}: {problem}")]
+pub struct FaultSpecError {
+    pub spec: String,
+    pub problem: String,
+}
+
 /// `--sim-fault KIND@TICK[+TICKS]`.
-pub fn parse_fault(spec: &str) -> Result<(Fault, u64, Option<u64>), String> {
+pub fn parse_fault(spec: &str) -> Result<(Fault, u64, Option<u64>), FaultSpecError> {
+    let bad = |problem: String| FaultSpecError {
+        spec: spec.to_string(),
+        problem,
+    };
     let (kind, rest) = spec
         .split_once('@')
-        .ok_or_else(|| format!("--sim-fault {spec}: expected KIND@TICK[+TICKS]"))?;
+        .ok_or_else(|| bad("expected KIND@TICK[+TICKS]".into()))?;
     let fault = match kind {
         "encoder_dropout" => Fault::EncoderDropout,
         "encoder_stuck" => Fault::EncoderStuck,
         "motor_fault" => Fault::MotorFault,
         "grip_out_of_range" => Fault::GripOutOfRange,
-        other => return Err(format!("--sim-fault {spec}: unknown fault `{other}`")),
+        other => return Err(bad(format!("unknown fault `{other}`"))),
     };
     let (at, dur) = match rest.split_once('+') {
         Some((a, d)) => (a, Some(d)),
         None => (rest, None),
     };
-    let at: u64 = at
-        .parse()
-        .map_err(|_| format!("--sim-fault {spec}: bad tick `{at}`"))?;
+    let at: u64 = at.parse().map_err(|_| bad(format!("bad tick `{at}`")))?;
     let dur = dur
         .map(|d| d.parse::<u64>())
         .transpose()
-        .map_err(|_| format!("--sim-fault {spec}: bad duration"))?;
+        .map_err(|_| bad("bad duration".into()))?;
     Ok((fault, at, dur))
 }
 

@@ -39,6 +39,21 @@ pub struct Route {
     pub gateway: Ipv4Addr,
 }
 
+/// Why no source address is known for a group.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum SourceAddrError {
+    /// Not asked (memq, or a URL that does not parse).
+    #[error("not looked up")]
+    NotLookedUp,
+    /// The kernel refused the lookup; the OS error's text (`io::Error` is neither `Clone` nor
+    /// `Eq`, which these facts are, for the tests).
+    #[error("{0}")]
+    Os(String),
+    /// A v4 socket reported a v6 address.
+    #[error("unexpected IPv6 source {0}")]
+    Ipv6(std::net::SocketAddrV6),
+}
+
 /// What [`gather`] found out about the machine for one group.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct BusFacts {
@@ -47,7 +62,7 @@ pub struct BusFacts {
     /// Flags of that route's interface (`SIOCGIFFLAGS`).
     pub route_iface_flags: Option<u32>,
     /// The source address the kernel picks for the group (connected UDP socket), or the error.
-    pub source_addr: Result<Ipv4Addr, String>,
+    pub source_addr: Result<Ipv4Addr, SourceAddrError>,
     /// Flags of `lo`.
     pub lo_flags: Option<u32>,
 }
@@ -58,7 +73,7 @@ impl BusFacts {
         BusFacts {
             route: None,
             route_iface_flags: None,
-            source_addr: Err("not looked up".to_owned()),
+            source_addr: Err(SourceAddrError::NotLookedUp),
             lo_flags: None,
         }
     }
@@ -189,10 +204,10 @@ pub fn gather(group: Ipv4Addr, port: u16) -> BusFacts {
             s.connect((group, port))?;
             s.local_addr()
         })
-        .map_err(|e| e.to_string())
+        .map_err(|e| SourceAddrError::Os(e.to_string()))
         .and_then(|a| match a {
             SocketAddr::V4(v4) => Ok(*v4.ip()),
-            SocketAddr::V6(v6) => Err(format!("unexpected IPv6 source {v6}")),
+            SocketAddr::V6(v6) => Err(SourceAddrError::Ipv6(v6)),
         });
     BusFacts {
         route,
@@ -418,7 +433,7 @@ eth0\t0002A8C0\t00000000\t0001\t0\t0\t0\t00FFFFFF\t0\t0\t0\n";
             source_addr: if route.is_some() {
                 Ok(Ipv4Addr::LOCALHOST)
             } else {
-                Err("Network is unreachable".into())
+                Err(SourceAddrError::Os("Network is unreachable".into()))
             },
             route,
             route_iface_flags: Some(flags),

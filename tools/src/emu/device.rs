@@ -261,11 +261,9 @@ impl Device {
     /// The simulated hand, set by hand (the emulator's stdin `hand` / `release` commands, for
     /// guided calibration): it holds the wheel toward `angle_rad` with `z`; a scenario, once
     /// started, takes over again at the next step.
-    pub fn set_hand(&mut self, angle_rad: f64, z: Impedance) -> Result<(), String> {
+    pub fn set_hand(&mut self, angle_rad: f64, z: Impedance) -> Result<(), hsc_drivers::SimError> {
         self.scenario = None;
-        self.rig
-            .set_human_target(angle_rad, 0.0, z)
-            .map_err(|e| e.to_string())
+        self.rig.set_human_target(angle_rad, 0.0, z)
     }
 
     fn feed_human(&mut self, now_us: u64) {

@@ -80,15 +80,26 @@ struct Emu {
     hand: Option<std::sync::mpsc::Receiver<String>>,
 }
 
+/// A stdin hand command the emulator cannot use (logged, then ignored).
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum HandCommandError {
+    #[error("`{0}` is not a number")]
+    NotANumber(String),
+    #[error("impedance must be >= 0")]
+    NegativeImpedance,
+    #[error("`{0}`: expected `hand ANGLE [K [B]]` or `release`")]
+    Syntax(String),
+}
+
 /// A stdin hand command: (angle, impedance), or an error for the log.
-pub fn parse_hand(line: &str) -> Result<(f64, hsc_control::Impedance), String> {
+pub fn parse_hand(line: &str) -> Result<(f64, hsc_control::Impedance), HandCommandError> {
     let w: Vec<&str> = line.split_whitespace().collect();
-    let num = |i: usize, default: f64| -> Result<f64, String> {
+    let num = |i: usize, default: f64| -> Result<f64, HandCommandError> {
         w.get(i).map_or(Ok(default), |t| {
             t.parse::<f64>()
                 .ok()
                 .filter(|v| v.is_finite())
-                .ok_or_else(|| format!("`{t}` is not a number"))
+                .ok_or_else(|| HandCommandError::NotANumber((*t).to_string()))
         })
     };
     match w.first().copied() {
@@ -96,13 +107,11 @@ pub fn parse_hand(line: &str) -> Result<(f64, hsc_control::Impedance), String> {
         Some("hand") if (2..=4).contains(&w.len()) => {
             let (a, k, b) = (num(1, 0.0)?, num(2, 20.0)?, num(3, 2.0)?);
             if k < 0.0 || b < 0.0 {
-                return Err("impedance must be >= 0".into());
+                return Err(HandCommandError::NegativeImpedance);
             }
             Ok((a, hsc_control::Impedance::new(b, k)))
         }
-        _ => Err(format!(
-            "`{line}`: expected `hand ANGLE [K [B]]` or `release`"
-        )),
+        _ => Err(HandCommandError::Syntax(line.to_string())),
     }
 }
 
@@ -242,7 +251,11 @@ impl Emu {
     fn hand_commands(&mut self) {
         let Some(rx) = &self.hand else { return };
         while let Ok(line) = rx.try_recv() {
-            match parse_hand(&line).and_then(|(a, z)| self.dev.set_hand(a, z)) {
+            let applied = match parse_hand(&line) {
+                Ok((a, z)) => self.dev.set_hand(a, z).map_err(anyhow::Error::from),
+                Err(e) => Err(e.into()),
+            };
+            match applied {
                 Ok(()) => tracing::info!(command = %line, "hand"),
                 Err(e) => tracing::warn!("stdin: {e}"),
             }

@@ -24,6 +24,23 @@ pub const MAX_ANGLE_RAD: f64 = 4.0 * std::f64::consts::PI;
 /// Slack when finding the sample of a time, so k·Ts rounding never drops a sample.
 const SAMPLE_SLACK: f64 = 1e-9;
 
+/// Why a plan cannot be made or a frame built.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PlanError {
+    #[error("--loop needs a script length (duration_s in the script) and `{script}` has none")]
+    LoopNeedsLength { script: String },
+    #[error(
+        "{who} path at script time {t_s} s: angle {angle_rad} rad is not finite or beyond ±4π \
+         (the daemon rejects it)"
+    )]
+    Angle {
+        /// `human` or `automation`.
+        who: &'static str,
+        t_s: f64,
+        angle_rad: f64,
+    },
+}
+
 /// A script made ready to send: its Ts, Np, looping and sender name resolved.
 #[derive(Debug, Clone)]
 pub struct Plan {
@@ -56,12 +73,11 @@ impl Plan {
         np: usize,
         looping: bool,
         source: String,
-    ) -> Result<Self, String> {
+    ) -> Result<Self, PlanError> {
         if looping && script.length_s.is_none() {
-            return Err(format!(
-                "--loop needs a script length (duration_s in the script) and `{}` has none",
-                script.name
-            ));
+            return Err(PlanError::LoopNeedsLength {
+                script: script.name,
+            });
         }
         Ok(Self {
             script,
@@ -101,21 +117,22 @@ impl Plan {
         origin_utime: i64,
         utime: i64,
         seq: i64,
-    ) -> Result<Frame, String> {
+    ) -> Result<Frame, PlanError> {
         let k = self.sample_at(t_s);
         let first = k - LEAD_SAMPLES as i64;
         let preview_start_t_s = first as f64 * self.ts_s;
         let preview_start_utime = origin_utime + (preview_start_t_s * 1e6).round() as i64;
         let n = self.preview_len();
         let times = (0..n).map(|i| self.eval_time_s((first + i as i64) as f64 * self.ts_s));
-        let check = |who: &str, t: f64, a: f64| {
+        let check = |who: &'static str, t: f64, a: f64| {
             if a.is_finite() && a.abs() <= MAX_ANGLE_RAD {
                 Ok(a)
             } else {
-                Err(format!(
-                    "{who} path at script time {t} s: angle {a} rad is not finite or beyond ±4π \
-                     (the daemon rejects it)"
-                ))
+                Err(PlanError::Angle {
+                    who,
+                    t_s: t,
+                    angle_rad: a,
+                })
             }
         };
         let human = match &self.script.human {
@@ -284,7 +301,12 @@ mod tests {
         }
         // The preview reaches (k + 22)·Ts: at 2.7 s up to 4.9 s, at 2.8 s to 5.0 s.
         assert!(p.frame(2.7, 0, 0, 0).is_ok());
-        let e = p.frame(2.8, 0, 0, 0).err().unwrap_or_default();
-        assert!(e.contains("human path at script time 5"), "{e}");
+        let e = p.frame(2.8, 0, 0, 0).err();
+        assert!(
+            matches!(e, Some(PlanError::Angle { who: "human", t_s, .. }) if (t_s - 5.0).abs() < 1e-9),
+            "{e:?}"
+        );
+        let text = e.map(|e| e.to_string()).unwrap_or_default();
+        assert!(text.contains("human path at script time 5"), "{text}");
     }
 }

@@ -109,7 +109,8 @@ impl Job {
                 )));
             }
         }
-        let plan = Plan::new(s, ts_s, np, cli.looping, source).map_err(bad_value)?;
+        let plan =
+            Plan::new(s, ts_s, np, cli.looping, source).map_err(|e| bad_value(e.to_string()))?;
         Ok(Self {
             plan,
             rate_hz,
@@ -153,7 +154,7 @@ pub fn dry_run(job: &Job) -> anyhow::Result<()> {
         let frame = job
             .plan
             .frame(job.start_at_s + elapsed, origin_utime, utime, seq)
-            .map_err(bad_value)?;
+            .map_err(|e| bad_value(e.to_string()))?;
         for line in output::frame_lines(&frame) {
             // Serialise first so a closed stdout surfaces as the io::Error main_with expects.
             let mut text = serde_json::to_string(&line)?;
@@ -207,7 +208,7 @@ impl Sender<'_> {
         let f: Frame = job
             .plan
             .frame(t_s, origin_utime, utime_now(), self.seq)
-            .map_err(bad_value)?;
+            .map_err(|e| bad_value(e.to_string()))?;
         if let Some(h) = &f.human {
             self.lcm
                 .publish_message(HUMAN_INTENT, h)

@@ -124,7 +124,8 @@ pub struct CompareArgs {
     pub sim: SimArgs,
 }
 
-/// `B,K` → Impedance, both finite and > 0.
+/// `B,K` → Impedance, both finite and > 0. A clap `value_parser` (`--z-max`), hence the
+/// `String` error clap shows as is.
 pub fn parse_z_max(text: &str) -> Result<Impedance, String> {
     let parts: Vec<&str> = text.split(',').map(str::trim).collect();
     let [b, k] = parts.as_slice() else {

@@ -28,7 +28,8 @@ impl SweepPoint {
 }
 
 impl SweepAxis {
-    /// Parse `name=v1,v2,…`; the name must be one `Scenario::set_param` knows.
+    /// Parse `name=v1,v2,…`; the name must be one `Scenario::set_param` knows. A clap
+    /// `value_parser` (`--sweep`), hence the `String` error clap shows as is.
     pub fn parse(text: &str) -> Result<SweepAxis, String> {
         let (name, list) = text
             .split_once('=')
@@ -64,12 +65,17 @@ impl SweepAxis {
     }
 }
 
+/// The same parameter given to two `--sweep`s.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("parameter `{0}` is swept twice")]
+pub struct SweptTwice(pub String);
+
 /// The grid of all combinations, first axis slowest; one empty point when there are no axes.
 /// Errors when a parameter is swept twice.
-pub fn grid(axes: &[SweepAxis]) -> Result<Vec<SweepPoint>, String> {
+pub fn grid(axes: &[SweepAxis]) -> Result<Vec<SweepPoint>, SweptTwice> {
     for (i, a) in axes.iter().enumerate() {
         if axes[..i].iter().any(|b| b.name == a.name) {
-            return Err(format!("parameter `{}` is swept twice", a.name));
+            return Err(SweptTwice(a.name.clone()));
         }
     }
     let mut points = vec![SweepPoint {

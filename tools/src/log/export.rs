@@ -476,7 +476,10 @@ const FILE_BUFFER: usize = 64 << 10;
 /// new pages every batch. Kept per output (CSV file number or JSON-lines channel), so a quiet
 /// channel's chunk never holds a busy one's megabytes.
 #[derive(Debug, Default)]
-struct BufferPool(std::sync::Mutex<(HashMap<PoolKey, Vec<Vec<u8>>>, usize)>);
+struct BufferPool(std::sync::Mutex<(PoolMap, usize)>);
+
+/// Free buffers by output.
+type PoolMap = HashMap<PoolKey, Vec<Vec<u8>>>;
 
 /// (is JSON lines, CSV file number or channel number).
 type PoolKey = (bool, u32);

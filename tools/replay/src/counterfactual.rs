@@ -196,7 +196,12 @@ pub fn make(s: &Session, v: &Variant, out: &Path) -> anyhow::Result<Made> {
     // The log: the inputs as fed and every output, stamped with each message's own utime and
     // in (stamp, channel) order, as a rehearsal's log is.
     let mut events: Vec<(i64, String, Vec<u8>)> = Vec::new();
-    for i in &ex.fed {
+    for i in ex
+        .fed
+        .iter()
+        .filter(|i| i.line.channel != crate::session::ESTOP_FLAG)
+    {
+        // (A CMD_ESTOP's flag line has no payload: the command itself is in the log.)
         let t = hsc_tools::trial::recorder::message_utime(&i.data).unwrap_or(i.line.recv_utime);
         events.push((t, i.line.channel.clone(), i.data.clone()));
     }

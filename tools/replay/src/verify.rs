@@ -100,7 +100,11 @@ pub fn verify(s: &Session, o: &VerifyOptions) -> Result<VerifyReport, VerifyErro
                     i.line.channel,
                     i.line.seq,
                     i.line.recv_utime,
-                    describe(&reg, &i.data)
+                    if i.line.channel == crate::session::ESTOP_FLAG {
+                        "the E-stop flag of that CMD_ESTOP".to_string()
+                    } else {
+                        describe(&reg, &i.data)
+                    }
                 )
             })
             .collect(),

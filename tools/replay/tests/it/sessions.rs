@@ -11,53 +11,17 @@
 //! the other), 17962, 17964 and 17965.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-use std::sync::{Mutex, MutexGuard, OnceLock};
+use std::process::Command;
+use std::sync::OnceLock;
 
 use hsc_lcmtypes::hsc::{automation_intent_t, trial_cmd_t};
 use lcm::Message;
-use lcm::log::{LogReader, LogWriter};
+use lcm::log::LogReader;
 
-static HEAVY: Mutex<()> = Mutex::new(());
-
-fn serial() -> MutexGuard<'static, ()> {
-    HEAVY.lock().unwrap_or_else(|p| p.into_inner())
-}
-
-fn require_netns() {
-    assert!(
-        std::env::var("HSC_NETNS").as_deref() == Ok("1"),
-        "these tests run hscd on UDP multicast and must run inside a private network namespace \
-         with HSC_NETNS=1: run HSC_TEST_ONLY=1 scripts/test -p hsc-replay-tool"
-    );
-}
-
-fn bin(name: &str) -> PathBuf {
-    let p = Path::new(env!("CARGO_BIN_EXE_hsc-replay")).with_file_name(name);
-    assert!(
-        p.is_file(),
-        "{} is missing: build the workspace first (`cargo build --workspace`; scripts/test does)",
-        p.display()
-    );
-    p
-}
-
-fn replay(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_hsc-replay"))
-        .args(args)
-        .arg("-q")
-        .output()
-        .unwrap_or_else(|e| panic!("hsc-replay: {e}"))
-}
-
-fn text(o: &Output) -> String {
-    format!(
-        "status {:?}\nstdout:\n{}\nstderr:\n{}",
-        o.status.code(),
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    )
-}
+use crate::support::{
+    alter_log, bin, copy_bundle, journal, record_around_hscd, rehash_log, replay, require_netns,
+    run_trials, serial, text,
+};
 
 const PROTOCOL: &str = "name = \"replay\"\nparticipants = [PARTICIPANTS]\norder = \"fixed\"\n\
     seed = 5\nrest_s = 0.0\ntrial_s = TRIAL_S\n\
@@ -78,42 +42,11 @@ fn run_protocol(
     rehearse: bool,
     port: u16,
 ) -> Vec<PathBuf> {
-    let protocol = dir.join("protocol.toml");
-    std::fs::write(
-        &protocol,
-        PROTOCOL
-            .replace("PARTICIPANTS", participants)
-            .replace("CONDITIONS", conditions)
-            .replace("TRIAL_S", &trial_s.to_string()),
-    )
-    .unwrap_or_else(|e| panic!("{e}"));
-    let out = dir.join("out");
-    let mut cmd = Command::new(bin("hsc-trial"));
-    cmd.arg("run")
-        .arg(&protocol)
-        .arg("--out")
-        .arg(&out)
-        .arg("--start-daemon")
-        .args(["--lcm-url", &format!("udpm://239.255.76.67:{port}?ttl=0")])
-        .arg("--hscd")
-        .arg(bin("hscd"))
-        .args(["--no-report", "-q"])
-        .env_remove("RUST_LOG");
-    if rehearse {
-        cmd.arg("--rehearse");
-    }
-    let o = cmd.output().unwrap_or_else(|e| panic!("hsc-trial: {e}"));
-    assert!(o.status.success(), "hsc-trial run: {}", text(&o));
-    let results: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(out.join("results.json")).unwrap_or_else(|e| panic!("{e}")),
-    )
-    .unwrap_or_else(|e| panic!("{e}"));
-    results
-        .as_array()
-        .unwrap_or_else(|| panic!("results.json"))
-        .iter()
-        .map(|r| out.join(r["folder"].as_str().unwrap_or_default()))
-        .collect()
+    let protocol = PROTOCOL
+        .replace("PARTICIPANTS", participants)
+        .replace("CONDITIONS", conditions)
+        .replace("TRIAL_S", &trial_s.to_string());
+    run_trials(dir, &protocol, rehearse, port)
 }
 
 /// The lockstep rehearsal: P1 adaptive, P1 fixed, P2 adaptive, P2 fixed (2 s each).
@@ -153,32 +86,6 @@ fn fixed_first() -> &'static Path {
         (dir, folders)
     })
     .1[0]
-}
-
-/// A copy of a bundle folder to alter.
-fn copy_bundle(from: &Path, to: &Path) {
-    std::fs::create_dir_all(to).unwrap_or_else(|e| panic!("{e}"));
-    for e in std::fs::read_dir(from).unwrap_or_else(|e| panic!("{e}")) {
-        let e = e.unwrap_or_else(|e| panic!("{e}"));
-        if e.path().is_file() {
-            std::fs::copy(e.path(), to.join(e.file_name())).unwrap_or_else(|e| panic!("{e}"));
-        }
-    }
-}
-
-fn journal(dir: &Path) -> Vec<hsc_replay::bundle::JournalLine> {
-    let t = std::fs::read_to_string(dir.join("journal.jsonl")).unwrap_or_else(|e| panic!("{e}"));
-    hsc_replay::bundle::parse_journal(&t).unwrap_or_else(|e| panic!("{e}"))
-}
-
-/// The bundle's manifest with the log's hash brought up to date (after an edit of the log).
-fn rehash_log(dir: &Path) {
-    let mut b = hsc_replay::bundle::load(dir).unwrap_or_else(|e| panic!("{e}"));
-    b.files.insert(
-        "log".into(),
-        hsc_replay::bundle::file_entry(dir, "log.lcm").unwrap_or_else(|e| panic!("{e}")),
-    );
-    hsc_replay::bundle::write(dir, &b).unwrap_or_else(|e| panic!("{e}"));
 }
 
 fn the_first_start_trial(dir: &Path) -> trial_cmd_t {
@@ -244,31 +151,16 @@ fn an_altered_input_fails_at_its_tick_naming_the_field() {
         .filter(|l| l.channel == "HSC_AUTOMATION_INTENT")
         .nth(5)
         .unwrap_or_else(|| panic!("no 6th automation intent"));
-    let src = b.join("log.lcm");
-    let tmp = b.join("log.tmp");
-    {
-        let mut r = LogReader::open(&src).unwrap_or_else(|e| panic!("{e}"));
-        let mut w = LogWriter::create(&tmp).unwrap_or_else(|e| panic!("{e}"));
-        let mut altered = 0;
-        while let Some(ev) = r.next_event().unwrap_or_else(|e| panic!("{e}")) {
-            let mut data = ev.data.clone();
-            if ev.channel == "HSC_AUTOMATION_INTENT"
-                && let Ok(mut m) = automation_intent_t::decode(&ev.data)
-                && m.seq == line.seq
-            {
-                for a in &mut m.preview_angle_rad {
-                    *a += 0.05;
-                }
-                data = m.encode().unwrap_or_else(|e| panic!("{e}"));
-                altered += 1;
-            }
-            w.write_event(ev.timestamp_us, &ev.channel, &data)
-                .unwrap_or_else(|e| panic!("{e}"));
+    let altered = alter_log(&b, |channel, data| {
+        let mut m = automation_intent_t::decode(data)
+            .ok()
+            .filter(|m| channel == "HSC_AUTOMATION_INTENT" && m.seq == line.seq)?;
+        for a in &mut m.preview_angle_rad {
+            *a += 0.05;
         }
-        w.flush().unwrap_or_else(|e| panic!("{e}"));
-        assert_eq!(altered, 1);
-    }
-    std::fs::rename(&tmp, &src).unwrap_or_else(|e| panic!("{e}"));
+        Some(m.encode().unwrap_or_else(|e| panic!("{e}")))
+    });
+    assert_eq!(altered, 1);
     // Unchanged manifest: the log is not the one the bundle was made with.
     let o = replay(&["verify", &b.display().to_string()]);
     assert_eq!(o.status.code(), Some(3), "{}", text(&o));
@@ -481,41 +373,8 @@ fn a_recording_from_the_daemon_start_verifies_identical() {
     .unwrap_or_else(|e| panic!("{e}"));
     let journal = d.join("run.journal.jsonl");
     let session = d.join("s");
-    std::fs::create_dir_all(&session).unwrap_or_else(|e| panic!("{e}"));
     let _g = serial();
-    let rec = Command::new(bin("hsc-log"))
-        .args([
-            "record",
-            "-q",
-            "--lcm-url",
-            url,
-            "-c",
-            "HSC_.*",
-            "--duration",
-            "3",
-        ])
-        .arg("-o")
-        .arg(session.join("log.lcm"))
-        .arg("--bundle")
-        .arg("--daemon-config")
-        .arg(&cfg)
-        .arg("--journal")
-        .arg(&journal)
-        .spawn()
-        .unwrap_or_else(|e| panic!("hsc-log: {e}"));
-    std::thread::sleep(std::time::Duration::from_millis(500));
-    let o = Command::new(bin("hscd"))
-        .arg("--config")
-        .arg(&cfg)
-        .arg("--input-journal")
-        .arg(&journal)
-        .args(["--duration", "1.0"])
-        .env_remove("RUST_LOG")
-        .output()
-        .unwrap_or_else(|e| panic!("hscd: {e}"));
-    assert!(o.status.success(), "hscd: {}", text(&o));
-    let o = rec.wait_with_output().unwrap_or_else(|e| panic!("{e}"));
-    assert!(o.status.success(), "hsc-log record: {}", text(&o));
+    record_around_hscd(url, &cfg, &journal, &session, 3.0, &["--duration", "1.0"]);
     let m = hsc_replay::bundle::check(&session).unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(
         (m.kind.as_str(), m.clock.as_str()),
@@ -557,56 +416,28 @@ fn a_hardware_emulator_session_verifies_identical() {
     .unwrap_or_else(|e| panic!("{e}"));
     let journal = d.join("run.journal.jsonl");
     let session = d.join("s");
-    std::fs::create_dir_all(&session).unwrap_or_else(|e| panic!("{e}"));
     let _g = serial();
-    let mut emu = Command::new(bin("hsc-bridge-emu"))
+    /// The emulator, stopped however the test ends.
+    struct Emu(std::process::Child);
+    impl Drop for Emu {
+        fn drop(&mut self) {
+            let _ = self.0.kill();
+            let _ = self.0.wait();
+        }
+    }
+    let _emu = Emu(Command::new(bin("hsc-bridge-emu"))
         .arg("--link")
         .arg(&link)
         .args(["--duration", "30", "-q"])
         .stdout(std::process::Stdio::null())
         .spawn()
-        .unwrap_or_else(|e| panic!("hsc-bridge-emu: {e}"));
+        .unwrap_or_else(|e| panic!("hsc-bridge-emu: {e}")));
     let t0 = std::time::Instant::now();
     while std::fs::symlink_metadata(&link).is_err() {
         assert!(t0.elapsed().as_secs() < 10, "the emulator did not come up");
         std::thread::sleep(std::time::Duration::from_millis(10));
     }
-    let rec = Command::new(bin("hsc-log"))
-        .args([
-            "record",
-            "-q",
-            "--lcm-url",
-            url,
-            "-c",
-            "HSC_.*",
-            "--duration",
-            "5",
-        ])
-        .arg("-o")
-        .arg(session.join("log.lcm"))
-        .arg("--bundle")
-        .arg("--daemon-config")
-        .arg(&cfg)
-        .arg("--journal")
-        .arg(&journal)
-        .spawn()
-        .unwrap_or_else(|e| panic!("hsc-log: {e}"));
-    std::thread::sleep(std::time::Duration::from_millis(500));
-    let o = Command::new(bin("hscd"))
-        .arg("--config")
-        .arg(&cfg)
-        .arg("--input-journal")
-        .arg(&journal)
-        .args(["--duration", "2.0"])
-        .env_remove("RUST_LOG")
-        .env_remove("HSC_CALIBRATION")
-        .output()
-        .unwrap_or_else(|e| panic!("hscd: {e}"));
-    let _ = emu.kill();
-    let _ = emu.wait();
-    assert!(o.status.success(), "hscd: {}", text(&o));
-    let o = rec.wait_with_output().unwrap_or_else(|e| panic!("{e}"));
-    assert!(o.status.success(), "hsc-log record: {}", text(&o));
+    record_around_hscd(url, &cfg, &journal, &session, 5.0, &["--duration", "2.0"]);
     let m = hsc_replay::bundle::check(&session).unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(m.driver_set, "hardware");
     let o = replay(&["verify", &session.display().to_string()]);

@@ -1,0 +1,150 @@
+//! hsc-replay on driving trials: a lockstep rehearsal with hsc-drive as the world (road torque
+//! and simulated participant over HSC_ROAD_TORQUE / HSC_SIM_HUMAN, both journalled by hscd)
+//! verifies identical; an altered road torque fails at the first tick it covers, naming the
+//! field; a counterfactual of a driving trial is refused by name (exit 3).
+//!
+//! The sessions run hscd on UDP multicast: only inside a private network namespace
+//! (`HSC_NETNS=1`, ttl=0; `scripts/test` makes it), port 17966.
+
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+use hsc_lcmtypes::hsc::road_torque_t;
+use lcm::Message;
+
+use crate::support::{
+    alter_log, copy_bundle, journal, record_around_hscd, rehash_log, replay, require_netns,
+    run_trials, serial, text,
+};
+
+/// One participant, both conditions, the obstacle scenario cut to 3 s, rehearsed in lockstep
+/// with hsc-drive as the world: the two trial folders (bundles) in trial order.
+fn rehearsal() -> &'static [PathBuf] {
+    static R: OnceLock<(tempfile::TempDir, Vec<PathBuf>)> = OnceLock::new();
+    &R.get_or_init(|| {
+        require_netns();
+        let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
+        let scenario = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../drive/examples/scenarios/obstacle-human.toml");
+        let protocol = format!(
+            "name = \"replay-drive\"\nparticipants = [\"P01\"]\norder = \"fixed\"\nseed = 3\n\
+             rest_s = 0.0\ntrial_s = 3.0\n\
+             [envelope]\ntorque_max_nm = 5.0\nk_a_max_nm_per_rad = 10.0\nb_a_max_nms_per_rad = 1.0\n\
+             [[conditions]]\nname = \"adaptive\"\nkind = \"adaptive\"\neps_nm = 0.1\n\
+             [[conditions]]\nname = \"fixed\"\nkind = \"fixed\"\n\
+             [[scenarios]]\nname = \"obstacle\"\ndrive = {:?}\n",
+            scenario.display().to_string()
+        );
+        let _g = serial();
+        let folders = run_trials(dir.path(), &protocol, true, 17966);
+        assert_eq!(folders.len(), 2, "{folders:?}");
+        (dir, folders)
+    })
+    .1
+}
+
+#[test]
+fn every_driving_rehearsal_bundle_verifies_identical() {
+    for b in rehearsal() {
+        let j = journal(b);
+        for ch in ["HSC_ROAD_TORQUE", "HSC_SIM_HUMAN"] {
+            assert!(
+                j.iter().filter(|l| l.channel == ch).count() > 10,
+                "{} journals no {ch}",
+                b.display()
+            );
+        }
+        let o = replay(&["verify", &b.display().to_string()]);
+        let out = text(&o);
+        assert_eq!(o.status.code(), Some(0), "{}: {out}", b.display());
+        assert!(out.contains("identical:"), "{out}");
+    }
+}
+
+#[test]
+fn an_altered_road_torque_fails_at_its_first_tick_naming_the_field() {
+    let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
+    let b = dir.path().join("b");
+    copy_bundle(&rehearsal()[1], &b);
+    // The 100th road torque the loop took: its value raised by 0.5 N·m.
+    let line = journal(&b)
+        .into_iter()
+        .filter(|l| l.channel == "HSC_ROAD_TORQUE")
+        .nth(100)
+        .unwrap_or_else(|| panic!("no 100th road torque"));
+    let mut first_tick = None;
+    let altered = alter_log(&b, |channel, data| {
+        let mut m = road_torque_t::decode(data)
+            .ok()
+            .filter(|m| channel == "HSC_ROAD_TORQUE" && m.seq == line.seq)?;
+        m.torque_nm += 0.5;
+        first_tick = Some(m.tick);
+        Some(m.encode().unwrap_or_else(|e| panic!("{e}")))
+    });
+    assert_eq!(altered, 1);
+    rehash_log(&b);
+    let first_tick =
+        first_tick.unwrap_or_else(|| panic!("road torque seq {} not in the log", line.seq));
+    let o = replay(&["verify", &b.display().to_string()]);
+    let out = text(&o);
+    assert_eq!(o.status.code(), Some(1), "{out}");
+    assert!(
+        out.contains(&format!(
+            "DIFFERENT at tick {first_tick} on HSC_WHEEL_STATE"
+        )),
+        "the first tick the altered block covers differs ({line:?}):\n{out}"
+    );
+    assert!(out.contains("torque_requested_nm: recorded"), "{out}");
+}
+
+#[test]
+fn a_counterfactual_of_a_driving_trial_is_refused_by_name() {
+    let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
+    let b = &rehearsal()[0];
+    let o = replay(&[
+        "counterfactual",
+        &b.display().to_string(),
+        "--condition",
+        "fixed",
+        "--out",
+        &dir.path().join("cf").display().to_string(),
+    ]);
+    let out = text(&o);
+    assert_eq!(o.status.code(), Some(3), "{out}");
+    assert!(
+        out.contains("a driving trial has no counterfactual in this build"),
+        "{out}"
+    );
+    assert!(!dir.path().join("cf").exists(), "nothing written");
+}
+
+/// An `hscd --sim-scenario` session recorded from the daemon's start: its intents come from the
+/// daemon's built-in scenario, not from the bus, so verify refuses it by name (exit 3).
+#[test]
+fn a_sim_scenario_session_is_refused_by_name() {
+    require_netns();
+    let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
+    let d = dir.path();
+    let url = "udpm://239.255.76.67:17967?ttl=0";
+    let cfg = d.join("hscd.in.toml");
+    std::fs::write(
+        &cfg,
+        format!("[drivers]\nset = \"sim\"\n[lcm]\nurl = \"{url}\"\n"),
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    let journal = d.join("run.journal.jsonl");
+    let session = d.join("s");
+    let _g = serial();
+    record_around_hscd(
+        url,
+        &cfg,
+        &journal,
+        &session,
+        2.5,
+        &["--sim-scenario", "paper-coop", "--duration", "0.5"],
+    );
+    let o = replay(&["verify", &session.display().to_string()]);
+    let out = text(&o);
+    assert_eq!(o.status.code(), Some(3), "{out}");
+    assert!(out.contains("an hscd --sim-scenario session"), "{out}");
+}

@@ -199,6 +199,33 @@ fn reject(c: &ChannelCounters, channel: &str, why: &str) {
     tracing::debug!(channel, why, "input rejected");
 }
 
+/// The tail both world intakes share, for a message that decoded and passed its checks: the
+/// per-source seq check (rejected when not increasing), then the receive stamp and the push
+/// onto the loop's queue (`push` returns false when the queue is full: counted as dropped).
+/// Returns whether the message was accepted, so the caller wakes the loop and counts its own
+/// extras only then.
+fn hand_over(
+    seqs: &mut SeqTracker,
+    counters: &ChannelCounters,
+    channel: &str,
+    source: &str,
+    seq: i64,
+    recv_utime: i64,
+    push: impl FnOnce() -> bool,
+) -> bool {
+    if !seqs.check(source, seq) {
+        reject(counters, channel, "seq not increasing");
+        return false;
+    }
+    counters
+        .last_accepted_utime
+        .store(recv_utime, Ordering::Relaxed);
+    if !push() {
+        counters.dropped.fetch_add(1, Ordering::Relaxed);
+    }
+    true
+}
+
 async fn intent_task(sub: Subscription, shared: Arc<Shared>, agent: Agent) {
     let mut seqs = SeqTracker::default();
     let (counters, queue, channel) = match agent {
@@ -403,20 +430,22 @@ impl RoadIntake {
                 return;
             }
         };
-        if !self.seqs.check(&source, sample.seq) {
-            reject(counters, ROAD_TORQUE, "seq not increasing");
-            return;
-        }
-        if clipped {
+        let (seq, recv_utime) = (sample.seq, sample.recv_utime);
+        let accepted = hand_over(
+            &mut self.seqs,
+            counters,
+            ROAD_TORQUE,
+            &source,
+            seq,
+            recv_utime,
+            || shared.inputs.road.push(sample).is_ok(),
+        );
+        if accepted && clipped {
             c.road_torque_clipped.fetch_add(1, Ordering::Relaxed);
         }
-        counters
-            .last_accepted_utime
-            .store(sample.recv_utime, Ordering::Relaxed);
-        if shared.inputs.road.push(sample).is_err() {
-            counters.dropped.fetch_add(1, Ordering::Relaxed);
+        if accepted {
+            shared.inputs.wake_loop.wake();
         }
-        shared.inputs.wake_loop.wake();
     }
 }
 
@@ -480,17 +509,18 @@ impl SimHumanIntake {
                 return;
             }
         };
-        if !self.seqs.check(&source, sample.seq) {
-            reject(counters, SIM_HUMAN, "seq not increasing");
-            return;
+        let (seq, recv_utime) = (sample.seq, sample.recv_utime);
+        if hand_over(
+            &mut self.seqs,
+            counters,
+            SIM_HUMAN,
+            &source,
+            seq,
+            recv_utime,
+            || shared.inputs.sim_human.push(sample).is_ok(),
+        ) {
+            shared.inputs.wake_loop.wake();
         }
-        counters
-            .last_accepted_utime
-            .store(sample.recv_utime, Ordering::Relaxed);
-        if shared.inputs.sim_human.push(sample).is_err() {
-            counters.dropped.fetch_add(1, Ordering::Relaxed);
-        }
-        shared.inputs.wake_loop.wake();
     }
 }
 

@@ -17,6 +17,8 @@
 //! A binary may add codes of its own above 3, documented in its `--help`: `hscd --doctor` 4
 //! (the bus would leave the machine unallowed).
 
+#![warn(missing_docs)]
+
 use std::fmt;
 use std::io::IsTerminal;
 use std::process::ExitCode;

@@ -2,6 +2,7 @@
 //! threads); the RT loop, bus bridge and the `hscd` binary build on them.
 //!
 //! - [`config`]: `hscd.toml` → strict raw sections → validated [`config::Config`].
+//! - [`fault`]: fault kinds and sets (a leaf: the state machine and the safety stage share it).
 //! - [`safety`]: the per-tick safety stage between the controller and the motor (design.md §4).
 //! - [`state`]: the daemon state machine (Init, Idle, Armed, Running, Faulted, EStop).
 //! - [`velocity`]: filtered wheel-rate estimate from the quantised encoder angle.
@@ -17,6 +18,7 @@ pub mod bus;
 pub mod cli;
 pub mod config;
 pub mod doctor;
+pub mod fault;
 pub mod replay;
 pub mod runtime;
 pub mod safety;

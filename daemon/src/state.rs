@@ -20,7 +20,7 @@
 
 use std::fmt;
 
-use crate::safety::{FaultKind, FaultSet};
+use crate::fault::{FaultKind, FaultSet};
 
 /// Daemon state.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -53,6 +53,12 @@ impl DaemonState {
     /// Whether the motor may produce torque in this state.
     pub const fn torque_enabled(self) -> bool {
         matches!(self, DaemonState::Armed | DaemonState::Running)
+    }
+
+    /// Whether the loop is up (any state but Init): from then on the sensors must be live
+    /// (the safety stage's encoder timeout and angle fault apply).
+    pub const fn sensors_live(self) -> bool {
+        !matches!(self, DaemonState::Init)
     }
 
     /// Upper-case name used on the bus.

@@ -5,7 +5,6 @@
 
 use hsc_daemon::config::Config;
 use hsc_daemon::runtime::params::{LoopParams, controller_config};
-use hsc_daemon::safety::SafetyLimits;
 use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {
@@ -14,7 +13,7 @@ fuzz_target!(|data: &[u8]| {
     };
     match Config::from_toml_str(text, "fuzz.toml") {
         Ok(cfg) => {
-            let l = SafetyLimits::from_config(&cfg);
+            let l = hsc_daemon::runtime::safety_limits(&cfg);
             assert!(
                 l.torque_max_nm.is_finite() && l.torque_max_nm > 0.0,
                 "torque_max {}",

@@ -17,7 +17,7 @@ use hsc_daemon::config::Config;
 use hsc_daemon::runtime::intent::{Timeline, value_at};
 use hsc_daemon::runtime::io::{CommandKind, IntentSample};
 use hsc_daemon::runtime::params::controller_config;
-use hsc_daemon::safety::{FaultKind, FaultSet, SafetyInput, SafetyLimits, SafetyStage};
+use hsc_daemon::safety::{FaultKind, FaultSet, SafetyInput, SafetyStage};
 use hsc_daemon::state::{DaemonState, Event, StateMachine, is_allowed};
 use hsc_lcmtypes::hsc::{automation_intent_t, human_intent_t, trial_cmd_t};
 use libfuzzer_sys::fuzz_target;
@@ -134,7 +134,7 @@ impl Rig {
 
 fuzz_target!(|input: Input| {
     let cfg = Config::default();
-    let limits = SafetyLimits::from_config(&cfg);
+    let limits = hsc_daemon::runtime::safety_limits(&cfg);
     let lim = cfg.limits();
     let cmd_limits = CommandLimits {
         torque_max_nm: lim.torque_max_nm,
@@ -258,10 +258,12 @@ fuzz_target!(|input: Input| {
             (now_s - timeline.loop_time_s(m.recv_utime)).max(0.0)
         });
 
+        let state = rig.sm.state();
         let input = SafetyInput {
             now_s,
             dt_s,
-            state: rig.sm.state(),
+            torque_enabled: state.torque_enabled(),
+            sensors_live: state.sensors_live(),
             z_a: Impedance::new(tick.z_a.0, tick.z_a.1),
             theta_a_rad,
             theta_a_rate_rad_s,
@@ -279,11 +281,11 @@ fuzz_target!(|input: Input| {
             "torque {t} beyond ±{}",
             limits.torque_max_nm
         );
-        if !input.state.torque_enabled() || !out.faults.is_empty() {
+        if !state.torque_enabled() || !out.faults.is_empty() {
             assert_eq!(
                 t, 0.0,
                 "torque {t} with state {} and faults {:?}",
-                input.state, out.faults
+                state, out.faults
             );
         }
         for kind in out.faults.iter() {

@@ -35,7 +35,8 @@ use super::stats::TimingStats;
 use super::world::Track;
 use crate::bus::codes;
 use crate::config::{Config, HumanSource};
-use crate::safety::{FaultKind, FaultSet, SafetyInput, SafetyLimits, SafetyStage};
+use crate::fault::{FaultKind, FaultSet};
+use crate::safety::{SafetyInput, SafetyStage};
 use crate::state::{DaemonState, Event, StateMachine};
 use crate::velocity::VelocityEstimator;
 
@@ -190,7 +191,7 @@ impl<S: DriverSet> LoopCore<S> {
                 ts_s: params.ts_s,
             },
             velocity: VelocityEstimator::new(params.velocity_cutoff_hz),
-            safety: SafetyStage::new(SafetyLimits::from_config(cfg)),
+            safety: SafetyStage::new(super::params::safety_limits(cfg)),
             sm: StateMachine::new(0.0),
             p: params,
             shared,
@@ -352,7 +353,8 @@ impl<S: DriverSet> LoopCore<S> {
         let input = SafetyInput {
             now_s: self.now_s,
             dt_s: self.p.period_s(),
-            state: self.sm.state(),
+            torque_enabled: self.sm.state().torque_enabled(),
+            sensors_live: self.sm.state().sensors_live(),
             z_a: self.ctl.z_a,
             theta_a_rad: automation.angle_rad,
             theta_a_rate_rad_s: automation.rate_rad_s,

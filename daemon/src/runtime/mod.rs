@@ -46,5 +46,5 @@ pub mod world;
 pub use clock::{Clock, ManualClock, MonotonicClock};
 pub use core::{LoopCore, LoopSummary};
 pub use io::Shared;
-pub use params::{LoopParams, controller_config, sim_config};
+pub use params::{LoopParams, controller_config, safety_limits, sim_config};
 pub use thread::{run_loop, spawn};

@@ -1,11 +1,12 @@
 //! The numbers the loop runs with, taken once from the validated [`Config`]: the controller's
 //! config (shared with the equivalence test, which must build `simulate`'s controller the same
-//! way), the simulated rig's config, and the loop's own parameters.
+//! way), the safety stage's limits, the simulated rig's config, and the loop's own parameters.
 
 use hsc_control::{Condition, ControllerConfig, Impedance, Solver};
 use hsc_drivers::{FaultPlan, GripCalibration, SimConfig};
 
 use crate::config::{Config, HumanSource, RoadSource, SimHumanSource};
+use crate::safety::SafetyLimits;
 
 /// The live controller's config: `[controller]` with the spec's iteration caps.
 pub fn controller_config(cfg: &Config) -> ControllerConfig {
@@ -20,6 +21,31 @@ pub fn controller_config(cfg: &Config) -> ControllerConfig {
         solver: c.solver,
         z_max: Some(c.z_max),
         ..ControllerConfig::default()
+    }
+}
+
+/// The safety stage's limits: `[limits]` and `[watchdog]` of a validated config.
+pub fn safety_limits(config: &Config) -> SafetyLimits {
+    let l = config.limits();
+    let w = config.watchdog();
+    SafetyLimits {
+        z_max: Impedance::new(l.b_a_max_nms_per_rad, l.k_a_max_nm_per_rad),
+        z_rate_max_per_s: Impedance::new(
+            l.b_a_rate_max_nms_per_rad_per_s,
+            l.k_a_rate_max_nm_per_rad_per_s,
+        ),
+        torque_max_nm: l.torque_max_nm,
+        slew_max_nm_per_s: l.slew_max_nm_per_s,
+        speed_max_rad_s: l.speed_max_rad_s,
+        speed_damping_nms_per_rad: l.speed_damping_nms_per_rad,
+        end_stop_angle_rad: l.end_stop_angle_rad,
+        end_stop_stiffness_nm_per_rad: l.end_stop_stiffness_nm_per_rad,
+        end_stop_damping_nms_per_rad: l.end_stop_damping_nms_per_rad,
+        angle_fault_rad: l.angle_fault_rad,
+        fade_in_s: l.fade_in_s,
+        intent_stale_s: w.intent_stale_s,
+        stale_damping_nms_per_rad: w.stale_damping_nms_per_rad,
+        encoder_timeout_s: w.encoder_timeout_s,
     }
 }
 

@@ -1,10 +1,9 @@
 //! Stage 0: reject inputs that must never reach the torque computation. Runs in every state, so
 //! the loop also learns which fault conditions are present (needed to acknowledge a fault).
 
-use super::fault::{FaultKind, FaultSet};
 use super::limits::{MAX_DT_S, SafetyLimits};
 use super::types::SafetyInput;
-use crate::state::DaemonState;
+use crate::fault::{FaultKind, FaultSet};
 
 /// The fault conditions present in `input`. `prev_now_s` is the previous tick's time, if any.
 pub fn check_inputs(
@@ -39,7 +38,7 @@ pub fn check_inputs(
         faults.insert(FaultKind::InvalidInput);
     }
     // Before the loop is up the sensors have not been read yet; from Idle on they must be live.
-    if input.state != DaemonState::Init {
+    if input.sensors_live {
         if input.encoder_age_s > limits.encoder_timeout_s {
             faults.insert(FaultKind::EncoderTimeout);
         }
@@ -53,17 +52,18 @@ pub fn check_inputs(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::safety::types::tests_support::running_input;
+    use crate::safety::types::tests_support::{default_limits, in_state, running_input};
+    use crate::state::DaemonState;
 
     #[test]
     fn clean_input_has_no_fault() {
-        let l = SafetyLimits::default();
+        let l = default_limits();
         assert!(check_inputs(&running_input(), Some(0.0), &l).is_empty());
     }
 
     #[test]
     fn every_non_finite_field_trips_nan_input() {
-        let l = SafetyLimits::default();
+        let l = default_limits();
         let setters: [fn(&mut SafetyInput, f64); 10] = [
             |i, v| i.now_s = v,
             |i, v| i.dt_s = v,
@@ -94,7 +94,7 @@ mod tests {
 
     #[test]
     fn infinite_intent_age_means_never_received_not_a_fault() {
-        let l = SafetyLimits::default();
+        let l = default_limits();
         let mut input = running_input();
         input.intent_age_s = f64::INFINITY;
         assert!(check_inputs(&input, None, &l).is_empty());
@@ -102,7 +102,7 @@ mod tests {
 
     #[test]
     fn impossible_timing_is_invalid_input() {
-        let l = SafetyLimits::default();
+        let l = default_limits();
         for dt in [0.0, -0.001, MAX_DT_S * 2.0] {
             let mut input = running_input();
             input.dt_s = dt;
@@ -124,7 +124,7 @@ mod tests {
 
     #[test]
     fn sensor_conditions_apply_from_idle_on() {
-        let l = SafetyLimits::default();
+        let l = default_limits();
         let mut input = running_input();
         input.encoder_age_s = l.encoder_timeout_s * 2.0;
         input.wheel_angle_rad = -(l.angle_fault_rad + 0.1);
@@ -135,10 +135,9 @@ mod tests {
             DaemonState::Faulted,
             DaemonState::Running,
         ] {
-            input.state = state;
+            let input = in_state(input, state);
             assert_eq!(check_inputs(&input, None, &l), want, "{state}");
         }
-        input.state = DaemonState::Init;
-        assert!(check_inputs(&input, None, &l).is_empty());
+        assert!(check_inputs(&in_state(input, DaemonState::Init), None, &l).is_empty());
     }
 }

@@ -1,9 +1,8 @@
-//! The numbers the safety stage enforces, copied out of the validated config so the per-tick
-//! code reads plain fields.
+//! The numbers the safety stage enforces, as plain fields the per-tick code reads. The stage
+//! does not know the daemon's config: its caller builds them from it
+//! (`crate::runtime::params::safety_limits`).
 
 use hsc_control::Impedance;
-
-use crate::config::Config;
 
 /// Largest tick interval accepted, s. A longer gap means the loop stalled with a human on the
 /// wheel; the stage treats it as an invalid input (fault) rather than slewing across it.
@@ -40,38 +39,4 @@ pub struct SafetyLimits {
     pub stale_damping_nms_per_rad: f64,
     /// Encoder age beyond which ENCODER_TIMEOUT trips, s.
     pub encoder_timeout_s: f64,
-}
-
-impl SafetyLimits {
-    /// From a validated config.
-    pub fn from_config(config: &Config) -> Self {
-        let l = config.limits();
-        let w = config.watchdog();
-        SafetyLimits {
-            z_max: Impedance::new(l.b_a_max_nms_per_rad, l.k_a_max_nm_per_rad),
-            z_rate_max_per_s: Impedance::new(
-                l.b_a_rate_max_nms_per_rad_per_s,
-                l.k_a_rate_max_nm_per_rad_per_s,
-            ),
-            torque_max_nm: l.torque_max_nm,
-            slew_max_nm_per_s: l.slew_max_nm_per_s,
-            speed_max_rad_s: l.speed_max_rad_s,
-            speed_damping_nms_per_rad: l.speed_damping_nms_per_rad,
-            end_stop_angle_rad: l.end_stop_angle_rad,
-            end_stop_stiffness_nm_per_rad: l.end_stop_stiffness_nm_per_rad,
-            end_stop_damping_nms_per_rad: l.end_stop_damping_nms_per_rad,
-            angle_fault_rad: l.angle_fault_rad,
-            fade_in_s: l.fade_in_s,
-            intent_stale_s: w.intent_stale_s,
-            stale_damping_nms_per_rad: w.stale_damping_nms_per_rad,
-            encoder_timeout_s: w.encoder_timeout_s,
-        }
-    }
-}
-
-impl Default for SafetyLimits {
-    /// The limits of [`Config::default`].
-    fn default() -> Self {
-        SafetyLimits::from_config(&Config::default())
-    }
 }

@@ -15,12 +15,16 @@
 //! Torque is exactly 0 whenever the state is not Armed/Running or a fault is present; a fault
 //! seen while enabled keeps torque at 0 until the state machine has disabled torque (Faulted),
 //! even if the condition goes away first.
-//! Supporting files: `fault` (fault kinds, flag bits), `limits`, `types`.
+//! Supporting files: `flags` (limiter flags), `limits`, `types`. The fault kinds live in the
+//! leaf [`crate::fault`] (re-exported here), so the stage and the state machine share them
+//! without importing each other: the stage learns the two facts of the state it needs
+//! ([`SafetyInput::torque_enabled`], [`SafetyInput::sensors_live`]) from its caller, and its
+//! [`SafetyLimits`] are built from the config by the caller (`runtime::params::safety_limits`).
 
 mod clip;
 mod end_stop;
 mod fade;
-mod fault;
+mod flags;
 mod impedance;
 mod input_check;
 mod limits;
@@ -29,10 +33,11 @@ mod speed;
 mod stale;
 mod types;
 
+pub use crate::fault::{FaultKind, FaultSet};
 pub use clip::hard_clip_nm;
 pub use end_stop::end_stop_torque_nm;
 pub use fade::FadeIn;
-pub use fault::{FaultKind, FaultSet, LimiterFlags};
+pub use flags::LimiterFlags;
 pub use impedance::{ImpedanceLimiter, Limited, impedance_torque_nm};
 pub use input_check::check_inputs;
 pub use limits::{MAX_DT_S, SafetyLimits};
@@ -99,7 +104,7 @@ impl SafetyStage {
         if input.now_s.is_finite() {
             self.prev_now_s = Some(input.now_s);
         }
-        let enabled = input.state.torque_enabled();
+        let enabled = input.torque_enabled;
         if !enabled {
             self.fault_hold = false;
         }

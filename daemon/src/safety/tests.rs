@@ -1,6 +1,6 @@
 //! Pipeline tests: stage order and the state/fault gating. Each stage is tested alone in its file.
 
-use super::types::tests_support::running_input;
+use super::types::tests_support::{in_state, running_input};
 use super::*;
 use crate::state::DaemonState;
 use hsc_control::Impedance;
@@ -63,10 +63,7 @@ fn unlimited_pipeline_renders_the_impedance_law() {
 fn torque_is_exactly_zero_unless_armed_or_running() {
     for state in DaemonState::ALL {
         let mut s = SafetyStage::new(wide());
-        let input = SafetyInput {
-            state,
-            ..tracking_input(10.0, 1.0, 0.5)
-        };
+        let input = in_state(tracking_input(10.0, 1.0, 0.5), state);
         let out = s.step(&input);
         assert_eq!(
             out.torque_nm != 0.0,
@@ -171,8 +168,7 @@ fn fade_scales_end_stop_too_and_restarts_after_disable() {
     // Disarm, re-arm: a new fade.
     input.now_s = 2.0;
     let _ = s.step(&SafetyInput {
-        state: DaemonState::Idle,
-        ..input
+        ..in_state(input, DaemonState::Idle)
     });
     input.now_s = 2.001;
     let out = s.step(&input);
@@ -295,13 +291,11 @@ fn fault_zeroes_at_once_and_holds_until_torque_is_disabled() {
     // Faulted → ack → Idle → Arm: torque again (from zero, slewed).
     let _ = s.step(&SafetyInput {
         now_s: 11.002,
-        state: DaemonState::Faulted,
-        ..good
+        ..in_state(good, DaemonState::Faulted)
     });
     let out = s.step(&SafetyInput {
         now_s: 11.003,
-        state: DaemonState::Armed,
-        ..good
+        ..in_state(good, DaemonState::Armed)
     });
     assert!(
         out.torque_nm > 0.0 && out.torque_nm <= 0.001 + 1e-12,
@@ -326,9 +320,8 @@ fn overflow_from_finite_inputs_is_a_fault_not_a_clipped_torque() {
 fn faults_are_reported_in_disabled_states_too() {
     let mut s = SafetyStage::new(wide());
     let input = SafetyInput {
-        state: DaemonState::Idle,
         encoder_age_s: 1.0,
-        ..running_input()
+        ..in_state(running_input(), DaemonState::Idle)
     };
     let out = s.step(&input);
     assert_eq!(out.faults, FaultSet::only(FaultKind::EncoderTimeout));
@@ -381,9 +374,8 @@ fn road_torque_is_added_before_the_limiters_which_bound_the_sum() {
     // Torque disabled: 0, whatever tau_V.
     let mut s = SafetyStage::new(wide());
     let idle = SafetyInput {
-        state: DaemonState::Idle,
         road_torque_nm: 3.0,
-        ..running_input()
+        ..in_state(running_input(), DaemonState::Idle)
     };
     assert_eq!(s.step(&idle).torque_nm, 0.0);
     // A non-finite tau_V is a NaN input fault, torque 0.

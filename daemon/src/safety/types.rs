@@ -1,7 +1,7 @@
 //! What goes into and comes out of one safety-stage tick.
 
-use super::fault::{FaultKind, FaultSet, LimiterFlags};
-use crate::state::DaemonState;
+use super::flags::LimiterFlags;
+use crate::fault::{FaultKind, FaultSet};
 use hsc_control::Impedance;
 
 /// One tick's inputs. Every float must be finite, except that ages may be `+inf` (never
@@ -12,8 +12,12 @@ pub struct SafetyInput {
     pub now_s: f64,
     /// Time since the previous tick, s, in (0, MAX_DT_S].
     pub dt_s: f64,
-    /// State-machine state this tick (after applying this tick's events).
-    pub state: DaemonState,
+    /// The state-machine state this tick (after this tick's events) lets the motor produce
+    /// torque (Armed, Running): `DaemonState::torque_enabled`.
+    pub torque_enabled: bool,
+    /// The loop is up (any state but Init): from then on the sensors must be live, so the
+    /// encoder timeout and the angle fault apply (`DaemonState::sensors_live`).
+    pub sensors_live: bool,
     /// Z_A requested by the controller (MPC output or the fixed impedance).
     pub z_a: Impedance,
     /// Automation intent angle theta_A at this tick, rad.
@@ -86,13 +90,29 @@ pub struct SafetyCounters {
 #[cfg(test)]
 pub(crate) mod tests_support {
     use super::*;
+    use crate::state::DaemonState;
+
+    /// `input` as the loop builds it in `state`.
+    pub(crate) fn in_state(input: SafetyInput, state: DaemonState) -> SafetyInput {
+        SafetyInput {
+            torque_enabled: state.torque_enabled(),
+            sensors_live: state.sensors_live(),
+            ..input
+        }
+    }
+
+    /// The limits of the default config.
+    pub(crate) fn default_limits() -> super::super::SafetyLimits {
+        crate::runtime::params::safety_limits(&crate::config::Config::default())
+    }
 
     /// A clean Running input with the wheel at rest and a fresh intent.
     pub(crate) fn running_input() -> SafetyInput {
         SafetyInput {
             now_s: 10.0,
             dt_s: 0.001,
-            state: DaemonState::Running,
+            torque_enabled: true,
+            sensors_live: true,
             z_a: Impedance::new(0.01, 1.0),
             theta_a_rad: 0.0,
             theta_a_rate_rad_s: 0.0,

@@ -4,7 +4,7 @@
 use hsc_control::Impedance;
 use hsc_daemon::config::Config;
 use hsc_daemon::safety::{
-    FaultKind, FaultSet, LimiterFlags, SafetyInput, SafetyLimits, SafetyOutput, SafetyStage,
+    FaultKind, FaultSet, LimiterFlags, SafetyInput, SafetyOutput, SafetyStage,
 };
 use hsc_daemon::state::{DaemonState, Event, RejectCode, StateMachine, Transition};
 
@@ -24,12 +24,13 @@ impl Rig {
         let config = Config::default();
         let mut rig = Rig {
             sm: StateMachine::new(0.0),
-            stage: SafetyStage::new(SafetyLimits::from_config(&config)),
+            stage: SafetyStage::new(hsc_daemon::runtime::safety_limits(&config)),
             now_s: 0.0,
             input: SafetyInput {
                 now_s: 0.0,
                 dt_s: DT_S,
-                state: DaemonState::Init,
+                torque_enabled: false,
+                sensors_live: false,
                 z_a: config.controller().fixed_z_a,
                 theta_a_rad: 0.2,
                 theta_a_rate_rad_s: 0.0,
@@ -55,7 +56,8 @@ impl Rig {
     fn tick(&mut self) -> SafetyOutput {
         self.now_s += DT_S;
         self.input.now_s = self.now_s;
-        self.input.state = self.sm.state();
+        self.input.torque_enabled = self.sm.state().torque_enabled();
+        self.input.sensors_live = self.sm.state().sensors_live();
         let out = self.stage.step(&self.input);
         for kind in out.faults.iter() {
             let _ = self.command(Event::Fault(kind));

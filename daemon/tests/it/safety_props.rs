@@ -3,6 +3,7 @@
 
 use hsc_control::Impedance;
 use hsc_daemon::config::Config;
+use hsc_daemon::runtime::safety_limits;
 use hsc_daemon::safety::{SafetyInput, SafetyLimits, SafetyStage};
 use hsc_daemon::state::DaemonState;
 use proptest::prelude::*;
@@ -86,7 +87,8 @@ fn check(limits: SafetyLimits, ticks: Vec<Tick>) -> Result<(), TestCaseError> {
         let input = SafetyInput {
             now_s,
             dt_s,
-            state,
+            torque_enabled: state.torque_enabled(),
+            sensors_live: state.sensors_live(),
             z_a: Impedance::new(b, k),
             theta_a_rad: th_a,
             theta_a_rate_rad_s: thd_a,
@@ -129,7 +131,7 @@ proptest! {
 
     #[test]
     fn torque_is_finite_bounded_and_gated_default_limits(ticks in proptest::collection::vec(tick(), 1..64)) {
-        check(SafetyLimits::from_config(&Config::default()), ticks)?;
+        check(safety_limits(&Config::default()), ticks)?;
     }
 
     #[test]
@@ -140,7 +142,7 @@ proptest! {
             fade_in_s: 0.0,
             z_max: Impedance::new(1e6, 1e6),
             z_rate_max_per_s: Impedance::new(1e12, 1e12),
-            ..SafetyLimits::default()
+            ..safety_limits(&Config::default())
         };
         check(l, ticks)?;
     }

@@ -63,7 +63,7 @@ pub struct RunArgs {
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
     /// hscd's loop rate, Hz.
-    #[arg(long, default_value_t = 1000.0)]
+    #[arg(long, default_value_t = crate::link::DEFAULT_TICK_HZ)]
     pub tick_hz: f64,
     /// The controller period Ts, s.
     #[arg(long, default_value_t = 0.1)]
@@ -72,10 +72,10 @@ pub struct RunArgs {
     #[arg(long, default_value_t = 20)]
     pub np: usize,
     /// Ticks per road-torque/hands block (10 at 1 kHz: 100 Hz).
-    #[arg(long, default_value_t = 10)]
+    #[arg(long, default_value_t = crate::link::DEFAULT_BLOCK_TICKS)]
     pub block_ticks: u64,
     /// Ticks between HSC_VEHICLE_STATE messages (10 at 1 kHz: 100 Hz).
-    #[arg(long, default_value_t = 10)]
+    #[arg(long, default_value_t = crate::link::DEFAULT_VEHICLE_EVERY)]
     pub vehicle_every: u64,
     /// Exit after this many trials have ended.
     #[arg(long, value_name = "N")]

@@ -27,6 +27,17 @@ use hsc_lcmtypes::hsc::{
     wheel_state_t,
 };
 
+/// `hsc-drive run`'s defaults (hsc-trial starts hsc-drive with them: an offline re-run of a
+/// trial's world, `hsc-replay counterfactual`, uses the same).
+pub const DEFAULT_TICK_HZ: f64 = 1000.0;
+pub const DEFAULT_BLOCK_TICKS: u64 = 10;
+pub const DEFAULT_VEHICLE_EVERY: u64 = 10;
+
+/// The `source` of every message the world sends for `scenario` (`hsc-drive <name>`).
+pub fn source_of(scenario: &hsc_drive::Scenario) -> String {
+    format!("hsc-drive {}", scenario.name)
+}
+
 /// How the world keeps time with hscd.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Mode {

@@ -44,7 +44,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
         )));
     }
     let dt_s = 1.0 / args.tick_hz;
-    let source = format!("hsc-drive {}", scenario.name);
+    let source = crate::link::source_of(&scenario);
     let world = World::new(scenario, participant, args.seed, dt_s);
     let cfg = LinkConfig {
         mode: if args.lockstep {

@@ -18,8 +18,11 @@ use hsc_tools::bundle::{
 use hsc_tools::trial::metrics::{TrialMetrics, from_log};
 use lcm::Message;
 
-use crate::exec::{CommandChanges, execute};
+use hsc_drive::metrics::DriveSummary;
+
+use crate::exec::{CommandChanges, execute_in};
 use crate::session::Session;
+use crate::world::InProcessWorld;
 
 /// One setting to replay under.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -157,30 +160,42 @@ pub struct Made {
     pub variant: Variant,
     pub original: TrialMetrics,
     pub counterfactual: TrialMetrics,
+    /// The table's rows: (metric, original, counterfactual); a driving trial's driving metrics
+    /// (`drive.*`) after the controller's.
+    pub rows: Vec<(String, Option<f64>, Option<f64>)>,
     pub ticks: u64,
 }
 
-/// Why a session has no counterfactual in this build, if it has none: a driving trial. Its
-/// world (hsc-drive: the vehicle, the road feel, the automation's planner and the simulated
-/// participant) answered the wheel it saw; under another condition the wheel moves otherwise,
-/// the participant model steers otherwise and the road torque changes, so replaying the
-/// recorded road torque and sim-human targets would be a counterfactual of nobody. A true one
-/// re-runs the world in lockstep with the replayed loop, which this build does not do.
-pub fn refusal(s: &Session) -> Option<String> {
-    let world = s.world_in_log
+/// Whether `s` is a driving trial (its world was hsc-drive, or another simulator on the bus).
+pub fn is_driving(s: &Session) -> bool {
+    s.world_in_log
         || s.bundle.files.contains_key("drive")
         || s.inputs
             .iter()
-            .any(|i| crate::session::WORLD_CHANNELS.contains(&i.line.channel.as_str()));
-    world.then(|| {
-        format!(
-            "{}: a driving trial has no counterfactual in this build: the simulated participant \
-             and the vehicle (hsc-drive) would react to the changed wheel, and replaying their \
-             recorded HSC_ROAD_TORQUE / HSC_SIM_HUMAN under another condition would not be what \
-             they did; the world is not re-run in-process (verify replays it as recorded)",
-            s.dir.display()
+            .any(|i| crate::session::WORLD_CHANNELS.contains(&i.line.channel.as_str()))
+}
+
+/// Why a session has no counterfactual in this build, if it has none: a driving trial that is
+/// not a lockstep rehearsal of hsc-drive. A driving counterfactual re-runs the world in process
+/// beside the loop ([`crate::world`]): the vehicle, the road torque and the simulated
+/// participant answer the changed wheel. That is exact only in lockstep (in real time the
+/// world's messages depended on when they arrived), and needs the world's scenario,
+/// participant, seed and trial length from the bundle.
+pub fn refusal(s: &Session) -> Option<String> {
+    if !is_driving(s) {
+        return None;
+    }
+    let why = if !s.bundle.clock.starts_with("lockstep") {
+        Some(
+            "a real-time driving trial has no counterfactual: its world's messages depended on              when they arrived, so re-running the world offline would not be what it did              (lockstep rehearsals, hsc-trial --rehearse, have one)"
+                .to_string(),
         )
-    })
+    } else {
+        crate::world::WorldSpec::of(s).err().map(|why| {
+            format!("the driving world cannot be re-run: {why} (a bundle of hsc-trial's)")
+        })
+    };
+    why.map(|w| format!("{}: {w}", s.dir.display()))
 }
 
 /// Replays `s` under `v` and writes the counterfactual bundle into `out` (created).
@@ -190,7 +205,12 @@ pub fn make(s: &Session, v: &Variant, out: &Path) -> anyhow::Result<Made> {
     }
     let seed = v.seed.unwrap_or(s.bundle.seed);
     let cfg = s.config(seed)?;
-    let ex = execute(s, &cfg, &v.changes)?;
+    let mut world = if is_driving(s) {
+        Some(InProcessWorld::new(s, &cfg)?)
+    } else {
+        None
+    };
+    let ex = execute_in(s, &cfg, &v.changes, world.as_mut())?;
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
 
     // The log: the inputs as fed and every output, stamped with each message's own utime and
@@ -204,6 +224,11 @@ pub fn make(s: &Session, v: &Variant, out: &Path) -> anyhow::Result<Made> {
         // (A CMD_ESTOP's flag line has no payload: the command itself is in the log.)
         let t = hsc_tools::trial::recorder::message_utime(&i.data).unwrap_or(i.line.recv_utime);
         events.push((t, i.line.channel.clone(), i.data.clone()));
+    }
+    if let Some(w) = &world {
+        for (t, data) in &w.vehicle {
+            events.push((*t, "HSC_VEHICLE_STATE".to_string(), data.clone()));
+        }
     }
     let mut journal = Vec::new();
     for o in &ex.outputs {
@@ -239,13 +264,34 @@ pub fn make(s: &Session, v: &Variant, out: &Path) -> anyhow::Result<Made> {
     files.insert("log".to_string(), file_entry(out, "log.lcm")?);
     files.insert("journal".to_string(), file_entry(out, "journal.jsonl")?);
     files.insert("config".to_string(), file_entry(out, "hscd.toml")?);
-    for role in ["scenario", "participant", "drive"] {
+    for role in ["scenario", "participant"] {
         if let Some(f) = s.bundle.files.get(role) {
             std::fs::copy(s.dir.join(&f.path), out.join(&f.path))
                 .with_context(|| format!("copying the {role} file"))?;
             files.insert(role.to_string(), file_entry(out, &f.path)?);
         }
     }
+    // The world's metrics: the re-run world's (the recorded ones were another wheel's).
+    let drive = match &world {
+        Some(w) => {
+            let done = w.done.as_ref().with_context(|| {
+                format!(
+                    "{}: the re-run world did not finish its trial (no trial end replayed)",
+                    s.dir.display()
+                )
+            })?;
+            let name = "drive.jsonl";
+            std::fs::write(
+                out.join(name),
+                format!("{}\n", serde_json::to_string(done)?),
+            )?;
+            files.insert("drive".to_string(), file_entry(out, name)?);
+            // Read back like the original's: serde_json's float parsing is not always exact to
+            // the last bit, and both sides of the table should have gone through the same.
+            Some(crate::world::summary_file(&out.join(name)).unwrap_or(done.metrics))
+        }
+        None => None,
+    };
     let condition = match v.changes.condition {
         Some(trial_cmd_t::CONDITION_FIXED) => Some("fixed".to_string()),
         Some(trial_cmd_t::CONDITION_ADAPTIVE) => Some("adaptive".to_string()),
@@ -288,16 +334,19 @@ pub fn make(s: &Session, v: &Variant, out: &Path) -> anyhow::Result<Made> {
     let trial_id = s.bundle.trial_id.or_else(|| trial_of(s)).unwrap_or(0);
     let original = from_log(&s.dir.join(&s.bundle.files["log"].path), trial_id, ts_s)?;
     let counterfactual = from_log(&log_path, trial_id, ts_s)?;
-    std::fs::write(
-        out.join("comparison.csv"),
-        comparison_csv(&original, &counterfactual),
-    )?;
+    let mut rows = metric_pairs(&original, &counterfactual);
+    if let Some(cf) = &drive {
+        let orig = crate::world::recorded_summary(&s.dir, s);
+        rows.extend(drive_pairs(orig.as_ref(), cf));
+    }
+    std::fs::write(out.join("comparison.csv"), comparison_csv(&rows))?;
     Ok(Made {
         source: s.dir.clone(),
         dir: out.to_path_buf(),
         variant: v.clone(),
         original,
         counterfactual,
+        rows,
         ticks: ex.ticks,
     })
 }
@@ -321,22 +370,54 @@ pub fn this_program() -> Program {
     }
 }
 
-/// The metrics as (name, value) pairs in their declared order.
-fn metric_pairs(m: &TrialMetrics) -> Vec<(String, f64)> {
+/// A serialisable value's numeric fields as (name, value) in declared order (`null` → None).
+fn numeric_fields<T: serde::Serialize>(m: &T) -> Vec<(String, Option<f64>)> {
     match serde_json::to_value(m) {
         Ok(serde_json::Value::Object(map)) => map
             .into_iter()
-            .filter_map(|(k, v)| v.as_f64().map(|x| (k, x)))
+            .filter(|(_, v)| v.is_number() || v.is_null())
+            .map(|(k, v)| (k, v.as_f64()))
             .collect(),
         _ => Vec::new(),
     }
 }
 
-/// `metric,original,counterfactual,difference`.
-pub fn comparison_csv(a: &TrialMetrics, b: &TrialMetrics) -> String {
+/// The controller's trial metrics side by side.
+fn metric_pairs(a: &TrialMetrics, b: &TrialMetrics) -> Vec<(String, Option<f64>, Option<f64>)> {
+    numeric_fields(a)
+        .into_iter()
+        .zip(numeric_fields(b))
+        .map(|((name, x), (_, y))| (name, x, y))
+        .collect()
+}
+
+/// The driving metrics side by side (`drive.` prefixed; the original's None when the bundle
+/// has no drive.jsonl).
+fn drive_pairs(
+    a: Option<&DriveSummary>,
+    b: &DriveSummary,
+) -> Vec<(String, Option<f64>, Option<f64>)> {
+    let orig: std::collections::BTreeMap<String, Option<f64>> = a
+        .map(numeric_fields)
+        .unwrap_or_default()
+        .into_iter()
+        .collect();
+    numeric_fields(b)
+        .into_iter()
+        .map(|(name, y)| {
+            let x = orig.get(&name).copied().flatten();
+            (format!("drive.{name}"), x, y)
+        })
+        .collect()
+}
+
+/// `metric,original,counterfactual,difference` (an empty cell where a value is none).
+pub fn comparison_csv(rows: &[(String, Option<f64>, Option<f64>)]) -> String {
+    let cell = |v: Option<f64>| v.map(|x| x.to_string()).unwrap_or_default();
     let mut s = String::from("metric,original,counterfactual,difference\n");
-    for ((name, x), (_, y)) in metric_pairs(a).into_iter().zip(metric_pairs(b)) {
-        s += &format!("{name},{x},{y},{}\n", y - x);
+    for (name, x, y) in rows {
+        let d = x.zip(*y).map(|(x, y)| y - x);
+        s += &format!("{name},{},{},{}\n", cell(*x), cell(*y), cell(d));
     }
     s
 }
@@ -353,11 +434,15 @@ pub fn table(m: &Made) -> String {
         "counterfactual",
         "difference"
     );
-    for ((name, x), (_, y)) in metric_pairs(&m.original)
-        .into_iter()
-        .zip(metric_pairs(&m.counterfactual))
-    {
-        s += &format!("  {name:<36} {x:>14.6} {y:>14.6} {:>14.6}\n", y - x);
+    let cell = |v: Option<f64>| v.map_or_else(|| "-".to_string(), |x| format!("{x:.6}"));
+    for (name, x, y) in &m.rows {
+        let d = x.zip(*y).map(|(x, y)| y - x);
+        s += &format!(
+            "  {name:<36} {:>14} {:>14} {:>14}\n",
+            cell(*x),
+            cell(*y),
+            cell(d)
+        );
     }
     s
 }

@@ -15,7 +15,10 @@ use hsc_daemon::replay::{Input, Output, Replay, ReplayError, ReplayOptions, Resu
 use hsc_lcmtypes::hsc::{event_t, status_t, trial_cmd_t};
 use lcm::Message;
 
+use hsc_tools::bundle::JournalLine;
+
 use crate::session::{ESTOP_FLAG, RecordedInput, Session, WORLD_CHANNELS};
+use crate::world::InProcessWorld;
 
 /// Changes to the recorded trial commands (all `None`: replay as recorded).
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -100,6 +103,8 @@ pub enum ExecError {
          settings: this build does not replay it"
     )]
     SimScenario,
+    #[error("the driving world's re-run: {0}")]
+    World(String),
 }
 
 /// Runs the session on `cfg` (its config with the seed to use) with `changes`.
@@ -107,6 +112,17 @@ pub fn execute(
     s: &Session,
     cfg: &Config,
     changes: &CommandChanges,
+) -> Result<Execution, ExecError> {
+    execute_in(s, cfg, changes, None)
+}
+
+/// [`execute`] with the driving world re-run beside the loop (`world`: a driving
+/// counterfactual; the recorded world's messages are left out, the world's own fed instead).
+pub fn execute_in(
+    s: &Session,
+    cfg: &Config,
+    changes: &CommandChanges,
+    world: Option<&mut InProcessWorld>,
 ) -> Result<Execution, ExecError> {
     if s.sim_scenario {
         return Err(ExecError::SimScenario);
@@ -128,7 +144,7 @@ pub fn execute(
         hold: s.bundle.clock == "lockstep-hold",
     };
     match s.bundle.driver_set.as_str() {
-        "sim" => run(s, changes, Replay::sim(cfg, opts)?, |_, _| {}),
+        "sim" => run(s, changes, Replay::sim(cfg, opts)?, world, |_, _| {}),
         "hardware" => {
             // Every tick's encoder and grip sample comes from its recorded wheel state: a
             // recording from the daemon's start with a wheel state on every tick.
@@ -145,7 +161,7 @@ pub fn execute(
                 )));
             }
             let r = Replay::new(cfg, crate::playback::PlaybackSet::default(), opts)?;
-            run(s, changes, r, |r, t| {
+            run(s, changes, r, world, |r, t| {
                 let (counts, angle_rad, grip_n) = s.samples.get(&t).copied().unwrap_or_default();
                 r.drivers().set(
                     Some(hsc_drivers::EncoderReading { counts, angle_rad }),
@@ -162,6 +178,7 @@ fn run<S: hsc_drivers::DriverSet>(
     s: &Session,
     changes: &CommandChanges,
     mut r: Replay<S>,
+    mut world: Option<&mut InProcessWorld>,
     mut before_tick: impl FnMut(&mut Replay<S>, u64),
 ) -> Result<Execution, ExecError> {
     let period = r.period_ns();
@@ -179,48 +196,48 @@ fn run<S: hsc_drivers::DriverSet>(
     let mut next = s.inputs.iter().peekable();
     for t in first..=last {
         while let Some(i) = next.next_if(|i| i.line.tick <= t) {
+            if world.as_ref().is_some_and(|w| w.replaces(i)) {
+                continue; // the re-run world sends its own
+            }
             let data = if i.line.channel == "HSC_TRIAL_CMD" {
                 changes.apply(&i.data)
             } else {
                 i.data.clone()
             };
-            let recv_utime = i.line.recv_utime;
-            let input = match i.line.channel.as_str() {
-                "HSC_HUMAN_INTENT" => Input::HumanIntent {
-                    data: &data,
-                    recv_utime,
-                },
-                "HSC_AUTOMATION_INTENT" => Input::AutomationIntent {
-                    data: &data,
-                    recv_utime,
-                },
-                "HSC_TRIAL_CMD" => Input::TrialCmd {
-                    data: &data,
-                    recv_utime,
-                },
-                "HSC_ROAD_TORQUE" => Input::RoadTorque {
-                    data: &data,
-                    recv_utime,
-                },
-                "HSC_SIM_HUMAN" => Input::SimHuman {
-                    data: &data,
-                    recv_utime,
-                },
-                ESTOP_FLAG => Input::EStopFlag { seq: i.line.seq },
-                _ => Input::EStop {
-                    data: &data,
-                    recv_utime,
-                },
-            };
-            r.feed(input)?;
+            r.feed(input_of(
+                &i.line.channel,
+                &data,
+                i.line.recv_utime,
+                i.line.seq,
+            ))?;
             fed.push(RecordedInput {
                 line: i.line.clone(),
                 data,
             });
         }
+        if let Some(w) = world.as_mut() {
+            for (channel, data, recv_utime) in w.before_tick(t) {
+                let seq = message_seq(channel, &data);
+                r.feed(input_of(channel, &data, recv_utime, seq))?;
+                fed.push(RecordedInput {
+                    line: JournalLine {
+                        tick: t,
+                        channel: channel.to_string(),
+                        seq,
+                        recv_utime,
+                    },
+                    data,
+                });
+            }
+        }
         let actual = s.actual_ns.get(&t).copied().unwrap_or(t * period);
         before_tick(&mut r, t);
+        let n = outputs.len();
         r.tick(t, actual, &mut outputs);
+        if let Some(w) = world.as_mut() {
+            w.after_tick(t, &outputs[n..])
+                .map_err(|e| ExecError::World(format!("{e:#}")))?;
+        }
     }
     if s.shutdown_tick
         .is_some_and(|st| u64::try_from(st).ok() == Some(last))
@@ -237,6 +254,32 @@ fn run<S: hsc_drivers::DriverSet>(
         first_tick: first,
         last_tick: last,
     })
+}
+
+/// The replay's input for a journal channel name (every name the journal and the log use;
+/// anything else is the E-stop channel's).
+fn input_of<'a>(channel: &str, data: &'a [u8], recv_utime: i64, seq: i64) -> Input<'a> {
+    match channel {
+        "HSC_HUMAN_INTENT" => Input::HumanIntent { data, recv_utime },
+        "HSC_AUTOMATION_INTENT" => Input::AutomationIntent { data, recv_utime },
+        "HSC_TRIAL_CMD" => Input::TrialCmd { data, recv_utime },
+        "HSC_ROAD_TORQUE" => Input::RoadTorque { data, recv_utime },
+        "HSC_SIM_HUMAN" => Input::SimHuman { data, recv_utime },
+        ESTOP_FLAG => Input::EStopFlag { seq },
+        _ => Input::EStop { data, recv_utime },
+    }
+}
+
+/// The `seq` of a world message (0 when undecodable: the replay refuses it then).
+fn message_seq(channel: &str, data: &[u8]) -> i64 {
+    use hsc_lcmtypes::hsc::{automation_intent_t, human_intent_t, road_torque_t, sim_human_t};
+    match channel {
+        "HSC_ROAD_TORQUE" => road_torque_t::decode(data).map_or(0, |m| m.seq),
+        "HSC_SIM_HUMAN" => sim_human_t::decode(data).map_or(0, |m| m.seq),
+        "HSC_HUMAN_INTENT" => human_intent_t::decode(data).map_or(0, |m| m.seq),
+        "HSC_AUTOMATION_INTENT" => automation_intent_t::decode(data).map_or(0, |m| m.seq),
+        _ => 0,
+    }
 }
 
 /// The bookkeeping before tick `first` as the recording shows it: the seq of the first event

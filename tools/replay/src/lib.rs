@@ -18,6 +18,8 @@
 //! - [`verify`]: `verify`'s replay, comparison and report.
 //! - [`counterfactual`]: variants, the counterfactual bundle, the metrics table, the parallel
 //!   runner.
+//! - [`world`]: a driving trial's world (hsc-drive's link) re-run in process beside the loop,
+//!   for a driving counterfactual.
 //! - [`cli`]: the command line.
 
 pub mod cli;
@@ -27,6 +29,7 @@ pub mod exec;
 pub mod playback;
 pub mod session;
 pub mod verify;
+pub mod world;
 
 pub use hsc_tools::bundle;
 

@@ -1,7 +1,8 @@
 //! hsc-replay on driving trials: a lockstep rehearsal with hsc-drive as the world (road torque
 //! and simulated participant over HSC_ROAD_TORQUE / HSC_SIM_HUMAN, both journalled by hscd)
 //! verifies identical; an altered road torque fails at the first tick it covers, naming the
-//! field; a counterfactual of a driving trial is refused by name (exit 3).
+//! field; the adaptive trial's counterfactual under the fixed condition (the world re-run in
+//! process) equals the real fixed rehearsal.
 //!
 //! The sessions run hscd on UDP multicast: only inside a private network namespace
 //! (`HSC_NETNS=1`, ttl=0; `scripts/test` makes it), port 17966.
@@ -9,7 +10,7 @@
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
-use hsc_lcmtypes::hsc::road_torque_t;
+use hsc_lcmtypes::hsc::{road_torque_t, trial_cmd_t};
 use lcm::Message;
 
 use crate::support::{
@@ -17,30 +18,52 @@ use crate::support::{
     run_trials, serial, text,
 };
 
-/// One participant, both conditions, the obstacle scenario cut to 3 s, rehearsed in lockstep
-/// with hsc-drive as the world: the two trial folders (bundles) in trial order.
+const ADAPTIVE: &str = "[[conditions]]\nname = \"adaptive\"\nkind = \"adaptive\"\neps_nm = 0.1\n";
+const FIXED: &str = "[[conditions]]\nname = \"fixed\"\nkind = \"fixed\"\n";
+
+/// One participant, the obstacle scenario cut to 3 s, rehearsed in lockstep with hsc-drive as
+/// the world under `conditions` (in order), on port 17966: the trial folders (bundles) in
+/// trial order.
+fn rehearse(dir: &Path, conditions: &str) -> Vec<PathBuf> {
+    require_netns();
+    let scenario = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../drive/examples/scenarios/obstacle-human.toml");
+    let protocol = format!(
+        "name = \"replay-drive\"\nparticipants = [\"P01\"]\norder = \"fixed\"\nseed = 3\n\
+         rest_s = 0.0\ntrial_s = 3.0\n\
+         [envelope]\ntorque_max_nm = 5.0\nk_a_max_nm_per_rad = 10.0\nb_a_max_nms_per_rad = 1.0\n\
+         {conditions}\
+         [[scenarios]]\nname = \"obstacle\"\ndrive = {:?}\n",
+        scenario.display().to_string()
+    );
+    let _g = serial();
+    run_trials(dir, &protocol, true, 17966)
+}
+
+/// Both conditions, adaptive then fixed.
 fn rehearsal() -> &'static [PathBuf] {
     static R: OnceLock<(tempfile::TempDir, Vec<PathBuf>)> = OnceLock::new();
     &R.get_or_init(|| {
-        require_netns();
         let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
-        let scenario = Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("../../drive/examples/scenarios/obstacle-human.toml");
-        let protocol = format!(
-            "name = \"replay-drive\"\nparticipants = [\"P01\"]\norder = \"fixed\"\nseed = 3\n\
-             rest_s = 0.0\ntrial_s = 3.0\n\
-             [envelope]\ntorque_max_nm = 5.0\nk_a_max_nm_per_rad = 10.0\nb_a_max_nms_per_rad = 1.0\n\
-             [[conditions]]\nname = \"adaptive\"\nkind = \"adaptive\"\neps_nm = 0.1\n\
-             [[conditions]]\nname = \"fixed\"\nkind = \"fixed\"\n\
-             [[scenarios]]\nname = \"obstacle\"\ndrive = {:?}\n",
-            scenario.display().to_string()
-        );
-        let _g = serial();
-        let folders = run_trials(dir.path(), &protocol, true, 17966);
+        let folders = rehearse(dir.path(), &format!("{ADAPTIVE}{FIXED}"));
         assert_eq!(folders.len(), 2, "{folders:?}");
         (dir, folders)
     })
     .1
+}
+
+/// The fixed condition alone, its daemon's first trial like the adaptive one of
+/// [`rehearsal`] (what one daemon carries from trial to trial, the safety counters and the
+/// previous condition, is then the same for both).
+fn fixed_first() -> &'static Path {
+    static R: OnceLock<(tempfile::TempDir, Vec<PathBuf>)> = OnceLock::new();
+    &R.get_or_init(|| {
+        let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
+        let folders = rehearse(dir.path(), FIXED);
+        assert_eq!(folders.len(), 1, "{folders:?}");
+        (dir, folders)
+    })
+    .1[0]
 }
 
 #[test]
@@ -97,25 +120,77 @@ fn an_altered_road_torque_fails_at_its_first_tick_naming_the_field() {
     assert!(out.contains("torque_requested_nm: recorded"), "{out}");
 }
 
+/// The adaptive driving rehearsal replayed under the fixed condition (ε, Z_A and solver of
+/// the real fixed trial's START_TRIAL), with the world (vehicle, road torque, simulated
+/// participant) re-run in process beside the loop, equals the real fixed rehearsal of the same
+/// participant and scenario message for message; it is a bundle that verifies, with the
+/// driving metrics in its table, and it is not the adaptive session again.
 #[test]
-fn a_counterfactual_of_a_driving_trial_is_refused_by_name() {
+fn a_driving_counterfactual_equals_the_fixed_rehearsal() {
+    let (adaptive, fixed) = (&rehearsal()[0], fixed_first());
+    let f = start_trial(fixed);
+    assert_eq!(f.condition, trial_cmd_t::CONDITION_FIXED);
     let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
-    let b = &rehearsal()[0];
+    let cf = dir.path().join("cf");
     let o = replay(&[
         "counterfactual",
-        &b.display().to_string(),
+        &adaptive.display().to_string(),
         "--condition",
         "fixed",
+        "--set",
+        &format!("eps={}", f.epsilon_nm),
+        "--set",
+        &format!("z_a={},{}", f.fixed_b_a_nms_per_rad, f.fixed_k_a_nm_per_rad),
+        "--set",
+        if f.solver == trial_cmd_t::SOLVER_BOUNDED {
+            "solver=bounded"
+        } else {
+            "solver=clamp"
+        },
         "--out",
-        &dir.path().join("cf").display().to_string(),
+        &cf.display().to_string(),
     ]);
     let out = text(&o);
-    assert_eq!(o.status.code(), Some(3), "{out}");
+    assert_eq!(o.status.code(), Some(0), "{out}");
     assert!(
-        out.contains("a driving trial has no counterfactual in this build"),
-        "{out}"
+        out.contains("drive.lane_rms_m"),
+        "the driving metrics: {out}"
     );
-    assert!(!dir.path().join("cf").exists(), "nothing written");
+    let o = replay(&[
+        "compare",
+        &cf.display().to_string(),
+        &fixed.display().to_string(),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    // The world's metrics too: the re-run world drove as the real fixed trial's did.
+    let metrics = |d: &Path| {
+        let t = std::fs::read_to_string(d.join("drive.jsonl")).unwrap_or_else(|e| panic!("{e}"));
+        let v: serde_json::Value = serde_json::from_str(t.trim()).unwrap_or_else(|e| panic!("{e}"));
+        v["metrics"].clone()
+    };
+    assert_eq!(metrics(&cf), metrics(fixed));
+    let o = replay(&["verify", &cf.display().to_string()]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    let o = replay(&[
+        "compare",
+        &cf.display().to_string(),
+        &adaptive.display().to_string(),
+    ]);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+}
+
+/// The trial's START_TRIAL as the log holds it.
+fn start_trial(dir: &Path) -> trial_cmd_t {
+    let mut r = lcm::log::LogReader::open(dir.join("log.lcm")).unwrap_or_else(|e| panic!("{e}"));
+    while let Some(ev) = r.next_event().unwrap_or_else(|e| panic!("{e}")) {
+        if ev.channel == "HSC_TRIAL_CMD"
+            && let Ok(m) = trial_cmd_t::decode(&ev.data)
+            && m.command == trial_cmd_t::CMD_START_TRIAL
+        {
+            return m;
+        }
+    }
+    panic!("no START_TRIAL in {}", dir.display())
 }
 
 /// An `hscd --sim-scenario` session recorded from the daemon's start: its intents come from the

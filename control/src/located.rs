@@ -88,6 +88,27 @@ impl<'a> Locator<'a> {
         table_key_at(self.doc.as_ref()?, offset, &mut path).then_some(path)
     }
 
+    /// 1-based (line, column) of a dotted key (no array indices): of its value when the key
+    /// names a value, of the key itself when it names a table; a key that runs on past a
+    /// value stops at that value. None when a part is not in the document (a default).
+    /// Validation reports problems by key, after parsing; this places them in the file.
+    pub fn position_of(&self, dotted_key: &str) -> Option<(usize, usize)> {
+        let mut table = self.doc.as_ref()?;
+        let mut found: Option<Range<usize>> = None;
+        for part in dotted_key.split('.') {
+            let (k, v) = table.iter().find(|(k, _)| k.get_ref().as_ref() == part)?;
+            found = Some(k.span());
+            match v.get_ref() {
+                DeValue::Table(t) => table = t,
+                _ => {
+                    found = Some(v.span());
+                    break;
+                }
+            }
+        }
+        found.map(|r| line_col(self.text, r.start))
+    }
+
     /// A problem at `span`, under `key`.
     pub fn at(&self, span: Range<usize>, key: &str, message: impl Into<String>) -> Located {
         Located::at(self.file, self.text, span, key, message)

@@ -1,7 +1,8 @@
 //! hscd: the rig daemon. This crate holds its pure cores (no clock reads, no sockets, no
 //! threads); the RT loop, bus bridge and the `hscd` binary build on them.
 //!
-//! - [`config`]: `hscd.toml` → strict raw sections → validated [`config::Config`].
+//! - [`config`]: `hscd.toml` → strict raw sections → validated [`config::Config`] (the crate
+//!   `hsc-daemon-config`, re-exported: tools read it without linking the loop).
 //! - [`fault`]: fault kinds and sets (a leaf: the state machine and the safety stage share it).
 //! - [`safety`]: the per-tick safety stage between the controller and the motor (design.md §4).
 //! - [`state`]: the daemon state machine (Init, Idle, Armed, Running, Faulted, EStop).
@@ -16,7 +17,8 @@
 pub mod app;
 pub mod bus;
 pub mod cli;
-pub mod config;
+/// `hscd.toml`: the crate `hsc-daemon-config`, under its old path.
+pub use hsc_daemon_config as config;
 pub mod doctor;
 pub mod fault;
 pub mod replay;

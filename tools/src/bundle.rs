@@ -324,7 +324,7 @@ pub fn write_recording_bundle(
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .context("the log has no file name")?;
-    let cfg = hsc_daemon::config::Config::load(config_file)
+    let cfg = hsc_daemon_config::Config::load(config_file)
         .map_err(|e| anyhow::anyhow!("{e}"))?
         .with_effective_lcm_url(Some(lcm_url))
         .map_err(|e| anyhow::anyhow!("{e}"))?;
@@ -338,7 +338,7 @@ pub fn write_recording_bundle(
     files.insert("log".to_string(), file_entry(&dir, &log_name)?);
     files.insert("journal".to_string(), file_entry(&dir, "journal.jsonl")?);
     files.insert("config".to_string(), file_entry(&dir, "hscd.toml")?);
-    let manual = cfg.loop_().clock == hsc_daemon::config::ClockKind::Manual;
+    let manual = cfg.loop_().clock == hsc_daemon_config::ClockKind::Manual;
     let b = Bundle {
         format: BUNDLE_FORMAT.to_string(),
         kind: "recording".to_string(),
@@ -346,8 +346,8 @@ pub fn write_recording_bundle(
         config_hash: format!("{:016x}", cfg.hash()),
         seed: cfg.drivers().sim.seed,
         driver_set: match cfg.drivers().set {
-            hsc_daemon::config::DriverSet::Sim => "sim",
-            hsc_daemon::config::DriverSet::Hardware => "hardware",
+            hsc_daemon_config::DriverSet::Sim => "sim",
+            hsc_daemon_config::DriverSet::Hardware => "hardware",
         }
         .to_string(),
         clock: if manual { "lockstep" } else { "realtime" }.to_string(),

@@ -16,10 +16,9 @@ use super::raw::RawScript;
 use super::validate::Ctx;
 use crate::cli::InvalidInput;
 
-/// Largest Np accepted (the daemon's `controller.np` range).
-pub const MAX_NP: usize = 500;
-/// Largest Ts accepted, s (the daemon refuses a coarser preview spacing).
-pub const MAX_TS_S: f64 = 10.0;
+/// Largest Np and Ts (s) accepted: the daemon's own `controller.np` and `controller.ts_s`
+/// limits, taken from its config crate so the two cannot drift.
+pub use hsc_daemon_config::{MAX_NP, MAX_TS_S};
 /// Largest scripted K_H, N·m/rad, and B_H, N·m·s/rad (what the daemon accepts).
 pub const MAX_K_H_NM_PER_RAD: f64 = 1000.0;
 pub const MAX_B_H_NMS_PER_RAD: f64 = 100.0;

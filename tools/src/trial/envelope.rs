@@ -6,7 +6,7 @@
 //! checks that its hash equals `status_t.config_hash` on HSC_STATUS, so the file checked is the
 //! config the daemon actually runs. No daemon change or extra command is needed.
 
-use hsc_daemon::config::Config;
+use hsc_daemon_config::Config;
 
 use hsc_control::Condition;
 

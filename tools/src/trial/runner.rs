@@ -13,7 +13,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
-use hsc_daemon::config::Config;
+use hsc_daemon_config::Config;
 use hsc_lcmtypes::hsc::status_t;
 
 use super::bar::TrialBars;
@@ -343,8 +343,8 @@ fn write_bundles(
         config_hash: config_hash.to_string(),
         seed: cfg.drivers().sim.seed,
         driver_set: match cfg.drivers().set {
-            hsc_daemon::config::DriverSet::Sim => "sim",
-            hsc_daemon::config::DriverSet::Hardware => "hardware",
+            hsc_daemon_config::DriverSet::Sim => "sim",
+            hsc_daemon_config::DriverSet::Hardware => "hardware",
         }
         .to_string(),
         lockstep,

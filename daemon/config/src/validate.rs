@@ -10,6 +10,11 @@ use super::raw::{DriverSet, RawConfig, SimHumanSource};
 /// `bus::validate::MAX_ROAD_TORQUE_NM` (100 N·m) anyway.
 pub const MAX_ROAD_NM: f64 = 100.0;
 pub const MAX_ROAD_GAIN: f64 = 10.0;
+/// Largest `controller.np` (MPC horizon, samples). The one definition: hsc-intent checks a
+/// script's Np against it, so the tool cannot accept what the daemon refuses.
+pub const MAX_NP: usize = 500;
+/// Largest `controller.ts_s`, s (the MPC sample time, and so an intent's preview spacing).
+pub const MAX_TS_S: f64 = 10.0;
 
 /// A problem before it is tied to a file position.
 #[derive(Debug, Clone, PartialEq)]
@@ -107,7 +112,7 @@ pub(crate) fn validate(raw: &RawConfig) -> Vec<Problem> {
     // [controller]
     let ct = &raw.controller;
     if c.positive("controller.ts_s", ct.ts_s)
-        && c.at_most("controller.ts_s", ct.ts_s, 10.0)
+        && c.at_most("controller.ts_s", ct.ts_s, MAX_TS_S)
         && rate_ok
     {
         // The MPC runs on a tick boundary, so Ts must be a whole number of ticks.
@@ -122,7 +127,7 @@ pub(crate) fn validate(raw: &RawConfig) -> Vec<Problem> {
             );
         }
     }
-    c.int_range("controller.np", ct.np.into(), 1, 500);
+    c.int_range("controller.np", ct.np.into(), 1, MAX_NP as u64);
     let eps_ok = c.non_negative("controller.eps_nm", ct.eps_nm);
     if c.positive("controller.lambda", ct.lambda) {
         c.at_most("controller.lambda", ct.lambda, 1.0);

@@ -1,9 +1,14 @@
 //! `hscd.toml`: TOML → strict [`RawConfig`] (unknown keys rejected with file:line:col and the
 //! key) → validated [`Config`] (every out-of-range or inconsistent value named by its full key).
 //!
+//! A crate of its own so that tools (hsc-trial's envelope check and config hash, session
+//! bundles) read the daemon's config without linking its loop, bus bridge or tokio; `hsc-daemon`
+//! re-exports it as `hsc_daemon::config`.
+//!
 //! - `raw`: the section structs, their defaults and serde shape.
-//! - `validate`: range and cross-key checks.
-//! - `error`: [`ConfigError`], position lookup.
+//! - `validate`: range and cross-key checks, and the limits other crates mirror ([`MAX_NP`],
+//!   [`MAX_TS_S`]).
+//! - `error`: [`ConfigError`]; positions and keys come from [`hsc_control::located::Locator`].
 //! - `lcm_url`: the bus URL: [`lcm::url`] parsing plus the daemon's ttl policy.
 
 mod error;
@@ -21,10 +26,12 @@ pub use raw::{
     RoadSource, SimDriversConfig, SimHumanConfig, SimHumanSource, WatchdogConfig,
 };
 
-use error::{Locator, line_col};
+pub use validate::{MAX_NP, MAX_TS_S};
+
+use hsc_control::located::Locator;
 
 /// The shipped default file, kept identical to [`Config::default`] by a test.
-pub const DEFAULT_CONFIG_TOML: &str = include_str!("../../config/hscd.default.toml");
+pub const DEFAULT_CONFIG_TOML: &str = include_str!("../hscd.default.toml");
 
 /// A validated configuration. Only obtainable through validation, so holders may rely on every
 /// documented range and cross-key rule.
@@ -45,19 +52,14 @@ impl Default for Config {
 impl Config {
     /// Parses and validates TOML text; `source` names it in errors (a path or `<stdin>`).
     pub fn from_toml_str(text: &str, source: &str) -> Result<Config, ConfigError> {
+        let locator = Locator::new(source, text);
         let raw: RawConfig = toml::from_str(text).map_err(|e| {
-            let locator = Locator::new(text);
-            let span = e.span();
-            ConfigError::Parse(FieldError {
-                file: source.to_owned(),
-                position: span.as_ref().map(|s| line_col(text, s.start)),
-                key: span
-                    .and_then(|s| locator.key_at(s.start))
-                    .unwrap_or_default(),
-                message: e.message().trim().to_owned(),
-            })
+            let mut located = locator.from_toml(&e);
+            // The daemon's messages have always been trimmed at both ends.
+            located.message = located.message.trim().to_owned();
+            ConfigError::Parse(located)
         })?;
-        Self::validate_with(raw, source, Some(&Locator::new(text)))
+        Self::validate_with(raw, source, Some(&locator))
     }
 
     /// Reads and validates a file.

@@ -17,29 +17,66 @@ pub enum EncodeError {
     /// A `Vec` member's length disagrees with the dimension member that sizes it.
     #[error("{field}: length {actual} does not match its dimension {expected}")]
     LengthMismatch {
+        /// The `Vec` member's name.
         field: &'static str,
+        /// The dimension member's value.
         expected: i64,
+        /// The `Vec`'s actual length.
         actual: usize,
     },
     /// A dimension member holds a negative count.
     #[error("{field}: negative array dimension {value}")]
-    NegativeDimension { field: &'static str, value: i64 },
+    NegativeDimension {
+        /// The dimension member's name.
+        field: &'static str,
+        /// Its (negative) value.
+        value: i64,
+    },
     /// A string is too long for LCM's i32 length prefix.
     #[error("string of {len} bytes is too long for LCM")]
-    StringTooLong { len: usize },
+    StringTooLong {
+        /// The string's length in bytes, without the NUL.
+        len: usize,
+    },
 }
 
 /// Why bytes could not be decoded.
 #[derive(Debug, Clone, PartialEq, Eq, Error)]
 pub enum DecodeError {
+    /// The input ended before a value was complete.
     #[error("input truncated: needed {needed} more bytes at offset {offset}")]
-    Truncated { offset: usize, needed: usize },
+    Truncated {
+        /// Offset (from the start of the input) of the value that did not fit.
+        offset: usize,
+        /// How many bytes were missing.
+        needed: usize,
+    },
+    /// The 8-byte fingerprint in front of the message is not this type's (another type, or
+    /// another version of the schema).
     #[error("fingerprint mismatch: expected {expected:#018x}, found {found:#018x}")]
-    FingerprintMismatch { expected: u64, found: u64 },
+    FingerprintMismatch {
+        /// This type's fingerprint.
+        expected: u64,
+        /// The fingerprint on the wire.
+        found: u64,
+    },
+    /// A string length or array count is negative, or larger than the rest of the input
+    /// could hold.
     #[error("invalid length {value} at offset {offset}")]
-    InvalidLength { offset: usize, value: i64 },
+    InvalidLength {
+        /// Offset of the length field.
+        offset: usize,
+        /// The length as read.
+        value: i64,
+    },
+    /// A string's last byte (inside its declared length) is not the NUL LCM requires.
     #[error("string at offset {offset} is not NUL-terminated")]
-    MissingNul { offset: usize },
+    MissingNul {
+        /// Offset of the string's length prefix.
+        offset: usize,
+    },
+    /// Structs nested deeper than [`MAX_NESTING_DEPTH`]: refused so that a hostile recursive
+    /// message cannot overflow the stack.
     #[error("struct nesting deeper than {MAX_NESTING_DEPTH}")]
     TooDeep,
 }
@@ -51,36 +88,47 @@ pub struct Writer<'a> {
 }
 
 impl<'a> Writer<'a> {
+    /// A writer appending to `buf` (existing contents are kept).
     pub fn new(buf: &'a mut Vec<u8>) -> Self {
         Self { buf }
     }
+    /// Appends a signed byte.
     pub fn put_i8(&mut self, v: i8) {
         self.buf.push(v as u8);
     }
+    /// Appends a byte.
     pub fn put_u8(&mut self, v: u8) {
         self.buf.push(v);
     }
+    /// Appends a big-endian i16.
     pub fn put_i16(&mut self, v: i16) {
         self.buf.extend_from_slice(&v.to_be_bytes());
     }
+    /// Appends a big-endian i32.
     pub fn put_i32(&mut self, v: i32) {
         self.buf.extend_from_slice(&v.to_be_bytes());
     }
+    /// Appends a big-endian i64.
     pub fn put_i64(&mut self, v: i64) {
         self.buf.extend_from_slice(&v.to_be_bytes());
     }
+    /// Appends a big-endian u64 (fingerprints).
     pub fn put_u64(&mut self, v: u64) {
         self.buf.extend_from_slice(&v.to_be_bytes());
     }
+    /// Appends an f32 as its big-endian IEEE 754 bit pattern.
     pub fn put_f32(&mut self, v: f32) {
         self.buf.extend_from_slice(&v.to_bits().to_be_bytes());
     }
+    /// Appends an f64 as its big-endian IEEE 754 bit pattern.
     pub fn put_f64(&mut self, v: f64) {
         self.buf.extend_from_slice(&v.to_bits().to_be_bytes());
     }
+    /// Appends a boolean as one byte, 0 or 1.
     pub fn put_bool(&mut self, v: bool) {
         self.buf.push(u8::from(v));
     }
+    /// Appends raw bytes, no length prefix (`byte` arrays; the count is its own member).
     pub fn put_bytes(&mut self, v: &[u8]) {
         self.buf.extend_from_slice(v);
     }
@@ -108,6 +156,7 @@ pub struct Reader<'a> {
 }
 
 impl<'a> Reader<'a> {
+    /// A reader at the start of `buf`, at nesting depth 0.
     pub fn new(buf: &'a [u8]) -> Self {
         Self {
             buf,
@@ -141,27 +190,35 @@ impl<'a> Reader<'a> {
         self.pos += n;
         Ok(out)
     }
+    /// Reads a signed byte.
     pub fn get_i8(&mut self) -> Result<i8, DecodeError> {
         Ok(i8::from_be_bytes(self.take()?))
     }
+    /// Reads a byte.
     pub fn get_u8(&mut self) -> Result<u8, DecodeError> {
         Ok(u8::from_be_bytes(self.take()?))
     }
+    /// Reads a big-endian i16.
     pub fn get_i16(&mut self) -> Result<i16, DecodeError> {
         Ok(i16::from_be_bytes(self.take()?))
     }
+    /// Reads a big-endian i32.
     pub fn get_i32(&mut self) -> Result<i32, DecodeError> {
         Ok(i32::from_be_bytes(self.take()?))
     }
+    /// Reads a big-endian i64.
     pub fn get_i64(&mut self) -> Result<i64, DecodeError> {
         Ok(i64::from_be_bytes(self.take()?))
     }
+    /// Reads a big-endian u64 (fingerprints).
     pub fn get_u64(&mut self) -> Result<u64, DecodeError> {
         Ok(u64::from_be_bytes(self.take()?))
     }
+    /// Reads an f32 as its big-endian IEEE 754 bit pattern.
     pub fn get_f32(&mut self) -> Result<f32, DecodeError> {
         Ok(f32::from_bits(u32::from_be_bytes(self.take()?)))
     }
+    /// Reads an f64 as its big-endian IEEE 754 bit pattern.
     pub fn get_f64(&mut self) -> Result<f64, DecodeError> {
         Ok(f64::from_bits(u64::from_be_bytes(self.take()?)))
     }

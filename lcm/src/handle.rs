@@ -38,17 +38,24 @@ use crate::wire::{FrameError, FrameOptions};
 /// Why a handle could not be created or a subscription made.
 #[derive(Debug, Error)]
 pub enum Error {
+    /// The provider URL was refused.
     #[error(transparent)]
     Url(#[from] UrlError),
+    /// A subscription's channel pattern is not a regex (patterns match the whole channel).
     #[error("subscription pattern {pattern:?} is not a valid regex: {source}")]
     Pattern {
+        /// The pattern as given.
         pattern: String,
+        /// The regex crate's complaint (boxed: it is large and rare).
         #[source]
         source: Box<regex::Error>,
     },
+    /// A socket operation of the udpm transport failed.
     #[error("udpm: {what}: {source}")]
     Io {
+        /// Which step failed (e.g. joining the group), for the message.
         what: String,
+        /// The OS error.
         #[source]
         source: io::Error,
     },

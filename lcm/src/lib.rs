@@ -11,8 +11,8 @@
 //! - [`subscription`]: subscriptions, their bounded queues, blocking/async/typed receive.
 //! - [`utime`]: [`utime_now`], the wall clock of `recv_utime` and log timestamps.
 //! - `udpm`: the UDP multicast transport (sockets, receive thread); `memq`: the in-process bus.
-//!
-//! Transport, fragment reassembly and log files are added by later modules (see `lcm/README.md`).
+
+#![warn(missing_docs)]
 
 pub mod codec;
 pub mod log;

@@ -21,6 +21,7 @@ pub use writer::LogWriter;
 /// Why a log operation failed.
 #[derive(Debug, Error)]
 pub enum LogError {
+    /// Reading or writing the file failed.
     #[error("log I/O: {0}")]
     Io(#[from] std::io::Error),
     /// The official reader rejects `channel_len <= 0`.
@@ -28,13 +29,19 @@ pub enum LogError {
     EmptyChannel,
     /// The official reader rejects `channel_len >= 1000`.
     #[error("channel name of {len} bytes is too long for a log (at most {MAX_LOG_CHANNEL_LEN})")]
-    ChannelTooLong { len: usize },
+    ChannelTooLong {
+        /// The channel's length in bytes.
+        len: usize,
+    },
     /// `data_len` is an i32 in the file.
     #[error(
         "event data of {len} bytes is too long for a log (at most {})",
         i32::MAX
     )]
-    DataTooLong { len: usize },
+    DataTooLong {
+        /// The data's length in bytes.
+        len: usize,
+    },
 }
 
 #[cfg(test)]

@@ -122,8 +122,11 @@ pub enum Outcome<'a> {
     /// A complete message. Short messages borrow the datagram, fragmented ones the
     /// reassembler's buffer (valid until the next call).
     Complete {
+        /// The channel name from the datagram header.
         channel: &'a str,
+        /// The whole message (for typed messages: fingerprint + body).
         payload: &'a [u8],
+        /// The sender's sequence number of the message.
         seqno: u32,
     },
     /// Fragment stored; the message is not complete yet.
@@ -172,6 +175,7 @@ pub struct Reassembler {
 pub const SPARE_MAX_FRACTION: usize = 4;
 
 impl Reassembler {
+    /// An empty reassembler bounded by `cfg`'s memory budget and partial-message limits.
     pub fn new(cfg: ReassemblerConfig) -> Self {
         Self {
             cfg,
@@ -187,10 +191,12 @@ impl Reassembler {
         }
     }
 
+    /// The limits it was built with.
     pub fn config(&self) -> &ReassemblerConfig {
         &self.cfg
     }
 
+    /// Counts of completed, pending and dropped datagrams since it was built.
     pub fn stats(&self) -> &ReassemblyStats {
         &self.stats
     }

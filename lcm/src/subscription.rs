@@ -49,6 +49,7 @@ pub enum Overflow {
 pub struct SubscribeOptions {
     /// Most messages held for this subscription; 0 means unlimited (as liblcm's `n <= 0`).
     pub queue_capacity: usize,
+    /// Which message is discarded when the queue is full.
     pub overflow: Overflow,
 }
 
@@ -81,6 +82,7 @@ impl SubscribeOptions {
 /// One message as a subscription receives it.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct ReceivedMessage {
+    /// The channel it was published on.
     pub channel: String,
     /// The payload (for typed messages: fingerprint then body).
     pub data: Vec<u8>,
@@ -96,11 +98,15 @@ pub struct ReceivedMessage {
 /// A received message borrowed from the transport's buffer, as a handler sees it (no copy).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct MessageRef<'a> {
+    /// As [`ReceivedMessage::channel`].
     pub channel: &'a str,
+    /// As [`ReceivedMessage::data`].
     pub data: &'a [u8],
     /// As [`ReceivedMessage::recv_utime`].
     pub recv_utime: i64,
+    /// As [`ReceivedMessage::seqno`].
     pub seqno: u32,
+    /// As [`ReceivedMessage::source`].
     pub source: Option<SocketAddr>,
 }
 

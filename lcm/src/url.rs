@@ -27,7 +27,10 @@ pub enum LcmUrl {
     Udpm(UdpmConfig),
     /// In-process bus. An empty name is a bus private to one handle (and its clones), as liblcm's
     /// `memq://` is; a non-empty name is shared by every handle in the process that uses it.
-    Memq { name: String },
+    Memq {
+        /// The bus name: empty for a private bus, else shared process-wide by name.
+        name: String,
+    },
 }
 
 /// Settings of a `udpm://` URL.
@@ -35,6 +38,7 @@ pub enum LcmUrl {
 pub struct UdpmConfig {
     /// IPv4 multicast group (224.0.0.0/4).
     pub group: Ipv4Addr,
+    /// UDP port (every member of the bus uses the same one).
     pub port: u16,
     /// `IP_MULTICAST_TTL`; 0 keeps every datagram on this host.
     pub ttl: u8,
@@ -56,30 +60,75 @@ impl Default for UdpmConfig {
 /// Why a URL was refused; every variant names the offending part.
 #[derive(Debug, Clone, PartialEq, Eq, Error)]
 pub enum UrlError {
+    /// No `provider://` in front.
     #[error("URL {url:?} has no \"provider://\" prefix")]
-    MissingScheme { url: String },
+    MissingScheme {
+        /// The URL as given.
+        url: String,
+    },
+    /// A provider other than `udpm` or `memq`.
     #[error("unknown LCM provider {provider:?} (expected udpm or memq)")]
-    UnknownProvider { provider: String },
+    UnknownProvider {
+        /// The text before `://`.
+        provider: String,
+    },
+    /// The group does not parse as an IPv4 address.
     #[error("udpm group {group:?} is not an IPv4 address")]
-    BadGroup { group: String },
+    BadGroup {
+        /// The group as written.
+        group: String,
+    },
+    /// The group is IPv4 but outside 224.0.0.0/4.
     #[error("udpm group {group} is not an IPv4 multicast address (224.0.0.0/4)")]
-    NotMulticast { group: Ipv4Addr },
+    NotMulticast {
+        /// The parsed address.
+        group: Ipv4Addr,
+    },
+    /// The port is not a number in 1..=65535.
     #[error("udpm port {port:?} is not a number in 1..=65535")]
-    BadPort { port: String },
+    BadPort {
+        /// The port as written.
+        port: String,
+    },
+    /// An option without `=value`.
     #[error("udpm option {option:?} has no value (expected key=value)")]
-    MissingValue { option: String },
+    MissingValue {
+        /// The option as written.
+        option: String,
+    },
+    /// `ttl` is not an integer in 0..=255.
     #[error("udpm ttl {value:?} is not an integer in 0..=255")]
-    BadTtl { value: String },
+    BadTtl {
+        /// The value as written.
+        value: String,
+    },
+    /// `recv_buf_size` is not a positive integer.
     #[error("udpm recv_buf_size {value:?} is not a positive integer")]
-    BadRecvBufSize { value: String },
+    BadRecvBufSize {
+        /// The value as written.
+        value: String,
+    },
+    /// The same option twice: refused rather than guessing which one wins.
     #[error("udpm option {option:?} given more than once")]
-    DuplicateOption { option: String },
+    DuplicateOption {
+        /// The option's key.
+        option: String,
+    },
+    /// An option other than `ttl` and `recv_buf_size`: refused so a typo (`tll=0`) cannot
+    /// silently fall back to a default.
     #[error(
         "unknown udpm option {option:?} (only ttl and recv_buf_size exist; liblcm would warn, we refuse)"
     )]
-    UnknownOption { option: String },
+    UnknownOption {
+        /// The option's key.
+        option: String,
+    },
+    /// A `memq://` URL with `?options`.
     #[error("memq URL {url:?} takes no options")]
-    MemqOptions { url: String },
+    MemqOptions {
+        /// The URL as given.
+        url: String,
+    },
 }
 
 impl FromStr for LcmUrl {

@@ -70,21 +70,36 @@ impl Default for FrameOptions {
 /// Why a message cannot be framed.
 #[derive(Debug, Clone, Error, PartialEq, Eq)]
 pub enum FrameError {
+    /// The channel is longer than [`MAX_CHANNEL_LEN`] bytes (liblcm's limit).
     #[error("channel name is {len} bytes, LCM allows at most {MAX_CHANNEL_LEN}")]
-    ChannelTooLong { len: usize },
+    ChannelTooLong {
+        /// The channel's length in bytes.
+        len: usize,
+    },
+    /// The channel contains a NUL, which would end it early on the wire.
     #[error("channel name contains a NUL byte")]
     ChannelHasNul,
+    /// The message is larger than [`MAX_MESSAGE_SIZE`], which receivers refuse.
     #[error("message of {len} bytes exceeds LCM's maximum of {MAX_MESSAGE_SIZE}")]
-    MessageTooLarge { len: usize },
+    MessageTooLarge {
+        /// The message's length in bytes.
+        len: usize,
+    },
+    /// The message would need more than [`MAX_FRAGMENTS`] fragments (the u16 fragment count).
     #[error("message needs {count} fragments, LCM allows at most {MAX_FRAGMENTS}")]
-    TooManyFragments { count: usize },
+    TooManyFragments {
+        /// The fragments it would need.
+        count: usize,
+    },
     /// Fragment 0 must hold the whole `channel\0`; a smaller fragment size cannot frame this
     /// channel (only reachable with hand-made [`FrameOptions`]).
     #[error(
         "fragment size {fragment_payload} cannot hold a {channel_len}-byte channel and its NUL"
     )]
     FragmentTooSmall {
+        /// The options' data bytes per fragment.
         fragment_payload: usize,
+        /// The channel's length in bytes.
         channel_len: usize,
     },
 }
@@ -281,19 +296,28 @@ pub fn frame<'a>(
 pub enum Datagram<'a> {
     /// An LC02 datagram: a whole message.
     Short {
+        /// The sender's message sequence number.
         seqno: u32,
+        /// The channel name.
         channel: &'a str,
+        /// The whole message.
         payload: &'a [u8],
     },
     /// An LC03 datagram. For `fragment_no == 0`, `data` is `channel\0` followed by payload bytes
     /// (split it with [`split_channel`]); otherwise it is payload bytes only. `offset` locates the
     /// *payload* bytes inside the message payload.
     Fragment {
+        /// The sender's message sequence number (the same in every fragment of a message).
         seqno: u32,
+        /// The whole message payload's size in bytes (without the channel).
         msg_size: u32,
+        /// Where this fragment's payload bytes go in the message payload.
         offset: u32,
+        /// This fragment's number, `0..n_fragments`.
         fragment_no: u16,
+        /// How many fragments the message has.
         n_fragments: u16,
+        /// The bytes after the 20-byte fragment header.
         data: &'a [u8],
     },
 }
@@ -301,32 +325,64 @@ pub enum Datagram<'a> {
 /// Why a datagram was rejected on its own merits.
 #[derive(Debug, Clone, Copy, Error, PartialEq, Eq)]
 pub enum Malformed {
+    /// Fewer bytes than the header its magic (or the shortest header) needs.
     #[error("datagram of {len} bytes is shorter than its header")]
-    TooShort { len: usize },
+    TooShort {
+        /// The datagram's length in bytes.
+        len: usize,
+    },
+    /// Neither LC02 (short) nor LC03 (fragment): not an LCM datagram.
     #[error("unknown magic {magic:#010x}")]
-    BadMagic { magic: u32 },
+    BadMagic {
+        /// The first four bytes, big-endian.
+        magic: u32,
+    },
+    /// No NUL ends the channel name within the datagram.
     #[error("channel name is not NUL-terminated")]
     NoNul,
+    /// The channel name is longer than [`MAX_CHANNEL_LEN`] bytes.
     #[error("channel name of {len} bytes is longer than {MAX_CHANNEL_LEN}")]
-    ChannelTooLong { len: usize },
+    ChannelTooLong {
+        /// The channel's length in bytes (up to the first NUL, or the data's end).
+        len: usize,
+    },
+    /// The channel name is not UTF-8 (our channels are `&str`; liblcm would accept it).
     #[error("channel name is not UTF-8")]
     BadUtf8Channel,
+    /// A fragment header with `n_fragments == 0`.
     #[error("fragment header says the message has 0 fragments")]
     ZeroFragments,
+    /// `fragment_no >= n_fragments`.
     #[error("fragment number {fragment_no} is not below the fragment count {n_fragments}")]
-    FragmentNoOutOfRange { fragment_no: u16, n_fragments: u16 },
+    FragmentNoOutOfRange {
+        /// The fragment's number.
+        fragment_no: u16,
+        /// The message's fragment count.
+        n_fragments: u16,
+    },
+    /// The announced message size is above [`MAX_MESSAGE_SIZE`].
     #[error("message size {msg_size} exceeds LCM's maximum of {MAX_MESSAGE_SIZE}")]
-    MessageTooLarge { msg_size: u32 },
+    MessageTooLarge {
+        /// The announced size in bytes.
+        msg_size: u32,
+    },
+    /// The fragment's payload bytes do not lie inside `[0, msg_size)`.
     #[error("fragment data [{offset}, {offset}+{len}) lies outside the {msg_size}-byte message")]
     FragmentOutOfBounds {
+        /// Where the fragment's payload bytes start in the message.
         offset: u32,
+        /// How many payload bytes it carries.
         len: usize,
+        /// The announced message size.
         msg_size: u32,
     },
     /// A fragment other than 0 with no data: no sender produces one, and it could never
     /// contribute a byte.
     #[error("fragment {fragment_no} carries no data")]
-    EmptyFragment { fragment_no: u16 },
+    EmptyFragment {
+        /// The fragment's number.
+        fragment_no: u16,
+    },
 }
 
 fn be_u32(d: &[u8], at: usize) -> u32 {
@@ -395,11 +451,15 @@ pub fn parse_datagram(d: &[u8]) -> Result<Datagram<'_>, Malformed> {
 /// [`parse_fragment_header`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct FragmentHeader<'a> {
+    /// The sender's message sequence number.
     pub seqno: u32,
+    /// The whole message payload's size in bytes.
     pub msg_size: u32,
     /// Where the payload bytes go in the message.
     pub offset: u32,
+    /// This fragment's number, `0..n_fragments`.
     pub fragment_no: u16,
+    /// How many fragments the message has.
     pub n_fragments: u16,
     /// Fragment 0's channel; `None` for the others.
     pub channel: Option<&'a str>,

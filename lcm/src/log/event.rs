@@ -25,7 +25,9 @@ pub struct LogEvent {
 /// One event borrowed from a reader's window ([`super::LogReader::next_event_ref`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct EventRef<'a> {
+    /// As stored (see [`LogEvent::eventnum`]).
     pub eventnum: i64,
+    /// Microseconds since the Unix epoch, as stored.
     pub timestamp_us: i64,
     /// The channel name's bytes as stored (see [`EventRef::channel_lossy`]).
     pub channel: &'a [u8],
@@ -53,7 +55,9 @@ impl<'a> EventRef<'a> {
 /// A header that passed the official reader's sanity checks.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct EventHeader {
+    /// As stored (see [`LogEvent::eventnum`]).
     pub eventnum: i64,
+    /// Microseconds since the Unix epoch, as stored.
     pub timestamp_us: i64,
     /// 1..=999.
     pub channel_len: usize,

@@ -21,15 +21,31 @@ const SYNC: [u8; 4] = SYNC_WORD.to_be_bytes();
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Step {
     /// An event starts at `skipped`; the window holds all of it.
-    Event { skipped: usize, header: EventHeader },
+    Event {
+        /// Garbage bytes before the event.
+        skipped: usize,
+        /// The event's checked header.
+        header: EventHeader,
+    },
     /// Undecided: the window must hold `need` bytes from `skipped` on (always satisfiable from
     /// the bytes that follow the window).
-    NeedMore { skipped: usize, need: u64 },
+    NeedMore {
+        /// Garbage bytes that can be dropped first.
+        skipped: usize,
+        /// Bytes the window must hold from `skipped` on before scanning again.
+        need: u64,
+    },
     /// A candidate at `skipped` claims more bytes than the file has left. The caller decides
     /// whether it is a truncated tail or garbage by scanning on from `skipped + 1`.
-    Tail { skipped: usize },
+    Tail {
+        /// Offset of the candidate event in the window.
+        skipped: usize,
+    },
     /// No sync word in the window and nothing follows it: all `skipped` bytes are garbage.
-    End { skipped: usize },
+    End {
+        /// The window's length: every byte of it is garbage.
+        skipped: usize,
+    },
 }
 
 /// Scans `window`; `file_left` is how many bytes of the file follow it (0 at EOF).

@@ -109,6 +109,7 @@ impl<R: Read + Seek> LogReader<R> {
         }
     }
 
+    /// What this reader has read and skipped so far.
     pub fn stats(&self) -> &LogReadStats {
         &self.stats
     }

@@ -48,6 +48,8 @@ impl LogWriter<BufWriter<File>> {
 }
 
 impl<W: Write> LogWriter<W> {
+    /// A writer appending to `w` at its current position, numbering events from 0 (as liblcm
+    /// does, also when appending to an existing log).
     pub fn new(w: W) -> Self {
         Self {
             inner: w,
@@ -90,6 +92,7 @@ impl<W: Write> LogWriter<W> {
         Ok(header.eventnum)
     }
 
+    /// Flushes `W`'s buffer (not to disk: see `sync` on a file writer).
     pub fn flush(&mut self) -> io::Result<()> {
         self.inner.flush()
     }
@@ -104,6 +107,7 @@ impl<W: Write> LogWriter<W> {
         self.bytes
     }
 
+    /// The underlying writer.
     pub fn get_ref(&self) -> &W {
         &self.inner
     }

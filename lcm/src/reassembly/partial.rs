@@ -30,9 +30,15 @@ pub(super) enum Insert {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Inconsistency {
     /// A known fragment number came again with a different offset, length, bytes or channel.
-    FragmentChanged { fragment_no: u16 },
+    FragmentChanged {
+        /// The fragment number that changed.
+        fragment_no: u16,
+    },
     /// The fragment's bytes overlap another fragment's.
-    Overlap { fragment_no: u16 },
+    Overlap {
+        /// The fragment number whose bytes overlap.
+        fragment_no: u16,
+    },
     /// Every fragment number arrived but the fragments do not cover the whole message.
     Hole,
 }

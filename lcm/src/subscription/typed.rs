@@ -18,10 +18,13 @@ use crate::message::Message;
 /// Everything about a received message except its bytes.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct MessageMeta {
+    /// The channel it was published on.
     pub channel: String,
     /// µs since the Unix epoch (see [`ReceivedMessage::recv_utime`]).
     pub recv_utime: i64,
+    /// The sender's sequence number.
     pub seqno: u32,
+    /// The sender's address (udpm); `None` for memq.
     pub source: Option<SocketAddr>,
     /// Encoded size in bytes (fingerprint included).
     pub data_len: usize,

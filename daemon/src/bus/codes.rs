@@ -1,10 +1,14 @@
 //! The daemon's enums as the `hsc` schemas number them (STATE_*, FAULT_*, LIMIT_*, REASON_*,
-//! CONDITION_*, SOLVER_*). One place, so the loop's records and the published messages agree.
+//! CONDITION_*, SOLVER_*, and every HSC_EVENT's KIND_* with its subject and detail). One place,
+//! so the loop's records and the published messages agree.
 
 use hsc_control::{Condition, Solver};
 use hsc_lcmtypes::hsc::{event_t, status_t, trial_cmd_t, wheel_state_t};
 
-use crate::safety::{FaultKind, FaultSet, LimiterFlags};
+use crate::fault::{FaultKind, FaultSet};
+use crate::runtime::events::LoopEvent;
+use crate::runtime::io::CommandKind;
+use crate::safety::LimiterFlags;
 use crate::state::{DaemonState, RejectCode};
 
 /// status_t.STATE_*.
@@ -64,6 +68,89 @@ pub fn reject_reason(code: RejectCode) -> i16 {
     }
 }
 
+/// event_t.REASON_* for a condition change refused because a trial is running.
+pub const REASON_TRIAL_ACTIVE: i16 = event_t::REASON_TRIAL_ACTIVE;
+
+/// The event_t fields of a [`LoopEvent`] that depend on what happened (the loop adds seq,
+/// tick, states, fault bits, trial and condition).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct EventWire {
+    /// event_t.KIND_*.
+    pub kind: i8,
+    /// The answered command's seq, -1 for none.
+    pub cmd_seq: i64,
+    /// The answered command's trial_cmd_t.CMD_* code, 0 for none.
+    pub command: i8,
+    /// event_t.REASON_*.
+    pub reason: i16,
+    /// What the event is about, for the text.
+    pub subject: &'static str,
+    /// Detail, for the text.
+    pub detail: &'static str,
+}
+
+/// The wire form of every event the loop publishes.
+pub fn event_wire(e: &LoopEvent) -> EventWire {
+    let plain = |kind, subject, detail| EventWire {
+        kind,
+        cmd_seq: -1,
+        command: 0,
+        reason: event_t::REASON_NONE,
+        subject,
+        detail,
+    };
+    let command_name =
+        |command| CommandKind::from_wire(command).map_or("UNKNOWN", CommandKind::name);
+    match *e {
+        LoopEvent::Transition { cause, why, .. } => plain(event_t::KIND_TRANSITION, cause, why),
+        LoopEvent::Fault { kind, .. } => plain(event_t::KIND_FAULT, "FAULT", kind.name()),
+        LoopEvent::TrialStart { condition } => plain(
+            event_t::KIND_TRIAL_START,
+            "TRIAL_START",
+            match condition {
+                Condition::Adaptive => "adaptive",
+                Condition::Fixed => "fixed",
+            },
+        ),
+        LoopEvent::TrialEnd { why } => plain(event_t::KIND_TRIAL_END, "TRIAL_END", why),
+        LoopEvent::CommandAccepted { cmd_seq, command } => EventWire {
+            kind: event_t::KIND_COMMAND_ACCEPTED,
+            cmd_seq,
+            command,
+            reason: event_t::REASON_NONE,
+            subject: command_name(command),
+            detail: "accepted",
+        },
+        LoopEvent::CommandRejected {
+            cmd_seq,
+            command,
+            reason,
+            why,
+        } => EventWire {
+            kind: event_t::KIND_COMMAND_REJECTED,
+            cmd_seq,
+            command,
+            reason,
+            subject: command_name(command),
+            detail: why,
+        },
+        LoopEvent::SolverFailed => plain(
+            event_t::KIND_WARNING,
+            "SOLVER",
+            "controller step failed; Z_A held",
+        ),
+        LoopEvent::LockstepTimeout { missing } => {
+            plain(event_t::KIND_WARNING, "LOCKSTEP_TIMEOUT", missing)
+        }
+        LoopEvent::Shutdown => plain(
+            event_t::KIND_WARNING,
+            "SHUTDOWN",
+            "torque 0, motor disabled",
+        ),
+    }
+}
+
+/// trial_cmd_t.CONDITION_* of a condition.
 pub fn condition_code(c: Condition) -> i8 {
     match c {
         Condition::Adaptive => trial_cmd_t::CONDITION_ADAPTIVE,
@@ -71,6 +158,7 @@ pub fn condition_code(c: Condition) -> i8 {
     }
 }
 
+/// The condition of a trial_cmd_t.CONDITION_* code.
 pub fn condition_from_code(c: i8) -> Option<Condition> {
     match c {
         trial_cmd_t::CONDITION_ADAPTIVE => Some(Condition::Adaptive),
@@ -79,6 +167,7 @@ pub fn condition_from_code(c: i8) -> Option<Condition> {
     }
 }
 
+/// trial_cmd_t.SOLVER_* of a solver.
 pub fn solver_code(s: Solver) -> i8 {
     match s {
         Solver::Clamp => trial_cmd_t::SOLVER_CLAMP,
@@ -86,6 +175,7 @@ pub fn solver_code(s: Solver) -> i8 {
     }
 }
 
+/// The solver of a trial_cmd_t.SOLVER_* code.
 pub fn solver_from_code(s: i8) -> Option<Solver> {
     match s {
         trial_cmd_t::SOLVER_CLAMP => Some(Solver::Clamp),
@@ -136,5 +226,83 @@ mod tests {
         }
         assert_eq!(condition_from_code(0), None);
         assert_eq!(fault_bits(FaultSet::only(FaultKind::EncoderTimeout)), 1);
+    }
+
+    #[test]
+    fn every_loop_event_has_its_kind_and_echo() {
+        let cmd = trial_cmd_t::CMD_ARM;
+        let cases = [
+            (
+                LoopEvent::Transition {
+                    from: DaemonState::Idle,
+                    to: DaemonState::Armed,
+                    cause: "ARM",
+                    why: "HSC_TRIAL_CMD",
+                },
+                event_t::KIND_TRANSITION,
+                "ARM",
+            ),
+            (
+                LoopEvent::Fault {
+                    from: DaemonState::Armed,
+                    to: DaemonState::Faulted,
+                    kind: FaultKind::Driver,
+                },
+                event_t::KIND_FAULT,
+                "FAULT",
+            ),
+            (
+                LoopEvent::TrialStart {
+                    condition: Condition::Fixed,
+                },
+                event_t::KIND_TRIAL_START,
+                "TRIAL_START",
+            ),
+            (
+                LoopEvent::TrialEnd { why: "FAULT" },
+                event_t::KIND_TRIAL_END,
+                "TRIAL_END",
+            ),
+            (LoopEvent::SolverFailed, event_t::KIND_WARNING, "SOLVER"),
+            (
+                LoopEvent::LockstepTimeout { missing: "x" },
+                event_t::KIND_WARNING,
+                "LOCKSTEP_TIMEOUT",
+            ),
+            (LoopEvent::Shutdown, event_t::KIND_WARNING, "SHUTDOWN"),
+        ];
+        for (e, kind, subject) in cases {
+            let w = event_wire(&e);
+            assert_eq!(
+                (w.kind, w.subject, w.cmd_seq, w.command),
+                (kind, subject, -1, 0)
+            );
+            assert_eq!(w.reason, event_t::REASON_NONE);
+        }
+        let w = event_wire(&LoopEvent::CommandRejected {
+            cmd_seq: 7,
+            command: cmd,
+            reason: event_t::REASON_BAD_STATE,
+            why: "NOT_ARMED",
+        });
+        assert_eq!(
+            (w.kind, w.cmd_seq, w.command, w.reason, w.subject, w.detail),
+            (
+                event_t::KIND_COMMAND_REJECTED,
+                7,
+                cmd,
+                event_t::REASON_BAD_STATE,
+                "ARM",
+                "NOT_ARMED"
+            )
+        );
+        let w = event_wire(&LoopEvent::CommandAccepted {
+            cmd_seq: 8,
+            command: 99,
+        });
+        assert_eq!(
+            (w.kind, w.subject, w.detail),
+            (event_t::KIND_COMMAND_ACCEPTED, "UNKNOWN", "accepted")
+        );
     }
 }

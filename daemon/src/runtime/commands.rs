@@ -4,44 +4,36 @@
 
 use hsc_control::Condition;
 use hsc_drivers::DriverSet;
-use hsc_lcmtypes::hsc::event_t;
 
 use super::core::{LoopCore, Trial};
+use super::events::LoopEvent;
 use super::io::{CommandKind, EventRecord, InputChannel, LoopCommand};
 use crate::bus::codes;
 use crate::safety::FaultSet;
 use crate::state::{DaemonState, Event, RejectCode};
 
 impl<S: DriverSet> LoopCore<S> {
-    /// Numbers and pushes one HSC_EVENT record. The seq is taken whether or not the queue has
-    /// room, so an event dropped there is a gap in event_t.seq (and counted in event_dropped).
-    #[allow(clippy::too_many_arguments)]
-    pub(super) fn emit(
-        &mut self,
-        kind: i8,
-        from: DaemonState,
-        to: DaemonState,
-        cmd_seq: i64,
-        command: i8,
-        reason: i16,
-        subject: &'static str,
-        detail: &'static str,
-    ) {
+    /// Numbers and pushes one HSC_EVENT record; its wire codes come from
+    /// [`codes::event_wire`]. The seq is taken whether or not the queue has room, so an event
+    /// dropped there is a gap in event_t.seq (and counted in event_dropped).
+    pub(super) fn emit(&mut self, event: LoopEvent) {
         let seq = self.event_seq;
         self.event_seq += 1;
+        let (from, to) = event.states(self.sm.state());
+        let w = codes::event_wire(&event);
         let rec = EventRecord {
             seq,
             tick: self.tick,
             loop_ns: self.now_ns,
-            kind,
+            kind: w.kind,
             from,
             to,
             fault_bits: self.fault_bits(),
-            cmd_seq,
-            command,
-            reason,
-            subject,
-            detail,
+            cmd_seq: w.cmd_seq,
+            command: w.command,
+            reason: w.reason,
+            subject: w.subject,
+            detail: w.detail,
             trial_id: self.trial.map_or(-1, |t| t.id),
             condition: self.ctl.condition,
         };
@@ -58,16 +50,12 @@ impl<S: DriverSet> LoopCore<S> {
         let from = self.sm.state();
         let t = self.sm.handle(event, self.now_s).map_err(|r| r.code)?;
         if t.from != t.to {
-            self.emit(
-                event_t::KIND_TRANSITION,
-                t.from,
-                t.to,
-                -1,
-                0,
-                event_t::REASON_NONE,
-                event.name(),
+            self.emit(LoopEvent::Transition {
+                from: t.from,
+                to: t.to,
+                cause: event.name(),
                 why,
-            );
+            });
         }
         if from == DaemonState::Running && t.to != DaemonState::Running {
             self.end_trial(event.name());
@@ -84,35 +72,24 @@ impl<S: DriverSet> LoopCore<S> {
             let before = self.sm.state();
             // A refusal means already latched: no flood of events while a condition persists.
             if let Ok(t) = self.sm.handle(Event::Fault(kind), self.now_s) {
-                {
-                    self.emit(
-                        event_t::KIND_FAULT,
-                        t.from,
-                        t.to,
-                        -1,
-                        0,
-                        event_t::REASON_NONE,
-                        "FAULT",
-                        kind.name(),
-                    );
-                    if t.from != t.to {
-                        self.emit(
-                            event_t::KIND_TRANSITION,
-                            t.from,
-                            t.to,
-                            -1,
-                            0,
-                            event_t::REASON_NONE,
-                            "FAULT",
-                            kind.name(),
-                        );
-                    }
-                    if before == DaemonState::Running {
-                        self.end_trial("FAULT");
-                    }
-                    if !t.to.torque_enabled() {
-                        self.disable_motor();
-                    }
+                self.emit(LoopEvent::Fault {
+                    from: t.from,
+                    to: t.to,
+                    kind,
+                });
+                if t.from != t.to {
+                    self.emit(LoopEvent::Transition {
+                        from: t.from,
+                        to: t.to,
+                        cause: "FAULT",
+                        why: kind.name(),
+                    });
+                }
+                if before == DaemonState::Running {
+                    self.end_trial("FAULT");
+                }
+                if !t.to.torque_enabled() {
+                    self.disable_motor();
                 }
             }
         }
@@ -133,37 +110,16 @@ impl<S: DriverSet> LoopCore<S> {
         });
         self.timeline.trial_start_s = Some(self.now_s);
         self.sim_human_in_trial = false;
-        let s = self.sm.state();
-        self.emit(
-            event_t::KIND_TRIAL_START,
-            s,
-            s,
-            -1,
-            0,
-            event_t::REASON_NONE,
-            "TRIAL_START",
-            match self.ctl.condition {
-                Condition::Adaptive => "adaptive",
-                Condition::Fixed => "fixed",
-            },
-        );
+        self.emit(LoopEvent::TrialStart {
+            condition: self.ctl.condition,
+        });
     }
 
     fn end_trial(&mut self, why: &'static str) {
         if self.trial.is_none() {
             return;
         }
-        let s = self.sm.state();
-        self.emit(
-            event_t::KIND_TRIAL_END,
-            s,
-            s,
-            -1,
-            0,
-            event_t::REASON_NONE,
-            "TRIAL_END",
-            why,
-        );
+        self.emit(LoopEvent::TrialEnd { why });
         self.trial = None;
         self.timeline.trial_start_s = None;
         // Outside a trial the fixed impedance is rendered (Armed: fading in against it).
@@ -220,7 +176,7 @@ impl<S: DriverSet> LoopCore<S> {
             }
             CommandKind::SetCondition => {
                 if self.trial.is_some() {
-                    Err((event_t::REASON_TRIAL_ACTIVE, "stop the trial first"))
+                    Err((codes::REASON_TRIAL_ACTIVE, "stop the trial first"))
                 } else {
                     self.take_trial_params(&mut cmd);
                     Ok(())
@@ -291,29 +247,17 @@ impl<S: DriverSet> LoopCore<S> {
         command: i8,
         result: Result<(), (i16, &'static str)>,
     ) {
-        let s = self.sm.state();
-        let subject = CommandKind::from_wire(command).map_or("UNKNOWN", CommandKind::name);
-        match result {
-            Ok(()) => self.emit(
-                event_t::KIND_COMMAND_ACCEPTED,
-                s,
-                s,
-                seq,
+        self.emit(match result {
+            Ok(()) => LoopEvent::CommandAccepted {
+                cmd_seq: seq,
                 command,
-                event_t::REASON_NONE,
-                subject,
-                "accepted",
-            ),
-            Err((reason, why)) => self.emit(
-                event_t::KIND_COMMAND_REJECTED,
-                s,
-                s,
-                seq,
+            },
+            Err((reason, why)) => LoopEvent::CommandRejected {
+                cmd_seq: seq,
                 command,
                 reason,
-                subject,
                 why,
-            ),
-        }
+            },
+        });
     }
 }

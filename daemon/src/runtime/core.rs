@@ -22,8 +22,8 @@ use std::sync::atomic::Ordering;
 
 use hsc_control::{Condition, Controller, Impedance, Scenario, Solver};
 use hsc_drivers::{DriverSet, EncoderReading, Motor};
-use hsc_lcmtypes::hsc::event_t;
 
+use super::events::LoopEvent;
 use super::intent::{IntentValue, Timeline, value_at};
 use super::io::{
     AppliedRecord, COMMANDS_PER_TICK, InputChannel, IntentSample, RoadSample, Shared,
@@ -582,16 +582,7 @@ impl<S: DriverSet> LoopCore<S> {
             self.shut_down = true;
             self.motor_enabled = true; // force the disable even if we think it is off
             self.disable_motor();
-            self.emit(
-                event_t::KIND_WARNING,
-                self.sm.state(),
-                self.sm.state(),
-                -1,
-                0,
-                event_t::REASON_NONE,
-                "SHUTDOWN",
-                "torque 0, motor disabled",
-            );
+            self.emit(LoopEvent::Shutdown);
             self.push_status(self.now_ns);
         }
         let c = self.safety.counters();

@@ -56,9 +56,9 @@ use std::time::{Duration, Instant};
 
 use hsc_control::Condition;
 use hsc_drivers::DriverSet;
-use hsc_lcmtypes::hsc::event_t;
 
 use super::core::LoopCore;
+use super::events::LoopEvent;
 use super::intent::Timeline;
 use super::io::IntentSample;
 use crate::safety::{FaultKind, FaultSet};
@@ -303,17 +303,7 @@ impl<S: DriverSet> LoopCore<S> {
                 continue;
             }
             if started.elapsed() > timeout {
-                let s = self.sm.state();
-                self.emit(
-                    event_t::KIND_WARNING,
-                    s,
-                    s,
-                    -1,
-                    0,
-                    event_t::REASON_NONE,
-                    "LOCKSTEP_TIMEOUT",
-                    missing,
-                );
+                self.emit(LoopEvent::LockstepTimeout { missing });
                 self.apply_faults(FaultSet::only(FaultKind::InvalidInput));
                 return;
             }

@@ -14,6 +14,8 @@
 //! - [`core`]: `LoopCore`, the tick pipeline (design.md §3); `commands` (trial commands,
 //!   events), `devices` (sensors, motor, simulated world) and `mpc` (the controller slot,
 //!   inline — see its docs) extend it.
+//! - [`events`]: [`events::LoopEvent`], what the loop publishes on HSC_EVENT (its wire codes:
+//!   `bus::codes::event_wire`).
 //! - [`world`]: the driving world's inputs (road torque, simulated human): on arrival with a
 //!   stale fade, or by tick coverage in lockstep (pure); `road` applies them in the loop.
 //! - [`lockstep`]: `--lockstep`, daemon time waiting for the intent source and the driving
@@ -25,6 +27,7 @@ pub mod clock;
 mod commands;
 pub mod core;
 mod devices;
+pub mod events;
 pub mod intent;
 #[cfg(test)]
 mod inversion_tests;

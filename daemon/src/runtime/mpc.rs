@@ -16,9 +16,9 @@ use std::time::Instant;
 use hsc_control::regressor::Regressor;
 use hsc_control::{Condition, CostTerms};
 use hsc_drivers::DriverSet;
-use hsc_lcmtypes::hsc::event_t;
 
 use super::core::LoopCore;
+use super::events::LoopEvent;
 use super::intent::value_at;
 use super::io::AuthorityRecord;
 
@@ -94,17 +94,7 @@ impl<S: DriverSet> LoopCore<S> {
                     // A failed or non-finite step keeps Z_A (the safety stage still limits it)
                     // and is reported; it never reaches the motor.
                     _ => {
-                        let s = self.sm.state();
-                        self.emit(
-                            event_t::KIND_WARNING,
-                            s,
-                            s,
-                            -1,
-                            0,
-                            event_t::REASON_NONE,
-                            "SOLVER",
-                            "controller step failed; Z_A held",
-                        );
+                        self.emit(LoopEvent::SolverFailed);
                         z_a
                     }
                 }

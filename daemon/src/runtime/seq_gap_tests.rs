@@ -13,7 +13,6 @@ use lcm::{Lcm, Message, SubscribeOptions, Subscription};
 use super::core::LoopCore;
 use super::io::Shared;
 use crate::bus::publish::{self, PublisherInfo};
-use crate::state::DaemonState;
 
 fn core() -> (LoopCore<SimRig>, Arc<Shared>) {
     super::test_core::sim_core(16)
@@ -58,17 +57,7 @@ fn gaps(seqs: &[i64]) -> Vec<(i64, i64)> {
 }
 
 fn warning(core: &mut LoopCore<SimRig>) {
-    let s = DaemonState::Idle;
-    core.emit(
-        event_t::KIND_WARNING,
-        s,
-        s,
-        -1,
-        0,
-        event_t::REASON_NONE,
-        "TEST",
-        "",
-    );
+    core.emit(crate::runtime::events::LoopEvent::SolverFailed);
 }
 
 #[test]

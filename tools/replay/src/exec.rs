@@ -183,23 +183,28 @@ fn run<S: hsc_drivers::DriverSet>(
 ) -> Result<Execution, ExecError> {
     let period = r.period_ns();
     let (first, last) = (s.first_tick(), s.last_tick());
+    // With the daemon's history the replay runs from tick 0 with every input (exact from the
+    // start); without, the ticks before the first input run without inputs and the recorded
+    // bookkeeping is restored.
+    let start = if s.history { 0 } else { first };
     let mut scratch = Vec::new();
-    for t in 0..first {
+    for t in 0..start {
         r.tick(t, t * period, &mut scratch);
         scratch.clear();
     }
-    if !s.from_daemon_start {
+    if !s.from_daemon_start && !s.history {
         r.resume(&resume_at(s, first));
     }
     let mut outputs = Vec::new();
     let mut fed = Vec::with_capacity(s.inputs.len());
     let mut next = s.inputs.iter().peekable();
-    for t in first..=last {
+    for t in start..=last {
         while let Some(i) = next.next_if(|i| i.line.tick <= t) {
             if world.as_ref().is_some_and(|w| w.replaces(i)) {
                 continue; // the re-run world sends its own
             }
-            let data = if i.line.channel == "HSC_TRIAL_CMD" {
+            // (A counterfactual changes the session's own commands, not its history's.)
+            let data = if i.line.channel == "HSC_TRIAL_CMD" && i.line.tick >= first {
                 changes.apply(&i.data)
             } else {
                 i.data.clone()
@@ -244,7 +249,7 @@ fn run<S: hsc_drivers::DriverSet>(
     {
         r.finish(&mut outputs);
     }
-    if !s.from_daemon_start {
+    if !s.from_daemon_start && !s.history {
         carry_first_window(s, first, &mut outputs);
     }
     Ok(Execution {

@@ -78,6 +78,12 @@ pub struct Session {
     pub log_inputs: Vec<(String, i64, Vec<u8>)>,
     /// The log holds HSC_ROAD_TORQUE or HSC_SIM_HUMAN messages (a driving trial's world).
     pub world_in_log: bool,
+    /// The bundle holds the daemon's history before the session (a later trial of a real-time
+    /// run: `history_journal`, `history_log`; its inputs lead [`Self::inputs`]): replay from
+    /// tick 0 with every input, compare from the session's first tick.
+    pub history: bool,
+    /// How many of [`Self::inputs`] are the history's.
+    pub history_inputs: usize,
     /// The log shows an `hscd --sim-scenario` start (the ARM and START_TRIAL of tick 0 made by
     /// the daemon's built-in scenario, event text "…: sim scenario").
     pub sim_scenario: bool,
@@ -89,7 +95,9 @@ impl Session {
         if self.from_daemon_start {
             return 0;
         }
-        self.inputs.first().map_or(0, |i| i.line.tick)
+        self.inputs
+            .get(self.history_inputs)
+            .map_or(0, |i| i.line.tick)
     }
 
     /// Last tick the recording covers completely: the last output tick (a lockstep session
@@ -222,7 +230,15 @@ pub fn load(dir: &Path) -> Result<Session, SessionError> {
         });
     }
 
-    let mut inputs = Vec::with_capacity(lines.len());
+    let (mut inputs, history) = match (
+        b.path_of(dir, "history_journal"),
+        b.path_of(dir, "history_log"),
+    ) {
+        (Some(j), Some(l)) => (load_history(&j, &l)?, true),
+        _ => (Vec::new(), false),
+    };
+    let history_inputs = inputs.len();
+    inputs.reserve(lines.len());
     for line in lines {
         if line.channel == ESTOP_FLAG {
             // A CMD_ESTOP's flag: no payload of its own (the command is its own line).
@@ -271,6 +287,39 @@ pub fn load(dir: &Path) -> Result<Session, SessionError> {
         shutdown_tick,
         log_inputs,
         world_in_log,
+        history,
+        history_inputs,
         sim_scenario,
     })
+}
+
+/// The history's inputs (journal lines and their payloads, in journal order).
+fn load_history(journal: &Path, log: &Path) -> Result<Vec<RecordedInput>, SessionError> {
+    let invalid = |p: &Path, why: String| SessionError::Invalid {
+        path: p.display().to_string(),
+        why,
+    };
+    let text = std::fs::read_to_string(journal).map_err(|e| invalid(journal, e.to_string()))?;
+    let lines = bundle::parse_journal(&text).map_err(|e| invalid(journal, e))?;
+    let mut reader = lcm::log::LogReader::open(log).map_err(|e| invalid(log, e.to_string()))?;
+    let mut out = Vec::with_capacity(lines.len());
+    for line in lines {
+        let data = if line.channel == ESTOP_FLAG {
+            Vec::new()
+        } else {
+            let ev = reader
+                .next_event()
+                .map_err(|e| invalid(log, e.to_string()))?
+                .ok_or_else(|| invalid(log, format!("ends before the payload of {line:?}")))?;
+            if ev.channel != line.channel {
+                return Err(invalid(
+                    log,
+                    format!("{} where the history journal names {line:?}", ev.channel),
+                ));
+            }
+            ev.data
+        };
+        out.push(RecordedInput { line, data });
+    }
+    Ok(out)
 }

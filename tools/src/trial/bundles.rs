@@ -4,6 +4,13 @@
 //! and each trial folder gets its slice of it (`journal.jsonl`); with a daemon started by
 //! someone else there is no journal, the bundle says so, and `hsc-replay` refuses it naming the
 //! journal.
+//!
+//! A later trial of a real-time run also gets the daemon's history ([`HISTORY_JOURNAL`],
+//! [`HISTORY_LOG`]): every journalled input of the run before the trial, with its payload from
+//! the earlier trials' folders. On the real-time clock the simulated wheel and its grip noise
+//! run on from one trial to the next (nothing resets them at ARM, unlike a lockstep
+//! rehearsal), so a later trial is reproducible only from the daemon's start: `hsc-replay`
+//! replays the history from tick 0, then the trial, and compares the trial's own window.
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -27,6 +34,32 @@ pub const TRIAL_JOURNAL: &str = "journal.jsonl";
 /// The daemon's config as run, in the trial folder.
 pub const TRIAL_CONFIG: &str = "hscd.toml";
 
+/// The journal lines of the run before a later real-time trial (from tick 0), in its folder.
+pub const HISTORY_JOURNAL: &str = "history.jsonl";
+/// Their payloads, in journal order (an LCM log; each event stamped with its receive time).
+pub const HISTORY_LOG: &str = "history.lcm";
+
+/// The journal's pseudo-channel of a CMD_ESTOP's flag (hscd's `runtime::io::ESTOP_FLAG`).
+const ESTOP_FLAG: &str = "estop_flag";
+
+/// The `seq` of a message on one of hscd's input channels (None: another channel, or
+/// undecodable), the key the journal names it by.
+pub fn input_seq(channel: &str, data: &[u8]) -> Option<i64> {
+    use hsc_lcmtypes::hsc::{
+        automation_intent_t, estop_t, human_intent_t, road_torque_t, sim_human_t,
+    };
+    use lcm::Message;
+    match channel {
+        "HSC_HUMAN_INTENT" => human_intent_t::decode(data).ok().map(|m| m.seq),
+        "HSC_AUTOMATION_INTENT" => automation_intent_t::decode(data).ok().map(|m| m.seq),
+        "HSC_TRIAL_CMD" => trial_cmd_t::decode(data).ok().map(|m| m.seq),
+        "HSC_ESTOP" => estop_t::decode(data).ok().map(|m| m.seq),
+        "HSC_ROAD_TORQUE" => road_torque_t::decode(data).ok().map(|m| m.seq),
+        "HSC_SIM_HUMAN" => sim_human_t::decode(data).ok().map(|m| m.seq),
+        _ => None,
+    }
+}
+
 /// What every trial of one run shares.
 #[derive(Debug, Clone)]
 pub struct RunFacts<'a> {
@@ -42,6 +75,79 @@ pub struct RunFacts<'a> {
     pub daemon_version: String,
     /// The run's whole journal, parsed; None without one.
     pub journal: Option<Vec<JournalLine>>,
+}
+
+/// Writes the history of a later real-time trial (see the module docs): the run's journal
+/// lines before tick `first` and their payloads, found in the previous trial's folder (its
+/// log, and its own history) and in this trial's log. Returns false, writing nothing, when a
+/// payload is in none of them (an input no trial recorded): the bundle then has no history and
+/// `hsc-replay verify` reports where the replay differs.
+fn write_history(
+    folder: &Path,
+    prev_folder: &Path,
+    lines: &[JournalLine],
+    first: u64,
+) -> anyhow::Result<bool> {
+    use std::collections::VecDeque;
+    let history: Vec<&JournalLine> = lines.iter().filter(|l| l.tick < first).collect();
+    if history.is_empty() {
+        return Ok(false);
+    }
+    let mut payloads: BTreeMap<(String, i64), VecDeque<Vec<u8>>> = BTreeMap::new();
+    for log in [
+        prev_folder.join(HISTORY_LOG),
+        prev_folder.join("log.lcm"),
+        folder.join("log.lcm"),
+    ] {
+        if !log.exists() {
+            continue;
+        }
+        let mut r = lcm::log::LogReader::open(&log)
+            .with_context(|| format!("reading {}", log.display()))?;
+        while let Some(ev) = r
+            .next_event()
+            .with_context(|| format!("reading {}", log.display()))?
+        {
+            if let Some(seq) = input_seq(&ev.channel, &ev.data) {
+                payloads
+                    .entry((ev.channel.clone(), seq))
+                    .or_default()
+                    .push_back(ev.data);
+            }
+        }
+    }
+    let path = folder.join(HISTORY_LOG);
+    let mut w = lcm::log::LogWriter::create(&path)
+        .with_context(|| format!("creating {}", path.display()))?;
+    for l in &history {
+        if l.channel == ESTOP_FLAG {
+            continue; // a CMD_ESTOP's flag: no payload of its own
+        }
+        let Some(data) = payloads
+            .get_mut(&(l.channel.clone(), l.seq))
+            .and_then(VecDeque::pop_front)
+        else {
+            drop(w);
+            let _ = std::fs::remove_file(&path);
+            tracing::warn!(
+                folder = %folder.display(),
+                channel = %l.channel,
+                seq = l.seq,
+                tick = l.tick,
+                "an input before this trial is in no trial's log: the bundle has no history \
+                 (hsc-replay verify will report where it differs)"
+            );
+            return Ok(false);
+        };
+        w.write_event(l.recv_utime, &l.channel, &data)
+            .with_context(|| format!("writing {}", path.display()))?;
+    }
+    w.flush()
+        .with_context(|| format!("writing {}", path.display()))?;
+    let owned: Vec<JournalLine> = history.into_iter().cloned().collect();
+    std::fs::write(folder.join(HISTORY_JOURNAL), journal_text(&owned))
+        .with_context(|| format!("writing {HISTORY_JOURNAL}"))?;
+    Ok(true)
 }
 
 /// This build's identity: version and the commit given at build time in `HSC_GIT_COMMIT`
@@ -83,6 +189,20 @@ pub fn write_trial_bundle(
         std::fs::write(folder.join(TRIAL_JOURNAL), journal_text(&slice))
             .with_context(|| format!("writing {TRIAL_JOURNAL}"))?;
         files.insert("journal".to_string(), entry(TRIAL_JOURNAL)?);
+        if !run.lockstep
+            && let Some(prev) = previous
+            && let Some(first) = slice.first().map(|l| l.tick)
+        {
+            let out = folder
+                .parent()
+                .and_then(Path::parent)
+                .unwrap_or(Path::new("."));
+            let prev_folder = super::runner::trial_folder(out, p, prev);
+            if write_history(folder, &prev_folder, lines, first)? {
+                files.insert("history_journal".to_string(), entry(HISTORY_JOURNAL)?);
+                files.insert("history_log".to_string(), entry(HISTORY_LOG)?);
+            }
+        }
     }
     for (role, name) in [
         ("trial", "trial.json"),

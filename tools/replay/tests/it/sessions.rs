@@ -332,6 +332,8 @@ fn a_sweep_over_3_values_on_4_bundles_writes_12_bundles() {
     );
 }
 
+/// Both trials of a real-time hsc-trial run verify: the first from its own inputs, the second
+/// from the daemon's history its bundle carries.
 #[test]
 fn a_real_time_session_verifies_identical() {
     require_netns();
@@ -355,6 +357,24 @@ fn a_real_time_session_verifies_identical() {
     let out = text(&o);
     assert_eq!(o.status.code(), Some(0), "{out}");
     assert!(out.contains("messages identical"), "{out}");
+    // The second: the wheel and the grip noise ran on from the first; its bundle carries the
+    // daemon's history (the first trial's inputs), replayed from tick 0, and verifies.
+    let m = hsc_replay::bundle::check(&folders[1]).unwrap_or_else(|e| panic!("{e}"));
+    assert!(m.files.contains_key("history_journal"), "{m:?}");
+    let o = replay(&["verify", &folders[1].display().to_string()]);
+    let out = text(&o);
+    assert_eq!(o.status.code(), Some(0), "{out}");
+    assert!(out.contains("messages identical"), "{out}");
+    // Without it, the replay from the trial's own bundle differs (what the history is for).
+    let dir2 = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
+    let b = dir2.path().join("b");
+    copy_bundle(&folders[1], &b);
+    let mut m = hsc_replay::bundle::load(&b).unwrap_or_else(|e| panic!("{e}"));
+    m.files.remove("history_journal");
+    m.files.remove("history_log");
+    hsc_replay::bundle::write(&b, &m).unwrap_or_else(|e| panic!("{e}"));
+    let o = replay(&["verify", &b.display().to_string()]);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
 }
 
 /// `hsc-log record --bundle` from before hscd starts until after it stopped (real time, no

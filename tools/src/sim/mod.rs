@@ -7,15 +7,14 @@
 //! - [`sweep`]: `--sweep name=v1,v2,…` parsing and the grid of sweep points.
 //! - [`csv_out`]: the per-sample CSV (`k,t,B_A,…`).
 //! - [`report`]: per-run summaries and `metrics.json`.
-//! - [`figures`]: figure descriptions (paper Fig 3–6, generic run and sweep figures) and their
-//!   PNG/SVG rendering with plotters.
+//! - figures (paper Fig 3–6, generic run and sweep figures, PNG/SVG rendering): the crate
+//!   `hsc-figures`.
 //! - [`commands`]: the three subcommands, wiring the above to files and stdout.
 
 pub mod args;
 pub mod batch;
 pub mod commands;
 pub mod csv_out;
-pub mod figures;
 pub mod report;
 pub mod sweep;
 

@@ -17,8 +17,8 @@ use super::stats::{
     Friedman, PairedT, RmAnova, StatsError, Wilcoxon, friedman, mean_sd, paired_t, rm_anova,
     wilcoxon,
 };
-use crate::sim::figures::model::PALETTE;
-use crate::sim::figures::{Figure, Panel, Series};
+use hsc_figures::model::PALETTE;
+use hsc_figures::{Figure, Panel, Series};
 
 /// A metric taken from a record: None when the trial has none (a script trial's driving
 /// metrics, a TLC never defined).

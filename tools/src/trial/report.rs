@@ -16,8 +16,8 @@ use lcm::log::LogReader;
 use super::analysis;
 use super::progress::write_atomic;
 use super::results::{RECORD_FILE, TrialRecord, format_table, write_table};
-use crate::sim::figures::model::PALETTE;
-use crate::sim::figures::{Figure, Panel, Series, write_png_and_svg};
+use hsc_figures::model::PALETTE;
+use hsc_figures::{Figure, Panel, Series, write_png_and_svg};
 
 /// Every `trial.json` under DIR (participant/trial folders), in trial-id order.
 pub fn load_records(dir: &Path) -> anyhow::Result<Vec<TrialRecord>> {

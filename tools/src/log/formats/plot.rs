@@ -24,8 +24,8 @@ use crate::cli::InvalidInput;
 use crate::log::args::TypesArg;
 use crate::log::input::{log_files, registry};
 use crate::schema::{Decoder, Scalar};
-use crate::sim::figures::model::{Figure, PALETTE, Panel, Series};
-use crate::sim::figures::render::write_png_and_svg;
+use hsc_figures::model::{Figure, PALETTE, Panel, Series};
+use hsc_figures::render::write_png_and_svg;
 
 /// Points drawn per series at most: about one per pixel column of the 900 px figure (more,
 /// and plotters' thick-line joins of near-vertical zig-zags overshoot the chart).

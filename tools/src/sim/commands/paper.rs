@@ -9,7 +9,7 @@ use tracing::info;
 use super::{print_summary, write_batch};
 use crate::sim::args::PaperArgs;
 use crate::sim::batch::{Job, apply_solver, progress_bar, simulate_all};
-use crate::sim::figures::{layouts, write_png_and_svg};
+use hsc_figures::{layouts, write_png_and_svg};
 
 pub fn paper(args: &PaperArgs, quiet: bool) -> anyhow::Result<()> {
     let started = Instant::now();

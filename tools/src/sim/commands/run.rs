@@ -9,8 +9,8 @@ use super::{print_summary, write_batch};
 use crate::cli::InvalidInput;
 use crate::sim::args::RunArgs;
 use crate::sim::batch::{Job, apply_solver, progress_bar, simulate_all};
-use crate::sim::figures::{layouts, write_png_and_svg};
 use crate::sim::sweep::grid;
+use hsc_figures::{layouts, write_png_and_svg};
 
 /// A file-name-safe stem for a scenario: its name, or the file stem when the name defaulted to
 /// the path; characters outside `[A-Za-z0-9._=+-]` become `_`.

@@ -13,7 +13,7 @@ use thiserror::Error;
 
 use super::model::{Figure, Panel, tick_label};
 
-static FONT: &[u8] = include_bytes!("../../../assets/DejaVuSans.ttf");
+static FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
 
 #[derive(Debug, Error)]
 pub enum FigureError {

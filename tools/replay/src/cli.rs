@@ -44,6 +44,10 @@ pub enum ReplayCommand {
         /// Replay with this hscd config instead of the bundle's.
         #[arg(long)]
         config: Option<PathBuf>,
+        /// The session is an `hscd --sim-scenario NAME` run: its built-in scenario (the bundle
+        /// does not record the name).
+        #[arg(long, value_name = "NAME")]
+        sim_scenario: Option<String>,
     },
     /// Replay recorded input under another condition or setting; write bundles and a table.
     Counterfactual {
@@ -97,8 +101,10 @@ pub fn run() -> anyhow::Result<ExitCode> {
             to,
             seed,
             config,
+            sim_scenario,
         } => {
-            let s = load(&bundle)?;
+            let mut s = load(&bundle)?;
+            s.sim_scenario_name = sim_scenario;
             let config_text = match config {
                 Some(p) => Some(
                     std::fs::read_to_string(&p)

@@ -182,6 +182,14 @@ pub fn is_driving(s: &Session) -> bool {
 /// world's messages depended on when they arrived), and needs the world's scenario,
 /// participant, seed and trial length from the bundle.
 pub fn refusal(s: &Session) -> Option<String> {
+    if s.sim_scenario {
+        return Some(format!(
+            "{}: an hscd --sim-scenario session has no counterfactual: its condition and \
+             settings come from the daemon's config and built-in scenario, not from trial \
+             commands (replay it with another config: verify --config)",
+            s.dir.display()
+        ));
+    }
     if !is_driving(s) {
         return None;
     }

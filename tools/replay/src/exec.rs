@@ -99,10 +99,15 @@ pub enum ExecError {
     WorldNotJournalled,
     #[error(
         "an hscd --sim-scenario session: its intents come from the daemon's built-in scenario \
-         (not from the bus, so not journalled), and the bundle names neither the scenario nor its \
-         settings: this build does not replay it"
+         (not from the bus, so not journalled), and the bundle does not name it: give the name \
+         hscd ran with, `hsc-replay verify --sim-scenario NAME`"
     )]
     SimScenario,
+    #[error(
+        "--sim-scenario {0}: unknown (paper-coop, paper-noncoop, or a paper run name, as hscd \
+         takes them)"
+    )]
+    UnknownScenario(String),
     #[error("the driving world's re-run: {0}")]
     World(String),
 }
@@ -124,9 +129,15 @@ pub fn execute_in(
     changes: &CommandChanges,
     world: Option<&mut InProcessWorld>,
 ) -> Result<Execution, ExecError> {
-    if s.sim_scenario {
-        return Err(ExecError::SimScenario);
-    }
+    // `hscd --sim-scenario`: the scenario as the daemon built it from its name and config.
+    let scenario = match &s.sim_scenario_name {
+        Some(name) => Some(
+            hsc_daemon::app::sim_scenario(name, cfg)
+                .ok_or_else(|| ExecError::UnknownScenario(name.clone()))?,
+        ),
+        None if s.sim_scenario => return Err(ExecError::SimScenario),
+        None => None,
+    };
     if s.world_in_log
         && !s
             .inputs
@@ -144,7 +155,13 @@ pub fn execute_in(
         hold: s.bundle.clock == "lockstep-hold",
     };
     match s.bundle.driver_set.as_str() {
-        "sim" => run(s, changes, Replay::sim(cfg, opts)?, world, |_, _| {}),
+        "sim" => run(
+            s,
+            changes,
+            Replay::sim_with_scenario(cfg, opts, scenario)?,
+            world,
+            |_, _| {},
+        ),
         "hardware" => {
             // Every tick's encoder and grip sample comes from its recorded wheel state: a
             // recording from the daemon's start with a wheel state on every tick.
@@ -160,7 +177,12 @@ pub fn execute_in(
                      must be 1)"
                 )));
             }
-            let r = Replay::new(cfg, crate::playback::PlaybackSet::default(), opts)?;
+            let r = Replay::with_scenario(
+                cfg,
+                crate::playback::PlaybackSet::default(),
+                opts,
+                scenario,
+            )?;
             run(s, changes, r, world, |r, t| {
                 let (counts, angle_rad, grip_n) = s.samples.get(&t).copied().unwrap_or_default();
                 r.drivers().set(

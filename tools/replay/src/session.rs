@@ -87,6 +87,9 @@ pub struct Session {
     /// The log shows an `hscd --sim-scenario` start (the ARM and START_TRIAL of tick 0 made by
     /// the daemon's built-in scenario, event text "…: sim scenario").
     pub sim_scenario: bool,
+    /// The `hscd --sim-scenario` name to replay with (`verify --sim-scenario`; the bundle does
+    /// not record it).
+    pub sim_scenario_name: Option<String>,
 }
 
 impl Session {
@@ -290,6 +293,7 @@ pub fn load(dir: &Path) -> Result<Session, SessionError> {
         history,
         history_inputs,
         sim_scenario,
+        sim_scenario_name: None,
     })
 }
 

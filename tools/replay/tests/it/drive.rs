@@ -194,9 +194,10 @@ fn start_trial(dir: &Path) -> trial_cmd_t {
 }
 
 /// An `hscd --sim-scenario` session recorded from the daemon's start: its intents come from the
-/// daemon's built-in scenario, not from the bus, so verify refuses it by name (exit 3).
+/// daemon's built-in scenario, not from the bus, and the bundle does not name it: verify
+/// refuses it by name (exit 3) without `--sim-scenario NAME`, and with it replays identical.
 #[test]
-fn a_sim_scenario_session_is_refused_by_name() {
+fn a_sim_scenario_session_verifies_given_its_scenario() {
     require_netns();
     let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
     let d = dir.path();
@@ -222,4 +223,23 @@ fn a_sim_scenario_session_is_refused_by_name() {
     let out = text(&o);
     assert_eq!(o.status.code(), Some(3), "{out}");
     assert!(out.contains("an hscd --sim-scenario session"), "{out}");
+    assert!(out.contains("--sim-scenario NAME"), "{out}");
+    // Given the name hscd ran with, the built-in scenario is replayed: identical.
+    let o = replay(&[
+        "verify",
+        &session.display().to_string(),
+        "--sim-scenario",
+        "paper-coop",
+    ]);
+    let out = text(&o);
+    assert_eq!(o.status.code(), Some(0), "{out}");
+    assert!(out.contains("messages identical"), "{out}");
+    // Another scenario's intents differ.
+    let o = replay(&[
+        "verify",
+        &session.display().to_string(),
+        "--sim-scenario",
+        "paper-noncoop",
+    ]);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
 }

@@ -26,7 +26,8 @@ use crate::bus::validate::CommandLimits;
 use crate::config::{ClockKind, Config, DriverSet};
 use crate::runtime::params::sim_config;
 use crate::runtime::{
-    LoopCore, LoopParams, LoopSummary, ManualClock, MonotonicClock, Shared, controller_config,
+    LoopCore, LoopParams, LoopSummary, ManualClock, MonotonicClock, Shared, WorldHook,
+    controller_config,
 };
 
 /// The daemon's version string (status_t.version).
@@ -218,14 +219,14 @@ pub fn run(opts: Options, bus: lcm::Lcm, shutdown: Arc<AtomicBool>) -> anyhow::R
         DriverSet::Sim => {
             let rig =
                 SimRig::new(&sim_config(cfg, opts.faults.clone())).context("simulated rig")?;
-            run_on(opts, rig, None, bus, shutdown)
+            run_on(opts, rig, Some(WorldHook::sim_rig()), None, bus, shutdown)
         }
         DriverSet::Hardware => {
             let set = open_hardware(cfg)?;
             let link = set.stats();
             let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
             let logger = spawn_link_log(link.clone(), stop.clone());
-            let report = run_on(opts, set, Some(link.clone()), bus, shutdown);
+            let report = run_on(opts, set, None, Some(link.clone()), bus, shutdown);
             stop.store(true, Ordering::Release);
             let _ = logger.map(|h| h.join());
             tracing::info!(link = %link.snapshot(), "bridge link statistics");
@@ -234,11 +235,13 @@ pub fn run(opts: Options, bus: lcm::Lcm, shutdown: Arc<AtomicBool>) -> anyhow::R
     }
 }
 
-/// The daemon on a given driver set (the loop is monomorphised over it); `link`: the hardware
-/// bridge's statistics for HSC_STATUS.
+/// The daemon on a given driver set (the loop is monomorphised over it); `world`: the
+/// simulated world behind it (None on hardware); `link`: the hardware bridge's statistics for
+/// HSC_STATUS.
 fn run_on<S: hsc_drivers::DriverSet + 'static>(
     opts: Options,
     rig: S,
+    world: Option<WorldHook<S>>,
     link: Option<hsc_drivers::hardware::LinkStatsHandle>,
     lcm: lcm::Lcm,
     shutdown: Arc<AtomicBool>,
@@ -282,6 +285,7 @@ fn run_on<S: hsc_drivers::DriverSet + 'static>(
         shared.clone(),
         epoch_utime,
     );
+    core.set_world(world);
     let lockstep = opts
         .lockstep_timeout_s
         .map(std::time::Duration::from_secs_f64);

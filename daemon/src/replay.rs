@@ -20,7 +20,7 @@
 
 use std::sync::Arc;
 
-use hsc_control::{Controller, Scenario};
+use hsc_control::Controller;
 use hsc_drivers::{DriverSet, FaultPlan, SimRig};
 use hsc_lcmtypes::hsc::{
     authority_t, automation_intent_t, estop_t, event_t, human_intent_t, road_torque_t, sim_human_t,
@@ -186,35 +186,18 @@ const QUEUE: usize = 4096;
 impl Replay<SimRig> {
     /// The simulated set of `cfg` (its `[drivers.sim]`, seed included), as `hscd` builds it.
     pub fn sim(cfg: &Config, opts: ReplayOptions) -> Result<Self, ReplayError> {
-        Self::sim_with_scenario(cfg, opts, None)
-    }
-
-    /// ... running `scenario` as `hscd --sim-scenario` does (the built-in intents and K_H
-    /// profile, `crate::app::sim_scenario`; the trial armed and started at tick 0).
-    pub fn sim_with_scenario(
-        cfg: &Config,
-        opts: ReplayOptions,
-        scenario: Option<Scenario>,
-    ) -> Result<Self, ReplayError> {
         let rig = SimRig::new(&sim_config(cfg, FaultPlan::default()))
             .map_err(|e| ReplayError::Sim(e.to_string()))?;
-        Self::with_scenario(cfg, rig, opts, scenario)
+        // The rig is its own simulated world: the loop steps it through this hook.
+        let mut r = Self::new(cfg, rig, opts)?;
+        r.core.set_world(Some(crate::runtime::WorldHook::sim_rig()));
+        Ok(r)
     }
 }
 
 impl<S: DriverSet> Replay<S> {
     /// A loop on `drivers` ready for tick 0.
     pub fn new(cfg: &Config, drivers: S, opts: ReplayOptions) -> Result<Self, ReplayError> {
-        Self::with_scenario(cfg, drivers, opts, None)
-    }
-
-    /// A loop on `drivers` running `scenario` (`hscd --sim-scenario`), ready for tick 0.
-    pub fn with_scenario(
-        cfg: &Config,
-        drivers: S,
-        opts: ReplayOptions,
-        scenario: Option<Scenario>,
-    ) -> Result<Self, ReplayError> {
         let controller = Controller::new(controller_config(cfg))
             .map_err(|e| ReplayError::Controller(format!("{e:?}")))?;
         let shared = Arc::new(Shared::new(QUEUE));
@@ -225,7 +208,7 @@ impl<S: DriverSet> Replay<S> {
             params,
             drivers,
             controller,
-            scenario,
+            None,
             shared.clone(),
             opts.epoch_utime,
         );

@@ -6,7 +6,6 @@
 //! erased into [`AnyError`], which remembers the device and the kind.
 
 use crate::error::{Error, ErrorKind, ErrorType};
-use crate::sim::SimRig;
 use crate::traits::{Encoder, EncoderReading, GripForce, Motor};
 
 /// A motor, an encoder and a grip sensor that belong to one rig. `Send` so the set can be moved
@@ -22,12 +21,6 @@ pub trait DriverSet: Send {
 
     /// Short name for telemetry (`status_t.driver`), for example "sim".
     fn name(&self) -> &'static str;
-
-    /// The simulated world behind the set, `None` for hardware. Through it the loop feeds the
-    /// simulated human and advances the plant once per tick; a hardware world advances itself.
-    fn simulation(&mut self) -> Option<&mut SimRig> {
-        None
-    }
 }
 
 /// Which device an [`AnyError`] came from.
@@ -79,7 +72,6 @@ pub trait DynDriverSet: Send {
     fn read_encoder(&mut self) -> Result<EncoderReading, AnyError>;
     fn read_grip_n(&mut self) -> Result<f64, AnyError>;
     fn name(&self) -> &'static str;
-    fn simulation(&mut self) -> Option<&mut SimRig>;
 }
 
 impl<S: DriverSet> DynDriverSet for S {
@@ -110,8 +102,5 @@ impl<S: DriverSet> DynDriverSet for S {
     }
     fn name(&self) -> &'static str {
         DriverSet::name(self)
-    }
-    fn simulation(&mut self) -> Option<&mut SimRig> {
-        DriverSet::simulation(self)
     }
 }

@@ -44,6 +44,7 @@ fn run() -> anyhow::Result<ExitCode> {
     let params = LoopParams::from_config(&cfg, None);
     let (period, per_ts) = (params.period_ns, params.ticks_per_ts);
     let mut core = LoopCore::new(&cfg, params, rig, ctl, Some(sc), shared.clone(), 0);
+    core.set_world(Some(hsc_daemon::runtime::WorldHook::sim_rig()));
     let mut all = Vec::with_capacity(cli.ticks as usize);
     let mut mpc = Vec::with_capacity((cli.ticks / per_ts) as usize + 1);
     for t in 0..cli.ticks {

@@ -11,15 +11,34 @@
 //! tick starts within a clock read of its deadline. It costs S µs of CPU per tick, which is
 //! why `--rt-spin-us` needs `--rt-cpu` (the loop alone on its CPU) and at most half a period.
 
+/// What kind of time a clock gives, and so how the loop treats its outputs and input ages.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum ClockMode {
+    /// Wall-clock deadlines: a full output queue drops (the loop never waits for the bus) and
+    /// an input's age is counted from its bus receive time.
+    RealTime,
+    /// A clock that never sleeps (simulation): outputs apply back-pressure instead of
+    /// dropping, because nobody waits on its deadlines, and an input's age is loop time since
+    /// the loop took it in (daemon time).
+    Manual,
+}
+
+impl ClockMode {
+    /// Whether this is [`ClockMode::Manual`].
+    pub const fn is_manual(self) -> bool {
+        matches!(self, ClockMode::Manual)
+    }
+}
+
 /// The loop's time source.
 pub trait Clock: Send {
     /// Nanoseconds since the epoch.
     fn now_ns(&mut self) -> u64;
     /// Returns once `now_ns() >= deadline_ns` (at once if the deadline has passed).
     fn sleep_until_ns(&mut self, deadline_ns: u64);
-    /// True for a clock that never sleeps (simulation): the loop may then apply back-pressure
-    /// instead of dropping telemetry, because nobody waits on its deadlines.
-    fn is_manual(&self) -> bool;
+    /// The kind of time this clock gives ([`ClockMode`]); the loop run on it takes its mode
+    /// from here (`run_loop`).
+    fn mode(&self) -> ClockMode;
     /// How long before each deadline the clock spins instead of sleeping (`--rt-spin-us`).
     fn spin_ns(&self) -> u64 {
         0
@@ -33,6 +52,7 @@ pub struct ManualClock {
 }
 
 impl ManualClock {
+    /// A clock at 0.
     pub fn new() -> Self {
         Self::default()
     }
@@ -47,8 +67,8 @@ impl Clock for ManualClock {
         self.now_ns = self.now_ns.max(deadline_ns);
     }
 
-    fn is_manual(&self) -> bool {
-        true
+    fn mode(&self) -> ClockMode {
+        ClockMode::Manual
     }
 }
 
@@ -149,8 +169,8 @@ impl Clock for MonotonicClock {
         }
     }
 
-    fn is_manual(&self) -> bool {
-        false
+    fn mode(&self) -> ClockMode {
+        ClockMode::RealTime
     }
 
     fn spin_ns(&self) -> u64 {
@@ -170,7 +190,7 @@ mod tests {
         assert_eq!(c.now_ns(), 1_000_000);
         c.sleep_until_ns(500);
         assert_eq!(c.now_ns(), 1_000_000);
-        assert!(c.is_manual());
+        assert_eq!(c.mode(), ClockMode::Manual);
     }
 
     #[test]
@@ -186,7 +206,7 @@ mod tests {
         let before = c.now_ns();
         c.sleep_until_ns(0);
         assert!(c.now_ns() - before < 50_000_000);
-        assert!(!c.is_manual());
+        assert_eq!(c.mode(), ClockMode::RealTime);
     }
 
     #[test]

@@ -23,6 +23,7 @@ use std::sync::atomic::Ordering;
 use hsc_control::{Condition, Controller, Impedance, Scenario, Solver};
 use hsc_drivers::{DriverSet, EncoderReading, Motor};
 
+use super::clock::ClockMode;
 use super::events::LoopEvent;
 use super::intent::{IntentValue, Timeline, value_at};
 use super::io::{
@@ -31,6 +32,7 @@ use super::io::{
 };
 use super::params::LoopParams;
 use super::realtime::RealtimeReport;
+use super::sim_hook::{SimWorld, WorldHook};
 use super::stats::TimingStats;
 use super::world::Track;
 use crate::bus::codes;
@@ -101,8 +103,11 @@ pub struct LoopCore<S: DriverSet> {
     pub(super) automation: Option<IntentSample>,
     pub(super) preview_h: Vec<f64>,
     pub(super) preview_a: Vec<f64>,
-    /// Manual clock: outputs apply back-pressure instead of dropping.
+    /// Manual clock ([`ClockMode::Manual`]): outputs apply back-pressure instead of dropping,
+    /// input ages are daemon time.
     pub(super) wait_outputs: bool,
+    /// The simulated world behind `drivers` (None on hardware): stepped once per tick.
+    pub(super) world: Option<WorldHook<S>>,
     pub(super) tick: u64,
     pub(super) now_ns: u64,
     pub(super) now_s: f64,
@@ -157,8 +162,9 @@ pub struct LoopCore<S: DriverSet> {
 
 impl<S: DriverSet> LoopCore<S> {
     /// A core ready for tick 0. `scenario`: drive the simulated human and the automation intent
-    /// from it (its trial starts at tick 0); `epoch_utime`: wall-clock µs at loop time 0. With
-    /// `loop.clock = manual` outputs apply back-pressure instead of dropping.
+    /// from it (its trial starts at tick 0); `epoch_utime`: wall-clock µs at loop time 0. It
+    /// runs in `params.clock` until [`run_loop`](super::run_loop) sets its clock's mode, and
+    /// with no simulated world until [`Self::set_world`] gives it one.
     pub fn new(
         cfg: &Config,
         params: LoopParams,
@@ -168,7 +174,7 @@ impl<S: DriverSet> LoopCore<S> {
         shared: Arc<Shared>,
         epoch_utime: i64,
     ) -> Self {
-        let wait_outputs = cfg.loop_().clock == crate::config::ClockKind::Manual;
+        let wait_outputs = params.clock.is_manual();
         let np = params.np;
         let window = (params.status_every_ticks as usize).max(1);
         let z0 = params.z_a_initial;
@@ -205,6 +211,7 @@ impl<S: DriverSet> LoopCore<S> {
             preview_h: vec![0.0; np + 1],
             preview_a: vec![0.0; np + 1],
             wait_outputs,
+            world: None,
             tick: 0,
             now_ns: 0,
             now_s: 0.0,
@@ -238,6 +245,22 @@ impl<S: DriverSet> LoopCore<S> {
             human_seen: false,
             telemetry_origin: 0,
         }
+    }
+
+    /// The simulated world the loop steps (None: hardware, whose world advances itself).
+    pub fn set_world(&mut self, world: Option<WorldHook<S>>) {
+        self.world = world;
+    }
+
+    /// The clock the loop runs on is of `mode` (set by `run_loop` from its clock).
+    pub fn set_clock_mode(&mut self, mode: ClockMode) {
+        self.wait_outputs = mode.is_manual();
+    }
+
+    /// The simulated world, if there is one.
+    pub(super) fn sim_world(&mut self) -> Option<&mut dyn SimWorld> {
+        let hook = self.world?;
+        Some(hook.world(&mut self.drivers))
     }
 
     /// Records what `--realtime` obtained (published in HSC_STATUS).

@@ -44,7 +44,7 @@ impl<S: DriverSet> LoopCore<S> {
     /// theta_H preview and Z_H stay those of HSC_HUMAN_INTENT / the grip sensor).
     pub(super) fn feed_simulated_human(&mut self, human: IntentValue, faults: &mut FaultSet) {
         if let Some(t) = self.sim_target_now() {
-            if let Some(rig) = self.drivers.simulation()
+            if let Some(rig) = self.sim_world()
                 && rig
                     .set_human_target(t.angle_rad, t.rate_rad_s, t.z_h)
                     .is_err()
@@ -63,7 +63,7 @@ impl<S: DriverSet> LoopCore<S> {
             (None, Some(z)) => z,
             (None, None) => return,
         };
-        if let Some(rig) = self.drivers.simulation()
+        if let Some(rig) = self.sim_world()
             && rig
                 .set_human_target(human.angle_rad, human.rate_rad_s, z_h)
                 .is_err()
@@ -123,10 +123,7 @@ impl<S: DriverSet> LoopCore<S> {
 
     pub(super) fn step_world(&mut self) {
         let dt = self.p.period_s();
-        let failed = self
-            .drivers
-            .simulation()
-            .is_some_and(|rig| rig.step(dt).is_err());
+        let failed = self.sim_world().is_some_and(|rig| rig.step(dt).is_err());
         if failed {
             self.apply_faults(FaultSet::only(FaultKind::Driver));
         }

@@ -201,7 +201,7 @@ impl<S: DriverSet> LoopCore<S> {
     }
 
     /// Lockstep on the simulated set: ARM and START_TRIAL put the simulated world back to
-    /// rest ([`hsc_drivers::SimRig::reset_to_rest`]), restart the velocity filter and forget
+    /// rest ([`super::sim_hook::SimWorld::reset_to_rest`]), restart the velocity filter and forget
     /// the intents and the world's held messages of the trial before (the controller is new with every START_TRIAL). So the
     /// wheel rests through the fade-in (stale intents: damping only, against a wheel at rest)
     /// and every trial starts from the same state, whatever ran before it. Telemetry
@@ -211,7 +211,7 @@ impl<S: DriverSet> LoopCore<S> {
         if self.lockstep.is_none() || self.scenario.is_some() {
             return;
         }
-        let Some(rig) = self.drivers.simulation() else {
+        let Some(rig) = self.sim_world() else {
             return;
         };
         rig.reset_to_rest();

@@ -18,6 +18,8 @@
 //!   `bus::codes::event_wire`).
 //! - [`world`]: the driving world's inputs (road torque, simulated human): on arrival with a
 //!   stale fade, or by tick coverage in lockstep (pure); `road` applies them in the loop.
+//! - [`sim_hook`]: the simulated world the loop steps ([`SimWorld`]) and how a core reaches it
+//!   inside its driver set ([`WorldHook`]; none on hardware).
 //! - [`lockstep`]: `--lockstep`, daemon time waiting for the intent source and the driving
 //!   world (manual clock).
 //! - [`thread`]: the deadline loop and the loop thread.
@@ -39,6 +41,7 @@ pub mod realtime;
 mod road;
 #[cfg(test)]
 mod seq_gap_tests;
+pub mod sim_hook;
 pub mod spsc;
 pub mod stats;
 #[cfg(test)]
@@ -46,8 +49,9 @@ mod test_core;
 pub mod thread;
 pub mod world;
 
-pub use clock::{Clock, ManualClock, MonotonicClock};
+pub use clock::{Clock, ClockMode, ManualClock, MonotonicClock};
 pub use core::{LoopCore, LoopSummary};
 pub use io::Shared;
 pub use params::{LoopParams, controller_config, safety_limits, sim_config};
+pub use sim_hook::{SimWorld, WorldHook};
 pub use thread::{run_loop, spawn};

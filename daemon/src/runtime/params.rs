@@ -5,7 +5,8 @@
 use hsc_control::{Condition, ControllerConfig, Impedance, Solver};
 use hsc_drivers::{FaultPlan, GripCalibration, SimConfig};
 
-use crate::config::{Config, HumanSource, RoadSource, SimHumanSource};
+use super::clock::ClockMode;
+use crate::config::{ClockKind, Config, HumanSource, RoadSource, SimHumanSource};
 use crate::safety::SafetyLimits;
 
 /// The live controller's config: `[controller]` with the spec's iteration caps.
@@ -112,6 +113,9 @@ pub struct LoopParams {
     /// `[sim_human]`.
     pub sim_human_source: SimHumanSource,
     pub sim_human_stale_timeout_s: f64,
+    /// The mode of the clock `loop.clock` names: what a core driven tick by tick without a
+    /// clock (a replay, tests) runs in. `run_loop` replaces it by its clock's own mode.
+    pub clock: ClockMode,
 }
 
 impl LoopParams {
@@ -146,6 +150,10 @@ impl LoopParams {
             road_fade_s: cfg.road().fade_s,
             sim_human_source: cfg.sim_human().source,
             sim_human_stale_timeout_s: cfg.sim_human().stale_timeout_s,
+            clock: match cfg.loop_().clock {
+                ClockKind::Manual => ClockMode::Manual,
+                ClockKind::Realtime => ClockMode::RealTime,
+            },
         }
     }
 

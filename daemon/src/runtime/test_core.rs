@@ -19,6 +19,7 @@ pub(super) fn sim_core(wheel_capacity: usize) -> (LoopCore<SimRig>, Arc<Shared>)
         Controller::new(controller_config(&cfg)).unwrap_or_else(|e| panic!("controller: {e:?}"));
     let shared = Arc::new(Shared::new(wheel_capacity));
     let params = LoopParams::from_config(&cfg, None);
-    let core = LoopCore::new(&cfg, params, rig, controller, None, shared.clone(), 0);
+    let mut core = LoopCore::new(&cfg, params, rig, controller, None, shared.clone(), 0);
+    core.set_world(Some(super::WorldHook::sim_rig()));
     (core, shared)
 }

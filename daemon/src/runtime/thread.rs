@@ -19,6 +19,8 @@ use super::realtime;
 pub fn run_loop<S: DriverSet, C: Clock>(core: &mut LoopCore<S>, clock: &mut C) -> LoopSummary {
     let period = core.params().period_ns;
     let max_ticks = core.params().max_ticks;
+    // The clock says how outputs and input ages behave, whatever the config named.
+    core.set_clock_mode(clock.mode());
     let shared: Arc<Shared> = core.shared.clone();
     if core.lockstep.is_some() {
         // Lockstep (manual clock only): the bus tasks wake this thread from its lockstep waits.

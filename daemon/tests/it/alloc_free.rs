@@ -77,6 +77,7 @@ fn ticks_do_not_allocate() {
     let shared = Arc::new(Shared::new(100_000));
     let params = LoopParams::from_config(&cfg, None);
     let mut core = LoopCore::new(&cfg, params, rig, ctl, Some(sc), shared.clone(), 0);
+    core.set_world(Some(hsc_daemon::runtime::WorldHook::sim_rig()));
     core.tick(0, 0, 0);
     let new_ctl = || {
         let c = ControllerConfig {

@@ -78,6 +78,7 @@ impl Rig {
             shared.clone(),
             0,
         );
+        core.set_world(Some(hsc_daemon::runtime::WorldHook::sim_rig()));
         core.set_lockstep(Some(timeout));
         core.set_hold(hold);
         for (i, &kind) in before.iter().enumerate() {

@@ -405,6 +405,7 @@ fn manual_clock_runs_are_bit_reproducible() {
         let mut params = LoopParams::from_config(&cfg, Some(3.0));
         params.max_ticks = Some(3000);
         let mut core = LoopCore::new(&cfg, params, rig, ctl, Some(sc), shared.clone(), 0);
+        core.set_world(Some(hsc_daemon::runtime::WorldHook::sim_rig()));
         let drain = std::thread::spawn({
             let shared = shared.clone();
             move || {

@@ -21,7 +21,7 @@ use hsc_lcmtypes::hsc::wheel_state_t;
 
 const PERIOD_NS: u64 = 1_000_000;
 
-/// A driver set with no plant behind it (as the hardware set: `simulation()` is None): the
+/// A driver set with no plant behind it (as the hardware set: no world hook): the
 /// wheel rests at 0, the grip reads 10 N, the motor logs every command.
 #[derive(Debug, Default)]
 struct Bench {
@@ -104,6 +104,16 @@ struct Loop<S: DriverSet> {
     tick: u64,
     wheel: Vec<WheelRecord>,
     status: Vec<StatusRecord>,
+}
+
+impl Loop<SimRig> {
+    /// On the simulated set, its world stepped by the loop.
+    fn sim(cfg: &Config) -> Self {
+        let mut lp = Loop::new(cfg, sim_rig(cfg));
+        lp.core
+            .set_world(Some(hsc_daemon::runtime::WorldHook::sim_rig()));
+        lp
+    }
 }
 
 impl<S: DriverSet> Loop<S> {
@@ -213,7 +223,7 @@ fn never_stale(raw: &mut RawConfig) {
 #[test]
 fn a_huge_road_torque_is_clipped_at_torque_max_on_the_sim_set() {
     let cfg = config(never_stale);
-    let mut lp = Loop::new(&cfg, sim_rig(&cfg));
+    let mut lp = Loop::sim(&cfg);
     huge_road_torque_is_clipped(&mut lp);
     // The plant felt it: the wheel turned counter-clockwise.
     assert!(lp.last().angle_rad > 0.01, "{:?}", lp.last());
@@ -299,7 +309,7 @@ fn road_torque_off_changes_nothing() {
         RoadSource::None,
         "off by default"
     );
-    let mut lp = Loop::new(&cfg, sim_rig(&cfg));
+    let mut lp = Loop::sim(&cfg);
     lp.command(CommandKind::Arm);
     lp.run(5);
     lp.road(1, 3.0);
@@ -325,7 +335,7 @@ fn the_simulated_human_follows_hsc_sim_human_not_the_intent() {
         raw.road.source = RoadSource::None;
         raw.watchdog.intent_stale_s = 1000.0;
     });
-    let mut lp = Loop::new(&cfg, sim_rig(&cfg));
+    let mut lp = Loop::sim(&cfg);
     let mut a = [0.0; MAX_PREVIEW];
     a[0] = 0.3;
     let human = IntentSample {
@@ -383,7 +393,7 @@ fn a_sim_human_target_is_extrapolated_with_its_rate() {
         raw.road.source = RoadSource::None;
         raw.sim_human.stale_timeout_s = 10.0;
     });
-    let mut lp = Loop::new(&cfg, sim_rig(&cfg));
+    let mut lp = Loop::sim(&cfg);
     let m = SimHumanSample {
         seq: 1,
         recv_utime: 0,

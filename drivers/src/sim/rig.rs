@@ -238,9 +238,6 @@ impl DriverSet for SimRig {
     fn name(&self) -> &'static str {
         "sim"
     }
-    fn simulation(&mut self) -> Option<&mut SimRig> {
-        Some(self)
-    }
 }
 
 #[cfg(test)]

@@ -128,38 +128,42 @@ fn set_is_send_and_boxable() {
         faults: FaultPlan::new().with(Fault::GripOutOfRange, 0, None),
         ..SimConfig::default()
     };
-    let mut set: Box<dyn DynDriverSet> = Box::new(SimRig::new(&cfg).unwrap());
-    assert_eq!(set.name(), "sim");
-    set.enable_motor().unwrap();
-    set.set_torque_nm(2.0).unwrap();
-    assert_eq!(set.read_encoder().unwrap().counts, 0);
-    let e = set.read_grip_n().unwrap_err();
-    assert_eq!((e.device, e.kind()), (Device::Grip, ErrorKind::OutOfRange));
-    assert!(e.to_string().contains("grip"), "{e}");
-    let sim = set
-        .simulation()
-        .expect("the sim set exposes its simulation");
-    sim.step(1e-3).unwrap();
+    let mut rig = SimRig::new(&cfg).unwrap();
+    {
+        let set: &mut dyn DynDriverSet = &mut rig;
+        assert_eq!(set.name(), "sim");
+        set.enable_motor().unwrap();
+        set.set_torque_nm(2.0).unwrap();
+        assert_eq!(set.read_encoder().unwrap().counts, 0);
+        let e = set.read_grip_n().unwrap_err();
+        assert_eq!((e.device, e.kind()), (Device::Grip, ErrorKind::OutOfRange));
+        assert!(e.to_string().contains("grip"), "{e}");
+    }
+    rig.step(1e-3).unwrap();
     assert!(
-        sim.wheel_state().rate_rad_s > 0.0,
-        "the boxed motor drove the plant"
+        rig.wheel_state().rate_rad_s > 0.0,
+        "the motor commanded through the object-safe set drove the plant"
     );
+    let mut set: Box<dyn DynDriverSet> = Box::new(rig);
     set.disable_motor().unwrap();
     // The same set moves onto another thread, as the RT loop does.
     let handle = std::thread::spawn(move || set.read_encoder().map(|r| r.counts).ok());
     assert!(handle.join().unwrap().is_some());
 }
 
-/// Generic code written against the traits only, as the daemon's loop is.
-fn one_tick<S: DriverSet>(set: &mut S, gain: f64) -> Result<f64, String> {
+/// Generic code written against the traits only, as the daemon's loop is; the simulated world
+/// is stepped by the caller (`world`), as the daemon's loop does through its world hook.
+fn one_tick<S: DriverSet>(
+    set: &mut S,
+    gain: f64,
+    world: impl FnOnce(&mut S) -> Result<(), SimError>,
+) -> Result<f64, String> {
     let angle = set.encoder().read().map_err(|e| e.to_string())?.angle_rad;
     let _f = set.grip().read_n().map_err(|e| e.to_string())?;
     set.motor()
         .set_torque_nm(-gain * angle)
         .map_err(|e| e.to_string())?;
-    if let Some(sim) = set.simulation() {
-        sim.step(1e-3).map_err(|e| e.to_string())?;
-    }
+    world(set).map_err(|e| e.to_string())?;
     Ok(angle)
 }
 
@@ -173,7 +177,7 @@ fn generic_loop_runs_on_the_sim_set() {
     let mut rig = SimRig::new(&cfg).unwrap();
     rig.motor().enable().unwrap();
     for _ in 0..200 {
-        one_tick(&mut rig, 2.0).unwrap();
+        one_tick(&mut rig, 2.0, |r| r.step(1e-3)).unwrap();
     }
     assert!(
         rig.wheel_state().angle_rad < 0.5,

@@ -11,6 +11,8 @@
 //! The generated source is `$OUT_DIR/lcmtypes.rs`; `cargo run -p lcm-gen -- --rust -
 //! lcmtypes/hsc/*.lcm` prints the same text for reading.
 
+#![warn(missing_docs)]
+
 pub use lcm::Message;
 
 pub mod channels;

@@ -8,13 +8,18 @@ use crate::ir::Loc;
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 #[error("{file}:{line}:{col}: {message}")]
 pub struct SchemaError {
+    /// The schema file, as the caller named it.
     pub file: String,
+    /// 1-based line.
     pub line: u32,
+    /// 1-based column, in characters.
     pub col: u32,
+    /// What is wrong, without the location.
     pub message: String,
 }
 
 impl SchemaError {
+    /// An error at `loc` in `file`.
     pub fn new(file: &str, loc: Loc, message: impl Into<String>) -> Self {
         Self {
             file: file.to_owned(),
@@ -28,12 +33,16 @@ impl SchemaError {
 /// Why [`crate::compile`] failed.
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
+    /// Reading a schema or writing the generated file failed.
     #[error("{}: {source}", path.display())]
     Io {
+        /// The file being read or written.
         path: PathBuf,
+        /// The OS error.
         #[source]
         source: std::io::Error,
     },
+    /// A schema is wrong (syntax, types, references).
     #[error(transparent)]
     Schema(#[from] SchemaError),
 }

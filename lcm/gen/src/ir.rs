@@ -8,21 +8,32 @@ use std::fmt;
 /// A position in a schema file (1-based line and column, columns counted in characters).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct Loc {
+    /// 1-based line.
     pub line: u32,
+    /// 1-based column, in characters.
     pub col: u32,
 }
 
 /// The nine LCM primitive types.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Primitive {
+    /// `int8_t`, Rust `i8`.
     Int8,
+    /// `int16_t`, Rust `i16`.
     Int16,
+    /// `int32_t`, Rust `i32`.
     Int32,
+    /// `int64_t`, Rust `i64`.
     Int64,
+    /// `byte`, Rust `u8`.
     Byte,
+    /// `boolean`, one byte on the wire, Rust `bool`.
     Boolean,
+    /// `float`, Rust `f32`.
     Float,
+    /// `double`, Rust `f64`.
     Double,
+    /// `string`: i32 length (with the NUL), UTF-8 bytes, NUL; Rust `String`.
     String,
 }
 
@@ -55,6 +66,7 @@ impl Primitive {
         }
     }
 
+    /// The primitive spelled `name` in a schema (`int32_t`), `None` for a struct name.
     pub fn from_lcm_name(name: &str) -> Option<Primitive> {
         Primitive::ALL.into_iter().find(|p| p.lcm_name() == name)
     }
@@ -93,6 +105,7 @@ impl fmt::Display for Primitive {
 /// A member's element type.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum TypeRef {
+    /// One of the nine primitives.
     Primitive(Primitive),
     /// A struct, by full name (`demo.point_t`, or `plain_t` without a package). A name written
     /// without a dot has already been qualified with the file's package, as lcm-gen does.
@@ -111,12 +124,14 @@ pub enum DimMode {
 /// One array dimension.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Dim {
+    /// Fixed (`[3]`, `[NPTS]`) or sized by a member (`[n]`).
     pub mode: DimMode,
     /// The text the base hash uses: the literal as written (`3`, `0x3`), a const dimension's
     /// value text, or the sizing member's name.
     pub size_text: String,
     /// The const this dimension was written as (`pts[NPTS]`), if any.
     pub const_name: Option<String>,
+    /// Where the dimension was written.
     pub loc: Loc,
 }
 
@@ -135,11 +150,15 @@ impl Dim {
 /// A struct member.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Member {
+    /// The member's name as written (also its Rust field name, escaped if a keyword).
     pub name: String,
+    /// Its element type.
     pub ty: TypeRef,
+    /// Array dimensions, outermost first; empty for a scalar.
     pub dims: Vec<Dim>,
     /// Comment text that documents the member (leading lines, or a trailing same-line comment).
     pub doc: Option<String>,
+    /// Where the member's name was written.
     pub loc: Loc,
     /// Where the type was written (unknown-type errors point here).
     pub type_loc: Loc,
@@ -148,19 +167,26 @@ pub struct Member {
 /// A const's parsed value.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum ConstValue {
+    /// An integer const's value (range-checked against its type).
     Int(i64),
+    /// A `float` or `double` const's value.
     Float(f64),
 }
 
 /// `const TYPE NAME = value;`
 #[derive(Debug, Clone, PartialEq)]
 pub struct Const {
+    /// The const's name as written.
     pub name: String,
+    /// Its type (an integer, `float` or `double`).
     pub ty: Primitive,
     /// The value as written (a const used as a dimension hashes this text).
     pub value_text: String,
+    /// The parsed value.
     pub value: ConstValue,
+    /// Comment text that documents the const, as for [`Member::doc`].
     pub doc: Option<String>,
+    /// Where the const's name was written.
     pub loc: Loc,
 }
 
@@ -169,12 +195,17 @@ pub struct Const {
 pub struct Struct {
     /// Dotted package (`a.b`), empty for none.
     pub package: String,
+    /// The struct's name without the package.
     pub name: String,
+    /// Members in declaration order (the wire order).
     pub members: Vec<Member>,
+    /// Consts in declaration order (not on the wire, not hashed).
     pub consts: Vec<Const>,
+    /// Comment text in front of `struct`, if any.
     pub doc: Option<String>,
     /// The schema file, as the caller named it.
     pub file: String,
+    /// Where the struct's name was written.
     pub loc: Loc,
 }
 
@@ -192,6 +223,8 @@ impl Struct {
 /// One parsed schema file.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Schema {
+    /// The file, as the caller named it.
     pub file: String,
+    /// Its structs, in declaration order, each already qualified with the file's package.
     pub structs: Vec<Struct>,
 }

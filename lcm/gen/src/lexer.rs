@@ -9,6 +9,7 @@ use std::fmt;
 use crate::error::SchemaError;
 use crate::ir::Loc;
 
+/// The kinds of token a schema is made of.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Tok {
     /// `name` or `a.b.name`.
@@ -20,11 +21,14 @@ pub enum Tok {
     /// Comment text with the markers stripped. `own_line` is false for a comment that follows
     /// a token on the same line.
     Comment {
+        /// The comment without `//`, `/*`, `*/` (one text per comment).
         text: String,
+        /// Whether the comment stands on a line of its own.
         own_line: bool,
     },
     /// A character that starts no token.
     Unknown(char),
+    /// The end of the input (always the last token).
     Eof,
 }
 
@@ -41,9 +45,12 @@ impl fmt::Display for Tok {
     }
 }
 
+/// One token and where it starts.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Token {
+    /// What it is.
     pub tok: Tok,
+    /// Its first character's position.
     pub loc: Loc,
 }
 

@@ -23,6 +23,8 @@
 //!
 //! The generated text needs the `lcm` and `serde` (with `derive`) crates as dependencies.
 
+#![warn(missing_docs)]
+
 pub mod emit;
 pub mod error;
 pub mod hash;

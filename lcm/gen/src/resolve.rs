@@ -31,6 +31,7 @@ impl TypeSet {
     pub fn structs(&self) -> &[Struct] {
         &self.structs
     }
+    /// The struct named `full_name` (`package.name`), if the set has it.
     pub fn get(&self, full_name: &str) -> Option<&Struct> {
         self.index.get(full_name).map(|&i| &self.structs[i])
     }

@@ -8,6 +8,8 @@
 //! - [`client`], [`server`]: the two sides, as library functions writing their report lines.
 //! - [`cli`]: what the `lcmtest-client` and `lcmtest-server` binaries share (exit codes, URL).
 
+#![warn(missing_docs)]
+
 pub use lcm::Message;
 
 include!(concat!(env!("OUT_DIR"), "/lcmtest_types.rs"));

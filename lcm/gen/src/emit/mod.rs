@@ -77,6 +77,20 @@ impl Ctx<'_> {
     }
 }
 
+/// A member as a schema declares it: `int32_t n`, `demo.point_t pts[n][3]`.
+fn member_decl(m: &Member) -> String {
+    let ty = match &m.ty {
+        TypeRef::Primitive(p) => p.lcm_name().to_owned(),
+        TypeRef::Struct(name) => name.clone(),
+    };
+    let dims: String = m
+        .dims
+        .iter()
+        .map(|d| format!("[{}]", d.const_name.as_deref().unwrap_or(&d.size_text)))
+        .collect();
+    format!("{ty} {}{dims}", m.name)
+}
+
 fn has_big_array(dims: &[Dim]) -> bool {
     dims.iter()
         .any(|d| d.const_len().is_some_and(|n| n > STD_ARRAY_MAX))
@@ -197,6 +211,10 @@ fn emit_node<'a>(set: &TypeSet, node: &Node<'a>, path: &mut Vec<&'a str>, out: &
     }
     for (name, child) in &node.children {
         separate(out);
+        path.push(name);
+        // Every generated public item has a doc comment (crates that include the text may
+        // run `missing_docs`); a package has no comment of its own in a schema.
+        out.line(&format!("/// LCM package `{}`.", path.join(".")));
         // The includer may well wrap the text in a module named like the package.
         if name.chars().any(|c| c.is_ascii_uppercase()) {
             out.line("#[allow(non_snake_case, clippy::module_inception)]");
@@ -204,7 +222,6 @@ fn emit_node<'a>(set: &TypeSet, node: &Node<'a>, path: &mut Vec<&'a str>, out: &
             out.line("#[allow(clippy::module_inception)]");
         }
         out.open(&format!("pub mod {} {{", ident(name)));
-        path.push(name);
         emit_node(set, child, path, out);
         path.pop();
         out.close("}");
@@ -214,11 +231,14 @@ fn emit_node<'a>(set: &TypeSet, node: &Node<'a>, path: &mut Vec<&'a str>, out: &
 fn emit_struct(ctx: &Ctx<'_>, s: &Struct, out: &mut Out) {
     let name = ident(&s.name);
     let full = s.full_name();
-    out.doc(s.doc.as_deref());
-    if s.doc.as_deref().is_some_and(|d| !d.trim().is_empty()) {
+    if out.doc(s.doc.as_deref()) {
         out.line("///");
     }
-    out.line(&format!("/// LCM type `{full}`, from `{}`.", s.file));
+    let fp = ctx.set.fingerprint(&full).unwrap_or(0);
+    out.line(&format!(
+        "/// LCM type `{full}` (fingerprint `0x{fp:016x}`), from `{}`.",
+        s.file
+    ));
     out.line("#[allow(non_camel_case_types, non_snake_case)]");
     let manual_default = needs_manual_default(s);
     let default = if manual_default { "" } else { "Default, " };
@@ -230,7 +250,11 @@ fn emit_struct(ctx: &Ctx<'_>, s: &Struct, out: &mut Out) {
     } else {
         out.open(&format!("pub struct {name} {{"));
         for m in &s.members {
-            out.doc(m.doc.as_deref());
+            if !out.doc(m.doc.as_deref()) {
+                // No comment in the schema: the declaration at least gives the LCM type and
+                // what sizes each dimension.
+                out.line(&format!("/// Schema member `{}`.", member_decl(m)));
+            }
             if has_big_array(&m.dims) {
                 let helper = format!("{}{HELPER_MODULE}", "super::".repeat(ctx.module.len()));
                 out.line(&format!("#[serde(with = \"{helper}\")]"));
@@ -268,7 +292,14 @@ fn emit_struct(ctx: &Ctx<'_>, s: &Struct, out: &mut Out) {
         out.line("#[allow(non_upper_case_globals, clippy::approx_constant)]");
         out.open(&format!("impl {name} {{"));
         for c in &s.consts {
-            out.doc(c.doc.as_deref());
+            if !out.doc(c.doc.as_deref()) {
+                out.line(&format!(
+                    "/// Schema const `const {} {} = {}`.",
+                    c.ty.lcm_name(),
+                    c.name,
+                    c.value_text
+                ));
+            }
             let value = match (c.value, c.ty) {
                 (ConstValue::Int(v), _) => v.to_string(),
                 (ConstValue::Float(v), Primitive::Float) => format!("{:?}", v as f32),
@@ -284,7 +315,6 @@ fn emit_struct(ctx: &Ctx<'_>, s: &Struct, out: &mut Out) {
     out.line("#[allow(non_snake_case)]");
     out.open(&format!("impl ::lcm::Message for {name} {{"));
     out.line(&format!("const TYPE_NAME: &'static str = \"{full}\";"));
-    let fp = ctx.set.fingerprint(&full).unwrap_or(0);
     out.line(&format!("const FINGERPRINT: u64 = 0x{fp:016x};"));
     out.line(&format!(
         "const MIN_BODY_SIZE: usize = {};",

@@ -31,11 +31,13 @@ impl Out {
     /// brackets and angle brackets are escaped (so `x[i]` and `Vec<T>` are not read as links
     /// or HTML). Blank lines before and after the text are dropped, and a comment with no text
     /// at all (`//` alone, `/**/`) emits nothing: an empty `///` fails `clippy::empty_docs`.
-    pub fn doc(&mut self, text: Option<&str>) {
-        let Some(text) = text else { return };
+    ///
+    /// Returns whether it wrote anything, so the caller can write a generated line instead.
+    pub fn doc(&mut self, text: Option<&str>) -> bool {
+        let Some(text) = text else { return false };
         let lines: Vec<&str> = text.lines().collect();
         let Some(first) = lines.iter().position(|l| !l.trim().is_empty()) else {
-            return;
+            return false;
         };
         let last = lines
             .iter()
@@ -52,6 +54,7 @@ impl Out {
                 self.line(&format!("/// {l}"));
             }
         }
+        true
     }
     pub fn into_string(self) -> String {
         self.buf

@@ -2,11 +2,13 @@
 
 /// No package: C name plain_t, Python module plain_t, Java lcmtypes.plain_t
 ///
-/// LCM type `plain_t`, from `tests/fixtures/lcm/extra/plain_t.lcm`.
+/// LCM type `plain_t` (fingerprint `0x7148f7c61f32a10e`), from `tests/fixtures/lcm/extra/plain_t.lcm`.
 #[allow(non_camel_case_types, non_snake_case)]
 #[derive(Debug, Clone, PartialEq, Default, ::serde::Serialize, ::serde::Deserialize)]
 pub struct plain_t {
+    /// Schema member `int32_t a`.
     pub a: i32,
+    /// Schema member `int8_t b[3]`.
     pub b: [i8; 3],
 }
 
@@ -50,18 +52,23 @@ impl ::lcm::Message for plain_t {
     }
 }
 
+/// LCM package `demo`.
 #[allow(clippy::module_inception)]
 pub mod demo {
     /// Wider coverage: all primitive kinds, multi-dim arrays (fixed and variable),
     /// arrays of nested structs, arrays of strings, doubly nested struct.
     ///
-    /// LCM type `demo.matrix_t`, from `tests/fixtures/lcm/demo/matrix_t.lcm`.
+    /// LCM type `demo.matrix_t` (fingerprint `0x310fade02e33cf09`), from `tests/fixtures/lcm/demo/matrix_t.lcm`.
     #[allow(non_camel_case_types, non_snake_case)]
     #[derive(Debug, Clone, PartialEq, Default, ::serde::Serialize, ::serde::Deserialize)]
     pub struct matrix_t {
+        /// Schema member `int8_t i8`.
         pub i8: i8,
+        /// Schema member `int16_t i16`.
         pub i16: i16,
+        /// Schema member `int32_t rows`.
         pub rows: i32,
+        /// Schema member `int32_t cols`.
         pub cols: i32,
         /// variable x variable
         pub m: ::std::vec::Vec<::std::vec::Vec<f64>>,
@@ -71,6 +78,7 @@ pub mod demo {
         pub grid: [::std::vec::Vec<point_t>; 2],
         /// array of strings
         pub tags: ::std::vec::Vec<::std::string::String>,
+        /// Schema member `boolean flags[2]`.
         pub flags: [bool; 2],
         /// struct that itself nests point_t
         pub inner: sample_t,
@@ -78,9 +86,13 @@ pub mod demo {
 
     #[allow(non_upper_case_globals, clippy::approx_constant)]
     impl matrix_t {
+        /// Schema const `const int8_t FLAG_A = 1`.
         pub const FLAG_A: i8 = 1;
+        /// Schema const `const int8_t FLAG_B = 2`.
         pub const FLAG_B: i8 = 2;
+        /// Schema const `const int64_t BIG = 0x7fffffffffffffff`.
         pub const BIG: i64 = 9223372036854775807;
+        /// Schema const `const float SCALE = 0.5`.
         pub const SCALE: f32 = 0.5;
     }
 
@@ -238,12 +250,15 @@ pub mod demo {
 
     /// Nested struct used by sample_t and matrix_t.
     ///
-    /// LCM type `demo.point_t`, from `tests/fixtures/lcm/demo/point_t.lcm`.
+    /// LCM type `demo.point_t` (fingerprint `0xe9058c34c2284b52`), from `tests/fixtures/lcm/demo/point_t.lcm`.
     #[allow(non_camel_case_types, non_snake_case)]
     #[derive(Debug, Clone, PartialEq, Default, ::serde::Serialize, ::serde::Deserialize)]
     pub struct point_t {
+        /// Schema member `double x`.
         pub x: f64,
+        /// Schema member `double y`.
         pub y: f64,
+        /// Schema member `string label`.
         pub label: ::std::string::String,
     }
 
@@ -285,16 +300,23 @@ pub mod demo {
 
     /// The example type from the brief, plus a nested struct and consts.
     ///
-    /// LCM type `demo.sample_t`, from `tests/fixtures/lcm/demo/sample_t.lcm`.
+    /// LCM type `demo.sample_t` (fingerprint `0x2481c876c48a62fe`), from `tests/fixtures/lcm/demo/sample_t.lcm`.
     #[allow(non_camel_case_types, non_snake_case)]
     #[derive(Debug, Clone, PartialEq, Default, ::serde::Serialize, ::serde::Deserialize)]
     pub struct sample_t {
+        /// Schema member `int64_t utime`.
         pub utime: i64,
+        /// Schema member `double x[3]`.
         pub x: [f64; 3],
+        /// Schema member `int32_t n`.
         pub n: i32,
+        /// Schema member `float v[n]`.
         pub v: ::std::vec::Vec<f32>,
+        /// Schema member `string name`.
         pub name: ::std::string::String,
+        /// Schema member `boolean ok`.
         pub ok: bool,
+        /// Schema member `byte raw[4]`.
         pub raw: [u8; 4],
         /// nested struct (same package)
         pub origin: point_t,
@@ -302,7 +324,9 @@ pub mod demo {
 
     #[allow(non_upper_case_globals, clippy::approx_constant)]
     impl sample_t {
+        /// Schema const `const int32_t MAX_N = 16`.
         pub const MAX_N: i32 = 16;
+        /// Schema const `const double GAIN = 2.5`.
         pub const GAIN: f64 = 2.5;
     }
 
@@ -388,17 +412,21 @@ pub mod demo {
     }
 }
 
+/// LCM package `other`.
 #[allow(clippy::module_inception)]
 pub mod other {
     /// Self-recursive type (legal through a variable-length array): the
     /// fingerprint recursion must return 0 for a type already on the stack.
     ///
-    /// LCM type `other.tree_t`, from `tests/fixtures/lcm/extra/tree_t.lcm`.
+    /// LCM type `other.tree_t` (fingerprint `0x47582d469e13a1b3`), from `tests/fixtures/lcm/extra/tree_t.lcm`.
     #[allow(non_camel_case_types, non_snake_case)]
     #[derive(Debug, Clone, PartialEq, Default, ::serde::Serialize, ::serde::Deserialize)]
     pub struct tree_t {
+        /// Schema member `int32_t nkids`.
         pub nkids: i32,
+        /// Schema member `other.tree_t kids[nkids]`.
         pub kids: ::std::vec::Vec<tree_t>,
+        /// Schema member `string label`.
         pub label: ::std::string::String,
     }
 
@@ -457,13 +485,15 @@ pub mod other {
 
     /// Cross-package references and a const used as an array size.
     ///
-    /// LCM type `other.wrap_t`, from `tests/fixtures/lcm/extra/wrap_t.lcm`.
+    /// LCM type `other.wrap_t` (fingerprint `0x02969a68cce3cd78`), from `tests/fixtures/lcm/extra/wrap_t.lcm`.
     #[allow(non_camel_case_types, non_snake_case)]
     #[derive(Debug, Clone, PartialEq, Default, ::serde::Serialize, ::serde::Deserialize)]
     pub struct wrap_t {
+        /// Schema member `int64_t t`.
         pub t: i64,
         /// const-named dimension: hashed as its value text "2"
         pub pts: [super::demo::point_t; 2],
+        /// Schema member `demo.sample_t s`.
         pub s: super::demo::sample_t,
         /// multi-dim byte array
         pub blob: [[u8; 3]; 2],
@@ -471,6 +501,7 @@ pub mod other {
 
     #[allow(non_upper_case_globals, clippy::approx_constant)]
     impl wrap_t {
+        /// Schema const `const int16_t NPTS = 2`.
         pub const NPTS: i16 = 2;
     }
 

@@ -2,7 +2,7 @@
 
 /// No package, an empty struct, and references from the top level into packages.
 ///
-/// LCM type `empty_t`, from `lcm/gen/tests/fixtures/edge/empty_t.lcm`.
+/// LCM type `empty_t` (fingerprint `0x000000002468acf0`), from `lcm/gen/tests/fixtures/edge/empty_t.lcm`.
 #[allow(non_camel_case_types, non_snake_case)]
 #[derive(Debug, Clone, PartialEq, Default, ::serde::Serialize, ::serde::Deserialize)]
 pub struct empty_t {}
@@ -26,14 +26,19 @@ impl ::lcm::Message for empty_t {
     }
 }
 
-/// LCM type `uses_t`, from `lcm/gen/tests/fixtures/edge/empty_t.lcm`.
+/// LCM type `uses_t` (fingerprint `0x52fedb68593aeff6`), from `lcm/gen/tests/fixtures/edge/empty_t.lcm`.
 #[allow(non_camel_case_types, non_snake_case)]
 #[derive(Debug, Clone, PartialEq, Default, ::serde::Serialize, ::serde::Deserialize)]
 pub struct uses_t {
+    /// Schema member `empty_t e`.
     pub e: empty_t,
+    /// Schema member `empty_t es[2]`.
     pub es: [empty_t; 2],
+    /// Schema member `int8_t k`.
     pub k: i8,
+    /// Schema member `edge.tree2_t t[k]`.
     pub t: ::std::vec::Vec<edge::tree2_t>,
+    /// Schema member `edge.deep.leaf_t leaf`.
     pub leaf: edge::deep::leaf_t,
 }
 
@@ -106,15 +111,17 @@ impl ::lcm::Message for uses_t {
     }
 }
 
+/// LCM package `edge`.
 #[allow(clippy::module_inception)]
 pub mod edge {
     /// Arrays longer than 32 (serde and Default stop at 32), every const type and spelling,
     /// dimensions of every integer width, and recursion through a Vec of fixed arrays.
     ///
-    /// LCM type `edge.big_t`, from `lcm/gen/tests/fixtures/edge/big_t.lcm`.
+    /// LCM type `edge.big_t` (fingerprint `0x827897b5ccddbcb6`), from `lcm/gen/tests/fixtures/edge/big_t.lcm`.
     #[allow(non_camel_case_types, non_snake_case)]
     #[derive(Debug, Clone, PartialEq, ::serde::Serialize, ::serde::Deserialize)]
     pub struct big_t {
+        /// Schema member `int32_t n`.
         pub n: i32,
         /// \> 32: manual Default and serde helper
         #[serde(with = "super::__lcm_serde_array")]
@@ -128,6 +135,7 @@ pub mod edge {
         /// big array of structs from a sub-package
         #[serde(with = "super::__lcm_serde_array")]
         pub leaves: [super::edge::deep::leaf_t; 34],
+        /// Schema member `boolean flags[0x21]`.
         #[serde(with = "super::__lcm_serde_array")]
         pub flags: [bool; 33],
     }
@@ -147,13 +155,21 @@ pub mod edge {
 
     #[allow(non_upper_case_globals, clippy::approx_constant)]
     impl big_t {
+        /// Schema const `const int32_t N = 40`.
         pub const N: i32 = 40;
+        /// Schema const `const int8_t MIN8 = -128`.
         pub const MIN8: i8 = -128;
+        /// Schema const `const int8_t MAX8 = 0x7f`.
         pub const MAX8: i8 = 127;
+        /// Schema const `const int16_t H = 0x7fff`.
         pub const H: i16 = 32767;
+        /// Schema const `const int64_t NEG = -0x8000000000000000`.
         pub const NEG: i64 = -9223372036854775808;
+        /// Schema const `const float F = -1.5e-3`.
         pub const F: f32 = -0.0015;
+        /// Schema const `const double D = 6.02214076e23`.
         pub const D: f64 = 6.02214076e23;
+        /// Schema const `const double E = .5`.
         pub const E: f64 = 0.5;
     }
 
@@ -263,12 +279,15 @@ pub mod edge {
         }
     }
 
-    /// LCM type `edge.tree2_t`, from `lcm/gen/tests/fixtures/edge/big_t.lcm`.
+    /// LCM type `edge.tree2_t` (fingerprint `0x85b136b57e89ff15`), from `lcm/gen/tests/fixtures/edge/big_t.lcm`.
     #[allow(non_camel_case_types, non_snake_case)]
     #[derive(Debug, Clone, PartialEq, Default, ::serde::Serialize, ::serde::Deserialize)]
     pub struct tree2_t {
+        /// Schema member `int8_t n`.
         pub n: i8,
+        /// Schema member `edge.tree2_t kids[n][2]`.
         pub kids: ::std::vec::Vec<[tree2_t; 2]>,
+        /// Schema member `byte tag`.
         pub tag: u8,
     }
 
@@ -334,19 +353,25 @@ pub mod edge {
 
     /// Element/dimension combinations the other fixtures miss.
     ///
-    /// LCM type `edge.combos_t`, from `lcm/gen/tests/fixtures/edge/combos_t.lcm`.
+    /// LCM type `edge.combos_t` (fingerprint `0x9f9c0961b6f730d8`), from `lcm/gen/tests/fixtures/edge/combos_t.lcm`.
     #[allow(non_camel_case_types, non_snake_case)]
     #[derive(Debug, Clone, PartialEq, Default, ::serde::Serialize, ::serde::Deserialize)]
     pub struct combos_t {
+        /// Schema member `int16_t n`.
         pub n: i16,
+        /// Schema member `int64_t k`.
         pub k: i64,
         /// Vec\<Vec\<u8\>\>: bytes copied a row at a time
         pub bb: ::std::vec::Vec<::std::vec::Vec<u8>>,
         /// fixed, variable, fixed
         pub fb: [::std::vec::Vec<[u8; 3]>; 2],
+        /// Schema member `string ss[2][n]`.
         pub ss: [::std::vec::Vec<::std::string::String>; 2],
+        /// Schema member `boolean bs[n]`.
         pub bs: ::std::vec::Vec<bool>,
+        /// Schema member `float f[k][2][n]`.
         pub f: ::std::vec::Vec<[::std::vec::Vec<f32>; 2]>,
+        /// Schema member `int8_t solo[1]`.
         pub solo: [i8; 1],
         /// self through a Vec of one-element arrays
         pub self_: ::std::vec::Vec<[combos_t; 1]>,
@@ -563,12 +588,13 @@ pub mod edge {
         }
     }
 
+    /// LCM package `edge.deep`.
     #[allow(clippy::module_inception)]
     pub mod deep {
         /// Block comment doc
         /// spanning lines.
         ///
-        /// LCM type `edge.deep.leaf_t`, from `lcm/gen/tests/fixtures/edge/deep_leaf_t.lcm`.
+        /// LCM type `edge.deep.leaf_t` (fingerprint `0x438c172c665301ba`), from `lcm/gen/tests/fixtures/edge/deep_leaf_t.lcm`.
         #[allow(non_camel_case_types, non_snake_case)]
         #[derive(Debug, Clone, PartialEq, Default, ::serde::Serialize, ::serde::Deserialize)]
         pub struct leaf_t {
@@ -576,11 +602,17 @@ pub mod edge {
             pub r#type: i8,
             /// keyword names become raw identifiers
             pub r#fn: i8,
+            /// Schema member `int16_t n16`.
             pub n16: i16,
+            /// Schema member `int64_t n64`.
             pub n64: i64,
+            /// Schema member `double a[n16]`.
             pub a: ::std::vec::Vec<f64>,
+            /// Schema member `double b[3]`.
             pub b: [f64; 3],
+            /// Schema member `byte blob[n64]`.
             pub blob: ::std::vec::Vec<u8>,
+            /// Schema member `string names[2][n16]`.
             pub names: [::std::vec::Vec<::std::string::String>; 2],
         }
 
@@ -695,25 +727,36 @@ pub mod edge {
     }
 }
 
+/// LCM package `type`.
 #[allow(clippy::module_inception)]
 pub mod r#type {
+    /// LCM package `type.match`.
     #[allow(clippy::module_inception)]
     pub mod r#match {
         /// Names that collide with what the generated code itself uses: locals (r, w, e0, n0, a0,
         /// d_*, m_*), std types (Vec, String, Result), prelude values (Ok), keywords.
         ///
-        /// LCM type `type.match.Result`, from `lcm/gen/tests/fixtures/edge/weird_names.lcm`.
+        /// LCM type `type.match.Result` (fingerprint `0x19410c5157379964`), from `lcm/gen/tests/fixtures/edge/weird_names.lcm`.
         #[allow(non_camel_case_types, non_snake_case)]
         #[derive(Debug, Clone, PartialEq, Default, ::serde::Serialize, ::serde::Deserialize)]
         pub struct Result {
+            /// Schema member `int32_t r`.
             pub r: i32,
+            /// Schema member `int32_t w`.
             pub w: i32,
+            /// Schema member `int32_t e0`.
             pub e0: i32,
+            /// Schema member `int32_t n0`.
             pub n0: i32,
+            /// Schema member `int32_t a0`.
             pub a0: i32,
+            /// Schema member `int32_t d_r`.
             pub d_r: i32,
+            /// Schema member `double m_r[r]`.
             pub m_r: ::std::vec::Vec<f64>,
+            /// Schema member `type.match.Vec v[w][2]`.
             pub v: ::std::vec::Vec<[Vec; 2]>,
+            /// Schema member `type.match.String s`.
             pub s: String,
         }
 
@@ -813,12 +856,15 @@ pub mod r#type {
             }
         }
 
-        /// LCM type `type.match.Vec`, from `lcm/gen/tests/fixtures/edge/weird_names.lcm`.
+        /// LCM type `type.match.Vec` (fingerprint `0x413bf015c3de5331`), from `lcm/gen/tests/fixtures/edge/weird_names.lcm`.
         #[allow(non_camel_case_types, non_snake_case)]
         #[derive(Debug, Clone, PartialEq, Default, ::serde::Serialize, ::serde::Deserialize)]
         pub struct Vec {
+            /// Schema member `type.match.String s`.
             pub s: String,
+            /// Schema member `int8_t Self_`.
             pub Self_: i8,
+            /// Schema member `int8_t loop`.
             pub r#loop: i8,
         }
 
@@ -858,11 +904,13 @@ pub mod r#type {
             }
         }
 
-        /// LCM type `type.match.String`, from `lcm/gen/tests/fixtures/edge/weird_names.lcm`.
+        /// LCM type `type.match.String` (fingerprint `0x01480437758a0908`), from `lcm/gen/tests/fixtures/edge/weird_names.lcm`.
         #[allow(non_camel_case_types, non_snake_case)]
         #[derive(Debug, Clone, PartialEq, Default, ::serde::Serialize, ::serde::Deserialize)]
         pub struct String {
+            /// Schema member `string string`.
             pub string: ::std::string::String,
+            /// Schema member `boolean Ok`.
             pub Ok: bool,
         }
 

@@ -3,8 +3,6 @@
 //! Module map:
 //! - [`cli`]: the shape every tool shares (`--lcm-url`, `-v`/`-q` → tracing, exit codes, the
 //!   thin-main helper): the `hsc-cli` crate, re-exported.
-//! - [`sim`]: `hsc-sim`, offline reproduction of the paper's experiments (runs, sweeps, solver
-//!   comparison, CSV, metrics.json, figures).
 //! - [`intent`]: `hsc-intent`, scripted human and automation intents onto the bus (scripts,
 //!   previews, real-time or lockstep pacing, dry run).
 //! - [`log`]: `hsc-log`, sessions on disk (record, info, export, play, manifests).
@@ -26,6 +24,5 @@ pub mod emu;
 pub mod intent;
 pub mod log;
 pub mod schema;
-pub mod sim;
 pub mod spy;
 pub mod trial;

@@ -31,7 +31,7 @@ pub fn binaries() -> Vec<Binary> {
     };
     vec![
         bin("hscd", hsc_daemon::cli::Cli::command()),
-        bin("hsc-sim", hsc_tools::sim::args::SimCli::command()),
+        bin("hsc-sim", hsc_sim::args::SimCli::command()),
         bin("hsc-intent", hsc_tools::intent::args::IntentCli::command()),
         bin("hsc-log", hsc_tools::log::args::LogCli::command()),
         bin("hsc-spy", hsc_tools::spy::args::SpyCli::command()),

@@ -2,8 +2,8 @@
 //! Each module runs the built binaries (`CARGO_BIN_EXE_*`); the bus tests need a private
 //! network namespace (`HSC_NETNS=1`, ttl=0; `scripts/test` makes it) and use their own ports.
 //!
-//! - [`hsc_intent`], [`hsc_log`], [`hsc_sim`], [`hsc_spy`], [`hsc_trial`]: the experimenter's
-//!   tools, against the official LCM where the issue asks for it.
+//! - [`hsc_intent`], [`hsc_log`], [`hsc_spy`], [`hsc_trial`]: the experimenter's bus tools,
+//!   against the official LCM where the issue asks for it (hsc-sim's tests are in tools/sim).
 //! - [`bridge_emu`], [`calibrate`]: the hardware bridge emulator and hsc-calibrate.
 //! - [`first_steps`]: the hardware guide's first commands, as written, on the emulator.
 //! - [`hsc_log_formats`]: hsc-log's Parquet and MCAP exports against pyarrow, the Python
@@ -19,7 +19,6 @@ mod first_steps;
 mod hsc_intent;
 mod hsc_log;
 mod hsc_log_formats;
-mod hsc_sim;
 mod hsc_spy;
 mod hsc_trial;
 mod hsc_trial_drive;

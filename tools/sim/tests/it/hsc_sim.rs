@@ -527,7 +527,7 @@ fn a_closed_stdout_ends_quietly() {
 
 #[test]
 fn committed_readme_figures_match_the_current_layout() {
-    let docs = Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/figures");
+    let docs = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../docs/figures");
     for fig in ["fig3", "fig4", "fig5", "fig6"] {
         let committed = fs::read(docs.join(format!("{fig}.png")))
             .unwrap_or_else(|e| panic!("docs/figures/{fig}.png: {e}"));

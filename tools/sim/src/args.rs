@@ -6,8 +6,8 @@ use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser};
 use clap::{Args, Parser, Subcommand};
 use hsc_control::{Impedance, Solver};
 
-use crate::cli::Verbosity;
-use crate::sim::sweep::SweepAxis;
+use crate::sweep::SweepAxis;
+use hsc_cli::Verbosity;
 
 const AFTER_HELP: &str = "\
 Examples:

@@ -3,5 +3,5 @@
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
-    hsc_tools::cli::main_with(hsc_tools::sim::run)
+    hsc_cli::main_with(hsc_sim::run)
 }

@@ -13,7 +13,7 @@ use hsc_control::{Impedance, Scenario, SimOptions, SimResult, Solver, simulate};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use tracing::debug;
 
-use crate::sim::sweep::SweepPoint;
+use crate::sweep::SweepPoint;
 
 /// One run to simulate: its output name, scenario and the sweep point that produced it.
 #[derive(Debug, Clone)]

@@ -6,10 +6,10 @@ use anyhow::Context;
 use hsc_control::{Scenario, SimOptions};
 
 use super::{print_summary, write_batch};
-use crate::cli::InvalidInput;
-use crate::sim::args::RunArgs;
-use crate::sim::batch::{Job, apply_solver, progress_bar, simulate_all};
-use crate::sim::sweep::grid;
+use crate::args::RunArgs;
+use crate::batch::{Job, apply_solver, progress_bar, simulate_all};
+use crate::sweep::grid;
+use hsc_cli::InvalidInput;
 use hsc_figures::{layouts, write_png_and_svg};
 
 /// A file-name-safe stem for a scenario: its name, or the file stem when the name defaulted to

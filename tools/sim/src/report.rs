@@ -8,7 +8,7 @@ use hsc_control::{Condition, Impedance, Scenario, SimResult, Solver, metrics};
 use serde::Serialize;
 use serde_json::{Map, Value};
 
-use crate::sim::batch::Job;
+use crate::batch::Job;
 
 /// [min, max] of one series.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]

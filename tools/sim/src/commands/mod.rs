@@ -12,11 +12,11 @@ use std::process::ExitCode;
 use anyhow::Context;
 use hsc_control::SimResult;
 
-use crate::cli::Exit;
-use crate::sim::args::{Command, SimCli};
-use crate::sim::batch::Job;
-use crate::sim::csv_out::write_csv_file;
-use crate::sim::report::{RunReport, write_metrics_json};
+use crate::args::{Command, SimCli};
+use crate::batch::Job;
+use crate::csv_out::write_csv_file;
+use crate::report::{RunReport, write_metrics_json};
+use hsc_cli::Exit;
 
 pub fn dispatch(cli: &SimCli) -> anyhow::Result<ExitCode> {
     let quiet = cli.verbosity.is_quiet();

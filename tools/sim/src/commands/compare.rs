@@ -12,9 +12,9 @@ use clap::error::ErrorKind;
 use hsc_control::{SimOptions, Solver, paper_runs};
 
 use super::{name_width, num};
-use crate::sim::args::{CompareArgs, SimCli};
-use crate::sim::batch::{Job, apply_solver, progress_bar, simulate_all};
-use crate::sim::report::{Range, RunReport};
+use crate::args::{CompareArgs, SimCli};
+use crate::batch::{Job, apply_solver, progress_bar, simulate_all};
+use crate::report::{Range, RunReport};
 
 fn range(r: Option<Range>) -> String {
     r.map_or("-".into(), |r| format!("[{:.3}, {:.3}]", r.min, r.max))

@@ -7,8 +7,8 @@ use hsc_control::{SimOptions, SimResult, paper_runs};
 use tracing::info;
 
 use super::{print_summary, write_batch};
-use crate::sim::args::PaperArgs;
-use crate::sim::batch::{Job, apply_solver, progress_bar, simulate_all};
+use crate::args::PaperArgs;
+use crate::batch::{Job, apply_solver, progress_bar, simulate_all};
 use hsc_figures::{layouts, write_png_and_svg};
 
 pub fn paper(args: &PaperArgs, quiet: bool) -> anyhow::Result<()> {

@@ -186,13 +186,7 @@ pub fn run<S, R>(
 where
     R: Send,
 {
-    if jobs <= 1 {
-        let mut state = init();
-        return read_batches(files, keep, progress, |b| {
-            consume(work(&mut state, &b)?)?;
-            Ok(true)
-        });
-    }
+    let jobs = jobs.max(1);
     let in_flight = 2 * jobs + 2;
     let (batch_tx, batch_rx) = sync_channel::<Batch>(in_flight);
     let batch_rx = Mutex::new(batch_rx);

@@ -1,10 +1,12 @@
 //! `hsc-log export`: one CSV per channel and type (one column per scalar, arrays flattened with
 //! indices, variable arrays as wide as the longest seen) and one JSON-lines file per channel.
 //!
-//! Two passes over the log: the first decodes every message to learn each channel's [`Shape`]
-//! (the header), the second writes the rows. JSON lines need no header, so a JSON-only export
-//! reads the log once. Parquet is not offered: the `parquet`/`arrow` crates would more than
-//! double the build of this crate for a format pandas reads as fast from CSV at our sizes.
+//! One pass over the log writes the JSON lines and the CSV rows of every fixed-shape type (its
+//! columns follow from any one of its messages) and learns the shapes of the types with
+//! variable arrays. Only when the log holds such a type is it read again, for those channels
+//! alone, to write their rows as wide as the widest. CSV files are written under temporary
+//! names and renamed at the end, once the types per channel are known (they decide between
+//! `CHANNEL.csv` and `CHANNEL.TYPE.csv`).
 
 use std::collections::{BTreeMap, BTreeSet, HashMap};
 use std::fs::File;
@@ -22,7 +24,6 @@ use super::batch::{self, Batch};
 use super::input::{channel_filter, log_files, registry, total_bytes};
 use crate::schema::flatten::ShapeMerge;
 use crate::schema::text::{push_int, push_json_str};
-use crate::schema::walk::fingerprint_of;
 use crate::schema::{Decoder, Registry, Shape};
 
 /// First CSV column: the event's log timestamp (receive time), µs since the Unix epoch.
@@ -42,7 +43,9 @@ pub fn sanitize(channel: &str) -> String {
         .collect()
 }
 
-/// What the first pass learns: per channel, the decodable types and their shapes.
+/// Per channel, the decodable types and their shapes: what the whole log holds (the reference
+/// exporter of the tests builds it from the value tree; the export itself keeps only the
+/// shapes of the types with variable arrays and the messages it could not decode).
 #[derive(Debug, Default)]
 pub struct Layout {
     pub shapes: BTreeMap<(String, String), Shape>,
@@ -65,22 +68,46 @@ impl Layout {
     /// CSV file names: `CHANNEL.csv`, or `CHANNEL.TYPE.csv` for a channel carrying several
     /// types; a name already taken (channels that sanitize alike) gets `~2`, `~3`, ...
     pub fn csv_names(&self) -> BTreeMap<(String, String), String> {
-        let mut types_per_channel: BTreeMap<&str, BTreeSet<&str>> = BTreeMap::new();
-        for (ch, ty) in self.shapes.keys() {
-            types_per_channel.entry(ch).or_default().insert(ty);
-        }
-        let mut used = BTreeSet::new();
-        let mut out = BTreeMap::new();
-        for (ch, ty) in self.shapes.keys() {
-            let stem = if types_per_channel[ch.as_str()].len() > 1 {
-                format!("{}.{}", sanitize(ch), sanitize(ty))
-            } else {
-                sanitize(ch)
-            };
-            out.insert((ch.clone(), ty.clone()), unique(&mut used, &stem, "csv"));
-        }
-        out
+        csv_names(self.shapes.keys())
     }
+
+    /// Adds one batch's scan of the types with variable arrays.
+    fn absorb(&mut self, reg: &Registry, channels: &[Arc<str>], part: ScanPart) {
+        let name = |ch: u32| channels.get(ch as usize).map_or("", |c| c).to_owned();
+        for ((ch, idx), (rows, shape)) in part.found {
+            let Some(t) = reg.type_at(idx) else { continue };
+            let key = (name(ch), t.name.to_string());
+            *self.rows.entry(key.clone()).or_default() += rows;
+            self.shapes.entry(key).or_default().absorb(&shape);
+        }
+        for (ch, n) in part.undecodable {
+            *self.undecodable.entry(name(ch)).or_default() += n;
+        }
+    }
+}
+
+/// [`Layout::csv_names`] of a set of (channel, type name) keys, in their sorted order.
+fn csv_names<'k>(
+    keys: impl Iterator<Item = &'k (String, String)> + Clone,
+) -> BTreeMap<(String, String), String> {
+    let mut types_per_channel: BTreeMap<&str, BTreeSet<&str>> = BTreeMap::new();
+    for (ch, ty) in keys.clone() {
+        types_per_channel.entry(ch).or_default().insert(ty);
+    }
+    let mut sorted: Vec<&(String, String)> = keys.collect();
+    sorted.sort();
+    sorted.dedup();
+    let mut used = BTreeSet::new();
+    let mut out = BTreeMap::new();
+    for (ch, ty) in sorted {
+        let stem = if types_per_channel[ch.as_str()].len() > 1 {
+            format!("{}.{}", sanitize(ch), sanitize(ty))
+        } else {
+            sanitize(ch)
+        };
+        out.insert((ch.clone(), ty.clone()), unique(&mut used, &stem, "csv"));
+    }
+    out
 }
 
 fn unique(used: &mut BTreeSet<String>, stem: &str, ext: &str) -> String {
@@ -127,43 +154,54 @@ pub fn run(args: &ExportArgs, quiet: bool) -> anyhow::Result<ExitCode> {
     let jobs = jobs(args.jobs);
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;
-    let passes = if csv { 2 } else { 1 };
-    let bar = progress(quiet, total_bytes(&files) * passes);
+    let total = total_bytes(&files);
+    let bar = progress(quiet, total);
     let keep = |ch: &str| filter.as_ref().is_none_or(|r| r.is_match(ch));
     let inc = |n: u64| bar.inc(n);
-
+    let pool = BufferPool::default();
+    let mut out = Outputs::new(&args.out, &reg, &pool);
+    // The shapes of the types with variable arrays (first pass) and what did not decode.
     let mut layout = Layout::default();
-    if csv {
-        bar.set_message("scanning");
+    let mut passes = || -> anyhow::Result<()> {
+        bar.set_message("exporting");
         batch::run(
             &files,
             jobs,
             &keep,
             &inc,
-            || ScanState {
-                dec: Decoder::new(&reg),
-            },
-            |st, b| Ok(scan(&reg, st, b)),
-            |part| {
-                layout.absorb(&reg, part);
-                Ok(())
-            },
+            || Formatter::new(&reg, &pool, Pass::First, csv, jsonl),
+            |f, b| f.format(b),
+            |chunks| out.write(chunks, &mut layout),
         )?;
+        if layout.shapes.is_empty() {
+            return Ok(());
+        }
+        // Second pass: only the channels of types with variable arrays, only their CSV.
+        let shapes: HashMap<(String, String), Arc<Shape>> = layout
+            .shapes
+            .iter()
+            .map(|(k, s)| (k.clone(), Arc::new(s.clone())))
+            .collect();
+        let channels: BTreeSet<&str> = shapes.keys().map(|(ch, _)| ch.as_str()).collect();
+        let keep = |ch: &str| channels.contains(ch);
+        bar.inc_length(total);
+        bar.set_message("variable arrays");
+        out.next_pass();
+        batch::run(
+            &files,
+            jobs,
+            &keep,
+            &inc,
+            || Formatter::new(&reg, &pool, Pass::Variable(&shapes), true, false),
+            |f, b| f.format(b),
+            |chunks| out.write(chunks, &mut Layout::default()),
+        )?;
+        Ok(())
+    };
+    if let Err(e) = passes() {
+        out.abandon();
+        return Err(e);
     }
-
-    let plan = CsvPlan::new(&layout);
-    let pool = BufferPool::default();
-    let mut out = Outputs::new(&args.out, &layout, csv, &pool)?;
-    bar.set_message("writing");
-    batch::run(
-        &files,
-        jobs,
-        &keep,
-        &inc,
-        || Formatter::new(&reg, &plan, &pool, csv, jsonl),
-        |f, b| f.format(b),
-        |chunks| out.write(chunks),
-    )?;
     bar.finish_and_clear();
     for (name, rows) in out.finish()? {
         println!("{} ({rows} rows)", args.out.join(name).display());
@@ -179,160 +217,101 @@ pub fn run(args: &ExportArgs, quiet: bool) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// A scan worker's state.
-struct ScanState<'r> {
-    dec: Decoder<'r>,
-}
-
-/// A scan's (fingerprint, type index, rows, shape) on one channel.
-type Seen = (u64, Option<usize>, u64, Shape);
-
-/// What the layout scan learns from one batch.
-#[derive(Debug)]
-pub struct LayoutPart {
-    channels: Arc<Vec<Arc<str>>>,
+/// What the first pass learns from one batch about the types with variable arrays.
+#[derive(Debug, Default)]
+struct ScanPart {
     /// By (channel number, type index): rows and the shape seen.
     found: HashMap<(u32, usize), (u64, Shape)>,
+    /// By channel number: messages of unknown type or that do not decode (CSV exports only).
     undecodable: HashMap<u32, u64>,
 }
 
-/// The layout scan of one batch: every message walked (validated); a fixed-shape type's shape
-/// from its first message, a variable one merged over all of them.
-fn scan(reg: &Registry, st: &mut ScanState<'_>, b: &Batch) -> LayoutPart {
-    let dec = &mut st.dec;
-    let mut part = LayoutPart {
-        channels: b.channels.clone(),
-        found: HashMap::new(),
-        undecodable: HashMap::new(),
-    };
-    // By channel number: (fingerprint, type index, rows, shape) per fingerprint seen, looked
-    // up without hashing (a channel carries one type, rarely a few).
-    let mut seen: Vec<Vec<Seen>> = Vec::new();
-    for e in &b.events {
-        let data = b.data(e);
-        let ch = e.channel as usize;
-        let Ok(fingerprint) = fingerprint_of(data) else {
-            *part.undecodable.entry(e.channel).or_default() += 1;
-            continue;
-        };
-        if seen.len() <= ch {
-            seen.resize_with(ch + 1, Vec::new);
-        }
-        let types = &mut seen[ch];
-        let at = match types.iter().position(|t| t.0 == fingerprint) {
-            Some(i) => i,
-            None => {
-                let idx = reg.type_index_of(data).ok();
-                types.push((fingerprint, idx, 0, Shape::Empty));
-                types.len() - 1
-            }
-        };
-        let (_, idx, rows, shape) = &mut types[at];
-        let ok = match *idx {
-            None => false,
-            Some(idx) => {
-                let fixed = reg.type_at(idx).is_some_and(|t| t.is_fixed_shape());
-                let ok = dec.validate_as(idx, data).is_ok();
-                // A fixed shape follows from the first message; a variable one is merged over
-                // every message.
-                if ok && (!fixed || *rows == 0) {
-                    let _ = dec.walk_as(idx, data, &mut ShapeMerge::new(shape));
-                }
-                *rows += u64::from(ok);
-                ok
-            }
-        };
-        if !ok {
-            *part.undecodable.entry(e.channel).or_default() += 1;
-        }
-    }
-    for (ch, types) in seen.into_iter().enumerate() {
-        for (_, idx, rows, shape) in types {
-            if let (Some(idx), true) = (idx, rows > 0) {
-                part.found.insert((ch as u32, idx), (rows, shape));
-            }
-        }
-    }
-    part
+/// Which pass a formatter works for.
+#[derive(Clone, Copy)]
+enum Pass<'s> {
+    /// JSON lines, the CSV rows of fixed-shape types, the shapes of the variable ones.
+    First,
+    /// The CSV rows of the types with variable arrays, as wide as these shapes (by channel
+    /// and type name).
+    Variable(&'s HashMap<(String, String), Arc<Shape>>),
 }
 
-impl Layout {
-    /// Adds one batch's scan.
-    pub fn absorb(&mut self, reg: &Registry, part: LayoutPart) {
-        let name = |ch: u32| part.channels.get(ch as usize).map_or("", |c| c).to_owned();
-        for ((ch, idx), (rows, shape)) in part.found {
-            let Some(t) = reg.type_at(idx) else { continue };
-            let key = (name(ch), t.name.to_string());
-            *self.rows.entry(key.clone()).or_default() += rows;
-            self.shapes.entry(key).or_default().absorb(&shape);
-        }
-        for (ch, n) in part.undecodable {
-            *self.undecodable.entry(name(ch)).or_default() += n;
-        }
-    }
-}
-
-/// The CSV files by (channel, type name): their number and column layout.
-struct CsvPlan {
-    files: HashMap<(String, String), usize>,
-    /// By file number.
-    shapes: Vec<Shape>,
-}
-
-impl CsvPlan {
-    fn new(layout: &Layout) -> Self {
-        let mut files = HashMap::new();
-        let mut shapes = Vec::new();
-        for (i, key) in layout.csv_names().into_keys().enumerate() {
-            shapes.push(layout.shapes.get(&key).cloned().unwrap_or_default());
-            files.insert(key, i);
-        }
-        Self { files, shapes }
-    }
+/// What a route does for the CSV.
+enum RouteCsv {
+    /// Nothing: an unknown type, or (second pass) one without variable arrays.
+    Skip,
+    /// A fixed-shape type: rows now; the header (with the time column, newline-terminated)
+    /// from its first message that decodes.
+    Fixed(Option<Arc<[u8]>>),
+    /// A type with variable arrays, first pass: its shape merged over the messages.
+    Scan,
+    /// A type with variable arrays, second pass: rows as wide as the shape, and its header.
+    Shaped(Arc<Shape>, Arc<[u8]>),
 }
 
 /// How one (channel, fingerprint) is written.
 struct Route {
     fingerprint: u64,
     ty: Option<usize>,
-    /// CSV file number.
-    csv: Option<usize>,
+    csv: RouteCsv,
     /// `,"channel":…,"type":…,"value":` for the JSON lines.
     json_head: Vec<u8>,
 }
 
-/// One batch's output: bytes and row counts per CSV file (by number) and per channel's JSON
-/// lines (in order of first appearance in the batch).
+/// One batch's CSV output for one (channel, type).
+#[derive(Debug)]
+struct CsvChunk {
+    channel: u32,
+    ty: usize,
+    /// The file's header; `Some` whenever `rows > 0`.
+    header: Option<Arc<[u8]>>,
+    bytes: Vec<u8>,
+    rows: u64,
+}
+
+/// One batch's output: CSV rows by (channel, type) and JSON lines by channel (in order of
+/// first appearance in the batch), and the first pass's scan.
 #[derive(Debug)]
 pub struct Chunks {
     channels: Arc<Vec<Arc<str>>>,
-    csv: Vec<(usize, Vec<u8>, u64)>,
+    csv: Vec<CsvChunk>,
     jsonl: Vec<(u32, Vec<u8>, u64)>,
+    scan: ScanPart,
 }
 
 /// A worker's formatting state.
 struct Formatter<'p> {
     reg: &'p Registry,
-    plan: &'p CsvPlan,
     pool: &'p BufferPool,
+    pass: Pass<'p>,
     csv: bool,
     jsonl: bool,
     dec: Decoder<'p>,
     routes: Vec<Vec<Route>>,
 }
 
+/// The CSV header line of a file: the time column and the shape's columns.
+fn header(shape: &Shape) -> anyhow::Result<Arc<[u8]>> {
+    let mut header = vec![TIME_COLUMN.to_owned()];
+    header.extend(shape.columns(""));
+    let mut h = csv::Writer::from_writer(Vec::new());
+    h.write_record(&header)?;
+    let bytes = h.into_inner().map_err(|e| anyhow::anyhow!("{e}"))?;
+    Ok(bytes.into())
+}
+
 impl<'p> Formatter<'p> {
     fn new(
         reg: &'p Registry,
-        plan: &'p CsvPlan,
         pool: &'p BufferPool,
+        pass: Pass<'p>,
         csv: bool,
         jsonl: bool,
     ) -> Self {
         Self {
             reg,
-            plan,
             pool,
+            pass,
             csv,
             jsonl,
             dec: Decoder::new(reg),
@@ -340,7 +319,7 @@ impl<'p> Formatter<'p> {
         }
     }
 
-    fn route(&mut self, channel: u32, name: &str, fingerprint: u64) -> usize {
+    fn route(&mut self, channel: u32, name: &str, fingerprint: u64) -> anyhow::Result<usize> {
         let ch = channel as usize;
         if self.routes.len() <= ch {
             self.routes.resize_with(ch + 1, Vec::new);
@@ -349,16 +328,21 @@ impl<'p> Formatter<'p> {
             .iter()
             .position(|r| r.fingerprint == fingerprint)
         {
-            return i;
+            return Ok(i);
         }
         let ty = self.reg.type_index_of(&fingerprint.to_be_bytes()).ok();
         let t = ty.and_then(|i| self.reg.type_at(i));
-        let csv = t.and_then(|t| {
-            self.plan
-                .files
-                .get(&(name.to_owned(), t.name.to_string()))
-                .copied()
-        });
+        let csv = match (t, self.pass) {
+            (None, _) => RouteCsv::Skip,
+            (Some(t), Pass::First) if t.is_fixed_shape() => RouteCsv::Fixed(None),
+            (Some(_), Pass::First) => RouteCsv::Scan,
+            (Some(t), Pass::Variable(shapes)) => {
+                match shapes.get(&(name.to_owned(), t.name.to_string())) {
+                    Some(s) if !t.is_fixed_shape() => RouteCsv::Shaped(s.clone(), header(s)?),
+                    _ => RouteCsv::Skip,
+                }
+            }
+        };
         let mut json_head = b",\"channel\":".to_vec();
         push_json_str(&mut json_head, name);
         json_head.extend_from_slice(b",\"type\":");
@@ -372,72 +356,131 @@ impl<'p> Formatter<'p> {
             csv,
             json_head,
         });
-        self.routes[ch].len() - 1
+        Ok(self.routes[ch].len() - 1)
     }
 
     fn format(&mut self, b: &Batch) -> anyhow::Result<Chunks> {
         let reg = self.reg;
-        let mut csv_at: Vec<Option<usize>> =
-            vec![None; if self.csv { self.plan.shapes.len() } else { 0 }];
+        // By channel number: the slot in `chunks.csv` of each type index seen in this batch.
+        let mut csv_at: Vec<Vec<(usize, usize)>> = Vec::new();
         let mut json_at: Vec<Option<usize>> = Vec::new();
         let mut chunks = Chunks {
             channels: b.channels.clone(),
             csv: Vec::new(),
             jsonl: Vec::new(),
+            scan: ScanPart::default(),
         };
         for e in &b.events {
             let data = b.data(e);
             let name = b.channel(e);
-            let route = data
-                .get(..8)
-                .and_then(|h| <[u8; 8]>::try_from(h).ok())
-                .map(|h| self.route(e.channel, name, u64::from_be_bytes(h)));
-            let route = route.map(|i| &self.routes[e.channel as usize][i]);
+            let ch = e.channel as usize;
+            let route = match data.get(..8).and_then(|h| <[u8; 8]>::try_from(h).ok()) {
+                Some(h) => Some(self.route(e.channel, name, u64::from_be_bytes(h))?),
+                None => None,
+            };
             if self.csv {
-                if let Some((Some(idx), Some(file))) = route.map(|r| (r.ty, r.csv)) {
-                    let slot = *csv_at[file].get_or_insert_with(|| {
-                        chunks
-                            .csv
-                            .push((file, self.pool.take((false, file as u32)), 0));
-                        chunks.csv.len() - 1
-                    });
-                    let (_, out, rows) = &mut chunks.csv[slot];
-                    let start = out.len();
-                    push_int(out, e.timestamp_us);
-                    let ok = match self.dec.append_csv_cells_as(idx, data, out) {
-                        Some(r) => r.is_ok(),
-                        // Variable arrays: the row as wide as the file's shape.
-                        None => match self.plan.shapes.get(file) {
-                            Some(shape) => self
-                                .dec
-                                .append_shaped_csv_cells_as(idx, data, shape, out)
-                                .is_ok(),
-                            None => false,
-                        },
-                    };
-                    if ok {
-                        out.push(b'\n');
-                        *rows += 1;
-                    } else {
-                        out.truncate(start);
+                let decoded = match route {
+                    None => false,
+                    Some(i) => {
+                        let r = &mut self.routes[ch][i];
+                        match (r.ty, &mut r.csv) {
+                            (None, _) => false,
+                            (Some(_), RouteCsv::Skip) => true,
+                            (Some(idx), RouteCsv::Scan) => {
+                                let ok = self.dec.validate_as(idx, data).is_ok();
+                                if ok {
+                                    let (rows, shape) =
+                                        chunks.scan.found.entry((e.channel, idx)).or_default();
+                                    let _ =
+                                        self.dec.walk_as(idx, data, &mut ShapeMerge::new(shape));
+                                    *rows += 1;
+                                }
+                                ok
+                            }
+                            (Some(idx), csv_route) => {
+                                if csv_at.len() <= ch {
+                                    csv_at.resize_with(ch + 1, Vec::new);
+                                }
+                                let slot = match csv_at[ch].iter().find(|(t, _)| *t == idx) {
+                                    Some(&(_, s)) => s,
+                                    None => {
+                                        chunks.csv.push(CsvChunk {
+                                            channel: e.channel,
+                                            ty: idx,
+                                            header: None,
+                                            bytes: self.pool.take((false, e.channel, idx)),
+                                            rows: 0,
+                                        });
+                                        csv_at[ch].push((idx, chunks.csv.len() - 1));
+                                        chunks.csv.len() - 1
+                                    }
+                                };
+                                let c = &mut chunks.csv[slot];
+                                let out = &mut c.bytes;
+                                let start = out.len();
+                                push_int(out, e.timestamp_us);
+                                let ok = match csv_route {
+                                    RouteCsv::Fixed(head) => {
+                                        let ok = matches!(
+                                            self.dec.append_csv_cells_as(idx, data, out),
+                                            Some(Ok(()))
+                                        );
+                                        if ok && head.is_none() {
+                                            // Every message of a fixed-shape type has the
+                                            // shape of this one.
+                                            let mut shape = Shape::Empty;
+                                            let _ = self.dec.walk_as(
+                                                idx,
+                                                data,
+                                                &mut ShapeMerge::new(&mut shape),
+                                            );
+                                            *head = Some(header(&shape)?);
+                                        }
+                                        if ok && c.header.is_none() {
+                                            c.header = head.clone();
+                                        }
+                                        ok
+                                    }
+                                    RouteCsv::Shaped(shape, head) => {
+                                        if c.header.is_none() {
+                                            c.header = Some(head.clone());
+                                        }
+                                        self.dec
+                                            .append_shaped_csv_cells_as(idx, data, shape, out)
+                                            .is_ok()
+                                    }
+                                    RouteCsv::Skip | RouteCsv::Scan => false,
+                                };
+                                if ok {
+                                    out.push(b'\n');
+                                    c.rows += 1;
+                                } else {
+                                    out.truncate(start);
+                                }
+                                ok
+                            }
+                        }
                     }
+                };
+                if !decoded {
+                    *chunks.scan.undecodable.entry(e.channel).or_default() += 1;
                 }
             }
             if self.jsonl {
-                let ch = e.channel as usize;
                 if json_at.len() <= ch {
                     json_at.resize(ch + 1, None);
                 }
                 let slot = *json_at[ch].get_or_insert_with(|| {
                     chunks
                         .jsonl
-                        .push((e.channel, self.pool.take((true, e.channel)), 0));
+                        .push((e.channel, self.pool.take((true, e.channel, 0)), 0));
                     chunks.jsonl.len() - 1
                 });
                 let (_, out, lines) = &mut chunks.jsonl[slot];
                 let start = out.len();
                 out.extend_from_slice(b"{\"timestamp_us\":");
                 push_int(out, e.timestamp_us);
+                let route = route.map(|i| &self.routes[ch][i]);
                 let walked = match route.and_then(|r| r.ty.map(|t| (t, r))) {
                     Some((idx, r)) => {
                         out.extend_from_slice(&r.json_head);
@@ -473,16 +516,16 @@ const FILE_BUFFER: usize = 64 << 10;
 
 /// Output buffers handed back by the writer for the formatters to fill again: a batch's chunk
 /// of a busy file is megabytes, and a fresh one would grow by doubling (copying) and fault in
-/// new pages every batch. Kept per output (CSV file number or JSON-lines channel), so a quiet
-/// channel's chunk never holds a busy one's megabytes.
+/// new pages every batch. Kept per output (CSV channel and type, or JSON-lines channel), so a
+/// quiet channel's chunk never holds a busy one's megabytes.
 #[derive(Debug, Default)]
 struct BufferPool(std::sync::Mutex<(PoolMap, usize)>);
 
 /// Free buffers by output.
 type PoolMap = HashMap<PoolKey, Vec<Vec<u8>>>;
 
-/// (is JSON lines, CSV file number or channel number).
-type PoolKey = (bool, u32);
+/// (is JSON lines, channel number, type index).
+type PoolKey = (bool, u32, usize);
 
 /// Capacity kept in the pool, in bytes (more is freed: memory stays bounded by the batches in
 /// flight, and the pool adds at most this).
@@ -512,11 +555,25 @@ impl BufferPool {
     }
 }
 
+/// One CSV file being written under its temporary name.
+struct CsvFile {
+    w: BufWriter<File>,
+    tmp: PathBuf,
+    /// (channel, type name).
+    key: (String, String),
+    rows: u64,
+}
+
 /// The open output files, written by the consumer in batch order.
 struct Outputs<'p> {
+    reg: &'p Registry,
     pool: &'p BufferPool,
     dir: PathBuf,
-    csv: Vec<(BufWriter<File>, String, u64)>,
+    csv: Vec<CsvFile>,
+    /// This pass's (channel number, type index) -> index in `csv`.
+    csv_ids: HashMap<(u32, usize), usize>,
+    /// (channel, type name) -> index in `csv`, over all passes.
+    csv_keys: HashMap<(String, String), usize>,
     jsonl: HashMap<u32, (BufWriter<File>, String)>,
     jsonl_names: BTreeSet<String>,
     /// By channel: file name and lines.
@@ -524,46 +581,75 @@ struct Outputs<'p> {
 }
 
 impl<'p> Outputs<'p> {
-    fn new(dir: &Path, layout: &Layout, csv: bool, pool: &'p BufferPool) -> anyhow::Result<Self> {
-        let mut files = Vec::new();
-        if csv {
-            for (key, name) in layout.csv_names() {
-                let path: PathBuf = dir.join(&name);
-                let mut header = vec![TIME_COLUMN.to_owned()];
-                header.extend(layout.shapes[&key].columns(""));
-                let mut h = csv::Writer::from_writer(Vec::new());
-                h.write_record(&header)
-                    .with_context(|| format!("writing {}", path.display()))?;
-                let header = h
-                    .into_inner()
-                    .map_err(|e| anyhow::anyhow!("writing {}: {e}", path.display()))?;
-                let mut w = BufWriter::with_capacity(
-                    FILE_BUFFER,
-                    File::create(&path).with_context(|| format!("creating {}", path.display()))?,
-                );
-                w.write_all(&header)
-                    .with_context(|| format!("writing {}", path.display()))?;
-                files.push((w, name, 0));
-            }
-        }
-        Ok(Self {
+    fn new(dir: &Path, reg: &'p Registry, pool: &'p BufferPool) -> Self {
+        Self {
+            reg,
             pool,
             dir: dir.to_owned(),
-            csv: files,
+            csv: Vec::new(),
+            csv_ids: HashMap::new(),
+            csv_keys: HashMap::new(),
             jsonl: HashMap::new(),
             jsonl_names: BTreeSet::new(),
             jsonl_rows: BTreeMap::new(),
-        })
+        }
     }
 
-    fn write(&mut self, chunks: Chunks) -> anyhow::Result<()> {
-        for (id, bytes, rows) in chunks.csv {
-            if let Some((w, name, n)) = self.csv.get_mut(id) {
-                w.write_all(&bytes)
-                    .with_context(|| format!("writing {name}"))?;
-                *n += rows;
+    /// Channel numbers start over with every pass over the log.
+    fn next_pass(&mut self) {
+        self.csv_ids.clear();
+    }
+
+    /// The CSV file of (channel, type), created with its header on first use.
+    fn csv_file(
+        &mut self,
+        channels: &[Arc<str>],
+        channel: u32,
+        ty: usize,
+        header: &[u8],
+    ) -> anyhow::Result<usize> {
+        if let Some(&i) = self.csv_ids.get(&(channel, ty)) {
+            return Ok(i);
+        }
+        let name = channels.get(channel as usize).map_or("", |c| c);
+        let ty_name = self.reg.type_at(ty).map_or("", |t| &t.name);
+        let key = (name.to_owned(), ty_name.to_owned());
+        let i = match self.csv_keys.get(&key) {
+            Some(&i) => i,
+            None => {
+                let tmp = self
+                    .dir
+                    .join(format!(".hsc-log-export-{}.csv.part", self.csv.len()));
+                let mut w = BufWriter::with_capacity(
+                    FILE_BUFFER,
+                    File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?,
+                );
+                w.write_all(header)
+                    .with_context(|| format!("writing {}", tmp.display()))?;
+                self.csv.push(CsvFile {
+                    w,
+                    tmp,
+                    key: key.clone(),
+                    rows: 0,
+                });
+                self.csv_keys.insert(key, self.csv.len() - 1);
+                self.csv.len() - 1
             }
-            self.pool.give((false, id as u32), bytes);
+        };
+        self.csv_ids.insert((channel, ty), i);
+        Ok(i)
+    }
+
+    fn write(&mut self, chunks: Chunks, layout: &mut Layout) -> anyhow::Result<()> {
+        for c in chunks.csv {
+            if let (true, Some(header)) = (c.rows > 0, &c.header) {
+                let i = self.csv_file(&chunks.channels, c.channel, c.ty, header)?;
+                let f = &mut self.csv[i];
+                f.w.write_all(&c.bytes)
+                    .with_context(|| format!("writing {}", f.tmp.display()))?;
+                f.rows += c.rows;
+            }
+            self.pool.give((false, c.channel, c.ty), c.bytes);
         }
         for (ch, bytes, lines) in chunks.jsonl {
             let channel = chunks.channels.get(ch as usize).map_or("", |c| c);
@@ -584,23 +670,40 @@ impl<'p> Outputs<'p> {
             if let Some((_, n)) = self.jsonl_rows.get_mut(channel) {
                 *n += lines;
             }
-            self.pool.give((true, ch), bytes);
+            self.pool.give((true, ch, 0), bytes);
         }
+        layout.absorb(self.reg, &chunks.channels, chunks.scan);
         Ok(())
     }
 
-    /// Flushes every file; the CSV files and their rows, by name.
+    /// Flushes every file and gives the CSV files their names; the CSV files and their rows,
+    /// by name.
     fn finish(&mut self) -> anyhow::Result<Vec<(String, u64)>> {
+        let names = csv_names(self.csv.iter().map(|f| &f.key));
         let mut done = Vec::new();
-        for (w, name, n) in &mut self.csv {
-            w.flush().with_context(|| format!("writing {name}"))?;
-            done.push((name.clone(), *n));
+        for f in &mut self.csv {
+            f.w.flush()
+                .with_context(|| format!("writing {}", f.tmp.display()))?;
+            let name = names.get(&f.key).cloned().unwrap_or_default();
+            let path = self.dir.join(&name);
+            std::fs::rename(&f.tmp, &path)
+                .with_context(|| format!("renaming {} to {}", f.tmp.display(), path.display()))?;
+            done.push((name, f.rows));
         }
         for (w, name) in self.jsonl.values_mut() {
             w.flush().with_context(|| format!("writing {name}"))?;
         }
         done.sort();
         Ok(done)
+    }
+
+    /// After a failure: the temporary CSV files are removed (the JSON lines stay, as far as
+    /// they got).
+    fn abandon(&mut self) {
+        for f in self.csv.drain(..) {
+            drop(f.w);
+            let _ = std::fs::remove_file(&f.tmp);
+        }
     }
 }
 

@@ -126,6 +126,8 @@ impl Condition {
     }
 }
 
+/// Everything a [`Controller`] is built from (spec §5 for the paper's values, the
+/// [`Default`]); checked by [`Controller::new`].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ControllerConfig {
@@ -139,7 +141,9 @@ pub struct ControllerConfig {
     pub lambda: f64,
     /// Impedance dynamics Zdot = alpha Z + beta Gamma (only the Gamma diagnostic uses them).
     pub alpha: f64,
+    /// Gain on Gamma in the impedance dynamics (see `alpha`).
     pub beta: f64,
+    /// Which solver computes Z_A(k+1).
     pub solver: Solver,
     /// Upper bounds for `Bounded` (required there, and for the bounded side of `compare_solvers`).
     pub z_max: Option<Impedance>,
@@ -173,40 +177,68 @@ impl Default for ControllerConfig {
     }
 }
 
+/// Why [`Controller::new`] refused a [`ControllerConfig`]; each variant names the field.
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum ConfigError {
+    /// `ts_s` is not finite and positive (the value given).
     #[error("ts_s must be finite and > 0, got {0}")]
     Ts(f64),
+    /// `np` is 0 or above [`MAX_NP`].
     #[error("np must be in 1..={MAX_NP}")]
     Np,
+    /// `eps_nm` is not finite and non-negative (the value given).
     #[error("eps_nm must be finite and >= 0, got {0}")]
     Eps(f64),
+    /// `lambda` is not finite and positive (the value given): without it M loses full rank.
     #[error("lambda must be finite and > 0, got {0}")]
     Lambda(f64),
+    /// The backward-Euler discretisation of `alpha`, `beta` at `ts_s` is unusable: 1 - Ts·alpha
+    /// is 0, or b~ is 0 or not finite (b~ = 0 would make Gamma undefined).
     #[error("alpha = {alpha}, beta = {beta} with ts = {ts_s} give no usable discretisation")]
-    Dynamics { alpha: f64, beta: f64, ts_s: f64 },
+    Dynamics {
+        /// The config's `alpha`.
+        alpha: f64,
+        /// The config's `beta`.
+        beta: f64,
+        /// The config's `ts_s`.
+        ts_s: f64,
+    },
+    /// `solver = bounded` without `z_max`.
     #[error("the bounded solver needs z_max (without it the optimum is unbounded)")]
     BoundedNeedsZMax,
+    /// `z_max` has an entry that is not finite and positive (the value given).
     #[error("z_max must be finite and > 0 in both entries, got {0:?}")]
     ZMax(Impedance),
+    /// An iteration cap is 0.
     #[error("max_active_set_iterations and max_bounded_iterations must be >= 1")]
     Iterations,
 }
 
+/// Why one [`Controller::step`] produced no Z_A(k+1); the controller stays usable.
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum StepError {
+    /// A preview does not hold exactly Np + 1 samples.
     #[error(
         "previews must hold Np + 1 = {expected} samples (k ..= k+Np); got human {human}, automation {automation}"
     )]
     PreviewLength {
+        /// Np + 1.
         expected: usize,
+        /// Samples in the human's preview.
         human: usize,
+        /// Samples in the automation's preview.
         automation: usize,
     },
+    /// An input is NaN or infinite (names which one).
     #[error("non-finite input: {0}")]
     NonFinite(&'static str),
+    /// The Cholesky factorisation failed: the inputs are so ill-scaled that the normal
+    /// equations lost positive definiteness numerically.
     #[error("normal equations not positive definite at pivot {pivot} (ill-scaled inputs)")]
-    Numerical { pivot: usize },
+    Numerical {
+        /// The pivot where the factorisation failed.
+        pivot: usize,
+    },
 }
 
 impl From<crate::linalg::NotPositiveDefinite> for StepError {
@@ -258,6 +290,8 @@ pub struct Controller {
 }
 
 impl Controller {
+    /// Checks `cfg` and preallocates every matrix and workspace for its horizon, so that
+    /// [`Controller::step`] never allocates.
     pub fn new(cfg: ControllerConfig) -> Result<Self, ConfigError> {
         if !(cfg.ts_s.is_finite() && cfg.ts_s > 0.0) {
             return Err(ConfigError::Ts(cfg.ts_s));
@@ -310,10 +344,12 @@ impl Controller {
         })
     }
 
+    /// The config it was built from.
     pub fn config(&self) -> &ControllerConfig {
         &self.cfg
     }
 
+    /// The discretised impedance dynamics of the config's `alpha`, `beta`, `ts_s`.
     pub fn dynamics(&self) -> ImpedanceDynamics {
         self.dynamics
     }

@@ -17,6 +17,7 @@ pub struct CostTerms {
     pub safety_floor: f64,
     /// lambda Σ ||z_n - z_{n-1}||²
     pub tie_break: f64,
+    /// The sum of the three: J.
     pub total: f64,
 }
 

@@ -6,7 +6,9 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Impedance {
+    /// Damping B in N·m·s/rad.
     pub b_nms_per_rad: f64,
+    /// Stiffness K in N·m/rad.
     pub k_nm_per_rad: f64,
 }
 
@@ -14,6 +16,7 @@ impl Impedance {
     /// Zero impedance (no torque at all).
     pub const ZERO: Impedance = Impedance::new(0.0, 0.0);
 
+    /// Z = [B, K], damping first (the order of the paper's vector).
     pub const fn new(b_nms_per_rad: f64, k_nm_per_rad: f64) -> Self {
         Self {
             b_nms_per_rad,
@@ -26,6 +29,7 @@ impl Impedance {
         self.b_nms_per_rad * rate_rad_s + self.k_nm_per_rad * angle_rad
     }
 
+    /// Both entries are finite (neither NaN nor infinite).
     pub fn is_finite(&self) -> bool {
         self.b_nms_per_rad.is_finite() && self.k_nm_per_rad.is_finite()
     }

@@ -16,6 +16,8 @@
 //! - [`located`]: [`located::Located`], the one `file:line:col: key: message` error of the
 //!   workspace's TOML readers.
 
+#![warn(missing_docs)]
+
 mod bounded;
 mod clamp;
 pub mod controller;

@@ -9,16 +9,22 @@ use crate::sim::{Sample, SimResult};
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
 #[error("needs start_s <= end_s, got [{start_s}, {end_s}]")]
 pub struct WindowError {
+    /// The window's start, s.
     pub start_s: f64,
+    /// The window's end, s.
     pub end_s: f64,
 }
 
 /// A named window on t_k: [start, end) or [start, end].
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Window {
+    /// The name results report it under (`P1`, `Q2`, ...).
     pub name: String,
+    /// First t_k inside, s.
     pub start_s: f64,
+    /// End on t_k, s; inside only if `end_inclusive`.
     pub end_s: f64,
+    /// `[start, end]` rather than `[start, end)` (the last window of a run includes t_N).
     pub end_inclusive: bool,
 }
 
@@ -26,6 +32,7 @@ pub struct Window {
 const EDGE_TOL_S: f64 = 1e-9;
 
 impl Window {
+    /// `[start_s, end_s)`.
     pub fn half_open(name: &str, start_s: f64, end_s: f64) -> Self {
         Self {
             name: name.to_string(),
@@ -35,6 +42,7 @@ impl Window {
         }
     }
 
+    /// `[start_s, end_s]`.
     pub fn closed(name: &str, start_s: f64, end_s: f64) -> Self {
         Self {
             name: name.to_string(),
@@ -44,6 +52,8 @@ impl Window {
         }
     }
 
+    /// Whether sample time `t_s` is inside, with 1 ns of slack on both edges so that
+    /// t_k = k·Ts rounding never moves a sample across one.
     pub fn contains(&self, t_s: f64) -> bool {
         let after_start = t_s >= self.start_s - EDGE_TOL_S;
         let before_end = if self.end_inclusive {
@@ -54,6 +64,7 @@ impl Window {
         after_start && before_end
     }
 
+    /// Refuses a window whose end is before its start or that has a NaN edge.
     pub fn check(&self) -> Result<(), WindowError> {
         if self.start_s.is_nan() || self.end_s.is_nan() || self.end_s < self.start_s {
             return Err(WindowError {
@@ -68,7 +79,9 @@ impl Window {
 /// Mean and RMS of one quantity over a window (both 0 for an empty window).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
 pub struct Stats {
+    /// Arithmetic mean, in the quantity's unit.
     pub mean: f64,
+    /// Root mean square, in the quantity's unit.
     pub rms: f64,
 }
 
@@ -90,33 +103,52 @@ impl Stats {
     }
 }
 
+/// The spec §5 statistics of one window (field names are the results' column names).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct WindowMetrics {
+    /// The window's name (`all` for the whole run).
     pub name: String,
+    /// As [`Window::start_s`].
     pub start_s: f64,
+    /// As [`Window::end_s`].
     pub end_s: f64,
+    /// As [`Window::end_inclusive`].
     pub end_inclusive: bool,
+    /// Samples inside the window (0: every statistic is 0).
     pub samples: usize,
+    /// tau_H = Theta_H·Z_H, the human's intent torque, N·m.
     pub tau_h_nm: Stats,
+    /// tau_A = Theta_A·Z_A, the automation's intent torque, N·m.
     pub tau_a_nm: Stats,
+    /// d = |tau_H - tau_A|, N·m.
     pub differential_torque_nm: Stats,
+    /// The human's interaction torque K_H (th_H - th_S) + B_H (dth_H - thd_S), N·m.
     pub tau_h_int_nm: Stats,
+    /// The automation's interaction torque, N·m.
     pub tau_a_int_nm: Stats,
+    /// K_A/(K_A+K_H) (see [`authority_share`]), dimensionless.
     pub authority_share: Stats,
+    /// The automation's damping B_A, N·m·s/rad.
     pub b_a: Stats,
+    /// The automation's stiffness K_A, N·m/rad.
     pub k_a: Stats,
+    /// The human's stiffness K_H, N·m/rad.
     pub k_h: Stats,
+    /// The wheel angle th_S, rad.
     pub theta_s_rad: Stats,
 }
 
+/// The metrics of one run.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Metrics {
+    /// The scenario's name.
     pub scenario: String,
     /// "all" first, then the requested windows in order.
     pub windows: Vec<WindowMetrics>,
 }
 
 impl Metrics {
+    /// The window called `name`, if it was requested (`all` always is).
     pub fn window(&self, name: &str) -> Option<&WindowMetrics> {
         self.windows.iter().find(|w| w.name == name)
     }

@@ -41,7 +41,9 @@ impl WheelParams {
 /// Wheel angle and rate.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct WheelState {
+    /// Wheel angle, 0 at centre.
     pub angle_rad: f64,
+    /// Angular rate.
     pub rate_rad_s: f64,
 }
 

@@ -5,7 +5,9 @@ use crate::Impedance;
 /// A 1×2 regressor row [dth, th]: backward-difference rate and angle of a sampled intent.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct Regressor {
+    /// (th(j) - th(j-1)) / Ts.
     pub rate_rad_s: f64,
+    /// th(j).
     pub angle_rad: f64,
 }
 

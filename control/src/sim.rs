@@ -13,6 +13,7 @@ use crate::regressor::Regressor;
 use crate::scenario::{Scenario, ScenarioError};
 use crate::{Condition, Controller, CostTerms, Impedance, StepError};
 
+/// How [`simulate`] integrates, beyond the scenario itself.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct SimOptions {
     /// RK4 substep; Ts is split into round(Ts / substep) equal substeps (spec: 1 ms).
@@ -30,18 +31,32 @@ impl Default for SimOptions {
     }
 }
 
+/// Why [`simulate`] stopped without a result.
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum SimError {
+    /// The scenario failed validation.
     #[error(transparent)]
     Scenario(#[from] ScenarioError),
+    /// `SimOptions::substep_s` is not finite and positive (the value given).
     #[error("substep_s must be finite and > 0, got {0}")]
     Substep(f64),
+    /// The controller step at sample `k` failed.
     #[error("controller step {k}: {source}")]
-    Step { k: usize, source: StepError },
+    Step {
+        /// The sample index.
+        k: usize,
+        /// Why the step failed.
+        source: StepError,
+    },
     /// The held impedances make the wheel so stiff that RK4 would need more than
     /// `MAX_SUBSTEPS_PER_TS` substeps over one Ts to stay stable.
     #[error("step {k}: wheel too stiff to integrate (needs {needed} RK4 substeps per Ts)")]
-    TooStiff { k: usize, needed: f64 },
+    TooStiff {
+        /// The sample index of the interval.
+        k: usize,
+        /// Substeps per Ts it would need.
+        needed: f64,
+    },
 }
 
 /// Largest |eigenvalue| × h allowed for a substep; RK4's stability limit is about 2.8, and
@@ -53,27 +68,44 @@ pub const MAX_SUBSTEPS_PER_TS: usize = 100_000;
 /// Diagnostics of the controller step computed at t_k (absent for fixed runs and k = N).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct StepDiagnostics {
+    /// As [`crate::StepOutput::cost`].
     pub cost: CostTerms,
+    /// As [`crate::StepOutput::active_set_size`].
     pub active_set_size: usize,
+    /// As [`crate::StepOutput::iterations`].
     pub iterations: usize,
+    /// As [`crate::StepOutput::converged`].
     pub converged: bool,
+    /// As [`crate::StepOutput::unconstrained_first_block`].
     pub unconstrained_first_block: Impedance,
+    /// As [`crate::StepOutput::alt_solver_cost`].
     pub alt_solver_cost: Option<f64>,
+    /// As [`crate::StepOutput::alt_z_a_next`].
     pub alt_z_a_next: Option<Impedance>,
 }
 
 /// One reported sample k at t_k = k Ts.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Sample {
+    /// The sample index, 0 … N.
     pub k: usize,
+    /// t_k = k·Ts, s.
     pub t_s: f64,
+    /// The automation's damping B_A(k), N·m·s/rad.
     pub b_a: f64,
+    /// The automation's stiffness K_A(k), N·m/rad.
     pub k_a: f64,
+    /// The human's damping B_H(k), N·m·s/rad.
     pub b_h: f64,
+    /// The human's stiffness K_H(k), N·m/rad.
     pub k_h: f64,
+    /// The human's intent angle th_H(t_k), rad.
     pub theta_h_rad: f64,
+    /// The automation's intent angle th_A(t_k), rad.
     pub theta_a_rad: f64,
+    /// The wheel angle th_S(t_k), rad.
     pub theta_s_rad: f64,
+    /// The wheel rate thd_S(t_k), rad/s.
     pub omega_s_rad_s: f64,
     /// Theta_H(k)·Z_H(k): the intent torque the cost uses.
     pub tau_h_nm: f64,
@@ -83,23 +115,29 @@ pub struct Sample {
     pub d_nm: f64,
     /// Gamma_A(k) = (Z_A(k) - a~ Z_A(k-1))/b~; 0 at k = 0 (no step produced Z_A(0)).
     pub gamma_b: f64,
+    /// Gamma_A(k)'s stiffness entry (as `gamma_b`).
     pub gamma_k: f64,
     /// K_H (th_H - th_S) + B_H (dth_H - thd_S), analytic intent rate.
     pub tau_h_int_nm: f64,
     /// K_A (th_A - th_S) + B_A (dth_A - thd_S).
     pub tau_a_int_nm: f64,
+    /// The controller step computed at t_k.
     pub step: Option<StepDiagnostics>,
 }
 
+/// Everything one [`simulate`] run reports.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct SimResult {
+    /// The scenario's name.
     pub scenario: String,
+    /// The controller period Ts, s.
     pub ts_s: f64,
     /// RK4 substeps per Ts from `SimOptions::substep_s` (100 for the spec's 1 ms).
     pub substeps_per_ts: usize,
     /// Most substeps any interval actually used: more than `substeps_per_ts` only where the
     /// held impedances made the base substep unstable (never in the paper's runs).
     pub max_substeps_per_ts: usize,
+    /// Samples k = 0 … N, in order.
     pub samples: Vec<Sample>,
 }
 

@@ -20,33 +20,50 @@ pub struct IntentError {
 pub enum Intent {
     /// offset + amplitude sin(2π t / period + phase).
     Sine {
+        /// Peak deviation from the offset.
         amplitude_rad: f64,
+        /// One period, > 0.
         period_s: f64,
+        /// Phase at t = 0.
         phase_rad: f64,
+        /// Centre angle.
         offset_rad: f64,
     },
     /// `before_rad` for t < time_s, `after_rad` from time_s on. The rate is taken as 0
     /// everywhere (the impulse at the jump is not representable; the sampled regressor still
     /// sees the jump through its backward difference).
     Step {
+        /// When the angle jumps.
         time_s: f64,
+        /// The angle before.
         before_rad: f64,
+        /// The angle from `time_s` on.
         after_rad: f64,
     },
     /// `from_rad` until start_s, linear to `to_rad` at end_s, held after.
     Ramp {
+        /// When the ramp starts.
         start_s: f64,
+        /// When it reaches `to_rad` (> `start_s`).
         end_s: f64,
+        /// The angle up to `start_s`.
         from_rad: f64,
+        /// The angle from `end_s` on.
         to_rad: f64,
     },
     /// Piecewise-linear through (t_s, angle_rad) points (strictly increasing t), held outside.
-    Table { points: Vec<(f64, f64)> },
+    Table {
+        /// `(t_s, angle_rad)`, at least one, t strictly increasing.
+        points: Vec<(f64, f64)>,
+    },
     /// A single-period sine steer (left then right, the steering pattern of a lane change):
     /// amplitude sin(2π (t - start_s) / duration_s) on [start_s, start_s + duration_s], else 0.
     LaneChange {
+        /// When the manoeuvre starts.
         start_s: f64,
+        /// Its length (one sine period), > 0.
         duration_s: f64,
+        /// Peak steer angle (positive: the first half steers positive).
         amplitude_rad: f64,
     },
 }
@@ -62,6 +79,7 @@ impl Intent {
         }
     }
 
+    /// th(t), rad, for any t.
     pub fn angle_rad(&self, t_s: f64) -> f64 {
         match self {
             Intent::Sine {
@@ -111,6 +129,8 @@ impl Intent {
         }
     }
 
+    /// The analytic rate dth/dt at t, rad/s (a step's jump is not representable: its rate is
+    /// 0 everywhere; at a ramp's corners it is 0).
     pub fn rate_rad_s(&self, t_s: f64) -> f64 {
         match self {
             Intent::Sine {
@@ -267,9 +287,12 @@ fn table_eval(points: &[(f64, f64)], t_s: f64) -> (f64, f64) {
 pub enum AutomationIntent {
     /// th_A(t) = c th_H(t): c = +1 cooperative, -1 non-cooperative.
     ScaledHuman {
+        /// The scale factor.
         c: f64,
     },
+    /// th_A(t) is an intent of its own.
     Own {
+        /// The automation's intent.
         intent: Intent,
     },
 }

@@ -26,21 +26,33 @@ use crate::metrics::Window;
 use crate::plant::WheelParams;
 use crate::{Condition, Controller, ControllerConfig, Impedance};
 
+/// Why a scenario could not be read, changed or run.
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum ScenarioError {
     /// A TOML problem, located: `file:line:col: key: message`.
     #[error(transparent)]
     At(#[from] Located),
+    /// [`Scenario::set_param`] got a name not in [`PARAM_NAMES`] (the name given).
     #[error("unknown parameter `{0}` (known: {known})", known = PARAM_NAMES.join(", "))]
     UnknownParam(String),
+    /// [`Scenario::set_param`] got a value the parameter cannot take.
     #[error("parameter `{name}` = {value}: {message}")]
     BadParam {
+        /// The parameter.
         name: String,
+        /// The value given.
         value: f64,
+        /// Why it was refused.
         message: String,
     },
+    /// [`Scenario::validate`] failed: the run would not be well defined.
     #[error("invalid scenario `{name}`: {message}")]
-    Invalid { name: String, message: String },
+    Invalid {
+        /// The scenario's name.
+        name: String,
+        /// What is wrong.
+        message: String,
+    },
 }
 
 /// Longest run accepted (the simulator keeps every sample in memory).
@@ -52,18 +64,26 @@ pub const PARAM_NAMES: &[&str] = &[
     "z_max_k",
 ];
 
+/// One run of the offline simulator, or the simulated human of a live daemon run.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Scenario {
+    /// The run's name (results and figures are keyed by it).
     pub name: String,
     /// Ts, Np, eps, lambda, alpha, beta, solver, z_max, iteration caps.
     pub controller: ControllerConfig,
     /// Controller steps N; samples k = 0..=N are reported.
     pub steps: usize,
+    /// The simulated wheel's inertias and damping.
     pub wheel: WheelParams,
+    /// th_H(t).
     pub human_intent: Intent,
+    /// th_A(t).
     pub automation_intent: AutomationIntent,
+    /// K_H(k), N·m/rad.
     pub k_h: Profile,
+    /// B_H(k), N·m·s/rad.
     pub b_h: Profile,
+    /// Adaptive or fixed Z_A.
     pub condition: Condition,
     /// Z_A(0), and the fixed impedance under `Condition::Fixed`.
     pub z_a0: Impedance,
@@ -72,6 +92,7 @@ pub struct Scenario {
 }
 
 impl Scenario {
+    /// The controller period Ts, s.
     pub fn ts_s(&self) -> f64 {
         self.controller.ts_s
     }
@@ -81,14 +102,17 @@ impl Scenario {
         k as f64 * self.controller.ts_s
     }
 
+    /// th_H(t), rad.
     pub fn human_intent_rad(&self, t_s: f64) -> f64 {
         self.human_intent.angle_rad(t_s)
     }
 
+    /// The analytic rate dth_H/dt at t, rad/s.
     pub fn human_intent_rate_rad_s(&self, t_s: f64) -> f64 {
         self.human_intent.rate_rad_s(t_s)
     }
 
+    /// th_A(t), rad.
     pub fn automation_intent_rad(&self, t_s: f64) -> f64 {
         match &self.automation_intent {
             AutomationIntent::ScaledHuman { c } => c * self.human_intent.angle_rad(t_s),
@@ -96,6 +120,7 @@ impl Scenario {
         }
     }
 
+    /// The analytic rate dth_A/dt at t, rad/s.
     pub fn automation_intent_rate_rad_s(&self, t_s: f64) -> f64 {
         match &self.automation_intent {
             AutomationIntent::ScaledHuman { c } => c * self.human_intent.rate_rad_s(t_s),

@@ -5,6 +5,7 @@ use crate::metrics::Window;
 use crate::plant::WheelParams;
 use crate::{Condition, ControllerConfig, Impedance};
 
+/// The names of the paper's runs, in the order [`paper_runs`] returns them.
 pub const PAPER_RUN_NAMES: [&str; 12] = [
     "fig3_eps0.1",
     "fig3_eps0",

@@ -5,18 +5,38 @@ use serde::Serialize;
 /// What is wrong with a profile (entries counted from 0).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ProfileError {
+    /// No entries: the profile would have no value at k = 0.
     #[error("profile must have at least one entry")]
     Empty,
+    /// The first entry starts after step 0 / time 0.
     #[error("the first entry must start at step 0 (or time 0)")]
     LateStart,
+    /// An impedance value that is negative or not finite.
     #[error("entry {entry}: value must be finite and >= 0, got {value}")]
-    Value { entry: usize, value: f64 },
+    Value {
+        /// The entry's index.
+        entry: usize,
+        /// Its value.
+        value: f64,
+    },
+    /// A `from_s` that is NaN or infinite.
     #[error("entry {entry}: from_s must be finite")]
-    FromS { entry: usize },
+    FromS {
+        /// The entry's index.
+        entry: usize,
+    },
+    /// Switch points not strictly increasing.
     #[error("entry {entry}: switch points must increase strictly")]
-    NotIncreasing { entry: usize },
+    NotIncreasing {
+        /// The first entry out of order.
+        entry: usize,
+    },
+    /// Step- and time-based entries in one profile (their order would depend on Ts).
     #[error("entry {entry}: do not mix from_step and from_s in one profile")]
-    Mixed { entry: usize },
+    Mixed {
+        /// The first entry of the other kind.
+        entry: usize,
+    },
 }
 
 /// Where an entry starts: at a step index, or at a time (resolved with the scenario's Ts, so a
@@ -24,7 +44,9 @@ pub enum ProfileError {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Switch {
+    /// From step k on.
     Step(usize),
+    /// From the first t_k at or after this time, s.
     Time(f64),
 }
 
@@ -39,19 +61,24 @@ impl Switch {
     }
 }
 
+/// One piece of a [`Profile`]: `value` from `from` on, until the next entry.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ProfileEntry {
+    /// Where it starts.
     pub from: Switch,
+    /// The impedance value (N·m/rad for K_H, N·m·s/rad for B_H), finite, >= 0.
     pub value: f64,
 }
 
 /// A piecewise-constant profile; the first entry must start at step 0 / time ≤ 0.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Profile {
+    /// The pieces, in increasing start order.
     pub entries: Vec<ProfileEntry>,
 }
 
 impl Profile {
+    /// `value` at every step.
     pub fn constant(value: f64) -> Self {
         Self {
             entries: vec![ProfileEntry {

@@ -37,7 +37,7 @@ impl<S: DriverSet> LoopCore<S> {
             trial_id: self.trial.map_or(-1, |t| t.id),
             condition: self.ctl.condition,
         };
-        self.shared.outputs.push_event(rec, self.wait_outputs);
+        self.out.event(rec);
     }
 
     /// Feeds an event to the state machine; publishes the transition (and a trial end when it
@@ -109,7 +109,7 @@ impl<S: DriverSet> LoopCore<S> {
             id,
         });
         self.timeline.trial_start_s = Some(self.now_s);
-        self.sim_human_in_trial = false;
+        self.world_in.trial_started();
         self.emit(LoopEvent::TrialStart {
             condition: self.ctl.condition,
         });
@@ -129,7 +129,8 @@ impl<S: DriverSet> LoopCore<S> {
 
     /// One trial command from the bus: act on it (or not) and answer it.
     pub(super) fn apply_command(&mut self, mut cmd: LoopCommand) {
-        self.push_applied(InputChannel::TrialCmd, cmd.seq, cmd.recv_utime);
+        self.out
+            .journal(self.tick, InputChannel::TrialCmd, cmd.seq, cmd.recv_utime);
         let kind = match cmd.verdict {
             Ok(k) => k,
             Err((reason, why)) => {

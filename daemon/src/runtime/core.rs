@@ -25,16 +25,14 @@ use hsc_drivers::{DriverSet, EncoderReading, Motor};
 
 use super::clock::ClockMode;
 use super::events::LoopEvent;
-use super::intent::{IntentValue, Timeline, value_at};
-use super::io::{
-    AppliedRecord, COMMANDS_PER_TICK, InputChannel, IntentSample, RoadSample, Shared,
-    SimHumanSample, StatusRecord, WheelRecord,
-};
+use super::intent::{IntentValue, Intents, Timeline, value_at};
+use super::io::{COMMANDS_PER_TICK, InputChannel, IntentSample, Shared, StatusRecord, WheelRecord};
 use super::params::LoopParams;
 use super::realtime::RealtimeReport;
+use super::road::WorldInputs;
 use super::sim_hook::{SimWorld, WorldHook};
 use super::stats::TimingStats;
-use super::world::Track;
+use super::telemetry::Telemetry;
 use crate::bus::codes;
 use crate::config::{Config, HumanSource};
 use crate::fault::{FaultKind, FaultSet};
@@ -99,13 +97,12 @@ pub struct LoopCore<S: DriverSet> {
     pub(super) timeline: Timeline,
     pub(super) trial: Option<Trial>,
     pub(crate) ctl: ControlState,
-    pub(super) human: Option<IntentSample>,
-    pub(super) automation: Option<IntentSample>,
+    /// The intents in use (`intent.rs`).
+    pub(super) intents: Intents,
     pub(super) preview_h: Vec<f64>,
     pub(super) preview_a: Vec<f64>,
-    /// Manual clock ([`ClockMode::Manual`]): outputs apply back-pressure instead of dropping,
-    /// input ages are daemon time.
-    pub(super) wait_outputs: bool,
+    /// The outputs toward the publisher, in the clock's mode (`telemetry.rs`).
+    pub(super) out: Telemetry,
     /// The simulated world behind `drivers` (None on hardware): stepped once per tick.
     pub(super) world: Option<WorldHook<S>>,
     pub(super) tick: u64,
@@ -125,22 +122,12 @@ pub struct LoopCore<S: DriverSet> {
     pub(super) shut_down: bool,
     /// `--lockstep`: the wall-clock wait for a covering intent (see `lockstep.rs`).
     pub(super) lockstep: Option<std::time::Duration>,
-    /// Loop time each agent's current intent was taken in (its age on the manual clock).
-    pub(super) human_taken_s: f64,
-    pub(super) automation_taken_s: f64,
     /// The seq of the next HSC_EVENT / HSC_STATUS record (given here, not by the publisher, so
     /// that a record dropped on a full queue leaves a gap on the bus).
     pub(crate) event_seq: i64,
     pub(crate) status_seq: i64,
     /// The driving world's inputs (`world.rs`, `road.rs`).
-    pub(super) road: Track<RoadSample>,
-    pub(super) sim_human: Track<SimHumanSample>,
-    /// This lockstep trial has taken an HSC_SIM_HUMAN in (from then on it waits for them).
-    pub(super) sim_human_in_trial: bool,
-    /// Road torque added on the last tick and whether it was stale (status).
-    pub(super) road_status: (f64, bool),
-    /// The simulated human followed HSC_SIM_HUMAN on the last tick; or its message was stale.
-    pub(super) sim_status: (bool, bool),
+    pub(super) world_in: WorldInputs,
     /// `--lockstep-hold`: outside a trial the loop does not tick by itself (`lockstep.rs`).
     pub(super) hold: bool,
     /// A replay only (`crate::replay`): the seq of a CMD_ESTOP whose flag the recorded loop
@@ -151,13 +138,6 @@ pub struct LoopCore<S: DriverSet> {
     /// A held loop running to a CMD_PING's time: (target loop ns, the PING's seq and code),
     /// answered on the tick that reaches it.
     pub(super) advance: Option<(u64, i64, i8)>,
-    /// A human intent was taken in during this run (lockstep then waits for one at every
-    /// sample, also after a reset cleared the last one).
-    pub(super) human_seen: bool,
-    /// The tick telemetry decimation counts from (wheel states every N ticks, statuses):
-    /// 0, or under lockstep the tick of the last world reset, so what is published of a
-    /// trial does not depend on the tick it started on.
-    pub(super) telemetry_origin: u64,
 }
 
 impl<S: DriverSet> LoopCore<S> {
@@ -174,7 +154,6 @@ impl<S: DriverSet> LoopCore<S> {
         shared: Arc<Shared>,
         epoch_utime: i64,
     ) -> Self {
-        let wait_outputs = params.clock.is_manual();
         let np = params.np;
         let window = (params.status_every_ticks as usize).max(1);
         let z0 = params.z_a_initial;
@@ -189,6 +168,12 @@ impl<S: DriverSet> LoopCore<S> {
             human_preview_held: false,
             automation_preview_held: false,
         };
+        let out = Telemetry::new(
+            shared.clone(),
+            params.clock,
+            params.wheel_decimation,
+            params.status_every_ticks,
+        );
         Self {
             timing: TimingStats::new(window, params.late_limit_ns),
             timeline: Timeline {
@@ -206,11 +191,10 @@ impl<S: DriverSet> LoopCore<S> {
             scenario,
             trial: None,
             ctl,
-            human: None,
-            automation: None,
+            intents: Intents::default(),
             preview_h: vec![0.0; np + 1],
             preview_a: vec![0.0; np + 1],
-            wait_outputs,
+            out,
             world: None,
             tick: 0,
             now_ns: 0,
@@ -229,21 +213,13 @@ impl<S: DriverSet> LoopCore<S> {
             realtime: RealtimeReport::default(),
             shut_down: false,
             lockstep: None,
-            human_taken_s: 0.0,
-            automation_taken_s: 0.0,
             event_seq: 0,
             status_seq: 0,
-            road: Track::default(),
-            sim_human: Track::default(),
-            sim_human_in_trial: false,
-            road_status: (0.0, false),
-            sim_status: (false, false),
+            world_in: WorldInputs::default(),
             hold: false,
             replay_estop_after_commands: None,
             held_command: None,
             advance: None,
-            human_seen: false,
-            telemetry_origin: 0,
         }
     }
 
@@ -254,7 +230,7 @@ impl<S: DriverSet> LoopCore<S> {
 
     /// The clock the loop runs on is of `mode` (set by `run_loop` from its clock).
     pub fn set_clock_mode(&mut self, mode: ClockMode) {
-        self.wait_outputs = mode.is_manual();
+        self.out.set_mode(mode);
     }
 
     /// The simulated world, if there is one.
@@ -394,8 +370,7 @@ impl<S: DriverSet> LoopCore<S> {
         // 6. motor, world, telemetry
         let applied_nm = self.drive_motor(&out);
         self.step_world();
-        let since_origin = tick.saturating_sub(self.telemetry_origin);
-        if since_origin % self.p.wheel_decimation == 0 {
+        if self.out.wheel_due(tick) {
             let rec = WheelRecord {
                 tick,
                 scheduled_ns,
@@ -412,9 +387,9 @@ impl<S: DriverSet> LoopCore<S> {
                 fault_bits: self.fault_bits(),
                 limiter_bits: codes::limiter_bits(out.flags),
             };
-            self.shared.outputs.push_wheel(rec, self.wait_outputs);
+            self.out.wheel(rec);
         }
-        if since_origin % self.p.status_every_ticks == 0 {
+        if self.out.status_due(tick) {
             self.push_status(actual_ns);
         }
     }
@@ -446,10 +421,10 @@ impl<S: DriverSet> LoopCore<S> {
         // A CMD_ESTOP is journalled as the trial command it is, when the loop answers it; the
         // flag's own record says when it acted (a replay raises it at that tick).
         let why = if inputs.estop_via_command.load(Ordering::Acquire) {
-            self.push_applied(InputChannel::EStopFlag, seq, 0);
+            self.out.journal(self.tick, InputChannel::EStopFlag, seq, 0);
             crate::bus::TRIAL_CMD
         } else {
-            self.push_applied(InputChannel::EStop, seq, 0);
+            self.out.journal(self.tick, InputChannel::EStop, seq, 0);
             crate::bus::ESTOP
         };
         self.handle_event(Event::EStop, why);
@@ -465,15 +440,18 @@ impl<S: DriverSet> LoopCore<S> {
             return;
         }
         if let Some(m) = newest_h {
-            self.push_applied(InputChannel::HumanIntent, m.seq, m.recv_utime);
-            self.human = Some(m);
-            self.human_taken_s = self.now_s;
-            self.human_seen = true;
+            self.out
+                .journal(self.tick, InputChannel::HumanIntent, m.seq, m.recv_utime);
+            self.intents.take_human(m, self.now_s);
         }
         if let Some(m) = newest_a {
-            self.push_applied(InputChannel::AutomationIntent, m.seq, m.recv_utime);
-            self.automation = Some(m);
-            self.automation_taken_s = self.now_s;
+            self.out.journal(
+                self.tick,
+                InputChannel::AutomationIntent,
+                m.seq,
+                m.recv_utime,
+            );
+            self.intents.take_automation(m, self.now_s);
         }
     }
 
@@ -511,7 +489,7 @@ impl<S: DriverSet> LoopCore<S> {
                 held: false,
             },
         };
-        (at(&self.human), at(&self.automation))
+        (at(self.intents.human()), at(self.intents.automation()))
     }
 
     /// Z_H at controller sample `k` (or now, outside a trial).
@@ -524,30 +502,19 @@ impl<S: DriverSet> LoopCore<S> {
                 self.p.grip_b_nms_per_rad,
                 self.p.grip.k_h_from_force(self.grip_n).max(0.0),
             ),
-            HumanSource::Intent => self.human.and_then(|m| m.z_h).unwrap_or_default(),
+            HumanSource::Intent => self.intents.z_h().unwrap_or_default(),
         }
     }
 
-    /// Age of the oldest intent the torque depends on: theta_A always, and under the adaptive
-    /// condition also the human intent (Z_A is computed from it). Never negative (a message can
-    /// arrive after the tick it is stamped against was due); +inf when never received. On the
-    /// manual clock loop time is not wall time, so the age is the loop time since the intent
-    /// was taken in (daemon time), not since the bus received it.
+    /// Age of the oldest intent the torque depends on ([`Intents::age_s`]): with the human's
+    /// under the adaptive condition inside a trial; 0 with a scenario (it is the intent).
     fn intent_age_s(&self) -> f64 {
         if self.scenario.is_some() {
             return 0.0;
         }
-        let age = |m: &Option<IntentSample>, taken_s: f64| match m {
-            Some(_) if self.wait_outputs => (self.now_s - taken_s).max(0.0),
-            Some(m) => (self.now_s - self.timeline.loop_time_s(m.recv_utime)).max(0.0),
-            None => f64::INFINITY,
-        };
-        let a = age(&self.automation, self.automation_taken_s);
-        if self.ctl.condition == Condition::Adaptive && self.trial.is_some() {
-            a.max(age(&self.human, self.human_taken_s))
-        } else {
-            a
-        }
+        let with_human = self.ctl.condition == Condition::Adaptive && self.trial.is_some();
+        self.intents
+            .age_s(self.now_s, self.out.manual(), &self.timeline, with_human)
     }
 
     /// Controller sample the current tick belongs to (0 outside a trial).
@@ -556,19 +523,10 @@ impl<S: DriverSet> LoopCore<S> {
             .map_or(0, |t| (self.tick - t.start_tick) / self.p.ticks_per_ts)
     }
 
-    pub(super) fn push_applied(&self, channel: InputChannel, seq: i64, recv_utime: i64) {
-        let rec = AppliedRecord {
-            tick: self.tick,
-            channel,
-            seq,
-            recv_utime,
-        };
-        self.shared.outputs.push_applied(rec, self.wait_outputs);
-    }
-
     pub(super) fn push_status(&mut self, actual_ns: u64) {
         let c = self.safety.counters();
-        let (road_age_s, sim_human_age_s) = self.world_ages_s();
+        let (road_age_s, sim_human_age_s) = self.world_in.ages_s(self.p.road_from_bus, self.now_s);
+        let world = self.world_in.status();
         let seq = self.status_seq;
         // Numbered whether or not the queue takes it: a dropped status is a gap in seq.
         self.status_seq += 1;
@@ -589,14 +547,14 @@ impl<S: DriverSet> LoopCore<S> {
             human_preview_held: self.ctl.human_preview_held,
             automation_preview_held: self.ctl.automation_preview_held,
             realtime_flags: self.realtime.flags(),
-            road_torque_nm: self.road_status.0,
+            road_torque_nm: world.road_torque_nm,
             road_age_s,
-            road_stale: self.road_status.1,
-            sim_human_active: self.sim_status.0,
-            sim_human_stale: self.sim_status.1,
+            road_stale: world.road_stale,
+            sim_human_active: world.sim_human_active,
+            sim_human_stale: world.sim_human_stale,
             sim_human_age_s,
         };
-        self.shared.outputs.push_status(rec, self.wait_outputs);
+        self.out.status(rec);
     }
 
     /// Zero torque, motor disabled, a last status. Idempotent; also run on drop.

@@ -84,6 +84,85 @@ pub fn value_at(msg: &IntentSample, origin_s: f64, t_s: f64) -> IntentValue {
     }
 }
 
+/// The newest intent of each agent the loop took in, and the loop time it took each in (its
+/// age on the manual clock). A part of `LoopCore`.
+#[derive(Debug, Clone, Copy, Default)]
+pub(super) struct Intents {
+    human: Option<IntentSample>,
+    automation: Option<IntentSample>,
+    human_taken_s: f64,
+    automation_taken_s: f64,
+    /// A human intent was taken in during this run (lockstep then waits for one at every
+    /// sample, also after a reset cleared the last one).
+    human_seen: bool,
+}
+
+impl Intents {
+    /// The human intent in use.
+    pub(super) fn human(&self) -> &Option<IntentSample> {
+        &self.human
+    }
+
+    /// The automation intent in use.
+    pub(super) fn automation(&self) -> &Option<IntentSample> {
+        &self.automation
+    }
+
+    /// A human intent was ever taken in.
+    pub(super) fn human_seen(&self) -> bool {
+        self.human_seen
+    }
+
+    /// Z_H the human intent carries (the simulated human's), if any.
+    pub(super) fn z_h(&self) -> Option<hsc_control::Impedance> {
+        self.human.and_then(|m| m.z_h)
+    }
+
+    /// `m` is the human intent from loop time `now_s` on.
+    pub(super) fn take_human(&mut self, m: IntentSample, now_s: f64) {
+        self.human = Some(m);
+        self.human_taken_s = now_s;
+        self.human_seen = true;
+    }
+
+    /// `m` is the automation intent from loop time `now_s` on.
+    pub(super) fn take_automation(&mut self, m: IntentSample, now_s: f64) {
+        self.automation = Some(m);
+        self.automation_taken_s = now_s;
+    }
+
+    /// Forgets both intents (a lockstep world reset); `human_seen` stays.
+    pub(super) fn forget(&mut self) {
+        self.human = None;
+        self.automation = None;
+    }
+
+    /// Age at loop time `now_s` of the oldest intent the torque depends on: theta_A always,
+    /// and the human intent too when `with_human` (Z_A is computed from it). Never negative (a
+    /// message can arrive after the tick it is stamped against was due); +inf when never
+    /// received. On the manual clock (`manual`) loop time is not wall time, so the age is the
+    /// loop time since the intent was taken in (daemon time), not since the bus received it.
+    pub(super) fn age_s(
+        &self,
+        now_s: f64,
+        manual: bool,
+        timeline: &Timeline,
+        with_human: bool,
+    ) -> f64 {
+        let age = |m: &Option<IntentSample>, taken_s: f64| match m {
+            Some(_) if manual => (now_s - taken_s).max(0.0),
+            Some(m) => (now_s - timeline.loop_time_s(m.recv_utime)).max(0.0),
+            None => f64::INFINITY,
+        };
+        let a = age(&self.automation, self.automation_taken_s);
+        if with_human {
+            a.max(age(&self.human, self.human_taken_s))
+        } else {
+            a
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

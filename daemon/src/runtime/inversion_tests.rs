@@ -91,8 +91,8 @@ fn the_loop_ticks_on_while_every_bus_end_is_held_for_100_ms() {
     // have made the first one last the whole 100 ms.
     assert!(ticks >= 10, "only {ticks} ticks in 100 ms");
     assert!(worst < Duration::from_millis(50), "a tick took {worst:?}");
-    assert_eq!(core.automation.map(|m| m.seq), Some(5));
-    assert_eq!(core.human.map(|m| m.seq), Some(6));
+    assert_eq!(core.intents.automation().map(|m| m.seq), Some(5));
+    assert_eq!(core.intents.human().map(|m| m.seq), Some(6));
     let events: Vec<_> = std::iter::from_fn(|| shared.outputs.events.pop()).collect();
     assert!(
         events

@@ -216,14 +216,12 @@ impl<S: DriverSet> LoopCore<S> {
         };
         rig.reset_to_rest();
         self.velocity.reset();
-        self.telemetry_origin = self.tick;
-        self.human = None;
-        self.automation = None;
+        self.out.restart_decimation(self.tick);
+        self.intents.forget();
         // ... and the driving world's messages held from the trial before (its last road torque
         // was still applied, fading, while the next trial armed): a replay of a later trial
         // starts from this state without the run before it.
-        self.road = super::world::Track::default();
-        self.sim_human = super::world::Track::default();
+        self.world_in.forget();
     }
 
     /// Lockstep is on and this tick starts a controller sample of a trial driven by bus intents.
@@ -251,8 +249,8 @@ impl<S: DriverSet> LoopCore<S> {
             m.as_ref()
                 .is_some_and(|m| covers(m, &self.timeline, t_k, self.p.np))
         };
-        let need_human = self.ctl.condition == Condition::Adaptive || self.human_seen;
-        ok(&self.automation) && (!need_human || ok(&self.human))
+        let need_human = self.ctl.condition == Condition::Adaptive || self.intents.human_seen();
+        ok(self.intents.automation()) && (!need_human || ok(self.intents.human()))
     }
 
     /// Waits (polling, wall clock bounded by the timeout) until this tick's inputs are there —

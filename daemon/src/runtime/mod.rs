@@ -44,6 +44,7 @@ mod seq_gap_tests;
 pub mod sim_hook;
 pub mod spsc;
 pub mod stats;
+mod telemetry;
 #[cfg(test)]
 mod test_core;
 pub mod thread;

@@ -69,8 +69,8 @@ impl<S: DriverSet> LoopCore<S> {
                 }
                 (value_at(m, origin, at(-1)).angle_rad, out[0])
             };
-            (th_h_prev, th_h_k) = fill(&self.human, &mut self.preview_h, &mut held_h);
-            (th_a_prev, th_a_k) = fill(&self.automation, &mut self.preview_a, &mut held_a);
+            (th_h_prev, th_h_k) = fill(self.intents.human(), &mut self.preview_h, &mut held_h);
+            (th_a_prev, th_a_k) = fill(self.intents.automation(), &mut self.preview_a, &mut held_a);
         }
         self.ctl.human_preview_held = held_h;
         self.ctl.automation_preview_held = held_a;
@@ -124,7 +124,7 @@ impl<S: DriverSet> LoopCore<S> {
             solver: self.ctl.solver,
             trial_id: self.trial.map_or(-1, |t| t.id),
         };
-        self.shared.outputs.push_authority(rec, self.wait_outputs);
+        self.out.authority(rec);
         self.ctl.z_a_next = z_next;
     }
 }

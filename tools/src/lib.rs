@@ -1,4 +1,7 @@
-//! Experimenter CLIs: hsc-sim, hsc-intent, hsc-log, hsc-trial, hsc-spy.
+//! The bus tools: hsc-intent, hsc-log, hsc-trial, hsc-spy, over shared library modules (the
+//! schema decoder, session bundles). The offline simulator is the package `hsc-sim`
+//! (tools/sim), the rig tools (hsc-bridge-emu, hsc-calibrate) `hsc-rig-tools` (tools/rig), the
+//! figures `hsc-figures` (tools/figures).
 //!
 //! Module map:
 //! - [`cli`]: the shape every tool shares (`--lcm-url`, `-v`/`-q` → tracing, exit codes, the
@@ -10,17 +13,13 @@
 //!   shared by `hsc-log` and `hsc-spy`.
 //! - [`spy`]: `hsc-spy`, lcm-spy style live monitoring (per-channel statistics, TUI, `--once
 //!   --json`, the official lcm-spy launcher).
-//! - [`emu`]: `hsc-bridge-emu`, the rig's microcontroller on a pseudo-terminal.
-//! - [`calibrate`]: `hsc-calibrate`, guided rig calibration writing the driver's calibration file.
 //! - [`bundle`]: session bundles (`bundle.json`: log, input journal, config, seeds, versions),
 //!   written by hsc-trial and `hsc-log record --bundle`, read by `hsc-replay`.
 //! - [`trial`]: `hsc-trial`, the experiment's protocol against hscd (counterbalancing, safety
 //!   envelope, logs, metrics, resume) and its report.
 
 pub mod bundle;
-pub mod calibrate;
 pub use hsc_cli as cli;
-pub mod emu;
 pub mod intent;
 pub mod log;
 pub mod schema;

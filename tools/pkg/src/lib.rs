@@ -36,8 +36,11 @@ pub fn binaries() -> Vec<Binary> {
         bin("hsc-log", hsc_tools::log::args::LogCli::command()),
         bin("hsc-spy", hsc_tools::spy::args::SpyCli::command()),
         bin("hsc-trial", hsc_tools::trial::args::TrialCli::command()),
-        bin("hsc-bridge-emu", hsc_tools::emu::run::Args::command()),
-        bin("hsc-calibrate", hsc_tools::calibrate::run::Args::command()),
+        bin("hsc-bridge-emu", hsc_rig_tools::emu::run::Args::command()),
+        bin(
+            "hsc-calibrate",
+            hsc_rig_tools::calibrate::run::Args::command(),
+        ),
         bin("hsc-drive", hsc_drive_tool::args::Cli::command()),
         bin("hsc-view", hsc_view_tool::args::Cli::command()),
         bin("hsc-replay", hsc_replay::cli::ReplayCli::command()),

@@ -3,9 +3,8 @@
 //! network namespace (`HSC_NETNS=1`, ttl=0; `scripts/test` makes it) and use their own ports.
 //!
 //! - [`hsc_intent`], [`hsc_log`], [`hsc_spy`], [`hsc_trial`]: the experimenter's bus tools,
-//!   against the official LCM where the issue asks for it (hsc-sim's tests are in tools/sim).
-//! - [`bridge_emu`], [`calibrate`]: the hardware bridge emulator and hsc-calibrate.
-//! - [`first_steps`]: the hardware guide's first commands, as written, on the emulator.
+//!   against the official LCM where the issue asks for it (hsc-sim's tests are in tools/sim, the
+//!   bridge emulator's and hsc-calibrate's in tools/rig).
 //! - [`hsc_log_formats`]: hsc-log's Parquet and MCAP exports against pyarrow, the Python
 //!   `mcap` reader and `jsonschema`.
 //! - [`trial_stats`]: hsc-trial report's statistics against scipy.
@@ -13,9 +12,6 @@
 //!
 //! Run one module: `cargo test -p hsc-tools --test it hsc_trial::`.
 
-mod bridge_emu;
-mod calibrate;
-mod first_steps;
 mod hsc_intent;
 mod hsc_log;
 mod hsc_log_formats;

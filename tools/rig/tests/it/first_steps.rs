@@ -18,10 +18,8 @@ const MARK: &str = "<!-- first-steps:";
 const LINK: &str = "/tmp/hsc-tty";
 
 fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .unwrap_or_else(|| panic!("tools/ has a parent"))
-        .to_path_buf()
+    // This package is tools/rig.
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
 }
 
 /// The command lines of the fenced block after the marker (comments and blank lines dropped).

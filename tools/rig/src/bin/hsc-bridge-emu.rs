@@ -1,10 +1,10 @@
-//! hsc-calibrate: guided rig calibration (see tools/docs/hardware.md).
+//! hsc-bridge-emu: plays the rig's microcontroller on a pseudo-terminal (see tools/docs/hardware.md).
 
 use std::process::ExitCode;
 
 use clap::Parser;
-use hsc_tools::calibrate::run::{Args, run};
-use hsc_tools::cli::{Exit, main_with};
+use hsc_cli::{Exit, main_with};
+use hsc_rig_tools::emu::run::{Args, run};
 
 fn main() -> ExitCode {
     main_with(|| {

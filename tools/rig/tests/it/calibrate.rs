@@ -10,7 +10,7 @@ use std::time::Duration;
 use hsc_drivers::hardware::HardwareCalibration;
 
 /// The two guided tests run real-time processes: one at a time.
-use crate::support::serial;
+use crate::support::{hscd_bin, serial};
 
 fn calibrate() -> Command {
     Command::new(env!("CARGO_BIN_EXE_hsc-calibrate"))
@@ -198,22 +198,6 @@ fn guided_rig_steps_recover_the_emulated_device() {
     // Untouched: what no step measures stays as it started.
     assert_eq!(got.encoder.counts_per_rev, 10_000);
     assert_eq!(got.motor.wheel_pulley_teeth, 72);
-}
-
-/// The workspace's hscd binary (built by `cargo build --workspace`, as scripts/test does).
-fn hscd_bin() -> std::path::PathBuf {
-    let exe = std::env::current_exe().unwrap_or_else(|e| panic!("current_exe: {e}"));
-    let bin = exe
-        .parent()
-        .and_then(Path::parent)
-        .map(|d| d.join("hscd"))
-        .unwrap_or_else(|| panic!("no target dir above {}", exe.display()));
-    assert!(
-        bin.exists(),
-        "{} is missing: build it first (`cargo build -p hsc-daemon --bin hscd`; scripts/test does)",
-        bin.display()
-    );
-    bin
 }
 
 #[test]

@@ -17,7 +17,7 @@ use hsc_drivers::{SimConfig, SimRig};
 use super::device::{Device, Note};
 use super::faults::{LinkFaultKind, ScheduledLinkFault, active};
 use super::pty::{Pty, relink};
-use crate::cli::{EXIT_CODES_HELP, InvalidInput, Verbosity};
+use hsc_cli::{EXIT_CODES_HELP, InvalidInput, Verbosity};
 
 /// Plays the rig's microcontroller on a pseudo-terminal (drivers/PROTOCOL.md), with the
 /// simulated wheel plant and human behind it and the device-side watchdog.

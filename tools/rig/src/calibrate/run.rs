@@ -12,7 +12,7 @@ use hsc_drivers::hardware::{HardwareCalibration, HardwareConfig, HardwareSet};
 
 use super::fit::fit_grip;
 use super::steps;
-use crate::cli::{EXIT_CODES_HELP, InvalidInput, Verbosity};
+use hsc_cli::{EXIT_CODES_HELP, InvalidInput, Verbosity};
 
 /// Calibrates the rig and writes the hardware driver's calibration file.
 #[derive(Debug, Parser)]

@@ -220,6 +220,7 @@ fn run<S: hsc_drivers::DriverSet>(
     let mut outputs = Vec::new();
     let mut fed = Vec::with_capacity(s.inputs.len());
     let mut next = s.inputs.iter().peekable();
+    let mut stamps = s.actual_ns.range(start..).peekable();
     for t in start..=last {
         while let Some(i) = next.next_if(|i| i.line.tick <= t) {
             if world.as_ref().is_some_and(|w| w.replaces(i)) {
@@ -257,7 +258,11 @@ fn run<S: hsc_drivers::DriverSet>(
                 });
             }
         }
-        let actual = s.actual_ns.get(&t).copied().unwrap_or(t * period);
+        // (Walked in tick order beside the loop: a map lookup per tick showed in the profile.)
+        let actual = match stamps.next_if(|(k, _)| **k <= t) {
+            Some((k, a)) if *k == t => *a,
+            _ => t * period,
+        };
         before_tick(&mut r, t);
         let n = outputs.len();
         r.tick(t, actual, &mut outputs);

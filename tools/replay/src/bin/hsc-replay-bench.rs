@@ -10,6 +10,9 @@ use anyhow::Context;
 use hsc_replay::counterfactual::{Variant, run_all};
 use hsc_replay::exec::{CommandChanges, execute};
 
+/// Seconds each bundle is replayed for, at least.
+const REPEAT_S: f64 = 0.5;
+
 fn main() -> ExitCode {
     hsc_cli::main_with(run)
 }
@@ -24,27 +27,38 @@ fn run() -> anyhow::Result<ExitCode> {
         .iter()
         .map(|b| hsc_replay::session::load(b).with_context(|| b.display().to_string()))
         .collect::<anyhow::Result<Vec<_>>>()?;
-    // 1. One core: every bundle replayed 3 times, the best time counted.
+    // 1. One core: every bundle replayed again and again for at least REPEAT_S (and 5 times),
+    // the best and the median time counted (a 2 s trial replays in milliseconds: one run is
+    // at the mercy of the scheduler on a shared machine).
     let mut ticks = 0u64;
     let mut best_s = 0.0;
     for s in &sessions {
         let cfg = s.config(s.bundle.seed)?;
         let period_s = cfg.tick_period_s();
-        let mut best = f64::INFINITY;
+        let mut times = Vec::new();
         let mut n = 0;
-        for _ in 0..3 {
+        let started = Instant::now();
+        while times.len() < 5 || started.elapsed().as_secs_f64() < REPEAT_S {
             let t = Instant::now();
             let ex = execute(s, &cfg, &CommandChanges::default())?;
-            best = best.min(t.elapsed().as_secs_f64());
+            times.push(t.elapsed().as_secs_f64());
             n = ex.ticks;
         }
+        times.sort_by(f64::total_cmp);
+        let best = times[0];
+        let median = times[times.len() / 2];
         println!(
-            "{}: {} ticks in {:.3} s: {:.0} ticks/s, {:.0}x real time (1 core)",
+            "{}: {} ticks, {} runs, best {:.4} s / median {:.4} s: {:.0} / {:.0} ticks/s, \
+             {:.0}x / {:.0}x real time (1 core)",
             s.dir.display(),
             n,
+            times.len(),
             best,
+            median,
             n as f64 / best,
-            n as f64 * period_s / best
+            n as f64 / median,
+            n as f64 * period_s / best,
+            n as f64 * period_s / median
         );
         ticks += n;
         best_s += best;
@@ -54,6 +68,33 @@ fn run() -> anyhow::Result<ExitCode> {
         ticks as f64 / best_s,
         ticks as f64 / best_s / 1000.0
     );
+    // 1b. A driving trial's counterfactual re-runs its world beside the loop: its speed, the
+    // bundle written and the metrics computed included (best of 5).
+    for s in sessions
+        .iter()
+        .filter(|s| hsc_replay::counterfactual::is_driving(s))
+    {
+        let cfg = s.config(s.bundle.seed)?;
+        let period_s = cfg.tick_period_s();
+        let tmp = std::env::temp_dir().join(format!("hsc-replay-bench-w{}", std::process::id()));
+        let mut best = f64::INFINITY;
+        let mut n = 0;
+        for _ in 0..5 {
+            let t = Instant::now();
+            let m = hsc_replay::counterfactual::make(s, &Variant::default(), &tmp)?;
+            best = best.min(t.elapsed().as_secs_f64());
+            n = m.ticks;
+        }
+        let _ = std::fs::remove_dir_all(&tmp);
+        println!(
+            "{}: counterfactual with the world re-run: {} ticks in {:.4} s: {:.0}x real time \
+             (1 core, bundle written)",
+            s.dir.display(),
+            n,
+            best,
+            n as f64 * period_s / best
+        );
+    }
     // 2. The sweep's scaling: eps over 4 values on every bundle, 1..=cores jobs.
     let cores = std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get);
     let vars = hsc_replay::counterfactual::variants(

@@ -35,18 +35,26 @@ fn both() -> SeenBy {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Deserialize, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum SeenBy {
+    /// Both agents' paths go around it.
     Both,
+    /// Only the human's path goes around it (the non-cooperative scenario).
     Human,
+    /// Only the automation's path goes around it.
     Automation,
 }
 
 /// An oriented rectangle: centre, heading, half length and half width.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Rect {
+    /// Centre, world x, m.
     pub cx: f64,
+    /// Centre, world y, m.
     pub cy: f64,
+    /// Direction of the length axis, rad (world frame).
     pub heading_rad: f64,
+    /// Half the extent along the heading, m.
     pub half_length_m: f64,
+    /// Half the extent across it, m.
     pub half_width_m: f64,
 }
 

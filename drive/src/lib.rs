@@ -21,6 +21,8 @@
 //! Frame everywhere: right-handed plane, x east, y north, heading counter-clockwise from +x,
 //! curvature and lateral offsets positive to the left.
 
+#![warn(missing_docs)]
+
 pub mod events;
 pub mod metrics;
 pub mod participant;

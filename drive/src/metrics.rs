@@ -12,18 +12,27 @@
 /// The per-sample facts the metrics read (the world fills them in).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Sample {
+    /// Time since the previous sample, s (the weight of this one).
     pub dt_s: f64,
+    /// The steering-wheel angle, rad (steering reversals).
     pub wheel_angle_rad: f64,
+    /// Lateral offset of the vehicle from the assigned lane's centre, m, left positive.
     pub lane_centre_offset_m: f64,
+    /// Lateral offset from the human's path, m, left positive.
     pub human_path_offset_m: f64,
+    /// Lateral offset from the automation's path, m, left positive.
     pub automation_path_offset_m: f64,
     /// Footprint distance inside the assigned lane's left and right edges, m (negative when
     /// outside).
     pub margin_left_m: f64,
+    /// As `margin_left_m`, to the right edge.
     pub margin_right_m: f64,
     /// Lateral speed of the vehicle relative to the track, m/s, left positive.
     pub lateral_speed_m_s: f64,
+    /// The footprint overlaps an obstacle's.
     pub colliding: bool,
+    /// Distance from the footprint to the nearest obstacle, m (0 when colliding, infinite
+    /// without obstacles).
     pub obstacle_clearance_m: f64,
 }
 
@@ -144,19 +153,31 @@ pub struct DriveMetrics {
 /// The metrics of a trial.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct DriveSummary {
+    /// Sum of the samples' `dt_s`, s.
     pub duration_s: f64,
+    /// Time-weighted RMS of the lateral offset from the lane centre, m.
     pub lane_rms_m: f64,
+    /// Largest |offset| from the lane centre, m.
     pub lane_max_m: f64,
+    /// RMS offset from the human's path, m.
     pub human_path_rms_m: f64,
+    /// Largest |offset| from the human's path, m.
     pub human_path_max_m: f64,
+    /// RMS offset from the automation's path, m.
     pub automation_path_rms_m: f64,
+    /// Largest |offset| from the automation's path, m.
     pub automation_path_max_m: f64,
+    /// Times the footprint left the assigned lane (entries, not samples).
     pub lane_departures: u64,
+    /// Time with the footprint partly outside the lane, s.
     pub time_out_of_lane_s: f64,
     /// None when the vehicle never moved toward an edge.
     pub min_tlc_s: Option<f64>,
+    /// Reversals of the low-passed wheel angle by at least the gap.
     pub steering_reversals: u64,
+    /// `steering_reversals` over the duration, per minute.
     pub steering_reversals_per_min: f64,
+    /// Entries into an obstacle's footprint.
     pub collisions: u64,
     /// None without obstacles.
     pub min_obstacle_clearance_m: Option<f64>,
@@ -185,6 +206,7 @@ impl DriveMetrics {
     /// The standard gap, 2°.
     pub const STANDARD_GAP_RAD: f64 = 2.0 * std::f64::consts::PI / 180.0;
 
+    /// Accumulates one sample (no allocation).
     pub fn push(&mut self, s: &Sample) {
         let dt = s.dt_s;
         self.time_s += dt;
@@ -217,6 +239,7 @@ impl DriveMetrics {
         self.min_clearance_m = self.min_clearance_m.min(s.obstacle_clearance_m);
     }
 
+    /// The metrics of the samples pushed so far.
     pub fn summary(&self) -> DriveSummary {
         let t = self.time_s;
         DriveSummary {

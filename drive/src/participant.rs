@@ -44,7 +44,9 @@ pub struct ParticipantParams {
 #[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct KhKnot {
+    /// Arc length along the track, m.
     pub s_m: f64,
+    /// K_H there, N·m/rad.
     pub k_h_nm_per_rad: f64,
 }
 
@@ -71,7 +73,9 @@ impl Default for ParticipantParams {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("participant.{key}: {reason}")]
 pub struct ParticipantError {
+    /// The offending key under `participant.`.
     pub key: &'static str,
+    /// What is wrong with its value.
     pub reason: String,
 }
 
@@ -126,10 +130,15 @@ impl ParticipantParams {
 #[derive(Debug, Clone, Copy, PartialEq, Default, serde::Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ParticipantSpread {
+    /// Standard deviation of `preview_s`, s.
     pub preview_s: f64,
+    /// Standard deviation of `gain`.
     pub gain: f64,
+    /// Standard deviation of `reaction_delay_s`, s.
     pub reaction_delay_s: f64,
+    /// Standard deviation of `noise_rad`, rad.
     pub noise_rad: f64,
+    /// Standard deviation of `k_h_nm_per_rad`, N·m/rad.
     pub k_h_nm_per_rad: f64,
 }
 
@@ -179,9 +188,13 @@ impl ParticipantSpread {
 /// What the simulated hands do on one tick.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct HandsTarget {
+    /// The angle the hands pull the wheel toward (delayed, scaled, noisy), rad.
     pub angle_rad: f64,
+    /// Its rate, rad/s (the damping term's reference).
     pub rate_rad_s: f64,
+    /// The grip stiffness K_H at the vehicle's station, N·m/rad.
     pub k_h_nm_per_rad: f64,
+    /// The grip damping B_H, N·m·s/rad.
     pub b_h_nms_per_rad: f64,
 }
 
@@ -230,6 +243,7 @@ impl Participant {
         }
     }
 
+    /// The parameters it was built with.
     pub fn params(&self) -> &ParticipantParams {
         &self.params
     }

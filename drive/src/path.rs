@@ -33,25 +33,45 @@ pub struct Path {
 /// first two derivatives along s.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Lateral {
+    /// Offset from the centreline, m, left positive.
     pub offset_m: f64,
+    /// d offset / d s (dimensionless).
     pub slope: f64,
+    /// d² offset / d s², 1/m.
     pub curvature_1_m: f64,
 }
 
 /// Why a path is refused.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum PathError {
+    /// An offset change with a negative or non-finite value.
     #[error("offset {index}: {what} must be finite and non-negative")]
-    Invalid { index: usize, what: &'static str },
+    Invalid {
+        /// The offset change's index.
+        index: usize,
+        /// Which value.
+        what: &'static str,
+    },
+    /// An offset change that starts before the previous one ends.
     #[error("offset {index} starts at s = {s_m} m, before offset {prev} ends at {prev_end_m} m")]
     Overlap {
+        /// The offset change's index.
         index: usize,
+        /// The previous one's index.
         prev: usize,
+        /// Where this one starts, m.
         s_m: f64,
+        /// Where the previous one ends, m.
         prev_end_m: f64,
     },
+    /// The path's lane is not on the track.
     #[error("lane {lane} does not exist (the track has {count})")]
-    NoLane { lane: u32, count: u32 },
+    NoLane {
+        /// The lane asked for (0-based).
+        lane: u32,
+        /// The track's lane count.
+        count: u32,
+    },
 }
 
 impl Path {

@@ -64,7 +64,9 @@ impl PlannerParams {
 /// What the planner needs of the world (borrowed; nothing is copied per call).
 #[derive(Debug, Clone, Copy)]
 pub struct Road<'a> {
+    /// The road's geometry.
     pub track: &'a Track,
+    /// The vehicle model (wheelbase, steering ratio) the command is computed for.
     pub vehicle: &'a VehicleParams,
     /// Longitudinal speed along the track, m/s.
     pub speed: &'a Profile,

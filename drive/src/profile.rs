@@ -5,6 +5,7 @@
 /// A value along the track.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Profile {
+    /// The same value everywhere.
     Constant(f64),
     /// (s_m, value) knots, increasing in s; held beyond the ends (on a closed track the
     /// caller wraps s first).
@@ -14,10 +15,18 @@ pub enum Profile {
 /// Why a profile is refused.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ProfileError {
+    /// A value that is negative or not finite (the value).
     #[error("values must be finite and non-negative, got {0}")]
     Invalid(f64),
+    /// A knot whose s is not above the previous knot's.
     #[error("profile knot {index}: s must increase (s = {s_m} m)")]
-    NotIncreasing { index: usize, s_m: f64 },
+    NotIncreasing {
+        /// The knot's index.
+        index: usize,
+        /// Its s, m.
+        s_m: f64,
+    },
+    /// `AlongTrack` with no knots.
     #[error("a profile needs at least one knot")]
     Empty,
 }

@@ -11,6 +11,7 @@ pub struct Rng {
 }
 
 impl Rng {
+    /// A stream from `seed` (the same seed, the same numbers, on every machine).
     pub fn new(seed: u64) -> Self {
         Self {
             state: seed,
@@ -26,6 +27,7 @@ impl Rng {
         Self::new(mix.next_u64())
     }
 
+    /// The next 64 uniform bits.
     pub fn next_u64(&mut self) -> u64 {
         self.state = self.state.wrapping_add(0x9E37_79B9_7F4A_7C15);
         let mut z = self.state;

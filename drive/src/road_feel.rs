@@ -16,7 +16,9 @@ use crate::vehicle::{VehicleParams, VehicleState};
 pub struct RoadFeelParams {
     /// Scale from the physical steering-wheel torque to the rig's.
     pub gain: f64,
+    /// The tyres' pneumatic trail t_p, m.
     pub pneumatic_trail_m: f64,
+    /// The caster's mechanical trail t_m, m.
     pub mechanical_trail_m: f64,
     /// Centring spring on the wheel angle, N·m/rad (before the gain; faded with speed).
     pub centring_nm_per_rad: f64,

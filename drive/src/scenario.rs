@@ -51,8 +51,10 @@ use crate::vehicle::VehicleParams;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Agent {
+    /// The human's path (the default: the study measures how the driver keeps their lane).
     #[default]
     Human,
+    /// The automation's path.
     Automation,
 }
 
@@ -133,33 +135,56 @@ impl Default for RawMetrics {
 /// A validated scenario with its track built.
 #[derive(Debug, Clone)]
 pub struct Scenario {
+    /// `name`, or the file's display name when the file gives none.
     pub name: String,
+    /// `description` (empty when absent), for reports.
     pub description: String,
+    /// Length of one trial, s.
     pub duration_s: f64,
+    /// The built road.
     pub track: Track,
+    /// What the track was built from and what it came out as, for the trial's record.
     pub track_report: TrackReport,
     /// Longitudinal speed along the track, m/s.
     pub speed: Profile,
+    /// The vehicle model.
     pub vehicle: VehicleParams,
+    /// The road-feel torque on the wheel.
     pub road_feel: RoadFeelParams,
+    /// The lane-keeping planner both agents' intents come from.
     pub planner: PlannerParams,
+    /// The automation's pre-designed path.
     pub automation: Path,
+    /// The human's pre-designed path (θ_H's source, and the simulated participant's).
     pub human: Path,
+    /// The nominal simulated participant.
     pub participant: ParticipantParams,
+    /// How protocol participants differ from the nominal one.
     pub participant_spread: ParticipantSpread,
+    /// Static obstacles.
     pub obstacles: Vec<Obstacle>,
+    /// Arc length the vehicle starts at, m.
     pub start_s_m: f64,
+    /// Whose path the lane metrics refer to.
     pub metrics_reference: Agent,
+    /// The steering-reversal gap, rad (`reversal_gap_deg` in the file).
     pub reversal_gap_rad: f64,
 }
 
 /// A scenario that could not be loaded: where, and why.
 #[derive(Debug, thiserror::Error)]
 pub enum ScenarioError {
+    /// The TOML or the track it describes is wrong.
     #[error(transparent)]
     Track(#[from] BuildError),
+    /// A value fails the scenario's own checks.
     #[error("{at}: {reason}")]
-    Invalid { at: Location, reason: String },
+    Invalid {
+        /// Where in the scenario file.
+        at: Location,
+        /// What is wrong.
+        reason: String,
+    },
 }
 
 impl Scenario {

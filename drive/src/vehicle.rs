@@ -25,6 +25,7 @@ use crate::track::wrap_angle;
 #[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct VehicleParams {
+    /// Mass m.
     pub mass_kg: f64,
     /// Yaw moment of inertia about the centre of gravity.
     pub yaw_inertia_kgm2: f64,
@@ -40,6 +41,7 @@ pub struct VehicleParams {
     pub steering_ratio: f64,
     /// Vehicle footprint (for collisions and lane departures), centred on the CG.
     pub length_m: f64,
+    /// Footprint width, m.
     pub width_m: f64,
     /// Below this speed the model is purely kinematic.
     pub blend_low_m_s: f64,
@@ -69,7 +71,9 @@ impl Default for VehicleParams {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("vehicle.{key}: {reason}")]
 pub struct ParamError {
+    /// The offending key under `vehicle.`.
     pub key: &'static str,
+    /// What is wrong with its value.
     pub reason: String,
 }
 
@@ -137,6 +141,8 @@ impl VehicleParams {
 
     /// Weight of the dynamic model at speed `u`: 0 below the blend band, 1 above, smoothstep
     /// between.
+    /// How much of the dynamic (tyre) model applies at speed `u_m_s`: 0 below
+    /// `blend_low_m_s` (kinematic), 1 above `blend_high_m_s`, a smoothstep between.
     pub fn dynamic_weight(&self, u_m_s: f64) -> f64 {
         let t = ((u_m_s.abs() - self.blend_low_m_s) / (self.blend_high_m_s - self.blend_low_m_s))
             .clamp(0.0, 1.0);
@@ -147,7 +153,9 @@ impl VehicleParams {
 /// The vehicle's state.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct VehicleState {
+    /// Position, world x, m.
     pub x_m: f64,
+    /// Position, world y, m.
     pub y_m: f64,
     /// Wrapped to (−π, π].
     pub heading_rad: f64,
@@ -155,6 +163,7 @@ pub struct VehicleState {
     pub speed_m_s: f64,
     /// Lateral velocity at the CG, body frame, left positive.
     pub lateral_velocity_m_s: f64,
+    /// Yaw rate r, rad/s, counter-clockwise positive.
     pub yaw_rate_rad_s: f64,
     /// Road-wheel angle δ of the last step.
     pub road_wheel_angle_rad: f64,

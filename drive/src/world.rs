@@ -19,31 +19,49 @@ use crate::vehicle::{self, VehicleState};
 
 /// Flags of [`VehicleReport::flags`] (the values of `hsc.vehicle_state_t`).
 pub mod flags {
+    /// The footprint touches an obstacle's.
     pub const COLLISION: i32 = 1;
+    /// The footprint is partly outside the assigned lane.
     pub const LANE_DEPARTURE: i32 = 2;
+    /// The footprint is partly outside the road.
     pub const OFF_ROAD: i32 = 4;
 }
 
 /// What HSC_VEHICLE_STATE carries about the vehicle after a step.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct VehicleReport {
+    /// Time since the start of the drive, s.
     pub time_s: f64,
+    /// As [`VehicleState::x_m`].
     pub x_m: f64,
+    /// As [`VehicleState::y_m`].
     pub y_m: f64,
+    /// As [`VehicleState::heading_rad`].
     pub heading_rad: f64,
+    /// As [`VehicleState::speed_m_s`].
     pub speed_m_s: f64,
+    /// As [`VehicleState::yaw_rate_rad_s`].
     pub yaw_rate_rad_s: f64,
+    /// As [`VehicleState::lateral_velocity_m_s`].
     pub lateral_velocity_m_s: f64,
+    /// As [`VehicleState::road_wheel_angle_rad`].
     pub road_wheel_angle_rad: f64,
+    /// Arc length of the vehicle's station on the centreline, m.
     pub s_m: f64,
     /// Lane the vehicle's centre is in, −1 off the road.
     pub lane: i8,
     /// Lateral offset to the assigned lane's centre (the reference agent's lane), m.
     pub lane_offset_m: f64,
+    /// Lateral offset to the human's path, m, left positive.
     pub human_path_offset_m: f64,
+    /// Lateral offset to the automation's path, m, left positive.
     pub automation_path_offset_m: f64,
+    /// τ_V for the coming tick, N·m (before hscd's gain and limits).
     pub road_torque_nm: f64,
+    /// Distance from the footprint to the nearest obstacle's, m (0 when touching, infinite
+    /// without obstacles).
     pub obstacle_clearance_m: f64,
+    /// [`flags`] bits, 0 when none.
     pub flags: i32,
 }
 
@@ -141,10 +159,12 @@ impl World {
         }
     }
 
+    /// The scenario it drives.
     pub fn scenario(&self) -> &Scenario {
         &self.scenario
     }
 
+    /// The tick period, s.
     pub fn dt_s(&self) -> f64 {
         self.dt_s
     }
@@ -155,6 +175,7 @@ impl World {
         self.ticks as f64 * self.dt_s
     }
 
+    /// The vehicle after the last step.
     pub fn vehicle(&self) -> &VehicleState {
         &self.state
     }
@@ -174,6 +195,7 @@ impl World {
         &self.report
     }
 
+    /// The driving metrics since the start (or the last reset).
     pub fn metrics(&self) -> DriveSummary {
         self.metrics.summary()
     }

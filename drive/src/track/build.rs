@@ -62,6 +62,7 @@ pub struct TrackSpec {
     /// Where segments start (segments only; default the origin, heading east).
     #[serde(default)]
     pub start: Option<StartSpec>,
+    /// The lane layout.
     #[serde(default)]
     pub lanes: LanesSpec,
     /// Sample spacing, m (default [`DEFAULT_SPACING_M`]).
@@ -70,11 +71,13 @@ pub struct TrackSpec {
     /// Curvature smoothing window for imports, m (default [`DEFAULT_SMOOTH_M`]; 0: none).
     #[serde(default)]
     pub smooth_m: Option<f64>,
+    /// The `[[track.segment]]` entries, in driving order (empty with `file`).
     #[serde(default, rename = "segment")]
     pub segments: Vec<SegmentSpec>,
     /// A trajectory file, read through the caller's `read` closure.
     #[serde(default)]
     pub file: Option<String>,
+    /// The file's format (required with `file`).
     #[serde(default)]
     pub format: Option<FileFormat>,
     /// JOAN only (default `auto`).
@@ -86,8 +89,10 @@ pub struct TrackSpec {
 #[derive(Debug, Clone, Copy, PartialEq, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct StartSpec {
+    /// World x, m.
     #[serde(default)]
     pub x_m: f64,
+    /// World y, m.
     #[serde(default)]
     pub y_m: f64,
     /// Counter-clockwise from east.
@@ -99,8 +104,10 @@ pub struct StartSpec {
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct LanesSpec {
+    /// Number of lanes (default 2).
     #[serde(default = "default_lane_count")]
     pub count: u32,
+    /// Width of each lane, m (default 3.5).
     #[serde(default = "default_lane_width")]
     pub width_m: f64,
 }
@@ -127,12 +134,16 @@ impl Default for LanesSpec {
 #[derive(Debug, Clone, Copy, PartialEq, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SegmentSpec {
+    /// A straight line.
     #[serde(default)]
     pub straight: Option<StraightSpec>,
+    /// A circular arc.
     #[serde(default)]
     pub arc: Option<ArcSpec>,
+    /// A curvature ramp.
     #[serde(default)]
     pub clothoid: Option<ClothoidSpec>,
+    /// A sideways shift of the line.
     #[serde(default)]
     pub lane_change: Option<LaneChangeSpec>,
 }
@@ -141,6 +152,7 @@ pub struct SegmentSpec {
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct StraightSpec {
+    /// Length, m, > 0.
     pub length_m: f64,
 }
 
@@ -148,7 +160,9 @@ pub struct StraightSpec {
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ArcSpec {
+    /// Radius, m, > 0.
     pub radius_m: f64,
+    /// Heading change, degrees, left positive.
     pub angle_deg: f64,
 }
 
@@ -156,8 +170,11 @@ pub struct ArcSpec {
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ClothoidSpec {
+    /// Length, m, > 0.
     pub length_m: f64,
+    /// Curvature at its start, 1/m, left positive.
     pub curvature_from_1_m: f64,
+    /// Curvature at its end, 1/m.
     pub curvature_to_1_m: f64,
 }
 
@@ -166,7 +183,9 @@ pub struct ClothoidSpec {
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct LaneChangeSpec {
+    /// Length along the original heading, m, > 0.
     pub length_m: f64,
+    /// Sideways shift, m, left positive.
     pub offset_m: f64,
 }
 
@@ -188,15 +207,20 @@ pub enum HeadingUnit {
     /// Detect it (see [`from_joan`]).
     #[default]
     Auto,
+    /// Degrees.
     Deg,
+    /// Radians.
     Rad,
 }
 
 /// Where a track came from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum SourceFormat {
+    /// `[[track.segment]]` entries.
     Segments,
+    /// Our CSV trajectory ([`FileFormat::Csv`]).
     Csv,
+    /// A JOAN trajectory ([`FileFormat::Joan`]).
     Joan,
 }
 
@@ -237,6 +261,7 @@ pub struct TrackReport {
     pub format: SourceFormat,
     /// Centreline length, m (a closed track's includes the seam).
     pub length_m: f64,
+    /// Whether the track is a loop.
     pub closed: bool,
     /// Number of centreline points.
     pub points: usize,
@@ -248,6 +273,7 @@ pub struct TrackReport {
     pub curvature_min_1_m: f64,
     /// Largest (most leftward) curvature, 1/m.
     pub curvature_max_1_m: f64,
+    /// The lane layout.
     pub lanes: Lanes,
     /// Slowest and fastest speed of the speed profile.
     pub speed_range_m_s: Option<(f64, f64)>,
@@ -361,6 +387,7 @@ struct TrackDocument {
 pub struct TomlSource<'a> {
     /// Display name.
     pub file: &'a str,
+    /// The whole TOML text.
     pub text: &'a str,
 }
 

@@ -24,7 +24,9 @@ use grid::SegmentGrid;
 /// One sample of the centreline.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CentrePoint {
+    /// World x, m.
     pub x_m: f64,
+    /// World y, m.
     pub y_m: f64,
     /// Heading of the direction of travel, rad. Stored unwrapped (continuous along the track),
     /// reported wrapped to (−π, π].
@@ -38,7 +40,9 @@ pub struct CentrePoint {
 /// and lane 1 at +width/2.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Lanes {
+    /// Number of lanes, >= 1.
     pub count: u32,
+    /// Width of each lane, m.
     pub width_m: f64,
 }
 
@@ -78,10 +82,13 @@ pub struct Station {
     /// Arc length, m: in [0, length) on a closed track; on an open one it may lie outside
     /// [0, length] (the straight extension).
     pub s_m: f64,
+    /// World x, m.
     pub x_m: f64,
+    /// World y, m.
     pub y_m: f64,
-    /// Wrapped to (−π, π].
+    /// Heading of the direction of travel, rad, wrapped to (−π, π].
     pub heading_rad: f64,
+    /// Curvature, 1/m, positive turning left.
     pub curvature_1_m: f64,
 }
 
@@ -100,12 +107,29 @@ pub struct Projection {
 /// What is wrong with a centreline.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum TrackError {
+    /// Fewer points than a centreline needs.
     #[error("a track needs at least {min} points, got {got}")]
-    TooFewPoints { min: usize, got: usize },
+    TooFewPoints {
+        /// The minimum.
+        min: usize,
+        /// The points given.
+        got: usize,
+    },
+    /// A point with a NaN or infinite coordinate, heading or curvature.
     #[error("point {index} is not finite")]
-    NotFinite { index: usize },
+    NotFinite {
+        /// The point's index.
+        index: usize,
+    },
+    /// Two consecutive points at the same position.
     #[error("points {index} and {next} coincide (segments must have a length)")]
-    ZeroLength { index: usize, next: usize },
+    ZeroLength {
+        /// The first point's index.
+        index: usize,
+        /// The next one's (0 for a closed track's seam).
+        next: usize,
+    },
+    /// The lane layout is unusable (why, as text).
     #[error("lanes: {0}")]
     Lanes(String),
 }
@@ -263,10 +287,13 @@ impl Track {
         self.length_m
     }
 
+    /// Whether the track is a loop (arc length wraps at the seam) rather than open-ended
+    /// (extended straight beyond both ends).
     pub fn is_closed(&self) -> bool {
         self.closed
     }
 
+    /// The lane layout.
     pub fn lanes(&self) -> Lanes {
         self.lanes
     }

@@ -80,62 +80,131 @@ impl BuildError {
 pub enum ErrorKind {
     /// The TOML parser's or the schema's complaint (unknown key, wrong type, syntax).
     #[error("{message}")]
-    Toml { message: String },
+    Toml {
+        /// The complaint, without the location.
+        message: String,
+    },
     /// The spec's parts do not fit together (both segments and a file, neither, ...).
     #[error("{reason}")]
-    Spec { reason: String },
+    Spec {
+        /// What does not fit.
+        reason: String,
+    },
+    /// A `[[track.segment]]` with no kind or with more than one.
     #[error(
         "a segment needs exactly one of straight, arc, clothoid, lane_change; found {}",
         if found.is_empty() { "none".to_owned() } else { found.join(" and ") }
     )]
-    SegmentKinds { found: Vec<&'static str> },
+    SegmentKinds {
+        /// The kinds it has (empty: none).
+        found: Vec<&'static str>,
+    },
+    /// A number outside the range its key allows.
     #[error("must be {expected}, got {value}")]
-    OutOfRange { value: f64, expected: &'static str },
+    OutOfRange {
+        /// The value given.
+        value: f64,
+        /// The range, as text (`> 0`, `in [0, 1]`).
+        expected: &'static str,
+    },
+    /// A track declared closed whose end misses its start in position or heading.
     #[error(
         "a closed track must end where it starts: the end is {gap_m:.4} m from the start \
          (tolerance {tolerance_m:.4} m) and its heading {heading_gap_rad:.2e} rad off \
          (tolerance {tolerance_rad:.0e} rad)"
     )]
     NotClosed {
+        /// Distance from the end to the start, m.
         gap_m: f64,
+        /// The distance allowed, m.
         tolerance_m: f64,
+        /// Heading difference between end and start, rad.
         heading_gap_rad: f64,
+        /// The heading difference allowed, rad.
         tolerance_rad: f64,
     },
+    /// The file could not be read.
     #[error("cannot read it: {source}")]
     Read {
+        /// The OS error.
         #[source]
         source: std::io::Error,
     },
+    /// Header columns the format does not know (refused, so a typo is not silently ignored).
     #[error("unknown column{} {}", if names.len() == 1 { "" } else { "s" }, names.join(", "))]
-    UnknownColumns { names: Vec<String> },
+    UnknownColumns {
+        /// The unknown names.
+        names: Vec<String>,
+    },
+    /// A required column is missing from the header.
     #[error("the header has no column {name}")]
-    MissingColumn { name: &'static str },
+    MissingColumn {
+        /// The column.
+        name: &'static str,
+    },
+    /// A column named twice in the header.
     #[error("column {name} appears twice in the header")]
-    DuplicateColumn { name: String },
+    DuplicateColumn {
+        /// The column.
+        name: String,
+    },
+    /// A row with the wrong number of fields.
     #[error("expected {expected} fields, got {got}")]
-    FieldCount { expected: String, got: usize },
+    FieldCount {
+        /// The count (or counts) the format allows, as text.
+        expected: String,
+        /// The row's count.
+        got: usize,
+    },
+    /// A field that does not parse as a number.
     #[error("not a number: {text:?}")]
-    BadNumber { text: String },
+    BadNumber {
+        /// The field as written.
+        text: String,
+    },
+    /// A number that is NaN or infinite.
     #[error("not a finite number: {text:?}")]
-    NotFinite { text: String },
+    NotFinite {
+        /// The field as written.
+        text: String,
+    },
+    /// A header and no rows.
     #[error("no data rows")]
     Empty,
+    /// Fewer distinct points than a track needs.
     #[error("a track needs at least {min} distinct points, got {got}")]
-    TooFewPoints { min: usize, got: usize },
+    TooFewPoints {
+        /// The minimum.
+        min: usize,
+        /// Distinct points in the file.
+        got: usize,
+    },
+    /// A point at the same position as the one before it (no direction between them).
     #[error("the same position as line {previous_line} (consecutive points must differ)")]
-    DuplicatePoint { previous_line: usize },
+    DuplicatePoint {
+        /// The earlier point's line.
+        previous_line: usize,
+    },
+    /// An imported trajectory that cannot become a track (why, as text).
     #[error("{reason}")]
-    Trajectory { reason: String },
+    Trajectory {
+        /// What is wrong.
+        reason: String,
+    },
+    /// A JOAN trajectory's heading column fits neither degrees nor radians clearly.
     #[error(
         "cannot tell the heading unit: {reason} (RMS off the path direction: read as degrees \
          {rms_deg_rad:.3} rad, as radians {rms_rad_rad:.3} rad); set heading_unit = \"deg\" or \"rad\""
     )]
     HeadingUnitAmbiguous {
+        /// Why neither reading wins.
         reason: &'static str,
+        /// RMS of heading minus path direction, the column read as degrees, rad.
         rms_deg_rad: f64,
+        /// The same, the column read as radians, rad.
         rms_rad_rad: f64,
     },
+    /// The built geometry failed the track's own checks.
     #[error(transparent)]
     Track(#[from] TrackError),
 }

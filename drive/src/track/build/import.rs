@@ -20,6 +20,7 @@ use crate::track::{Lanes, Track, wrap_angle};
 pub struct ImportOptions {
     /// The last row joins the first.
     pub closed: bool,
+    /// The lane layout.
     pub lanes: Lanes,
     /// Output sample spacing, m.
     pub spacing_m: f64,

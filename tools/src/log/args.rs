@@ -165,6 +165,17 @@ pub struct ExportArgs {
     /// same for any number.
     #[arg(short, long, value_name = "N")]
     pub jobs: Option<usize>,
+    /// MCAP chunk compression: none, or zstd in a build with the `mcap-zstd` feature
+    /// (`cargo build -p hsc-tools --features mcap-zstd`: it binds the C zstd library).
+    #[arg(long, value_enum, default_value_t = Compression::None)]
+    pub compression: Compression,
+}
+
+/// `export --compression`: of the MCAP chunks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Compression {
+    None,
+    Zstd,
 }
 
 #[derive(Debug, Args)]

@@ -832,6 +832,7 @@ mod tests {
                 channel: None,
                 format: vec![Format::Both],
                 jobs: Some(jobs),
+                compression: crate::log::args::Compression::None,
             };
             run(&args, true).unwrap();
             let got = read_dir(&out);
@@ -858,6 +859,7 @@ mod tests {
                 channel: None,
                 format: vec![f],
                 jobs: Some(2),
+                compression: crate::log::args::Compression::None,
             };
             run(&args, true).unwrap();
             let got = read_dir(&out);

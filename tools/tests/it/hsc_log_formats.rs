@@ -431,6 +431,96 @@ fn mcap_is_read_by_the_official_reader_and_equals_python_lcm_decoding() {
     }
 }
 
+/// Two MCAP files read by the official reader: the first with uncompressed chunks, the second
+/// with zstd ones (`zstandard` decompresses them), both with chunk indexes; every message
+/// (topic, schema, times, sequence, bytes) and every metadata record equal.
+const PY_MCAP_SAME: &str = r#"
+import json, sys
+from mcap.reader import make_reader
+def read(path):
+    with open(path, "rb") as f:
+        r = make_reader(f)
+        s = r.get_summary()
+        assert s is not None and s.chunk_indexes, "no chunk index"
+        comp = sorted({c.compression for c in s.chunk_indexes})
+        msgs = [(c.topic, sc.name, m.log_time, m.publish_time, m.sequence, bytes(m.data))
+                for sc, c, m in r.iter_messages(log_time_order=False)]
+        meta = [(m.name, dict(m.metadata)) for m in r.iter_metadata()]
+        return comp, msgs, meta, s.statistics.message_count
+plain, packed = read(sys.argv[1]), read(sys.argv[2])
+assert plain[0] == [""], plain[0]
+assert packed[0] == ["zstd"], packed[0]
+assert len(plain[1]) == len(packed[1]) == plain[3] == packed[3], (len(plain[1]), len(packed[1]))
+for a, b in zip(plain[1], packed[1]):
+    assert a == b, (a[:5], b[:5])
+assert plain[2] == packed[2], (plain[2], packed[2])
+print(json.dumps({"messages": len(plain[1]), "topics": sorted({m[0] for m in plain[1]})}))
+"#;
+
+/// `--compression zstd`, from the build with the opt-in `mcap-zstd` feature that scripts/test
+/// puts beside hsc-log as `hsc-log-zstd`: the official reader gets exactly the messages of the
+/// uncompressed export (itself checked against Python `lcm` above) from a smaller file; the
+/// default build refuses the flag with exit 2, naming the feature.
+#[test]
+fn mcap_with_zstd_chunks_equals_the_uncompressed_export() {
+    let _guard = serial();
+    let fx = fixture();
+    let zstd_log = Path::new(HSC_LOG).with_file_name("hsc-log-zstd");
+    assert!(
+        zstd_log.is_file(),
+        "{} is missing: scripts/test builds it (cargo build -p hsc-tools --features mcap-zstd \
+         --bin hsc-log, copied aside)",
+        zstd_log.display()
+    );
+    let plain = fx.root.join("plain.mcap");
+    let packed = fx.root.join("zstd.mcap");
+    export_with(&fx.synth, &plain, &fx.types, "mcap", &[]);
+    let args = |bin: &Path, out: &Path| {
+        let mut c = Command::new(bin);
+        c.args(["export", "--format", "mcap", "--compression", "zstd", "-q"])
+            .arg(&fx.synth)
+            .arg("--types")
+            .arg(&fx.types)
+            .arg("--out")
+            .arg(out);
+        c
+    };
+    check(
+        &args(&zstd_log, &packed)
+            .output()
+            .expect("running hsc-log-zstd"),
+        "hsc-log-zstd",
+    );
+    let got: Json = serde_json::from_str(&run_py(
+        PY_MCAP_SAME,
+        &[
+            plain.to_str().expect("path"),
+            packed.to_str().expect("path"),
+        ],
+        None,
+    ))
+    .expect("python JSON");
+    assert!(got["messages"].as_u64().expect("count") > 1000, "{got}");
+    let topics = got["topics"].as_array().expect("topics");
+    assert!(topics.contains(&Json::from("HSC_WHEEL_STATE")), "{got}");
+    let size = |p: &Path| std::fs::metadata(p).expect("size").len();
+    assert!(
+        size(&packed) * 2 < size(&plain),
+        "zstd {} vs {} bytes",
+        size(&packed),
+        size(&plain)
+    );
+    // The default build: a usage error that names the feature, and no file.
+    let refused = fx.root.join("refused.mcap");
+    let out = args(Path::new(HSC_LOG), &refused)
+        .output()
+        .expect("running hsc-log");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("mcap-zstd"), "{stderr}");
+    assert!(!refused.exists());
+}
+
 #[test]
 fn mcap_from_a_run_folder_gives_one_file_per_trial() {
     let _guard = serial();

@@ -11,7 +11,7 @@ use super::columns::columns;
 use super::docs::Docs;
 use super::parquet_out::{Collect, Files, ParquetFile};
 use super::session::{Shapes, for_each};
-use crate::log::args::{ExportArgs, Format};
+use crate::log::args::{Compression, ExportArgs, Format};
 use crate::log::input::{channel_filter, log_files, registry, total_bytes};
 use crate::schema::{Decoder, Registry};
 
@@ -23,6 +23,22 @@ pub fn run(args: &ExportArgs, scenario: Option<&Path>, quiet: bool) -> anyhow::R
         .format
         .iter()
         .any(|f| matches!(f, Format::Csv | Format::Jsonl | Format::Both));
+    if args.compression == Compression::Zstd {
+        if !mcap {
+            return Err(crate::cli::UsageError(
+                "--compression applies to the MCAP export (--format mcap)".into(),
+            )
+            .into());
+        }
+        if !cfg!(feature = "mcap-zstd") {
+            return Err(crate::cli::UsageError(
+                "--compression zstd: this hsc-log was built without the `mcap-zstd` feature \
+                 (cargo build -p hsc-tools --features mcap-zstd)"
+                    .into(),
+            )
+            .into());
+        }
+    }
     if (text || parquet) && args.out.extension().is_some_and(|e| e == "mcap") {
         return Err(crate::cli::InvalidInput(format!(
             "--out {}: CSV, JSON lines and Parquet go into a directory; export MCAP to a file \

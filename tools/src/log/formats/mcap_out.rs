@@ -1,5 +1,6 @@
-//! `hsc-log export --format mcap`: the session as one MCAP file (chunked, indexed, no
-//! compression: the `mcap` crate's zstd and lz4 bind C libraries). One MCAP channel per LCM
+//! `hsc-log export --format mcap`: the session as one MCAP file (chunked, indexed; chunks
+//! uncompressed, or zstd with `--compression zstd` in a build with the `mcap-zstd` feature: the
+//! `mcap` crate's zstd binds the C library, so it is opt-in). One MCAP channel per LCM
 //! channel and type, message encoding `json` (the JSON-lines export's `value` object, from
 //! [`Decoder::append_json`]) with the
 //! type's JSON Schema ([`super::jsonschema`]); log and publish time are the event's log
@@ -23,7 +24,7 @@ use super::docs::Docs;
 use super::foxglove::WorldViews;
 use super::jsonschema::schema_of;
 use super::session::for_each;
-use crate::log::args::ExportArgs;
+use crate::log::args::{Compression, ExportArgs};
 use crate::log::input::{MANIFEST_SUFFIX, channel_filter, log_files, registry, total_bytes};
 use crate::schema::{Decoder, Registry};
 
@@ -130,7 +131,15 @@ pub fn export(args: &ExportArgs, scenario: Option<&Path>, quiet: bool) -> anyhow
             None => trial_scenario(&job),
         };
         let scene = scenario.as_ref().or(own.as_ref());
-        let counts = write_one(&reg, &docs, filter.as_ref(), scene, &job, |n| bar.inc(n))?;
+        let counts = write_one(
+            &reg,
+            &docs,
+            filter.as_ref(),
+            scene,
+            &job,
+            args.compression,
+            |n| bar.inc(n),
+        )?;
         bar.finish_and_clear();
         println!(
             "{} ({} messages on {} channels)",
@@ -165,6 +174,21 @@ fn trial_scenario(job: &Job) -> Option<hsc_drive::Scenario> {
     }
 }
 
+/// The `mcap` crate's chunk compression for `--compression`.
+fn compression(c: Compression) -> anyhow::Result<Option<::mcap::Compression>> {
+    match c {
+        Compression::None => Ok(None),
+        #[cfg(feature = "mcap-zstd")]
+        Compression::Zstd => Ok(Some(::mcap::Compression::Zstd)),
+        // `export` refuses it before any file is written; kept as an error, not a silent none.
+        #[cfg(not(feature = "mcap-zstd"))]
+        Compression::Zstd => Err(crate::cli::UsageError(
+            "--compression zstd needs the `mcap-zstd` feature".into(),
+        )
+        .into()),
+    }
+}
+
 /// What one MCAP got.
 #[derive(Debug, Default)]
 pub struct Counts {
@@ -185,13 +209,18 @@ fn write_one(
     filter: Option<&regex::Regex>,
     scenario: Option<&hsc_drive::Scenario>,
     job: &Job,
+    compress: Compression,
     progress: impl FnMut(u64),
 ) -> anyhow::Result<Counts> {
     let file = File::create(&job.out).with_context(|| format!("creating {}", job.out.display()))?;
     let opts = WriteOptions::new()
-        .compression(None)
+        .compression(compression(compress)?)
         .profile("")
         .library(format!("hsc-log {}", env!("CARGO_PKG_VERSION")));
+    // One compression thread: the same bytes on any machine (zstd's multi-threaded mode
+    // splits differently), and 1 MiB chunks leave its workers little to share.
+    #[cfg(feature = "mcap-zstd")]
+    let opts = opts.compression_threads(0);
     let mut w = opts.create(BufWriter::new(file))?;
     for (i, log) in job.logs.iter().enumerate() {
         if let Some(meta) = manifest_metadata(log) {

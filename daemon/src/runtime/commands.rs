@@ -61,7 +61,7 @@ impl<S: DriverSet> LoopCore<S> {
             self.end_trial(event.name());
         }
         if !t.to.torque_enabled() {
-            self.disable_motor();
+            self.dev.disable_motor();
         }
         Ok(())
     }
@@ -89,7 +89,7 @@ impl<S: DriverSet> LoopCore<S> {
                     self.end_trial("FAULT");
                 }
                 if !t.to.torque_enabled() {
-                    self.disable_motor();
+                    self.dev.disable_motor();
                 }
             }
         }
@@ -171,7 +171,7 @@ impl<S: DriverSet> LoopCore<S> {
                     active_faults: self.active_faults,
                 });
                 if r.is_ok() {
-                    self.device_bits = 0;
+                    self.dev.clear_bits();
                 }
                 r
             }

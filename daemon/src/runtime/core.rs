@@ -21,16 +21,17 @@ use std::sync::Arc;
 use std::sync::atomic::Ordering;
 
 use hsc_control::{Condition, Controller, Impedance, Scenario, Solver};
-use hsc_drivers::{DriverSet, EncoderReading, Motor};
+use hsc_drivers::DriverSet;
 
 use super::clock::ClockMode;
+use super::devices::Devices;
 use super::events::LoopEvent;
 use super::intent::{IntentValue, Intents, Timeline, value_at};
 use super::io::{COMMANDS_PER_TICK, InputChannel, IntentSample, Shared, StatusRecord, WheelRecord};
 use super::params::LoopParams;
 use super::realtime::RealtimeReport;
 use super::road::WorldInputs;
-use super::sim_hook::{SimWorld, WorldHook};
+use super::sim_hook::WorldHook;
 use super::stats::TimingStats;
 use super::telemetry::Telemetry;
 use crate::bus::codes;
@@ -87,7 +88,9 @@ pub struct LoopSummary {
 pub struct LoopCore<S: DriverSet> {
     pub(super) p: LoopParams,
     pub(super) shared: Arc<Shared>,
-    pub(super) drivers: S,
+    /// The driver set, the sensors' last samples, the motor (`devices.rs`; its drop guard
+    /// leaves the motor disabled whatever happened).
+    pub(super) dev: Devices<S>,
     pub(super) controller: Box<Controller>,
     pub(super) scenario: Option<Scenario>,
     pub(super) sm: StateMachine,
@@ -103,20 +106,11 @@ pub struct LoopCore<S: DriverSet> {
     pub(super) preview_a: Vec<f64>,
     /// The outputs toward the publisher, in the clock's mode (`telemetry.rs`).
     pub(super) out: Telemetry,
-    /// The simulated world behind `drivers` (None on hardware): stepped once per tick.
-    pub(super) world: Option<WorldHook<S>>,
     pub(super) tick: u64,
     pub(super) now_ns: u64,
     pub(super) now_s: f64,
-    pub(super) encoder: EncoderReading,
-    pub(super) encoder_time_s: f64,
-    pub(super) grip_n: f64,
-    pub(super) grip_time_s: f64,
-    pub(super) motor_enabled: bool,
     /// Fault conditions present on the last tick (safety stage and loop), for AckFault.
     pub(super) active_faults: FaultSet,
-    /// Device-specific FAULT_* bits (MOTOR, ENCODER, GRIP) latched with a DRIVER fault.
-    pub(super) device_bits: i32,
     pub(super) estop_seen: bool,
     pub(super) realtime: RealtimeReport,
     pub(super) shut_down: bool,
@@ -186,7 +180,7 @@ impl<S: DriverSet> LoopCore<S> {
             sm: StateMachine::new(0.0),
             p: params,
             shared,
-            drivers,
+            dev: Devices::new(drivers),
             controller: Box::new(controller),
             scenario,
             trial: None,
@@ -195,20 +189,10 @@ impl<S: DriverSet> LoopCore<S> {
             preview_h: vec![0.0; np + 1],
             preview_a: vec![0.0; np + 1],
             out,
-            world: None,
             tick: 0,
             now_ns: 0,
             now_s: 0.0,
-            encoder: EncoderReading {
-                counts: 0,
-                angle_rad: 0.0,
-            },
-            encoder_time_s: 0.0,
-            grip_n: 0.0,
-            grip_time_s: 0.0,
-            motor_enabled: false,
             active_faults: FaultSet::EMPTY,
-            device_bits: 0,
             estop_seen: false,
             realtime: RealtimeReport::default(),
             shut_down: false,
@@ -225,18 +209,12 @@ impl<S: DriverSet> LoopCore<S> {
 
     /// The simulated world the loop steps (None: hardware, whose world advances itself).
     pub fn set_world(&mut self, world: Option<WorldHook<S>>) {
-        self.world = world;
+        self.dev.set_world(world);
     }
 
     /// The clock the loop runs on is of `mode` (set by `run_loop` from its clock).
     pub fn set_clock_mode(&mut self, mode: ClockMode) {
         self.out.set_mode(mode);
-    }
-
-    /// The simulated world, if there is one.
-    pub(super) fn sim_world(&mut self) -> Option<&mut dyn SimWorld> {
-        let hook = self.world?;
-        Some(hook.world(&mut self.drivers))
     }
 
     /// Records what `--realtime` obtained (published in HSC_STATUS).
@@ -257,8 +235,9 @@ impl<S: DriverSet> LoopCore<S> {
         self.sm.state()
     }
 
+    /// The driver set the loop runs on.
     pub fn drivers(&mut self) -> &mut S {
-        &mut self.drivers
+        self.dev.drivers_mut()
     }
 
     pub fn timing(&self) -> &TimingStats {
@@ -272,7 +251,7 @@ impl<S: DriverSet> LoopCore<S> {
 
     /// Latched FAULT_* bits as published.
     pub fn fault_bits(&self) -> i32 {
-        codes::fault_bits(self.sm.latched_faults()) | self.device_bits
+        codes::fault_bits(self.sm.latched_faults()) | self.dev.bits()
     }
 
     /// One tick: `scheduled_ns` is when it was due (the control law's time), `actual_ns` when
@@ -343,7 +322,7 @@ impl<S: DriverSet> LoopCore<S> {
         self.read_sensors(&mut loop_faults);
         let rate_rad_s = self
             .velocity
-            .update(self.encoder.angle_rad, self.p.period_s());
+            .update(self.dev.encoder().angle_rad, self.p.period_s());
         self.feed_simulated_human(human, &mut loop_faults);
         self.apply_faults(loop_faults);
         let road_torque_nm = self.road_torque_now();
@@ -357,10 +336,10 @@ impl<S: DriverSet> LoopCore<S> {
             z_a: self.ctl.z_a,
             theta_a_rad: automation.angle_rad,
             theta_a_rate_rad_s: automation.rate_rad_s,
-            wheel_angle_rad: self.encoder.angle_rad,
+            wheel_angle_rad: self.dev.encoder().angle_rad,
             wheel_rate_rad_s: rate_rad_s,
             intent_age_s: self.intent_age_s(),
-            encoder_age_s: (self.now_s - self.encoder_time_s).max(0.0),
+            encoder_age_s: self.dev.encoder_age_s(self.now_s),
             road_torque_nm,
         };
         let out = self.safety.step(&input);
@@ -375,14 +354,14 @@ impl<S: DriverSet> LoopCore<S> {
                 tick,
                 scheduled_ns,
                 actual_ns,
-                angle_rad: self.encoder.angle_rad,
+                angle_rad: self.dev.encoder().angle_rad,
                 rate_rad_s: input.wheel_rate_rad_s,
-                encoder_counts: self.encoder.counts,
+                encoder_counts: self.dev.encoder().counts,
                 theta_h_rad: human.angle_rad,
                 theta_a_rad: automation.angle_rad,
                 torque_requested_nm: out.requested_torque_nm,
                 torque_applied_nm: applied_nm,
-                grip_force_n: self.grip_n,
+                grip_force_n: self.dev.grip_n(),
                 state: self.sm.state(),
                 fault_bits: self.fault_bits(),
                 limiter_bits: codes::limiter_bits(out.flags),
@@ -500,7 +479,7 @@ impl<S: DriverSet> LoopCore<S> {
         match self.p.human_source {
             HumanSource::Grip => Impedance::new(
                 self.p.grip_b_nms_per_rad,
-                self.p.grip.k_h_from_force(self.grip_n).max(0.0),
+                self.p.grip.k_h_from_force(self.dev.grip_n()).max(0.0),
             ),
             HumanSource::Intent => self.intents.z_h().unwrap_or_default(),
         }
@@ -561,8 +540,7 @@ impl<S: DriverSet> LoopCore<S> {
     pub fn shutdown(&mut self) -> LoopSummary {
         if !self.shut_down {
             self.shut_down = true;
-            self.motor_enabled = true; // force the disable even if we think it is off
-            self.disable_motor();
+            self.dev.force_disable();
             self.emit(LoopEvent::Shutdown);
             self.push_status(self.now_ns);
         }
@@ -580,15 +558,5 @@ impl<S: DriverSet> LoopCore<S> {
             clip_count: c.clip_count,
             realtime: self.realtime,
         }
-    }
-}
-
-impl<S: DriverSet> Drop for LoopCore<S> {
-    /// The drop guard: whatever happened (a panic unwinding through the loop included), the
-    /// motor ends disabled.
-    fn drop(&mut self) {
-        let m = self.drivers.motor();
-        let _ = m.set_torque_nm(0.0);
-        let _ = m.disable();
     }
 }

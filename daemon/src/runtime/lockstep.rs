@@ -211,7 +211,7 @@ impl<S: DriverSet> LoopCore<S> {
         if self.lockstep.is_none() || self.scenario.is_some() {
             return;
         }
-        let Some(rig) = self.sim_world() else {
+        let Some(rig) = self.dev.world() else {
             return;
         };
         rig.reset_to_rest();

@@ -32,12 +32,14 @@ impl core::fmt::Display for ErrorKind {
 /// A driver error. `Send + Sync + 'static` so it can cross to the daemon's bus side and into
 /// `anyhow`.
 pub trait Error: std::error::Error + Send + Sync + 'static {
+    /// What kind of failure this is, for the daemon's fault logic.
     fn kind(&self) -> ErrorKind;
 }
 
 /// The error type a device uses (embedded-hal's `ErrorType` pattern: one associated type shared
 /// by the device traits a type implements).
 pub trait ErrorType {
+    /// The device's error type.
     type Error: Error;
 }
 

@@ -26,6 +26,7 @@ pub struct EncoderReading {
 
 /// The steering-shaft angle encoder.
 pub trait Encoder: ErrorType {
+    /// The newest reading (non-blocking: the RT loop calls it once per tick).
     fn read(&mut self) -> Result<EncoderReading, Self::Error>;
 }
 

@@ -33,8 +33,11 @@ use crate::calibration::GripCalibration;
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct EncoderCal {
+    /// Quadrature counts per steering-shaft revolution.
     pub counts_per_rev: u32,
+    /// +1: counts grow with positive (counter-clockwise) steering; -1: they shrink.
     pub direction: i8,
+    /// Raw count at the straight-ahead position.
     pub zero_count: i64,
 }
 
@@ -42,10 +45,15 @@ pub struct EncoderCal {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct MotorCal {
+    /// Teeth of the belt pulley on the steering shaft.
     pub wheel_pulley_teeth: u32,
+    /// Teeth of the pulley on the motor (the ratio wheel/motor multiplies motor torque).
     pub motor_pulley_teeth: u32,
+    /// +1: positive current turns the wheel positively; -1: negatively.
     pub direction: i8,
+    /// Motor torque per amp, N·m/A (at the motor shaft).
     pub torque_constant_nm_per_a: f64,
+    /// Largest current ever commanded, A (also sent to the device as its limit).
     pub current_limit_a: f64,
 }
 
@@ -53,8 +61,11 @@ pub struct MotorCal {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct GripAdcCal {
+    /// ADC value with no grip.
     pub adc_zero: f64,
+    /// Force per ADC count, N.
     pub newtons_per_count: f64,
+    /// At or above: saturated, read as out of range.
     pub adc_max: u16,
 }
 
@@ -62,9 +73,13 @@ pub struct GripAdcCal {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct HardwareCalibration {
+    /// `[encoder]`.
     pub encoder: EncoderCal,
+    /// `[motor]`.
     pub motor: MotorCal,
+    /// `[grip]`.
     pub grip: GripAdcCal,
+    /// `[grip_k_h]`, the fitted K_H = k0 + k1 F line, if calibrated.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub grip_k_h: Option<GripCalibration>,
 }
@@ -72,16 +87,29 @@ pub struct HardwareCalibration {
 /// A calibration file that cannot be used.
 #[derive(Debug, thiserror::Error)]
 pub enum CalibrationError {
+    /// The file could not be read or written.
     #[error("{path}: {source}")]
     Io {
+        /// The file.
         path: String,
+        /// The OS error.
         source: std::io::Error,
     },
+    /// The file is not valid TOML of this shape.
     #[error("{path}: {message}")]
-    Parse { path: String, message: String },
+    Parse {
+        /// The file.
+        path: String,
+        /// The parser's complaint (with line and column).
+        message: String,
+    },
+    /// A value that parses but cannot be used (counts per revolution outside 4..=2^24, a
+    /// direction other than ±1, ...).
     #[error("calibration {field}: {problem}")]
     Invalid {
+        /// The key (`encoder.direction`).
         field: &'static str,
+        /// What is wrong with it.
         problem: String,
     },
 }

@@ -6,12 +6,16 @@ use thiserror::Error;
 /// A COBS-coded block that cannot be decoded.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Error)]
 pub enum CobsError {
+    /// No bytes between two delimiters where a block was expected.
     #[error("empty COBS block")]
     Empty,
+    /// A 0x00 inside the block, which COBS never produces.
     #[error("zero byte inside a COBS block")]
     ZeroByte,
+    /// A code byte points past the block's end.
     #[error("COBS code runs past the end of the block")]
     Truncated,
+    /// The decoded packet would exceed the limit (the limit, bytes).
     #[error("decoded packet longer than {0} bytes")]
     TooLong(usize),
 }

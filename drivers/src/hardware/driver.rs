@@ -29,14 +29,19 @@ use super::stats::LinkStats;
 pub struct HardwareConfig {
     /// Serial device (or a symlink to it, which is reopened by name after a disconnect).
     pub device: PathBuf,
+    /// Serial baud rate.
     pub baud: u32,
+    /// Every scale between the device's raw numbers and SI values.
     pub calibration: HardwareCalibration,
+    /// Host-side link supervision (timeouts, tolerated losses).
     pub link: LinkConfig,
     /// Device-side watchdog sent in CONFIG, ms.
     pub watchdog_ms: u16,
     /// Device sample period asked for in CONFIG, µs (the loop rate).
     pub sample_period_us: u32,
+    /// HEARTBEAT when no other command went out for this long, µs.
     pub heartbeat_interval_us: u64,
+    /// Time between attempts to (re)open the port, µs.
     pub reopen_interval_us: u64,
 }
 
@@ -60,16 +65,24 @@ impl HardwareConfig {
 /// A hardware driver error.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum HwError {
+    /// The link is unhealthy (timeout, disconnect, device fault, ...).
     #[error(transparent)]
     Link(#[from] LinkFault),
+    /// A torque command that is NaN or infinite (the value); nothing was sent.
     #[error("non-finite torque command {0}")]
     NonFinite(f64),
+    /// The device flags the grip ADC saturated, or it reads at or above the calibrated
+    /// `adc_max` (the raw value).
     #[error("grip ADC saturated ({0})")]
     GripSaturated(u16),
+    /// The IO thread has not taken the previous motor command yet.
     #[error("motor command queue full (IO thread behind)")]
     QueueFull,
+    /// The IO thread could not be started (why).
     #[error("could not start the bridge: {0}")]
     Start(String),
+    /// The link was not up with the device configured and sampling within the wait (how
+    /// long, and why).
     #[error("bridge not ready after {0:?}: {1}")]
     NotReady(Duration, String),
 }
@@ -90,6 +103,7 @@ impl Error for HwError {
 pub struct LinkStatsHandle(Arc<Shared>);
 
 impl LinkStatsHandle {
+    /// The counters now (a consistent copy).
     pub fn snapshot(&self) -> LinkStats {
         self.0.counters.snapshot()
     }

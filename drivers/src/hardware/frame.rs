@@ -27,10 +27,13 @@ pub fn encode_device(msg: &DeviceMsg, out: &mut Vec<u8>) {
 /// Why a frame was dropped.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
 pub enum FrameError {
+    /// More than [`MAX_BLOCK`] bytes without a delimiter: dropped up to the next 0x00.
     #[error("frame longer than {MAX_BLOCK} bytes")]
     Overlong,
+    /// The block is not valid COBS.
     #[error(transparent)]
     Cobs(#[from] CobsError),
+    /// The packet is not a valid message (CRC, type, length).
     #[error(transparent)]
     Decode(#[from] DecodeError),
 }
@@ -52,6 +55,7 @@ pub struct Deframer {
 }
 
 impl Deframer {
+    /// An empty deframer, its buffers preallocated to the largest frame.
     pub fn new() -> Self {
         Self {
             block: Vec::with_capacity(MAX_BLOCK),

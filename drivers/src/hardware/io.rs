@@ -22,12 +22,17 @@ use super::stats::{LinkCounters, RttTracker};
 /// What the IO thread needs to run the link.
 #[derive(Debug, Clone)]
 pub struct IoConfig {
+    /// As [`super::HardwareConfig::device`].
     pub device: PathBuf,
+    /// As [`super::HardwareConfig::baud`].
     pub baud: u32,
+    /// As [`super::HardwareConfig::link`].
     pub link: LinkConfig,
     /// CONFIG sent after each handshake.
     pub current_limit_ma: u32,
+    /// CONFIG's device watchdog, ms.
     pub watchdog_ms: u16,
+    /// CONFIG's sample period, µs.
     pub sample_period_us: u32,
     /// HEARTBEAT when no other command went out for this long, µs.
     pub heartbeat_interval_us: u64,

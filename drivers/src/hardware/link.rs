@@ -46,25 +46,46 @@ impl Default for LinkConfig {
 /// What is wrong with the link, device-independently mapped to an [`ErrorKind`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
 pub enum LinkFault {
+    /// The port is closed or the handshake has not completed.
     #[error("bridge not connected (port closed or handshake pending)")]
     NotConnected,
+    /// The port went away (unplugged, read error); it is reopened by name.
     #[error("bridge disconnected")]
     Disconnected,
+    /// The device speaks another protocol version: refused for good.
     #[error("bridge speaks protocol version {device}, host speaks {PROTOCOL_VERSION}")]
-    VersionMismatch { device: u16 },
+    VersionMismatch {
+        /// The device's version.
+        device: u16,
+    },
+    /// No SAMPLE within the link's sample timeout.
     #[error("no sample from the bridge within the timeout")]
     SampleTimeout,
+    /// More CRC errors in the window than the link tolerates.
     #[error("CRC errors on the bridge link over the threshold")]
     CrcErrors,
+    /// More samples lost at once than the link tolerates.
     #[error("{missing} samples missing in the bridge's sequence")]
-    SequenceGap { missing: u32 },
+    SequenceGap {
+        /// Samples lost before the last one received.
+        missing: u32,
+    },
+    /// The device reports a latching fault.
     #[error("bridge reports fault bits {bits:#06x}")]
-    Device { bits: u16 },
+    Device {
+        /// Its fault bits ([`super::message::fault_bits`]).
+        bits: u16,
+    },
+    /// The device sent a REJECT.
     #[error("bridge refused a command (reason {reason})")]
-    Rejected { reason: u8 },
+    Rejected {
+        /// The reason code ([`super::message::reject_reason`]).
+        reason: u8,
+    },
 }
 
 impl LinkFault {
+    /// The device-independent kind the daemon's fault logic acts on.
     pub fn kind(&self) -> ErrorKind {
         match self {
             LinkFault::NotConnected | LinkFault::Disconnected => ErrorKind::Disconnected,
@@ -99,12 +120,20 @@ enum Phase {
 pub enum Received {
     /// The handshake completed: send CONFIG now.
     HandshakeDone {
+        /// HELLO_REPLY's sample period, µs.
         sample_period_us: u32,
+        /// HELLO_REPLY's largest current limit, mA.
         max_current_ma: u32,
+        /// HELLO_REPLY's firmware build number.
         firmware: u32,
     },
     /// A sample to publish; `missing` samples were lost before it.
-    Sample { sample: Sample, missing: u32 },
+    Sample {
+        /// The sample.
+        sample: Sample,
+        /// Samples lost between the previous one and this one.
+        missing: u32,
+    },
     /// Nothing to do (stray reply, fault report already folded into the state, ...).
     Nothing,
 }
@@ -124,6 +153,7 @@ pub struct Link {
 }
 
 impl Link {
+    /// A closed link (no port yet) supervised by `cfg`.
     pub fn new(cfg: LinkConfig) -> Self {
         Self {
             crc_times_us: VecDeque::with_capacity(cfg.crc_max_in_window as usize + 1),
@@ -138,6 +168,7 @@ impl Link {
         }
     }
 
+    /// The supervision settings.
     pub fn config(&self) -> &LinkConfig {
         &self.cfg
     }

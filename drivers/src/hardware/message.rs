@@ -41,9 +41,13 @@ pub mod sample_flags {
 
 /// REJECT.reason codes.
 pub mod reject_reason {
+    /// ENABLE before any CONFIG.
     pub const NOT_CONFIGURED: u8 = 1;
+    /// ENABLE while the cause of a latching fault is still present.
     pub const FAULT_ACTIVE: u8 = 2;
+    /// A CONFIG value outside its range (nothing changed).
     pub const OUT_OF_RANGE: u8 = 3;
+    /// A command before the handshake (PROTOCOL.md §3 reserves the code).
     pub const NO_HANDSHAKE: u8 = 4;
     /// CONFIG while enabled.
     pub const BUSY: u8 = 5;
@@ -53,22 +57,45 @@ pub mod reject_reason {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum HostMsg {
     /// 0x01: start (or restart) the handshake; the device answers HELLO_REPLY.
-    Hello { version: u16, nonce: u32 },
+    Hello {
+        /// The host's protocol version ([`PROTOCOL_VERSION`]).
+        version: u16,
+        /// Chosen per handshake; the reply echoes it, so a stale reply is recognised.
+        nonce: u32,
+    },
     /// 0x02: limits and watchdog. Only accepted while disabled.
     Config {
+        /// The command number (PROTOCOL.md §3: +1 per host command, wrapping).
         seq: u32,
+        /// Current limit, mA (at most the device's `max_current_ma`).
         current_limit_ma: u32,
+        /// Command watchdog, ms, 1..=1000.
         watchdog_ms: u16,
+        /// Sample period, µs, 250..=4000.
         sample_period_us: u32,
     },
     /// 0x03: enable the amplifier at zero current; clears latched faults whose cause is gone.
-    Enable { seq: u32 },
+    Enable {
+        /// The command number (PROTOCOL.md §3: +1 per host command, wrapping).
+        seq: u32,
+    },
     /// 0x04: disable the amplifier (current 0). Always accepted.
-    Disable { seq: u32 },
+    Disable {
+        /// The command number (PROTOCOL.md §3: +1 per host command, wrapping).
+        seq: u32,
+    },
     /// 0x05: motor current set-point, mA (signed: positive = the device's positive direction).
-    MotorCurrent { seq: u32, current_ma: i32 },
+    MotorCurrent {
+        /// The command number (PROTOCOL.md §3: +1 per host command, wrapping).
+        seq: u32,
+        /// The set-point, mA (clamped by the device to ±`current_limit_ma`).
+        current_ma: i32,
+    },
     /// 0x06: keeps the link measured while no current is commanded; no other effect.
-    Heartbeat { seq: u32 },
+    Heartbeat {
+        /// The command number (PROTOCOL.md §3: +1 per host command, wrapping).
+        seq: u32,
+    },
 }
 
 /// Device → host.
@@ -76,22 +103,35 @@ pub enum HostMsg {
 pub enum DeviceMsg {
     /// 0x81: answer to HELLO.
     HelloReply {
+        /// The device's protocol version (the host refuses any other than its own).
         version: u16,
+        /// The HELLO's nonce, unchanged.
         nonce: u32,
+        /// Free-form firmware build number (logged).
         firmware: u32,
+        /// The device's sample period now, µs.
         sample_period_us: u32,
+        /// The largest current limit the amplifier accepts, mA.
         max_current_ma: u32,
     },
     /// 0x82: one sample per device loop period.
     Sample(Sample),
     /// 0x83: sent once when a latching fault starts.
     Fault {
+        /// Device clock when the fault started, µs since reset (wrapping).
         device_time_us: u32,
+        /// Active and latched fault bits ([`fault_bits`]).
         fault_bits: u16,
+        /// seq of the last host command the device processed.
         last_seq: u32,
     },
     /// 0x84: a command that was received intact but refused.
-    Reject { seq: u32, reason: u8 },
+    Reject {
+        /// The refused command's seq.
+        seq: u32,
+        /// Why ([`reject_reason`]).
+        reason: u8,
+    },
 }
 
 /// The periodic sample (SAMPLE, 0x82).
@@ -118,14 +158,30 @@ pub struct Sample {
 /// A packet that is not a valid message.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Error)]
 pub enum DecodeError {
+    /// Fewer bytes than a type and a CRC (the length).
     #[error("packet of {0} bytes is too short")]
     TooShort(usize),
+    /// The CRC does not match: damaged on the wire.
     #[error("CRC mismatch (got {got:#06x}, computed {computed:#06x})")]
-    Crc { got: u16, computed: u16 },
+    Crc {
+        /// The CRC in the packet.
+        got: u16,
+        /// The CRC of its type and payload.
+        computed: u16,
+    },
+    /// A type byte this side does not know (the byte).
     #[error("unknown message type {0:#04x}")]
     UnknownType(u8),
+    /// A known type with the wrong payload length.
     #[error("message type {ty:#04x} needs {want} payload bytes, got {got}")]
-    Length { ty: u8, want: usize, got: usize },
+    Length {
+        /// The type byte.
+        ty: u8,
+        /// The type's payload length.
+        want: usize,
+        /// The packet's payload length.
+        got: usize,
+    },
 }
 
 impl DecodeError {

@@ -26,9 +26,15 @@ use super::stats::LinkCounters;
 /// Commands from the handles; the IO thread numbers them (seq) as it sends them.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Command {
+    /// ENABLE the amplifier (at zero current).
     Enable,
+    /// DISABLE the amplifier (current 0 at once).
     Disable,
-    Current { current_ma: i32 },
+    /// MOTOR_CURRENT.
+    Current {
+        /// The set-point, mA, already converted from torque by the calibration.
+        current_ma: i32,
+    },
 }
 
 /// Commands queued at most (a few ticks' worth: the IO thread drains it every wake-up).
@@ -39,11 +45,17 @@ pub const COMMAND_QUEUE: usize = 64;
 pub struct Latest {
     /// Encoder count unwrapped to 64 bits (raw, before calibration).
     pub raw_count: i64,
+    /// As [`super::Sample::grip_adc`].
     pub grip_adc: u16,
+    /// As [`super::Sample::current_ma`].
     pub current_ma: i32,
+    /// As [`super::Sample::fault_bits`].
     pub fault_bits: u16,
+    /// As [`super::Sample::flags`].
     pub flags: u8,
+    /// As [`super::Sample::sample_seq`].
     pub sample_seq: u32,
+    /// As [`super::Sample::device_time_us`].
     pub device_time_us: u32,
 }
 
@@ -97,6 +109,7 @@ pub fn word_to_fault(w: u64) -> Option<LinkFault> {
     })
 }
 
+/// The state the IO thread and the device handles share (one per hardware set, in an `Arc`).
 #[derive(Debug)]
 pub struct Shared {
     latest: SeqSlot<3>,
@@ -105,9 +118,11 @@ pub struct Shared {
     pub condition: AtomicU64,
     /// Fault onsets so far and the newest one.
     pub events: AtomicU64,
+    /// The newest fault onset ([`fault_to_word`]).
     pub last_event: AtomicU64,
     /// Latching device fault bits.
     pub device_bits: AtomicU64,
+    /// The link statistics, written by the IO thread.
     pub counters: LinkCounters,
     /// The handles' end of the command ring (`try_lock` only: sending never waits).
     commands_tx: Mutex<Producer<Command>>,
@@ -115,12 +130,15 @@ pub struct Shared {
     commands_rx: Mutex<Consumer<Command>>,
     /// A DISABLE that could not be queued: served before the queue, which it voids.
     disable_pending: AtomicBool,
+    /// Set to make the IO thread exit (with the amplifier disabled).
     pub stop: AtomicBool,
     wake_rx: OwnedFd,
     wake_tx: OwnedFd,
 }
 
 impl Shared {
+    /// Fresh shared state: no sample yet, condition `NotConnected`, an empty command ring and
+    /// the wake-up pipe (the only fallible part).
     pub fn new() -> std::io::Result<Self> {
         let mut fds = [0i32; 2];
         // SAFETY: pipe2 writes two descriptors into the array we own.
@@ -149,6 +167,7 @@ impl Shared {
         })
     }
 
+    /// Publishes the newest sample (IO thread only: the slot has a single writer).
     pub fn publish(&self, l: &Latest) {
         self.device_time
             .store(u64::from(l.device_time_us), Ordering::Relaxed);
@@ -169,14 +188,17 @@ impl Shared {
         })
     }
 
+    /// The link's condition now (None: healthy).
     pub fn condition(&self) -> Option<LinkFault> {
         word_to_fault(self.condition.load(Ordering::Acquire))
     }
 
+    /// Fault onsets so far (a handle compares it with the count it saw last).
     pub fn events(&self) -> u64 {
         self.events.load(Ordering::Acquire)
     }
 
+    /// The newest fault onset, if any.
     pub fn last_event(&self) -> Option<LinkFault> {
         word_to_fault(self.last_event.load(Ordering::Acquire))
     }
@@ -245,6 +267,7 @@ impl Shared {
         let _ = unsafe { libc::write(self.wake_tx.as_raw_fd(), b.as_ptr().cast(), 1) };
     }
 
+    /// The wake pipe's read end, for the IO thread's `poll`.
     pub fn wake_fd(&self) -> i32 {
         self.wake_rx.as_raw_fd()
     }

@@ -5,6 +5,7 @@
 
 use std::sync::atomic::{AtomicU64, Ordering, fence};
 
+/// `N` words written together by one writer and read consistently by any number of readers.
 #[derive(Debug)]
 pub struct SeqSlot<const N: usize> {
     seq: AtomicU64,

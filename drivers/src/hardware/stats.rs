@@ -23,6 +23,7 @@ impl Default for RttTracker {
 }
 
 impl RttTracker {
+    /// Remembers that command `seq` went out at `now_us` (a ring: old entries are overwritten).
     pub fn sent(&mut self, seq: u32, now_us: u64) {
         self.sent[seq as usize % RING] = (seq, now_us);
     }
@@ -41,27 +42,43 @@ impl RttTracker {
 /// Counters shared by the IO thread (writer) and readers.
 #[derive(Debug, Default)]
 pub struct LinkCounters {
+    /// As [`LinkStats::frames_rx`].
     pub frames_rx: AtomicU64,
+    /// As [`LinkStats::frames_tx`].
     pub frames_tx: AtomicU64,
+    /// As [`LinkStats::crc_errors`].
     pub crc_errors: AtomicU64,
+    /// As [`LinkStats::frame_errors`].
     pub frame_errors: AtomicU64,
+    /// As [`LinkStats::samples`].
     pub samples: AtomicU64,
+    /// As [`LinkStats::missing_samples`].
     pub missing_samples: AtomicU64,
+    /// Port opens, the first one included ([`LinkStats::reconnects`] + 1).
     pub connects: AtomicU64,
+    /// As [`LinkStats::rejects`].
     pub rejects: AtomicU64,
+    /// As [`LinkStats::commands_dropped`].
     pub commands_dropped: AtomicU64,
+    /// As [`LinkStats::rtt_samples`].
     pub rtt_count: AtomicU64,
+    /// Sum of the round trips, µs (mean = sum / count).
     pub rtt_sum_us: AtomicU64,
+    /// As [`LinkStats::rtt_last_us`].
     pub rtt_last_us: AtomicU64,
+    /// As [`LinkStats::rtt_max_us`].
     pub rtt_max_us: AtomicU64,
+    /// As [`LinkStats::fault_events`].
     pub fault_events: AtomicU64,
 }
 
 impl LinkCounters {
+    /// Adds `n` to counter `c` (relaxed: the counters are statistics, not synchronisation).
     pub fn add(c: &AtomicU64, n: u64) {
         c.fetch_add(n, Ordering::Relaxed);
     }
 
+    /// Records one measured command round trip, µs.
     pub fn rtt(&self, rtt_us: u64) {
         Self::add(&self.rtt_count, 1);
         Self::add(&self.rtt_sum_us, rtt_us);
@@ -69,6 +86,7 @@ impl LinkCounters {
         self.rtt_max_us.fetch_max(rtt_us, Ordering::Relaxed);
     }
 
+    /// The counters now as plain numbers.
     pub fn snapshot(&self) -> LinkStats {
         let g = |c: &AtomicU64| c.load(Ordering::Relaxed);
         let n = g(&self.rtt_count);
@@ -98,24 +116,33 @@ impl LinkCounters {
 /// A snapshot of the link's health, cumulative since the driver started.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LinkStats {
+    /// Frames received intact.
     pub frames_rx: u64,
+    /// Frames sent.
     pub frames_tx: u64,
     /// Frames dropped for a CRC mismatch.
     pub crc_errors: u64,
     /// Frames dropped for anything else (COBS, length, unknown type, overlong).
     pub frame_errors: u64,
+    /// SAMPLEs received.
     pub samples: u64,
     /// Samples lost according to the device's sample sequence.
     pub missing_samples: u64,
+    /// Port opens after the first (each one a reconnect).
     pub reconnects: u64,
+    /// REJECTs received.
     pub rejects: u64,
     /// Commands the RT side could not queue (IO thread behind).
     pub commands_dropped: u64,
+    /// Round trips measured (commands whose `last_seq` came back).
     pub rtt_samples: u64,
     /// Mean command round trip, µs (NaN before the first).
     pub rtt_mean_us: f64,
+    /// The latest round trip, µs.
     pub rtt_last_us: u64,
+    /// The longest round trip, µs.
     pub rtt_max_us: u64,
+    /// Fault onsets, one-shot faults such as a sequence gap included ([`super::Link::fault_events`]).
     pub fault_events: u64,
 }
 

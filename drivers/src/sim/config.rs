@@ -21,8 +21,11 @@ pub struct SimConfig {
     pub initial_angle_rad: f64,
     /// Simulated human impedance Z_H = [B_H, K_H] until the first `set_human_target`.
     pub human: Impedance,
+    /// The simulated encoder's resolution.
     pub encoder: EncoderConfig,
+    /// The simulated motor and amplifier.
     pub motor: MotorConfig,
+    /// The simulated grip sensor.
     pub grip: GripConfig,
     /// Seed of the grip-sensor noise (ChaCha8): the same seed gives the same run.
     pub seed: u64,
@@ -120,7 +123,9 @@ impl Default for GripConfig {
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 #[error("sim config: {field} {problem}")]
 pub struct SimConfigError {
+    /// The offending field.
     pub field: &'static str,
+    /// What is wrong with it.
     pub problem: &'static str,
 }
 

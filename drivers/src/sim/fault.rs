@@ -22,6 +22,7 @@ pub enum Fault {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ScheduledFault {
+    /// Which fault.
     pub fault: Fault,
     /// First rig tick (`SimRig::tick`) at which the fault is active.
     pub at_tick: u64,
@@ -31,6 +32,7 @@ pub struct ScheduledFault {
 }
 
 impl ScheduledFault {
+    /// Whether the fault is active at rig tick `tick`.
     pub fn is_active(&self, tick: u64) -> bool {
         tick >= self.at_tick && self.duration_ticks.is_none_or(|d| tick - self.at_tick < d)
     }
@@ -43,6 +45,7 @@ impl ScheduledFault {
 pub struct FaultPlan(pub Vec<ScheduledFault>);
 
 impl FaultPlan {
+    /// No faults.
     pub fn new() -> Self {
         Self::default()
     }

@@ -52,6 +52,7 @@ impl SimGrip {
         self.calibration.force_from_k_h(self.k_h_nm_per_rad)
     }
 
+    /// The K_H ↔ force line the sensor reads through.
     pub fn calibration(&self) -> &GripCalibration {
         &self.calibration
     }

@@ -87,6 +87,7 @@ impl SimMotor {
         self.motor_nm = self.motor_torque_at(h_s);
     }
 
+    /// Whether the simulated amplifier is enabled (a disabled motor produces no torque).
     pub fn is_enabled(&self) -> bool {
         self.enabled
     }

@@ -20,7 +20,7 @@
 
 use std::sync::Arc;
 
-use hsc_control::Controller;
+use hsc_control::{Controller, Scenario};
 use hsc_drivers::{DriverSet, FaultPlan, SimRig};
 use hsc_lcmtypes::hsc::{
     authority_t, automation_intent_t, estop_t, event_t, human_intent_t, road_torque_t, sim_human_t,
@@ -34,7 +34,8 @@ use crate::bus::publish::{
 };
 use crate::bus::validate::{self, CommandLimits, RoadLimits, SeqTracker};
 use crate::config::Config;
-use crate::runtime::io::{AppliedRecord, InputChannel};
+use crate::runtime::io::AppliedRecord;
+pub use crate::runtime::io::InputChannel;
 use crate::runtime::params::sim_config;
 use crate::runtime::{LoopCore, LoopParams, Shared, controller_config};
 use crate::safety::SafetyCounters;
@@ -67,38 +68,52 @@ pub struct ReplayOptions {
     pub hold: bool,
 }
 
-/// One recorded input, as it crossed the bus: its payload and its receive time.
+/// One recorded input: a message as it crossed the bus (its channel, payload and receive
+/// time), or a CMD_ESTOP's flag.
 #[derive(Debug, Clone, Copy)]
 pub enum Input<'a> {
-    HumanIntent {
-        data: &'a [u8],
-        recv_utime: i64,
-    },
-    AutomationIntent {
-        data: &'a [u8],
-        recv_utime: i64,
-    },
-    TrialCmd {
-        data: &'a [u8],
-        recv_utime: i64,
-    },
-    EStop {
-        data: &'a [u8],
-        recv_utime: i64,
-    },
-    RoadTorque {
-        data: &'a [u8],
-        recv_utime: i64,
-    },
-    SimHuman {
+    /// A message on one of hscd's input channels ([`InputChannel::EStopFlag`] is not one: it
+    /// has no payload, see [`Input::EStopFlag`]).
+    Message {
+        channel: InputChannel,
         data: &'a [u8],
         recv_utime: i64,
     },
     /// A CMD_ESTOP's flag, at the tick the loop acted on it (the journal's `estop_flag` line;
-    /// `seq`: the command's). The command itself is fed as [`Input::TrialCmd`] at its own tick.
-    EStopFlag {
-        seq: i64,
-    },
+    /// `seq`: the command's). The command itself is fed as a [`InputChannel::TrialCmd`]
+    /// message at its own tick.
+    EStopFlag { seq: i64 },
+}
+
+/// The journal's name of every input channel (the bus channel names, and `estop_flag` for a
+/// CMD_ESTOP's flag): the one table both directions use.
+pub const CHANNEL_NAMES: [(InputChannel, &str); 7] = [
+    (InputChannel::HumanIntent, crate::bus::HUMAN_INTENT),
+    (
+        InputChannel::AutomationIntent,
+        crate::bus::AUTOMATION_INTENT,
+    ),
+    (InputChannel::TrialCmd, crate::bus::TRIAL_CMD),
+    (InputChannel::EStop, crate::bus::ESTOP),
+    (InputChannel::RoadTorque, crate::bus::ROAD_TORQUE),
+    (InputChannel::SimHuman, crate::bus::SIM_HUMAN),
+    (InputChannel::EStopFlag, crate::runtime::io::ESTOP_FLAG),
+];
+
+/// The journal's name of `channel`.
+pub fn channel_name(channel: InputChannel) -> &'static str {
+    CHANNEL_NAMES
+        .iter()
+        .find(|(c, _)| *c == channel)
+        .map_or("?", |(_, n)| n)
+}
+
+/// The input channel a journal line names (None: not one of hscd's inputs).
+pub fn channel_of(name: &str) -> Option<InputChannel> {
+    CHANNEL_NAMES
+        .iter()
+        .find(|(_, n)| *n == name)
+        .map(|(c, _)| *c)
 }
 
 /// What the publisher would have sent (and the journal line it would have written).
@@ -186,10 +201,20 @@ const QUEUE: usize = 4096;
 impl Replay<SimRig> {
     /// The simulated set of `cfg` (its `[drivers.sim]`, seed included), as `hscd` builds it.
     pub fn sim(cfg: &Config, opts: ReplayOptions) -> Result<Self, ReplayError> {
+        Self::sim_with_scenario(cfg, opts, None)
+    }
+
+    /// ... running `scenario` as `hscd --sim-scenario` does (the built-in intents and K_H
+    /// profile, `crate::app::sim_scenario`; the trial armed and started at tick 0).
+    pub fn sim_with_scenario(
+        cfg: &Config,
+        opts: ReplayOptions,
+        scenario: Option<Scenario>,
+    ) -> Result<Self, ReplayError> {
         let rig = SimRig::new(&sim_config(cfg, FaultPlan::default()))
             .map_err(|e| ReplayError::Sim(e.to_string()))?;
         // The rig is its own simulated world: the loop steps it through this hook.
-        let mut r = Self::new(cfg, rig, opts)?;
+        let mut r = Self::with_scenario(cfg, rig, opts, scenario)?;
         r.core.set_world(Some(crate::runtime::WorldHook::sim_rig()));
         Ok(r)
     }
@@ -198,6 +223,16 @@ impl Replay<SimRig> {
 impl<S: DriverSet> Replay<S> {
     /// A loop on `drivers` ready for tick 0.
     pub fn new(cfg: &Config, drivers: S, opts: ReplayOptions) -> Result<Self, ReplayError> {
+        Self::with_scenario(cfg, drivers, opts, None)
+    }
+
+    /// A loop on `drivers` running `scenario` (`hscd --sim-scenario`), ready for tick 0.
+    pub fn with_scenario(
+        cfg: &Config,
+        drivers: S,
+        opts: ReplayOptions,
+        scenario: Option<Scenario>,
+    ) -> Result<Self, ReplayError> {
         let controller = Controller::new(controller_config(cfg))
             .map_err(|e| ReplayError::Controller(format!("{e:?}")))?;
         let shared = Arc::new(Shared::new(QUEUE));
@@ -208,7 +243,7 @@ impl<S: DriverSet> Replay<S> {
             params,
             drivers,
             controller,
-            None,
+            scenario,
             shared.clone(),
             opts.epoch_utime,
         );
@@ -293,23 +328,40 @@ impl<S: DriverSet> Replay<S> {
             seq,
             why: why.to_string(),
         };
-        match input {
-            Input::HumanIntent { data, recv_utime } => {
-                let ch = crate::bus::HUMAN_INTENT;
+        let (channel, data, recv_utime) = match input {
+            Input::EStopFlag { seq } => {
+                // Journal order: after a command of its tick, the loop saw the flag after the
+                // tick's commands (waiting inside a lockstep trial); else at the tick's top.
+                if self.command_fed_this_tick {
+                    self.core.replay_estop_after_commands = Some(seq);
+                } else if !inputs.estop.load(ORD) {
+                    inputs.estop_seq.store(seq, ORD);
+                    inputs.estop_via_command.store(true, ORD);
+                    inputs.estop.store(true, ORD);
+                }
+                return Ok(());
+            }
+            Input::Message {
+                channel,
+                data,
+                recv_utime,
+            } => (channel, data, recv_utime),
+        };
+        let ch = channel_name(channel);
+        match channel {
+            InputChannel::HumanIntent => {
                 let m = human_intent_t::decode(data).map_err(|e| bad(ch, -1, &e.to_string()))?;
                 let s = validate::human_intent(&m, recv_utime).map_err(|w| bad(ch, m.seq, w))?;
                 let _ = inputs.human.force_push(s);
             }
-            Input::AutomationIntent { data, recv_utime } => {
-                let ch = crate::bus::AUTOMATION_INTENT;
+            InputChannel::AutomationIntent => {
                 let m =
                     automation_intent_t::decode(data).map_err(|e| bad(ch, -1, &e.to_string()))?;
                 let s =
                     validate::automation_intent(&m, recv_utime).map_err(|w| bad(ch, m.seq, w))?;
                 let _ = inputs.automation.force_push(s);
             }
-            Input::TrialCmd { data, recv_utime } => {
-                let ch = crate::bus::TRIAL_CMD;
+            InputChannel::TrialCmd => {
                 let m = trial_cmd_t::decode(data).map_err(|e| bad(ch, -1, &e.to_string()))?;
                 let fresh = self.cmd_seqs.check(&m.source, m.seq);
                 let (cmd, _) = loop_command(&m, recv_utime, fresh, &self.limits);
@@ -327,20 +379,8 @@ impl<S: DriverSet> Replay<S> {
                 // a lockstep trial the loop sees it while waiting, ticks before it answers the
                 // command at the next sample gate.
             }
-            Input::EStopFlag { seq } => {
-                // Journal order: after a command of its tick, the loop saw the flag after the
-                // tick's commands (waiting inside a lockstep trial); else at the tick's top.
-                if self.command_fed_this_tick {
-                    self.core.replay_estop_after_commands = Some(seq);
-                } else if !inputs.estop.load(ORD) {
-                    inputs.estop_seq.store(seq, ORD);
-                    inputs.estop_via_command.store(true, ORD);
-                    inputs.estop.store(true, ORD);
-                }
-            }
-            Input::RoadTorque { data, recv_utime } => {
+            InputChannel::RoadTorque => {
                 // As `bus::inputs::RoadIntake` (a journalled message passed its seq check).
-                let ch = crate::bus::ROAD_TORQUE;
                 let m = road_torque_t::decode(data).map_err(|e| bad(ch, -1, &e.to_string()))?;
                 let (s, _clipped) = validate::road_torque(&m, recv_utime, &self.road)
                     .map_err(|w| bad(ch, m.seq, w))?;
@@ -352,8 +392,7 @@ impl<S: DriverSet> Replay<S> {
                     ));
                 }
             }
-            Input::SimHuman { data, recv_utime } => {
-                let ch = crate::bus::SIM_HUMAN;
+            InputChannel::SimHuman => {
                 let m = sim_human_t::decode(data).map_err(|e| bad(ch, -1, &e.to_string()))?;
                 let s = validate::sim_human(&m, recv_utime).map_err(|w| bad(ch, m.seq, w))?;
                 if inputs.sim_human.push(s).is_err() {
@@ -364,13 +403,19 @@ impl<S: DriverSet> Replay<S> {
                     ));
                 }
             }
-            Input::EStop { data, .. } => {
-                let ch = crate::bus::ESTOP;
+            InputChannel::EStop => {
                 let m = estop_t::decode(data).map_err(|e| bad(ch, -1, &e.to_string()))?;
                 if !inputs.estop.load(ORD) {
                     inputs.estop_seq.store(m.seq, ORD);
                     inputs.estop.store(true, ORD);
                 }
+            }
+            InputChannel::EStopFlag => {
+                return Err(bad(
+                    ch,
+                    -1,
+                    "the E-stop flag has no payload (Input::EStopFlag)",
+                ));
             }
         }
         Ok(())
@@ -428,15 +473,7 @@ const ORD: std::sync::atomic::Ordering = std::sync::atomic::Ordering::SeqCst;
 
 /// The journal's channel name of an applied record.
 pub fn applied_channel(a: &AppliedRecord) -> &'static str {
-    match a.channel {
-        InputChannel::HumanIntent => crate::bus::HUMAN_INTENT,
-        InputChannel::AutomationIntent => crate::bus::AUTOMATION_INTENT,
-        InputChannel::TrialCmd => crate::bus::TRIAL_CMD,
-        InputChannel::EStop => crate::bus::ESTOP,
-        InputChannel::RoadTorque => crate::bus::ROAD_TORQUE,
-        InputChannel::SimHuman => crate::bus::SIM_HUMAN,
-        InputChannel::EStopFlag => crate::runtime::io::ESTOP_FLAG,
-    }
+    channel_name(a.channel)
 }
 
 #[cfg(test)]
@@ -501,7 +538,8 @@ mod tests {
                 20 => &start,
                 _ => return,
             };
-            r.feed(Input::TrialCmd {
+            r.feed(Input::Message {
+                channel: InputChannel::TrialCmd,
                 data,
                 recv_utime: 1_000_000,
             })
@@ -579,7 +617,8 @@ mod tests {
                     .unwrap_or_else(|e| panic!("{e}"));
             }
             if t == 21 {
-                r.feed(Input::TrialCmd {
+                r.feed(Input::Message {
+                    channel: InputChannel::TrialCmd,
                     data: &estop_data,
                     recv_utime: 1_000_000,
                 })
@@ -589,6 +628,16 @@ mod tests {
         }
         assert_eq!(estop_tick(&out), Some(20));
         assert_eq!(out, rec, "the replay differs from the live run");
+    }
+
+    /// Every input channel's journal name maps back to it.
+    #[test]
+    fn channel_names_map_both_ways() {
+        for (c, n) in CHANNEL_NAMES {
+            assert_eq!(channel_of(n), Some(c));
+            assert_eq!(channel_name(c), n);
+        }
+        assert_eq!(channel_of("HSC_WHEEL_STATE"), None);
     }
 
     /// Two replays of the same inputs give the same messages; the command is answered on the
@@ -607,7 +656,8 @@ mod tests {
             for t in 0..300u64 {
                 if t == 100 {
                     let data = arm(1);
-                    r.feed(Input::TrialCmd {
+                    r.feed(Input::Message {
+                        channel: InputChannel::TrialCmd,
                         data: &data,
                         recv_utime: 1_000_000 + 99_000,
                     })

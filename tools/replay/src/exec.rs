@@ -11,13 +11,15 @@
 //! solver, the fixed Z_A of START_TRIAL and SET_CONDITION; everything else is fed as recorded.
 
 use hsc_daemon::config::Config;
-use hsc_daemon::replay::{Input, Output, Replay, ReplayError, ReplayOptions, Resume};
+use hsc_daemon::replay::{
+    Input, InputChannel, Output, Replay, ReplayError, ReplayOptions, Resume, channel_of,
+};
 use hsc_lcmtypes::hsc::{event_t, status_t, trial_cmd_t};
 use lcm::Message;
 
 use hsc_tools::bundle::JournalLine;
 
-use crate::session::{ESTOP_FLAG, RecordedInput, Session, WORLD_CHANNELS};
+use crate::session::{RecordedInput, Session, WORLD_CHANNELS};
 use crate::world::InProcessWorld;
 
 /// Changes to the recorded trial commands (all `None`: replay as recorded).
@@ -110,6 +112,8 @@ pub enum ExecError {
     UnknownScenario(String),
     #[error("the driving world's re-run: {0}")]
     World(String),
+    #[error("the journal names {0:?}, not one of hscd's input channels")]
+    UnknownChannel(String),
 }
 
 /// Runs the session on `cfg` (its config with the seed to use) with `changes`.
@@ -237,7 +241,7 @@ fn run<S: hsc_drivers::DriverSet>(
                 &data,
                 i.line.recv_utime,
                 i.line.seq,
-            ))?;
+            )?)?;
             fed.push(RecordedInput {
                 line: i.line.clone(),
                 data,
@@ -246,7 +250,7 @@ fn run<S: hsc_drivers::DriverSet>(
         if let Some(w) = world.as_mut() {
             for (channel, data, recv_utime) in w.before_tick(t) {
                 let seq = message_seq(channel, &data);
-                r.feed(input_of(channel, &data, recv_utime, seq))?;
+                r.feed(input_of(channel, &data, recv_utime, seq)?)?;
                 fed.push(RecordedInput {
                     line: JournalLine {
                         tick: t,
@@ -288,17 +292,22 @@ fn run<S: hsc_drivers::DriverSet>(
     })
 }
 
-/// The replay's input for a journal channel name (every name the journal and the log use;
-/// anything else is the E-stop channel's).
-fn input_of<'a>(channel: &str, data: &'a [u8], recv_utime: i64, seq: i64) -> Input<'a> {
-    match channel {
-        "HSC_HUMAN_INTENT" => Input::HumanIntent { data, recv_utime },
-        "HSC_AUTOMATION_INTENT" => Input::AutomationIntent { data, recv_utime },
-        "HSC_TRIAL_CMD" => Input::TrialCmd { data, recv_utime },
-        "HSC_ROAD_TORQUE" => Input::RoadTorque { data, recv_utime },
-        "HSC_SIM_HUMAN" => Input::SimHuman { data, recv_utime },
-        ESTOP_FLAG => Input::EStopFlag { seq },
-        _ => Input::EStop { data, recv_utime },
+/// The replay's input for a journal line's channel name (the daemon's one name table,
+/// [`hsc_daemon::replay::channel_of`]).
+fn input_of<'a>(
+    channel: &str,
+    data: &'a [u8],
+    recv_utime: i64,
+    seq: i64,
+) -> Result<Input<'a>, ExecError> {
+    match channel_of(channel) {
+        Some(InputChannel::EStopFlag) => Ok(Input::EStopFlag { seq }),
+        Some(channel) => Ok(Input::Message {
+            channel,
+            data,
+            recv_utime,
+        }),
+        None => Err(ExecError::UnknownChannel(channel.to_string())),
     }
 }
 

@@ -2,7 +2,8 @@
 //! and simulated participant over HSC_ROAD_TORQUE / HSC_SIM_HUMAN, both journalled by hscd)
 //! verifies identical; an altered road torque fails at the first tick it covers, naming the
 //! field; the adaptive trial's counterfactual under the fixed condition (the world re-run in
-//! process) equals the real fixed rehearsal.
+//! process) equals the real fixed rehearsal, and is refused for a real-time trial or without
+//! the world's files; an `hscd --sim-scenario` recording verifies given its scenario's name.
 //!
 //! The sessions run hscd on UDP multicast: only inside a private network namespace
 //! (`HSC_NETNS=1`, ttl=0; `scripts/test` makes it), port 17966.
@@ -177,6 +178,48 @@ fn a_driving_counterfactual_equals_the_fixed_rehearsal() {
         &adaptive.display().to_string(),
     ]);
     assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+}
+
+/// A driving counterfactual is exact only in lockstep and from hsc-trial's world files: a
+/// real-time driving trial, or a bundle without its trial record (the trial's length), is
+/// refused by name (exit 3) and nothing is written.
+#[test]
+fn a_driving_counterfactual_without_lockstep_or_world_files_is_refused_by_name() {
+    let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
+    let b = dir.path().join("b");
+    copy_bundle(&rehearsal()[0], &b);
+    let cf = dir.path().join("cf");
+    let counterfactual = |b: &Path| {
+        replay(&[
+            "counterfactual",
+            &b.display().to_string(),
+            "--condition",
+            "fixed",
+            "--out",
+            &cf.display().to_string(),
+        ])
+    };
+    let mut m = hsc_replay::bundle::load(&b).unwrap_or_else(|e| panic!("{e}"));
+    m.clock = "realtime".into();
+    hsc_replay::bundle::write(&b, &m).unwrap_or_else(|e| panic!("{e}"));
+    let o = counterfactual(&b);
+    let out = text(&o);
+    assert_eq!(o.status.code(), Some(3), "{out}");
+    assert!(
+        out.contains("a real-time driving trial has no counterfactual"),
+        "{out}"
+    );
+    m.clock = "lockstep-hold".into();
+    m.files.remove("trial");
+    hsc_replay::bundle::write(&b, &m).unwrap_or_else(|e| panic!("{e}"));
+    let o = counterfactual(&b);
+    let out = text(&o);
+    assert_eq!(o.status.code(), Some(3), "{out}");
+    assert!(
+        out.contains("the driving world cannot be re-run: the bundle names no trial file"),
+        "{out}"
+    );
+    assert!(!cf.exists(), "nothing written");
 }
 
 /// The trial's START_TRIAL as the log holds it.

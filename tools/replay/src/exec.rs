@@ -313,14 +313,7 @@ fn input_of<'a>(
 
 /// The `seq` of a world message (0 when undecodable: the replay refuses it then).
 fn message_seq(channel: &str, data: &[u8]) -> i64 {
-    use hsc_lcmtypes::hsc::{automation_intent_t, human_intent_t, road_torque_t, sim_human_t};
-    match channel {
-        "HSC_ROAD_TORQUE" => road_torque_t::decode(data).map_or(0, |m| m.seq),
-        "HSC_SIM_HUMAN" => sim_human_t::decode(data).map_or(0, |m| m.seq),
-        "HSC_HUMAN_INTENT" => human_intent_t::decode(data).map_or(0, |m| m.seq),
-        "HSC_AUTOMATION_INTENT" => automation_intent_t::decode(data).map_or(0, |m| m.seq),
-        _ => 0,
-    }
+    hsc_tools::trial::bundles::input_seq(channel, data).unwrap_or(0)
 }
 
 /// The bookkeeping before tick `first` as the recording shows it: the seq of the first event

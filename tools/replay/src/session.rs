@@ -7,10 +7,7 @@ use std::collections::{BTreeMap, VecDeque};
 use std::path::{Path, PathBuf};
 
 use hsc_daemon::config::Config;
-use hsc_lcmtypes::hsc::{
-    authority_t, automation_intent_t, estop_t, event_t, human_intent_t, road_torque_t, sim_human_t,
-    status_t, trial_cmd_t, wheel_state_t,
-};
+use hsc_lcmtypes::hsc::{authority_t, event_t, status_t, wheel_state_t};
 use hsc_tools::bundle::{self, Bundle, BundleError, JournalLine};
 use lcm::Message;
 
@@ -175,15 +172,7 @@ pub fn load(dir: &Path) -> Result<Session, SessionError> {
         .map_err(|e| invalid(&log_path, e.to_string()))?
     {
         let ch = ev.channel.as_str();
-        let input_seq = match ch {
-            "HSC_HUMAN_INTENT" => human_intent_t::decode(&ev.data).ok().map(|m| m.seq),
-            "HSC_AUTOMATION_INTENT" => automation_intent_t::decode(&ev.data).ok().map(|m| m.seq),
-            "HSC_TRIAL_CMD" => trial_cmd_t::decode(&ev.data).ok().map(|m| m.seq),
-            "HSC_ESTOP" => estop_t::decode(&ev.data).ok().map(|m| m.seq),
-            "HSC_ROAD_TORQUE" => road_torque_t::decode(&ev.data).ok().map(|m| m.seq),
-            "HSC_SIM_HUMAN" => sim_human_t::decode(&ev.data).ok().map(|m| m.seq),
-            _ => None,
-        };
+        let input_seq = hsc_tools::trial::bundles::input_seq(ch, &ev.data);
         if let Some(seq) = input_seq {
             world_in_log |= WORLD_CHANNELS.contains(&ch);
             payloads

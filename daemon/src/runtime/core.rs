@@ -28,6 +28,7 @@ use super::devices::Devices;
 use super::events::LoopEvent;
 use super::intent::{IntentValue, Intents, Timeline, value_at};
 use super::io::{COMMANDS_PER_TICK, InputChannel, IntentSample, Shared, StatusRecord, WheelRecord};
+use super::lockstep::Lockstep;
 use super::params::LoopParams;
 use super::realtime::RealtimeReport;
 use super::road::WorldInputs;
@@ -37,7 +38,7 @@ use super::telemetry::Telemetry;
 use crate::bus::codes;
 use crate::config::{Config, HumanSource};
 use crate::fault::{FaultKind, FaultSet};
-use crate::safety::{SafetyInput, SafetyStage};
+use crate::safety::{SafetyInput, SafetyOutput, SafetyStage};
 use crate::state::{DaemonState, Event, StateMachine};
 use crate::velocity::VelocityEstimator;
 
@@ -64,6 +65,14 @@ pub(crate) struct ControlState {
     pub z_a_next: Impedance,
     pub human_preview_held: bool,
     pub automation_preview_held: bool,
+}
+
+/// What step 4 of a tick hands on to the safety stage.
+#[derive(Debug, Clone, Copy)]
+struct Sensed {
+    rate_rad_s: f64,
+    /// Faults the loop itself detected this tick.
+    loop_faults: FaultSet,
 }
 
 /// What the loop reports when it stops.
@@ -114,24 +123,17 @@ pub struct LoopCore<S: DriverSet> {
     pub(super) estop_seen: bool,
     pub(super) realtime: RealtimeReport,
     pub(super) shut_down: bool,
-    /// `--lockstep`: the wall-clock wait for a covering intent (see `lockstep.rs`).
-    pub(super) lockstep: Option<std::time::Duration>,
+    /// `--lockstep` and `--lockstep-hold` (`lockstep.rs`).
+    pub(super) ls: Lockstep,
     /// The seq of the next HSC_EVENT / HSC_STATUS record (given here, not by the publisher, so
     /// that a record dropped on a full queue leaves a gap on the bus).
     pub(crate) event_seq: i64,
     pub(crate) status_seq: i64,
     /// The driving world's inputs (`world.rs`, `road.rs`).
     pub(super) world_in: WorldInputs,
-    /// `--lockstep-hold`: outside a trial the loop does not tick by itself (`lockstep.rs`).
-    pub(super) hold: bool,
     /// A replay only (`crate::replay`): the seq of a CMD_ESTOP whose flag the recorded loop
     /// saw after this tick's commands (while it waited inside a lockstep trial), raised there.
     pub(crate) replay_estop_after_commands: Option<i64>,
-    /// The command a held loop took off the queue, applied on the tick it released.
-    pub(super) held_command: Option<super::io::LoopCommand>,
-    /// A held loop running to a CMD_PING's time: (target loop ns, the PING's seq and code),
-    /// answered on the tick that reaches it.
-    pub(super) advance: Option<(u64, i64, i8)>,
 }
 
 impl<S: DriverSet> LoopCore<S> {
@@ -196,14 +198,11 @@ impl<S: DriverSet> LoopCore<S> {
             estop_seen: false,
             realtime: RealtimeReport::default(),
             shut_down: false,
-            lockstep: None,
+            ls: Lockstep::default(),
             event_seq: 0,
             status_seq: 0,
             world_in: WorldInputs::default(),
-            hold: false,
             replay_estop_after_commands: None,
-            held_command: None,
-            advance: None,
         }
     }
 
@@ -255,7 +254,8 @@ impl<S: DriverSet> LoopCore<S> {
     }
 
     /// One tick: `scheduled_ns` is when it was due (the control law's time), `actual_ns` when
-    /// it started (lateness statistics and the telemetry timestamp).
+    /// it started (lateness statistics and the telemetry timestamp). The six steps of the
+    /// module docs, one method each.
     pub fn tick(&mut self, tick: u64, scheduled_ns: u64, actual_ns: u64) {
         self.tick = tick;
         self.now_ns = scheduled_ns;
@@ -265,12 +265,21 @@ impl<S: DriverSet> LoopCore<S> {
         if tick == 0 {
             self.start_up();
         }
+        self.take_inputs();
+        let (human, automation) = self.intents_now();
+        self.controller_slot_if_due();
+        let sensed = self.sense(human);
+        let (input, out) = self.run_safety(automation, sensed);
+        self.act_and_publish(scheduled_ns, actual_ns, human, automation, &input, &out);
+    }
 
-        // 1. inputs
+    /// Step 1: the E-stop flag, the trial commands due this tick, the newest intents and world
+    /// inputs (inside a lockstep trial: the ones covering this tick, waited for).
+    fn take_inputs(&mut self) {
         self.take_estop();
         if self.holding() {
             // Held between trials: the one command that released this tick (`lockstep.rs`).
-            if let Some(cmd) = self.held_command.take() {
+            if let Some(cmd) = self.ls.take_held_command() {
                 self.apply_command(cmd);
             }
         } else if !self.lockstep_in_trial() || self.lockstep_slot() {
@@ -298,19 +307,21 @@ impl<S: DriverSet> LoopCore<S> {
             self.take_intents();
             self.take_world();
         }
+    }
 
-        // 2. intents at this tick
-        let (human, automation) = self.intents_now();
-
-        // 3. controller slot
+    /// Step 3: at the first tick of each Ts slot of a trial, the controller slot (`mpc.rs`).
+    fn controller_slot_if_due(&mut self) {
         if let Some(trial) = self.trial {
-            let since = tick - trial.start_tick;
+            let since = self.tick - trial.start_tick;
             if since % self.p.ticks_per_ts == 0 {
                 self.controller_slot(since / self.p.ticks_per_ts);
             }
         }
+    }
 
-        // 4. sensors and loop faults
+    /// Step 4: sensors, the velocity estimate and the simulated human's target; the loop's own
+    /// faults (overrun, driver errors, grip timeout) latched before the safety stage runs.
+    fn sense(&mut self, human: IntentValue) -> Sensed {
         let mut loop_faults = FaultSet::EMPTY;
         // Only while rendering torque: an idle loop that falls behind (start-up, a loaded
         // machine) harms nobody, and latching then would only block arming.
@@ -325,38 +336,62 @@ impl<S: DriverSet> LoopCore<S> {
             .update(self.dev.encoder().angle_rad, self.p.period_s());
         self.feed_simulated_human(human, &mut loop_faults);
         self.apply_faults(loop_faults);
-        let road_torque_nm = self.road_torque_now();
+        Sensed {
+            rate_rad_s,
+            loop_faults,
+        }
+    }
 
-        // 5. safety stage
+    /// Step 5: the safety stage on tau_A plus the road torque; its faults latch.
+    fn run_safety(
+        &mut self,
+        automation: IntentValue,
+        sensed: Sensed,
+    ) -> (SafetyInput, SafetyOutput) {
+        let road_torque_nm = self.road_torque_now();
+        let state = self.sm.state();
         let input = SafetyInput {
             now_s: self.now_s,
             dt_s: self.p.period_s(),
-            torque_enabled: self.sm.state().torque_enabled(),
-            sensors_live: self.sm.state().sensors_live(),
+            torque_enabled: state.torque_enabled(),
+            sensors_live: state.sensors_live(),
             z_a: self.ctl.z_a,
             theta_a_rad: automation.angle_rad,
             theta_a_rate_rad_s: automation.rate_rad_s,
             wheel_angle_rad: self.dev.encoder().angle_rad,
-            wheel_rate_rad_s: rate_rad_s,
+            wheel_rate_rad_s: sensed.rate_rad_s,
             intent_age_s: self.intent_age_s(),
             encoder_age_s: self.dev.encoder_age_s(self.now_s),
             road_torque_nm,
         };
         let out = self.safety.step(&input);
         self.apply_faults(out.faults);
-        self.active_faults = out.faults.union(loop_faults);
+        self.active_faults = out.faults.union(sensed.loop_faults);
+        (input, out)
+    }
 
-        // 6. motor, world, telemetry
-        let applied_nm = self.drive_motor(&out);
+    /// Step 6: the motor, the simulated world one period on, telemetry.
+    fn act_and_publish(
+        &mut self,
+        scheduled_ns: u64,
+        actual_ns: u64,
+        human: IntentValue,
+        automation: IntentValue,
+        input: &SafetyInput,
+        out: &SafetyOutput,
+    ) {
+        let applied_nm = self.drive_motor(out);
         self.step_world();
+        let tick = self.tick;
         if self.out.wheel_due(tick) {
+            let encoder = self.dev.encoder();
             let rec = WheelRecord {
                 tick,
                 scheduled_ns,
                 actual_ns,
-                angle_rad: self.dev.encoder().angle_rad,
+                angle_rad: encoder.angle_rad,
                 rate_rad_s: input.wheel_rate_rad_s,
-                encoder_counts: self.dev.encoder().counts,
+                encoder_counts: encoder.counts,
                 theta_h_rad: human.angle_rad,
                 theta_a_rad: automation.angle_rad,
                 torque_requested_nm: out.requested_torque_nm,

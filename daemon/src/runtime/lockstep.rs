@@ -60,7 +60,7 @@ use hsc_drivers::DriverSet;
 use super::core::LoopCore;
 use super::events::LoopEvent;
 use super::intent::Timeline;
-use super::io::IntentSample;
+use super::io::{IntentSample, LoopCommand};
 use crate::safety::{FaultKind, FaultSet};
 
 /// Default wall-clock wait for a covering intent before the loop faults.
@@ -113,10 +113,37 @@ impl TrialFrame {
     }
 }
 
+/// The loop's lockstep state: whether it is on, `--lockstep-hold`, and what a held loop
+/// carries from its wait to the tick it releases. A part of `LoopCore`.
+#[derive(Debug, Default)]
+pub(super) struct Lockstep {
+    /// `--lockstep`: the wall-clock wait for a covering input (None: off).
+    timeout: Option<Duration>,
+    /// `--lockstep-hold`: outside a trial the loop does not tick by itself.
+    hold: bool,
+    /// The command a held loop took off the queue, applied on the tick it released.
+    held_command: Option<LoopCommand>,
+    /// A held loop running to a CMD_PING's time: (target loop ns, the PING's seq and code),
+    /// answered on the tick that reaches it.
+    advance: Option<(u64, i64, i8)>,
+}
+
+impl Lockstep {
+    /// Lockstep is on.
+    pub(super) fn on(&self) -> bool {
+        self.timeout.is_some()
+    }
+
+    /// The command that released this held tick, if any (taken: applied once).
+    pub(super) fn take_held_command(&mut self) -> Option<LoopCommand> {
+        self.held_command.take()
+    }
+}
+
 impl<S: DriverSet> LoopCore<S> {
     /// Inside a lockstep trial driven by bus intents: its frame (intents read in trial time).
     pub(super) fn trial_frame(&self) -> Option<TrialFrame> {
-        if self.lockstep.is_none() || self.scenario.is_some() {
+        if !self.ls.on() || self.scenario.is_some() {
             return None;
         }
         self.trial.map(|t| TrialFrame {
@@ -128,18 +155,18 @@ impl<S: DriverSet> LoopCore<S> {
 
     /// Turns lockstep on (`Some(timeout)`) or off. Only meaningful on the manual clock.
     pub fn set_lockstep(&mut self, timeout: Option<Duration>) {
-        self.lockstep = timeout;
+        self.ls.timeout = timeout;
     }
 
     /// `--lockstep-hold`: outside a trial the loop does not tick by itself (see [`Self::hold_wait`]).
     /// Only meaningful with lockstep on.
     pub fn set_hold(&mut self, hold: bool) {
-        self.hold = hold;
+        self.ls.hold = hold;
     }
 
     /// Held between trials: lockstep with `--lockstep-hold`, no trial running, no scenario.
     pub(super) fn holding(&self) -> bool {
-        self.hold && self.lockstep.is_some() && self.scenario.is_none() && self.trial.is_none()
+        self.ls.hold && self.ls.on() && self.scenario.is_none() && self.trial.is_none()
     }
 
     /// Called by the loop thread before each tick after tick 0 (`next_ns`: that tick's loop
@@ -149,10 +176,14 @@ impl<S: DriverSet> LoopCore<S> {
     /// lockstep trials loop time passes only on request and every command acts on a tick
     /// fixed by the commands before it, never by the wall clock.
     pub fn hold_wait(&mut self, next_ns: u64) {
-        if !self.holding() || self.held_command.is_some() {
+        if !self.holding() || self.ls.held_command.is_some() {
             return;
         }
-        if self.advance.is_some_and(|(target, _, _)| next_ns <= target) {
+        if self
+            .ls
+            .advance
+            .is_some_and(|(target, _, _)| next_ns <= target)
+        {
             return;
         }
         use std::sync::atomic::Ordering::Acquire;
@@ -165,7 +196,7 @@ impl<S: DriverSet> LoopCore<S> {
                 return;
             }
             if let Some(cmd) = self.shared.inputs.commands.pop() {
-                self.held_command = Some(cmd);
+                self.ls.held_command = Some(cmd);
                 return;
             }
             std::thread::park_timeout(POLL);
@@ -186,16 +217,16 @@ impl<S: DriverSet> LoopCore<S> {
         if target_ns <= self.now_ns {
             return false;
         }
-        self.advance = Some((target_ns, seq, command));
+        self.ls.advance = Some((target_ns, seq, command));
         true
     }
 
     /// Answers a CMD_PING whose time this tick reached (or a trial that began meanwhile).
     pub(super) fn finish_advance(&mut self) {
-        if let Some((target, seq, command)) = self.advance
+        if let Some((target, seq, command)) = self.ls.advance
             && (self.now_ns >= target || !self.holding())
         {
-            self.advance = None;
+            self.ls.advance = None;
             self.answer_parts(seq, command, Ok(()));
         }
     }
@@ -208,7 +239,7 @@ impl<S: DriverSet> LoopCore<S> {
     /// decimation counts from this tick on (a trial's wheel states and statuses fall on the
     /// same ticks of the trial whatever tick it started on).
     pub(super) fn reset_world(&mut self) {
-        if self.lockstep.is_none() || self.scenario.is_some() {
+        if !self.ls.on() || self.scenario.is_some() {
             return;
         }
         let Some(rig) = self.dev.world() else {
@@ -226,7 +257,7 @@ impl<S: DriverSet> LoopCore<S> {
 
     /// Lockstep is on and this tick starts a controller sample of a trial driven by bus intents.
     pub(super) fn lockstep_slot(&self) -> bool {
-        self.lockstep.is_some()
+        self.ls.on()
             && self.scenario.is_none()
             && self
                 .trial
@@ -235,7 +266,7 @@ impl<S: DriverSet> LoopCore<S> {
 
     /// Lockstep is on and a trial runs: intents are taken in only at slot ticks.
     pub(super) fn lockstep_in_trial(&self) -> bool {
-        self.lockstep.is_some() && self.scenario.is_none() && self.trial.is_some()
+        self.ls.on() && self.scenario.is_none() && self.trial.is_some()
     }
 
     /// The newest intents cover the current sample.
@@ -258,7 +289,7 @@ impl<S: DriverSet> LoopCore<S> {
     /// covering the tick ([`LoopCore::world_missing`]) — or the trial ends, the E-stop or stop
     /// flag is set, or the timeout faults the loop. Returns at once when nothing is missing.
     pub(super) fn lockstep_wait(&mut self) {
-        let timeout = self.lockstep.unwrap_or(DEFAULT_TIMEOUT);
+        let timeout = self.ls.timeout.unwrap_or(DEFAULT_TIMEOUT);
         let mut started: Option<Instant> = None;
         loop {
             if !self.lockstep_in_trial() {

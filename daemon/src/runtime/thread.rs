@@ -22,7 +22,7 @@ pub fn run_loop<S: DriverSet, C: Clock>(core: &mut LoopCore<S>, clock: &mut C) -
     // The clock says how outputs and input ages behave, whatever the config named.
     core.set_clock_mode(clock.mode());
     let shared: Arc<Shared> = core.shared.clone();
-    if core.lockstep.is_some() {
+    if core.ls.on() {
         // Lockstep (manual clock only): the bus tasks wake this thread from its lockstep waits.
         // On the real-time clock nothing is registered and the bus tasks wake nobody.
         shared.inputs.wake_loop.register_current();

@@ -3,7 +3,9 @@
 //! simulated set under another condition or controller setting ([`Variant`]); the result is a
 //! bundle of the same shape (log, journal, config, `bundle.json` with `kind = counterfactual`)
 //! and a table of the trial metrics, original beside counterfactual (`comparison.csv`).
-//! [`run_all`] runs many bundles × variants in parallel over the cores.
+//! A driving trial's world (vehicle, road torque, simulated participant, planner) is re-run in
+//! process beside the loop ([`crate::world`]), so it answers the changed wheel; its driving
+//! metrics join the table. [`run_all`] runs many bundles × variants in parallel over the cores.
 
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;

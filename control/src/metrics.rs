@@ -24,7 +24,8 @@ pub struct Window {
     pub start_s: f64,
     /// End on t_k, s; inside only if `end_inclusive`.
     pub end_s: f64,
-    /// `[start, end]` rather than `[start, end)` (the last window of a run includes t_N).
+    /// `[start, end]` rather than `[start, end)` (the spec's P3 = [20, 30] includes the run's
+    /// last sample).
     pub end_inclusive: bool,
 }
 

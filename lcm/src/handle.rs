@@ -53,7 +53,7 @@ pub enum Error {
     /// A socket operation of the udpm transport failed.
     #[error("udpm: {what}: {source}")]
     Io {
-        /// Which step failed (e.g. joining the group), for the message.
+        /// Which step failed (e.g. "creating the send socket"), for the message.
         what: String,
         /// The OS error.
         #[source]

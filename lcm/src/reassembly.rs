@@ -196,7 +196,7 @@ impl Reassembler {
         &self.cfg
     }
 
-    /// Counts of completed, pending and dropped datagrams since it was built.
+    /// What it has received, delivered and dropped since it was built.
     pub fn stats(&self) -> &ReassemblyStats {
         &self.stats
     }

@@ -325,7 +325,8 @@ pub enum Datagram<'a> {
 /// Why a datagram was rejected on its own merits.
 #[derive(Debug, Clone, Copy, Error, PartialEq, Eq)]
 pub enum Malformed {
-    /// Fewer bytes than the header its magic (or the shortest header) needs.
+    /// Fewer bytes than the header (or, before the magic is known, the shortest header)
+    /// needs.
     #[error("datagram of {len} bytes is shorter than its header")]
     TooShort {
         /// The datagram's length in bytes.

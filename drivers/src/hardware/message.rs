@@ -47,7 +47,8 @@ pub mod reject_reason {
     pub const FAULT_ACTIVE: u8 = 2;
     /// A CONFIG value outside its range (nothing changed).
     pub const OUT_OF_RANGE: u8 = 3;
-    /// A command before the handshake (PROTOCOL.md §3 reserves the code).
+    /// A command before the handshake (listed in PROTOCOL.md §3; §5.1 has a device ignore such
+    /// commands rather than reject them).
     pub const NO_HANDSHAKE: u8 = 4;
     /// CONFIG while enabled.
     pub const BUSY: u8 = 5;

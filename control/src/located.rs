@@ -89,8 +89,8 @@ impl<'a> Locator<'a> {
     }
 
     /// 1-based (line, column) of a dotted key (no array indices): of its value when the key
-    /// names a value, of the key itself when it names a table; a key that runs on past a
-    /// value stops at that value. None when a part is not in the document (a default).
+    /// names a value, of the key itself when it names a table (inline or not); a key that runs
+    /// on past a value stops at that value. None when a part is not in the document (a default).
     /// Validation reports problems by key, after parsing; this places them in the file.
     pub fn position_of(&self, dotted_key: &str) -> Option<(usize, usize)> {
         let mut table = self.doc.as_ref()?;
@@ -228,6 +228,19 @@ mod tests {
         assert_eq!(key_of("{ from_s = 2", 0).as_deref(), Some("human.k_h[1]"));
         assert_eq!(key_of("\"b\"", 0).as_deref(), Some("runs[1].name"));
         assert_eq!(Locator::new("x", "not = = toml").key_at(0), None);
+    }
+
+    #[test]
+    fn locator_places_dotted_keys() {
+        let l = Locator::new("d.toml", DOC);
+        assert_eq!(l.position_of("ts_s"), Some((1, 8)));
+        // A table (inline too): its key; a value: the value; past a value: that value.
+        assert_eq!(l.position_of("human"), Some((2, 2)));
+        assert_eq!(l.position_of("human.path"), Some((3, 1)));
+        assert_eq!(l.position_of("human.path.kind"), Some((3, 17)));
+        assert_eq!(l.position_of("ts_s.deeper"), Some((1, 8)));
+        assert_eq!(l.position_of("human.nope"), None);
+        assert_eq!(Locator::new("x", "not = = toml").position_of("not"), None);
     }
 
     #[derive(Debug, serde::Deserialize)]

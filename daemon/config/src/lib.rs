@@ -6,13 +6,15 @@
 //! re-exports it as `hsc_daemon::config`.
 //!
 //! - `raw`: the section structs, their defaults and serde shape.
-//! - `validate`: range and cross-key checks, and the limits other crates mirror ([`MAX_NP`],
-//!   [`MAX_TS_S`]).
+//! - `validate`: range and cross-key checks.
+//! - [`limits`]: the daemon's limits tools check before sending ([`MAX_NP`], [`MAX_TS_S`], the
+//!   intent intake's K_H, B_H and preview-spacing bounds), defined once.
 //! - `error`: [`ConfigError`]; positions and keys come from [`hsc_control::located::Locator`].
 //! - `lcm_url`: the bus URL: [`lcm::url`] parsing plus the daemon's ttl policy.
 
 mod error;
 mod lcm_url;
+pub mod limits;
 mod raw;
 mod validate;
 
@@ -26,7 +28,7 @@ pub use raw::{
     RoadSource, SimDriversConfig, SimHumanConfig, SimHumanSource, WatchdogConfig,
 };
 
-pub use validate::{MAX_NP, MAX_TS_S};
+pub use limits::{MAX_NP, MAX_TS_S};
 
 use hsc_control::located::Locator;
 

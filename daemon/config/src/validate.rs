@@ -2,6 +2,7 @@
 //! first) and named by its full dotted key.
 
 use super::lcm_url::check_lcm_url;
+use crate::limits::{MAX_NP, MAX_TS_S};
 use hsc_control::Impedance;
 
 use super::raw::{DriverSet, RawConfig, SimHumanSource};
@@ -10,11 +11,6 @@ use super::raw::{DriverSet, RawConfig, SimHumanSource};
 /// `bus::validate::MAX_ROAD_TORQUE_NM` (100 N·m) anyway.
 pub const MAX_ROAD_NM: f64 = 100.0;
 pub const MAX_ROAD_GAIN: f64 = 10.0;
-/// Largest `controller.np` (MPC horizon, samples). The one definition: hsc-intent checks a
-/// script's Np against it, so the tool cannot accept what the daemon refuses.
-pub const MAX_NP: usize = 500;
-/// Largest `controller.ts_s`, s (the MPC sample time, and so an intent's preview spacing).
-pub const MAX_TS_S: f64 = 10.0;
 
 /// A problem before it is tied to a file position.
 #[derive(Debug, Clone, PartialEq)]

@@ -16,11 +16,9 @@ use crate::runtime::io::{
 
 /// Largest |intent angle| accepted, rad (two turns each way: far beyond any end-stop).
 pub const MAX_INTENT_ANGLE_RAD: f64 = 4.0 * std::f64::consts::PI;
-/// Largest preview spacing accepted, s.
-pub const MAX_PREVIEW_TS_S: f64 = 10.0;
-/// Largest scripted K_H, N·m/rad, and B_H, N·m·s/rad.
-pub const MAX_K_H_NM_PER_RAD: f64 = 1000.0;
-pub const MAX_B_H_NMS_PER_RAD: f64 = 100.0;
+/// Largest preview spacing accepted, s, and largest scripted K_H, N·m/rad, and B_H, N·m·s/rad:
+/// defined in the config crate, where the tools that send intents read them too.
+pub use crate::config::limits::{MAX_B_H_NMS_PER_RAD, MAX_K_H_NM_PER_RAD, MAX_PREVIEW_TS_S};
 /// Largest |road_torque_t.torque_nm| accepted, N·m: far beyond any road feel on a steering
 /// shaft (a few N·m) and beyond the simulated motor's 66 N·m; larger is a broken sender.
 pub const MAX_ROAD_TORQUE_NM: f64 = 100.0;

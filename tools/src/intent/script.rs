@@ -16,12 +16,10 @@ use super::raw::RawScript;
 use super::validate::Ctx;
 use crate::cli::InvalidInput;
 
-/// Largest Np and Ts (s) accepted: the daemon's own `controller.np` and `controller.ts_s`
-/// limits, taken from its config crate so the two cannot drift.
-pub use hsc_daemon_config::{MAX_NP, MAX_TS_S};
-/// Largest scripted K_H, N·m/rad, and B_H, N·m·s/rad (what the daemon accepts).
-pub const MAX_K_H_NM_PER_RAD: f64 = 1000.0;
-pub const MAX_B_H_NMS_PER_RAD: f64 = 100.0;
+/// Largest Np and Ts (s) accepted, and largest scripted K_H, N·m/rad, and B_H, N·m·s/rad: the
+/// daemon's own limits (`controller.np`, `controller.ts_s`, its intent intake), taken from its
+/// config crate so the two cannot drift.
+pub use hsc_daemon_config::limits::{MAX_B_H_NMS_PER_RAD, MAX_K_H_NM_PER_RAD, MAX_NP, MAX_TS_S};
 
 /// The human side: the path theta_H(t) and the impedance the simulated human acts through.
 #[derive(Debug, Clone, PartialEq)]

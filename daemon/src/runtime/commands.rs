@@ -232,7 +232,7 @@ impl<S: DriverSet> LoopCore<S> {
             }
         }
         if let Some(new) = cmd.controller.take() {
-            let old = std::mem::replace(&mut self.controller, new);
+            let old = self.mpc.replace(new);
             self.retire(old);
         }
     }

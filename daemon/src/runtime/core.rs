@@ -1,21 +1,38 @@
-//! [`LoopCore`]: everything the loop thread owns (drivers, controller, safety stage, state
-//! machine, intents) and the tick pipeline of design.md §3. Time is passed in: the core never
-//! reads a clock except to time the controller step for the HSC_AUTHORITY diagnostic.
+//! [`LoopCore`]: everything the loop thread owns and the tick pipeline of design.md §3. Time
+//! is passed in: the core never reads a clock except to time the controller step for the
+//! HSC_AUTHORITY diagnostic.
 //!
-//! One tick, in order:
-//! 1. E-stop flag, then queued trial commands, then the newest intents and world inputs (road
-//!    torque, simulated human; inside a lockstep trial: the ones covering this tick, waited for).
-//! 2. Intent angles and rates at the tick time.
-//! 3. At the first tick of each Ts slot of a trial: Z_A(k) takes effect and the controller
-//!    computes Z_A(k+1) (adaptive) or keeps it (fixed) — see `mpc.rs`.
-//! 4. Encoder and grip force; velocity estimate; loop-detected faults (driver errors, grip
-//!    timeout, overruns) are applied to the state machine before the safety stage runs.
-//! 5. Safety stage (tau_A = K_A (theta_A − theta) + B_A (thetadot_A − thetadot), plus the road
-//!    torque tau_V, and the limiters on the sum); its faults go to the state machine; torque is 0
-//!    unless the state allows it.
-//! 6. Motor; simulated world advanced by one period; telemetry pushed.
+//! The core is composed of parts that own their fields, each with a small API in its file:
+//! - `dev: Devices` (`devices.rs`): the driver set, the simulated world's hook, the last sensor
+//!   samples, the motor's enable state and device fault bits; its drop guard disables the motor.
+//! - `mpc: MpcSlot` (`mpc.rs`): the controller and its preview buffers; with `trial` (the
+//!   running trial) and `ctl` (condition, ε, solver, Z_A now and next) the trial and MPC state.
+//! - `intents: Intents` (`intent.rs`): each agent's intent in use and when it was taken in.
+//! - `world_in: WorldInputs` (`road.rs`): the driving world's road torque and sim-human tracks.
+//! - `out: Telemetry` (`telemetry.rs`): the output queues in the clock's mode, the input
+//!   journal, the decimation grid.
+//! - `ls: Lockstep` (`lockstep.rs`): `--lockstep` / `--lockstep-hold` state.
+//! - and the pure cores it drives: the state machine `sm`, the safety stage `safety`, the
+//!   velocity estimate, the timing statistics.
 //!
-//! Commands and events live in `commands.rs`, the controller slot in `mpc.rs`.
+//! One tick ([`LoopCore::tick`]), in order, one method each:
+//! 1. `take_inputs`: E-stop flag, then queued trial commands, then the newest intents and world
+//!    inputs (road torque, simulated human; inside a lockstep trial: the ones covering this
+//!    tick, waited for).
+//! 2. `intents_now`: intent angles and rates at the tick time.
+//! 3. `controller_slot_if_due`: at the first tick of each Ts slot of a trial, Z_A(k) takes
+//!    effect and the controller computes Z_A(k+1) (adaptive) or keeps it (fixed) — `mpc.rs`.
+//! 4. `sense`: encoder and grip force; velocity estimate; the simulated human's target;
+//!    loop-detected faults (driver errors, grip timeout, overruns) are applied to the state
+//!    machine before the safety stage runs.
+//! 5. `run_safety`: the safety stage (tau_A = K_A (theta_A − theta) + B_A (thetadot_A −
+//!    thetadot), plus the road torque tau_V, and the limiters on the sum) on the two facts of
+//!    the state it needs; its faults go to the state machine; torque is 0 unless the state
+//!    allows it.
+//! 6. `act_and_publish`: motor; simulated world advanced by one period through its hook;
+//!    telemetry pushed.
+//!
+//! Commands and events (typed [`super::events::LoopEvent`]s) live in `commands.rs`.
 
 use std::sync::Arc;
 use std::sync::atomic::Ordering;
@@ -29,6 +46,7 @@ use super::events::LoopEvent;
 use super::intent::{IntentValue, Intents, Timeline, value_at};
 use super::io::{COMMANDS_PER_TICK, InputChannel, IntentSample, Shared, StatusRecord, WheelRecord};
 use super::lockstep::Lockstep;
+use super::mpc::MpcSlot;
 use super::params::LoopParams;
 use super::realtime::RealtimeReport;
 use super::road::WorldInputs;
@@ -100,7 +118,8 @@ pub struct LoopCore<S: DriverSet> {
     /// The driver set, the sensors' last samples, the motor (`devices.rs`; its drop guard
     /// leaves the motor disabled whatever happened).
     pub(super) dev: Devices<S>,
-    pub(super) controller: Box<Controller>,
+    /// The controller and its previews (`mpc.rs`).
+    pub(super) mpc: MpcSlot,
     pub(super) scenario: Option<Scenario>,
     pub(super) sm: StateMachine,
     pub(crate) safety: SafetyStage,
@@ -111,8 +130,6 @@ pub struct LoopCore<S: DriverSet> {
     pub(crate) ctl: ControlState,
     /// The intents in use (`intent.rs`).
     pub(super) intents: Intents,
-    pub(super) preview_h: Vec<f64>,
-    pub(super) preview_a: Vec<f64>,
     /// The outputs toward the publisher, in the clock's mode (`telemetry.rs`).
     pub(super) out: Telemetry,
     pub(super) tick: u64,
@@ -121,8 +138,8 @@ pub struct LoopCore<S: DriverSet> {
     /// Fault conditions present on the last tick (safety stage and loop), for AckFault.
     pub(super) active_faults: FaultSet,
     pub(super) estop_seen: bool,
-    pub(super) realtime: RealtimeReport,
-    pub(super) shut_down: bool,
+    realtime: RealtimeReport,
+    shut_down: bool,
     /// `--lockstep` and `--lockstep-hold` (`lockstep.rs`).
     pub(super) ls: Lockstep,
     /// The seq of the next HSC_EVENT / HSC_STATUS record (given here, not by the publisher, so
@@ -183,13 +200,11 @@ impl<S: DriverSet> LoopCore<S> {
             p: params,
             shared,
             dev: Devices::new(drivers),
-            controller: Box::new(controller),
+            mpc: MpcSlot::new(controller, np),
             scenario,
             trial: None,
             ctl,
             intents: Intents::default(),
-            preview_h: vec![0.0; np + 1],
-            preview_a: vec![0.0; np + 1],
             out,
             tick: 0,
             now_ns: 0,
@@ -470,7 +485,7 @@ impl<S: DriverSet> LoopCore<S> {
     }
 
     /// Scenario time of loop time `t_s` (the trial's clock, or the loop's outside a trial).
-    pub(super) fn scenario_time_s(&self, t_s: f64) -> f64 {
+    fn scenario_time_s(&self, t_s: f64) -> f64 {
         t_s - self.trial.map_or(0.0, |t| t.start_s)
     }
 

@@ -8,16 +8,20 @@
 //! - [`io`]: the records and bounded queues between the bus and the loop.
 //! - [`spsc`]: those queues — wait-free SPSC rings (`rtrb`) and latest-value slots — whose
 //!   loop end never waits for another thread (no priority inversion under SCHED_FIFO).
-//! - [`params`]: config → controller config, simulated-rig config, loop parameters.
-//! - [`intent`]: intent previews as functions of loop time (pure).
+//! - [`params`]: config → controller config, safety limits, simulated-rig config, loop
+//!   parameters.
+//! - [`intent`]: intent previews as functions of loop time (pure), and the loop's `Intents`.
 //! - [`stats`]: lateness percentiles, overruns, compute times (allocation-free).
-//! - [`core`]: `LoopCore`, the tick pipeline (design.md §3); `commands` (trial commands,
-//!   events), `devices` (sensors, motor, simulated world) and `mpc` (the controller slot,
-//!   inline — see its docs) extend it.
+//! - [`core`]: `LoopCore`, the tick pipeline (design.md §3), composed of parts with their own
+//!   files: `devices` (`Devices`: driver set, sensors, motor, world hook), `mpc` (`MpcSlot`:
+//!   the controller slot, inline — see its docs), `intent` (`Intents`), `road`
+//!   (`WorldInputs`), `telemetry` (`Telemetry`: outputs and journal), `lockstep` (`Lockstep`);
+//!   `commands` (trial commands, events) extends it.
 //! - [`events`]: [`events::LoopEvent`], what the loop publishes on HSC_EVENT (its wire codes:
 //!   `bus::codes::event_wire`).
 //! - [`world`]: the driving world's inputs (road torque, simulated human): on arrival with a
-//!   stale fade, or by tick coverage in lockstep (pure); `road` applies them in the loop.
+//!   stale fade, or by tick coverage in lockstep (pure); `road`'s `WorldInputs` holds them in
+//!   the loop.
 //! - [`sim_hook`]: the simulated world the loop steps ([`SimWorld`]) and how a core reaches it
 //!   inside its driver set ([`WorldHook`]; none on hardware).
 //! - [`lockstep`]: `--lockstep`, daemon time waiting for the intent source and the driving

@@ -14,13 +14,39 @@
 use std::time::Instant;
 
 use hsc_control::regressor::Regressor;
-use hsc_control::{Condition, CostTerms};
+use hsc_control::{Condition, Controller, CostTerms};
 use hsc_drivers::DriverSet;
 
 use super::core::LoopCore;
 use super::events::LoopEvent;
 use super::intent::value_at;
 use super::io::AuthorityRecord;
+
+/// The controller and its preview buffers (Np + 1 samples each, allocated once). A part of
+/// `LoopCore`.
+#[derive(Debug)]
+pub(super) struct MpcSlot {
+    controller: Box<Controller>,
+    preview_h: Vec<f64>,
+    preview_a: Vec<f64>,
+}
+
+impl MpcSlot {
+    /// `controller` with previews of horizon `np`.
+    pub(super) fn new(controller: Controller, np: usize) -> Self {
+        Self {
+            controller: Box::new(controller),
+            preview_h: vec![0.0; np + 1],
+            preview_a: vec![0.0; np + 1],
+        }
+    }
+
+    /// Puts `new` (built by the bus side for a START_TRIAL / SET_CONDITION) in place and
+    /// returns the old controller, to be freed off the loop thread.
+    pub(super) fn replace(&mut self, new: Box<Controller>) -> Box<Controller> {
+        std::mem::replace(&mut self.controller, new)
+    }
+}
 
 impl<S: DriverSet> LoopCore<S> {
     pub(super) fn controller_slot(&mut self, k: u64) {
@@ -35,7 +61,7 @@ impl<S: DriverSet> LoopCore<S> {
         let (th_h_prev, th_h_k, th_a_prev, th_a_k);
         let (mut held_h, mut held_a) = (false, false);
         if let Some(sc) = &self.scenario {
-            sc.fill_previews(k as usize, &mut self.preview_h, &mut self.preview_a);
+            sc.fill_previews(k as usize, &mut self.mpc.preview_h, &mut self.mpc.preview_a);
             let t = sc.t_at(k as usize);
             let tp = t - sc.ts_s();
             th_h_prev = sc.human_intent_rad(tp);
@@ -69,8 +95,12 @@ impl<S: DriverSet> LoopCore<S> {
                 }
                 (value_at(m, origin, at(-1)).angle_rad, out[0])
             };
-            (th_h_prev, th_h_k) = fill(self.intents.human(), &mut self.preview_h, &mut held_h);
-            (th_a_prev, th_a_k) = fill(self.intents.automation(), &mut self.preview_a, &mut held_a);
+            (th_h_prev, th_h_k) = fill(self.intents.human(), &mut self.mpc.preview_h, &mut held_h);
+            (th_a_prev, th_a_k) = fill(
+                self.intents.automation(),
+                &mut self.mpc.preview_a,
+                &mut held_a,
+            );
         }
         self.ctl.human_preview_held = held_h;
         self.ctl.automation_preview_held = held_a;
@@ -81,10 +111,8 @@ impl<S: DriverSet> LoopCore<S> {
         let z_next = match self.ctl.condition {
             Condition::Fixed => z_a,
             Condition::Adaptive => {
-                match self
-                    .controller
-                    .step(z_a, z_h, &self.preview_h, &self.preview_a)
-                {
+                let m = &mut self.mpc;
+                match m.controller.step(z_a, z_h, &m.preview_h, &m.preview_a) {
                     Ok(out) if out.z_a_next.is_finite() => {
                         cost = out.cost;
                         active_set_size = out.active_set_size;
@@ -111,7 +139,7 @@ impl<S: DriverSet> LoopCore<S> {
             step: k,
             z_h,
             z_a_next: z_next,
-            gamma: self.controller.dynamics().gamma(z_a, z_next),
+            gamma: self.mpc.controller.dynamics().gamma(z_a, z_next),
             tau_h_nm: tau_h,
             tau_a_nm: tau_a,
             eps_nm: self.ctl.eps_nm,

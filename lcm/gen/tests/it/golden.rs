@@ -85,3 +85,64 @@ fn empty_comments_and_pi_like_consts_give_clippy_clean_text() {
         "{code}"
     );
 }
+
+/// Every public item of the generated text has a doc comment, so a crate that includes it can
+/// run `missing_docs` (hsc-lcmtypes and lcm-lcmtest do): the schema's comment where there is
+/// one, else a generated line; also for members whose comment has no text. The private serde
+/// helper module at the end is not public API and is skipped.
+#[test]
+fn every_public_item_has_a_doc_comment() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("c_t.lcm");
+    std::fs::write(
+        &path,
+        "package p.q;\nstruct c_t\n{\n    int8_t a; //\n    /**/\n    int16_t b, c[a];\n    \
+         const int32_t K = 3, L = 4;\n}\n",
+    )
+    .unwrap();
+    let texts = [
+        lcm_gen::generate_rust(&crate::common::load(crate::common::SPEC_FIXTURES)).unwrap(),
+        lcm_gen::generate_rust(&crate::common::load(crate::common::EDGE_FIXTURES)).unwrap(),
+        lcm_gen::generate_rust(&lcm_gen::load(&[path]).unwrap()).unwrap(),
+    ];
+    for code in &texts {
+        let lines: Vec<&str> = code
+            .lines()
+            .map(str::trim)
+            .take_while(|l| !l.starts_with("mod __lcm_serde_array"))
+            .collect();
+        let mut public = 0;
+        for (i, line) in lines.iter().enumerate() {
+            if !line.starts_with("pub ") {
+                continue;
+            }
+            public += 1;
+            let before = lines[..i].iter().rev().find(|l| !l.starts_with("#["));
+            assert!(
+                before.is_some_and(|l| l.starts_with("/// ")),
+                "`{line}` has no doc comment in:\n{code}"
+            );
+        }
+        assert!(public > 0, "no public item found in:\n{code}");
+    }
+    assert!(
+        texts[2].contains("/// Schema member `int8_t a`.\n"),
+        "{}",
+        texts[2]
+    );
+    assert!(
+        texts[2].contains("/// Schema member `int16_t c[a]`.\n"),
+        "{}",
+        texts[2]
+    );
+    assert!(
+        texts[2].contains("/// Schema const `const int32_t L = 4`.\n"),
+        "{}",
+        texts[2]
+    );
+    assert!(
+        texts[2].contains("/// LCM package `p.q`.\n"),
+        "{}",
+        texts[2]
+    );
+}

@@ -17,7 +17,8 @@ use std::sync::{Mutex, MutexGuard};
 /// it so within a binary (cargo still runs the binaries one after another).
 static HEAVY: Mutex<()> = Mutex::new(());
 
-/// Holds [`HEAVY`] for the caller's test (a panicking holder does not poison it for the rest).
+/// Holds the heavy-test lock for the caller's test (a panicking holder does not poison it for
+/// the rest).
 pub fn serial() -> MutexGuard<'static, ()> {
     HEAVY.lock().unwrap_or_else(|p| p.into_inner())
 }

@@ -75,9 +75,10 @@ pub struct Session {
     pub log_inputs: Vec<(String, i64, Vec<u8>)>,
     /// The log holds HSC_ROAD_TORQUE or HSC_SIM_HUMAN messages (a driving trial's world).
     pub world_in_log: bool,
-    /// The bundle holds the daemon's history before the session (a later trial of a real-time
-    /// run: `history_journal`, `history_log`; its inputs lead [`Self::inputs`]): replay from
-    /// tick 0 with every input, compare from the session's first tick.
+    /// The bundle names the daemon's history (a later trial of a real-time run:
+    /// `history_journal`, `history_log`, the run's journal and inputs; those before the
+    /// session's first tick lead [`Self::inputs`]): replay from tick 0 with every input,
+    /// compare from the session's first tick.
     pub history: bool,
     /// How many of [`Self::inputs`] are the history's.
     pub history_inputs: usize,
@@ -226,7 +227,10 @@ pub fn load(dir: &Path) -> Result<Session, SessionError> {
         b.path_of(dir, "history_journal"),
         b.path_of(dir, "history_log"),
     ) {
-        (Some(j), Some(l)) => (load_history(&j, &l)?, true),
+        (Some(j), Some(l)) => {
+            let first = lines.first().map_or(0, |l| l.tick);
+            (load_history(&j, &l, first)?, true)
+        }
         _ => (Vec::new(), false),
     };
     let history_inputs = inputs.len();
@@ -286,8 +290,13 @@ pub fn load(dir: &Path) -> Result<Session, SessionError> {
     })
 }
 
-/// The history's inputs (journal lines and their payloads, in journal order).
-fn load_history(journal: &Path, log: &Path) -> Result<Vec<RecordedInput>, SessionError> {
+/// The history's inputs before tick `first` (the daemon run's journal lines and their payloads,
+/// in journal order).
+fn load_history(
+    journal: &Path,
+    log: &Path,
+    first: u64,
+) -> Result<Vec<RecordedInput>, SessionError> {
     let invalid = |p: &Path, why: String| SessionError::Invalid {
         path: p.display().to_string(),
         why,
@@ -296,7 +305,7 @@ fn load_history(journal: &Path, log: &Path) -> Result<Vec<RecordedInput>, Sessio
     let lines = bundle::parse_journal(&text).map_err(|e| invalid(journal, e))?;
     let mut reader = lcm::log::LogReader::open(log).map_err(|e| invalid(log, e.to_string()))?;
     let mut out = Vec::with_capacity(lines.len());
-    for line in lines {
+    for line in lines.into_iter().take_while(|l| l.tick < first) {
         let data = if line.channel == ESTOP_FLAG {
             Vec::new()
         } else {

@@ -5,9 +5,10 @@
 //! someone else there is no journal, the bundle says so, and `hsc-replay` refuses it naming the
 //! journal.
 //!
-//! A later trial of a real-time run also gets the daemon's history ([`HISTORY_JOURNAL`],
-//! [`HISTORY_LOG`]): every journalled input of the run before the trial, with its payload from
-//! the earlier trials' folders. On the real-time clock the simulated wheel and its grip noise
+//! A later trial of a real-time run also names the daemon's history (roles `history_journal`,
+//! `history_log`: files of the run's output folder, [`HISTORY_DIR`], shared by the run's
+//! trials): every journalled input of the run, with its payload from the trials' logs. On the
+//! real-time clock the simulated wheel and its grip noise
 //! run on from one trial to the next (nothing resets them at ARM, unlike a lockstep
 //! rehearsal), so a later trial is reproducible only from the daemon's start: `hsc-replay`
 //! replays the history from tick 0, then the trial, and compares the trial's own window.
@@ -34,10 +35,10 @@ pub const TRIAL_JOURNAL: &str = "journal.jsonl";
 /// The daemon's config as run, in the trial folder.
 pub const TRIAL_CONFIG: &str = "hscd.toml";
 
-/// The journal lines of the run before a later real-time trial (from tick 0), in its folder.
-pub const HISTORY_JOURNAL: &str = "history.jsonl";
-/// Their payloads, in journal order (an LCM log; each event stamped with its receive time).
-pub const HISTORY_LOG: &str = "history.lcm";
+/// The folder, in the run's output folder, of each daemon run's history: its journal
+/// (`<id>.journal.jsonl`) and its inputs' payloads in journal order (`<id>.inputs.lcm`, an LCM
+/// log, each event stamped with its receive time), `<id>` the journal's SHA-256 prefix.
+pub const HISTORY_DIR: &str = "history";
 
 /// The journal's pseudo-channel of a CMD_ESTOP's flag (hscd's `runtime::io::ESTOP_FLAG`).
 const ESTOP_FLAG: &str = "estop_flag";
@@ -77,33 +78,58 @@ pub struct RunFacts<'a> {
     pub journal: Option<Vec<JournalLine>>,
 }
 
-/// Writes the history of a later real-time trial (see the module docs): the run's journal
-/// lines before tick `first` and their payloads, found in the previous trial's folder (its
-/// log, and its own history) and in this trial's log. Returns false, writing nothing, when a
-/// payload is in none of them (an input no trial recorded): the bundle then has no history and
-/// `hsc-replay verify` reports where the replay differs.
-fn write_history(
-    folder: &Path,
-    prev_folder: &Path,
-    lines: &[JournalLine],
-    first: u64,
-) -> anyhow::Result<bool> {
+/// A run's history files (in `OUT/history/`).
+struct RunHistory {
+    /// File names of the run's journal and of its inputs' payloads.
+    journal: String,
+    inputs: String,
+    /// The payloads cover the journal's lines before this tick only (None: all of them).
+    complete_before: Option<u64>,
+}
+
+/// Writes (once: the names are the journal's SHA-256, so a resumed run's new daemon never
+/// overwrites an earlier one's) the history of the run whose journal is `lines` into
+/// `out/history/`: the journal, and every journalled input's payload in journal order, found in
+/// the run's trial logs (`out/*/*/log.lcm`, matched by channel and seq). The payloads stop at
+/// the first input no trial log holds (between trials, say): later trials then have no history.
+fn run_history(out: &Path, lines: &[JournalLine]) -> anyhow::Result<RunHistory> {
     use std::collections::VecDeque;
-    let history: Vec<&JournalLine> = lines.iter().filter(|l| l.tick < first).collect();
-    if history.is_empty() {
-        return Ok(false);
+    let text = journal_text(lines);
+    let stem = crate::bundle::sha256_hex(text.as_bytes())[..16].to_string();
+    let dir = out.join(HISTORY_DIR);
+    let journal = format!("{stem}.journal.jsonl");
+    let inputs = format!("{stem}.inputs.lcm");
+    let incomplete = dir.join(format!("{stem}.incomplete-before"));
+    let complete_before = |dir: &Path| -> Option<u64> {
+        std::fs::read_to_string(dir.join(format!("{stem}.incomplete-before")))
+            .ok()
+            .and_then(|t| t.trim().parse().ok())
+    };
+    if dir.join(&journal).exists() && dir.join(&inputs).exists() {
+        return Ok(RunHistory {
+            complete_before: complete_before(&dir),
+            journal,
+            inputs,
+        });
     }
+    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
     let mut payloads: BTreeMap<(String, i64), VecDeque<Vec<u8>>> = BTreeMap::new();
-    for log in [
-        prev_folder.join(HISTORY_LOG),
-        prev_folder.join("log.lcm"),
-        folder.join("log.lcm"),
-    ] {
-        if !log.exists() {
-            continue;
+    let mut logs = Vec::new();
+    for p in std::fs::read_dir(out).with_context(|| format!("reading {}", out.display()))? {
+        let p = p?.path();
+        if p.is_dir() && p.file_name().is_some_and(|n| n != HISTORY_DIR) {
+            for t in std::fs::read_dir(&p)? {
+                let log = t?.path().join("log.lcm");
+                if log.is_file() {
+                    logs.push(log);
+                }
+            }
         }
-        let mut r = lcm::log::LogReader::open(&log)
-            .with_context(|| format!("reading {}", log.display()))?;
+    }
+    logs.sort();
+    for log in &logs {
+        let mut r =
+            lcm::log::LogReader::open(log).with_context(|| format!("reading {}", log.display()))?;
         while let Some(ev) = r
             .next_event()
             .with_context(|| format!("reading {}", log.display()))?
@@ -116,10 +142,11 @@ fn write_history(
             }
         }
     }
-    let path = folder.join(HISTORY_LOG);
+    let path = dir.join(&inputs);
     let mut w = lcm::log::LogWriter::create(&path)
         .with_context(|| format!("creating {}", path.display()))?;
-    for l in &history {
+    let mut stop = None;
+    for l in lines {
         if l.channel == ESTOP_FLAG {
             continue; // a CMD_ESTOP's flag: no payload of its own
         }
@@ -127,27 +154,24 @@ fn write_history(
             .get_mut(&(l.channel.clone(), l.seq))
             .and_then(VecDeque::pop_front)
         else {
-            drop(w);
-            let _ = std::fs::remove_file(&path);
-            tracing::warn!(
-                folder = %folder.display(),
-                channel = %l.channel,
-                seq = l.seq,
-                tick = l.tick,
-                "an input before this trial is in no trial's log: the bundle has no history \
-                 (hsc-replay verify will report where it differs)"
-            );
-            return Ok(false);
+            stop = Some(l.tick);
+            break;
         };
         w.write_event(l.recv_utime, &l.channel, &data)
             .with_context(|| format!("writing {}", path.display()))?;
     }
     w.flush()
         .with_context(|| format!("writing {}", path.display()))?;
-    let owned: Vec<JournalLine> = history.into_iter().cloned().collect();
-    std::fs::write(folder.join(HISTORY_JOURNAL), journal_text(&owned))
-        .with_context(|| format!("writing {HISTORY_JOURNAL}"))?;
-    Ok(true)
+    if let Some(t) = stop {
+        std::fs::write(&incomplete, format!("{t}\n"))
+            .with_context(|| format!("writing {}", incomplete.display()))?;
+    }
+    std::fs::write(dir.join(&journal), text).with_context(|| format!("writing {journal}"))?;
+    Ok(RunHistory {
+        journal,
+        inputs,
+        complete_before: stop,
+    })
 }
 
 /// This build's identity: version and the commit given at build time in `HSC_GIT_COMMIT`
@@ -190,17 +214,26 @@ pub fn write_trial_bundle(
             .with_context(|| format!("writing {TRIAL_JOURNAL}"))?;
         files.insert("journal".to_string(), entry(TRIAL_JOURNAL)?);
         if !run.lockstep
-            && let Some(prev) = previous
+            && previous.is_some()
             && let Some(first) = slice.first().map(|l| l.tick)
         {
+            // The trial folder is OUT/<participant>/<trial>: the run's history lives in OUT.
             let out = folder
                 .parent()
                 .and_then(Path::parent)
                 .unwrap_or(Path::new("."));
-            let prev_folder = super::runner::trial_folder(out, p, prev);
-            if write_history(folder, &prev_folder, lines, first)? {
-                files.insert("history_journal".to_string(), entry(HISTORY_JOURNAL)?);
-                files.insert("history_log".to_string(), entry(HISTORY_LOG)?);
+            let h = run_history(out, lines)?;
+            if h.complete_before.is_none_or(|t| first <= t) {
+                for (role, name) in [("history_journal", &h.journal), ("history_log", &h.inputs)] {
+                    let rel = format!("../../{HISTORY_DIR}/{name}");
+                    files.insert(role.to_string(), entry(&rel)?);
+                }
+            } else {
+                tracing::warn!(
+                    folder = %folder.display(),
+                    "an input before this trial is in no trial's log: the bundle has no history \
+                     (hsc-replay verify will report where it differs)"
+                );
             }
         }
     }

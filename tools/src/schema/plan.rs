@@ -193,34 +193,109 @@ enum Node {
     Cut,
 }
 
-/// One scalar of a fixed-size plan: its kind and byte offset in the body.
+/// One scalar of a fixed plan: its kind and byte offset in its segment of the body (for a
+/// string, the offset of its length prefix).
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Op {
     pub(crate) prim: Primitive,
     pub(crate) offset: u32,
+    /// The segment: the number of strings before this scalar.
+    pub(crate) seg: u16,
     pub(crate) leaf: u32,
     /// The JSON text before the value: `lits[start..end]`.
     pub(crate) lit_start: u32,
     pub(crate) lit_end: u32,
 }
 
-/// A fixed-size type's decode plan, compiled once: every scalar at a fixed offset.
+/// A fixed-shape type's decode plan, compiled once: every scalar at a fixed offset in its
+/// segment. A type without strings (fixed size: the wheel state) is one segment; each string
+/// (the vehicle state's `source`, the status' `version`) ends one, since its length varies.
 #[derive(Debug, Clone)]
 pub(crate) struct FixedPlan {
+    /// Without strings, the body's length; with strings, the bytes after the last one.
     pub(crate) body_len: usize,
+    /// The string ops' indices in `ops`, in order (at most [`MAX_STRINGS`]).
+    pub(crate) strings: Vec<usize>,
     pub(crate) ops: Vec<Op>,
     pub(crate) lits: Vec<u8>,
     /// JSON text after the last value (`}` and any closing brackets).
     pub(crate) tail: (u32, u32),
 }
 
+/// Strings a fixed plan takes (more, and the type is walked).
+const MAX_STRINGS: usize = 8;
+
+/// Where each segment of a message starts in its body (index = segment).
+type Bases = [usize; MAX_STRINGS + 1];
+
 impl FixedPlan {
-    /// The plan applies to a message of `len` bytes (fingerprint included): the walk would
-    /// accept it (checked on a zero-filled message of the minimum length when compiling; the
-    /// walk's value budget only grows with the length).
+    /// The body of a message of a type without strings, if the plan applies to it: the walk
+    /// would accept it (checked on a zero-filled message of the minimum length when compiling;
+    /// the walk's value budget only grows with the length).
     #[inline]
     pub(crate) fn body<'a>(&self, data: &'a [u8]) -> Option<&'a [u8]> {
+        if !self.strings.is_empty() {
+            return None;
+        }
         data.get(8..8 + self.body_len)
+    }
+
+    /// The body and its segments' starts, if the plan applies: every string's length prefix,
+    /// length (at least 1), bytes and NUL inside the body, as the walk checks them, and the
+    /// scalars after the last string too. Anything else is left to the walk and its errors.
+    /// As for a type without strings, the walk accepted the message of the minimum length
+    /// (each string empty) when compiling, and longer strings only raise its budget.
+    #[inline]
+    fn segments<'a>(&self, data: &'a [u8]) -> Option<(&'a [u8], Bases)> {
+        let body = data.get(8..)?;
+        let mut bases = [0usize; MAX_STRINGS + 1];
+        let mut base = 0usize;
+        for (k, &i) in self.strings.iter().enumerate() {
+            let at = base.checked_add(self.ops.get(i)?.offset as usize)?;
+            let prefix: [u8; 4] = body.get(at..at.checked_add(4)?)?.try_into().ok()?;
+            let len = usize::try_from(i32::from_be_bytes(prefix)).ok()?;
+            let end = (at + 4).checked_add(len)?;
+            if len < 1 || body.get(end - 1) != Some(&0) {
+                return None;
+            }
+            base = end;
+            *bases.get_mut(k + 1)? = base;
+        }
+        body.get(base..base.checked_add(self.body_len)?)?;
+        Some((body, bases))
+    }
+
+    /// Calls `f` with every scalar of the message in order, if the plan applies to it (else
+    /// returns false and calls nothing).
+    #[inline(always)]
+    fn each<'a>(&self, data: &'a [u8], mut f: impl FnMut(usize, &Op, Scalar<'a>)) -> bool {
+        if let Some(body) = self.body(data) {
+            for (i, op) in self.ops.iter().enumerate() {
+                f(i, op, read_op(body, op));
+            }
+            return true;
+        }
+        if self.strings.is_empty() {
+            return false;
+        }
+        let Some((body, bases)) = self.segments(data) else {
+            return false;
+        };
+        for (i, op) in self.ops.iter().enumerate() {
+            let seg = usize::from(op.seg);
+            let base = bases.get(seg).copied().unwrap_or(0);
+            let s = match op.prim {
+                Primitive::String => {
+                    // Between the length prefix and the NUL before the next segment.
+                    let start = base + op.offset as usize + 4;
+                    let end = bases.get(seg + 1).copied().unwrap_or(0).saturating_sub(1);
+                    Scalar::Str(body.get(start..end).unwrap_or_default())
+                }
+                _ => read_op(body.get(base..).unwrap_or_default(), op),
+            };
+            f(i, op, s);
+        }
+        true
     }
 }
 
@@ -282,7 +357,7 @@ fn compile(reg: &Registry, idx: usize) -> Compiled {
         nodes,
         fixed: None,
     };
-    if t.fixed_size {
+    if t.fixed_shape {
         c.fixed = fixed_plan(reg, idx, &c);
     }
     c
@@ -507,7 +582,9 @@ struct Recorder<'k> {
     nodes: &'k [Vec<Node>],
     ops: Vec<Op>,
     lit_start: usize,
+    /// Offset in the current segment, and the segment (strings so far).
     offset: usize,
+    seg: usize,
 }
 
 impl<'a> Visitor<'a> for Recorder<'_> {
@@ -536,23 +613,65 @@ impl<'a> Visitor<'a> for Recorder<'_> {
         self.ops.push(Op {
             prim,
             offset: self.offset as u32,
+            seg: self.seg as u16,
             leaf: at.leaf as u32,
             lit_start: self.lit_start as u32,
             lit_end: self.json.out.len() as u32,
         });
         self.lit_start = self.json.out.len();
-        self.offset += prim_size(prim);
+        if prim == Primitive::String {
+            // The next segment starts after this string, wherever its length puts that.
+            self.seg += 1;
+            self.offset = 0;
+        } else {
+            self.offset += prim_size(prim);
+        }
     }
+}
+
+/// The smallest message of a fixed-shape type (fingerprint zero, every value zero, every
+/// string empty), or `None` if it would be over `limit` bytes.
+fn min_message(reg: &Registry, idx: usize, limit: usize) -> Option<Vec<u8>> {
+    fn body(reg: &Registry, idx: usize, out: &mut Vec<u8>, limit: usize, depth: usize) -> bool {
+        if depth > 64 {
+            return false;
+        }
+        for m in &reg.types[idx].members {
+            let mut n = 1usize;
+            for d in &m.dims {
+                match *d {
+                    DimLayout::Fixed(k) => n = n.saturating_mul(k),
+                    DimLayout::Member(_) => return false,
+                }
+            }
+            for _ in 0..n {
+                match m.elem {
+                    Elem::Prim(Primitive::String) => out.extend_from_slice(&[0, 0, 0, 1, 0]),
+                    Elem::Prim(p) => out.extend(std::iter::repeat_n(0u8, prim_size(p))),
+                    Elem::Struct(j) => {
+                        if !body(reg, j, out, limit, depth + 1) {
+                            return false;
+                        }
+                    }
+                }
+                if out.len() > limit {
+                    return false;
+                }
+            }
+        }
+        true
+    }
+    let mut out = vec![0u8; 8];
+    body(reg, idx, &mut out, limit, 0).then_some(out)
 }
 
 fn fixed_plan(reg: &Registry, idx: usize, c: &Compiled) -> Option<FixedPlan> {
     let t = &reg.types[idx];
-    let body_len = t.min_body_size;
     // Offsets and literal positions are u32; a type this large is walked instead.
-    if body_len > (u32::MAX / 2) as usize {
+    if t.min_body_size > (u32::MAX / 2) as usize {
         return None;
     }
-    let zero = vec![0u8; 8 + body_len];
+    let zero = min_message(reg, idx, 8 + t.min_body_size)?;
     let mut walker = Walker::new();
     walker.walk_as(reg, idx, &zero, &mut Validate).ok()?;
     let mut lits = Vec::new();
@@ -567,20 +686,40 @@ fn fixed_plan(reg: &Registry, idx: usize, c: &Compiled) -> Option<FixedPlan> {
         ops: Vec::new(),
         lit_start: 0,
         offset: 0,
+        seg: 0,
     };
     walker.walk_as(reg, idx, &zero, &mut rec).ok()?;
-    if rec.offset != body_len {
+    let body_len = rec.offset;
+    let ops = std::mem::take(&mut rec.ops);
+    let strings: Vec<usize> = ops
+        .iter()
+        .enumerate()
+        .filter(|(_, op)| op.prim == Primitive::String)
+        .map(|(i, _)| i)
+        .collect();
+    // The plan read the whole minimal message: its segments and strings add up to it.
+    if strings.len() > MAX_STRINGS
+        || 8 + body_len + strings.len() * 5 + segs_len(&ops) != zero.len()
+    {
         return None;
     }
-    let ops = std::mem::take(&mut rec.ops);
     let tail = (rec.lit_start as u32, rec.json.out.len() as u32);
     drop(rec);
     Some(FixedPlan {
         body_len,
+        strings,
         ops,
         lits,
         tail,
     })
+}
+
+/// Bytes of the fixed scalars before each string (each string op's offset in its segment).
+fn segs_len(ops: &[Op]) -> usize {
+    ops.iter()
+        .filter(|op| op.prim == Primitive::String)
+        .map(|op| op.offset as usize)
+        .sum()
 }
 
 /// Reads op `op`'s scalar from a fixed plan's body (long enough: checked by the caller).
@@ -740,16 +879,16 @@ impl<'r> Decoder<'r> {
             return Err(DecodeError::UnknownType(format!("#{idx}")));
         };
         if let Some(plan) = &c.fixed {
-            if let Some(body) = plan.body(data) {
-                for (i, op) in plan.ops.iter().enumerate() {
-                    v.scalar(
-                        Slot {
-                            leaf: op.leaf as usize,
-                            ordinal: i,
-                        },
-                        read_op(body, op),
-                    );
-                }
+            let done = plan.each(data, |i, op, s| {
+                v.scalar(
+                    Slot {
+                        leaf: op.leaf as usize,
+                        ordinal: i,
+                    },
+                    s,
+                );
+            });
+            if done {
                 return Ok(());
             }
         }
@@ -782,13 +921,12 @@ impl<'r> Decoder<'r> {
             return Err(DecodeError::UnknownType(format!("#{idx}")));
         };
         if let Some(plan) = &c.fixed {
-            if let Some(body) = plan.body(data) {
-                let lit =
-                    |a: u32, b: u32| plan.lits.get(a as usize..b as usize).unwrap_or_default();
-                for op in &plan.ops {
-                    out.extend_from_slice(lit(op.lit_start, op.lit_end));
-                    push_json_scalar(out, read_op(body, op));
-                }
+            let lit = |a: u32, b: u32| plan.lits.get(a as usize..b as usize).unwrap_or_default();
+            let done = plan.each(data, |_, op, s| {
+                out.extend_from_slice(lit(op.lit_start, op.lit_end));
+                push_json_scalar(out, s);
+            });
+            if done {
                 out.extend_from_slice(lit(plan.tail.0, plan.tail.1));
                 return Ok(());
             }
@@ -818,11 +956,11 @@ impl<'r> Decoder<'r> {
         let reg = self.reg;
         let c = reg.compiled.get(idx)?;
         if let Some(plan) = &c.fixed {
-            if let Some(body) = plan.body(data) {
-                for op in &plan.ops {
-                    out.push(b',');
-                    push_csv_scalar(out, read_op(body, op));
-                }
+            let done = plan.each(data, |_, _, s| {
+                out.push(b',');
+                push_csv_scalar(out, s);
+            });
+            if done {
                 return Some(Ok(()));
             }
         }
@@ -873,7 +1011,7 @@ impl<'r> Decoder<'r> {
     /// Whether a message of the type at `idx` is well formed, without visiting anything.
     pub fn validate_as(&mut self, idx: usize, data: &[u8]) -> Result<(), DecodeError> {
         if let Some(plan) = self.reg.compiled.get(idx).and_then(|c| c.fixed.as_ref()) {
-            if plan.body(data).is_some() {
+            if plan.body(data).is_some() || plan.segments(data).is_some() {
                 return Ok(());
             }
         }

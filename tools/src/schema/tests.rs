@@ -581,6 +581,68 @@ fn decoder_api_agrees_with_the_value_tree_for_every_type() {
     assert_eq!(names.last(), Some(&"one.y"));
 }
 
+/// Fixed plans of types with strings (segments between the strings): every byte of a message
+/// set to values that break or stretch a string's length prefix or its NUL gives, through the
+/// plan, the value tree's result (the same JSON, scalars, CSV cells, or the same error).
+#[test]
+fn string_segment_plans_agree_with_the_walk_on_every_byte_mutation() {
+    use super::value::Value;
+    let reg = Registry::hsc().unwrap();
+    let mut dec = Decoder::new(&reg);
+    for name in ["hsc.vehicle_state_t", "hsc.status_t"] {
+        let idx = reg.index_of(name).unwrap();
+        let plan = reg.compiled[idx].fixed.as_ref();
+        assert!(
+            plan.is_some_and(|p| !p.strings.is_empty()),
+            "{name}: no string plan"
+        );
+        let mut v = random_struct(&reg, idx, &mut Rng(11));
+        spice(&reg, &mut v, &mut Rng(12));
+        let bytes = encode_message(&reg, &v);
+        for i in 8..bytes.len() {
+            for b in [0u8, 1, 2, 0x7f, 0x80, 0xff] {
+                let mut m = bytes.clone();
+                m[i] = b;
+                let tree = reg.decode(&m);
+                let mut out = Vec::new();
+                let json = dec.append_json(&m, &mut out);
+                let mut cells = Vec::new();
+                let csv = dec.append_csv_cells_as(idx, &m, &mut cells);
+                let mut got = Collect::default();
+                let visited = dec.visit(&m, &mut got);
+                match tree {
+                    Ok((_, t)) => {
+                        assert_eq!(json, Ok(idx), "{name} byte {i} = {b}");
+                        assert_eq!(String::from_utf8_lossy(&out), t.to_json().to_string());
+                        let mut want = Vec::new();
+                        Shape::of(&t).write_row(&t, &mut want);
+                        assert!(matches!(csv, Some(Ok(()))), "{name} byte {i} = {b}");
+                        assert_eq!(
+                            String::from_utf8_lossy(&cells),
+                            String::from_utf8_lossy(&want)
+                        );
+                        assert_eq!(visited, Ok(idx));
+                        let mut scalars = Vec::new();
+                        scalars_of(&t, &mut scalars);
+                        assert_eq!(got.0.len(), scalars.len());
+                        assert!(got.0.iter().zip(&scalars).all(|((_, g), w)| same(g, w)));
+                        assert!(dec.validate_as(idx, &m).is_ok());
+                        assert!(matches!(t, Value::Struct(_)));
+                    }
+                    Err(e) => {
+                        assert_eq!(json, Err(e.clone()), "{name} byte {i} = {b}");
+                        assert!(out.is_empty());
+                        assert_eq!(csv, Some(Err(e.clone())));
+                        assert!(cells.is_empty());
+                        assert_eq!(visited, Err(e.clone()));
+                        assert_eq!(dec.validate_as(idx, &m), Err(e));
+                    }
+                }
+            }
+        }
+    }
+}
+
 /// Messages longer than the fixed plan (trailing bytes, ignored as the walk ignores them) and
 /// a zero-filled message decode the same through the plan as through the value tree.
 #[test]

@@ -96,17 +96,27 @@ struct Sensed {
 /// What the loop reports when it stops.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LoopSummary {
+    /// Ticks run.
     pub ticks: u64,
+    /// State-machine state at the end.
     pub final_state: DaemonState,
+    /// Wake-up lateness over the run.
     pub lateness: super::stats::Percentiles,
+    /// Ticks whose work ran past the next deadline.
     pub overruns: u64,
+    /// Ticks that woke later than the late limit.
     pub late_ticks: u64,
+    /// Longest tick's work, µs.
     pub max_compute_us: f64,
+    /// Longest controller step, µs.
     pub max_mpc_us: f64,
+    /// Output records dropped on full queues (real-time clock).
     pub telemetry_dropped: u64,
     /// The same drops per output (their sum is `telemetry_dropped`).
     pub dropped: super::io::DropCounts,
+    /// Ticks on which the hard clip acted.
     pub clip_count: u64,
+    /// What `--realtime` obtained.
     pub realtime: RealtimeReport,
 }
 
@@ -241,10 +251,12 @@ impl<S: DriverSet> LoopCore<S> {
         self.shared.clone()
     }
 
+    /// The parameters the loop runs with.
     pub fn params(&self) -> &LoopParams {
         &self.p
     }
 
+    /// The state machine's state.
     pub fn state(&self) -> DaemonState {
         self.sm.state()
     }
@@ -254,6 +266,7 @@ impl<S: DriverSet> LoopCore<S> {
         self.dev.drivers_mut()
     }
 
+    /// Lateness, overrun and compute-time statistics so far.
     pub fn timing(&self) -> &TimingStats {
         &self.timing
     }

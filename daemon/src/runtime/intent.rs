@@ -38,7 +38,9 @@ impl Timeline {
 /// Angle and rate of an intent at one time.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct IntentValue {
+    /// Intent angle, rad.
     pub angle_rad: f64,
+    /// Its rate, rad/s (the preview segment's slope).
     pub rate_rad_s: f64,
     /// `t` lies beyond the last preview sample: its value is held.
     pub held: bool,

@@ -84,21 +84,37 @@ pub fn grip_calibration(cfg: &Config) -> GripCalibration {
 /// The loop's own parameters.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LoopParams {
+    /// Tick period, ns (`loop.rate_hz`).
     pub period_ns: u64,
+    /// Ticks per controller sample Ts.
     pub ticks_per_ts: u64,
+    /// Controller sample time Ts, s.
     pub ts_s: f64,
+    /// Horizon Np.
     pub np: usize,
+    /// A wheel state every this many ticks.
     pub wheel_decimation: u64,
+    /// A status every this many ticks (`publish.status_hz`).
     pub status_every_ticks: u64,
+    /// The configured condition (until a command sets another).
     pub condition: Condition,
+    /// The configured solver.
     pub solver: Solver,
+    /// The configured safety floor ε, N·m.
     pub eps_nm: f64,
+    /// The fixed condition's Z_A (and the impedance rendered outside a trial).
     pub fixed_z_a: Impedance,
+    /// Z_A(0) of an adaptive trial.
     pub z_a_initial: Impedance,
+    /// Where Z_H comes from (`[human] source`).
     pub human_source: HumanSource,
+    /// Grip force → K_H.
     pub grip: GripCalibration,
+    /// B_H used with the grip sensor, N·m·s/rad.
     pub grip_b_nms_per_rad: f64,
+    /// No grip sample for this long latches GRIP_TIMEOUT, s.
     pub grip_timeout_s: f64,
+    /// Velocity estimate's low-pass cut-off, Hz.
     pub velocity_cutoff_hz: f64,
     /// Overruns in a row that latch an OVERRUN fault.
     pub overrun_fault_ticks: u64,
@@ -108,10 +124,13 @@ pub struct LoopParams {
     pub max_ticks: Option<u64>,
     /// `[road] source = "bus"`.
     pub road_from_bus: bool,
+    /// A road torque older than this fades, s.
     pub road_stale_timeout_s: f64,
+    /// ... to 0 over this long, s.
     pub road_fade_s: f64,
-    /// `[sim_human]`.
+    /// `[sim_human] source`.
     pub sim_human_source: SimHumanSource,
+    /// An HSC_SIM_HUMAN older than this is stale, s.
     pub sim_human_stale_timeout_s: f64,
     /// The mode of the clock `loop.clock` names: what a core driven tick by tick without a
     /// clock (a replay, tests) runs in. `run_loop` replaces it by its clock's own mode.
@@ -119,6 +138,7 @@ pub struct LoopParams {
 }
 
 impl LoopParams {
+    /// From a validated config; `duration_s`: stop after this long (`--duration`).
     pub fn from_config(cfg: &Config, duration_s: Option<f64>) -> Self {
         let rate = u64::from(cfg.loop_().rate_hz);
         let c = cfg.controller();
@@ -157,6 +177,7 @@ impl LoopParams {
         }
     }
 
+    /// The tick period, s.
     pub fn period_s(&self) -> f64 {
         self.period_ns as f64 * 1e-9
     }

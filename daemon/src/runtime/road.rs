@@ -16,8 +16,11 @@ use crate::config::SimHumanSource;
 /// The simulated human's target from HSC_SIM_HUMAN at one tick.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(super) struct SimTarget {
+    /// Target angle, rad.
     pub angle_rad: f64,
+    /// Target rate, rad/s.
     pub rate_rad_s: f64,
+    /// The simulated human's impedance.
     pub z_h: Impedance,
 }
 

@@ -73,18 +73,22 @@ impl Telemetry {
         self.since_origin(tick) % self.status_every == 0
     }
 
+    /// Queues a wheel state.
     pub(super) fn wheel(&self, rec: WheelRecord) {
         self.shared.outputs.push_wheel(rec, self.wait);
     }
 
+    /// Queues an authority step.
     pub(super) fn authority(&self, rec: AuthorityRecord) {
         self.shared.outputs.push_authority(rec, self.wait);
     }
 
+    /// Queues an event.
     pub(super) fn event(&self, rec: EventRecord) {
         self.shared.outputs.push_event(rec, self.wait);
     }
 
+    /// Queues a status.
     pub(super) fn status(&self, rec: StatusRecord) {
         self.shared.outputs.push_status(rec, self.wait);
     }

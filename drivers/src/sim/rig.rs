@@ -27,7 +27,9 @@ pub struct HumanTarget {
     pub z: Impedance,
 }
 
-/// The simulated rig (plant, human, motor, encoder, grip sensor), single owner, `Send`.
+/// The simulated rig (plant, human, motor, encoder, grip sensor), single owner, `Send`. A
+/// [`DriverSet`] and the world behind it: `set_human_target`, `step` and `reset_to_rest` are
+/// its own methods, not the driver traits' (the daemon's loop reaches them through a hook).
 #[derive(Debug, Clone)]
 pub struct SimRig {
     params: WheelParams,
@@ -185,6 +187,7 @@ impl SimRig {
         self.encoder.latch(self.tick, state.angle_rad);
     }
 
+    /// The simulated human's target as last set.
     pub fn human_target(&self) -> HumanTarget {
         self.human
     }
@@ -205,12 +208,15 @@ impl SimRig {
         )
     }
 
+    /// The motor, read-only.
     pub fn motor_ref(&self) -> &SimMotor {
         &self.motor
     }
+    /// The encoder, read-only.
     pub fn encoder_ref(&self) -> &SimEncoder {
         &self.encoder
     }
+    /// The grip sensor, read-only.
     pub fn grip_ref(&self) -> &SimGrip {
         &self.grip
     }

@@ -36,6 +36,8 @@
 //! # }
 //! ```
 
+#![warn(missing_docs)]
+
 pub mod calibration;
 pub mod error;
 pub mod hardware;

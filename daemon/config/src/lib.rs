@@ -12,6 +12,8 @@
 //! - `error`: [`ConfigError`]; positions and keys come from [`hsc_control::located::Locator`].
 //! - `lcm_url`: the bus URL: [`lcm::url`] parsing plus the daemon's ttl policy.
 
+#![warn(missing_docs)]
+
 mod error;
 mod lcm_url;
 pub mod limits;

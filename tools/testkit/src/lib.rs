@@ -7,6 +7,8 @@
 //! packages' binaries in the shared target dir), [`check`] (a run that must succeed),
 //! [`default_signals`] (children that a SIGINT can stop).
 
+#![warn(missing_docs)]
+
 use std::path::PathBuf;
 use std::process::{Command, Output};
 use std::sync::{Mutex, MutexGuard};

@@ -35,6 +35,7 @@ pub fn angles_panel(title: &str, r: &SimResult) -> Panel {
     )
 }
 
+/// B_H (dashed) and B_A of one run, in N·m·s/rad.
 pub fn damping_panel(title: &str, r: &SimResult) -> Panel {
     Panel::new(
         title,
@@ -46,6 +47,7 @@ pub fn damping_panel(title: &str, r: &SimResult) -> Panel {
     )
 }
 
+/// K_H (dashed) and K_A of one run, in N·m/rad.
 pub fn stiffness_panel(title: &str, r: &SimResult) -> Panel {
     Panel::new(
         title,
@@ -57,6 +59,7 @@ pub fn stiffness_panel(title: &str, r: &SimResult) -> Panel {
     )
 }
 
+/// The differential torque d = |τ_H − τ_A| of one run, in N·m (the paper's conflict measure).
 pub fn differential_panel(title: &str, r: &SimResult) -> Panel {
     Panel::new(
         title,
@@ -151,6 +154,8 @@ pub fn sweep_figure(title: &str, runs: &[(&str, &SimResult)]) -> Figure {
     )
 }
 
+/// Fig 5: the eps sweep of the non-cooperative adaptive run (the Fig 4 K_H profile), one
+/// overlaid line per eps value (`runs`: label and result).
 pub fn fig5(runs: &[(&str, &SimResult)]) -> Figure {
     sweep_figure(
         "Fig 5: effect of eps, non-cooperative adaptive run (Fig 4 K_H profile)",

@@ -7,6 +7,8 @@
 //! - [`layouts`]: which series go in which panel for each figure.
 //! - [`render`]: plotters drawing and the embedded font.
 
+#![warn(missing_docs)]
+
 pub mod layouts;
 pub mod model;
 pub mod render;

@@ -3,9 +3,14 @@
 /// An RGB colour.
 pub type Rgb = (u8, u8, u8);
 
+/// The human's lines (intent θ_H, K_H, B_H): red, drawn dashed as in the paper.
 pub const HUMAN: Rgb = (214, 39, 40);
+/// The automation's lines (θ_A, K_A, B_A): blue.
 pub const AUTOMATION: Rgb = (31, 119, 180);
+/// The wheel angle θ_S and the differential torque d: near-black.
 pub const WHEEL: Rgb = (20, 20, 20);
+/// The reference line of a sweep's wheel-angle overlay (the first run's human intent θ_H,
+/// dashed): grey, so the runs' colours stand out.
 pub const REFERENCE: Rgb = (150, 150, 150);
 
 /// Distinct colours for one-line-per-run overlays (sweeps), cycled when there are more runs.
@@ -23,8 +28,11 @@ pub const PALETTE: [Rgb; 8] = [
 /// One line in a panel.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Series {
+    /// Legend text (with the quantity's symbol, e.g. "θ_H human intent").
     pub label: String,
+    /// Line colour.
     pub color: Rgb,
+    /// Drawn dashed (the paper's convention for the human).
     pub dashed: bool,
     /// (t in s, value)
     pub points: Vec<(f64, f64)>,
@@ -33,9 +41,14 @@ pub struct Series {
 /// One chart: a title, axis labels with units, and its lines.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Panel {
+    /// Caption above the chart.
     pub title: String,
+    /// x axis label with its unit (`t [s]` unless changed).
     pub x_label: String,
+    /// y axis label with its unit, e.g. `K [N·m/rad]`.
     pub y_label: String,
+    /// The lines: solid ones drawn first, dashed ones over them (so the dashed human intent
+    /// stays visible); a series with an empty label is left out of the legend.
     pub series: Vec<Series>,
     /// Fixed y range; `None` fits the data.
     pub y_range: Option<(f64, f64)>,
@@ -44,6 +57,7 @@ pub struct Panel {
 }
 
 impl Panel {
+    /// A time panel: x is `t [s]`, y fits the data, no categories.
     pub fn new(title: &str, y_label: &str, series: Vec<Series>) -> Panel {
         Panel {
             title: title.to_string(),
@@ -127,10 +141,15 @@ fn pad(lo: f64, hi: f64) -> (f64, f64) {
 /// A grid of panels, filled row by row.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Figure {
+    /// Caption above the whole grid.
     pub title: String,
+    /// Panels per row (at least 1 when built by [`Figure::grid`]).
     pub cols: usize,
+    /// The panels, row by row.
     pub panels: Vec<Panel>,
+    /// Image width in pixels (PNG) or SVG user units.
     pub width_px: u32,
+    /// Image height in pixels, title strip included.
     pub height_px: u32,
 }
 
@@ -149,6 +168,8 @@ impl Figure {
         }
     }
 
+    /// Rows of the grid: panels over columns, rounded up (at least 1, so an empty figure still
+    /// has a drawable area).
     pub fn rows(&self) -> usize {
         self.panels.len().div_ceil(self.cols).max(1)
     }

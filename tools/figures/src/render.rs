@@ -15,12 +15,20 @@ use super::model::{Figure, Panel, tick_label};
 
 static FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
 
+/// Why a figure could not be drawn or written.
 #[derive(Debug, Error)]
 pub enum FigureError {
+    /// plotters refused the embedded DejaVu Sans (a build problem, not an input one).
     #[error("the embedded font could not be loaded")]
     Font,
+    /// Drawing or writing one output file failed.
     #[error("drawing {path}: {message}")]
-    Draw { path: PathBuf, message: String },
+    Draw {
+        /// The PNG or SVG file being written.
+        path: PathBuf,
+        /// plotters' error, as text (its error type is generic over the backend).
+        message: String,
+    },
 }
 
 /// Register the embedded font as plotters' "sans-serif" (once per process).

@@ -43,14 +43,21 @@ use crate::safety::SafetyCounters;
 /// Why a replay could not be built or fed.
 #[derive(Debug, thiserror::Error)]
 pub enum ReplayError {
+    /// The config's simulated rig could not be built (the simulator's message).
     #[error("the simulated set rejects the config: {0}")]
     Sim(String),
+    /// The config's controller could not be built (its error, debug-formatted).
     #[error("the controller rejects the config: {0}")]
     Controller(String),
+    /// A fed input the bus tasks would have refused (it does not decode or validate), or one
+    /// more than the loop's queue holds for a tick.
     #[error("{channel} seq {seq}: {why}")]
     Input {
+        /// The journal's name of its channel ([`channel_name`]).
         channel: &'static str,
+        /// Its sequence number (-1 when the payload does not decode).
         seq: i64,
+        /// The decode, validation or queue error.
         why: String,
     },
 }
@@ -75,14 +82,20 @@ pub enum Input<'a> {
     /// A message on one of hscd's input channels ([`InputChannel::EStopFlag`] is not one: it
     /// has no payload, see [`Input::EStopFlag`]).
     Message {
+        /// The channel it arrived on.
         channel: InputChannel,
+        /// The LCM payload as received (fingerprint first).
         data: &'a [u8],
+        /// Wall-clock receive time, µs since the Unix epoch (the stale-input checks age it).
         recv_utime: i64,
     },
     /// A CMD_ESTOP's flag, at the tick the loop acted on it (the journal's `estop_flag` line;
     /// `seq`: the command's). The command itself is fed as a [`InputChannel::TrialCmd`]
     /// message at its own tick.
-    EStopFlag { seq: i64 },
+    EStopFlag {
+        /// The CMD_ESTOP's sequence number (reported in the E-stop event).
+        seq: i64,
+    },
 }
 
 /// The journal's name of every input channel (the bus channel names, and `estop_flag` for a
@@ -119,11 +132,15 @@ pub fn channel_of(name: &str) -> Option<InputChannel> {
 /// What the publisher would have sent (and the journal line it would have written).
 #[derive(Debug, Clone, PartialEq)]
 pub enum Output {
+    /// HSC_WHEEL_STATE, one per tick.
     Wheel(wheel_state_t),
+    /// HSC_AUTHORITY, one per tick.
     Authority(authority_t),
+    /// HSC_EVENT, on a state change, fault or command reply.
     Event(event_t),
     /// Boxed: a status is several times the size of the others.
     Status(Box<status_t>),
+    /// The input journal's line for an input the loop took (not published on the bus).
     Applied(AppliedRecord),
 }
 
@@ -165,11 +182,17 @@ impl Output {
 /// Bookkeeping carried from before a mid-session replay's first tick (see the module docs).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Resume {
+    /// The seq the next HSC_EVENT gets (the recording's first event at or after the tick).
     pub event_seq: i64,
+    /// The seq the next HSC_STATUS gets.
     pub status_seq: i64,
+    /// Ticks the hard clip has acted on so far (status_t.clip_count, cumulative).
     pub clip_count: u64,
+    /// Largest |torque| that has reached the hard clip so far, N·m (status_t.clip_peak_nm).
     pub clip_peak_nm: f64,
+    /// The newest human intent's preview was shorter than the horizon (last sample held).
     pub human_preview_held: bool,
+    /// The same for the newest automation intent.
     pub automation_preview_held: bool,
     /// The condition fields in force before the first tick (those of the session's last
     /// START_TRIAL / SET_CONDITION before it), as a trial command carries them; None: the

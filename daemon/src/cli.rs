@@ -248,7 +248,9 @@ impl Cli {
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 #[error("--sim-fault {spec}: {problem}")]
 pub struct FaultSpecError {
+    /// The argument as given.
     pub spec: String,
+    /// What is wrong with it.
     pub problem: String,
 }
 

@@ -64,6 +64,7 @@ pub struct WorldHandlers(Vec<HandlerSubscription>);
 pub struct WorldOptions {
     /// `[road] source = "bus"`: forward HSC_ROAD_TORQUE (else count it as ignored).
     pub road_from_bus: bool,
+    /// `[road]` gain and bound, applied to every forwarded road torque.
     pub road: RoadLimits,
     /// Forward HSC_SIM_HUMAN: the simulated set with `[sim_human] source` other than
     /// "intent" (else count it as ignored, and say so once in the log).
@@ -73,6 +74,7 @@ pub struct WorldOptions {
 }
 
 impl WorldOptions {
+    /// The options a validated config gives.
     pub fn from_config(cfg: &Config) -> Self {
         let hardware = cfg.drivers().set == DriverSet::Hardware;
         let intent_only = cfg.sim_human().source == SimHumanSource::Intent;

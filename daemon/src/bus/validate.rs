@@ -168,7 +168,9 @@ fn world_range(
 /// `[road]` gain and bound, applied by [`road_torque`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RoadLimits {
+    /// Factor on the received torque (`[road] gain`, the rig's road-feel scaling).
     pub gain: f64,
+    /// Bound on |gain × torque|, N·m (`[road] max_nm`); beyond it the torque is clipped.
     pub max_nm: f64,
 }
 
@@ -233,7 +235,9 @@ pub fn sim_human(m: &sim_human_t, recv_utime: i64) -> Result<SimHumanSample, &'s
 /// Limits a trial command's condition fields are checked against.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CommandLimits {
+    /// Largest epsilon_nm a command may ask for, N·m (`limits.torque_max_nm`).
     pub torque_max_nm: f64,
+    /// Largest fixed Z_A a command may ask for, per component (`controller.z_max`).
     pub z_max: Impedance,
     /// The daemon's controller config; a command's eps and solver replace those fields.
     pub controller: ControllerConfig,
@@ -242,8 +246,12 @@ pub struct CommandLimits {
 /// A validated trial command.
 #[derive(Debug)]
 pub struct ValidCommand {
+    /// The command code, decoded.
     pub kind: CommandKind,
+    /// START_TRIAL / SET_CONDITION: the condition fields (None for every other command).
     pub params: Option<TrialParams>,
+    /// ... and a controller built with the command's eps and solver, off the RT thread
+    /// (building allocates; the loop swaps the Box in, which does not).
     pub controller: Option<Box<Controller>>,
 }
 

@@ -20,6 +20,7 @@ Examples:
 Exit codes: 0 success, 1 runtime failure, 2 usage error, 3 invalid input (scenario or sweep;
 the message names file:line:col or the parameter).";
 
+/// The whole command line: verbosity and one subcommand.
 #[derive(Debug, Parser)]
 #[command(
     name = "hsc-sim",
@@ -28,12 +29,15 @@ the message names file:line:col or the parameter).";
     after_help = AFTER_HELP
 )]
 pub struct SimCli {
+    /// `-v`/`-q`: the tracing level, and `-q` hides the progress bar.
     #[command(flatten)]
     pub verbosity: Verbosity,
+    /// What to run.
     #[command(subcommand)]
     pub command: Command,
 }
 
+/// The subcommands (their `--help` text is on each variant).
 #[derive(Debug, Subcommand)]
 pub enum Command {
     /// Run all 12 paper runs; write RUN.csv for each, metrics.json and fig3..fig6 (.png and .svg).
@@ -79,6 +83,7 @@ pub struct SimArgs {
     pub z_max: Impedance,
 }
 
+/// `hsc-sim paper`: the 12 paper runs.
 #[derive(Debug, Clone, Args)]
 pub struct PaperArgs {
     /// Output directory (created if missing).
@@ -90,10 +95,12 @@ pub struct PaperArgs {
     /// Skip the figures (CSV and metrics.json only).
     #[arg(long)]
     pub no_figures: bool,
+    /// Substep and bounded-solver bounds.
     #[command(flatten)]
     pub sim: SimArgs,
 }
 
+/// `hsc-sim run`: user scenarios, optionally swept.
 #[derive(Debug, Clone, Args)]
 pub struct RunArgs {
     /// Scenario TOML files.
@@ -111,15 +118,18 @@ pub struct RunArgs {
     /// Skip the figures (CSV and metrics.json only).
     #[arg(long)]
     pub no_figures: bool,
+    /// Substep and bounded-solver bounds.
     #[command(flatten)]
     pub sim: SimArgs,
 }
 
+/// `hsc-sim compare`: every paper run under two solvers.
 #[derive(Debug, Clone, Args)]
 pub struct CompareArgs {
     /// The two solvers to compare, in order: the ratio is second / first.
     #[arg(long, value_parser = solver_parser(), num_args = 1, default_values_t = Solver::ALL)]
     pub solver: Vec<Solver>,
+    /// Substep and bounded-solver bounds.
     #[command(flatten)]
     pub sim: SimArgs,
 }

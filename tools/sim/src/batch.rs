@@ -20,7 +20,9 @@ use crate::sweep::SweepPoint;
 pub struct Job {
     /// File stem of its CSV and its key in metrics.json.
     pub name: String,
+    /// The scenario as run: the sweep point and the solver choice already applied.
     pub scenario: Scenario,
+    /// The `--sweep` grid point (None for a plain run), reported in metrics.json.
     pub sweep: Option<SweepPoint>,
 }
 

@@ -11,6 +11,8 @@
 //!   `hsc-figures`.
 //! - [`commands`]: the three subcommands, wiring the above to files and stdout.
 
+#![warn(missing_docs)]
+
 pub mod args;
 pub mod batch;
 pub mod commands;

@@ -13,7 +13,9 @@ use crate::batch::Job;
 /// [min, max] of one series.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Range {
+    /// Smallest value, in the series' unit.
     pub min: f64,
+    /// Largest value, in the series' unit.
     pub max: f64,
 }
 
@@ -34,12 +36,19 @@ impl Range {
 /// The controller's objective summed over every step of an adaptive run.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
 pub struct CostSummary {
+    /// Controller steps taken (samples that carry a step).
     pub steps: usize,
+    /// Σ J over the steps: the sum of the three terms below.
     pub total: f64,
+    /// Σ of the disagreement term Σ (τ_n − h_n)².
     pub disagreement: f64,
+    /// Σ of the safety-floor hinge term Σ max(0, eps − s_n (h_n + τ_n))².
     pub safety_floor: f64,
+    /// Σ of the tie-break term λ Σ ‖z_n − z_{n−1}‖².
     pub tie_break: f64,
+    /// Steps where the solver hit its iteration cap before settling (0 in a healthy run).
     pub nonconverged_steps: usize,
+    /// The largest active set of any step (clamp: hinge steps; bounded: variables at a bound).
     pub max_active_set_size: usize,
     /// The other solver's objective on the same step inputs, summed (only when the run was
     /// simulated with `SimOptions::compare_solvers`).
@@ -49,21 +58,33 @@ pub struct CostSummary {
 /// Everything metrics.json says about one run.
 #[derive(Debug, Clone, Serialize)]
 pub struct RunReport {
+    /// The job's name: its CSV's file stem and its key in metrics.json.
     pub name: String,
+    /// The scenario's own `name`.
     pub scenario: String,
+    /// Fixed or adaptive automation impedance.
     pub condition: Condition,
+    /// The solver the controller used.
     pub solver: Solver,
+    /// Safety floor eps, in N·m.
     pub eps_nm: f64,
+    /// Prediction horizon Np, in controller steps.
     pub np: usize,
+    /// Controller period Ts, in s.
     pub ts_s: f64,
+    /// Controller steps N the scenario asks for.
     pub steps: usize,
+    /// Samples written (k = 0 … N, so N + 1).
     pub samples: usize,
+    /// The bounded solver's upper bounds, when set.
     pub z_max: Option<Impedance>,
     /// Swept parameter → value (empty unless the run came from `--sweep`).
     pub sweep: Map<String, Value>,
     /// Absent for fixed-impedance runs (no controller step is taken).
     pub cost: Option<CostSummary>,
+    /// B_A over the run, in N·m·s/rad (None only without samples).
     pub b_a_range: Option<Range>,
+    /// K_A over the run, in N·m/rad (None only without samples).
     pub k_a_range: Option<Range>,
     /// "all" first, then the scenario's windows (P1/P2/P3, Q2, …) in order.
     pub windows: Map<String, Value>,
@@ -87,6 +108,9 @@ fn cost_summary(result: &SimResult) -> Option<CostSummary> {
 }
 
 impl RunReport {
+    /// Summarise one finished run: the job's settings, the cost sums, the A-side impedance
+    /// ranges and the section-5 metrics of every window. Fails only if a window's metrics do
+    /// not serialise to JSON.
     pub fn new(job: &Job, result: &SimResult) -> anyhow::Result<RunReport> {
         let sc: &Scenario = &job.scenario;
         let m = metrics(result, &sc.windows);

@@ -5,14 +5,19 @@ use hsc_control::scenario::PARAM_NAMES;
 /// One swept parameter with its values; `labels` keep the values as typed, for file names.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SweepAxis {
+    /// The parameter, one of the scenario's `PARAM_NAMES` (checked by [`SweepAxis::parse`]).
     pub name: String,
+    /// The values, in the order given (at least one).
     pub values: Vec<f64>,
+    /// Each value as typed (`0.10` stays `0.10`), parallel to `values` and all distinct, so no
+    /// two grid points share a file name.
     pub labels: Vec<String>,
 }
 
 /// One point of the grid: (parameter, value, value as typed) per axis, in flag order.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SweepPoint {
+    /// (name, value, label) per axis.
     pub assignments: Vec<(String, f64, String)>,
 }
 

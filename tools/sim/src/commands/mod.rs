@@ -18,6 +18,8 @@ use crate::csv_out::write_csv_file;
 use crate::report::{RunReport, write_metrics_json};
 use hsc_cli::Exit;
 
+/// Run the chosen subcommand; its outputs are written, so success is the only exit code
+/// returned (errors go up as `anyhow` for `main_with` to map).
 pub fn dispatch(cli: &SimCli) -> anyhow::Result<ExitCode> {
     let quiet = cli.verbosity.is_quiet();
     match &cli.command {

@@ -12,6 +12,8 @@
 //! - [`payload`]: the deterministic payload pattern the peers in `peers/` compute too.
 //! - [`tagged_json`]: serde → JSON with floats as exact bit tags, the format of the codec peer.
 
+#![warn(missing_docs)]
+
 include!(concat!(env!("OUT_DIR"), "/lcmtypes.rs"));
 include!(concat!(env!("OUT_DIR"), "/registry.rs"));
 

@@ -57,6 +57,8 @@ const CHARS: [char; 12] = [
 ];
 
 impl ValueGen {
+    /// The same `seed` gives the same values on every machine (ChaCha8, not the OS RNG), so a
+    /// failing case is reproduced by its seed.
     pub fn new(seed: u64, size: usize) -> Self {
         Self {
             rng: ChaCha8Rng::seed_from_u64(seed),
@@ -68,6 +70,7 @@ impl ValueGen {
         self.rng.random_bool(0.25)
     }
 
+    /// Uniform, or a quarter of the time MIN, MAX, 0, -1 or 1.
     pub fn i8(&mut self) -> i8 {
         if self.edge() {
             [i8::MIN, i8::MAX, 0, -1, 1][self.rng.random_range(0..5)]
@@ -75,6 +78,7 @@ impl ValueGen {
             self.rng.random()
         }
     }
+    /// Uniform, or a quarter of the time MIN, MAX, 0, -1 or 1.
     pub fn i16(&mut self) -> i16 {
         if self.edge() {
             [i16::MIN, i16::MAX, 0, -1, 1][self.rng.random_range(0..5)]
@@ -82,6 +86,7 @@ impl ValueGen {
             self.rng.random()
         }
     }
+    /// Uniform, or a quarter of the time MIN, MAX, 0, -1 or 1.
     pub fn i32(&mut self) -> i32 {
         if self.edge() {
             [i32::MIN, i32::MAX, 0, -1, 1][self.rng.random_range(0..5)]
@@ -89,6 +94,7 @@ impl ValueGen {
             self.rng.random()
         }
     }
+    /// Uniform, or a quarter of the time MIN, MAX, 0, -1 or 1.
     pub fn i64(&mut self) -> i64 {
         if self.edge() {
             [i64::MIN, i64::MAX, 0, -1, 1][self.rng.random_range(0..5)]
@@ -96,13 +102,17 @@ impl ValueGen {
             self.rng.random()
         }
     }
+    /// Uniform (a byte has no edge the codec treats apart).
     pub fn u8(&mut self) -> u8 {
         self.rng.random()
     }
+    /// Either, evenly.
     pub fn bool(&mut self) -> bool {
         self.rng.random()
     }
 
+    /// A quarter edge values (signed zeros, infinities, NaNs with payloads, subnormals, MIN,
+    /// MAX, EPSILON, 1), else half ordinary magnitudes in ±1e6 and half any bit pattern.
     pub fn f64(&mut self) -> f64 {
         let bits = if self.edge() {
             EDGE_F64[self.rng.random_range(0..EDGE_F64.len())]
@@ -115,6 +125,8 @@ impl ValueGen {
         f64::from_bits(bits)
     }
 
+    /// As [`Self::f64`] (ordinary magnitudes in ±1e4), but every NaN quiet (see the module
+    /// docs: Python would quiet a signalling one).
     pub fn f32(&mut self) -> f32 {
         let bits = if self.edge() {
             EDGE_F32[self.rng.random_range(0..EDGE_F32.len())]
@@ -140,6 +152,7 @@ impl ValueGen {
         }
     }
 
+    /// [`Self::array_len`] characters from ASCII, 2-, 3- and 4-byte UTF-8 and NUL.
     pub fn string(&mut self) -> String {
         let n = self.array_len();
         (0..n)
@@ -155,6 +168,7 @@ impl ValueGen {
         (0..n).map(|_| f(self)).collect()
     }
 
+    /// A `demo.point_t`.
     pub fn point(&mut self) -> demo::point_t {
         demo::point_t {
             x: self.f64(),
@@ -163,6 +177,7 @@ impl ValueGen {
         }
     }
 
+    /// A `demo.sample_t`, its length field `n` matching `v`.
     pub fn sample(&mut self) -> demo::sample_t {
         let n = self.array_len();
         demo::sample_t {
@@ -177,6 +192,7 @@ impl ValueGen {
         }
     }
 
+    /// A `demo.matrix_t`, `rows` × `cols` matching its variable dimensions.
     pub fn matrix(&mut self) -> demo::matrix_t {
         let rows = self.array_len();
         let cols = self.array_len();
@@ -208,6 +224,7 @@ impl ValueGen {
         }
     }
 
+    /// An `other.wrap_t` (a type of another package holding `demo` types).
     pub fn wrap(&mut self) -> other::wrap_t {
         other::wrap_t {
             t: self.i64(),
@@ -217,6 +234,7 @@ impl ValueGen {
         }
     }
 
+    /// A `plain_t` (the fixture schema without a package).
     pub fn plain(&mut self) -> plain_t {
         plain_t {
             a: self.i32(),

@@ -7,5 +7,7 @@
 //! - [`emu`]: `hsc-bridge-emu`, the rig's microcontroller on a pseudo-terminal.
 //! - [`calibrate`]: `hsc-calibrate`, guided rig calibration writing the driver's calibration file.
 
+#![warn(missing_docs)]
+
 pub mod calibrate;
 pub mod emu;

@@ -22,6 +22,8 @@ pub struct BusSource {
 }
 
 impl BusSource {
+    /// Subscribe to HSC_WHEEL_STATE on `url`; `running` is the calibration the daemon runs
+    /// with, used to turn its calibrated values back into raw counts.
     pub fn new(url: &str, running: HardwareCalibration) -> anyhow::Result<Self> {
         let lcm = Lcm::new(url).with_context(|| format!("opening the bus at {url}"))?;
         let sub = lcm

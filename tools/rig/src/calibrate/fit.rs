@@ -7,12 +7,22 @@ use hsc_drivers::GripCalibration;
 /// Why a fit is refused.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum FitError {
+    /// Fewer points than needed, or fewer than 2 distinct forces.
     #[error("{got} points, at least {need} needed (with at least 2 distinct forces)")]
-    TooFewPoints { got: usize, need: usize },
+    TooFewPoints {
+        /// Points given.
+        got: usize,
+        /// Points required (`--min-points`, at least 2).
+        need: usize,
+    },
+    /// K_H falls as the force grows (beyond the tolerance), or the fitted line does: which
+    /// points or what slope, as text.
     #[error("not monotone: {0}")]
     NotMonotone(String),
+    /// A point with a non-finite or negative force or stiffness (1-based index).
     #[error("non-finite or negative value in point {0}")]
     BadPoint(usize),
+    /// All x values (nearly) equal: no slope is defined.
     #[error("the points do not determine a fit (all at the same x?)")]
     Degenerate,
 }
@@ -20,13 +30,17 @@ pub enum FitError {
 /// y = intercept + slope · x by least squares.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LineFit {
+    /// y at x = 0 (for the grip line: k0, N·m/rad).
     pub intercept: f64,
+    /// dy/dx (for the grip line: k1, N·m/rad per N).
     pub slope: f64,
     /// y − fit(x), per point, in the input order.
     pub residuals: Vec<f64>,
+    /// Root mean square of `residuals`, in y's unit.
     pub rms_residual: f64,
 }
 
+/// Least-squares line through `points` (x, y); needs at least 2 points with distinct x.
 pub fn fit_line(points: &[(f64, f64)]) -> Result<LineFit, FitError> {
     let n = points.len() as f64;
     if points.len() < 2 {

@@ -18,12 +18,15 @@ use hsc_cli::{EXIT_CODES_HELP, InvalidInput, Verbosity};
 #[derive(Debug, Parser)]
 #[command(name = "hsc-calibrate", version, after_help = EXIT_CODES_HELP)]
 pub struct Args {
+    /// Which calibration to run.
     #[command(subcommand)]
     pub command: Cmd,
+    /// `-v`/`-q` → tracing level.
     #[command(flatten)]
     pub verbosity: Verbosity,
 }
 
+/// The subcommands (their `--help` text is on each variant).
 #[derive(Debug, Subcommand)]
 pub enum Cmd {
     /// Guided steps: encoder zero and direction, motor direction and torque constant, grip ADC
@@ -37,6 +40,7 @@ pub enum Cmd {
         /// device (needs --from: the calibration hscd runs with).
         #[arg(long)]
         lcm_url: Option<String>,
+        /// Baud rate of the serial link.
         #[arg(long, default_value_t = 921_600)]
         baud: u32,
         /// Calibration to start from (default: the nominal rig).
@@ -61,10 +65,13 @@ pub enum Cmd {
     /// Fits K_H = k0 + k1·F to recorded pairs (CSV `force_n,k_h_nm_per_rad`, header optional),
     /// shows the residuals, and stores the line; refuses too few points or a non-monotone fit.
     GripFit {
+        /// CSV of `force_n,k_h_nm_per_rad` pairs.
         #[arg(long)]
         pairs: PathBuf,
+        /// Calibration to start from (default: the nominal rig); only its grip line changes.
         #[arg(long)]
         from: Option<PathBuf>,
+        /// Where to write the result.
         #[arg(long)]
         out: PathBuf,
         /// Fewest points accepted.
@@ -84,10 +91,14 @@ pub enum Cmd {
     },
 }
 
+/// One guided step of `rig --steps`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum Step {
+    /// Encoder zero and direction.
     Encoder,
+    /// Motor direction and torque constant (a torque step; device only).
     Motor,
+    /// Grip ADC zero and scale.
     Grip,
 }
 
@@ -127,6 +138,8 @@ pub fn read_pairs(path: &Path) -> anyhow::Result<Vec<(f64, f64)>> {
     Ok(pairs)
 }
 
+/// Run the chosen subcommand and write its calibration file; results and prompts go to
+/// stdout.
 pub fn run(args: Args) -> anyhow::Result<()> {
     let mut out = std::io::stdout().lock();
     match args.command {

@@ -16,6 +16,7 @@ pub const DEFAULT_SAMPLE_PERIOD_US: u32 = 1000;
 /// What a step of the device did, for the trace.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Note {
+    /// No valid command within the watchdog period: torque cut, WATCHDOG latched.
     WatchdogTrip,
 }
 
@@ -27,7 +28,9 @@ pub struct Device {
     rig: SimRig,
     scenario: Option<Scenario>,
     scenario_t0_us: Option<u64>,
+    /// Version HELLO_REPLY claims (`--protocol-version`, to test the host's refusal).
     pub protocol_version: u16,
+    /// Firmware id HELLO_REPLY reports.
     pub firmware: u32,
     handshaken: bool,
     configured: bool,
@@ -45,6 +48,9 @@ pub struct Device {
 }
 
 impl Device {
+    /// A device before any HELLO: default watchdog and sample period, amplifier off.
+    /// `truth` is its physical calibration, `scenario` (if any) drives the simulated human
+    /// from the first ENABLE.
     pub fn new(truth: HardwareCalibration, mut rig: SimRig, scenario: Option<Scenario>) -> Self {
         // The plant's motor is the bare actuator; enabling is this device's business.
         let _ = rig.motor().enable();
@@ -82,18 +88,23 @@ impl Device {
         self.sample_period_us = DEFAULT_SAMPLE_PERIOD_US;
     }
 
+    /// Sample period now (CONFIG's, else the default), µs.
     pub fn sample_period_us(&self) -> u32 {
         self.sample_period_us
     }
+    /// Whether the amplifier is enabled (ENABLE received, no watchdog trip since).
     pub fn is_enabled(&self) -> bool {
         self.enabled
     }
+    /// The commanded motor current, mA (0 when disabled).
     pub fn setpoint_ma(&self) -> i32 {
         self.setpoint_ma
     }
+    /// Latched fault bits (`fault_bits::*`), cleared by the next ENABLE.
     pub fn latched(&self) -> u16 {
         self.latched
     }
+    /// The simulated plant and human behind the device.
     pub fn rig(&self) -> &SimRig {
         &self.rig
     }

@@ -19,13 +19,16 @@ pub enum LinkFaultKind {
 /// One scheduled fault.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ScheduledLinkFault {
+    /// What goes wrong.
     pub kind: LinkFaultKind,
+    /// Start, s from the first ENABLE.
     pub start_s: f64,
     /// None: for ever.
     pub duration_s: Option<f64>,
 }
 
 impl ScheduledLinkFault {
+    /// Whether the fault is on at `t_s` (same clock as `start_s`; the end is exclusive).
     pub fn active(&self, t_s: f64) -> bool {
         t_s >= self.start_s && self.duration_s.is_none_or(|d| t_s < self.start_s + d)
     }

@@ -8,11 +8,15 @@ use std::io;
 use std::os::fd::{AsRawFd, FromRawFd, OwnedFd};
 use std::path::{Path, PathBuf};
 
+/// One pseudo-terminal pair; dropping it closes both sides (the host sees a hang-up, as on an
+/// unplug).
 #[derive(Debug)]
 pub struct Pty {
+    /// The device side: the emulator reads and writes frames here.
     pub master: OwnedFd,
     /// Kept open so the master never reads EIO while no host is attached.
     _slave: OwnedFd,
+    /// The host side's path (/dev/pts/N), what the host driver opens.
     pub slave_path: PathBuf,
 }
 
@@ -25,6 +29,7 @@ fn check(r: libc::c_int) -> io::Result<libc::c_int> {
 }
 
 impl Pty {
+    /// A new pair: master non-blocking, slave raw.
     pub fn open() -> io::Result<Self> {
         let (mut m, mut s) = (-1, -1);
         // SAFETY: openpty writes two descriptors; name, termios and winsize may be null.

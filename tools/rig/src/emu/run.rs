@@ -59,6 +59,7 @@ pub struct Args {
     /// Stop after this many seconds (default: until SIGINT/SIGTERM).
     #[arg(long)]
     pub duration: Option<f64>,
+    /// `-v`/`-q` → tracing level.
     #[command(flatten)]
     pub verbosity: Verbosity,
 }
@@ -83,10 +84,13 @@ struct Emu {
 /// A stdin hand command the emulator cannot use (logged, then ignored).
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum HandCommandError {
+    /// A word that should be a finite number (the word).
     #[error("`{0}` is not a number")]
     NotANumber(String),
+    /// K or B below 0.
     #[error("impedance must be >= 0")]
     NegativeImpedance,
+    /// Neither `hand` with 1–3 numbers nor a bare `release` (the line).
     #[error("`{0}`: expected `hand ANGLE [K [B]]` or `release`")]
     Syntax(String),
 }

@@ -8,6 +8,8 @@
 //! - [`generate`]: writes `man/man1/*.1` and `completions/{bash,zsh,fish}/…` under a folder,
 //!   named as Debian installs them (see [`Layout`]).
 
+#![warn(missing_docs)]
+
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
@@ -17,7 +19,9 @@ use clap_complete::Shell;
 /// One shipped binary: its name on `$PATH` and its command line.
 #[derive(Debug)]
 pub struct Binary {
+    /// The executable's file name (also its man page's and completion's name).
     pub name: &'static str,
+    /// The parser its `main` uses, with `name` and `bin_name` set to [`Binary::name`].
     pub command: clap::Command,
 }
 
@@ -76,7 +80,9 @@ impl Layout {
 /// What [`generate`] wrote, for the caller's listing.
 #[derive(Debug, Default)]
 pub struct Written {
+    /// Every man page written (paths under the output folder), sorted.
     pub man_pages: Vec<PathBuf>,
+    /// Every completion file written, per binary in [`SHELLS`] order.
     pub completions: Vec<PathBuf>,
 }
 

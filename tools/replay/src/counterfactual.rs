@@ -5,7 +5,8 @@
 //! and a table of the trial metrics, original beside counterfactual (`comparison.csv`).
 //! A driving trial's world (vehicle, road torque, simulated participant, planner) is re-run in
 //! process beside the loop ([`crate::world`]), so it answers the changed wheel; its driving
-//! metrics join the table. [`run_all`] runs many bundles × variants in parallel over the cores.
+//! metrics join the table (a real-time driving trial runs as its lockstep rehearsal,
+//! [`crate::rehearsal`]). [`run_all`] runs many bundles × variants in parallel over the cores.
 
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
@@ -177,12 +178,13 @@ pub fn is_driving(s: &Session) -> bool {
             .any(|i| crate::session::WORLD_CHANNELS.contains(&i.line.channel.as_str()))
 }
 
-/// Why a session has no counterfactual in this build, if it has none: a driving trial that is
-/// not a lockstep rehearsal of hsc-drive. A driving counterfactual re-runs the world in process
-/// beside the loop ([`crate::world`]): the vehicle, the road torque and the simulated
-/// participant answer the changed wheel. That is exact only in lockstep (in real time the
-/// world's messages depended on when they arrived), and needs the world's scenario,
-/// participant, seed and trial length from the bundle.
+/// Why a session has no counterfactual in this build, if it has none. A driving counterfactual
+/// re-runs the world in process beside the loop ([`crate::world`]): the vehicle, the road
+/// torque and the simulated participant answer the changed wheel, which needs the world's
+/// scenario, participant, seed and trial length from the bundle. A lockstep rehearsal is
+/// re-run as it ran; a real-time driving trial (whose world's messages depended on when they
+/// arrived) as its lockstep rehearsal ([`crate::rehearsal`]), which needs a trial that ran to
+/// its end.
 pub fn refusal(s: &Session) -> Option<String> {
     if s.sim_scenario {
         return Some(format!(
@@ -195,11 +197,8 @@ pub fn refusal(s: &Session) -> Option<String> {
     if !is_driving(s) {
         return None;
     }
-    let why = if !s.bundle.clock.starts_with("lockstep") {
-        Some(
-            "a real-time driving trial has no counterfactual: its world's messages depended on              when they arrived, so re-running the world offline would not be what it did              (lockstep rehearsals, hsc-trial --rehearse, have one)"
-                .to_string(),
-        )
+    let why = if crate::rehearsal::applies(s) {
+        crate::rehearsal::plan(s).err()
     } else {
         crate::world::WorldSpec::of(s).err().map(|why| {
             format!("the driving world cannot be re-run: {why} (a bundle of hsc-trial's)")
@@ -213,6 +212,15 @@ pub fn make(s: &Session, v: &Variant, out: &Path) -> anyhow::Result<Made> {
     if let Some(why) = refusal(s) {
         bail!(why);
     }
+    // A real-time driving trial runs as its lockstep rehearsal (the original column stays the
+    // recorded trial's: `s.dir` is the same folder).
+    let planned;
+    let s = if crate::rehearsal::applies(s) {
+        planned = crate::rehearsal::plan(s).map_err(|why| anyhow::anyhow!(why))?;
+        &planned
+    } else {
+        s
+    };
     let seed = v.seed.unwrap_or(s.bundle.seed);
     let cfg = s.config(seed)?;
     let mut world = if is_driving(s) {

@@ -20,6 +20,8 @@
 //!   runner.
 //! - [`world`]: a driving trial's world (hsc-drive's link) re-run in process beside the loop,
 //!   for a driving counterfactual.
+//! - [`rehearsal`]: a real-time driving trial re-planned as its lockstep rehearsal (its
+//!   counterfactual's run).
 //! - [`cli`]: the command line.
 
 pub mod cli;
@@ -27,6 +29,7 @@ pub mod compare;
 pub mod counterfactual;
 pub mod exec;
 pub mod playback;
+pub mod rehearsal;
 pub mod session;
 pub mod verify;
 pub mod world;

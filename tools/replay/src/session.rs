@@ -88,6 +88,9 @@ pub struct Session {
     /// The `hscd --sim-scenario` name to replay with (`verify --sim-scenario`; the bundle does
     /// not record it).
     pub sim_scenario_name: Option<String>,
+    /// The last tick of a session whose inputs were planned rather than recorded (a real-time
+    /// driving trial re-planned as its rehearsal, [`crate::rehearsal`]): its DISARM's.
+    pub planned_last_tick: Option<u64>,
 }
 
 impl Session {
@@ -105,6 +108,9 @@ impl Session {
     /// stops between trials with everything published; a real-time recording may have stopped
     /// in the middle of its last tick's messages, so that one is left out).
     pub fn last_tick(&self) -> u64 {
+        if let Some(t) = self.planned_last_tick {
+            return t;
+        }
         let last = self
             .outputs
             .values()
@@ -287,6 +293,7 @@ pub fn load(dir: &Path) -> Result<Session, SessionError> {
         history_inputs,
         sim_scenario,
         sim_scenario_name: None,
+        planned_last_tick: None,
     })
 }
 

@@ -2,12 +2,17 @@
 //! a dev-dependency only, so each package's test binary keeps its own copy of the one lock
 //! and none of this reaches a shipped binary.
 //!
-//! Module map (one file): [`serial`] (the heavy-test lock), [`require_netns`] and [`bus_url`]
-//! (bus tests only in the private namespace, ttl=0), [`workspace_bin`] and [`hscd_bin`] (other
-//! packages' binaries in the shared target dir), [`check`] (a run that must succeed),
-//! [`default_signals`] (children that a SIGINT can stop).
+//! Module map: [`serial`] (the heavy-test lock), [`require_netns`] and [`bus_url`] (bus tests
+//! only in the private namespace, ttl=0), [`workspace_bin`] and [`hscd_bin`] (other packages'
+//! binaries in the shared target dir), [`check`] (a run that must succeed),
+//! [`default_signals`] (children that a SIGINT can stop); `tmp.rs`: [`process_dir`]
+//! (process-lifetime fixtures under the target dir, removed once their process is gone).
 
 #![warn(missing_docs)]
+
+mod tmp;
+
+pub use tmp::process_dir;
 
 use std::path::PathBuf;
 use std::process::{Command, Output};

@@ -2,8 +2,9 @@
 //! and simulated participant over HSC_ROAD_TORQUE / HSC_SIM_HUMAN, both journalled by hscd)
 //! verifies identical; an altered road torque fails at the first tick it covers, naming the
 //! field; the adaptive trial's counterfactual under the fixed condition (the world re-run in
-//! process) equals the real fixed rehearsal, and is refused for a real-time trial or without
-//! the world's files; an `hscd --sim-scenario` recording verifies given its scenario's name.
+//! process) equals the real fixed rehearsal, and so does a real-time adaptive trial's (run as
+//! its lockstep rehearsal); without the world's files it is refused by name; an
+//! `hscd --sim-scenario` recording verifies given its scenario's name.
 //!
 //! The sessions run hscd on UDP multicast: only inside a private network namespace
 //! (`HSC_NETNS=1`, ttl=0; `scripts/test` makes it), port 17966.
@@ -15,8 +16,8 @@ use hsc_lcmtypes::hsc::{road_torque_t, trial_cmd_t};
 use lcm::Message;
 
 use crate::support::{
-    alter_log, copy_bundle, journal, record_around_hscd, rehash_log, replay, require_netns,
-    run_trials, serial, text,
+    alter_log, copy_bundle, fixture_dir, journal, record_around_hscd, rehash_log, replay,
+    require_netns, run_trials, serial, text,
 };
 
 const ADAPTIVE: &str = "[[conditions]]\nname = \"adaptive\"\nkind = \"adaptive\"\neps_nm = 0.1\n";
@@ -26,6 +27,11 @@ const FIXED: &str = "[[conditions]]\nname = \"fixed\"\nkind = \"fixed\"\n";
 /// the world under `conditions` (in order), on port 17966: the trial folders (bundles) in
 /// trial order.
 fn rehearse(dir: &Path, conditions: &str) -> Vec<PathBuf> {
+    trials(dir, conditions, true)
+}
+
+/// [`rehearse`]'s protocol run in lockstep (`rehearse`) or in real time (hsc-drive too).
+fn trials(dir: &Path, conditions: &str, rehearse: bool) -> Vec<PathBuf> {
     require_netns();
     let scenario = Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("../../drive/examples/scenarios/obstacle-human.toml");
@@ -38,33 +44,43 @@ fn rehearse(dir: &Path, conditions: &str) -> Vec<PathBuf> {
         scenario.display().to_string()
     );
     let _g = serial();
-    run_trials(dir, &protocol, true, 17966)
+    run_trials(dir, &protocol, rehearse, 17966)
 }
 
 /// Both conditions, adaptive then fixed.
 fn rehearsal() -> &'static [PathBuf] {
-    static R: OnceLock<(tempfile::TempDir, Vec<PathBuf>)> = OnceLock::new();
-    &R.get_or_init(|| {
-        let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
-        let folders = rehearse(dir.path(), &format!("{ADAPTIVE}{FIXED}"));
+    static R: OnceLock<Vec<PathBuf>> = OnceLock::new();
+    R.get_or_init(|| {
+        let dir = fixture_dir("drive-rehearsal");
+        let folders = rehearse(&dir, &format!("{ADAPTIVE}{FIXED}"));
         assert_eq!(folders.len(), 2, "{folders:?}");
-        (dir, folders)
+        folders
     })
-    .1
 }
 
 /// The fixed condition alone, its daemon's first trial like the adaptive one of
 /// [`rehearsal`] (what one daemon carries from trial to trial, the safety counters and the
 /// previous condition, is then the same for both).
 fn fixed_first() -> &'static Path {
-    static R: OnceLock<(tempfile::TempDir, Vec<PathBuf>)> = OnceLock::new();
+    static R: OnceLock<Vec<PathBuf>> = OnceLock::new();
     &R.get_or_init(|| {
-        let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
-        let folders = rehearse(dir.path(), FIXED);
+        let dir = fixture_dir("drive-fixed-first");
+        let folders = rehearse(&dir, FIXED);
         assert_eq!(folders.len(), 1, "{folders:?}");
-        (dir, folders)
-    })
-    .1[0]
+        folders
+    })[0]
+}
+
+/// The adaptive condition alone in real time (hscd and hsc-drive on the wall clock), on the
+/// bus URL of the rehearsals (the URL is part of the config hash every status carries).
+fn real_time() -> &'static Path {
+    static R: OnceLock<Vec<PathBuf>> = OnceLock::new();
+    &R.get_or_init(|| {
+        let dir = fixture_dir("drive-real-time");
+        let folders = trials(&dir, ADAPTIVE, false);
+        assert_eq!(folders.len(), 1, "{folders:?}");
+        folders
+    })[0]
 }
 
 #[test]
@@ -180,14 +196,12 @@ fn a_driving_counterfactual_equals_the_fixed_rehearsal() {
     assert_eq!(o.status.code(), Some(1), "{}", text(&o));
 }
 
-/// A driving counterfactual is exact only in lockstep and from hsc-trial's world files: a
-/// real-time driving trial, or a bundle without its trial record (the trial's length), is
-/// refused by name (exit 3) and nothing is written.
+/// A driving counterfactual needs hsc-trial's world files: a rehearsal without its trial
+/// record (the trial's length), or a real-time trial without its participant file, is refused
+/// by name (exit 3) and nothing is written.
 #[test]
-fn a_driving_counterfactual_without_lockstep_or_world_files_is_refused_by_name() {
+fn a_driving_counterfactual_without_the_world_files_is_refused_by_name() {
     let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
-    let b = dir.path().join("b");
-    copy_bundle(&rehearsal()[0], &b);
     let cf = dir.path().join("cf");
     let counterfactual = |b: &Path| {
         replay(&[
@@ -199,27 +213,148 @@ fn a_driving_counterfactual_without_lockstep_or_world_files_is_refused_by_name()
             &cf.display().to_string(),
         ])
     };
-    let mut m = hsc_replay::bundle::load(&b).unwrap_or_else(|e| panic!("{e}"));
-    m.clock = "realtime".into();
-    hsc_replay::bundle::write(&b, &m).unwrap_or_else(|e| panic!("{e}"));
-    let o = counterfactual(&b);
-    let out = text(&o);
-    assert_eq!(o.status.code(), Some(3), "{out}");
-    assert!(
-        out.contains("a real-time driving trial has no counterfactual"),
-        "{out}"
-    );
-    m.clock = "lockstep-hold".into();
-    m.files.remove("trial");
-    hsc_replay::bundle::write(&b, &m).unwrap_or_else(|e| panic!("{e}"));
-    let o = counterfactual(&b);
-    let out = text(&o);
-    assert_eq!(o.status.code(), Some(3), "{out}");
-    assert!(
-        out.contains("the driving world cannot be re-run: the bundle names no trial file"),
-        "{out}"
-    );
+    for (from, role, name) in [
+        (rehearsal()[0].as_path(), "trial", "lockstep"),
+        (real_time(), "participant", "real-time"),
+    ] {
+        let b = dir.path().join(name);
+        copy_bundle(from, &b);
+        let mut m = hsc_replay::bundle::load(&b).unwrap_or_else(|e| panic!("{e}"));
+        m.files.remove(role);
+        hsc_replay::bundle::write(&b, &m).unwrap_or_else(|e| panic!("{e}"));
+        let o = counterfactual(&b);
+        let out = text(&o);
+        assert_eq!(o.status.code(), Some(3), "{name}: {out}");
+        assert!(
+            out.contains(&format!(
+                "the driving world cannot be re-run: the bundle names no {role} file"
+            )),
+            "{name}: {out}"
+        );
+    }
     assert!(!cf.exists(), "nothing written");
+}
+
+/// A real-time driving trial (adaptive) under the fixed condition runs as its lockstep
+/// rehearsal (the world re-run beside the loop from the trial's start, hsc-trial's lockstep
+/// command ticks): a lockstep counterfactual bundle that verifies, equal to the real fixed
+/// rehearsal of the same participant and scenario message for message but for the first
+/// status's window (the daemon's run before the trial) and the rounding of loop-time floats
+/// (loop seconds from another start tick); its driving metrics are the
+/// rehearsal's; the table's original column is the recorded real-time trial's.
+#[test]
+fn a_real_time_driving_trials_counterfactual_is_its_rehearsal() {
+    let (rt, fixed) = (real_time(), fixed_first());
+    let m = hsc_replay::bundle::check(rt).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(m.clock, "realtime");
+    let f = start_trial(fixed);
+    let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
+    let cf = dir.path().join("cf");
+    let o = replay(&[
+        "counterfactual",
+        &rt.display().to_string(),
+        "--condition",
+        "fixed",
+        "--set",
+        &format!("eps={}", f.epsilon_nm),
+        "--set",
+        &format!("z_a={},{}", f.fixed_b_a_nms_per_rad, f.fixed_k_a_nm_per_rad),
+        "--set",
+        if f.solver == trial_cmd_t::SOLVER_BOUNDED {
+            "solver=bounded"
+        } else {
+            "solver=clamp"
+        },
+        "--out",
+        &cf.display().to_string(),
+    ]);
+    let out = text(&o);
+    assert_eq!(o.status.code(), Some(0), "{out}");
+    let m = hsc_replay::bundle::check(&cf).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(
+        (m.kind.as_str(), m.clock.as_str()),
+        ("counterfactual", "lockstep-hold")
+    );
+    let o = replay(&["verify", &cf.display().to_string()]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+
+    // Against the rehearsal, message by message (ticks, stamps, seqs aside): bit for bit but
+    // for the first status's window (the ticks since the daemon's status before the trial: its
+    // run before the trial) and the last bits of a few floats that the loop computes in seconds
+    // of loop time (tick × period: the age of the world's inputs, a preview read between its
+    // samples), which the tick the trial started on (the real-time ARM's here, 202 in the
+    // rehearsal) rounds otherwise.
+    let load = |d: &Path| hsc_replay::session::load(d).unwrap_or_else(|e| panic!("{e}"));
+    let (a, b) = (load(&cf), load(fixed));
+    let reg = hsc_tools::schema::Registry::hsc().unwrap_or_else(|e| panic!("{e}"));
+    let in_trial = |s: &hsc_replay::session::Session, ch: &str| -> Vec<Vec<u8>> {
+        let (f, l) = (s.first_tick(), s.last_tick());
+        s.outputs[ch]
+            .iter()
+            .filter(|o| u64::try_from(o.tick).is_ok_and(|t| (f..=l).contains(&t)))
+            .map(|o| o.data.clone())
+            .collect()
+    };
+    let (mut identical, mut rounded) = (0, 0);
+    for ch in hsc_replay::session::OUTPUT_CHANNELS {
+        let (x, y) = (in_trial(&a, ch), in_trial(&b, ch));
+        assert_eq!(x.len(), y.len(), "{ch}: as many messages");
+        for (i, (mx, my)) in x.iter().zip(&y).enumerate() {
+            let diffs = hsc_replay::compare::diff_message(
+                &reg,
+                ch,
+                mx,
+                my,
+                hsc_replay::compare::Policy::Aligned,
+            )
+            .unwrap_or_else(|e| panic!("{e}"));
+            if diffs.is_empty() {
+                identical += 1;
+                continue;
+            }
+            rounded += 1;
+            for d in &diffs {
+                if ch == "HSC_STATUS" && i == 0 && d.field == "window_ticks" {
+                    continue;
+                }
+                let num = |v: &str| {
+                    v.parse::<f64>()
+                        .unwrap_or_else(|_| panic!("{ch} {i}: {d:?}"))
+                };
+                let (p, q) = (num(&d.recorded), num(&d.replayed));
+                assert!(
+                    (p - q).abs() <= 1e-12 * p.abs().max(1.0),
+                    "{ch} message {i}: {d:?}"
+                );
+            }
+        }
+    }
+    assert!(
+        identical > 4000 && rounded < 50,
+        "{identical} identical, {rounded} rounded"
+    );
+    let metrics = |d: &Path| {
+        let t = std::fs::read_to_string(d.join("drive.jsonl")).unwrap_or_else(|e| panic!("{e}"));
+        let v: serde_json::Value = serde_json::from_str(t.trim()).unwrap_or_else(|e| panic!("{e}"));
+        v["metrics"].clone()
+    };
+    assert_eq!(metrics(&cf), metrics(fixed));
+    assert_ne!(metrics(&cf), metrics(rt));
+    // The original column: the recorded real-time trial's metrics (its own tick count).
+    let trial: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(rt.join("trial.json")).unwrap_or_else(|e| panic!("{e}")),
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    let csv = std::fs::read_to_string(cf.join("comparison.csv")).unwrap_or_else(|e| panic!("{e}"));
+    let ticks = csv
+        .lines()
+        .find_map(|l| l.strip_prefix("ticks,"))
+        .unwrap_or_else(|| panic!("{csv}"));
+    assert_eq!(
+        ticks.split(',').next(),
+        Some(trial["metrics"]["ticks"].to_string().as_str()),
+        "{csv}"
+    );
 }
 
 /// The trial's START_TRIAL as the log holds it.

@@ -19,8 +19,8 @@ use lcm::Message;
 use lcm::log::LogReader;
 
 use crate::support::{
-    alter_log, bin, copy_bundle, journal, record_around_hscd, rehash_log, replay, require_netns,
-    run_trials, serial, text,
+    alter_log, bin, copy_bundle, fixture_dir, journal, record_around_hscd, rehash_log, replay,
+    require_netns, run_trials, serial, text,
 };
 
 const PROTOCOL: &str = "name = \"replay\"\nparticipants = [PARTICIPANTS]\norder = \"fixed\"\n\
@@ -51,13 +51,13 @@ fn run_protocol(
 
 /// The lockstep rehearsal: P1 adaptive, P1 fixed, P2 adaptive, P2 fixed (2 s each).
 fn rehearsal() -> &'static [PathBuf] {
-    static R: OnceLock<(tempfile::TempDir, Vec<PathBuf>)> = OnceLock::new();
-    &R.get_or_init(|| {
+    static R: OnceLock<Vec<PathBuf>> = OnceLock::new();
+    R.get_or_init(|| {
         require_netns();
         let _g = serial();
-        let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
+        let dir = fixture_dir("rehearsal");
         let folders = run_protocol(
-            dir.path(),
+            &dir,
             "\"P1\", \"P2\"",
             &format!("{ADAPTIVE}{FIXED}"),
             2.0,
@@ -65,9 +65,8 @@ fn rehearsal() -> &'static [PathBuf] {
             17961,
         );
         assert_eq!(folders.len(), 4, "{folders:?}");
-        (dir, folders)
+        folders
     })
-    .1
 }
 
 /// P1's fixed trial alone, the first (and only) trial of its daemon: what the daemon carries
@@ -76,16 +75,15 @@ fn rehearsal() -> &'static [PathBuf] {
 /// The same bus URL as [`rehearsal`] (one after the other, under [`serial`]): the URL is part of
 /// the config and so of the config hash every status carries.
 fn fixed_first() -> &'static Path {
-    static R: OnceLock<(tempfile::TempDir, Vec<PathBuf>)> = OnceLock::new();
+    static R: OnceLock<Vec<PathBuf>> = OnceLock::new();
     &R.get_or_init(|| {
         require_netns();
         let _g = serial();
-        let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
-        let folders = run_protocol(dir.path(), "\"P1\"", FIXED, 2.0, true, 17961);
+        let dir = fixture_dir("fixed-first");
+        let folders = run_protocol(&dir, "\"P1\"", FIXED, 2.0, true, 17961);
         assert_eq!(folders.len(), 1, "{folders:?}");
-        (dir, folders)
-    })
-    .1[0]
+        folders
+    })[0]
 }
 
 fn the_first_start_trial(dir: &Path) -> trial_cmd_t {

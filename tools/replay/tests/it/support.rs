@@ -15,6 +15,13 @@ pub fn serial() -> MutexGuard<'static, ()> {
     HEAVY.lock().unwrap_or_else(|p| p.into_inner())
 }
 
+/// A fresh directory for a fixture kept in a static (never dropped): under the target dir, one
+/// folder per test process, removed by the next run once this process is gone
+/// ([`hsc_testkit::process_dir`]; a `TempDir` in a static would stay in /tmp for good).
+pub fn fixture_dir(name: &str) -> PathBuf {
+    hsc_testkit::process_dir(env!("CARGO_TARGET_TMPDIR"), name)
+}
+
 pub fn require_netns() {
     assert!(
         std::env::var("HSC_NETNS").as_deref() == Ok("1"),

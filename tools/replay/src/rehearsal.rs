@@ -1,0 +1,192 @@
+//! A real-time driving trial re-planned as its lockstep rehearsal, for a counterfactual.
+//!
+//! A real-time trial cannot be re-run as it ran: the world's messages (hsc-drive in real time,
+//! or a real participant on the rig) depended on when they arrived. A counterfactual is a
+//! model run anyway, so the counterfactual of a real-time driving trial is the run that
+//! `hsc-trial --rehearse` would have made of it: the loop on the simulated set from the
+//! bundle's config with the manual clock in lockstep, the world (the bundle's scenario cut to
+//! `planned_s`, this participant's model parameters, the world seed) re-run beside it
+//! ([`crate::world`]), and the trial's own commands (ARM, SET_CONDITION, START_TRIAL,
+//! STOP_TRIAL, DISARM: their condition, ε, Z_A, solver, participant and trial ids) at the
+//! ticks and stamps hsc-trial's lockstep driver gives them:
+//!
+//! - ARM at the recorded ARM's tick `a`, SET_CONDITION at `a + 1`;
+//! - a CMD_PING at `a + 2` for the end of the fade-in plus 0.5 s in daemon time
+//!   (`limits.fade_in_s`), which the held daemon runs to;
+//! - START_TRIAL on the tick after that, STOP_TRIAL the trial's length (`planned_s`) after
+//!   it (the world sends nothing past the trial's length, so the loop waits at that gate),
+//!   DISARM on the next tick.
+//!
+//! The loop starts fresh at `a` (the ticks before run idle, the recorded bookkeeping of the
+//! trial's first messages restored, as for a lockstep trial of a longer run, but no preview
+//! held, as in a rehearsal): in lockstep ARM puts the simulated wheel back to rest and restarts
+//! its noise and the telemetry's decimation, so nothing the daemon did before the trial
+//! reaches it but that bookkeeping (event and status seqs, the clip counters, the carried
+//! condition, the first status's window); the run's history (a later real-time trial's) is not
+//! needed and not replayed. The result is a lockstep bundle, equal by construction to the
+//! rehearsal of the same participant and scenario under the same condition (same world model,
+//! seed and config) but for that bookkeeping of the daemon's run before the trial, and not
+//! bit-comparable to the recorded trial: the table's "original" column is still the recorded
+//! trial's metrics.
+
+use std::collections::BTreeMap;
+
+use hsc_daemon::config::{ClockKind, Config, DriverSet};
+use hsc_lcmtypes::hsc::{event_t, status_t, trial_cmd_t};
+use hsc_tools::bundle::JournalLine;
+use lcm::Message;
+
+use crate::session::{RecordedInput, RecordedOutput, Session};
+
+/// The clock a re-planned session runs with (`hsc-trial --rehearse`'s).
+pub const CLOCK: &str = "lockstep-hold";
+
+/// hsc-trial's margin after the fade-in before START_TRIAL in a lockstep trial, µs.
+const FADE_MARGIN_US: i64 = 500_000;
+
+/// The commands a trial that ran to its end sent, in order.
+const TRIAL_COMMANDS: [i8; 5] = [
+    trial_cmd_t::CMD_ARM,
+    trial_cmd_t::CMD_SET_CONDITION,
+    trial_cmd_t::CMD_START_TRIAL,
+    trial_cmd_t::CMD_STOP_TRIAL,
+    trial_cmd_t::CMD_DISARM,
+];
+
+/// Whether `s` is a real-time driving trial (re-planned for a counterfactual).
+pub fn applies(s: &Session) -> bool {
+    crate::counterfactual::is_driving(s) && !s.bundle.clock.starts_with("lockstep")
+}
+
+/// `s` re-planned as its lockstep rehearsal (see the module docs), or why it cannot be.
+pub fn plan(s: &Session) -> Result<Session, String> {
+    let spec = crate::world::WorldSpec::of(s)
+        .map_err(|why| format!("the driving world cannot be re-run: {why}"))?;
+    let path = s
+        .bundle
+        .path_of(&s.dir, "config")
+        .unwrap_or_default()
+        .display()
+        .to_string();
+    let cfg = Config::from_toml_str(&s.config_text, &path).map_err(|e| e.to_string())?;
+    // The rehearsal's config: the manual clock (hscd --lockstep needs it) on the simulated set.
+    let mut raw = cfg.into_raw();
+    raw.loop_.clock = ClockKind::Manual;
+    raw.drivers.set = DriverSet::Sim;
+    let cfg = Config::from_raw(raw).map_err(|e| e.to_string())?;
+    let rate_hz = i64::from(cfg.loop_().rate_hz);
+    let dt_us = 1_000_000 / rate_hz.max(1);
+
+    // The trial's own commands (a later trial's history before them is left out).
+    let cmds: Vec<(&RecordedInput, trial_cmd_t)> = s.inputs[s.history_inputs..]
+        .iter()
+        .filter(|i| i.line.channel == "HSC_TRIAL_CMD")
+        .filter_map(|i| Some((i, trial_cmd_t::decode(&i.data).ok()?)))
+        .filter(|(_, m)| m.command != trial_cmd_t::CMD_PING)
+        .collect();
+    let kinds: Vec<i8> = cmds.iter().map(|(_, m)| m.command).collect();
+    if kinds != TRIAL_COMMANDS
+        || s.inputs[s.history_inputs..]
+            .iter()
+            .any(|i| i.line.channel == crate::session::ESTOP_FLAG)
+    {
+        return Err(format!(
+            "a real-time driving trial's counterfactual re-runs it as its lockstep rehearsal, \
+             which needs a trial that ran to its end: ARM, SET_CONDITION, START_TRIAL, \
+             STOP_TRIAL, DISARM and nothing else (its trial commands are {kinds:?})"
+        ));
+    }
+    let arm_tick = i64::try_from(cmds[0].0.line.tick).map_err(|e| e.to_string())?;
+    let fade_us = (cfg.limits().fade_in_s * 1e6) as i64 + FADE_MARGIN_US;
+    // The PING's target is the ARM answer's utime (tick a's) plus the fade; the held daemon
+    // answers it on the first tick that reaches the target, and takes START on the next.
+    let start_tick = (arm_tick + (fade_us + dt_us - 1) / dt_us).max(arm_tick + 2) + 1;
+    let trial_ticks = (spec.duration_s * rate_hz as f64).round() as i64;
+    let stop_tick = start_tick + trial_ticks;
+    let epoch = s.epoch_utime;
+    let utime_of = |tick: i64| epoch + tick * dt_us;
+
+    let mut ping = cmds[0].1.clone();
+    ping.command = trial_cmd_t::CMD_PING;
+    // (tick, payload, utime): the stamp a tool on the daemon's timeline gives a command is the
+    // newest daemon utime it saw (the tick before), a PING's its target.
+    let plan: [(i64, &trial_cmd_t, i64); 6] = [
+        (arm_tick, &cmds[0].1, utime_of(arm_tick - 1)),
+        (arm_tick + 1, &cmds[1].1, utime_of(arm_tick)),
+        (arm_tick + 2, &ping, utime_of(arm_tick) + fade_us),
+        (start_tick, &cmds[2].1, utime_of(start_tick - 1)),
+        (stop_tick, &cmds[3].1, utime_of(stop_tick - 1)),
+        (stop_tick + 1, &cmds[4].1, utime_of(stop_tick)),
+    ];
+    let mut inputs = Vec::with_capacity(plan.len());
+    let mut seq = 0i64;
+    for (tick, m, utime) in plan {
+        seq = (seq + 1).max(utime);
+        let mut m = m.clone();
+        m.utime = utime;
+        m.seq = seq;
+        let data = m.encode().map_err(|e| e.to_string())?;
+        inputs.push(RecordedInput {
+            line: JournalLine {
+                tick: u64::try_from(tick).map_err(|e| e.to_string())?,
+                channel: "HSC_TRIAL_CMD".to_string(),
+                seq,
+                recv_utime: utime,
+            },
+            data,
+        });
+    }
+
+    // The recorded outputs the replay reads: the bookkeeping of the trial's first event and
+    // status (restored at `a`), and the trial start the world answers within its tick, here
+    // the planned one.
+    let mut outputs: BTreeMap<&'static str, Vec<RecordedOutput>> = BTreeMap::new();
+    let first_from = |ch: &str| {
+        s.outputs
+            .get(ch)
+            .and_then(|v| v.iter().find(|o| o.tick >= arm_tick))
+            .cloned()
+    };
+    let start = event_t {
+        utime: utime_of(start_tick),
+        tick: start_tick,
+        kind: event_t::KIND_TRIAL_START,
+        trial_id: cmds[2].1.trial_id,
+        ..Default::default()
+    };
+    let mut events: Vec<RecordedOutput> = first_from("HSC_EVENT").into_iter().collect();
+    events.push(RecordedOutput {
+        channel: "HSC_EVENT",
+        tick: start_tick,
+        data: start.encode().map_err(|e| e.to_string())?,
+    });
+    outputs.insert("HSC_EVENT", events);
+    if let Some(mut st) = first_from("HSC_STATUS") {
+        // No preview held: a rehearsal's loop takes no controller step between trials without
+        // the world's intents (a real-time daemon's idle steps held the stale previews).
+        if let Ok(mut m) = status_t::decode(&st.data) {
+            m.human_preview_held = false;
+            m.automation_preview_held = false;
+            st.data = m.encode().map_err(|e| e.to_string())?;
+        }
+        outputs.insert("HSC_STATUS", vec![st]);
+    }
+
+    let mut r = s.clone();
+    r.bundle.clock = CLOCK.to_string();
+    r.bundle.driver_set = "sim".to_string();
+    r.bundle.epoch_utime = Some(epoch);
+    r.config_text = cfg.to_toml_string();
+    r.inputs = inputs;
+    r.outputs = outputs;
+    r.actual_ns.clear(); // lockstep: every tick at its scheduled time
+    r.samples.clear();
+    r.from_daemon_start = false;
+    r.shutdown_tick = None;
+    r.history = false;
+    r.history_inputs = 0;
+    // (The planned inputs hold no world messages by design: the world is re-run beside them.)
+    r.world_in_log = false;
+    r.planned_last_tick = Some(u64::try_from(stop_tick + 1).map_err(|e| e.to_string())?);
+    Ok(r)
+}

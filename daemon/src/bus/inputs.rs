@@ -21,7 +21,7 @@
 //! real-time clock both stay tasks, budgeted like every other channel.
 
 use std::sync::Arc;
-use std::sync::atomic::Ordering;
+use std::sync::atomic::{AtomicU64, Ordering};
 
 use hsc_lcmtypes::hsc::{
     automation_intent_t, estop_t, event_t, human_intent_t, road_torque_t, sim_human_t, trial_cmd_t,
@@ -52,6 +52,36 @@ enum WorldSubscription {
     Task(Subscription),
     /// A handler on the bus's receive thread, already handing messages to the loop (lockstep).
     Handler(HandlerSubscription),
+}
+
+impl WorldSubscription {
+    /// Under lockstep (`lockstep_world` given) a handler feeding `make`'s intake from now on;
+    /// else a queue of `queue` for the task [`Self::spawn`] starts.
+    fn new<I: WorldIntake>(
+        lcm: &Lcm,
+        channel: &str,
+        queue: SubscribeOptions,
+        lockstep_world: &Option<(Arc<Shared>, WorldOptions)>,
+        make: fn(Arc<Shared>, WorldOptions) -> I,
+    ) -> Result<Self, lcm::Error> {
+        Ok(match lockstep_world {
+            Some((shared, world)) => {
+                let mut intake = make(shared.clone(), *world);
+                Self::Handler(lcm.subscribe_fn(channel, move |m| intake.take(m))?)
+            }
+            None => Self::Task(lcm.subscribe(channel, queue)?),
+        })
+    }
+
+    /// A queue gets its task (with the intake `make` gives); a handler is kept in `handlers`.
+    fn spawn<I: WorldIntake>(self, handlers: &mut WorldHandlers, make: impl FnOnce() -> I) {
+        match self {
+            Self::Task(sub) => {
+                tokio::spawn(world_task(sub, make()));
+            }
+            Self::Handler(h) => handlers.0.push(h),
+        }
+    }
 }
 
 /// The lockstep world handlers; dropping this unsubscribes them (keep it while the loop runs).
@@ -119,24 +149,20 @@ impl InputSubscriptions {
             estop: lcm.subscribe(ESTOP, SubscribeOptions::unlimited())?,
             // A lockstep world sends a block of messages at once: keep them in order, as many
             // as the loop's FIFO holds (a flood beyond that is dropped by the library).
-            road: match &lockstep_world {
-                Some((shared, world)) => {
-                    let mut intake = RoadIntake::new(shared.clone(), *world);
-                    WorldSubscription::Handler(lcm.subscribe_fn(ROAD_TORQUE, move |m| {
-                        intake.take(m);
-                    })?)
-                }
-                None => WorldSubscription::Task(lcm.subscribe(ROAD_TORQUE, world_queue)?),
-            },
-            sim_human: match &lockstep_world {
-                Some((shared, world)) => {
-                    let mut intake = SimHumanIntake::new(shared.clone(), *world);
-                    WorldSubscription::Handler(lcm.subscribe_fn(SIM_HUMAN, move |m| {
-                        intake.take(m);
-                    })?)
-                }
-                None => WorldSubscription::Task(lcm.subscribe(SIM_HUMAN, world_queue)?),
-            },
+            road: WorldSubscription::new(
+                lcm,
+                ROAD_TORQUE,
+                world_queue,
+                &lockstep_world,
+                RoadIntake::new,
+            )?,
+            sim_human: WorldSubscription::new(
+                lcm,
+                SIM_HUMAN,
+                world_queue,
+                &lockstep_world,
+                SimHumanIntake::new,
+            )?,
         })
     }
 
@@ -149,18 +175,10 @@ impl InputSubscriptions {
         world: WorldOptions,
     ) -> WorldHandlers {
         let mut handlers = WorldHandlers::default();
-        match self.road {
-            WorldSubscription::Task(sub) => {
-                tokio::spawn(road_task(sub, shared.clone(), world));
-            }
-            WorldSubscription::Handler(h) => handlers.0.push(h),
-        }
-        match self.sim_human {
-            WorldSubscription::Task(sub) => {
-                tokio::spawn(sim_human_task(sub, shared.clone(), world));
-            }
-            WorldSubscription::Handler(h) => handlers.0.push(h),
-        }
+        self.road
+            .spawn(&mut handlers, || RoadIntake::new(shared.clone(), world));
+        self.sim_human
+            .spawn(&mut handlers, || SimHumanIntake::new(shared.clone(), world));
         tokio::spawn(intent_task(self.human, shared.clone(), Agent::Human));
         tokio::spawn(intent_task(
             self.automation,
@@ -369,8 +387,14 @@ pub fn loop_command(
     }
 }
 
-async fn road_task(sub: Subscription, shared: Arc<Shared>, world: WorldOptions) {
-    let mut intake = RoadIntake::new(shared, world);
+/// One of the driving world's intakes: the same code behind the real-time task
+/// ([`world_task`]) and the lockstep handler on the receive thread.
+trait WorldIntake: Send + 'static {
+    fn take(&mut self, msg: &MessageRef<'_>);
+}
+
+/// The real-time task of a world input: every message through its intake, budgeted.
+async fn world_task(sub: Subscription, mut intake: impl WorldIntake) {
     let mut budget = Budget::default();
     while let Ok(msg) = sub.recv().await {
         budget.spend().await;
@@ -384,7 +408,29 @@ async fn road_task(sub: Subscription, shared: Arc<Shared>, world: WorldOptions) 
     }
 }
 
-/// HSC_ROAD_TORQUE, one message at a time (from [`road_task`] or the lockstep handler).
+/// The head both world intakes share: count the message, and when the world does not take
+/// this input, count it as ignored and warn once (`said` remembers that). Returns whether the
+/// message goes on to be decoded.
+fn taken_or_ignored(
+    counters: &ChannelCounters,
+    taken: bool,
+    ignored: &AtomicU64,
+    said: &mut bool,
+    warn: impl FnOnce(),
+) -> bool {
+    counters.received.fetch_add(1, Ordering::Relaxed);
+    if taken {
+        return true;
+    }
+    ignored.fetch_add(1, Ordering::Relaxed);
+    if !*said {
+        *said = true;
+        warn();
+    }
+    false
+}
+
+/// HSC_ROAD_TORQUE, one message at a time (from [`world_task`] or the lockstep handler).
 struct RoadIntake {
     shared: Arc<Shared>,
     world: WorldOptions,
@@ -401,22 +447,26 @@ impl RoadIntake {
             said_ignored: false,
         }
     }
+}
 
+impl WorldIntake for RoadIntake {
     fn take(&mut self, msg: &MessageRef<'_>) {
         let shared = &self.shared;
         let c = &shared.counters;
         let counters = &c.road_torque;
-        counters.received.fetch_add(1, Ordering::Relaxed);
-        if !self.world.road_from_bus {
-            c.road_torque_ignored.fetch_add(1, Ordering::Relaxed);
-            if !self.said_ignored {
-                self.said_ignored = true;
+        if !taken_or_ignored(
+            counters,
+            self.world.road_from_bus,
+            &c.road_torque_ignored,
+            &mut self.said_ignored,
+            || {
                 tracing::warn!(
                     channel = ROAD_TORQUE,
                     "road torque received but [road] source = none: ignored (counted in \
                      status_t.road_torque_ignored)"
                 );
-            }
+            },
+        ) {
             return;
         }
         let checked = road_torque_t::decode(msg.data)
@@ -451,22 +501,7 @@ impl RoadIntake {
     }
 }
 
-async fn sim_human_task(sub: Subscription, shared: Arc<Shared>, world: WorldOptions) {
-    let mut intake = SimHumanIntake::new(shared, world);
-    let mut budget = Budget::default();
-    while let Ok(msg) = sub.recv().await {
-        budget.spend().await;
-        intake.take(&MessageRef {
-            channel: &msg.channel,
-            data: &msg.data,
-            recv_utime: msg.recv_utime,
-            seqno: msg.seqno,
-            source: msg.source,
-        });
-    }
-}
-
-/// HSC_SIM_HUMAN, one message at a time (from [`sim_human_task`] or the lockstep handler).
+/// HSC_SIM_HUMAN, one message at a time (from [`world_task`] or the lockstep handler).
 struct SimHumanIntake {
     shared: Arc<Shared>,
     world: WorldOptions,
@@ -483,22 +518,27 @@ impl SimHumanIntake {
             said_ignored: false,
         }
     }
+}
 
+impl WorldIntake for SimHumanIntake {
     fn take(&mut self, msg: &MessageRef<'_>) {
         let shared = &self.shared;
         let c = &shared.counters;
         let counters = &c.sim_human;
-        counters.received.fetch_add(1, Ordering::Relaxed);
-        if !self.world.sim_human_accepted {
-            c.sim_human_ignored.fetch_add(1, Ordering::Relaxed);
-            if !self.said_ignored {
-                self.said_ignored = true;
+        let why = self.world.sim_human_ignored_why;
+        if !taken_or_ignored(
+            counters,
+            self.world.sim_human_accepted,
+            &c.sim_human_ignored,
+            &mut self.said_ignored,
+            || {
                 tracing::warn!(
                     channel = SIM_HUMAN,
-                    why = self.world.sim_human_ignored_why,
+                    why,
                     "simulated-human messages ignored (counted in status_t.sim_human_ignored)"
                 );
-            }
+            },
+        ) {
             return;
         }
         let checked = sim_human_t::decode(msg.data)

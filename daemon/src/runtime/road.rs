@@ -64,6 +64,36 @@ fn journalled<'a, T>(
     }
 }
 
+/// HSC_ROAD_TORQUE's queue, each message journalled as the loop takes it.
+fn road_queue<'a>(
+    inputs: &'a Inputs,
+    out: &'a Telemetry,
+    tick: u64,
+) -> impl FnMut() -> Option<RoadSample> + 'a {
+    journalled(
+        || inputs.road.pop(),
+        out,
+        tick,
+        InputChannel::RoadTorque,
+        |m: &RoadSample| (m.seq, m.recv_utime),
+    )
+}
+
+/// HSC_SIM_HUMAN's queue, each message journalled as the loop takes it.
+fn sim_human_queue<'a>(
+    inputs: &'a Inputs,
+    out: &'a Telemetry,
+    tick: u64,
+) -> impl FnMut() -> Option<SimHumanSample> + 'a {
+    journalled(
+        || inputs.sim_human.pop(),
+        out,
+        tick,
+        InputChannel::SimHuman,
+        |m: &SimHumanSample| (m.seq, m.recv_utime),
+    )
+}
+
 impl WorldInputs {
     /// Forgets every held message (a lockstep world reset: the next trial starts without the
     /// one before it).
@@ -91,22 +121,10 @@ impl WorldInputs {
         tick: u64,
         valid_from_s: impl Fn(i64) -> f64,
     ) {
-        let road = journalled(
-            || inputs.road.pop(),
-            out,
-            tick,
-            InputChannel::RoadTorque,
-            |m: &RoadSample| (m.seq, m.recv_utime),
-        );
+        let road = road_queue(inputs, out, tick);
         self.road
             .take_newest(road, WORLD_PER_TICK, tick, |m| valid_from_s(m.recv_utime));
-        let sim = journalled(
-            || inputs.sim_human.pop(),
-            out,
-            tick,
-            InputChannel::SimHuman,
-            |m: &SimHumanSample| (m.seq, m.recv_utime),
-        );
+        let sim = sim_human_queue(inputs, out, tick);
         self.sim_human
             .take_newest(sim, WORLD_PER_TICK, tick, |m| valid_from_s(m.recv_utime));
     }
@@ -126,26 +144,14 @@ impl WorldInputs {
         sim_human_used: bool,
     ) -> Option<&'static str> {
         let period_s = p.period_s();
-        let road = journalled(
-            || inputs.road.pop(),
-            out,
-            tick,
-            InputChannel::RoadTorque,
-            |m: &RoadSample| (m.seq, m.recv_utime),
-        );
+        let road = road_queue(inputs, out, tick);
         if p.road_from_bus && !self.road.cover(road, tick, trial_id, period_s) {
             return Some("no HSC_ROAD_TORQUE covering the tick");
         }
         if !sim_human_used {
             return None;
         }
-        let sim = journalled(
-            || inputs.sim_human.pop(),
-            out,
-            tick,
-            InputChannel::SimHuman,
-            |m: &SimHumanSample| (m.seq, m.recv_utime),
-        );
+        let sim = sim_human_queue(inputs, out, tick);
         let covered = self.sim_human.cover(sim, tick, trial_id, period_s);
         self.sim_human_in_trial |= covered;
         let needed = p.sim_human_source == SimHumanSource::Bus || self.sim_human_in_trial;

@@ -99,6 +99,22 @@ fn preview_sample(p: Preview<'_>, recv_utime: i64) -> Result<IntentSample, &'sta
     })
 }
 
+/// The [`Preview`] of an intent message: human_intent_t and automation_intent_t name these
+/// fields alike, but the generated types share no trait to take them through.
+macro_rules! preview_of {
+    ($m:expr) => {
+        Preview {
+            utime: $m.utime,
+            seq: $m.seq,
+            preview_start_utime: $m.preview_start_utime,
+            preview_start_sample: $m.preview_start_sample,
+            ts_s: $m.ts_s,
+            n: $m.n,
+            angles: &$m.preview_angle_rad,
+        }
+    };
+}
+
 /// A human intent: preview rules plus a finite, non-negative, bounded Z_H.
 pub fn human_intent(m: &human_intent_t, recv_utime: i64) -> Result<IntentSample, &'static str> {
     let (k, b) = (m.k_h_nm_per_rad, m.b_h_nms_per_rad);
@@ -108,18 +124,7 @@ pub fn human_intent(m: &human_intent_t, recv_utime: i64) -> Result<IntentSample,
     if !(b.is_finite() && (0.0..=MAX_B_H_NMS_PER_RAD).contains(&b)) {
         return Err("b_h_nms_per_rad must be finite and in [0, 100]");
     }
-    let mut s = preview_sample(
-        Preview {
-            utime: m.utime,
-            seq: m.seq,
-            preview_start_utime: m.preview_start_utime,
-            preview_start_sample: m.preview_start_sample,
-            ts_s: m.ts_s,
-            n: m.n,
-            angles: &m.preview_angle_rad,
-        },
-        recv_utime,
-    )?;
+    let mut s = preview_sample(preview_of!(m), recv_utime)?;
     s.z_h = Some(Impedance::new(b, k));
     Ok(s)
 }
@@ -129,18 +134,7 @@ pub fn automation_intent(
     m: &automation_intent_t,
     recv_utime: i64,
 ) -> Result<IntentSample, &'static str> {
-    preview_sample(
-        Preview {
-            utime: m.utime,
-            seq: m.seq,
-            preview_start_utime: m.preview_start_utime,
-            preview_start_sample: m.preview_start_sample,
-            ts_s: m.ts_s,
-            n: m.n,
-            angles: &m.preview_angle_rad,
-        },
-        recv_utime,
-    )
+    preview_sample(preview_of!(m), recv_utime)
 }
 
 /// The tick fields road_torque_t and sim_human_t share.

@@ -16,7 +16,8 @@
 //! one after it: a counterfactual whose trial started otherwise is refused, not guessed.
 //!
 //! Real-time driving trials have no exact world re-run (there the world's messages depended on
-//! when they arrived): refused by [`crate::counterfactual::refusal`].
+//! when they arrived): their counterfactual runs this world beside their lockstep rehearsal
+//! ([`crate::rehearsal`]), whose planned trial start is handed over the same way.
 
 use std::path::{Path, PathBuf};
 

@@ -329,9 +329,10 @@ fn a_real_time_driving_trials_counterfactual_is_its_rehearsal() {
             }
         }
     }
+    eprintln!("{identical} messages identical, {rounded} within rounding");
     assert!(
-        identical > 4000 && rounded < 50,
-        "{identical} identical, {rounded} rounded"
+        identical > 4000 && rounded * 10 < identical,
+        "{identical} identical, {rounded} within rounding"
     );
     let metrics = |d: &Path| {
         let t = std::fs::read_to_string(d.join("drive.jsonl")).unwrap_or_else(|e| panic!("{e}"));

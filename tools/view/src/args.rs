@@ -45,8 +45,10 @@ pub struct Cli {
     /// A page whose socket accepts nothing for this long is disconnected (it reconnects).
     #[arg(long, default_value_t = 5.0, value_name = "S")]
     pub stall_timeout_s: f64,
+    /// `--lcm-url` (and the shared bus options).
     #[command(flatten)]
     pub bus: BusArgs,
+    /// `-v`/`-q` → tracing level.
     #[command(flatten)]
     pub verbosity: Verbosity,
 }

@@ -4,8 +4,11 @@
 /// One embedded file.
 #[derive(Debug, Clone, Copy)]
 pub struct Asset {
+    /// URL path it is served at, e.g. `/`.
     pub path: &'static str,
+    /// The `Content-Type` header sent with it.
     pub content_type: &'static str,
+    /// The file's text.
     pub body: &'static str,
 }
 

@@ -11,8 +11,10 @@ use std::net::SocketAddr;
 /// Why a token is refused.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum TokenError {
+    /// A `--token` of the wrong length or alphabet.
     #[error("--token must be 16 to 128 characters of A-Z, a-z, 0-9, '_' and '-'")]
     Shape,
+    /// A token had to be generated but the OS random source failed (its error).
     #[error("no random source for the E-stop token: {0}")]
     Random(String),
 }

@@ -11,6 +11,8 @@
 //! - [`assets`]: the pages, embedded (no build step, nothing fetched at run time).
 //! - [`server`]: the bus thread, the HTTP server and the pages' WebSocket tasks.
 
+#![warn(missing_docs)]
+
 use std::path::Path;
 
 use anyhow::Context;

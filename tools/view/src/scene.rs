@@ -17,64 +17,94 @@ pub const TARGET_SPACING_M: f64 = 1.0;
 /// Everything a page needs to draw the world.
 #[derive(Debug, Clone, Serialize)]
 pub struct Scene {
+    /// The scenario's name.
     pub name: String,
+    /// The scenario's description (free text).
     pub description: String,
+    /// How long a trial on it runs, s.
     pub duration_s: f64,
+    /// A closed loop track (the centreline wraps; no end point is repeated).
     pub closed: bool,
+    /// Track length along the centreline, m.
     pub length_m: f64,
+    /// The lane layout.
     pub lanes: SceneLanes,
     /// Arc length between consecutive centreline points, m (point i is at s = i·ds_m; an open
     /// track's last point is at `length_m`).
     pub ds_m: f64,
     /// Centreline x, y (m) and heading (rad, unwrapped), rounded to mm / µrad.
     pub x: Vec<f64>,
+    /// Centreline y, m (parallel to `x`).
     pub y: Vec<f64>,
+    /// Centreline heading, rad (parallel to `x`).
     pub h: Vec<f64>,
+    /// The human's path.
     pub human: ScenePath,
+    /// The automation's path.
     pub automation: ScenePath,
+    /// The obstacles, in the scenario's order.
     pub obstacles: Vec<SceneObstacle>,
+    /// Where the vehicle starts, arc length along the centreline, m.
     pub start_s_m: f64,
     /// Bounding box of the road (centreline ± the road's half width), m.
     pub bounds: Bounds,
 }
 
+/// The track's lanes: all the same width, side by side, together centred on the centreline.
 #[derive(Debug, Clone, Copy, Serialize)]
 pub struct SceneLanes {
+    /// Number of lanes.
     pub count: u32,
+    /// Width of one lane, m.
     pub width_m: f64,
 }
 
 /// An agent's path sampled at the centreline's points.
 #[derive(Debug, Clone, Serialize)]
 pub struct ScenePath {
+    /// The lane the path starts in (the scenario's `lane`).
     pub lane: u32,
     /// Lateral offset from the centreline at each centreline point, m, left positive.
     pub lateral_m: Vec<f64>,
+    /// The path's world x at each centreline point, m.
     pub x: Vec<f64>,
+    /// The path's world y at each centreline point, m.
     pub y: Vec<f64>,
 }
 
+/// One obstacle: a rectangle placed along the track.
 #[derive(Debug, Clone, Serialize)]
 pub struct SceneObstacle {
+    /// Its centre's arc length along the centreline, m.
     pub s_m: f64,
+    /// Its centre's lateral offset from the centreline, m, left positive.
     pub lateral_m: f64,
+    /// Extent along the track, m.
     pub length_m: f64,
+    /// Extent across the track, m.
     pub width_m: f64,
     /// "both", "human" or "automation".
     pub seen_by: &'static str,
-    /// Centre and heading in the world frame.
+    /// Centre x in the world frame, m.
     pub x: f64,
+    /// Centre y in the world frame, m.
     pub y: f64,
+    /// Heading in the world frame (the track's there), rad.
     pub heading_rad: f64,
     /// Footprint corners, counter-clockwise from front-left, [x, y] m.
     pub corners: [[f64; 2]; 4],
 }
 
+/// An axis-aligned box in the world frame, m.
 #[derive(Debug, Clone, Copy, Serialize)]
 pub struct Bounds {
+    /// West edge.
     pub x_min: f64,
+    /// East edge.
     pub x_max: f64,
+    /// South edge.
     pub y_min: f64,
+    /// North edge.
     pub y_max: f64,
 }
 

@@ -59,15 +59,19 @@ pub const MAX_CONNECTIONS: usize = 256;
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct PageStats {
+    /// Frames the page painted since it connected.
     pub frames: u64,
+    /// Paint rate over the last report period, frames/s.
     pub fps: f64,
     /// state utime → paint, ms, over the last report period
     pub age_p50_ms: f64,
+    /// The same, 95th percentile, ms.
     pub age_p95_ms: f64,
     /// the rendered (interpolated) pose's time → paint, ms
     pub delay_p50_ms: f64,
     /// samples behind the percentiles
     pub n: u64,
+    /// The page's tab is hidden (the browser stops painting it).
     pub hidden: bool,
 }
 
@@ -81,11 +85,17 @@ struct PageMessage {
 /// One connected page.
 #[derive(Debug, Clone, Serialize)]
 pub struct ClientStats {
+    /// Connection number, from 1 in connection order.
     pub id: u64,
+    /// `driver` or `experimenter`.
     pub role: &'static str,
+    /// The peer's address and port.
     pub peer: String,
+    /// Time since the WebSocket opened, s.
     pub connected_s: f64,
+    /// Frames sent to it.
     pub frames: u64,
+    /// Bytes of frames sent to it.
     pub bytes: u64,
     /// Vehicle states superseded before this page's next frame.
     pub skipped: u64,
@@ -93,6 +103,7 @@ pub struct ClientStats {
     pub slow_sends: u64,
     /// Size of the frame being sent, bytes (0: none pending).
     pub pending_bytes: u64,
+    /// What the page last reported about itself (None before its first report).
     pub page: Option<PageStats>,
     #[serde(skip)]
     since: Option<Instant>,
@@ -100,7 +111,7 @@ pub struct ClientStats {
 
 /// The settings the handlers need.
 #[derive(Debug, Clone)]
-pub struct Config {
+pub(crate) struct Config {
     pub bind: SocketAddr,
     pub token: Option<String>,
     pub period: Duration,
@@ -111,7 +122,7 @@ pub struct Config {
 
 /// Shared by every task.
 #[derive(Debug)]
-pub struct Ctx {
+pub(crate) struct Ctx {
     pub cfg: Config,
     pub store: Mutex<Store>,
     pub scene_json: Bytes,
@@ -208,7 +219,7 @@ fn refuse(ctx: &Ctx, seen: &Seen, status: StatusCode, why: &str) -> Resp {
 }
 
 /// Every request.
-pub async fn handle(
+pub(crate) async fn handle(
     req: Request<Incoming>,
     ctx: Arc<Ctx>,
     peer: SocketAddr,
@@ -276,15 +287,25 @@ fn method_not_allowed(ctx: &Ctx, seen: &Seen, allow: &'static str) -> Resp {
 /// `/api/stats`: the bus counts, each page's numbers, refusals, memory.
 #[derive(Debug, Serialize)]
 pub struct Stats {
+    /// Time since the server started, s.
     pub uptime_s: f64,
+    /// Bus messages taken in, per channel.
     pub bus: crate::state::BusCounts,
+    /// Bus messages lost to the subscription's full queue (the bus thread fell behind).
     pub bus_dropped: u64,
+    /// The pages connected now.
     pub clients: Vec<ClientStats>,
+    /// Requests refused, by HTTP status code.
     pub refused: BTreeMap<u16, u64>,
+    /// Connections closed for a malformed, too large or too slow HTTP request.
     pub bad_connections: u64,
+    /// E-stops published.
     pub estops: u64,
+    /// Resident memory, KiB (see [`rss_kb`]).
     pub rss_kb: u64,
+    /// The display rate pages are fed at, Hz (to 0.001).
     pub rate_hz: f64,
+    /// Whether an E-stop needs `Authorization: Bearer TOKEN`.
     pub token_required: bool,
 }
 

@@ -34,8 +34,11 @@ fn r(v: f64, scale: f64) -> f64 {
 pub struct Vehicle {
     /// utime, µs since the epoch.
     pub u: i64,
+    /// `seq`: the daemon's publish counter (a gap is a lost message).
     pub seq: i64,
+    /// Position east, m (0.1 mm).
     pub x: f64,
+    /// Position north, m (0.1 mm).
     pub y: f64,
     /// heading, rad
     pub h: f64,
@@ -43,17 +46,23 @@ pub struct Vehicle {
     pub sp: f64,
     /// yaw rate, rad/s
     pub yr: f64,
+    /// Arc length along the track, m.
     pub s: f64,
+    /// Lane the vehicle is in, from the right starting at 0; −1 off the road.
     pub lane: i8,
-    /// lane offset, human path offset, automation path offset, m
+    /// Lateral offset from the centre of the assigned lane, m, left positive.
     pub lo: f64,
+    /// Lateral offset from the human's path, m.
     pub ho: f64,
+    /// Lateral offset from the automation's path, m.
     pub ao: f64,
     /// τ_V, N·m
     pub tv: f64,
     /// obstacle clearance, m (1e9: none)
     pub cl: f64,
+    /// `vehicle_state_t.flags` bits, as sent.
     pub f: i32,
+    /// Trial id (`trial_id`), −1 outside a trial.
     pub tid: i32,
 }
 
@@ -83,16 +92,23 @@ impl From<&vehicle_state_t> for Vehicle {
 /// `wheel_state_t` for the pages.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Wheel {
+    /// utime, µs since the epoch.
     pub u: i64,
+    /// Control-loop tick.
     pub tick: i64,
-    /// θ_S, θ_H, θ_A, rad
+    /// Wheel angle θ_S, rad.
     pub ths: f64,
+    /// Human intent θ_H the loop used, rad.
     pub thh: f64,
+    /// Automation intent θ_A the loop used, rad.
     pub tha: f64,
     /// torque applied, N·m
     pub tq: f64,
+    /// Daemon state (`status_t.STATE_*`).
     pub st: i8,
+    /// Fault bits (`wheel_state_t.FAULT_*`).
     pub ff: i32,
+    /// Limiter bits active this tick (`wheel_state_t.LIMIT_*`).
     pub lf: i32,
 }
 
@@ -115,20 +131,31 @@ impl From<&wheel_state_t> for Wheel {
 /// `authority_t` for the pages.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Authority {
+    /// utime, µs since the epoch.
     pub u: i64,
+    /// Controller step number.
     pub step: i64,
     /// K_A / (K_A + K_H)
     pub share: f64,
+    /// K_A after the step, N·m/rad.
     pub ka: f64,
+    /// K_H the step used, N·m/rad.
     pub kh: f64,
+    /// B_A after the step, N·m·s/rad.
     pub ba: f64,
+    /// B_H the step used, N·m·s/rad.
     pub bh: f64,
     /// differential torque d = |τ_H − τ_A|, N·m
     pub d: f64,
+    /// The human's torque τ_H, N·m.
     pub tauh: f64,
+    /// The automation's torque τ_A, N·m.
     pub taua: f64,
+    /// Wall time the controller step took, µs.
     pub solver_us: f64,
+    /// Condition (`trial_cmd_t.CONDITION_*`).
     pub cond: i8,
+    /// Trial id, −1 outside a trial.
     pub tid: i32,
 }
 
@@ -155,30 +182,54 @@ impl From<&authority_t> for Authority {
 /// `status_t` for the experimenter: state, faults, loop timing, drops.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Status {
+    /// utime, µs since the epoch.
     pub u: i64,
+    /// Control-loop tick.
     pub tick: i64,
+    /// Daemon state (`status_t.STATE_*`).
     pub state: i8,
+    /// Latched fault bits (`wheel_state_t.FAULT_*`).
     pub ff: i32,
+    /// Condition (`trial_cmd_t.CONDITION_*`).
     pub cond: i8,
+    /// Trial id, −1 outside a trial.
     pub tid: i32,
+    /// Configured loop period, µs.
     pub period_us: f64,
+    /// Tick lateness, median, µs.
     pub late_p50_us: f64,
+    /// Tick lateness, 99th percentile, µs.
     pub late_p99_us: f64,
+    /// Tick lateness, maximum, µs.
     pub late_max_us: f64,
+    /// Ticks whose work did not finish before the next deadline, cumulative.
     pub overruns: i64,
+    /// Ticks that woke later than the configured lateness limit, cumulative.
     pub late_ticks: i64,
+    /// Age of the newest human intent, ms.
     pub human_age_ms: f64,
+    /// Age of the newest automation intent, ms.
     pub automation_age_ms: f64,
+    /// Age of the newest road torque, ms.
     pub road_age_ms: f64,
+    /// Road torque from the bus but none fresh in use (fading to 0): a status, not a fault.
     pub road_stale: bool,
+    /// HSC_SIM_HUMAN went stale: the intent-driven human acts instead.
     pub sim_human_stale: bool,
-    /// Every `*_dropped` counter of the daemon, summed, and the non-zero ones by name.
+    /// Every `*_dropped` counter of the daemon, summed.
     pub dropped: i64,
+    /// The non-zero `*_dropped` counters, by channel name.
     pub drops: Vec<(&'static str, i64)>,
+    /// Every `*_rejected` counter of the daemon (intents, trial commands, E-stops, road
+    /// torque, simulated human), summed.
     pub rejected: i64,
+    /// Ticks on which the hard torque clip was active, cumulative.
     pub clip_count: i64,
+    /// E-stop messages the daemon took in, cumulative.
     pub estop_received: i64,
+    /// The driver set in use (`sim`, `serial`, …).
     pub driver: String,
+    /// The daemon's version.
     pub version: String,
 }
 
@@ -236,17 +287,29 @@ impl From<&status_t> for Status {
 pub struct Event {
     /// Our own number (events in arrival order), so a page asks for those after `n`.
     pub n: u64,
+    /// utime, µs since the epoch.
     pub u: i64,
+    /// Control-loop tick of the event.
     pub tick: i64,
+    /// `event_t.KIND_*`.
     pub kind: i8,
+    /// State before a transition (`status_t.STATE_*`).
     pub from: i8,
+    /// State after a transition.
     pub to: i8,
+    /// Fault bits (a fault event's new ones).
     pub ff: i32,
+    /// The trial command's seq an accept/reject answers.
     pub cmd_seq: i64,
+    /// That command (`trial_cmd_t.CMD_*`).
     pub command: i8,
+    /// Rejection reason (`event_t.REASON_*`).
     pub reason: i16,
+    /// The event's text, cut to 200 characters.
     pub text: String,
+    /// Trial id, −1 outside a trial.
     pub tid: i32,
+    /// Condition (`trial_cmd_t.CONDITION_*`).
     pub cond: i8,
 }
 
@@ -254,11 +317,15 @@ pub struct Event {
 /// daemon accepted (participant and session: `event_t` does not carry them).
 #[derive(Debug, Clone, Default, PartialEq, Serialize)]
 pub struct TrialInfo {
+    /// Participant id of the accepted start command (empty if not seen).
     pub participant: String,
+    /// Session id of the accepted start command (empty if not seen).
     pub session: String,
     /// `trial_cmd_t.CONDITION_*`, −1 unknown.
     pub cond: i8,
+    /// Trial id, −1 unknown.
     pub tid: i32,
+    /// Between a trial's start and end events.
     pub running: bool,
     /// utime of the trial's start event, 0 if none.
     pub start_u: i64,
@@ -267,24 +334,36 @@ pub struct TrialInfo {
 /// One sample of the strip charts.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct ChartSample {
+    /// The wheel state's utime, µs since the epoch.
     pub u: i64,
-    /// authority share, differential torque (N·m), θ_S, θ_H, θ_A (rad), τ_V (N·m)
+    /// Authority share K_A / (K_A + K_H) of the latest authority message (NaN before one).
     pub share: f64,
+    /// Differential torque d, N·m (NaN before an authority message).
     pub d: f64,
+    /// θ_S, rad.
     pub ths: f64,
+    /// θ_H, rad.
     pub thh: f64,
+    /// θ_A, rad.
     pub tha: f64,
+    /// Road torque τ_V of the latest vehicle state, N·m (NaN before one).
     pub tv: f64,
 }
 
 /// Messages taken in, per channel, and the bad ones.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
 pub struct BusCounts {
+    /// HSC_VEHICLE_STATE messages.
     pub vehicle: u64,
+    /// HSC_WHEEL_STATE messages.
     pub wheel: u64,
+    /// HSC_AUTHORITY messages.
     pub authority: u64,
+    /// HSC_STATUS messages.
     pub status: u64,
+    /// HSC_EVENT messages.
     pub event: u64,
+    /// HSC_TRIAL_CMD messages.
     pub trial_cmd: u64,
     /// Messages that did not decode.
     pub bad: u64,
@@ -305,6 +384,7 @@ pub struct Store {
     chart_first: u64,
     /// Start commands seen (seq → participant, session), matched with their acceptance.
     pending_starts: VecDeque<(i64, String, String)>,
+    /// Messages taken in so far (also the versions the cursors compare against).
     pub counts: BusCounts,
 }
 
@@ -332,7 +412,10 @@ pub struct Cursor {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Role {
     /// The participant's screen: the vehicle (and the authority only if the protocol shows it).
-    Driver { authority: bool },
+    Driver {
+        /// Whether the protocol shows the participant the authority share (`--driver-authority`).
+        authority: bool,
+    },
     /// Everything.
     Experimenter,
 }
@@ -340,19 +423,27 @@ pub enum Role {
 /// What changed for one page since its cursor.
 #[derive(Debug, Clone, Default, Serialize)]
 pub struct Frame<'a> {
+    /// The message type for the page: always `"s"` (state).
     pub t: &'static str,
+    /// A new vehicle state (absent if none since the cursor).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub v: Option<&'a Vehicle>,
+    /// A new wheel state (experimenter only).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub w: Option<&'a Wheel>,
+    /// A new authority message (experimenter, or the driver when shown).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub a: Option<&'a Authority>,
+    /// A new status (experimenter only).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub st: Option<&'a Status>,
+    /// The trial info, in a page's first frame and when it changed (experimenter only).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub tr: Option<&'a TrialInfo>,
+    /// Events not sent to this page yet, oldest first (experimenter only).
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub ev: Vec<&'a Event>,
+    /// Chart samples not sent to this page yet, oldest first (experimenter only).
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub c: Vec<&'a ChartSample>,
     /// The server's wall clock when the frame was made, µs.
@@ -373,6 +464,7 @@ impl Frame<'_> {
 }
 
 impl Store {
+    /// Nothing seen yet: trial and condition unknown (−1).
     pub fn new() -> Self {
         Self {
             vehicle: None,
@@ -394,11 +486,14 @@ impl Store {
         }
     }
 
+    /// Take in a vehicle state (the latest replaces the one before).
     pub fn vehicle(&mut self, m: &vehicle_state_t) {
         self.counts.vehicle += 1;
         self.vehicle = Some(Vehicle::from(m));
     }
 
+    /// Take in a wheel state; every [`CHART_PERIOD_US`] of its time it also adds a chart
+    /// sample (with the latest authority and vehicle values).
     pub fn wheel(&mut self, m: &wheel_state_t) {
         self.counts.wheel += 1;
         let w = Wheel::from(m);
@@ -441,16 +536,20 @@ impl Store {
         }
     }
 
+    /// Take in an authority message.
     pub fn authority(&mut self, m: &authority_t) {
         self.counts.authority += 1;
         self.authority = Some(Authority::from(m));
     }
 
+    /// Take in a status message.
     pub fn status(&mut self, m: &status_t) {
         self.counts.status += 1;
         self.status = Some(Status::from(m));
     }
 
+    /// Take in a trial command: a start's participant and session are kept (the last 16) until
+    /// the daemon's acceptance event names its seq.
     pub fn trial_cmd(&mut self, m: &trial_cmd_t) {
         self.counts.trial_cmd += 1;
         if m.command == trial_cmd_t::CMD_START_TRIAL {
@@ -462,6 +561,8 @@ impl Store {
         }
     }
 
+    /// Take in an event: into the ring, and trial start, end and accepted start commands
+    /// update the trial info.
     pub fn event(&mut self, m: &event_t) {
         self.counts.event += 1;
         let mut changed = true;

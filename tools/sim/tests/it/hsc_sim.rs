@@ -2,7 +2,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test helpers may panic
 
 use std::fs;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::sync::OnceLock;
 
@@ -51,14 +51,14 @@ fn ok(out: &Output) -> String {
 
 /// One `hsc-sim paper` run shared by the tests that read its output.
 fn paper_dir() -> &'static Path {
-    static DIR: OnceLock<tempfile::TempDir> = OnceLock::new();
+    // (Under the target dir, removed by a later run: a TempDir in a static is never dropped.)
+    static DIR: OnceLock<PathBuf> = OnceLock::new();
     DIR.get_or_init(|| {
-        let dir = tempfile::tempdir().unwrap();
-        let out = sim(&["paper", "--out", dir.path().to_str().unwrap()]);
+        let dir = hsc_testkit::process_dir(env!("CARGO_TARGET_TMPDIR"), "paper");
+        let out = sim(&["paper", "--out", dir.to_str().unwrap()]);
         ok(&out);
         dir
     })
-    .path()
 }
 
 fn paper_metrics() -> &'static Value {

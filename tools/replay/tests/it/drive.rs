@@ -198,7 +198,8 @@ fn a_driving_counterfactual_equals_the_fixed_rehearsal() {
 
 /// A driving counterfactual needs hsc-trial's world files: a rehearsal without its trial
 /// record (the trial's length), or a real-time trial without its participant file, is refused
-/// by name (exit 3) and nothing is written.
+/// by name (exit 3) and nothing is written; so is a real-time trial that did not run to its
+/// end (no rehearsal of it to run).
 #[test]
 fn a_driving_counterfactual_without_the_world_files_is_refused_by_name() {
     let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
@@ -232,6 +233,36 @@ fn a_driving_counterfactual_without_the_world_files_is_refused_by_name() {
             "{name}: {out}"
         );
     }
+    // A real-time trial that did not run to its end (here: its DISARM left out of the journal)
+    // has no rehearsal to run.
+    let b = dir.path().join("unfinished");
+    copy_bundle(real_time(), &b);
+    let lines = journal(&b);
+    let last_cmd = lines
+        .iter()
+        .rposition(|l| l.channel == "HSC_TRIAL_CMD")
+        .unwrap_or_else(|| panic!("no trial command"));
+    let kept: Vec<_> = lines
+        .into_iter()
+        .enumerate()
+        .filter(|(i, _)| *i != last_cmd)
+        .map(|(_, l)| l)
+        .collect();
+    std::fs::write(
+        b.join("journal.jsonl"),
+        hsc_replay::bundle::journal_text(&kept),
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    let mut m = hsc_replay::bundle::load(&b).unwrap_or_else(|e| panic!("{e}"));
+    m.files.insert(
+        "journal".into(),
+        hsc_replay::bundle::file_entry(&b, "journal.jsonl").unwrap_or_else(|e| panic!("{e}")),
+    );
+    hsc_replay::bundle::write(&b, &m).unwrap_or_else(|e| panic!("{e}"));
+    let o = counterfactual(&b);
+    let out = text(&o);
+    assert_eq!(o.status.code(), Some(3), "{out}");
+    assert!(out.contains("needs a trial that ran to its end"), "{out}");
     assert!(!cf.exists(), "nothing written");
 }
 

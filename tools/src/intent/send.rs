@@ -19,17 +19,26 @@ use super::{AUTOMATION_INTENT, HUMAN_INTENT, bad_value, follow_bus, output, scri
 /// Everything a run needs, validated.
 #[derive(Debug, Clone)]
 pub struct Job {
+    /// What to send.
     pub plan: Plan,
+    /// Frames per second per channel in real time (`--rate-hz`).
     pub rate_hz: f64,
+    /// Script time of the first frame, s (`--start-at`).
     pub start_at_s: f64,
     /// Script seconds to run from `start_at_s`; None: until stopped.
     pub run_s: Option<f64>,
+    /// `--lockstep`: paced by the daemon's ticks instead of the wall clock.
     pub lockstep: bool,
+    /// `--wait-trial`: hold the script's start until a trial starts, end with the trial.
     pub wait_trial: bool,
+    /// `--lockstep`: give up after this long without a message from the daemon (a wheel
+    /// state; inside a trial, a controller step), s.
     pub lockstep_timeout_s: f64,
 }
 
 impl Job {
+    /// Check the command line's numbers and load the script; a bad value or script is
+    /// [`crate::cli::InvalidInput`] (exit 3).
     pub fn from_cli(cli: &IntentCli) -> anyhow::Result<Self> {
         let positive = |name: &str, v: f64| {
             if v.is_finite() && v > 0.0 {
@@ -196,6 +205,20 @@ pub fn publish(job: &Job, url: &str) -> anyhow::Result<()> {
     }
 }
 
+/// Publishes a frame's messages, the human intent first (hsc-intent and both of hsc-trial's
+/// intent senders go through here).
+pub fn publish_frame(lcm: &Lcm, f: &Frame) -> anyhow::Result<()> {
+    if let Some(h) = &f.human {
+        lcm.publish_message(HUMAN_INTENT, h)
+            .context("publishing HSC_HUMAN_INTENT")?;
+    }
+    if let Some(a) = &f.automation {
+        lcm.publish_message(AUTOMATION_INTENT, a)
+            .context("publishing HSC_AUTOMATION_INTENT")?;
+    }
+    Ok(())
+}
+
 pub(super) struct Sender<'a> {
     lcm: &'a Lcm,
     /// Starts at the wall time in µs so a rerun under the same source keeps increasing.
@@ -209,16 +232,7 @@ impl Sender<'_> {
             .plan
             .frame(t_s, origin_utime, utime_now(), self.seq)
             .map_err(|e| bad_value(e.to_string()))?;
-        if let Some(h) = &f.human {
-            self.lcm
-                .publish_message(HUMAN_INTENT, h)
-                .context("publishing HSC_HUMAN_INTENT")?;
-        }
-        if let Some(a) = &f.automation {
-            self.lcm
-                .publish_message(AUTOMATION_INTENT, a)
-                .context("publishing HSC_AUTOMATION_INTENT")?;
-        }
+        publish_frame(self.lcm, &f)?;
         self.seq += 1;
         self.sent += 1;
         Ok(())

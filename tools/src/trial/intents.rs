@@ -10,7 +10,7 @@ use anyhow::Context;
 use lcm::{Lcm, utime_now};
 
 use crate::intent::plan::Plan;
-use crate::intent::{AUTOMATION_INTENT, HUMAN_INTENT};
+use crate::intent::send::publish_frame;
 
 /// Frames per second on each intent channel (hsc-intent's default).
 pub const RATE_HZ: f64 = 100.0;
@@ -41,14 +41,7 @@ impl IntentPlayer {
                     let f = plan
                         .frame(t_s, origin_utime, now, seq)
                         .map_err(anyhow::Error::msg)?;
-                    if let Some(h) = &f.human {
-                        lcm.publish_message(HUMAN_INTENT, h)
-                            .context("publishing HSC_HUMAN_INTENT")?;
-                    }
-                    if let Some(a) = &f.automation {
-                        lcm.publish_message(AUTOMATION_INTENT, a)
-                            .context("publishing HSC_AUTOMATION_INTENT")?;
-                    }
+                    publish_frame(&lcm, &f)?;
                     seq += 1;
                     sent += 1;
                     j += 1;

@@ -22,7 +22,7 @@ use lcm::{Lcm, Message, SubscribeOptions, Subscription};
 
 use super::bus::{Daemon, Stop};
 use crate::intent::plan::Plan;
-use crate::intent::{AUTOMATION_INTENT, HUMAN_INTENT};
+use crate::intent::send::publish_frame;
 
 pub const AUTHORITY: &str = hsc_lcmtypes::channels::AUTHORITY.name();
 /// Wall time to wait for the daemon's answer (its authority step) to one sample's intents.
@@ -82,14 +82,7 @@ impl StepWatch {
             let f = plan
                 .frame(k as f64 * plan.ts_s, origin_utime, answered_utime, seq)
                 .map_err(anyhow::Error::msg)?;
-            if let Some(h) = &f.human {
-                lcm.publish_message(HUMAN_INTENT, h)
-                    .context("publishing HSC_HUMAN_INTENT")?;
-            }
-            if let Some(a) = &f.automation {
-                lcm.publish_message(AUTOMATION_INTENT, a)
-                    .context("publishing HSC_AUTOMATION_INTENT")?;
-            }
+            publish_frame(&lcm, &f)?;
             let deadline = Instant::now() + STEP_TIMEOUT;
             loop {
                 if let Some(stop) = daemon.take_stop() {

@@ -21,6 +21,7 @@ tools/docs/hsc-intent.md.
 Exit codes: 0 success (also after SIGINT/SIGTERM), 1 runtime failure (bus, lockstep timeout),
 2 usage error, 3 invalid script or value (file:line:col: field: message; CSV file:line: column).";
 
+/// The whole `hsc-intent` command line (one script, its pacing, the bus).
 #[derive(Debug, Parser)]
 #[command(
     name = "hsc-intent",
@@ -32,8 +33,10 @@ pub struct IntentCli {
     /// Script TOML, scenario TOML, or paper scenario name.
     #[arg(value_name = "SCRIPT")]
     pub script: String,
+    /// `--lcm-url` (and the shared bus options).
     #[command(flatten)]
     pub bus: BusArgs,
+    /// `-v`/`-q` → tracing level.
     #[command(flatten)]
     pub verbosity: Verbosity,
     /// Messages per second on each channel (real-time mode).

@@ -33,11 +33,13 @@ pub struct Send {
 pub enum Action {
     /// Nothing to send.
     Wait,
+    /// Build and publish this frame.
     Send(Send),
     /// The run is over.
     Finished(Finish),
 }
 
+/// Why a lockstep run ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Finish {
     /// The run length (`--duration` or the script's) was reached.
@@ -58,11 +60,13 @@ struct Trial {
 /// The follower's settings (validated by the caller).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FollowConfig {
+    /// Script sample spacing Ts, s (> 0).
     pub ts_s: f64,
     /// Script time at the start (trial sample 0 inside a trial); a multiple of `ts_s`.
     pub start_at_s: f64,
     /// Script seconds from `start_at_s`; None: until stopped (or the trial ends).
     pub run_s: Option<f64>,
+    /// Hold the script's first frame until a trial starts; end when it ends.
     pub wait_trial: bool,
 }
 
@@ -79,6 +83,7 @@ pub struct Follow {
 }
 
 impl Follow {
+    /// Nothing seen yet: the first wheel state fixes the daemon-time origin.
     pub fn new(cfg: FollowConfig) -> Self {
         Self {
             cfg,

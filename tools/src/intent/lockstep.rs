@@ -37,6 +37,8 @@ pub struct Lockstep {
 }
 
 impl Lockstep {
+    /// A clock of Ts = `ts_s` whose first sample is script time `start_at_s`; the first wheel
+    /// state seen becomes its origin.
     pub fn new(ts_s: f64, start_at_s: f64) -> Self {
         Self {
             ts_s,

@@ -3,7 +3,7 @@
 //!
 //! Module map:
 //! - [`args`]: the clap command line.
-//! - [`raw`]: the script TOML as written (strict raw structs, spans kept).
+//! - `raw`: the script TOML as written (strict raw structs, spans kept).
 //! - [`script`]: validated [`script::Script`] from a script TOML, a scenario TOML or a paper
 //!   scenario name; `file:line:col: field: message` errors.
 //! - [`validate`]: raw structs → `Script`, each problem located at its key.
@@ -24,7 +24,7 @@ pub mod lockstep;
 pub mod output;
 pub mod pacing;
 pub mod plan;
-pub mod raw;
+mod raw;
 pub mod script;
 pub mod send;
 pub mod table;
@@ -36,12 +36,16 @@ use clap::Parser;
 
 use crate::cli::InvalidInput;
 
+/// Where the human side's frames go (the typed channel's name, as a `&str` for the sender).
 pub const HUMAN_INTENT: &str = hsc_lcmtypes::channels::HUMAN_INTENT.name();
+/// Where the automation side's frames go.
 pub const AUTOMATION_INTENT: &str = hsc_lcmtypes::channels::AUTOMATION_INTENT.name();
+/// What `--lockstep` follows: the daemon's ticks.
 pub const WHEEL_STATE: &str = hsc_lcmtypes::channels::WHEEL_STATE.name();
 
-/// Ts and Np when neither the command line nor the script names them (the paper's).
+/// Ts when neither the command line nor the script names it (the paper's), s.
 pub const DEFAULT_TS_S: f64 = 0.1;
+/// Np (preview samples) when neither the command line nor the script names it (the paper's).
 pub const DEFAULT_NP: usize = 20;
 /// Highest `--rate-hz` accepted.
 pub const MAX_RATE_HZ: f64 = 10_000.0;

@@ -27,8 +27,13 @@ const SAMPLE_SLACK: f64 = 1e-9;
 /// Why a plan cannot be made or a frame built.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum PlanError {
+    /// `--loop` without a script length to wrap at.
     #[error("--loop needs a script length (duration_s in the script) and `{script}` has none")]
-    LoopNeedsLength { script: String },
+    LoopNeedsLength {
+        /// The script's name.
+        script: String,
+    },
+    /// A path gave an angle the daemon would reject.
     #[error(
         "{who} path at script time {t_s} s: angle {angle_rad} rad is not finite or beyond ±4π \
          (the daemon rejects it)"
@@ -36,7 +41,9 @@ pub enum PlanError {
     Angle {
         /// `human` or `automation`.
         who: &'static str,
+        /// Script time of the bad sample, s.
         t_s: f64,
+        /// The angle, rad.
         angle_rad: f64,
     },
 }
@@ -44,9 +51,13 @@ pub enum PlanError {
 /// A script made ready to send: its Ts, Np, looping and sender name resolved.
 #[derive(Debug, Clone)]
 pub struct Plan {
+    /// The validated script.
     pub script: Script,
+    /// Preview sample spacing Ts, s (`--ts`, else the script's, else [`super::DEFAULT_TS_S`]).
     pub ts_s: f64,
+    /// Preview samples per frame Np (`--np`, else the script's, else [`super::DEFAULT_NP`]).
     pub np: usize,
+    /// `--loop`: script time wraps at the script's length.
     pub looping: bool,
     /// `source` of every message.
     pub source: String,
@@ -61,7 +72,9 @@ pub struct Frame {
     pub sample: i64,
     /// Script time of preview sample 0 (not wrapped): (k − LEAD)·Ts.
     pub preview_start_t_s: f64,
+    /// The HSC_HUMAN_INTENT message (None when the script has no human part).
     pub human: Option<human_intent_t>,
+    /// The HSC_AUTOMATION_INTENT message (None when the script has no automation part).
     pub automation: Option<automation_intent_t>,
 }
 

@@ -24,20 +24,29 @@ pub use hsc_daemon_config::limits::{MAX_B_H_NMS_PER_RAD, MAX_K_H_NM_PER_RAD, MAX
 /// The human side: the path theta_H(t) and the impedance the simulated human acts through.
 #[derive(Debug, Clone, PartialEq)]
 pub struct HumanScript {
+    /// θ_H(t), rad.
     pub path: Intent,
+    /// K_H(t), N·m/rad.
     pub k_h: Profile,
+    /// B_H(t), N·m·s/rad.
     pub b_h: Profile,
 }
 
+/// A validated script: what to send on each side, as functions of script time.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Script {
+    /// The script's `name`, else its file stem (or the paper scenario's name); part of the
+    /// messages' default `source` (`hsc-intent NAME`).
     pub name: String,
     /// The script's Ts and Np, if it names them (`--ts`/`--np` override; else 0.1 / 20).
     pub ts_s: Option<f64>,
+    /// The script's Np, if it names it.
     pub np: Option<usize>,
     /// Script length, s: where `--loop` wraps and past which the path holds its end value.
     pub length_s: Option<f64>,
+    /// The human side (None: no HSC_HUMAN_INTENT is sent).
     pub human: Option<HumanScript>,
+    /// The automation's θ_A(t) (None: no HSC_AUTOMATION_INTENT is sent).
     pub automation: Option<AutomationIntent>,
 }
 

@@ -14,6 +14,7 @@ pub struct TableError {
     pub line: u64,
     /// The column (or `header`, `row`) the problem is in.
     pub column: String,
+    /// What is wrong there.
     pub message: String,
 }
 
@@ -21,7 +22,9 @@ pub struct TableError {
 #[derive(Debug, thiserror::Error)]
 #[error("{file}: {source}")]
 pub struct ReadError {
+    /// The file as named in the script.
     pub file: String,
+    /// Why it could not be read.
     #[source]
     pub source: std::io::Error,
 }
@@ -29,8 +32,10 @@ pub struct ReadError {
 /// Why a table could not be used.
 #[derive(Debug, thiserror::Error)]
 pub enum PairsError {
+    /// The file could not be read.
     #[error(transparent)]
     Read(#[from] ReadError),
+    /// Its contents are wrong at a line and column.
     #[error(transparent)]
     Table(#[from] TableError),
 }

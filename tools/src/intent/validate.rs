@@ -1,4 +1,4 @@
-//! Script validation: raw structs ([`super::raw`]) → [`Script`], each problem located at the
+//! Script validation: raw structs (`super::raw`) → [`Script`], each problem located at the
 //! key that caused it (`file:line:col: field: message`). Shapes are checked by hsc-control's own
 //! `Intent::check` and `Profile::check`; this adds the script's kinds (`csv`, `scaled_human`),
 //! K_H/B_H forms and the daemon's ranges.

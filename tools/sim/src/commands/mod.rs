@@ -10,10 +10,10 @@ use std::path::Path;
 use std::process::ExitCode;
 
 use anyhow::Context;
-use hsc_control::SimResult;
+use hsc_control::{SimOptions, SimResult};
 
-use crate::args::{Command, SimCli};
-use crate::batch::Job;
+use crate::args::{Command, SimArgs, SimCli};
+use crate::batch::{Job, progress_bar, simulate_all};
 use crate::csv_out::write_csv_file;
 use crate::report::{RunReport, write_metrics_json};
 use hsc_cli::Exit;
@@ -28,6 +28,25 @@ pub fn dispatch(cli: &SimCli) -> anyhow::Result<ExitCode> {
         Command::Compare(a) => compare::compare(a, quiet),
     }?;
     Ok(Exit::Success.into())
+}
+
+/// `run` and `paper` alike: simulate `jobs` (one solver each, a progress bar unless `quiet`),
+/// then [`write_batch`] into `out`; returns the results and the reports.
+fn simulate_and_write(
+    out: &Path,
+    jobs: &[Job],
+    sim: &SimArgs,
+    quiet: bool,
+) -> anyhow::Result<(Vec<SimResult>, Vec<RunReport>)> {
+    let opts = SimOptions {
+        substep_s: sim.substep_s,
+        compare_solvers: false,
+    };
+    let bar = progress_bar(jobs.len(), quiet);
+    let results = simulate_all(jobs, &opts, &bar)?;
+    bar.finish_and_clear();
+    let reports = write_batch(out, jobs, &results, opts.substep_s)?;
+    Ok((results, reports))
 }
 
 /// Create `out`, write `<name>.csv` per run and `metrics.json`; return the reports.

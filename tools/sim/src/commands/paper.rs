@@ -3,12 +3,12 @@
 use std::time::Instant;
 
 use anyhow::{Context, anyhow};
-use hsc_control::{SimOptions, SimResult, paper_runs};
+use hsc_control::{SimResult, paper_runs};
 use tracing::info;
 
-use super::{print_summary, write_batch};
+use super::{print_summary, simulate_and_write};
 use crate::args::PaperArgs;
-use crate::batch::{Job, apply_solver, progress_bar, simulate_all};
+use crate::batch::{Job, apply_solver};
 use hsc_figures::{layouts, write_png_and_svg};
 
 pub fn paper(args: &PaperArgs, quiet: bool) -> anyhow::Result<()> {
@@ -24,14 +24,7 @@ pub fn paper(args: &PaperArgs, quiet: bool) -> anyhow::Result<()> {
             }
         })
         .collect();
-    let opts = SimOptions {
-        substep_s: args.sim.substep_s,
-        compare_solvers: false,
-    };
-    let bar = progress_bar(jobs.len(), quiet);
-    let results = simulate_all(&jobs, &opts, &bar)?;
-    bar.finish_and_clear();
-    let reports = write_batch(&args.out, &jobs, &results, opts.substep_s)?;
+    let (results, reports) = simulate_and_write(&args.out, &jobs, &args.sim, quiet)?;
     if !args.no_figures {
         write_paper_figures(&args.out, &jobs, &results)?;
     }

@@ -3,11 +3,11 @@
 use std::path::Path;
 
 use anyhow::Context;
-use hsc_control::{Scenario, SimOptions};
+use hsc_control::Scenario;
 
-use super::{print_summary, write_batch};
+use super::{print_summary, simulate_and_write};
 use crate::args::RunArgs;
-use crate::batch::{Job, apply_solver, progress_bar, simulate_all};
+use crate::batch::{Job, apply_solver};
 use crate::sweep::grid;
 use hsc_cli::InvalidInput;
 use hsc_figures::{layouts, write_png_and_svg};
@@ -101,14 +101,7 @@ pub fn run(args: &RunArgs, quiet: bool) -> anyhow::Result<()> {
             .into());
         }
     }
-    let opts = SimOptions {
-        substep_s: args.sim.substep_s,
-        compare_solvers: false,
-    };
-    let bar = progress_bar(jobs.len(), quiet);
-    let results = simulate_all(&jobs, &opts, &bar)?;
-    bar.finish_and_clear();
-    let reports = write_batch(&args.out, &jobs, &results, opts.substep_s)?;
+    let (results, reports) = simulate_and_write(&args.out, &jobs, &args.sim, quiet)?;
     if !args.no_figures {
         for (job, result) in jobs.iter().zip(&results) {
             write_png_and_svg(

@@ -19,6 +19,18 @@ pub const EXIT_USAGE: u8 = 2;
 pub const EXIT_CODES_HELP: &str =
     "Exit codes: 0 success, 1 test failure or bus error, 2 usage error.";
 
+/// The options both binaries take, flattened into each one's command line.
+#[derive(Debug, clap::Args)]
+pub struct CommonArgs {
+    /// LCM URL (default: $LCM_DEFAULT_URL, else udpm://239.255.76.67:7667?ttl=0).
+    #[arg(long = "lcm-url", visible_alias = "url")]
+    pub lcm_url: Option<String>,
+    /// Print the fingerprint of every generated test type and exit.
+    // Listed after each binary's own options in `--help`, where it stood before the split.
+    #[arg(long, display_order = 100)]
+    pub fingerprints: bool,
+}
+
 /// Parses the command line; `Err` carries the exit code of `--help`/`--version` (0, after
 /// printing) or of a usage error (2, after printing clap's message).
 pub fn parse<C: Parser>() -> Result<C, ExitCode> {

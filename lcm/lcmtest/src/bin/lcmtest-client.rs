@@ -24,18 +24,15 @@ const _: () = assert!(
     after_help = cli::EXIT_CODES_HELP
 )]
 struct Cli {
-    /// LCM URL (default: $LCM_DEFAULT_URL, else udpm://239.255.76.67:7667?ttl=0).
-    #[arg(long = "lcm-url", visible_alias = "url")]
-    lcm_url: Option<String>,
+    /// --lcm-url, --fingerprints.
+    #[command(flatten)]
+    common: cli::CommonArgs,
     /// How long to wait for each reply, in ms (the official clients wait 500).
     #[arg(long, default_value_t = 500, value_parser = clap::value_parser!(u64).range(1..=600_000))]
     timeout_ms: u64,
     /// Seed of the echo payloads (default: from the clock, as the official clients do).
     #[arg(long)]
     seed: Option<u64>,
-    /// Print the fingerprint of every generated test type and exit.
-    #[arg(long)]
-    fingerprints: bool,
 }
 
 fn run() -> Result<ExitCode> {
@@ -43,7 +40,7 @@ fn run() -> Result<ExitCode> {
         Ok(a) => a,
         Err(code) => return Ok(code),
     };
-    if args.fingerprints {
+    if args.common.fingerprints {
         return Ok(cli::print_fingerprints());
     }
     let seed = args.seed.unwrap_or_else(|| {
@@ -51,7 +48,7 @@ fn run() -> Result<ExitCode> {
             .duration_since(UNIX_EPOCH)
             .map_or(1, |d| d.as_nanos() as u64)
     });
-    let lcm = cli::open_bus(args.lcm_url.as_deref())?;
+    let lcm = cli::open_bus(args.common.lcm_url.as_deref())?;
     let opts = client::ClientOptions {
         timeout: Duration::from_millis(args.timeout_ms),
         seed,

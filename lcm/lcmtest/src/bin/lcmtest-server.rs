@@ -19,17 +19,14 @@ use lcm_lcmtest::{cli, server};
     after_help = cli::EXIT_CODES_HELP
 )]
 struct Cli {
-    /// LCM URL (default: $LCM_DEFAULT_URL, else udpm://239.255.76.67:7667?ttl=0).
-    #[arg(long = "lcm-url", visible_alias = "url")]
-    lcm_url: Option<String>,
+    /// --lcm-url, --fingerprints.
+    #[command(flatten)]
+    common: cli::CommonArgs,
     /// Also check every request against the fill rule of the client's iteration and stop at
     /// the first wrong field. Off by default, as in the official server: the official Java
     /// client's requests do not follow the rules (zero `ranges`, list items' `i16 = -100k`).
     #[arg(long)]
     check_requests: bool,
-    /// Print the fingerprint of every generated test type and exit.
-    #[arg(long)]
-    fingerprints: bool,
 }
 
 fn run() -> Result<ExitCode> {
@@ -37,10 +34,10 @@ fn run() -> Result<ExitCode> {
         Ok(a) => a,
         Err(code) => return Ok(code),
     };
-    if args.fingerprints {
+    if args.common.fingerprints {
         return Ok(cli::print_fingerprints());
     }
-    let lcm = cli::open_bus(args.lcm_url.as_deref())?;
+    let lcm = cli::open_bus(args.common.lcm_url.as_deref())?;
     let opts = server::ServerOptions {
         check_requests: args.check_requests,
     };

@@ -51,8 +51,9 @@
 //!   scalar in wire order, which is column order; [`Slot::ordinal`] counts the scalars of the
 //!   message (the column index for a fixed-shape type), [`Slot::leaf`] is the leaf. Strings are
 //!   the raw bytes without the NUL (`String::from_utf8_lossy` them, as the Python decoder does).
-//!   A fixed-size type (fixed shape, no strings: the wheel state) is decoded from a plan compiled
-//!   once, by offset, without walking the schema.
+//!   A fixed-shape type (the wheel state, the vehicle state, the status) is decoded from a plan
+//!   compiled once, by offset, without walking the schema; its strings (at most 8) split the
+//!   offsets into segments, each string's length and NUL checked as the walk checks them.
 //! - **JSON** ([`Decoder::append_json`]): members in schema order, compact, integers exact,
 //!   floats in serde_json's shortest round-trip form, NaN/±inf as the strings `"NaN"`,
 //!   `"inf"`, `"-inf"`, strings escaped as serde_json escapes them.

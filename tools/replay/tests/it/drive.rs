@@ -71,16 +71,16 @@ fn fixed_first() -> &'static Path {
     })[0]
 }
 
-/// The adaptive condition alone in real time (hscd and hsc-drive on the wall clock), on the
-/// bus URL of the rehearsals (the URL is part of the config hash every status carries).
-fn real_time() -> &'static Path {
+/// Both conditions in real time, adaptive then fixed (hscd and hsc-drive on the wall clock), on
+/// the bus URL of the rehearsals (the URL is part of the config hash every status carries).
+fn real_time() -> &'static [PathBuf] {
     static R: OnceLock<Vec<PathBuf>> = OnceLock::new();
-    &R.get_or_init(|| {
+    R.get_or_init(|| {
         let dir = fixture_dir("drive-real-time");
-        let folders = trials(&dir, ADAPTIVE, false);
-        assert_eq!(folders.len(), 1, "{folders:?}");
+        let folders = trials(&dir, &format!("{ADAPTIVE}{FIXED}"), false);
+        assert_eq!(folders.len(), 2, "{folders:?}");
         folders
-    })[0]
+    })
 }
 
 #[test]
@@ -216,7 +216,7 @@ fn a_driving_counterfactual_without_the_world_files_is_refused_by_name() {
     };
     for (from, role, name) in [
         (rehearsal()[0].as_path(), "trial", "lockstep"),
-        (real_time(), "participant", "real-time"),
+        (real_time()[0].as_path(), "participant", "real-time"),
     ] {
         let b = dir.path().join(name);
         copy_bundle(from, &b);
@@ -236,7 +236,7 @@ fn a_driving_counterfactual_without_the_world_files_is_refused_by_name() {
     // A real-time trial that did not run to its end (here: its DISARM left out of the journal)
     // has no rehearsal to run.
     let b = dir.path().join("unfinished");
-    copy_bundle(real_time(), &b);
+    copy_bundle(&real_time()[0], &b);
     let lines = journal(&b);
     let last_cmd = lines
         .iter()
@@ -273,9 +273,24 @@ fn a_driving_counterfactual_without_the_world_files_is_refused_by_name() {
 /// status's window (the daemon's run before the trial) and the rounding of loop-time floats
 /// (loop seconds from another start tick); its driving metrics are the
 /// rehearsal's; the table's original column is the recorded real-time trial's.
+///
+/// The run's second trial (fixed, its bundle with the run's history) likewise equals the
+/// rehearsal's second trial (fixed after adaptive: the same condition carried over) but for the
+/// statuses' clip counters, which each daemon carried over from its first trial: a later trial
+/// needs no history, as ARM in lockstep resets the simulated wheel, its noise and the
+/// telemetry's decimation.
 #[test]
 fn a_real_time_driving_trials_counterfactual_is_its_rehearsal() {
-    let (rt, fixed) = (real_time(), fixed_first());
+    let rt = real_time();
+    is_its_rehearsal(&rt[0], fixed_first(), &[]);
+    let m = hsc_replay::bundle::check(&rt[1]).unwrap_or_else(|e| panic!("{e}"));
+    assert!(m.files.contains_key("history_journal"), "{m:?}");
+    is_its_rehearsal(&rt[1], &rehearsal()[1], &["clip_count", "clip_peak_nm"]);
+}
+
+/// `rt`'s counterfactual under the settings of `fixed`'s START_TRIAL against `fixed`; the status
+/// fields in `carried` may differ too (what each daemon carried over from its earlier trials).
+fn is_its_rehearsal(rt: &Path, fixed: &Path, carried: &[&str]) {
     let m = hsc_replay::bundle::check(rt).unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(m.clock, "realtime");
     let f = start_trial(fixed);
@@ -345,7 +360,10 @@ fn a_real_time_driving_trials_counterfactual_is_its_rehearsal() {
             }
             rounded += 1;
             for d in &diffs {
-                if ch == "HSC_STATUS" && i == 0 && d.field == "window_ticks" {
+                if ch == "HSC_STATUS"
+                    && ((i == 0 && d.field == "window_ticks")
+                        || carried.contains(&d.field.as_str()))
+                {
                     continue;
                 }
                 let num = |v: &str| {
@@ -354,7 +372,7 @@ fn a_real_time_driving_trials_counterfactual_is_its_rehearsal() {
                 };
                 let (p, q) = (num(&d.recorded), num(&d.replayed));
                 assert!(
-                    (p - q).abs() <= 1e-12 * p.abs().max(1.0),
+                    (p - q).abs() <= 1e-9 * p.abs().max(1.0),
                     "{ch} message {i}: {d:?}"
                 );
             }

@@ -22,6 +22,7 @@ See tools/docs/hsc-spy.md.
 Exit codes: 0 success, 1 runtime failure (bus, terminal, official tools missing or failing),
 2 usage error, 3 invalid input (a schema file under --types: file:line:col in the message).";
 
+/// The whole `hsc-spy` command line.
 #[derive(Debug, Parser)]
 #[command(
     name = "hsc-spy",
@@ -31,8 +32,10 @@ Exit codes: 0 success, 1 runtime failure (bus, terminal, official tools missing 
     after_help = AFTER_HELP
 )]
 pub struct SpyCli {
+    /// `--lcm-url` (and the shared bus options).
     #[command(flatten)]
     pub bus: BusArgs,
+    /// `-v`/`-q` → tracing level.
     #[command(flatten)]
     pub verbosity: Verbosity,
     /// Extra .lcm schemas (searched recursively) besides the built-in hsc types; a type with

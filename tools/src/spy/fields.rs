@@ -16,6 +16,7 @@ pub const MAX_FIELDS: usize = 256;
 /// One leaf of a decoded message: `origin.x`, `preview_angle_rad[3]`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FieldRow {
+    /// The field's path from the message's root, with `.` and `[i]`.
     pub path: String,
     /// The value as text (integers exact, floats shortest round-trip).
     pub text: String,

@@ -20,18 +20,31 @@ const PREFIX: &str = "link_";
 /// What the header shows of the link.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LinkSummary {
+    /// The link is healthy (handshake done, samples arriving, no CRC-error burst).
     pub connected: bool,
+    /// Command round trips measured (command sent → first sample reporting it applied).
     pub rtt_samples: i64,
+    /// Mean round trip, µs (0 before the first).
     pub rtt_mean_us: f64,
+    /// Latest round trip, µs.
     pub rtt_last_us: f64,
+    /// Largest round trip, µs.
     pub rtt_max_us: f64,
+    /// Frames received from the device.
     pub frames_rx: i64,
+    /// Frames sent to the device.
     pub frames_tx: i64,
+    /// Received frames dropped for a CRC mismatch.
     pub crc_errors: i64,
+    /// Received frames dropped for anything else (COBS, length, type, overlong).
     pub frame_errors: i64,
+    /// Samples lost by the device's sample sequence numbers.
     pub missing_samples: i64,
+    /// Reconnections after the device went away.
     pub reconnects: i64,
+    /// Commands the control loop could not queue to the link.
     pub commands_dropped: i64,
+    /// Link faults raised (timeouts, CRC bursts, disconnects, device-reported faults).
     pub fault_events: i64,
 }
 

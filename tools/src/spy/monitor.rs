@@ -35,11 +35,13 @@ struct Channel {
 /// One channel at snapshot time.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ChannelSnapshot {
+    /// The channel name.
     pub channel: String,
     /// The newest message's fingerprint (`None` if it was shorter than 8 bytes).
     pub fingerprint: Option<u64>,
     /// The registry's name for that fingerprint, `None` when unknown.
     pub type_name: Option<String>,
+    /// Rate, jitter and bandwidth over the monitor's window, and the totals.
     pub figures: RateFigures,
     /// Messages that did not decode: unknown fingerprint, too short, or a bad body.
     pub undecodable: u64,
@@ -52,8 +54,11 @@ pub struct ChannelSnapshot {
 /// Every channel, sorted by name, and the newest `hsc.status_t` from `HSC_STATUS`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Snapshot {
+    /// When it was taken, µs since the epoch (the figures' window ends here).
     pub now_utime: i64,
+    /// Every channel seen, sorted by name.
     pub channels: Vec<ChannelSnapshot>,
+    /// The newest decoded `hsc.status_t` from `HSC_STATUS` (None before one).
     pub status: Option<Value>,
 }
 
@@ -81,6 +86,7 @@ impl Monitor {
         }
     }
 
+    /// The schemas it decodes with.
     pub fn registry(&self) -> &Registry {
         &self.registry
     }

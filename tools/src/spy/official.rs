@@ -27,7 +27,9 @@ const SPY_RUNTIME_JARS: [&str; 3] = [
 /// Where the official tools are.
 #[derive(Debug, Clone)]
 pub struct OfficialTools {
+    /// The official `lcm-gen` executable (writes the Java sources).
     pub lcm_gen: PathBuf,
+    /// The official `lcm.jar` (lcm-spy itself, and the classpath the types compile against).
     pub lcm_jar: PathBuf,
 }
 

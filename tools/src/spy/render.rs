@@ -20,10 +20,13 @@ const BARS: [char; 9] = [' ', '▁', '▂', '▃', '▄', '▅', '▆', '▇', '
 /// What one frame shows.
 #[derive(Debug, Clone, Copy)]
 pub struct View<'a> {
+    /// The state to draw.
     pub snapshot: &'a Snapshot,
     /// Index into `snapshot.channels` (clamped when drawing).
     pub selected: usize,
+    /// Updates are paused (the header says so).
     pub paused: bool,
+    /// The bus URL, for the header.
     pub url: &'a str,
     /// The selected channel's field histories.
     pub history: Option<&'a FieldHistory>,

@@ -87,21 +87,32 @@ pub fn realtime_names(flags: i64) -> String {
 /// What the header shows of one status message.
 #[derive(Debug, Clone, PartialEq)]
 pub struct StatusSummary {
+    /// The daemon state's name (`RUNNING`, …).
     pub state: &'static str,
+    /// Names of the latched fault bits (empty: none).
     pub faults: Vec<String>,
+    /// Control-loop tick.
     pub tick: i64,
+    /// Configured loop period, µs (NaN when the schema lacks it).
     pub period_us: f64,
+    /// Tick lateness, median, µs.
     pub lateness_p50_us: f64,
+    /// Tick lateness, 99th percentile, µs.
     pub lateness_p99_us: f64,
+    /// Tick lateness, maximum, µs.
     pub lateness_max_us: f64,
+    /// Ticks whose work did not finish before the next deadline, cumulative.
     pub overruns: i64,
+    /// Ticks that woke later than the lateness limit, cumulative.
     pub late_ticks: i64,
     /// Output records hscd dropped on a full queue, per output (`status_t.*_dropped`), in the
     /// order of [`DROP_FIELDS`]; all 0 for a status from before those fields.
     pub dropped: [i64; 5],
     /// `status_t.realtime_flags`.
     pub realtime_flags: i64,
+    /// The driver set in use (`sim`, `hardware`, …).
     pub driver: String,
+    /// hscd's version.
     pub version: String,
     /// The driving world's inputs (HSC_ROAD_TORQUE, HSC_SIM_HUMAN) as hscd took them.
     pub world: WorldInputs,
@@ -110,15 +121,25 @@ pub struct StatusSummary {
 /// What hscd says of the driving world's inputs (`status_t.road_torque_*`, `sim_human_*`).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct WorldInputs {
+    /// The road torque τ_V in use on the status's tick (after gain, clip and stale fade), N·m.
     pub road_torque_nm: f64,
+    /// Age of the newest HSC_ROAD_TORQUE, ms.
     pub road_age_ms: f64,
+    /// No fresh road torque in use (fading to 0).
     pub road_stale: bool,
+    /// HSC_ROAD_TORQUE messages taken in, cumulative.
     pub road_received: i64,
+    /// HSC_ROAD_TORQUE messages rejected, cumulative.
     pub road_rejected: i64,
+    /// Accepted road torques clipped to `[road] max_nm`, cumulative.
     pub road_clipped: i64,
+    /// The simulated human acts toward an HSC_SIM_HUMAN target (not the intent preview).
     pub hands_active: bool,
+    /// HSC_SIM_HUMAN had been taken in but the newest is too old.
     pub hands_stale: bool,
+    /// HSC_SIM_HUMAN messages taken in, cumulative.
     pub hands_received: i64,
+    /// HSC_SIM_HUMAN messages rejected, cumulative.
     pub hands_rejected: i64,
 }
 

@@ -21,17 +21,24 @@ const FRAME: Duration = Duration::from_millis(100);
 /// What a key asks for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Key {
+    /// Select the channel above (↑, `k`).
     Up,
+    /// Select the channel below (↓, `j`).
     Down,
+    /// Pause or resume updates (`p`, space).
     Pause,
+    /// Leave (`q`, Esc, Ctrl-C).
     Quit,
 }
 
 /// Selection (by channel name, so a new channel sorting before it does not move it) and pause.
 #[derive(Debug, Clone, Default)]
 pub struct Ui {
+    /// The selected channel's name (None: the first channel).
     pub selected: Option<String>,
+    /// Updates paused: the screen keeps the snapshot it had.
     pub paused: bool,
+    /// A quit key was pressed.
     pub quit: bool,
 }
 
@@ -44,6 +51,7 @@ impl Ui {
             .unwrap_or(0)
     }
 
+    /// Apply one key to the selection (clamped to `snap`'s channels) or the flags.
     pub fn key(&mut self, key: Key, snap: &Snapshot) {
         let n = snap.channels.len();
         let i = self.index(snap);

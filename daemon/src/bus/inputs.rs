@@ -20,6 +20,7 @@
 //! wait-free push (a few µs), so other channels wait no longer than that behind it. On the
 //! real-time clock both stay tasks, budgeted like every other channel.
 
+use std::marker::PhantomData;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 
@@ -430,24 +431,37 @@ fn taken_or_ignored(
     false
 }
 
-/// HSC_ROAD_TORQUE, one message at a time (from [`world_task`] or the lockstep handler).
-struct RoadIntake {
+/// What a world intake keeps between messages; `K` ([`Road`], [`SimHuman`]) picks the channel
+/// and with it the [`WorldIntake`] impl.
+struct Intake<K> {
     shared: Arc<Shared>,
     world: WorldOptions,
     seqs: SeqTracker,
     said_ignored: bool,
+    channel: PhantomData<K>,
 }
 
-impl RoadIntake {
+impl<K> Intake<K> {
     fn new(shared: Arc<Shared>, world: WorldOptions) -> Self {
         Self {
             shared,
             world,
             seqs: SeqTracker::default(),
             said_ignored: false,
+            channel: PhantomData,
         }
     }
 }
+
+/// HSC_ROAD_TORQUE's [`Intake`].
+enum Road {}
+/// HSC_SIM_HUMAN's [`Intake`].
+enum SimHuman {}
+
+/// HSC_ROAD_TORQUE, one message at a time (from [`world_task`] or the lockstep handler).
+type RoadIntake = Intake<Road>;
+/// HSC_SIM_HUMAN, one message at a time (from [`world_task`] or the lockstep handler).
+type SimHumanIntake = Intake<SimHuman>;
 
 impl WorldIntake for RoadIntake {
     fn take(&mut self, msg: &MessageRef<'_>) {
@@ -497,25 +511,6 @@ impl WorldIntake for RoadIntake {
         }
         if accepted {
             shared.inputs.wake_loop.wake();
-        }
-    }
-}
-
-/// HSC_SIM_HUMAN, one message at a time (from [`world_task`] or the lockstep handler).
-struct SimHumanIntake {
-    shared: Arc<Shared>,
-    world: WorldOptions,
-    seqs: SeqTracker,
-    said_ignored: bool,
-}
-
-impl SimHumanIntake {
-    fn new(shared: Arc<Shared>, world: WorldOptions) -> Self {
-        Self {
-            shared,
-            world,
-            seqs: SeqTracker::default(),
-            said_ignored: false,
         }
     }
 }

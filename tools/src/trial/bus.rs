@@ -9,8 +9,11 @@ use lcm::{Lcm, Message, SubscribeOptions, Subscription};
 
 use lcm::utime_now;
 
+/// Where trial commands go.
 pub const TRIAL_CMD: &str = hsc_lcmtypes::channels::TRIAL_CMD.name();
+/// The daemon's events (acknowledgements, transitions, faults).
 pub const EVENT: &str = hsc_lcmtypes::channels::EVENT.name();
+/// The daemon's status.
 pub const STATUS: &str = hsc_lcmtypes::channels::STATUS.name();
 
 /// How long a command may wait for its acknowledgement.
@@ -19,8 +22,18 @@ pub const ACK_TIMEOUT: Duration = Duration::from_secs(3);
 /// Why the protocol must stop.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum Stop {
-    Fault { flags: i32, text: String },
-    EStop { text: String },
+    /// A fault latched.
+    Fault {
+        /// The event's fault bits (`wheel_state_t.FAULT_*`).
+        flags: i32,
+        /// The event's text.
+        text: String,
+    },
+    /// The daemon went to E-stop.
+    EStop {
+        /// The event's text.
+        text: String,
+    },
 }
 
 impl std::fmt::Display for Stop {
@@ -48,6 +61,8 @@ pub fn stop_reason(ev: &event_t) -> Option<Stop> {
     None
 }
 
+/// A client of hscd on the bus: sends trial commands with increasing seq, matches their
+/// acknowledgements, keeps the latest status and the first fault or E-stop.
 pub struct Daemon {
     lcm: Lcm,
     events: Subscription,
@@ -70,17 +85,27 @@ impl std::fmt::Debug for Daemon {
 /// Fields of a command beyond its code.
 #[derive(Debug, Clone, Default)]
 pub struct CmdFields {
+    /// `trial_cmd_t.CONDITION_*`.
     pub condition: i8,
+    /// Safety floor eps, N·m.
     pub epsilon_nm: f64,
+    /// `trial_cmd_t.SOLVER_*`.
     pub solver: i8,
+    /// B_A of a fixed condition (Z_A(0) of an adaptive one), N·m·s/rad.
     pub fixed_b_a_nms_per_rad: f64,
+    /// K_A of a fixed condition (Z_A(0) of an adaptive one), N·m/rad.
     pub fixed_k_a_nm_per_rad: f64,
+    /// Participant code.
     pub participant_id: String,
+    /// Session id.
     pub session_id: String,
+    /// Trial id.
     pub trial_id: i32,
 }
 
 impl Daemon {
+    /// Open the bus at `url` and subscribe to events (unbounded: none may be lost) and status
+    /// (the latest only); the first seq is the wall clock in µs, above any earlier run's.
     pub fn connect(url: &str) -> anyhow::Result<Self> {
         let lcm = Lcm::new(url).with_context(|| format!("opening the bus at {url}"))?;
         let events = lcm
@@ -101,6 +126,7 @@ impl Daemon {
         })
     }
 
+    /// The bus handle (for the trial's other publishers).
     pub fn lcm(&self) -> &Lcm {
         &self.lcm
     }
@@ -196,6 +222,7 @@ impl Daemon {
         self.stop.take()
     }
 
+    /// As [`Daemon::take_stop`], but the stop stays for the next caller.
     pub fn peek_stop(&mut self) -> Option<&Stop> {
         self.drain_events();
         self.stop.as_ref()
@@ -288,6 +315,7 @@ impl Daemon {
     }
 }
 
+/// `trial_cmd_t.CMD_*` by name, for messages (`UNKNOWN` otherwise).
 pub fn command_name(c: i8) -> &'static str {
     match c {
         trial_cmd_t::CMD_ARM => "ARM",
@@ -301,6 +329,7 @@ pub fn command_name(c: i8) -> &'static str {
     }
 }
 
+/// `status_t.STATE_*` by name, for messages.
 pub fn state_name(s: i8) -> &'static str {
     match s {
         status_t::STATE_INIT => "INIT",

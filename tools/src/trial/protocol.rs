@@ -89,9 +89,13 @@ struct RawEnvelope {
 /// One experimental condition.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Condition {
+    /// The condition's name (its results column and trial folder part).
     pub name: String,
+    /// Fixed or adaptive Z_A.
     pub kind: hsc_control::Condition,
+    /// Safety floor eps, N·m.
     pub eps_nm: f64,
+    /// The controller's solver.
     pub solver: Solver,
     /// Fixed Z_A (fixed condition) or Z_A(0) (adaptive).
     pub z_a: Impedance,
@@ -101,7 +105,9 @@ pub struct Condition {
 /// or a drive scenario that `hsc-drive` runs (a vehicle on a road; both intents from it).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Scenario {
+    /// The scenario's name (its results column and trial folder part).
     pub name: String,
+    /// What drives its intents.
     pub source: ScenarioSource,
 }
 
@@ -111,7 +117,12 @@ pub enum ScenarioSource {
     /// An hsc-intent script (path or paper name).
     Script(String),
     /// A drive scenario TOML (path), run by `hsc-drive`; its length is the trial's.
-    Drive { path: String, duration_s: f64 },
+    Drive {
+        /// The scenario file, resolved against the protocol's folder.
+        path: String,
+        /// The scenario's `duration_s`, s.
+        duration_s: f64,
+    },
 }
 
 impl Scenario {
@@ -130,33 +141,50 @@ impl Scenario {
 /// `[participant]` (which keeps a scenario's K_H profile, e.g. stiffening before an obstacle).
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct SimulatedParticipants {
+    /// The nominal participant (None: each scenario's own).
     pub nominal: Option<ParticipantParams>,
+    /// How participants vary around it.
     pub spread: ParticipantSpread,
 }
 
 /// What the ethics approval allows; the daemon's limits must lie within it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Envelope {
+    /// Largest wheel torque allowed, N·m.
     pub torque_max_nm: f64,
+    /// Largest automation stiffness K_A allowed, N·m/rad.
     pub k_a_max_nm_per_rad: f64,
+    /// Largest automation damping B_A allowed, N·m·s/rad.
     pub b_a_max_nms_per_rad: f64,
 }
 
+/// A validated protocol (tools/docs/hsc-trial.md, "Protocol format").
 #[derive(Debug, Clone, PartialEq)]
 pub struct Protocol {
+    /// The protocol's name.
     pub name: String,
+    /// `trial_cmd_t.session_id` of every trial.
     pub session: String,
+    /// Participant codes, in running order (letters, digits, `-`, `_`: they name folders).
     pub participants: Vec<String>,
+    /// The conditions, as written (condition-major cells).
     pub conditions: Vec<Condition>,
+    /// The scenarios, as written.
     pub scenarios: Vec<Scenario>,
+    /// How often each participant runs every cell (≥ 1).
     pub repetitions: u32,
+    /// How the cells are ordered per participant and repetition.
     pub order: OrderKind,
+    /// Seed of the `random` order and of the simulated participants (their draw and motor
+    /// noise).
     pub seed: u64,
+    /// Rest between trials, s (skipped under `--rehearse`).
     pub rest_s: f64,
     /// Cap on each trial's length, s (None: the script's length).
     pub trial_s: Option<f64>,
     /// Each trial's length under `--rehearse`, s.
     pub rehearse_trial_s: f64,
+    /// What the ethics approval allows.
     pub envelope: Envelope,
     /// FNV-1a of the protocol text: a resume refuses a changed protocol.
     pub text_hash: String,

@@ -27,16 +27,23 @@ use thiserror::Error;
 /// Why a statistic cannot be computed from the data given.
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum StatsError {
+    /// Fewer values, pairs, conditions or participants than the statistic needs.
     #[error("needs at least {need} {what}, has {have}")]
     TooFew {
+        /// The minimum.
         need: usize,
+        /// What there is.
         have: usize,
+        /// What is counted (`pairs`, `conditions`, …).
         what: &'static str,
     },
+    /// The data do not determine the statistic (zero variance, ragged rows, …): why.
     #[error("{0}")]
     Degenerate(&'static str),
+    /// A paired test's two samples differ in length (a's, b's).
     #[error("the two samples differ in length ({0} and {1})")]
     LengthMismatch(usize, usize),
+    /// A NaN or infinite value in the data.
     #[error("a value is not finite")]
     NonFinite,
 }
@@ -101,10 +108,15 @@ pub fn t_two_sided_p(t: f64, df: f64) -> Result<f64, StatsError> {
 /// The paired t-test of a − b.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PairedT {
+    /// Pairs.
     pub n: usize,
+    /// Mean of a − b.
     pub mean_diff: f64,
+    /// Sample SD (n − 1) of a − b.
     pub sd_diff: f64,
+    /// The t statistic, mean / (SD / √n).
     pub t: f64,
+    /// Degrees of freedom, n − 1.
     pub df: f64,
     /// Two-sided.
     pub p: f64,
@@ -190,6 +202,7 @@ pub enum WilcoxonMethod {
 }
 
 impl WilcoxonMethod {
+    /// The name the report and results.json use.
     pub fn name(self) -> &'static str {
         match self {
             WilcoxonMethod::Exact => "exact",
@@ -206,12 +219,15 @@ pub struct Wilcoxon {
     pub n: usize,
     /// Non-zero differences (the ones ranked).
     pub n_nonzero: usize,
+    /// Sum of the ranks of the positive differences.
     pub r_plus: f64,
+    /// Sum of the ranks of the negative differences.
     pub r_minus: f64,
     /// min(R+, R−), scipy's two-sided statistic.
     pub w: f64,
     /// Two-sided.
     pub p: f64,
+    /// How `p` was computed.
     pub method: WilcoxonMethod,
     /// The smallest two-sided p any data of this many non-zero differences could give under
     /// the exact distribution, 2^(1 − n_nonzero): above 0.05 for fewer than 6.
@@ -315,11 +331,17 @@ fn exact_signed_rank_p(ranks: &[f64], r_plus: f64) -> f64 {
 /// condition, complete cases only).
 #[derive(Debug, Clone, PartialEq)]
 pub struct RmAnova {
+    /// Participants (rows).
     pub n: usize,
+    /// Conditions (columns).
     pub k: usize,
+    /// F = MS_conditions / MS_error.
     pub f: f64,
+    /// Numerator degrees of freedom, k − 1.
     pub df1: f64,
+    /// Denominator degrees of freedom, (n − 1)(k − 1).
     pub df2: f64,
+    /// Uncorrected p from F(df1, df2).
     pub p: f64,
     /// Greenhouse–Geisser epsilon, in [1/(k − 1), 1].
     pub gg_epsilon: f64,
@@ -355,6 +377,8 @@ fn check_rows(rows: &[Vec<f64>], need_k: usize) -> Result<(usize, usize), StatsE
     Ok((n, k))
 }
 
+/// [`RmAnova`] of `rows`: at least 2 conditions and 2 participants, every row complete and
+/// finite.
 pub fn rm_anova(rows: &[Vec<f64>]) -> Result<RmAnova, StatsError> {
     let (n, k) = check_rows(rows, 2)?;
     let (nf, kf) = (n as f64, k as f64);
@@ -441,15 +465,20 @@ fn gg_epsilon(rows: &[Vec<f64>], col_mean: &[f64]) -> f64 {
 /// The Friedman test of `rows` (one row per participant, one column per condition).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Friedman {
+    /// Participants (rows).
     pub n: usize,
+    /// Conditions (columns).
     pub k: usize,
     /// χ² with the tie correction, as scipy's `friedmanchisquare`.
     pub chi2: f64,
+    /// Degrees of freedom, k − 1.
     pub df: f64,
     /// From the χ² distribution (asymptotic).
     pub p: f64,
 }
 
+/// [`Friedman`] of `rows`: at least 3 conditions and 2 participants, every row complete and
+/// finite.
 pub fn friedman(rows: &[Vec<f64>]) -> Result<Friedman, StatsError> {
     let (n, k) = check_rows(rows, 3)?;
     let (nf, kf) = (n as f64, k as f64);

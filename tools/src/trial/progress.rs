@@ -10,36 +10,48 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, bail};
 use serde::{Deserialize, Serialize};
 
+/// Where one trial is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum TrialState {
+    /// Started and not finished (at start-up: interrupted; it is run again).
     Running,
+    /// Ran to its end.
     Done,
+    /// Ended by a fault, E-stop, rejected command or error (not retried).
     Failed,
 }
 
+/// One trial's line in progress.json.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TrialEntry {
+    /// Its state.
     pub state: TrialState,
     /// How many times the trial was started (1 unless it was interrupted).
     pub attempts: u32,
 }
 
+/// progress.json.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Progress {
+    /// [`FORMAT`].
     pub format: String,
     /// Protocol text hash: a resume with a changed protocol is refused.
     pub protocol_hash: String,
+    /// Trial id → entry (trials not started yet are absent).
     pub trials: BTreeMap<u32, TrialEntry>,
 }
 
+/// `format` of a [`Progress`].
 pub const FORMAT: &str = "hsc-trial-progress/1";
 
+/// `DIR/progress.json`.
 pub fn path(dir: &Path) -> PathBuf {
     dir.join("progress.json")
 }
 
 impl Progress {
+    /// No trial started yet.
     pub fn new(protocol_hash: &str) -> Self {
         Self {
             format: FORMAT.to_string(),
@@ -69,14 +81,17 @@ impl Progress {
         Ok(prog)
     }
 
+    /// Trial `id`'s state (None: never started).
     pub fn state(&self, id: u32) -> Option<TrialState> {
         self.trials.get(&id).map(|e| e.state)
     }
 
+    /// Done or failed: a resume skips it.
     pub fn is_finished(&self, id: u32) -> bool {
         matches!(self.state(id), Some(TrialState::Done | TrialState::Failed))
     }
 
+    /// Record a state (in memory; the caller saves); `Running` counts an attempt.
     pub fn set(&mut self, id: u32, state: TrialState) {
         let e = self
             .trials

@@ -13,22 +13,33 @@ use hsc_drive::metrics::DriveSummary;
 use super::metrics::TrialMetrics;
 use super::progress::write_atomic;
 
+/// `trial.json`: one trial's identity, outcome and metrics, written into its folder when it
+/// ends; results.csv and the report are built from these.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TrialRecord {
+    /// [`RECORD_FORMAT`].
     pub format: String,
+    /// Trial id (0, 1, … in running order).
     pub trial_id: u32,
+    /// Participant code.
     pub participant: String,
+    /// The condition's name.
     pub condition: String,
     /// `adaptive` or `fixed`.
     pub condition_kind: String,
+    /// The scenario's name.
     pub scenario: String,
+    /// Repetition, from 0.
     pub repetition: u32,
+    /// Position in the participant's order for this repetition, from 0.
     pub position: u32,
     /// `done` or `failed`.
     pub outcome: String,
     /// Why it failed (fault, E-stop, error); empty when done.
     pub reason: String,
+    /// When the trial started, µs since the epoch (the daemon's timeline in a lockstep run).
     pub start_utime: i64,
+    /// When it ended, same clock.
     pub end_utime: i64,
     /// Trial length asked for, s.
     pub planned_s: f64,
@@ -38,17 +49,24 @@ pub struct TrialRecord {
     pub log: String,
     /// The daemon's controller sample time Ts, s.
     pub ts_s: f64,
+    /// Log events (messages) the trial's recorder wrote.
     pub events: u64,
+    /// Messages the recorder's subscription lost to a full queue.
     pub dropped: u64,
+    /// Hash of the daemon config the trial ran under (a resume checks it).
     pub daemon_config_hash: String,
+    /// Run under `--rehearse` (shortened; not data).
     pub rehearsal: bool,
+    /// The controller metrics from the trial's log.
     pub metrics: TrialMetrics,
     /// A drive scenario's driving metrics (hsc-drive's, for the trial).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub drive: Option<DriveSummary>,
 }
 
+/// `format` of a [`TrialRecord`].
 pub const RECORD_FORMAT: &str = "hsc-trial-record/1";
+/// A record's file name in its trial folder.
 pub const RECORD_FILE: &str = "trial.json";
 
 /// Columns of results.csv, in order.
@@ -88,6 +106,7 @@ pub const COLUMNS: [&str; 31] = [
 ];
 
 impl TrialRecord {
+    /// Write `folder/trial.json` atomically.
     pub fn save(&self, folder: &Path) -> anyhow::Result<()> {
         write_atomic(
             &folder.join(RECORD_FILE),
@@ -95,6 +114,7 @@ impl TrialRecord {
         )
     }
 
+    /// Read `folder/trial.json`.
     pub fn load(folder: &Path) -> anyhow::Result<Self> {
         let p = folder.join(RECORD_FILE);
         let text =

@@ -457,40 +457,32 @@ assert plain[2] == packed[2], (plain[2], packed[2])
 print(json.dumps({"messages": len(plain[1]), "topics": sorted({m[0] for m in plain[1]})}))
 "#;
 
-/// `--compression zstd`, from the build with the opt-in `mcap-zstd` feature that scripts/test
-/// puts beside hsc-log as `hsc-log-zstd`: the official reader gets exactly the messages of the
-/// uncompressed export (itself checked against Python `lcm` above) from a smaller file; the
-/// default build refuses the flag with exit 2, naming the feature.
+/// `--compression zstd` (scripts/test builds with hsc-tools' opt-in `mcap-zstd` feature): the
+/// official reader gets exactly the messages of the uncompressed export (itself checked against
+/// Python `lcm` above) from a smaller file. A build without the feature refuses the flag: the
+/// unit test `log::formats::export::tests`.
 #[test]
 fn mcap_with_zstd_chunks_equals_the_uncompressed_export() {
     let _guard = serial();
     let fx = fixture();
-    let zstd_log = Path::new(HSC_LOG).with_file_name("hsc-log-zstd");
-    assert!(
-        zstd_log.is_file(),
-        "{} is missing: scripts/test builds it (cargo build -p hsc-tools --features mcap-zstd \
-         --bin hsc-log, copied aside)",
-        zstd_log.display()
-    );
     let plain = fx.root.join("plain.mcap");
     let packed = fx.root.join("zstd.mcap");
     export_with(&fx.synth, &plain, &fx.types, "mcap", &[]);
-    let args = |bin: &Path, out: &Path| {
-        let mut c = Command::new(bin);
-        c.args(["export", "--format", "mcap", "--compression", "zstd", "-q"])
-            .arg(&fx.synth)
-            .arg("--types")
-            .arg(&fx.types)
-            .arg("--out")
-            .arg(out);
-        c
-    };
-    check(
-        &args(&zstd_log, &packed)
-            .output()
-            .expect("running hsc-log-zstd"),
-        "hsc-log-zstd",
+    let out = Command::new(HSC_LOG)
+        .args(["export", "--format", "mcap", "--compression", "zstd", "-q"])
+        .arg(&fx.synth)
+        .arg("--types")
+        .arg(&fx.types)
+        .arg("--out")
+        .arg(&packed)
+        .output()
+        .expect("running hsc-log");
+    assert!(
+        !String::from_utf8_lossy(&out.stderr).contains("without the `mcap-zstd` feature"),
+        "hsc-log was built without the mcap-zstd feature: run the tests as scripts/test does \
+         (--features hsc-tools/mcap-zstd)"
     );
+    check(&out, "hsc-log export --compression zstd");
     let got: Json = serde_json::from_str(&run_py(
         PY_MCAP_SAME,
         &[
@@ -510,15 +502,6 @@ fn mcap_with_zstd_chunks_equals_the_uncompressed_export() {
         size(&packed),
         size(&plain)
     );
-    // The default build: a usage error that names the feature, and no file.
-    let refused = fx.root.join("refused.mcap");
-    let out = args(Path::new(HSC_LOG), &refused)
-        .output()
-        .expect("running hsc-log");
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "{stderr}");
-    assert!(stderr.contains("mcap-zstd"), "{stderr}");
-    assert!(!refused.exists());
 }
 
 #[test]

@@ -30,14 +30,7 @@ pub fn run(args: &ExportArgs, scenario: Option<&Path>, quiet: bool) -> anyhow::R
             )
             .into());
         }
-        if !cfg!(feature = "mcap-zstd") {
-            return Err(crate::cli::UsageError(
-                "--compression zstd: this hsc-log was built without the `mcap-zstd` feature \
-                 (cargo build -p hsc-tools --features mcap-zstd)"
-                    .into(),
-            )
-            .into());
-        }
+        zstd_compiled(cfg!(feature = "mcap-zstd"))?;
     }
     if (text || parquet) && args.out.extension().is_some_and(|e| e == "mcap") {
         return Err(crate::cli::InvalidInput(format!(
@@ -164,4 +157,32 @@ fn export_parquet(args: &ExportArgs, out: &Path, quiet: bool) -> anyhow::Result<
         );
     }
     Ok(())
+}
+
+/// `--compression zstd` needs a build with the `mcap-zstd` feature (`compiled` is
+/// `cfg!(feature = "mcap-zstd")`, a parameter so that the refusal is tested in either build).
+fn zstd_compiled(compiled: bool) -> Result<(), crate::cli::UsageError> {
+    if compiled {
+        Ok(())
+    } else {
+        Err(crate::cli::UsageError(
+            "--compression zstd: this hsc-log was built without the `mcap-zstd` feature \
+             (cargo build -p hsc-tools --features mcap-zstd)"
+                .into(),
+        ))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::zstd_compiled;
+
+    /// A build without the feature refuses zstd as a usage error (exit 2) naming the feature;
+    /// scripts/test builds with it, so this is where the refusal is checked.
+    #[test]
+    fn a_build_without_mcap_zstd_refuses_zstd_naming_the_feature() {
+        let err = zstd_compiled(false).expect_err("refused");
+        assert!(err.0.contains("`mcap-zstd` feature"), "{}", err.0);
+        assert!(zstd_compiled(true).is_ok());
+    }
 }

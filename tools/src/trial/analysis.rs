@@ -35,93 +35,38 @@ fn drive(r: &TrialRecord) -> Option<&hsc_drive::metrics::DriveSummary> {
     r.drive.as_ref()
 }
 
+/// One [`METRICS`] entry: the results.csv column is the field's name. `trial`: a field of the
+/// trial's metrics; `drive`: of its driving summary (none for a script trial), `drive_count`
+/// a count of it, `drive_optional` one that may be undefined.
+macro_rules! metric {
+    (@get trial $f:ident) => { |r| Some(r.metrics.$f) };
+    (@get drive $f:ident) => { |r| drive(r).map(|d| d.$f) };
+    (@get drive_count $f:ident) => { |r| drive(r).map(|d| d.$f as f64) };
+    (@get drive_optional $f:ident) => { |r| drive(r).and_then(|d| d.$f) };
+    ($kind:ident $f:ident, $label:literal) => {
+        Metric { name: stringify!($f), label: $label, get: metric!(@get $kind $f) }
+    };
+}
+
 /// Every metric compared, in results.csv's column order.
 pub const METRICS: [Metric; 17] = [
-    Metric {
-        name: "mean_abs_differential_torque_nm",
-        label: "mean |τH − τA| [N·m]",
-        get: |r| Some(r.metrics.mean_abs_differential_torque_nm),
-    },
-    Metric {
-        name: "rms_differential_torque_nm",
-        label: "rms τH − τA [N·m]",
-        get: |r| Some(r.metrics.rms_differential_torque_nm),
-    },
-    Metric {
-        name: "mean_authority_share",
-        label: "authority share",
-        get: |r| Some(r.metrics.mean_authority_share),
-    },
-    Metric {
-        name: "rms_theta_s_minus_theta_h_rad",
-        label: "rms θS − θH [rad]",
-        get: |r| Some(r.metrics.rms_theta_s_minus_theta_h_rad),
-    },
-    Metric {
-        name: "time_total_torque_below_eps_s",
-        label: "time |τ| < ε [s]",
-        get: |r| Some(r.metrics.time_total_torque_below_eps_s),
-    },
-    Metric {
-        name: "lane_rms_m",
-        label: "lane rms [m]",
-        get: |r| drive(r).map(|d| d.lane_rms_m),
-    },
-    Metric {
-        name: "lane_max_m",
-        label: "lane max [m]",
-        get: |r| drive(r).map(|d| d.lane_max_m),
-    },
-    Metric {
-        name: "human_path_rms_m",
-        label: "human path rms [m]",
-        get: |r| drive(r).map(|d| d.human_path_rms_m),
-    },
-    Metric {
-        name: "human_path_max_m",
-        label: "human path max [m]",
-        get: |r| drive(r).map(|d| d.human_path_max_m),
-    },
-    Metric {
-        name: "automation_path_rms_m",
-        label: "automation path rms [m]",
-        get: |r| drive(r).map(|d| d.automation_path_rms_m),
-    },
-    Metric {
-        name: "automation_path_max_m",
-        label: "automation path max [m]",
-        get: |r| drive(r).map(|d| d.automation_path_max_m),
-    },
-    Metric {
-        name: "lane_departures",
-        label: "lane departures",
-        get: |r| drive(r).map(|d| d.lane_departures as f64),
-    },
-    Metric {
-        name: "time_out_of_lane_s",
-        label: "time out of lane [s]",
-        get: |r| drive(r).map(|d| d.time_out_of_lane_s),
-    },
-    Metric {
-        name: "min_tlc_s",
-        label: "min TLC [s]",
-        get: |r| drive(r).and_then(|d| d.min_tlc_s),
-    },
-    Metric {
-        name: "steering_reversals_per_min",
-        label: "steering reversals [1/min]",
-        get: |r| drive(r).map(|d| d.steering_reversals_per_min),
-    },
-    Metric {
-        name: "collisions",
-        label: "collisions",
-        get: |r| drive(r).map(|d| d.collisions as f64),
-    },
-    Metric {
-        name: "min_obstacle_clearance_m",
-        label: "min obstacle clearance [m]",
-        get: |r| drive(r).and_then(|d| d.min_obstacle_clearance_m),
-    },
+    metric!(trial mean_abs_differential_torque_nm, "mean |τH − τA| [N·m]"),
+    metric!(trial rms_differential_torque_nm, "rms τH − τA [N·m]"),
+    metric!(trial mean_authority_share, "authority share"),
+    metric!(trial rms_theta_s_minus_theta_h_rad, "rms θS − θH [rad]"),
+    metric!(trial time_total_torque_below_eps_s, "time |τ| < ε [s]"),
+    metric!(drive lane_rms_m, "lane rms [m]"),
+    metric!(drive lane_max_m, "lane max [m]"),
+    metric!(drive human_path_rms_m, "human path rms [m]"),
+    metric!(drive human_path_max_m, "human path max [m]"),
+    metric!(drive automation_path_rms_m, "automation path rms [m]"),
+    metric!(drive automation_path_max_m, "automation path max [m]"),
+    metric!(drive_count lane_departures, "lane departures"),
+    metric!(drive time_out_of_lane_s, "time out of lane [s]"),
+    metric!(drive_optional min_tlc_s, "min TLC [s]"),
+    metric!(drive steering_reversals_per_min, "steering reversals [1/min]"),
+    metric!(drive_count collisions, "collisions"),
+    metric!(drive_optional min_obstacle_clearance_m, "min obstacle clearance [m]"),
 ];
 
 /// The metrics of the text summary and the plot (all of them are in stats.csv).

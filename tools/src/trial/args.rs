@@ -12,6 +12,7 @@ rejected command, daemon gone) or a runtime error, 2 usage error, 3 invalid prot
 envelope violation (file:line:col: key in the message), 130 interrupted by SIGINT/SIGTERM (the \
 trial in progress is stopped and set aside; rerun the same command to continue).";
 
+/// The whole `hsc-trial` command line.
 #[derive(Debug, Parser)]
 #[command(
     name = "hsc-trial",
@@ -21,12 +22,15 @@ trial in progress is stopped and set aside; rerun the same command to continue).
     after_help = AFTER_HELP
 )]
 pub struct TrialCli {
+    /// `run` or `report`.
     #[command(subcommand)]
     pub command: TrialCommand,
+    /// `-v`/`-q` → tracing level (`-q` also hides the progress bar).
     #[command(flatten)]
     pub verbosity: Verbosity,
 }
 
+/// The subcommands (their `--help` text is on each variant).
 #[derive(Debug, Subcommand)]
 pub enum TrialCommand {
     /// Run (or continue) a protocol: one folder per participant and trial, results table.
@@ -38,6 +42,7 @@ pub enum TrialCommand {
     },
 }
 
+/// `hsc-trial run`'s arguments.
 #[derive(Debug, clap::Args)]
 pub struct RunArgs {
     /// The protocol TOML.
@@ -71,6 +76,7 @@ pub struct RunArgs {
     /// Do not write the report plots at the end.
     #[arg(long)]
     pub no_report: bool,
+    /// `--lcm-url` (and the shared bus options).
     #[command(flatten)]
     pub bus: BusArgs,
 }

@@ -50,6 +50,7 @@ pub struct EtaModel {
 }
 
 impl EtaModel {
+    /// No trial timed yet; `rest_s` is the protocol's rest between trials (negative: 0).
     pub fn new(rest_s: f64) -> Self {
         EtaModel {
             rest_s: rest_s.max(0.0),

@@ -113,13 +113,21 @@ pub struct World {
 /// What the world is told.
 #[derive(Debug)]
 pub struct WorldArgs<'a> {
+    /// The drive scenario file (copied into the trial folder).
     pub scenario: &'a str,
+    /// The trial folder: the participant file, hsc-drive.log and the driving metrics go here.
     pub folder: &'a Path,
+    /// The simulated participant of this trial.
     pub participant: &'a ParticipantParams,
+    /// hsc-drive's `--seed` (its motor noise).
     pub seed: u64,
+    /// Run the world in lockstep with the daemon's manual clock.
     pub lockstep: bool,
+    /// The bus URL.
     pub url: &'a str,
+    /// The controller's Ts, s (the intents' preview spacing).
     pub ts_s: f64,
+    /// The controller's Np (preview samples).
     pub np: usize,
     /// The trial's length: the world stops there.
     pub duration_s: f64,

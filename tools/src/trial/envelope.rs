@@ -15,12 +15,16 @@ use super::protocol::{Envelope, Protocol};
 /// The limits of a daemon config that the envelope bounds.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DaemonLimits {
+    /// The daemon's wheel torque limit, N·m.
     pub torque_max_nm: f64,
+    /// The daemon's K_A limit, N·m/rad.
     pub k_a_max_nm_per_rad: f64,
+    /// The daemon's B_A limit, N·m·s/rad.
     pub b_a_max_nms_per_rad: f64,
 }
 
 impl DaemonLimits {
+    /// The limits `cfg` runs with.
     pub fn of(cfg: &Config) -> Self {
         let l = cfg.limits();
         Self {

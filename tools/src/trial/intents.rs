@@ -15,6 +15,8 @@ use crate::intent::send::publish_frame;
 /// Frames per second on each intent channel (hsc-intent's default).
 pub const RATE_HZ: f64 = 100.0;
 
+/// A script trial's intents, published at [`RATE_HZ`] on a thread of their own until
+/// [`IntentPlayer::finish`].
 #[derive(Debug)]
 pub struct IntentPlayer {
     stop: Arc<AtomicBool>,

@@ -24,6 +24,7 @@ use super::bus::{Daemon, Stop};
 use crate::intent::plan::Plan;
 use crate::intent::send::publish_frame;
 
+/// The daemon's controller steps: one per sample a lockstep trial takes in.
 pub const AUTHORITY: &str = hsc_lcmtypes::channels::AUTHORITY.name();
 /// Wall time to wait for the daemon's answer (its authority step) to one sample's intents.
 pub const STEP_TIMEOUT: Duration = Duration::from_secs(10);
@@ -43,7 +44,10 @@ impl std::fmt::Debug for StepWatch {
 #[derive(Debug)]
 pub enum Samples {
     /// Every sample was taken in; the `utime` of the last HSC_AUTHORITY step.
-    Done { last_utime: i64 },
+    Done {
+        /// The last step's `utime` (daemon timeline).
+        last_utime: i64,
+    },
     /// A fault or E-stop stopped the trial.
     Stopped(Stop),
     /// SIGINT/SIGTERM.
@@ -51,6 +55,7 @@ pub enum Samples {
 }
 
 impl StepWatch {
+    /// Subscribe to HSC_AUTHORITY (unbounded: no step may be lost).
     pub fn open(lcm: &Lcm) -> anyhow::Result<Self> {
         let sub = lcm
             .subscribe(AUTHORITY, SubscribeOptions::unlimited())

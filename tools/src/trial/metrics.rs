@@ -15,17 +15,24 @@ use lcm::Message;
 use lcm::log::LogReader;
 use serde::{Deserialize, Serialize};
 
+/// The per-trial controller metrics (the paper's section 5), over the trial's running window.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct TrialMetrics {
     /// Controller steps in the running window.
     pub steps: u64,
     /// Wheel-state ticks in the running window.
     pub ticks: u64,
+    /// Mean of |τ_H − τ_A| over the steps, N·m.
     pub mean_abs_differential_torque_nm: f64,
+    /// RMS of τ_H − τ_A over the steps, N·m.
     pub rms_differential_torque_nm: f64,
+    /// Mean authority share K_A / (K_A + K_H) over the steps.
     pub mean_authority_share: f64,
+    /// RMS of θ_S − θ_H over the running window's ticks, rad.
     pub rms_theta_s_minus_theta_h_rad: f64,
+    /// Steps whose total torque was below eps in magnitude, times Ts, s.
     pub time_total_torque_below_eps_s: f64,
+    /// Every fault bit any wheel state showed (OR).
     pub fault_flags: i32,
 }
 
@@ -47,6 +54,7 @@ pub struct Accumulator {
 }
 
 impl Accumulator {
+    /// Sums for trial `trial_id`; `ts_s` is the controller's Ts.
     pub fn new(trial_id: i32, ts_s: f64) -> Self {
         Self {
             trial_id,
@@ -55,6 +63,7 @@ impl Accumulator {
         }
     }
 
+    /// Take in a controller step (other trials' are ignored).
     pub fn authority(&mut self, a: &authority_t) {
         if a.trial_id != self.trial_id {
             return;
@@ -71,6 +80,7 @@ impl Accumulator {
         self.last_tick = self.last_tick.max(a.tick);
     }
 
+    /// Take in a wheel state (kept while RUNNING; its fault bits always count).
     pub fn wheel(&mut self, w: &wheel_state_t) {
         if w.state == status_t::STATE_RUNNING {
             self.wheel.push((w.tick, w.angle_rad - w.theta_h_rad));
@@ -78,6 +88,7 @@ impl Accumulator {
         self.faults |= w.fault_flags;
     }
 
+    /// The metrics: the running window is the trial's first step to one Ts past its last.
     pub fn finish(self) -> TrialMetrics {
         let n = self.steps.max(1) as f64;
         let mut ticks = 0u64;

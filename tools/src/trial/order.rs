@@ -82,6 +82,7 @@ pub fn cell_order(kind: OrderKind, n: usize, row: usize, seed: u64) -> Vec<usize
 pub struct PlannedTrial {
     /// 0-based, unique in the protocol, in running order.
     pub trial_id: u32,
+    /// Participant code.
     pub participant: String,
     /// Index into `Protocol::conditions`.
     pub condition: usize,

@@ -33,7 +33,10 @@ pub enum Stamps {
     Receive,
     /// A lockstep rehearsal: each message's own utime, written in order at the end; the
     /// manifest opened at this daemon utime.
-    Daemon { open_utime: i64 },
+    Daemon {
+        /// The daemon utime the manifest opens at.
+        open_utime: i64,
+    },
 }
 
 /// The `utime` a message carries: every `hsc` type starts with `int64_t utime`, right after
@@ -48,20 +51,25 @@ fn sort_events(events: &mut [(i64, String, Vec<u8>)]) {
     events.sort_by(|a, b| (a.0, &a.1).cmp(&(b.0, &b.1)));
 }
 
+/// A trial's log being written by its own thread (see [`Recorder::start`]).
 #[derive(Debug)]
 pub struct Recorder {
     stop: Arc<AtomicBool>,
     /// Daemon stamps: the manifest's close time, set by [`Recorder::finish`].
     end_utime: Arc<AtomicI64>,
     writer: Option<JoinHandle<anyhow::Result<(u64, u64)>>>,
+    /// The log file.
     pub path: PathBuf,
 }
 
 /// What the manifest says about the trial.
 #[derive(Debug, Clone)]
 pub struct Labels {
+    /// Participant code.
     pub participant: String,
+    /// The condition's name.
     pub condition: String,
+    /// The trial id, as text.
     pub trial: String,
 }
 

@@ -53,16 +53,25 @@ pub fn mean_sd(v: &[f64]) -> (f64, f64) {
     (mean, sd)
 }
 
-/// One summary row: a condition in a scenario.
+/// One summary row: a condition in a scenario. Each metric is (mean, SD) over the group's done
+/// trials.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SummaryRow {
+    /// The scenario's name.
     pub scenario: String,
+    /// The condition's name.
     pub condition: String,
+    /// Done trials in the group.
     pub trials: usize,
+    /// Mean |d| per trial, N·m.
     pub mean_abs_d_nm: (f64, f64),
+    /// RMS d per trial, N·m.
     pub rms_d_nm: (f64, f64),
+    /// Mean authority share per trial.
     pub share: (f64, f64),
+    /// RMS θ_S − θ_H per trial, rad.
     pub rms_err_rad: (f64, f64),
+    /// Time below eps per trial, s.
     pub below_eps_s: (f64, f64),
 }
 
@@ -94,6 +103,7 @@ pub fn summary(records: &[TrialRecord]) -> Vec<SummaryRow> {
         .collect()
 }
 
+/// [`summary`] as the plain-text table `hsc-trial report` prints.
 pub fn summary_text(records: &[TrialRecord]) -> String {
     let mut out = String::new();
     let _ = writeln!(

@@ -27,15 +27,24 @@ use super::results::{TrialRecord, format_table, write_table};
 use super::spawn::{SpawnedDaemon, default_hscd, generated_config};
 use crate::cli::{Exit, InvalidInput};
 
+/// `hsc-trial run`'s settings (from [`super::args::RunArgs`]).
 #[derive(Debug, Clone)]
 pub struct RunOptions {
+    /// The protocol TOML.
     pub protocol: PathBuf,
+    /// Output folder (an existing one with progress.json is continued).
     pub out: PathBuf,
+    /// `--start-daemon`: spawn hscd on the simulated set with a generated config.
     pub start_daemon: bool,
+    /// `--rehearse`: the dress rehearsal (lockstep with `start_daemon`, shortened otherwise).
     pub rehearse: bool,
+    /// The running daemon's config file, for the envelope check.
     pub daemon_config: Option<PathBuf>,
+    /// The hscd binary for `start_daemon` (None: next to hsc-trial).
     pub hscd: Option<PathBuf>,
+    /// The bus URL.
     pub url: String,
+    /// `-q`: no progress bar or summary.
     pub quiet: bool,
     /// Skip the report plots at the end (the table is still written).
     pub no_report: bool,
@@ -45,6 +54,10 @@ pub struct RunOptions {
     pub view: Option<String>,
 }
 
+/// Run (or continue) the protocol: every unfinished trial in order, each trial's folder,
+/// progress.json after every change, results.csv and the report at the end. Exit 0 when
+/// every trial is done, 1 when one failed, 130 when interrupted; a bad protocol or envelope
+/// is [`InvalidInput`] (exit 3).
 pub fn run(opts: &RunOptions) -> anyhow::Result<ExitCode> {
     let p = super::protocol::load(&opts.protocol).map_err(|e| InvalidInput(e.to_string()))?;
     std::fs::create_dir_all(&opts.out)
@@ -359,6 +372,7 @@ fn write_bundles(
     Ok(())
 }
 
+/// `OUT/<participant>/<trial folder name>`.
 pub fn trial_folder(out: &Path, p: &Protocol, t: &PlannedTrial) -> PathBuf {
     out.join(&t.participant).join(t.folder_name(p))
 }

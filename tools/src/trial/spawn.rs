@@ -67,9 +67,11 @@ pub fn default_hscd() -> anyhow::Result<PathBuf> {
 /// is this plus daemon time, so two rehearsals of a protocol stamp alike.
 pub const REHEARSAL_EPOCH_UTIME: i64 = 1_767_225_600_000_000;
 
+/// An hscd that hsc-trial started (`--start-daemon`); stopped (SIGTERM, then kill) on drop.
 #[derive(Debug)]
 pub struct SpawnedDaemon {
     child: Option<Child>,
+    /// The config it was started with.
     pub config_path: PathBuf,
 }
 

@@ -28,6 +28,7 @@ pub struct Metric {
     pub name: &'static str,
     /// Short label with unit, for plots.
     pub label: &'static str,
+    /// Its value in one trial's record.
     pub get: fn(&TrialRecord) -> Option<f64>,
 }
 
@@ -87,7 +88,9 @@ pub const WILCOXON_MIN_N: usize = 6;
 /// trials (repetitions).
 #[derive(Debug, Clone, PartialEq)]
 pub struct CellMean {
+    /// The mean, in the metric's unit.
     pub value: f64,
+    /// Trials averaged.
     pub trials: usize,
 }
 
@@ -100,39 +103,57 @@ pub type Cells = BTreeMap<String, BTreeMap<String, CellMean>>;
 /// A pair of conditions compared in one scenario and metric.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Comparison {
+    /// The scenario's name.
     pub scenario: String,
+    /// The metric's results.csv column.
     pub metric: &'static str,
+    /// The first condition (differences are a − b).
     pub a: String,
+    /// The second condition.
     pub b: String,
     /// Participants with both conditions, in name order.
     pub participants: Vec<String>,
+    /// Their values under `a`, parallel to `participants`.
     pub a_values: Vec<f64>,
+    /// Their values under `b`, parallel to `participants`.
     pub b_values: Vec<f64>,
     /// Participants with only one of the two.
     pub unpaired: usize,
     /// The most trials averaged into one participant's value.
     pub max_trials_per_cell: usize,
+    /// The paired t-test of a − b, or why it cannot be computed.
     pub t: Result<PairedT, StatsError>,
+    /// The Wilcoxon signed-rank test of a − b, or why it cannot be computed.
     pub wilcoxon: Result<Wilcoxon, StatsError>,
 }
 
 /// The repeated-measures summary of one scenario and metric with more than two conditions.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RmSummary {
+    /// The scenario's name.
     pub scenario: String,
+    /// The metric's results.csv column.
     pub metric: &'static str,
+    /// The conditions compared (columns), in name order.
     pub conditions: Vec<String>,
     /// Participants with every condition.
     pub n: usize,
+    /// Repeated-measures ANOVA, or why it cannot be computed.
     pub anova: Result<RmAnova, StatsError>,
+    /// Friedman test, or why it cannot be computed.
     pub friedman: Result<Friedman, StatsError>,
 }
 
+/// Everything `hsc-trial report` computes from the done trials.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Analysis {
+    /// Scenarios with a done trial, in name order.
     pub scenarios: Vec<String>,
+    /// Conditions with a done trial, in name order.
     pub conditions: Vec<String>,
+    /// Every pair of conditions per scenario and metric.
     pub comparisons: Vec<Comparison>,
+    /// Per scenario and metric, when there are more than two conditions.
     pub rm: Vec<RmSummary>,
     /// (scenario, metric) → cells, for the plot.
     pub cells: BTreeMap<(String, &'static str), Cells>,

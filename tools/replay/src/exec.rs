@@ -283,7 +283,8 @@ fn run<S: hsc_drivers::DriverSet>(
     {
         r.finish(&mut outputs);
     }
-    if !s.from_daemon_start && !s.history {
+    // (A re-planned trial's window is its own idle run's, as in the rehearsal it stands for.)
+    if !s.from_daemon_start && !s.history && s.planned_last_tick.is_none() {
         carry_first_window(s, first, &mut outputs);
     }
     Ok(Execution {

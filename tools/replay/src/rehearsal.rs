@@ -41,8 +41,8 @@ use crate::session::{RecordedInput, RecordedOutput, Session};
 /// The clock a re-planned session runs with (`hsc-trial --rehearse`'s).
 pub const CLOCK: &str = "lockstep-hold";
 
-/// hsc-trial's margin after the fade-in before START_TRIAL in a lockstep trial, µs.
-const FADE_MARGIN_US: i64 = 500_000;
+/// hsc-trial's margin after the fade-in before START_TRIAL in a lockstep trial, s.
+const FADE_MARGIN_S: f64 = 0.5;
 
 /// The commands a trial that ran to its end sent, in order.
 const TRIAL_COMMANDS: [i8; 5] = [
@@ -58,8 +58,20 @@ pub fn applies(s: &Session) -> bool {
     crate::counterfactual::is_driving(s) && !s.bundle.clock.starts_with("lockstep")
 }
 
-/// `s` re-planned as its lockstep rehearsal (see the module docs), or why it cannot be.
+/// The tick a rehearsal's first trial arms on (hsc-trial's start-up against a held daemon: its
+/// first PING, a PING for 200 ms of daemon time, ARM): where a re-planned trial arms.
+pub const FIRST_ARM_TICK: u64 = 202;
+
+/// `s` re-planned as its lockstep rehearsal (see the module docs), armed on [`FIRST_ARM_TICK`],
+/// or why it cannot be.
 pub fn plan(s: &Session) -> Result<Session, String> {
+    plan_at(s, FIRST_ARM_TICK)
+}
+
+/// [`plan`] with the ARM on `arm_tick` (a later trial's tick in a rehearsal of the whole run:
+/// the loop computes a few values in seconds of loop time, so the tick numbering reaches their
+/// last bits, and a rehearsal's trial is matched bit for bit only on its own ticks).
+pub fn plan_at(s: &Session, arm_tick: u64) -> Result<Session, String> {
     let spec = crate::world::WorldSpec::of(s)
         .map_err(|why| format!("the driving world cannot be re-run: {why}"))?;
     let path = s
@@ -78,7 +90,8 @@ pub fn plan(s: &Session) -> Result<Session, String> {
     let dt_us = 1_000_000 / rate_hz.max(1);
 
     // The trial's own commands (a later trial's history before them is left out).
-    let cmds: Vec<(&RecordedInput, trial_cmd_t)> = s.inputs[s.history_inputs..]
+    let own = s.inputs.get(s.history_inputs..).unwrap_or_default();
+    let cmds: Vec<(&RecordedInput, trial_cmd_t)> = own
         .iter()
         .filter(|i| i.line.channel == "HSC_TRIAL_CMD")
         .filter_map(|i| Some((i, trial_cmd_t::decode(&i.data).ok()?)))
@@ -86,7 +99,7 @@ pub fn plan(s: &Session) -> Result<Session, String> {
         .collect();
     let kinds: Vec<i8> = cmds.iter().map(|(_, m)| m.command).collect();
     if kinds != TRIAL_COMMANDS
-        || s.inputs[s.history_inputs..]
+        || own
             .iter()
             .any(|i| i.line.channel == crate::session::ESTOP_FLAG)
     {
@@ -96,8 +109,10 @@ pub fn plan(s: &Session) -> Result<Session, String> {
              STOP_TRIAL, DISARM and nothing else (its trial commands are {kinds:?})"
         ));
     }
-    let arm_tick = i64::try_from(cmds[0].0.line.tick).map_err(|e| e.to_string())?;
-    let fade_us = (cfg.limits().fade_in_s * 1e6) as i64 + FADE_MARGIN_US;
+    let recorded_arm = i64::try_from(cmds[0].0.line.tick).map_err(|e| e.to_string())?;
+    let arm_tick = i64::try_from(arm_tick).map_err(|e| e.to_string())?.max(1);
+    // (hsc-trial's arithmetic, truncation included.)
+    let fade_us = ((cfg.limits().fade_in_s + FADE_MARGIN_S) * 1e6) as i64;
     // The PING's target is the ARM answer's utime (tick a's) plus the fade; the held daemon
     // answers it on the first tick that reaches the target, and takes START on the next.
     let start_tick = (arm_tick + (fade_us + dt_us - 1) / dt_us).max(arm_tick + 2) + 1;
@@ -144,8 +159,12 @@ pub fn plan(s: &Session) -> Result<Session, String> {
     let first_from = |ch: &str| {
         s.outputs
             .get(ch)
-            .and_then(|v| v.iter().find(|o| o.tick >= arm_tick))
+            .and_then(|v| v.iter().find(|o| o.tick >= recorded_arm))
             .cloned()
+            .map(|o| RecordedOutput {
+                tick: arm_tick,
+                ..o
+            })
     };
     let start = event_t {
         utime: utime_of(start_tick),

@@ -268,54 +268,39 @@ fn a_driving_counterfactual_without_the_world_files_is_refused_by_name() {
 
 /// A real-time driving trial (adaptive) under the fixed condition runs as its lockstep
 /// rehearsal (the world re-run beside the loop from the trial's start, hsc-trial's lockstep
-/// command ticks): a lockstep counterfactual bundle that verifies, equal to the real fixed
-/// rehearsal of the same participant and scenario message for message but for the first
-/// status's window (the daemon's run before the trial) and the rounding of loop-time floats
-/// (loop seconds from another start tick); its driving metrics are the
-/// rehearsal's; the table's original column is the recorded real-time trial's.
+/// command ticks, armed on a rehearsal's first trial's tick): a lockstep counterfactual bundle
+/// that verifies and equals the real fixed rehearsal of the same participant and scenario
+/// message for message (`compare`), with its driving metrics; the table's original column is
+/// the recorded real-time trial's.
 ///
-/// The run's second trial (fixed, its bundle with the run's history) likewise equals the
-/// rehearsal's second trial (fixed after adaptive: the same condition carried over) but for the
+/// The run's second trial (fixed, its bundle with the run's history), planned on the tick the
+/// rehearsal's second trial armed on (`plan_at`), equals that trial (fixed after adaptive: the
+/// same condition carried over) bit for bit but for the first status's window and the
 /// statuses' clip counters, which each daemon carried over from its first trial: a later trial
 /// needs no history, as ARM in lockstep resets the simulated wheel, its noise and the
 /// telemetry's decimation.
 #[test]
 fn a_real_time_driving_trials_counterfactual_is_its_rehearsal() {
     let rt = real_time();
-    is_its_rehearsal(&rt[0], fixed_first(), &[]);
-    let m = hsc_replay::bundle::check(&rt[1]).unwrap_or_else(|e| panic!("{e}"));
-    assert!(m.files.contains_key("history_journal"), "{m:?}");
-    is_its_rehearsal(&rt[1], &rehearsal()[1], &["clip_count", "clip_peak_nm"]);
-}
-
-/// `rt`'s counterfactual under the settings of `fixed`'s START_TRIAL against `fixed`; the status
-/// fields in `carried` may differ too (what each daemon carried over from its earlier trials).
-fn is_its_rehearsal(rt: &Path, fixed: &Path, carried: &[&str]) {
-    let m = hsc_replay::bundle::check(rt).unwrap_or_else(|e| panic!("{e}"));
+    let fixed = fixed_first();
+    let m = hsc_replay::bundle::check(&rt[0]).unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(m.clock, "realtime");
-    let f = start_trial(fixed);
     let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
+    let sets = settings_of(fixed);
     let cf = dir.path().join("cf");
-    let o = replay(&[
-        "counterfactual",
-        &rt.display().to_string(),
-        "--condition",
-        "fixed",
-        "--set",
-        &format!("eps={}", f.epsilon_nm),
-        "--set",
-        &format!("z_a={},{}", f.fixed_b_a_nms_per_rad, f.fixed_k_a_nm_per_rad),
-        "--set",
-        if f.solver == trial_cmd_t::SOLVER_BOUNDED {
-            "solver=bounded"
-        } else {
-            "solver=clamp"
-        },
-        "--out",
-        &cf.display().to_string(),
-    ]);
+    let mut args = vec![
+        "counterfactual".to_string(),
+        rt[0].display().to_string(),
+        "--out".to_string(),
+        cf.display().to_string(),
+    ];
+    for s in &sets {
+        args.extend(["--set".to_string(), s.clone()]);
+    }
+    let o = replay(&args.iter().map(String::as_str).collect::<Vec<_>>());
     let out = text(&o);
     assert_eq!(o.status.code(), Some(0), "{out}");
+    assert!(out.contains("drive.lane_rms_m"), "{out}");
     let m = hsc_replay::bundle::check(&cf).unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(
         (m.kind.as_str(), m.clock.as_str()),
@@ -323,76 +308,22 @@ fn is_its_rehearsal(rt: &Path, fixed: &Path, carried: &[&str]) {
     );
     let o = replay(&["verify", &cf.display().to_string()]);
     assert_eq!(o.status.code(), Some(0), "{}", text(&o));
-
-    // Against the rehearsal, message by message (ticks, stamps, seqs aside): bit for bit but
-    // for the first status's window (the ticks since the daemon's status before the trial: its
-    // run before the trial) and the last bits of a few floats that the loop computes in seconds
-    // of loop time (tick × period: the age of the world's inputs, a preview read between its
-    // samples), which the tick the trial started on (the real-time ARM's here, 202 in the
-    // rehearsal) rounds otherwise.
-    let load = |d: &Path| hsc_replay::session::load(d).unwrap_or_else(|e| panic!("{e}"));
-    let (a, b) = (load(&cf), load(fixed));
-    let reg = hsc_tools::schema::Registry::hsc().unwrap_or_else(|e| panic!("{e}"));
-    let in_trial = |s: &hsc_replay::session::Session, ch: &str| -> Vec<Vec<u8>> {
-        let (f, l) = (s.first_tick(), s.last_tick());
-        s.outputs[ch]
-            .iter()
-            .filter(|o| u64::try_from(o.tick).is_ok_and(|t| (f..=l).contains(&t)))
-            .map(|o| o.data.clone())
-            .collect()
-    };
-    let (mut identical, mut rounded) = (0, 0);
-    for ch in hsc_replay::session::OUTPUT_CHANNELS {
-        let (x, y) = (in_trial(&a, ch), in_trial(&b, ch));
-        assert_eq!(x.len(), y.len(), "{ch}: as many messages");
-        for (i, (mx, my)) in x.iter().zip(&y).enumerate() {
-            let diffs = hsc_replay::compare::diff_message(
-                &reg,
-                ch,
-                mx,
-                my,
-                hsc_replay::compare::Policy::Aligned,
-            )
-            .unwrap_or_else(|e| panic!("{e}"));
-            if diffs.is_empty() {
-                identical += 1;
-                continue;
-            }
-            rounded += 1;
-            for d in &diffs {
-                if ch == "HSC_STATUS"
-                    && ((i == 0 && d.field == "window_ticks")
-                        || carried.contains(&d.field.as_str()))
-                {
-                    continue;
-                }
-                let num = |v: &str| {
-                    v.parse::<f64>()
-                        .unwrap_or_else(|_| panic!("{ch} {i}: {d:?}"))
-                };
-                let (p, q) = (num(&d.recorded), num(&d.replayed));
-                assert!(
-                    (p - q).abs() <= 1e-9 * p.abs().max(1.0),
-                    "{ch} message {i}: {d:?}"
-                );
-            }
-        }
-    }
-    eprintln!("{identical} messages identical, {rounded} within rounding");
-    assert!(
-        identical > 4000 && rounded * 10 < identical,
-        "{identical} identical, {rounded} within rounding"
-    );
+    let o = replay(&[
+        "compare",
+        &cf.display().to_string(),
+        &fixed.display().to_string(),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
     let metrics = |d: &Path| {
         let t = std::fs::read_to_string(d.join("drive.jsonl")).unwrap_or_else(|e| panic!("{e}"));
         let v: serde_json::Value = serde_json::from_str(t.trim()).unwrap_or_else(|e| panic!("{e}"));
         v["metrics"].clone()
     };
     assert_eq!(metrics(&cf), metrics(fixed));
-    assert_ne!(metrics(&cf), metrics(rt));
+    assert_ne!(metrics(&cf), metrics(&rt[0]));
     // The original column: the recorded real-time trial's metrics (its own tick count).
     let trial: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(rt.join("trial.json")).unwrap_or_else(|e| panic!("{e}")),
+        &std::fs::read_to_string(rt[0].join("trial.json")).unwrap_or_else(|e| panic!("{e}")),
     )
     .unwrap_or_else(|e| panic!("{e}"));
     let csv = std::fs::read_to_string(cf.join("comparison.csv")).unwrap_or_else(|e| panic!("{e}"));
@@ -405,6 +336,81 @@ fn is_its_rehearsal(rt: &Path, fixed: &Path, carried: &[&str]) {
         Some(trial["metrics"]["ticks"].to_string().as_str()),
         "{csv}"
     );
+
+    // The second trial, on the ticks of the rehearsal's second trial.
+    let later = &rehearsal()[1];
+    let m = hsc_replay::bundle::check(&rt[1]).unwrap_or_else(|e| panic!("{e}"));
+    assert!(m.files.contains_key("history_journal"), "{m:?}");
+    let s = hsc_replay::session::load(&rt[1]).unwrap_or_else(|e| panic!("{e}"));
+    let arm = journal(later)[0].tick;
+    let planned = hsc_replay::rehearsal::plan_at(&s, arm).unwrap_or_else(|e| panic!("{e}"));
+    let v = hsc_replay::counterfactual::variants(&settings_of(later), &[])
+        .unwrap_or_else(|e| panic!("{e}"));
+    let cf2 = dir.path().join("cf2");
+    hsc_replay::counterfactual::make(&planned, &v[0], &cf2).unwrap_or_else(|e| panic!("{e:#}"));
+    let load = |d: &Path| hsc_replay::session::load(d).unwrap_or_else(|e| panic!("{e}"));
+    let (a, b) = (load(&cf2), load(later));
+    let reg = hsc_tools::schema::Registry::hsc().unwrap_or_else(|e| panic!("{e}"));
+    let in_trial = |s: &hsc_replay::session::Session, ch: &str| -> Vec<Vec<u8>> {
+        let (f, l) = (s.first_tick(), s.last_tick());
+        s.outputs[ch]
+            .iter()
+            .filter(|o| u64::try_from(o.tick).is_ok_and(|t| (f..=l).contains(&t)))
+            .map(|o| o.data.clone())
+            .collect()
+    };
+    let (mut identical, mut carried) = (0, 0);
+    for ch in hsc_replay::session::OUTPUT_CHANNELS {
+        let (x, y) = (in_trial(&a, ch), in_trial(&b, ch));
+        assert_eq!(x.len(), y.len(), "{ch}: as many messages");
+        for (i, (mx, my)) in x.iter().zip(&y).enumerate() {
+            let diffs = hsc_replay::compare::diff_message(
+                &reg,
+                ch,
+                mx,
+                my,
+                hsc_replay::compare::Policy::Aligned,
+            )
+            .unwrap_or_else(|e| panic!("{e}"));
+            for d in &diffs {
+                assert!(
+                    ch == "HSC_STATUS"
+                        && ((i == 0 && d.field == "window_ticks")
+                            || ["clip_count", "clip_peak_nm"].contains(&d.field.as_str())),
+                    "{ch} message {i}: {d:?}"
+                );
+            }
+            if diffs.is_empty() {
+                identical += 1;
+            } else {
+                carried += 1;
+            }
+        }
+    }
+    assert!(identical > 4000, "{identical} identical, {carried} carried");
+    assert_eq!(metrics(&cf2), metrics(later));
+}
+
+/// The `--set` items of `dir`'s START_TRIAL (condition, ε, Z_A, solver).
+fn settings_of(dir: &Path) -> Vec<String> {
+    let f = start_trial(dir);
+    vec![
+        format!(
+            "condition={}",
+            if f.condition == trial_cmd_t::CONDITION_FIXED {
+                "fixed"
+            } else {
+                "adaptive"
+            }
+        ),
+        format!("eps={}", f.epsilon_nm),
+        format!("z_a={},{}", f.fixed_b_a_nms_per_rad, f.fixed_k_a_nm_per_rad),
+        if f.solver == trial_cmd_t::SOLVER_BOUNDED {
+            "solver=bounded".to_string()
+        } else {
+            "solver=clamp".to_string()
+        },
+    ]
 }
 
 /// The trial's START_TRIAL as the log holds it.

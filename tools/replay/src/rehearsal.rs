@@ -10,7 +10,8 @@
 //! STOP_TRIAL, DISARM: their condition, ε, Z_A, solver, participant and trial ids) at the
 //! ticks and stamps hsc-trial's lockstep driver gives them:
 //!
-//! - ARM at the recorded ARM's tick `a`, SET_CONDITION at `a + 1`;
+//! - ARM on tick `a` ([`FIRST_ARM_TICK`], where a rehearsal's first trial arms), SET_CONDITION
+//!   at `a + 1`;
 //! - a CMD_PING at `a + 2` for the end of the fade-in plus 0.5 s in daemon time
 //!   (`limits.fade_in_s`), which the held daemon runs to;
 //! - START_TRIAL on the tick after that, STOP_TRIAL the trial's length (`planned_s`) after
@@ -18,16 +19,21 @@
 //!   DISARM on the next tick.
 //!
 //! The loop starts fresh at `a` (the ticks before run idle, the recorded bookkeeping of the
-//! trial's first messages restored, as for a lockstep trial of a longer run, but no preview
-//! held, as in a rehearsal): in lockstep ARM puts the simulated wheel back to rest and restarts
-//! its noise and the telemetry's decimation, so nothing the daemon did before the trial
-//! reaches it but that bookkeeping (event and status seqs, the clip counters, the carried
-//! condition, the first status's window); the run's history (a later real-time trial's) is not
-//! needed and not replayed. The result is a lockstep bundle, equal by construction to the
-//! rehearsal of the same participant and scenario under the same condition (same world model,
-//! seed and config) but for that bookkeeping of the daemon's run before the trial, and not
-//! bit-comparable to the recorded trial: the table's "original" column is still the recorded
-//! trial's metrics.
+//! trial's first event and status restored, as for a lockstep trial of a longer run, but no
+//! preview held and the first status's window the idle run's, as in a rehearsal): in lockstep
+//! ARM puts the simulated wheel back to rest and restarts its noise and the telemetry's
+//! decimation, so nothing the daemon did before the trial reaches it but that bookkeeping
+//! (event and status seqs, the clip counters, the carried condition); the run's history (a
+//! later real-time trial's) is not needed and not replayed.
+//!
+//! Why a fixed tick and not the recorded ARM's: the loop computes a few values in seconds of
+//! loop time (tick × period: the world inputs' ages, a preview read between its samples, the
+//! fade-in's last tick), so the tick numbering reaches their last bits. On the ticks of a
+//! rehearsal's trial the result equals that rehearsal bit for bit (same world model, seed and
+//! config): the first trial's on [`FIRST_ARM_TICK`], a later one's with [`plan_at`] on its
+//! ARM tick, but for what each daemon carried over from its earlier trials (the clip
+//! counters). It is not bit-comparable to the recorded trial (another clock, other command
+//! ticks): the table's "original" column is still the recorded trial's metrics.
 
 use std::collections::BTreeMap;
 

@@ -1,5 +1,5 @@
-//! The driving world of hsc-rig, pure: no I/O, no clock reads (time is passed in), and no
-//! allocation per step once a world is built.
+//! The driving world of hsc-rig, pure: no I/O (but [`load`]), no clock reads (time is passed
+//! in), and no allocation per step once a world is built.
 //!
 //! Module map:
 //! - [`track`]: the centreline (arc length, heading, curvature), lanes and the closest-point
@@ -15,6 +15,7 @@
 //! - [`metrics`]: a trial's driving metrics (deviations, departures, TLC, reversals, ...).
 //! - [`rng`]: the seeded random source (SplitMix64, Box–Muller).
 //! - [`scenario`]: the drive scenario TOML (track, speed, paths, participant, obstacles, ...).
+//! - [`load`]: a scenario read from its file, its track files beside it (the one I/O piece).
 //! - [`world`]: a scenario stepped tick by tick from the wheel: vehicle, τ_V, the simulated
 //!   participant's hands, both intents' previews, events and metrics.
 //!
@@ -24,6 +25,7 @@
 #![warn(missing_docs)]
 
 pub mod events;
+pub mod load;
 pub mod metrics;
 pub mod participant;
 pub mod path;
@@ -36,6 +38,7 @@ pub mod track;
 pub mod vehicle;
 pub mod world;
 
+pub use load::LoadError;
 pub use scenario::{Scenario, ScenarioError};
 pub use track::{CentrePoint, Lanes, Projection, Station, Track, TrackError};
 pub use world::{VehicleReport, World};

@@ -15,9 +15,8 @@
 
 use std::path::Path;
 
-use anyhow::Context;
 use hsc_cli::InvalidInput;
-use hsc_drive::Scenario;
+use hsc_drive::{LoadError, Scenario};
 
 pub mod args;
 pub mod assets;
@@ -29,10 +28,8 @@ pub mod state;
 /// Reads and validates a scenario (track files it names are read beside it); errors are
 /// [`InvalidInput`] naming file, line, column and key.
 pub fn load_scenario(path: &Path) -> anyhow::Result<Scenario> {
-    let text = std::fs::read_to_string(path)
-        .with_context(|| format!("reading scenario {}", path.display()))?;
-    let dir = path.parent().unwrap_or(Path::new(".")).to_path_buf();
-    let name = path.display().to_string();
-    Scenario::from_toml(&text, &name, |file| std::fs::read_to_string(dir.join(file)))
-        .map_err(|e| InvalidInput(e.to_string()).into())
+    Scenario::from_path(path).map_err(|e| match e {
+        LoadError::Invalid(e) => InvalidInput(e.to_string()).into(),
+        read => anyhow::Error::new(read),
+    })
 }

@@ -26,6 +26,7 @@ pub const UNKNOWN_COMMIT: &str = "unknown";
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Bundle {
+    /// [`BUNDLE_FORMAT`] (another is refused).
     pub format: String,
     /// `"trial"` (hsc-trial), `"recording"` (hsc-log record), `"counterfactual"` (hsc-replay).
     pub kind: String,
@@ -46,8 +47,11 @@ pub struct Bundle {
     pub epoch_utime: Option<i64>,
     /// `"adaptive"` / `"fixed"` (and the protocol's condition name), when one trial.
     pub condition: Option<String>,
+    /// The protocol's name for the condition, when one trial.
     pub condition_name: Option<String>,
+    /// The trial's id, when one trial.
     pub trial_id: Option<i32>,
+    /// The participant code, when one trial.
     pub participant: Option<String>,
     /// The participant's parameters (a drive scenario's simulated participant), as written.
     pub participant_params: Option<serde_json::Value>,
@@ -71,10 +75,13 @@ pub struct Bundle {
 pub struct CarriedCommand {
     /// trial_cmd_t.CONDITION_*.
     pub condition: i8,
+    /// Safety floor eps, N·m.
     pub epsilon_nm: f64,
     /// trial_cmd_t.SOLVER_*.
     pub solver: i8,
+    /// Fixed B_A (adaptive: the start), N·m·s/rad.
     pub fixed_b_a_nms_per_rad: f64,
+    /// Fixed K_A (adaptive: the start), N·m/rad.
     pub fixed_k_a_nm_per_rad: f64,
 }
 
@@ -82,7 +89,9 @@ pub struct CarriedCommand {
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct FileEntry {
+    /// Path relative to the bundle folder.
     pub path: String,
+    /// SHA-256 of its contents, lower-case hex (a replay refuses a changed file).
     pub sha256: String,
 }
 
@@ -90,7 +99,9 @@ pub struct FileEntry {
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Program {
+    /// The binary's name (`hscd`, `hsc-trial`, …).
     pub name: String,
+    /// Its package version.
     pub version: String,
     /// `git rev-parse HEAD` at build time, or [`UNKNOWN_COMMIT`] when the build recorded none.
     pub commit: String,
@@ -111,26 +122,47 @@ pub struct CounterfactualInfo {
 /// Why a bundle cannot be replayed.
 #[derive(Debug, thiserror::Error, PartialEq, Eq)]
 pub enum BundleError {
+    /// No bundle.json in the folder.
     #[error("{dir}: not a session bundle: {BUNDLE_FILE} is missing")]
-    NoManifest { dir: String },
+    NoManifest {
+        /// The folder.
+        dir: String,
+    },
+    /// bundle.json does not parse, or has another format.
     #[error("{dir}/{BUNDLE_FILE}: {why}")]
-    BadManifest { dir: String, why: String },
+    BadManifest {
+        /// The folder.
+        dir: String,
+        /// The parse error or format mismatch.
+        why: String,
+    },
+    /// A required file is not listed or does not exist.
     #[error("{dir}: incomplete bundle: the {role} is missing{detail}")]
     Missing {
+        /// The folder.
         dir: String,
+        /// The file's role (`log`, `journal`, `config`).
         role: String,
+        /// Which: not listed, or its path does not exist (with a leading separator).
         detail: String,
     },
+    /// A listed file's SHA-256 is not the manifest's.
     #[error(
         "{dir}: the {role} ({path}) is not the file the bundle was made with: SHA-256 {actual}, the manifest says {expected}"
     )]
     Changed {
+        /// The folder.
         dir: String,
+        /// The file's role.
         role: String,
+        /// Its path in the bundle.
         path: String,
+        /// The manifest's SHA-256.
         expected: String,
+        /// The file's SHA-256 now.
         actual: String,
     },
+    /// A file could not be read (the I/O error, with its path).
     #[error("{0}")]
     Io(String),
 }
@@ -230,9 +262,13 @@ pub fn file_entry(dir: &Path, name: &str) -> std::io::Result<FileEntry> {
 /// took effect at `tick`; its payload is in the session log (matched by channel and seq).
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct JournalLine {
+    /// The control-loop tick the input took effect at.
     pub tick: u64,
+    /// The input's channel name.
     pub channel: String,
+    /// The input message's `seq` (with `channel`, the key into the log).
     pub seq: i64,
+    /// When hscd received it, µs since the epoch (its clock).
     pub recv_utime: i64,
 }
 

@@ -67,10 +67,15 @@ pub struct RunFacts<'a> {
     /// The effective config hscd ran with (`Config::to_toml_string`: its hash is
     /// `config_hash`).
     pub config_text: &'a str,
+    /// hscd's hash of that config (16 hex digits).
     pub config_hash: String,
+    /// The simulated set's seed.
     pub seed: u64,
+    /// `"sim"` or `"hardware"`.
     pub driver_set: String,
+    /// The daemon ran on the manual clock in lockstep (a rehearsal).
     pub lockstep: bool,
+    /// Wall-clock µs at loop time 0 (a rehearsal's `--epoch-utime`), when known.
     pub epoch_utime: Option<i64>,
     /// `status_t.version` of the daemon.
     pub daemon_version: String,

@@ -266,7 +266,8 @@ fn a_driving_counterfactual_without_the_world_files_is_refused_by_name() {
     assert!(!cf.exists(), "nothing written");
 }
 
-/// A real-time driving trial (adaptive) under the fixed condition runs as its lockstep
+/// Both trials of a real-time driving run verify identical. The adaptive one under the fixed
+/// condition runs as its lockstep
 /// rehearsal (the world re-run beside the loop from the trial's start, hsc-trial's lockstep
 /// command ticks, armed on a rehearsal's first trial's tick): a lockstep counterfactual bundle
 /// that verifies and equals the real fixed rehearsal of the same participant and scenario
@@ -285,6 +286,11 @@ fn a_real_time_driving_trials_counterfactual_is_its_rehearsal() {
     let fixed = fixed_first();
     let m = hsc_replay::bundle::check(&rt[0]).unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(m.clock, "realtime");
+    // (Both real-time trials verify as recorded, the world's journalled messages fed back.)
+    for b in rt {
+        let o = replay(&["verify", &b.display().to_string()]);
+        assert_eq!(o.status.code(), Some(0), "{}: {}", b.display(), text(&o));
+    }
     let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
     let sets = settings_of(fixed);
     let cf = dir.path().join("cf");

@@ -5,8 +5,7 @@
 use std::collections::HashMap;
 use std::ops::ControlFlow;
 use std::process::ExitCode;
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
@@ -82,13 +81,7 @@ pub fn run(args: &PlayArgs, quiet: bool) -> anyhow::Result<ExitCode> {
     let remap = Remap::parse(&args.remap)?;
     let filter = channel_filter(args.channel.as_deref())?;
     let files = log_files(&args.logs);
-    let term = Arc::new(AtomicBool::new(false));
-    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-        signal_hook::flag::register_conditional_shutdown(sig, 1, Arc::clone(&term))
-            .context("installing signal handlers")?;
-        signal_hook::flag::register(sig, Arc::clone(&term))
-            .context("installing signal handlers")?;
-    }
+    let term = hsc_cli::shutdown_flag().context("installing signal handlers")?;
     let lcm = Lcm::new(&args.bus.lcm_url).map_err(|e| InvalidInput(format!("--lcm-url: {e}")))?;
 
     let mut published: u64 = 0;

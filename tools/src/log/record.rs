@@ -68,13 +68,7 @@ pub fn run(args: &RecordArgs, quiet: bool) -> anyhow::Result<ExitCode> {
 
     // Signals first, so a SIGINT during start-up is not lost. The conditional shutdown is
     // registered before the flag so that the first signal only sets the flag.
-    let term = Arc::new(AtomicBool::new(false));
-    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-        signal_hook::flag::register_conditional_shutdown(sig, 1, Arc::clone(&term))
-            .context("installing signal handlers")?;
-        signal_hook::flag::register(sig, Arc::clone(&term))
-            .context("installing signal handlers")?;
-    }
+    let term = hsc_cli::shutdown_flag().context("installing signal handlers")?;
 
     let lcm = Lcm::new(&args.bus.lcm_url).map_err(|e| InvalidInput(format!("--lcm-url: {e}")))?;
     let sub = lcm

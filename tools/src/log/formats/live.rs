@@ -13,7 +13,7 @@
 use std::collections::{BTreeMap, HashMap};
 use std::net::{SocketAddr, TcpListener, TcpStream};
 use std::process::ExitCode;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::Ordering;
 use std::sync::mpsc::{Receiver, SyncSender, TrySendError, sync_channel};
 use std::sync::{Arc, Mutex};
 use std::thread;
@@ -126,13 +126,7 @@ pub fn run(
     let scenario = scenario.map(super::scene::load).transpose()?;
     let reg = registry(args.types.types.as_deref())?;
     let docs = Docs::load(args.types.types.as_deref());
-    let term = Arc::new(AtomicBool::new(false));
-    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-        signal_hook::flag::register_conditional_shutdown(sig, 1, Arc::clone(&term))
-            .context("installing signal handlers")?;
-        signal_hook::flag::register(sig, Arc::clone(&term))
-            .context("installing signal handlers")?;
-    }
+    let term = hsc_cli::shutdown_flag().context("installing signal handlers")?;
     let lcm = Lcm::new(&args.bus.lcm_url).map_err(|e| InvalidInput(format!("--lcm-url: {e}")))?;
     let sub = lcm
         .subscribe(&args.channel, SubscribeOptions::unlimited())

@@ -243,15 +243,14 @@ impl Registry {
             reg.by_name.insert(full, i);
             reg.types.push(info);
         }
-        let mut state = vec![Fixed::Unknown; reg.types.len()];
+        // A string has one column whatever its length, so it keeps the shape fixed, not the size.
+        let any_prim: fn(Primitive) -> bool = |_| true;
+        let no_string: fn(Primitive) -> bool = |p| p != Primitive::String;
+        let mut shape_state = vec![Fixed::Unknown; reg.types.len()];
+        let mut size_state = vec![Fixed::Unknown; reg.types.len()];
         for i in 0..reg.types.len() {
-            let fixed = fixed_shape(&reg.types, i, &mut state);
-            reg.types[i].fixed_shape = fixed;
-        }
-        let mut state = vec![Fixed::Unknown; reg.types.len()];
-        for i in 0..reg.types.len() {
-            let fixed = fixed_size(&reg.types, i, &mut state);
-            reg.types[i].fixed_size = fixed;
+            reg.types[i].fixed_shape = fixed(&reg.types, i, any_prim, &mut shape_state);
+            reg.types[i].fixed_size = fixed(&reg.types, i, no_string, &mut size_state);
         }
         reg.compile_plans();
         Ok(reg)
@@ -294,43 +293,30 @@ enum Fixed {
     No,
 }
 
-/// Whether type `i` has no variable dimension anywhere inside; a type that contains itself
-/// (through a variable array, the only way it can) is not fixed.
-fn fixed_shape(types: &[TypeInfo], i: usize, state: &mut [Fixed]) -> bool {
+/// Whether type `i` has no variable dimension anywhere inside and every primitive in it passes
+/// `prim_ok`; a type that contains itself (through a variable array, the only way it can) is
+/// not fixed. Fixed shape: any primitive; fixed size: no strings.
+fn fixed(
+    types: &[TypeInfo],
+    i: usize,
+    prim_ok: fn(Primitive) -> bool,
+    state: &mut [Fixed],
+) -> bool {
     match state[i] {
         Fixed::Yes => return true,
         Fixed::No | Fixed::Visiting => return false,
         Fixed::Unknown => {}
     }
     state[i] = Fixed::Visiting;
-    let fixed = types[i].members.iter().all(|m| {
+    let fixed_here = types[i].members.iter().all(|m| {
         m.dims.iter().all(|d| matches!(d, DimLayout::Fixed(_)))
             && match m.elem {
-                Elem::Prim(_) => true,
-                Elem::Struct(j) => fixed_shape(types, j, state),
+                Elem::Prim(p) => prim_ok(p),
+                Elem::Struct(j) => fixed(types, j, prim_ok, state),
             }
     });
-    state[i] = if fixed { Fixed::Yes } else { Fixed::No };
-    fixed
-}
-
-/// [`fixed_shape`] without strings.
-fn fixed_size(types: &[TypeInfo], i: usize, state: &mut [Fixed]) -> bool {
-    match state[i] {
-        Fixed::Yes => return true,
-        Fixed::No | Fixed::Visiting => return false,
-        Fixed::Unknown => {}
-    }
-    state[i] = Fixed::Visiting;
-    let fixed = types[i].members.iter().all(|m| {
-        m.dims.iter().all(|d| matches!(d, DimLayout::Fixed(_)))
-            && match m.elem {
-                Elem::Prim(p) => p != Primitive::String,
-                Elem::Struct(j) => fixed_size(types, j, state),
-            }
-    });
-    state[i] = if fixed { Fixed::Yes } else { Fixed::No };
-    fixed
+    state[i] = if fixed_here { Fixed::Yes } else { Fixed::No };
+    fixed_here
 }
 
 fn collect_lcm_files(dir: &Path, out: &mut Vec<PathBuf>) -> Result<(), RegistryError> {

@@ -16,11 +16,11 @@ use std::process::ExitCode;
 use std::sync::Arc;
 
 use anyhow::Context;
-use indicatif::{ProgressBar, ProgressStyle};
 use lcm::log::LogEvent;
 
 use super::args::{ExportArgs, Format};
 use super::batch::{self, Batch};
+use super::formats::export::progress;
 use super::input::{channel_filter, log_files, registry, total_bytes};
 use crate::schema::flatten::ShapeMerge;
 use crate::schema::text::{push_int, push_json_str};
@@ -68,7 +68,7 @@ impl Layout {
     /// CSV file names: `CHANNEL.csv`, or `CHANNEL.TYPE.csv` for a channel carrying several
     /// types; a name already taken (channels that sanitize alike) gets `~2`, `~3`, ...
     pub fn csv_names(&self) -> BTreeMap<(String, String), String> {
-        csv_names(self.shapes.keys())
+        file_names(self.shapes.keys(), "csv")
     }
 
     /// Adds one batch's scan of the types with variable arrays.
@@ -86,9 +86,12 @@ impl Layout {
     }
 }
 
-/// [`Layout::csv_names`] of a set of (channel, type name) keys, in their sorted order.
-fn csv_names<'k>(
+/// Output file names of a set of (channel, type name) keys, taken in their sorted order:
+/// `CHANNEL.EXT`, or `CHANNEL.TYPE.EXT` for a channel with several types, a name already taken
+/// getting `~2`, `~3`, ... (every export format names its files so).
+pub(crate) fn file_names<'k>(
     keys: impl Iterator<Item = &'k (String, String)> + Clone,
+    ext: &str,
 ) -> BTreeMap<(String, String), String> {
     let mut types_per_channel: BTreeMap<&str, BTreeSet<&str>> = BTreeMap::new();
     for (ch, ty) in keys.clone() {
@@ -105,7 +108,7 @@ fn csv_names<'k>(
         } else {
             sanitize(ch)
         };
-        out.insert((ch.clone(), ty.clone()), unique(&mut used, &stem, "csv"));
+        out.insert((ch.clone(), ty.clone()), unique(&mut used, &stem, ext));
     }
     out
 }
@@ -118,19 +121,6 @@ fn unique(used: &mut BTreeSet<String>, stem: &str, ext: &str) -> String {
         i += 1;
     }
     name
-}
-
-fn progress(quiet: bool, total: u64) -> ProgressBar {
-    if quiet {
-        return ProgressBar::hidden();
-    }
-    let bar = ProgressBar::new(total);
-    if let Ok(style) =
-        ProgressStyle::with_template("{msg} [{bar:40}] {bytes}/{total_bytes} ({eta} left)")
-    {
-        bar.set_style(style.progress_chars("=> "));
-    }
-    bar
 }
 
 /// Which outputs `--format` asks for: (CSV, JSON lines).
@@ -679,7 +669,7 @@ impl<'p> Outputs<'p> {
     /// Flushes every file and gives the CSV files their names; the CSV files and their rows,
     /// by name.
     fn finish(&mut self) -> anyhow::Result<Vec<(String, u64)>> {
-        let names = csv_names(self.csv.iter().map(|f| &f.key));
+        let names = file_names(self.csv.iter().map(|f| &f.key), "csv");
         let mut done = Vec::new();
         for f in &mut self.csv {
             f.w.flush()

@@ -87,40 +87,6 @@ impl Shapes {
     /// Output names `CHANNEL.EXT`, or `CHANNEL.TYPE.EXT` for a channel with several types, as
     /// the CSV export names its files.
     pub fn names(&self, ext: &str) -> BTreeMap<(String, String), String> {
-        let mut per_channel: BTreeMap<&str, usize> = BTreeMap::new();
-        for (ch, _) in self.by_key.keys() {
-            *per_channel.entry(ch).or_default() += 1;
-        }
-        let mut used = std::collections::BTreeSet::new();
-        let mut out = BTreeMap::new();
-        for (ch, ty) in self.by_key.keys() {
-            let stem = if per_channel[ch.as_str()] > 1 {
-                format!("{}.{}", sanitize(ch), sanitize(ty))
-            } else {
-                sanitize(ch)
-            };
-            let mut name = format!("{stem}.{ext}");
-            let mut i = 2;
-            while !used.insert(name.clone()) {
-                name = format!("{stem}~{i}.{ext}");
-                i += 1;
-            }
-            out.insert((ch.clone(), ty.clone()), name);
-        }
-        out
+        crate::log::export::file_names(self.by_key.keys(), ext)
     }
-}
-
-/// A file-name-safe channel: anything but `[A-Za-z0-9_.-]` becomes `_` (as the CSV export).
-pub fn sanitize(channel: &str) -> String {
-    channel
-        .chars()
-        .map(|c| {
-            if c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.') {
-                c
-            } else {
-                '_'
-            }
-        })
-        .collect()
 }

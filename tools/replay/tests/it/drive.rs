@@ -445,7 +445,11 @@ fn a_sim_scenario_session_verifies_given_its_scenario() {
     let cfg = d.join("hscd.in.toml");
     std::fs::write(
         &cfg,
-        format!("[drivers]\nset = \"sim\"\n[lcm]\nurl = \"{url}\"\n"),
+        // overrun_fault_s = 2 as the other real-time tests: a host stall on a loaded CI
+        // machine must not latch OVERRUN (a timing fact that a replay cannot reproduce).
+        format!(
+            "[drivers]\nset = \"sim\"\n[lcm]\nurl = \"{url}\"\n[watchdog]\noverrun_fault_s = 2.0\n"
+        ),
     )
     .unwrap_or_else(|e| panic!("{e}"));
     let journal = d.join("run.journal.jsonl");

@@ -32,17 +32,21 @@ Exit codes: 0 success (also after SIGINT/SIGTERM), 1 runtime failure, 2 usage er
     about = "Sessions on disk: record, inspect, export and replay LCM logs",
     after_help = AFTER_HELP
 )]
+/// The `hsc-log` command line.
 pub struct LogCli {
+    /// `-v`/`-q`: the log level.
     #[command(flatten)]
     pub verbosity: Verbosity,
     /// For `export --format mcap` and `live`: the drive scenario (hsc-drive TOML), drawn as a
     /// foxglove.SceneUpdate on /hsc/track (road, lanes, both paths, obstacles).
     #[arg(long, global = true, value_name = "FILE")]
     pub scenario: Option<PathBuf>,
+    /// What to do.
     #[command(subcommand)]
     pub command: Command,
 }
 
+/// The subcommands.
 #[derive(Debug, Subcommand)]
 pub enum Command {
     /// Record channels into an official LCM log (with a manifest), until SIGINT/SIGTERM.
@@ -62,8 +66,10 @@ pub enum Command {
     Synth(super::synth::SynthArgs),
 }
 
+/// `hsc-log record`.
 #[derive(Debug, Args)]
 pub struct RecordArgs {
+    /// The LCM URL.
     #[command(flatten)]
     pub bus: BusArgs,
     /// Channels to record, a regex anchored at both ends as LCM anchors it.
@@ -106,6 +112,7 @@ pub struct RecordArgs {
     pub journal: Option<PathBuf>,
 }
 
+/// `--types DIR`: schemas beside the built-in ones.
 #[derive(Debug, Args)]
 pub struct TypesArg {
     /// Extra .lcm schemas (searched recursively) besides the built-in hsc types; a type with
@@ -114,12 +121,14 @@ pub struct TypesArg {
     pub types: Option<PathBuf>,
 }
 
+/// `hsc-log info`.
 #[derive(Debug, Args)]
 pub struct InfoArgs {
     /// Log files, read in the order given as one session (rotated parts: s.lcm.*; manifests
     /// matched by a glob are skipped).
     #[arg(required = true)]
     pub logs: Vec<PathBuf>,
+    /// Extra schemas.
     #[command(flatten)]
     pub types: TypesArg,
     /// Machine-readable output (one JSON object).
@@ -130,9 +139,12 @@ pub struct InfoArgs {
     pub gap_ms: f64,
 }
 
+/// `export --format`: one output kind.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum Format {
+    /// One CSV file per channel and type.
     Csv,
+    /// One JSON-lines file per channel.
     Jsonl,
     /// CSV and JSON lines (the default).
     Both,
@@ -142,6 +154,7 @@ pub enum Format {
     Mcap,
 }
 
+/// `hsc-log export`.
 #[derive(Debug, Args)]
 pub struct ExportArgs {
     /// Log files, read in order as one session.
@@ -150,6 +163,7 @@ pub struct ExportArgs {
     /// Output directory (created).
     #[arg(long, short)]
     pub out: PathBuf,
+    /// Extra schemas.
     #[command(flatten)]
     pub types: TypesArg,
     /// Only channels matching this regex (anchored).
@@ -174,12 +188,16 @@ pub struct ExportArgs {
 /// `export --compression`: of the MCAP chunks.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum Compression {
+    /// Chunks stored as they are.
     None,
+    /// Chunks compressed with zstd.
     Zstd,
 }
 
+/// `hsc-log play`.
 #[derive(Debug, Args)]
 pub struct PlayArgs {
+    /// The LCM URL.
     #[command(flatten)]
     pub bus: BusArgs,
     /// Log files, played in order as one session.

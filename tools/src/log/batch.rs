@@ -21,6 +21,7 @@ pub const BATCH_BYTES: usize = 1 << 20;
 /// One event in a [`Batch`].
 #[derive(Debug, Clone, Copy)]
 pub struct BatchEvent {
+    /// The event's log timestamp (receive time), µs since the Unix epoch.
     pub timestamp_us: i64,
     /// Index into [`Batch::channels`]: channels are numbered in order of first appearance in
     /// the session (kept channels only), the same in every batch.
@@ -32,7 +33,9 @@ pub struct BatchEvent {
 /// Consecutive events of the session, message bytes copied into one buffer.
 #[derive(Debug, Default)]
 pub struct Batch {
+    /// The batch's place in the session: 0, 1, 2, ... (output is written in this order).
     pub seq: u64,
+    /// The events, in log order.
     pub events: Vec<BatchEvent>,
     buf: Vec<u8>,
     /// Channel names by number, at least every channel this batch uses.
@@ -40,10 +43,12 @@ pub struct Batch {
 }
 
 impl Batch {
+    /// The message bytes of event `e` of this batch.
     pub fn data(&self, e: &BatchEvent) -> &[u8] {
         self.buf.get(e.start..e.start + e.len).unwrap_or_default()
     }
 
+    /// The channel name of event `e` of this batch.
     pub fn channel(&self, e: &BatchEvent) -> &str {
         self.channels.get(e.channel as usize).map_or("", |c| c)
     }

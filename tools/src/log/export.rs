@@ -48,12 +48,16 @@ pub fn sanitize(channel: &str) -> String {
 /// shapes of the types with variable arrays and the messages it could not decode).
 #[derive(Debug, Default)]
 pub struct Layout {
+    /// Per (channel, type name): the union shape of its messages.
     pub shapes: BTreeMap<(String, String), Shape>,
+    /// Per (channel, type name): the messages decoded.
     pub rows: BTreeMap<(String, String), u64>,
+    /// Per channel: messages no known type decodes.
     pub undecodable: BTreeMap<String, u64>,
 }
 
 impl Layout {
+    /// Counts one event and merges its decoded value into its type's shape.
     pub fn add(&mut self, ev: &LogEvent, reg: &Registry) {
         match reg.decode(&ev.data) {
             Ok((ty, v)) => {
@@ -136,6 +140,7 @@ pub fn jobs(requested: Option<usize>) -> usize {
         .max(1)
 }
 
+/// `hsc-log export`: CSV, JSON lines, Parquet and/or MCAP from the logs.
 pub fn run(args: &ExportArgs, quiet: bool) -> anyhow::Result<ExitCode> {
     let reg = registry(args.types.types.as_deref())?;
     let filter = channel_filter(args.channel.as_deref())?;

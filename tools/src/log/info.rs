@@ -19,49 +19,73 @@ const MAX_LISTED_GAPS: usize = 100;
 /// raw data would otherwise make every message its own "type").
 const MAX_TYPES_PER_CHANNEL: usize = 16;
 
+/// What `hsc-log info` reports of a session (its `--json` output).
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct Summary {
+    /// Each file read, in order.
     pub files: Vec<FileSummary>,
+    /// Events in all files.
     pub events: u64,
+    /// Data bytes in all files (messages only, no event headers).
     pub bytes: u64,
+    /// Receive time of the first event, µs since the Unix epoch.
     pub first_utime: Option<i64>,
+    /// Receive time of the last event, µs since the Unix epoch.
     pub last_utime: Option<i64>,
+    /// From the first to the last event.
     pub duration_s: f64,
+    /// `--gap-ms`: a longer silence is a gap.
     pub gap_threshold_ms: f64,
     /// Silences of the whole log longer than the threshold (at most 100 listed).
     pub gaps: Vec<Gap>,
+    /// Silences of the whole log longer than the threshold, all of them.
     pub gaps_total: u64,
+    /// Per channel.
     pub channels: BTreeMap<String, ChannelSummary>,
     /// Events whose timestamp is earlier than the one before (clock steps, merged logs).
     pub backwards_timestamps: u64,
 }
 
+/// One file of the session.
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct FileSummary {
+    /// As given.
     pub path: String,
+    /// Events read.
     pub events: u64,
+    /// Times the reader lost the event framing and searched for the next event.
     pub resyncs: u64,
+    /// Bytes passed over while resynchronising.
     pub skipped_bytes: u64,
     /// Offset of a cut-short final event, if any.
     pub truncated_tail: Option<u64>,
 }
 
+/// One silence longer than the threshold.
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct Gap {
+    /// Receive time of the event before the silence, µs since the Unix epoch.
     pub start_utime: i64,
+    /// How long nothing arrived.
     pub length_ms: f64,
 }
 
+/// One channel of the session.
 #[derive(Debug, Clone, Serialize, PartialEq, Default)]
 pub struct ChannelSummary {
+    /// Events.
     pub count: u64,
     /// Data bytes (messages only, no event headers).
     pub bytes: u64,
+    /// Receive time of the first event, µs since the Unix epoch.
     pub first_utime: i64,
+    /// Receive time of the last event, µs since the Unix epoch.
     pub last_utime: i64,
     /// (count - 1) / (last - first); 0 with fewer than two events or no time between them.
     pub rate_hz: f64,
+    /// The longest silence on the channel.
     pub max_gap_ms: f64,
+    /// Silences on the channel longer than the threshold.
     pub gaps: u64,
     /// By fingerprint (`0x…` hex; `"short"` for messages under 8 bytes; `"other"` once 16
     /// distinct fingerprints were seen on the channel).
@@ -71,14 +95,17 @@ pub struct ChannelSummary {
     pub last_type: Option<(Option<u64>, String)>,
 }
 
+/// Messages of one type on a channel.
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct TypeCount {
     /// The type name, `null` when the fingerprint is not in the registry.
     pub name: Option<String>,
+    /// Messages.
     pub count: u64,
 }
 
 impl Summary {
+    /// An empty summary with gaps longer than `gap_threshold_ms`.
     pub fn new(gap_threshold_ms: f64) -> Self {
         Self {
             files: Vec::new(),
@@ -99,6 +126,7 @@ impl Summary {
         (self.gap_threshold_ms * 1000.0) as i64
     }
 
+    /// Counts one event.
     pub fn add(&mut self, ev: &LogEvent, reg: &Registry) {
         self.add_parts(ev.timestamp_us, &ev.channel, &ev.data, reg);
     }
@@ -178,6 +206,7 @@ impl Summary {
         entry.count += 1;
     }
 
+    /// Adds a file's read statistics (after its events).
     pub fn add_file(&mut self, path: &str, stats: &LogReadStats) {
         self.files.push(FileSummary {
             path: path.to_owned(),
@@ -292,6 +321,7 @@ impl Summary {
     }
 }
 
+/// `hsc-log info`: the summary as text or JSON.
 pub fn run(args: &InfoArgs) -> anyhow::Result<ExitCode> {
     let reg = registry(args.types.types.as_deref())?;
     let files: Vec<PathBuf> = log_files(&args.logs);

@@ -17,6 +17,7 @@ pub const MANIFEST_FORMAT: &str = "hsc-log-manifest/1";
 /// The manifest of one log part.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Manifest {
+    /// [`MANIFEST_FORMAT`].
     pub format: String,
     /// The log file's name (no directory: the manifest sits beside it).
     pub log_file: String,
@@ -24,66 +25,95 @@ pub struct Manifest {
     pub part: u32,
     /// The next part's file name once this one was closed by rotation.
     pub next_part: Option<String>,
+    /// Who wrote the log.
     pub software: Software,
     /// From the latest `HSC_STATUS` seen before the manifest was written; `null` if none.
     pub daemon: Option<DaemonInfo>,
+    /// `--participant`, if given.
     pub participant: Option<String>,
+    /// `--condition`, if given.
     pub condition: Option<String>,
+    /// `--trial`, if given.
     pub trial: Option<String>,
+    /// The LCM URL recorded from.
     pub lcm_url: String,
+    /// `--channel`: the channels recorded.
     pub channel_regex: String,
+    /// The rotation limits.
     pub rotation: RotationInfo,
     /// Wall time the part was opened / closed, µs since the Unix epoch; `end_utime` is `null`
     /// while the part is being written.
     pub start_utime: i64,
+    /// Wall time the part was closed, µs since the Unix epoch; `null` while open.
     pub end_utime: Option<i64>,
     /// `"signal"`, `"duration"`, `"rotated"` or `"error: ..."` once closed.
     pub end_reason: Option<String>,
     /// Receive times of the first and last event in the part.
     pub first_event_utime: Option<i64>,
+    /// Receive time of the last event in the part.
     pub last_event_utime: Option<i64>,
+    /// Events in the part.
     pub events: u64,
     /// Bytes of the file: 28 + channel + data per event.
     pub bytes: u64,
+    /// Per channel: events and data bytes.
     pub channels: BTreeMap<String, ChannelCount>,
     /// Messages the subscription lost since recording started (must stay 0).
     pub dropped: u64,
 }
 
+/// The recording software.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Software {
+    /// hsc-log's version.
     pub hsc_log: String,
 }
 
+/// The daemon, from its `HSC_STATUS`.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct DaemonInfo {
+    /// hscd's version.
     pub version: String,
+    /// The hash of hscd's configuration.
     pub config_hash: String,
+    /// The driver hscd runs.
     pub driver: String,
     /// `status_t.utime` of the status it came from.
     pub status_utime: i64,
 }
 
+/// The rotation limits as given (`null`: none).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RotationInfo {
+    /// `--max-size-mb` in bytes.
     pub max_size_bytes: Option<u64>,
+    /// `--max-duration-s`.
     pub max_duration_s: Option<f64>,
 }
 
+/// Events on one channel.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct ChannelCount {
+    /// Events.
     pub count: u64,
+    /// Data bytes (messages only, no event headers).
     pub bytes: u64,
 }
 
 /// Everything that stays the same across the parts of one recording.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SessionInfo {
+    /// `--participant`, if given.
     pub participant: Option<String>,
+    /// `--condition`, if given.
     pub condition: Option<String>,
+    /// `--trial`, if given.
     pub trial: Option<String>,
+    /// The LCM URL recorded from.
     pub lcm_url: String,
+    /// `--channel`: the channels recorded.
     pub channel_regex: String,
+    /// The rotation limits.
     pub rotation: RotationInfo,
 }
 

@@ -25,6 +25,7 @@ pub struct Pacer {
 }
 
 impl Pacer {
+    /// A pacer at `speed` times the recorded rate (0: as fast as possible).
     pub fn new(speed: f64) -> Self {
         Self {
             speed,
@@ -50,6 +51,7 @@ impl Pacer {
 pub struct Remap(HashMap<String, String>);
 
 impl Remap {
+    /// Parses `FROM=TO` specs; an empty name or a FROM given twice is invalid input.
     pub fn parse(specs: &[String]) -> Result<Self, InvalidInput> {
         let mut map = HashMap::new();
         for s in specs {
@@ -69,11 +71,13 @@ impl Remap {
         Ok(Self(map))
     }
 
+    /// The channel's new name, or the channel itself.
     pub fn apply<'a>(&'a self, channel: &'a str) -> &'a str {
         self.0.get(channel).map_or(channel, String::as_str)
     }
 }
 
+/// `hsc-log play`: publishes the logs' events with their timing scaled, until done or a signal.
 pub fn run(args: &PlayArgs, quiet: bool) -> anyhow::Result<ExitCode> {
     if !(args.speed.is_finite() && args.speed >= 0.0) {
         return Err(InvalidInput(format!("--speed must be >= 0, not {}", args.speed)).into());

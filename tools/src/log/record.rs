@@ -30,6 +30,7 @@ const POLL: Duration = Duration::from_millis(20);
 /// The trial recorder's name for [`lcm::utime_now`].
 pub use lcm::utime_now as now_us;
 
+/// `hsc-log record`: records the bus into log parts with manifests until a signal or `--duration`.
 pub fn run(args: &RecordArgs, quiet: bool) -> anyhow::Result<ExitCode> {
     for (flag, v) in [
         ("--max-size-mb", args.max_size_mb),

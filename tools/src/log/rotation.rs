@@ -10,11 +10,14 @@ use std::path::{Path, PathBuf};
 /// The rotation limits (either, both or none).
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct Rotation {
+    /// Start a new part before it would exceed this many bytes.
     pub max_bytes: Option<u64>,
+    /// Start a new part at the first event this long after the part opened.
     pub max_duration_us: Option<i64>,
 }
 
 impl Rotation {
+    /// The limits from `--max-size-mb` (MiB) and `--max-duration-s` (at least 1 byte / 1 µs).
     pub fn from_args(max_size_mb: Option<f64>, max_duration_s: Option<f64>) -> Self {
         Self {
             max_bytes: max_size_mb.map(|mb| (mb * 1024.0 * 1024.0).max(1.0) as u64),
@@ -22,6 +25,7 @@ impl Rotation {
         }
     }
 
+    /// Whether any limit is set (the parts are then `PATH.00`, `PATH.01`, ...).
     pub fn enabled(&self) -> bool {
         self.max_bytes.is_some() || self.max_duration_us.is_some()
     }
@@ -57,7 +61,9 @@ impl Rotation {
 /// What the rotation decision needs to know about the open part.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct PartState {
+    /// Events in the part.
     pub events: u64,
+    /// Bytes written to the part.
     pub bytes: u64,
     /// Wall time the part was opened, µs since the epoch.
     pub opened_us: i64,

@@ -173,10 +173,12 @@ impl Sink {
         Ok(self.files)
     }
 
+    /// Events written so far, all parts.
     pub fn events(&self) -> u64 {
         self.events
     }
 
+    /// The part files opened so far, in order.
     pub fn files(&self) -> &[PathBuf] {
         &self.files
     }

@@ -17,6 +17,7 @@ use lcm_gen::ir::Primitive;
 use crate::schema::Registry;
 use crate::schema::registry::{DimLayout, Elem};
 
+/// `hsc-log synth` (hidden): a synthetic session for the benchmarks.
 #[derive(Debug, Args)]
 pub struct SynthArgs {
     /// Log file to write (overwritten).
@@ -49,9 +50,11 @@ const START_US: i64 = 1_767_225_600_000_000;
 pub struct Rng(u64);
 
 impl Rng {
+    /// A generator seeded with `seed`.
     pub fn new(seed: u64) -> Self {
         Self(seed)
     }
+    /// The next 64 random bits.
     pub fn next_u64(&mut self) -> u64 {
         self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
         let mut z = self.0;
@@ -68,8 +71,11 @@ impl Rng {
 /// Per-message context for the generic filler.
 #[derive(Debug)]
 pub struct Fill<'a> {
+    /// The random source.
     pub rng: &'a mut Rng,
+    /// The message's time, µs since the Unix epoch.
     pub utime: i64,
+    /// A per-message counter (sequence numbers).
     pub counter: i64,
     /// Length chosen for variable dimensions.
     pub var_len: i64,
@@ -227,6 +233,7 @@ pub fn write_session(
     Ok((w.events_written(), w.bytes_written()))
 }
 
+/// `hsc-log synth`: writes the synthetic session.
 pub fn run(args: &SynthArgs) -> anyhow::Result<ExitCode> {
     let reg = Registry::hsc()?;
     let size = (args.size_mb * 1024.0 * 1024.0) as u64;

@@ -15,22 +15,38 @@ use super::walk::{Scalar, Visitor, Walker, fingerprint_of};
 /// Why a message could not be decoded.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum DecodeError {
+    /// The message is shorter than the 8-byte fingerprint.
     #[error("message of {len} bytes is shorter than a fingerprint")]
-    NoFingerprint { len: usize },
+    NoFingerprint {
+        /// The message's length in bytes.
+        len: usize,
+    },
+    /// No type in the registry has the message's fingerprint.
     #[error("unknown fingerprint {fingerprint:#018x}")]
-    UnknownFingerprint { fingerprint: u64 },
+    UnknownFingerprint {
+        /// The message's first 8 bytes, big-endian.
+        fingerprint: u64,
+    },
+    /// No type of that name in the registry.
     #[error("unknown type '{0}'")]
     UnknownType(String),
+    /// The body does not decode as the type.
     #[error("{type_name}: {source}")]
     Body {
+        /// The type it was decoded as.
         type_name: Arc<str>,
+        /// What went wrong.
         #[source]
         source: lcm::DecodeError,
     },
+    /// More values than the message's size allows (a hostile or corrupt length).
     #[error("{type_name}: more than {limit} values in a message of {len} bytes")]
     TooManyValues {
+        /// The type it was decoded as.
         type_name: Arc<str>,
+        /// The most values allowed for the message.
         limit: usize,
+        /// The message's length in bytes.
         len: usize,
     },
 }

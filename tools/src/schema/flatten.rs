@@ -16,8 +16,11 @@ pub enum Shape {
     /// Nothing seen yet (or an array never seen with an element): no columns.
     #[default]
     Empty,
+    /// One primitive: one column.
     Scalar,
+    /// A struct's members in schema order.
     Struct(Vec<(Arc<str>, Shape)>),
+    /// An array: its elements' columns one after the other.
     Array {
         /// Longest length seen.
         len: usize,

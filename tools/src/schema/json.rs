@@ -7,6 +7,7 @@ use serde_json::{Map, Number, Value as Json};
 use super::value::Value;
 
 impl Value {
+    /// The value as JSON, as the JSON-lines export writes it.
     pub fn to_json(&self) -> Json {
         match self {
             Value::I8(v) => Json::from(*v),

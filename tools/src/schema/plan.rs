@@ -75,14 +75,23 @@ use super::walk::{Scalar, Validate, Visitor, Walker};
 /// A primitive's kind, as the schema declares it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum ScalarKind {
+    /// `int8_t`.
     I8,
+    /// `int16_t`.
     I16,
+    /// `int32_t`.
     I32,
+    /// `int64_t`.
     I64,
+    /// `byte`.
     Byte,
+    /// `boolean`.
     Bool,
+    /// `float`.
     F32,
+    /// `double`.
     F64,
+    /// `string`.
     Str,
 }
 
@@ -120,6 +129,7 @@ impl ScalarKind {
 /// One array dimension on a leaf's path.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum Dim {
+    /// The same length in every message.
     Fixed(usize),
     /// Sized per message by the named integer member of the struct that holds the array.
     Var(Arc<str>),
@@ -130,6 +140,7 @@ pub enum Dim {
 pub struct Leaf {
     /// Member names from the top, joined by `.` (`tick`, `origin.x`, `pts.label`).
     pub name: String,
+    /// The primitive's kind.
     pub kind: ScalarKind,
     /// Every array dimension from the top down to the leaf, outermost first (`pts[n].m[2]`
     /// gives `[Var("n"), Fixed(2)]`); empty for a plain scalar.
@@ -148,6 +159,7 @@ impl Leaf {
 pub struct Column {
     /// The CSV header cell: `tick`, `preview_angle_rad[0]`, `m[1][2]`, `origin.x`.
     pub name: String,
+    /// The primitive's kind.
     pub kind: ScalarKind,
     /// Index into [`TypeLayout::leaves`].
     pub leaf: usize,
@@ -158,7 +170,9 @@ pub struct Column {
 pub struct TypeLayout {
     /// `package.name`.
     pub name: Arc<str>,
+    /// The type's LCM fingerprint.
     pub fingerprint: u64,
+    /// Every primitive member, depth first in schema order.
     pub leaves: Vec<Leaf>,
     /// `Some` when the type has no variable dimension anywhere inside: then every message
     /// visits exactly these columns in this order.
@@ -181,6 +195,7 @@ pub struct Slot {
 
 /// Receives a message's scalars in column order ([`Decoder::visit`]).
 pub trait ScalarVisitor<'a> {
+    /// One scalar of the message, at `at`.
     fn scalar(&mut self, at: Slot, value: Scalar<'a>);
 }
 
@@ -842,6 +857,7 @@ pub struct Decoder<'r> {
 }
 
 impl<'r> Decoder<'r> {
+    /// A decoder over `reg`'s compiled plans; reuse it across messages (it keeps its buffers).
     pub fn new(reg: &'r Registry) -> Self {
         Self {
             reg,
@@ -851,6 +867,7 @@ impl<'r> Decoder<'r> {
         }
     }
 
+    /// The registry it decodes with.
     pub fn registry(&self) -> &'r Registry {
         self.reg
     }

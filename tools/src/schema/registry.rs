@@ -16,12 +16,16 @@ use super::text::push_json_str;
 /// Why a registry could not be built.
 #[derive(Debug, thiserror::Error)]
 pub enum RegistryError {
+    /// A schema file or folder could not be read.
     #[error("{}: {source}", path.display())]
     Io {
+        /// The file or folder.
         path: PathBuf,
+        /// Why.
         #[source]
         source: std::io::Error,
     },
+    /// A schema does not parse or its types do not resolve.
     #[error(transparent)]
     Schema(#[from] SchemaError),
 }
@@ -261,12 +265,14 @@ impl Registry {
         self.types.iter()
     }
 
+    /// The type with this LCM fingerprint.
     pub fn by_fingerprint(&self, fingerprint: u64) -> Option<&TypeInfo> {
         self.by_fingerprint
             .get(&fingerprint)
             .map(|&i| &self.types[i])
     }
 
+    /// The type called `package.name`.
     pub fn by_name(&self, full_name: &str) -> Option<&TypeInfo> {
         self.by_name.get(full_name).map(|&i| &self.types[i])
     }

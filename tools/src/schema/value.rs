@@ -7,24 +7,36 @@ use std::sync::Arc;
 /// One decoded value.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Value {
+    /// `int8_t`.
     I8(i8),
+    /// `int16_t`.
     I16(i16),
+    /// `int32_t`.
     I32(i32),
+    /// `int64_t`.
     I64(i64),
+    /// `byte`.
     Byte(u8),
+    /// `boolean`.
     Bool(bool),
+    /// `float`.
     F32(f32),
+    /// `double`.
     F64(f64),
+    /// `string` (invalid UTF-8 replaced by U+FFFD).
     Str(String),
     /// One dimension of an array; a `m[2][3]` member is an array of arrays, row-major.
     Array(Vec<Value>),
+    /// A nested struct.
     Struct(Box<StructValue>),
 }
 
 /// A decoded struct: its full type name and its members in schema order.
 #[derive(Debug, Clone, PartialEq)]
 pub struct StructValue {
+    /// `package.name`.
     pub type_name: Arc<str>,
+    /// Member names and values, in schema order.
     pub fields: Vec<(Arc<str>, Value)>,
 }
 

@@ -28,14 +28,23 @@ const VALUES_BASE: usize = 4096;
 /// official Python decoder does).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Scalar<'a> {
+    /// `int8_t`.
     I8(i8),
+    /// `int16_t`.
     I16(i16),
+    /// `int32_t`.
     I32(i32),
+    /// `int64_t`.
     I64(i64),
+    /// `byte`.
     Byte(u8),
+    /// `boolean`.
     Bool(bool),
+    /// `float`.
     F32(f32),
+    /// `double`.
     F64(f64),
+    /// `string`: its bytes without the NUL.
     Str(&'a [u8]),
 }
 
@@ -57,12 +66,17 @@ impl Scalar<'_> {
 /// `member` followed by its value (a scalar, or `begin_array` .. `end_array` around the
 /// elements, or a nested struct), then `end_struct`. After an error the calls simply stop.
 pub trait Visitor<'a> {
+    /// A struct (the message, or a member) begins.
     fn begin_struct(&mut self, _ty: &TypeInfo) {}
     /// Member `index` of the innermost struct (named `ty.member_name(index)`) comes next.
     fn member(&mut self, _ty: &TypeInfo, _index: usize) {}
+    /// The innermost struct ends.
     fn end_struct(&mut self) {}
+    /// An array of `len` elements begins.
     fn begin_array(&mut self, _len: usize) {}
+    /// The innermost array ends.
     fn end_array(&mut self) {}
+    /// One primitive value.
     fn scalar(&mut self, s: Scalar<'a>);
 }
 
@@ -122,6 +136,7 @@ impl Registry {
 }
 
 impl Walker {
+    /// A walker with empty buffers (it keeps them across messages).
     pub fn new() -> Self {
         Self::default()
     }

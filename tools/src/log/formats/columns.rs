@@ -17,6 +17,7 @@ use crate::schema::{Registry, Shape, Value};
 pub struct Column {
     /// The CSV header of the column (`m[1][2]`, `origin.x`).
     pub name: String,
+    /// The LCM primitive of the column's values.
     pub prim: Primitive,
     /// The comment of the innermost member the column belongs to.
     pub doc: Option<String>,

@@ -20,8 +20,11 @@ use crate::schema::Value;
 
 /// The LCM type whose messages get the views.
 pub const VEHICLE_TYPE: &str = "hsc.vehicle_state_t";
+/// Topic of the vehicle's foxglove.PoseInFrame.
 pub const POSE_TOPIC: &str = "/hsc/vehicle/pose";
+/// Topic of the vehicle's foxglove.FrameTransform.
 pub const TF_TOPIC: &str = "/tf";
+/// Topic of the vehicle box's foxglove.SceneUpdate.
 pub const SCENE_TOPIC: &str = "/hsc/vehicle/scene";
 /// The vehicle box drawn in the scene (a passenger car), m.
 const CAR_LENGTH_M: f64 = 4.5;
@@ -144,6 +147,7 @@ pub struct WorldViews {
 }
 
 impl WorldViews {
+    /// No views written yet.
     pub fn new() -> Self {
         Self {
             channels: BTreeMap::new(),
@@ -151,6 +155,7 @@ impl WorldViews {
         }
     }
 
+    /// Writes the views one decoded message makes (a value that makes none is passed over).
     pub fn on_message<W: Write + Seek>(
         &mut self,
         w: &mut Writer<W>,

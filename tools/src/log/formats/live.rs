@@ -40,8 +40,10 @@ pub const SUBPROTOCOL: &str = "foxglove.websocket.v1";
 /// Messages queued per client before it loses some.
 const CLIENT_QUEUE: usize = 4096;
 
+/// `hsc-log live`.
 #[derive(Debug, Args)]
 pub struct LiveArgs {
+    /// The LCM URL.
     #[command(flatten)]
     pub bus: BusArgs,
     /// Address to serve on (Foxglove's default port; loopback unless you choose otherwise).
@@ -50,6 +52,7 @@ pub struct LiveArgs {
     /// Channels to relay, a regex anchored at both ends.
     #[arg(short, long, default_value = ".*")]
     pub channel: String,
+    /// Extra schemas.
     #[command(flatten)]
     pub types: TypesArg,
     /// Stop by itself after this many seconds.
@@ -118,6 +121,7 @@ impl Hub {
     }
 }
 
+/// `hsc-log live`: relays the bus to Foxglove WebSocket clients until a signal or `--duration`.
 pub fn run(
     args: &LiveArgs,
     scenario: Option<&std::path::Path>,

@@ -31,7 +31,9 @@ use crate::schema::{Decoder, Registry};
 /// One MCAP file to write and the logs (parts of one session) it comes from.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Job {
+    /// The MCAP file.
     pub out: PathBuf,
+    /// The log parts, in session order.
     pub logs: Vec<PathBuf>,
 }
 
@@ -112,6 +114,7 @@ fn collect_logs(dir: &Path, out: &mut BTreeMap<PathBuf, Vec<PathBuf>>) -> anyhow
     Ok(())
 }
 
+/// `export --format mcap`: one MCAP per job (a file, or one per trial of a folder).
 pub fn export(args: &ExportArgs, scenario: Option<&Path>, quiet: bool) -> anyhow::Result<()> {
     let reg = registry(args.types.types.as_deref())?;
     let docs = Docs::load(args.types.types.as_deref());
@@ -192,8 +195,11 @@ fn compression(c: Compression) -> anyhow::Result<Option<::mcap::Compression>> {
 /// What one MCAP got.
 #[derive(Debug, Default)]
 pub struct Counts {
+    /// Messages written.
     pub messages: u64,
+    /// MCAP channels written.
     pub channels: usize,
+    /// Per LCM channel: messages no known type decodes (not written).
     pub undecodable: BTreeMap<String, u64>,
 }
 

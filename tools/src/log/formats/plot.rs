@@ -31,6 +31,7 @@ use hsc_figures::render::write_png_and_svg;
 /// and plotters' thick-line joins of near-vertical zig-zags overshoot the chart).
 pub const MAX_POINTS: usize = 800;
 
+/// `hsc-log plot`.
 #[derive(Debug, Args)]
 pub struct PlotArgs {
     /// Log files, read in order as one session.
@@ -55,6 +56,7 @@ pub struct PlotArgs {
     /// Output file, .png or .svg.
     #[arg(short, long)]
     pub output: PathBuf,
+    /// Extra schemas.
     #[command(flatten)]
     pub types: TypesArg,
 }
@@ -62,12 +64,16 @@ pub struct PlotArgs {
 /// One requested field: the channel and a regex over its column names.
 #[derive(Debug, Clone)]
 pub struct FieldSpec {
+    /// The channel, matched exactly.
     pub channel: String,
+    /// The COLUMN part as an anchored regex (`*` → `.*`).
     pub column: Regex,
+    /// The spec as given, for messages.
     pub text: String,
 }
 
 impl FieldSpec {
+    /// Parses `CHANNEL.COLUMN`; anything else is invalid input.
     pub fn parse(s: &str) -> Result<FieldSpec, InvalidInput> {
         let Some((channel, column)) = s.split_once('.') else {
             return Err(InvalidInput(format!(
@@ -105,6 +111,7 @@ struct Target {
     points: Vec<(f64, f64)>,
 }
 
+/// `hsc-log plot`: the requested fields over time to a PNG or SVG.
 pub fn run(args: &PlotArgs) -> anyhow::Result<ExitCode> {
     let ext = args
         .output

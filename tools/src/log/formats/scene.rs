@@ -12,6 +12,7 @@ use serde_json::{Value as Json, json};
 
 use crate::cli::InvalidInput;
 
+/// Topic of the track's foxglove.SceneUpdate.
 pub const TRACK_TOPIC: &str = "/hsc/track";
 /// Sampling of the lines along the track, m.
 const STEP_M: f64 = 1.0;

@@ -44,12 +44,14 @@ pub fn for_each(
 /// What the first pass learns per (channel, type name): the shape and the number of messages.
 #[derive(Debug, Default)]
 pub struct Shapes {
+    /// Per (channel, type name): the union shape and the message count.
     pub by_key: BTreeMap<(String, String), (Shape, u64)>,
     /// Messages no known type decodes, per channel.
     pub undecodable: BTreeMap<String, u64>,
 }
 
 impl Shapes {
+    /// Counts one message and merges its shape (a one-off decoder; [`Shapes::add_with`] reuses one).
     pub fn add(&mut self, reg: &Registry, channel: &str, data: &[u8]) {
         self.add_with(&mut Decoder::new(reg), channel, data);
     }

@@ -5,9 +5,8 @@
 
 use std::path::Path;
 
-use anyhow::Context;
-use hsc_drive::Scenario;
 use hsc_drive::events::{Rect, SeenBy};
+use hsc_drive::{LoadError, Scenario};
 use serde_json::{Value as Json, json};
 
 use crate::cli::InvalidInput;
@@ -21,13 +20,10 @@ const OBSTACLE_HEIGHT_M: f64 = 1.2;
 
 /// Reads and validates a scenario (track files it names are read beside it).
 pub fn load(path: &Path) -> anyhow::Result<Scenario> {
-    let text = std::fs::read_to_string(path)
-        .with_context(|| format!("reading scenario {}", path.display()))?;
-    let dir = path.parent().unwrap_or(Path::new(".")).to_path_buf();
-    Scenario::from_toml(&text, &path.display().to_string(), |f| {
-        std::fs::read_to_string(dir.join(f))
+    Scenario::from_path(path).map_err(|e| match e {
+        LoadError::Invalid(e) => InvalidInput(e.to_string()).into(),
+        read => anyhow::Error::new(read),
     })
-    .map_err(|e| InvalidInput(e.to_string()).into())
 }
 
 fn rgba(r: f64, g: f64, b: f64, a: f64) -> Json {

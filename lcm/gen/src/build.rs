@@ -1,6 +1,6 @@
 //! The file-level helper for build scripts, in the style of `prost-build`.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use crate::error::Error;
 use crate::ir::Schema;
@@ -42,6 +42,90 @@ pub fn compile(schemas: &[impl AsRef<Path>], out_file: &Path) -> Result<(), Erro
             path: out_file.to_owned(),
             source,
         })?;
+    }
+    Ok(())
+}
+
+/// Where a crate's schemas are, relative to its package directory (see
+/// [`generate_into_out_dir`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SchemaDir<'a> {
+    /// Every `*.lcm` below the folder, one folder per package as in the official tree; the
+    /// folder must exist.
+    Tree(&'a str),
+    /// The `*.lcm` files directly in the folder; a missing folder means no schemas.
+    Flat(&'a str),
+}
+
+/// For a build script: [`compile`]s the crate's schemas into `$OUT_DIR/<out_name>`. The schema
+/// paths are given relative to the package directory (build scripts run there), which keeps
+/// machine paths out of the generated doc comments and the error messages; they are sorted, so
+/// the generated text does not depend on directory order. Besides each schema, the script
+/// itself and every folder searched are watched, so an added or removed schema reruns it.
+pub fn generate_into_out_dir(dir: SchemaDir<'_>, out_name: &str) -> Result<(), Error> {
+    let manifest = PathBuf::from(std::env::var_os("CARGO_MANIFEST_DIR").unwrap_or_default());
+    let out_dir = PathBuf::from(std::env::var_os("OUT_DIR").unwrap_or_default());
+    println!("cargo:rerun-if-changed=build.rs");
+    let mut schemas = Vec::new();
+    match dir {
+        SchemaDir::Tree(rel) => collect_tree(&manifest.join(rel), &mut schemas)?,
+        SchemaDir::Flat(rel) => collect_flat(&manifest.join(rel), &mut schemas)?,
+    }
+    schemas.sort();
+    let schemas: Vec<PathBuf> = schemas
+        .into_iter()
+        .map(|p| {
+            p.strip_prefix(&manifest)
+                .map(Path::to_path_buf)
+                .unwrap_or(p)
+        })
+        .collect();
+    compile(&schemas, &out_dir.join(out_name))
+}
+
+/// A build script's whole `main`: [`generate_into_out_dir`], and on error the message on
+/// stderr (Cargo shows it; a schema error reads `file:line:col: message`) and exit status 1.
+pub fn build_script_main(dir: SchemaDir<'_>, out_name: &str) {
+    if let Err(e) = generate_into_out_dir(dir, out_name) {
+        eprintln!("error: {e}");
+        std::process::exit(1);
+    }
+}
+
+fn dir_error(dir: &Path) -> impl Fn(std::io::Error) -> Error + '_ {
+    move |source| Error::Io {
+        path: dir.to_owned(),
+        source,
+    }
+}
+
+/// Every `*.lcm` below `dir`, each folder watched.
+fn collect_tree(dir: &Path, out: &mut Vec<PathBuf>) -> Result<(), Error> {
+    println!("cargo:rerun-if-changed={}", dir.display());
+    for entry in std::fs::read_dir(dir).map_err(dir_error(dir))? {
+        let path = entry.map_err(dir_error(dir))?.path();
+        if path.is_dir() {
+            collect_tree(&path, out)?;
+        } else if path.extension().is_some_and(|e| e == "lcm") {
+            out.push(path);
+        }
+    }
+    Ok(())
+}
+
+/// `dir/*.lcm` (files only), the folder watched; nothing when it does not exist.
+fn collect_flat(dir: &Path, out: &mut Vec<PathBuf>) -> Result<(), Error> {
+    println!("cargo:rerun-if-changed={}", dir.display());
+    let entries = match std::fs::read_dir(dir) {
+        Ok(entries) => entries,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
+        Err(source) => return Err(dir_error(dir)(source)),
+    };
+    for entry in entries {
+        let path = entry.map_err(dir_error(dir))?.path();
+        if path.extension().is_some_and(|e| e == "lcm") && path.is_file() {
+            out.push(path);
+        }
     }
     Ok(())
 }

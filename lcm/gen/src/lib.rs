@@ -9,9 +9,11 @@
 //!   by-value self-containment, minimum sizes, fingerprints.
 //! - [`hash`]: official base hash and recursive fingerprint (spec 4.1, 4.2).
 //! - [`emit`]: the Rust emitter (one `include!`-able source string for a whole set).
-//! - [`compile`](compile()): the only I/O: read schemas, generate, write if changed (build.rs).
+//! - [`compile`](compile()): the only I/O: read schemas, generate, write if changed (build.rs);
+//!   [`generate_into_out_dir`] / [`build_script_main`]: a crate's schema folder into `$OUT_DIR`.
 //!
-//! Parser, hasher and emitter are pure functions of strings; only `compile` touches files.
+//! Parser, hasher and emitter are pure functions of strings; only `compile` (and the two
+//! build-script helpers around it) touch files.
 //!
 //! In a build script (`lcm-gen` as a build-dependency):
 //!
@@ -36,7 +38,7 @@ pub mod resolve;
 
 mod build;
 
-pub use build::{compile, load};
+pub use build::{SchemaDir, build_script_main, compile, generate_into_out_dir, load};
 pub use emit::generate_rust;
 pub use error::{Error, SchemaError};
 pub use hash::base_hash;

@@ -68,7 +68,7 @@ pub fn generate_into_out_dir(dir: SchemaDir<'_>, out_name: &str) -> Result<(), E
     println!("cargo:rerun-if-changed=build.rs");
     let mut schemas = Vec::new();
     match dir {
-        SchemaDir::Tree(rel) => collect_tree(&manifest.join(rel), &mut schemas)?,
+        SchemaDir::Tree(rel) => collect_tree(&manifest.join(rel), true, &mut schemas)?,
         SchemaDir::Flat(rel) => collect_flat(&manifest.join(rel), &mut schemas)?,
     }
     schemas.sort();
@@ -99,13 +99,24 @@ fn dir_error(dir: &Path) -> impl Fn(std::io::Error) -> Error + '_ {
     }
 }
 
-/// Every `*.lcm` below `dir`, each folder watched.
-fn collect_tree(dir: &Path, out: &mut Vec<PathBuf>) -> Result<(), Error> {
-    println!("cargo:rerun-if-changed={}", dir.display());
+/// Every `*.lcm` below `dir` (recursively, one folder per package as in the official tree),
+/// sorted; `dir` must exist. For tools reading user schemas as well as build scripts.
+pub fn schemas_below(dir: &Path) -> Result<Vec<PathBuf>, Error> {
+    let mut out = Vec::new();
+    collect_tree(dir, false, &mut out)?;
+    out.sort();
+    Ok(out)
+}
+
+/// Every `*.lcm` below `dir`; with `watch`, each folder gets a `cargo:rerun-if-changed` line.
+fn collect_tree(dir: &Path, watch: bool, out: &mut Vec<PathBuf>) -> Result<(), Error> {
+    if watch {
+        println!("cargo:rerun-if-changed={}", dir.display());
+    }
     for entry in std::fs::read_dir(dir).map_err(dir_error(dir))? {
         let path = entry.map_err(dir_error(dir))?.path();
         if path.is_dir() {
-            collect_tree(&path, out)?;
+            collect_tree(&path, watch, out)?;
         } else if path.extension().is_some_and(|e| e == "lcm") {
             out.push(path);
         }
@@ -128,4 +139,40 @@ fn collect_flat(dir: &Path, out: &mut Vec<PathBuf>) -> Result<(), Error> {
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn schemas_below_finds_every_schema_in_subfolders_sorted() {
+        let fixtures = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures");
+        let found = schemas_below(&fixtures).map_err(|e| e.to_string());
+        let names: Vec<String> = found
+            .iter()
+            .flatten()
+            .filter_map(|p| p.strip_prefix(&fixtures).ok())
+            .map(|p| p.display().to_string())
+            .collect();
+        assert_eq!(
+            names,
+            [
+                "edge/big_t.lcm",
+                "edge/combos_t.lcm",
+                "edge/deep_leaf_t.lcm",
+                "edge/empty_t.lcm",
+                "edge/weird_names.lcm"
+            ]
+        );
+    }
+
+    #[test]
+    fn schemas_below_a_missing_folder_is_an_io_error_naming_it() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/no-such-folder");
+        match schemas_below(&dir) {
+            Err(Error::Io { path, .. }) => assert_eq!(path, dir),
+            other => panic!("expected an I/O error, got {other:?}"),
+        }
+    }
 }

@@ -30,13 +30,14 @@ impl SchemaError {
     }
 }
 
-/// Why [`crate::compile`] failed.
+/// Why a file-level helper ([`crate::compile`], [`crate::load`], [`crate::schemas_below`])
+/// failed; hsc-tools' schema registry fails the same two ways.
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
     /// Reading a schema or writing the generated file failed.
     #[error("{}: {source}", path.display())]
     Io {
-        /// The file being read or written.
+        /// The file or folder being read, or the file being written.
         path: PathBuf,
         /// The OS error.
         #[source]

@@ -38,7 +38,9 @@ pub mod resolve;
 
 mod build;
 
-pub use build::{SchemaDir, build_script_main, compile, generate_into_out_dir, load};
+pub use build::{
+    SchemaDir, build_script_main, compile, generate_into_out_dir, load, schemas_below,
+};
 pub use emit::generate_rust;
 pub use error::{Error, SchemaError};
 pub use hash::base_hash;

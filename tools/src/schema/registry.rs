@@ -3,7 +3,7 @@
 //! first 8 bytes hold).
 
 use std::collections::HashMap;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::sync::Arc;
 
 use lcm_gen::SchemaError;
@@ -13,22 +13,9 @@ use super::embedded::HSC_SCHEMAS;
 use super::plan::Compiled;
 use super::text::push_json_str;
 
-/// Why a registry could not be built.
-#[derive(Debug, thiserror::Error)]
-pub enum RegistryError {
-    /// A schema file or folder could not be read.
-    #[error("{}: {source}", path.display())]
-    Io {
-        /// The file or folder.
-        path: PathBuf,
-        /// Why.
-        #[source]
-        source: std::io::Error,
-    },
-    /// A schema does not parse or its types do not resolve.
-    #[error(transparent)]
-    Schema(#[from] SchemaError),
-}
+/// Why a registry could not be built: a schema file or folder could not be read
+/// ([`lcm_gen::Error::Io`]), or a schema is wrong ([`lcm_gen::Error::Schema`]).
+pub type RegistryError = lcm_gen::Error;
 
 /// An element type after resolution: a primitive, or a struct by registry index.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -117,9 +104,7 @@ impl Registry {
     /// with the same full name as an embedded one replaces it (the user may hold a newer
     /// revision).
     pub fn hsc_with_dir(dir: &Path) -> Result<Self, RegistryError> {
-        let mut files = Vec::new();
-        collect_lcm_files(dir, &mut files)?;
-        files.sort();
+        let files = lcm_gen::schemas_below(dir)?;
         let mut user = Vec::with_capacity(files.len());
         for path in &files {
             let text = std::fs::read_to_string(path).map_err(|source| RegistryError::Io {
@@ -323,20 +308,4 @@ fn fixed(
     });
     state[i] = if fixed_here { Fixed::Yes } else { Fixed::No };
     fixed_here
-}
-
-fn collect_lcm_files(dir: &Path, out: &mut Vec<PathBuf>) -> Result<(), RegistryError> {
-    let io = |source| RegistryError::Io {
-        path: dir.to_owned(),
-        source,
-    };
-    for entry in std::fs::read_dir(dir).map_err(io)? {
-        let path = entry.map_err(io)?.path();
-        if path.is_dir() {
-            collect_lcm_files(&path, out)?;
-        } else if path.extension().is_some_and(|e| e == "lcm") {
-            out.push(path);
-        }
-    }
-    Ok(())
 }

@@ -29,18 +29,10 @@ pub struct Manifest {
     pub software: Software,
     /// From the latest `HSC_STATUS` seen before the manifest was written; `null` if none.
     pub daemon: Option<DaemonInfo>,
-    /// `--participant`, if given.
-    pub participant: Option<String>,
-    /// `--condition`, if given.
-    pub condition: Option<String>,
-    /// `--trial`, if given.
-    pub trial: Option<String>,
-    /// The LCM URL recorded from.
-    pub lcm_url: String,
-    /// `--channel`: the channels recorded.
-    pub channel_regex: String,
-    /// The rotation limits.
-    pub rotation: RotationInfo,
+    /// Who, which condition and trial, from where: the same in every part (its fields stand
+    /// in the JSON at this place, as fields of the manifest itself).
+    #[serde(flatten)]
+    pub session: SessionInfo,
     /// Wall time the part was opened / closed, µs since the Unix epoch; `end_utime` is `null`
     /// while the part is being written.
     pub start_utime: i64,
@@ -101,7 +93,7 @@ pub struct ChannelCount {
 }
 
 /// Everything that stays the same across the parts of one recording.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SessionInfo {
     /// `--participant`, if given.
     pub participant: Option<String>,
@@ -132,12 +124,7 @@ impl Manifest {
                 hsc_log: env!("CARGO_PKG_VERSION").into(),
             },
             daemon: None,
-            participant: session.participant.clone(),
-            condition: session.condition.clone(),
-            trial: session.trial.clone(),
-            lcm_url: session.lcm_url.clone(),
-            channel_regex: session.channel_regex.clone(),
-            rotation: session.rotation.clone(),
+            session: session.clone(),
             start_utime,
             end_utime: None,
             end_reason: None,
@@ -247,5 +234,44 @@ mod tests {
         assert_eq!(back, m);
         // Only the manifest: no temporary file is left behind.
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+    }
+
+    #[test]
+    fn session_fields_stand_in_place_in_the_json() {
+        let m = Manifest::open(&session(), Path::new("s.lcm"), 0, 1);
+        let text = serde_json::to_string_pretty(&m).unwrap();
+        // Top-level keys only (two-space indent), in the order scripts have always seen.
+        let keys: Vec<&str> = text
+            .lines()
+            .filter_map(|l| l.strip_prefix("  \""))
+            .filter_map(|l| l.split_once('"').map(|(k, _)| k))
+            .collect();
+        assert_eq!(
+            keys,
+            [
+                "format",
+                "log_file",
+                "part",
+                "next_part",
+                "software",
+                "daemon",
+                "participant",
+                "condition",
+                "trial",
+                "lcm_url",
+                "channel_regex",
+                "rotation",
+                "start_utime",
+                "end_utime",
+                "end_reason",
+                "first_event_utime",
+                "last_event_utime",
+                "events",
+                "bytes",
+                "channels",
+                "dropped"
+            ]
+        );
+        assert!(text.contains("\n  \"participant\": \"P07\",\n"), "{text}");
     }
 }

@@ -144,16 +144,6 @@ impl<'a> Visitor<'a> for ValueBuilder {
         }
     }
     fn scalar(&mut self, s: Scalar<'a>) {
-        self.attach(match s {
-            Scalar::I8(v) => Value::I8(v),
-            Scalar::I16(v) => Value::I16(v),
-            Scalar::I32(v) => Value::I32(v),
-            Scalar::I64(v) => Value::I64(v),
-            Scalar::Byte(v) => Value::Byte(v),
-            Scalar::Bool(v) => Value::Bool(v),
-            Scalar::F32(v) => Value::F32(v),
-            Scalar::F64(v) => Value::F64(v),
-            Scalar::Str(b) => Value::Str(String::from_utf8_lossy(b).into_owned()),
-        });
+        self.attach(Value::from(s));
     }
 }

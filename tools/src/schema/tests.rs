@@ -432,20 +432,6 @@ fn scalars_of(v: &Value, out: &mut Vec<Value>) {
     }
 }
 
-fn scalar_value(s: Scalar<'_>) -> Value {
-    match s {
-        Scalar::I8(v) => Value::I8(v),
-        Scalar::I16(v) => Value::I16(v),
-        Scalar::I32(v) => Value::I32(v),
-        Scalar::I64(v) => Value::I64(v),
-        Scalar::Byte(v) => Value::Byte(v),
-        Scalar::Bool(v) => Value::Bool(v),
-        Scalar::F32(v) => Value::F32(v),
-        Scalar::F64(v) => Value::F64(v),
-        Scalar::Str(b) => Value::Str(String::from_utf8_lossy(b).into_owned()),
-    }
-}
-
 fn kind_of(v: &Value) -> ScalarKind {
     match v {
         Value::I8(_) => ScalarKind::I8,
@@ -465,7 +451,7 @@ struct Collect(Vec<(Slot, Value)>);
 
 impl<'a> ScalarVisitor<'a> for Collect {
     fn scalar(&mut self, at: Slot, value: Scalar<'a>) {
-        self.0.push((at, scalar_value(value)));
+        self.0.push((at, Value::from(value)));
     }
 }
 

@@ -37,13 +37,7 @@ pub fn push_f64_debug(out: &mut Vec<u8>, v: f64) {
         return;
     }
     if !v.is_finite() {
-        out.extend_from_slice(if v.is_nan() {
-            b"NaN"
-        } else if v > 0.0 {
-            b"inf"
-        } else {
-            b"-inf"
-        });
+        out.extend_from_slice(non_finite_name(v));
         return;
     }
     if v == 0.0 {
@@ -257,13 +251,20 @@ pub fn push_f64_json(out: &mut Vec<u8>, v: f64) {
         let mut b = zmij::Buffer::new();
         out.extend_from_slice(b.format_finite(v).as_bytes());
     } else {
-        out.extend_from_slice(if v.is_nan() {
-            b"\"NaN\""
-        } else if v > 0.0 {
-            b"\"inf\""
-        } else {
-            b"\"-inf\""
-        });
+        out.push(b'"');
+        out.extend_from_slice(non_finite_name(v));
+        out.push(b'"');
+    }
+}
+
+/// How both CSV and JSON spell a NaN or an infinity (JSON as a string).
+fn non_finite_name(v: f64) -> &'static [u8] {
+    if v.is_nan() {
+        b"NaN"
+    } else if v > 0.0 {
+        b"inf"
+    } else {
+        b"-inf"
     }
 }
 

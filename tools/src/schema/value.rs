@@ -4,6 +4,8 @@
 use std::fmt::Write as _;
 use std::sync::Arc;
 
+use super::walk::Scalar;
+
 /// One decoded value.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Value {
@@ -47,6 +49,25 @@ impl StructValue {
             .iter()
             .find(|(n, _)| &**n == name)
             .map(|(_, v)| v)
+    }
+}
+
+impl From<Scalar<'_>> for Value {
+    /// The owned value of a wire scalar; a string's invalid UTF-8 becomes U+FFFD, as the
+    /// official Python decoder does.
+    #[inline]
+    fn from(s: Scalar<'_>) -> Value {
+        match s {
+            Scalar::I8(v) => Value::I8(v),
+            Scalar::I16(v) => Value::I16(v),
+            Scalar::I32(v) => Value::I32(v),
+            Scalar::I64(v) => Value::I64(v),
+            Scalar::Byte(v) => Value::Byte(v),
+            Scalar::Bool(v) => Value::Bool(v),
+            Scalar::F32(v) => Value::F32(v),
+            Scalar::F64(v) => Value::F64(v),
+            Scalar::Str(b) => Value::Str(String::from_utf8_lossy(b).into_owned()),
+        }
     }
 }
 

@@ -18,6 +18,8 @@
 //! - [`trial`]: `hsc-trial`, the experiment's protocol against hscd (counterbalancing, safety
 //!   envelope, logs, metrics, resume) and its report.
 
+#![warn(missing_docs)]
+
 pub mod bundle;
 pub use hsc_cli as cli;
 pub mod intent;

@@ -14,6 +14,8 @@
 //! - [`doctor`]: `hscd --doctor`, where the bus would go (interface, route, ttl).
 //! - [`replay`]: the loop re-executed offline on recorded inputs (`hsc-replay`).
 
+#![warn(missing_docs)]
+
 pub mod app;
 pub mod bus;
 pub mod cli;

@@ -32,8 +32,12 @@ use crate::runtime::io::{
 pub struct PublisherInfo {
     /// Wall-clock µs at loop time 0.
     pub epoch_utime: i64,
+    /// Device set the daemon drives (`"sim"` or the hardware driver's name), status_t.driver.
     pub driver: &'static str,
+    /// The daemon's build version, status_t.version.
     pub version: String,
+    /// Hash of the validated config, 16 hex digits (status_t.config_hash): tells two runs'
+    /// configs apart in a recording.
     pub config_hash: String,
     /// The hardware bridge's statistics (status_t.link_*); None on the simulated set.
     pub link: Option<hsc_drivers::hardware::LinkStatsHandle>,
@@ -44,10 +48,15 @@ pub struct PublisherInfo {
 /// What the publisher counted.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct PublishCounts {
+    /// HSC_WHEEL_STATE messages handed to the bus.
     pub wheel: u64,
+    /// HSC_AUTHORITY messages handed to the bus.
     pub authority: u64,
+    /// HSC_EVENT messages handed to the bus.
     pub events: u64,
+    /// HSC_STATUS messages handed to the bus.
     pub status: u64,
+    /// Failed encodes or publishes, and failed journal writes; the message or line is lost.
     pub errors: u64,
 }
 

@@ -65,6 +65,7 @@ impl ThreadWaker {
 /// A validated HSC_ROAD_TORQUE as the loop consumes it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RoadSample {
+    /// Sender's message seq (increasing per source; the bus rejects a repeat or a step back).
     pub seq: i64,
     /// When the bus accepted it, µs since the Unix epoch.
     pub recv_utime: i64,
@@ -72,6 +73,7 @@ pub struct RoadSample {
     pub tick: i64,
     /// Ticks from `tick` it covers, >= 1.
     pub valid_ticks: u32,
+    /// Trial the message belongs to, -1 = none.
     pub trial_id: i32,
     /// `[road] gain` × torque_nm, clipped to ±`[road] max_nm`, N·m.
     pub torque_nm: f64,
@@ -80,12 +82,19 @@ pub struct RoadSample {
 /// A validated HSC_SIM_HUMAN as the loop consumes it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SimHumanSample {
+    /// Sender's message seq (increasing per source).
     pub seq: i64,
+    /// When the bus accepted it, µs since the Unix epoch.
     pub recv_utime: i64,
+    /// First tick it is for, -1 = apply on arrival.
     pub tick: i64,
+    /// Ticks from `tick` it covers, >= 1.
     pub valid_ticks: u32,
+    /// Trial the message belongs to, -1 = none.
     pub trial_id: i32,
+    /// Wheel angle the simulated human steers toward, rad (positive counter-clockwise).
     pub target_angle_rad: f64,
+    /// Rate of the target at `tick`, rad/s (extrapolates the target over the ticks covered).
     pub target_rate_rad_s: f64,
     /// The Z_H the hands act through, [B_H, K_H].
     pub z_h: Impedance,
@@ -94,17 +103,22 @@ pub struct SimHumanSample {
 /// A validated intent as the loop consumes it.
 #[derive(Debug, Clone, Copy)]
 pub struct IntentSample {
+    /// Sender's message seq.
     pub seq: i64,
     /// Sender's build time, µs since the Unix epoch.
     pub utime: i64,
     /// When the bus accepted it, µs since the Unix epoch.
     pub recv_utime: i64,
+    /// Sender's time of `preview[0]`, µs since the Unix epoch (used when `preview_start_sample` is
+    /// -1).
     pub preview_start_utime: i64,
     /// Controller sample of `preview[0]`, or -1 (align by time).
     pub preview_start_sample: i64,
+    /// Spacing of the preview samples, s (> 0).
     pub ts_s: f64,
     /// Valid samples in `angles_rad`, 1..=MAX_PREVIEW.
     pub n: usize,
+    /// The preview: intended wheel angles, rad, one per `ts_s`; only the first `n` are valid.
     pub angles_rad: [f64; MAX_PREVIEW],
     /// Human intents: the scripted Z_H = [B_H, K_H].
     pub z_h: Option<Impedance>,
@@ -120,18 +134,27 @@ impl IntentSample {
 /// Trial-command codes (trial_cmd_t.CMD_*).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum CommandKind {
+    /// Enable torque (IDLE → ARMED).
     Arm,
+    /// Disable torque (back to IDLE).
     Disarm,
+    /// Start a trial with the command's [`TrialParams`].
     StartTrial,
+    /// End the running trial.
     StopTrial,
+    /// Change the running trial's condition ([`TrialParams`]).
     SetCondition,
+    /// Clear a latched fault (FAULTED → IDLE) once its cause is gone.
     AckFault,
+    /// No state change; answered with an event (a liveness check, and the lockstep hold's target
+    /// time).
     Ping,
     /// E-stop: handled like HSC_ESTOP (the bus also sets [`Inputs::estop`]), never refused.
     EStop,
 }
 
 impl CommandKind {
+    /// The kind of a trial_cmd_t.command code; None for an unknown code (the bus rejects it).
     pub fn from_wire(code: i8) -> Option<Self> {
         use hsc_lcmtypes::hsc::trial_cmd_t as T;
         Some(match code {
@@ -147,6 +170,7 @@ impl CommandKind {
         })
     }
 
+    /// The code's name as in trial_cmd_t.lcm (`CMD_` dropped), for events and logs.
     pub const fn name(self) -> &'static str {
         match self {
             Self::Arm => "ARM",
@@ -164,11 +188,15 @@ impl CommandKind {
 /// Condition fields of START_TRIAL / SET_CONDITION, validated by the bus.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TrialParams {
+    /// Which Z_A the trial uses (fixed or the MPC's).
     pub condition: Condition,
+    /// Safety floor ε: the least total torque along the human's direction, N·m.
     pub eps_nm: f64,
+    /// The MPC solver the trial's controller uses.
     pub solver: Solver,
     /// Z_A of the fixed condition and Z_A(0) of the adaptive one.
     pub fixed_z_a: Impedance,
+    /// Trial id the command names; it goes into every record of the trial.
     pub trial_id: i32,
 }
 
@@ -176,15 +204,18 @@ pub struct TrialParams {
 /// an error) so that the loop, the single source of HSC_EVENT numbering, answers every one.
 #[derive(Debug)]
 pub struct LoopCommand {
+    /// trial_cmd_t.seq as received (event_t.cmd_seq of the answer).
     pub seq: i64,
     /// trial_cmd_t.command as received.
     pub command: i8,
     /// Accepted by validation, or (event_t.REASON_*, why).
     pub verdict: Result<CommandKind, (i16, &'static str)>,
+    /// Condition fields, for accepted START_TRIAL / SET_CONDITION only.
     pub params: Option<TrialParams>,
     /// For START_TRIAL / SET_CONDITION: a controller built off the RT thread with the
     /// command's eps and solver (building allocates; swapping a Box does not).
     pub controller: Option<Box<Controller>>,
+    /// When the bus accepted it, µs since the Unix epoch.
     pub recv_utime: i64,
     /// trial_cmd_t.utime as sent (a CMD_PING's target time with `--lockstep-hold`).
     pub utime: i64,
@@ -196,11 +227,15 @@ pub struct Inputs {
     /// Latest value: the bus `force_push`es (a displaced unread intent is counted in
     /// `*_intent_dropped`), the loop takes the newest once per tick.
     pub human: Latest<IntentSample>,
+    /// Latest value, like `human` (HSC_AUTOMATION_INTENT).
     pub automation: Latest<IntentSample>,
+    /// Trial commands in arrival order, [`COMMAND_QUEUE`] deep; the loop applies at most
+    /// [`COMMANDS_PER_TICK`] per tick.
     pub commands: Spsc<LoopCommand>,
     /// FIFOs (not latest-value slots: a lockstep block is many messages, each needed at its own
     /// ticks). Outside a lockstep trial the loop drains them and keeps the newest.
     pub road: Spsc<RoadSample>,
+    /// HSC_SIM_HUMAN targets, a FIFO like `road`.
     pub sim_human: Spsc<SimHumanSample>,
     /// Set by the bus on any valid estop_t; never cleared (leaving E-stop needs a restart).
     /// A flag rather than a queue entry so that no queue state can delay or lose it.
@@ -251,43 +286,72 @@ impl Inputs {
 /// One HSC_WHEEL_STATE.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct WheelRecord {
+    /// Control-loop tick, 0 at loop start.
     pub tick: u64,
+    /// When the tick was due, ns of loop time.
     pub scheduled_ns: u64,
+    /// When the tick started, ns of loop time (minus `scheduled_ns`: its lateness).
     pub actual_ns: u64,
+    /// Wheel angle from the encoder, rad.
     pub angle_rad: f64,
+    /// Filtered wheel rate, rad/s.
     pub rate_rad_s: f64,
+    /// Raw encoder counts, 0 at the start angle.
     pub encoder_counts: i64,
+    /// Human intent angle θ_H used this tick, rad.
     pub theta_h_rad: f64,
+    /// Automation intent angle θ_A used this tick, rad.
     pub theta_a_rad: f64,
+    /// Torque asked for before the safety stage (τ_A plus the road torque), N·m.
     pub torque_requested_nm: f64,
+    /// Torque written to the motor after the safety stage, N·m.
     pub torque_applied_nm: f64,
+    /// Grip-force sensor reading, N.
     pub grip_force_n: f64,
+    /// Daemon state at the tick.
     pub state: DaemonState,
+    /// wheel_state_t.FAULT_* bits latched.
     pub fault_bits: i32,
+    /// wheel_state_t.LIMIT_* bits of the limiters that changed the torque this tick.
     pub limiter_bits: i32,
 }
 
 /// One HSC_AUTHORITY (one controller step).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AuthorityRecord {
+    /// Tick of the step.
     pub tick: u64,
     /// Loop time of the tick, ns.
     pub loop_ns: u64,
+    /// Controller step number, +1 per step (authority_t.step; a dropped record is a gap).
     pub step: u64,
+    /// Z_H = [B_H, K_H] the step assumed.
     pub z_h: Impedance,
     /// Z_A(k+1).
     pub z_a_next: Impedance,
+    /// Diagnostic Γ_A(k+1) (`hsc_control::StepOutput::gamma`).
     pub gamma: Impedance,
+    /// Human torque τ_H, N·m.
     pub tau_h_nm: f64,
+    /// Automation torque τ_A, N·m.
     pub tau_a_nm: f64,
+    /// Safety floor ε of the trial, N·m.
     pub eps_nm: f64,
+    /// The cost J at the chosen horizon vector, by term.
     pub cost: CostTerms,
+    /// Solver active-set size (`hsc_control::StepOutput::active_set_size`).
     pub active_set_size: usize,
+    /// Solver iterations (`hsc_control::StepOutput::iterations`).
     pub iterations: usize,
+    /// Time the step's solve took, ns (monotonic clock).
     pub solver_time_ns: u64,
+    /// An intent preview was shorter than the horizon (or missing) and its last value was held.
     pub preview_held: bool,
+    /// Condition of the trial.
     pub condition: Condition,
+    /// Solver that made the step.
     pub solver: Solver,
+    /// Trial of the step, -1 = none.
     pub trial_id: i32,
 }
 
@@ -297,15 +361,21 @@ pub struct EventRecord {
     /// event_t.seq, given by the loop when it emits the event (before the queue), so an event
     /// dropped on a full queue is a gap a listener sees.
     pub seq: i64,
+    /// Tick the event happened at.
     pub tick: u64,
     /// Loop time of the tick, ns.
     pub loop_ns: u64,
     /// event_t.KIND_*.
     pub kind: i8,
+    /// State before the event.
     pub from: DaemonState,
+    /// State after it (= `from` when the state did not change).
     pub to: DaemonState,
+    /// wheel_state_t.FAULT_* bits latched at the event.
     pub fault_bits: i32,
+    /// seq of the trial command the event answers, -1 if none.
     pub cmd_seq: i64,
+    /// trial_cmd_t.command of that command, 0 if none.
     pub command: i8,
     /// event_t.REASON_*.
     pub reason: i16,
@@ -313,7 +383,9 @@ pub struct EventRecord {
     pub subject: &'static str,
     /// Detail (a reject code, fault name, ...), for the text.
     pub detail: &'static str,
+    /// Trial at the event, -1 = none.
     pub trial_id: i32,
+    /// Condition at the event.
     pub condition: Condition,
 }
 
@@ -322,20 +394,33 @@ pub struct EventRecord {
 pub struct StatusRecord {
     /// status_t.seq, given by the loop when it makes the record (a dropped status is a gap).
     pub seq: i64,
+    /// Tick the status is for.
     pub tick: u64,
     /// Loop time of the tick, ns (utime = epoch + this).
     pub actual_ns: u64,
+    /// Daemon state.
     pub state: DaemonState,
+    /// wheel_state_t.FAULT_* bits latched.
     pub fault_bits: i32,
+    /// Condition of the trial in use.
     pub condition: Condition,
+    /// Trial running, -1 = none.
     pub trial_id: i32,
+    /// Configured loop period, µs.
     pub period_us: f64,
+    /// Wake-up lateness over the ticks since the previous status.
     pub window: crate::runtime::stats::Percentiles,
+    /// Ticks whose work overran the next deadline, cumulative.
     pub overruns: u64,
+    /// Ticks that woke later than the lateness limit, cumulative.
     pub late_ticks: u64,
+    /// Ticks on which the hard torque clip was active, cumulative.
     pub clip_count: u64,
+    /// Largest torque magnitude requested at the hard clip, N·m (before clipping).
     pub clip_peak_nm: f64,
+    /// The newest human preview was shorter than the horizon (last sample held).
     pub human_preview_held: bool,
+    /// The same for the automation preview.
     pub automation_preview_held: bool,
     /// status_t.RT_* bits.
     pub realtime_flags: i32,
@@ -343,19 +428,27 @@ pub struct StatusRecord {
     pub road_torque_nm: f64,
     /// Loop time since the road value in use became valid, s; None if none.
     pub road_age_s: Option<f64>,
+    /// `[road] source = bus` and no fresh value is in use (none yet, or fading after the stale
+    /// timeout).
     pub road_stale: bool,
     /// The simulated human follows HSC_SIM_HUMAN this tick.
     pub sim_human_active: bool,
+    /// HSC_SIM_HUMAN targets came in but the newest is stale: the intent-driven human acts.
     pub sim_human_stale: bool,
+    /// Loop time since the sim-human target in use became valid, s; None if none.
     pub sim_human_age_s: Option<f64>,
 }
 
 /// Which input an [`AppliedRecord`] is about.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum InputChannel {
+    /// HSC_HUMAN_INTENT.
     HumanIntent,
+    /// HSC_AUTOMATION_INTENT.
     AutomationIntent,
+    /// HSC_TRIAL_CMD.
     TrialCmd,
+    /// HSC_ESTOP.
     EStop,
     /// HSC_ROAD_TORQUE, journalled when the loop takes it off its queue (the tick it was taken
     /// at, whatever it then did with it: held, set aside for a later tick, skipped).
@@ -372,6 +465,7 @@ pub enum InputChannel {
 pub const ESTOP_FLAG: &str = "estop_flag";
 
 impl InputChannel {
+    /// The bus channel name the journal writes (or [`ESTOP_FLAG`]).
     pub const fn channel(self) -> &'static str {
         match self {
             Self::HumanIntent => crate::bus::HUMAN_INTENT,
@@ -388,9 +482,13 @@ impl InputChannel {
 /// "This input took effect at this tick": the replay journal.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct AppliedRecord {
+    /// Tick the input took effect at.
     pub tick: u64,
+    /// Its channel.
     pub channel: InputChannel,
+    /// The message's seq (for [`InputChannel::EStopFlag`], the command's).
     pub seq: i64,
+    /// When the bus accepted it, µs since the Unix epoch.
     pub recv_utime: i64,
 }
 
@@ -398,9 +496,13 @@ pub struct AppliedRecord {
 /// (status_t.*_dropped; their sum is status_t.telemetry_dropped). Written by the loop only.
 #[derive(Debug, Default)]
 pub struct OutputDrops {
+    /// HSC_WHEEL_STATE records.
     pub wheel: AtomicU64,
+    /// HSC_AUTHORITY records.
     pub authority: AtomicU64,
+    /// HSC_EVENT records.
     pub events: AtomicU64,
+    /// HSC_STATUS records.
     pub status: AtomicU64,
     /// Replay-journal records ([`AppliedRecord`]).
     pub applied: AtomicU64,
@@ -409,10 +511,15 @@ pub struct OutputDrops {
 /// A snapshot of [`OutputDrops`].
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct DropCounts {
+    /// status_t.wheel_state_dropped.
     pub wheel: u64,
+    /// status_t.authority_dropped.
     pub authority: u64,
+    /// status_t.event_dropped.
     pub events: u64,
+    /// status_t.status_dropped.
     pub status: u64,
+    /// status_t.journal_dropped.
     pub applied: u64,
 }
 
@@ -424,6 +531,7 @@ impl DropCounts {
 }
 
 impl OutputDrops {
+    /// Reads every counter (relaxed: each is exact, the set is not one instant).
     pub fn snapshot(&self) -> DropCounts {
         let ld = |a: &AtomicU64| a.load(Ordering::Relaxed);
         DropCounts {
@@ -440,10 +548,15 @@ impl OutputDrops {
 /// the publisher pops the queues directly.
 #[derive(Debug)]
 pub struct Outputs {
+    /// Wheel states, `wheel_capacity` deep (at least 16).
     pub wheel: Spsc<WheelRecord>,
+    /// One record per controller step.
     pub authority: Spsc<AuthorityRecord>,
+    /// Events, seq given by the loop.
     pub events: Spsc<EventRecord>,
+    /// The loop's halves of the statuses.
     pub status: Spsc<StatusRecord>,
+    /// Replay-journal records.
     pub applied: Spsc<AppliedRecord>,
     /// Records dropped because their queue was full.
     pub drops: OutputDrops,
@@ -482,22 +595,27 @@ impl Outputs {
             + self.applied.loop_busy()
     }
 
+    /// Queues a wheel state; see [`push_counted`] for `wait`.
     pub fn push_wheel(&self, rec: WheelRecord, wait: bool) {
         push_counted(&self.wheel, &self.drops.wheel, rec, wait);
     }
 
+    /// Queues an authority record; see [`push_counted`] for `wait`.
     pub fn push_authority(&self, rec: AuthorityRecord, wait: bool) {
         push_counted(&self.authority, &self.drops.authority, rec, wait);
     }
 
+    /// Queues an event; see [`push_counted`] for `wait`.
     pub fn push_event(&self, rec: EventRecord, wait: bool) {
         push_counted(&self.events, &self.drops.events, rec, wait);
     }
 
+    /// Queues a status; see [`push_counted`] for `wait`.
     pub fn push_status(&self, rec: StatusRecord, wait: bool) {
         push_counted(&self.status, &self.drops.status, rec, wait);
     }
 
+    /// Queues a journal record; see [`push_counted`] for `wait`.
     pub fn push_applied(&self, rec: AppliedRecord, wait: bool) {
         push_counted(&self.applied, &self.drops.applied, rec, wait);
     }
@@ -530,8 +648,12 @@ pub fn push_counted<T>(q: &Spsc<T>, dropped: &AtomicU64, item: T, wait: bool) {
 /// Counters of one input channel, written by its bus task, read by the publisher.
 #[derive(Debug)]
 pub struct ChannelCounters {
+    /// Messages received, accepted or not (status_t.*_received).
     pub received: AtomicU64,
+    /// Messages refused by validation: fingerprint, non-finite, range, seq (status_t.*_rejected).
     pub rejected: AtomicU64,
+    /// Valid messages lost to a full queue to the loop, or intents displaced unread
+    /// (status_t.*_dropped).
     pub dropped: AtomicU64,
     /// recv_utime of the newest accepted message, -1 if none yet.
     pub last_accepted_utime: AtomicI64,
@@ -551,11 +673,17 @@ impl Default for ChannelCounters {
 /// All input counters.
 #[derive(Debug, Default)]
 pub struct BusCounters {
+    /// HSC_HUMAN_INTENT.
     pub human_intent: ChannelCounters,
+    /// HSC_AUTOMATION_INTENT.
     pub automation_intent: ChannelCounters,
+    /// HSC_TRIAL_CMD.
     pub trial_cmd: ChannelCounters,
+    /// HSC_ESTOP.
     pub estop: ChannelCounters,
+    /// HSC_ROAD_TORQUE.
     pub road_torque: ChannelCounters,
+    /// HSC_SIM_HUMAN.
     pub sim_human: ChannelCounters,
     /// Accepted road torques whose gain × torque was clipped to `[road] max_nm`.
     pub road_torque_clipped: AtomicU64,
@@ -568,8 +696,11 @@ pub struct BusCounters {
 /// Everything the loop thread and the bus side share.
 #[derive(Debug)]
 pub struct Shared {
+    /// Bus → loop.
     pub inputs: Inputs,
+    /// Loop → publisher.
     pub outputs: Outputs,
+    /// Input counters, bus tasks → publisher.
     pub counters: BusCounters,
     /// Set by SIGINT/SIGTERM (or the app); the loop shuts down cleanly at its next tick.
     pub stop: Arc<AtomicBool>,
@@ -584,6 +715,7 @@ impl Shared {
         self.inputs.loop_busy() + self.outputs.loop_busy()
     }
 
+    /// Preallocates every queue; `wheel_capacity` sizes the wheel-state queue ([`Outputs::new`]).
     pub fn new(wheel_capacity: usize) -> Self {
         Self {
             inputs: Inputs::default(),

@@ -4,11 +4,17 @@
 
 /// Bits of `status_t.realtime_flags` (`RT_*` in status_t.lcm).
 pub const RT_REQUESTED: i32 = 1;
+/// The loop thread runs under SCHED_FIFO at [`FIFO_PRIORITY`].
 pub const RT_SCHED_FIFO: i32 = 2;
+/// `mlockall(MCL_CURRENT | MCL_FUTURE)` succeeded: no page of the process is paged out.
 pub const RT_MLOCKALL: i32 = 4;
+/// The loop thread's timer slack is 1 ns (`PR_SET_TIMERSLACK`).
 pub const RT_TIMER_SLACK: i32 = 8;
+/// [`PREFAULT_STACK_BYTES`] of the loop's stack were touched before the first tick.
 pub const RT_PREFAULT: i32 = 16;
+/// The loop thread is pinned to one CPU (`--rt-cpu`).
 pub const RT_CPU_PINNED: i32 = 32;
+/// The loop spins before each deadline (`--rt-spin-us` > 0).
 pub const RT_SPIN: i32 = 64;
 
 /// SCHED_FIFO priority of the loop thread: above ordinary FIFO work and PREEMPT_RT's threaded
@@ -21,10 +27,15 @@ pub const PREFAULT_STACK_BYTES: usize = 256 * 1024;
 /// What `--realtime` asked for and what the OS granted.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct RealtimeReport {
+    /// `--realtime` was given; every other flag is false without it.
     pub requested: bool,
+    /// SCHED_FIFO was granted ([`RT_SCHED_FIFO`]).
     pub sched_fifo: bool,
+    /// `mlockall` was granted ([`RT_MLOCKALL`]).
     pub mlockall: bool,
+    /// The timer slack was set ([`RT_TIMER_SLACK`]).
     pub timer_slack: bool,
+    /// The stack was prefaulted ([`RT_PREFAULT`]).
     pub prefault: bool,
     /// `--rt-cpu`: the CPU the loop thread is pinned to (alone), if pinning succeeded.
     pub pinned_cpu: Option<usize>,

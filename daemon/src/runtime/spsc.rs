@@ -116,6 +116,7 @@ impl<T> Spsc<T> {
             .ok()
     }
 
+    /// Items the queue holds at most; a push beyond it is refused.
     pub fn capacity(&self) -> usize {
         self.capacity
     }
@@ -191,6 +192,7 @@ impl<T> Default for Latest<T> {
 }
 
 impl<T> Latest<T> {
+    /// An empty slot: `pop` returns None until the first push.
     pub fn new() -> Self {
         Self {
             slots: Box::new([

@@ -8,9 +8,13 @@ pub const HISTOGRAM_MAX_US: usize = 20_000;
 /// p50 / p99 / max of a set of lateness samples, µs.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Percentiles {
+    /// Samples the figures are over; 0 leaves every figure at 0.
     pub count: u64,
+    /// Median lateness.
     pub p50_us: f64,
+    /// 99th-percentile lateness.
     pub p99_us: f64,
+    /// Largest lateness.
     pub max_us: f64,
 }
 

@@ -28,6 +28,7 @@ pub struct Range {
 
 /// A message with a [`Range`].
 pub trait Ranged {
+    /// The ticks and trial the message's fields hold.
     fn range(&self) -> Range;
 }
 
@@ -100,6 +101,7 @@ pub fn fade(age_s: f64, stale_timeout_s: f64, fade_s: f64) -> (f64, bool) {
 /// The message in use.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Held<T> {
+    /// The message as received.
     pub value: T,
     /// Loop time the value became valid, s (its age is measured from here).
     pub valid_from_s: f64,

@@ -157,7 +157,9 @@ fn handshake_samples_torque_and_round_trip() {
     let measured = set.measured_wheel_torque_nm().unwrap_or(f64::NAN);
     assert!((measured - 0.5).abs() < 0.02, "measured torque {measured}");
     let st = set.stats().snapshot();
-    assert!(st.samples > 1000 && st.frames_tx > 1000, "{st:?}");
+    // Samples and commands flow both ways. How many depends on how often this loop got the CPU
+    // (a loaded CI machine ran it at half rate: 797 frames in 1.7 s), so the bound is loose.
+    assert!(st.samples > 200 && st.frames_tx > 200, "{st:?}");
     assert_eq!(st.crc_errors + st.frame_errors, 0);
     assert!(st.rtt_samples > 100 && st.rtt_mean_us < 20_000.0, "{st}");
     set.motor()

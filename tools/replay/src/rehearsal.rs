@@ -59,20 +59,6 @@ const TRIAL_COMMANDS: [i8; 5] = [
     trial_cmd_t::CMD_DISARM,
 ];
 
-/// A trial command's name (as hsc-trial and the schema call it).
-fn command_name(k: i8) -> &'static str {
-    match k {
-        trial_cmd_t::CMD_ARM => "ARM",
-        trial_cmd_t::CMD_DISARM => "DISARM",
-        trial_cmd_t::CMD_START_TRIAL => "START_TRIAL",
-        trial_cmd_t::CMD_STOP_TRIAL => "STOP_TRIAL",
-        trial_cmd_t::CMD_SET_CONDITION => "SET_CONDITION",
-        trial_cmd_t::CMD_ACK_FAULT => "ACK_FAULT",
-        trial_cmd_t::CMD_ESTOP => "ESTOP",
-        _ => "unknown",
-    }
-}
-
 /// Whether `s` is a real-time driving trial (re-planned for a counterfactual).
 pub fn applies(s: &Session) -> bool {
     crate::counterfactual::is_driving(s) && !s.bundle.clock.starts_with("lockstep")
@@ -118,7 +104,10 @@ pub fn plan_at(s: &Session, arm_tick: u64) -> Result<Session, String> {
         .filter(|(_, m)| m.command != trial_cmd_t::CMD_PING)
         .collect();
     let kinds: Vec<i8> = cmds.iter().map(|(_, m)| m.command).collect();
-    let names: Vec<&str> = kinds.iter().map(|k| command_name(*k)).collect();
+    let names: Vec<&str> = kinds
+        .iter()
+        .map(|k| hsc_tools::trial::bus::command_name(*k))
+        .collect();
     if kinds != TRIAL_COMMANDS
         || own
             .iter()

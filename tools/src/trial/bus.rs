@@ -325,6 +325,7 @@ pub fn command_name(c: i8) -> &'static str {
         trial_cmd_t::CMD_SET_CONDITION => "SET_CONDITION",
         trial_cmd_t::CMD_ACK_FAULT => "ACK_FAULT",
         trial_cmd_t::CMD_PING => "PING",
+        trial_cmd_t::CMD_ESTOP => "ESTOP",
         _ => "UNKNOWN",
     }
 }

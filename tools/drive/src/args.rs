@@ -10,8 +10,10 @@ use hsc_cli::{BusArgs, EXIT_CODES_HELP, Verbosity};
 #[derive(Debug, Parser)]
 #[command(name = "hsc-drive", version, after_help = EXAMPLES)]
 pub struct Cli {
+    /// What to do.
     #[command(subcommand)]
     pub command: Command,
+    /// `-v`/`-q`: the tracing level.
     #[command(flatten)]
     pub verbosity: Verbosity,
 }
@@ -25,6 +27,7 @@ const EXAMPLES: &str = "Examples:
 Exit codes: 0 success, 1 runtime failure, 2 usage error, 3 invalid input (file:line:col in the \
 message), 130 interrupted twice.";
 
+/// `hsc-drive`'s subcommands.
 #[derive(Debug, Subcommand)]
 pub enum Command {
     /// Validate scenario files and print what they describe (track, speed, paths, obstacles).
@@ -83,6 +86,7 @@ pub struct RunArgs {
     /// Append each finished trial's driving metrics to FILE as a JSON line.
     #[arg(long, value_name = "FILE")]
     pub metrics_out: Option<PathBuf>,
+    /// The LCM bus (`--lcm-url`, ttl).
     #[command(flatten)]
     pub bus: BusArgs,
 }

@@ -7,6 +7,8 @@
 //! - [`load`]: scenario and participant files → validated values (located errors, exit 3).
 //! - [`run`]: `hsc-drive run`, the link on a socket.
 
+#![warn(missing_docs)]
+
 pub mod args;
 pub mod link;
 pub mod load;

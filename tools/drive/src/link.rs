@@ -30,7 +30,9 @@ use hsc_lcmtypes::hsc::{
 /// `hsc-drive run`'s defaults (hsc-trial starts hsc-drive with them: an offline re-run of a
 /// trial's world, `hsc-replay counterfactual`, uses the same).
 pub const DEFAULT_TICK_HZ: f64 = 1000.0;
+/// Default ticks per road-torque/hands block ([`LinkConfig::block_ticks`]).
 pub const DEFAULT_BLOCK_TICKS: u64 = 10;
+/// Default ticks between vehicle states ([`LinkConfig::vehicle_every`]).
 pub const DEFAULT_VEHICLE_EVERY: u64 = 10;
 
 /// The `source` of every message the world sends for `scenario` (`hsc-drive <name>`).
@@ -41,13 +43,17 @@ pub fn source_of(scenario: &hsc_drive::Scenario) -> String {
 /// How the world keeps time with hscd.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Mode {
+    /// hscd runs on its own clock: every wheel state steps the world, blocks apply on arrival.
     RealTime,
+    /// `hscd --clock manual --lockstep`: blocks and intents released by the wheel states of a
+    /// trial (see the module docs), bit-exact.
     Lockstep,
 }
 
 /// The link's settings.
 #[derive(Debug, Clone)]
 pub struct LinkConfig {
+    /// How the world keeps time with hscd.
     pub mode: Mode,
     /// hscd's tick period, s.
     pub dt_s: f64,
@@ -66,12 +72,28 @@ pub struct LinkConfig {
 /// Why a configuration is refused.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum LinkError {
+    /// Ts / dt is not a whole number (≥ 1).
     #[error("Ts = {ts_s} s is not a whole number of ticks of {dt_s} s")]
-    TsNotWholeTicks { ts_s: f64, dt_s: f64 },
+    TsNotWholeTicks {
+        /// The controller period, s.
+        ts_s: f64,
+        /// The tick period, s.
+        dt_s: f64,
+    },
+    /// `block_ticks` does not divide the ticks of one controller sample.
     #[error("block of {block} ticks does not divide the {per_sample} ticks of one Ts")]
-    Block { block: u64, per_sample: u64 },
+    Block {
+        /// `block_ticks`.
+        block: u64,
+        /// Ticks per controller sample (Ts / dt).
+        per_sample: u64,
+    },
+    /// A count that must be positive is 0.
     #[error("{what} must be at least 1")]
-    Zero { what: &'static str },
+    Zero {
+        /// The setting's name (`block_ticks`, `vehicle_every`, `np`).
+        what: &'static str,
+    },
 }
 
 impl LinkConfig {
@@ -116,21 +138,30 @@ impl LinkConfig {
 /// A message to publish.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Out {
+    /// HSC_ROAD_TORQUE: a block of road-feel torque.
     Road(road_torque_t),
+    /// HSC_SIM_HUMAN: the simulated participant's hands for a block.
     Hands(sim_human_t),
+    /// HSC_HUMAN_INTENT: the participant's intent over the horizon.
     Human(human_intent_t),
+    /// HSC_AUTOMATION_INTENT: the planner's intent over the horizon.
     Automation(automation_intent_t),
+    /// HSC_VEHICLE_STATE: the vehicle's pose and speed.
     Vehicle(vehicle_state_t),
 }
 
 /// A trial that ended, with its driving metrics.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct TrialDone {
+    /// hscd's trial id (from KIND_TRIAL_START).
     pub trial_id: i32,
+    /// The trial's first tick t0.
     pub first_tick: i64,
+    /// Ticks stepped, t0 through the last wheel state's tick inclusive.
     pub ticks: u64,
     /// Why hscd ended it (the event's text).
     pub reason: String,
+    /// The world's driving metrics over the trial.
     pub metrics: DriveSummary,
 }
 
@@ -162,6 +193,7 @@ pub struct Link {
 }
 
 impl Link {
+    /// A link for `world` (freshly built from its scenario); refuses an inconsistent `cfg`.
     pub fn new(cfg: LinkConfig, world: World) -> Result<Self, LinkError> {
         let per_sample = cfg.validate()?;
         let preview = vec![0.0; cfg.np + 1];
@@ -179,6 +211,7 @@ impl Link {
         })
     }
 
+    /// The driving world as stepped so far.
     pub fn world(&self) -> &World {
         &self.world
     }

@@ -20,6 +20,8 @@ use crate::load;
 /// How long an ended trial waits for wheel states still on their way.
 const ENDING_TIMEOUT: Duration = Duration::from_secs(1);
 
+/// `hsc-drive run`: loads the scenario, opens the bus and serves the link until interrupted
+/// or `--exit-after-trials` trials have ended.
 pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
     let mut scenario = load::scenario(&args.scenario)?;
     if let Some(d) = args.duration_s {

@@ -19,13 +19,17 @@ use crate::verify::{VerifyOptions, verify};
     version,
     about = "Re-execute session bundles offline: verify a build, run counterfactuals"
 )]
+/// `hsc-replay`'s command line (the shared shape of `hsc-cli`).
 pub struct ReplayCli {
+    /// `-v`/`-q`: the tracing level.
     #[command(flatten)]
     pub verbosity: Verbosity,
+    /// What to do.
     #[command(subcommand)]
     pub command: ReplayCommand,
 }
 
+/// `hsc-replay`'s subcommands.
 #[derive(Debug, Subcommand)]
 pub enum ReplayCommand {
     /// Re-execute the loop on the recorded inputs and compare every published message.
@@ -71,9 +75,17 @@ pub enum ReplayCommand {
         jobs: Option<usize>,
     },
     /// Check a bundle is complete (every file there with its SHA-256).
-    Check { bundle: PathBuf },
+    Check {
+        /// The bundle folder.
+        bundle: PathBuf,
+    },
     /// Compare two bundles' outputs message by message (ticks, stamps, seqs, trial ids aside).
-    Compare { a: PathBuf, b: PathBuf },
+    Compare {
+        /// The first bundle folder (its outputs are "recorded" in the report).
+        a: PathBuf,
+        /// The second (its outputs are "replayed").
+        b: PathBuf,
+    },
 }
 
 fn load(dir: &std::path::Path) -> anyhow::Result<Session> {

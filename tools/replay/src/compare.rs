@@ -62,30 +62,37 @@ pub fn ignored(channel: &str, field: &str, policy: Policy) -> bool {
 /// One differing field.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct FieldDiff {
+    /// The field's path in the message (`a.b[2]`: nested fields by `.`, array elements by `[i]`).
     pub field: String,
+    /// Its value in the recording (first stream), as displayed.
     pub recorded: String,
+    /// Its value in the replay (second stream), as displayed.
     pub replayed: String,
 }
 
 /// How two message streams first differ.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum DiffKind {
+    /// Both decode; these compared fields differ (never empty).
     Fields(Vec<FieldDiff>),
     /// The recording has a message the replay did not publish.
     Missing,
     /// The replay published a message the recording does not have.
     Extra,
-    /// A message that does not decode as its channel's type.
+    /// A message that does not decode as its channel's type (the decoder's words).
     Undecodable(String),
 }
 
 /// The first difference on one channel.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Difference {
+    /// The loop tick the message was published on (the recording's, for a missing one).
     pub tick: i64,
+    /// The LCM channel.
     pub channel: &'static str,
     /// Index of the message within the channel's compared range.
     pub index: usize,
+    /// What differs.
     pub kind: DiffKind,
     /// The message's fields as recorded (or replayed, for an extra one), for the report.
     pub message: String,
@@ -96,6 +103,7 @@ pub struct Difference {
 pub struct Comparison {
     /// Messages identical (in the compared fields) before the first difference, all channels.
     pub identical: u64,
+    /// The earliest difference (lowest tick, then channel order); `None`: identical.
     pub first: Option<Difference>,
     /// The other channels' first differences on the same tick.
     pub also: Vec<Difference>,

@@ -33,7 +33,9 @@ pub struct Variant {
     /// `NAME=VALUE` items as given (`condition=fixed`, `eps=0.2`): the folder name and the
     /// bundle's record of what changed.
     pub items: Vec<String>,
+    /// The changes to the trial commands that `items` make.
     pub changes: CommandChanges,
+    /// The simulated set's seed instead of the bundle's (`seed=N`).
     pub seed: Option<u64>,
 }
 
@@ -158,14 +160,20 @@ pub fn variants(sets: &[String], sweeps: &[String]) -> Result<Vec<Variant>, Stri
 /// One counterfactual made.
 #[derive(Debug, Clone)]
 pub struct Made {
+    /// The bundle replayed.
     pub source: PathBuf,
+    /// The counterfactual bundle written.
     pub dir: PathBuf,
+    /// The setting it was replayed under.
     pub variant: Variant,
+    /// The source's metrics, computed from its recorded outputs.
     pub original: TrialMetrics,
+    /// The counterfactual's metrics, computed from its replayed outputs.
     pub counterfactual: TrialMetrics,
     /// The table's rows: (metric, original, counterfactual); a driving trial's driving metrics
     /// (`drive.*`) after the controller's.
     pub rows: Vec<(String, Option<f64>, Option<f64>)>,
+    /// Ticks the replay ran ([`crate::exec::Execution::ticks`]).
     pub ticks: u64,
 }
 

@@ -30,6 +30,7 @@ use crate::world::InProcessWorld;
 pub struct CommandChanges {
     /// trial_cmd_t.CONDITION_*.
     pub condition: Option<i8>,
+    /// The torque dead band ε, N·m (trial_cmd_t.epsilon_nm).
     pub eps_nm: Option<f64>,
     /// trial_cmd_t.SOLVER_*.
     pub solver: Option<i8>,
@@ -38,6 +39,7 @@ pub struct CommandChanges {
 }
 
 impl CommandChanges {
+    /// No change at all: the commands replay byte for byte.
     pub fn is_none(&self) -> bool {
         *self == Self::default()
     }
@@ -83,38 +85,48 @@ pub struct Execution {
     pub fed: Vec<RecordedInput>,
     /// Ticks run in all (those before the first input included).
     pub ticks: u64,
+    /// The session's first compared tick ([`Session::first_tick`]).
     pub first_tick: u64,
+    /// Its last one, inclusive ([`Session::last_tick`]).
     pub last_tick: u64,
 }
 
 /// Why a re-execution failed.
 #[derive(Debug, thiserror::Error)]
 pub enum ExecError {
+    /// The daemon's replay refused the config or an input.
     #[error(transparent)]
     Replay(#[from] ReplayError),
+    /// The bundle's `driver_set` is neither `sim` nor `hardware`.
     #[error("the bundle's driver set is {0:?}: this build replays \"sim\" and \"hardware\"")]
     DriverSet(String),
+    /// A hardware session whose recorded samples do not make a playback set.
     #[error("a hardware session replays from its recorded samples: {0}")]
     Hardware(String),
+    /// The config takes the world's inputs from the bus but the journal has none of them.
     #[error(
         "a journal without the world's inputs: the config takes HSC_ROAD_TORQUE or HSC_SIM_HUMAN \
          from the bus ([road] or [sim_human] source = \"bus\") and the log holds them, but the \
          journal names none (written by an hscd that did not journal them): not replayable"
     )]
     WorldNotJournalled,
+    /// An `hscd --sim-scenario` session replayed without `--sim-scenario NAME`.
     #[error(
         "an hscd --sim-scenario session: its intents come from the daemon's built-in scenario \
          (not from the bus, so not journalled), and the bundle does not name it: give the name \
          hscd ran with, `hsc-replay verify --sim-scenario NAME`"
     )]
     SimScenario,
+    /// `--sim-scenario` names no built-in scenario.
     #[error(
         "--sim-scenario {0}: unknown (paper-coop, paper-noncoop, or a paper run name, as hscd \
          takes them)"
     )]
     UnknownScenario(String),
+    /// The in-process driving world could not be built or stepped.
     #[error("the driving world's re-run: {0}")]
     World(String),
+    /// A journal line names a channel hscd does not subscribe to.
     #[error("the journal names {0:?}, not one of hscd's input channels")]
     UnknownChannel(String),
 }

@@ -24,6 +24,8 @@
 //!   counterfactual's run).
 //! - [`cli`]: the command line.
 
+#![warn(missing_docs)]
+
 pub mod cli;
 pub mod compare;
 pub mod counterfactual;

@@ -34,10 +34,13 @@ impl PlaybackSet {
     }
 }
 
+/// The motor: accepts every torque command and does nothing with it.
 #[derive(Debug, Default)]
 pub struct PlayMotor;
+/// The encoder: this tick's recorded reading, or a missed sample.
 #[derive(Debug, Default)]
 pub struct PlayEncoder(Option<EncoderReading>);
+/// The grip sensor: this tick's recorded force (N), or a missed sample.
 #[derive(Debug, Default)]
 pub struct PlayGrip(Option<f64>);
 

@@ -28,32 +28,47 @@ pub const WORLD_CHANNELS: [&str; 2] = ["HSC_ROAD_TORQUE", "HSC_SIM_HUMAN"];
 /// Why a session cannot be replayed.
 #[derive(Debug, thiserror::Error)]
 pub enum SessionError {
+    /// The bundle itself (manifest, a file missing or changed).
     #[error(transparent)]
     Bundle(#[from] BundleError),
+    /// A file of the bundle does not say what a replay needs.
     #[error("{path}: {why}")]
-    Invalid { path: String, why: String },
+    Invalid {
+        /// The file (as the bundle names it).
+        path: String,
+        /// What is wrong with it.
+        why: String,
+    },
 }
 
 /// One journalled input and its payload.
 #[derive(Debug, Clone)]
 pub struct RecordedInput {
+    /// The journal's line: channel, tick it took effect at, its `seq` (the key into the log).
     pub line: JournalLine,
+    /// The LCM payload, from the log.
     pub data: Vec<u8>,
 }
 
 /// One recorded daemon output.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct RecordedOutput {
+    /// The LCM channel (one of the daemon's outputs).
     pub channel: &'static str,
+    /// The loop tick it was published on (the message's own `tick` field).
     pub tick: i64,
+    /// The LCM payload.
     pub data: Vec<u8>,
 }
 
 /// A bundle ready to replay.
 #[derive(Debug, Clone)]
 pub struct Session {
+    /// The bundle folder.
     pub dir: PathBuf,
+    /// Its manifest, checked complete.
     pub bundle: Bundle,
+    /// The hscd config the session ran with (the bundle's copy).
     pub config_text: String,
     /// Inputs in journal order (ticks non-decreasing).
     pub inputs: Vec<RecordedInput>,

@@ -27,8 +27,11 @@ pub struct VerifyOptions {
 /// The verdict.
 #[derive(Debug, Clone)]
 pub struct VerifyReport {
+    /// The first tick compared.
     pub from: u64,
+    /// The last tick compared, inclusive.
     pub to: u64,
+    /// The outcome, message by message.
     pub comparison: Comparison,
     /// The inputs fed at the differing tick, described field by field.
     pub inputs_at: Vec<String>,
@@ -37,6 +40,7 @@ pub struct VerifyReport {
 }
 
 impl VerifyReport {
+    /// Every compared message was identical.
     pub fn identical(&self) -> bool {
         self.comparison.first.is_none()
     }
@@ -50,8 +54,10 @@ impl VerifyReport {
 /// Why verify could not run.
 #[derive(Debug, thiserror::Error)]
 pub enum VerifyError {
+    /// The bundle could not be loaded as a session.
     #[error(transparent)]
     Session(#[from] SessionError),
+    /// The re-execution failed.
     #[error(transparent)]
     Exec(#[from] ExecError),
 }

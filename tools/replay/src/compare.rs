@@ -191,7 +191,7 @@ fn compare_channel(
                     tick: a.0.min(b.0),
                     channel,
                     index: i,
-                    kind: DiffKind::Undecodable(why),
+                    kind: DiffKind::Undecodable(why.to_string()),
                     message: String::new(),
                 },
             },
@@ -216,8 +216,32 @@ fn compare_channel(
     (n as u64, None)
 }
 
+/// A payload that is not its channel's generated type.
+#[derive(Debug, thiserror::Error)]
+#[error("{channel}: {source}")]
+pub struct TypeError {
+    /// The channel.
+    pub channel: String,
+    /// Why the generated type refused it.
+    pub source: lcm::DecodeError,
+}
+
+/// Why two messages could not be compared.
+#[derive(Debug, thiserror::Error)]
+pub enum DiffError {
+    /// The recorded message is not its channel's type.
+    #[error("recorded {0}")]
+    Recorded(TypeError),
+    /// The replayed message is not its channel's type.
+    #[error("replayed {0}")]
+    Replayed(TypeError),
+    /// The schema registry could not decode one of them.
+    #[error(transparent)]
+    Decode(#[from] hsc_tools::schema::DecodeError),
+}
+
 /// Checks the payload is its channel's generated type (fingerprint and size).
-fn check_type(channel: &str, data: &[u8]) -> Result<(), String> {
+fn check_type(channel: &str, data: &[u8]) -> Result<(), TypeError> {
     let ok = match channel {
         "HSC_WHEEL_STATE" => wheel_state_t::decode(data).map(|_| ()),
         "HSC_AUTHORITY" => authority_t::decode(data).map(|_| ()),
@@ -225,7 +249,10 @@ fn check_type(channel: &str, data: &[u8]) -> Result<(), String> {
         "HSC_STATUS" => status_t::decode(data).map(|_| ()),
         _ => Ok(()),
     };
-    ok.map_err(|e| format!("{channel}: {e}"))
+    ok.map_err(|source| TypeError {
+        channel: channel.to_string(),
+        source,
+    })
 }
 
 /// The differing fields of two messages of `channel` (empty: identical where compared).
@@ -235,11 +262,11 @@ pub fn diff_message(
     recorded: &[u8],
     replayed: &[u8],
     policy: Policy,
-) -> Result<Vec<FieldDiff>, String> {
-    check_type(channel, recorded).map_err(|e| format!("recorded {e}"))?;
-    check_type(channel, replayed).map_err(|e| format!("replayed {e}"))?;
-    let (_, a) = reg.decode(recorded).map_err(|e| e.to_string())?;
-    let (_, b) = reg.decode(replayed).map_err(|e| e.to_string())?;
+) -> Result<Vec<FieldDiff>, DiffError> {
+    check_type(channel, recorded).map_err(DiffError::Recorded)?;
+    check_type(channel, replayed).map_err(DiffError::Replayed)?;
+    let (_, a) = reg.decode(recorded)?;
+    let (_, b) = reg.decode(replayed)?;
     let mut out = Vec::new();
     walk(channel, "", &a, &b, policy, &mut out);
     Ok(out)

@@ -206,7 +206,7 @@ pub fn refusal(s: &Session) -> Option<String> {
         return None;
     }
     let why = if crate::rehearsal::applies(s) {
-        crate::rehearsal::plan(s).err()
+        crate::rehearsal::plan(s).err().map(|e| e.to_string())
     } else {
         crate::world::WorldSpec::of(s).err().map(|why| {
             format!("the driving world cannot be re-run: {why} (a bundle of hsc-trial's)")
@@ -224,7 +224,7 @@ pub fn make(s: &Session, v: &Variant, out: &Path) -> anyhow::Result<Made> {
     // recorded trial's: `s.dir` is the same folder).
     let planned;
     let s = if crate::rehearsal::applies(s) {
-        planned = crate::rehearsal::plan(s).map_err(|why| anyhow::anyhow!(why))?;
+        planned = crate::rehearsal::plan(s)?;
         &planned
     } else {
         s

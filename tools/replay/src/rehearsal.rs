@@ -68,30 +68,56 @@ pub fn applies(s: &Session) -> bool {
 /// first PING, a PING for 200 ms of daemon time, ARM): where a re-planned trial arms.
 pub const FIRST_ARM_TICK: u64 = 202;
 
+/// Why a trial cannot be re-planned as its lockstep rehearsal.
+#[derive(Debug, thiserror::Error)]
+pub enum PlanError {
+    /// The bundle does not say how its world ran.
+    #[error("the driving world cannot be re-run: {0}")]
+    World(#[from] crate::world::WorldSpecError),
+    /// The bundle's config, or the rehearsal's made from it, does not validate.
+    #[error(transparent)]
+    Config(#[from] hsc_daemon::config::ConfigError),
+    /// The trial's commands are not those of a trial that ran to its end.
+    #[error(
+        "a real-time driving trial's counterfactual re-runs it as its lockstep rehearsal, \
+         which needs a trial that ran to its end: ARM, SET_CONDITION, START_TRIAL, \
+         STOP_TRIAL, DISARM and nothing else, no E-stop (its trial commands: {commands})"
+    )]
+    Unfinished {
+        /// The trial's commands (PINGs aside), comma-separated.
+        commands: String,
+    },
+    /// A planned message does not encode.
+    #[error(transparent)]
+    Encode(#[from] lcm::EncodeError),
+    /// A planned tick out of range (negative, or beyond i64).
+    #[error(transparent)]
+    Tick(#[from] std::num::TryFromIntError),
+}
+
 /// `s` re-planned as its lockstep rehearsal (see the module docs), armed on [`FIRST_ARM_TICK`],
 /// or why it cannot be.
-pub fn plan(s: &Session) -> Result<Session, String> {
+pub fn plan(s: &Session) -> Result<Session, PlanError> {
     plan_at(s, FIRST_ARM_TICK)
 }
 
 /// [`plan`] with the ARM on `arm_tick` (a later trial's tick in a rehearsal of the whole run:
 /// the loop computes a few values in seconds of loop time, so the tick numbering reaches their
 /// last bits, and a rehearsal's trial is matched bit for bit only on its own ticks).
-pub fn plan_at(s: &Session, arm_tick: u64) -> Result<Session, String> {
-    let spec = crate::world::WorldSpec::of(s)
-        .map_err(|why| format!("the driving world cannot be re-run: {why}"))?;
+pub fn plan_at(s: &Session, arm_tick: u64) -> Result<Session, PlanError> {
+    let spec = crate::world::WorldSpec::of(s)?;
     let path = s
         .bundle
         .path_of(&s.dir, "config")
         .unwrap_or_default()
         .display()
         .to_string();
-    let cfg = Config::from_toml_str(&s.config_text, &path).map_err(|e| e.to_string())?;
+    let cfg = Config::from_toml_str(&s.config_text, &path)?;
     // The rehearsal's config: the manual clock (hscd --lockstep needs it) on the simulated set.
     let mut raw = cfg.into_raw();
     raw.loop_.clock = ClockKind::Manual;
     raw.drivers.set = DriverSet::Sim;
-    let cfg = Config::from_raw(raw).map_err(|e| e.to_string())?;
+    let cfg = Config::from_raw(raw)?;
     let rate_hz = i64::from(cfg.loop_().rate_hz);
     let dt_us = 1_000_000 / rate_hz.max(1);
 
@@ -113,15 +139,12 @@ pub fn plan_at(s: &Session, arm_tick: u64) -> Result<Session, String> {
             .iter()
             .any(|i| i.line.channel == crate::session::ESTOP_FLAG)
     {
-        return Err(format!(
-            "a real-time driving trial's counterfactual re-runs it as its lockstep rehearsal, \
-             which needs a trial that ran to its end: ARM, SET_CONDITION, START_TRIAL, \
-             STOP_TRIAL, DISARM and nothing else, no E-stop (its trial commands: {})",
-            names.join(", ")
-        ));
+        return Err(PlanError::Unfinished {
+            commands: names.join(", "),
+        });
     }
-    let recorded_arm = i64::try_from(cmds[0].0.line.tick).map_err(|e| e.to_string())?;
-    let arm_tick = i64::try_from(arm_tick).map_err(|e| e.to_string())?.max(1);
+    let recorded_arm = i64::try_from(cmds[0].0.line.tick)?;
+    let arm_tick = i64::try_from(arm_tick)?.max(1);
     // (hsc-trial's arithmetic, truncation included.)
     let fade_us = ((cfg.limits().fade_in_s + FADE_MARGIN_S) * 1e6) as i64;
     // The PING's target is the ARM answer's utime (tick a's) plus the fade; the held daemon
@@ -151,10 +174,10 @@ pub fn plan_at(s: &Session, arm_tick: u64) -> Result<Session, String> {
         let mut m = m.clone();
         m.utime = utime;
         m.seq = seq;
-        let data = m.encode().map_err(|e| e.to_string())?;
+        let data = m.encode()?;
         inputs.push(RecordedInput {
             line: JournalLine {
-                tick: u64::try_from(tick).map_err(|e| e.to_string())?,
+                tick: u64::try_from(tick)?,
                 channel: "HSC_TRIAL_CMD".to_string(),
                 seq,
                 recv_utime: utime,
@@ -188,7 +211,7 @@ pub fn plan_at(s: &Session, arm_tick: u64) -> Result<Session, String> {
     events.push(RecordedOutput {
         channel: "HSC_EVENT",
         tick: start_tick,
-        data: start.encode().map_err(|e| e.to_string())?,
+        data: start.encode()?,
     });
     outputs.insert("HSC_EVENT", events);
     if let Some(mut st) = first_from("HSC_STATUS") {
@@ -197,7 +220,7 @@ pub fn plan_at(s: &Session, arm_tick: u64) -> Result<Session, String> {
         if let Ok(mut m) = status_t::decode(&st.data) {
             m.human_preview_held = false;
             m.automation_preview_held = false;
-            st.data = m.encode().map_err(|e| e.to_string())?;
+            st.data = m.encode()?;
         }
         outputs.insert("HSC_STATUS", vec![st]);
     }
@@ -217,6 +240,6 @@ pub fn plan_at(s: &Session, arm_tick: u64) -> Result<Session, String> {
     r.history_inputs = 0;
     // (The planned inputs hold no world messages by design: the world is re-run beside them.)
     r.world_in_log = false;
-    r.planned_last_tick = Some(u64::try_from(stop_tick + 1).map_err(|e| e.to_string())?);
+    r.planned_last_tick = Some(u64::try_from(stop_tick + 1)?);
     Ok(r)
 }

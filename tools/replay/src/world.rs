@@ -48,28 +48,57 @@ pub struct WorldSpec {
     pub duration_s: f64,
 }
 
+/// Why a bundle has no [`WorldSpec`]: the file or field that is missing.
+#[derive(Debug, thiserror::Error)]
+pub enum WorldSpecError {
+    /// The manifest lists no file of this role (`scenario`, `participant`, `trial`).
+    #[error("the bundle names no {role} file")]
+    NoFile {
+        /// The file's role in the manifest.
+        role: &'static str,
+    },
+    /// The manifest has no `world_seed`.
+    #[error("the bundle has no world_seed (the world's noise seed)")]
+    NoWorldSeed,
+    /// trial.json could not be read.
+    #[error("{}: {source}", path.display())]
+    Read {
+        /// The trial file.
+        path: PathBuf,
+        /// The read's error.
+        source: std::io::Error,
+    },
+    /// trial.json is not JSON or has no finite positive `planned_s`.
+    #[error("{}: no positive planned_s", path.display())]
+    NoPlannedS {
+        /// The trial file.
+        path: PathBuf,
+    },
+}
+
 impl WorldSpec {
-    /// The spec of `s`, or why it has none (the file or field that is missing).
-    pub fn of(s: &Session) -> Result<Self, String> {
-        let file = |role: &str| {
+    /// The spec of `s`, or why it has none.
+    pub fn of(s: &Session) -> Result<Self, WorldSpecError> {
+        let file = |role: &'static str| {
             s.bundle
                 .path_of(&s.dir, role)
-                .ok_or_else(|| format!("the bundle names no {role} file"))
+                .ok_or(WorldSpecError::NoFile { role })
         };
         let scenario = file("scenario")?;
         let participant = file("participant")?;
-        let seed = s
-            .bundle
-            .world_seed
-            .ok_or("the bundle has no world_seed (the world's noise seed)")?;
+        let seed = s.bundle.world_seed.ok_or(WorldSpecError::NoWorldSeed)?;
         let trial = file("trial")?;
-        let text =
-            std::fs::read_to_string(&trial).map_err(|e| format!("{}: {e}", trial.display()))?;
+        let text = std::fs::read_to_string(&trial).map_err(|source| WorldSpecError::Read {
+            path: trial.clone(),
+            source,
+        })?;
         let duration_s = serde_json::from_str::<serde_json::Value>(&text)
             .ok()
             .and_then(|v| v.get("planned_s")?.as_f64())
             .filter(|d| d.is_finite() && *d > 0.0)
-            .ok_or_else(|| format!("{}: no positive planned_s", trial.display()))?;
+            .ok_or_else(|| WorldSpecError::NoPlannedS {
+                path: trial.clone(),
+            })?;
         Ok(Self {
             scenario,
             participant,

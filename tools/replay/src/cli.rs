@@ -149,7 +149,8 @@ pub fn run() -> anyhow::Result<ExitCode> {
             if let Some(c) = condition {
                 sets.insert(0, format!("condition={c}"));
             }
-            let vars: Vec<Variant> = variants(&sets, &sweeps).map_err(InvalidInput)?;
+            let vars: Vec<Variant> =
+                variants(&sets, &sweeps).map_err(|e| InvalidInput(e.to_string()))?;
             let sessions = bundles
                 .iter()
                 .map(|b| load(b))

@@ -27,6 +27,73 @@ use crate::exec::{CommandChanges, execute_in};
 use crate::session::Session;
 use crate::world::InProcessWorld;
 
+/// A `--set` item or `--sweep` refused (each message names the item as given).
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum SettingError {
+    /// No `=` in the item.
+    #[error("{item:?}: expected NAME=VALUE")]
+    NotNameValue {
+        /// The item as given.
+        item: String,
+    },
+    /// A number that does not parse or is not finite.
+    #[error("{item:?}: {value:?} is not a finite number")]
+    NotFinite {
+        /// The item as given.
+        item: String,
+        /// The offending value.
+        value: String,
+    },
+    /// `condition=` neither fixed nor adaptive.
+    #[error("{item:?}: condition {value:?} is not fixed or adaptive")]
+    Condition {
+        /// The item as given.
+        item: String,
+        /// The offending value.
+        value: String,
+    },
+    /// `solver=` neither clamp nor bounded.
+    #[error("{item:?}: solver {value:?} is not clamp or bounded")]
+    Solver {
+        /// The item as given.
+        item: String,
+        /// The offending value.
+        value: String,
+    },
+    /// `z_a=` without the `,` between B and K.
+    #[error("{item:?}: z_a=B,K (N·m·s/rad, N·m/rad)")]
+    ZA {
+        /// The item as given.
+        item: String,
+    },
+    /// `seed=` not a u64.
+    #[error("{item:?}: the seed is a non-negative integer")]
+    Seed {
+        /// The item as given.
+        item: String,
+    },
+    /// A name not among the settings.
+    #[error("{item:?}: unknown setting {name:?} (condition, eps, solver, z_a, seed)")]
+    Unknown {
+        /// The item as given.
+        item: String,
+        /// The unknown name.
+        name: String,
+    },
+    /// A `--sweep` without `=`.
+    #[error("--sweep {sweep:?}: expected NAME=V1,V2,...")]
+    SweepNotNameValues {
+        /// The sweep as given.
+        sweep: String,
+    },
+    /// A `--sweep` with no values.
+    #[error("--sweep {sweep:?}: no values")]
+    SweepEmpty {
+        /// The sweep as given.
+        sweep: String,
+    },
+}
+
 /// One setting to replay under.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Variant {
@@ -60,16 +127,20 @@ impl Variant {
 
     /// Adds one `NAME=VALUE`: `condition` (fixed|adaptive), `eps` (N·m), `solver`
     /// (clamp|bounded), `z_a` (B,K), `seed` (the simulated set's).
-    pub fn set(&mut self, item: &str) -> Result<(), String> {
+    pub fn set(&mut self, item: &str) -> Result<(), SettingError> {
+        let it = || item.to_string();
         let (name, value) = item
             .split_once('=')
-            .ok_or_else(|| format!("{item:?}: expected NAME=VALUE"))?;
+            .ok_or_else(|| SettingError::NotNameValue { item: it() })?;
         let num = |v: &str| {
             v.trim()
                 .parse::<f64>()
                 .ok()
                 .filter(|x| x.is_finite())
-                .ok_or_else(|| format!("{item:?}: {v:?} is not a finite number"))
+                .ok_or_else(|| SettingError::NotFinite {
+                    item: it(),
+                    value: v.to_string(),
+                })
         };
         match name.trim() {
             "condition" => {
@@ -77,9 +148,10 @@ impl Variant {
                     "fixed" => trial_cmd_t::CONDITION_FIXED,
                     "adaptive" => trial_cmd_t::CONDITION_ADAPTIVE,
                     v => {
-                        return Err(format!(
-                            "{item:?}: condition {v:?} is not fixed or adaptive"
-                        ));
+                        return Err(SettingError::Condition {
+                            item: it(),
+                            value: v.to_string(),
+                        });
                     }
                 });
             }
@@ -88,13 +160,18 @@ impl Variant {
                 self.changes.solver = Some(match value.trim() {
                     "clamp" => trial_cmd_t::SOLVER_CLAMP,
                     "bounded" => trial_cmd_t::SOLVER_BOUNDED,
-                    v => return Err(format!("{item:?}: solver {v:?} is not clamp or bounded")),
+                    v => {
+                        return Err(SettingError::Solver {
+                            item: it(),
+                            value: v.to_string(),
+                        });
+                    }
                 });
             }
             "z_a" => {
                 let (b, k) = value
                     .split_once(',')
-                    .ok_or_else(|| format!("{item:?}: z_a=B,K (N·m·s/rad, N·m/rad)"))?;
+                    .ok_or_else(|| SettingError::ZA { item: it() })?;
                 self.changes.z_a = Some((num(b)?, num(k)?));
             }
             "seed" => {
@@ -102,13 +179,14 @@ impl Variant {
                     value
                         .trim()
                         .parse()
-                        .map_err(|_| format!("{item:?}: the seed is a non-negative integer"))?,
+                        .map_err(|_| SettingError::Seed { item: it() })?,
                 );
             }
             other => {
-                return Err(format!(
-                    "{item:?}: unknown setting {other:?} (condition, eps, solver, z_a, seed)"
-                ));
+                return Err(SettingError::Unknown {
+                    item: it(),
+                    name: other.to_string(),
+                });
             }
         }
         self.items.push(item.trim().to_string());
@@ -118,10 +196,12 @@ impl Variant {
 
 /// `--sweep NAME=V1,V2,…` (z_a values separated by `;`: `z_a=0.01,1;0.02,2`) → one item per
 /// value.
-pub fn sweep_items(sweep: &str) -> Result<Vec<String>, String> {
+pub fn sweep_items(sweep: &str) -> Result<Vec<String>, SettingError> {
     let (name, values) = sweep
         .split_once('=')
-        .ok_or_else(|| format!("--sweep {sweep:?}: expected NAME=V1,V2,..."))?;
+        .ok_or_else(|| SettingError::SweepNotNameValues {
+            sweep: sweep.to_string(),
+        })?;
     let sep = if name.trim() == "z_a" { ';' } else { ',' };
     let items: Vec<String> = values
         .split(sep)
@@ -129,14 +209,16 @@ pub fn sweep_items(sweep: &str) -> Result<Vec<String>, String> {
         .map(|v| format!("{}={}", name.trim(), v.trim()))
         .collect();
     if items.is_empty() {
-        return Err(format!("--sweep {sweep:?}: no values"));
+        return Err(SettingError::SweepEmpty {
+            sweep: sweep.to_string(),
+        });
     }
     Ok(items)
 }
 
 /// The variants of `--set` items and `--sweep`s (the cartesian product of the sweeps, each
 /// with every `--set`).
-pub fn variants(sets: &[String], sweeps: &[String]) -> Result<Vec<Variant>, String> {
+pub fn variants(sets: &[String], sweeps: &[String]) -> Result<Vec<Variant>, SettingError> {
     let mut base = Variant::default();
     for s in sets {
         base.set(s)?;
@@ -540,4 +622,66 @@ pub fn run_all(
         }
     }
     Ok(made)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn refusal(sets: &[&str], sweeps: &[&str]) -> String {
+        let own = |v: &[&str]| v.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+        match variants(&own(sets), &own(sweeps)) {
+            Ok(v) => panic!("{sets:?} {sweeps:?} accepted: {v:?}"),
+            Err(e) => e.to_string(),
+        }
+    }
+
+    /// The messages name the item as given (the CLI prints them with exit 3).
+    #[test]
+    fn refused_settings_say_which_and_why() {
+        for (set, want) in [
+            ("eps", r#""eps": expected NAME=VALUE"#),
+            ("eps=inf", r#""eps=inf": "inf" is not a finite number"#),
+            (
+                "condition=x",
+                r#""condition=x": condition "x" is not fixed or adaptive"#,
+            ),
+            (
+                "solver=x",
+                r#""solver=x": solver "x" is not clamp or bounded"#,
+            ),
+            ("z_a=1", r#""z_a=1": z_a=B,K (N·m·s/rad, N·m/rad)"#),
+            (
+                "seed=-1",
+                r#""seed=-1": the seed is a non-negative integer"#,
+            ),
+            (
+                "k=1",
+                r#""k=1": unknown setting "k" (condition, eps, solver, z_a, seed)"#,
+            ),
+        ] {
+            assert_eq!(refusal(&[set], &[]), want);
+        }
+        assert_eq!(
+            refusal(&[], &["eps"]),
+            r#"--sweep "eps": expected NAME=V1,V2,..."#
+        );
+        assert_eq!(refusal(&[], &["eps=,"]), r#"--sweep "eps=,": no values"#);
+    }
+
+    #[test]
+    fn a_sweep_crosses_every_set() {
+        let v = variants(
+            &["solver=bounded".to_string()],
+            &["eps=0.1,0.2".to_string(), "z_a=0.01,1;0.02,2".to_string()],
+        )
+        .unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(v.len(), 4);
+        assert!(
+            v.iter()
+                .all(|w| w.changes.solver == Some(trial_cmd_t::SOLVER_BOUNDED))
+        );
+        assert_eq!(v[3].changes.z_a, Some((0.02, 2.0)));
+        assert_eq!(v[3].changes.eps_nm, Some(0.2));
+    }
 }

@@ -16,8 +16,8 @@ use hsc_lcmtypes::hsc::{road_torque_t, trial_cmd_t};
 use lcm::Message;
 
 use crate::support::{
-    alter_log, copy_bundle, fixture_dir, journal, record_around_hscd, rehash_log, replay,
-    require_netns, run_trials, serial, text,
+    alter_log, copy_bundle, counterfactual_as_fixed, first_start_trial, fixture_dir, journal,
+    record_around_hscd, rehash_log, replay, require_netns, run_trials, serial, text,
 };
 
 const ADAPTIVE: &str = "[[conditions]]\nname = \"adaptive\"\nkind = \"adaptive\"\neps_nm = 0.1\n";
@@ -145,28 +145,11 @@ fn an_altered_road_torque_fails_at_its_first_tick_naming_the_field() {
 #[test]
 fn a_driving_counterfactual_equals_the_fixed_rehearsal() {
     let (adaptive, fixed) = (&rehearsal()[0], fixed_first());
-    let f = start_trial(fixed);
+    let f = first_start_trial(fixed);
     assert_eq!(f.condition, trial_cmd_t::CONDITION_FIXED);
     let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
     let cf = dir.path().join("cf");
-    let o = replay(&[
-        "counterfactual",
-        &adaptive.display().to_string(),
-        "--condition",
-        "fixed",
-        "--set",
-        &format!("eps={}", f.epsilon_nm),
-        "--set",
-        &format!("z_a={},{}", f.fixed_b_a_nms_per_rad, f.fixed_k_a_nm_per_rad),
-        "--set",
-        if f.solver == trial_cmd_t::SOLVER_BOUNDED {
-            "solver=bounded"
-        } else {
-            "solver=clamp"
-        },
-        "--out",
-        &cf.display().to_string(),
-    ]);
+    let o = counterfactual_as_fixed(adaptive, &f, &cf);
     let out = text(&o);
     assert_eq!(o.status.code(), Some(0), "{out}");
     assert!(
@@ -399,7 +382,7 @@ fn a_real_time_driving_trials_counterfactual_is_its_rehearsal() {
 
 /// The `--set` items of `dir`'s START_TRIAL (condition, ε, Z_A, solver).
 fn settings_of(dir: &Path) -> Vec<String> {
-    let f = start_trial(dir);
+    let f = first_start_trial(dir);
     vec![
         format!(
             "condition={}",
@@ -417,20 +400,6 @@ fn settings_of(dir: &Path) -> Vec<String> {
             "solver=clamp".to_string()
         },
     ]
-}
-
-/// The trial's START_TRIAL as the log holds it.
-fn start_trial(dir: &Path) -> trial_cmd_t {
-    let mut r = lcm::log::LogReader::open(dir.join("log.lcm")).unwrap_or_else(|e| panic!("{e}"));
-    while let Some(ev) = r.next_event().unwrap_or_else(|e| panic!("{e}")) {
-        if ev.channel == "HSC_TRIAL_CMD"
-            && let Ok(m) = trial_cmd_t::decode(&ev.data)
-            && m.command == trial_cmd_t::CMD_START_TRIAL
-        {
-            return m;
-        }
-    }
-    panic!("no START_TRIAL in {}", dir.display())
 }
 
 /// An `hscd --sim-scenario` session recorded from the daemon's start: its intents come from the

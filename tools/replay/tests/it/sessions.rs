@@ -16,11 +16,10 @@ use std::sync::OnceLock;
 
 use hsc_lcmtypes::hsc::{automation_intent_t, trial_cmd_t};
 use lcm::Message;
-use lcm::log::LogReader;
 
 use crate::support::{
-    alter_log, bin, copy_bundle, fixture_dir, journal, record_around_hscd, rehash_log, replay,
-    require_netns, run_trials, serial, text,
+    alter_log, bin, copy_bundle, counterfactual_as_fixed, first_start_trial, fixture_dir, journal,
+    record_around_hscd, rehash_log, replay, require_netns, run_trials, serial, text,
 };
 
 const PROTOCOL: &str = "name = \"replay\"\nparticipants = [PARTICIPANTS]\norder = \"fixed\"\n\
@@ -84,19 +83,6 @@ fn fixed_first() -> &'static Path {
         assert_eq!(folders.len(), 1, "{folders:?}");
         folders
     })[0]
-}
-
-fn the_first_start_trial(dir: &Path) -> trial_cmd_t {
-    let mut r = LogReader::open(dir.join("log.lcm")).unwrap_or_else(|e| panic!("{e}"));
-    while let Some(ev) = r.next_event().unwrap_or_else(|e| panic!("{e}")) {
-        if ev.channel == "HSC_TRIAL_CMD"
-            && let Ok(m) = trial_cmd_t::decode(&ev.data)
-            && m.command == trial_cmd_t::CMD_START_TRIAL
-        {
-            return m;
-        }
-    }
-    panic!("no START_TRIAL in {}", dir.display())
 }
 
 #[test]
@@ -235,28 +221,11 @@ fn another_config_or_seed_fails_at_the_first_tick_naming_the_field() {
 #[test]
 fn the_adaptive_session_replayed_fixed_equals_the_fixed_rehearsal() {
     let (adaptive, fixed) = (&rehearsal()[0], fixed_first());
-    let f = the_first_start_trial(fixed);
+    let f = first_start_trial(fixed);
     assert_eq!(f.condition, trial_cmd_t::CONDITION_FIXED);
     let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
     let cf = dir.path().join("cf");
-    let o = replay(&[
-        "counterfactual",
-        &adaptive.display().to_string(),
-        "--condition",
-        "fixed",
-        "--set",
-        &format!("eps={}", f.epsilon_nm),
-        "--set",
-        &format!("z_a={},{}", f.fixed_b_a_nms_per_rad, f.fixed_k_a_nm_per_rad),
-        "--set",
-        if f.solver == trial_cmd_t::SOLVER_BOUNDED {
-            "solver=bounded"
-        } else {
-            "solver=clamp"
-        },
-        "--out",
-        &cf.display().to_string(),
-    ]);
+    let o = counterfactual_as_fixed(adaptive, &f, &cf);
     let out = text(&o);
     assert_eq!(o.status.code(), Some(0), "{out}");
     assert!(out.contains("mean_authority_share"), "the table: {out}");

@@ -186,3 +186,47 @@ pub fn rehash_log(dir: &Path) {
     );
     hsc_replay::bundle::write(dir, &b).unwrap_or_else(|e| panic!("{e}"));
 }
+
+/// The first START_TRIAL in a trial folder's log (the settings the trial ran with).
+pub fn first_start_trial(dir: &Path) -> hsc_lcmtypes::hsc::trial_cmd_t {
+    use hsc_lcmtypes::hsc::trial_cmd_t;
+    use lcm::Message;
+    let mut r = LogReader::open(dir.join("log.lcm")).unwrap_or_else(|e| panic!("{e}"));
+    while let Some(ev) = r.next_event().unwrap_or_else(|e| panic!("{e}")) {
+        if ev.channel == "HSC_TRIAL_CMD"
+            && let Ok(m) = trial_cmd_t::decode(&ev.data)
+            && m.command == trial_cmd_t::CMD_START_TRIAL
+        {
+            return m;
+        }
+    }
+    panic!("no START_TRIAL in {}", dir.display())
+}
+
+/// `hsc-replay counterfactual BUNDLE --condition fixed` with the ε, Z_A and solver of the fixed
+/// trial's START_TRIAL `f`, written to `out`.
+pub fn counterfactual_as_fixed(
+    bundle: &Path,
+    f: &hsc_lcmtypes::hsc::trial_cmd_t,
+    out: &Path,
+) -> Output {
+    use hsc_lcmtypes::hsc::trial_cmd_t;
+    replay(&[
+        "counterfactual",
+        &bundle.display().to_string(),
+        "--condition",
+        "fixed",
+        "--set",
+        &format!("eps={}", f.epsilon_nm),
+        "--set",
+        &format!("z_a={},{}", f.fixed_b_a_nms_per_rad, f.fixed_k_a_nm_per_rad),
+        "--set",
+        if f.solver == trial_cmd_t::SOLVER_BOUNDED {
+            "solver=bounded"
+        } else {
+            "solver=clamp"
+        },
+        "--out",
+        &out.display().to_string(),
+    ])
+}

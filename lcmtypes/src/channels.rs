@@ -97,3 +97,48 @@ pub const ALL: [(&str, &str); 11] = [
     (ROAD_TORQUE.name, hsc::road_torque_t::TYPE_NAME),
     (SIM_HUMAN.name, hsc::sim_human_t::TYPE_NAME),
 ];
+
+/// The channel names as plain `&str` consts, for the places a typed [`Channel`] cannot go:
+/// `match` arms on a received channel name, tables of names, journal lines. Each is the name
+/// of the typed channel of the same name above, so the spelling stays in one place.
+///
+/// ```
+/// use hsc_lcmtypes::channels::{self, names};
+/// let kind = |ch: &str| match ch {
+///     names::WHEEL_STATE => "wheel",
+///     names::TRIAL_CMD => "command",
+///     _ => "other",
+/// };
+/// assert_eq!(kind(channels::WHEEL_STATE.name()), "wheel");
+/// ```
+pub mod names {
+    use super::*;
+
+    /// [`super::WHEEL_STATE`]'s name.
+    pub const WHEEL_STATE: &str = super::WHEEL_STATE.name();
+    /// [`super::AUTHORITY`]'s name.
+    pub const AUTHORITY: &str = super::AUTHORITY.name();
+    /// [`super::STATUS`]'s name.
+    pub const STATUS: &str = super::STATUS.name();
+    /// [`super::EVENT`]'s name.
+    pub const EVENT: &str = super::EVENT.name();
+    /// [`super::HUMAN_INTENT`]'s name.
+    pub const HUMAN_INTENT: &str = super::HUMAN_INTENT.name();
+    /// [`super::AUTOMATION_INTENT`]'s name.
+    pub const AUTOMATION_INTENT: &str = super::AUTOMATION_INTENT.name();
+    /// [`super::TRIAL_CMD`]'s name.
+    pub const TRIAL_CMD: &str = super::TRIAL_CMD.name();
+    /// [`super::ESTOP`]'s name.
+    pub const ESTOP: &str = super::ESTOP.name();
+    /// [`super::VEHICLE_STATE`]'s name.
+    pub const VEHICLE_STATE: &str = super::VEHICLE_STATE.name();
+    /// [`super::ROAD_TORQUE`]'s name.
+    pub const ROAD_TORQUE: &str = super::ROAD_TORQUE.name();
+    /// [`super::SIM_HUMAN`]'s name.
+    pub const SIM_HUMAN: &str = super::SIM_HUMAN.name();
+
+    /// The daemon's outputs (hscd → bus).
+    pub const DAEMON_OUTPUTS: [&str; 4] = [WHEEL_STATE, AUTHORITY, STATUS, EVENT];
+    /// The driving world's messages to hscd (the vehicle state goes to the views, not to it).
+    pub const WORLD_TO_DAEMON: [&str; 2] = [ROAD_TORQUE, SIM_HUMAN];
+}

@@ -112,8 +112,6 @@ pub const ALL: [(&str, &str); 11] = [
 /// assert_eq!(kind(channels::WHEEL_STATE.name()), "wheel");
 /// ```
 pub mod names {
-    use super::*;
-
     /// [`super::WHEEL_STATE`]'s name.
     pub const WHEEL_STATE: &str = super::WHEEL_STATE.name();
     /// [`super::AUTHORITY`]'s name.

@@ -289,6 +289,7 @@ pub fn slice_journal(
     lines: &[JournalLine],
     log: &Path,
 ) -> std::io::Result<Option<Vec<JournalLine>>> {
+    use hsc_lcmtypes::channels::names;
     use hsc_lcmtypes::hsc::{authority_t, event_t, status_t, trial_cmd_t, wheel_state_t};
     use lcm::Message;
     let mut cmd_seqs = std::collections::BTreeSet::new();
@@ -296,16 +297,16 @@ pub fn slice_journal(
     let mut reader = lcm::log::LogReader::open(log)?;
     while let Some(ev) = reader.next_event().map_err(std::io::Error::other)? {
         let tick = match ev.channel.as_str() {
-            "HSC_TRIAL_CMD" => {
+            names::TRIAL_CMD => {
                 if let Ok(m) = trial_cmd_t::decode(&ev.data) {
                     cmd_seqs.insert(m.seq);
                 }
                 None
             }
-            "HSC_WHEEL_STATE" => wheel_state_t::decode(&ev.data).ok().map(|m| m.tick),
-            "HSC_AUTHORITY" => authority_t::decode(&ev.data).ok().map(|m| m.tick),
-            "HSC_EVENT" => event_t::decode(&ev.data).ok().map(|m| m.tick),
-            "HSC_STATUS" => status_t::decode(&ev.data).ok().map(|m| m.tick),
+            names::WHEEL_STATE => wheel_state_t::decode(&ev.data).ok().map(|m| m.tick),
+            names::AUTHORITY => authority_t::decode(&ev.data).ok().map(|m| m.tick),
+            names::EVENT => event_t::decode(&ev.data).ok().map(|m| m.tick),
+            names::STATUS => status_t::decode(&ev.data).ok().map(|m| m.tick),
             _ => None,
         };
         if let Some(t) = tick {
@@ -314,7 +315,7 @@ pub fn slice_journal(
     }
     let first = lines
         .iter()
-        .find(|l| l.channel == "HSC_TRIAL_CMD" && cmd_seqs.contains(&l.seq))
+        .find(|l| l.channel == names::TRIAL_CMD && cmd_seqs.contains(&l.seq))
         .map(|l| l.tick);
     let (Some(first), Some(last)) = (first, last_tick) else {
         return Ok(None);

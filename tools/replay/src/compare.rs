@@ -12,6 +12,7 @@
 
 use std::collections::BTreeMap;
 
+use hsc_lcmtypes::channels::names;
 use hsc_lcmtypes::hsc::{authority_t, event_t, status_t, wheel_state_t};
 use hsc_tools::schema::{Registry, Value};
 use lcm::Message;
@@ -28,8 +29,8 @@ pub enum Policy {
 /// Whether `field` of `channel` is left out under `policy`.
 pub fn ignored(channel: &str, field: &str, policy: Policy) -> bool {
     let host = match channel {
-        "HSC_AUTHORITY" => field == "solver_time_us",
-        "HSC_STATUS" => {
+        names::AUTHORITY => field == "solver_time_us",
+        names::STATUS => {
             field.starts_with("lateness_")
                 || field.starts_with("link_")
                 || matches!(
@@ -126,7 +127,7 @@ pub fn compare(
                 also: Vec::new(),
                 first: Some(Difference {
                     tick: 0,
-                    channel: "HSC_STATUS",
+                    channel: names::STATUS,
                     index: 0,
                     kind: DiffKind::Undecodable(format!("the hsc schemas: {e}")),
                     message: String::new(),
@@ -243,10 +244,10 @@ pub enum DiffError {
 /// Checks the payload is its channel's generated type (fingerprint and size).
 fn check_type(channel: &str, data: &[u8]) -> Result<(), TypeError> {
     let ok = match channel {
-        "HSC_WHEEL_STATE" => wheel_state_t::decode(data).map(|_| ()),
-        "HSC_AUTHORITY" => authority_t::decode(data).map(|_| ()),
-        "HSC_EVENT" => event_t::decode(data).map(|_| ()),
-        "HSC_STATUS" => status_t::decode(data).map(|_| ()),
+        names::WHEEL_STATE => wheel_state_t::decode(data).map(|_| ()),
+        names::AUTHORITY => authority_t::decode(data).map(|_| ()),
+        names::EVENT => event_t::decode(data).map(|_| ()),
+        names::STATUS => status_t::decode(data).map(|_| ()),
         _ => Ok(()),
     };
     ok.map_err(|source| TypeError {

@@ -14,6 +14,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 use anyhow::{Context, bail};
 use hsc_daemon::replay::{Output, applied_channel};
+use hsc_lcmtypes::channels::names;
 use hsc_lcmtypes::hsc::trial_cmd_t;
 use hsc_tools::bundle::{
     self, BUNDLE_FORMAT, Bundle, CounterfactualInfo, JournalLine, Program, file_entry, journal_text,
@@ -335,7 +336,7 @@ pub fn make(s: &Session, v: &Variant, out: &Path) -> anyhow::Result<Made> {
     }
     if let Some(w) = &world {
         for (t, data) in &w.vehicle {
-            events.push((*t, "HSC_VEHICLE_STATE".to_string(), data.clone()));
+            events.push((*t, names::VEHICLE_STATE.to_string(), data.clone()));
         }
     }
     let mut journal = Vec::new();

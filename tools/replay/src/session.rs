@@ -7,23 +7,25 @@ use std::collections::{BTreeMap, VecDeque};
 use std::path::{Path, PathBuf};
 
 use hsc_daemon::config::Config;
+use hsc_lcmtypes::channels::names;
 use hsc_lcmtypes::hsc::{authority_t, event_t, status_t, wheel_state_t};
 use hsc_tools::bundle::{self, Bundle, BundleError, JournalLine};
 use lcm::Message;
 
-/// The daemon's output channels, in the publisher's drain order.
+/// The daemon's output channels, in the publisher's drain order (not the order of
+/// [`names::DAEMON_OUTPUTS`], hence a table of its own).
 pub const OUTPUT_CHANNELS: [&str; 4] = [
-    "HSC_EVENT",
-    "HSC_AUTHORITY",
-    "HSC_WHEEL_STATE",
-    "HSC_STATUS",
+    names::EVENT,
+    names::AUTHORITY,
+    names::WHEEL_STATE,
+    names::STATUS,
 ];
 
 /// The journal's pseudo-channel of a CMD_ESTOP's flag (`hsc_daemon::runtime::io::ESTOP_FLAG`).
 pub const ESTOP_FLAG: &str = "estop_flag";
 
 /// The world's input channels (a driving trial's).
-pub const WORLD_CHANNELS: [&str; 2] = ["HSC_ROAD_TORQUE", "HSC_SIM_HUMAN"];
+pub const WORLD_CHANNELS: [&str; 2] = names::WORLD_TO_DAEMON;
 
 /// Why a session cannot be replayed.
 #[derive(Debug, thiserror::Error)]
@@ -208,7 +210,7 @@ pub fn load(dir: &Path) -> Result<Session, SessionError> {
             continue;
         };
         let tick = match channel {
-            "HSC_WHEEL_STATE" => wheel_state_t::decode(&ev.data).ok().map(|m| {
+            names::WHEEL_STATE => wheel_state_t::decode(&ev.data).ok().map(|m| {
                 if let (Ok(t), Ok(a)) = (u64::try_from(m.tick), u64::try_from(m.actual_ns)) {
                     actual_ns.insert(t, a);
                     samples.insert(t, (m.encoder_counts, m.angle_rad, m.grip_force_n));
@@ -216,8 +218,8 @@ pub fn load(dir: &Path) -> Result<Session, SessionError> {
                 epoch.get_or_insert(m.utime - m.actual_ns / 1000);
                 m.tick
             }),
-            "HSC_AUTHORITY" => authority_t::decode(&ev.data).ok().map(|m| m.tick),
-            "HSC_EVENT" => event_t::decode(&ev.data).ok().map(|m| {
+            names::AUTHORITY => authority_t::decode(&ev.data).ok().map(|m| m.tick),
+            names::EVENT => event_t::decode(&ev.data).ok().map(|m| {
                 if m.seq == 0 && m.tick == 0 {
                     from_daemon_start = true;
                 }

@@ -30,6 +30,7 @@ use hsc_drive_tool::link::{
     DEFAULT_BLOCK_TICKS, DEFAULT_TICK_HZ, DEFAULT_VEHICLE_EVERY, Link, LinkConfig, Mode, Out,
     TrialDone,
 };
+use hsc_lcmtypes::channels::{self, names};
 use hsc_lcmtypes::hsc::{automation_intent_t, event_t, human_intent_t};
 use lcm::Message;
 
@@ -163,7 +164,7 @@ impl InProcessWorld {
             .with_context(|| format!("{}: the trial's world", s.dir.display()))?;
         let starts = s
             .outputs
-            .get("HSC_EVENT")
+            .get(names::EVENT)
             .into_iter()
             .flatten()
             .filter_map(|o| event_t::decode(&o.data).ok())
@@ -189,10 +190,10 @@ impl InProcessWorld {
             return true;
         }
         match ch {
-            "HSC_HUMAN_INTENT" => {
+            names::HUMAN_INTENT => {
                 human_intent_t::decode(&i.data).is_ok_and(|m| m.source == self.source)
             }
-            "HSC_AUTOMATION_INTENT" => {
+            names::AUTOMATION_INTENT => {
                 automation_intent_t::decode(&i.data).is_ok_and(|m| m.source == self.source)
             }
             _ => false,
@@ -212,10 +213,10 @@ impl InProcessWorld {
         let mut msgs = Vec::with_capacity(self.pending.len());
         for o in self.pending.drain(..) {
             let (ch, data, utime) = match &o {
-                Out::Road(m) => ("HSC_ROAD_TORQUE", m.encode(), m.utime),
-                Out::Hands(m) => ("HSC_SIM_HUMAN", m.encode(), m.utime),
-                Out::Human(m) => ("HSC_HUMAN_INTENT", m.encode(), m.utime),
-                Out::Automation(m) => ("HSC_AUTOMATION_INTENT", m.encode(), m.utime),
+                Out::Road(m) => (channels::ROAD_TORQUE.name(), m.encode(), m.utime),
+                Out::Hands(m) => (channels::SIM_HUMAN.name(), m.encode(), m.utime),
+                Out::Human(m) => (channels::HUMAN_INTENT.name(), m.encode(), m.utime),
+                Out::Automation(m) => (channels::AUTOMATION_INTENT.name(), m.encode(), m.utime),
                 Out::Vehicle(m) => {
                     if let Ok(d) = m.encode() {
                         self.vehicle.push((m.utime, d));

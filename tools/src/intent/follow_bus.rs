@@ -10,15 +10,12 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
+use hsc_lcmtypes::channels::{self, names};
 use hsc_lcmtypes::hsc::{authority_t, event_t, wheel_state_t};
 use lcm::{Lcm, Message, ReceivedMessage, SubscribeOptions};
 
-use super::WHEEL_STATE;
 use super::follow::{Action, Finish, Follow};
 use super::send::{Job, Sender};
-
-const EVENT: &str = "HSC_EVENT";
-const AUTHORITY: &str = "HSC_AUTHORITY";
 
 /// Runs until the run length, the trial's end (`--wait-trial`), a signal, or the timeout.
 pub(super) fn run(
@@ -29,11 +26,14 @@ pub(super) fn run(
     url: &str,
 ) -> anyhow::Result<()> {
     let ticks = lcm
-        .subscribe_typed::<wheel_state_t>(WHEEL_STATE, SubscribeOptions::latest(64))
+        .subscribe_typed::<wheel_state_t>(
+            channels::WHEEL_STATE.name(),
+            SubscribeOptions::latest(64),
+        )
         .context("subscribing to HSC_WHEEL_STATE")?;
     let control = lcm
         .subscribe(
-            &format!("{EVENT}|{AUTHORITY}"),
+            &format!("{}|{}", names::EVENT, names::AUTHORITY),
             SubscribeOptions::unlimited(),
         )
         .context("subscribing to HSC_EVENT and HSC_AUTHORITY")?;
@@ -99,7 +99,7 @@ pub(super) fn run(
 
 /// One HSC_EVENT or HSC_AUTHORITY message (undecodable ones are ignored: not ours to judge).
 fn on_control(follow: &mut Follow, m: &ReceivedMessage) -> Action {
-    if m.channel == EVENT {
+    if m.channel == names::EVENT {
         let Ok(ev) = event_t::decode(&m.data) else {
             return Action::Wait;
         };

@@ -36,13 +36,6 @@ use clap::Parser;
 
 use crate::cli::InvalidInput;
 
-/// Where the human side's frames go (the typed channel's name, as a `&str` for the sender).
-pub const HUMAN_INTENT: &str = hsc_lcmtypes::channels::HUMAN_INTENT.name();
-/// Where the automation side's frames go.
-pub const AUTOMATION_INTENT: &str = hsc_lcmtypes::channels::AUTOMATION_INTENT.name();
-/// What `--lockstep` follows: the daemon's ticks.
-pub const WHEEL_STATE: &str = hsc_lcmtypes::channels::WHEEL_STATE.name();
-
 /// Ts when neither the command line nor the script names it (the paper's), s.
 pub const DEFAULT_TS_S: f64 = 0.1;
 /// Np (preview samples) when neither the command line nor the script names it (the paper's).

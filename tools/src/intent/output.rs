@@ -1,6 +1,7 @@
 //! `--dry-run` output: one JSON object per message, in send order, with the script times the
 //! message was built for beside every field of the LCM message.
 
+use hsc_lcmtypes::channels::names;
 use hsc_lcmtypes::hsc::{automation_intent_t, human_intent_t};
 use serde_json::{Value, json};
 
@@ -18,12 +19,12 @@ pub fn frame_lines(f: &Frame) -> Vec<Value> {
     };
     let mut out = Vec::with_capacity(2);
     if let Some(h) = &f.human {
-        let mut v = head(super::HUMAN_INTENT);
+        let mut v = head(names::HUMAN_INTENT);
         v["msg"] = human_json(h);
         out.push(v);
     }
     if let Some(a) = &f.automation {
-        let mut v = head(super::AUTOMATION_INTENT);
+        let mut v = head(names::AUTOMATION_INTENT);
         v["msg"] = automation_json(a);
         out.push(v);
     }

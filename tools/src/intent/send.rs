@@ -8,13 +8,14 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
+use hsc_lcmtypes::channels;
 use lcm::{Lcm, utime_now};
 
 use super::args::IntentCli;
 use super::follow::FollowConfig;
 use super::pacing::Pacer;
 use super::plan::{Frame, Plan};
-use super::{AUTOMATION_INTENT, HUMAN_INTENT, bad_value, follow_bus, output, script};
+use super::{bad_value, follow_bus, output, script};
 
 /// Everything a run needs, validated.
 #[derive(Debug, Clone)]
@@ -209,11 +210,13 @@ pub fn publish(job: &Job, url: &str) -> anyhow::Result<()> {
 /// intent senders go through here).
 pub fn publish_frame(lcm: &Lcm, f: &Frame) -> anyhow::Result<()> {
     if let Some(h) = &f.human {
-        lcm.publish_message(HUMAN_INTENT, h)
+        channels::HUMAN_INTENT
+            .publish(lcm, h)
             .context("publishing HSC_HUMAN_INTENT")?;
     }
     if let Some(a) = &f.automation {
-        lcm.publish_message(AUTOMATION_INTENT, a)
+        channels::AUTOMATION_INTENT
+            .publish(lcm, a)
             .context("publishing HSC_AUTOMATION_INTENT")?;
     }
     Ok(())

@@ -5,15 +5,15 @@
 use std::collections::BTreeMap;
 use std::sync::Arc;
 
+use hsc_lcmtypes::channels::names;
+
 use crate::schema::{DecodeError, Registry, Value};
 
 use super::fields::{self, FieldHistory};
 use super::stats::{ChannelStats, RateFigures};
 
-/// The channel the daemon publishes its health on.
-pub const STATUS_CHANNEL: &str = hsc_lcmtypes::channels::STATUS.name();
-/// The type expected there.
-pub const STATUS_TYPE: &str = "hsc.status_t";
+/// The type expected on the channel the daemon publishes its health on ([`names::STATUS`]).
+pub const STATUS_TYPE: &str = <hsc_lcmtypes::hsc::status_t as hsc_lcmtypes::Message>::TYPE_NAME;
 /// The default sliding window of the live figures, µs.
 pub const DEFAULT_WINDOW_US: i64 = 2_000_000;
 /// Field histories take one sample per this many µs at most: 120 samples then span 6 s even on a
@@ -160,7 +160,7 @@ impl Monitor {
             .collect();
         let status = self
             .channels
-            .get(STATUS_CHANNEL)
+            .get(names::STATUS)
             .and_then(|c| c.last.as_ref())
             .filter(|v| v.as_struct().is_some_and(|s| &*s.type_name == STATUS_TYPE))
             .cloned();
@@ -230,7 +230,7 @@ mod tests {
     fn types_counts_and_undecodable() {
         let mut m = monitor();
         for i in 0..20 {
-            m.ingest(STATUS_CHANNEL, &status(i), 1_000_000 + i * 100_000);
+            m.ingest(names::STATUS, &status(i), 1_000_000 + i * 100_000);
         }
         let unknown = [0xde, 0xad, 0xbe, 0xef, 0, 0, 0, 1, 42];
         for i in 0..5 {
@@ -275,7 +275,7 @@ mod tests {
             Some(3)
         );
         // The history grew one sample per decoded status.
-        let h = m.history(STATUS_CHANNEL).and_then(|h| h.series("seq"));
+        let h = m.history(names::STATUS).and_then(|h| h.series("seq"));
         assert_eq!(h.map(|s| s.len()), Some(20));
     }
 
@@ -284,9 +284,9 @@ mod tests {
         let mut m = monitor();
         // 1 kHz for 1 s: one history sample per 50 ms, but every message is the newest value.
         for i in 0..1000 {
-            m.ingest(STATUS_CHANNEL, &status(i), 1_000_000 + i * 1000);
+            m.ingest(names::STATUS, &status(i), 1_000_000 + i * 1000);
         }
-        let h = m.history(STATUS_CHANNEL).and_then(|h| h.series("seq"));
+        let h = m.history(names::STATUS).and_then(|h| h.series("seq"));
         let h: Vec<f64> = h.map(|s| s.iter().copied().collect()).unwrap_or_default();
         assert_eq!(h.len(), 20);
         assert_eq!(h[..3], [0.0, 50.0, 100.0]);
@@ -302,7 +302,7 @@ mod tests {
     fn status_of_another_type_is_not_the_status() {
         let mut m = monitor();
         let w = hsc::estop_t::default().encode().unwrap_or_default();
-        m.ingest(STATUS_CHANNEL, &w, 1);
+        m.ingest(names::STATUS, &w, 1);
         assert!(m.snapshot(2).status.is_none());
     }
 }

@@ -3,6 +3,7 @@
 //! channel table, and the selected channel's decoded fields with a sparkline each. No terminal
 //! here: it draws into any ratatui backend, so tests render into a `TestBackend`.
 
+use hsc_lcmtypes::channels::names;
 use ratatui::Frame;
 use ratatui::layout::{Constraint, Layout, Rect};
 use ratatui::style::{Modifier, Style};
@@ -11,7 +12,7 @@ use ratatui::widgets::{Block, Borders, Cell, Paragraph, Row, Table, TableState};
 
 use super::fields::{self, FieldHistory};
 use super::link::LinkSummary;
-use super::monitor::{ChannelSnapshot, STATUS_CHANNEL, Snapshot};
+use super::monitor::{ChannelSnapshot, Snapshot};
 use super::status::StatusSummary;
 
 /// Sparkline glyphs, lowest first (level 0 is a blank: not a finite number).
@@ -62,7 +63,7 @@ pub fn header_lines(view: &View) -> Vec<String> {
                 .snapshot
                 .channels
                 .iter()
-                .find(|c| c.channel == STATUS_CHANNEL)
+                .find(|c| c.channel == names::STATUS)
                 .and_then(|c| c.figures.last_utime)
                 .map(|t| (view.snapshot.now_utime - t) as f64 / 1e6);
             let age = age.map_or(String::new(), |a| format!("  (status {a:.1} s ago)"));
@@ -271,7 +272,7 @@ mod tests {
                 ..Default::default()
             };
             let bytes = st.encode().unwrap_or_default();
-            m.ingest(STATUS_CHANNEL, &bytes, 1_000_000 + i * 60_000);
+            m.ingest(names::STATUS, &bytes, 1_000_000 + i * 60_000);
         }
         let w = hsc::wheel_state_t {
             angle_rad: 0.25,
@@ -355,7 +356,7 @@ mod tests {
             link_reconnects: 2,
             ..Default::default()
         };
-        m.ingest(STATUS_CHANNEL, &st.encode().unwrap_or_default(), 2_000_000);
+        m.ingest(names::STATUS, &st.encode().unwrap_or_default(), 2_000_000);
         let snap = m.snapshot(3_000_000);
         let view = View {
             snapshot: &snap,
@@ -387,11 +388,7 @@ mod tests {
             link_connected: false,
             ..st
         };
-        m.ingest(
-            STATUS_CHANNEL,
-            &down.encode().unwrap_or_default(),
-            2_500_000,
-        );
+        m.ingest(names::STATUS, &down.encode().unwrap_or_default(), 2_500_000);
         let s = screen(&mut m, 0, false);
         assert!(s.contains("link   DISCONNECTED  rtt mean 950"), "{s}");
     }

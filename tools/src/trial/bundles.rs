@@ -26,6 +26,7 @@ use crate::bundle::{
     journal_text, slice_journal,
 };
 use hsc_control::{Condition, Solver};
+use hsc_lcmtypes::channels::names;
 use hsc_lcmtypes::hsc::trial_cmd_t;
 
 /// The journal file of a run's daemon, in the output folder.
@@ -51,12 +52,12 @@ pub fn input_seq(channel: &str, data: &[u8]) -> Option<i64> {
     };
     use lcm::Message;
     match channel {
-        "HSC_HUMAN_INTENT" => human_intent_t::decode(data).ok().map(|m| m.seq),
-        "HSC_AUTOMATION_INTENT" => automation_intent_t::decode(data).ok().map(|m| m.seq),
-        "HSC_TRIAL_CMD" => trial_cmd_t::decode(data).ok().map(|m| m.seq),
-        "HSC_ESTOP" => estop_t::decode(data).ok().map(|m| m.seq),
-        "HSC_ROAD_TORQUE" => road_torque_t::decode(data).ok().map(|m| m.seq),
-        "HSC_SIM_HUMAN" => sim_human_t::decode(data).ok().map(|m| m.seq),
+        names::HUMAN_INTENT => human_intent_t::decode(data).ok().map(|m| m.seq),
+        names::AUTOMATION_INTENT => automation_intent_t::decode(data).ok().map(|m| m.seq),
+        names::TRIAL_CMD => trial_cmd_t::decode(data).ok().map(|m| m.seq),
+        names::ESTOP => estop_t::decode(data).ok().map(|m| m.seq),
+        names::ROAD_TORQUE => road_torque_t::decode(data).ok().map(|m| m.seq),
+        names::SIM_HUMAN => sim_human_t::decode(data).ok().map(|m| m.seq),
         _ => None,
     }
 }

@@ -4,17 +4,11 @@
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
+use hsc_lcmtypes::channels;
 use hsc_lcmtypes::hsc::{event_t, status_t, trial_cmd_t};
 use lcm::{Lcm, Message, SubscribeOptions, Subscription};
 
 use lcm::utime_now;
-
-/// Where trial commands go.
-pub const TRIAL_CMD: &str = hsc_lcmtypes::channels::TRIAL_CMD.name();
-/// The daemon's events (acknowledgements, transitions, faults).
-pub const EVENT: &str = hsc_lcmtypes::channels::EVENT.name();
-/// The daemon's status.
-pub const STATUS: &str = hsc_lcmtypes::channels::STATUS.name();
 
 /// How long a command may wait for its acknowledgement.
 pub const ACK_TIMEOUT: Duration = Duration::from_secs(3);
@@ -109,10 +103,10 @@ impl Daemon {
     pub fn connect(url: &str) -> anyhow::Result<Self> {
         let lcm = Lcm::new(url).with_context(|| format!("opening the bus at {url}"))?;
         let events = lcm
-            .subscribe(EVENT, SubscribeOptions::unlimited())
+            .subscribe(channels::EVENT.name(), SubscribeOptions::unlimited())
             .context("subscribing to HSC_EVENT")?;
         let status = lcm
-            .subscribe(STATUS, SubscribeOptions::latest(1))
+            .subscribe(channels::STATUS.name(), SubscribeOptions::latest(1))
             .context("subscribing to HSC_STATUS")?;
         Ok(Self {
             lcm,
@@ -278,8 +272,8 @@ impl Daemon {
             trial_id: f.trial_id,
             source: "hsc-trial".to_string(),
         };
-        self.lcm
-            .publish_message(TRIAL_CMD, &msg)
+        channels::TRIAL_CMD
+            .publish(&self.lcm, &msg)
             .context("publishing HSC_TRIAL_CMD")?;
         let deadline = Instant::now() + timeout;
         loop {

@@ -17,6 +17,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
+use hsc_lcmtypes::channels;
 use hsc_lcmtypes::hsc::authority_t;
 use lcm::{Lcm, Message, SubscribeOptions, Subscription};
 
@@ -24,8 +25,6 @@ use super::bus::{Daemon, Stop};
 use crate::intent::plan::Plan;
 use crate::intent::send::publish_frame;
 
-/// The daemon's controller steps: one per sample a lockstep trial takes in.
-pub const AUTHORITY: &str = hsc_lcmtypes::channels::AUTHORITY.name();
 /// Wall time to wait for the daemon's answer (its authority step) to one sample's intents.
 pub const STEP_TIMEOUT: Duration = Duration::from_secs(10);
 
@@ -58,7 +57,7 @@ impl StepWatch {
     /// Subscribe to HSC_AUTHORITY (unbounded: no step may be lost).
     pub fn open(lcm: &Lcm) -> anyhow::Result<Self> {
         let sub = lcm
-            .subscribe(AUTHORITY, SubscribeOptions::unlimited())
+            .subscribe(channels::AUTHORITY.name(), SubscribeOptions::unlimited())
             .context("subscribing to HSC_AUTHORITY")?;
         Ok(Self { sub })
     }

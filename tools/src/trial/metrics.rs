@@ -10,6 +10,7 @@
 use std::path::Path;
 
 use anyhow::Context;
+use hsc_lcmtypes::channels::names;
 use hsc_lcmtypes::hsc::{authority_t, status_t, wheel_state_t};
 use lcm::Message;
 use lcm::log::LogReader;
@@ -126,12 +127,12 @@ pub fn from_log(path: &Path, trial_id: i32, ts_s: f64) -> anyhow::Result<TrialMe
         .with_context(|| format!("reading {}", path.display()))?
     {
         match ev.channel.as_str() {
-            "HSC_AUTHORITY" => {
+            names::AUTHORITY => {
                 if let Ok(a) = authority_t::decode(&ev.data) {
                     acc.authority(&a);
                 }
             }
-            "HSC_WHEEL_STATE" => {
+            names::WHEEL_STATE => {
                 if let Ok(w) = wheel_state_t::decode(&ev.data) {
                     acc.wheel(&w);
                 }

@@ -9,6 +9,7 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
+use hsc_lcmtypes::channels::names;
 use hsc_lcmtypes::hsc::{authority_t, vehicle_state_t};
 use lcm::Message;
 use lcm::log::LogReader;
@@ -148,7 +149,7 @@ fn trial_series(folder: &Path, rec: &TrialRecord) -> anyhow::Result<Vec<(f64, f6
         LogReader::open(&path).with_context(|| format!("opening {}", path.display()))?;
     let mut steps = Vec::new();
     while let Some(ev) = reader.next_event()? {
-        if ev.channel == "HSC_AUTHORITY" {
+        if ev.channel == names::AUTHORITY {
             if let Ok(a) = authority_t::decode(&ev.data) {
                 if a.trial_id == rec.trial_id as i32 {
                     steps.push(a);
@@ -320,7 +321,7 @@ fn drive_series(
     let lanes = scn.track.lanes();
     let mut out = Vec::new();
     while let Some(ev) = reader.next_event()? {
-        if ev.channel != "HSC_VEHICLE_STATE" {
+        if ev.channel != names::VEHICLE_STATE {
             continue;
         }
         let Ok(v) = vehicle_state_t::decode(&ev.data) else {

@@ -21,7 +21,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::Context;
 use futures_util::{SinkExt, StreamExt};
-use hsc_lcmtypes::channels;
+use hsc_lcmtypes::channels::{self, names};
 use hsc_lcmtypes::hsc::{
     authority_t, estop_t, event_t, status_t, trial_cmd_t, vehicle_state_t, wheel_state_t,
 };
@@ -45,7 +45,14 @@ use crate::scene::Scene;
 use crate::state::{Cursor, Role, Store};
 
 /// The channels read (HSC_TRIAL_CMD only for the participant's name: never acted on).
-pub const PATTERN: &str = "HSC_(VEHICLE_STATE|WHEEL_STATE|AUTHORITY|STATUS|EVENT|TRIAL_CMD)";
+pub const READ: [&str; 6] = [
+    names::VEHICLE_STATE,
+    names::WHEEL_STATE,
+    names::AUTHORITY,
+    names::STATUS,
+    names::EVENT,
+    names::TRIAL_CMD,
+];
 /// Longest request target accepted.
 pub const MAX_URI: usize = 2048;
 /// Largest E-stop request body.
@@ -669,7 +676,9 @@ async fn page(ws: Ws, ctx: &Ctx, id: u64, role: Role) {
 /// The bus thread: every message into the store, until `stop`.
 fn bus(lcm: &Lcm, ctx: &Ctx, stop: &AtomicBool) -> anyhow::Result<()> {
     let sub = lcm
-        .subscribe(PATTERN, SubscribeOptions::latest(8192))
+        // One subscription for all of them (a regex alternation; the names have no
+        // metacharacters), so the store sees them in arrival order.
+        .subscribe(&READ.join("|"), SubscribeOptions::latest(8192))
         .context("subscribing")?;
     while !stop.load(Ordering::Acquire) {
         let Some(m) = sub
@@ -680,12 +689,12 @@ fn bus(lcm: &Lcm, ctx: &Ctx, stop: &AtomicBool) -> anyhow::Result<()> {
         };
         let mut store = lock(&ctx.store);
         let ok = match m.channel.as_str() {
-            "HSC_VEHICLE_STATE" => vehicle_state_t::decode(&m.data).map(|v| store.vehicle(&v)),
-            "HSC_WHEEL_STATE" => wheel_state_t::decode(&m.data).map(|v| store.wheel(&v)),
-            "HSC_AUTHORITY" => authority_t::decode(&m.data).map(|v| store.authority(&v)),
-            "HSC_STATUS" => status_t::decode(&m.data).map(|v| store.status(&v)),
-            "HSC_EVENT" => event_t::decode(&m.data).map(|v| store.event(&v)),
-            "HSC_TRIAL_CMD" => trial_cmd_t::decode(&m.data).map(|v| store.trial_cmd(&v)),
+            names::VEHICLE_STATE => vehicle_state_t::decode(&m.data).map(|v| store.vehicle(&v)),
+            names::WHEEL_STATE => wheel_state_t::decode(&m.data).map(|v| store.wheel(&v)),
+            names::AUTHORITY => authority_t::decode(&m.data).map(|v| store.authority(&v)),
+            names::STATUS => status_t::decode(&m.data).map(|v| store.status(&v)),
+            names::EVENT => event_t::decode(&m.data).map(|v| store.event(&v)),
+            names::TRIAL_CMD => trial_cmd_t::decode(&m.data).map(|v| store.trial_cmd(&v)),
             _ => Ok(()),
         };
         if ok.is_err() {

@@ -7,6 +7,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
 use hsc_drivers::hardware::HardwareCalibration;
+use hsc_lcmtypes::channels;
 use hsc_lcmtypes::hsc::wheel_state_t;
 use lcm::{Lcm, Message, SubscribeOptions, Subscription};
 
@@ -27,7 +28,7 @@ impl BusSource {
     pub fn new(url: &str, running: HardwareCalibration) -> anyhow::Result<Self> {
         let lcm = Lcm::new(url).with_context(|| format!("opening the bus at {url}"))?;
         let sub = lcm
-            .subscribe("HSC_WHEEL_STATE", SubscribeOptions::default())
+            .subscribe(channels::WHEEL_STATE.name(), SubscribeOptions::default())
             .context("subscribing to HSC_WHEEL_STATE")?;
         Ok(Self {
             _lcm: lcm,

@@ -213,7 +213,7 @@ pub fn run(opts: Options, bus: lcm::Lcm, shutdown: Arc<AtomicBool>) -> anyhow::R
     // Before any thread exists: every thread spawned from here on inherits "off the loop's
     // CPU"; the loop thread then pins itself to it.
     if let Some(cpu) = opts.rt_cpu {
-        crate::runtime::affinity::keep_off(cpu).map_err(anyhow::Error::msg)?;
+        crate::runtime::affinity::keep_off(cpu)?;
     }
     match cfg.drivers().set {
         DriverSet::Sim => {

@@ -42,29 +42,61 @@ pub fn pin_current_thread(cpus: &[usize]) -> io::Result<()> {
     }
 }
 
+/// Why `--rt-cpu` cannot be honoured. The texts are what `hscd` prints; an OS error is part
+/// of the text, not a `source`, so a chain printer does not repeat it.
+#[derive(Debug, thiserror::Error)]
+pub enum AffinityError {
+    /// `cpu` is not in the process's allowed set.
+    #[error("--rt-cpu {cpu}: not a CPU this process may use (allowed: {allowed:?})")]
+    NotAllowed {
+        /// The CPU asked for.
+        cpu: usize,
+        /// The CPUs the process may use.
+        allowed: Vec<usize>,
+    },
+    /// `cpu` is the only allowed CPU: nothing left for the bus threads.
+    #[error(
+        "--rt-cpu {cpu}: it is the only CPU this process may use; the bus threads need \
+         another one"
+    )]
+    OnlyCpu {
+        /// The CPU asked for.
+        cpu: usize,
+    },
+    /// `sched_getaffinity` failed.
+    #[error("reading the CPU affinity: {0}")]
+    Read(io::Error),
+    /// `sched_setaffinity` failed.
+    #[error("--rt-cpu {cpu}: setting the affinity: {err}")]
+    Set {
+        /// The CPU asked for.
+        cpu: usize,
+        /// The OS error.
+        err: io::Error,
+    },
+}
+
 /// The CPUs other than `cpu` of `allowed`, if `cpu` is allowed and at least one other is.
-pub fn others(allowed: &[usize], cpu: usize) -> Result<Vec<usize>, String> {
+pub fn others(allowed: &[usize], cpu: usize) -> Result<Vec<usize>, AffinityError> {
     if !allowed.contains(&cpu) {
-        return Err(format!(
-            "--rt-cpu {cpu}: not a CPU this process may use (allowed: {allowed:?})"
-        ));
+        return Err(AffinityError::NotAllowed {
+            cpu,
+            allowed: allowed.to_vec(),
+        });
     }
     let rest: Vec<usize> = allowed.iter().copied().filter(|&c| c != cpu).collect();
     if rest.is_empty() {
-        return Err(format!(
-            "--rt-cpu {cpu}: it is the only CPU this process may use; the bus threads need \
-             another one"
-        ));
+        return Err(AffinityError::OnlyCpu { cpu });
     }
     Ok(rest)
 }
 
 /// Moves the calling thread (and so every thread it spawns from now on) off `cpu`, after
 /// checking that `cpu` may host the loop.
-pub fn keep_off(cpu: usize) -> Result<(), String> {
-    let allowed = allowed_cpus().map_err(|e| format!("reading the CPU affinity: {e}"))?;
+pub fn keep_off(cpu: usize) -> Result<(), AffinityError> {
+    let allowed = allowed_cpus().map_err(AffinityError::Read)?;
     let rest = others(&allowed, cpu)?;
-    pin_current_thread(&rest).map_err(|e| format!("--rt-cpu {cpu}: setting the affinity: {e}"))
+    pin_current_thread(&rest).map_err(|err| AffinityError::Set { cpu, err })
 }
 
 #[cfg(test)]
@@ -73,9 +105,19 @@ mod tests {
 
     #[test]
     fn others_refuses_a_cpu_not_allowed_or_alone() {
-        assert_eq!(others(&[0, 1, 3], 1), Ok(vec![0, 3]));
-        assert!(others(&[0, 1], 5).is_err_and(|e| e.contains("not a CPU")));
-        assert!(others(&[2], 2).is_err_and(|e| e.contains("only CPU")));
+        assert_eq!(others(&[0, 1, 3], 1).ok(), Some(vec![0, 3]));
+        let text = |r: Result<Vec<usize>, AffinityError>| r.err().map(|e| e.to_string());
+        assert_eq!(
+            text(others(&[0, 1], 5)).as_deref(),
+            Some("--rt-cpu 5: not a CPU this process may use (allowed: [0, 1])")
+        );
+        assert_eq!(
+            text(others(&[2], 2)).as_deref(),
+            Some(
+                "--rt-cpu 2: it is the only CPU this process may use; the bus threads need \
+                 another one"
+            )
+        );
     }
 
     #[test]

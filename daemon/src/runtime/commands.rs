@@ -153,7 +153,7 @@ impl<S: DriverSet> LoopCore<S> {
                 // Accepted from every state, like HSC_ESTOP: an E-stop is never refused.
                 self.take_estop();
                 if self.sm.state() != DaemonState::EStop {
-                    self.handle_event(Event::EStop, "HSC_TRIAL_CMD");
+                    self.handle_event(Event::EStop, crate::bus::TRIAL_CMD);
                 }
                 Ok(())
             }
@@ -214,7 +214,7 @@ impl<S: DriverSet> LoopCore<S> {
 
     /// A state-machine event on behalf of a command.
     fn command_event(&mut self, event: Event) -> Result<(), (i16, &'static str)> {
-        self.handle_event_result(event, "HSC_TRIAL_CMD")
+        self.handle_event_result(event, crate::bus::TRIAL_CMD)
             .map_err(|code| (codes::reject_reason(code), code.name()))
     }
 

@@ -30,6 +30,15 @@ pub enum Outcome {
     Failed(String),
 }
 
+/// What [`answer`] made of one request that reached it (bus errors are its `Err`).
+#[derive(Debug, Clone, PartialEq, Eq)]
+enum Verdict {
+    /// Replied to and counted.
+    Answered,
+    /// Wrong (undecodable, out of the run's count, or a field off its fill rule): why.
+    Wrong(String),
+}
+
 /// Requests answered so far, per typed test (in [`suite::TYPE_TESTS`] order), and echoes.
 #[derive(Debug, Default)]
 struct Counts {
@@ -100,7 +109,7 @@ pub fn run(lcm: &Lcm, opts: ServerOptions, out: &mut dyn Write) -> Result<Outcom
                 }
             }
         };
-        if let Err(reason) = answered {
+        if let Verdict::Wrong(reason) = answered {
             writeln!(out, "FAILED: {reason}")?;
             out.flush()?;
             return Ok(Outcome::Failed(reason));
@@ -118,11 +127,11 @@ fn answer<T: TestType>(
     counts: &mut Counts,
     opts: ServerOptions,
     out: &mut dyn Write,
-) -> Result<Result<(), String>> {
+) -> Result<Verdict> {
     let request = match T::decode(data) {
         Ok(m) => m,
         Err(e) => {
-            return Ok(Err(format!(
+            return Ok(Verdict::Wrong(format!(
                 "{}: request of {} bytes on {} does not decode: {e}",
                 T::TYPE_NAME,
                 data.len(),
@@ -144,7 +153,7 @@ fn answer<T: TestType>(
     let iteration = i32::try_from(count).context("request count")?;
     if opts.check_requests {
         if count >= T::ITERATIONS {
-            return Ok(Err(format!(
+            return Ok(Verdict::Wrong(format!(
                 "{}: request {} on {}, but a client run sends {} (no primitives_t with i64 = 0 \
                  started a new run)",
                 T::TYPE_NAME,
@@ -154,7 +163,7 @@ fn answer<T: TestType>(
             )));
         }
         if let Err(m) = request.check(iteration) {
-            return Ok(Err(format!(
+            return Ok(Verdict::Wrong(format!(
                 "{} request at iteration {count}: {m}",
                 T::TYPE_NAME
             )));
@@ -177,5 +186,5 @@ fn answer<T: TestType>(
             T::ITERATIONS
         )?;
     }
-    Ok(Ok(()))
+    Ok(Verdict::Answered)
 }

@@ -319,27 +319,20 @@ impl<S: DriverSet> Replay<S> {
     pub fn resume(&mut self, r: &Resume) {
         self.core.event_seq = r.event_seq;
         self.core.status_seq = r.status_seq;
-        self.core.ctl.human_preview_held = r.human_preview_held;
-        self.core.ctl.automation_preview_held = r.automation_preview_held;
+        self.core
+            .resume_previews_held(r.human_preview_held, r.automation_preview_held);
         let c = self.core.safety.counters();
         self.core.safety.set_counters(SafetyCounters {
             clip_count: r.clip_count,
             peak_abs_torque_nm: r.clip_peak_nm,
             ..c
         });
-        // As `take_trial_params` outside a trial (validated as the bus validates a command).
+        // As a SET_CONDITION outside a trial (validated as the bus validates a command).
         if let Some(m) = &r.trial_params
             && let Ok(v) = validate::trial_command(m, &self.limits)
             && let Some(p) = v.params
         {
-            let ctl = &mut self.core.ctl;
-            ctl.condition = p.condition;
-            ctl.solver = p.solver;
-            ctl.eps_nm = p.eps_nm;
-            ctl.fixed_z_a = p.fixed_z_a;
-            ctl.z_a_initial = p.fixed_z_a;
-            ctl.z_a = p.fixed_z_a;
-            ctl.z_a_next = p.fixed_z_a;
+            self.core.resume_trial_params(&p);
         }
     }
 

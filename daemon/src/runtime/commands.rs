@@ -2,10 +2,9 @@
 //! gets exactly one COMMAND_ACCEPTED or COMMAND_REJECTED (echoing its seq); every transition a
 //! TRANSITION; every newly latched fault a FAULT; trial boundaries TRIAL_START / TRIAL_END.
 
-use hsc_control::Condition;
 use hsc_drivers::DriverSet;
 
-use super::core::{LoopCore, Trial};
+use super::core::LoopCore;
 use super::events::LoopEvent;
 use super::io::{CommandKind, EventRecord, InputChannel, LoopCommand};
 use crate::bus::codes;
@@ -34,8 +33,8 @@ impl<S: DriverSet> LoopCore<S> {
             reason: w.reason,
             subject: w.subject,
             detail: w.detail,
-            trial_id: self.trial.map_or(-1, |t| t.id),
-            condition: self.ctl.condition,
+            trial_id: self.trial.wire_id(),
+            condition: self.trial.ctl().condition,
         };
         self.out.event(rec);
     }
@@ -97,34 +96,20 @@ impl<S: DriverSet> LoopCore<S> {
 
     /// Starts the trial at the current tick: sample 0 is now, Z_A(0) per the condition.
     pub(super) fn begin_trial(&mut self, id: i32) {
-        let z0 = match self.ctl.condition {
-            Condition::Adaptive => self.ctl.z_a_initial,
-            Condition::Fixed => self.ctl.fixed_z_a,
-        };
-        self.ctl.z_a = z0;
-        self.ctl.z_a_next = z0;
-        self.trial = Some(Trial {
-            start_tick: self.tick,
-            start_s: self.now_s,
-            id,
-        });
-        self.timeline.trial_start_s = Some(self.now_s);
+        self.trial.begin(self.tick, self.now_s, id);
         self.world_in.trial_started();
         self.emit(LoopEvent::TrialStart {
-            condition: self.ctl.condition,
+            condition: self.trial.ctl().condition,
         });
     }
 
     fn end_trial(&mut self, why: &'static str) {
-        if self.trial.is_none() {
+        if self.trial.running().is_none() {
             return;
         }
+        // Published while the trial still runs (the record carries its id).
         self.emit(LoopEvent::TrialEnd { why });
-        self.trial = None;
-        self.timeline.trial_start_s = None;
-        // Outside a trial the fixed impedance is rendered (Armed: fading in against it).
-        self.ctl.z_a = self.ctl.fixed_z_a;
-        self.ctl.z_a_next = self.ctl.fixed_z_a;
+        self.trial.end();
     }
 
     /// One trial command from the bus: act on it (or not) and answer it.
@@ -176,7 +161,7 @@ impl<S: DriverSet> LoopCore<S> {
                 r
             }
             CommandKind::SetCondition => {
-                if self.trial.is_some() {
+                if self.trial.running().is_some() {
                     Err((codes::REASON_TRIAL_ACTIVE, "stop the trial first"))
                 } else {
                     self.take_trial_params(&mut cmd);
@@ -220,16 +205,8 @@ impl<S: DriverSet> LoopCore<S> {
 
     /// Condition, eps, solver, fixed Z_A and the controller built for them by the bus.
     fn take_trial_params(&mut self, cmd: &mut LoopCommand) {
-        if let Some(p) = cmd.params {
-            self.ctl.condition = p.condition;
-            self.ctl.solver = p.solver;
-            self.ctl.eps_nm = p.eps_nm;
-            self.ctl.fixed_z_a = p.fixed_z_a;
-            self.ctl.z_a_initial = p.fixed_z_a;
-            if self.trial.is_none() {
-                self.ctl.z_a = p.fixed_z_a;
-                self.ctl.z_a_next = p.fixed_z_a;
-            }
+        if let Some(p) = &cmd.params {
+            self.trial.take_params(p);
         }
         if let Some(new) = cmd.controller.take() {
             let old = self.mpc.replace(new);

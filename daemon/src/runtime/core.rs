@@ -37,14 +37,16 @@
 use std::sync::Arc;
 use std::sync::atomic::Ordering;
 
-use hsc_control::{Condition, Controller, Impedance, Scenario, Solver};
+use hsc_control::{Condition, Controller, Impedance, Scenario};
 use hsc_drivers::DriverSet;
 
 use super::clock::ClockMode;
 use super::devices::Devices;
 use super::events::LoopEvent;
-use super::intent::{IntentValue, Intents, Timeline, value_at};
-use super::io::{COMMANDS_PER_TICK, InputChannel, IntentSample, Shared, StatusRecord, WheelRecord};
+use super::intent::{IntentValue, Intents, value_at};
+use super::io::{
+    COMMANDS_PER_TICK, InputChannel, IntentSample, Shared, StatusRecord, TrialParams, WheelRecord,
+};
 use super::lockstep::Lockstep;
 use super::mpc::MpcSlot;
 use super::params::LoopParams;
@@ -53,37 +55,13 @@ use super::road::WorldInputs;
 use super::sim_hook::WorldHook;
 use super::stats::TimingStats;
 use super::telemetry::Telemetry;
+use super::trial::TrialSlot;
 use crate::bus::codes;
 use crate::config::{Config, HumanSource};
 use crate::fault::{FaultKind, FaultSet};
 use crate::safety::{SafetyInput, SafetyOutput, SafetyStage};
 use crate::state::{DaemonState, Event, StateMachine};
 use crate::velocity::VelocityEstimator;
-
-/// A running trial.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub(super) struct Trial {
-    pub start_tick: u64,
-    pub start_s: f64,
-    pub id: i32,
-}
-
-/// The controller's per-trial state.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub(crate) struct ControlState {
-    pub condition: Condition,
-    pub solver: Solver,
-    pub eps_nm: f64,
-    pub fixed_z_a: Impedance,
-    /// Z_A(0) of the next adaptive trial.
-    pub z_a_initial: Impedance,
-    /// Z_A acting now (Z_A(k) inside a trial).
-    pub z_a: Impedance,
-    /// Z_A(k+1), taking effect at the next slot.
-    pub z_a_next: Impedance,
-    pub human_preview_held: bool,
-    pub automation_preview_held: bool,
-}
 
 /// What step 4 of a tick hands on to the safety stage.
 #[derive(Debug, Clone, Copy)]
@@ -130,14 +108,12 @@ pub struct LoopCore<S: DriverSet> {
     pub(super) dev: Devices<S>,
     /// The controller and its previews (`mpc.rs`).
     pub(super) mpc: MpcSlot,
-    pub(super) scenario: Option<Scenario>,
     pub(super) sm: StateMachine,
     pub(crate) safety: SafetyStage,
     pub(super) velocity: VelocityEstimator,
     pub(super) timing: TimingStats,
-    pub(super) timeline: Timeline,
-    pub(super) trial: Option<Trial>,
-    pub(crate) ctl: ControlState,
+    /// The scenario, the running trial, its controller state, the timeline (`trial.rs`).
+    pub(super) trial: TrialSlot,
     /// The intents in use (`intent.rs`).
     pub(super) intents: Intents,
     /// The outputs toward the publisher, in the clock's mode (`telemetry.rs`).
@@ -179,18 +155,7 @@ impl<S: DriverSet> LoopCore<S> {
     ) -> Self {
         let np = params.np;
         let window = (params.status_every_ticks as usize).max(1);
-        let z0 = params.z_a_initial;
-        let ctl = ControlState {
-            condition: params.condition,
-            solver: params.solver,
-            eps_nm: params.eps_nm,
-            fixed_z_a: params.fixed_z_a,
-            z_a_initial: z0,
-            z_a: params.fixed_z_a,
-            z_a_next: params.fixed_z_a,
-            human_preview_held: false,
-            automation_preview_held: false,
-        };
+        let trial = TrialSlot::new(&params, scenario, epoch_utime);
         let out = Telemetry::new(
             shared.clone(),
             params.clock,
@@ -199,11 +164,6 @@ impl<S: DriverSet> LoopCore<S> {
         );
         Self {
             timing: TimingStats::new(window, params.late_limit_ns),
-            timeline: Timeline {
-                epoch_utime,
-                trial_start_s: None,
-                ts_s: params.ts_s,
-            },
             velocity: VelocityEstimator::new(params.velocity_cutoff_hz),
             safety: SafetyStage::new(super::params::safety_limits(cfg)),
             sm: StateMachine::new(0.0),
@@ -211,9 +171,7 @@ impl<S: DriverSet> LoopCore<S> {
             shared,
             dev: Devices::new(drivers),
             mpc: MpcSlot::new(controller, np),
-            scenario,
-            trial: None,
-            ctl,
+            trial,
             intents: Intents::default(),
             out,
             tick: 0,
@@ -339,7 +297,7 @@ impl<S: DriverSet> LoopCore<S> {
 
     /// Step 3: at the first tick of each Ts slot of a trial, the controller slot (`mpc.rs`).
     fn controller_slot_if_due(&mut self) {
-        if let Some(trial) = self.trial {
+        if let Some(trial) = self.trial.running() {
             let since = self.tick - trial.start_tick;
             if since % self.p.ticks_per_ts == 0 {
                 self.controller_slot(since / self.p.ticks_per_ts);
@@ -383,7 +341,7 @@ impl<S: DriverSet> LoopCore<S> {
             dt_s: self.p.period_s(),
             torque_enabled: state.torque_enabled(),
             sensors_live: state.sensors_live(),
-            z_a: self.ctl.z_a,
+            z_a: self.trial.ctl().z_a,
             theta_a_rad: automation.angle_rad,
             theta_a_rate_rad_s: automation.rate_rad_s,
             wheel_angle_rad: self.dev.encoder().angle_rad,
@@ -439,14 +397,11 @@ impl<S: DriverSet> LoopCore<S> {
     /// Init → Idle; with a scenario, arm and start its trial at once.
     fn start_up(&mut self) {
         self.handle_event(Event::Started, "loop started");
-        if self.scenario.is_some() {
+        if self.trial.scripted() {
             self.handle_event(Event::Arm, "sim scenario");
             self.enable_motor_if_needed();
-            let (condition, fixed, z0) = (self.p.condition, self.p.fixed_z_a, self.p.z_a_initial);
             if self.handle_event(Event::StartTrial, "sim scenario") {
-                self.ctl.condition = condition;
-                self.ctl.fixed_z_a = fixed;
-                self.ctl.z_a_initial = z0;
+                self.trial.use_configured(&self.p);
                 self.begin_trial(0);
             }
         }
@@ -478,7 +433,7 @@ impl<S: DriverSet> LoopCore<S> {
         let newest_h = self.shared.inputs.human.pop();
         let newest_a = self.shared.inputs.automation.pop();
         // With a scenario the intents come from it; bus intents are counted but not used.
-        if self.scenario.is_some() {
+        if self.trial.scripted() {
             return;
         }
         if let Some(m) = newest_h {
@@ -499,13 +454,13 @@ impl<S: DriverSet> LoopCore<S> {
 
     /// Scenario time of loop time `t_s` (the trial's clock, or the loop's outside a trial).
     fn scenario_time_s(&self, t_s: f64) -> f64 {
-        t_s - self.trial.map_or(0.0, |t| t.start_s)
+        t_s - self.trial.running().map_or(0.0, |t| t.start_s)
     }
 
     /// Human and automation intent at the current tick.
     fn intents_now(&self) -> (IntentValue, IntentValue) {
         let t = self.now_s;
-        if let Some(sc) = &self.scenario {
+        if let Some(sc) = self.trial.scenario() {
             let ts = self.scenario_time_s(t);
             let v = |angle_rad, rate_rad_s| IntentValue {
                 angle_rad,
@@ -524,7 +479,7 @@ impl<S: DriverSet> LoopCore<S> {
         let at = |m: &Option<IntentSample>| match m {
             // Lockstep trial: in trial time (bit-exact whatever tick the trial started on).
             Some(m) if let Some(f) = frame => value_at(m, f.origin_s(m), f.time_s(self.now_ns)),
-            Some(m) => value_at(m, self.timeline.preview_origin_s(m), t),
+            Some(m) => value_at(m, self.trial.timeline().preview_origin_s(m), t),
             None => IntentValue {
                 angle_rad: 0.0,
                 rate_rad_s: 0.0,
@@ -536,7 +491,7 @@ impl<S: DriverSet> LoopCore<S> {
 
     /// Z_H at controller sample `k` (or now, outside a trial).
     pub(super) fn z_h(&self, k: u64) -> Impedance {
-        if let Some(sc) = &self.scenario {
+        if let Some(sc) = self.trial.scenario() {
             return sc.z_h_at(k as usize);
         }
         match self.p.human_source {
@@ -551,18 +506,19 @@ impl<S: DriverSet> LoopCore<S> {
     /// Age of the oldest intent the torque depends on ([`Intents::age_s`]): with the human's
     /// under the adaptive condition inside a trial; 0 with a scenario (it is the intent).
     fn intent_age_s(&self) -> f64 {
-        if self.scenario.is_some() {
+        if self.trial.scripted() {
             return 0.0;
         }
-        let with_human = self.ctl.condition == Condition::Adaptive && self.trial.is_some();
+        let with_human =
+            self.trial.ctl().condition == Condition::Adaptive && self.trial.running().is_some();
+        let timeline = self.trial.timeline();
         self.intents
-            .age_s(self.now_s, self.out.manual(), &self.timeline, with_human)
+            .age_s(self.now_s, self.out.manual(), &timeline, with_human)
     }
 
     /// Controller sample the current tick belongs to (0 outside a trial).
     pub(super) fn current_sample(&self) -> u64 {
-        self.trial
-            .map_or(0, |t| (self.tick - t.start_tick) / self.p.ticks_per_ts)
+        self.trial.sample_of(self.tick, self.p.ticks_per_ts)
     }
 
     pub(super) fn push_status(&mut self, actual_ns: u64) {
@@ -578,16 +534,16 @@ impl<S: DriverSet> LoopCore<S> {
             actual_ns,
             state: self.sm.state(),
             fault_bits: self.fault_bits(),
-            condition: self.ctl.condition,
-            trial_id: self.trial.map_or(-1, |t| t.id),
+            condition: self.trial.ctl().condition,
+            trial_id: self.trial.wire_id(),
             period_us: self.p.period_ns as f64 / 1000.0,
             window: self.timing.take_window(),
             overruns: self.timing.overruns,
             late_ticks: self.timing.late_ticks,
             clip_count: c.clip_count,
             clip_peak_nm: c.peak_abs_torque_nm,
-            human_preview_held: self.ctl.human_preview_held,
-            automation_preview_held: self.ctl.automation_preview_held,
+            human_preview_held: self.trial.ctl().human_preview_held,
+            automation_preview_held: self.trial.ctl().automation_preview_held,
             realtime_flags: self.realtime.flags(),
             road_torque_nm: world.road_torque_nm,
             road_age_s,
@@ -597,6 +553,18 @@ impl<S: DriverSet> LoopCore<S> {
             sim_human_age_s,
         };
         self.out.status(rec);
+    }
+
+    /// A mid-session replay (`crate::replay::Resume`): whether the previews in use before its
+    /// first tick held their last sample.
+    pub(crate) fn resume_previews_held(&mut self, human: bool, automation: bool) {
+        self.trial.set_previews_held(human, automation);
+    }
+
+    /// A mid-session replay: the condition fields in force before its first tick (no trial
+    /// runs yet, so they also set the impedance rendered).
+    pub(crate) fn resume_trial_params(&mut self, p: &TrialParams) {
+        self.trial.take_params(p);
     }
 
     /// Zero torque, motor disabled, a last status. Idempotent; also run on drop.

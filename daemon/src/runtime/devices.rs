@@ -191,12 +191,12 @@ impl<S: DriverSet> LoopCore<S> {
             }
             return;
         }
-        let have_target = self.scenario.is_some() || self.intents.human().is_some();
+        let have_target = self.trial.scripted() || self.intents.human().is_some();
         if !have_target {
             return;
         }
         let k = self.current_sample();
-        let z_h = match (&self.scenario, self.intents.z_h()) {
+        let z_h = match (self.trial.scenario(), self.intents.z_h()) {
             (Some(sc), _) => sc.z_h_at(k as usize),
             (None, Some(z)) => z,
             (None, None) => return,

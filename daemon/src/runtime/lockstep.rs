@@ -143,11 +143,11 @@ impl Lockstep {
 impl<S: DriverSet> LoopCore<S> {
     /// Inside a lockstep trial driven by bus intents: its frame (intents read in trial time).
     pub(super) fn trial_frame(&self) -> Option<TrialFrame> {
-        if !self.ls.on() || self.scenario.is_some() {
+        if !self.ls.on() || self.trial.scripted() {
             return None;
         }
-        self.trial.map(|t| TrialFrame {
-            epoch_utime: self.timeline.epoch_utime,
+        self.trial.running().map(|t| TrialFrame {
+            epoch_utime: self.trial.timeline().epoch_utime,
             start_ns: t.start_tick * self.p.period_ns,
             ts_s: self.p.ts_s,
         })
@@ -166,7 +166,7 @@ impl<S: DriverSet> LoopCore<S> {
 
     /// Held between trials: lockstep with `--lockstep-hold`, no trial running, no scenario.
     pub(super) fn holding(&self) -> bool {
-        self.ls.hold && self.ls.on() && self.scenario.is_none() && self.trial.is_none()
+        self.ls.hold && self.ls.on() && !self.trial.scripted() && self.trial.running().is_none()
     }
 
     /// Called by the loop thread before each tick after tick 0 (`next_ns`: that tick's loop
@@ -210,7 +210,7 @@ impl<S: DriverSet> LoopCore<S> {
         if !self.holding() {
             return false;
         }
-        let ahead_us = i128::from(utime) - i128::from(self.timeline.epoch_utime);
+        let ahead_us = i128::from(utime) - i128::from(self.trial.timeline().epoch_utime);
         let Ok(target_ns) = u64::try_from(ahead_us * 1000) else {
             return false;
         };
@@ -239,7 +239,7 @@ impl<S: DriverSet> LoopCore<S> {
     /// decimation counts from this tick on (a trial's wheel states and statuses fall on the
     /// same ticks of the trial whatever tick it started on).
     pub(super) fn reset_world(&mut self) {
-        if !self.ls.on() || self.scenario.is_some() {
+        if !self.ls.on() || self.trial.scripted() {
             return;
         }
         let Some(rig) = self.dev.world() else {
@@ -258,29 +258,32 @@ impl<S: DriverSet> LoopCore<S> {
     /// Lockstep is on and this tick starts a controller sample of a trial driven by bus intents.
     pub(super) fn lockstep_slot(&self) -> bool {
         self.ls.on()
-            && self.scenario.is_none()
+            && !self.trial.scripted()
             && self
                 .trial
+                .running()
                 .is_some_and(|t| (self.tick - t.start_tick) % self.p.ticks_per_ts == 0)
     }
 
     /// Lockstep is on and a trial runs: intents are taken in only at slot ticks.
     pub(super) fn lockstep_in_trial(&self) -> bool {
-        self.ls.on() && self.scenario.is_none() && self.trial.is_some()
+        self.ls.on() && !self.trial.scripted() && self.trial.running().is_some()
     }
 
     /// The newest intents cover the current sample.
     fn intents_cover_sample(&self) -> bool {
-        let Some(trial) = self.trial else {
+        let Some(trial) = self.trial.running() else {
             return true;
         };
         let k = self.current_sample();
         let t_k = trial.start_s + k as f64 * self.p.ts_s;
+        let timeline = self.trial.timeline();
         let ok = |m: &Option<IntentSample>| {
             m.as_ref()
-                .is_some_and(|m| covers(m, &self.timeline, t_k, self.p.np))
+                .is_some_and(|m| covers(m, &timeline, t_k, self.p.np))
         };
-        let need_human = self.ctl.condition == Condition::Adaptive || self.intents.human_seen();
+        let need_human =
+            self.trial.ctl().condition == Condition::Adaptive || self.intents.human_seen();
         ok(self.intents.automation()) && (!need_human || ok(self.intents.human()))
     }
 

@@ -52,6 +52,7 @@ mod telemetry;
 #[cfg(test)]
 mod test_core;
 pub mod thread;
+mod trial;
 pub mod world;
 
 pub use clock::{Clock, ClockMode, ManualClock, MonotonicClock};

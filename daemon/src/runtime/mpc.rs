@@ -50,17 +50,14 @@ impl MpcSlot {
 
 impl<S: DriverSet> LoopCore<S> {
     pub(super) fn controller_slot(&mut self, k: u64) {
-        if k > 0 {
-            self.ctl.z_a = self.ctl.z_a_next;
-        }
-        let z_a = self.ctl.z_a;
+        let z_a = self.trial.slot_starts(k);
         let z_h = self.z_h(k);
         let ts = self.p.ts_s;
 
         // theta at samples k-1 and k (for tau(k)) and the previews k..=k+Np.
         let (th_h_prev, th_h_k, th_a_prev, th_a_k);
         let (mut held_h, mut held_a) = (false, false);
-        if let Some(sc) = &self.scenario {
+        if let Some(sc) = self.trial.scenario() {
             sc.fill_previews(k as usize, &mut self.mpc.preview_h, &mut self.mpc.preview_a);
             let t = sc.t_at(k as usize);
             let tp = t - sc.ts_s();
@@ -73,10 +70,10 @@ impl<S: DriverSet> LoopCore<S> {
             let frame = self.trial_frame();
             let t0 = match frame {
                 Some(_) => 0.0,
-                None => self.trial.map_or(self.now_s, |t| t.start_s),
+                None => self.trial.running().map_or(self.now_s, |t| t.start_s),
             };
             let at = |i: i64| t0 + (k as i64 + i) as f64 * ts;
-            let tl = self.timeline;
+            let tl = self.trial.timeline();
             let origin_of = |m: &super::io::IntentSample| match frame {
                 Some(f) => f.origin_s(m),
                 None => tl.preview_origin_s(m),
@@ -102,13 +99,13 @@ impl<S: DriverSet> LoopCore<S> {
                 &mut held_a,
             );
         }
-        self.ctl.human_preview_held = held_h;
-        self.ctl.automation_preview_held = held_a;
+        self.trial.set_previews_held(held_h, held_a);
 
         let started = Instant::now();
         let mut cost = CostTerms::default();
         let (mut active_set_size, mut iterations) = (0, 0);
-        let z_next = match self.ctl.condition {
+        let ctl = *self.trial.ctl();
+        let z_next = match ctl.condition {
             Condition::Fixed => z_a,
             Condition::Adaptive => {
                 let m = &mut self.mpc;
@@ -142,17 +139,17 @@ impl<S: DriverSet> LoopCore<S> {
             gamma: self.mpc.controller.dynamics().gamma(z_a, z_next),
             tau_h_nm: tau_h,
             tau_a_nm: tau_a,
-            eps_nm: self.ctl.eps_nm,
+            eps_nm: ctl.eps_nm,
             cost,
             active_set_size,
             iterations,
             solver_time_ns: solver_ns,
             preview_held: held_h || held_a,
-            condition: self.ctl.condition,
-            solver: self.ctl.solver,
-            trial_id: self.trial.map_or(-1, |t| t.id),
+            condition: ctl.condition,
+            solver: ctl.solver,
+            trial_id: self.trial.wire_id(),
         };
         self.out.authority(rec);
-        self.ctl.z_a_next = z_next;
+        self.trial.set_next(z_next);
     }
 }

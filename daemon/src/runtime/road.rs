@@ -246,7 +246,7 @@ impl<S: DriverSet> LoopCore<S> {
     /// counted from their bus receive time on the real-time clock, from now (daemon time) on
     /// the manual clock, as for the intents.
     pub(super) fn take_world(&mut self) {
-        let (now_s, manual, tl) = (self.now_s, self.out.manual(), self.timeline);
+        let (now_s, manual, tl) = (self.now_s, self.out.manual(), self.trial.timeline());
         let from = |recv_utime: i64| {
             if manual {
                 now_s
@@ -262,7 +262,7 @@ impl<S: DriverSet> LoopCore<S> {
     /// ([`WorldInputs::missing`]).
     pub(super) fn world_missing(&mut self) -> Option<&'static str> {
         // No trial: nothing to wait for.
-        let trial = self.trial?;
+        let trial = self.trial.running()?;
         let used = self.sim_human_used();
         self.world_in.missing(
             &self.shared.inputs,
@@ -276,14 +276,14 @@ impl<S: DriverSet> LoopCore<S> {
 
     /// HSC_SIM_HUMAN can drive the simulated human: no scenario, `[sim_human]` not "intent".
     fn sim_human_used(&self) -> bool {
-        self.scenario.is_none() && self.p.sim_human_source != SimHumanSource::Intent
+        !self.trial.scripted() && self.p.sim_human_source != SimHumanSource::Intent
     }
 
     /// The running trial's id when the held world values are read by coverage this tick (a
     /// lockstep trial).
     fn world_by_coverage(&self) -> Option<i32> {
         if self.lockstep_in_trial() {
-            self.trial.map(|t| t.id)
+            self.trial.running().map(|t| t.id)
         } else {
             None
         }

@@ -23,7 +23,9 @@
 //! preview held and the first status's window the idle run's, as in a rehearsal): in lockstep
 //! ARM puts the simulated wheel back to rest and restarts its noise and the telemetry's
 //! decimation, so nothing the daemon did before the trial reaches it but that bookkeeping
-//! (event and status seqs, the clip counters, the carried condition); the run's history (a
+//! (event and status seqs, the carried condition, and for a later trial the clip counters;
+//! the run's first trial starts with them at zero, as the rehearsal's daemon does, since what
+//! the real-time daemon clipped before its first ARM depends on timing); the run's history (a
 //! later real-time trial's) is not needed and not replayed.
 //!
 //! Why a fixed tick and not the recorded ARM's: the loop computes a few values in seconds of
@@ -220,6 +222,14 @@ pub fn plan_at(s: &Session, arm_tick: u64) -> Result<Session, PlanError> {
         if let Ok(mut m) = status_t::decode(&st.data) {
             m.human_preview_held = false;
             m.automation_preview_held = false;
+            if !s.history {
+                // The run's first trial (no history before it): the rehearsal's daemon starts
+                // with it, its clip counters at zero. The real-time daemon's count what it did
+                // before the ARM (its idle ticks under the world's road torque, timing that
+                // differs run to run), which no rehearsal has.
+                m.clip_count = 0;
+                m.clip_peak_nm = 0.0;
+            }
             st.data = m.encode()?;
         }
         outputs.insert("HSC_STATUS", vec![st]);

@@ -12,7 +12,7 @@
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
-use hsc_lcmtypes::hsc::{road_torque_t, trial_cmd_t};
+use hsc_lcmtypes::hsc::{road_torque_t, status_t, trial_cmd_t};
 use lcm::Message;
 
 use crate::support::{
@@ -275,11 +275,27 @@ fn a_real_time_driving_trials_counterfactual_is_its_rehearsal() {
         assert_eq!(o.status.code(), Some(0), "{}: {}", b.display(), text(&o));
     }
     let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
+    // The real-time daemon's clip counters before its first ARM depend on timing (its idle
+    // ticks under the world's road torque clipped nothing in most runs, 1.2e-4 N·m once in
+    // CI): a copy with them set in every status, which the re-planned first trial must not
+    // carry (a rehearsal's daemon starts with it, at zero).
+    let src = dir.path().join("rt0");
+    copy_bundle(&rt[0], &src);
+    let altered = alter_log(&src, |channel, data| {
+        let mut m = status_t::decode(data)
+            .ok()
+            .filter(|_| channel == "HSC_STATUS")?;
+        m.clip_count += 3;
+        m.clip_peak_nm = m.clip_peak_nm.max(0.25);
+        Some(m.encode().unwrap_or_else(|e| panic!("{e}")))
+    });
+    assert!(altered > 0);
+    rehash_log(&src);
     let sets = settings_of(fixed);
     let cf = dir.path().join("cf");
     let mut args = vec![
         "counterfactual".to_string(),
-        rt[0].display().to_string(),
+        src.display().to_string(),
         "--out".to_string(),
         cf.display().to_string(),
     ];

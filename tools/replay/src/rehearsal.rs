@@ -23,10 +23,10 @@
 //! preview held and the first status's window the idle run's, as in a rehearsal): in lockstep
 //! ARM puts the simulated wheel back to rest and restarts its noise and the telemetry's
 //! decimation, so nothing the daemon did before the trial reaches it but that bookkeeping
-//! (event and status seqs, the carried condition, and for a later trial the clip counters;
-//! the run's first trial starts with them at zero, as the rehearsal's daemon does, since what
-//! the real-time daemon clipped before its first ARM depends on timing); the run's history (a
-//! later real-time trial's) is not needed and not replayed.
+//! (event and status seqs, the carried condition, and for a later trial the clip counters,
+//! read from the first status after its ARM; the run's first trial starts with them at zero,
+//! exactly as before any ARM); the run's history (a later real-time trial's) is not needed and
+//! not replayed.
 //!
 //! Why a fixed tick and not the recorded ARM's: the loop computes a few values in seconds of
 //! loop time (tick × period: the world inputs' ages, a preview read between its samples, the
@@ -223,10 +223,11 @@ pub fn plan_at(s: &Session, arm_tick: u64) -> Result<Session, PlanError> {
             m.human_preview_held = false;
             m.automation_preview_held = false;
             if !s.history {
-                // The run's first trial (no history before it): the rehearsal's daemon starts
-                // with it, its clip counters at zero. The real-time daemon's count what it did
-                // before the ARM (its idle ticks under the world's road torque, timing that
-                // differs run to run), which no rehearsal has.
+                // The run's first trial (no history before it): nothing was armed before its
+                // ARM, so the clip counters were zero there (the safety stage counts only with
+                // torque enabled), as in the rehearsal's daemon. The status read here is the
+                // first one after the recorded ARM: in real time a decimated one, tens of ticks
+                // into the fade-in, its counters already holding them (1.2e-4 N·m once in CI).
                 m.clip_count = 0;
                 m.clip_peak_nm = 0.0;
             }

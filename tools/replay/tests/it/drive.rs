@@ -275,10 +275,10 @@ fn a_real_time_driving_trials_counterfactual_is_its_rehearsal() {
         assert_eq!(o.status.code(), Some(0), "{}: {}", b.display(), text(&o));
     }
     let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
-    // The real-time daemon's clip counters before its first ARM depend on timing (its idle
-    // ticks under the world's road torque clipped nothing in most runs, 1.2e-4 N·m once in
+    // The first status after a real-time ARM comes tens of ticks into the fade-in (statuses
+    // are decimated), its clip counters holding them or not by timing (1.2e-4 N·m once in
     // CI): a copy with them set in every status, which the re-planned first trial must not
-    // carry (a rehearsal's daemon starts with it, at zero).
+    // carry (zero before any ARM, as in the rehearsal's daemon).
     let src = dir.path().join("rt0");
     copy_bundle(&rt[0], &src);
     let altered = alter_log(&src, |channel, data| {

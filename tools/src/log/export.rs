@@ -22,6 +22,7 @@ use super::args::{ExportArgs, Format};
 use super::batch::{self, Batch};
 use super::formats::export::progress;
 use super::input::{channel_filter, log_files, registry, total_bytes};
+use super::spill::{self, SpillCells};
 use crate::schema::flatten::ShapeMerge;
 use crate::schema::text::{push_int, push_json_str};
 use crate::schema::{Decoder, Registry, Shape};
@@ -168,15 +169,18 @@ pub fn run(args: &ExportArgs, quiet: bool) -> anyhow::Result<ExitCode> {
             |f, b| f.format(b),
             |chunks| out.write(chunks, &mut layout),
         )?;
-        if layout.shapes.is_empty() {
-            return Ok(());
-        }
-        // Second pass: only the channels of types with variable arrays, only their CSV.
+        let spilled = out.replay_spills(&layout.shapes)?;
+        // Second pass: only the channels of the types with variable arrays that were not
+        // spilled, only their CSV.
         let shapes: HashMap<(String, String), Arc<Shape>> = layout
             .shapes
             .iter()
+            .filter(|(k, _)| !spilled.contains(*k))
             .map(|(k, s)| (k.clone(), Arc::new(s.clone())))
             .collect();
+        if shapes.is_empty() {
+            return Ok(());
+        }
         let channels: BTreeSet<&str> = shapes.keys().map(|(ch, _)| ch.as_str()).collect();
         let keep = |ch: &str| channels.contains(ch);
         bar.inc_length(total);
@@ -219,6 +223,9 @@ struct ScanPart {
     found: HashMap<(u32, usize), (u64, Shape)>,
     /// By channel number: messages of unknown type or that do not decode (CSV exports only).
     undecodable: HashMap<u32, u64>,
+    /// By (channel number, type index) of a spilled type: the longest of each outermost array
+    /// in this batch (a message within them leaves the shape as it is).
+    spill_max: HashMap<(u32, usize), Vec<u32>>,
 }
 
 /// Which pass a formatter works for.
@@ -240,6 +247,9 @@ enum RouteCsv {
     Fixed(Option<Arc<[u8]>>),
     /// A type with variable arrays, first pass: its shape merged over the messages.
     Scan,
+    /// A type with variable arrays, first pass: its shape merged over the messages and its
+    /// rows at their own width into a spill ([`spill`]), padded once the shape is known.
+    Spill,
     /// A type with variable arrays, second pass: rows as wide as the shape, and its header.
     Shaped(Arc<Shape>, Arc<[u8]>),
 }
@@ -258,8 +268,10 @@ struct Route {
 struct CsvChunk {
     channel: u32,
     ty: usize,
-    /// The file's header; `Some` whenever `rows > 0`.
+    /// The file's header; `Some` whenever `rows > 0` (but for a spill).
     header: Option<Arc<[u8]>>,
+    /// Spill records ([`spill`]) rather than CSV rows.
+    spill: bool,
     bytes: Vec<u8>,
     rows: u64,
 }
@@ -283,6 +295,8 @@ struct Formatter<'p> {
     jsonl: bool,
     dec: Decoder<'p>,
     routes: Vec<Vec<Route>>,
+    /// A spilled message's array marks (scratch).
+    marks: Vec<(u32, u32)>,
 }
 
 /// The CSV header line of a file: the time column and the shape's columns.
@@ -311,6 +325,7 @@ impl<'p> Formatter<'p> {
             jsonl,
             dec: Decoder::new(reg),
             routes: Vec::new(),
+            marks: Vec::new(),
         }
     }
 
@@ -330,6 +345,9 @@ impl<'p> Formatter<'p> {
         let csv = match (t, self.pass) {
             (None, _) => RouteCsv::Skip,
             (Some(t), Pass::First) if t.is_fixed_shape() => RouteCsv::Fixed(None),
+            (Some(_), Pass::First) if ty.is_some_and(|i| spill::spillable(self.reg, i)) => {
+                RouteCsv::Spill
+            }
             (Some(_), Pass::First) => RouteCsv::Scan,
             (Some(t), Pass::Variable(shapes)) => {
                 match shapes.get(&(name.to_owned(), t.name.to_string())) {
@@ -403,6 +421,7 @@ impl<'p> Formatter<'p> {
                                             channel: e.channel,
                                             ty: idx,
                                             header: None,
+                                            spill: matches!(csv_route, RouteCsv::Spill),
                                             bytes: self.pool.take((false, e.channel, idx)),
                                             rows: 0,
                                         });
@@ -413,8 +432,64 @@ impl<'p> Formatter<'p> {
                                 let c = &mut chunks.csv[slot];
                                 let out = &mut c.bytes;
                                 let start = out.len();
+                                if let RouteCsv::Spill = csv_route {
+                                    // The row's length, filled in by `finish_record`.
+                                    out.extend_from_slice(&[0; 4]);
+                                }
+                                let row_start = out.len();
                                 push_int(out, e.timestamp_us);
                                 let ok = match csv_route {
+                                    RouteCsv::Spill => {
+                                        self.marks.clear();
+                                        let ok = self
+                                            .dec
+                                            .walk_as(
+                                                idx,
+                                                data,
+                                                &mut SpillCells {
+                                                    out,
+                                                    marks: &mut self.marks,
+                                                    row_start,
+                                                    depth: 0,
+                                                    len: 0,
+                                                },
+                                            )
+                                            .is_ok();
+                                        if ok {
+                                            spill::finish_record(out, start, &self.marks);
+                                            let max = chunks
+                                                .scan
+                                                .spill_max
+                                                .entry((e.channel, idx))
+                                                .or_default();
+                                            let (rows, shape) = chunks
+                                                .scan
+                                                .found
+                                                .entry((e.channel, idx))
+                                                .or_default();
+                                            // The shape grows only with a longer array (or the
+                                            // batch's first message).
+                                            let grows = max.len() != self.marks.len()
+                                                || max
+                                                    .iter()
+                                                    .zip(self.marks.iter())
+                                                    .any(|(m, (_, n))| n > m);
+                                            if grows {
+                                                let _ = self.dec.walk_as(
+                                                    idx,
+                                                    data,
+                                                    &mut ShapeMerge::new(shape),
+                                                );
+                                                max.resize(self.marks.len(), 0);
+                                                for (m, (_, n)) in max.iter_mut().zip(&self.marks) {
+                                                    *m = (*m).max(*n);
+                                                }
+                                            }
+                                            *rows += 1;
+                                            c.rows += 1;
+                                        }
+                                        ok
+                                    }
                                     RouteCsv::Fixed(head) => {
                                         let ok = matches!(
                                             self.dec.append_csv_cells_as(idx, data, out),
@@ -446,11 +521,11 @@ impl<'p> Formatter<'p> {
                                     }
                                     RouteCsv::Skip | RouteCsv::Scan => false,
                                 };
-                                if ok {
+                                if !ok {
+                                    out.truncate(start);
+                                } else if !c.spill {
                                     out.push(b'\n');
                                     c.rows += 1;
-                                } else {
-                                    out.truncate(start);
                                 }
                                 ok
                             }
@@ -559,6 +634,14 @@ struct CsvFile {
     rows: u64,
 }
 
+/// One spill ([`spill`]) being written under its temporary name.
+struct SpillFile {
+    w: BufWriter<File>,
+    tmp: PathBuf,
+    /// (channel, type name).
+    key: (String, String),
+}
+
 /// The open output files, written by the consumer in batch order.
 struct Outputs<'p> {
     reg: &'p Registry,
@@ -570,6 +653,10 @@ struct Outputs<'p> {
     /// (channel, type name) -> index in `csv`, over all passes.
     csv_keys: HashMap<(String, String), usize>,
     jsonl: HashMap<u32, (BufWriter<File>, String)>,
+    /// The spills of the first pass, by (channel, type name); this pass's (channel number,
+    /// type index) -> index in `spills`.
+    spills: Vec<SpillFile>,
+    spill_ids: HashMap<(u32, usize), usize>,
     jsonl_names: BTreeSet<String>,
     /// By channel: file name and lines.
     jsonl_rows: BTreeMap<String, (String, u64)>,
@@ -585,6 +672,8 @@ impl<'p> Outputs<'p> {
             csv_ids: HashMap::new(),
             csv_keys: HashMap::new(),
             jsonl: HashMap::new(),
+            spills: Vec::new(),
+            spill_ids: HashMap::new(),
             jsonl_names: BTreeSet::new(),
             jsonl_rows: BTreeMap::new(),
         }
@@ -593,6 +682,67 @@ impl<'p> Outputs<'p> {
     /// Channel numbers start over with every pass over the log.
     fn next_pass(&mut self) {
         self.csv_ids.clear();
+        self.spill_ids.clear();
+    }
+
+    /// The spill of (channel, type), created on first use.
+    fn spill_file(
+        &mut self,
+        channels: &[Arc<str>],
+        channel: u32,
+        ty: usize,
+    ) -> anyhow::Result<usize> {
+        if let Some(&i) = self.spill_ids.get(&(channel, ty)) {
+            return Ok(i);
+        }
+        let name = channels.get(channel as usize).map_or("", |c| c);
+        let ty_name = self.reg.type_at(ty).map_or("", |t| &t.name);
+        let tmp = self
+            .dir
+            .join(format!(".hsc-log-export-{}.spill", self.spills.len()));
+        let w = BufWriter::with_capacity(
+            FILE_BUFFER,
+            File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?,
+        );
+        self.spills.push(SpillFile {
+            w,
+            tmp,
+            key: (name.to_owned(), ty_name.to_owned()),
+        });
+        self.spill_ids.insert((channel, ty), self.spills.len() - 1);
+        Ok(self.spills.len() - 1)
+    }
+
+    /// After the first pass: every spill into its CSV file, as wide as `shapes` (the
+    /// layout's, complete now); returns the keys written.
+    fn replay_spills(
+        &mut self,
+        shapes: &BTreeMap<(String, String), Shape>,
+    ) -> anyhow::Result<BTreeSet<(String, String)>> {
+        let mut done = BTreeSet::new();
+        for s in std::mem::take(&mut self.spills) {
+            let SpillFile { mut w, tmp, key } = s;
+            w.flush()
+                .with_context(|| format!("writing {}", tmp.display()))?;
+            drop(w);
+            let shape = shapes.get(&key).cloned().unwrap_or_default();
+            let head = header(&shape)?;
+            let i = self.csv_file_by_key(key.clone(), &head)?;
+            let f = &mut self.csv[i];
+            let spill = File::open(&tmp).with_context(|| format!("reading {}", tmp.display()))?;
+            let rows = spill::replay(
+                std::io::BufReader::with_capacity(FILE_BUFFER, spill),
+                &spill::arrays(&shape),
+                FILE_BUFFER,
+                |rows| f.w.write_all(rows),
+            )
+            .with_context(|| format!("writing {} from {}", f.tmp.display(), tmp.display()))?;
+            f.rows += rows;
+            std::fs::remove_file(&tmp).with_context(|| format!("removing {}", tmp.display()))?;
+            done.insert(key);
+        }
+        self.spill_ids.clear();
+        Ok(done)
     }
 
     /// The CSV file of (channel, type), created with its header on first use.
@@ -609,6 +759,13 @@ impl<'p> Outputs<'p> {
         let name = channels.get(channel as usize).map_or("", |c| c);
         let ty_name = self.reg.type_at(ty).map_or("", |t| &t.name);
         let key = (name.to_owned(), ty_name.to_owned());
+        let i = self.csv_file_by_key(key, header)?;
+        self.csv_ids.insert((channel, ty), i);
+        Ok(i)
+    }
+
+    /// The CSV file of (channel, type name), created with its header on first use.
+    fn csv_file_by_key(&mut self, key: (String, String), header: &[u8]) -> anyhow::Result<usize> {
         let i = match self.csv_keys.get(&key) {
             Some(&i) => i,
             None => {
@@ -631,13 +788,17 @@ impl<'p> Outputs<'p> {
                 self.csv.len() - 1
             }
         };
-        self.csv_ids.insert((channel, ty), i);
         Ok(i)
     }
 
     fn write(&mut self, chunks: Chunks, layout: &mut Layout) -> anyhow::Result<()> {
         for c in chunks.csv {
-            if let (true, Some(header)) = (c.rows > 0, &c.header) {
+            if c.spill && c.rows > 0 {
+                let i = self.spill_file(&chunks.channels, c.channel, c.ty)?;
+                let f = &mut self.spills[i];
+                f.w.write_all(&c.bytes)
+                    .with_context(|| format!("writing {}", f.tmp.display()))?;
+            } else if let (true, Some(header)) = (c.rows > 0, &c.header) {
                 let i = self.csv_file(&chunks.channels, c.channel, c.ty, header)?;
                 let f = &mut self.csv[i];
                 f.w.write_all(&c.bytes)
@@ -696,6 +857,10 @@ impl<'p> Outputs<'p> {
     /// they got).
     fn abandon(&mut self) {
         for f in self.csv.drain(..) {
+            drop(f.w);
+            let _ = std::fs::remove_file(&f.tmp);
+        }
+        for f in self.spills.drain(..) {
             drop(f.w);
             let _ = std::fs::remove_file(&f.tmp);
         }
@@ -864,6 +1029,84 @@ mod tests {
                 .map(|(n, b)| (n.clone(), b.clone()))
                 .collect();
             assert_eq!(got, only);
+        }
+    }
+
+    /// User types with variable arrays: the spilled ones (arrays of fixed structs, a variable
+    /// outer dimension) and the ones that keep the second pass (a variable dimension inside an
+    /// array, arrays of structs with variable arrays) give the reference bytes, lengths growing
+    /// and shrinking between messages and batches.
+    #[test]
+    fn variable_arrays_spilled_or_read_twice_are_byte_identical_to_the_value_tree_path() {
+        let dir = tempfile::tempdir().unwrap();
+        let types = dir.path().join("types");
+        std::fs::create_dir_all(&types).unwrap();
+        std::fs::write(
+            types.join("demo.lcm"),
+            "package demo;
+             struct point_t { double x; float y; string label; }
+             struct grid_t { int64_t utime; point_t origin; double m[2][3]; int16_t n;
+                             point_t pts[n]; double rows[n][2]; byte raw[2]; boolean ok; }
+             struct ragged_t { int32_t n; int32_t k; double m[n][k]; string s; }
+             struct inner_t { int32_t n; int16_t v[n]; }
+             struct bag_t { int8_t n; inner_t g[n]; float tail; }",
+        )
+        .unwrap();
+        let reg = Registry::hsc_with_dir(&types).unwrap();
+        let idx = |name: &str| reg.index_of_name(name).unwrap();
+        assert!(spill::spillable(&reg, idx("demo.grid_t")));
+        assert!(spill::spillable(&reg, idx("hsc.human_intent_t")));
+        assert!(!spill::spillable(&reg, idx("demo.ragged_t")));
+        assert!(!spill::spillable(&reg, idx("demo.bag_t")));
+        let log = dir.path().join("v.lcm");
+        let mut w = LogWriter::create(&log).unwrap();
+        let mut rng = super::super::synth::Rng::new(11);
+        for i in 0..6000i64 {
+            let ty = ["demo.grid_t", "demo.ragged_t", "demo.bag_t"][(i % 3) as usize];
+            // 0..=5, the longest in the middle of the log.
+            let var_len = if i == 3001 { 9 } else { (i * 7 + i / 5) % 6 };
+            let mut f = super::super::synth::Fill {
+                rng: &mut rng,
+                utime: i,
+                counter: i,
+                var_len,
+            };
+            let mut out = Vec::new();
+            super::super::synth::encode(&reg, idx(ty), &mut f, &mut out);
+            if i % 1000 == 17 {
+                // A truncated one: no row, counted as undecodable.
+                out.truncate(out.len() / 2);
+            }
+            w.write_event(10 + i, ty.trim_start_matches("demo."), &out)
+                .unwrap();
+        }
+        w.flush().unwrap();
+        drop(w);
+        let want = reference_export(&log, &reg);
+        assert_eq!(want.len(), 6, "{:?}", want.keys());
+        for jobs in [1, 2] {
+            let out = dir.path().join(format!("out{jobs}"));
+            let args = ExportArgs {
+                logs: vec![log.clone()],
+                out: out.clone(),
+                types: TypesArg {
+                    types: Some(types.clone()),
+                },
+                channel: None,
+                format: vec![Format::Both],
+                jobs: Some(jobs),
+                compression: crate::log::args::Compression::None,
+            };
+            run(&args, true).unwrap();
+            let got = read_dir(&out);
+            assert_eq!(
+                got.keys().collect::<Vec<_>>(),
+                want.keys().collect::<Vec<_>>(),
+                "no spill left behind"
+            );
+            for (name, bytes) in &want {
+                assert!(got[name] == *bytes, "{name} differs (jobs {jobs})");
+            }
         }
     }
 

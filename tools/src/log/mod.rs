@@ -11,6 +11,7 @@
 //! - [`play`]: replay with scaled timing, loop, filter, remap.
 //! - [`input`]: reading a session of several files, the channel filter, `--types`.
 //! - [`batch`]: a session read in batches, worked on in parallel, consumed in order (export).
+//! - [`spill`]: the CSV rows of types with variable arrays, spilled once and padded (export).
 //! - [`formats`]: Parquet, MCAP and Foxglove (views, live relay), plots.
 //! - [`synth`]: the deterministic synthetic session the bench script exports (hidden command).
 
@@ -25,6 +26,7 @@ pub mod play;
 pub mod record;
 pub mod rotation;
 pub mod sink;
+pub(crate) mod spill;
 pub mod synth;
 
 use std::process::ExitCode;

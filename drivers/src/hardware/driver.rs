@@ -344,6 +344,12 @@ impl HardwareSet {
             .latest()
             .map(|l| (l.raw_count, l.grip_adc, l.current_ma, l.fault_bits, l.flags))
     }
+
+    /// The newest sample as published (one consistent copy, with its `sample_seq` and
+    /// `device_time_us`), for tools that time samples by the device's clock.
+    pub fn latest_sample(&self) -> Option<super::shared::Latest> {
+        self.shared.latest()
+    }
 }
 
 impl Drop for HardwareSet {

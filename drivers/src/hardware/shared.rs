@@ -60,13 +60,14 @@ pub struct Latest {
 }
 
 impl Latest {
-    fn pack(&self) -> [u64; 3] {
+    fn pack(&self) -> [u64; 4] {
         [
             self.raw_count as u64,
             u64::from(self.grip_adc)
                 | u64::from(self.fault_bits) << 16
                 | u64::from(self.flags) << 32,
             u64::from(self.current_ma as u32) | u64::from(self.sample_seq) << 32,
+            u64::from(self.device_time_us),
         ]
     }
 }
@@ -112,8 +113,9 @@ pub fn word_to_fault(w: u64) -> Option<LinkFault> {
 /// The state the IO thread and the device handles share (one per hardware set, in an `Arc`).
 #[derive(Debug)]
 pub struct Shared {
-    latest: SeqSlot<3>,
-    device_time: AtomicU64,
+    /// The newest sample; the device time is inside the seqlock too, so that a reader pairing
+    /// it with the count (hsc-calibrate's torque-step fit) never gets the next sample's time.
+    latest: SeqSlot<4>,
     /// Current condition ([`fault_to_word`]).
     pub condition: AtomicU64,
     /// Fault onsets so far and the newest one.
@@ -152,7 +154,6 @@ impl Shared {
         let (tx, rx) = RingBuffer::new(COMMAND_QUEUE);
         Ok(Self {
             latest: SeqSlot::default(),
-            device_time: AtomicU64::new(0),
             condition: AtomicU64::new(fault_to_word(Some(LinkFault::NotConnected))),
             events: AtomicU64::new(0),
             last_event: AtomicU64::new(0),
@@ -169,8 +170,6 @@ impl Shared {
 
     /// Publishes the newest sample (IO thread only: the slot has a single writer).
     pub fn publish(&self, l: &Latest) {
-        self.device_time
-            .store(u64::from(l.device_time_us), Ordering::Relaxed);
         self.latest.write(l.pack());
     }
 
@@ -184,7 +183,7 @@ impl Shared {
             flags: ((w[1] >> 32) & 0xFF) as u8,
             current_ma: (w[2] & 0xFFFF_FFFF) as u32 as i32,
             sample_seq: (w[2] >> 32) as u32,
-            device_time_us: self.device_time.load(Ordering::Relaxed) as u32,
+            device_time_us: (w[3] & 0xFFFF_FFFF) as u32,
         })
     }
 
@@ -291,6 +290,23 @@ mod tests {
 
     fn drain(s: &Shared) -> Vec<Command> {
         std::iter::from_fn(|| s.next_command()).collect()
+    }
+
+    #[test]
+    fn a_published_sample_reads_back_whole_with_its_device_time() {
+        let s = Shared::new().unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(s.latest(), None);
+        let l = Latest {
+            raw_count: -(1 << 40),
+            grip_adc: 0xFFFF,
+            current_ma: -20_000,
+            fault_bits: 0x8001,
+            flags: 0x03,
+            sample_seq: u32::MAX,
+            device_time_us: 0xFFFF_FFFE,
+        };
+        s.publish(&l);
+        assert_eq!(s.latest(), Some(l));
     }
 
     #[test]

@@ -6,10 +6,11 @@ use std::io::{BufRead, Write};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
+use hsc_drivers::hardware::message::sample_flags;
 use hsc_drivers::hardware::{HardwareCalibration, HardwareSet};
 use hsc_drivers::{DriverSet, Motor};
 
-use super::fit::fit_quadratic;
+use super::step_fit::{StepSample, fit_torque_step, motor_from_step};
 
 /// Prompts and waits for Enter.
 pub fn prompt(
@@ -87,8 +88,25 @@ pub fn encoder(
     Ok(())
 }
 
+/// The step: current flowing for this long by the device's clock (the fit skips the first
+/// [`STEP_SKIP_S`] of it). 200 ms, not the 150 ms of old: at 0.24 N·m on 0.102 kg·m² the
+/// wheel turns only ~75 counts, and encoder quantisation alone put the 150 ms fit beyond 3 %
+/// in 0.17 % of simulated runs (none in 20,000 at 200 ms, the wheel turning 2.7°). The price is
+/// a bias from viscous damping B of about −B·t̄/J (t̄ the window's mean time, −1 % on the
+/// emulated rig), which a longer step would grow.
+pub const STEP_S: f64 = 0.2;
+/// The current's rise and the amplifier's settling, left out of the fit, s.
+pub const STEP_SKIP_S: f64 = 0.02;
+/// Fewest distinct samples in the fitted window (of about 180 at 1 kHz).
+pub const STEP_MIN_POINTS: usize = 40;
+/// How long the host waits for the device to show the step, s (a missing amplifier).
+const STEP_GUARD_S: f64 = 2.0;
+
 /// Motor direction and torque constant: hands off, a short torque step; the wheel's angular
-/// acceleration α (quadratic fit) gives the torque J·α actually produced.
+/// acceleration α gives the torque J·α actually produced. The samples are timed by the
+/// device's clock (`step_fit`), so a host that stalls mid-step loses points, not accuracy;
+/// one that stalls past the device watchdog (100 ms here) cuts the current, and the fit
+/// refuses the interrupted step.
 pub fn motor(
     set: &mut HardwareSet,
     cal: &mut HardwareCalibration,
@@ -105,44 +123,70 @@ pub fn motor(
     )?;
     // The driver converts with the calibration as it stands (the starting values).
     let start = *cal;
-    let angle = |set: &HardwareSet| -> anyhow::Result<f64> {
-        let (raw, ..) = set.raw().context("no sample")?;
-        Ok(start.angle_rad(raw))
-    };
+    // The step has begun when the device measures half the commanded current.
+    let onset_ma = (start.current_ma(test_torque_nm).unsigned_abs() / 2).max(1);
+    let step_us = (STEP_S * 1e6) as u32;
     set.motor().enable().context("enabling the motor")?;
-    let t0 = Instant::now();
-    let mut pts = Vec::new();
-    let step = Duration::from_millis(150);
+    let guard = Instant::now();
+    let mut samples: Vec<StepSample> = Vec::with_capacity(2048);
     let result = (|| -> anyhow::Result<()> {
-        while t0.elapsed() < step {
+        let mut onset_us: Option<u32> = None;
+        loop {
             set.motor()
                 .set_torque_nm(test_torque_nm)
                 .context("motor command")?;
-            pts.push((t0.elapsed().as_secs_f64(), angle(set)?));
+            let l = set.latest_sample().context("no sample")?;
+            let s = StepSample {
+                sample_seq: l.sample_seq,
+                device_time_us: l.device_time_us,
+                enabled: l.flags & sample_flags::ENABLED != 0,
+                current_ma: l.current_ma,
+                angle_rad: start.angle_rad(l.raw_count),
+            };
+            samples.push(s);
+            if onset_us.is_none() && s.enabled && s.current_ma.unsigned_abs() >= onset_ma {
+                onset_us = Some(s.device_time_us);
+            }
+            if onset_us.is_some_and(|t| s.device_time_us.wrapping_sub(t) >= step_us) {
+                return Ok(());
+            }
+            if guard.elapsed().as_secs_f64() > STEP_GUARD_S {
+                bail!(
+                    "the device did not show a {STEP_S} s step within {STEP_GUARD_S} s \
+                     (current {} mA, onset at {onset_ma} mA): is the amplifier powered?",
+                    s.current_ma
+                );
+            }
             std::thread::sleep(Duration::from_millis(1));
         }
-        Ok(())
     })();
     let _ = set.motor().set_torque_nm(0.0);
     let _ = set.motor().disable();
     result?;
-    // Skip the first 20 ms: current rise and the link's latency.
-    let window: Vec<(f64, f64)> = pts.into_iter().filter(|p| p.0 >= 0.02).collect();
-    let (_, _, c2) = fit_quadratic(&window).context("fitting the torque step")?;
-    let alpha = 2.0 * c2;
-    let produced_nm = inertia_kg_m2 * alpha;
-    let ratio = produced_nm / test_torque_nm;
-    if !(ratio.is_finite() && ratio.abs() > 0.05) {
-        bail!("the wheel hardly moved (alpha {alpha:.3} rad/s²): is the amplifier powered?");
-    }
-    if ratio < 0.0 {
-        cal.motor.direction = -start.motor.direction;
-    }
-    cal.motor.torque_constant_nm_per_a = start.motor.torque_constant_nm_per_a * ratio.abs();
+    let fit = fit_torque_step(&samples, onset_ma, STEP_SKIP_S, STEP_MIN_POINTS)
+        .context("fitting the torque step")?;
+    let alpha = fit.alpha_rad_s2;
+    let (direction, kt, produced_nm) = motor_from_step(
+        alpha,
+        inertia_kg_m2,
+        test_torque_nm,
+        start.motor.direction,
+        start.motor.torque_constant_nm_per_a,
+    )
+    .with_context(|| {
+        format!("the wheel hardly moved (alpha {alpha:.3} rad/s²): is the amplifier powered?")
+    })?;
+    cal.motor.direction = direction;
+    cal.motor.torque_constant_nm_per_a = kt;
     writeln!(
         out,
         "motor: asked {test_torque_nm} N·m, got {produced_nm:.4} N·m (alpha {alpha:.3} rad/s², J {inertia_kg_m2}); direction {:+}, torque constant {:.4} N·m/A",
         cal.motor.direction, cal.motor.torque_constant_nm_per_a
+    )?;
+    writeln!(
+        out,
+        "motor: fitted {} device samples over {:.3} s of device time ({} missed), rms residual {:.2e} rad",
+        fit.points, fit.span_s, fit.missed_samples, fit.rms_residual_rad
     )?;
     Ok(())
 }

@@ -188,10 +188,10 @@ fn guided_rig_steps_recover_the_emulated_device() {
     assert_eq!(got.encoder.direction, -1, "{transcript}");
     assert_eq!(got.motor.direction, -1, "{transcript}");
     let kt = got.motor.torque_constant_nm_per_a;
-    // 8 %: the motor step fits host-timestamped samples of a 150 ms step, and a stalled test
-    // process skews the fit (0.0766 once, 4 % low, in a full run); the nominal 0.1 is 25 % off,
-    // so this still proves the step recovered the device's value.
-    assert!((kt - 0.08).abs() < 0.08 * 0.08, "kt {kt}\n{transcript}");
+    // 3 %: the motor step fits on the device's sample times, so a stalled test process only
+    // costs points (the fit's own test, step_fit::tests, stalls the host on purpose); what is
+    // left is encoder quantisation and the plant's damping, both well under 1 %.
+    assert!((kt - 0.08).abs() < 0.08 * 0.03, "kt {kt}\n{transcript}");
     assert!(
         (got.grip.adc_zero - 100.0).abs() < 10.0,
         "{got:?}\n{transcript}"

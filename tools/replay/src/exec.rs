@@ -17,6 +17,7 @@ use hsc_daemon::config::Config;
 use hsc_daemon::replay::{
     Input, InputChannel, Output, Replay, ReplayError, ReplayOptions, Resume, channel_of,
 };
+use hsc_lcmtypes::channels::names;
 use hsc_lcmtypes::hsc::{event_t, status_t, trial_cmd_t};
 use lcm::Message;
 
@@ -246,7 +247,7 @@ fn run<S: hsc_drivers::DriverSet>(
                 continue; // the re-run world sends its own
             }
             // (A counterfactual changes the session's own commands, not its history's.)
-            let data = if i.line.channel == "HSC_TRIAL_CMD" && i.line.tick >= first {
+            let data = if i.line.channel == names::TRIAL_CMD && i.line.tick >= first {
                 changes.apply(&i.data)
             } else {
                 i.data.clone()
@@ -339,13 +340,13 @@ pub fn resume_at(s: &Session, first: u64) -> Resume {
     let first = i64::try_from(first).unwrap_or(i64::MAX);
     let event_seq = s
         .outputs
-        .get("HSC_EVENT")
+        .get(names::EVENT)
         .and_then(|v| v.iter().find(|o| o.tick >= first))
         .and_then(|o| event_t::decode(&o.data).ok())
         .map_or(0, |e| e.seq);
     let status = s
         .outputs
-        .get("HSC_STATUS")
+        .get(names::STATUS)
         .and_then(|v| v.iter().find(|o| o.tick >= first))
         .and_then(|o| status_t::decode(&o.data).ok());
     let trial_params = s.bundle.carried.map(|c| trial_cmd_t {
@@ -386,7 +387,7 @@ fn carry_first_window(s: &Session, first: u64, outputs: &mut [Output]) {
     let first = i64::try_from(first).unwrap_or(i64::MAX);
     let recorded = s
         .outputs
-        .get("HSC_STATUS")
+        .get(names::STATUS)
         .and_then(|v| v.iter().find(|o| o.tick >= first))
         .and_then(|o| status_t::decode(&o.data).ok());
     let replayed = outputs.iter_mut().find_map(|o| match o {

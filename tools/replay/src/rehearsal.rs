@@ -40,6 +40,7 @@
 use std::collections::BTreeMap;
 
 use hsc_daemon::config::{ClockKind, Config, DriverSet};
+use hsc_lcmtypes::channels::names;
 use hsc_lcmtypes::hsc::{event_t, status_t, trial_cmd_t};
 use hsc_tools::bundle::JournalLine;
 use lcm::Message;
@@ -127,7 +128,7 @@ pub fn plan_at(s: &Session, arm_tick: u64) -> Result<Session, PlanError> {
     let own = s.inputs.get(s.history_inputs..).unwrap_or_default();
     let cmds: Vec<(&RecordedInput, trial_cmd_t)> = own
         .iter()
-        .filter(|i| i.line.channel == "HSC_TRIAL_CMD")
+        .filter(|i| i.line.channel == names::TRIAL_CMD)
         .filter_map(|i| Some((i, trial_cmd_t::decode(&i.data).ok()?)))
         .filter(|(_, m)| m.command != trial_cmd_t::CMD_PING)
         .collect();
@@ -180,7 +181,7 @@ pub fn plan_at(s: &Session, arm_tick: u64) -> Result<Session, PlanError> {
         inputs.push(RecordedInput {
             line: JournalLine {
                 tick: u64::try_from(tick)?,
-                channel: "HSC_TRIAL_CMD".to_string(),
+                channel: names::TRIAL_CMD.to_string(),
                 seq,
                 recv_utime: utime,
             },
@@ -209,14 +210,14 @@ pub fn plan_at(s: &Session, arm_tick: u64) -> Result<Session, PlanError> {
         trial_id: cmds[2].1.trial_id,
         ..Default::default()
     };
-    let mut events: Vec<RecordedOutput> = first_from("HSC_EVENT").into_iter().collect();
+    let mut events: Vec<RecordedOutput> = first_from(names::EVENT).into_iter().collect();
     events.push(RecordedOutput {
-        channel: "HSC_EVENT",
+        channel: names::EVENT,
         tick: start_tick,
         data: start.encode()?,
     });
-    outputs.insert("HSC_EVENT", events);
-    if let Some(mut st) = first_from("HSC_STATUS") {
+    outputs.insert(names::EVENT, events);
+    if let Some(mut st) = first_from(names::STATUS) {
         // No preview held: a rehearsal's loop takes no controller step between trials without
         // the world's intents (a real-time daemon's idle steps held the stale previews).
         if let Ok(mut m) = status_t::decode(&st.data) {
@@ -233,7 +234,7 @@ pub fn plan_at(s: &Session, arm_tick: u64) -> Result<Session, PlanError> {
             }
             st.data = m.encode()?;
         }
-        outputs.insert("HSC_STATUS", vec![st]);
+        outputs.insert(names::STATUS, vec![st]);
     }
 
     let mut r = s.clone();

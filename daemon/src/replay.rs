@@ -38,7 +38,6 @@ use crate::runtime::io::AppliedRecord;
 pub use crate::runtime::io::InputChannel;
 use crate::runtime::params::sim_config;
 use crate::runtime::{LoopCore, LoopParams, Shared, controller_config};
-use crate::safety::SafetyCounters;
 
 /// Why a replay could not be built or fed.
 #[derive(Debug, thiserror::Error)]
@@ -317,16 +316,10 @@ impl<S: DriverSet> Replay<S> {
 
     /// Restores the bookkeeping of a mid-session start (before the first fed tick).
     pub fn resume(&mut self, r: &Resume) {
-        self.core.event_seq = r.event_seq;
-        self.core.status_seq = r.status_seq;
+        self.core.resume_seqs(r.event_seq, r.status_seq);
         self.core
             .resume_previews_held(r.human_preview_held, r.automation_preview_held);
-        let c = self.core.safety.counters();
-        self.core.safety.set_counters(SafetyCounters {
-            clip_count: r.clip_count,
-            peak_abs_torque_nm: r.clip_peak_nm,
-            ..c
-        });
+        self.core.resume_clip_counters(r.clip_count, r.clip_peak_nm);
         // As a SET_CONDITION outside a trial (validated as the bus validates a command).
         if let Some(m) = &r.trial_params
             && let Ok(v) = validate::trial_command(m, &self.limits)
@@ -349,7 +342,7 @@ impl<S: DriverSet> Replay<S> {
                 // Journal order: after a command of its tick, the loop saw the flag after the
                 // tick's commands (waiting inside a lockstep trial); else at the tick's top.
                 if self.command_fed_this_tick {
-                    self.core.replay_estop_after_commands = Some(seq);
+                    self.core.raise_estop_after_commands(seq);
                 } else if !inputs.estop.load(ORD) {
                     inputs.estop_seq.store(seq, ORD);
                     inputs.estop_via_command.store(true, ORD);

@@ -16,14 +16,13 @@ impl<S: DriverSet> LoopCore<S> {
     /// [`codes::event_wire`]. The seq is taken whether or not the queue has room, so an event
     /// dropped there is a gap in event_t.seq (and counted in event_dropped).
     pub(super) fn emit(&mut self, event: LoopEvent) {
-        let seq = self.event_seq;
-        self.event_seq += 1;
+        let seq = self.out.next_event_seq();
         let (from, to) = event.states(self.sm.state());
         let w = codes::event_wire(&event);
         let rec = EventRecord {
             seq,
-            tick: self.tick,
-            loop_ns: self.now_ns,
+            tick: self.now.tick,
+            loop_ns: self.now.ns,
             kind: w.kind,
             from,
             to,
@@ -47,7 +46,7 @@ impl<S: DriverSet> LoopCore<S> {
 
     fn handle_event_result(&mut self, event: Event, why: &'static str) -> Result<(), RejectCode> {
         let from = self.sm.state();
-        let t = self.sm.handle(event, self.now_s).map_err(|r| r.code)?;
+        let t = self.sm.handle(event, self.now.s).map_err(|r| r.code)?;
         if t.from != t.to {
             self.emit(LoopEvent::Transition {
                 from: t.from,
@@ -70,7 +69,7 @@ impl<S: DriverSet> LoopCore<S> {
         for kind in faults.iter() {
             let before = self.sm.state();
             // A refusal means already latched: no flood of events while a condition persists.
-            if let Ok(t) = self.sm.handle(Event::Fault(kind), self.now_s) {
+            if let Ok(t) = self.sm.handle(Event::Fault(kind), self.now.s) {
                 self.emit(LoopEvent::Fault {
                     from: t.from,
                     to: t.to,
@@ -96,7 +95,7 @@ impl<S: DriverSet> LoopCore<S> {
 
     /// Starts the trial at the current tick: sample 0 is now, Z_A(0) per the condition.
     pub(super) fn begin_trial(&mut self, id: i32) {
-        self.trial.begin(self.tick, self.now_s, id);
+        self.trial.begin(self.now.tick, self.now.s, id);
         self.world_in.trial_started();
         self.emit(LoopEvent::TrialStart {
             condition: self.trial.ctl().condition,
@@ -114,8 +113,12 @@ impl<S: DriverSet> LoopCore<S> {
 
     /// One trial command from the bus: act on it (or not) and answer it.
     pub(super) fn apply_command(&mut self, mut cmd: LoopCommand) {
-        self.out
-            .journal(self.tick, InputChannel::TrialCmd, cmd.seq, cmd.recv_utime);
+        self.out.journal(
+            self.now.tick,
+            InputChannel::TrialCmd,
+            cmd.seq,
+            cmd.recv_utime,
+        );
         let kind = match cmd.verdict {
             Ok(k) => k,
             Err((reason, why)) => {

@@ -59,9 +59,31 @@ use super::trial::TrialSlot;
 use crate::bus::codes;
 use crate::config::{Config, HumanSource};
 use crate::fault::{FaultKind, FaultSet};
-use crate::safety::{SafetyInput, SafetyOutput, SafetyStage};
+use crate::safety::{SafetyCounters, SafetyInput, SafetyOutput, SafetyStage};
 use crate::state::{DaemonState, Event, StateMachine};
 use crate::velocity::VelocityEstimator;
+
+/// The tick running and its loop time: when it was due (the control law's time).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct Now {
+    /// The tick.
+    pub tick: u64,
+    /// Loop time, ns since tick 0 was due.
+    pub ns: u64,
+    /// The same in s.
+    pub s: f64,
+}
+
+impl Now {
+    /// Tick `tick`, due at loop time `scheduled_ns`.
+    fn at(tick: u64, scheduled_ns: u64) -> Self {
+        Self {
+            tick,
+            ns: scheduled_ns,
+            s: scheduled_ns as f64 * 1e-9,
+        }
+    }
+}
 
 /// What step 4 of a tick hands on to the safety stage.
 #[derive(Debug, Clone, Copy)]
@@ -109,7 +131,7 @@ pub struct LoopCore<S: DriverSet> {
     /// The controller and its previews (`mpc.rs`).
     pub(super) mpc: MpcSlot,
     pub(super) sm: StateMachine,
-    pub(crate) safety: SafetyStage,
+    safety: SafetyStage,
     pub(super) velocity: VelocityEstimator,
     pub(super) timing: TimingStats,
     /// The scenario, the running trial, its controller state, the timeline (`trial.rs`).
@@ -118,25 +140,20 @@ pub struct LoopCore<S: DriverSet> {
     pub(super) intents: Intents,
     /// The outputs toward the publisher, in the clock's mode (`telemetry.rs`).
     pub(super) out: Telemetry,
-    pub(super) tick: u64,
-    pub(super) now_ns: u64,
-    pub(super) now_s: f64,
+    /// The tick running and its loop time.
+    pub(super) now: Now,
     /// Fault conditions present on the last tick (safety stage and loop), for AckFault.
     pub(super) active_faults: FaultSet,
-    pub(super) estop_seen: bool,
+    estop_seen: bool,
     realtime: RealtimeReport,
     shut_down: bool,
     /// `--lockstep` and `--lockstep-hold` (`lockstep.rs`).
     pub(super) ls: Lockstep,
-    /// The seq of the next HSC_EVENT / HSC_STATUS record (given here, not by the publisher, so
-    /// that a record dropped on a full queue leaves a gap on the bus).
-    pub(crate) event_seq: i64,
-    pub(crate) status_seq: i64,
     /// The driving world's inputs (`world.rs`, `road.rs`).
     pub(super) world_in: WorldInputs,
     /// A replay only (`crate::replay`): the seq of a CMD_ESTOP whose flag the recorded loop
     /// saw after this tick's commands (while it waited inside a lockstep trial), raised there.
-    pub(crate) replay_estop_after_commands: Option<i64>,
+    replay_estop_after_commands: Option<i64>,
 }
 
 impl<S: DriverSet> LoopCore<S> {
@@ -174,16 +191,12 @@ impl<S: DriverSet> LoopCore<S> {
             trial,
             intents: Intents::default(),
             out,
-            tick: 0,
-            now_ns: 0,
-            now_s: 0.0,
+            now: Now::at(0, 0),
             active_faults: FaultSet::EMPTY,
             estop_seen: false,
             realtime: RealtimeReport::default(),
             shut_down: false,
             ls: Lockstep::default(),
-            event_seq: 0,
-            status_seq: 0,
             world_in: WorldInputs::default(),
             replay_estop_after_commands: None,
         }
@@ -243,9 +256,7 @@ impl<S: DriverSet> LoopCore<S> {
     /// it started (lateness statistics and the telemetry timestamp). The six steps of the
     /// module docs, one method each.
     pub fn tick(&mut self, tick: u64, scheduled_ns: u64, actual_ns: u64) {
-        self.tick = tick;
-        self.now_ns = scheduled_ns;
-        self.now_s = scheduled_ns as f64 * 1e-9;
+        self.now = Now::at(tick, scheduled_ns);
         self.timing
             .record_lateness(actual_ns.saturating_sub(scheduled_ns));
         if tick == 0 {
@@ -298,7 +309,7 @@ impl<S: DriverSet> LoopCore<S> {
     /// Step 3: at the first tick of each Ts slot of a trial, the controller slot (`mpc.rs`).
     fn controller_slot_if_due(&mut self) {
         if let Some(trial) = self.trial.running() {
-            let since = self.tick - trial.start_tick;
+            let since = self.now.tick - trial.start_tick;
             if since % self.p.ticks_per_ts == 0 {
                 self.controller_slot(since / self.p.ticks_per_ts);
             }
@@ -337,7 +348,7 @@ impl<S: DriverSet> LoopCore<S> {
         let road_torque_nm = self.road_torque_now();
         let state = self.sm.state();
         let input = SafetyInput {
-            now_s: self.now_s,
+            now_s: self.now.s,
             dt_s: self.p.period_s(),
             torque_enabled: state.torque_enabled(),
             sensors_live: state.sensors_live(),
@@ -347,7 +358,7 @@ impl<S: DriverSet> LoopCore<S> {
             wheel_angle_rad: self.dev.encoder().angle_rad,
             wheel_rate_rad_s: sensed.rate_rad_s,
             intent_age_s: self.intent_age_s(),
-            encoder_age_s: self.dev.encoder_age_s(self.now_s),
+            encoder_age_s: self.dev.encoder_age_s(self.now.s),
             road_torque_nm,
         };
         let out = self.safety.step(&input);
@@ -368,7 +379,7 @@ impl<S: DriverSet> LoopCore<S> {
     ) {
         let applied_nm = self.drive_motor(out);
         self.step_world();
-        let tick = self.tick;
+        let tick = self.now.tick;
         if self.out.wheel_due(tick) {
             let encoder = self.dev.encoder();
             let rec = WheelRecord {
@@ -407,21 +418,27 @@ impl<S: DriverSet> LoopCore<S> {
         }
     }
 
+    /// The E-stop flag is set and the loop has not acted on it yet.
+    pub(super) fn estop_pending(&self) -> bool {
+        !self.estop_seen && self.shared.inputs.estop.load(Ordering::Acquire)
+    }
+
     /// Acts on the E-stop flag once (set by HSC_ESTOP or a CMD_ESTOP trial command).
     pub(super) fn take_estop(&mut self) {
-        let inputs = &self.shared.inputs;
-        if self.estop_seen || !inputs.estop.load(Ordering::Acquire) {
+        if !self.estop_pending() {
             return;
         }
         self.estop_seen = true;
+        let inputs = &self.shared.inputs;
         let seq = inputs.estop_seq.load(Ordering::Acquire);
         // A CMD_ESTOP is journalled as the trial command it is, when the loop answers it; the
         // flag's own record says when it acted (a replay raises it at that tick).
         let why = if inputs.estop_via_command.load(Ordering::Acquire) {
-            self.out.journal(self.tick, InputChannel::EStopFlag, seq, 0);
+            self.out
+                .journal(self.now.tick, InputChannel::EStopFlag, seq, 0);
             crate::bus::TRIAL_CMD
         } else {
-            self.out.journal(self.tick, InputChannel::EStop, seq, 0);
+            self.out.journal(self.now.tick, InputChannel::EStop, seq, 0);
             crate::bus::ESTOP
         };
         self.handle_event(Event::EStop, why);
@@ -437,18 +454,22 @@ impl<S: DriverSet> LoopCore<S> {
             return;
         }
         if let Some(m) = newest_h {
-            self.out
-                .journal(self.tick, InputChannel::HumanIntent, m.seq, m.recv_utime);
-            self.intents.take_human(m, self.now_s);
+            self.out.journal(
+                self.now.tick,
+                InputChannel::HumanIntent,
+                m.seq,
+                m.recv_utime,
+            );
+            self.intents.take_human(m, self.now.s);
         }
         if let Some(m) = newest_a {
             self.out.journal(
-                self.tick,
+                self.now.tick,
                 InputChannel::AutomationIntent,
                 m.seq,
                 m.recv_utime,
             );
-            self.intents.take_automation(m, self.now_s);
+            self.intents.take_automation(m, self.now.s);
         }
     }
 
@@ -459,7 +480,7 @@ impl<S: DriverSet> LoopCore<S> {
 
     /// Human and automation intent at the current tick.
     fn intents_now(&self) -> (IntentValue, IntentValue) {
-        let t = self.now_s;
+        let t = self.now.s;
         if let Some(sc) = self.trial.scenario() {
             let ts = self.scenario_time_s(t);
             let v = |angle_rad, rate_rad_s| IntentValue {
@@ -478,7 +499,7 @@ impl<S: DriverSet> LoopCore<S> {
         let frame = self.trial_frame();
         let at = |m: &Option<IntentSample>| match m {
             // Lockstep trial: in trial time (bit-exact whatever tick the trial started on).
-            Some(m) if let Some(f) = frame => value_at(m, f.origin_s(m), f.time_s(self.now_ns)),
+            Some(m) if let Some(f) = frame => value_at(m, f.origin_s(m), f.time_s(self.now.ns)),
             Some(m) => value_at(m, self.trial.timeline().preview_origin_s(m), t),
             None => IntentValue {
                 angle_rad: 0.0,
@@ -513,24 +534,23 @@ impl<S: DriverSet> LoopCore<S> {
             self.trial.ctl().condition == Condition::Adaptive && self.trial.running().is_some();
         let timeline = self.trial.timeline();
         self.intents
-            .age_s(self.now_s, self.out.manual(), &timeline, with_human)
+            .age_s(self.now.s, self.out.manual(), &timeline, with_human)
     }
 
     /// Controller sample the current tick belongs to (0 outside a trial).
     pub(super) fn current_sample(&self) -> u64 {
-        self.trial.sample_of(self.tick, self.p.ticks_per_ts)
+        self.trial.sample_of(self.now.tick, self.p.ticks_per_ts)
     }
 
     pub(super) fn push_status(&mut self, actual_ns: u64) {
         let c = self.safety.counters();
-        let (road_age_s, sim_human_age_s) = self.world_in.ages_s(self.p.road_from_bus, self.now_s);
+        let (road_age_s, sim_human_age_s) = self.world_in.ages_s(self.p.road_from_bus, self.now.s);
         let world = self.world_in.status();
-        let seq = self.status_seq;
         // Numbered whether or not the queue takes it: a dropped status is a gap in seq.
-        self.status_seq += 1;
+        let seq = self.out.next_status_seq();
         let rec = StatusRecord {
             seq,
-            tick: self.tick,
+            tick: self.now.tick,
             actual_ns,
             state: self.sm.state(),
             fault_bits: self.fault_bits(),
@@ -555,6 +575,29 @@ impl<S: DriverSet> LoopCore<S> {
         self.out.status(rec);
     }
 
+    /// A mid-session replay (`crate::replay::Resume`): the seqs of the next HSC_EVENT and
+    /// HSC_STATUS records.
+    pub(crate) fn resume_seqs(&mut self, event_seq: i64, status_seq: i64) {
+        self.out.resume_seqs(event_seq, status_seq);
+    }
+
+    /// A mid-session replay: the hard clip's cumulative counters (status_t.clip_count,
+    /// clip_peak_nm) so far.
+    pub(crate) fn resume_clip_counters(&mut self, clip_count: u64, clip_peak_nm: f64) {
+        let c = self.safety.counters();
+        self.safety.set_counters(SafetyCounters {
+            clip_count,
+            peak_abs_torque_nm: clip_peak_nm,
+            ..c
+        });
+    }
+
+    /// A replay only: the recorded loop saw the flag of CMD_ESTOP `seq` after this tick's
+    /// commands (while it waited inside a lockstep trial), so it is raised there.
+    pub(crate) fn raise_estop_after_commands(&mut self, seq: i64) {
+        self.replay_estop_after_commands = Some(seq);
+    }
+
     /// A mid-session replay (`crate::replay::Resume`): whether the previews in use before its
     /// first tick held their last sample.
     pub(crate) fn resume_previews_held(&mut self, human: bool, automation: bool) {
@@ -573,11 +616,11 @@ impl<S: DriverSet> LoopCore<S> {
             self.shut_down = true;
             self.dev.force_disable();
             self.emit(LoopEvent::Shutdown);
-            self.push_status(self.now_ns);
+            self.push_status(self.now.ns);
         }
         let c = self.safety.counters();
         LoopSummary {
-            ticks: self.tick + 1,
+            ticks: self.now.tick + 1,
             final_state: self.sm.state(),
             lateness: self.timing.run_percentiles(),
             overruns: self.timing.overruns,

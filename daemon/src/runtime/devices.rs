@@ -169,9 +169,9 @@ impl<S: DriverSet> LoopCore<S> {
     /// Encoder and grip force this tick; a driver error or (once the loop is up) a grip
     /// timeout goes into `faults`.
     pub(super) fn read_sensors(&mut self, faults: &mut FaultSet) {
-        self.dev.read(self.now_s, faults);
+        self.dev.read(self.now.s, faults);
         if self.sm.state() != DaemonState::Init
-            && self.dev.grip_late(self.now_s, self.p.grip_timeout_s)
+            && self.dev.grip_late(self.now.s, self.p.grip_timeout_s)
         {
             faults.insert(FaultKind::GripTimeout);
         }

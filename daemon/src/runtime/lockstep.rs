@@ -190,9 +190,7 @@ impl<S: DriverSet> LoopCore<S> {
         // The answer of the command that released the last tick goes out now.
         self.shared.outputs.wake_publisher.wake();
         loop {
-            if self.shared.stop.load(Acquire)
-                || (!self.estop_seen && self.shared.inputs.estop.load(Acquire))
-            {
+            if self.shared.stop.load(Acquire) || self.estop_pending() {
                 return;
             }
             if let Some(cmd) = self.shared.inputs.commands.pop() {
@@ -214,7 +212,7 @@ impl<S: DriverSet> LoopCore<S> {
         let Ok(target_ns) = u64::try_from(ahead_us * 1000) else {
             return false;
         };
-        if target_ns <= self.now_ns {
+        if target_ns <= self.now.ns {
             return false;
         }
         self.ls.advance = Some((target_ns, seq, command));
@@ -224,7 +222,7 @@ impl<S: DriverSet> LoopCore<S> {
     /// Answers a CMD_PING whose time this tick reached (or a trial that began meanwhile).
     pub(super) fn finish_advance(&mut self) {
         if let Some((target, seq, command)) = self.ls.advance
-            && (self.now_ns >= target || !self.holding())
+            && (self.now.ns >= target || !self.holding())
         {
             self.ls.advance = None;
             self.answer_parts(seq, command, Ok(()));
@@ -247,7 +245,7 @@ impl<S: DriverSet> LoopCore<S> {
         };
         rig.reset_to_rest();
         self.velocity.reset();
-        self.out.restart_decimation(self.tick);
+        self.out.restart_decimation(self.now.tick);
         self.intents.forget();
         // ... and the driving world's messages held from the trial before (its last road torque
         // was still applied, fading, while the next trial armed): a replay of a later trial
@@ -262,7 +260,7 @@ impl<S: DriverSet> LoopCore<S> {
             && self
                 .trial
                 .running()
-                .is_some_and(|t| (self.tick - t.start_tick) % self.p.ticks_per_ts == 0)
+                .is_some_and(|t| (self.now.tick - t.start_tick) % self.p.ticks_per_ts == 0)
     }
 
     /// Lockstep is on and a trial runs: intents are taken in only at slot ticks.

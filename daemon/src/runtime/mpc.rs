@@ -70,7 +70,7 @@ impl<S: DriverSet> LoopCore<S> {
             let frame = self.trial_frame();
             let t0 = match frame {
                 Some(_) => 0.0,
-                None => self.trial.running().map_or(self.now_s, |t| t.start_s),
+                None => self.trial.running().map_or(self.now.s, |t| t.start_s),
             };
             let at = |i: i64| t0 + (k as i64 + i) as f64 * ts;
             let tl = self.trial.timeline();
@@ -131,8 +131,8 @@ impl<S: DriverSet> LoopCore<S> {
         let tau_h = Regressor::from_samples(th_h_prev, th_h_k, ts).torque_nm(&z_h);
         let tau_a = Regressor::from_samples(th_a_prev, th_a_k, ts).torque_nm(&z_a);
         let rec = AuthorityRecord {
-            tick: self.tick,
-            loop_ns: self.now_ns,
+            tick: self.now.tick,
+            loop_ns: self.now.ns,
             step: k,
             z_h,
             z_a_next: z_next,

@@ -246,7 +246,7 @@ impl<S: DriverSet> LoopCore<S> {
     /// counted from their bus receive time on the real-time clock, from now (daemon time) on
     /// the manual clock, as for the intents.
     pub(super) fn take_world(&mut self) {
-        let (now_s, manual, tl) = (self.now_s, self.out.manual(), self.trial.timeline());
+        let (now_s, manual, tl) = (self.now.s, self.out.manual(), self.trial.timeline());
         let from = |recv_utime: i64| {
             if manual {
                 now_s
@@ -255,7 +255,7 @@ impl<S: DriverSet> LoopCore<S> {
             }
         };
         self.world_in
-            .take_newest(&self.shared.inputs, &self.out, self.tick, from);
+            .take_newest(&self.shared.inputs, &self.out, self.now.tick, from);
     }
 
     /// Inside a lockstep trial: the world input this tick still waits for, if any
@@ -268,7 +268,7 @@ impl<S: DriverSet> LoopCore<S> {
             &self.shared.inputs,
             &self.out,
             &self.p,
-            self.tick,
+            self.now.tick,
             trial.id,
             used,
         )
@@ -293,13 +293,13 @@ impl<S: DriverSet> LoopCore<S> {
     pub(super) fn road_torque_now(&mut self) -> f64 {
         let coverage = self.world_by_coverage();
         self.world_in
-            .road_torque_nm(&self.p, self.tick, self.now_s, coverage)
+            .road_torque_nm(&self.p, self.now.tick, self.now.s, coverage)
     }
 
     /// The simulated human's target this tick ([`WorldInputs::sim_target`]).
     pub(super) fn sim_target_now(&mut self) -> Option<SimTarget> {
         let (coverage, used) = (self.world_by_coverage(), self.sim_human_used());
         self.world_in
-            .sim_target(&self.p, self.tick, self.now_s, coverage, used)
+            .sim_target(&self.p, self.now.tick, self.now.s, coverage, used)
     }
 }

@@ -24,6 +24,10 @@ pub(super) struct Telemetry {
     /// The tick decimation counts from: 0, or under lockstep the tick of the last world
     /// reset, so what is published of a trial does not depend on the tick it started on.
     origin: u64,
+    /// The seq of the next HSC_EVENT / HSC_STATUS record (given here, not by the publisher, so
+    /// that a record dropped on a full queue leaves a gap on the bus).
+    event_seq: i64,
+    status_seq: i64,
 }
 
 impl Telemetry {
@@ -41,7 +45,29 @@ impl Telemetry {
             wheel_every: wheel_every.max(1),
             status_every: status_every.max(1),
             origin: 0,
+            event_seq: 0,
+            status_seq: 0,
         }
+    }
+
+    /// The next HSC_EVENT record's seq (taken: the one after is one more).
+    pub(super) fn next_event_seq(&mut self) -> i64 {
+        let seq = self.event_seq;
+        self.event_seq += 1;
+        seq
+    }
+
+    /// The next HSC_STATUS record's seq (taken).
+    pub(super) fn next_status_seq(&mut self) -> i64 {
+        let seq = self.status_seq;
+        self.status_seq += 1;
+        seq
+    }
+
+    /// Numbering goes on from these seqs (a mid-session replay).
+    pub(super) fn resume_seqs(&mut self, event_seq: i64, status_seq: i64) {
+        self.event_seq = event_seq;
+        self.status_seq = status_seq;
     }
 
     /// The clock the loop runs on is of `mode`.

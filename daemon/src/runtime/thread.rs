@@ -52,7 +52,7 @@ pub fn run_loop<S: DriverSet, C: Clock>(core: &mut LoopCore<S>, clock: &mut C) -
         tick += 1;
     }
     if tick > 0 {
-        core.tick = tick - 1;
+        core.now.tick = tick - 1;
     }
     core.shutdown()
 }

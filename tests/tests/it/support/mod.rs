@@ -12,6 +12,7 @@ pub use child::{ChildGuard, run_to_completion};
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
+use std::sync::OnceLock;
 use std::sync::atomic::{AtomicU16, Ordering};
 use std::time::{Duration, Instant};
 
@@ -106,10 +107,44 @@ pub fn workspace_root() -> PathBuf {
         .unwrap_or_else(|| PathBuf::from(".."))
 }
 
-/// A binary of another workspace package, built now (a no-op when it is up to date) with the
+/// The other packages' binaries this suite runs, as (package, binary).
+const WORKSPACE_BINARIES: [(&str, &str); 4] = [
+    ("lcm-gen", "lcm-gen"),
+    ("lcm-bench", "lcm-bench"),
+    ("lcm-lcmtest", "lcmtest-server"),
+    ("lcm-lcmtest", "lcmtest-client"),
+];
+
+/// A binary of another workspace package, built (a no-op when it is up to date) with the
 /// profile of this test binary, so the test never runs a stale copy. `cargo test -p hsc-tests`
 /// alone does not build other packages' binaries.
+///
+/// All of [`WORKSPACE_BINARIES`] are built by one `cargo build`, once per test process: the
+/// first caller builds, the others wait for it (no queue of cargo runs on cargo's lock).
+/// `--workspace` (with `--bin` choosing the targets) resolves features for the whole workspace,
+/// exactly as scripts/test's `cargo build --workspace` does, and `HSC_CARGO_FEATURES` (which
+/// scripts/test sets to its build's `--features`) adds the same features; so after that build
+/// this one is a no-op. With `-p PACKAGE` instead, cargo resolves the features of that package
+/// alone, which differ (proc-macro2, syn, clap, thiserror, lcm, lcm-gen: a second build of
+/// each), and CI compiled them inside the test phase, in about a minute of this binary's time.
 pub fn workspace_binary(package: &str, bin: &str) -> PathBuf {
+    assert!(
+        WORKSPACE_BINARIES.contains(&(package, bin)),
+        "{package}/{bin} is not in support::WORKSPACE_BINARIES: add it there"
+    );
+    static BUILT: OnceLock<PathBuf> = OnceLock::new();
+    let profile_dir = BUILT.get_or_init(build_workspace_binaries);
+    let path = profile_dir.join(bin);
+    assert!(
+        path.exists(),
+        "{} missing after building {package}",
+        path.display()
+    );
+    path
+}
+
+/// Builds every one of [`WORKSPACE_BINARIES`]; returns the profile dir they are in.
+fn build_workspace_binaries() -> PathBuf {
     let exe = std::env::current_exe().unwrap_or_else(|e| panic!("current_exe: {e}"));
     // target/<profile>/deps/it-<hash>
     let profile_dir = exe
@@ -122,15 +157,17 @@ pub fn workspace_binary(package: &str, bin: &str) -> PathBuf {
         .unwrap_or("debug");
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".to_owned());
     let mut cmd = Command::new(cargo);
-    cmd.current_dir(workspace_root()).args([
-        "build",
-        "--offline",
-        "--quiet",
-        "-p",
-        package,
-        "--bin",
-        bin,
-    ]);
+    cmd.current_dir(workspace_root())
+        .args(["build", "--offline", "--quiet", "--workspace"]);
+    for (_, bin) in WORKSPACE_BINARIES {
+        cmd.args(["--bin", bin]);
+    }
+    match std::env::var("HSC_CARGO_FEATURES") {
+        Ok(f) if !f.is_empty() => {
+            cmd.args(["--features", &f]);
+        }
+        _ => {}
+    }
     match profile {
         "debug" => {}
         "release" => {
@@ -144,14 +181,12 @@ pub fn workspace_binary(package: &str, bin: &str) -> PathBuf {
         "CARGO_TARGET_DIR",
         profile_dir.parent().unwrap_or(profile_dir),
     );
-    run_to_completion(&format!("cargo build -p {package}"), cmd, PEER_TIMEOUT * 15);
-    let path = profile_dir.join(bin);
-    assert!(
-        path.exists(),
-        "{} missing after building {package}",
-        path.display()
+    run_to_completion(
+        "cargo build (the suite's workspace binaries)",
+        cmd,
+        PEER_TIMEOUT * 15,
     );
-    path
+    profile_dir.to_path_buf()
 }
 
 /// Panics unless the test runs inside the private network namespace `scripts/test` creates.

@@ -22,6 +22,7 @@ use std::sync::Arc;
 
 use hsc_control::{Controller, Scenario};
 use hsc_drivers::{DriverSet, FaultPlan, SimRig};
+use hsc_lcmtypes::channels::names;
 use hsc_lcmtypes::hsc::{
     authority_t, automation_intent_t, estop_t, event_t, human_intent_t, road_torque_t, sim_human_t,
     status_t, trial_cmd_t, wheel_state_t,
@@ -100,15 +101,12 @@ pub enum Input<'a> {
 /// The journal's name of every input channel (the bus channel names, and `estop_flag` for a
 /// CMD_ESTOP's flag): the one table both directions use.
 pub const CHANNEL_NAMES: [(InputChannel, &str); 7] = [
-    (InputChannel::HumanIntent, crate::bus::HUMAN_INTENT),
-    (
-        InputChannel::AutomationIntent,
-        crate::bus::AUTOMATION_INTENT,
-    ),
-    (InputChannel::TrialCmd, crate::bus::TRIAL_CMD),
-    (InputChannel::EStop, crate::bus::ESTOP),
-    (InputChannel::RoadTorque, crate::bus::ROAD_TORQUE),
-    (InputChannel::SimHuman, crate::bus::SIM_HUMAN),
+    (InputChannel::HumanIntent, names::HUMAN_INTENT),
+    (InputChannel::AutomationIntent, names::AUTOMATION_INTENT),
+    (InputChannel::TrialCmd, names::TRIAL_CMD),
+    (InputChannel::EStop, names::ESTOP),
+    (InputChannel::RoadTorque, names::ROAD_TORQUE),
+    (InputChannel::SimHuman, names::SIM_HUMAN),
     (InputChannel::EStopFlag, crate::runtime::io::ESTOP_FLAG),
 ];
 
@@ -147,10 +145,10 @@ impl Output {
     /// The channel it is published on (the journal's pseudo-channel for [`Output::Applied`]).
     pub fn channel(&self) -> &'static str {
         match self {
-            Self::Wheel(_) => crate::bus::WHEEL_STATE,
-            Self::Authority(_) => crate::bus::AUTHORITY,
-            Self::Event(_) => crate::bus::EVENT,
-            Self::Status(_) => crate::bus::STATUS,
+            Self::Wheel(_) => names::WHEEL_STATE,
+            Self::Authority(_) => names::AUTHORITY,
+            Self::Event(_) => names::EVENT,
+            Self::Status(_) => names::STATUS,
             Self::Applied(_) => "journal",
         }
     }
@@ -597,10 +595,10 @@ mod tests {
         assert_eq!(
             journal,
             vec![
-                (10, crate::bus::TRIAL_CMD, 1),
-                (20, crate::bus::TRIAL_CMD, 2),
+                (10, names::TRIAL_CMD, 1),
+                (20, names::TRIAL_CMD, 2),
                 (20, crate::runtime::io::ESTOP_FLAG, 3),
-                (21, crate::bus::TRIAL_CMD, 3),
+                (21, names::TRIAL_CMD, 3),
             ]
         );
         let estop_tick = |out: &[Output]| {
@@ -686,7 +684,7 @@ mod tests {
                 _ => None,
             })
             .collect();
-        assert_eq!(applied, vec![(100, crate::bus::TRIAL_CMD, 1)]);
+        assert_eq!(applied, vec![(100, names::TRIAL_CMD, 1)]);
         assert!(a.iter().any(|o| matches!(o, Output::Event(e)
             if e.tick == 100 && e.kind == event_t::KIND_COMMAND_ACCEPTED && e.cmd_seq == 1)));
     }

@@ -24,13 +24,15 @@ use std::marker::PhantomData;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 
+use hsc_lcmtypes::channels::names::{
+    AUTOMATION_INTENT, ESTOP, HUMAN_INTENT, ROAD_TORQUE, SIM_HUMAN, TRIAL_CMD,
+};
 use hsc_lcmtypes::hsc::{
     automation_intent_t, estop_t, event_t, human_intent_t, road_torque_t, sim_human_t, trial_cmd_t,
 };
 use lcm::{HandlerSubscription, Lcm, Message, MessageRef, SubscribeOptions, Subscription};
 
 use super::validate::{self, CommandLimits, RoadLimits, SeqTracker};
-use super::{AUTOMATION_INTENT, ESTOP, HUMAN_INTENT, ROAD_TORQUE, SIM_HUMAN, TRIAL_CMD};
 use crate::config::{Config, DriverSet, RoadSource, SimHumanSource};
 use crate::runtime::io::{ChannelCounters, IntentSample, LoopCommand, Shared};
 

@@ -22,10 +22,10 @@ use hsc_lcmtypes::hsc::{authority_t, event_t, status_t, wheel_state_t};
 use lcm::Lcm;
 
 use super::codes::{condition_code, solver_code, state_code};
-use super::{AUTHORITY, EVENT, STATUS, WHEEL_STATE};
 use crate::runtime::io::{
     AppliedRecord, AuthorityRecord, ChannelCounters, EventRecord, Shared, StatusRecord, WheelRecord,
 };
+use hsc_lcmtypes::channels::names::{AUTHORITY, EVENT, STATUS, WHEEL_STATE};
 
 /// Static facts published in every status.
 #[derive(Debug, Clone)]

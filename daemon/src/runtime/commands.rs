@@ -3,6 +3,7 @@
 //! TRANSITION; every newly latched fault a FAULT; trial boundaries TRIAL_START / TRIAL_END.
 
 use hsc_drivers::DriverSet;
+use hsc_lcmtypes::channels::names;
 
 use super::core::LoopCore;
 use super::events::LoopEvent;
@@ -141,7 +142,7 @@ impl<S: DriverSet> LoopCore<S> {
                 // Accepted from every state, like HSC_ESTOP: an E-stop is never refused.
                 self.take_estop();
                 if self.sm.state() != DaemonState::EStop {
-                    self.handle_event(Event::EStop, crate::bus::TRIAL_CMD);
+                    self.handle_event(Event::EStop, names::TRIAL_CMD);
                 }
                 Ok(())
             }
@@ -202,7 +203,7 @@ impl<S: DriverSet> LoopCore<S> {
 
     /// A state-machine event on behalf of a command.
     fn command_event(&mut self, event: Event) -> Result<(), (i16, &'static str)> {
-        self.handle_event_result(event, crate::bus::TRIAL_CMD)
+        self.handle_event_result(event, names::TRIAL_CMD)
             .map_err(|code| (codes::reject_reason(code), code.name()))
     }
 

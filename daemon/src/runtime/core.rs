@@ -39,6 +39,7 @@ use std::sync::atomic::Ordering;
 
 use hsc_control::{Condition, Controller, Impedance, Scenario};
 use hsc_drivers::DriverSet;
+use hsc_lcmtypes::channels::names;
 
 use super::clock::ClockMode;
 use super::devices::Devices;
@@ -436,10 +437,10 @@ impl<S: DriverSet> LoopCore<S> {
         let why = if inputs.estop_via_command.load(Ordering::Acquire) {
             self.out
                 .journal(self.now.tick, InputChannel::EStopFlag, seq, 0);
-            crate::bus::TRIAL_CMD
+            names::TRIAL_CMD
         } else {
             self.out.journal(self.now.tick, InputChannel::EStop, seq, 0);
-            crate::bus::ESTOP
+            names::ESTOP
         };
         self.handle_event(Event::EStop, why);
     }

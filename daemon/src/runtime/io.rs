@@ -16,6 +16,7 @@ use std::thread::Thread;
 use std::time::{Duration, Instant};
 
 use hsc_control::{Condition, Controller, CostTerms, Impedance, Solver};
+use hsc_lcmtypes::channels::names;
 
 pub use super::spsc::{Latest, Spsc};
 use crate::state::DaemonState;
@@ -468,12 +469,12 @@ impl InputChannel {
     /// The bus channel name the journal writes (or [`ESTOP_FLAG`]).
     pub const fn channel(self) -> &'static str {
         match self {
-            Self::HumanIntent => crate::bus::HUMAN_INTENT,
-            Self::AutomationIntent => crate::bus::AUTOMATION_INTENT,
-            Self::TrialCmd => crate::bus::TRIAL_CMD,
-            Self::EStop => crate::bus::ESTOP,
-            Self::RoadTorque => crate::bus::ROAD_TORQUE,
-            Self::SimHuman => crate::bus::SIM_HUMAN,
+            Self::HumanIntent => names::HUMAN_INTENT,
+            Self::AutomationIntent => names::AUTOMATION_INTENT,
+            Self::TrialCmd => names::TRIAL_CMD,
+            Self::EStop => names::ESTOP,
+            Self::RoadTorque => names::ROAD_TORQUE,
+            Self::SimHuman => names::SIM_HUMAN,
             Self::EStopFlag => ESTOP_FLAG,
         }
     }

@@ -218,7 +218,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 })?;
                 let mut hc = HardwareConfig::new(&device, cal);
                 hc.baud = baud;
+                // Not a control loop: the device's watchdog (100 ms) guards the motor, and the
+                // host may miss the loop's 50 ms sample timeout on a loaded desktop (or a test
+                // machine), which would only interrupt the torque step.
                 hc.watchdog_ms = 100;
+                hc.link.sample_timeout_us = 250_000;
                 let mut set = HardwareSet::start(hc).context("starting the bridge")?;
                 set.wait_ready(Duration::from_secs(5))
                     .with_context(|| format!("bridge on {}", device.display()))?;

@@ -7,10 +7,10 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
 use hsc_drivers::hardware::message::sample_flags;
-use hsc_drivers::hardware::{HardwareCalibration, HardwareSet};
+use hsc_drivers::hardware::{HardwareCalibration, HardwareSet, HwError};
 use hsc_drivers::{DriverSet, Motor};
 
-use super::step_fit::{StepSample, fit_torque_step, motor_from_step};
+use super::step_fit::{StepError, StepSample, fit_torque_step, motor_from_step};
 
 /// Prompts and waits for Enter.
 pub fn prompt(
@@ -89,24 +89,29 @@ pub fn encoder(
 }
 
 /// The step: current flowing for this long by the device's clock (the fit skips the first
-/// [`STEP_SKIP_S`] of it). 200 ms, not the 150 ms of old: at 0.24 N·m on 0.102 kg·m² the
-/// wheel turns only ~75 counts, and encoder quantisation alone put the 150 ms fit beyond 3 %
-/// in 0.17 % of simulated runs (none in 20,000 at 200 ms, the wheel turning 2.7°). The price is
-/// a bias from viscous damping B of about −B·t̄/J (t̄ the window's mean time, −1 % on the
-/// emulated rig), which a longer step would grow.
-pub const STEP_S: f64 = 0.2;
+/// [`STEP_SKIP_S`] of it). 250 ms, not the 150 ms of old: at 0.24 N·m on 0.102 kg·m² the
+/// wheel turns only ~75 counts in 150 ms, and encoder quantisation alone put a 150 ms fit
+/// beyond 3 % in 0.17 % of simulated runs, 0.2 % at 200 ms when a 50 ms host stall takes out
+/// a block of samples; at 250 ms none of 5,000 such runs was beyond 2.7 % (the wheel turns
+/// 4°). The price is a bias from viscous damping B of about −B·t̄/J (t̄ the window's mean
+/// time: −1.3 % on the emulated rig), which a longer step would grow.
+pub const STEP_S: f64 = 0.25;
 /// The current's rise and the amplifier's settling, left out of the fit, s.
 pub const STEP_SKIP_S: f64 = 0.02;
-/// Fewest distinct samples in the fitted window (of about 180 at 1 kHz).
+/// Fewest distinct samples in the fitted window (of about 230 at 1 kHz).
 pub const STEP_MIN_POINTS: usize = 40;
 /// How long the host waits for the device to show the step, s (a missing amplifier).
 const STEP_GUARD_S: f64 = 2.0;
+/// Runs of the step before an interruption (a link fault, the device watchdog after a host
+/// stall) is the answer: a loaded host misses a sample timeout now and then.
+const STEP_ATTEMPTS: u32 = 3;
 
 /// Motor direction and torque constant: hands off, a short torque step; the wheel's angular
 /// acceleration α gives the torque J·α actually produced. The samples are timed by the
 /// device's clock (`step_fit`), so a host that stalls mid-step loses points, not accuracy;
 /// one that stalls past the device watchdog (100 ms here) cuts the current, and the fit
-/// refuses the interrupted step.
+/// refuses the interrupted step. An interrupted step (that, or a link fault) is repeated, up
+/// to [`STEP_ATTEMPTS`] runs in all, saying so.
 pub fn motor(
     set: &mut HardwareSet,
     cal: &mut HardwareCalibration,
@@ -125,46 +130,30 @@ pub fn motor(
     let start = *cal;
     // The step has begun when the device measures half the commanded current.
     let onset_ma = (start.current_ma(test_torque_nm).unsigned_abs() / 2).max(1);
-    let step_us = (STEP_S * 1e6) as u32;
-    set.motor().enable().context("enabling the motor")?;
-    let guard = Instant::now();
-    let mut samples: Vec<StepSample> = Vec::with_capacity(2048);
-    let result = (|| -> anyhow::Result<()> {
-        let mut onset_us: Option<u32> = None;
-        loop {
-            set.motor()
-                .set_torque_nm(test_torque_nm)
-                .context("motor command")?;
-            let l = set.latest_sample().context("no sample")?;
-            let s = StepSample {
-                sample_seq: l.sample_seq,
-                device_time_us: l.device_time_us,
-                enabled: l.flags & sample_flags::ENABLED != 0,
-                current_ma: l.current_ma,
-                angle_rad: start.angle_rad(l.raw_count),
-            };
-            samples.push(s);
-            if onset_us.is_none() && s.enabled && s.current_ma.unsigned_abs() >= onset_ma {
-                onset_us = Some(s.device_time_us);
+    let mut attempt = 1;
+    let fit = loop {
+        let why = match step_once(set, &start, test_torque_nm, onset_ma) {
+            Ok(samples) => {
+                match fit_torque_step(&samples, onset_ma, STEP_SKIP_S, STEP_MIN_POINTS) {
+                    Ok(fit) => break fit,
+                    Err(e @ StepError::Interrupted { .. }) => e.to_string(),
+                    Err(e) => return Err(anyhow::Error::from(e).context("fitting the torque step")),
+                }
             }
-            if onset_us.is_some_and(|t| s.device_time_us.wrapping_sub(t) >= step_us) {
-                return Ok(());
-            }
-            if guard.elapsed().as_secs_f64() > STEP_GUARD_S {
-                bail!(
-                    "the device did not show a {STEP_S} s step within {STEP_GUARD_S} s \
-                     (current {} mA, onset at {onset_ma} mA): is the amplifier powered?",
-                    s.current_ma
-                );
-            }
-            std::thread::sleep(Duration::from_millis(1));
+            Err(StepAbort::Link(e)) => e.to_string(),
+            Err(StepAbort::Fatal(e)) => return Err(e),
+        };
+        if attempt == STEP_ATTEMPTS {
+            bail!("the torque step was interrupted {STEP_ATTEMPTS} times, last: {why}");
         }
-    })();
-    let _ = set.motor().set_torque_nm(0.0);
-    let _ = set.motor().disable();
-    result?;
-    let fit = fit_torque_step(&samples, onset_ma, STEP_SKIP_S, STEP_MIN_POINTS)
-        .context("fitting the torque step")?;
+        attempt += 1;
+        writeln!(
+            out,
+            "motor: the step was interrupted ({why}); repeating it (attempt {attempt} of {STEP_ATTEMPTS})"
+        )?;
+        out.flush()?;
+        wait_link_healthy(set, Duration::from_secs(2))?;
+    };
     let alpha = fit.alpha_rad_s2;
     let (direction, kt, produced_nm) = motor_from_step(
         alpha,
@@ -188,6 +177,81 @@ pub fn motor(
         "motor: fitted {} device samples over {:.3} s of device time ({} missed), rms residual {:.2e} rad",
         fit.points, fit.span_s, fit.missed_samples, fit.rms_residual_rad
     )?;
+    Ok(())
+}
+
+/// Why one run of the torque step stopped short.
+enum StepAbort {
+    /// A link fault or a full command queue: transient, the step is repeated.
+    Link(HwError),
+    /// Anything else (no sample at all, no current within the guard time).
+    Fatal(anyhow::Error),
+}
+
+/// One torque step: ENABLE, the test torque every millisecond until the device's clock shows
+/// [`STEP_S`] of current (see [`fit_torque_step`] for the onset), then zero torque and
+/// DISABLE whatever happened. Returns every sample read, repeats included.
+fn step_once(
+    set: &mut HardwareSet,
+    start: &HardwareCalibration,
+    test_torque_nm: f64,
+    onset_ma: u32,
+) -> Result<Vec<StepSample>, StepAbort> {
+    let step_us = (STEP_S * 1e6) as u32;
+    set.motor().enable().map_err(StepAbort::Link)?;
+    let guard = Instant::now();
+    let mut samples: Vec<StepSample> = Vec::with_capacity(2048);
+    let result = (|| -> Result<(), StepAbort> {
+        let mut onset_us: Option<u32> = None;
+        loop {
+            set.motor()
+                .set_torque_nm(test_torque_nm)
+                .map_err(|e| match e {
+                    HwError::Link(_) | HwError::QueueFull => StepAbort::Link(e),
+                    other => StepAbort::Fatal(anyhow::Error::from(other).context("motor command")),
+                })?;
+            let l = set
+                .latest_sample()
+                .ok_or_else(|| StepAbort::Fatal(anyhow::anyhow!("no sample from the device")))?;
+            let s = StepSample {
+                sample_seq: l.sample_seq,
+                device_time_us: l.device_time_us,
+                enabled: l.flags & sample_flags::ENABLED != 0,
+                current_ma: l.current_ma,
+                angle_rad: start.angle_rad(l.raw_count),
+            };
+            samples.push(s);
+            if onset_us.is_none() && s.enabled && s.current_ma.unsigned_abs() >= onset_ma {
+                onset_us = Some(s.device_time_us);
+            }
+            if onset_us.is_some_and(|t| s.device_time_us.wrapping_sub(t) >= step_us) {
+                return Ok(());
+            }
+            if guard.elapsed().as_secs_f64() > STEP_GUARD_S {
+                return Err(StepAbort::Fatal(anyhow::anyhow!(
+                    "the device did not show a {STEP_S} s step within {STEP_GUARD_S} s \
+                     (current {} mA, onset at {onset_ma} mA): is the amplifier powered?",
+                    s.current_ma
+                )));
+            }
+            std::thread::sleep(Duration::from_millis(1));
+        }
+    })();
+    let _ = set.motor().set_torque_nm(0.0);
+    let _ = set.motor().disable();
+    result.map(|()| samples)
+}
+
+/// Waits for the link to recover after an interrupted step (a sample timeout clears with the
+/// next sample).
+fn wait_link_healthy(set: &HardwareSet, timeout: Duration) -> anyhow::Result<()> {
+    let t0 = Instant::now();
+    while let Some(f) = set.stats().condition() {
+        if t0.elapsed() > timeout {
+            bail!("the link did not recover within {timeout:?}: {f}");
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
     Ok(())
 }
 

@@ -4,7 +4,7 @@
 
 use std::io::{BufRead, BufReader, Write};
 use std::path::Path;
-use std::process::{Command, Stdio};
+use std::process::{Child, ChildStdin, Command, Stdio};
 use std::time::Duration;
 
 use hsc_drivers::hardware::HardwareCalibration;
@@ -99,32 +99,27 @@ fn grip_fit_refuses_too_few_points_and_non_monotone_data() {
     }
 }
 
-#[test]
-fn guided_rig_steps_recover_the_emulated_device() {
-    let _serial = serial();
-    let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
-    // A device unlike the nominal rig in every value the steps calibrate.
-    let mut truth = HardwareCalibration::nominal();
-    truth.encoder.direction = -1;
-    truth.encoder.zero_count = 1234;
-    truth.motor.direction = -1;
-    truth.motor.torque_constant_nm_per_a = 0.08;
-    truth.grip.adc_zero = 100.0;
-    truth.grip.newtons_per_count = 0.04;
-    let truth_path = dir.path().join("truth.toml");
+/// `hsc-bridge-emu` on a pty at `dir/tty` playing `truth`, hand commands on its stdin.
+fn start_emu(
+    dir: &Path,
+    truth: &HardwareCalibration,
+    extra: &[&str],
+) -> (Child, ChildStdin, std::path::PathBuf) {
+    let truth_path = dir.join("truth.toml");
     truth.save(&truth_path).unwrap_or_else(|e| panic!("{e}"));
-    let link = dir.path().join("tty");
+    let link = dir.join("tty");
     let mut emu = Command::new(env!("CARGO_BIN_EXE_hsc-bridge-emu"))
         .arg("--link")
         .arg(&link)
         .arg("--truth")
         .arg(&truth_path)
         .args(["--stdin-commands", "--duration", "60", "-q"])
+        .args(extra)
         .stdin(Stdio::piped())
         .stdout(Stdio::null())
         .spawn()
         .unwrap_or_else(|e| panic!("emulator: {e}"));
-    let mut emu_in = emu.stdin.take().unwrap_or_else(|| panic!("emu stdin"));
+    let emu_in = emu.stdin.take().unwrap_or_else(|| panic!("emu stdin"));
     let t0 = std::time::Instant::now();
     while std::fs::symlink_metadata(&link).is_err() {
         assert!(
@@ -133,25 +128,28 @@ fn guided_rig_steps_recover_the_emulated_device() {
         );
         std::thread::sleep(Duration::from_millis(10));
     }
-    let out = dir.path().join("rig.toml");
-    let mut tool = calibrate()
-        .args(["rig", "--device"])
-        .arg(&link)
-        .arg("--out")
-        .arg(&out)
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap_or_else(|e| panic!("hsc-calibrate: {e}"));
+    (emu, emu_in, link)
+}
+
+/// The hand command and settling time (s) for each step the tool asks for.
+fn experimenter(step: &str) -> (&'static str, f64) {
+    match step {
+        "encoder-zero" => ("hand 0 20 2", 1.5),
+        "encoder-direction" => ("hand 1.5708 20 2", 2.0),
+        "motor" => ("release", 0.2),
+        "grip-zero" => ("release", 0.3),
+        // SimConfig's default grip line: K_H = 0.05 + 0.02 F, so 1.05 N·m/rad is 50 N.
+        "grip-reference" => ("hand 0 1.05 2", 0.3),
+        other => panic!("unexpected step {other}"),
+    }
+}
+
+/// Plays the experimenter for `tool` (`hsc-calibrate rig`, stdin/stdout/stderr piped): does
+/// what each step asks through the emulator's stdin, then presses Enter. Returns the exit
+/// status, stdout and stderr.
+fn play(mut tool: Child, emu_in: &mut ChildStdin) -> (std::process::ExitStatus, String, String) {
     let mut tool_in = tool.stdin.take().unwrap_or_else(|| panic!("tool stdin"));
     let tool_out = BufReader::new(tool.stdout.take().unwrap_or_else(|| panic!("tool stdout")));
-    let mut hand = |cmd: &str, settle_s: f64| {
-        writeln!(emu_in, "{cmd}").unwrap_or_else(|e| panic!("{e}"));
-        emu_in.flush().ok();
-        std::thread::sleep(Duration::from_secs_f64(settle_s));
-    };
-    // Play the experimenter: do what each step asks, then press Enter.
     let mut transcript = String::new();
     for line in tool_out.lines().map_while(Result::ok) {
         transcript += &line;
@@ -159,25 +157,57 @@ fn guided_rig_steps_recover_the_emulated_device() {
         let Some(step) = line.strip_prefix("STEP ").and_then(|l| l.split(':').next()) else {
             continue;
         };
-        match step {
-            "encoder-zero" => hand("hand 0 20 2", 1.5),
-            "encoder-direction" => hand("hand 1.5708 20 2", 2.0),
-            "motor" => hand("release", 0.2),
-            "grip-zero" => hand("release", 0.3),
-            // SimConfig's default grip line: K_H = 0.05 + 0.02 F, so 1.05 N·m/rad is 50 N.
-            "grip-reference" => hand("hand 0 1.05 2", 0.3),
-            other => panic!("unexpected step {other}"),
-        }
-        writeln!(tool_in,).unwrap_or_else(|e| panic!("{e}"));
+        let (cmd, settle_s) = experimenter(step);
+        writeln!(emu_in, "{cmd}").unwrap_or_else(|e| panic!("{e}"));
+        emu_in.flush().ok();
+        std::thread::sleep(Duration::from_secs_f64(settle_s));
+        writeln!(tool_in).unwrap_or_else(|e| panic!("{e}"));
         tool_in.flush().ok();
     }
     let status = tool.wait().unwrap_or_else(|e| panic!("{e}"));
-    let _ = emu.kill();
-    let _ = emu.wait();
     let mut stderr = String::new();
     if let Some(mut e) = tool.stderr.take() {
         std::io::Read::read_to_string(&mut e, &mut stderr).ok();
     }
+    (status, transcript, stderr)
+}
+
+/// `hsc-calibrate rig --device LINK --out OUT` plus `extra`, pipes attached.
+fn rig_on(link: &Path, out: &Path, extra: &[&str]) -> Child {
+    calibrate()
+        .args(["rig", "--device"])
+        .arg(link)
+        .arg("--out")
+        .arg(out)
+        .args(extra)
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap_or_else(|e| panic!("hsc-calibrate: {e}"))
+}
+
+/// A device unlike the nominal rig in every value the steps calibrate.
+fn odd_device() -> HardwareCalibration {
+    let mut truth = HardwareCalibration::nominal();
+    truth.encoder.direction = -1;
+    truth.encoder.zero_count = 1234;
+    truth.motor.direction = -1;
+    truth.motor.torque_constant_nm_per_a = 0.08;
+    truth.grip.adc_zero = 100.0;
+    truth.grip.newtons_per_count = 0.04;
+    truth
+}
+
+#[test]
+fn guided_rig_steps_recover_the_emulated_device() {
+    let _serial = serial();
+    let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
+    let (mut emu, mut emu_in, link) = start_emu(dir.path(), &odd_device(), &[]);
+    let out = dir.path().join("rig.toml");
+    let (status, transcript, stderr) = play(rig_on(&link, &out, &[]), &mut emu_in);
+    let _ = emu.kill();
+    let _ = emu.wait();
     assert!(status.success(), "{transcript}{stderr}");
     eprintln!("{transcript}");
     let got = HardwareCalibration::load(&out).unwrap_or_else(|e| panic!("{e}\n{transcript}"));
@@ -189,8 +219,8 @@ fn guided_rig_steps_recover_the_emulated_device() {
     assert_eq!(got.motor.direction, -1, "{transcript}");
     let kt = got.motor.torque_constant_nm_per_a;
     // 3 %: the motor step fits on the device's sample times, so a stalled test process only
-    // costs points (the fit's own test, step_fit::tests, stalls the host on purpose); what is
-    // left is encoder quantisation and the plant's damping, both well under 1 %.
+    // costs points (step_fit's unit test stalls the host on purpose); what is left is encoder
+    // quantisation and the plant's damping (about −1.3 % here).
     assert!((kt - 0.08).abs() < 0.08 * 0.03, "kt {kt}\n{transcript}");
     assert!(
         (got.grip.adc_zero - 100.0).abs() < 10.0,
@@ -201,6 +231,37 @@ fn guided_rig_steps_recover_the_emulated_device() {
     // Untouched: what no step measures stays as it started.
     assert_eq!(got.encoder.counts_per_rev, 10_000);
     assert_eq!(got.motor.wheel_pulley_teeth, 72);
+}
+
+#[test]
+fn an_interrupted_motor_step_is_repeated() {
+    let _serial = serial();
+    let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
+    // The firmware hangs for 200 ms from the first ENABLE: the device watchdog cuts the
+    // torque and latches, which the host sees as a device fault in the middle of the step.
+    // The motor step alone measures against the starting (nominal) encoder direction.
+    let mut truth = odd_device();
+    truth.encoder.direction = 1;
+    let (mut emu, mut emu_in, link) = start_emu(dir.path(), &truth, &["--fault", "stall@0+0.2"]);
+    let out = dir.path().join("rig.toml");
+    let (status, transcript, stderr) =
+        play(rig_on(&link, &out, &["--steps", "motor"]), &mut emu_in);
+    let _ = emu.kill();
+    let _ = emu.wait();
+    assert!(status.success(), "{transcript}{stderr}");
+    eprintln!("{transcript}");
+    assert!(
+        transcript.contains("motor: the step was interrupted")
+            && transcript.contains("attempt 2 of 3"),
+        "{transcript}"
+    );
+    let got = HardwareCalibration::load(&out).unwrap_or_else(|e| panic!("{e}\n{transcript}"));
+    assert_eq!(got.motor.direction, -1, "{transcript}");
+    // The second run starts with the wheel still turning from the first (at most 100 ms of
+    // torque before the watchdog): the fit's free linear term takes the speed, the damping
+    // on it biases α by up to another 1 %.
+    let kt = got.motor.torque_constant_nm_per_a;
+    assert!((kt - 0.08).abs() < 0.08 * 0.04, "kt {kt}\n{transcript}");
 }
 
 #[test]
@@ -218,33 +279,12 @@ fn encoder_and_grip_steps_through_a_running_hscd() {
     truth.encoder.zero_count = -777;
     truth.grip.adc_zero = 250.0;
     truth.grip.newtons_per_count = 0.03;
-    let truth_path = dir.path().join("truth.toml");
-    truth.save(&truth_path).unwrap_or_else(|e| panic!("{e}"));
     // hscd runs with the nominal calibration, which is wrong for this device.
     let running = dir.path().join("running.toml");
     HardwareCalibration::nominal()
         .save(&running)
         .unwrap_or_else(|e| panic!("{e}"));
-    let link = dir.path().join("tty");
-    let mut emu = Command::new(env!("CARGO_BIN_EXE_hsc-bridge-emu"))
-        .arg("--link")
-        .arg(&link)
-        .arg("--truth")
-        .arg(&truth_path)
-        .args(["--stdin-commands", "--duration", "60", "-q"])
-        .stdin(Stdio::piped())
-        .stdout(Stdio::null())
-        .spawn()
-        .unwrap_or_else(|e| panic!("emulator: {e}"));
-    let mut emu_in = emu.stdin.take().unwrap_or_else(|| panic!("emu stdin"));
-    let t0 = std::time::Instant::now();
-    while std::fs::symlink_metadata(&link).is_err() {
-        assert!(
-            t0.elapsed() < Duration::from_secs(10),
-            "emulator did not come up"
-        );
-        std::thread::sleep(Duration::from_millis(10));
-    }
+    let (mut emu, mut emu_in, link) = start_emu(dir.path(), &truth, &[]);
     let cfg = write(
         dir.path(),
         "hscd.toml",
@@ -267,7 +307,7 @@ fn encoder_and_grip_steps_through_a_running_hscd() {
         .unwrap_or_else(|e| panic!("hscd: {e}"));
     std::thread::sleep(Duration::from_millis(1500));
     let out = dir.path().join("rig.toml");
-    let mut tool = calibrate()
+    let tool = calibrate()
         .args(["rig", "--lcm-url", url, "--steps", "encoder,grip", "--from"])
         .arg(&running)
         .arg("--out")
@@ -277,33 +317,7 @@ fn encoder_and_grip_steps_through_a_running_hscd() {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap_or_else(|e| panic!("hsc-calibrate: {e}"));
-    let mut tool_in = tool.stdin.take().unwrap_or_else(|| panic!("tool stdin"));
-    let tool_out = BufReader::new(tool.stdout.take().unwrap_or_else(|| panic!("tool stdout")));
-    let mut transcript = String::new();
-    for line in tool_out.lines().map_while(Result::ok) {
-        transcript += &line;
-        transcript.push('\n');
-        let Some(step) = line.strip_prefix("STEP ").and_then(|l| l.split(':').next()) else {
-            continue;
-        };
-        let (cmd, settle_s) = match step {
-            "encoder-zero" => ("hand 0 20 2", 1.5),
-            "encoder-direction" => ("hand 1.5708 20 2", 2.0),
-            "grip-zero" => ("release", 0.3),
-            "grip-reference" => ("hand 0 1.05 2", 0.3),
-            other => panic!("unexpected step {other}"),
-        };
-        writeln!(emu_in, "{cmd}").unwrap_or_else(|e| panic!("{e}"));
-        emu_in.flush().ok();
-        std::thread::sleep(Duration::from_secs_f64(settle_s));
-        writeln!(tool_in).unwrap_or_else(|e| panic!("{e}"));
-        tool_in.flush().ok();
-    }
-    let status = tool.wait().unwrap_or_else(|e| panic!("{e}"));
-    let mut stderr = String::new();
-    if let Some(mut e) = tool.stderr.take() {
-        std::io::Read::read_to_string(&mut e, &mut stderr).ok();
-    }
+    let (status, transcript, stderr) = play(tool, &mut emu_in);
     for child in [&mut hscd, &mut emu] {
         let _ = child.kill();
         let _ = child.wait();

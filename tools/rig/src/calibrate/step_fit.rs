@@ -1,6 +1,6 @@
 //! The motor step's fit, pure: the wheel's angular acceleration under a torque step from the
 //! device's own samples, timed by the device's clock (`device_time_us` in every SAMPLE,
-//! drivers/PROTOCOL.md §4), never by when the host happened to read them. A stalled host or IO
+//! drivers/PROTOCOL.md §3), never by when the host happened to read them. A stalled host or IO
 //! thread then only costs points: it cannot stretch or squeeze the time axis, which is what
 //! skewed the old host-timestamped fit (4 % low once in a loaded test run).
 

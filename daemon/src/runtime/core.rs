@@ -5,15 +5,22 @@
 //! The core is composed of parts that own their fields, each with a small API in its file:
 //! - `dev: Devices` (`devices.rs`): the driver set, the simulated world's hook, the last sensor
 //!   samples, the motor's enable state and device fault bits; its drop guard disables the motor.
-//! - `mpc: MpcSlot` (`mpc.rs`): the controller and its preview buffers; with `trial` (the
-//!   running trial) and `ctl` (condition, ε, solver, Z_A now and next) the trial and MPC state.
+//! - `trial: TrialSlot` (`trial.rs`): the scenario (if one drives the run), the running trial,
+//!   the controller state (condition, ε, solver, Z_A now and next, previews held) and the
+//!   loop's timeline, whose trial start it keeps in step with the trial.
+//! - `mpc: MpcSlot` (`mpc.rs`): the controller and its preview buffers (with `trial` the trial
+//!   and MPC state).
 //! - `intents: Intents` (`intent.rs`): each agent's intent in use and when it was taken in.
 //! - `world_in: WorldInputs` (`road.rs`): the driving world's road torque and sim-human tracks.
 //! - `out: Telemetry` (`telemetry.rs`): the output queues in the clock's mode, the input
-//!   journal, the decimation grid.
+//!   journal, the decimation grid, the HSC_EVENT / HSC_STATUS seqs.
 //! - `ls: Lockstep` (`lockstep.rs`): `--lockstep` / `--lockstep-hold` state.
+//! - `now: Now` (here): the tick running and its loop time.
 //! - and the pure cores it drives: the state machine `sm`, the safety stage `safety`, the
 //!   velocity estimate, the timing statistics.
+//!
+//! A mid-session replay (`crate::replay`) sets what it carries over through `resume_*`
+//! methods here, not the parts' fields.
 //!
 //! One tick ([`LoopCore::tick`]), in order, one method each:
 //! 1. `take_inputs`: E-stop flag, then queued trial commands, then the newest intents and world

@@ -13,9 +13,10 @@
 //! - [`intent`]: intent previews as functions of loop time (pure), and the loop's `Intents`.
 //! - [`stats`]: lateness percentiles, overruns, compute times (allocation-free).
 //! - [`core`]: `LoopCore`, the tick pipeline (design.md §3), composed of parts with their own
-//!   files: `devices` (`Devices`: driver set, sensors, motor, world hook), `mpc` (`MpcSlot`:
-//!   the controller slot, inline — see its docs), `intent` (`Intents`), `road`
-//!   (`WorldInputs`), `telemetry` (`Telemetry`: outputs and journal), `lockstep` (`Lockstep`);
+//!   files: `trial` (`TrialSlot`: scenario, running trial, controller state, timeline),
+//!   `devices` (`Devices`: driver set, sensors, motor, world hook), `mpc` (`MpcSlot`: the
+//!   controller slot, inline — see its docs), `intent` (`Intents`), `road` (`WorldInputs`),
+//!   `telemetry` (`Telemetry`: outputs, journal, record seqs), `lockstep` (`Lockstep`);
 //!   `commands` (trial commands, events) extends it.
 //! - [`events`]: [`events::LoopEvent`], what the loop publishes on HSC_EVENT (its wire codes:
 //!   `bus::codes::event_wire`).

@@ -974,6 +974,10 @@ impl<'r> Decoder<'r> {
         let reg = self.reg;
         let c = reg.compiled.get(idx)?;
         if let Some(plan) = &c.fixed {
+            if let Some(body) = plan.body(data) {
+                push_fixed_csv_cells(&plan.ops, body, out);
+                return Some(Ok(()));
+            }
             let done = plan.each(data, |_, _, s| {
                 out.push(b',');
                 push_csv_scalar(out, s);
@@ -1047,6 +1051,34 @@ impl<'a> Visitor<'a> for CsvCells<'_> {
     fn scalar(&mut self, s: Scalar<'a>) {
         self.out.push(b',');
         push_csv_scalar(self.out, s);
+    }
+}
+
+/// `,cell` for every op of a fixed-size plan (a type without strings), `body` long enough:
+/// [`push_csv_scalar`] of each [`read_op`], dispatched once per cell instead of twice.
+#[inline]
+fn push_fixed_csv_cells(ops: &[Op], body: &[u8], out: &mut Vec<u8>) {
+    use super::text::{push_f64_debug, push_int};
+    let be8 = |o: usize| -> [u8; 8] {
+        body.get(o..o + 8)
+            .and_then(|b| b.try_into().ok())
+            .unwrap_or_default()
+    };
+    let be4 = |o: usize| -> [u8; 4] {
+        body.get(o..o + 4)
+            .and_then(|b| b.try_into().ok())
+            .unwrap_or_default()
+    };
+    for op in ops {
+        out.push(b',');
+        let o = op.offset as usize;
+        match op.prim {
+            Primitive::Double => push_f64_debug(out, f64::from_be_bytes(be8(o))),
+            Primitive::Int64 => push_int(out, i64::from_be_bytes(be8(o))),
+            Primitive::Int32 => push_int(out, i32::from_be_bytes(be4(o))),
+            Primitive::Float => push_f64_debug(out, f64::from(f32::from_be_bytes(be4(o)))),
+            _ => push_csv_scalar(out, read_op(body, op)),
+        }
     }
 }
 

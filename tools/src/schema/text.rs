@@ -7,21 +7,129 @@
 //!   out the way `{:?}` lays them out.
 //! - JSON floats: serde_json's text (which is `zmij`'s), non-finite as the strings `"NaN"`,
 //!   `"inf"`, `"-inf"`.
-//! - Integers: `itoa` (what `{}` and serde_json print).
+//! - Integers: decimal, written straight into the buffer (what `{}`, `itoa` and serde_json
+//!   print).
+//!
+//! The hot paths (integers, the digits of a float) write into the buffer's spare capacity
+//! after one `reserve` instead of formatting into a stack buffer and copying that with a call to
+//! `memcpy`: the short copies were a fifth of the export's formatting time.
 //! - CSV fields: the `csv` crate's default quoting (quotes around a field holding `,` `"` `\r`
 //!   or `\n`, inner quotes doubled).
 //! - JSON strings: serde_json's escaping (`\"` `\\` `\b` `\f` `\n` `\r` `\t`, other control
 //!   bytes `\u00XX`, everything else as is).
 
+/// Spare room [`push_short`] reserves: more than any integer of 64 bits (`-` and 20 digits) or
+/// float (`-2.2250738585072014e-308`, 24 bytes) takes.
+const ROOM: usize = 32;
+
+/// An integer of at most 64 bits, as its sign and magnitude.
+pub trait DecInt: Copy {
+    /// (negative, magnitude).
+    fn parts(self) -> (bool, u64);
+}
+
+macro_rules! dec_int {
+    (signed: $($s:ty),*; unsigned: $($u:ty),*) => {
+        $(impl DecInt for $s {
+            #[inline(always)]
+            fn parts(self) -> (bool, u64) {
+                (self < 0, (self as i64).unsigned_abs())
+            }
+        })*
+        $(impl DecInt for $u {
+            #[inline(always)]
+            fn parts(self) -> (bool, u64) {
+                (false, self as u64)
+            }
+        })*
+    };
+}
+dec_int!(signed: i8, i16, i32, i64, isize; unsigned: u8, u16, u32, u64, usize);
+
+/// `00`, `01`, ... `99`.
+const PAIRS: &[u8; 200] = b"\
+0001020304050607080910111213141516171819\
+2021222324252627282930313233343536373839\
+4041424344454647484950515253545556575859\
+6061626364656667686970717273747576777879\
+8081828384858687888990919293949596979899";
+
 /// Appends an integer in decimal.
 #[inline]
-pub fn push_int<I: itoa::Integer>(out: &mut Vec<u8>, v: I) {
-    let mut b = itoa::Buffer::new();
-    out.extend_from_slice(b.format(v).as_bytes());
+pub fn push_int<I: DecInt>(out: &mut Vec<u8>, v: I) {
+    let (negative, mut m) = v.parts();
+    // From the last digit, four and then two at a time (as itoa does), then one short copy.
+    let mut buf = [0u8; 21];
+    let mut p = buf.len();
+    while m >= 10_000 {
+        let r = (m % 10_000) as usize;
+        m /= 10_000;
+        p -= 4;
+        let (hi, lo) = (r / 100 * 2, r % 100 * 2);
+        buf[p..p + 2].copy_from_slice(&PAIRS[hi..hi + 2]);
+        buf[p + 2..p + 4].copy_from_slice(&PAIRS[lo..lo + 2]);
+    }
+    let mut m = m as usize;
+    if m >= 100 {
+        let lo = m % 100 * 2;
+        m /= 100;
+        p -= 2;
+        buf[p..p + 2].copy_from_slice(&PAIRS[lo..lo + 2]);
+    }
+    if m >= 10 {
+        p -= 2;
+        buf[p..p + 2].copy_from_slice(&PAIRS[m * 2..m * 2 + 2]);
+    } else {
+        p -= 1;
+        buf[p] = b'0' + m as u8;
+    }
+    if negative {
+        p -= 1;
+        buf[p] = b'-';
+    }
+    push_short(out, &buf[p..]);
+}
+
+/// Appends a short byte string (a formatted number) with at most two fixed-size copies
+/// instead of a call to `memcpy`.
+#[inline(always)]
+fn push_short(out: &mut Vec<u8>, s: &[u8]) {
+    let n = s.len();
+    if n > ROOM {
+        out.extend_from_slice(s);
+        return;
+    }
+    out.reserve(ROOM);
+    let len = out.len();
+    let dst = out.spare_capacity_mut().as_mut_ptr().cast::<u8>();
+    let src = s.as_ptr();
+    // SAFETY: `src` has `n` readable bytes and `dst` (the spare capacity, at least ROOM >= n
+    // bytes after `reserve`) `n` writable ones; each pair of copies (or the three bytes)
+    // stays inside `0..n` of both and together they cover it; then `n` bytes after `len` are
+    // initialized.
+    unsafe {
+        if n >= 16 {
+            std::ptr::copy_nonoverlapping(src, dst, 16);
+            std::ptr::copy_nonoverlapping(src.add(n - 16), dst.add(n - 16), 16);
+        } else if n >= 8 {
+            std::ptr::copy_nonoverlapping(src, dst, 8);
+            std::ptr::copy_nonoverlapping(src.add(n - 8), dst.add(n - 8), 8);
+        } else if n >= 4 {
+            std::ptr::copy_nonoverlapping(src, dst, 4);
+            std::ptr::copy_nonoverlapping(src.add(n - 4), dst.add(n - 4), 4);
+        } else if n > 0 {
+            // 1 to 3 bytes: the first, the middle and the last (some of them the same).
+            *dst = *src;
+            *dst.add(n / 2) = *src.add(n / 2);
+            *dst.add(n - 1) = *src.add(n - 1);
+        }
+        out.set_len(len + n);
+    }
 }
 
 /// Appends `v` as Rust's `{:?}` prints it, except that NaN and the infinities are `NaN`, `inf`,
 /// `-inf` (which `{:?}` also prints).
+#[inline]
 pub fn push_f64_debug(out: &mut Vec<u8>, v: f64) {
     if (1e-4..1e16).contains(&v.abs()) {
         // The common case. Here std prints plain digits, and so does zmij (plain for decimal
@@ -29,13 +137,26 @@ pub fn push_f64_debug(out: &mut Vec<u8>, v: f64) {
         let mut b = zmij::Buffer::new();
         let s = b.format_finite(v).as_bytes();
         if short_expansion(v).is_some_and(|exact| exact == printed_digits(s) + 1) {
-            use std::io::Write as _;
-            let _ = write!(out, "{v:?}");
+            push_std_debug(out, v);
             return;
         }
-        out.extend_from_slice(s);
+        push_short(out, s);
         return;
     }
+    push_f64_debug_outside(out, v);
+}
+
+/// `{:?}` itself (a rounding tie, where zmij and std differ).
+#[cold]
+#[inline(never)]
+fn push_std_debug(out: &mut Vec<u8>, v: f64) {
+    use std::io::Write as _;
+    let _ = write!(out, "{v:?}");
+}
+
+/// [`push_f64_debug`] of the values outside `[1e-4, 1e16)` (exponents, zeros, NaN, infinities).
+#[inline(never)]
+fn push_f64_debug_outside(out: &mut Vec<u8>, v: f64) {
     if !v.is_finite() {
         out.extend_from_slice(non_finite_name(v));
         return;
@@ -108,6 +229,7 @@ pub fn push_f64_debug(out: &mut Vec<u8>, v: f64) {
 /// The number of significant digits of `v`'s exact decimal value when it has at most 18 (only
 /// then can `v` lie exactly halfway between two shortest candidates of one digit fewer);
 /// `None` for the usual full-precision values.
+#[inline]
 fn short_expansion(v: f64) -> Option<usize> {
     let bits = v.to_bits();
     let exp_bits = ((bits >> 52) & 0x7ff) as i32;
@@ -249,7 +371,7 @@ impl Digits {
 pub fn push_f64_json(out: &mut Vec<u8>, v: f64) {
     if v.is_finite() {
         let mut b = zmij::Buffer::new();
-        out.extend_from_slice(b.format_finite(v).as_bytes());
+        push_short(out, b.format_finite(v).as_bytes());
     } else {
         out.push(b'"');
         out.extend_from_slice(non_finite_name(v));
@@ -398,8 +520,79 @@ mod tests {
         }
     }
 
+    /// Every digit count and every width's extremes, appended after what the buffer holds
+    /// (the short copies must not touch the bytes before).
+    #[test]
+    fn integer_edges_of_every_width_append_like_display() {
+        let mut out = b"x".to_vec();
+        let mut want = String::from("x");
+        let mut check = |out: &mut Vec<u8>, text: String| {
+            want.push_str(&text);
+            want.push(',');
+            out.push(b',');
+            assert_eq!(std::str::from_utf8(out).unwrap(), want);
+        };
+        for k in 0..19u32 {
+            let p = 10i64.pow(k);
+            for v in [p - 1, p, p + 1, -p + 1, -p, -p - 1] {
+                push_int(&mut out, v);
+                check(&mut out, v.to_string());
+            }
+        }
+        for v in [i64::MIN, i64::MAX, 0] {
+            push_int(&mut out, v);
+            check(&mut out, v.to_string());
+        }
+        for v in [u64::MAX, 10u64.pow(19), 10u64.pow(19) - 1] {
+            push_int(&mut out, v);
+            check(&mut out, v.to_string());
+        }
+        push_int(&mut out, i8::MIN);
+        check(&mut out, i8::MIN.to_string());
+        push_int(&mut out, i16::MIN);
+        check(&mut out, i16::MIN.to_string());
+        push_int(&mut out, i32::MIN);
+        check(&mut out, i32::MIN.to_string());
+        push_int(&mut out, u8::MAX);
+        check(&mut out, u8::MAX.to_string());
+        push_int(&mut out, usize::MAX);
+        check(&mut out, usize::MAX.to_string());
+        push_int(&mut out, isize::MIN);
+        check(&mut out, isize::MIN.to_string());
+    }
+
     proptest! {
         #![proptest_config(ProptestConfig { cases: 20_000, ..ProptestConfig::default() })]
+
+        /// Several values after a prefix of any length: the text of each, the prefix intact
+        /// (the fast paths write through spare capacity with overlapping copies).
+        #[test]
+        fn appended_numbers_keep_what_came_before(
+            prefix in proptest::collection::vec(any::<u8>(), 0..70),
+            ints in proptest::collection::vec(any::<i64>(), 0..6),
+            floats in proptest::collection::vec(any::<u64>(), 0..6),
+        ) {
+            let mut out = prefix.clone();
+            let mut want = prefix;
+            for (i, f) in ints.iter().zip(&floats) {
+                push_int(&mut out, *i);
+                want.extend_from_slice(i.to_string().as_bytes());
+                let v = f64::from_bits(*f);
+                push_f64_debug(&mut out, v);
+                want.extend_from_slice(reference(v).as_bytes());
+                push_f64_json(&mut out, v);
+                want.extend_from_slice(json_reference(v).as_bytes());
+            }
+            prop_assert_eq!(out, want);
+        }
+
+        #[test]
+        fn unsigned_integers_format_like_display(v in any::<u64>(), w in any::<u32>()) {
+            let mut out = Vec::new();
+            push_int(&mut out, v);
+            push_int(&mut out, w);
+            prop_assert_eq!(String::from_utf8(out).unwrap(), format!("{v}{w}"));
+        }
 
         /// Any bit pattern (subnormals, NaNs with payloads, infinities, -0.0 included).
         #[test]

@@ -104,7 +104,7 @@ pub const STEP_MIN_POINTS: usize = 40;
 const STEP_GUARD_S: f64 = 2.0;
 /// Runs of the step before an interruption (a link fault, the device watchdog after a host
 /// stall) is the answer: a loaded host misses a sample timeout now and then.
-const STEP_ATTEMPTS: u32 = 3;
+pub const STEP_ATTEMPTS: u32 = 3;
 
 /// Motor direction and torque constant: hands off, a short torque step; the wheel's angular
 /// acceleration α gives the torque J·α actually produced. The samples are timed by the

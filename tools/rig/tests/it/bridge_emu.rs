@@ -394,7 +394,7 @@ fn run_hscd_with(
     } else {
         "manual"
     };
-    let child = Command::new(hscd_bin())
+    let mut child = Command::new(hscd_bin())
         .args(["--config"])
         .arg(&cfg)
         .args([
@@ -412,11 +412,14 @@ fn run_hscd_with(
         .spawn()
         .unwrap_or_else(|e| panic!("spawning hscd: {e}"));
     let mut seen = Seen::default();
-    let collect = |seen: &mut Seen, until: Instant| {
-        while Instant::now() < until {
+    // Collects until `until`, or until `done` says to stop early; true when a message came.
+    let collect = |seen: &mut Seen, until: Instant, done: &mut dyn FnMut() -> bool| {
+        let mut any = false;
+        while Instant::now() < until && !done() {
             let Ok(Some(m)) = sub.recv_timeout(Duration::from_millis(20)) else {
                 continue;
             };
+            any = true;
             match m.channel.as_str() {
                 "HSC_AUTHORITY" => seen.authority.extend(authority_t::decode(&m.data).ok()),
                 "HSC_STATUS" => seen.status.extend(status_t::decode(&m.data).ok()),
@@ -425,13 +428,31 @@ fn run_hscd_with(
                 _ => {}
             }
         }
+        any
     };
+    // Until hscd ends its `--duration` run, at most the fixed `duration + 2 s` (2 s on the
+    // manual clock) this waited before in every case, idle time in each of this binary's hscd
+    // runs (the manual clock ends in well under 2 s). Nothing is lost by stopping at the exit:
+    // what hscd published before it is drained below.
     let wait_s = duration_s * if hardware.is_some() { 1.0 } else { 0.0 } + 2.0;
-    collect(&mut seen, Instant::now() + Duration::from_secs_f64(wait_s));
+    let mut exited = || child.try_wait().ok().flatten().is_some();
+    collect(
+        &mut seen,
+        Instant::now() + Duration::from_secs_f64(wait_s),
+        &mut exited,
+    );
     let out = child
         .wait_with_output()
         .unwrap_or_else(|e| panic!("hscd: {e}"));
-    collect(&mut seen, Instant::now() + Duration::from_millis(300));
+    // The drain: until 300 ms pass without a message (at most 5 s), so a loaded machine's late
+    // receive thread still delivers all of it.
+    let drain_end = Instant::now() + Duration::from_secs(5);
+    while collect(
+        &mut seen,
+        (Instant::now() + Duration::from_millis(300)).min(drain_end),
+        &mut || false,
+    ) && Instant::now() < drain_end
+    {}
     let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
     let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
     assert!(out.status.success(), "hscd failed: {stderr}");

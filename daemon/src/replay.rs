@@ -341,10 +341,8 @@ impl<S: DriverSet> Replay<S> {
                 // tick's commands (waiting inside a lockstep trial); else at the tick's top.
                 if self.command_fed_this_tick {
                     self.core.raise_estop_after_commands(seq);
-                } else if !inputs.estop.load(ORD) {
-                    inputs.estop_seq.store(seq, ORD);
-                    inputs.estop_via_command.store(true, ORD);
-                    inputs.estop.store(true, ORD);
+                } else {
+                    inputs.raise_estop(seq, true);
                 }
                 return Ok(());
             }
@@ -412,10 +410,7 @@ impl<S: DriverSet> Replay<S> {
             }
             InputChannel::EStop => {
                 let m = estop_t::decode(data).map_err(|e| bad(ch, -1, &e.to_string()))?;
-                if !inputs.estop.load(ORD) {
-                    inputs.estop_seq.store(m.seq, ORD);
-                    inputs.estop.store(true, ORD);
-                }
+                inputs.raise_estop(m.seq, false);
             }
             InputChannel::EStopFlag => {
                 return Err(bad(
@@ -475,8 +470,6 @@ impl<S: DriverSet> Replay<S> {
         }
     }
 }
-
-const ORD: std::sync::atomic::Ordering = std::sync::atomic::Ordering::SeqCst;
 
 /// The journal's channel name of an applied record.
 pub fn applied_channel(a: &AppliedRecord) -> &'static str {
@@ -568,9 +561,7 @@ mod tests {
             let _ = tx.send(());
             std::thread::park();
             let inputs = &shared.inputs;
-            inputs.estop_seq.store(sent.seq, ORD);
-            inputs.estop_via_command.store(true, ORD);
-            inputs.estop.store(true, ORD);
+            inputs.raise_estop(sent.seq, true);
             let (c, _) = loop_command(&sent, 1_000_000, true, &limits);
             assert!(inputs.commands.push(c).is_ok());
         }));

@@ -326,13 +326,7 @@ async fn command_task(sub: Subscription, shared: Arc<Shared>, limits: CommandLim
             // Like HSC_ESTOP: any decodable one E-stops, whatever its seq, through the flag
             // (no queue state can delay or lose it, a full queue included); the queued command
             // only carries the answer.
-            if !shared.inputs.estop.load(Ordering::Acquire) {
-                shared.inputs.estop_seq.store(m.seq, Ordering::Release);
-                shared
-                    .inputs
-                    .estop_via_command
-                    .store(true, Ordering::Release);
-                shared.inputs.estop.store(true, Ordering::Release);
+            if shared.inputs.raise_estop(m.seq, true) {
                 tracing::warn!(source = %m.source, seq = m.seq, "E-STOP (HSC_TRIAL_CMD)");
             }
         }
@@ -573,9 +567,7 @@ async fn estop_task(sub: Subscription, shared: Arc<Shared>) {
                 counters
                     .last_accepted_utime
                     .store(msg.recv_utime, Ordering::Relaxed);
-                if !shared.inputs.estop.load(Ordering::Acquire) {
-                    shared.inputs.estop_seq.store(m.seq, Ordering::Release);
-                    shared.inputs.estop.store(true, Ordering::Release);
+                if shared.inputs.raise_estop(m.seq, false) {
                     shared.inputs.wake_loop.wake();
                     tracing::warn!(source = %m.source, reason = %m.reason, "E-STOP");
                 }

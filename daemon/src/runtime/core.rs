@@ -42,7 +42,6 @@
 //! Commands and events (typed [`super::events::LoopEvent`]s) live in `commands.rs`.
 
 use std::sync::Arc;
-use std::sync::atomic::Ordering;
 
 use hsc_control::{Condition, Controller, Impedance, Scenario};
 use hsc_drivers::DriverSet;
@@ -50,6 +49,7 @@ use hsc_lcmtypes::channels::names;
 
 use super::clock::ClockMode;
 use super::devices::Devices;
+use super::estop::{EStopLatch, Raised};
 use super::events::LoopEvent;
 use super::intent::{IntentValue, Intents, value_at};
 use super::io::{
@@ -152,16 +152,14 @@ pub struct LoopCore<S: DriverSet> {
     pub(super) now: Now,
     /// Fault conditions present on the last tick (safety stage and loop), for AckFault.
     pub(super) active_faults: FaultSet,
-    estop_seen: bool,
+    /// Whether the loop acted on the E-stop flag; a replay's deferred raise (`estop.rs`).
+    estop: EStopLatch,
     realtime: RealtimeReport,
     shut_down: bool,
     /// `--lockstep` and `--lockstep-hold` (`lockstep.rs`).
     pub(super) ls: Lockstep,
     /// The driving world's inputs (`world.rs`, `road.rs`).
     pub(super) world_in: WorldInputs,
-    /// A replay only (`crate::replay`): the seq of a CMD_ESTOP whose flag the recorded loop
-    /// saw after this tick's commands (while it waited inside a lockstep trial), raised there.
-    replay_estop_after_commands: Option<i64>,
 }
 
 impl<S: DriverSet> LoopCore<S> {
@@ -201,12 +199,11 @@ impl<S: DriverSet> LoopCore<S> {
             out,
             now: Now::at(0, 0),
             active_faults: FaultSet::EMPTY,
-            estop_seen: false,
+            estop: EStopLatch::default(),
             realtime: RealtimeReport::default(),
             shut_down: false,
             ls: Lockstep::default(),
             world_in: WorldInputs::default(),
-            replay_estop_after_commands: None,
         }
     }
 
@@ -297,14 +294,7 @@ impl<S: DriverSet> LoopCore<S> {
             }
         }
         self.finish_advance();
-        if let Some(seq) = self.replay_estop_after_commands.take() {
-            let inputs = &self.shared.inputs;
-            if !inputs.estop.load(Ordering::Acquire) {
-                inputs.estop_seq.store(seq, Ordering::Release);
-                inputs.estop_via_command.store(true, Ordering::Release);
-                inputs.estop.store(true, Ordering::Release);
-            }
-        }
+        self.estop.commands_applied(&self.shared.inputs);
         if self.lockstep_in_trial() {
             // Intents at the slot tick, world inputs every tick (`lockstep.rs`).
             self.lockstep_wait();
@@ -428,20 +418,17 @@ impl<S: DriverSet> LoopCore<S> {
 
     /// The E-stop flag is set and the loop has not acted on it yet.
     pub(super) fn estop_pending(&self) -> bool {
-        !self.estop_seen && self.shared.inputs.estop.load(Ordering::Acquire)
+        self.estop.pending(&self.shared.inputs)
     }
 
     /// Acts on the E-stop flag once (set by HSC_ESTOP or a CMD_ESTOP trial command).
     pub(super) fn take_estop(&mut self) {
-        if !self.estop_pending() {
+        let Some(Raised { seq, via_command }) = self.estop.take(&self.shared.inputs) else {
             return;
-        }
-        self.estop_seen = true;
-        let inputs = &self.shared.inputs;
-        let seq = inputs.estop_seq.load(Ordering::Acquire);
+        };
         // A CMD_ESTOP is journalled as the trial command it is, when the loop answers it; the
         // flag's own record says when it acted (a replay raises it at that tick).
-        let why = if inputs.estop_via_command.load(Ordering::Acquire) {
+        let why = if via_command {
             self.out
                 .journal(self.now.tick, InputChannel::EStopFlag, seq, 0);
             names::TRIAL_CMD
@@ -603,7 +590,7 @@ impl<S: DriverSet> LoopCore<S> {
     /// A replay only: the recorded loop saw the flag of CMD_ESTOP `seq` after this tick's
     /// commands (while it waited inside a lockstep trial), so it is raised there.
     pub(crate) fn raise_estop_after_commands(&mut self, seq: i64) {
-        self.replay_estop_after_commands = Some(seq);
+        self.estop.raise_after_commands(seq);
     }
 
     /// A mid-session replay (`crate::replay::Resume`): whether the previews in use before its

@@ -80,7 +80,7 @@ impl<S: DriverSet> Devices<S> {
     }
 
     /// No grip sample for more than `timeout_s` at `now_s`.
-    pub(super) fn grip_late(&self, now_s: f64, timeout_s: f64) -> bool {
+    fn grip_late(&self, now_s: f64, timeout_s: f64) -> bool {
         now_s - self.grip_time_s > timeout_s
     }
 
@@ -119,7 +119,7 @@ impl<S: DriverSet> Devices<S> {
     }
 
     /// Enables the motor unless it is; a refusal sets FAULT_MOTOR and is returned.
-    pub(super) fn enable_motor(&mut self) -> Result<(), ()> {
+    fn enable_motor(&mut self) -> Result<(), ()> {
         if self.motor_enabled {
             return Ok(());
         }
@@ -149,7 +149,7 @@ impl<S: DriverSet> Devices<S> {
     }
 
     /// Commands `torque_nm`; an error sets FAULT_MOTOR and is returned.
-    pub(super) fn write_torque(&mut self, torque_nm: f64) -> Result<(), ()> {
+    fn write_torque(&mut self, torque_nm: f64) -> Result<(), ()> {
         self.drivers.motor().set_torque_nm(torque_nm).map_err(|_| {
             self.bits |= wheel_state_t::FAULT_MOTOR;
         })

@@ -273,6 +273,26 @@ impl Default for Inputs {
 }
 
 impl Inputs {
+    /// Raises the E-stop flag for estop_t or trial command `seq` (`via_command`: a CMD_ESTOP
+    /// on HSC_TRIAL_CMD) unless it is up already (the first one is the one the event names).
+    /// Returns whether this call raised it.
+    pub fn raise_estop(&self, seq: i64, via_command: bool) -> bool {
+        if self.estop_raised() {
+            return false;
+        }
+        self.estop_seq.store(seq, Ordering::Release);
+        if via_command {
+            self.estop_via_command.store(true, Ordering::Release);
+        }
+        self.estop.store(true, Ordering::Release);
+        true
+    }
+
+    /// The E-stop flag is up.
+    pub fn estop_raised(&self) -> bool {
+        self.estop.load(Ordering::Acquire)
+    }
+
     /// Times the loop found one of its input ends held by another thread (0 unless misused).
     pub fn loop_busy(&self) -> u64 {
         self.human.loop_busy()

@@ -321,7 +321,7 @@ impl<S: DriverSet> LoopCore<S> {
             if self.shared.stop.load(std::sync::atomic::Ordering::Acquire) {
                 return;
             }
-            if inputs.estop.load(std::sync::atomic::Ordering::Acquire) {
+            if inputs.estop_raised() {
                 self.take_estop();
                 return;
             }

@@ -16,7 +16,8 @@
 //!   files: `trial` (`TrialSlot`: scenario, running trial, controller state, timeline),
 //!   `devices` (`Devices`: driver set, sensors, motor, world hook), `mpc` (`MpcSlot`: the
 //!   controller slot, inline — see its docs), `intent` (`Intents`), `road` (`WorldInputs`),
-//!   `telemetry` (`Telemetry`: outputs, journal, record seqs), `lockstep` (`Lockstep`);
+//!   `telemetry` (`Telemetry`: outputs, journal, record seqs), `lockstep` (`Lockstep`),
+//!   `estop` (`EStopLatch`: the E-stop flag acted on once);
 //!   `commands` (trial commands, events) extends it.
 //! - [`events`]: [`events::LoopEvent`], what the loop publishes on HSC_EVENT (its wire codes:
 //!   `bus::codes::event_wire`).
@@ -34,6 +35,7 @@ pub mod clock;
 mod commands;
 pub mod core;
 mod devices;
+mod estop;
 pub mod events;
 pub mod intent;
 #[cfg(test)]

@@ -195,7 +195,7 @@ impl WorldInputs {
     /// none taken in, stale, or (`coverage`: a lockstep trial) no message covering the tick.
     /// Between messages the target is held, its angle extrapolated with its rate from the tick
     /// it is for. Updates the status.
-    pub(super) fn sim_target(
+    fn sim_target(
         &mut self,
         p: &LoopParams,
         tick: u64,

@@ -15,6 +15,7 @@
 //! - `out: Telemetry` (`telemetry.rs`): the output queues in the clock's mode, the input
 //!   journal, the decimation grid, the HSC_EVENT / HSC_STATUS seqs.
 //! - `ls: Lockstep` (`lockstep.rs`): `--lockstep` / `--lockstep-hold` state.
+//! - `estop: EStopLatch` (`estop.rs`): the E-stop flag, acted on once.
 //! - `now: Now` (here): the tick running and its loop time.
 //! - and the pure cores it drives: the state machine `sm`, the safety stage `safety`, the
 //!   velocity estimate, the timing statistics.

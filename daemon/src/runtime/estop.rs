@@ -55,3 +55,31 @@ impl EStopLatch {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_flag_is_taken_once_and_a_deferred_raise_waits_for_the_commands() {
+        let inputs = Inputs::default();
+        let mut latch = EStopLatch::default();
+        assert_eq!(latch.take(&inputs), None);
+        latch.raise_after_commands(4);
+        assert!(
+            !latch.pending(&inputs),
+            "deferred until the commands are applied"
+        );
+        latch.commands_applied(&inputs);
+        assert!(latch.pending(&inputs));
+        // The first raise is the one named; a later one changes nothing.
+        assert!(!inputs.raise_estop(9, false));
+        let first = Raised {
+            seq: 4,
+            via_command: true,
+        };
+        assert_eq!(latch.take(&inputs), Some(first));
+        assert_eq!(latch.take(&inputs), None);
+        assert!(!latch.pending(&inputs) && inputs.estop_raised());
+    }
+}

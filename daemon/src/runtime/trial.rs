@@ -178,3 +178,49 @@ impl TrialSlot {
         self.ctl.z_a_next = z_a_next;
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::Config;
+
+    fn slot() -> (TrialSlot, LoopParams) {
+        let p = LoopParams::from_config(&Config::default(), None);
+        (TrialSlot::new(&p, None, 0), p)
+    }
+
+    fn params(condition: Condition, fixed_z_a: Impedance, p: &LoopParams) -> TrialParams {
+        TrialParams {
+            condition,
+            eps_nm: p.eps_nm,
+            solver: p.solver,
+            fixed_z_a,
+            trial_id: 7,
+        }
+    }
+
+    #[test]
+    fn the_timeline_and_z_a_follow_the_trial() {
+        let (mut s, p) = slot();
+        let (z0, fixed) = (Impedance::new(0.5, 5.0), Impedance::new(0.2, 2.0));
+        s.take_params(&params(Condition::Adaptive, fixed, &p));
+        assert_eq!((s.ctl().z_a, s.wire_id()), (fixed, -1));
+        s.ctl.z_a_initial = z0;
+        s.begin(100, 0.1, 7);
+        assert_eq!(s.timeline().trial_start_s, Some(0.1));
+        assert_eq!((s.ctl().z_a, s.wire_id()), (z0, 7));
+        assert_eq!(s.sample_of(100 + 2 * p.ticks_per_ts + 1, p.ticks_per_ts), 2);
+        // Z_A(k+1) takes effect at slot k + 1, not at slot 0.
+        s.set_next(Impedance::new(0.9, 9.0));
+        assert_eq!(s.slot_starts(0), z0);
+        assert_eq!(s.slot_starts(1), Impedance::new(0.9, 9.0));
+        // New params inside a trial leave the rendered Z_A alone.
+        s.take_params(&params(Condition::Fixed, Impedance::new(0.1, 1.0), &p));
+        assert_eq!(s.ctl().z_a, Impedance::new(0.9, 9.0));
+        s.end();
+        assert_eq!(s.timeline().trial_start_s, None);
+        assert_eq!(s.running(), None);
+        assert_eq!(s.ctl().z_a, Impedance::new(0.1, 1.0));
+        assert_eq!(s.ctl().z_a_next, Impedance::new(0.1, 1.0));
+    }
+}

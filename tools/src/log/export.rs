@@ -169,7 +169,7 @@ pub fn run(args: &ExportArgs, quiet: bool) -> anyhow::Result<ExitCode> {
             |f, b| f.format(b),
             |chunks| out.write(chunks, &mut layout),
         )?;
-        let spilled = out.replay_spills(&layout.shapes)?;
+        let spilled = out.padded_keys();
         // Second pass: only the channels of the types with variable arrays that were not
         // spilled, only their CSV.
         let shapes: HashMap<(String, String), Arc<Shape>> = layout
@@ -202,7 +202,7 @@ pub fn run(args: &ExportArgs, quiet: bool) -> anyhow::Result<ExitCode> {
         return Err(e);
     }
     bar.finish_and_clear();
-    for (name, rows) in out.finish()? {
+    for (name, rows) in out.finish(&layout.shapes)? {
         println!("{} ({rows} rows)", args.out.join(name).display());
     }
     for (name, rows) in out.jsonl_rows.values() {
@@ -632,14 +632,21 @@ struct CsvFile {
     /// (channel, type name).
     key: (String, String),
     rows: u64,
+    /// The header's length in the file.
+    header_len: u64,
+    /// For the rows of a spilled type, padded as they come ([`spill`]).
+    pad: Option<Pad>,
 }
 
-/// One spill ([`spill`]) being written under its temporary name.
-struct SpillFile {
-    w: BufWriter<File>,
-    tmp: PathBuf,
-    /// (channel, type name).
-    key: (String, String),
+/// The padding of a spilled type's rows so far.
+struct Pad {
+    /// The outermost arrays the rows are padded to now ([`spill::arrays`]).
+    arrays: Vec<(usize, usize)>,
+    /// The rows' side records, for a rewrite.
+    side: BufWriter<File>,
+    side_tmp: PathBuf,
+    /// Rows were written before the shape last grew: the file is rewritten at the end.
+    stale: bool,
 }
 
 /// The open output files, written by the consumer in batch order.
@@ -653,10 +660,9 @@ struct Outputs<'p> {
     /// (channel, type name) -> index in `csv`, over all passes.
     csv_keys: HashMap<(String, String), usize>,
     jsonl: HashMap<u32, (BufWriter<File>, String)>,
-    /// The spills of the first pass, by (channel, type name); this pass's (channel number,
-    /// type index) -> index in `spills`.
-    spills: Vec<SpillFile>,
-    spill_ids: HashMap<(u32, usize), usize>,
+    /// Scratch for the padded rows of a batch and their side records.
+    pad_buf: Vec<u8>,
+    side_buf: Vec<u8>,
     jsonl_names: BTreeSet<String>,
     /// By channel: file name and lines.
     jsonl_rows: BTreeMap<String, (String, u64)>,
@@ -672,8 +678,8 @@ impl<'p> Outputs<'p> {
             csv_ids: HashMap::new(),
             csv_keys: HashMap::new(),
             jsonl: HashMap::new(),
-            spills: Vec::new(),
-            spill_ids: HashMap::new(),
+            pad_buf: Vec::new(),
+            side_buf: Vec::new(),
             jsonl_names: BTreeSet::new(),
             jsonl_rows: BTreeMap::new(),
         }
@@ -682,67 +688,71 @@ impl<'p> Outputs<'p> {
     /// Channel numbers start over with every pass over the log.
     fn next_pass(&mut self) {
         self.csv_ids.clear();
-        self.spill_ids.clear();
     }
 
-    /// The spill of (channel, type), created on first use.
-    fn spill_file(
+    /// The (channel, type name)s whose rows were padded from spills (not for a second pass).
+    fn padded_keys(&self) -> BTreeSet<(String, String)> {
+        self.csv
+            .iter()
+            .filter(|f| f.pad.is_some())
+            .map(|f| f.key.clone())
+            .collect()
+    }
+
+    /// Writes a spilled batch's rows padded to its type's shape so far (`layout`, with this
+    /// batch absorbed).
+    fn write_padded(
         &mut self,
         channels: &[Arc<str>],
-        channel: u32,
-        ty: usize,
-    ) -> anyhow::Result<usize> {
-        if let Some(&i) = self.spill_ids.get(&(channel, ty)) {
-            return Ok(i);
+        c: &CsvChunk,
+        layout: &Layout,
+    ) -> anyhow::Result<()> {
+        let name = channels.get(c.channel as usize).map_or("", |x| x);
+        let ty_name = self.reg.type_at(c.ty).map_or("", |t| &t.name);
+        let key = (name.to_owned(), ty_name.to_owned());
+        let shape = layout.shapes.get(&key).cloned().unwrap_or_default();
+        let arrays = spill::arrays(&shape);
+        let i = match self.csv_ids.get(&(c.channel, c.ty)) {
+            Some(&i) => i,
+            None => self.csv_file(channels, c.channel, c.ty, &header(&shape)?)?,
+        };
+        let Outputs {
+            csv,
+            dir,
+            pad_buf,
+            side_buf,
+            ..
+        } = self;
+        let f = &mut csv[i];
+        if f.pad.is_none() {
+            let side_tmp = dir.join(format!(".hsc-log-export-{i}.side"));
+            let side = File::create(&side_tmp)
+                .with_context(|| format!("creating {}", side_tmp.display()))?;
+            f.pad = Some(Pad {
+                arrays: arrays.clone(),
+                side: BufWriter::with_capacity(FILE_BUFFER, side),
+                side_tmp,
+                stale: false,
+            });
         }
-        let name = channels.get(channel as usize).map_or("", |c| c);
-        let ty_name = self.reg.type_at(ty).map_or("", |t| &t.name);
-        let tmp = self
-            .dir
-            .join(format!(".hsc-log-export-{}.spill", self.spills.len()));
-        let w = BufWriter::with_capacity(
-            FILE_BUFFER,
-            File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?,
-        );
-        self.spills.push(SpillFile {
-            w,
-            tmp,
-            key: (name.to_owned(), ty_name.to_owned()),
-        });
-        self.spill_ids.insert((channel, ty), self.spills.len() - 1);
-        Ok(self.spills.len() - 1)
-    }
-
-    /// After the first pass: every spill into its CSV file, as wide as `shapes` (the
-    /// layout's, complete now); returns the keys written.
-    fn replay_spills(
-        &mut self,
-        shapes: &BTreeMap<(String, String), Shape>,
-    ) -> anyhow::Result<BTreeSet<(String, String)>> {
-        let mut done = BTreeSet::new();
-        for s in std::mem::take(&mut self.spills) {
-            let SpillFile { mut w, tmp, key } = s;
-            w.flush()
-                .with_context(|| format!("writing {}", tmp.display()))?;
-            drop(w);
-            let shape = shapes.get(&key).cloned().unwrap_or_default();
-            let head = header(&shape)?;
-            let i = self.csv_file_by_key(key.clone(), &head)?;
-            let f = &mut self.csv[i];
-            let spill = File::open(&tmp).with_context(|| format!("reading {}", tmp.display()))?;
-            let rows = spill::replay(
-                std::io::BufReader::with_capacity(FILE_BUFFER, spill),
-                &spill::arrays(&shape),
-                FILE_BUFFER,
-                |rows| f.w.write_all(rows),
-            )
-            .with_context(|| format!("writing {} from {}", f.tmp.display(), tmp.display()))?;
-            f.rows += rows;
-            std::fs::remove_file(&tmp).with_context(|| format!("removing {}", tmp.display()))?;
-            done.insert(key);
+        let Some(pad) = f.pad.as_mut() else {
+            return Ok(());
+        };
+        if pad.arrays != arrays {
+            // The header and the rows so far have the old widths.
+            pad.stale |= f.rows > 0;
+            pad.arrays = arrays;
         }
-        self.spill_ids.clear();
-        Ok(done)
+        pad_buf.clear();
+        side_buf.clear();
+        let rows = spill::pad_records(&c.bytes, &pad.arrays, pad_buf, side_buf)?;
+        f.w.write_all(pad_buf)
+            .with_context(|| format!("writing {}", f.tmp.display()))?;
+        pad.side
+            .write_all(side_buf)
+            .with_context(|| format!("writing {}", pad.side_tmp.display()))?;
+        f.rows += rows;
+        Ok(())
     }
 
     /// The CSV file of (channel, type), created with its header on first use.
@@ -783,6 +793,8 @@ impl<'p> Outputs<'p> {
                     tmp,
                     key: key.clone(),
                     rows: 0,
+                    header_len: header.len() as u64,
+                    pad: None,
                 });
                 self.csv_keys.insert(key, self.csv.len() - 1);
                 self.csv.len() - 1
@@ -792,12 +804,13 @@ impl<'p> Outputs<'p> {
     }
 
     fn write(&mut self, chunks: Chunks, layout: &mut Layout) -> anyhow::Result<()> {
+        // First: the spilled rows are padded to the shapes including this batch's.
+        layout.absorb(self.reg, &chunks.channels, chunks.scan);
         for c in chunks.csv {
-            if c.spill && c.rows > 0 {
-                let i = self.spill_file(&chunks.channels, c.channel, c.ty)?;
-                let f = &mut self.spills[i];
-                f.w.write_all(&c.bytes)
-                    .with_context(|| format!("writing {}", f.tmp.display()))?;
+            if c.spill {
+                if c.rows > 0 {
+                    self.write_padded(&chunks.channels, &c, layout)?;
+                }
             } else if let (true, Some(header)) = (c.rows > 0, &c.header) {
                 let i = self.csv_file(&chunks.channels, c.channel, c.ty, header)?;
                 let f = &mut self.csv[i];
@@ -828,18 +841,38 @@ impl<'p> Outputs<'p> {
             }
             self.pool.give((true, ch, 0), bytes);
         }
-        layout.absorb(self.reg, &chunks.channels, chunks.scan);
         Ok(())
     }
 
-    /// Flushes every file and gives the CSV files their names; the CSV files and their rows,
-    /// by name.
-    fn finish(&mut self) -> anyhow::Result<Vec<(String, u64)>> {
+    /// Flushes every file, rewrites the padded ones whose shape grew after rows were written
+    /// (to the final `shapes`) and gives the CSV files their names; the CSV files and their
+    /// rows, by name.
+    fn finish(
+        &mut self,
+        shapes: &BTreeMap<(String, String), Shape>,
+    ) -> anyhow::Result<Vec<(String, u64)>> {
         let names = file_names(self.csv.iter().map(|f| &f.key), "csv");
         let mut done = Vec::new();
         for f in &mut self.csv {
             f.w.flush()
                 .with_context(|| format!("writing {}", f.tmp.display()))?;
+            if let Some(pad) = f.pad.take() {
+                let Pad {
+                    mut side,
+                    side_tmp,
+                    stale,
+                    ..
+                } = pad;
+                side.flush()
+                    .with_context(|| format!("writing {}", side_tmp.display()))?;
+                drop(side);
+                if stale {
+                    let shape = shapes.get(&f.key).cloned().unwrap_or_default();
+                    repad_file(&f.tmp, f.header_len, &side_tmp, &shape)?;
+                }
+                std::fs::remove_file(&side_tmp)
+                    .with_context(|| format!("removing {}", side_tmp.display()))?;
+            }
             let name = names.get(&f.key).cloned().unwrap_or_default();
             let path = self.dir.join(&name);
             std::fs::rename(&f.tmp, &path)
@@ -859,12 +892,37 @@ impl<'p> Outputs<'p> {
         for f in self.csv.drain(..) {
             drop(f.w);
             let _ = std::fs::remove_file(&f.tmp);
-        }
-        for f in self.spills.drain(..) {
-            drop(f.w);
-            let _ = std::fs::remove_file(&f.tmp);
+            if let Some(pad) = f.pad {
+                drop(pad.side);
+                let _ = std::fs::remove_file(&pad.side_tmp);
+            }
         }
     }
+}
+
+/// Rewrites the padded rows of CSV file `tmp` (after its header of `header_len` bytes) to
+/// `shape`'s widths, with `shape`'s header, from their side records in `side`.
+fn repad_file(tmp: &Path, header_len: u64, side: &Path, shape: &Shape) -> anyhow::Result<()> {
+    use std::io::{BufReader, Read as _};
+    let new = tmp.with_extension("repad");
+    let result = (|| -> anyhow::Result<()> {
+        let mut w = BufWriter::with_capacity(FILE_BUFFER, File::create(&new)?);
+        w.write_all(&header(shape)?)?;
+        let mut rows = BufReader::with_capacity(FILE_BUFFER, File::open(tmp)?);
+        std::io::copy(&mut (&mut rows).take(header_len), &mut std::io::sink())?;
+        let side = BufReader::with_capacity(FILE_BUFFER, File::open(side)?);
+        spill::repad(rows, side, &spill::arrays(shape), FILE_BUFFER, |b| {
+            w.write_all(b)
+        })?;
+        w.flush()?;
+        Ok(())
+    })();
+    if let Err(e) = result {
+        let _ = std::fs::remove_file(&new);
+        return Err(e.context(format!("rewriting {}", tmp.display())));
+    }
+    std::fs::rename(&new, tmp)
+        .with_context(|| format!("renaming {} to {}", new.display(), tmp.display()))
 }
 
 #[cfg(test)]
@@ -1061,10 +1119,24 @@ mod tests {
         let log = dir.path().join("v.lcm");
         let mut w = LogWriter::create(&log).unwrap();
         let mut rng = super::super::synth::Rng::new(11);
-        for i in 0..6000i64 {
+        // Three batches and more; the longest arrays come in the third, after rows of the
+        // first two were written (the padded file is rewritten), and in the first batch.
+        let mut longest_at = None;
+        let mut i = 0i64;
+        while w.bytes_written() < 3 * batch::BATCH_BYTES as u64 + 4096 {
             let ty = ["demo.grid_t", "demo.ragged_t", "demo.bag_t"][(i % 3) as usize];
-            // 0..=5, the longest in the middle of the log.
-            let var_len = if i == 3001 { 9 } else { (i * 7 + i / 5) % 6 };
+            // A grid_t (spilled) and, three messages on, a bag_t (second pass).
+            let late = (longest_at.is_none() && i % 3 == 0
+                || longest_at.is_some_and(|at| i == at + 2))
+                && w.bytes_written() > 2 * batch::BATCH_BYTES as u64;
+            let var_len = if late {
+                longest_at.get_or_insert(i);
+                9
+            } else if i == 4 {
+                7
+            } else {
+                (i * 7 + i / 5) % 6
+            };
             let mut f = super::super::synth::Fill {
                 rng: &mut rng,
                 utime: i,
@@ -1079,7 +1151,9 @@ mod tests {
             }
             w.write_event(10 + i, ty.trim_start_matches("demo."), &out)
                 .unwrap();
+            i += 1;
         }
+        assert!(longest_at.is_some());
         w.flush().unwrap();
         drop(w);
         let want = reference_export(&log, &reg);

@@ -1,8 +1,10 @@
-//! The CSV rows of a type with variable arrays, written once: the first pass of `hsc-log
-//! export` formats each message at its own width into a spill file, marking where each of its
-//! outermost arrays ends and how many elements it had; once the longest arrays are known, the
-//! rows are copied into the CSV with the missing elements' empty cells inserted at the marks.
-//! Without it those channels were read, decoded and formatted a second time.
+//! The CSV rows of a type with variable arrays, formatted once: a worker of `hsc-log export`'s
+//! first pass formats each message at its own width, marking where each of its outermost
+//! arrays ends and how many elements it had ([`SpillCells`], [`finish_record`]); the writer pads
+//! the rows to the longest arrays seen so far ([`pad_records`]) and keeps a small side record
+//! per row. Only if a longer array turns up after rows were written is the file rewritten once
+//! at the end, to the final widths ([`repad`]). Without this those channels were read, decoded
+//! and formatted a second time.
 //!
 //! Only types whose variable arrays are all outermost arrays (not inside another array) with
 //! elements of a fixed shape qualify ([`spillable`]): there an array's missing elements are
@@ -10,9 +12,9 @@
 //! and `pts[n]` of fixed structs qualify; `double m[3][n]` or arrays of structs holding
 //! variable arrays do not and keep the second pass.
 //!
-//! A record: row length (u32 LE), the row (the time cell and `,cell` per scalar, no newline),
-//! the number of marks (u32 LE), then per outermost array in walk order its end offset in the
-//! row and its element count (u32 LE each).
+//! A worker's record: row length (u32 LE), the row (the time cell and `,cell` per scalar, no
+//! newline), the number of marks (u32 LE), then per outermost array in walk order its end
+//! offset in the row and its element count (u32 LE each).
 
 use std::io::Read;
 
@@ -109,61 +111,118 @@ pub(crate) fn arrays(shape: &Shape) -> Vec<(usize, usize)> {
     out
 }
 
-/// Why a spill file could not be replayed.
+/// Why spilled rows could not be padded.
 #[derive(Debug, thiserror::Error)]
-pub(crate) enum ReplayError {
-    /// Reading the spill failed.
-    #[error("reading the spill: {0}")]
+pub(crate) enum PadError {
+    /// Reading the rows or their side records failed.
+    #[error("reading padded rows: {0}")]
     Io(#[from] std::io::Error),
-    /// The spill does not hold what this module wrote (a bug, or the file was changed).
-    #[error("spill record {0} is malformed")]
+    /// The records do not hold what this module wrote (a bug, or the files were changed).
+    #[error("row {0} of the spilled rows is malformed")]
     Malformed(u64),
 }
 
-/// Reads the records of `spill` and hands `emit` each CSV row (newline-terminated) with the
-/// empty cells of the elements shorter arrays lack, `arrays` being the final shape's
-/// [`arrays`]; `emit` gets the rows in batches of about `chunk` bytes. Returns the rows.
-pub(crate) fn replay(
-    mut spill: impl Read,
+fn u32_at(b: &[u8], at: usize) -> Option<usize> {
+    let w: [u8; 4] = b.get(at..at.checked_add(4)?)?.try_into().ok()?;
+    Some(u32::from_le_bytes(w) as usize)
+}
+
+/// Splits the first record of `b`: (row, marks as 8-byte pairs, the records after it).
+fn split_record(b: &[u8]) -> Option<(&[u8], &[u8], &[u8])> {
+    let row_len = u32_at(b, 0)?;
+    let row = b.get(4..4 + row_len)?;
+    let n = u32_at(b, 4 + row_len)?;
+    let marks_end = (8 + row_len).checked_add(n.checked_mul(8)?)?;
+    let marks = b.get(8 + row_len..marks_end)?;
+    Some((row, marks, b.get(marks_end..)?))
+}
+
+/// Writes the records of a batch (from [`finish_record`]) as CSV rows padded to `arrays` (the
+/// shape's [`arrays`] so far) into `out`, and per row a side record into `side`: the row's
+/// length in `out` (newline included), the number of arrays, then per array its end in the
+/// unpadded row, its count, and the length and element width it was padded to (u32 LE each),
+/// all [`repad`] needs should the shape grow later. Returns the rows.
+pub(crate) fn pad_records(
+    records: &[u8],
     arrays: &[(usize, usize)],
-    chunk: usize,
-    mut emit: impl FnMut(&[u8]) -> std::io::Result<()>,
-) -> Result<u64, ReplayError> {
-    let mut out = Vec::with_capacity(chunk + 4096);
-    let mut row = Vec::new();
-    let mut marks = Vec::new();
+    out: &mut Vec<u8>,
+    side: &mut Vec<u8>,
+) -> Result<u64, PadError> {
+    let mut rest = records;
     let mut rows = 0u64;
-    let mut word = [0u8; 4];
-    loop {
-        match spill.read_exact(&mut word) {
-            Ok(()) => {}
-            Err(e) if e.kind() == std::io::ErrorKind::UnexpectedEof => break,
-            Err(e) => return Err(e.into()),
+    while !rest.is_empty() {
+        let (row, marks, next) = split_record(rest).ok_or(PadError::Malformed(rows))?;
+        if marks.len() / 8 != arrays.len() {
+            return Err(PadError::Malformed(rows));
         }
-        let row_len = u32::from_le_bytes(word) as usize;
-        row.resize(row_len, 0);
-        spill.read_exact(&mut row)?;
-        spill.read_exact(&mut word)?;
-        let n = u32::from_le_bytes(word) as usize;
-        if n != arrays.len() {
-            return Err(ReplayError::Malformed(rows));
-        }
-        marks.resize(n * 8, 0);
-        spill.read_exact(&mut marks)?;
+        let start = out.len();
+        let side_at = side.len();
+        side.extend_from_slice(&[0; 4]);
+        side.extend_from_slice(&(arrays.len() as u32).to_le_bytes());
         let mut at = 0usize;
         for (m, &(len, width)) in marks.chunks_exact(8).zip(arrays) {
-            let end = u32::from_le_bytes([m[0], m[1], m[2], m[3]]) as usize;
-            let count = u32::from_le_bytes([m[4], m[5], m[6], m[7]]) as usize;
-            let Some(cells) = row.get(at..end) else {
-                return Err(ReplayError::Malformed(rows));
-            };
+            let (end, count) = (u32_at(m, 0).unwrap_or(0), u32_at(m, 4).unwrap_or(0));
+            let cells = row.get(at..end).ok_or(PadError::Malformed(rows))?;
             out.extend_from_slice(cells);
-            let missing = len.saturating_sub(count) * width;
-            out.resize(out.len() + missing, b',');
+            out.resize(out.len() + len.saturating_sub(count) * width, b',');
+            for x in [end, count, len, width] {
+                side.extend_from_slice(&(x as u32).to_le_bytes());
+            }
             at = end;
         }
         out.extend_from_slice(row.get(at..).unwrap_or_default());
         out.push(b'\n');
+        let written = ((out.len() - start) as u32).to_le_bytes();
+        side[side_at..side_at + 4].copy_from_slice(&written);
+        rows += 1;
+        rest = next;
+    }
+    Ok(rows)
+}
+
+/// Reads rows written by [`pad_records`] (`rows`, after the header) with their side records
+/// (`side`) and hands `emit` each row padded to `arrays` (the final shape's [`arrays`]) in
+/// batches of about `chunk` bytes; returns the rows.
+pub(crate) fn repad(
+    mut rows_in: impl Read,
+    mut side: impl Read,
+    arrays: &[(usize, usize)],
+    chunk: usize,
+    mut emit: impl FnMut(&[u8]) -> std::io::Result<()>,
+) -> Result<u64, PadError> {
+    let mut out = Vec::with_capacity(chunk + 4096);
+    let mut row = Vec::new();
+    let mut marks = Vec::new();
+    let mut rows = 0u64;
+    let mut head = [0u8; 8];
+    loop {
+        match side.read_exact(&mut head) {
+            Ok(()) => {}
+            Err(e) if e.kind() == std::io::ErrorKind::UnexpectedEof => break,
+            Err(e) => return Err(e.into()),
+        }
+        let (row_len, n) = (u32_at(&head, 0).unwrap_or(0), u32_at(&head, 4).unwrap_or(0));
+        if n != arrays.len() {
+            return Err(PadError::Malformed(rows));
+        }
+        marks.resize(n * 16, 0);
+        side.read_exact(&mut marks)?;
+        row.resize(row_len, 0);
+        rows_in.read_exact(&mut row)?;
+        // Positions in the padded row read and in the unpadded row it came from.
+        let (mut at, mut at_cells) = (0usize, 0usize);
+        for (m, &(len, width)) in marks.chunks_exact(16).zip(arrays) {
+            let [end, count, used_len, used_width] =
+                [0, 4, 8, 12].map(|o| u32_at(m, o).unwrap_or(0));
+            let seg = end.checked_sub(at_cells).ok_or(PadError::Malformed(rows))?;
+            let cells = row.get(at..at + seg).ok_or(PadError::Malformed(rows))?;
+            out.extend_from_slice(cells);
+            out.resize(out.len() + len.saturating_sub(count) * width, b',');
+            at += seg + used_len.saturating_sub(count) * used_width;
+            at_cells = end;
+        }
+        // The cells after the last array and the newline.
+        out.extend_from_slice(row.get(at..).ok_or(PadError::Malformed(rows))?);
         rows += 1;
         if out.len() >= chunk {
             emit(&out)?;

@@ -514,6 +514,44 @@ fn sigint_stops_the_trial_in_order_and_leaves_it_unfinished() {
     assert!(log.contains("\"final_state\":\"IDLE\""), "{log}");
 }
 
+/// One rehearsal of the example protocol (`examples/protocols/paper.toml`, the README's first
+/// command), run once per test process and read by the two tests that need it: the main job's
+/// checks and the first of the two rehearsals compared byte for byte (each used to run its
+/// own, 8 full-length trials each). Its folder lives as long as the process
+/// ([`hsc_testkit::process_dir`]: a `TempDir` in a static would stay in /tmp for good).
+struct PaperRehearsal {
+    out: PathBuf,
+    output: std::process::Output,
+    elapsed: Duration,
+    retried: bool,
+}
+
+/// The port and command of every paper rehearsal here (the fixture's and the second run of
+/// [`two_rehearsals_of_the_main_job_are_identical`]): the same, so that the two can agree.
+const PAPER_PORT: u16 = 17976;
+
+fn paper_example() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/protocols/paper.toml")
+}
+
+/// The shared rehearsal; the caller holds [`serial`] (it is a heavy run).
+fn paper_rehearsal() -> &'static PaperRehearsal {
+    static RUN: std::sync::OnceLock<PaperRehearsal> = std::sync::OnceLock::new();
+    RUN.get_or_init(|| {
+        let out = hsc_testkit::process_dir(env!("CARGO_TARGET_TMPDIR"), "paper-rehearsal")
+            .join("trial-out");
+        let t0 = Instant::now();
+        let (output, retried) =
+            run_tolerating_overrun(|| trial_cmd(&paper_example(), &out, PAPER_PORT), &out);
+        PaperRehearsal {
+            out,
+            output,
+            elapsed: t0.elapsed(),
+            retried,
+        }
+    })
+}
+
 /// The README's first command: the example protocol, hscd started by hsc-trial, rehearsal:
 /// `hscd --clock manual --lockstep`, every trial at its full length (timing not asserted; about
 /// 10 s on the development machine).
@@ -521,12 +559,8 @@ fn sigint_stops_the_trial_in_order_and_leaves_it_unfinished() {
 fn main_job_the_example_experiment_with_full_length_trials() {
     require_netns();
     let _g = serial();
-    let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
-    let example = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/protocols/paper.toml");
-    let out = dir.path().join("trial-out");
-    let t0 = Instant::now();
-    let (o, retried) = run_tolerating_overrun(|| trial_cmd(&example, &out, 17976), &out);
-    let elapsed = t0.elapsed();
+    let run = paper_rehearsal();
+    let (o, retried, elapsed, out) = (&run.output, run.retried, run.elapsed, &run.out);
     let (stdout, stderr) = (
         String::from_utf8_lossy(&o.stdout),
         String::from_utf8_lossy(&o.stderr),
@@ -542,7 +576,7 @@ fn main_job_the_example_experiment_with_full_length_trials() {
             );
         }
     }
-    let rows = results(&out);
+    let rows = results(out);
     assert_eq!(rows.len(), 8);
     assert!(rows.iter().all(|r| r["outcome"] == "done"), "{rows:?}");
     // Full-length trials: 30 s of the paper scripts, one authority sample per Ts = 0.1 s.
@@ -786,18 +820,21 @@ fn two_rehearsals_of_the_main_job_are_identical() {
     use lcm::Message;
     require_netns();
     let _g = serial();
+    // Rehearsal a is the shared one (the main job's), b a second run of the same command: a
+    // difference between any two runs still fails here. a must have run in one go, as b does.
+    let first = paper_rehearsal();
+    assert!(
+        first.output.status.success() && !first.retried,
+        "the shared rehearsal needed --retry-failed or failed: {}",
+        String::from_utf8_lossy(&first.output.stderr)
+    );
+    let a = first.out.clone();
     let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
-    let example = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/protocols/paper.toml");
-    let run = |name: &str| {
-        let out = dir.path().join(name);
-        let o = trial_cmd(&example, &out, 17979)
-            .arg("--no-report")
-            .output()
-            .unwrap_or_else(|e| panic!("{e}"));
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        out
-    };
-    let (a, b) = (run("a"), run("b"));
+    let b = dir.path().join("trial-out");
+    let o = trial_cmd(&paper_example(), &b, PAPER_PORT)
+        .output()
+        .unwrap_or_else(|e| panic!("{e}"));
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let bytes = |p: &Path| std::fs::read(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
     for f in ["results.csv", "results.json"] {
         assert!(bytes(&a.join(f)) == bytes(&b.join(f)), "{f} differs");

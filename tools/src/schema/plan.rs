@@ -940,8 +940,16 @@ impl<'r> Decoder<'r> {
         };
         if let Some(plan) = &c.fixed {
             let lit = |a: u32, b: u32| plan.lits.get(a as usize..b as usize).unwrap_or_default();
+            if let Some(body) = plan.body(data) {
+                for op in &plan.ops {
+                    super::text::push_short(out, lit(op.lit_start, op.lit_end));
+                    push_fixed_json(out, body, op);
+                }
+                out.extend_from_slice(lit(plan.tail.0, plan.tail.1));
+                return Ok(());
+            }
             let done = plan.each(data, |_, op, s| {
-                out.extend_from_slice(lit(op.lit_start, op.lit_end));
+                super::text::push_short(out, lit(op.lit_start, op.lit_end));
                 push_json_scalar(out, s);
             });
             if done {
@@ -1079,6 +1087,31 @@ fn push_fixed_csv_cells(ops: &[Op], body: &[u8], out: &mut Vec<u8>) {
             Primitive::Float => push_f64_debug(out, f64::from(f32::from_be_bytes(be4(o)))),
             _ => push_csv_scalar(out, read_op(body, op)),
         }
+    }
+}
+
+/// Op `op` of a fixed-size plan as JSON ([`push_json_scalar`] of its [`read_op`], `body` long
+/// enough), dispatched once.
+#[inline]
+fn push_fixed_json(out: &mut Vec<u8>, body: &[u8], op: &Op) {
+    use super::text::push_int;
+    let o = op.offset as usize;
+    let be8 = || -> [u8; 8] {
+        body.get(o..o + 8)
+            .and_then(|b| b.try_into().ok())
+            .unwrap_or_default()
+    };
+    let be4 = || -> [u8; 4] {
+        body.get(o..o + 4)
+            .and_then(|b| b.try_into().ok())
+            .unwrap_or_default()
+    };
+    match op.prim {
+        Primitive::Double => push_f64_json(out, f64::from_be_bytes(be8())),
+        Primitive::Int64 => push_int(out, i64::from_be_bytes(be8())),
+        Primitive::Int32 => push_int(out, i32::from_be_bytes(be4())),
+        Primitive::Float => push_f64_json(out, f64::from(f32::from_be_bytes(be4()))),
+        _ => push_json_scalar(out, read_op(body, op)),
     }
 }
 

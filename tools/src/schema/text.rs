@@ -90,10 +90,10 @@ pub fn push_int<I: DecInt>(out: &mut Vec<u8>, v: I) {
     push_short(out, &buf[p..]);
 }
 
-/// Appends a short byte string (a formatted number) with at most two fixed-size copies
-/// instead of a call to `memcpy`.
+/// Appends a short byte string (a formatted number, a JSON key) with at most two fixed-size
+/// copies instead of a call to `memcpy` (longer ones with `extend_from_slice`).
 #[inline(always)]
-fn push_short(out: &mut Vec<u8>, s: &[u8]) {
+pub(crate) fn push_short(out: &mut Vec<u8>, s: &[u8]) {
     let n = s.len();
     if n > ROOM {
         out.extend_from_slice(s);

@@ -526,7 +526,7 @@ struct PaperRehearsal {
     retried: bool,
 }
 
-/// The port and command of every paper rehearsal here (the fixture's and the second run of
+/// The port of every paper rehearsal here (the fixture's and the second run of
 /// [`two_rehearsals_of_the_main_job_are_identical`]): the same, so that the two can agree.
 const PAPER_PORT: u16 = 17976;
 
@@ -822,6 +822,8 @@ fn two_rehearsals_of_the_main_job_are_identical() {
     let _g = serial();
     // Rehearsal a is the shared one (the main job's), b a second run of the same command: a
     // difference between any two runs still fails here. a must have run in one go, as b does.
+    // b skips the report (2.4 s of plotting here), which hsc-trial draws after the last trial
+    // from the files compared below and which changes none of them.
     let first = paper_rehearsal();
     assert!(
         first.output.status.success() && !first.retried,
@@ -832,6 +834,7 @@ fn two_rehearsals_of_the_main_job_are_identical() {
     let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
     let b = dir.path().join("trial-out");
     let o = trial_cmd(&paper_example(), &b, PAPER_PORT)
+        .arg("--no-report")
         .output()
         .unwrap_or_else(|e| panic!("{e}"));
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));

@@ -583,7 +583,12 @@ fn hscd_cooperative_trial_on_the_emulator_matches_the_simulated_set() {
 
 #[test]
 fn hscd_non_cooperative_trial_on_the_emulator_matches_the_simulated_set() {
-    same_authority_as_the_simulated_set(17943, "paper-noncoop", 12.0);
+    // 8 s of real time, not 12: Fig 4's K_H drops at step 30 (3 s), so the first 8 s hold the
+    // disagreement and the controller's answer to it, and the check (every step's Z_A equal to
+    // the simulated set's, the link statistics, six wheel angles one second apart: at least
+    // five are required) fails at the first step that differs, in any window. The cooperative
+    // test keeps its 12 s (its K_H drops at 8 s).
+    same_authority_as_the_simulated_set(17943, "paper-noncoop", 8.0);
 }
 
 /// hscd on the emulator with a link fault 1.5 s into the trial: the daemon ends FAULTED, the

@@ -11,6 +11,7 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 use clap::Args;
+use hsc_lcmtypes::channels::names;
 use lcm::log::LogWriter;
 use lcm_gen::ir::Primitive;
 
@@ -33,13 +34,13 @@ pub struct SynthArgs {
 
 /// Channels, types and periods in milliseconds.
 const SCHEDULE: &[(&str, &str, u64)] = &[
-    ("HSC_WHEEL_STATE", "hsc.wheel_state_t", 1),
-    ("HSC_AUTHORITY", "hsc.authority_t", 10),
-    ("HSC_VEHICLE_STATE", "hsc.vehicle_state_t", 10),
-    ("HSC_HUMAN_INTENT", "hsc.human_intent_t", 20),
-    ("HSC_AUTOMATION_INTENT", "hsc.automation_intent_t", 20),
-    ("HSC_STATUS", "hsc.status_t", 100),
-    ("HSC_EVENT", "hsc.event_t", 5000),
+    (names::WHEEL_STATE, "hsc.wheel_state_t", 1),
+    (names::AUTHORITY, "hsc.authority_t", 10),
+    (names::VEHICLE_STATE, "hsc.vehicle_state_t", 10),
+    (names::HUMAN_INTENT, "hsc.human_intent_t", 20),
+    (names::AUTOMATION_INTENT, "hsc.automation_intent_t", 20),
+    (names::STATUS, "hsc.status_t", 100),
+    (names::EVENT, "hsc.event_t", 5000),
 ];
 
 /// Session start, µs since the Unix epoch (2026-01-01).

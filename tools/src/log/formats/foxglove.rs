@@ -202,16 +202,17 @@ mod tests {
     use super::*;
     use crate::schema::Registry;
     use crate::schema::registry::Elem;
+    use hsc_lcmtypes::channels::names;
 
     const LAYOUT: &str = include_str!("../../../docs/foxglove-layout.json");
 
     /// The channels the layout reads and their types (as hscd and hsc-drive publish them).
     const CHANNELS: &[(&str, &str)] = &[
-        ("HSC_AUTHORITY", "hsc.authority_t"),
-        ("HSC_VEHICLE_STATE", "hsc.vehicle_state_t"),
-        ("HSC_WHEEL_STATE", "hsc.wheel_state_t"),
-        ("HSC_ROAD_TORQUE", "hsc.road_torque_t"),
-        ("HSC_STATUS", "hsc.status_t"),
+        (names::AUTHORITY, "hsc.authority_t"),
+        (names::VEHICLE_STATE, "hsc.vehicle_state_t"),
+        (names::WHEEL_STATE, "hsc.wheel_state_t"),
+        (names::ROAD_TORQUE, "hsc.road_torque_t"),
+        (names::STATUS, "hsc.status_t"),
     ];
 
     #[test]

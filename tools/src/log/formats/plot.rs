@@ -77,7 +77,8 @@ impl FieldSpec {
     pub fn parse(s: &str) -> Result<FieldSpec, InvalidInput> {
         let Some((channel, column)) = s.split_once('.') else {
             return Err(InvalidInput(format!(
-                "--field {s:?}: expected CHANNEL.COLUMN, e.g. HSC_WHEEL_STATE.angle_rad"
+                "--field {s:?}: expected CHANNEL.COLUMN, e.g. {}.angle_rad",
+                hsc_lcmtypes::channels::WHEEL_STATE.name()
             )));
         };
         if channel.is_empty() || column.is_empty() {

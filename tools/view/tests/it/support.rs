@@ -190,14 +190,26 @@ pub struct Answer {
     pub body: String,
 }
 
-/// Sends raw bytes to 127.0.0.1:`port` and reads the answer (to close or 5 s).
+/// Sends raw bytes to 127.0.0.1:`port` and reads the answer: to the end of its body when it
+/// has a `Content-Length`, else to close (or 5 s). Reading every answer to close waited the
+/// full 5 s on each one that keeps its connection alive (a 404 or 405 to a well-formed request,
+/// a refused WebSocket upgrade): the bad-request test took 47 s, 6 s now.
 pub fn http_bytes(port: u16, req: &[u8]) -> Answer {
     let mut s = TcpStream::connect(("127.0.0.1", port)).expect("connect");
     s.set_read_timeout(Some(Duration::from_secs(5)))
         .expect("timeout");
     let _ = s.write_all(req);
     let mut buf = Vec::new();
-    let _ = s.read_to_end(&mut buf);
+    let mut chunk = [0u8; 8192];
+    loop {
+        match s.read(&mut chunk) {
+            Ok(0) | Err(_) => break,
+            Ok(n) => buf.extend_from_slice(&chunk[..n]),
+        }
+        if answer_complete(&buf) {
+            break;
+        }
+    }
     let text = String::from_utf8_lossy(&buf).to_string();
     let (head, body) = text.split_once("\r\n\r\n").unwrap_or((&text, ""));
     let status = head
@@ -210,6 +222,22 @@ pub fn http_bytes(port: u16, req: &[u8]) -> Answer {
         head: head.to_string(),
         body: body.to_string(),
     }
+}
+
+/// Whether `buf` holds a whole answer: its head and the `Content-Length` bytes after it.
+fn answer_complete(buf: &[u8]) -> bool {
+    let Some(end) = buf.windows(4).position(|w| w == b"\r\n\r\n") else {
+        return false;
+    };
+    let head = String::from_utf8_lossy(&buf[..end]);
+    let len = head.lines().find_map(|l| {
+        let (k, v) = l.split_once(':')?;
+        k.trim()
+            .eq_ignore_ascii_case("content-length")
+            .then(|| v.trim().parse::<usize>().ok())
+            .flatten()
+    });
+    len.is_some_and(|n| buf.len() >= end + 4 + n)
 }
 
 pub fn http(port: u16, req: &str) -> Answer {

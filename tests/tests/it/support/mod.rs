@@ -122,9 +122,9 @@ const WORKSPACE_BINARIES: [(&str, &str); 4] = [
 /// All of [`WORKSPACE_BINARIES`] are built by one `cargo build`, once per test process: the
 /// first caller builds, the others wait for it (no queue of cargo runs on cargo's lock).
 /// `--workspace` (with `--bin` choosing the targets) resolves features for the whole workspace,
-/// exactly as scripts/test's `cargo build --workspace` does, and `HSC_CARGO_FEATURES` (which
-/// scripts/test sets to its build's `--features`) adds the same features; so after that build
-/// this one is a no-op. With `-p PACKAGE` instead, cargo resolves the features of that package
+/// as scripts/test's `cargo build --workspace --all-targets` does, and `HSC_CARGO_FEATURES`
+/// (which scripts/test sets to its build's `--features`) adds the same features; so after that
+/// build this one is a no-op. With `-p PACKAGE` instead, cargo resolves the features of that package
 /// alone, which differ (proc-macro2, syn, clap, thiserror, lcm, lcm-gen: a second build of
 /// each), and CI compiled them inside the test phase, in about a minute of this binary's time.
 pub fn workspace_binary(package: &str, bin: &str) -> PathBuf {
@@ -162,6 +162,11 @@ fn build_workspace_binaries() -> PathBuf {
     for (_, bin) in WORKSPACE_BINARIES {
         cmd.args(["--bin", bin]);
     }
+    // A test target (lcm-bench's small `cli`, the only one of that name) makes cargo resolve
+    // features with the dev-dependencies, as the build step's `--all-targets` does: without
+    // it serde lacks the `alloc` that criterion (a dev-dependency) adds, and serde, lcm,
+    // lcm-gen and lcm-lcmtest would be built a second time.
+    cmd.args(["--test", "cli"]);
     match std::env::var("HSC_CARGO_FEATURES") {
         Ok(f) if !f.is_empty() => {
             cmd.args(["--features", &f]);

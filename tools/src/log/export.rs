@@ -456,6 +456,12 @@ impl<'p> Formatter<'p> {
                                             )
                                             .is_ok();
                                         if ok {
+                                            if out.len() - start > u32::MAX as usize {
+                                                // The record's offsets are u32.
+                                                anyhow::bail!(
+                                                    "{name}: a message's CSV row is over 4 GiB"
+                                                );
+                                            }
                                             spill::finish_record(out, start, &self.marks);
                                             let max = chunks
                                                 .scan

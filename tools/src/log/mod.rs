@@ -11,7 +11,8 @@
 //! - [`play`]: replay with scaled timing, loop, filter, remap.
 //! - [`input`]: reading a session of several files, the channel filter, `--types`.
 //! - [`batch`]: a session read in batches, worked on in parallel, consumed in order (export).
-//! - [`spill`]: the CSV rows of types with variable arrays, spilled once and padded (export).
+//! - `spill` (crate-private): the CSV rows of types with variable arrays, formatted once and
+//!   padded as they are written (export).
 //! - [`formats`]: Parquet, MCAP and Foxglove (views, live relay), plots.
 //! - [`synth`]: the deterministic synthetic session the bench script exports (hidden command).
 

@@ -497,6 +497,19 @@ fn check_decoder(reg: &Registry, idx: usize, seeds: u64) {
         if let Some(cols) = &layout.columns {
             let names: Vec<String> = cols.iter().map(|c| c.name.clone()).collect();
             assert_eq!(names, Shape::of(&decoded).columns(""), "{}", layout.name);
+            // The CSV cells (by offset for a fixed-size type, with the extremes of `spice`)
+            // as the value tree writes them, after what the buffer held.
+            let mut cells = b"x".to_vec();
+            let r = dec.append_csv_cells_as(idx, &bytes, &mut cells);
+            assert!(matches!(r, Some(Ok(()))), "{} seed {seed}", layout.name);
+            let mut want_cells = b"x".to_vec();
+            Shape::of(&decoded).write_row(&decoded, &mut want_cells);
+            assert_eq!(
+                String::from_utf8_lossy(&cells),
+                String::from_utf8_lossy(&want_cells),
+                "{} seed {seed}",
+                layout.name
+            );
         }
         let mut out = b"x".to_vec();
         assert_eq!(dec.append_json(&bytes, &mut out).unwrap(), idx);

@@ -196,17 +196,78 @@ pub fn run() -> anyhow::Result<ExitCode> {
                     Ok(ExitCode::SUCCESS)
                 }
                 Some(d) => {
-                    println!(
-                        "DIFFERENT: {} message {} (tick {} of {}): {:?}",
-                        d.channel,
-                        d.index,
-                        d.tick,
-                        a.display(),
-                        d.kind
-                    );
+                    print!("{}", compare_report(d, &a, &b));
                     Ok(Exit::Failure.into())
                 }
             }
         }
+    }
+}
+
+/// `compare`'s report of the first difference, each value named by its bundle (the
+/// comparison's own words, "recorded" and "replayed", are verify's: here both are recordings).
+fn compare_report(
+    d: &crate::compare::Difference,
+    a: &std::path::Path,
+    b: &std::path::Path,
+) -> String {
+    use crate::compare::DiffKind;
+    let (a, b) = (a.display(), b.display());
+    let mut out = format!(
+        "DIFFERENT: {} message {} (tick {} of {a})\n",
+        d.channel, d.index, d.tick
+    );
+    match &d.kind {
+        DiffKind::Fields(fields) => {
+            for x in fields {
+                out += &format!(
+                    "  {}: {} in {a}, {} in {b}\n",
+                    x.field, x.recorded, x.replayed
+                );
+            }
+        }
+        DiffKind::Missing => out += &format!("  in {a} only: {}\n", d.message),
+        DiffKind::Extra => out += &format!("  in {b} only: {}\n", d.message),
+        DiffKind::Undecodable(why) => out += &format!("  does not decode: {why}\n"),
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::compare::{DiffKind, Difference, FieldDiff};
+
+    #[test]
+    fn compare_names_each_value_by_its_bundle() {
+        let d = Difference {
+            tick: 202,
+            channel: "HSC_STATUS",
+            index: 0,
+            kind: DiffKind::Fields(vec![FieldDiff {
+                field: "clip_peak_nm".into(),
+                recorded: "0.25".into(),
+                replayed: "0.0".into(),
+            }]),
+            message: String::new(),
+        };
+        let r = compare_report(
+            &d,
+            std::path::Path::new("cf"),
+            std::path::Path::new("fixed"),
+        );
+        assert_eq!(
+            r,
+            "DIFFERENT: HSC_STATUS message 0 (tick 202 of cf)\n  clip_peak_nm: 0.25 in cf, 0.0 in fixed\n"
+        );
+        let d = Difference {
+            kind: DiffKind::Extra,
+            message: "{..}".into(),
+            ..d
+        };
+        assert!(
+            compare_report(&d, "cf".as_ref(), "fixed".as_ref())
+                .ends_with("  in fixed only: {..}\n")
+        );
     }
 }

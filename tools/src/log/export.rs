@@ -995,6 +995,40 @@ mod tests {
         files
     }
 
+    /// Exports `log` (both formats, `jobs` workers, extra schemas `types`) into `out` and
+    /// asserts the same files as `want`, byte for byte.
+    fn exports_as_reference(
+        log: &Path,
+        types: Option<PathBuf>,
+        jobs: usize,
+        out: &Path,
+        want: &BTreeMap<String, Vec<u8>>,
+    ) {
+        let args = ExportArgs {
+            logs: vec![log.to_path_buf()],
+            out: out.to_path_buf(),
+            types: TypesArg { types },
+            channel: None,
+            format: vec![Format::Both],
+            jobs: Some(jobs),
+            compression: crate::log::args::Compression::None,
+        };
+        run(&args, true).unwrap();
+        let got = read_dir(out);
+        assert_eq!(
+            got.keys().collect::<Vec<_>>(),
+            want.keys().collect::<Vec<_>>()
+        );
+        for (name, bytes) in want {
+            assert!(
+                got[name] == *bytes,
+                "{name} differs (jobs {jobs}):\n{}\nvs\n{}",
+                String::from_utf8_lossy(&got[name][..got[name].len().min(600)]),
+                String::from_utf8_lossy(&bytes[..bytes.len().min(600)])
+            );
+        }
+    }
+
     fn read_dir(dir: &Path) -> BTreeMap<String, Vec<u8>> {
         std::fs::read_dir(dir)
             .unwrap()
@@ -1048,30 +1082,13 @@ mod tests {
         let want = reference_export(&log, &reg);
         assert!(want.len() > 20, "{:?}", want.keys());
         for jobs in [1, 3] {
-            let out = dir.path().join(format!("out{jobs}"));
-            let args = ExportArgs {
-                logs: vec![log.clone()],
-                out: out.clone(),
-                types: TypesArg { types: None },
-                channel: None,
-                format: vec![Format::Both],
-                jobs: Some(jobs),
-                compression: crate::log::args::Compression::None,
-            };
-            run(&args, true).unwrap();
-            let got = read_dir(&out);
-            assert_eq!(
-                got.keys().collect::<Vec<_>>(),
-                want.keys().collect::<Vec<_>>()
+            exports_as_reference(
+                &log,
+                None,
+                jobs,
+                &dir.path().join(format!("out{jobs}")),
+                &want,
             );
-            for (name, bytes) in &want {
-                assert!(
-                    got[name] == *bytes,
-                    "{name} differs (jobs {jobs}):\n{}\nvs\n{}",
-                    String::from_utf8_lossy(&got[name][..got[name].len().min(600)]),
-                    String::from_utf8_lossy(&bytes[..bytes.len().min(600)])
-                );
-            }
         }
         // One format at a time writes the same files as both.
         for (f, ext) in [(Format::Csv, "csv"), (Format::Jsonl, "jsonl")] {
@@ -1165,28 +1182,9 @@ mod tests {
         let want = reference_export(&log, &reg);
         assert_eq!(want.len(), 6, "{:?}", want.keys());
         for jobs in [1, 2] {
+            // (The same file names as the reference: no spill left behind.)
             let out = dir.path().join(format!("out{jobs}"));
-            let args = ExportArgs {
-                logs: vec![log.clone()],
-                out: out.clone(),
-                types: TypesArg {
-                    types: Some(types.clone()),
-                },
-                channel: None,
-                format: vec![Format::Both],
-                jobs: Some(jobs),
-                compression: crate::log::args::Compression::None,
-            };
-            run(&args, true).unwrap();
-            let got = read_dir(&out);
-            assert_eq!(
-                got.keys().collect::<Vec<_>>(),
-                want.keys().collect::<Vec<_>>(),
-                "no spill left behind"
-            );
-            for (name, bytes) in &want {
-                assert!(got[name] == *bytes, "{name} differs (jobs {jobs})");
-            }
+            exports_as_reference(&log, Some(types.clone()), jobs, &out, &want);
         }
     }
 

@@ -156,19 +156,9 @@ fn a_driving_counterfactual_equals_the_fixed_rehearsal() {
         out.contains("drive.lane_rms_m"),
         "the driving metrics: {out}"
     );
-    let o = replay(&[
-        "compare",
-        &cf.display().to_string(),
-        &fixed.display().to_string(),
-    ]);
-    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
+    compares_identical(&cf, fixed);
     // The world's metrics too: the re-run world drove as the real fixed trial's did.
-    let metrics = |d: &Path| {
-        let t = std::fs::read_to_string(d.join("drive.jsonl")).unwrap_or_else(|e| panic!("{e}"));
-        let v: serde_json::Value = serde_json::from_str(t.trim()).unwrap_or_else(|e| panic!("{e}"));
-        v["metrics"].clone()
-    };
-    assert_eq!(metrics(&cf), metrics(fixed));
+    assert_eq!(drive_metrics(&cf), drive_metrics(fixed));
     let o = replay(&["verify", &cf.display().to_string()]);
     assert_eq!(o.status.code(), Some(0), "{}", text(&o));
     let o = replay(&[
@@ -313,19 +303,9 @@ fn a_real_time_driving_trials_counterfactual_is_its_rehearsal() {
     );
     let o = replay(&["verify", &cf.display().to_string()]);
     assert_eq!(o.status.code(), Some(0), "{}", text(&o));
-    let o = replay(&[
-        "compare",
-        &cf.display().to_string(),
-        &fixed.display().to_string(),
-    ]);
-    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
-    let metrics = |d: &Path| {
-        let t = std::fs::read_to_string(d.join("drive.jsonl")).unwrap_or_else(|e| panic!("{e}"));
-        let v: serde_json::Value = serde_json::from_str(t.trim()).unwrap_or_else(|e| panic!("{e}"));
-        v["metrics"].clone()
-    };
-    assert_eq!(metrics(&cf), metrics(fixed));
-    assert_ne!(metrics(&cf), metrics(&rt[0]));
+    compares_identical(&cf, fixed);
+    assert_eq!(drive_metrics(&cf), drive_metrics(fixed));
+    assert_ne!(drive_metrics(&cf), drive_metrics(&rt[0]));
     // The original column: the recorded real-time trial's metrics (its own tick count).
     let trial: serde_json::Value = serde_json::from_str(
         &std::fs::read_to_string(rt[0].join("trial.json")).unwrap_or_else(|e| panic!("{e}")),
@@ -393,7 +373,7 @@ fn a_real_time_driving_trials_counterfactual_is_its_rehearsal() {
         }
     }
     assert!(identical > 4000, "{identical} identical, {carried} carried");
-    assert_eq!(metrics(&cf2), metrics(later));
+    assert_eq!(drive_metrics(&cf2), drive_metrics(later));
 }
 
 /// The `--set` items of `dir`'s START_TRIAL (condition, ε, Z_A, solver).
@@ -471,4 +451,21 @@ fn a_sim_scenario_session_verifies_given_its_scenario() {
         "paper-noncoop",
     ]);
     assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+}
+
+/// A driving bundle's world metrics (its `drive.jsonl`).
+fn drive_metrics(dir: &Path) -> serde_json::Value {
+    let t = std::fs::read_to_string(dir.join("drive.jsonl")).unwrap_or_else(|e| panic!("{e}"));
+    let v: serde_json::Value = serde_json::from_str(t.trim()).unwrap_or_else(|e| panic!("{e}"));
+    v["metrics"].clone()
+}
+
+/// `hsc-replay compare a b` finds the two bundles identical (exit 0).
+fn compares_identical(a: &Path, b: &Path) {
+    let o = replay(&[
+        "compare",
+        &a.display().to_string(),
+        &b.display().to_string(),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", text(&o));
 }

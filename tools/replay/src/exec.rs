@@ -2,8 +2,9 @@
 //! journalled inputs at their ticks, from the session's first tick to its last (see
 //! [`crate::session::Session::first_tick`]). A session that starts mid-run (a trial of a longer
 //! daemon run) first runs the ticks before its first input without inputs, then restores the
-//! bookkeeping its recording shows (output seqs, safety counters, preview-held flags) — exact
-//! for lockstep rehearsals (ARM puts the simulated world back to rest and restarts its noise),
+//! bookkeeping its recording shows (output seqs, preview-held flags; the safety stage's clip
+//! counters calibrated against a replay of the window up to the first status,
+//! [`crate::clips`]) — exact for lockstep rehearsals (ARM puts the simulated world back to rest and restarts its noise),
 //! and for any session whose daemon had nothing before it (a first trial, a recording from the
 //! daemon's start). A session with the daemon's history (a later trial of a real-time run,
 //! [`crate::session::Session::history`]) is replayed from tick 0 with every input instead.
@@ -149,6 +150,44 @@ pub fn execute_in(
     changes: &CommandChanges,
     world: Option<&mut InProcessWorld>,
 ) -> Result<Execution, ExecError> {
+    let clips = crate::clips::for_run(s, cfg, changes, world.is_some())?;
+    let last = s.last_tick();
+    let finish = s
+        .shutdown_tick
+        .is_some_and(|st| u64::try_from(st).ok() == Some(last));
+    execute_span(
+        s,
+        cfg,
+        changes,
+        world,
+        Span {
+            last,
+            finish,
+            clips,
+        },
+    )
+}
+
+/// How far a run goes, and the clip counters a mid-session start restores.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Span {
+    /// The last tick run, inclusive.
+    pub last: u64,
+    /// Whether the loop shuts down after it (a last status with the counters at `last`).
+    pub finish: bool,
+    /// The clip counters restored before a mid-session start's first tick ([`crate::clips`]);
+    /// None: zero, then calibrated on this run's own outputs (the recorded inputs unchanged).
+    pub clips: Option<crate::clips::ClipCounters>,
+}
+
+/// [`execute_in`] up to `span.last` (a pre-run of [`crate::clips`], or the whole session).
+pub(crate) fn execute_span(
+    s: &Session,
+    cfg: &Config,
+    changes: &CommandChanges,
+    world: Option<&mut InProcessWorld>,
+    span: Span,
+) -> Result<Execution, ExecError> {
     // `hscd --sim-scenario`: the scenario as the daemon built it from its name and config.
     let scenario = match &s.sim_scenario_name {
         Some(name) => Some(
@@ -180,12 +219,13 @@ pub fn execute_in(
             changes,
             Replay::sim_with_scenario(cfg, opts, scenario)?,
             world,
+            span,
             |_, _| {},
         ),
         "hardware" => {
             // Every tick's encoder and grip sample comes from its recorded wheel state: a
             // recording from the daemon's start with a wheel state on every tick.
-            let last = s.last_tick();
+            let last = span.last;
             if !s.from_daemon_start {
                 return Err(ExecError::Hardware(
                     "the recording does not start with the daemon (tick 0)".into(),
@@ -203,7 +243,7 @@ pub fn execute_in(
                 opts,
                 scenario,
             )?;
-            run(s, changes, r, world, |r, t| {
+            run(s, changes, r, world, span, |r, t| {
                 let (counts, angle_rad, grip_n) = s.samples.get(&t).copied().unwrap_or_default();
                 r.drivers().set(
                     Some(hsc_drivers::EncoderReading { counts, angle_rad }),
@@ -221,10 +261,11 @@ fn run<S: hsc_drivers::DriverSet>(
     changes: &CommandChanges,
     mut r: Replay<S>,
     mut world: Option<&mut InProcessWorld>,
+    span: Span,
     mut before_tick: impl FnMut(&mut Replay<S>, u64),
 ) -> Result<Execution, ExecError> {
     let period = r.period_ns();
-    let (first, last) = (s.first_tick(), s.last_tick());
+    let (first, last) = (s.first_tick(), span.last);
     // With the daemon's history the replay runs from tick 0 with every input (exact from the
     // start); without, the ticks before the first input run without inputs and the recorded
     // bookkeeping is restored.
@@ -234,8 +275,9 @@ fn run<S: hsc_drivers::DriverSet>(
         r.tick(t, t * period, &mut scratch);
         scratch.clear();
     }
-    if !s.from_daemon_start && !s.history {
-        r.resume(&resume_at(s, first));
+    let resumes = crate::clips::resumes(s);
+    if resumes {
+        r.resume(&resume_at(s, first, span.clips.unwrap_or_default()));
     }
     let mut outputs = Vec::new();
     let mut fed = Vec::with_capacity(s.inputs.len());
@@ -291,13 +333,14 @@ fn run<S: hsc_drivers::DriverSet>(
                 .map_err(|e| ExecError::World(format!("{e:#}")))?;
         }
     }
-    if s.shutdown_tick
-        .is_some_and(|st| u64::try_from(st).ok() == Some(last))
-    {
+    if span.finish {
         r.finish(&mut outputs);
     }
+    if resumes && span.clips.is_none() {
+        crate::clips::calibrate_outputs(s, first, &mut outputs);
+    }
     // (A re-planned trial's window is its own idle run's, as in the rehearsal it stands for.)
-    if !s.from_daemon_start && !s.history && s.planned_last_tick.is_none() {
+    if resumes && s.planned_last_tick.is_none() {
         carry_first_window(s, first, &mut outputs);
     }
     Ok(Execution {
@@ -334,9 +377,10 @@ fn message_seq(channel: &str, data: &[u8]) -> i64 {
 }
 
 /// The bookkeeping before tick `first` as the recording shows it: the seq of the first event
-/// and status from `first` on, and that status's safety counters and preview-held flags (the
-/// first tick of a session is an ARM: no controller step and no clip on it).
-pub fn resume_at(s: &Session, first: u64) -> Resume {
+/// and status from `first` on, and that status's preview-held flags (the first tick of a
+/// session is an ARM: no controller step on it); the clip counters are `clips`, known or
+/// calibrated ([`crate::clips`]: that status's already count the clips of the ticks up to it).
+pub fn resume_at(s: &Session, first: u64, clips: crate::clips::ClipCounters) -> Resume {
     let first = i64::try_from(first).unwrap_or(i64::MAX);
     let event_seq = s
         .outputs
@@ -362,8 +406,8 @@ pub fn resume_at(s: &Session, first: u64) -> Resume {
         Some(st) => Resume {
             event_seq,
             status_seq: st.seq,
-            clip_count: u64::try_from(st.clip_count).unwrap_or(0),
-            clip_peak_nm: st.clip_peak_nm,
+            clip_count: clips.count,
+            clip_peak_nm: clips.peak_nm,
             human_preview_held: st.human_preview_held,
             automation_preview_held: st.automation_preview_held,
             trial_params,
@@ -371,8 +415,8 @@ pub fn resume_at(s: &Session, first: u64) -> Resume {
         None => Resume {
             event_seq,
             status_seq: 0,
-            clip_count: 0,
-            clip_peak_nm: 0.0,
+            clip_count: clips.count,
+            clip_peak_nm: clips.peak_nm,
             human_preview_held: false,
             automation_preview_held: false,
             trial_params,

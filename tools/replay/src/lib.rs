@@ -13,6 +13,7 @@
 //! - [`session`]: a bundle loaded for replay (manifest checked complete, inputs matched to
 //!   the journal, recorded outputs, epoch, window).
 //! - [`exec`]: the re-execution (and the changed trial commands of a counterfactual).
+//! - [`clips`]: the hard clip's counters carried into a mid-session start (calibrated).
 //! - [`playback`]: a hardware session's driver set: each tick's recorded encoder and grip.
 //! - [`compare`]: field-by-field comparison, what is left out and why.
 //! - [`verify`]: `verify`'s replay, comparison and report.
@@ -27,6 +28,7 @@
 #![warn(missing_docs)]
 
 pub mod cli;
+pub mod clips;
 pub mod compare;
 pub mod counterfactual;
 pub mod exec;

@@ -23,10 +23,11 @@
 //! preview held and the first status's window the idle run's, as in a rehearsal): in lockstep
 //! ARM puts the simulated wheel back to rest and restarts its noise and the telemetry's
 //! decimation, so nothing the daemon did before the trial reaches it but that bookkeeping
-//! (event and status seqs, the carried condition, and for a later trial the clip counters,
-//! read from the first status after its ARM; the run's first trial starts with them at zero,
-//! exactly as before any ARM); the run's history (a later real-time trial's) is not needed and
-//! not replayed.
+//! (event and status seqs, the carried condition, and the clip counters the recorded daemon
+//! had just before its ARM: zero for the run's first trial, as before any ARM, the earlier
+//! trials' for a later one, both from a replay of the recording, [`crate::clips::before`]: the
+//! first status after a real-time ARM already counts the trial's own first clips). The run's
+//! history (a later real-time trial's) is replayed for those counters only, up to the ARM.
 //!
 //! Why a fixed tick and not the recorded ARM's: the loop computes a few values in seconds of
 //! loop time (tick × period: the world inputs' ages, a preview read between its samples, the
@@ -96,6 +97,12 @@ pub enum PlanError {
     /// A planned tick out of range (negative, or beyond i64).
     #[error(transparent)]
     Tick(#[from] std::num::TryFromIntError),
+    /// The recorded session's config (with its seed) does not validate.
+    #[error(transparent)]
+    Session(#[from] crate::session::SessionError),
+    /// The replay of the recording that gives the clip counters before the ARM failed.
+    #[error("the clip counters before the trial's ARM: {0}")]
+    Exec(#[from] crate::exec::ExecError),
 }
 
 /// `s` re-planned as its lockstep rehearsal (see the module docs), armed on [`FIRST_ARM_TICK`],
@@ -147,6 +154,11 @@ pub fn plan_at(s: &Session, arm_tick: u64) -> Result<Session, PlanError> {
         });
     }
     let recorded_arm = i64::try_from(cmds[0].0.line.tick)?;
+    // What the recorded daemon had counted just before its ARM (its earlier trials' clips; zero
+    // for the run's first trial): from a replay of the recording ([`crate::clips::before`]),
+    // exact, where the first status after the ARM (a decimated one in real time, tens of ticks
+    // into the fade-in) already holds the trial's own first clips and peak.
+    let clips = crate::clips::before(s, &s.config(s.bundle.seed)?, cmds[0].0.line.tick)?;
     let arm_tick = i64::try_from(arm_tick)?.max(1);
     // (hsc-trial's arithmetic, truncation included.)
     let fade_us = ((cfg.limits().fade_in_s + FADE_MARGIN_S) * 1e6) as i64;
@@ -223,15 +235,9 @@ pub fn plan_at(s: &Session, arm_tick: u64) -> Result<Session, PlanError> {
         if let Ok(mut m) = status_t::decode(&st.data) {
             m.human_preview_held = false;
             m.automation_preview_held = false;
-            if !s.history {
-                // The run's first trial (no history before it): nothing was armed before its
-                // ARM, so the clip counters were zero there (the safety stage counts only with
-                // torque enabled), as in the rehearsal's daemon. The status read here is the
-                // first one after the recorded ARM: in real time a decimated one, tens of ticks
-                // into the fade-in, its counters already holding them (1.2e-4 N·m once in CI).
-                m.clip_count = 0;
-                m.clip_peak_nm = 0.0;
-            }
+            // (The counters restored are `carried_clips`; the record says the same.)
+            m.clip_count = i64::try_from(clips.count)?;
+            m.clip_peak_nm = clips.peak_nm;
             st.data = m.encode()?;
         }
         outputs.insert(names::STATUS, vec![st]);
@@ -253,5 +259,6 @@ pub fn plan_at(s: &Session, arm_tick: u64) -> Result<Session, PlanError> {
     // (The planned inputs hold no world messages by design: the world is re-run beside them.)
     r.world_in_log = false;
     r.planned_last_tick = Some(u64::try_from(stop_tick + 1)?);
+    r.carried_clips = Some(clips);
     Ok(r)
 }

@@ -108,6 +108,10 @@ pub struct Session {
     /// The last tick of a session whose inputs were planned rather than recorded (a real-time
     /// driving trial re-planned as its rehearsal, [`crate::rehearsal`]): its DISARM's.
     pub planned_last_tick: Option<u64>,
+    /// The hard clip's counters before the first tick when the session knows them (a
+    /// re-planned trial's: its recorded daemon's just before the ARM, [`crate::rehearsal`]);
+    /// None: calibrated from the recording ([`crate::clips`]).
+    pub carried_clips: Option<crate::clips::ClipCounters>,
 }
 
 impl Session {
@@ -311,6 +315,7 @@ pub fn load(dir: &Path) -> Result<Session, SessionError> {
         sim_scenario,
         sim_scenario_name: None,
         planned_last_tick: None,
+        carried_clips: None,
     })
 }
 

@@ -16,8 +16,8 @@ use hsc_lcmtypes::hsc::{road_torque_t, status_t, trial_cmd_t};
 use lcm::Message;
 
 use crate::support::{
-    alter_log, copy_bundle, counterfactual_as_fixed, first_start_trial, fixture_dir, journal,
-    record_around_hscd, rehash_log, replay, require_netns, run_trials, serial, text,
+    alter_log, copy_bundle, counterfactual_as_fixed, drop_from_log, first_start_trial, fixture_dir,
+    journal, record_around_hscd, rehash_log, replay, require_netns, run_trials, serial, text,
 };
 
 const ADAPTIVE: &str = "[[conditions]]\nname = \"adaptive\"\nkind = \"adaptive\"\neps_nm = 0.1\n";
@@ -250,9 +250,12 @@ fn a_driving_counterfactual_without_the_world_files_is_refused_by_name() {
 /// The run's second trial (fixed, its bundle with the run's history), planned on the tick the
 /// rehearsal's second trial armed on (`plan_at`), equals that trial (fixed after adaptive: the
 /// same condition carried over) bit for bit but for the first status's window and the
-/// statuses' clip counters, which each daemon carried over from its first trial: a later trial
-/// needs no history, as ARM in lockstep resets the simulated wheel, its noise and the
-/// telemetry's decimation.
+/// statuses' clip peak, which each daemon carried over from its own first trial (the two first
+/// trials reached different peaks; neither clipped, so the counts are compared): the planned
+/// trial carries exactly the real-time daemon's counters before its ARM (its first trial's
+/// last status). A later trial needs no history for the run itself, as ARM in lockstep resets
+/// the simulated wheel, its noise and the telemetry's decimation (the counters are replayed
+/// from it).
 #[test]
 fn a_real_time_driving_trials_counterfactual_is_its_rehearsal() {
     let rt = real_time();
@@ -266,21 +269,37 @@ fn a_real_time_driving_trials_counterfactual_is_its_rehearsal() {
     }
     let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("{e}"));
     // The first status after a real-time ARM comes tens of ticks into the fade-in (statuses
-    // are decimated), its clip counters holding them or not by timing (1.2e-4 N·m once in
-    // CI): a copy with them set in every status, which the re-planned first trial must not
-    // carry (zero before any ARM, as in the rehearsal's daemon).
+    // are decimated), its clip counters already holding the trial's own first torques (a peak
+    // of 1.2e-4 N·m once in CI), which the re-planned first trial must not carry (zero before
+    // any ARM, as in the rehearsal's daemon): a copy whose first status after the ARM is the
+    // first with a peak (those before it left out, as if never published).
+    let arm = i64::try_from(journal(&rt[0])[0].tick).unwrap_or(i64::MAX);
+    let statuses = |d: &Path| -> Vec<status_t> {
+        hsc_replay::session::load(d)
+            .unwrap_or_else(|e| panic!("{e}"))
+            .outputs["HSC_STATUS"]
+            .iter()
+            .filter_map(|o| status_t::decode(&o.data).ok())
+            .collect()
+    };
+    let peaked = statuses(&rt[0])
+        .into_iter()
+        .find(|m| m.tick >= arm && m.clip_peak_nm > 0.0)
+        .unwrap_or_else(|| panic!("no torque in the trial"))
+        .tick;
     let src = dir.path().join("rt0");
     copy_bundle(&rt[0], &src);
-    let altered = alter_log(&src, |channel, data| {
-        let mut m = status_t::decode(data)
-            .ok()
-            .filter(|_| channel == "HSC_STATUS")?;
-        m.clip_count += 3;
-        m.clip_peak_nm = m.clip_peak_nm.max(0.25);
-        Some(m.encode().unwrap_or_else(|e| panic!("{e}")))
+    drop_from_log(&src, |channel, data| {
+        channel == "HSC_STATUS"
+            && status_t::decode(data).is_ok_and(|m| (arm..peaked).contains(&m.tick))
     });
-    assert!(altered > 0);
     rehash_log(&src);
+    let kept = statuses(&src).into_iter().find(|m| m.tick >= arm);
+    assert!(
+        kept.as_ref()
+            .is_some_and(|m| m.tick == peaked && m.clip_peak_nm > 0.0),
+        "{kept:?}"
+    );
     let sets = settings_of(fixed);
     let cf = dir.path().join("cf");
     let mut args = vec![
@@ -329,6 +348,25 @@ fn a_real_time_driving_trials_counterfactual_is_its_rehearsal() {
     let s = hsc_replay::session::load(&rt[1]).unwrap_or_else(|e| panic!("{e}"));
     let arm = journal(later)[0].tick;
     let planned = hsc_replay::rehearsal::plan_at(&s, arm).unwrap_or_else(|e| panic!("{e}"));
+    // It carries what the real-time daemon had counted just before its ARM: its first trial's
+    // counters, which its last status (after that trial's DISARM, before this ARM; nothing
+    // counts while disarmed) shows.
+    let last = statuses(&rt[0])
+        .pop()
+        .unwrap_or_else(|| panic!("no status"));
+    let disarm = journal(&rt[0])
+        .iter()
+        .rev()
+        .find(|l| l.channel == "HSC_TRIAL_CMD")
+        .map_or(u64::MAX, |l| l.tick);
+    assert!(
+        u64::try_from(last.tick).is_ok_and(|t| t > disarm),
+        "{last:?}"
+    );
+    assert_eq!(
+        planned.carried_clips,
+        Some(hsc_replay::clips::ClipCounters::of(&last))
+    );
     let v = hsc_replay::counterfactual::variants(&settings_of(later), &[])
         .unwrap_or_else(|e| panic!("{e}"));
     let cf2 = dir.path().join("cf2");
@@ -360,8 +398,7 @@ fn a_real_time_driving_trials_counterfactual_is_its_rehearsal() {
             for d in &diffs {
                 assert!(
                     ch == "HSC_STATUS"
-                        && ((i == 0 && d.field == "window_ticks")
-                            || ["clip_count", "clip_peak_nm"].contains(&d.field.as_str())),
+                        && ((i == 0 && d.field == "window_ticks") || d.field == "clip_peak_nm"),
                     "{ch} message {i}: {d:?}"
                 );
             }

@@ -154,6 +154,17 @@ pub fn journal(dir: &Path) -> Vec<hsc_replay::bundle::JournalLine> {
 /// payload of an event it alters. The manifest is left as it was (see [`rehash_log`]). Returns
 /// how many events were altered.
 pub fn alter_log(dir: &Path, mut edit: impl FnMut(&str, &[u8]) -> Option<Vec<u8>>) -> usize {
+    rewrite_log(dir, |channel, data| edit(channel, data).map(Some))
+}
+
+/// [`alter_log`] that leaves out the events `drop(channel, data)` names. Returns how many.
+pub fn drop_from_log(dir: &Path, mut drop: impl FnMut(&str, &[u8]) -> bool) -> usize {
+    rewrite_log(dir, |channel, data| drop(channel, data).then_some(None))
+}
+
+/// The log rewritten: `edit` returns `Some(Some(payload))` for an altered event, `Some(None)`
+/// for one left out, `None` to keep it. Returns how many were altered or left out.
+fn rewrite_log(dir: &Path, mut edit: impl FnMut(&str, &[u8]) -> Option<Option<Vec<u8>>>) -> usize {
     let src = dir.join("log.lcm");
     let tmp = dir.join("log.tmp");
     let mut altered = 0;
@@ -162,9 +173,13 @@ pub fn alter_log(dir: &Path, mut edit: impl FnMut(&str, &[u8]) -> Option<Vec<u8>
         let mut w = LogWriter::create(&tmp).unwrap_or_else(|e| panic!("{e}"));
         while let Some(ev) = r.next_event().unwrap_or_else(|e| panic!("{e}")) {
             let data = match edit(&ev.channel, &ev.data) {
-                Some(d) => {
+                Some(Some(d)) => {
                     altered += 1;
                     d
+                }
+                Some(None) => {
+                    altered += 1;
+                    continue;
                 }
                 None => ev.data.clone(),
             };

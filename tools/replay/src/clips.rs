@@ -1,0 +1,252 @@
+//! The safety stage's hard-clip counters (status_t.clip_count, clip_peak_nm: cumulative over
+//! the daemon's run) carried into a replay that starts mid-session, without the daemon's
+//! history ([`resumes`]).
+//!
+//! Before the first replayed tick `first` the daemon had counted `C0` clips and seen a peak
+//! `P0`; the recording does not say so directly: its first status from `first` on (tick `S`)
+//! is, on the real-time clock, a decimated one (one status every 100 ticks at 1 kHz), and its
+//! counters already hold the clips of ticks `first..=S`. Restoring them before `first` counted
+//! those twice. So they are *calibrated*: the recorded session is replayed from `first` with
+//! zero counters up to `S`, and
+//!
+//! - `C0 = recorded clip_count(S) − replayed clip_count(S)`;
+//! - `P0 = recorded clip_peak_nm(S)` when it exceeds the replayed peak at `S` (the peak before
+//!   `first` is then the only place it can come from), else 0: the peak is a max, so any `P0`
+//!   up to the replayed one gives the same messages from `S` on, and 0 is the value of a run
+//!   with nothing before.
+//!
+//! Exact whenever the replay of `first..=S` is (what verify checks on every other field of those
+//! ticks); and on the count at `S`, by construction. Why not the last status *before* `first`:
+//! a trial's log seldom holds one (hsc-trial's recorder starts a few ticks before the ARM), and
+//! clips between it and `first` were made without being replayed. A replay that clips more
+//! often than the recording on `first..=S` gets `C0 = 0` and shows the difference at `S`; one
+//! that clips less is seen on those ticks' wheel states (`limiter_flags` CLIP,
+//! `torque_applied_nm`), not on the count.
+//!
+//! The counters are write-only in the loop (read only for HSC_STATUS and the shutdown summary),
+//! so verify (the recorded inputs as they are) calibrates on its own run: zero restored, then
+//! `C0` added to every replayed status's count and `P0` maxed into its peak, which is what
+//! restoring them before `first` would have published, in one pass. A counterfactual changes
+//! what happens on `first..=S`, so it is calibrated on a pre-run of the recorded inputs up to
+//! `S` (skipped when the recorded counters at `S` are zero: nothing before `first` then).
+//!
+//! A re-planned trial ([`crate::rehearsal`]) carries the counters its recorded daemon had just
+//! before its ARM ([`before`]), known exactly from a replay of the recording.
+
+use hsc_daemon::config::Config;
+use hsc_daemon::replay::Output;
+use hsc_lcmtypes::channels::names;
+use hsc_lcmtypes::hsc::status_t;
+use lcm::Message;
+
+use crate::exec::{CommandChanges, ExecError, Span, execute_span};
+use crate::session::Session;
+
+/// The hard clip's cumulative counters at some tick.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ClipCounters {
+    /// Ticks the hard clip has acted on (status_t.clip_count).
+    pub count: u64,
+    /// Largest |torque| that has reached the hard clip, N·m (status_t.clip_peak_nm).
+    pub peak_nm: f64,
+}
+
+impl ClipCounters {
+    /// A status's counters.
+    pub fn of(st: &status_t) -> Self {
+        Self {
+            count: u64::try_from(st.clip_count).unwrap_or(0),
+            peak_nm: st.clip_peak_nm,
+        }
+    }
+
+    /// What a recorded status at `S` says the counters were before the first replayed tick,
+    /// given the replayed status at `S` of a run from zero counters (see the module docs).
+    pub fn before_from(recorded: &status_t, replayed: Option<&status_t>) -> Self {
+        let rec = Self::of(recorded);
+        let rep = replayed.map(Self::of).unwrap_or_default();
+        Self {
+            count: rec.count.saturating_sub(rep.count),
+            peak_nm: if rec.peak_nm > rep.peak_nm {
+                rec.peak_nm
+            } else {
+                0.0
+            },
+        }
+    }
+}
+
+/// Whether `s` is replayed from its first tick with restored bookkeeping (neither from the
+/// daemon's start nor with its history).
+pub fn resumes(s: &Session) -> bool {
+    !s.from_daemon_start && !s.history
+}
+
+/// The recorded session's first status from tick `first` on.
+pub fn first_status(s: &Session, first: u64) -> Option<status_t> {
+    let first = i64::try_from(first).unwrap_or(i64::MAX);
+    s.outputs
+        .get(names::STATUS)
+        .and_then(|v| v.iter().find(|o| o.tick >= first))
+        .and_then(|o| status_t::decode(&o.data).ok())
+}
+
+/// The counters a run of `s` restores before its first tick: `None` for "zero, then
+/// calibrated on this run's outputs" ([`calibrate_outputs`]; the recorded inputs unchanged, no
+/// world re-run), else the known or calibrated ones.
+pub(crate) fn for_run(
+    s: &Session,
+    cfg: &Config,
+    changes: &CommandChanges,
+    world: bool,
+) -> Result<Option<ClipCounters>, ExecError> {
+    if !resumes(s) {
+        return Ok(Some(ClipCounters::default())); // (not restored: the run is from tick 0)
+    }
+    if let Some(c) = s.carried_clips {
+        return Ok(Some(c));
+    }
+    if changes.is_none() && !world {
+        return Ok(None);
+    }
+    calibrated(s, cfg).map(Some)
+}
+
+/// The counters before `s`'s first tick, calibrated on a replay of its recorded inputs up to its
+/// first status (see the module docs); zero when the recorded counters there are zero.
+pub fn calibrated(s: &Session, cfg: &Config) -> Result<ClipCounters, ExecError> {
+    let first = s.first_tick();
+    let Some(rec) = first_status(s, first) else {
+        return Ok(ClipCounters::default());
+    };
+    if rec.clip_count == 0 && rec.clip_peak_nm == 0.0 {
+        // (Both only grow: zero at S, zero before the first tick.)
+        return Ok(ClipCounters::default());
+    }
+    let last = u64::try_from(rec.tick).unwrap_or(first);
+    let ex = execute_span(
+        s,
+        cfg,
+        &CommandChanges::default(),
+        None,
+        Span {
+            last,
+            finish: false,
+            clips: Some(ClipCounters::default()),
+        },
+    )?;
+    Ok(ClipCounters::before_from(
+        &rec,
+        replayed_status(&ex.outputs, rec.tick),
+    ))
+}
+
+/// A verify run restored zero counters: the calibrated ones added to its statuses (see the
+/// module docs).
+pub(crate) fn calibrate_outputs(s: &Session, first: u64, outputs: &mut [Output]) {
+    let Some(rec) = first_status(s, first) else {
+        return;
+    };
+    let c = ClipCounters::before_from(&rec, replayed_status(outputs, rec.tick));
+    if c == ClipCounters::default() {
+        return;
+    }
+    let count = i64::try_from(c.count).unwrap_or(i64::MAX);
+    for o in outputs {
+        if let Output::Status(st) = o {
+            st.clip_count = st.clip_count.saturating_add(count);
+            st.clip_peak_nm = st.clip_peak_nm.max(c.peak_nm);
+        }
+    }
+}
+
+/// The counters the recorded daemon of `s` had at the end of tick `tick − 1` (just before
+/// `tick`; `tick` at or after the first): from a replay of the recording up to there, ended
+/// with the loop's shutdown, whose last status holds them — exact from the daemon's start or
+/// with its history (the whole run before is replayed: its length is the cost), and from the
+/// calibrated counters before the first tick otherwise.
+pub fn before(s: &Session, cfg: &Config, tick: u64) -> Result<ClipCounters, ExecError> {
+    let first = s.first_tick();
+    let clips = if resumes(s) {
+        let c = calibrated(s, cfg)?;
+        if tick <= first {
+            return Ok(c);
+        }
+        c
+    } else {
+        ClipCounters::default()
+    };
+    let Some(last) = tick.checked_sub(1) else {
+        return Ok(ClipCounters::default()); // nothing ran before tick 0
+    };
+    let ex = execute_span(
+        s,
+        cfg,
+        &CommandChanges::default(),
+        None,
+        Span {
+            last,
+            finish: true,
+            clips: Some(clips),
+        },
+    )?;
+    Ok(ex
+        .outputs
+        .iter()
+        .rev()
+        .find_map(|o| match o {
+            Output::Status(st) => Some(ClipCounters::of(st)),
+            _ => None,
+        })
+        .unwrap_or(clips))
+}
+
+/// The replayed status of tick `tick`.
+fn replayed_status(outputs: &[Output], tick: i64) -> Option<&status_t> {
+    outputs.iter().find_map(|o| match o {
+        Output::Status(st) if st.tick == tick => Some(&**st),
+        _ => None,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn status(count: i64, peak: f64) -> status_t {
+        status_t {
+            clip_count: count,
+            clip_peak_nm: peak,
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn the_counters_before_are_the_recorded_minus_the_replayed_window() {
+        // 5 clips recorded at S, 3 of them replayed in first..=S: 2 before; the peak was
+        // reached in the window (replayed as recorded): nothing to carry.
+        let c = ClipCounters::before_from(&status(5, 0.4), Some(&status(3, 0.4)));
+        assert_eq!(
+            c,
+            ClipCounters {
+                count: 2,
+                peak_nm: 0.0
+            }
+        );
+        // A recorded peak beyond the window's: it was reached before.
+        let c = ClipCounters::before_from(&status(0, 0.4), Some(&status(0, 0.1)));
+        assert_eq!(c.peak_nm, 0.4);
+        // A replay that clips more than the recording: nothing carried (verify shows it at S).
+        let c = ClipCounters::before_from(&status(1, 0.1), Some(&status(4, 0.3)));
+        assert_eq!(c, ClipCounters::default());
+        // No replayed status at S: the recorded counters (all of them from before).
+        let c = ClipCounters::before_from(&status(2, 0.3), None);
+        assert_eq!(
+            c,
+            ClipCounters {
+                count: 2,
+                peak_nm: 0.3
+            }
+        );
+    }
+}

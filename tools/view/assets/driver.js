@@ -268,9 +268,14 @@
   }
   const fmt = (v) => (Number.isFinite(v) ? v.toFixed(1) : '–');
 
+  // `hscDriver.hold` (set by the browser tests only) repeats the pose last drawn, so a
+  // screenshot and the page's numbers describe the same pose on a loaded machine.
+  window.hscDriver = { hold: false };
+  let drawn = null;
   function frame() {
     const now = HSC.nowUs();
-    const p = pose(now) || startPose();
+    const p = (window.hscDriver.hold && drawn) || pose(now) || startPose();
+    drawn = p;
     draw(p);
     overlay(states.length ? p : null, now);
     const paint = HSC.nowUs();
@@ -280,6 +285,7 @@
       ds.s = p.s.toFixed(2);
       ds.x = p.x.toFixed(3);
       ds.y = p.y.toFixed(3);
+      ds.h = p.h.toFixed(4);
     } else {
       stats.paint(NaN, NaN);
     }

@@ -52,7 +52,9 @@
     tokenInput.hidden = !(tokenRequired && !token());
     chart = [];
   }, (m) => {
-    if (m.v) {
+    // `hscMap.hold` (set by the browser tests only) keeps the map on the vehicle state it has,
+    // so a screenshot and the page's numbers describe the same frame on a loaded machine.
+    if (m.v && !window.hscMap?.hold) {
       vehicle = m.v;
       const last = trail[trail.length - 1];
       if (last && vehicle.u < last.u) trail.length = 0;
@@ -88,7 +90,7 @@
   let view = { cx: 0, cy: 0, k: 1, W: 1, H: 1, dpr: 1 };
   /** World (m) → canvas CSS pixels. */
   const toCss = (x, y) => [view.W / 2 + (x - view.cx) * view.k, view.H / 2 - (y - view.cy) * view.k];
-  window.hscMap = { worldToCss: toCss };
+  window.hscMap = { worldToCss: toCss, hold: false };
 
   function fit() {
     const dpr = window.devicePixelRatio || 1;

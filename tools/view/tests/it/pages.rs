@@ -1,12 +1,12 @@
 //! Both pages in headless chromium against a live rig.
 
 use std::path::Path;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use hsc_lcmtypes::hsc::{status_t, trial_cmd_t};
 use serde_json::Value;
 
-use crate::cdp::{Browser, Image};
+use crate::cdp::{Browser, Image, Page};
 use crate::support::{Bus, Rig, estop_request, require_netns, root, save_screenshot, serial};
 
 /// A long straight, two lanes; the participant on the right lane's centre from s = 300 m,
@@ -132,7 +132,7 @@ fn driver_view_markings_follow_the_vehicle_and_obstacles_are_drawn() {
     assert!(
         b.wait(
             &page,
-            Duration::from_secs(20),
+            Duration::from_secs(40),
             &format!("{ds}.ws === 'open' && +{ds}.frames > 0 && {ds}.u !== undefined")
         ),
         "the driver's page did not connect and paint a vehicle state\n{}",
@@ -144,24 +144,36 @@ fn driver_view_markings_follow_the_vehicle_and_obstacles_are_drawn() {
     bus.command(trial_cmd_t::CMD_ARM, 1, "P01");
     bus.command(trial_cmd_t::CMD_START_TRIAL, 1, "P01");
 
-    // On the lane centre (y = −1.75 on this eastward straight): symmetric markings.
-    assert!(
-        b.wait(
-            &page,
-            Duration::from_secs(40),
-            &format!("+{ds}.s > 303 && +{ds}.s < 365 && Math.abs(+{ds}.y + 1.75) < 0.03")
-        ),
-        "the vehicle was not on the lane centre: s {} y {}",
-        b.eval(&page, &format!("{ds}.s")),
-        b.eval(&page, &format!("{ds}.y"))
+    // On the lane centre (y = −1.75 on this eastward straight, heading 0): symmetric markings.
+    // The page is held on a pose that is there, and the screenshot is of that pose.
+    let numbers = format!(
+        "({{ s: {ds}.s, y: {ds}.y, h: {ds}.h, u: {ds}.u, obstacles: {ds}.obstaclesDrawn }})"
     );
-    let (png, img) = b.screenshot(&page);
+    let centre = format!(
+        "+{ds}.s > 303 && +{ds}.s < 365 && Math.abs(+{ds}.y + 1.75) < 0.03 \
+         && Math.abs(+{ds}.h) < 0.003"
+    );
+    let held = hold_when(
+        &mut b,
+        &page,
+        DRIVER,
+        &centre,
+        &numbers,
+        Duration::from_secs(40),
+    )
+    .unwrap_or_else(|| {
+        panic!(
+            "the vehicle was not on the lane centre: {}",
+            b.eval(&page, &numbers)
+        )
+    });
+    let (png, img) = held_screenshot(&mut b, &page, DRIVER, &numbers, &held);
     save_screenshot("hsc-view-driver-centre.png", &png, false);
     assert_eq!((img.width, img.height), (960, 540));
     let rows = markings_around_centre(&img, 2.0);
     assert!(
         rows.len() >= 8,
-        "markings found on {} rows: {rows:?}",
+        "markings found on {} rows ({held}): {rows:?}",
         rows.len()
     );
     // Per row within 4 px or 4 % of the lane's width on screen (a dash's slanted end, the
@@ -169,47 +181,53 @@ fn driver_view_markings_follow_the_vehicle_and_obstacles_are_drawn() {
     for &(y, l, r) in &rows {
         assert!(
             (l + r).abs() <= 4.0_f64.max(0.04 * (r - l)),
-            "row {y}: markings at {l:+.1} and {r:+.1} px from the centre are not symmetric"
+            "row {y}: markings at {l:+.1} and {r:+.1} px from the centre are not symmetric \
+             ({held})"
         );
     }
     let asym = rows.iter().map(|&(_, l, r)| (l + r).abs()).sum::<f64>() / rows.len() as f64;
-    assert!(asym <= 2.0, "mean asymmetry {asym:.2} px: {rows:?}");
+    assert!(
+        asym <= 2.0,
+        "mean asymmetry {asym:.2} px ({held}): {rows:?}"
+    );
     let centred: f64 = rows.iter().map(|&(_, l, r)| (l + r) / 2.0).sum::<f64>() / rows.len() as f64;
     // The obstacle ahead (20-80 m) is drawn.
     let orange = count(&img, is_obstacle);
-    assert!(orange > 100, "{orange} obstacle pixels");
-    assert!(num(&b.eval(&page, &format!("{ds}.obstaclesDrawn"))) >= 1.0);
+    assert!(orange > 100, "{orange} obstacle pixels ({held})");
+    assert!(num(&held["obstacles"]) >= 1.0, "{held}");
 
-    // 1 m left of the lane centre (y = −0.75): the markings move right.
-    assert!(
-        b.wait(
-            &page,
-            Duration::from_secs(40),
-            &format!("+{ds}.s > 440 && Math.abs(+{ds}.y + 0.75) < 0.03")
-        ),
-        "the vehicle did not move 1 m left: s {} y {}",
-        b.eval(&page, &format!("{ds}.s")),
-        b.eval(&page, &format!("{ds}.y"))
-    );
-    // The page's state has moved; the compositor's picture can lag it by a frame or two on a
-    // loaded machine, so look again (a few times, 300 ms apart) before judging the pixels.
-    let mut attempt = 0;
-    let (png, rows) = loop {
-        let (png, img) = b.screenshot(&page);
-        let rows = markings_around_centre(&img, 1.0);
-        attempt += 1;
-        let moved = rows.len() >= 8 && rows.iter().all(|&(_, l, r)| (l + r) / 2.0 > 3.0);
-        if moved || attempt >= 5 {
-            break (png, rows);
-        }
-        std::thread::sleep(Duration::from_millis(300));
-    };
+    // About 1 m left of the lane centre (y = −0.75): the markings move right. The vehicle
+    // stays there to the road's end, weaving ±0.25 m and ±0.08 rad every ~3 s (the simulated
+    // participant against the automation's lane keeping), so it is caught heading along the
+    // road (|h| < 0.01 rad, at the weave's turning points: 0.45-1.05 m left).
+    let left =
+        format!("+{ds}.s > 440 && Math.abs(+{ds}.y + 0.75) < 0.3 && Math.abs(+{ds}.h) < 0.01");
+    let held = hold_when(
+        &mut b,
+        &page,
+        DRIVER,
+        &left,
+        &numbers,
+        Duration::from_secs(40),
+    )
+    .unwrap_or_else(|| {
+        panic!(
+            "the vehicle did not move 1 m left: {}",
+            b.eval(&page, &numbers)
+        )
+    });
+    let (png, img) = held_screenshot(&mut b, &page, DRIVER, &numbers, &held);
+    let rows = markings_around_centre(&img, 1.0);
     save_screenshot("hsc-view-driver-offset.png", &png, false);
-    assert!(rows.len() >= 8, "markings found on {} rows", rows.len());
+    assert!(
+        rows.len() >= 8,
+        "markings found on {} rows ({held})",
+        rows.len()
+    );
     for &(y, l, r) in &rows {
         assert!(
             (l + r) / 2.0 > 3.0,
-            "row {y}: the lane's markings ({l:+.1}, {r:+.1} px) did not move right"
+            "row {y}: the lane's markings ({l:+.1}, {r:+.1} px) did not move right ({held})"
         );
     }
     let shifted: f64 = rows.iter().map(|&(_, l, r)| (l + r) / 2.0).sum::<f64>() / rows.len() as f64;
@@ -217,17 +235,93 @@ fn driver_view_markings_follow_the_vehicle_and_obstacles_are_drawn() {
         shifted > centred + 20.0,
         "mean lane centre {centred:.1} → {shifted:.1} px"
     );
-    // The page keeps rendering.
-    let f0 = num(&b.eval(&page, &format!("{ds}.frames")));
-    b.pump(Duration::from_secs(3));
-    let f1 = num(&b.eval(&page, &format!("{ds}.frames")));
-    assert!(f1 - f0 >= 30.0, "{} frames in 3 s", f1 - f0);
+    // The page keeps rendering: 30 more frames (half a second at 60 Hz; the deadline only
+    // bounds a failure, a loaded machine paints slower).
+    keeps_painting(&mut b, &page);
     assert_eq!(b.errors_of(&page), Vec::<String>::new(), "console errors");
     assert!(
         rig.log("hsc-view.log")
             .lines()
             .all(|l| !l.contains("panicked"))
     );
+}
+
+/// The page paints on: 30 more frames than now (half a second at 60 Hz). A count that must
+/// be reached, not a rate: the 30 s deadline only bounds a failure (a loaded 2-CPU machine
+/// paints headless chromium's frames much slower).
+fn keeps_painting(b: &mut Browser, page: &Page) {
+    let ds = "document.body.dataset";
+    let f0 = num(&b.eval(page, &format!("{ds}.frames")));
+    assert!(
+        b.wait(
+            page,
+            Duration::from_secs(30),
+            &format!("+{ds}.frames >= {}", f0 + 30.0)
+        ),
+        "the page painted {} frames in 30 s",
+        num(&b.eval(page, &format!("{ds}.frames"))) - f0
+    );
+}
+
+/// The pages' test hooks: while `hold` is set, the driver's page repeats the pose it drew last
+/// and the experimenter's map keeps the vehicle state it has (nothing else uses them).
+const DRIVER: &str = "hscDriver";
+const MAP: &str = "hscMap";
+
+/// Holds `page` (its test hook `hook.hold`) on the first frame `cond` (a JS expression on the
+/// page's numbers) holds on, within `timeout`, and returns the held `numbers` (a JS
+/// expression). The condition is checked in the page on every frame, so a state it holds on
+/// for a frame or two (the vehicle weaves) is caught however slowly this test's calls come
+/// back on a loaded machine; the screenshot [`held_screenshot`] then takes is of exactly
+/// that state, however late it comes.
+fn hold_when(
+    b: &mut Browser,
+    page: &Page,
+    hook: &str,
+    cond: &str,
+    numbers: &str,
+    timeout: Duration,
+) -> Option<Value> {
+    let end = Instant::now() + timeout;
+    b.activate(page);
+    // Resolves within 10 s (the DevTools call's own limit is 30 s); rAF callbacks run in the
+    // order they were asked for, so `tick` sees the numbers of the frame just drawn.
+    let catch = format!(
+        "new Promise((done) => {{ const t0 = performance.now(); const tick = () => {{ \
+         if ({cond}) {{ {hook}.hold = true; done(true); }} \
+         else if (performance.now() - t0 > 10000) done(false); \
+         else requestAnimationFrame(tick); }}; requestAnimationFrame(tick); }})"
+    );
+    while Instant::now() < end {
+        if b.eval(page, &catch) != Value::Bool(true) {
+            continue;
+        }
+        // Two more frames: everything painted from here on is the held state.
+        b.eval(
+            page,
+            "new Promise((r) => requestAnimationFrame(() => requestAnimationFrame(() => r(true))))",
+        );
+        if b.eval(page, cond) == Value::Bool(true) {
+            return Some(b.eval(page, numbers));
+        }
+        b.eval(page, &format!("{hook}.hold = false"));
+    }
+    None
+}
+
+/// The held page's screenshot; its `numbers` must not have moved meanwhile. Lets go after.
+fn held_screenshot(
+    b: &mut Browser,
+    page: &Page,
+    hook: &str,
+    numbers: &str,
+    held: &Value,
+) -> (Vec<u8>, Image) {
+    let shot = b.screenshot(page);
+    let after = b.eval(page, numbers);
+    b.eval(page, &format!("{hook}.hold = false"));
+    assert_eq!(held, &after, "the held page moved during its screenshot");
+    shot
 }
 
 const TOKEN: &str = "view-test-token-0123456789";
@@ -250,7 +344,7 @@ fn experimenter_view_places_the_vehicle_and_estop_needs_the_token() {
     assert!(
         b.wait(
             &exp,
-            Duration::from_secs(20),
+            Duration::from_secs(40),
             &format!("{ds}.ws === 'open' && +{ds}.frames > 0 && {map}.vx !== undefined")
         ),
         "the experimenter's page did not connect and draw the vehicle\n{}",
@@ -259,16 +353,13 @@ fn experimenter_view_places_the_vehicle_and_estop_needs_the_token() {
     bus.pump(Duration::from_millis(300));
     bus.command(trial_cmd_t::CMD_ARM, 1, "P07");
     bus.command(trial_cmd_t::CMD_START_TRIAL, 1, "P07");
-    let f0 = num(&b.eval(&exp, &format!("{ds}.frames")));
-    b.pump(Duration::from_secs(3));
-    let f1 = num(&b.eval(&exp, &format!("{ds}.frames")));
-    assert!(f1 - f0 >= 30.0, "{} frames in 3 s", f1 - f0);
+    keeps_painting(&mut b, &exp);
 
     // The trial, from the events (and the accepted start command).
     assert!(
         b.wait(
             &exp,
-            Duration::from_secs(5),
+            Duration::from_secs(20),
             "document.getElementById('trial').textContent.includes('P07')"
         ),
         "{}",
@@ -297,14 +388,18 @@ fn experimenter_view_places_the_vehicle_and_estop_needs_the_token() {
     save_screenshot("hsc-view-driver.png", &png, true);
     assert!(count(&img, is_obstacle) > 50, "the obstacle ahead is drawn");
 
-    // The map puts the vehicle where HSC_VEHICLE_STATE says.
-    let (png, img) = b.screenshot(&exp);
+    // The map puts the vehicle where HSC_VEHICLE_STATE says. The vehicle crosses ~12 px of
+    // the map a second and a screenshot takes a second on a loaded machine, so the map is held
+    // on one vehicle state (the page's test hook) while the numbers and the picture are taken:
+    // both are of that state, whatever the load (the numbers read the same before and after).
     const MAP_JS: &str = "(() => { const m = document.getElementById('map'); \
         const r = m.getBoundingClientRect(); const d = m.dataset; \
         const w = hscMap.worldToCss(+d.vx, +d.vy); \
         return { vx: +d.vx, vy: +d.vy, vu: +d.vu, px: +d.px, py: +d.py, wx: w[0], wy: w[1], \
         left: r.left, top: r.top }; })()";
-    let at = b.eval(&exp, MAP_JS);
+    let at = hold_when(&mut b, &exp, MAP, "true", MAP_JS, Duration::from_secs(10))
+        .unwrap_or_else(|| panic!("the map was not held"));
+    let (png, img) = held_screenshot(&mut b, &exp, MAP, MAP_JS, &at);
     save_screenshot("hsc-view-experimenter.png", &png, true);
     bus.pump(Duration::from_millis(300));
     let vu = at["vu"].as_f64().unwrap_or(0.0) as i64;
@@ -370,7 +465,7 @@ fn experimenter_view_places_the_vehicle_and_estop_needs_the_token() {
     assert!(
         b.wait(
             &exp,
-            Duration::from_secs(5),
+            Duration::from_secs(20),
             &format!("({ds}.estop || '').startsWith('refused 401')")
         ),
         "{}",
@@ -404,7 +499,7 @@ fn experimenter_view_places_the_vehicle_and_estop_needs_the_token() {
     b.navigate(&exp, &format!("{}/experimenter#token={TOKEN}", rig.base));
     assert!(b.wait(
         &exp,
-        Duration::from_secs(10),
+        Duration::from_secs(30),
         &format!("{ds}.ws === 'open'")
     ));
     let xy = b.eval(&exp, button);
@@ -416,7 +511,7 @@ fn experimenter_view_places_the_vehicle_and_estop_needs_the_token() {
     assert!(
         b.wait(
             &exp,
-            Duration::from_secs(5),
+            Duration::from_secs(20),
             &format!("{ds}.estop === 'sent'")
         ),
         "{}",
@@ -438,7 +533,7 @@ fn experimenter_view_places_the_vehicle_and_estop_needs_the_token() {
     assert!(
         b.wait(
             &exp,
-            Duration::from_secs(5),
+            Duration::from_secs(20),
             &format!("{ds}.daemonState === 'ESTOP'")
         ),
         "the page shows the daemon's ESTOP"

@@ -24,16 +24,18 @@
 //! `torque_applied_nm`), not on the count.
 //!
 //! The counters are write-only in the loop (read only for HSC_STATUS and the shutdown summary),
-//! so verify (the recorded inputs as they are) calibrates on its own run: zero restored, then
-//! `C0` added to every replayed status's count and `P0` maxed into its peak, which is what
-//! restoring them before `first` would have published, in one pass. A counterfactual changes
-//! what happens on `first..=S`, so it is calibrated on a pre-run of the recorded inputs up to
-//! `S` (skipped when the recorded counters at `S` are zero: nothing before `first` then).
+//! so a replay restores zero and adds `C0` to every replayed status's count and maxes `P0` into
+//! its peak afterwards, which is what restoring them before `first` would have published. A
+//! replay that was the recording's up to `S` (verify; a counterfactual whose first changed
+//! command comes after `S`, as in a lockstep rehearsal, where `S` is the ARM's tick) is
+//! calibrated on itself, in one pass; one that was not (a command changed on `first..=S`, the
+//! world re-run, another config or seed: `C0` is the recorded daemon's, whatever is replayed)
+//! on a pre-run of the recorded inputs on the recorded config up to `S` (skipped when the
+//! recorded counters at `S` are zero: nothing before `first` then).
 //!
 //! A re-planned trial ([`crate::rehearsal`]) carries the counters its recorded daemon had just
 //! before its ARM ([`before`]), known exactly from a replay of the recording.
 
-use hsc_daemon::config::Config;
 use hsc_daemon::replay::Output;
 use hsc_lcmtypes::channels::names;
 use hsc_lcmtypes::hsc::status_t;
@@ -91,30 +93,10 @@ pub fn first_status(s: &Session, first: u64) -> Option<status_t> {
         .and_then(|o| status_t::decode(&o.data).ok())
 }
 
-/// The counters a run of `s` restores before its first tick: `None` for "zero, then
-/// calibrated on this run's outputs" ([`calibrate_outputs`]; the recorded inputs unchanged, no
-/// world re-run), else the known or calibrated ones.
-pub(crate) fn for_run(
-    s: &Session,
-    cfg: &Config,
-    changes: &CommandChanges,
-    world: bool,
-) -> Result<Option<ClipCounters>, ExecError> {
-    if !resumes(s) {
-        return Ok(Some(ClipCounters::default())); // (not restored: the run is from tick 0)
-    }
-    if let Some(c) = s.carried_clips {
-        return Ok(Some(c));
-    }
-    if changes.is_none() && !world {
-        return Ok(None);
-    }
-    calibrated(s, cfg).map(Some)
-}
-
-/// The counters before `s`'s first tick, calibrated on a replay of its recorded inputs up to its
-/// first status (see the module docs); zero when the recorded counters there are zero.
-pub fn calibrated(s: &Session, cfg: &Config) -> Result<ClipCounters, ExecError> {
+/// The counters before `s`'s first tick, calibrated on a replay of its recorded inputs (on its
+/// own config and seed) up to its first status (see the module docs); zero when the recorded
+/// counters there are zero.
+pub fn calibrated(s: &Session) -> Result<ClipCounters, ExecError> {
     let first = s.first_tick();
     let Some(rec) = first_status(s, first) else {
         return Ok(ClipCounters::default());
@@ -126,7 +108,7 @@ pub fn calibrated(s: &Session, cfg: &Config) -> Result<ClipCounters, ExecError> 
     let last = u64::try_from(rec.tick).unwrap_or(first);
     let ex = execute_span(
         s,
-        cfg,
+        &s.config(s.bundle.seed)?,
         &CommandChanges::default(),
         None,
         Span {
@@ -141,15 +123,26 @@ pub fn calibrated(s: &Session, cfg: &Config) -> Result<ClipCounters, ExecError> 
     ))
 }
 
-/// A verify run restored zero counters: the calibrated ones added to its statuses (see the
-/// module docs).
-pub(crate) fn calibrate_outputs(s: &Session, first: u64, outputs: &mut [Output]) {
-    let Some(rec) = first_status(s, first) else {
-        return;
+/// A run of `s` that restored zero counters: the calibrated ones added to its statuses (see the
+/// module docs), calibrated on the run itself when it was the recording's up to the first
+/// status (its inputs were the recording's before tick `departed`, on the recording's config),
+/// else on a pre-run of the recording ([`calibrated`]).
+pub(crate) fn calibrate(
+    s: &Session,
+    departed: Option<u64>,
+    outputs: &mut [Output],
+) -> Result<(), ExecError> {
+    let Some(rec) = first_status(s, s.first_tick()) else {
+        return Ok(());
     };
-    let c = ClipCounters::before_from(&rec, replayed_status(outputs, rec.tick));
+    let own = departed.is_none_or(|d| i64::try_from(d).is_ok_and(|d| d > rec.tick));
+    let c = if own {
+        ClipCounters::before_from(&rec, replayed_status(outputs, rec.tick))
+    } else {
+        calibrated(s)?
+    };
     if c == ClipCounters::default() {
-        return;
+        return Ok(());
     }
     let count = i64::try_from(c.count).unwrap_or(i64::MAX);
     for o in outputs {
@@ -158,6 +151,7 @@ pub(crate) fn calibrate_outputs(s: &Session, first: u64, outputs: &mut [Output])
             st.clip_peak_nm = st.clip_peak_nm.max(c.peak_nm);
         }
     }
+    Ok(())
 }
 
 /// The counters the recorded daemon of `s` had at the end of tick `tick − 1` (just before
@@ -165,10 +159,10 @@ pub(crate) fn calibrate_outputs(s: &Session, first: u64, outputs: &mut [Output])
 /// with the loop's shutdown, whose last status holds them — exact from the daemon's start or
 /// with its history (the whole run before is replayed: its length is the cost), and from the
 /// calibrated counters before the first tick otherwise.
-pub fn before(s: &Session, cfg: &Config, tick: u64) -> Result<ClipCounters, ExecError> {
+pub fn before(s: &Session, tick: u64) -> Result<ClipCounters, ExecError> {
     let first = s.first_tick();
     let clips = if resumes(s) {
-        let c = calibrated(s, cfg)?;
+        let c = calibrated(s)?;
         if tick <= first {
             return Ok(c);
         }
@@ -181,7 +175,7 @@ pub fn before(s: &Session, cfg: &Config, tick: u64) -> Result<ClipCounters, Exec
     };
     let ex = execute_span(
         s,
-        cfg,
+        &s.config(s.bundle.seed)?,
         &CommandChanges::default(),
         None,
         Span {

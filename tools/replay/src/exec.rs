@@ -4,9 +4,9 @@
 //! daemon run) first runs the ticks before its first input without inputs, then restores the
 //! bookkeeping its recording shows (output seqs, preview-held flags; the safety stage's clip
 //! counters calibrated against a replay of the window up to the first status,
-//! [`crate::clips`]) — exact for lockstep rehearsals (ARM puts the simulated world back to rest and restarts its noise),
-//! and for any session whose daemon had nothing before it (a first trial, a recording from the
-//! daemon's start). A session with the daemon's history (a later trial of a real-time run,
+//! [`crate::clips`]) — exact for lockstep rehearsals (ARM puts the simulated world back to
+//! rest and restarts its noise), and for any session whose daemon had nothing before it (a
+//! first trial, a recording from the daemon's start). A session with the daemon's history (a later trial of a real-time run,
 //! [`crate::session::Session::history`]) is replayed from tick 0 with every input instead.
 //!
 //! A counterfactual changes the trial commands ([`CommandChanges`]): the condition, ε, the
@@ -131,6 +131,9 @@ pub enum ExecError {
     /// A journal line names a channel hscd does not subscribe to.
     #[error("the journal names {0:?}, not one of hscd's input channels")]
     UnknownChannel(String),
+    /// The bundle's own config (a calibration's replay of the recording runs on it).
+    #[error(transparent)]
+    Session(#[from] crate::session::SessionError),
 }
 
 /// Runs the session on `cfg` (its config with the seed to use) with `changes`.
@@ -150,7 +153,6 @@ pub fn execute_in(
     changes: &CommandChanges,
     world: Option<&mut InProcessWorld>,
 ) -> Result<Execution, ExecError> {
-    let clips = crate::clips::for_run(s, cfg, changes, world.is_some())?;
     let last = s.last_tick();
     let finish = s
         .shutdown_tick
@@ -163,7 +165,7 @@ pub fn execute_in(
         Span {
             last,
             finish,
-            clips,
+            clips: s.carried_clips,
         },
     )
 }
@@ -175,8 +177,8 @@ pub(crate) struct Span {
     pub last: u64,
     /// Whether the loop shuts down after it (a last status with the counters at `last`).
     pub finish: bool,
-    /// The clip counters restored before a mid-session start's first tick ([`crate::clips`]);
-    /// None: zero, then calibrated on this run's own outputs (the recorded inputs unchanged).
+    /// The clip counters restored before a mid-session start's first tick; None: zero, then
+    /// calibrated ([`crate::clips::calibrate`]).
     pub clips: Option<crate::clips::ClipCounters>,
 }
 
@@ -213,7 +215,7 @@ pub(crate) fn execute_span(
         lockstep: s.bundle.clock.starts_with("lockstep"),
         hold: s.bundle.clock == "lockstep-hold",
     };
-    match s.bundle.driver_set.as_str() {
+    let (mut ex, departed) = match s.bundle.driver_set.as_str() {
         "sim" => run(
             s,
             changes,
@@ -252,10 +254,19 @@ pub(crate) fn execute_span(
             })
         }
         other => Err(ExecError::DriverSet(other.to_string())),
+    }?;
+    if crate::clips::resumes(s) && span.clips.is_none() {
+        // (This run is the recording's up to `departed`, when its config is the recording's.)
+        let own = s.config(s.bundle.seed)?.hash() == cfg.hash();
+        let departed = if own { departed } else { Some(0) };
+        crate::clips::calibrate(s, departed, &mut ex.outputs)?;
     }
+    Ok(ex)
 }
 
 /// The re-execution proper on a built replay; `before_tick` feeds a playback set its samples.
+/// Also returns the first tick whose inputs were not the recording's (a changed command, the
+/// re-run world's messages), if any.
 fn run<S: hsc_drivers::DriverSet>(
     s: &Session,
     changes: &CommandChanges,
@@ -263,7 +274,7 @@ fn run<S: hsc_drivers::DriverSet>(
     mut world: Option<&mut InProcessWorld>,
     span: Span,
     mut before_tick: impl FnMut(&mut Replay<S>, u64),
-) -> Result<Execution, ExecError> {
+) -> Result<(Execution, Option<u64>), ExecError> {
     let period = r.period_ns();
     let (first, last) = (s.first_tick(), span.last);
     // With the daemon's history the replay runs from tick 0 with every input (exact from the
@@ -283,9 +294,11 @@ fn run<S: hsc_drivers::DriverSet>(
     let mut fed = Vec::with_capacity(s.inputs.len());
     let mut next = s.inputs.iter().peekable();
     let mut stamps = s.actual_ns.range(start..).peekable();
+    let mut departed = None;
     for t in start..=last {
         while let Some(i) = next.next_if(|i| i.line.tick <= t) {
             if world.as_ref().is_some_and(|w| w.replaces(i)) {
+                departed.get_or_insert(t);
                 continue; // the re-run world sends its own
             }
             // (A counterfactual changes the session's own commands, not its history's.)
@@ -294,6 +307,9 @@ fn run<S: hsc_drivers::DriverSet>(
             } else {
                 i.data.clone()
             };
+            if data != i.data {
+                departed.get_or_insert(t);
+            }
             r.feed(input_of(
                 &i.line.channel,
                 &data,
@@ -307,6 +323,7 @@ fn run<S: hsc_drivers::DriverSet>(
         }
         if let Some(w) = world.as_mut() {
             for (channel, data, recv_utime) in w.before_tick(t) {
+                departed.get_or_insert(t);
                 let seq = message_seq(channel, &data);
                 r.feed(input_of(channel, &data, recv_utime, seq)?)?;
                 fed.push(RecordedInput {
@@ -336,20 +353,18 @@ fn run<S: hsc_drivers::DriverSet>(
     if span.finish {
         r.finish(&mut outputs);
     }
-    if resumes && span.clips.is_none() {
-        crate::clips::calibrate_outputs(s, first, &mut outputs);
-    }
     // (A re-planned trial's window is its own idle run's, as in the rehearsal it stands for.)
     if resumes && s.planned_last_tick.is_none() {
         carry_first_window(s, first, &mut outputs);
     }
-    Ok(Execution {
+    let ex = Execution {
         outputs,
         fed,
         ticks: last + 1,
         first_tick: first,
         last_tick: last,
-    })
+    };
+    Ok((ex, departed))
 }
 
 /// The replay's input for a journal line's channel name (the daemon's one name table,

@@ -97,9 +97,6 @@ pub enum PlanError {
     /// A planned tick out of range (negative, or beyond i64).
     #[error(transparent)]
     Tick(#[from] std::num::TryFromIntError),
-    /// The recorded session's config (with its seed) does not validate.
-    #[error(transparent)]
-    Session(#[from] crate::session::SessionError),
     /// The replay of the recording that gives the clip counters before the ARM failed.
     #[error("the clip counters before the trial's ARM: {0}")]
     Exec(#[from] crate::exec::ExecError),
@@ -158,7 +155,7 @@ pub fn plan_at(s: &Session, arm_tick: u64) -> Result<Session, PlanError> {
     // for the run's first trial): from a replay of the recording ([`crate::clips::before`]),
     // exact, where the first status after the ARM (a decimated one in real time, tens of ticks
     // into the fade-in) already holds the trial's own first clips and peak.
-    let clips = crate::clips::before(s, &s.config(s.bundle.seed)?, cmds[0].0.line.tick)?;
+    let clips = crate::clips::before(s, cmds[0].0.line.tick)?;
     let arm_tick = i64::try_from(arm_tick)?.max(1);
     // (hsc-trial's arithmetic, truncation included.)
     let fade_us = ((cfg.limits().fade_in_s + FADE_MARGIN_S) * 1e6) as i64;

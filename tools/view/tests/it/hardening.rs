@@ -27,8 +27,14 @@ fn malformed_oversized_and_unauthenticated_requests_get_a_4xx_and_a_log_line() {
     let scn = straight_scenario(tmp.path());
     let mut rig = Rig::start(17863, &scn, &["--token", TOKEN]);
     let p = rig.port;
-    let before = rig.vehicle_rate(Duration::from_secs(2));
-    assert!(before > 80.0, "{before} vehicle states/s before");
+    // hsc-view takes in what the bus carries: compared with this test's own subscriber over
+    // the same window (the machine's load moves the publisher's rate, not the comparison).
+    let mut bus = Bus::new(&rig.url);
+    let (seen, took) = rig.vehicle_intake(&mut bus, 200);
+    assert!(
+        seen >= 200.0 && took >= 0.95 * seen,
+        "before: hsc-view took in {took} vehicle states while the bus carried {seen}"
+    );
     let host = format!("Host: 127.0.0.1:{p}\r\n");
     let big_header = format!(
         "GET / HTTP/1.1\r\n{host}X-Big: {}\r\n\r\n",
@@ -134,7 +140,7 @@ fn malformed_oversized_and_unauthenticated_requests_get_a_4xx_and_a_log_line() {
         let a = http_bytes(p, req);
         assert_eq!(a.status, *want, "{what}: {a:?}");
         let t0 = Instant::now();
-        while warn_lines(&rig) == n && t0.elapsed() < Duration::from_secs(2) {
+        while warn_lines(&rig) == n && t0.elapsed() < Duration::from_secs(10) {
             std::thread::sleep(Duration::from_millis(20));
         }
         assert!(
@@ -150,7 +156,7 @@ fn malformed_oversized_and_unauthenticated_requests_get_a_4xx_and_a_log_line() {
     sock.send(Message::text("{not json")).expect("send");
     sock.send(Message::text("x".repeat(8192))).expect("send");
     let t0 = Instant::now();
-    while warn_lines(&rig) < n + 2 && t0.elapsed() < Duration::from_secs(3) {
+    while warn_lines(&rig) < n + 2 && t0.elapsed() < Duration::from_secs(10) {
         std::thread::sleep(Duration::from_millis(20));
     }
     let log = rig.log("hsc-view.log");
@@ -173,30 +179,18 @@ fn malformed_oversized_and_unauthenticated_requests_get_a_4xx_and_a_log_line() {
             n
         })
     };
-    // hsc-view takes in what the bus carries: compared with this test's own subscriber over
-    // the same window (the machine's load moves the publisher's rate, not the comparison).
-    let mut bus = Bus::new(&rig.url);
-    bus.pump(Duration::from_millis(200));
-    let (seen0, view0) = (
-        bus.vehicles.len(),
-        rig.stats()["bus"]["vehicle"].as_u64().unwrap_or(0),
-    );
-    bus.pump(Duration::from_secs(3));
-    let (seen1, view1) = (
-        bus.vehicles.len(),
-        rig.stats()["bus"]["vehicle"].as_u64().unwrap_or(0),
-    );
+    // 300 vehicle states (3 s at 100 Hz, longer on a loaded machine) under the flood.
+    let (seen, took) = rig.vehicle_intake(&mut bus, 300);
     stop.store(true, std::sync::atomic::Ordering::Relaxed);
     let flooded = flood.join().unwrap_or(0);
     assert!(flooded > 50, "{flooded} bad requests sent");
-    let (seen, took) = ((seen1 - seen0) as f64, (view1 - view0) as f64);
     assert!(
-        seen > 100.0,
-        "{seen} vehicle states on the bus in 3 s of flood"
+        seen >= 300.0,
+        "{seen} vehicle states on the bus in 60 s of flood"
     );
     assert!(
         took >= 0.95 * seen,
-        "hsc-view took in {took} vehicle states while the bus carried {seen} (before: {before:.0}/s)"
+        "hsc-view took in {took} vehicle states while the bus carried {seen}"
     );
     let stats = rig.stats();
     assert_eq!(stats["bus_dropped"], 0, "{stats}");
@@ -226,7 +220,7 @@ fn a_stalled_client_and_a_frozen_tab_do_not_make_hsc_view_buffer() {
         b.activate(page);
         assert!(b.wait(
             page,
-            Duration::from_secs(20),
+            Duration::from_secs(40),
             &format!("{ds}.ws === 'open' && +{ds}.frames > 10")
         ));
     }
@@ -251,7 +245,7 @@ fn a_stalled_client_and_a_frozen_tab_do_not_make_hsc_view_buffer() {
             .unwrap_or_default()
     };
     let t0 = Instant::now();
-    while clients(&rig).len() < 3 && t0.elapsed() < Duration::from_secs(5) {
+    while clients(&rig).len() < 3 && t0.elapsed() < Duration::from_secs(20) {
         std::thread::sleep(Duration::from_millis(50));
     }
     assert_eq!(clients(&rig).len(), 3, "{:?}", clients(&rig));
@@ -267,12 +261,20 @@ fn a_stalled_client_and_a_frozen_tab_do_not_make_hsc_view_buffer() {
     // kernel and chromium's network process absorb megabytes before a send would block; a send
     // that does block past --stall-timeout-s drops the page). The bus side and the live page
     // go on.
-    let rate = rig.vehicle_rate(Duration::from_secs(3));
-    assert!(rate > 80.0, "{rate} vehicle states/s with a stalled client");
+    let mut bus = Bus::new(&rig.url);
+    let (seen, took) = rig.vehicle_intake(&mut bus, 300);
+    assert!(
+        seen >= 300.0 && took >= 0.95 * seen,
+        "with a stalled client hsc-view took in {took} vehicle states while the bus carried {seen}"
+    );
+    // 10 s of watching, and on until the live page has reported 300 more frames (10 s at
+    // 30 Hz; a loaded machine paints slower: 120 s bounds a failure, not the speed).
     let f0 = live_frames(&rig);
     let t0 = Instant::now();
     let mut max_pending = 0u64;
-    while t0.elapsed() < Duration::from_secs(10) {
+    while t0.elapsed() < Duration::from_secs(10)
+        || (live_frames(&rig) <= f0 + 300 && t0.elapsed() < Duration::from_secs(120))
+    {
         for c in clients(&rig) {
             max_pending = max_pending.max(c["pending_bytes"].as_u64().unwrap_or(0));
         }
@@ -284,15 +286,20 @@ fn a_stalled_client_and_a_frozen_tab_do_not_make_hsc_view_buffer() {
     );
     assert!(
         live_frames(&rig) > f0 + 300,
-        "the live page's frames stopped"
+        "the live page's frames stopped: {} in {:.0} s",
+        live_frames(&rig) - f0,
+        t0.elapsed().as_secs_f64()
     );
     let rss1 = rig.stats()["rss_kb"].as_f64().unwrap_or(0.0);
     assert!(
         rss1 - rss0 < 16.0 * 1024.0,
         "hsc-view grew from {rss0} to {rss1} KiB"
     );
-    let rate = rig.vehicle_rate(Duration::from_secs(2));
-    assert!(rate > 80.0, "{rate} vehicle states/s after");
+    let (seen, took) = rig.vehicle_intake(&mut bus, 200);
+    assert!(
+        seen >= 200.0 && took >= 0.95 * seen,
+        "after: hsc-view took in {took} vehicle states while the bus carried {seen}"
+    );
     // A new page after all this connects and paints (headless chromium does not restart a
     // frozen tab's animation frames, so the frozen one is not asked to).
     let again = b.open(&format!("{}/", rig.base), 960, 540);
@@ -300,7 +307,7 @@ fn a_stalled_client_and_a_frozen_tab_do_not_make_hsc_view_buffer() {
     assert!(
         b.wait(
             &again,
-            Duration::from_secs(10),
+            Duration::from_secs(40),
             &format!("+{ds}.frames > 30 && {ds}.ws === 'open'")
         ),
         "a new page did not paint"

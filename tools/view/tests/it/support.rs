@@ -10,7 +10,7 @@ use std::time::{Duration, Instant};
 
 use hsc_lcmtypes::channels;
 use hsc_lcmtypes::hsc::{event_t, status_t, trial_cmd_t, vehicle_state_t};
-use lcm::{Lcm, Message, SubscribeOptions, Subscription};
+use lcm::{Lcm, Message, ReceivedMessage, SubscribeOptions, Subscription};
 use serde_json::Value;
 
 /// One rig at a time (hscd, hsc-drive, hsc-view and a browser on 2 CPUs).
@@ -143,7 +143,7 @@ impl Rig {
         let t0 = Instant::now();
         while rig.stats()["bus"]["vehicle"].as_u64().unwrap_or(0) < 50 {
             assert!(
-                t0.elapsed() < Duration::from_secs(30),
+                t0.elapsed() < Duration::from_secs(60),
                 "no vehicle states reached hsc-view\n{}",
                 rig.logs()
             );
@@ -172,13 +172,26 @@ impl Rig {
         serde_json::from_str(&r.body).unwrap_or_else(|e| panic!("stats {e}: {r:?}"))
     }
 
-    /// Vehicle states per second hsc-view took in over `d`.
-    pub fn vehicle_rate(&self, d: Duration) -> f64 {
-        let a = self.stats()["bus"]["vehicle"].as_f64().unwrap_or(0.0);
-        let t = Instant::now();
-        std::thread::sleep(d);
-        let b = self.stats()["bus"]["vehicle"].as_f64().unwrap_or(0.0);
-        (b - a) / t.elapsed().as_secs_f64()
+    /// Vehicle states over a window of at least `n` of them (or 60 s, a failure bound): how
+    /// many the bus carried (this test's own subscriber `bus`) and how many hsc-view took in.
+    /// A comparison, not a rate: a loaded machine slows the publisher, not the two counts'
+    /// agreement. hsc-view's window brackets the subscriber's (its counter is read before and
+    /// after), so a lossless hsc-view takes in at least what the subscriber saw, less what its
+    /// bus thread had not yet counted when it was asked.
+    pub fn vehicle_intake(&self, bus: &mut Bus, n: usize) -> (f64, f64) {
+        let count = |rig: &Self| rig.stats()["bus"]["vehicle"].as_f64().unwrap_or(0.0);
+        bus.drain();
+        let view0 = count(self);
+        bus.drain();
+        let seen0 = bus.vehicles_seen;
+        let end = Instant::now() + Duration::from_secs(60);
+        while bus.vehicles_seen < seen0 + n as u64 && Instant::now() < end {
+            bus.pump(Duration::from_millis(100));
+        }
+        bus.drain();
+        let seen1 = bus.vehicles_seen;
+        let view1 = count(self);
+        ((seen1 - seen0) as f64, view1 - view0)
     }
 }
 
@@ -262,6 +275,8 @@ pub struct Bus {
     sub: Subscription,
     seq: i64,
     pub vehicles: Vec<vehicle_state_t>,
+    /// Vehicle states received in all (`vehicles` keeps the last 10,000-20,000).
+    pub vehicles_seen: u64,
     pub statuses: Vec<status_t>,
     pub events: Vec<event_t>,
 }
@@ -280,6 +295,7 @@ impl Bus {
             sub,
             seq: 1_000,
             vehicles: Vec::new(),
+            vehicles_seen: 0,
             statuses: Vec::new(),
             events: Vec::new(),
         }
@@ -288,16 +304,34 @@ impl Bus {
     pub fn pump(&mut self, d: Duration) {
         let end = Instant::now() + d;
         while Instant::now() < end {
-            let Ok(Some(m)) = self.sub.recv_timeout(Duration::from_millis(10)) else {
-                continue;
-            };
-            match m.channel.as_str() {
-                "HSC_VEHICLE_STATE" => self.vehicles.extend(vehicle_state_t::decode(&m.data).ok()),
-                "HSC_STATUS" => self.statuses.extend(status_t::decode(&m.data).ok()),
-                "HSC_EVENT" => self.events.extend(event_t::decode(&m.data).ok()),
-                _ => {}
+            if let Ok(Some(m)) = self.sub.recv_timeout(Duration::from_millis(10)) {
+                self.take(&m);
             }
         }
+        self.trim();
+    }
+
+    /// Takes in everything queued now (however long a loaded machine's backlog is).
+    pub fn drain(&mut self) {
+        while let Ok(Some(m)) = self.sub.recv_timeout(Duration::from_millis(1)) {
+            self.take(&m);
+        }
+        self.trim();
+    }
+
+    fn take(&mut self, m: &ReceivedMessage) {
+        match m.channel.as_str() {
+            "HSC_VEHICLE_STATE" => {
+                self.vehicles_seen += 1;
+                self.vehicles.extend(vehicle_state_t::decode(&m.data).ok());
+            }
+            "HSC_STATUS" => self.statuses.extend(status_t::decode(&m.data).ok()),
+            "HSC_EVENT" => self.events.extend(event_t::decode(&m.data).ok()),
+            _ => {}
+        }
+    }
+
+    fn trim(&mut self) {
         if self.vehicles.len() > 20_000 {
             self.vehicles.drain(..10_000);
         }
@@ -306,7 +340,7 @@ impl Bus {
     /// The daemon's state now (from a status newer than the call).
     pub fn daemon_state(&mut self) -> i8 {
         let n = self.statuses.len();
-        let end = Instant::now() + Duration::from_secs(5);
+        let end = Instant::now() + Duration::from_secs(20);
         while self.statuses.len() == n && Instant::now() < end {
             self.pump(Duration::from_millis(50));
         }
@@ -334,7 +368,8 @@ impl Bus {
             .publish(&self.lcm, &cmd)
             .expect("publish");
         let seq = self.seq;
-        let end = Instant::now() + Duration::from_secs(10);
+        // A failure bound, generous for a loaded machine.
+        let end = Instant::now() + Duration::from_secs(30);
         while Instant::now() < end {
             if let Some(e) = self.events.iter().find(|e| e.cmd_seq == seq) {
                 assert_eq!(

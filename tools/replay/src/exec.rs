@@ -6,8 +6,9 @@
 //! counters calibrated against a replay of the window up to the first status,
 //! [`crate::clips`]) — exact for lockstep rehearsals (ARM puts the simulated world back to
 //! rest and restarts its noise), and for any session whose daemon had nothing before it (a
-//! first trial, a recording from the daemon's start). A session with the daemon's history (a later trial of a real-time run,
-//! [`crate::session::Session::history`]) is replayed from tick 0 with every input instead.
+//! first trial, a recording from the daemon's start). A session with the daemon's history (a
+//! later trial of a real-time run, [`crate::session::Session::history`]) is replayed from
+//! tick 0 with every input instead.
 //!
 //! A counterfactual changes the trial commands ([`CommandChanges`]): the condition, ε, the
 //! solver, the fixed Z_A of START_TRIAL and SET_CONDITION; everything else is fed as recorded,

@@ -30,8 +30,12 @@ const ARM: u64 = 20;
 /// The last tick run.
 const LAST: u64 = 450;
 
+/// The daemon's config: real-time clock, a status every 100 ticks, a wheel state every tick, a
+/// torque bound the trial's torque reaches within 50 ticks of its ARM (ε below it, as the
+/// config requires). The bus URL is never opened (no bus here); it is part of the config hash.
 const CONFIG: &str = "[loop]\nclock = \"realtime\"\n[drivers]\nset = \"sim\"\n\
-    [controller]\neps_nm = 0.02\n[limits]\ntorque_max_nm = 0.05\n[publish]\nwheel_state_decimation = 1\nstatus_hz = 10\n\
+    [controller]\neps_nm = 0.02\n[limits]\ntorque_max_nm = 0.05\n\
+    [publish]\nwheel_state_decimation = 1\nstatus_hz = 10\n\
     [lcm]\nurl = \"udpm://239.255.76.67:17968?ttl=0\"\n";
 
 /// One input: its tick, channel, payload, receive stamp.
@@ -89,8 +93,8 @@ fn enc(m: &impl Message) -> Vec<u8> {
     m.encode().unwrap_or_else(|e| panic!("{e}"))
 }
 
-/// The daemon's run from tick 0 to [`LAST`] on `inputs`: its outputs and the inputs, tick by
-/// tick.
+/// The daemon's run from tick 0 to [`LAST`] on `inputs`, fed at their ticks: its outputs (the
+/// journal records included).
 fn daemon_run(inputs: &[Sent]) -> Vec<Output> {
     let cfg = Config::from_toml_str(CONFIG, "hscd.toml").unwrap_or_else(|e| panic!("{e}"));
     let opts = ReplayOptions {

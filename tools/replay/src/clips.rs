@@ -36,6 +36,7 @@
 //! A re-planned trial ([`crate::rehearsal`]) carries the counters its recorded daemon had just
 //! before its ARM ([`before`]), known exactly from a replay of the recording.
 
+use hsc_daemon::config::Config;
 use hsc_daemon::replay::Output;
 use hsc_lcmtypes::channels::names;
 use hsc_lcmtypes::hsc::status_t;
@@ -123,19 +124,24 @@ pub fn calibrated(s: &Session) -> Result<ClipCounters, ExecError> {
     ))
 }
 
-/// A run of `s` that restored zero counters: the calibrated ones added to its statuses (see the
-/// module docs), calibrated on the run itself when it was the recording's up to the first
-/// status (its inputs were the recording's before tick `departed`, on the recording's config),
+/// A run of `s` on `cfg` that restored zero counters: the calibrated ones added to its statuses
+/// (see the module docs), calibrated on the run itself when it was the recording's up to the
+/// first status (its inputs the recording's before tick `departed`, `cfg` the recording's),
 /// else on a pre-run of the recording ([`calibrated`]).
 pub(crate) fn calibrate(
     s: &Session,
+    cfg: &Config,
     departed: Option<u64>,
     outputs: &mut [Output],
 ) -> Result<(), ExecError> {
     let Some(rec) = first_status(s, s.first_tick()) else {
         return Ok(());
     };
-    let own = departed.is_none_or(|d| i64::try_from(d).is_ok_and(|d| d > rec.tick));
+    if rec.clip_count == 0 && rec.clip_peak_nm == 0.0 {
+        return Ok(()); // nothing before the first tick (both only grow)
+    }
+    let own = departed.is_none_or(|d| i64::try_from(d).is_ok_and(|d| d > rec.tick))
+        && s.config(s.bundle.seed)?.hash() == cfg.hash();
     let c = if own {
         ClipCounters::before_from(&rec, replayed_status(outputs, rec.tick))
     } else {

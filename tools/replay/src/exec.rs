@@ -257,10 +257,7 @@ pub(crate) fn execute_span(
         other => Err(ExecError::DriverSet(other.to_string())),
     }?;
     if crate::clips::resumes(s) && span.clips.is_none() {
-        // (This run is the recording's up to `departed`, when its config is the recording's.)
-        let own = s.config(s.bundle.seed)?.hash() == cfg.hash();
-        let departed = if own { departed } else { Some(0) };
-        crate::clips::calibrate(s, departed, &mut ex.outputs)?;
+        crate::clips::calibrate(s, cfg, departed, &mut ex.outputs)?;
     }
     Ok(ex)
 }

@@ -38,7 +38,8 @@ pub enum Command {
         scenarios: Vec<PathBuf>,
     },
     /// Run the world against hscd's wheel states until interrupted (or `--exit-after-trials`).
-    /// Prints `ready` on stdout once subscribed.
+    /// Prints `ready` on stdout once subscribed (in real time: once its first road torque and
+    /// hands are sent, so an ARM after it finds them in force).
     #[command(after_help = EXIT_CODES_HELP)]
     Run(RunArgs),
 }

@@ -74,11 +74,15 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
         .subscribe(&pattern, SubscribeOptions::unlimited())
         .context("subscribing")?;
     // A trial driver that starts this process waits for this line: from here on no wheel
-    // state or event is missed.
-    {
-        let mut out = std::io::stdout().lock();
-        writeln!(out, "ready").context("writing to stdout")?;
-        out.flush().context("writing to stdout")?;
+    // state or event is missed, and in real time the world's road torque and hands are on the
+    // bus (the line follows its first block, sent on the daemon's wheel states), so a trial
+    // armed after it always finds them in force, whatever the machine's load. (Before, the
+    // ARM usually beat the first block, but not always: and a trial whose first world input
+    // came before its ARM needs the run's history to replay.)
+    let mut ready = false;
+    if args.lockstep {
+        announce_ready()?;
+        ready = true;
     }
     tracing::info!(
         scenario = %link.world().scenario().name,
@@ -126,8 +130,13 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
                 Err(e) => tracing::debug!(error = %e, "undecodable event"),
             }
         }
+        let sent = !out.is_empty();
         for msg in out.drain(..) {
             publish(&lcm, &msg)?;
+        }
+        if sent && !ready {
+            announce_ready()?;
+            ready = true;
         }
         if let Some(t) = finished {
             report(args, &t)?;
@@ -144,6 +153,14 @@ pub fn run(args: &RunArgs) -> anyhow::Result<ExitCode> {
         );
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// The `ready` line a trial driver waits for.
+fn announce_ready() -> anyhow::Result<()> {
+    let mut out = std::io::stdout().lock();
+    writeln!(out, "ready").context("writing to stdout")?;
+    out.flush().context("writing to stdout")?;
+    Ok(())
 }
 
 fn publish(lcm: &Lcm, msg: &Out) -> anyhow::Result<()> {

@@ -11,7 +11,9 @@
 //! real-time clock the simulated wheel and its grip noise
 //! run on from one trial to the next (nothing resets them at ARM, unlike a lockstep
 //! rehearsal), so a later trial is reproducible only from the daemon's start: `hsc-replay`
-//! replays the history from tick 0, then the trial, and compares the trial's own window.
+//! replays the history from tick 0, then the trial, and compares the trial's own window. So
+//! does a first trial with journalled inputs before its own: a driving trial's world sends road
+//! torque and hands (the grip) from its start, before the ARM.
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -220,9 +222,12 @@ pub fn write_trial_bundle(
             .with_context(|| format!("writing {TRIAL_JOURNAL}"))?;
         files.insert("journal".to_string(), entry(TRIAL_JOURNAL)?);
         if !run.lockstep
-            && previous.is_some()
             && let Some(first) = slice.first().map(|l| l.tick)
+            && (previous.is_some() || lines.iter().any(|l| l.tick < first))
         {
+            // A later trial, or a first one with inputs before its own (in real time the world
+            // sends road torque and hands from its start, before the ARM): the daemon's state
+            // at the trial's first input depends on them, so the replay starts at tick 0.
             // The trial folder is OUT/<participant>/<trial>: the run's history lives in OUT.
             let out = folder
                 .parent()

@@ -262,6 +262,11 @@ fn a_real_time_driving_trials_counterfactual_is_its_rehearsal() {
     let fixed = fixed_first();
     let m = hsc_replay::bundle::check(&rt[0]).unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(m.clock, "realtime");
+    // The world's road torque and hands are on the bus before the ARM (hsc-drive's `ready`
+    // follows its first block), so the first trial, too, names the run's history: without it
+    // the replay from the ARM would miss the grip they set (it did, under load, when the ARM
+    // sometimes came first and sometimes not).
+    assert!(m.files.contains_key("history_journal"), "{m:?}");
     // (Both real-time trials verify as recorded, the world's journalled messages fed back.)
     for b in rt {
         let o = replay(&["verify", &b.display().to_string()]);

@@ -143,6 +143,27 @@ pub fn copy_bundle(from: &Path, to: &Path) {
             std::fs::copy(e.path(), to.join(e.file_name())).unwrap_or_else(|e| panic!("{e}"));
         }
     }
+    // The run's history (`../../history/…`, outside the trial folder) comes along into the
+    // copy itself, the manifest pointing there (same hashes).
+    let Ok(mut m) = hsc_replay::bundle::load(to) else {
+        return;
+    };
+    let mut moved = false;
+    for f in m.files.values_mut() {
+        if let Some(name) = f.path.strip_prefix("../").map(|_| {
+            Path::new(&f.path)
+                .file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_else(|| panic!("{}: no file name", f.path))
+        }) {
+            std::fs::copy(from.join(&f.path), to.join(&name)).unwrap_or_else(|e| panic!("{e}"));
+            f.path = name;
+            moved = true;
+        }
+    }
+    if moved {
+        hsc_replay::bundle::write(to, &m).unwrap_or_else(|e| panic!("{e}"));
+    }
 }
 
 pub fn journal(dir: &Path) -> Vec<hsc_replay::bundle::JournalLine> {

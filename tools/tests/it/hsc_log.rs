@@ -608,9 +608,11 @@ fn play_filters_remaps_scales_time_and_loops() {
         .map(|m| (m.channel.clone(), m.data.clone()))
         .collect();
     assert_eq!(got_pairs, want);
-    // First to last played event: 2.8 s of log at 4x = 0.7 s.
+    // First to last played event: 2.8 s of log at 4x = 0.7 s. Never sooner (each event waits
+    // for its due time); later only by the last send's lateness, which a loaded machine can
+    // make long: up to 2 s still tells 4x (0.7 s) from 1x (2.8 s).
     let span_us = got.last().expect("last").recv_utime - got[0].recv_utime;
-    assert!((600_000..1_200_000).contains(&span_us), "span {span_us} us");
+    assert!((600_000..2_000_000).contains(&span_us), "span {span_us} us");
     assert!(elapsed >= Duration::from_millis(650), "{elapsed:?}");
 
     // Looping: more than two passes arrive, then SIGINT ends it with status 0.

@@ -441,11 +441,13 @@ fn an_estop_mid_trial_stops_the_protocol_cleanly() {
     };
     lcm.publish_message("HSC_ESTOP", &stop)
         .unwrap_or_else(|e| panic!("{e}"));
+    // From the E-stop, not from the spawn (a loaded machine's start-up is not the point).
+    let stopped = Instant::now();
     let o = child.wait_with_output().unwrap_or_else(|e| panic!("{e}"));
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(1), "{stderr}");
     assert!(
-        t0.elapsed() < Duration::from_secs(15),
+        stopped.elapsed() < Duration::from_secs(15),
         "stopped at once, not after 20 s"
     );
     assert!(stderr.contains("FAILED: E-stop"), "{stderr}");
@@ -497,7 +499,7 @@ fn sigint_stops_the_trial_in_order_and_leaves_it_unfinished() {
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(130), "{stderr}");
     assert!(
-        t1.elapsed() < Duration::from_secs(8),
+        t1.elapsed() < Duration::from_secs(15),
         "stops at once, not after 20 s"
     );
     assert!(

@@ -594,11 +594,33 @@ fn hscd_non_cooperative_trial_on_the_emulator_matches_the_simulated_set() {
 /// hscd on the emulator with a link fault 1.5 s into the trial: the daemon ends FAULTED, the
 /// device at zero torque and disabled from shortly after the fault to the end; `counter`, the
 /// HSC_STATUS link statistic the fault shows in, rises from the first status to the last.
+///
+/// A host stall of the loaded test machine longer than the encoder timeout (0.2 s) faults
+/// hscd before the injected fault comes, and then the fault's own counter cannot rise: such a
+/// run (its status shows a link round trip over 0.2 s, which the injected drop and CRC faults
+/// never cause) is run again, at most twice.
 fn hscd_link_fault_ends_safe(port: u16, fault: &str, counter: fn(&status_t) -> i64) {
     let _serial = serial();
-    let emu = Emu::start(&["--scenario", "paper-coop", "--fault", fault]);
-    let run = run_hscd(port, "paper-coop", 5.0, Some(&emu.link()));
-    let rows = emu.finish();
+    let mut attempt = 1;
+    let (run, rows) = loop {
+        let emu = Emu::start(&["--scenario", "paper-coop", "--fault", fault]);
+        let run = run_hscd(port, "paper-coop", 5.0, Some(&emu.link()));
+        let rows = emu.finish();
+        let rose = match (run.seen.status.first(), run.seen.status.last()) {
+            (Some(a), Some(b)) => counter(a) >= 0 && counter(b) > counter(a),
+            _ => false,
+        };
+        let stalled = run
+            .seen
+            .status
+            .iter()
+            .any(|s| s.link_rtt_max_us > 200_000.0);
+        if rose || !stalled || attempt == 3 {
+            break (run, rows);
+        }
+        eprintln!("{fault}: a host stall faulted hscd before the injected fault; running again");
+        attempt += 1;
+    };
     assert_eq!(
         run.summary["final_state"], "FAULTED",
         "{fault}: {}",

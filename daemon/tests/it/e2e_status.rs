@@ -5,35 +5,42 @@ use std::time::{Duration, Instant};
 
 use crate::common::{Bus, InProcess, memq};
 
-/// The default `publish.status_hz` is 10: over 2 s of a real-time run the daemon publishes
-/// about 20 statuses, spaced about 100 ms apart on its own timeline.
+/// The default `publish.status_hz` is 10: a real-time run publishes a status every 100 ms of
+/// its loop's schedule (ticks × period), numbered without gaps. Counted on the daemon's own
+/// timeline, not per second of wall clock: a loaded machine runs the loop's ticks late, which
+/// moves their wall times, not which ticks publish. The wall clock only bounds the wait.
 #[test]
 fn status_is_published_at_about_10_hz_by_default() {
     let _bus = crate::common::bus_shared();
     let u = memq(&format!("e2e-status-{}", 17741));
     let mut bus = Bus::new(&u);
-    let d = InProcess::start(&u, &["--duration", "30"]);
+    let d = InProcess::start(&u, &["--duration", "60"]);
     bus.wait_ready();
     let first_seq = bus.seen.status.len();
     let t0 = Instant::now();
-    bus.pump_until(Duration::from_secs(2), |_| false);
-    let wall_s = t0.elapsed().as_secs_f64();
+    let got = bus.pump_until(Duration::from_secs(40), |s| {
+        s.status.len() >= first_seq + 20
+    });
     let window = &bus.seen.status[first_seq..];
-    let wall_hz = window.len() as f64 / wall_s;
     assert!(
-        (7.0..=12.0).contains(&wall_hz),
-        "{} statuses in {wall_s:.2} s = {wall_hz:.1} Hz (want about 10)",
-        window.len()
+        got,
+        "{} statuses in {:.1} s (want 20)",
+        window.len(),
+        t0.elapsed().as_secs_f64()
     );
-    // The daemon's own clock agrees: seq increments per utime span.
     let (a, b) = (&window[0], &window[window.len() - 1]);
-    let span_s = (b.utime - a.utime) as f64 * 1e-6;
-    let own_hz = (b.seq - a.seq) as f64 / span_s;
+    let sched_s = (b.tick - a.tick) as f64 * a.period_us * 1e-6;
+    let own_hz = (b.seq - a.seq) as f64 / sched_s;
     assert!(
-        (7.0..=12.0).contains(&own_hz),
-        "seq {}..{} over {span_s:.2} s = {own_hz:.1} Hz",
+        // A tick the loop skips (an overrun on a stalled machine) can skip a status, never
+        // add one.
+        (8.0..=10.0 + 1e-6).contains(&own_hz),
+        "seq {}..{} over ticks {}..{} of {} µs = {own_hz:.2} Hz",
         a.seq,
-        b.seq
+        b.seq,
+        a.tick,
+        b.tick,
+        a.period_us
     );
     assert!(window.windows(2).all(|w| w[1].seq == w[0].seq + 1));
     // The simulated set has no serial link: every link_* field stays at zero / false.

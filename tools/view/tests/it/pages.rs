@@ -373,20 +373,24 @@ fn experimenter_view_places_the_vehicle_and_estop_needs_the_token() {
         "{trial}"
     );
 
-    // The driver's screen beside it, when the obstacle (s = 290 m) is ahead.
-    b.activate(&drv);
-    assert!(
-        b.wait(
-            &drv,
-            Duration::from_secs(30),
-            &format!("+{ds}.s > 200 && +{ds}.s < 270")
-        ),
-        "the driver's page: s = {}",
-        b.eval(&drv, &format!("{ds}.s"))
-    );
-    let (png, img) = b.screenshot(&drv);
+    // The driver's screen beside it, held on a pose with the obstacle (s = 290 m) ahead (at
+    // 16 m/s an unheld screenshot a second late could be past it).
+    let s_of = format!("({ds}.s)");
+    let held = hold_when(
+        &mut b,
+        &drv,
+        DRIVER,
+        &format!("+{ds}.s > 200 && +{ds}.s < 270"),
+        &s_of,
+        Duration::from_secs(40),
+    )
+    .unwrap_or_else(|| panic!("the driver's page: s = {}", b.eval(&drv, &s_of)));
+    let (png, img) = held_screenshot(&mut b, &drv, DRIVER, &s_of, &held);
     save_screenshot("hsc-view-driver.png", &png, true);
-    assert!(count(&img, is_obstacle) > 50, "the obstacle ahead is drawn");
+    assert!(
+        count(&img, is_obstacle) > 50,
+        "the obstacle ahead is drawn (s = {held})"
+    );
 
     // The map puts the vehicle where HSC_VEHICLE_STATE says. The vehicle crosses ~12 px of
     // the map a second and a screenshot takes a second on a loaded machine, so the map is held

@@ -111,6 +111,20 @@ fn markings_around_centre(img: &Image, max_ratio: f64) -> Vec<(usize, f64, f64)>
     rows
 }
 
+/// Where driver.js's pinhole camera (60° field of view, the eye 1.2 m up and 1.2 m ahead of
+/// the rear axle, the horizon at 45 % of the height) draws the line y = `line_y` of this
+/// eastward straight on row `row` of a 960×540 page, from a rear axle at lateral `y` heading
+/// `h`: px from the screen's centre, left negative.
+fn projected_x(row: usize, y: f64, h: f64, line_y: f64) -> f64 {
+    let f = 480.0 / 30.0_f64.to_radians().tan();
+    let horizon = (540.0_f64 * 0.45).round();
+    let fwd = f * 1.2 / (row as f64 + 0.5 - horizon);
+    let (s, c) = h.sin_cos();
+    let d = line_y - (y + 1.2 * s);
+    let left = -(fwd - d * s) / c * s + d * c;
+    -f * left / fwd
+}
+
 fn count(img: &Image, f: impl Fn([u8; 3]) -> bool) -> usize {
     (0..img.height)
         .flat_map(|y| (0..img.width).map(move |x| (x, y)))
@@ -176,16 +190,28 @@ fn driver_view_markings_follow_the_vehicle_and_obstacles_are_drawn() {
         "markings found on {} rows ({held}): {rows:?}",
         rows.len()
     );
-    // Per row within 4 px or 4 % of the lane's width on screen (a dash's slanted end, the
-    // heading's last milliradians), and 2 px on average.
+    // Symmetric about where the held pose's residual offset puts the lane's middle (0 px on
+    // an idle machine: y = −1.750, h = 0; a loaded one's late ticks leave the vehicle a few
+    // cm and milliradians off, i.e. a few px): per row within 4 px or 4 % of the lane's width
+    // on screen (a dash's slanted end), and 2 px on average.
+    let (py, ph) = (num(&held["y"]), num(&held["h"]));
+    let off = |row: usize, l: f64, r: f64| {
+        let mid = (projected_x(row, py, ph, 0.0) + projected_x(row, py, ph, -3.5)) / 2.0;
+        l + r - 2.0 * mid
+    };
     for &(y, l, r) in &rows {
         assert!(
-            (l + r).abs() <= 4.0_f64.max(0.04 * (r - l)),
+            off(y, l, r).abs() <= 4.0_f64.max(0.04 * (r - l)),
             "row {y}: markings at {l:+.1} and {r:+.1} px from the centre are not symmetric \
-             ({held})"
+             ({held}: {:+.1} px off)",
+            off(y, l, r)
         );
     }
-    let asym = rows.iter().map(|&(_, l, r)| (l + r).abs()).sum::<f64>() / rows.len() as f64;
+    let asym = rows
+        .iter()
+        .map(|&(y, l, r)| off(y, l, r).abs())
+        .sum::<f64>()
+        / rows.len() as f64;
     assert!(
         asym <= 2.0,
         "mean asymmetry {asym:.2} px ({held}): {rows:?}"

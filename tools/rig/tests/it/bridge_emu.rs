@@ -89,7 +89,9 @@ fn hw(emu: &Emu) -> HardwareSet {
 /// Runs a 1 kHz "control loop" for `dur`: reads both sensors, commands `torque(t)`. Returns
 /// the first motor error, the number of encoder errors and the last angle. Every handle call
 /// must return at once, whatever the link does (the IO thread owns the port): a call that
-/// takes longer than 20 ms fails the test.
+/// waited (the thread gave up the CPU: a voluntary context switch) and took longer than 20 ms
+/// fails the test. One that was only preempted (a loaded machine's other processes took the
+/// CPU) did not block, however long it took.
 fn drive(
     set: &mut HardwareSet,
     dur: Duration,
@@ -97,8 +99,9 @@ fn drive(
 ) -> (Option<ErrorKind>, usize, f64) {
     let t0 = Instant::now();
     let (mut motor_err, mut enc_err, mut angle) = (None, 0, f64::NAN);
-    let mut slowest = Duration::ZERO;
+    let (mut slowest, mut slowest_waiting) = (Duration::ZERO, Duration::ZERO);
     while t0.elapsed() < dur {
+        let waits0 = voluntary_switches();
         let call = Instant::now();
         match set.encoder().read() {
             Ok(r) => angle = r.angle_rad,
@@ -112,14 +115,29 @@ fn drive(
         {
             motor_err = Some(e.kind());
         }
-        slowest = slowest.max(call.elapsed());
+        let took = call.elapsed();
+        slowest = slowest.max(took);
+        if voluntary_switches() > waits0 {
+            slowest_waiting = slowest_waiting.max(took);
+        }
         std::thread::sleep(Duration::from_millis(1));
     }
     assert!(
-        slowest < Duration::from_millis(20),
-        "a driver call blocked for {slowest:?}"
+        slowest_waiting < Duration::from_millis(20),
+        "a driver call blocked for {slowest_waiting:?} (slowest call {slowest:?})"
     );
     (motor_err, enc_err, angle)
+}
+
+/// This thread's voluntary context switches so far: each is a wait (sleep, I/O, a contended
+/// lock), unlike a preemption.
+fn voluntary_switches() -> i64 {
+    // SAFETY: a zeroed rusage is a valid value; getrusage only writes it.
+    let mut ru: libc::rusage = unsafe { std::mem::zeroed() };
+    // SAFETY: RUSAGE_THREAD with a pointer to our own struct.
+    let rc = unsafe { libc::getrusage(libc::RUSAGE_THREAD, &mut ru) };
+    assert_eq!(rc, 0, "getrusage: {}", std::io::Error::last_os_error());
+    ru.ru_nvcsw
 }
 
 fn last_rows_disabled(rows: &[Vec<String>], n: usize) {
@@ -161,7 +179,10 @@ fn handshake_samples_torque_and_round_trip() {
     // (a loaded CI machine ran it at half rate: 797 frames in 1.7 s), so the bound is loose.
     assert!(st.samples > 200 && st.frames_tx > 200, "{st:?}");
     assert_eq!(st.crc_errors + st.frame_errors, 0);
-    assert!(st.rtt_samples > 100 && st.rtt_mean_us < 20_000.0, "{st}");
+    // The round trip is measured; its mean only bounded well above a loaded machine's
+    // (one host stall of 1.7 s among ~150 samples adds 11 ms to it).
+    assert!(st.rtt_samples > 100 && st.rtt_mean_us > 0.0, "{st}");
+    assert!(st.rtt_mean_us < 100_000.0, "{st}");
     set.motor()
         .disable()
         .unwrap_or_else(|e| panic!("disable: {e}"));
@@ -470,6 +491,18 @@ fn run_hscd_with(
     }
 }
 
+/// Whether a host stall of the loaded test machine, longer than the watchdog's timeouts (the
+/// encoder's 0.2 s in [`HW_TOML`]), showed in `run`: a link round trip over 0.2 s in its
+/// HSC_STATUS (seen at loads of 5-11: 0.45 s and 1.7 s). Such a stall
+/// faults hscd on the hardware set by itself, which is not the behaviour under test: the
+/// tests run such a run again (at most twice), as hsc-trial's tests do for OVERRUN.
+fn host_stalled(run: &HscdRun) -> bool {
+    run.seen
+        .status
+        .iter()
+        .any(|s| s.link_rtt_max_us > 200_000.0)
+}
+
 /// The scenario's trial on the hardware set (through the emulator, with the simulated human
 /// of the same scenario behind it) against the simulated set: the same Z_A sequence (the
 /// controller runs on intents and Z_H, so the link must not change a single step), the trial
@@ -477,9 +510,17 @@ fn run_hscd_with(
 fn same_authority_as_the_simulated_set(port: u16, scenario: &str, duration_s: f64) -> Vec<f64> {
     let _serial = serial();
     let sim = run_hscd(port, scenario, duration_s, None);
-    let emu = Emu::start(&["--scenario", scenario]);
-    let hw = run_hscd(port + 1, scenario, duration_s, Some(&emu.link()));
-    let rows = emu.finish();
+    let mut attempt = 1;
+    let (hw, rows) = loop {
+        let emu = Emu::start(&["--scenario", scenario]);
+        let hw = run_hscd(port + 1, scenario, duration_s, Some(&emu.link()));
+        let rows = emu.finish();
+        if hw.summary["final_state"] == "RUNNING" || !host_stalled(&hw) || attempt == 3 {
+            break (hw, rows);
+        }
+        eprintln!("{scenario}: a host stall faulted the link; running again");
+        attempt += 1;
+    };
     assert_eq!(hw.summary["final_state"], "RUNNING", "{}", hw.stderr);
     assert!(hw.seen.status.iter().all(|s| s.driver == "hardware"));
     assert!(hw.seen.status.iter().all(|s| s.fault_flags == 0));
@@ -610,12 +651,7 @@ fn hscd_link_fault_ends_safe(port: u16, fault: &str, counter: fn(&status_t) -> i
             (Some(a), Some(b)) => counter(a) >= 0 && counter(b) > counter(a),
             _ => false,
         };
-        let stalled = run
-            .seen
-            .status
-            .iter()
-            .any(|s| s.link_rtt_max_us > 200_000.0);
-        if rose || !stalled || attempt == 3 {
+        if rose || !host_stalled(&run) || attempt == 3 {
             break (run, rows);
         }
         eprintln!("{fault}: a host stall faulted hscd before the injected fault; running again");

@@ -75,11 +75,18 @@ fn read_trace(p: &Path) -> Vec<Vec<String>> {
 }
 
 fn hw(emu: &Emu) -> HardwareSet {
+    hw_with(emu, Duration::from_millis(250), Duration::from_millis(100))
+}
+
+/// [`hw`] with the link's sample timeout and the device's command watchdog given: a test whose
+/// behaviour under test is no timeout takes ones longer than a loaded machine's host stalls
+/// (0.45 s and 1.7 s seen at loads 5-11).
+fn hw_with(emu: &Emu, sample_timeout: Duration, watchdog: Duration) -> HardwareSet {
     let mut cfg = HardwareConfig::new(emu.link(), HardwareCalibration::nominal());
     // A loaded CI machine: allow scheduling hiccups without calling them faults.
-    cfg.link.sample_timeout_us = 250_000;
+    cfg.link.sample_timeout_us = u64::try_from(sample_timeout.as_micros()).unwrap_or(u64::MAX);
     cfg.link.max_sample_gap = 100;
-    cfg.watchdog_ms = 100;
+    cfg.watchdog_ms = u16::try_from(watchdog.as_millis()).unwrap_or(u16::MAX);
     let mut set = HardwareSet::start(cfg).unwrap_or_else(|e| panic!("start: {e}"));
     set.wait_ready(Duration::from_secs(10))
         .unwrap_or_else(|e| panic!("ready: {e}"));
@@ -154,7 +161,7 @@ fn last_rows_disabled(rows: &[Vec<String>], n: usize) {
 fn handshake_samples_torque_and_round_trip() {
     let _serial = serial();
     let emu = Emu::start(&[]);
-    let mut set = hw(&emu);
+    let mut set = hw_with(&emu, Duration::from_secs(2), Duration::from_secs(1));
     assert_eq!(set.name(), "hardware");
     let r0 = set.encoder().read().unwrap_or_else(|e| panic!("read: {e}"));
     assert!(r0.angle_rad.abs() < 0.01);
@@ -368,10 +375,46 @@ overrun_fault_s = 2.0
 wheel_state_decimation = 25
 ";
 
+/// [`HW_TOML`]'s watchdog for a run whose behaviour under test is not a link fault (a trial
+/// against the simulated set, the road torque's clip): a host stall of the loaded test machine
+/// (0.45 s and 1.7 s seen at loads 5-11) is then no fault either. The link-fault tests keep
+/// the short timeouts their injected faults must trip within the run.
+const STALL_TOLERANT_WATCHDOG: [(&str, &str); 4] = [
+    ("encoder_timeout_s = 0.2", "encoder_timeout_s = 2.0"),
+    ("grip_timeout_s = 0.3", "grip_timeout_s = 2.0"),
+    (
+        "motor_command_timeout_s = 0.2",
+        "motor_command_timeout_s = 1.0",
+    ),
+    (
+        "bridge_heartbeat_timeout_s = 0.3",
+        "bridge_heartbeat_timeout_s = 2.0",
+    ),
+];
+
+/// [`HW_TOML`], stall-tolerant when `tolerant` ([`STALL_TOLERANT_WATCHDOG`]).
+fn hw_toml(tolerant: bool) -> String {
+    let mut t = HW_TOML.to_owned();
+    if tolerant {
+        for (short, long) in STALL_TOLERANT_WATCHDOG {
+            assert!(t.contains(short), "{short}");
+            t = t.replace(short, long);
+        }
+    }
+    t
+}
+
 /// Runs hscd with `--sim-scenario scenario --duration duration_s` on its own bus; `hardware`:
 /// on the emulator at `link` (realtime clock), else on the simulated set (manual clock).
-fn run_hscd(port: u16, scenario: &str, duration_s: f64, hardware: Option<&Path>) -> HscdRun {
-    run_hscd_with(port, scenario, duration_s, hardware, "")
+/// `tolerant`: the stall-tolerant watchdog ([`STALL_TOLERANT_WATCHDOG`]).
+fn run_hscd(
+    port: u16,
+    scenario: &str,
+    duration_s: f64,
+    hardware: Option<&Path>,
+    tolerant: bool,
+) -> HscdRun {
+    run_hscd_with(port, scenario, duration_s, hardware, tolerant, "")
 }
 
 /// [`run_hscd`] with `extra_toml` appended to the config.
@@ -380,13 +423,14 @@ fn run_hscd_with(
     scenario: &str,
     duration_s: f64,
     hardware: Option<&Path>,
+    tolerant: bool,
     extra_toml: &str,
 ) -> HscdRun {
     require_netns();
     let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("tempdir: {e}"));
     let cfg = dir.path().join("hscd.toml");
     let cal = dir.path().join("rig.toml");
-    let mut toml = HW_TOML.to_owned();
+    let mut toml = hw_toml(tolerant);
     if let Some(link) = hardware {
         // The calibration file through its config key (HSC_CALIBRATION would override it).
         toml += &format!(
@@ -509,11 +553,11 @@ fn host_stalled(run: &HscdRun) -> bool {
 /// running to the end without a fault, torque flowing through the device, zero at the end.
 fn same_authority_as_the_simulated_set(port: u16, scenario: &str, duration_s: f64) -> Vec<f64> {
     let _serial = serial();
-    let sim = run_hscd(port, scenario, duration_s, None);
+    let sim = run_hscd(port, scenario, duration_s, None, true);
     let mut attempt = 1;
     let (hw, rows) = loop {
         let emu = Emu::start(&["--scenario", scenario]);
-        let hw = run_hscd(port + 1, scenario, duration_s, Some(&emu.link()));
+        let hw = run_hscd(port + 1, scenario, duration_s, Some(&emu.link()), true);
         let rows = emu.finish();
         if hw.summary["final_state"] == "RUNNING" || !host_stalled(&hw) || attempt == 3 {
             break (hw, rows);
@@ -645,7 +689,7 @@ fn hscd_link_fault_ends_safe(port: u16, fault: &str, counter: fn(&status_t) -> i
     let mut attempt = 1;
     let (run, rows) = loop {
         let emu = Emu::start(&["--scenario", "paper-coop", "--fault", fault]);
-        let run = run_hscd(port, "paper-coop", 5.0, Some(&emu.link()));
+        let run = run_hscd(port, "paper-coop", 5.0, Some(&emu.link()), false);
         let rows = emu.finish();
         let rose = match (run.seen.status.first(), run.seen.status.last()) {
             (Some(a), Some(b)) => counter(a) >= 0 && counter(b) > counter(a),
@@ -755,6 +799,7 @@ fn hscd_road_torque_on_the_emulator_is_clipped_at_torque_max() {
         "paper-coop",
         4.0,
         Some(&emu.link()),
+        true,
         "[limits]\ntorque_max_nm = 1.0\n[road]\nsource = \"bus\"\nmax_nm = 50.0\n\
          stale_timeout_s = 0.2\n",
     );

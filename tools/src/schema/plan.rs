@@ -221,7 +221,14 @@ pub(crate) struct Op {
     /// The JSON text before the value: `lits[start..end]`.
     pub(crate) lit_start: u32,
     pub(crate) lit_end: u32,
+    /// The same text zero-padded to [`KEY`] bytes when it fits (`lit_end - lit_start <= KEY`),
+    /// copied whole in one fixed-size copy by the fixed-size JSON path.
+    pub(crate) key: [u8; KEY],
 }
+
+/// The longest JSON text before a value (`,"member":`, with any `{` `[` of nested structs and
+/// arrays) held inline in [`Op::key`]; longer ones are copied from [`FixedPlan::lits`].
+pub(crate) const KEY: usize = super::text::ROOM;
 
 /// A fixed-shape type's decode plan, compiled once: every scalar at a fixed offset in its
 /// segment. A type without strings (fixed size: the wheel state) is one segment; each string
@@ -236,6 +243,10 @@ pub(crate) struct FixedPlan {
     pub(crate) lits: Vec<u8>,
     /// JSON text after the last value (`}` and any closing brackets).
     pub(crate) tail: (u32, u32),
+    /// Bytes one fixed-size message's JSON (or CSV cells) can take at most, reserved once per
+    /// message: every literal byte, then [`super::text::ROOM`] per value and one more `ROOM`
+    /// (each value takes at most ROOM bytes and each write wants ROOM spare bytes).
+    pub(crate) max_text: usize,
 }
 
 /// Strings a fixed plan takes (more, and the type is walked).
@@ -633,6 +644,15 @@ impl<'a> Visitor<'a> for Recorder<'_> {
             leaf: at.leaf as u32,
             lit_start: self.lit_start as u32,
             lit_end: self.json.out.len() as u32,
+            key: {
+                let mut key = [0u8; KEY];
+                if let Some(lit) = self.json.out.get(self.lit_start..) {
+                    if lit.len() <= KEY {
+                        key[..lit.len()].copy_from_slice(lit);
+                    }
+                }
+                key
+            },
         });
         self.lit_start = self.json.out.len();
         if prim == Primitive::String {
@@ -721,12 +741,14 @@ fn fixed_plan(reg: &Registry, idx: usize, c: &Compiled) -> Option<FixedPlan> {
     }
     let tail = (rec.lit_start as u32, rec.json.out.len() as u32);
     drop(rec);
+    let max_text = lits.len() + (ops.len() + 1) * (super::text::ROOM + 1);
     Some(FixedPlan {
         body_len,
         strings,
         ops,
         lits,
         tail,
+        max_text,
     })
 }
 
@@ -941,11 +963,7 @@ impl<'r> Decoder<'r> {
         if let Some(plan) = &c.fixed {
             let lit = |a: u32, b: u32| plan.lits.get(a as usize..b as usize).unwrap_or_default();
             if let Some(body) = plan.body(data) {
-                for op in &plan.ops {
-                    super::text::push_short(out, lit(op.lit_start, op.lit_end));
-                    push_fixed_json(out, body, op);
-                }
-                out.extend_from_slice(lit(plan.tail.0, plan.tail.1));
+                push_fixed_json(plan, body, out);
                 return Ok(());
             }
             let done = plan.each(data, |_, op, s| {
@@ -983,7 +1001,7 @@ impl<'r> Decoder<'r> {
         let c = reg.compiled.get(idx)?;
         if let Some(plan) = &c.fixed {
             if let Some(body) = plan.body(data) {
-                push_fixed_csv_cells(&plan.ops, body, out);
+                push_fixed_csv_cells(plan, body, out);
                 return Some(Ok(()));
             }
             let done = plan.each(data, |_, _, s| {
@@ -1062,57 +1080,85 @@ impl<'a> Visitor<'a> for CsvCells<'_> {
     }
 }
 
+/// A fixed-size plan's op as its big-endian bytes (`body` long enough: [`FixedPlan::body`]).
+#[inline(always)]
+fn be<const N: usize>(body: &[u8], o: usize) -> [u8; N] {
+    body.get(o..o + N)
+        .and_then(|b| b.try_into().ok())
+        .unwrap_or([0; N])
+}
+
 /// `,cell` for every op of a fixed-size plan (a type without strings), `body` long enough:
-/// [`push_csv_scalar`] of each [`read_op`], dispatched once per cell instead of twice.
+/// [`push_csv_scalar`] of each [`read_op`], dispatched once per cell instead of twice, after
+/// one `reserve` for the whole row.
 #[inline]
-fn push_fixed_csv_cells(ops: &[Op], body: &[u8], out: &mut Vec<u8>) {
-    use super::text::{push_f64_debug, push_int};
-    let be8 = |o: usize| -> [u8; 8] {
-        body.get(o..o + 8)
-            .and_then(|b| b.try_into().ok())
-            .unwrap_or_default()
-    };
-    let be4 = |o: usize| -> [u8; 4] {
-        body.get(o..o + 4)
-            .and_then(|b| b.try_into().ok())
-            .unwrap_or_default()
-    };
-    for op in ops {
+fn push_fixed_csv_cells(plan: &FixedPlan, body: &[u8], out: &mut Vec<u8>) {
+    use super::text::{ROOM, push_f64_debug_reserved, push_int_reserved};
+    // Each cell takes at most 1 + ROOM bytes (`,` and a number of at most 24 bytes, `true`,
+    // `false`); `max_text` >= (ops + 1) * (ROOM + 1).
+    out.reserve(plan.max_text);
+    for op in &plan.ops {
+        debug_assert!(out.capacity() - out.len() > ROOM);
         out.push(b',');
         let o = op.offset as usize;
-        match op.prim {
-            Primitive::Double => push_f64_debug(out, f64::from_be_bytes(be8(o))),
-            Primitive::Int64 => push_int(out, i64::from_be_bytes(be8(o))),
-            Primitive::Int32 => push_int(out, i32::from_be_bytes(be4(o))),
-            Primitive::Float => push_f64_debug(out, f64::from(f32::from_be_bytes(be4(o)))),
-            _ => push_csv_scalar(out, read_op(body, op)),
+        // SAFETY: before the k-th of n cells the spare capacity is at least
+        // (n - k + 1) * (ROOM + 1) (reserved above, each earlier cell took at most ROOM + 1),
+        // so at least ROOM after the comma.
+        unsafe {
+            match op.prim {
+                Primitive::Double => push_f64_debug_reserved(out, f64::from_be_bytes(be(body, o))),
+                Primitive::Int64 => push_int_reserved(out, i64::from_be_bytes(be(body, o))),
+                Primitive::Int32 => push_int_reserved(out, i32::from_be_bytes(be(body, o))),
+                Primitive::Float => {
+                    push_f64_debug_reserved(out, f64::from(f32::from_be_bytes(be(body, o))))
+                }
+                _ => push_csv_scalar(out, read_op(body, op)),
+            }
         }
     }
 }
 
-/// Op `op` of a fixed-size plan as JSON ([`push_json_scalar`] of its [`read_op`], `body` long
-/// enough), dispatched once.
+/// A fixed-size message's JSON object ([`push_json_scalar`] of each [`read_op`] after its
+/// literal, `body` long enough), dispatched once per value, after one `reserve`; keys of at
+/// most [`KEY`] bytes copied whole from [`Op::key`].
 #[inline]
-fn push_fixed_json(out: &mut Vec<u8>, body: &[u8], op: &Op) {
-    use super::text::push_int;
-    let o = op.offset as usize;
-    let be8 = || -> [u8; 8] {
-        body.get(o..o + 8)
-            .and_then(|b| b.try_into().ok())
-            .unwrap_or_default()
-    };
-    let be4 = || -> [u8; 4] {
-        body.get(o..o + 4)
-            .and_then(|b| b.try_into().ok())
-            .unwrap_or_default()
-    };
-    match op.prim {
-        Primitive::Double => push_f64_json(out, f64::from_be_bytes(be8())),
-        Primitive::Int64 => push_int(out, i64::from_be_bytes(be8())),
-        Primitive::Int32 => push_int(out, i32::from_be_bytes(be4())),
-        Primitive::Float => push_f64_json(out, f64::from(f32::from_be_bytes(be4()))),
-        _ => push_json_scalar(out, read_op(body, op)),
+fn push_fixed_json(plan: &FixedPlan, body: &[u8], out: &mut Vec<u8>) {
+    use super::text::{push_f64_json_reserved, push_int_reserved};
+    // Invariant: before each key and each value the spare capacity is at least the literal
+    // bytes still to come plus ROOM per value still to come plus ROOM (`max_text` is more:
+    // ROOM + 1 per value). A key takes its own length, a value at most ROOM.
+    out.reserve(plan.max_text);
+    for op in &plan.ops {
+        let n = (op.lit_end - op.lit_start) as usize;
+        if n <= KEY {
+            debug_assert!(out.capacity() - out.len() >= KEY);
+            let len = out.len();
+            // SAFETY: by the invariant at least ROOM = KEY bytes of spare capacity: the whole
+            // padded key fits; its first `n` bytes are the literal, initialized by the copy.
+            unsafe {
+                std::ptr::copy_nonoverlapping(op.key.as_ptr(), out.as_mut_ptr().add(len), KEY);
+                out.set_len(len + n);
+            }
+        } else {
+            let lit = plan.lits.get(op.lit_start as usize..op.lit_end as usize);
+            out.extend_from_slice(lit.unwrap_or_default());
+        }
+        let o = op.offset as usize;
+        // SAFETY: by the invariant at least ROOM bytes of spare capacity.
+        unsafe {
+            match op.prim {
+                Primitive::Double => push_f64_json_reserved(out, f64::from_be_bytes(be(body, o))),
+                Primitive::Int64 => push_int_reserved(out, i64::from_be_bytes(be(body, o))),
+                Primitive::Int32 => push_int_reserved(out, i32::from_be_bytes(be(body, o))),
+                Primitive::Float => {
+                    push_f64_json_reserved(out, f64::from(f32::from_be_bytes(be(body, o))))
+                }
+                _ => push_json_scalar(out, read_op(body, op)),
+            }
+        }
     }
+    let tail = plan.lits.get(plan.tail.0 as usize..plan.tail.1 as usize);
+    out.extend_from_slice(tail.unwrap_or_default());
 }
 
 /// One scalar as a CSV cell (what [`super::Value::push_csv_cell`] writes).

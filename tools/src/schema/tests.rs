@@ -534,6 +534,29 @@ fn check_decoder(reg: &Registry, idx: usize, seeds: u64) {
     }
 }
 
+/// JSON keys of 31, 32 and 33 bytes (the inline [`super::plan::KEY`] copy and the fallback to
+/// the literals on either side of its edge), one opening a nested struct, through the
+/// fixed-size paths: the same JSON and CSV as the value tree.
+#[test]
+fn fixed_plan_keys_at_the_inline_copy_edge_match_the_value_tree() {
+    const KEYS: &str = "package fk;\nstruct inner_t { double key_of_exactly_32_bytes_abcd; int64_t b; }\nstruct keys_t {\n    int64_t key_of_exactly_32_bytes_abcd;\n    double key_of_exactly_33_bytes_abcde;\n    int32_t key_of_exactly_31_bytes_abc;\n    inner_t nested_member_with_a_long_name;\n    float f;\n    int8_t t;\n    boolean yes;\n}\n";
+    let s = lcm_gen::parse("fk.lcm", KEYS).unwrap();
+    let reg = Registry::from_sources(&[s], std::iter::empty()).unwrap();
+    let idx = reg.index_of("fk.keys_t").unwrap();
+    let plan = reg.compiled[idx].fixed.as_ref().unwrap();
+    let lens: Vec<u32> = plan
+        .ops
+        .iter()
+        .map(|op| op.lit_end - op.lit_start)
+        .collect();
+    let key = super::plan::KEY as u32;
+    for n in [key - 1, key, key + 1] {
+        assert!(lens.contains(&n), "no key of {n} bytes: {lens:?}");
+    }
+    assert!(lens.iter().any(|&n| n > key + 1), "{lens:?}");
+    check_decoder(&reg, idx, 300);
+}
+
 #[test]
 fn decoder_api_agrees_with_the_value_tree_for_every_type() {
     let hsc_reg = Registry::hsc().unwrap();

@@ -20,7 +20,7 @@
 
 /// Spare room [`push_short`] reserves: more than any integer of 64 bits (`-` and 20 digits) or
 /// float (`-2.2250738585072014e-308`, 24 bytes) takes.
-const ROOM: usize = 32;
+pub(crate) const ROOM: usize = 32;
 
 /// An integer of at most 64 bits, as its sign and magnitude.
 pub trait DecInt: Copy {
@@ -46,67 +46,165 @@ macro_rules! dec_int {
 }
 dec_int!(signed: i8, i16, i32, i64, isize; unsigned: u8, u16, u32, u64, usize);
 
-/// `00`, `01`, ... `99`.
-const PAIRS: &[u8; 200] = b"\
-0001020304050607080910111213141516171819\
-2021222324252627282930313233343536373839\
-4041424344454647484950515253545556575859\
-6061626364656667686970717273747576777879\
-8081828384858687888990919293949596979899";
+/// The eight decimal digits of `x < 10^8` as the bytes 0..=9 of a little-endian word, most
+/// significant digit in the lowest byte (SWAR: both four-digit halves, then the pairs, then
+/// the digits, split in parallel lanes with multiply-and-shift divisions, no branches).
+#[inline(always)]
+fn digits8(x: u32) -> u64 {
+    debug_assert!(x < 100_000_000);
+    let x = u64::from(x);
+    let hi = x / 10_000;
+    let lo = x - hi * 10_000;
+    // 32-bit lanes: [hi, lo], each < 10^4.
+    let merged = hi | (lo << 32);
+    // Per lane: v / 100 as (v * 10486) >> 20 (exact for v < 43_699; v * 10486 < 2^27 stays
+    // inside its lane, and the mask drops what the upper lane shifts into the lower one).
+    let top = ((merged * 10_486) >> 20) & ((0x7f << 32) | 0x7f);
+    let bot = merged - 100 * top;
+    // 16-bit lanes: [hi / 100, hi % 100, lo / 100, lo % 100], each < 100.
+    let pairs = (bot << 16) + top;
+    // Per lane: v / 10 as (v * 103) >> 10 (exact for v < 179; v * 103 < 2^14).
+    let tens = ((pairs * 103) >> 10) & 0x000f_000f_000f_000f;
+    let ones = pairs - 10 * tens;
+    // 8-bit lanes: the eight digits.
+    (ones << 8) + tens
+}
+
+/// Bytes [`write_int`] may store at its destination (it writes whole 8-byte words): `-`, then
+/// at most 20 digits, the last word ending at most 21 bytes in.
+pub(crate) const INT_STORE: usize = 24;
+const _: () = assert!(INT_STORE <= ROOM, "push_int_reserved promises ROOM");
+
+/// Writes `m` in decimal at `dst`; returns its length (1 to 20).
+///
+/// # Safety
+/// `dst` must be valid for writes of `INT_STORE - 1` bytes (bytes past the returned length may
+/// be overwritten with garbage).
+#[inline(always)]
+unsafe fn write_u64(dst: *mut u8, m: u64) -> usize {
+    const ASCII: u64 = 0x3030_3030_3030_3030;
+    // The leading chunk (< 10^8, at least 1 digit): its digits without the leading zeros,
+    // shifted down to the lowest bytes; `0` keeps one digit.
+    let lead = |x: u32| -> (u64, usize) {
+        let raw = digits8(x);
+        let zeros = (raw.trailing_zeros() / 8).min(7);
+        ((raw + ASCII) >> (8 * zeros), 8 - zeros as usize)
+    };
+    // SAFETY (all three arms): the stores are 8-byte words at offsets 0, d (<= 8) and d + 8
+    // (d <= 4 in the last arm, where m < 1.9 * 10^19 has at most 4 leading digits): the last
+    // ends at most at 20 (< 16 in the middle arm, 8 in the first), inside the 23 bytes the
+    // caller guarantees.
+    unsafe {
+        if m < 100_000_000 {
+            let (w, d) = lead(m as u32);
+            dst.cast::<u64>().write_unaligned(w.to_le());
+            d
+        } else if m < 10_000_000_000_000_000 {
+            let hi = m / 100_000_000;
+            let lo = (m - hi * 100_000_000) as u32;
+            let (w, d) = lead(hi as u32);
+            dst.cast::<u64>().write_unaligned(w.to_le());
+            dst.add(d)
+                .cast::<u64>()
+                .write_unaligned((digits8(lo) + ASCII).to_le());
+            d + 8
+        } else {
+            let top = m / 10_000_000_000_000_000;
+            let rest = m - top * 10_000_000_000_000_000;
+            let mid = rest / 100_000_000;
+            let lo = (rest - mid * 100_000_000) as u32;
+            let (w, d) = lead(top as u32);
+            dst.cast::<u64>().write_unaligned(w.to_le());
+            dst.add(d)
+                .cast::<u64>()
+                .write_unaligned((digits8(mid as u32) + ASCII).to_le());
+            dst.add(d + 8)
+                .cast::<u64>()
+                .write_unaligned((digits8(lo) + ASCII).to_le());
+            d + 16
+        }
+    }
+}
+
+/// Writes `v` in decimal at `dst` (what `{}` prints); returns its length (at most 21).
+///
+/// # Safety
+/// `dst` must be valid for writes of [`INT_STORE`] bytes (bytes past the returned length may
+/// be overwritten with garbage).
+#[inline(always)]
+pub(crate) unsafe fn write_int<I: DecInt>(dst: *mut u8, v: I) -> usize {
+    let (negative, m) = v.parts();
+    let s = usize::from(negative);
+    // SAFETY: the caller gives INT_STORE bytes at `dst`: the sign takes the first (written
+    // always, kept only when negative), `write_u64` at most the next INT_STORE - 1.
+    unsafe {
+        *dst = b'-';
+        s + write_u64(dst.add(s), m)
+    }
+}
 
 /// Appends an integer in decimal.
 #[inline]
 pub fn push_int<I: DecInt>(out: &mut Vec<u8>, v: I) {
-    let (negative, mut m) = v.parts();
-    // From the last digit, four and then two at a time (as itoa does), then one short copy.
-    let mut buf = [0u8; 21];
-    let mut p = buf.len();
-    while m >= 10_000 {
-        let r = (m % 10_000) as usize;
-        m /= 10_000;
-        p -= 4;
-        let (hi, lo) = (r / 100 * 2, r % 100 * 2);
-        buf[p..p + 2].copy_from_slice(&PAIRS[hi..hi + 2]);
-        buf[p + 2..p + 4].copy_from_slice(&PAIRS[lo..lo + 2]);
+    out.reserve(ROOM);
+    // SAFETY: `reserve` leaves ROOM >= INT_STORE bytes of spare capacity; `write_int`
+    // initializes the `n` bytes after `len` that `set_len` then includes.
+    unsafe {
+        let len = out.len();
+        let n = write_int(out.as_mut_ptr().add(len), v);
+        out.set_len(len + n);
     }
-    let mut m = m as usize;
-    if m >= 100 {
-        let lo = m % 100 * 2;
-        m /= 100;
-        p -= 2;
-        buf[p..p + 2].copy_from_slice(&PAIRS[lo..lo + 2]);
+}
+
+/// [`push_int`] without the `reserve`.
+///
+/// # Safety
+/// `out` must have at least [`ROOM`] bytes of spare capacity.
+#[inline(always)]
+pub(crate) unsafe fn push_int_reserved<I: DecInt>(out: &mut Vec<u8>, v: I) {
+    debug_assert!(out.capacity() - out.len() >= ROOM);
+    // SAFETY: the caller gives ROOM >= INT_STORE bytes of spare capacity; `write_int`
+    // initializes the `n` bytes after `len` that `set_len` then includes.
+    unsafe {
+        let len = out.len();
+        let n = write_int(out.as_mut_ptr().add(len), v);
+        out.set_len(len + n);
     }
-    if m >= 10 {
-        p -= 2;
-        buf[p..p + 2].copy_from_slice(&PAIRS[m * 2..m * 2 + 2]);
-    } else {
-        p -= 1;
-        buf[p] = b'0' + m as u8;
-    }
-    if negative {
-        p -= 1;
-        buf[p] = b'-';
-    }
-    push_short(out, &buf[p..]);
 }
 
 /// Appends a short byte string (a formatted number, a JSON key) with at most two fixed-size
 /// copies instead of a call to `memcpy` (longer ones with `extend_from_slice`).
 #[inline(always)]
 pub(crate) fn push_short(out: &mut Vec<u8>, s: &[u8]) {
-    let n = s.len();
-    if n > ROOM {
+    if s.len() > ROOM {
         out.extend_from_slice(s);
         return;
     }
     out.reserve(ROOM);
+    // SAFETY: `reserve` left ROOM bytes of spare capacity.
+    unsafe { push_short_reserved(out, s) }
+}
+
+/// [`push_short`] without the `reserve`.
+///
+/// # Safety
+/// `out` must have at least `max(s.len(), ROOM)` bytes of spare capacity.
+#[inline(always)]
+pub(crate) unsafe fn push_short_reserved(out: &mut Vec<u8>, s: &[u8]) {
+    let n = s.len();
+    debug_assert!(out.capacity() - out.len() >= n.max(ROOM));
+    if n > ROOM {
+        out.extend_from_slice(s);
+        return;
+    }
     let len = out.len();
-    let dst = out.spare_capacity_mut().as_mut_ptr().cast::<u8>();
+    // SAFETY: `len <= capacity`, so this is the start of the spare capacity.
+    let dst = unsafe { out.as_mut_ptr().add(len) };
     let src = s.as_ptr();
     // SAFETY: `src` has `n` readable bytes and `dst` (the spare capacity, at least ROOM >= n
-    // bytes after `reserve`) `n` writable ones; each pair of copies (or the three bytes)
-    // stays inside `0..n` of both and together they cover it; then `n` bytes after `len` are
-    // initialized.
+    // bytes by the caller's promise) `n` writable ones; each pair of copies (or the three
+    // bytes) stays inside `0..n` of both and together they cover it; then `n` bytes after
+    // `len` are initialized.
     unsafe {
         if n >= 16 {
             std::ptr::copy_nonoverlapping(src, dst, 16);
@@ -131,6 +229,18 @@ pub(crate) fn push_short(out: &mut Vec<u8>, s: &[u8]) {
 /// `-inf` (which `{:?}` also prints).
 #[inline]
 pub fn push_f64_debug(out: &mut Vec<u8>, v: f64) {
+    out.reserve(ROOM);
+    // SAFETY: `reserve` left ROOM bytes of spare capacity.
+    unsafe { push_f64_debug_reserved(out, v) }
+}
+
+/// [`push_f64_debug`] without the `reserve`; it appends at most ROOM bytes (`{:?}` of an f64
+/// is at most 24: `-2.2250738585072014e-308`).
+///
+/// # Safety
+/// `out` must have at least [`ROOM`] bytes of spare capacity.
+#[inline(always)]
+pub(crate) unsafe fn push_f64_debug_reserved(out: &mut Vec<u8>, v: f64) {
     if (1e-4..1e16).contains(&v.abs()) {
         // The common case. Here std prints plain digits, and so does zmij (plain for decimal
         // exponents -5..=15, always with a `.`): the texts agree but for a rounding tie.
@@ -140,7 +250,8 @@ pub fn push_f64_debug(out: &mut Vec<u8>, v: f64) {
             push_std_debug(out, v);
             return;
         }
-        push_short(out, s);
+        // SAFETY: the caller gives ROOM bytes; zmij's text is at most 24 < ROOM.
+        unsafe { push_short_reserved(out, s) };
         return;
     }
     push_f64_debug_outside(out, v);
@@ -369,9 +480,21 @@ impl Digits {
 /// for what JSON cannot hold.
 #[inline]
 pub fn push_f64_json(out: &mut Vec<u8>, v: f64) {
+    out.reserve(ROOM);
+    // SAFETY: `reserve` left ROOM bytes of spare capacity.
+    unsafe { push_f64_json_reserved(out, v) }
+}
+
+/// [`push_f64_json`] without the `reserve`; it appends at most 24 bytes.
+///
+/// # Safety
+/// `out` must have at least [`ROOM`] bytes of spare capacity.
+#[inline(always)]
+pub(crate) unsafe fn push_f64_json_reserved(out: &mut Vec<u8>, v: f64) {
     if v.is_finite() {
         let mut b = zmij::Buffer::new();
-        push_short(out, b.format_finite(v).as_bytes());
+        // SAFETY: the caller gives ROOM bytes; zmij's text is at most 24 < ROOM.
+        unsafe { push_short_reserved(out, b.format_finite(v).as_bytes()) };
     } else {
         out.push(b'"');
         out.extend_from_slice(non_finite_name(v));
@@ -559,6 +682,59 @@ mod tests {
         check(&mut out, usize::MAX.to_string());
         push_int(&mut out, isize::MIN);
         check(&mut out, isize::MIN.to_string());
+    }
+
+    /// Every value's stores stay inside its INT_STORE bytes, for the widest values of every
+    /// digit count and sign (the bytes after are a canary).
+    #[test]
+    fn write_int_stays_inside_its_store() {
+        let mut values: Vec<i128> = vec![0, i128::from(i64::MIN), i128::from(u64::MAX)];
+        for k in 0..20u32 {
+            let p = 10i128.pow(k);
+            values.extend([p - 1, p, -(p - 1), -p]);
+        }
+        for v in values {
+            let mut buf = [0xAAu8; INT_STORE + 16];
+            let (n, want) = if let Ok(v) = i64::try_from(v) {
+                // SAFETY: `buf` has more than INT_STORE bytes.
+                (unsafe { write_int(buf.as_mut_ptr(), v) }, v.to_string())
+            } else if let Ok(v) = u64::try_from(v) {
+                // SAFETY: as above.
+                (unsafe { write_int(buf.as_mut_ptr(), v) }, v.to_string())
+            } else {
+                // Below i64::MIN: no 64-bit integer.
+                continue;
+            };
+            assert_eq!(std::str::from_utf8(&buf[..n]).unwrap(), want);
+            assert!(buf[INT_STORE..].iter().all(|&b| b == 0xAA), "{v}");
+        }
+    }
+
+    /// The SWAR digits of every multiple of 7 below 10^8 and of each chunk's edges.
+    #[test]
+    fn eight_digit_chunks_match_display() {
+        let check = |x: u32| {
+            let w = (digits8(x) + 0x3030_3030_3030_3030).to_le_bytes();
+            assert_eq!(std::str::from_utf8(&w).unwrap(), format!("{x:08}"));
+        };
+        for x in (0..100_000_000)
+            .step_by(7)
+            .chain([1, 9_999, 10_000, 99_999_999])
+        {
+            check(x);
+        }
+    }
+
+    /// [`push_int_reserved`] into exactly ROOM bytes of spare capacity.
+    #[test]
+    fn reserved_pushes_fill_exactly_the_room() {
+        for v in [i64::MIN, i64::MAX, -1, 0] {
+            let mut out = Vec::with_capacity(ROOM);
+            assert!(out.capacity() - out.len() >= ROOM);
+            // SAFETY: ROOM bytes of spare capacity, checked above.
+            unsafe { push_int_reserved(&mut out, v) };
+            assert_eq!(out, v.to_string().as_bytes());
+        }
     }
 
     proptest! {

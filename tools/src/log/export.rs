@@ -24,7 +24,7 @@ use super::formats::export::progress;
 use super::input::{channel_filter, log_files, registry, total_bytes};
 use super::spill::{self, SpillCells};
 use crate::schema::flatten::ShapeMerge;
-use crate::schema::text::{push_int, push_json_str};
+use crate::schema::text::{push_bytes, push_int, push_json_str};
 use crate::schema::{Decoder, Registry, Shape};
 
 /// First CSV column: the event's log timestamp (receive time), µs since the Unix epoch.
@@ -559,7 +559,7 @@ impl<'p> Formatter<'p> {
                 let route = route.map(|i| &self.routes[ch][i]);
                 let walked = match route.and_then(|r| r.ty.map(|t| (t, r))) {
                     Some((idx, r)) => {
-                        out.extend_from_slice(&r.json_head);
+                        push_bytes(out, &r.json_head);
                         self.dec.append_json_as(idx, data, out)
                     }
                     None => reg.type_index_of(data).map(|_| ()),

@@ -967,8 +967,22 @@ impl<'r> Decoder<'r> {
                 return Ok(());
             }
             let done = plan.each(data, |_, op, s| {
-                super::text::push_short(out, lit(op.lit_start, op.lit_end));
-                push_json_scalar(out, s);
+                use super::text::{ROOM, push_f64_json_reserved, push_int_reserved};
+                let key = lit(op.lit_start, op.lit_end);
+                // One reserve for the key and the number after it (a string may be longer).
+                out.reserve(key.len() + ROOM);
+                // SAFETY: `key.len() + ROOM` bytes of spare capacity: the key takes its own
+                // length, leaving ROOM for the number (at most 24 bytes).
+                unsafe {
+                    super::text::push_short_reserved(out, key);
+                    match s {
+                        Scalar::F64(v) => push_f64_json_reserved(out, v),
+                        Scalar::F32(v) => push_f64_json_reserved(out, f64::from(v)),
+                        Scalar::I64(v) => push_int_reserved(out, v),
+                        Scalar::I32(v) => push_int_reserved(out, v),
+                        _ => push_json_scalar(out, s),
+                    }
+                }
             });
             if done {
                 out.extend_from_slice(lit(plan.tail.0, plan.tail.1));
@@ -1112,6 +1126,9 @@ fn push_fixed_csv_cells(plan: &FixedPlan, body: &[u8], out: &mut Vec<u8>) {
                 Primitive::Float => {
                     push_f64_debug_reserved(out, f64::from(f32::from_be_bytes(be(body, o))))
                 }
+                Primitive::Int8 => push_int_reserved(out, i8::from_be_bytes(be(body, o))),
+                Primitive::Int16 => push_int_reserved(out, i16::from_be_bytes(be(body, o))),
+                Primitive::Byte => push_int_reserved(out, u8::from_be_bytes(be(body, o))),
                 _ => push_csv_scalar(out, read_op(body, op)),
             }
         }
@@ -1119,46 +1136,68 @@ fn push_fixed_csv_cells(plan: &FixedPlan, body: &[u8], out: &mut Vec<u8>) {
 }
 
 /// A fixed-size message's JSON object ([`push_json_scalar`] of each [`read_op`] after its
-/// literal, `body` long enough), dispatched once per value, after one `reserve`; keys of at
-/// most [`KEY`] bytes copied whole from [`Op::key`].
+/// literal, `body` long enough), dispatched once per value, written through a cursor into the
+/// spare capacity after one `reserve`; keys of at most [`KEY`] bytes copied whole from
+/// [`Op::key`].
 #[inline]
 fn push_fixed_json(plan: &FixedPlan, body: &[u8], out: &mut Vec<u8>) {
-    use super::text::{push_f64_json_reserved, push_int_reserved};
-    // Invariant: before each key and each value the spare capacity is at least the literal
-    // bytes still to come plus ROOM per value still to come plus ROOM (`max_text` is more:
-    // ROOM + 1 per value). A key takes its own length, a value at most ROOM.
+    use super::text::{ROOM, write_f64_json, write_int, write_short};
     out.reserve(plan.max_text);
+    let start = out.len();
+    // Bytes written so far. Invariant: before op k, `at <= lits_k + k * 24` (lits_k: the
+    // literal bytes of ops 0..k; every value is at most 24 bytes), so any store of at most
+    // ROOM bytes at `at` + the rest of op k's literal stays below
+    // lits.len() + (ops + 1) * ROOM <= max_text, the spare capacity reserved.
+    let mut at = 0usize;
+    // SAFETY: `start <= capacity`: the start of the spare capacity.
+    let base = unsafe { out.as_mut_ptr().add(start) };
     for op in &plan.ops {
         let n = (op.lit_end - op.lit_start) as usize;
+        debug_assert!(at + n.max(KEY) + ROOM <= plan.max_text);
         if n <= KEY {
-            debug_assert!(out.capacity() - out.len() >= KEY);
-            let len = out.len();
-            // SAFETY: by the invariant at least ROOM = KEY bytes of spare capacity: the whole
-            // padded key fits; its first `n` bytes are the literal, initialized by the copy.
-            unsafe {
-                std::ptr::copy_nonoverlapping(op.key.as_ptr(), out.as_mut_ptr().add(len), KEY);
-                out.set_len(len + n);
-            }
+            // SAFETY: by the invariant KEY = ROOM bytes at `at` are spare capacity; the first
+            // `n` of the padded key are the literal.
+            unsafe { std::ptr::copy_nonoverlapping(op.key.as_ptr(), base.add(at), KEY) };
         } else {
             let lit = plan.lits.get(op.lit_start as usize..op.lit_end as usize);
-            out.extend_from_slice(lit.unwrap_or_default());
+            let lit = lit.unwrap_or_default();
+            // SAFETY: the literal's `n` bytes at `at` are inside the reserve (invariant);
+            // `lits` is not `out`.
+            unsafe { std::ptr::copy_nonoverlapping(lit.as_ptr(), base.add(at), lit.len()) };
         }
+        at += n;
         let o = op.offset as usize;
-        // SAFETY: by the invariant at least ROOM bytes of spare capacity.
-        unsafe {
+        // SAFETY: by the invariant ROOM bytes at `at` are spare capacity, all each writer
+        // stores (write_int: INT_STORE <= ROOM, the others at most ROOM).
+        let len = unsafe {
+            let dst = base.add(at);
             match op.prim {
-                Primitive::Double => push_f64_json_reserved(out, f64::from_be_bytes(be(body, o))),
-                Primitive::Int64 => push_int_reserved(out, i64::from_be_bytes(be(body, o))),
-                Primitive::Int32 => push_int_reserved(out, i32::from_be_bytes(be(body, o))),
-                Primitive::Float => {
-                    push_f64_json_reserved(out, f64::from(f32::from_be_bytes(be(body, o))))
+                Primitive::Double => write_f64_json(dst, f64::from_be_bytes(be(body, o))),
+                Primitive::Int64 => write_int(dst, i64::from_be_bytes(be(body, o))),
+                Primitive::Int32 => write_int(dst, i32::from_be_bytes(be(body, o))),
+                Primitive::Float => write_f64_json(dst, f64::from(f32::from_be_bytes(be(body, o)))),
+                Primitive::Int8 => write_int(dst, i8::from_be_bytes(be(body, o))),
+                Primitive::Int16 => write_int(dst, i16::from_be_bytes(be(body, o))),
+                Primitive::Byte => write_int(dst, u8::from_be_bytes(be(body, o))),
+                Primitive::Boolean => {
+                    let v = body.get(o).is_some_and(|&b| b != 0);
+                    write_short(dst, if v { b"true" } else { b"false" })
                 }
-                _ => push_json_scalar(out, read_op(body, op)),
+                // A fixed-size plan holds no strings ([`read_op`]'s empty string).
+                Primitive::String => write_short(dst, b"\"\""),
             }
-        }
+        };
+        at += len;
     }
     let tail = plan.lits.get(plan.tail.0 as usize..plan.tail.1 as usize);
-    out.extend_from_slice(tail.unwrap_or_default());
+    let tail = tail.unwrap_or_default();
+    debug_assert!(at + tail.len() <= plan.max_text);
+    // SAFETY: the tail's bytes at `at` are inside the reserve (the invariant after the last
+    // op); then `at + tail.len()` bytes after `start` are initialized.
+    unsafe {
+        std::ptr::copy_nonoverlapping(tail.as_ptr(), base.add(at), tail.len());
+        out.set_len(start + at + tail.len());
+    }
 }
 
 /// One scalar as a CSV cell (what [`super::Value::push_csv_cell`] writes).

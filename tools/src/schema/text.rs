@@ -185,6 +185,36 @@ pub(crate) fn push_short(out: &mut Vec<u8>, s: &[u8]) {
     unsafe { push_short_reserved(out, s) }
 }
 
+/// Appends a byte string of any length: up to 64 bytes with at most four fixed-size copies
+/// (a JSON line's `,"channel":…,"type":…,"value":` head, a plan's closing brackets), longer
+/// ones with `extend_from_slice` (a call to `memcpy`, which costs more than the copy here).
+#[inline(always)]
+pub(crate) fn push_bytes(out: &mut Vec<u8>, s: &[u8]) {
+    let n = s.len();
+    if n <= ROOM {
+        push_short(out, s);
+        return;
+    }
+    if n > 2 * ROOM {
+        out.extend_from_slice(s);
+        return;
+    }
+    out.reserve(n);
+    let len = out.len();
+    let src = s.as_ptr();
+    // SAFETY: 32 < n <= 64; `reserve(n)` leaves `n` writable bytes after `len`. The four
+    // 16-byte copies cover 0..32 and n-32..n, all inside 0..n of `s` and of the spare capacity,
+    // and together all of 0..n; then `n` bytes after `len` are initialized.
+    unsafe {
+        let dst = out.as_mut_ptr().add(len);
+        std::ptr::copy_nonoverlapping(src, dst, 16);
+        std::ptr::copy_nonoverlapping(src.add(16), dst.add(16), 16);
+        std::ptr::copy_nonoverlapping(src.add(n - 32), dst.add(n - 32), 16);
+        std::ptr::copy_nonoverlapping(src.add(n - 16), dst.add(n - 16), 16);
+        out.set_len(len + n);
+    }
+}
+
 /// [`push_short`] without the `reserve`.
 ///
 /// # Safety
@@ -198,13 +228,27 @@ pub(crate) unsafe fn push_short_reserved(out: &mut Vec<u8>, s: &[u8]) {
         return;
     }
     let len = out.len();
-    // SAFETY: `len <= capacity`, so this is the start of the spare capacity.
-    let dst = unsafe { out.as_mut_ptr().add(len) };
+    // SAFETY: `len <= capacity`, so `dst` is the start of the spare capacity, at least
+    // ROOM >= n bytes by the caller's promise; `write_short` initializes `n` bytes there.
+    unsafe {
+        write_short(out.as_mut_ptr().add(len), s);
+        out.set_len(len + n);
+    }
+}
+
+/// Writes `s` (at most [`ROOM`] bytes) at `dst` with at most two fixed-size copies; returns
+/// `s.len()`.
+///
+/// # Safety
+/// `s.len() <= ROOM` and `dst` valid for writes of `s.len()` bytes, not overlapping `s`.
+#[inline(always)]
+pub(crate) unsafe fn write_short(dst: *mut u8, s: &[u8]) -> usize {
+    let n = s.len();
+    debug_assert!(n <= ROOM);
     let src = s.as_ptr();
-    // SAFETY: `src` has `n` readable bytes and `dst` (the spare capacity, at least ROOM >= n
-    // bytes by the caller's promise) `n` writable ones; each pair of copies (or the three
-    // bytes) stays inside `0..n` of both and together they cover it; then `n` bytes after
-    // `len` are initialized.
+    // SAFETY: `src` has `n` readable bytes and `dst` `n` writable ones (the caller's promise);
+    // each pair of copies (or the three bytes) stays inside `0..n` of both and together they
+    // cover it.
     unsafe {
         if n >= 16 {
             std::ptr::copy_nonoverlapping(src, dst, 16);
@@ -221,8 +265,8 @@ pub(crate) unsafe fn push_short_reserved(out: &mut Vec<u8>, s: &[u8]) {
             *dst.add(n / 2) = *src.add(n / 2);
             *dst.add(n - 1) = *src.add(n - 1);
         }
-        out.set_len(len + n);
     }
+    n
 }
 
 /// Appends `v` as Rust's `{:?}` prints it, except that NaN and the infinities are `NaN`, `inf`,
@@ -246,7 +290,16 @@ pub(crate) unsafe fn push_f64_debug_reserved(out: &mut Vec<u8>, v: f64) {
         // exponents -5..=15, always with a `.`): the texts agree but for a rounding tie.
         let mut b = zmij::Buffer::new();
         let s = b.format_finite(v).as_bytes();
-        if short_expansion(v).is_some_and(|exact| exact == printed_digits(s) + 1) {
+        // A tie needs the exact value to have one significant digit more than zmij printed.
+        // But a normal f64 whose exact value X has k <= 15 significant digits has no round-trip
+        // text of fewer digits: any such decimal is at least one unit of X's last digit away,
+        // more than |X| * 10^-k > |X| * 2^-53 >= half an ulp. So a text of at most 15 bytes
+        // (at most 14 digits, with its `.`) is never a tie, and the exact expansion (a u128
+        // product for the short binary fractions that print short) is skipped.
+        if s.len() > 15
+            && may_have_short_expansion(v)
+            && short_expansion(v).is_some_and(|exact| exact == printed_digits(s) + 1)
+        {
             push_std_debug(out, v);
             return;
         }
@@ -380,6 +433,17 @@ fn short_expansion(v: f64) -> Option<usize> {
     (digits <= 18).then_some(digits)
 }
 
+/// The first test of [`short_expansion`] for a normal `v`, inline: `None` there unless the
+/// value is an odd integer times 2^e with e >= -27 (fewer factors of 5 than 28 in its
+/// decimal expansion).
+#[inline(always)]
+fn may_have_short_expansion(v: f64) -> bool {
+    let bits = v.to_bits();
+    let exp_bits = ((bits >> 52) & 0x7ff) as i32;
+    let m = (bits & ((1u64 << 52) - 1)) | (1u64 << 52);
+    exp_bits - 1075 + m.trailing_zeros() as i32 >= -27
+}
+
 /// Significant digits in a formatted float (leading and trailing zeros and the exponent not
 /// counted).
 fn printed_digits(s: &[u8]) -> usize {
@@ -499,6 +563,31 @@ pub(crate) unsafe fn push_f64_json_reserved(out: &mut Vec<u8>, v: f64) {
         out.push(b'"');
         out.extend_from_slice(non_finite_name(v));
         out.push(b'"');
+    }
+}
+
+/// Writes [`push_f64_json`]'s text of `v` at `dst`; returns its length (at most 24: zmij's
+/// longest, `-2.2250738585072014e-308`, or `"-inf"`).
+///
+/// # Safety
+/// `dst` must be valid for writes of [`ROOM`] bytes.
+#[inline(always)]
+pub(crate) unsafe fn write_f64_json(dst: *mut u8, v: f64) -> usize {
+    if v.is_finite() {
+        let mut b = zmij::Buffer::new();
+        let s = b.format_finite(v).as_bytes();
+        // SAFETY: zmij's text is at most 24 <= ROOM bytes, which the caller gives at `dst`.
+        unsafe { write_short(dst, s) }
+    } else {
+        let name: &[u8] = if v.is_nan() {
+            b"\"NaN\""
+        } else if v > 0.0 {
+            b"\"inf\""
+        } else {
+            b"\"-inf\""
+        };
+        // SAFETY: at most 6 bytes, inside the ROOM the caller gives.
+        unsafe { write_short(dst, name) }
     }
 }
 
@@ -710,18 +799,31 @@ mod tests {
         }
     }
 
-    /// The SWAR digits of every multiple of 7 below 10^8 and of each chunk's edges.
+    /// The SWAR digits of every value below 10^5, of a stride through the rest of 10^8 and
+    /// of the edges (the lanes' divisions are exact far beyond their inputs' ranges).
     #[test]
     fn eight_digit_chunks_match_display() {
         let check = |x: u32| {
             let w = (digits8(x) + 0x3030_3030_3030_3030).to_le_bytes();
             assert_eq!(std::str::from_utf8(&w).unwrap(), format!("{x:08}"));
         };
-        for x in (0..100_000_000)
-            .step_by(7)
-            .chain([1, 9_999, 10_000, 99_999_999])
-        {
+        let stride = (100_000..100_000_000).step_by(9_973);
+        for x in (0..100_000).chain(stride).chain([99_990_000, 99_999_999]) {
             check(x);
+        }
+    }
+
+    /// Every length from 0 to 100 (the short copies, the four-copy range 33..=64 and its
+    /// edges, `extend_from_slice`) after a prefix, into a buffer with no spare capacity.
+    #[test]
+    fn byte_strings_of_every_length_append_whole() {
+        let src: Vec<u8> = (0..100u8).collect();
+        for n in 0..=100 {
+            let mut out = b"pre".to_vec();
+            out.shrink_to_fit();
+            push_bytes(&mut out, &src[..n]);
+            assert_eq!(&out[..3], b"pre");
+            assert_eq!(&out[3..], &src[..n], "{n}");
         }
     }
 
@@ -776,6 +878,24 @@ mod tests {
             let v = f64::from_bits(bits);
             prop_assert_eq!(debug(v), reference(v));
             prop_assert_eq!(json(v), json_reference(v));
+        }
+
+        /// Short binary fractions (odd m times 2^-e, e <= 27: the values whose exact expansion
+        /// is short, where ties live), of every magnitude in the plain range, so that their
+        /// texts fall on both sides of the 15-byte length below which the tie check is
+        /// skipped.
+        #[test]
+        fn short_binary_fractions_format_like_the_reference(
+            m in 1u64..(1u64 << 53),
+            e in 0i32..=27,
+            scale in -14i32..16,
+        ) {
+            let v = (m as f64) * 2f64.powi(-e);
+            let v = v * 10f64.powi(scale) / 10f64.powi(v.log10().floor() as i32);
+            prop_assert_eq!(debug(v), reference(v), "{:e}", v);
+            let short = (m as f64) * 2f64.powi(-e);
+            prop_assert_eq!(debug(short), reference(short), "{:e}", short);
+            prop_assert_eq!(debug(-short), reference(-short), "{:e}", -short);
         }
 
         #[test]

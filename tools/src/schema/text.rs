@@ -713,6 +713,9 @@ mod tests {
         100.0,
         1e22,
         1e23,
+        // A rounding tie with a 19-byte text (9004061519150340 / 2^5), found when the tie
+        // check was skipped below 20 bytes; kept as the check's guard.
+        9_004_061_519_150_340.0 / 32.0,
     ];
 
     #[test]

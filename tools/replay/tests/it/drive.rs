@@ -262,11 +262,26 @@ fn a_real_time_driving_trials_counterfactual_is_its_rehearsal() {
     let fixed = fixed_first();
     let m = hsc_replay::bundle::check(&rt[0]).unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(m.clock, "realtime");
-    // The world's road torque and hands are on the bus before the ARM (hsc-drive's `ready`
-    // follows its first block), so the first trial, too, names the run's history: without it
-    // the replay from the ARM would miss the grip they set (it did, under load, when the ARM
-    // sometimes came first and sometimes not).
-    assert!(m.files.contains_key("history_journal"), "{m:?}");
+    // The world's road torque and hands are sent before the ARM (hsc-drive's `ready` follows
+    // its first block). Whether hscd took them a tick before the ARM or on its tick is timing;
+    // when before, the first trial names the run's history too, and its replay runs from tick 0
+    // with them (without it the replay from the ARM missed the grip they set: under load,
+    // trial-000 differed at its ARM tick). Either way it verifies, below.
+    let arm_tick = journal(&rt[0])[0].tick;
+    let run_dir = rt[0]
+        .parent()
+        .and_then(Path::parent)
+        .unwrap_or_else(|| panic!("{}: not in a run folder", rt[0].display()));
+    let run_journal = std::fs::read_to_string(run_dir.join("hscd.journal.jsonl"))
+        .unwrap_or_else(|e| panic!("the run's journal: {e}"));
+    let run_journal =
+        hsc_replay::bundle::parse_journal(&run_journal).unwrap_or_else(|e| panic!("{e}"));
+    let before_arm = run_journal.iter().any(|l| l.tick < arm_tick);
+    assert_eq!(
+        m.files.contains_key("history_journal"),
+        before_arm,
+        "inputs before the first trial's ARM: {before_arm}; {m:?}"
+    );
     // (Both real-time trials verify as recorded, the world's journalled messages fed back.)
     for b in rt {
         let o = replay(&["verify", &b.display().to_string()]);

@@ -98,15 +98,32 @@ pub fn first_status(s: &Session, first: u64) -> Option<status_t> {
 /// own config and seed) up to its first status (see the module docs); zero when the recorded
 /// counters there are zero.
 pub fn calibrated(s: &Session) -> Result<ClipCounters, ExecError> {
-    let first = s.first_tick();
-    let Some(rec) = first_status(s, first) else {
+    let Some(rec) = counting_first_status(s) else {
         return Ok(ClipCounters::default());
     };
-    if rec.clip_count == 0 && rec.clip_peak_nm == 0.0 {
-        // (Both only grow: zero at S, zero before the first tick.)
-        return Ok(ClipCounters::default());
-    }
-    let last = u64::try_from(rec.tick).unwrap_or(first);
+    let last = u64::try_from(rec.tick).unwrap_or(s.first_tick());
+    let outputs = replay_recording(s, last, false, ClipCounters::default())?;
+    Ok(ClipCounters::before_from(
+        &rec,
+        replayed_status(&outputs, rec.tick),
+    ))
+}
+
+/// The recorded first status ([`first_status`] of the first tick) when it has counted
+/// anything: with both counters zero there, there was nothing before the first tick either
+/// (both only grow).
+fn counting_first_status(s: &Session) -> Option<status_t> {
+    first_status(s, s.first_tick()).filter(|r| r.clip_count != 0 || r.clip_peak_nm != 0.0)
+}
+
+/// The outputs of a replay of the recording of `s` (its inputs, config and seed) up to tick
+/// `last`, with `clips` restored (`finish`: ended with the loop's shutdown).
+fn replay_recording(
+    s: &Session,
+    last: u64,
+    finish: bool,
+    clips: ClipCounters,
+) -> Result<Vec<Output>, ExecError> {
     let ex = execute_span(
         s,
         &s.config(s.bundle.seed)?,
@@ -114,14 +131,11 @@ pub fn calibrated(s: &Session) -> Result<ClipCounters, ExecError> {
         None,
         Span {
             last,
-            finish: false,
-            clips: Some(ClipCounters::default()),
+            finish,
+            clips: Some(clips),
         },
     )?;
-    Ok(ClipCounters::before_from(
-        &rec,
-        replayed_status(&ex.outputs, rec.tick),
-    ))
+    Ok(ex.outputs)
 }
 
 /// A run of `s` on `cfg` that restored zero counters: the calibrated ones added to its statuses
@@ -134,12 +148,9 @@ pub(crate) fn calibrate(
     departed: Option<u64>,
     outputs: &mut [Output],
 ) -> Result<(), ExecError> {
-    let Some(rec) = first_status(s, s.first_tick()) else {
+    let Some(rec) = counting_first_status(s) else {
         return Ok(());
     };
-    if rec.clip_count == 0 && rec.clip_peak_nm == 0.0 {
-        return Ok(()); // nothing before the first tick (both only grow)
-    }
     let own = departed.is_none_or(|d| i64::try_from(d).is_ok_and(|d| d > rec.tick))
         && s.config(s.bundle.seed)?.hash() == cfg.hash();
     let c = if own {
@@ -166,10 +177,9 @@ pub(crate) fn calibrate(
 /// with its history (the whole run before is replayed: its length is the cost), and from the
 /// calibrated counters before the first tick otherwise.
 pub fn before(s: &Session, tick: u64) -> Result<ClipCounters, ExecError> {
-    let first = s.first_tick();
     let clips = if resumes(s) {
         let c = calibrated(s)?;
-        if tick <= first {
+        if tick <= s.first_tick() {
             return Ok(c);
         }
         c
@@ -179,19 +189,7 @@ pub fn before(s: &Session, tick: u64) -> Result<ClipCounters, ExecError> {
     let Some(last) = tick.checked_sub(1) else {
         return Ok(ClipCounters::default()); // nothing ran before tick 0
     };
-    let ex = execute_span(
-        s,
-        &s.config(s.bundle.seed)?,
-        &CommandChanges::default(),
-        None,
-        Span {
-            last,
-            finish: true,
-            clips: Some(clips),
-        },
-    )?;
-    Ok(ex
-        .outputs
+    Ok(replay_recording(s, last, true, clips)?
         .iter()
         .rev()
         .find_map(|o| match o {

@@ -341,19 +341,11 @@ pub fn make(s: &Session, v: &Variant, out: &Path) -> anyhow::Result<Made> {
     }
     let mut journal = Vec::new();
     for o in &ex.outputs {
-        match o {
-            Output::Applied(a) => journal.push(JournalLine {
-                tick: a.tick,
-                channel: applied_channel(a).to_string(),
-                seq: a.seq,
-                recv_utime: a.recv_utime,
-            }),
-            _ => {
-                if let Some(data) = o.encode() {
-                    let t = hsc_tools::trial::recorder::message_utime(&data).unwrap_or(0);
-                    events.push((t, o.channel().to_string(), data));
-                }
-            }
+        if let Some(line) = journal_line(o) {
+            journal.push(line);
+        } else if let Some(data) = o.encode() {
+            let t = hsc_tools::trial::recorder::message_utime(&data).unwrap_or(0);
+            events.push((t, o.channel().to_string(), data));
         }
     }
     events.sort_by(|a, b| (a.0, &a.1).cmp(&(b.0, &b.1)));
@@ -623,6 +615,20 @@ pub fn run_all(
         }
     }
     Ok(made)
+}
+
+/// The journal line hscd writes for an output that records an applied input (None: a
+/// published message).
+pub fn journal_line(o: &Output) -> Option<JournalLine> {
+    match o {
+        Output::Applied(a) => Some(JournalLine {
+            tick: a.tick,
+            channel: applied_channel(a).to_string(),
+            seq: a.seq,
+            recv_utime: a.recv_utime,
+        }),
+        _ => None,
+    }
 }
 
 #[cfg(test)]

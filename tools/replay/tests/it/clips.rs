@@ -13,9 +13,8 @@
 use std::path::Path;
 
 use hsc_daemon::config::Config;
-use hsc_daemon::replay::{Input, InputChannel, Output, Replay, ReplayOptions, applied_channel};
+use hsc_daemon::replay::{Input, InputChannel, Output, Replay, ReplayOptions};
 use hsc_lcmtypes::hsc::{automation_intent_t, status_t, trial_cmd_t};
-use hsc_replay::bundle::JournalLine;
 use lcm::Message;
 use lcm::log::LogWriter;
 
@@ -152,18 +151,12 @@ fn recording(dir: &Path, inputs: &[Sent], outputs: &[Output]) -> std::path::Path
             .iter()
             .filter(|o| o.tick() == i64::try_from(t).unwrap_or(-1))
         {
-            match o {
-                Output::Applied(a) => journal.push(JournalLine {
-                    tick: a.tick,
-                    channel: applied_channel(a).to_string(),
-                    seq: a.seq,
-                    recv_utime: a.recv_utime,
-                }),
-                _ => {
-                    let data = o.encode().unwrap_or_else(|| panic!("{o:?}"));
-                    w.write_event(stamp(t), o.channel(), &data)
-                        .unwrap_or_else(|e| panic!("{e}"));
-                }
+            if let Some(line) = hsc_replay::counterfactual::journal_line(o) {
+                journal.push(line);
+            } else {
+                let data = o.encode().unwrap_or_else(|| panic!("{o:?}"));
+                w.write_event(stamp(t), o.channel(), &data)
+                    .unwrap_or_else(|e| panic!("{e}"));
             }
         }
     }

@@ -394,6 +394,7 @@ fn message_seq(channel: &str, data: &[u8]) -> i64 {
 /// session is an ARM: no controller step on it); the clip counters are `clips`, known or
 /// calibrated ([`crate::clips`]: that status's already count the clips of the ticks up to it).
 pub fn resume_at(s: &Session, first: u64, clips: crate::clips::ClipCounters) -> Resume {
+    let status = crate::clips::first_status(s, first);
     let first = i64::try_from(first).unwrap_or(i64::MAX);
     let event_seq = s
         .outputs
@@ -401,11 +402,6 @@ pub fn resume_at(s: &Session, first: u64, clips: crate::clips::ClipCounters) -> 
         .and_then(|v| v.iter().find(|o| o.tick >= first))
         .and_then(|o| event_t::decode(&o.data).ok())
         .map_or(0, |e| e.seq);
-    let status = s
-        .outputs
-        .get(names::STATUS)
-        .and_then(|v| v.iter().find(|o| o.tick >= first))
-        .and_then(|o| status_t::decode(&o.data).ok());
     let trial_params = s.bundle.carried.map(|c| trial_cmd_t {
         command: trial_cmd_t::CMD_SET_CONDITION,
         condition: c.condition,
